@@ -1,0 +1,322 @@
+"""Fitness of flight structures (paper Sec. IV-A), per structure and vectorised.
+
+For a structure with module positions d_i (m, mass-centre origin) and total inertia J_S::
+
+    D_hat = [[d_1]x ... [d_n]x]        (3 x 3n)
+    D_bar = J_S^-1 D_hat               (eq. dhat)
+    fitness = -lambda1 cond(D_bar) - lambda2 sigma_max(pinv(D_bar))^2     (eq. fitness)
+            = -lambda1 sigma_max/sigma_min - lambda2 / sigma_min^2
+
+(the "max(svd(D))^2" of the paper's computeFitness listing is a typo). Collinear layouts are
+under-actuated and get exactly ``-inf`` by an integer test on the cells.
+
+The vectorised form uses that every matrix involved is block diagonal for a planar layout:
+``D_hat D_hat^T = sum_i [d_i]x [d_i]x^T`` and J_S both have an xy 2x2 block and a zz entry, so the
+squared singular values of D_bar are the eigenvalues of J^-1 P J^-1 per block, in closed form
+from six moment sums (weighted and unweighted x^2, y^2, xy). Units: sigma in 1/(kg m), so
+1/sigma_min^2 in kg^2 m^2 (thrust energy per squared angular acceleration, eq. obj2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from .inventory import Module
+from .structure import FlightStructure, is_collinear, positions_from_cells, skew, total_inertia
+
+GRAVITY = 9.81  # m/s^2
+
+#: Default module size l, m: the side of the cubic docking frame. 0.4 m fits a quadcopter with
+#: 10-inch propellers (rotor span ~0.35 m), the class that lifts the 1-5.5 kg modules of the paper.
+DEFAULT_MODULE_SIZE = 0.4
+#: Default weights. lambda1 = 1 weighs the dimensionless condition number; lambda2 = 1 kg^-2 m^-2
+#: weighs 1/sigma_min^2 as it is. For the shipped inventories the second term is 10-1000 times
+#: the first, as in the paper (its case 1 converges near -1000 with cond close to 1), so the
+#: optimum is the thrust-efficient layout and cond breaks ties between near-equal ones.
+DEFAULT_LAMBDA1 = 1.0
+DEFAULT_LAMBDA2 = 1.0
+
+# Evaluate populations in chunks that keep the feature arrays in cache.
+_CHUNK = 2048
+
+
+@dataclass(frozen=True, eq=False)
+class FitnessModel:
+    """What the fitness of a layout depends on besides the layout: the modules and the weights.
+
+    Attributes
+    ----------
+    masses : float array (n,), kg
+    inertias : float array (n, 3), principal moments about each module centre, kg m^2
+    max_thrusts : float array (n,), N
+    module_size : float, m
+    lambda1, lambda2 : float, weights of cond(D_bar) and sigma_max(pinv(D_bar))^2
+    """
+
+    masses: npt.NDArray[np.float64]
+    inertias: npt.NDArray[np.float64]
+    max_thrusts: npt.NDArray[np.float64]
+    module_size: float = DEFAULT_MODULE_SIZE
+    lambda1: float = DEFAULT_LAMBDA1
+    lambda2: float = DEFAULT_LAMBDA2
+    _weights: npt.NDArray[np.float64] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("masses", "inertias", "max_thrusts"):
+            value = np.array(getattr(self, name), dtype=np.float64)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        # Columns: unit weights (moments of D_hat) and masses (moments of J_S).
+        weights = np.stack([np.ones_like(self.masses), self.masses], axis=1)
+        weights.setflags(write=False)
+        object.__setattr__(self, "_weights", weights)
+
+    @classmethod
+    def from_modules(
+        cls,
+        modules: Sequence[Module],
+        module_size: float = DEFAULT_MODULE_SIZE,
+        lambda1: float = DEFAULT_LAMBDA1,
+        lambda2: float = DEFAULT_LAMBDA2,
+    ) -> "FitnessModel":
+        return cls(
+            masses=np.array([m.mass for m in modules]),
+            inertias=np.array([m.inertia for m in modules]),
+            max_thrusts=np.array([m.max_thrust for m in modules]),
+            module_size=float(module_size),
+            lambda1=float(lambda1),
+            lambda2=float(lambda2),
+        )
+
+    @property
+    def n(self) -> int:
+        return int(self.masses.shape[0])
+
+    @property
+    def total_mass(self) -> float:
+        return float(self.masses.sum())
+
+
+@dataclass(frozen=True)
+class FitnessBatch:
+    """Fitness terms of a population, each a float array (P,).
+
+    ``fitness`` is -inf and ``condition`` +inf and ``sigma_min`` 0 for collinear layouts.
+    """
+
+    fitness: npt.NDArray[np.float64]
+    condition: npt.NDArray[np.float64]
+    sigma_min: npt.NDArray[np.float64]
+
+
+def _terms_from_moments(
+    sxx, syy, sxy, wxx, wyy, wxy, model: FitnessModel, collinear
+) -> FitnessBatch:
+    """Closed-form singular values of D_bar from centred moment sums (arrays (P,)).
+
+    s.. are unit-weight sums of x^2, y^2, xy (m^2); w.. the mass-weighted ones (kg m^2).
+    """
+    own = model.inertias.sum(axis=0)
+    # J_S xy block [[a, b], [b, c]] and zz entry; P = D_hat D_hat^T xy block [[p, q], [q, r]].
+    a = own[0] + wyy
+    c = own[1] + wxx
+    b = -wxy
+    jzz = own[2] + wxx + wyy
+    p, q, r = syy, -sxy, sxx
+    det_j = a * c - b * b
+    # A = J^-1 = [[c, -b], [-b, a]] / det_j ; M = A P A (symmetric 2x2).
+    inv11, inv12, inv22 = c / det_j, -b / det_j, a / det_j
+    t11 = inv11 * p + inv12 * q
+    t12 = inv11 * q + inv12 * r
+    t21 = inv12 * p + inv22 * q
+    t22 = inv12 * q + inv22 * r
+    m11 = t11 * inv11 + t12 * inv12
+    m12 = t11 * inv12 + t12 * inv22
+    m22 = t21 * inv12 + t22 * inv22
+    half_trace = 0.5 * (m11 + m22)
+    # Discriminant as a sum of squares: no cancellation near equal eigenvalues.
+    spread = np.sqrt((0.5 * (m11 - m22)) ** 2 + m12 * m12)
+    lam_max_xy = half_trace + spread
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam_min_xy = (p * r - q * q) / (det_j * det_j) / lam_max_xy  # det(M) / lambda_max
+        lam_z = (sxx + syy) / (jzz * jzz)
+        lam_max = np.maximum(lam_max_xy, lam_z)
+        lam_min = np.minimum(lam_min_xy, lam_z)
+        condition = np.sqrt(lam_max / lam_min)
+        fitness = -model.lambda1 * condition - model.lambda2 / lam_min
+    sigma_min = np.sqrt(np.maximum(lam_min, 0.0))
+    fitness = np.where(collinear, -np.inf, fitness)
+    condition = np.where(collinear, np.inf, condition)
+    sigma_min = np.where(collinear, 0.0, sigma_min)
+    return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
+
+
+def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
+    """Fitness of a population given module positions.
+
+    Parameters
+    ----------
+    positions : float array (P, n, 2) or (P, n, 3)
+        d_i in m, relative to each structure's mass centre (z, if given, is ignored: layouts are
+        planar). A grid layout is collinear exactly when all x or all y are equal.
+    model : FitnessModel
+    """
+    d = np.asarray(positions, dtype=np.float64)
+    if d.ndim == 2:
+        d = d[None]
+    total = d.shape[0]
+    out = [np.empty(total) for _ in range(3)]
+    for start in range(0, total, _CHUNK):
+        chunk = d[start : start + _CHUNK]
+        x = chunk[..., 0]
+        y = chunk[..., 1]
+        features = np.stack([x * x, y * y, x * y])  # (3, P, n)
+        sums = features @ model._weights  # (3, P, 2): unit and mass weighted
+        collinear = (x.max(axis=1) == x.min(axis=1)) | (y.max(axis=1) == y.min(axis=1))
+        batch = _terms_from_moments(
+            sums[0, :, 0], sums[1, :, 0], sums[2, :, 0],
+            sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
+            model, collinear,
+        )
+        stop = start + chunk.shape[0]
+        out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
+            batch.fitness, batch.condition, batch.sigma_min,
+        )
+    return FitnessBatch(*out)
+
+
+def _centred_moments(cells: np.ndarray, model: FitnessModel):
+    """Centred moment sums (m^2, kg m^2) of integer cells (P, n, 2) about the mass centre."""
+    cx = cells[..., 0].astype(np.float64)
+    cy = cells[..., 1].astype(np.float64)
+    features = np.stack([cx, cy, cx * cx, cy * cy, cx * cy])  # (5, P, n)
+    sums = features @ model._weights  # (5, P, 2)
+    n = float(model.n)
+    mass = model.total_mass
+    mx = sums[0, :, 1] / mass  # mass centre, cells
+    my = sums[1, :, 1] / mass
+    l2 = model.module_size**2
+    # sum w (x - mx)^2 = sum w x^2 - 2 mx sum w x + mx^2 sum w, per weight column.
+    sxx = (sums[2, :, 0] - 2 * mx * sums[0, :, 0] + n * mx * mx) * l2
+    syy = (sums[3, :, 0] - 2 * my * sums[1, :, 0] + n * my * my) * l2
+    sxy = (sums[4, :, 0] - mx * sums[1, :, 0] - my * sums[0, :, 0] + n * mx * my) * l2
+    wxx = (sums[2, :, 1] - mass * mx * mx) * l2
+    wyy = (sums[3, :, 1] - mass * my * my) * l2
+    wxy = (sums[4, :, 1] - mass * mx * my) * l2
+    return sxx, syy, sxy, wxx, wyy, wxy, sums[0, :, 0] * model.module_size, sums[1, :, 0] * model.module_size, mx, my
+
+
+def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
+    """Fitness of a population of layouts given as integer grid cells (P, n, 2) (or one (n, 2)).
+
+    Cells may be translated arbitrarily; the mass centre is removed analytically.
+    """
+    cells = np.asarray(cells)
+    if cells.ndim == 2:
+        cells = cells[None]
+    total = cells.shape[0]
+    out = [np.empty(total) for _ in range(3)]
+    for start in range(0, total, _CHUNK):
+        chunk = cells[start : start + _CHUNK]
+        sxx, syy, sxy, wxx, wyy, wxy, *_ = _centred_moments(chunk, model)
+        batch = _terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, is_collinear(chunk))
+        stop = start + chunk.shape[0]
+        out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
+            batch.fitness, batch.condition, batch.sigma_min,
+        )
+    return FitnessBatch(*out)
+
+
+def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
+    """Minimum-norm hover allocation of a population, thrust per module in N, (P, n).
+
+    Hover (level, at rest) needs the wrench [0, 0, M g, 0, 0, 0]. With planar d_i the minimum-norm
+    force set has no horizontal part and vertical forces f = a + b x + c y (the row space of
+    [1; x; y]), from the 3x3 normal equations. It is not proportional to module mass unless all
+    masses are equal. A negative f_i is a module flipped by its gimbal; its thrust is |f_i|.
+    Collinear layouts get the minimum-norm solution of the singular system (lstsq).
+    """
+    cells = np.asarray(cells)
+    if cells.ndim == 2:
+        cells = cells[None]
+    l = model.module_size
+    mass = model.total_mass
+    mx = cells[..., 0] @ model.masses / mass
+    my = cells[..., 1] @ model.masses / mass
+    x = (cells[..., 0] - mx[:, None]) * l
+    y = (cells[..., 1] - my[:, None]) * l
+    basis = np.stack([np.ones_like(x), x, y], axis=1)  # (P, 3, n)
+    gram = basis @ basis.transpose(0, 2, 1)  # (P, 3, 3)
+    rhs = np.zeros((cells.shape[0], 3))
+    rhs[:, 0] = mass * GRAVITY
+    coef = np.empty_like(rhs)
+    collinear = np.atleast_1d(is_collinear(cells))
+    if np.any(~collinear):
+        coef[~collinear] = np.linalg.solve(gram[~collinear], rhs[~collinear][..., None])[..., 0]
+    for k in np.flatnonzero(collinear):
+        coef[k] = np.linalg.lstsq(gram[k], rhs[k], rcond=None)[0]
+    return np.abs(np.einsum("pk,pkn->pn", coef, basis))
+
+
+def hover_margins_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
+    """Hover thrust margin, N, (P,): min over modules of max_thrust_i - hover thrust_i.
+    Negative when some module would have to exceed its max thrust to hover."""
+    return np.min(model.max_thrusts - hover_thrusts_cells(cells, model), axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Per-structure reference forms (plain linear algebra, used for reporting and as test oracles).
+
+
+def d_bar(positions: npt.ArrayLike, masses: npt.ArrayLike, inertias: npt.ArrayLike) -> np.ndarray:
+    """D_bar = J_S^-1 [[d_1]x ... [d_n]x], (3, 3n), 1/(kg m)."""
+    d = np.asarray(positions, dtype=np.float64)
+    if d.shape[-1] == 2:
+        d = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
+    d_hat = np.concatenate(list(skew(d)), axis=1)
+    return np.linalg.solve(total_inertia(d, masses, inertias), d_hat)
+
+
+@dataclass(frozen=True)
+class StructureFitness:
+    """Fitness terms of one structure (see module docstring for units)."""
+
+    fitness: float
+    condition: float
+    sigma_min: float
+    hover_margin: float
+    hover_thrusts: npt.NDArray[np.float64]
+
+
+def structure_fitness(
+    structure: FlightStructure,
+    lambda1: float = DEFAULT_LAMBDA1,
+    lambda2: float = DEFAULT_LAMBDA2,
+) -> StructureFitness:
+    """Fitness by an SVD of D_bar and hover thrusts by pinv(W) — the plain reference forms."""
+    sigma = np.linalg.svd(d_bar(structure.positions, structure.masses, structure.inertias), compute_uv=False)
+    thrusts = hover_thrusts_pinv(structure.positions, structure.total_mass)
+    margin = float(np.min(structure.max_thrusts - thrusts))
+    if not structure.over_actuated:
+        return StructureFitness(-np.inf, np.inf, 0.0, margin, thrusts)
+    condition = float(sigma[0] / sigma[-1])
+    fitness = -lambda1 * condition - lambda2 / float(sigma[-1]) ** 2
+    return StructureFitness(fitness, condition, float(sigma[-1]), margin, thrusts)
+
+
+def hover_thrusts_pinv(positions: npt.ArrayLike, total_mass: float) -> npt.NDArray[np.float64]:
+    """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3n) allocation matrix."""
+    from .structure import allocation_matrix
+
+    wrench = np.array([0.0, 0.0, total_mass * GRAVITY, 0.0, 0.0, 0.0])
+    forces = np.linalg.pinv(allocation_matrix(positions)) @ wrench
+    return np.linalg.norm(forces.reshape(-1, 3), axis=1)
+
+
+def model_positions(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
+    """Positions (..., n, 3) of cells under ``model`` (mass-centred, m)."""
+    return positions_from_cells(cells, model.masses, model.module_size)
