@@ -314,3 +314,19 @@ class FlightStructure:
     def over_actuated(self) -> bool:
         """True unless all modules are collinear."""
         return not is_collinear(self.cells)
+
+
+def random_layout(n: int, rng: np.random.Generator) -> IntArray:
+    """A random connected layout of n modules (cells (n, 2)): each module is placed on a random
+    free cell beside the modules placed before it (random polyomino growth). For tests and
+    benchmarks; not uniform over polyominoes."""
+    cells = [(0, 0)]
+    occupied = {(0, 0)}
+    while len(cells) < n:
+        base = cells[rng.integers(len(cells))]
+        step = FACE_STEPS[rng.integers(4)]
+        cell = (base[0] + int(step[0]), base[1] + int(step[1]))
+        if cell not in occupied:
+            occupied.add(cell)
+            cells.append(cell)
+    return np.array(cells, dtype=np.int64)

@@ -1,0 +1,154 @@
+"""``modquad-plan``: plan a flight structure from an inventory on the command line.
+
+    modquad-plan INVENTORY [--method default|ga1|ga2|exhaustive] [--seed N]
+                 [--lambda1 X --lambda2 Y --module-size L] [--time-limit S]
+                 [--no-hover-constraint] [--output FILE.json|.yaml] [--plot FILE.png] [--quiet]
+                 [--service [--service-name /plan_structure] [--timeout S]]
+
+INVENTORY is a shipped name (five_equal, case1, case2) or a YAML path. Progress (generation, best
+fitness) goes to stderr, the summary to stdout. ``--service`` sends the request to a running
+planner_node over ROS 2 instead of planning in-process. Exit status: 0 on success, 1 when the
+input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .errors import ModquadError
+from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .inventory import load_inventory, shipped_inventory_names
+from .optimizer import Progress
+from .planner import METHODS, PlannerSettings, PlanResult, plan
+
+PROG = "modquad-plan"
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Plan the docking layout of heterogeneous modular quadcopters (modquad).",
+        epilog=f"shipped inventories: {', '.join(shipped_inventory_names()) or 'none found'}",
+    )
+    parser.add_argument("inventory", help="shipped inventory name or path to an inventory YAML file")
+    parser.add_argument("--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)")
+    parser.add_argument("--seed", type=int, default=None, help="RNG seed (default: fresh, reported)")
+    parser.add_argument("--lambda1", type=_finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
+    parser.add_argument("--lambda2", type=_finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
+    parser.add_argument("--module-size", type=_finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
+    parser.add_argument("--time-limit", type=_finite_float, default=0.0, help="s, 0 = none (best so far on expiry)")
+    parser.add_argument(
+        "--no-hover-constraint",
+        action="store_true",
+        help="default/exhaustive methods: allow layouts that cannot hover within every module's max_thrust",
+    )
+    parser.add_argument("--output", help="write the result to FILE.json or FILE.yaml")
+    parser.add_argument("--plot", help="draw the layout and convergence curve to FILE.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--service", action="store_true", help="plan through a running planner_node (ROS 2)")
+    parser.add_argument("--service-name", default="/plan_structure", help="service to call with --service")
+    parser.add_argument("--timeout", type=_finite_float, default=120.0, help="s to wait for the service answer")
+    return parser
+
+
+class _ProgressPrinter:
+    """Prints progress lines to stderr, at most a few per second (the last one always)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.last = 0.0
+
+    def __call__(self, progress: Progress) -> None:
+        now = time.monotonic()
+        if self.quiet or now - self.last < 0.2:
+            return
+        self.last = now
+        print(
+            f"[{PROG}] generation {progress.generation:4d}  best fitness {progress.best_fitness:.6g}  "
+            f"evaluations {progress.evaluations}  {progress.elapsed:.2f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def layout_ascii(cells: np.ndarray) -> str:
+    """The layout as text: each module's 1-based number in its cell, y up."""
+    cells = np.asarray(cells)
+    (x0, y0), (x1, y1) = cells.min(axis=0), cells.max(axis=0)
+    width = len(str(cells.shape[0]))
+    grid = [["." .rjust(width) for _ in range(x1 - x0 + 1)] for _ in range(y1 - y0 + 1)]
+    for index, (x, y) in enumerate(cells):
+        grid[y1 - y][x - x0] = str(index + 1).rjust(width)
+    return "\n".join(" ".join(row) for row in grid)
+
+
+def summary(result: PlanResult) -> str:
+    s = result.structure
+    lines = [
+        f"method {result.settings.method}, seed {result.seed}, {s.n} modules, total mass {s.total_mass:.3f} kg",
+        f"fitness {result.fitness:.6g}  cond(D_bar) {result.condition:.6g}  sigma_min {result.sigma_min:.6g}",
+        f"hover thrust margin {result.hover_margin:.3f} N (max hover thrust {result.hover_thrusts.max():.2f} N)",
+        f"{result.evaluations} evaluations, {result.generations} generations, {result.wall_time:.3f} s, "
+        f"stopped by {result.stopped_by}",
+        "layout (module numbers, y up):",
+        layout_ascii(s.cells),
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        modules = load_inventory(args.inventory)
+        settings = PlannerSettings(
+            method=args.method,
+            seed=args.seed,
+            module_size=args.module_size,
+            lambda1=args.lambda1,
+            lambda2=args.lambda2,
+            time_limit=args.time_limit,
+            hover_constraint=not args.no_hover_constraint,
+        ).validated()
+        if args.service:
+            from .plan_client import plan_via_service
+
+            result = plan_via_service(modules, settings, args.service_name, args.timeout)
+        else:
+            result = plan(modules, settings, progress=_ProgressPrinter(args.quiet))
+        print(summary(result))
+        if args.output:
+            from .results import save_result
+
+            print(f"wrote {save_result(result, args.output)}")
+        if args.plot:
+            from .plot import plot_result
+
+            print(f"wrote {plot_result(result, args.plot)}")
+    except ModquadError as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
