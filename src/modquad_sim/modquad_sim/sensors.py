@@ -1,0 +1,89 @@
+"""Measurement model: Gaussian noise on position, velocity, attitude and body rates.
+
+The paper's Simscape model includes "measurement noise" without figures; the defaults are those
+of a motion-capture (position, attitude) + IMU (rates) + filtered-velocity setup as used for
+indoor modular-quadcopter flights. All noise is drawn from a caller-owned numpy Generator, so a
+seeded run is reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .dynamics import POSITION, QUATERNION, RATES, VELOCITY
+from .errors import SimSettingsError
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Position std, m: motion capture on a multi-metre structure (marker jitter + calibration) ~5 mm.
+DEFAULT_POSITION_STD = 0.005
+#: Velocity std, m/s: finite-differenced and filtered motion-capture position at 100 Hz.
+DEFAULT_VELOCITY_STD = 0.02
+#: Attitude std, rad (per axis of a small rotation): ~0.3 deg, motion capture over a wide body.
+DEFAULT_ATTITUDE_STD = 0.005
+#: Body-rate std, rad/s: MEMS gyro white noise plus rotor vibration after the autopilot's filter.
+DEFAULT_RATE_STD = 0.01
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Standard deviations of the measurement noise (0 = exact).
+
+    Attributes
+    ----------
+    position_std : float, m (world frame, per axis)
+    velocity_std : float, m/s (per axis, added in the world frame)
+    attitude_std : float, rad (per axis of a small rotation in the structure frame)
+    rate_std : float, rad/s (per axis, structure frame)
+    """
+
+    position_std: float = DEFAULT_POSITION_STD
+    velocity_std: float = DEFAULT_VELOCITY_STD
+    attitude_std: float = DEFAULT_ATTITUDE_STD
+    rate_std: float = DEFAULT_RATE_STD
+
+    def __post_init__(self) -> None:
+        for name in ("position_std", "velocity_std", "attitude_std", "rate_std"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise SimSettingsError(f"{name} must be finite and >= 0, got {value}")
+
+
+def measure(state: npt.ArrayLike, noise: NoiseParams, rng: np.random.Generator) -> FloatArray:
+    """A noisy measurement of a body state (13,) (layout of :mod:`.dynamics`).
+
+    Position, velocity and rates get additive white Gaussian noise; the attitude is rotated by a
+    random small rotation ``q_meas = q (x) exp(delta / 2)`` with delta ~ N(0, attitude_std^2 I) in
+    the structure frame, so the measured quaternion stays unit. Exactly 12 normal draws per call.
+    """
+    truth = np.asarray(state, dtype=np.float64)
+    draws = rng.standard_normal(12)
+    out = truth.copy()
+    out[POSITION] += noise.position_std * draws[0:3]
+    out[VELOCITY] += noise.velocity_std * draws[3:6]
+    out[RATES] += noise.rate_std * draws[9:12]
+    delta = noise.attitude_std * draws[6:9]
+    angle = float(np.linalg.norm(delta))
+    if angle > 0.0:
+        axis = delta / angle
+        dq = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
+        out[QUATERNION] = quaternion_multiply(truth[QUATERNION], dq)
+    return out
+
+
+def quaternion_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
+    """Hamilton product a (x) b of quaternions in (w, x, y, z) order."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )

@@ -1,0 +1,349 @@
+"""The simulation step (body + module actuators) and a ROS-free simulator with fault handling.
+
+:func:`step` is pure: ``step(state, command, params) -> state`` advances a :class:`SimState`
+(body state (13,) of :mod:`.dynamics` + actuator state (n, 3) of :mod:`.actuators`) by
+``params.dt`` with the command held. Within the step the actuators follow their exact lag
+solution; RK4 evaluates the body wrench at the stage times 0, dt/2 and dt; the quaternion is
+renormalised; ground contact is applied; a diverging state raises
+:class:`SimulationDivergedError`.
+
+:class:`Simulator` wraps the step with what a node needs and the core can still test: integer
+nanosecond sim time, the last valid command with its stamp (NaN/inf or wrongly sized commands
+raise :class:`CommandError` and leave it untouched), the command timeout (an older command than
+``command_timeout`` in sim time drops the thrust command to zero, so the thrust decays through
+its lag as on link loss), reset to the initial pose and seeded noisy measurements.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from modquad_opt.fitness import GRAVITY
+from modquad_opt.structure import FlightStructure
+
+from .actuators import THRUST, ActuatorParams, command_error, lag_response, saturate_command, wrap_angle
+from .dynamics import (
+    STATE_SIZE,
+    RigidBodyConstants,
+    StructureBody,
+    ground_contact,
+    make_state,
+    module_forces,
+    rk4_body,
+    stage_wrenches,
+    yaw_quaternion,
+)
+from .errors import CommandError, SimSettingsError, SimulationDivergedError
+from .sensors import NoiseParams, measure
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Default physics step, s (1 kHz): 25 steps per thrust time constant, far below RK4's limits.
+DEFAULT_DT = 1e-3
+#: Divergence limits. A 30-module structure at full thrust accelerates at < 3 g; 200 m/s or
+#: 200 rad/s (~32 rev/s) cannot come from a healthy flight and mean the run has blown up.
+DEFAULT_MAX_SPEED = 200.0
+DEFAULT_MAX_RATE = 200.0
+DEFAULT_MAX_DISTANCE = 1.0e5
+#: Default command timeout, s of sim time: 50 periods at 100 Hz, well past any scheduling jitter.
+DEFAULT_COMMAND_TIMEOUT = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class SimParams:
+    """Everything :func:`step` needs besides the state and the command.
+
+    Attributes
+    ----------
+    body : StructureBody
+    dt : float
+        Physics step, s (> 0).
+    actuators : ActuatorParams
+    gravity : float
+        Magnitude of gravity, m/s^2, acting along world -z.
+    max_speed, max_rate, max_distance : float
+        Divergence limits: |v| m/s, |omega| rad/s, |p| m.
+    """
+
+    body: StructureBody
+    dt: float = DEFAULT_DT
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
+    gravity: float = GRAVITY
+    max_speed: float = DEFAULT_MAX_SPEED
+    max_rate: float = DEFAULT_MAX_RATE
+    max_distance: float = DEFAULT_MAX_DISTANCE
+    constants: RigidBodyConstants = field(init=False, repr=False)
+    stage_times: FloatArray = field(init=False, repr=False)
+    stage_decay: FloatArray | None = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise SimSettingsError(f"dt must be a finite step > 0 s, got {self.dt}")
+        if not (math.isfinite(self.gravity) and self.gravity >= 0.0):
+            raise SimSettingsError(f"gravity must be finite and >= 0 m/s^2, got {self.gravity}")
+        for name in ("max_speed", "max_rate", "max_distance"):
+            if not getattr(self, name) > 0.0:
+                raise SimSettingsError(f"{name} must be > 0, got {getattr(self, name)}")
+        times = np.array([0.0, 0.5 * self.dt, self.dt])
+        times.setflags(write=False)
+        object.__setattr__(self, "constants", RigidBodyConstants.from_body(self.body, self.gravity))
+        object.__setattr__(self, "stage_times", times)
+        # Without rate limits the lag error at the stage times is the start error times a
+        # constant factor per column: precompute it.
+        decay = None
+        if self.actuators.rate_limits is None:
+            decay = np.exp(-times[:, None, None] / self.actuators.time_constants)
+            decay.setflags(write=False)
+        object.__setattr__(self, "stage_decay", decay)
+
+
+@dataclass(frozen=True, eq=False)
+class SimState:
+    """Body state (13,) (layout of :mod:`.dynamics`) and actuator state (n, 3) (tilt rad, twist
+    rad, thrust N) of :mod:`.actuators`."""
+
+    body: FloatArray
+    actuators: FloatArray
+
+
+def _advance(
+    body: list[float], actuators: FloatArray, command: FloatArray, params: SimParams
+) -> tuple[list[float], FloatArray]:
+    """One step on the internal representation: body as 13 floats, saturated command, and the
+    angle columns of ``actuators`` unwrapped relative to the command (see :func:`align_angles`),
+    so the short-way-round error is a plain difference and no wrap is needed per step."""
+    if params.stage_decay is not None:
+        stages = command - (command - actuators) * params.stage_decay
+    else:
+        stages = lag_response(actuators, command, params.stage_times, params.actuators, wrap=False)
+    wrenches = stage_wrenches(stages, params.body)
+    body = rk4_body(body, wrenches[0], wrenches[1], wrenches[2], params.dt, params.constants)
+    body = ground_contact(body, wrenches[2], params.constants)
+    _check_divergence(body, params)
+    return body, stages[2]
+
+
+def align_angles(actuators: FloatArray, command: FloatArray) -> FloatArray:
+    """Actuator states with the angle columns shifted by multiples of 2 pi so that
+    ``command - state`` is the wrapped (short way round) error; thrust unchanged. The lag then
+    keeps |error| non-increasing, so one alignment per command suffices."""
+    return command - command_error(actuators, command)
+
+
+def wrapped(actuators: FloatArray) -> FloatArray:
+    """A copy of actuator states (n, 3) with the angle columns wrapped to [-pi, pi)."""
+    out = np.array(actuators, dtype=np.float64)
+    out[..., :THRUST] = wrap_angle(out[..., :THRUST])
+    return out
+
+
+def _check_divergence(body: list[float], params: SimParams) -> None:
+    px, py, pz, vx, vy, vz = body[0:6]
+    wx, wy, wz = body[10:13]
+    speed2 = vx * vx + vy * vy + vz * vz
+    rate2 = wx * wx + wy * wy + wz * wz
+    dist2 = px * px + py * py + pz * pz
+    total = speed2 + rate2 + dist2 + sum(body[6:10])
+    if not math.isfinite(total):
+        raise SimulationDivergedError(f"the state is no longer finite: {body}")
+    if speed2 > params.max_speed**2:
+        raise SimulationDivergedError(f"speed {math.sqrt(speed2):.3g} m/s exceeds the limit {params.max_speed} m/s")
+    if rate2 > params.max_rate**2:
+        raise SimulationDivergedError(f"body rate {math.sqrt(rate2):.3g} rad/s exceeds the limit {params.max_rate} rad/s")
+    if dist2 > params.max_distance**2:
+        raise SimulationDivergedError(f"distance {math.sqrt(dist2):.3g} m exceeds the limit {params.max_distance} m")
+
+
+def step(state: SimState, command: npt.ArrayLike, params: SimParams, steps: int = 1) -> SimState:
+    """Advance ``state`` by ``steps`` physics steps of ``params.dt`` with ``command`` (n, 3)
+    (tilt rad, twist rad, thrust N) held; the thrust command is saturated to [0, max_thrust_i].
+    Raises :class:`SimulationDivergedError` when a new state is not physical."""
+    command = validate_command(command, params.body.n)
+    saturated = saturate_command(command, params.body.max_thrusts)
+    actuators = align_angles(np.asarray(state.actuators, dtype=np.float64), saturated)
+    body = np.asarray(state.body, dtype=np.float64).tolist()
+    for _ in range(steps):
+        body, actuators = _advance(body, actuators, saturated, params)
+    return SimState(np.array(body), wrapped(actuators))
+
+
+def validate_command(command: npt.ArrayLike, n: int) -> FloatArray:
+    """The command as a float array (n, 3); :class:`CommandError` on a wrong shape or NaN/inf."""
+    try:
+        array = np.array(command, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CommandError("a command must be numbers (n, 3): tilt rad, twist rad, thrust N") from None
+    if array.shape != (n, 3):
+        raise CommandError(f"a command for {n} modules must have shape ({n}, 3), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        bad = sorted({int(i) + 1 for i in np.flatnonzero(~np.all(np.isfinite(array), axis=1))})
+        raise CommandError(f"command has NaN/inf entries for module(s) {bad[:8]}")
+    return array
+
+
+def hover_command(structure: FlightStructure, gravity: float = GRAVITY) -> FloatArray:
+    """Command (n, 3) that holds the structure level and still: angles 0, T_i = m_i g.
+
+    sum T_i = M g, and the torque sum d_i x (0, 0, m_i g) = g (sum m_i d_i) x z = 0 because the
+    d_i are relative to the mass centre."""
+    command = np.zeros((structure.n, 3))
+    command[:, THRUST] = structure.masses * gravity
+    return command
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of a :class:`Simulator` that do not depend on the structure.
+
+    Attributes
+    ----------
+    step_ns : int
+        Physics step, ns (default 1 ms).
+    actuators : ActuatorParams
+    noise : NoiseParams
+    command_timeout : float or None
+        Sim-time age, s, past which the last command's thrust is replaced by 0; None = never.
+    gravity, max_speed, max_rate, max_distance : float
+        As in :class:`SimParams`.
+    initial_position : tuple of 3 floats
+        Reset position of the mass centre, m, world (z >= 0).
+    initial_yaw : float
+        Reset yaw, rad (the reset attitude is level).
+    """
+
+    step_ns: int = 1_000_000
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    command_timeout: float | None = DEFAULT_COMMAND_TIMEOUT
+    gravity: float = GRAVITY
+    max_speed: float = DEFAULT_MAX_SPEED
+    max_rate: float = DEFAULT_MAX_RATE
+    max_distance: float = DEFAULT_MAX_DISTANCE
+    initial_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.step_ns, (int, np.integer)) and self.step_ns > 0):
+            raise SimSettingsError(f"step_ns must be a positive integer, got {self.step_ns!r}")
+        if self.command_timeout is not None and not (math.isfinite(self.command_timeout) and self.command_timeout > 0):
+            raise SimSettingsError(f"command_timeout must be None or a time > 0 s, got {self.command_timeout}")
+        position = tuple(float(x) for x in self.initial_position)
+        if len(position) != 3 or not all(math.isfinite(x) for x in position) or position[2] < 0.0:
+            raise SimSettingsError(f"initial_position must be 3 finite numbers with z >= 0 m, got {self.initial_position}")
+        if not math.isfinite(self.initial_yaw):
+            raise SimSettingsError(f"initial_yaw must be finite, got {self.initial_yaw}")
+        object.__setattr__(self, "initial_position", position)
+
+
+class Simulator:
+    """A structure in flight with sim time, command handling and measurements (no ROS).
+
+    Parameters
+    ----------
+    structure : FlightStructure
+    config : SimConfig
+    rng : numpy Generator
+        Source of the measurement noise.
+    """
+
+    def __init__(self, structure: FlightStructure, config: SimConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+        self.time_ns = 0
+        self.load(structure)
+
+    def load(self, structure: FlightStructure) -> None:
+        """Fly ``structure`` from the initial pose at rest (sim time keeps running)."""
+        body = StructureBody.from_structure(structure)
+        cfg = self.config
+        self.structure = structure
+        self.params = SimParams(
+            body, cfg.step_ns * 1e-9, cfg.actuators, cfg.gravity, cfg.max_speed, cfg.max_rate, cfg.max_distance
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial pose at rest: level at ``initial_yaw``, zero velocity and rates,
+        actuators and command at zero thrust, no command received."""
+        cfg = self.config
+        self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
+        self._actuators = np.zeros((self.structure.n, 3))
+        self._command = np.zeros((self.structure.n, 3))
+        self._idle = self._command
+        self.command_stamp_ns: int | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of modules."""
+        return self.structure.n
+
+    @property
+    def time(self) -> float:
+        """Sim time, s."""
+        return self.time_ns * 1e-9
+
+    @property
+    def state(self) -> SimState:
+        """The true state (copies; angles wrapped to [-pi, pi))."""
+        return SimState(np.array(self._body), wrapped(self._actuators))
+
+    @property
+    def command(self) -> FloatArray:
+        """The last valid command, saturated (n, 3) (copy)."""
+        return self._command.copy()
+
+    def set_command(self, command: npt.ArrayLike, stamp_ns: int | None = None) -> None:
+        """Hold ``command`` (n, 3) (tilt rad, twist rad, thrust N) from now on; ``stamp_ns`` is
+        its stamp (sim time, ns; None = now). Raises :class:`CommandError` for a wrong shape or
+        NaN/inf entries, and then keeps the previous command."""
+        array = validate_command(command, self.n)
+        self._command = saturate_command(array, self.params.body.max_thrusts)
+        idle = self._command.copy()
+        idle[:, THRUST] = 0.0
+        self._idle = idle
+        self.command_stamp_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
+        self._actuators = align_angles(self._actuators, self._command)
+
+    def command_timed_out(self) -> bool:
+        """True when the held command is older than the timeout (or none was received)."""
+        if self.command_stamp_ns is None:
+            return True
+        timeout = self.config.command_timeout
+        return timeout is not None and (self.time_ns - self.command_stamp_ns) * 1e-9 > timeout
+
+    def advance(self, duration_ns: int) -> None:
+        """Integrate ``duration_ns`` (a multiple of the physics step) of sim time. Raises
+        :class:`SimulationDivergedError` (the state is then left at the last good step)."""
+        steps, rest = divmod(int(duration_ns), self.config.step_ns)
+        if rest or steps < 0:
+            raise SimSettingsError(f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns")
+        body, actuators, params = self._body, self._actuators, self.params
+        for _ in range(steps):
+            command = self._idle if self.command_timed_out() else self._command
+            body, actuators = _advance(body, actuators, command, params)
+            self._body, self._actuators = body, actuators
+            self.time_ns += self.config.step_ns
+
+    def measure(self) -> FloatArray:
+        """A noisy measurement (13,) of the body state (draws from ``rng``)."""
+        return measure(self._body, self.config.noise, self.rng)
+
+    def module_forces(self) -> FloatArray:
+        """Current module forces (n, 3), N, structure frame."""
+        return module_forces(self._actuators)
+
+
+__all__ = [
+    "STATE_SIZE",
+    "SimConfig",
+    "SimParams",
+    "SimState",
+    "Simulator",
+    "hover_command",
+    "step",
+    "validate_command",
+]
