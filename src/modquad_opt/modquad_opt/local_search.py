@@ -282,8 +282,9 @@ class _Layout:
         delta = np.stack([x1 - x0, y1 - y0, x1 * x1 - x0 * x0, y1 * y1 - y0 * y0, x1 * y1 - x0 * y0], axis=1)
         sums = self.sums[None] + np.concatenate([delta, delta * m[:, None]], axis=1)
         # Collinear after the move iff the other n-1 modules share the target's row or column.
-        col_x = np.count_nonzero(cells[None, :, 0] == target[:, None, 0], axis=1) - (x0 == x1)
-        col_y = np.count_nonzero(cells[None, :, 1] == target[:, None, 1], axis=1) - (y0 == y1)
+        low = cells.min(axis=0) - 1  # targets lie within one cell of the bounding box
+        col_x = np.bincount(cells[:, 0] - low[0], minlength=n + 3)[target[:, 0] - low[0]] - (x0 == x1)
+        col_y = np.bincount(cells[:, 1] - low[1], minlength=n + 3)[target[:, 1] - low[1]] - (y0 == y1)
         collinear = (col_x == n - 1) | (col_y == n - 1)
         return module, target, sums, collinear
 
@@ -311,6 +312,7 @@ class _Layout:
 _REL_EPS = 1e-12
 # Centres (cells) of the compact start layouts tried; the best is kept.
 _START_CENTRES = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.5), (0.25, 0.5))
+_KICK_SWAP_P = 0.5
 
 
 class _Search:
@@ -405,7 +407,7 @@ class _Search:
         """``size`` random swaps / connectivity-preserving moves (each kind with probability 1/2)."""
         for _ in range(size):
             cells = layout.cells.copy()
-            if self.pair_i.size and self.rng.random() < 0.5:
+            if self.pair_i.size and self.rng.random() < _KICK_SWAP_P:
                 k = int(self.rng.integers(self.pair_i.size))
                 i, j = self.pair_i[k], self.pair_j[k]
                 cells[[i, j]] = cells[[j, i]]
