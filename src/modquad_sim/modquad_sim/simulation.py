@@ -313,7 +313,8 @@ class Simulator:
         if self.command_stamp_ns is None:
             return True
         timeout = self.config.command_timeout
-        return timeout is not None and (self.time_ns - self.command_stamp_ns) * 1e-9 > timeout
+        # integer ns: 0.5 s must mean exactly 500_000_000 ns, not 0.5000000000000001 s
+        return timeout is not None and self.time_ns - self.command_stamp_ns > round(timeout * 1e9)
 
     def advance(self, duration_ns: int) -> None:
         """Integrate ``duration_ns`` (a multiple of the physics step) of sim time. Raises
