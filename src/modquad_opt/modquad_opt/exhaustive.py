@@ -52,14 +52,16 @@ from .structure import is_collinear, normalize_cells
 
 IntArray = npt.NDArray[np.int64]
 
-#: Default largest n. n = 9 with all masses distinct evaluates 1285 * 9! = 4.7e8 layouts (about
-#: a minute); n = 10 evaluates 4655 * 10! = 1.7e10 (hours) unless many modules are equal.
+#: Default largest n. With all masses distinct n = 9 evaluates 1285 * 9! = 4.7e8 layouts (one to
+#: two minutes) and n = 10 4655 * 10! = 1.7e10 (about an hour), far fewer if modules are equal.
 DEFAULT_MAX_MODULES = 10
 #: Layouts per second of this implementation, measured by benchmarks/bench_exhaustive.py on the
 #: shared 2-core development machine; only used to estimate run times in error messages.
-LAYOUTS_PER_SECOND = 1.0e7
-# Assignments per vectorised block: keeps the (block,) temporaries of the closed form in cache.
-_BLOCK = 8192
+LAYOUTS_PER_SECOND = 5.0e6
+# Assignments per vectorised block: keeps the (block,) temporaries of the closed form in cache,
+# and keeps the (5, n) @ (n, block) product below OpenBLAS's multithreading threshold
+# (m n k <= 262144): a threaded product of this skinny shape is up to 5x slower on a busy machine.
+_BLOCK = 4096
 # Precompute the (A, n) mass matrix of all assignments below this many entries (8 bytes each).
 _MASS_MATRIX_ENTRIES = 8_000_000
 
@@ -133,21 +135,22 @@ def distinct_assignments(labels: npt.ArrayLike) -> IntArray:
 
     Returns
     -------
-    int array (n! / prod_c k_c!, n)
+    int8 array (n! / prod_c k_c!, n)
         ``a[r, k]`` = 0-based module at cell k in assignment r. Within a class, modules fill the
         class's cells in increasing module order (one representative per multiset permutation).
         All distinct labels give all n! permutations.
     """
     labels = np.asarray(labels).reshape(-1)
     n = labels.shape[0]
-    assign = np.full((1, n), -1, dtype=np.int64)
+    # int8 (n <= polyomino.MAX_CELLS): 10! assignments of 10 modules take 36 MB, not 290 MB.
+    assign = np.full((1, n), -1, dtype=np.int8)
     for cls in np.unique(labels):
         members = np.flatnonzero(labels == cls)
         free = np.nonzero(assign < 0)[1].reshape(assign.shape[0], -1)  # free cells, ascending
         combos = np.array(list(itertools.combinations(range(free.shape[1]), members.size)))
         cells = free[:, combos].reshape(-1, members.size)  # (A * C, k)
         assign = np.repeat(assign, combos.shape[0], axis=0)
-        assign[np.arange(assign.shape[0])[:, None], cells] = members
+        assign[np.arange(assign.shape[0])[:, None], cells] = members.astype(np.int8)
     return assign
 
 
