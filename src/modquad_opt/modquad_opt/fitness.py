@@ -41,7 +41,7 @@ DEFAULT_LAMBDA1 = 1.0
 DEFAULT_LAMBDA2 = 1.0
 
 # Evaluate populations in chunks that keep the feature arrays in cache.
-_CHUNK = 2048
+_CHUNK = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,34 +155,49 @@ def _terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
+def _collinear_from_moments(sxx, syy, module_size: float):
+    """Exact collinearity test for layouts on a grid of pitch l from centred unit-weight moments.
+
+    A layout is collinear iff all its y (or x) are equal, i.e. sum (y_i - c)^2 = 0 about any c.
+    Otherwise two modules differ by at least l in y, so the sum is >= l^2 / 2 about any c; the
+    threshold l^2 / 4 separates the two cases with a margin far above rounding.
+    """
+    threshold = 0.25 * module_size * module_size
+    return (sxx < threshold) | (syy < threshold)
+
+
 def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     """Fitness of a population given module positions.
 
     Parameters
     ----------
     positions : float array (P, n, 2) or (P, n, 3)
-        d_i in m, relative to each structure's mass centre (z, if given, is ignored: layouts are
-        planar). A grid layout is collinear exactly when all x or all y are equal.
+        d_i in m, relative to each structure's mass centre, of layouts on the grid of pitch
+        ``model.module_size`` (z, if given, is ignored: layouts are planar).
     model : FitnessModel
     """
     d = np.asarray(positions, dtype=np.float64)
     if d.ndim == 2:
         d = d[None]
-    total = d.shape[0]
+    total, n = d.shape[0], d.shape[1]
     out = [np.empty(total) for _ in range(3)]
+    features = np.empty((3, min(_CHUNK, total), n))
     for start in range(0, total, _CHUNK):
         chunk = d[start : start + _CHUNK]
+        rows = chunk.shape[0]
         x = chunk[..., 0]
         y = chunk[..., 1]
-        features = np.stack([x * x, y * y, x * y])  # (3, P, n)
-        sums = features @ model._weights  # (3, P, 2): unit and mass weighted
-        collinear = (x.max(axis=1) == x.min(axis=1)) | (y.max(axis=1) == y.min(axis=1))
+        buffer = features[:, :rows]
+        np.multiply(x, x, out=buffer[0])
+        np.multiply(y, y, out=buffer[1])
+        np.multiply(x, y, out=buffer[2])
+        sums = (buffer.reshape(3 * rows, n) @ model._weights).reshape(3, rows, 2)
+        sxx, syy, sxy = sums[0, :, 0], sums[1, :, 0], sums[2, :, 0]
         batch = _terms_from_moments(
-            sums[0, :, 0], sums[1, :, 0], sums[2, :, 0],
-            sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
-            model, collinear,
+            sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
+            model, _collinear_from_moments(sxx, syy, model.module_size),
         )
-        stop = start + chunk.shape[0]
+        stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness, batch.condition, batch.sigma_min,
         )
@@ -190,24 +205,34 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
 
 
 def _centred_moments(cells: np.ndarray, model: FitnessModel):
-    """Centred moment sums (m^2, kg m^2) of integer cells (P, n, 2) about the mass centre."""
+    """Centred moment sums of integer cells (P, n, 2) about the mass centre.
+
+    Returns sxx, syy, sxy (m^2, unit weights) and wxx, wyy, wxy (kg m^2, mass weights), each (P,).
+    Cells are small integers, so the raw sums are exact and centring loses at most a few bits.
+    """
+    rows, n = cells.shape[0], cells.shape[1]
     cx = cells[..., 0].astype(np.float64)
     cy = cells[..., 1].astype(np.float64)
-    features = np.stack([cx, cy, cx * cx, cy * cy, cx * cy])  # (5, P, n)
-    sums = features @ model._weights  # (5, P, 2)
-    n = float(model.n)
+    features = np.empty((5, rows, n))
+    features[0] = cx
+    features[1] = cy
+    np.multiply(cx, cx, out=features[2])
+    np.multiply(cy, cy, out=features[3])
+    np.multiply(cx, cy, out=features[4])
+    sums = (features.reshape(5 * rows, n) @ model._weights).reshape(5, rows, 2)
+    count = float(n)
     mass = model.total_mass
-    mx = sums[0, :, 1] / mass  # mass centre, cells
+    mx = sums[0, :, 1] / mass  # mass centre, in cells
     my = sums[1, :, 1] / mass
     l2 = model.module_size**2
     # sum w (x - mx)^2 = sum w x^2 - 2 mx sum w x + mx^2 sum w, per weight column.
-    sxx = (sums[2, :, 0] - 2 * mx * sums[0, :, 0] + n * mx * mx) * l2
-    syy = (sums[3, :, 0] - 2 * my * sums[1, :, 0] + n * my * my) * l2
-    sxy = (sums[4, :, 0] - mx * sums[1, :, 0] - my * sums[0, :, 0] + n * mx * my) * l2
+    sxx = (sums[2, :, 0] - (2 * sums[0, :, 0] - count * mx) * mx) * l2
+    syy = (sums[3, :, 0] - (2 * sums[1, :, 0] - count * my) * my) * l2
+    sxy = (sums[4, :, 0] - mx * sums[1, :, 0] - my * sums[0, :, 0] + count * mx * my) * l2
     wxx = (sums[2, :, 1] - mass * mx * mx) * l2
     wyy = (sums[3, :, 1] - mass * my * my) * l2
     wxy = (sums[4, :, 1] - mass * mx * my) * l2
-    return sxx, syy, sxy, wxx, wyy, wxy, sums[0, :, 0] * model.module_size, sums[1, :, 0] * model.module_size, mx, my
+    return sxx, syy, sxy, wxx, wyy, wxy
 
 
 def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -222,8 +247,9 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     out = [np.empty(total) for _ in range(3)]
     for start in range(0, total, _CHUNK):
         chunk = cells[start : start + _CHUNK]
-        sxx, syy, sxy, wxx, wyy, wxy, *_ = _centred_moments(chunk, model)
-        batch = _terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, is_collinear(chunk))
+        moments = _centred_moments(chunk, model)
+        collinear = _collinear_from_moments(moments[0], moments[1], model.module_size)
+        batch = _terms_from_moments(*moments, model, collinear)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness, batch.condition, batch.sigma_min,

@@ -330,3 +330,34 @@ def random_layout(n: int, rng: np.random.Generator) -> IntArray:
             occupied.add(cell)
             cells.append(cell)
     return np.array(cells, dtype=np.int64)
+
+
+def aims_to_cells(aims: npt.ArrayLike) -> IntArray:
+    """Batched PosTreeSearch: cells (P, n, 2) of a population of valid AIM trees (P, n, 4).
+
+    Breadth-first level by level over the whole population at once (each module is visited
+    once), so the cost is O(P n) numpy work plus O(depth) calls. The AIMs are assumed valid trees
+    (as the GA produces); validate single AIMs from outside with :func:`aim_to_tree`.
+    """
+    aims = np.asarray(aims, dtype=np.int64)
+    count, n, _ = aims.shape
+    # Flat (P*n) indexing with one integer per module and cells packed into one integer
+    # (x * base + y, |x|, |y| < n): 1-D takes are far cheaper than row-wise fancy indexing.
+    base = 2 * n + 1
+    links = aims.reshape(count * n, 4) - 1  # -1 = free
+    packed_steps = FACE_STEPS[:, 0] * base + FACE_STEPS[:, 1]
+    packed = np.zeros(count * n, dtype=np.int64)
+    node = np.arange(count, dtype=np.int64) * n  # the roots
+    came_from = np.full(count, -1, dtype=np.int64)
+    while node.size:
+        offset = node - node % n
+        neighbours = np.take(links, node, axis=0)  # (F, 4)
+        neighbours[neighbours == (came_from - offset)[:, None]] = -1
+        f_index, face = np.nonzero(neighbours >= 0)
+        child = np.take(offset, f_index) + neighbours[f_index, face]
+        parent = np.take(node, f_index)
+        packed[child] = np.take(packed, parent) + np.take(packed_steps, face)
+        node, came_from = child, parent
+    x = np.floor_divide(packed + n * base + n, base) - n
+    y = packed - x * base
+    return np.stack([x, y], axis=-1).reshape(count, n, 2)

@@ -156,3 +156,16 @@ def test_flight_structure_from_aim_and_validation():
     with pytest.raises(OverlapError):
         FlightStructure(mods, np.zeros((5, 2), dtype=int), 0.4)
     assert not s.positions.flags.writeable
+
+
+def test_batched_aim_decoding_matches_single():
+    from modquad_opt.structure import aims_to_cells
+
+    rng = np.random.default_rng(11)
+    layouts = [random_layout(n, rng)[rng.permutation(n)] for n in [17] * 40]
+    # Spanning trees other than the canonical one: depth-first trees from random layouts' growth.
+    aims = np.stack([canonical_aim(c) for c in layouts])
+    decoded = aims_to_cells(aims)
+    for cells, aim, got in zip(layouts, aims, decoded):
+        np.testing.assert_array_equal(got, aim_to_cells(aim))
+        np.testing.assert_array_equal(got, cells - cells[0])
