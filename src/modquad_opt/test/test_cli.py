@@ -1,0 +1,104 @@
+"""modquad-plan: outputs, and a clear error (never a traceback, exit != 0) for bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from modquad_opt.cli import main
+from modquad_opt.fitness import FitnessModel, evaluate_cells
+from modquad_opt.inventory import MAX_MODULES, load_inventory
+from modquad_opt.results import StructureFileError, load_structure_file
+
+
+def write_inventory(path, masses, **overrides):
+    modules = [
+        {"id": f"m{k}", "mass": m, "inertia": [0.05, 0.05, 0.03], "max_thrust": 60.0} for k, m in enumerate(masses)
+    ]
+    for key, value in overrides.items():
+        modules[-1][key] = value
+    path.write_text(yaml.safe_dump({"modules": modules}))
+    return path
+
+
+def test_exhaustive_five_equal_writes_json_and_yaml(tmp_path, capsys):
+    out_json = tmp_path / "plan.json"
+    assert main(["five_equal", "--method", "exhaustive", "--seed", "1", "--output", str(out_json), "--quiet"]) == 0
+    document = json.loads(out_json.read_text())
+    for key in ("modules", "aim", "cells", "positions", "fitness", "condition_number", "smallest_singular_value",
+                "total_inertia", "lambda1", "lambda2", "module_size", "method", "seed", "evaluations", "wall_time",
+                "best_fitness_per_generation", "hover_thrust_margin"):
+        assert key in document
+    assert document["method"] == "exhaustive" and document["seed"] == 1
+    structure, _ = load_structure_file(out_json)
+    # the plus shape: one module with four neighbours
+    assert sorted(int(np.count_nonzero(row)) for row in structure.aim) == [1, 1, 1, 1, 4]
+    model = FitnessModel.from_modules(load_inventory("five_equal"))
+    assert document["fitness"] == pytest.approx(evaluate_cells(structure.cells, model).fitness[0], rel=1e-12)
+    assert "layout" in capsys.readouterr().out
+    out_yaml = tmp_path / "plan.yaml"
+    assert main(["five_equal", "--method", "exhaustive", "--seed", "1", "--output", str(out_yaml), "--quiet"]) == 0
+    again, doc_yaml = load_structure_file(out_yaml)
+    np.testing.assert_array_equal(again.aim, structure.aim)
+    assert math.isclose(doc_yaml["fitness"], document["fitness"])
+
+
+def test_plot_is_written(tmp_path):
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "plan.png"
+    assert main(["five_equal", "--method", "exhaustive", "--plot", str(png), "--quiet"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "masses, overrides, message",
+    [
+        ([], {}, "empty"),
+        ([2.0, 2.0], {}, "cannot be over-actuated|can be over-actuated"),
+        ([2.0, 2.0, math.nan], {}, "mass must be finite"),
+        ([2.0, 2.0, -3.0], {}, "mass must be > 0"),
+        ([2.0, 2.0, 2.0], {"inertia": [0.1, -0.1, 0.1]}, r"inertia\[1\] must be > 0"),
+        ([2.0, 2.0, 2.0], {"max_thrust": math.inf}, "max_thrust must be finite"),
+        ([2.0, 2.0, 2.0], {"id": "m0"}, "duplicate module id"),
+        ([2.0] * (MAX_MODULES + 1), {}, f"at most {MAX_MODULES}"),
+    ],
+)
+def test_bad_inventory_gives_one_line_error(tmp_path, capsys, masses, overrides, message):
+    path = write_inventory(tmp_path / "inv.yaml", masses, **overrides) if masses else tmp_path / "inv.yaml"
+    if not masses:
+        path.write_text("modules: []\n")
+    assert main([str(path), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.startswith("modquad-plan: error:")
+    assert __import__("re").search(message, err)
+
+
+def test_missing_file_malformed_yaml_unknown_method(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.yaml")]) == 1
+    assert "no inventory file" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("modules: [\n")
+    assert main([str(bad)]) == 1
+    assert "not valid YAML" in capsys.readouterr().err
+    assert main(["five_equal", "--method", "annealing"]) == 1
+    assert "unknown method 'annealing'" in capsys.readouterr().err
+    assert main(["five_equal", "--module-size", "-1"]) == 1
+    assert "module_size" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["five_equal", "--lambda1", "nan"])
+    assert exit_info.value.code == 2
+
+
+def test_structure_file_errors(tmp_path):
+    with pytest.raises(StructureFileError, match="cannot read"):
+        load_structure_file(tmp_path / "none.json")
+    broken = tmp_path / "broken.json"
+    broken.write_text("{")
+    with pytest.raises(StructureFileError, match="not valid JSON"):
+        load_structure_file(broken)
+    partial = tmp_path / "partial.yaml"
+    partial.write_text("modules: []\n")
+    with pytest.raises(StructureFileError, match="missing aim, module_size"):
+        load_structure_file(partial)
