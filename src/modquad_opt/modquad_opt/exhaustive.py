@@ -269,8 +269,8 @@ class ExhaustivePlan:
         ``symmetry_cuts`` is off).
     group_order : int
         1 (no cuts), 4 (reflections + 180 degree rotation) or 8 (dihedral).
-    assignments : int array (A, n)
-        Assignments evaluated per shape (module index at each cell).
+    assignments : int8 array (A, n)
+        Assignments evaluated per shape (0-based module index at each cell).
     layouts_evaluated : int
         S * A, the fitness evaluations of the run.
     layouts_represented : int
