@@ -1,0 +1,377 @@
+"""planner_node: plans flight structures on request and publishes the current one.
+
+Interfaces (default names, all remappable):
+
+* service ``/plan_structure`` (modquad_msgs/srv/PlanStructure) and action ``/plan_structure``
+  (modquad_msgs/action/PlanStructure, feedback: generation, best fitness, evaluations; a cancel
+  stops the search and returns the best layout so far with success = false);
+* publishes ``/flight_structure`` (modquad_msgs/msg/FlightStructure) and ``/structure_markers``
+  (visualization_msgs/msg/MarkerArray), both reliable + transient local, depth 1, so a late
+  subscriber receives the current layout;
+* service ``~/publish_structure_file`` (std_srvs/srv/Trigger): re-read and publish the file named
+  by the ``structure_file`` parameter.
+
+Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, time_limit,
+hover_constraint, structure_file, marker_frame (read-only). Changes are validated; a rejected
+change leaves the old value and returns the reason.
+
+One plan at a time: a plan request (service or action goal) that arrives while another plan
+runs is refused at once with success = false and "a plan is already running ..." (not queued,
+so a client never waits behind a search of unknown length). Plans run on executor threads of
+their own callback group, so parameter, Trigger and other service calls are answered during a
+plan. The node only converts messages and parameters and calls
+:func:`modquad_opt.planner.plan`.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import uuid
+from dataclasses import replace
+from typing import Callable, Optional
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from modquad_msgs.action import PlanStructure as PlanStructureAction
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.srv import PlanStructure
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from . import conversions
+from .errors import ModquadError, SettingsError, UnknownMethodError
+from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .optimizer import Progress
+from .planner import METHODS, PlannerSettings, PlanResult, plan
+from .results import load_structure_file
+from .structure import FlightStructure
+
+NODE_NAME = "planner_node"
+#: Latched topics: the last layout stays available to subscribers that join later.
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: Least time between two action feedback messages, s (GA generations can take ~1 ms).
+FEEDBACK_PERIOD = 0.1
+BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
+_SEED_MAX = 2**62
+
+
+def _describe(description: str, *, float_range=None, int_range=None, read_only=False, constraints="") -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=description, read_only=read_only, additional_constraints=constraints)
+    if float_range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
+    if int_range is not None:
+        descriptor.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
+    return descriptor
+
+
+#: name -> (default, descriptor). Defaults equal config/planner.yaml.
+PARAMETERS = {
+    "method": ("default", _describe(
+        "Optimizer used when a request leaves method empty", constraints="one of " + ", ".join(METHODS))),
+    "seed": (-1, _describe(
+        "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan (reported)",
+        int_range=(-1, _SEED_MAX))),
+    "module_size": (DEFAULT_MODULE_SIZE, _describe(
+        "Side l of a module's square docking frame (distance between docked centres), m",
+        float_range=(0.01, 10.0))),
+    "lambda1": (DEFAULT_LAMBDA1, _describe(
+        "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+    "lambda2": (DEFAULT_LAMBDA2, _describe(
+        "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+    "time_limit": (0.0, _describe(
+        "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
+        float_range=(0.0, 86400.0))),
+    "hover_constraint": (True, _describe(
+        "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
+        "every module's max_thrust")),
+    "structure_file": ("", _describe(
+        "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
+        "'' = none. A file that cannot be loaded is rejected with the reason")),
+    "marker_frame": (conversions.MARKER_FRAME, _describe(
+        "Frame of the /structure_markers markers", read_only=True)),
+}
+
+
+def _check_method(value: str) -> None:
+    if value not in METHODS:
+        raise UnknownMethodError(f"unknown method {value!r}; choose one of {', '.join(METHODS)}")
+
+
+class PlannerNode(Node):
+    """Thin ROS wrapper of :func:`modquad_opt.planner.plan` (see the module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        # Initial values (from a params file) get the same checks as later changes.
+        initial = self._validate({name: self.get_parameter(name).value for name in PARAMETERS})
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+
+        self._plan_lock = threading.Lock()  # held while a plan runs
+        self._publish_lock = threading.Lock()
+        self._shutting_down = threading.Event()
+        self._pending_file: Optional[tuple[FlightStructure, dict]] = None
+        self._layouts = 0
+
+        self._structure_pub = self.create_publisher(FlightStructureMsg, "/flight_structure", LATCHED_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, "/structure_markers", LATCHED_QOS)
+        planning = ReentrantCallbackGroup()  # several callbacks may enter; the lock admits one plan
+        other = MutuallyExclusiveCallbackGroup()
+        self.create_service(PlanStructure, "/plan_structure", self._on_plan_service, callback_group=planning)
+        self._action_server = ActionServer(
+            self,
+            PlanStructureAction,
+            "/plan_structure",
+            execute_callback=self._execute_goal,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=planning,
+        )
+        self.create_service(Trigger, "~/publish_structure_file", self._on_publish_file, callback_group=other)
+
+        if initial["structure_file"]:
+            self._publish_file(*initial["structure_file_loaded"])
+        self.get_logger().info(
+            f"ready: /plan_structure (service + action), method {initial['method']}, "
+            f"module_size {initial['module_size']} m"
+        )
+
+    # -------------------------------------------------------------- parameters
+
+    def _validate(self, values: dict) -> dict:
+        """Check a full set of parameter values (raises ModquadError); loads structure_file."""
+        _check_method(values["method"])
+        if values["lambda1"] == 0.0 and values["lambda2"] == 0.0:
+            raise SettingsError("lambda1 and lambda2 must not both be 0")
+        checked = dict(values)
+        if values["structure_file"]:
+            checked["structure_file_loaded"] = load_structure_file(values["structure_file"])
+        return checked
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        # Ranges and read-only were checked by rclpy against the descriptors before this call.
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values.update({p.name: p.value for p in parameters})
+        try:
+            checked = self._validate(values)
+        except ModquadError as error:
+            self.get_logger().warning(f"parameter change rejected: {error}")
+            return SetParametersResult(successful=False, reason=str(error))
+        changed_file = any(p.name == "structure_file" for p in parameters)
+        self._pending_file = checked.get("structure_file_loaded") if changed_file else None
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, _parameters) -> None:
+        pending, self._pending_file = self._pending_file, None
+        if pending is not None:
+            self._publish_file(*pending)
+
+    def _settings(self) -> PlannerSettings:
+        """The node's default planner settings from its parameters."""
+        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        seed = int(value("seed"))
+        return PlannerSettings(
+            method=value("method"),
+            seed=None if seed < 0 else seed,
+            module_size=float(value("module_size")),
+            lambda1=float(value("lambda1")),
+            lambda2=float(value("lambda2")),
+            time_limit=float(value("time_limit")),
+            hover_constraint=bool(value("hover_constraint")),
+        )
+
+    def _request_settings(self, request) -> PlannerSettings:
+        """Node settings with the request's overrides (sentinels of srv/PlanStructure)."""
+        settings = self._settings()
+        if request.method:
+            _check_method(request.method)
+            settings = replace(settings, method=request.method)
+        if request.seed >= 0:
+            settings = replace(settings, seed=int(request.seed))
+        if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
+            settings = replace(settings, time_limit=float(request.time_limit))
+        return settings.validated()
+
+    # -------------------------------------------------------------- publishing
+
+    def _publish(self, structure_msg: FlightStructureMsg, structure: FlightStructure) -> None:
+        with self._publish_lock:
+            self._structure_pub.publish(structure_msg)
+            frame = self.get_parameter("marker_frame").value
+            self._marker_pub.publish(conversions.markers(structure, structure_msg.header.stamp, frame))
+
+    def _new_structure_id(self) -> str:
+        with self._publish_lock:
+            self._layouts += 1
+            return f"{self._layouts}-{uuid.uuid4().hex[:12]}"
+
+    def _publish_file(self, structure: FlightStructure, document: dict) -> None:
+        method = document.get("method", "file")
+        seed = document.get("seed", -1)
+        msg = conversions.structure_to_msg(
+            structure,
+            self.get_clock().now().to_msg(),
+            self._new_structure_id(),
+            lambda1=float(document.get("lambda1", self.get_parameter("lambda1").value)),
+            lambda2=float(document.get("lambda2", self.get_parameter("lambda2").value)),
+            method=str(method) if method else "file",
+            seed=int(seed) if isinstance(seed, int) and seed >= 0 else -1,
+        )
+        self._publish(msg, structure)
+        self.get_logger().info(
+            f"published structure file {self.get_parameter('structure_file').value or '(initial)'}: "
+            f"{structure.n} modules, structure_id {msg.structure_id}"
+        )
+
+    def _on_publish_file(self, _request, response):
+        path = self.get_parameter("structure_file").value
+        if not path:
+            response.success, response.message = False, "the structure_file parameter is empty"
+            return response
+        try:
+            structure, document = load_structure_file(path)
+        except ModquadError as error:
+            self.get_logger().warning(f"structure file rejected: {error}")
+            response.success, response.message = False, str(error)
+            return response
+        self._publish_file(structure, document)
+        response.success, response.message = True, f"published {path} ({structure.n} modules)"
+        return response
+
+    # -------------------------------------------------------------- planning
+
+    def _run_plan(
+        self,
+        request,
+        reply,
+        progress: Optional[Callable[[Progress], None]] = None,
+        cancelled: Callable[[], bool] = lambda: False,
+    ):
+        """Plan for a service request or action goal and fill ``reply`` (same fields)."""
+        if not self._plan_lock.acquire(blocking=False):
+            self.get_logger().warning(f"plan request refused: {BUSY_MESSAGE}")
+            reply.success, reply.message = False, BUSY_MESSAGE
+            return reply, None
+        try:
+            try:
+                modules = conversions.modules_from_msgs(request.modules)
+                settings = self._request_settings(request)
+                self.get_logger().info(
+                    f"planning {len(modules)} modules with {settings.method} (seed {settings.seed}, "
+                    f"time limit {settings.time_limit} s)"
+                )
+                result = plan(
+                    modules,
+                    settings,
+                    progress=progress,
+                    should_stop=lambda: self._shutting_down.is_set() or cancelled(),
+                )
+            except ModquadError as error:
+                self.get_logger().warning(f"plan request rejected: {error}")
+                reply.success, reply.message = False, str(error)
+                return reply, None
+            except Exception as error:  # keep serving; the reason goes back to the client
+                self.get_logger().error(f"plan failed: {type(error).__name__}: {error}")
+                reply.success, reply.message = False, f"internal error: {type(error).__name__}: {error}"
+                return reply, None
+        finally:
+            self._plan_lock.release()
+        conversions.fill_plan_reply(reply, result, self.get_clock().now().to_msg(), self._new_structure_id())
+        if self._shutting_down.is_set():
+            reply.success, reply.message = False, "the planner node is shutting down"
+            return reply, None
+        if result.stopped_by == "cancelled":
+            reply.success = False
+            reply.message = (
+                f"cancelled after {result.generations} generations; the structure is the best so far "
+                "(not published)"
+            )
+            return reply, result
+        self._publish(reply.structure, result.structure)
+        self.get_logger().info(
+            f"planned {result.structure.n} modules: fitness {result.fitness:.6g}, {result.evaluations} "
+            f"evaluations, {result.wall_time:.3f} s, stopped by {result.stopped_by}; structure_id "
+            f"{reply.structure.structure_id}"
+        )
+        return reply, result
+
+    def _on_plan_service(self, request, response):
+        reply, _ = self._run_plan(request, response)
+        return reply
+
+    def _execute_goal(self, goal_handle):
+        last = [0.0]
+
+        def progress(p: Progress) -> None:
+            now = time.monotonic()
+            if now - last[0] < FEEDBACK_PERIOD:
+                return
+            last[0] = now
+            feedback = PlanStructureAction.Feedback(
+                generation=int(p.generation), best_fitness=float(p.best_fitness), evaluations=int(p.evaluations)
+            )
+            goal_handle.publish_feedback(feedback)
+
+        reply, result = self._run_plan(
+            goal_handle.request,
+            PlanStructureAction.Result(),
+            progress=progress,
+            cancelled=lambda: goal_handle.is_cancel_requested,
+        )
+        if result is not None and result.stopped_by == "cancelled" and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif reply.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return reply
+
+    def shutdown(self) -> None:
+        """Stop a running plan (it returns its best so far) before the node is destroyed."""
+        self._shutting_down.set()
+        self._action_server.destroy()
+
+
+def main(args=None) -> int:
+    """Spin the node until Ctrl-C / SIGTERM (exit 0), or exit 1 with the reason on a bad parameter."""
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=4)  # plans on one thread, the rest on others
+    try:
+        try:
+            node = PlannerNode()
+        except (ModquadError, ParameterException) as error:
+            print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
+            return 1
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.shutdown()  # a running plan stops at its next generation
+        executor.shutdown(timeout_sec=10.0)
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
