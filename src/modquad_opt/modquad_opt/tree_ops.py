@@ -45,10 +45,7 @@ _COS = np.array([1, 0, -1, 0], dtype=np.int64)
 _SIN = np.array([0, 1, 0, -1], dtype=np.int64)
 # Set bits of a 4-bit face mask: their count, and the index of the j-th set bit.
 _POPCOUNT = np.array([bin(m).count("1") for m in range(16)], dtype=np.int32)
-_NTH_BIT = np.array(
-    [[[p for p in range(4) if m >> p & 1][j] if j < bin(m).count("1") else -1 for j in range(4)] for m in range(16)],
-    dtype=np.int64,
-)
+_FACE_BITS = (np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1 == 1  # (16, 4) bool
 
 #: Rounds of batched rejection before giving up; an attempt that reproduces the parent is always
 #: feasible, so reaching this means a bug, not bad luck.
@@ -119,16 +116,14 @@ class _Sources:
     """What every child of a source chromosome shares, computed once per batch of sources rather
     than once per child (a GA generation makes CSize children of each tournament winner).
 
-    For every source s and cut module r the free-face counts of the left and right trees are
-    laid out flat in row ``s * n + r`` and summed once, so drawing L and R for a child is a
-    binary search instead of an O(n) pass."""
+    The modules of each source are put in depth-first order (``pos``), where every subtree is a
+    contiguous block; the AIM-free (module, face) pairs are listed in that order (``faces``), so
+    the free faces of the right tree of any cut r are one contiguous run and those of the left
+    tree the rest: drawing L and R uniformly is a few lookups per child."""
 
     def __init__(self, cells: IntArray, parent: IntArray) -> None:
         size, n = parent.shape
         self.n = n
-        x = cells[..., 0].astype(np.int32)
-        y = cells[..., 1].astype(np.int32)
-        self.x, self.y = x, y
         self.parent = parent
         face = link_faces(cells, parent)
         self.face = face
@@ -138,72 +133,92 @@ class _Sources:
         used = np.where(nonroot, 1 << OPPOSITE_FACE[face], 0)
         parent_flat = (parent + (np.arange(size) * n)[:, None])[nonroot]
         used += np.bincount(parent_flat, weights=(1 << face[nonroot]), minlength=size * n).astype(np.int64).reshape(size, n)
-        free = np.repeat((15 & ~used)[:, None, :], n, axis=1)  # (S, r, i)
-        # Cutting r - parent(r) frees one face on each end (row r = 0, the root, is never drawn).
-        s_idx, r_idx = np.nonzero(nonroot)
-        free[s_idx, r_idx, r_idx] |= 1 << OPPOSITE_FACE[face[s_idx, r_idx]]
-        free[s_idx, r_idx, parent[s_idx, r_idx]] |= 1 << face[s_idx, r_idx]
+        free = 15 & ~used  # (S, n) 4-bit masks, full tree
         desc = _descendants(parent)  # desc[s, r, i]: i is in the right tree of cut r
-        count = _POPCOUNT[free]
-        self.free = free.reshape(-1)
         self.desc = desc.reshape(size * n, n)
-        self.left_count = np.where(desc, 0, count).reshape(-1)
-        self.right_count = np.where(desc, count, 0).reshape(-1)
-        self.left_cum = np.cumsum(self.left_count)
-        self.right_cum = np.cumsum(self.right_count)
         # anc[s * n + i, j]: j is i or an ancestor of i.
         self.anc = np.ascontiguousarray(desc.transpose(0, 2, 1)).reshape(size * n, n)
-        # Cells after k quarter turns about the origin, rows s * 4 + k.
+        # Depth-first positions: pos(i) = pos(parent) + 1 + sizes of the earlier siblings.
+        subtree = desc.sum(axis=2)  # (S, n)
+        sibling = (parent[:, None, :] == parent[:, :, None]) & (np.arange(n)[None, :] < np.arange(n)[:, None])
+        earlier = np.einsum("sij,sj->si", sibling.astype(np.float64), subtree.astype(np.float64))
+        step = np.where(nonroot, 1.0 + earlier, 0.0)
+        pos = np.rint(np.einsum("sj,sji->si", step, desc.astype(np.float64))).astype(np.int64)
+        order = np.empty_like(pos)
+        order[np.arange(size)[:, None], pos] = np.arange(n)[None, :]
+        self.pos = pos
+        self.subtree = subtree
+        # Free pairs coded module * 4 + face, in depth-first order, and the running count of
+        # free pairs before each position (before[s, p], p = 0..n).
+        free_ord = free[np.arange(size)[:, None], order]
+        count = _POPCOUNT[free_ord].astype(np.int64)
+        self.before = np.concatenate([np.zeros((size, 1), dtype=np.int64), np.cumsum(count, axis=1)], axis=1)
+        s_idx, slot = np.nonzero(_FACE_BITS[free_ord].reshape(size, 4 * n))
+        faces = np.zeros((size, 4 * n), dtype=np.int64)
+        start = np.cumsum(self.before[:, n]) - self.before[:, n]
+        faces[s_idx, np.arange(s_idx.size) - start[s_idx]] = order[s_idx, slot >> 2] * 4 + (slot & 3)
+        self.faces = faces.reshape(-1)
+        # Cells packed as one int32 key x * W + y (W > the span of any layout, offset so keys
+        # stay positive), and after k quarter turns about the origin (rows s * 4 + k).
+        self.width = 4 * n + 1
+        self.shift = 2 * n
+        x = cells[..., 0]
+        y = cells[..., 1]
+        self.key = ((x + self.shift) * self.width + (y + self.shift)).astype(np.int32)
         rot_x = _COS[None, :, None] * x[:, None, :] - _SIN[None, :, None] * y[:, None, :]
         rot_y = _SIN[None, :, None] * x[:, None, :] + _COS[None, :, None] * y[:, None, :]
-        self.rot_x = rot_x.astype(np.int32).reshape(size * 4, n)
-        self.rot_y = rot_y.astype(np.int32).reshape(size * 4, n)
+        self.rot_key = (rot_x * self.width + rot_y).astype(np.int32).reshape(size * 4, n)
 
+    def unpack(self, key: np.ndarray) -> IntArray:
+        """Cells (..., n, 2) int64 of packed keys."""
+        x, y = np.divmod(key.astype(np.int64), self.width)
+        return np.stack([x - self.shift, y - self.shift], axis=-1)
 
-def _pick_face(count: IntArray, cum: IntArray, free: IntArray, row: IntArray, n: int, rng: np.random.Generator):
-    """A uniformly random free (module, face) pair of each child among the eligible modules.
-
-    ``count`` / ``cum``: flat free-face counts of the eligible modules and their running sum;
-    the child's modules are slots ``row * n .. row * n + n - 1``. Returns (module, face)."""
-    first = row * n
-    end = cum[first + n - 1]
-    start = cum[first] - count[first]
-    target = start + (rng.random(row.shape[0]) * (end - start)).astype(np.int64)
-    index = np.searchsorted(cum, target, side="right")  # first slot whose sum exceeds target
-    rank = target - (cum[index] - count[index])
-    return index - first, _NTH_BIT[free[index], rank]
+    def pick_faces(self, which: IntArray, r: IntArray, rng: np.random.Generator):
+        """Uniform L in LF and R in RF for cut r of source ``which``: (lm, lf, rm, rf)."""
+        n = self.n
+        p = self.pos[which, r]
+        lo = self.before[which, p]  # right tree's free pairs: faces[lo:hi] of the source
+        hi = self.before[which, p + self.subtree[which, r]]
+        total = self.before[which, n]
+        fr = self.face[which, r]
+        base = which * 4 * n
+        last = base + 4 * n - 1
+        # RF = faces[lo:hi] + the cut face of r; LF = faces[:lo] + faces[hi:] + the cut face of
+        # parent(r).
+        inner = hi - lo
+        j = (rng.random(which.shape[0]) * (inner + 1)).astype(np.int64)
+        code = self.faces[np.minimum(base + lo + j, last)]
+        right = np.where(j < inner, code, r * 4 + OPPOSITE_FACE[fr])
+        j = (rng.random(which.shape[0]) * (total - inner + 1)).astype(np.int64)
+        code = self.faces[np.minimum(base + np.where(j < lo, j, j + inner), last)]
+        left = np.where(j < total - inner, code, self.parent[which, r] * 4 + fr)
+        return left >> 2, left & 3, right >> 2, right & 3
 
 
 def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
-    """One crossover attempt for each child; child c comes from source ``which[c]``.
+    """One crossover attempt for each row; row c comes from source ``which[c]``.
 
-    Returns (cells, parent, feasible): feasible (B,) bool, and cells (F, n, 2), parent (F, n) of
-    the F feasible children only."""
+    Returns (feasible (B,) bool, cells (F, n, 2), parent (F, n)) with the F feasible children in
+    row order."""
     size = which.shape[0]
     n = src.n
     rows = np.arange(size)
     r = rng.integers(1, n, size=size)
     row = which * n + r
-    lm, lf = _pick_face(src.left_count, src.left_cum, src.free, row, n, rng)
-    rm, rf = _pick_face(src.right_count, src.right_cum, src.free, row, n, rng)
+    lm, lf, rm, rf = src.pick_faces(which, r, rng)
     # Rotate the right tree by k quarter turns so face rf becomes OPPOSITE(lf), then translate
-    # it so rm lands beside face lf of lm: new = target + rot_k(c) - rot_k(c_rm).
+    # it so rm lands beside face lf of lm: new = target + rot_k(c) - rot_k(c_rm), in keys.
     k = (lf + 2 - rf) % 4
     right = src.desc[row]
-    x = src.x[which]
-    y = src.y[which]
-    rot_x = src.rot_x[which * 4 + k]
-    rot_y = src.rot_y[which * 4 + k]
-    off_x = x[rows, lm] + FACE_STEPS[lf, 0] - rot_x[rows, rm]
-    off_y = y[rows, lm] + FACE_STEPS[lf, 1] - rot_y[rows, rm]
-    new_x = np.where(right, rot_x + off_x[:, None].astype(np.int32), x)
-    new_y = np.where(right, rot_y + off_y[:, None].astype(np.int32), y)
-    # Feasible when all cells are distinct (cells lie within 2n steps of module 1).
-    key = new_x * np.int32(4 * n + 1) + new_y
-    key.sort(axis=1)
-    # Rows with a repeated key; a flat nonzero beats a row-wise any() on short rows.
+    key = src.key[which]
+    rot = src.rot_key[which * 4 + k]
+    offset = key[rows, lm] + (FACE_STEPS[lf, 0] * src.width + FACE_STEPS[lf, 1]) - rot[rows, rm]
+    new_key = np.where(right, rot + offset[:, None].astype(np.int32), key)
+    # Feasible when all cells are distinct; a flat nonzero beats a row-wise any() on short rows.
+    ordered = np.sort(new_key, axis=1)
     feasible = np.ones(size, dtype=bool)
-    feasible[np.flatnonzero(key[:, 1:] == key[:, :-1]) // (n - 1)] = False
+    feasible[np.flatnonzero(ordered[:, 1:] == ordered[:, :-1]) // (n - 1)] = False
     # Re-root the right tree at rm (feasible rows only): on the path rm .. r each node's new
     # parent is its old child on the path, and rm's is lm.
     ok = np.flatnonzero(feasible)
@@ -213,8 +228,14 @@ def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
     parent = src.parent[which[ok]]
     parent[b, parent[b, u]] = u
     parent[np.arange(ok.size), rm[ok]] = lm[ok]
-    cells = np.stack([new_x[ok], new_y[ok]], axis=-1).astype(np.int64)
-    return cells, parent, feasible
+    return feasible, src.unpack(new_key[ok]), parent
+
+
+#: Rows per retry round once few children are left: each pending child then gets several
+#: attempts at once and keeps its first feasible one, which is the same law as one-by-one
+#: retries but saves numpy call overhead on the long tail of hard chromosomes.
+_TAIL_ROWS = 2048
+_MAX_ATTEMPTS = 64
 
 
 def crossover_children(
@@ -253,10 +274,17 @@ def crossover_children(
     for _ in range(MAX_ROUNDS):
         if todo.size == 0:
             return out_cells, out_parent
-        new_cells, new_parent, ok = _attempt(src, which[todo], rng)
-        out_cells[todo[ok]] = new_cells
-        out_parent[todo[ok]] = new_parent
-        todo = todo[~ok]
+        tries = int(np.clip(_TAIL_ROWS // todo.size, 1, _MAX_ATTEMPTS))
+        feasible, new_cells, new_parent = _attempt(src, np.repeat(which[todo], tries), rng)
+        # Keep each child's first feasible attempt (attempts of a child are consecutive rows).
+        feasible = feasible.reshape(todo.size, tries)
+        done = feasible.any(axis=1)
+        first = np.argmax(feasible, axis=1)
+        slot = (np.cumsum(feasible.ravel()) - 1).reshape(todo.size, tries)
+        chosen = slot[done, first[done]]
+        out_cells[todo[done]] = new_cells[chosen]
+        out_parent[todo[done]] = new_parent[chosen]
+        todo = todo[~done]
     raise StructureError(f"crossover found no feasible child in {MAX_ROUNDS} rounds")
 
 
