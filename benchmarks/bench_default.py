@@ -1,0 +1,102 @@
+"""Default optimizer (iterated local search) against the paper's GA1 on the shipped inventories.
+
+For each inventory (case1 n=30, case2 n=37) prints, as medians over seeds:
+
+* GA1 (``ga.PRESETS["ga1"]``, PopSize 3000): final fitness and wall time, hover constraint off
+  (the paper's GA has no thrust limit);
+* the default optimizer's time to reach GA1's median final fitness (``target_fitness``,
+  hover constraint off, so the comparison is like for like), and how many seeds reached it within
+  ``--target-time-limit``;
+* the default optimizer's own final fitness and time with default settings, hover constraint
+  on and off.
+
+The machine is shared and noisy: compare the ratios within one run.
+
+Usage::
+
+    PYTHONPATH=src/modquad_opt python benchmarks/bench_default.py [--seeds 3]
+        [--ga1-fitness case1=-186.6,case2=-271.5] [--cases case1,case2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from modquad_opt import ga
+from modquad_opt.fitness import FitnessModel, hover_margins_cells
+from modquad_opt.inventory import load_inventory
+from modquad_opt.local_search import DefaultSettings, run_default
+from modquad_opt.optimizer import Budget
+
+
+def timed(fn):
+    start = time.perf_counter()
+    result = fn()
+    return result, time.perf_counter() - start
+
+
+def parse_targets(text: str | None) -> dict[str, float]:
+    if not text:
+        return {}
+    out = {}
+    for item in text.split(","):
+        name, value = item.split("=")
+        out[name.strip()] = float(value)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, default=3, help="seeds per configuration (>= 3 for medians)")
+    parser.add_argument("--cases", default="case1,case2")
+    parser.add_argument("--ga1-fitness", default=None, help="skip GA1 runs: e.g. case1=-186.6,case2=-271.5")
+    parser.add_argument("--target-time-limit", type=float, default=30.0, help="s allowed to reach the GA1 fitness")
+    args = parser.parse_args()
+    given = parse_targets(args.ga1_fitness)
+    seeds = range(args.seeds)
+    rows = []
+    for case in args.cases.split(","):
+        model = FitnessModel.from_modules(load_inventory(case))
+        if case in given:
+            ga_fit, ga_time, ga_note = given[case], float("nan"), "given"
+        else:
+            runs = [timed(lambda s=s: ga.run_ga(model, ga.PRESETS["ga1"], np.random.default_rng(s))) for s in seeds]
+            ga_fit = float(np.median([r.fitness for r, _ in runs]))
+            ga_time = float(np.median([t for _, t in runs]))
+            ga_note = "fits " + " ".join(f"{r.fitness:.3f}" for r, _ in runs) + ", gens " + " ".join(str(r.generations) for r, _ in runs)
+            print(f"{case}: GA1 {ga_note}; times " + " ".join(f"{t:.1f}" for _, t in runs), flush=True)
+
+        # Time to reach GA1's median final fitness (constraint off, like the GA).
+        reach = DefaultSettings(hover_constraint=False, target_fitness=ga_fit, max_stall_kicks=10**9)
+        hits = [timed(lambda s=s: run_default(model, reach, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
+        reached = [r.stopped_by == "target" for r, _ in hits]
+        t_reach = float(np.median([t if ok else np.inf for (_, t), ok in zip(hits, reached)]))
+        print(f"{case}: time to GA1 fitness " + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in hits), flush=True)
+
+        own = {}
+        for hover in (False, True):
+            runs = [timed(lambda s=s: run_default(model, DefaultSettings(hover_constraint=hover), np.random.default_rng(s))) for s in seeds]
+            margins = [float(hover_margins_cells(r.cells, model)[0]) for r, _ in runs]
+            own[hover] = (float(np.median([r.fitness for r, _ in runs])), float(np.median([t for _, t in runs])), min(margins))
+            print(f"{case}: default hover={hover} fits " + " ".join(f"{r.fitness:.4f}" for r, _ in runs)
+                  + "; times " + " ".join(f"{t:.3f}" for _, t in runs) + f"; min hover margin {min(margins):.2f} N", flush=True)
+        rows.append((case, model.n, ga_fit, ga_time, t_reach, sum(reached), own))
+
+    print()
+    print(f"medians over {args.seeds} seeds; wall times on a shared machine (compare ratios)")
+    header = (f"{'case':6} {'n':>3} | {'GA1 fit':>10} {'GA1 s':>7} | {'reach s':>8} {'hit':>4} {'GA1/reach':>9} | "
+              f"{'fit (off)':>10} {'s':>6} | {'fit (on)':>10} {'s':>6} {'margin N':>8}")
+    print(header)
+    print("-" * len(header))
+    for case, n, ga_fit, ga_time, t_reach, hit, own in rows:
+        ratio = ga_time / t_reach if np.isfinite(t_reach) and t_reach > 0 else float("nan")
+        off, on = own[False], own[True]
+        print(f"{case:6} {n:3d} | {ga_fit:10.4f} {ga_time:7.2f} | {t_reach:8.3f} {hit:>2}/{args.seeds} {ratio:9.0f} | "
+              f"{off[0]:10.4f} {off[1]:6.3f} | {on[0]:10.4f} {on[1]:6.3f} {on[2]:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
