@@ -329,6 +329,13 @@ class Simulator:
             self._body, self._actuators = body, actuators
             self.time_ns += self.config.step_ns
 
+    def idle(self, duration_ns: int) -> None:
+        """Let sim time pass without physics (the state is frozen): used after a reset in
+        lockstep so that the next /odom has a new stamp and no answer to an old one applies."""
+        if duration_ns < 0:
+            raise SimSettingsError(f"duration must be >= 0 ns, got {duration_ns}")
+        self.time_ns += int(duration_ns)
+
     def measure(self) -> FloatArray:
         """A noisy measurement (13,) of the body state (draws from ``rng``)."""
         return measure(self._body, self.config.noise, self.rng)

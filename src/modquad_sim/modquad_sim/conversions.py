@@ -1,0 +1,170 @@
+"""Conversions between ROS messages and the simulator core (the only place that does them).
+
+Quaternions: the core uses (w, x, y, z); geometry_msgs uses (x, y, z, w). Times: the core counts
+sim time in integer nanoseconds; messages carry builtin_interfaces/Time (sec, nanosec).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import ModuleCommandArray
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
+
+from modquad_opt.errors import StructureError
+from modquad_opt.inventory import make_module
+from modquad_opt.structure import FlightStructure
+
+from .dynamics import quaternion_to_rotation
+from .errors import CommandError
+from .sensors import NoiseParams
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Largest difference, m, between a message's positions and those rebuilt from its AIM.
+POSITION_TOLERANCE = 1e-6
+
+
+class StructureMessageError(StructureError):
+    """A FlightStructure message is inconsistent (positions disagree with the AIM, sizes differ)."""
+
+
+class CommandMismatchError(CommandError):
+    """A ModuleCommandArray is for another structure (structure_id or array length)."""
+
+
+def time_msg(ns: int) -> Time:
+    """builtin_interfaces/Time of a sim time in ns (>= 0)."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_ns(stamp: Time) -> int:
+    """Integer ns of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def clock_msg(ns: int) -> Clock:
+    """rosgraph_msgs/Clock at a sim time in ns."""
+    return Clock(clock=time_msg(ns))
+
+
+def structure_from_msg(msg: FlightStructureMsg) -> FlightStructure:
+    """Rebuild the structure of a FlightStructure message from its modules, AIM and module size.
+
+    Raises a ModquadError subclass (invalid module, invalid AIM, or
+    :class:`StructureMessageError` when the message's positions are not those of its AIM).
+    """
+    modules = tuple(
+        make_module(m.id, m.mass, (m.inertia.x, m.inertia.y, m.inertia.z), m.max_thrust) for m in msg.modules
+    )
+    aim = np.asarray(msg.aim, dtype=np.int64)
+    if aim.size != 4 * len(modules):
+        raise StructureMessageError(f"aim has {aim.size} entries for {len(modules)} modules (need 4 n)")
+    structure = FlightStructure.from_aim(modules, aim.reshape(-1, 4), float(msg.module_size))
+    positions = np.array([(p.x, p.y, p.z) for p in msg.positions], dtype=np.float64).reshape(-1, 3)
+    if positions.shape != structure.positions.shape:
+        raise StructureMessageError(f"{len(msg.positions)} positions for {structure.n} modules")
+    error = float(np.abs(positions - structure.positions).max())
+    if error > POSITION_TOLERANCE:
+        raise StructureMessageError(
+            f"positions disagree with the AIM by up to {error:.3g} m (tolerance {POSITION_TOLERANCE} m)"
+        )
+    return structure
+
+
+def command_from_msg(msg: ModuleCommandArray, structure_id: str, n: int) -> tuple[FloatArray, int]:
+    """(command (n, 3) tilt rad, twist rad, thrust N; stamp ns) of a ModuleCommandArray.
+
+    Raises :class:`CommandMismatchError` when it is for another structure_id or its arrays are
+    not n long. NaN/inf entries are left for the core to reject.
+    """
+    if msg.structure_id != structure_id:
+        raise CommandMismatchError(f"command for structure {msg.structure_id!r}, flying {structure_id!r}")
+    lengths = (len(msg.tilt), len(msg.twist), len(msg.thrust))
+    if lengths != (n, n, n):
+        raise CommandMismatchError(f"command arrays have lengths {lengths}, the structure has {n} modules")
+    command = np.column_stack([np.asarray(msg.tilt, float), np.asarray(msg.twist, float), np.asarray(msg.thrust, float)])
+    return command, stamp_ns(msg.header.stamp)
+
+
+def module_states_msg(actuators: FloatArray, ns: int, structure_id: str, frame: str) -> ModuleCommandArray:
+    """/module_states message of actuator states (n, 3) (tilt, twist, thrust) at sim time ns."""
+    msg = ModuleCommandArray(structure_id=structure_id)
+    msg.header.stamp = time_msg(ns)
+    msg.header.frame_id = frame
+    msg.tilt = actuators[:, 0].tolist()
+    msg.twist = actuators[:, 1].tolist()
+    msg.thrust = actuators[:, 2].tolist()
+    return msg
+
+
+def odometry_msg(
+    state: FloatArray, ns: int, world_frame: str, structure_frame: str, noise: NoiseParams | None = None
+) -> Odometry:
+    """nav_msgs/Odometry of a body state (13,) (core layout, quaternion (w, x, y, z)).
+
+    Pose in ``world_frame``; twist in ``structure_frame`` (= child_frame_id): the velocity is
+    rotated into the structure frame. ``noise`` fills the diagonal covariances (None: zeros,
+    the ground truth).
+    """
+    msg = Odometry()
+    msg.header.stamp = time_msg(ns)
+    msg.header.frame_id = world_frame
+    msg.child_frame_id = structure_frame
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = state.tolist()
+    pose = msg.pose.pose
+    pose.position.x, pose.position.y, pose.position.z = px, py, pz
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = qx, qy, qz, qw
+    v_body = quaternion_to_rotation(state[6:10]).T @ state[3:6]
+    twist = msg.twist.twist
+    twist.linear.x, twist.linear.y, twist.linear.z = v_body.tolist()
+    twist.angular.x, twist.angular.y, twist.angular.z = wx, wy, wz
+    if noise is not None:
+        pose_var = [noise.position_std**2] * 3 + [noise.attitude_std**2] * 3
+        twist_var = [noise.velocity_std**2] * 3 + [noise.rate_std**2] * 3
+        msg.pose.covariance = np.diag(pose_var).ravel()
+        msg.twist.covariance = np.diag(twist_var).ravel()
+    return msg
+
+
+def thrust_markers_msg(
+    state: FloatArray,
+    positions: FloatArray,
+    forces: FloatArray,
+    max_thrusts: FloatArray,
+    ns: int,
+    world_frame: str,
+    scale: float,
+) -> MarkerArray:
+    """Arrows (namespace ``thrust``, one per module, id = module index) from each module centre
+    along its force, ``scale`` m per N, in the world frame; colour from green (idle) to red (max
+    thrust)."""
+    rotation = quaternion_to_rotation(state[6:10])
+    centres = state[0:3] + positions @ rotation.T
+    tips = centres + scale * forces @ rotation.T
+    fraction = np.clip(np.linalg.norm(forces, axis=1) / max_thrusts, 0.0, 1.0)
+    stamp = time_msg(ns)
+    array = MarkerArray()
+    for i, (start, end, level) in enumerate(zip(centres.tolist(), tips.tolist(), fraction.tolist())):
+        marker = Marker(ns="thrust", id=i, type=Marker.ARROW, action=Marker.ADD)
+        marker.header.stamp = stamp
+        marker.header.frame_id = world_frame
+        marker.points = [Point(x=start[0], y=start[1], z=start[2]), Point(x=end[0], y=end[1], z=end[2])]
+        marker.scale.x, marker.scale.y, marker.scale.z = 0.02, 0.04, 0.05  # shaft, head diameter, head length
+        marker.color.r, marker.color.g, marker.color.b, marker.color.a = level, 1.0 - level, 0.1, 1.0
+        marker.pose.orientation.w = 1.0
+        array.markers.append(marker)
+    return array
+
+
+def clear_markers_msg(world_frame: str) -> MarkerArray:
+    """A MarkerArray that deletes every marker (sent when the structure changes)."""
+    marker = Marker(ns="thrust", action=Marker.DELETEALL)
+    marker.header.frame_id = world_frame
+    return MarkerArray(markers=[marker])

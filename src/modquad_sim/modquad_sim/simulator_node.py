@@ -1,0 +1,361 @@
+"""simulator_node: flies the current flight structure and publishes its state (thin ROS layer).
+
+Subscribes ``/flight_structure`` (reliable + transient local) and ``/module_commands``; publishes
+``/odom`` (noisy), ``/ground_truth/odom``, ``/module_states``, ``/structure_markers`` and
+``/clock`` (sim time, which this node owns; its own timers run on the wall clock). Service
+``reset`` (std_srvs/Trigger): back to the initial pose at rest, flying the newest structure.
+
+A new structure takes effect at once while no command has been applied since the last
+load/reset; afterwards it waits for ``reset`` (re-docking in flight is not physical).
+
+Time modes (parameter ``time_mode``):
+
+* ``realtime``: a wall-clock timer at ``control_rate`` integrates one control period of physics
+  (``physics_rate`` RK4 steps per second of sim time) and publishes.
+* ``lockstep`` (DESIGN.md): publish ``/odom`` stamped t_k, wait for ``/module_commands`` stamped
+  t_k, integrate one control period, publish t_k+1. Deterministic for a given seed; while no
+  answer comes, the same /odom message is re-sent every ``lockstep_resend_period`` wall seconds.
+
+All physics, faults and noise are in the core (:mod:`.simulation`); messages are converted in
+:mod:`.conversions`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+import rclpy
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import ModuleCommandArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from modquad_opt.errors import ModquadError
+
+from .actuators import ActuatorParams
+from .conversions import (
+    clear_markers_msg,
+    clock_msg,
+    command_from_msg,
+    module_states_msg,
+    odometry_msg,
+    structure_from_msg,
+    thrust_markers_msg,
+)
+from .errors import CommandError, SimSettingsError, SimulationDivergedError
+from .sensors import NoiseParams
+from .simulation import SimConfig, Simulator
+
+TIME_MODES = ("realtime", "lockstep")
+WARN_PERIOD = 2.0  # s between repeats of one throttled warning
+
+
+def _float(description: str, low: float, high: float, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=description,
+        read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
+    )
+
+
+#: name -> (default, descriptor). Dynamic (read_only=False): the noise stds and command_timeout.
+PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
+    "control_rate": (100.0, _float("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
+    "physics_rate": (1000.0, _float("Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0)),
+    "time_mode": (
+        "realtime",
+        ParameterDescriptor(
+            description="realtime (wall-clock paced) or lockstep (waits for each command, DESIGN.md)",
+            additional_constraints="one of: realtime, lockstep",
+            read_only=True,
+        ),
+    ),
+    "seed": (
+        0,
+        ParameterDescriptor(
+            description="seed of the measurement noise generator",
+            read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
+        ),
+    ),
+    "thrust_time_constant": (0.04, _float("s, first-order lag of module thrust", 1e-4, 10.0)),
+    "angle_time_constant": (0.1, _float("s, first-order lag of module tilt and twist", 1e-4, 10.0)),
+    "thrust_rate_limit": (0.0, _float("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6)),
+    "angle_rate_limit": (0.0, _float("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4)),
+    "position_noise_std": (0.005, _float("m, std of /odom position noise per axis", 0.0, 10.0, False)),
+    "velocity_noise_std": (0.02, _float("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False)),
+    "attitude_noise_std": (0.005, _float("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
+    "rate_noise_std": (0.01, _float("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
+    "command_timeout": (0.5, _float("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
+    "max_speed": (200.0, _float("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
+    "max_rate": (200.0, _float("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
+    "initial_position": (
+        [0.0, 0.0, 0.0],
+        ParameterDescriptor(description="m, world [x, y, z >= 0]: start and reset position, at rest, level", read_only=True),
+    ),
+    "initial_yaw": (0.0, _float("rad, start and reset yaw", -math.pi, math.pi)),
+    "marker_rate": (10.0, _float("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0)),
+    "marker_scale": (0.01, _float("m of thrust arrow per N", 0.0, 1.0)),
+    "lockstep_resend_period": (0.5, _float("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
+    "world_frame": ("world", ParameterDescriptor(description="frame of poses and markers", read_only=True)),
+    "structure_frame": ("structure", ParameterDescriptor(description="child frame of /odom (twist frame)", read_only=True)),
+}
+
+
+def check_parameter(name: str, value: object) -> str | None:
+    """Why ``value`` is not acceptable for parameter ``name`` (None when it is). Ranges are also
+    enforced by the descriptors; this adds what they cannot say."""
+    if name == "time_mode" and value not in TIME_MODES:
+        return f"time_mode must be one of {', '.join(TIME_MODES)}, got {value!r}"
+    if name == "initial_position":
+        values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else []
+        if len(values) != 3 or not all(math.isfinite(float(v)) for v in values) or float(values[2]) < 0.0:
+            return f"initial_position must be [x, y, z] finite with z >= 0 m, got {value!r}"
+    if name in ("world_frame", "structure_frame") and not str(value).strip():
+        return f"{name} must not be empty"
+    return None
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """Settings of the node derived from its parameters."""
+
+    time_mode: str
+    period_ns: int
+    config: SimConfig
+    seed: int
+    marker_every: int  # control periods between marker messages; 0 = never
+    marker_scale: float
+    resend_period: float
+    world_frame: str
+    structure_frame: str
+
+    @classmethod
+    def from_values(cls, p: dict[str, object]) -> "NodeSettings":
+        control_rate, physics_rate = float(p["control_rate"]), float(p["physics_rate"])
+        substeps = round(physics_rate / control_rate)
+        period_ns = round(1e9 / control_rate)
+        if substeps < 1 or abs(substeps * control_rate - physics_rate) > 1e-9 * physics_rate or period_ns % substeps:
+            raise SimSettingsError(
+                f"physics_rate {physics_rate} Hz must be an integer multiple of control_rate {control_rate} Hz "
+                "that divides the control period in whole nanoseconds"
+            )
+        config = SimConfig(
+            step_ns=period_ns // substeps,
+            actuators=ActuatorParams(
+                float(p["thrust_time_constant"]),
+                float(p["angle_time_constant"]),
+                float(p["thrust_rate_limit"]) or None,
+                float(p["angle_rate_limit"]) or None,
+            ),
+            noise=noise_from(p),
+            command_timeout=float(p["command_timeout"]),
+            max_speed=float(p["max_speed"]),
+            max_rate=float(p["max_rate"]),
+            initial_position=tuple(float(v) for v in p["initial_position"]),  # type: ignore[union-attr]
+            initial_yaw=float(p["initial_yaw"]),
+        )
+        if config.command_timeout is not None and config.command_timeout * 1e9 <= period_ns:
+            raise SimSettingsError(f"command_timeout {config.command_timeout} s must exceed the control period")
+        marker_rate = float(p["marker_rate"])
+        return cls(
+            time_mode=str(p["time_mode"]),
+            period_ns=period_ns,
+            config=config,
+            seed=int(p["seed"]),  # type: ignore[arg-type]
+            marker_every=max(1, round(control_rate / marker_rate)) if marker_rate > 0 else 0,
+            marker_scale=float(p["marker_scale"]),
+            resend_period=float(p["lockstep_resend_period"]),
+            world_frame=str(p["world_frame"]),
+            structure_frame=str(p["structure_frame"]),
+        )
+
+
+def noise_from(p: dict[str, object]) -> NoiseParams:
+    """NoiseParams of the parameter values."""
+    return NoiseParams(
+        float(p["position_noise_std"]), float(p["velocity_noise_std"]), float(p["attitude_noise_std"]), float(p["rate_noise_std"])
+    )
+
+
+class SimulatorNode(Node):
+    """The simulator's ROS boundary: wiring in ``__init__``, tiny callbacks calling the core."""
+
+    def __init__(self) -> None:
+        super().__init__("simulator_node")
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.settings = NodeSettings.from_values(self._values())
+        self.rng = np.random.default_rng(self.settings.seed)
+        self.sim: Simulator | None = None
+        self.structure_id = ""
+        self.pending: tuple[str, object] | None = None  # (structure_id, FlightStructure) awaiting reset
+        self.commanded = False  # a command was applied since the last load/reset
+        self.diverged = False
+        self.last_odom: Odometry | None = None
+        self.waiting_since = time.monotonic()
+
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.odom_pub = self.create_publisher(Odometry, "odom", 10)
+        self.truth_pub = self.create_publisher(Odometry, "ground_truth/odom", 10)
+        self.states_pub = self.create_publisher(ModuleCommandArray, "module_states", 10)
+        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", 10)
+        self.clock_pub = self.create_publisher(Clock, "clock", 10)
+        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
+        self.create_subscription(ModuleCommandArray, "module_commands", self._on_command, 10)
+        self.create_service(Trigger, "reset", self._on_reset)
+        period = self.settings.period_ns * 1e-9
+        if self.settings.time_mode == "realtime":
+            self.create_timer(period, self._on_tick)
+        else:
+            self.create_timer(min(self.settings.resend_period, 0.1), self._on_resend_check)
+        self.get_logger().info(
+            f"simulator ready: {self.settings.time_mode}, control {1 / period:g} Hz, "
+            f"physics {1e9 / self.settings.config.step_ns:g} Hz; waiting for /flight_structure"
+        )
+
+    # ------------------------------------------------------------------ parameters
+    def _values(self) -> dict[str, object]:
+        return {name: self.get_parameter(name).value for name in PARAMETERS}
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            reason = check_parameter(parameter.name, parameter.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters: list[Parameter]) -> None:
+        values = self._values()
+        config = replace(self.settings.config, noise=noise_from(values), command_timeout=float(values["command_timeout"]))
+        self.settings = replace(self.settings, config=config)
+        if self.sim is not None:
+            self.sim.config = self.settings.config
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_structure(self, msg: FlightStructureMsg) -> None:
+        if msg.structure_id == self.structure_id or (self.pending and msg.structure_id == self.pending[0]):
+            return  # latched re-delivery of a structure we already have
+        try:
+            structure = structure_from_msg(msg)
+        except ModquadError as error:
+            self.get_logger().warning(f"rejected /flight_structure {msg.structure_id!r}: {error}", throttle_duration_sec=WARN_PERIOD)
+            return
+        if self.sim is not None and self.commanded:
+            self.pending = (msg.structure_id, structure)
+            self.get_logger().info(f"structure {msg.structure_id!r} ({structure.n} modules) takes effect on reset")
+            return
+        self._load(msg.structure_id, structure)
+
+    def _on_command(self, msg: ModuleCommandArray) -> None:
+        sim = self.sim
+        if sim is None or self.diverged:
+            return
+        try:
+            command, stamp = command_from_msg(msg, self.structure_id, sim.n)
+            lockstep = self.settings.time_mode == "lockstep"
+            if lockstep and stamp != sim.time_ns:
+                return  # a duplicate or an answer to an older /odom: not the step we wait for
+            sim.set_command(command, stamp)
+        except CommandError as error:
+            self.get_logger().warning(f"rejected /module_commands (holding the last valid command): {error}", throttle_duration_sec=WARN_PERIOD)
+            return
+        self.commanded = True
+        if lockstep:
+            self._step_and_publish()
+
+    def _on_tick(self) -> None:
+        if self.sim is not None and not self.diverged:
+            self._step_and_publish()
+
+    def _on_resend_check(self) -> None:
+        if self.last_odom is not None and not self.diverged and time.monotonic() - self.waiting_since >= self.settings.resend_period:
+            self.odom_pub.publish(self.last_odom)
+            self.waiting_since = time.monotonic()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.sim is None:
+            response.success, response.message = False, "no structure received yet on /flight_structure"
+            return response
+        structure_id, structure = self.pending if self.pending else (self.structure_id, self.sim.structure)
+        # One period without physics: the reset state gets a stamp of its own, and no answer to
+        # an /odom of the old flight can apply to it.
+        self.sim.idle(self.settings.period_ns)
+        self._load(structure_id, structure)
+        response.success = True
+        response.message = f"reset to the initial pose with structure {structure_id!r} at t = {self.sim.time:.3f} s"
+        return response
+
+    # ------------------------------------------------------------------ actions
+    def _load(self, structure_id: str, structure) -> None:
+        if self.sim is None:
+            self.sim = Simulator(structure, self.settings.config, self.rng)
+        else:
+            self.sim.load(structure)
+        self.structure_id, self.pending = structure_id, None
+        self.commanded = self.diverged = False
+        self.marker_pub.publish(clear_markers_msg(self.settings.world_frame))
+        self.get_logger().info(f"flying structure {structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)")
+        self._publish()
+
+    def _step_and_publish(self) -> None:
+        sim = self.sim
+        try:
+            sim.advance(self.settings.period_ns)
+        except SimulationDivergedError as error:
+            self.diverged = True
+            self.get_logger().error(f"simulation stopped at t = {sim.time:.3f} s: {error}; call the reset service")
+            return
+        self._publish()
+
+    def _publish(self) -> None:
+        sim, s = self.sim, self.settings
+        ns = sim.time_ns
+        truth = sim.state
+        self.clock_pub.publish(clock_msg(ns))
+        self.last_odom = odometry_msg(sim.measure(), ns, s.world_frame, s.structure_frame, s.config.noise)
+        self.odom_pub.publish(self.last_odom)
+        self.waiting_since = time.monotonic()
+        self.truth_pub.publish(odometry_msg(truth.body, ns, s.world_frame, s.structure_frame))
+        self.states_pub.publish(module_states_msg(truth.actuators, ns, self.structure_id, s.structure_frame))
+        if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
+            body = sim.params.body
+            self.marker_pub.publish(
+                thrust_markers_msg(truth.body, body.positions, sim.module_forces(), body.max_thrusts, ns, s.world_frame, s.marker_scale)
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run simulator_node until Ctrl-C / shutdown."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimulatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ModquadError, rclpy.exceptions.InvalidParameterValueException) as error:
+        print(f"simulator_node: {error}", flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
