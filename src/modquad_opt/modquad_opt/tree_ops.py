@@ -45,6 +45,8 @@ _COS = np.array([1, 0, -1, 0], dtype=np.int64)
 _SIN = np.array([0, 1, 0, -1], dtype=np.int64)
 # Set bits of a 4-bit face mask: their count, and the index of the j-th set bit.
 _POPCOUNT = np.array([bin(m).count("1") for m in range(16)], dtype=np.int32)
+# x steps then y steps of the faces, for flat lookups.
+_STEP_KEY = np.concatenate([FACE_STEPS[:, 0], FACE_STEPS[:, 1]]).astype(np.int64)
 _FACE_BITS = (np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1 == 1  # (16, 4) bool
 
 #: Rounds of batched rejection before giving up; an attempt that reproduces the parent is always
@@ -94,22 +96,27 @@ def subtree_mask(parent: IntArray, r: npt.ArrayLike) -> npt.NDArray[np.bool_]:
 
 
 def _descendants(parent: IntArray) -> npt.NDArray[np.bool_]:
-    """(P, n, n) bool: ``desc[b, r, i]`` is True when module i is r or below r in tree b.
+    """(P, n, n) bool: ``desc[b, r, i]`` is True when module i is r or below r in tree b."""
+    return np.ascontiguousarray(_ancestors(parent).transpose(0, 2, 1))
 
-    Built by walking every module up to the root at once (at most n - 1 steps)."""
+
+def _ancestors(parent: IntArray) -> npt.NDArray[np.bool_]:
+    """(P, n, n) bool: ``anc[b, i, j]`` is True when module j is i or an ancestor of i.
+
+    Pointer doubling: with ``anc`` holding the ancestors closer than 2^k and ``jump`` the
+    2^k-th ancestor, ``anc(i) | anc(jump(i))`` holds those closer than 2^(k+1); log2(n) rounds.
+    Row P * n is a sentinel above every root (no ancestors, its own parent)."""
     size, n = parent.shape
-    desc = np.zeros((size, n, n), dtype=bool)
-    flat = desc.reshape(-1)
-    # Flat index of desc[b, cur, i] is (b * n + cur) * n + i.
-    rows = (np.arange(size) * n)[:, None]
-    cols = np.arange(n)[None, :]
-    cur = np.broadcast_to(cols, (size, n)).copy()
-    alive = np.ones((size, n), dtype=bool)
-    while alive.any():
-        flat[((rows + cur) * n + cols)[alive]] = True
-        cur = np.where(alive, parent[np.arange(size)[:, None], np.maximum(cur, 0)], -1)
-        alive = cur >= 0
-    return desc
+    total = size * n
+    jump = np.append(np.where(parent < 0, total, parent + (np.arange(size) * n)[:, None]).ravel(), total)
+    anc = np.zeros((total + 1, n), dtype=bool)
+    anc[np.arange(total), np.tile(np.arange(n), size)] = True
+    span = 1
+    while span < n:
+        anc |= anc[jump]
+        jump = jump[jump]
+        span *= 2
+    return anc[:total].reshape(size, n, n)
 
 
 class _Sources:
@@ -134,10 +141,10 @@ class _Sources:
         parent_flat = (parent + (np.arange(size) * n)[:, None])[nonroot]
         used += np.bincount(parent_flat, weights=(1 << face[nonroot]), minlength=size * n).astype(np.int64).reshape(size, n)
         free = 15 & ~used  # (S, n) 4-bit masks, full tree
-        desc = _descendants(parent)  # desc[s, r, i]: i is in the right tree of cut r
+        anc = _ancestors(parent)
+        self.anc = anc.reshape(size * n, n)  # row s * n + i: i and its ancestors
+        desc = np.ascontiguousarray(anc.transpose(0, 2, 1))  # desc[s, r, i]: i is in the right tree of cut r
         self.desc = desc.reshape(size * n, n)
-        # anc[s * n + i, j]: j is i or an ancestor of i.
-        self.anc = np.ascontiguousarray(desc.transpose(0, 2, 1)).reshape(size * n, n)
         # Depth-first positions: pos(i) = pos(parent) + 1 + sizes of the earlier siblings.
         subtree = desc.sum(axis=2)  # (S, n)
         sibling = (parent[:, None, :] == parent[:, :, None]) & (np.arange(n)[None, :] < np.arange(n)[:, None])
@@ -174,25 +181,29 @@ class _Sources:
         x, y = np.divmod(key.astype(np.int64), self.width)
         return np.stack([x - self.shift, y - self.shift], axis=-1)
 
-    def pick_faces(self, which: IntArray, r: IntArray, rng: np.random.Generator):
-        """Uniform L in LF and R in RF for cut r of source ``which``: (lm, lf, rm, rf)."""
+    def pick_faces(self, which: IntArray, row: IntArray, rng: np.random.Generator):
+        """Uniform L in LF and R in RF for cut r of source ``which`` (``row = which * n + r``):
+        (lm, lf, rm, rf). Flat indices throughout: 1-D takes beat 2-D fancy indexing."""
         n = self.n
-        p = self.pos[which, r]
-        lo = self.before[which, p]  # right tree's free pairs: faces[lo:hi] of the source
-        hi = self.before[which, p + self.subtree[which, r]]
-        total = self.before[which, n]
-        fr = self.face[which, r]
+        r = row - which * n
+        first = which * (n + 1)
+        before = self.before.ravel()
+        lo = before[first + self.pos.ravel()[row]]  # right tree's free pairs: faces[lo:hi]
+        hi = before[first + self.pos.ravel()[row] + self.subtree.ravel()[row]]
+        total = before[first + n]
+        fr = self.face.ravel()[row]
         base = which * 4 * n
         last = base + 4 * n - 1
         # RF = faces[lo:hi] + the cut face of r; LF = faces[:lo] + faces[hi:] + the cut face of
         # parent(r).
         inner = hi - lo
-        j = (rng.random(which.shape[0]) * (inner + 1)).astype(np.int64)
+        u = rng.random((2, which.shape[0]))
+        j = (u[0] * (inner + 1)).astype(np.int64)
         code = self.faces[np.minimum(base + lo + j, last)]
         right = np.where(j < inner, code, r * 4 + OPPOSITE_FACE[fr])
-        j = (rng.random(which.shape[0]) * (total - inner + 1)).astype(np.int64)
+        j = (u[1] * (total - inner + 1)).astype(np.int64)
         code = self.faces[np.minimum(base + np.where(j < lo, j, j + inner), last)]
-        left = np.where(j < total - inner, code, self.parent[which, r] * 4 + fr)
+        left = np.where(j < total - inner, code, self.parent.ravel()[row] * 4 + fr)
         return left >> 2, left & 3, right >> 2, right & 3
 
 
@@ -206,28 +217,37 @@ def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
     rows = np.arange(size)
     r = rng.integers(1, n, size=size)
     row = which * n + r
-    lm, lf, rm, rf = src.pick_faces(which, r, rng)
+    lm, lf, rm, rf = src.pick_faces(which, row, rng)
     # Rotate the right tree by k quarter turns so face rf becomes OPPOSITE(lf), then translate
     # it so rm lands beside face lf of lm: new = target + rot_k(c) - rot_k(c_rm), in keys.
     k = (lf + 2 - rf) % 4
     right = src.desc[row]
     key = src.key[which]
-    rot = src.rot_key[which * 4 + k]
-    offset = key[rows, lm] + (FACE_STEPS[lf, 0] * src.width + FACE_STEPS[lf, 1]) - rot[rows, rm]
-    new_key = np.where(right, rot + offset[:, None].astype(np.int32), key)
-    # Feasible when all cells are distinct; a flat nonzero beats a row-wise any() on short rows.
-    ordered = np.sort(new_key, axis=1)
+    moved = src.rot_key[which * 4 + k]
+    flat_lm = rows * n + lm
+    offset = key.ravel()[flat_lm] + _STEP_KEY[lf] * src.width + _STEP_KEY[lf + 4] - moved.ravel()[rows * n + rm]
+    moved += offset.astype(np.int32)[:, None]
+    moved -= key
+    moved *= right  # arithmetic blend: np.where with an irregular mask is ~5x slower here
+    new_key = key + moved
+    # Feasible when all cells are distinct: compare neighbours of the row-sorted keys on the
+    # flat array (contiguous, faster than per-row slices), ignoring pairs across rows.
+    ordered = np.sort(new_key, axis=1).ravel()
+    clash = np.flatnonzero(ordered[1:] == ordered[:-1])
     feasible = np.ones(size, dtype=bool)
-    feasible[np.flatnonzero(ordered[:, 1:] == ordered[:, :-1]) // (n - 1)] = False
+    feasible[clash[clash % n != n - 1] // n] = False
     # Re-root the right tree at rm (feasible rows only): on the path rm .. r each node's new
     # parent is its old child on the path, and rm's is lm.
     ok = np.flatnonzero(feasible)
+    m = ok.size
     on_path = src.anc[which[ok] * n + rm[ok]] & right[ok]
-    on_path[np.arange(ok.size), r[ok]] = False
-    b, u = np.nonzero(on_path)
+    on_path.ravel()[np.arange(m) * n + r[ok]] = False
+    flat_u = np.flatnonzero(on_path)
     parent = src.parent[which[ok]]
-    parent[b, parent[b, u]] = u
-    parent[np.arange(ok.size), rm[ok]] = lm[ok]
+    flat_parent = parent.ravel()
+    # flat index of parent[b, parent[b, u]] is b * n + parent[b, u] = flat_u - u + parent.
+    flat_parent[flat_u - flat_u % n + flat_parent[flat_u]] = flat_u % n
+    flat_parent[np.arange(m) * n + rm[ok]] = lm[ok]
     return feasible, src.unpack(new_key[ok]), parent
 
 
