@@ -70,7 +70,7 @@ def main() -> None:
             print(f"{case}: GA1 {ga_note}; times " + " ".join(f"{t:.1f}" for _, t in runs), flush=True)
 
         # Time to reach GA1's median final fitness (constraint off, like the GA).
-        reach = DefaultSettings(hover_constraint=False, target_fitness=ga_fit, max_stall_kicks=10**9)
+        reach = DefaultSettings(hover_constraint=False, target_fitness=ga_fit, max_stall_descents=10**9)
         hits = [timed(lambda s=s: run_default(model, reach, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
         reached = [r.stopped_by == "target" for r, _ in hits]
         t_reach = float(np.median([t if ok else np.inf for (_, t), ok in zip(hits, reached)]))

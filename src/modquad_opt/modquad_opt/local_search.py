@@ -44,6 +44,11 @@ from .structure import FACE_STEPS
 
 IntArray = npt.NDArray[np.int64]
 
+# Randomised restarts: noise (cells^2) added to squared distances, and the log-normal spread of
+# the aspect ratio; chosen on case1/case2 (benchmarks/bench_default.py) for diverse good basins.
+_RESTART_NOISE = 1.5
+_RESTART_ASPECT_SIGMA = 0.5
+
 # Column order of the raw sums vector (see module docstring).
 _SX, _SY, _SXX, _SYY, _SXY, _MX, _MY, _MXX, _MYY, _MXY = range(10)
 
@@ -64,9 +69,12 @@ class DefaultSettings:
 
     Attributes
     ----------
-    max_stall_kicks : int
-        Stop after this many kicks in a row that did not improve the best layout (default 40;
-        >= 0; 0 = plain steepest ascent from the compact start).
+    max_stall_descents : int
+        Stop after this many descents in a row (each from a restart or a kick) that did not
+        improve the best layout (default 30; >= 0; 0 = one steepest ascent from the compact start).
+    restart_probability : float
+        Probability that a descent starts from a fresh randomised compact layout rather than from
+        a kick of the best layout (default 0.8; in [0, 1]).
     kick_size : int
         Random swaps/moves applied per kick (default 3; >= 1).
     max_rounds : int
@@ -79,14 +87,18 @@ class DefaultSettings:
         "target"``); None (default) = no target.
     """
 
-    max_stall_kicks: int = 40
+    max_stall_descents: int = 30
+    restart_probability: float = 0.8
     kick_size: int = 3
     max_rounds: int = 100_000
     hover_constraint: bool = True
     target_fitness: Optional[float] = None
 
     def __post_init__(self) -> None:
-        for name, low in (("max_stall_kicks", 0), ("kick_size", 1), ("max_rounds", 1)):
+        p = self.restart_probability
+        if isinstance(p, bool) or not isinstance(p, (int, float, np.floating, np.integer)) or not 0.0 <= p <= 1.0:
+            raise SettingsError(f"DefaultSettings.restart_probability must be in [0, 1], got {p!r}")
+        for name, low in (("max_stall_descents", 0), ("kick_size", 1), ("max_rounds", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise SettingsError(f"DefaultSettings.{name} must be an integer >= {low}, got {value!r}")
@@ -125,6 +137,50 @@ def compact_layout(masses: npt.ArrayLike, centre: tuple[float, float] = (0.0, 0.
     cells = np.empty((n, 2), dtype=np.int64)
     cells[np.argsort(-masses, kind="stable")] = chosen
     return cells
+
+
+def random_compact_layout(masses: npt.ArrayLike, rng: np.random.Generator) -> IntArray:
+    """A randomised compact layout (a restart of the search): the n cells of smallest noisy
+    elliptic distance to a random centre (aspect ratio exp(N(0, 0.5^2)), random orientation),
+    modules assigned by mass to the cells nearest their centroid, with noise. Falls back to the
+    noise-free disc when the noise leaves the cells disconnected.
+
+    Returns
+    -------
+    cells : int array (n, 2)
+    """
+    masses = np.asarray(masses, dtype=np.float64)
+    n = masses.shape[0]
+    radius = int(np.ceil(np.sqrt(n))) + 3
+    grid = np.arange(-radius, radius + 1)
+    xs, ys = np.meshgrid(grid, grid, indexing="ij")
+    pool = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    centre = rng.random(2)
+    aspect = float(np.exp(_RESTART_ASPECT_SIGMA * rng.standard_normal()))
+    angle = float(rng.random() * np.pi)
+    u = np.cos(angle) * (pool[:, 0] - centre[0]) + np.sin(angle) * (pool[:, 1] - centre[1])
+    v = -np.sin(angle) * (pool[:, 0] - centre[0]) + np.cos(angle) * (pool[:, 1] - centre[1])
+    base = u * u * aspect + v * v / aspect
+    chosen = pool[np.argsort(base + _RESTART_NOISE * rng.random(pool.shape[0]), kind="stable")[:n]]
+    if not _connected(chosen):
+        chosen = pool[np.argsort(base, kind="stable")[:n]]
+    spread = ((chosen - chosen.mean(axis=0)) ** 2).sum(axis=1) + _RESTART_NOISE * rng.random(n)
+    cells = np.empty((n, 2), dtype=np.int64)
+    cells[np.argsort(-masses, kind="stable")] = chosen[np.argsort(spread, kind="stable")]
+    return cells
+
+
+def _connected(cells: IntArray) -> bool:
+    index = {c: i for i, c in enumerate(map(tuple, cells.tolist()))}
+    seen = {tuple(cells[0].tolist())}
+    stack = [tuple(cells[0].tolist())]
+    while stack:
+        x, y = stack.pop()
+        for c in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)):
+            if c in index and c not in seen:
+                seen.add(c)
+                stack.append(c)
+    return len(seen) == len(index)
 
 
 def _articulation_mask(cells: IntArray, index: dict) -> npt.NDArray[np.bool_]:
@@ -502,19 +558,21 @@ def run_default(
                 best_cells, best_fit, best_margin = nxt.copy(), cur_fit, cur_margin
                 stall = 0
         else:
-            # Local optimum: keep it if at least as good as the incumbent, then kick.
+            # Local optimum: keep it if at least as good as the incumbent, then restart or kick.
             if not search.better(best_fit, best_margin, cur_fit, cur_margin):
                 best_cells, best_fit, best_margin = layout.cells.copy(), cur_fit, cur_margin
-            else:
-                layout.set(best_cells)
-            if stall >= settings.max_stall_kicks:
+            if stall >= settings.max_stall_descents:
                 stopped_by = "converged"
                 history.append(reported(best_fit, best_margin))
                 cells_history.append(best_cells.copy())
                 break
             stall += 1
-            kicked = search.kick(layout, settings.kick_size)
-            cur_fit, cur_margin = search.score(kicked)
+            if rng.random() < settings.restart_probability:
+                layout.set(random_compact_layout(model.masses, rng))
+            else:
+                layout.set(best_cells)
+                search.kick(layout, settings.kick_size)
+            cur_fit, cur_margin = search.score(layout.cells)
         history.append(reported(best_fit, best_margin))
         cells_history.append(best_cells.copy())
         if progress is not None:

@@ -66,7 +66,7 @@ def test_polyomino_enumerator_counts():
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_result_is_valid_layout_with_consistent_fitness(case):
     model = FitnessModel.from_modules(load_inventory(case))
-    result = run_default(model, DefaultSettings(max_stall_kicks=3), np.random.default_rng(1))
+    result = run_default(model, DefaultSettings(max_stall_descents=3), np.random.default_rng(1))
     check_no_overlap(result.cells)
     canonical_aim(result.cells)  # raises if not edge-connected
     assert result.cells.shape == (model.n, 2)
@@ -84,7 +84,7 @@ def test_result_is_valid_layout_with_consistent_fitness(case):
 
 def test_deterministic_per_seed():
     model = FitnessModel.from_modules(load_inventory("case1"))
-    settings = DefaultSettings(max_stall_kicks=5)
+    settings = DefaultSettings(max_stall_descents=5)
     a = run_default(model, settings, np.random.default_rng(7))
     b = run_default(model, settings, np.random.default_rng(7))
     assert np.array_equal(a.cells, b.cells)
@@ -171,14 +171,14 @@ def test_hover_constraint_respected_on_case_inventory_with_weak_modules():
     modules = load_inventory("case1")
     model = FitnessModel.from_modules(modules)
     # Weaken the four heaviest modules below what they carry in the unconstrained result.
-    free = run_default(model, DefaultSettings(hover_constraint=False, max_stall_kicks=2), np.random.default_rng(0))
+    free = run_default(model, DefaultSettings(hover_constraint=False, max_stall_descents=2), np.random.default_rng(0))
     thrusts = hover_thrusts_cells(free.cells, model)[0]
     limits = model.max_thrusts.copy()
     heavy = np.argsort(-model.masses)[:4]
     limits[heavy] = thrusts[heavy] * 0.97
     weak = FitnessModel(model.masses, model.inertias, limits, model.module_size)
     assert hover_margins_cells(free.cells, weak)[0] < 0
-    result = run_default(weak, DefaultSettings(max_stall_kicks=2), np.random.default_rng(0))
+    result = run_default(weak, DefaultSettings(max_stall_descents=2), np.random.default_rng(0))
     assert hover_margins_cells(result.cells, weak)[0] >= 0
     canonical_aim(result.cells)
 
@@ -187,7 +187,7 @@ def test_infeasible_hover_raises_named_error():
     base = small_model(6, 3)
     weak = FitnessModel(base.masses, base.inertias, np.full(6, 5.0), base.module_size)  # 5 N each
     with pytest.raises(InfeasibleHoverError, match="hover") as info:
-        run_default(weak, DefaultSettings(max_stall_kicks=2), np.random.default_rng(0))
+        run_default(weak, DefaultSettings(max_stall_descents=2), np.random.default_rng(0))
     assert isinstance(info.value, ModquadError)
     assert info.value.best_margin < 0
     assert info.value.best_cells.shape == (6, 2)
@@ -255,7 +255,7 @@ def test_articulation_mask_matches_removal_check():
 @pytest.mark.parametrize(
     "kwargs",
     [
-        {"max_stall_kicks": -1},
+        {"max_stall_descents": -1},
         {"kick_size": 0},
         {"max_rounds": 0},
         {"max_rounds": 1.5},
