@@ -22,8 +22,10 @@ Crossover of one chromosome (Alg. 3), repeated until feasible:
    right tree at R's module with parent L's module;
 5. infeasible (two modules share a cell): retry the whole attempt (new r, L, R).
 
-The batched form retries only the failed chromosomes, so each child has exactly the distribution
-of the per-child loop.
+The batched form retries only the failed children (several attempts at once for the last few,
+keeping each child's first feasible one), so every child has exactly the law of the per-child
+loop. The work shared by all children of one source (free faces, subtrees, depth-first order,
+rotated cells) is done once per source; one attempt then costs O(n) numpy work per child.
 """
 
 from __future__ import annotations
@@ -43,11 +45,11 @@ for _p, (_dx, _dy) in enumerate(FACE_STEPS):
 # cos / sin of k quarter turns counter-clockwise (face p -> p + 1).
 _COS = np.array([1, 0, -1, 0], dtype=np.int64)
 _SIN = np.array([0, 1, 0, -1], dtype=np.int64)
-# Set bits of a 4-bit face mask: their count, and the index of the j-th set bit.
+# Free faces are 4-bit masks (bit p = face p): their popcount, and the mask as 4 booleans.
 _POPCOUNT = np.array([bin(m).count("1") for m in range(16)], dtype=np.int32)
+_FACE_BITS = (np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1 == 1  # (16, 4) bool
 # x steps then y steps of the faces, for flat lookups.
 _STEP_KEY = np.concatenate([FACE_STEPS[:, 0], FACE_STEPS[:, 1]]).astype(np.int64)
-_FACE_BITS = (np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1 == 1  # (16, 4) bool
 
 #: Rounds of batched rejection before giving up; an attempt that reproduces the parent is always
 #: feasible, so reaching this means a bug, not bad luck.
@@ -266,7 +268,7 @@ def crossover_children(
     Parameters
     ----------
     cells : int array (S, n, 2)
-        Grid cells of the source chromosomes, module 1 at (0, 0).
+        Grid cells of the source chromosomes (any translation; children have module 1 at (0, 0)).
     parent : int array (S, n)
         0-based parents, root (module 1) -1.
     which : int array (B,)
@@ -287,6 +289,7 @@ def crossover_children(
         raise StructureError(f"crossover needs at least 2 modules, got {n}")
     if which.size and (which.min() < 0 or which.max() >= size):
         raise StructureError(f"source indices must lie in 0..{size - 1}")
+    cells = cells - cells[:, :1]  # module 1 at (0, 0): the packed cell keys assume it
     src = _Sources(cells, parent)
     out_cells = cells[which]
     out_parent = parent[which]

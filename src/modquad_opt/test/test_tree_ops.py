@@ -126,11 +126,12 @@ def test_crossover_given_rejects_overlap():
 
 
 @settings(max_examples=40, deadline=None)
-@given(n=st.integers(3, 12), steps=st.integers(0, 8), seed=st.integers(0, 2**32 - 1))
+@given(n=st.integers(2, 12), steps=st.integers(0, 8), seed=st.integers(0, 2**32 - 1))
 def test_batched_children_are_valid_trees(n, steps, seed):
     cells, parent, rng = _evolved(n, 16, steps, seed)
     which = rng.integers(0, 16, size=64)
-    kids, kid_parent = crossover_children(cells, parent, which, rng)
+    shifted = cells + rng.integers(-50, 50, size=(16, 1, 2))  # sources may be translated
+    kids, kid_parent = crossover_children(shifted, parent, which, rng)
     assert kids.shape == (64, n, 2) and kid_parent.shape == (64, n)
     for b in range(64):
         _assert_valid_tree(kids[b], kid_parent[b])
@@ -253,3 +254,14 @@ def test_batched_and_reference_crossover_follow_the_exact_law_of_alg3():
     assert _chi2_pvalue(reference, law) > 1e-3
     # The same test rejects the batched samples under the wrong law: it has power.
     assert _chi2_pvalue(batched, wrong) < 1e-6
+
+
+@settings(max_examples=12, deadline=None)
+@given(n=st.integers(3, 6), steps=st.integers(0, 5), seed=st.integers(0, 2**32 - 1))
+def test_batched_children_are_alg3_children_of_their_source(n, steps, seed):
+    # On random small trees every batched child is one of the children Alg. 3 can make.
+    cells, parent, rng = _evolved(n, 1, steps, seed)
+    possible = set(_exact_child_distribution(tree_to_aim(cells[0], parent[0])))
+    kids, kid_parent = crossover_children(cells, parent, np.zeros(200, dtype=np.int64), rng)
+    for b in range(200):
+        assert tree_to_aim(kids[b], kid_parent[b]).tobytes() in possible
