@@ -101,14 +101,21 @@ def run_ga(
         raise SettingsError(f"run_ga needs GASettings, got {type(settings).__name__}")
     start = time.perf_counter()
     n = model.n
-    cells, parent = chain_population(n, settings.pop_size, rng)
-    fit = evaluate_cells(cells, model).fitness
-    evaluations = settings.pop_size
-    order = np.argsort(-fit, kind="stable")
-    cells, parent, fit = cells[order], parent[order], fit[order]
-    fit_history = [float(fit[0])]
-    cells_history = [cells[0].copy()]
+    pop = settings.pop_size
     n_children = settings.tournament_size * settings.children
+    # Pop + children live in one pool (int32 halves the memory traffic); Pop is rows :pop,
+    # sorted best first, and the children of a generation go to rows pop:.
+    pool_cells = np.empty((pop + n_children, n, 2), dtype=np.int32)
+    pool_parent = np.empty((pop + n_children, n), dtype=np.int32)
+    pool_fit = np.empty(pop + n_children)
+    cells, parent = chain_population(n, pop, rng)
+    fit = evaluate_cells(cells, model).fitness
+    evaluations = pop
+    order = np.argsort(-fit, kind="stable")
+    pool_cells[:pop], pool_parent[:pop], pool_fit[:pop] = cells[order], parent[order], fit[order]
+    fit_history = [float(pool_fit[0])]
+    cells_history = [pool_cells[0].astype(np.int64)]
+    source = np.repeat(np.arange(settings.tournament_size), settings.children)
     stall = 0
     stopped_by = "max_generations"
     generation = 0
@@ -118,35 +125,36 @@ def run_ga(
             stopped_by = reason
             break
         generation += 1
-        winners = tournament(fit, settings.tournament_size, settings.tournament_size, rng)
-        source = np.repeat(np.arange(settings.tournament_size), settings.children)
+        winners = tournament(pool_fit[:pop], settings.tournament_size, settings.tournament_size, rng)
         crossed = np.flatnonzero(rng.random(n_children) < settings.crossover_probability)
-        child_cells = cells[winners[source]]
-        child_parent = parent[winners[source]]
-        child_fit = fit[winners[source]]
+        # Copies first (they keep the parent's cached fitness), then the crossover children.
+        parents_of = winners[source]
+        pool_cells[pop:] = pool_cells[parents_of]
+        pool_parent[pop:] = pool_parent[parents_of]
+        pool_fit[pop:] = pool_fit[parents_of]
         if crossed.size:
-            new_cells, new_parent = crossover_children(cells[winners], parent[winners], source[crossed], rng)
-            child_cells[crossed] = new_cells
-            child_parent[crossed] = new_parent
-            child_fit[crossed] = evaluate_cells(new_cells, model).fitness
+            new_cells, new_parent = crossover_children(pool_cells[winners], pool_parent[winners], source[crossed], rng)
+            pool_cells[pop + crossed] = new_cells
+            pool_parent[pop + crossed] = new_parent
+            pool_fit[pop + crossed] = evaluate_cells(new_cells, model).fitness
             evaluations += crossed.size
-        # PopSelect: stable truncation of Pop + children.
-        all_fit = np.concatenate([fit, child_fit])
-        keep = np.argsort(-all_fit, kind="stable")[: settings.pop_size]
-        cells = np.concatenate([cells, child_cells])[keep]
-        parent = np.concatenate([parent, child_parent])[keep]
-        fit = all_fit[keep]
-        best = float(fit[0])
+        # PopSelect: stable truncation of Pop + children (ties: Pop first, then child order).
+        keep = np.argsort(-pool_fit, kind="stable")[:pop]
+        pool_cells[:pop] = pool_cells[keep]
+        pool_parent[:pop] = pool_parent[keep]
+        pool_fit[:pop] = pool_fit[keep]
+        best = float(pool_fit[0])
         stall = stall + 1 if best == fit_history[-1] else 0
         fit_history.append(best)
-        cells_history.append(cells[0].copy())
+        cells_history.append(pool_cells[0].astype(np.int64))
         if progress is not None:
             progress(Progress(generation, best, evaluations, time.perf_counter() - start))
         if stall >= settings.patience:
             stopped_by = "converged"
             break
+    cells, fit = pool_cells[:pop], pool_fit[:pop]
     return OptimizerResult(
-        cells=cells[0].copy(),
+        cells=cells[0].astype(np.int64),
         fitness=float(fit[0]),
         evaluations=int(evaluations),
         generations=generation,

@@ -212,8 +212,8 @@ class _Sources:
 def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
     """One crossover attempt for each row; row c comes from source ``which[c]``.
 
-    Returns (feasible (B,) bool, cells (F, n, 2), parent (F, n)) with the F feasible children in
-    row order."""
+    Returns (feasible (B,) bool, packed cell keys (F, n), parent (F, n)) of the F feasible
+    children in row order."""
     size = which.shape[0]
     n = src.n
     rows = np.arange(size)
@@ -250,7 +250,7 @@ def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
     # flat index of parent[b, parent[b, u]] is b * n + parent[b, u] = flat_u - u + parent.
     flat_parent[flat_u - flat_u % n + flat_parent[flat_u]] = flat_u % n
     flat_parent[np.arange(m) * n + rm[ok]] = lm[ok]
-    return feasible, src.unpack(new_key[ok]), parent
+    return feasible, new_key[ok], parent
 
 
 #: Rows per retry round once few children are left: each pending child then gets several
@@ -291,21 +291,26 @@ def crossover_children(
         raise StructureError(f"source indices must lie in 0..{size - 1}")
     cells = cells - cells[:, :1]  # module 1 at (0, 0): the packed cell keys assume it
     src = _Sources(cells, parent)
-    out_cells = cells[which]
+    out_key = src.key[which]
     out_parent = parent[which]
     todo = np.arange(which.size)
     for _ in range(MAX_ROUNDS):
         if todo.size == 0:
-            return out_cells, out_parent
+            return src.unpack(out_key), out_parent
         tries = int(np.clip(_TAIL_ROWS // todo.size, 1, _MAX_ATTEMPTS))
-        feasible, new_cells, new_parent = _attempt(src, np.repeat(which[todo], tries), rng)
+        feasible, new_key, new_parent = _attempt(src, np.repeat(which[todo], tries), rng)
+        if tries == 1:
+            out_key[todo[feasible]] = new_key
+            out_parent[todo[feasible]] = new_parent
+            todo = todo[~feasible]
+            continue
         # Keep each child's first feasible attempt (attempts of a child are consecutive rows).
         feasible = feasible.reshape(todo.size, tries)
         done = feasible.any(axis=1)
         first = np.argmax(feasible, axis=1)
         slot = (np.cumsum(feasible.ravel()) - 1).reshape(todo.size, tries)
         chosen = slot[done, first[done]]
-        out_cells[todo[done]] = new_cells[chosen]
+        out_key[todo[done]] = new_key[chosen]
         out_parent[todo[done]] = new_parent[chosen]
         todo = todo[~done]
     raise StructureError(f"crossover found no feasible child in {MAX_ROUNDS} rounds")
