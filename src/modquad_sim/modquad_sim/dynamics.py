@@ -26,7 +26,7 @@ Body state: a float array (13,) with the layout
 (ROS messages use the geometry_msgs order (x, y, z, w); the conversion happens only at the ROS
 boundary.) The derivative and the RK4 stages are written on Python floats: for a 13-element state
 the per-call overhead of numpy would dominate; everything per module is vectorised numpy in
-:func:`module_forces` / :func:`body_wrench`.
+:func:`module_forces` / :func:`body_wrench` / :func:`extended_wrenches`.
 """
 
 from __future__ import annotations
@@ -107,7 +107,8 @@ class StructureBody:
         W^T of :func:`modquad_opt.structure.allocation_matrix` (derived): stacked module forces
         (n * 3,) @ wrench_map = [force N; torque N m] in the structure frame.
     signed_wrench_map : float array (3 n, 6)
-        ``wrench_map`` with the rows of the y forces negated (derived; used by the fast step).
+        ``wrench_map`` reordered component-major (all x, all y, all z rows) with the y rows
+        negated (derived; used by :func:`extended_wrenches`).
     """
 
     mass: float
@@ -131,8 +132,9 @@ class StructureBody:
         if positions.ndim != 2 or positions.shape[1] != 3 or max_thrusts.shape != (positions.shape[0],):
             raise SimSettingsError("positions must be (n, 3) and max_thrusts (n,)")
         wrench_map = allocation_matrix(positions).T
-        # Same map with the y-force rows negated: the fast path builds -F_y (= sin a cos b T).
-        signed = wrench_map.reshape(-1, 3, 6) * np.array([1.0, -1.0, 1.0])[:, None]
+        # Component-major rows (all F_x, all -F_y, all F_z) for the extended layout of the
+        # fast path, which builds -F_y = sin a cos b T (the sign is folded in here).
+        signed = (wrench_map.reshape(-1, 3, 6) * np.array([1.0, -1.0, 1.0])[:, None]).transpose(1, 0, 2)
         values = {
             "inertia": inertia,
             "positions": positions,
@@ -168,21 +170,38 @@ def module_forces(actuators: npt.ArrayLike) -> FloatArray:
     return np.stack([sin[..., 1] * thrust, -sin[..., 0] * cos_b_thrust, cos[..., 0] * cos_b_thrust], axis=-1)
 
 
-def stage_wrenches(stages: FloatArray, body: StructureBody) -> list[list[float]]:
-    """Body wrenches (k lists of 6 floats) of actuator states ``stages`` (k, n, 3).
+#: Rows of the extended actuator layout (5, n) of the fast path: a, b, a + pi/2, b + pi/2, T.
+#: One sine call on rows 0..3 gives sin a, sin b, cos a, cos b; the lag is linear, so the shifted
+#: rows evolve exactly like the angles when their command is shifted the same way.
+EXTENDED_OFFSETS = np.array([0.0, 0.0, 0.5 * np.pi, 0.5 * np.pi, 0.0])
 
-    The same as :func:`body_wrench` with fewer numpy calls (the per-step hot path): the angles may
-    be unwrapped, and the sign of F_y is folded into ``body.signed_wrench_map``.
-    """
-    sin = np.sin(stages[..., :2])
-    cos = np.cos(stages[..., :2])
-    thrust = stages[..., 2]
-    forces = np.empty(stages.shape)
-    cos_b_thrust = np.multiply(cos[..., 1], thrust, out=forces[..., 2])
-    np.multiply(sin[..., 0], cos_b_thrust, out=forces[..., 1])
-    np.multiply(cos[..., 0], cos_b_thrust, out=forces[..., 2])
-    np.multiply(sin[..., 1], thrust, out=forces[..., 0])
-    return (forces.reshape(stages.shape[0], -1) @ body.signed_wrench_map).tolist()
+
+def to_extended(actuators: npt.ArrayLike) -> FloatArray:
+    """Actuator states (..., n, 3) (tilt, twist, thrust) -> extended layout (..., 5, n)."""
+    u = np.asarray(actuators, dtype=np.float64)
+    rows = np.swapaxes(u, -1, -2)[..., [0, 1, 0, 1, 2], :]
+    return rows + EXTENDED_OFFSETS[:, None]
+
+
+def from_extended(extended: FloatArray) -> FloatArray:
+    """Extended layout (..., 5, n) -> actuator states (..., n, 3) (angles not wrapped)."""
+    return np.swapaxes(extended[..., [0, 1, 4], :], -1, -2).copy()
+
+
+def extended_wrenches(stages: FloatArray, body: StructureBody) -> list[list[float]]:
+    """Body wrenches (k lists of 6 floats: force N, torque N m, structure frame) of actuator
+    states in the extended layout ``stages`` (k, 5, n) (see :data:`EXTENDED_OFFSETS`); angles
+    may be unwrapped. The same as :func:`body_wrench` with a handful of contiguous numpy calls
+    (the per-step hot path)."""
+    k, _, n = stages.shape
+    sines = np.sin(stages[:, :4])
+    thrust = stages[:, 4]
+    forces = np.empty((k, 3, n))
+    np.multiply(sines[:, 1], thrust, out=forces[:, 0])  # sin b T
+    cos_b_thrust = np.multiply(sines[:, 3], thrust, out=forces[:, 2])
+    np.multiply(sines[:, 0], cos_b_thrust, out=forces[:, 1])  # sin a cos b T = -F_y
+    np.multiply(sines[:, 2], cos_b_thrust, out=forces[:, 2])  # cos a cos b T
+    return (forces.reshape(k, 3 * n) @ body.signed_wrench_map).tolist()
 
 
 def body_wrench(actuators: npt.ArrayLike, body: StructureBody) -> FloatArray:
@@ -209,9 +228,12 @@ class RigidBodyConstants:
         )
 
 
-def _derivative(s: Sequence[float], wrench: Sequence[float], c: RigidBodyConstants) -> list[float]:
-    """d state / dt on Python floats; ``s`` (13,), ``wrench`` (6,) structure frame."""
-    _, _, _, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = s
+def _rates(
+    qw: float, qx: float, qy: float, qz: float, wx: float, wy: float, wz: float,
+    wrench: Sequence[float], c: RigidBodyConstants,
+) -> tuple[float, ...]:
+    """(a (3), dq/dt (4), dw/dt (3)) on Python floats: acceleration m/s^2 (world), quaternion
+    rate, angular acceleration rad/s^2 (structure), for attitude q, rates w and a body wrench."""
     fx, fy, fz, tx, ty, tz = wrench
     # R(q) f for a not necessarily unit q (RK4 stages drift off the unit sphere by O(dt^2); the
     # 1/|q|^2 keeps the rotation exact so the scheme stays 4th order).
@@ -220,9 +242,6 @@ def _derivative(s: Sequence[float], wrench: Sequence[float], c: RigidBodyConstan
     uy = qz * fx - qx * fz + qw * fy
     uz = qx * fy - qy * fx + qw * fz
     m_inv = c.mass_inv
-    ax = (fx + k * (qy * uz - qz * uy)) * m_inv
-    ay = (fy + k * (qz * ux - qx * uz)) * m_inv
-    az = (fz + k * (qx * uy - qy * ux)) * m_inv - c.gravity
     # Euler's equation with constant J_S.
     j00, j01, j02, j10, j11, j12, j20, j21, j22 = c.inertia
     hx = j00 * wx + j01 * wy + j02 * wz
@@ -232,13 +251,10 @@ def _derivative(s: Sequence[float], wrench: Sequence[float], c: RigidBodyConstan
     ry = ty - (wz * hx - wx * hz)
     rz = tz - (wx * hy - wy * hx)
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = c.inertia_inv
-    return [
-        vx,
-        vy,
-        vz,
-        ax,
-        ay,
-        az,
+    return (
+        (fx + k * (qy * uz - qz * uy)) * m_inv,
+        (fy + k * (qz * ux - qx * uz)) * m_inv,
+        (fz + k * (qx * uy - qy * ux)) * m_inv - c.gravity,
         -0.5 * (qx * wx + qy * wy + qz * wz),
         0.5 * (qw * wx + qy * wz - qz * wy),
         0.5 * (qw * wy + qz * wx - qx * wz),
@@ -246,13 +262,15 @@ def _derivative(s: Sequence[float], wrench: Sequence[float], c: RigidBodyConstan
         i00 * rx + i01 * ry + i02 * rz,
         i10 * rx + i11 * ry + i12 * rz,
         i20 * rx + i21 * ry + i22 * rz,
-    ]
+    )
 
 
 def derivative(state: npt.ArrayLike, wrench: npt.ArrayLike, constants: RigidBodyConstants) -> FloatArray:
     """Time derivative (13,) of a body state (13,) under a body wrench (6,) [force N; torque N m]
     in the structure frame (see the module docstring for the layout)."""
-    return np.array(_derivative(np.asarray(state, float).tolist(), np.asarray(wrench, float).tolist(), constants))
+    s = np.asarray(state, dtype=np.float64).tolist()
+    rates = _rates(*s[6:13], np.asarray(wrench, dtype=np.float64).tolist(), constants)
+    return np.array(s[3:6] + list(rates))
 
 
 def rk4_body(
@@ -265,18 +283,45 @@ def rk4_body(
 ) -> list[float]:
     """One classical RK4 step of the body (13 Python floats) over ``dt`` s, with the wrench at the
     start, middle and end of the step (the inputs' exact values at the stage times); the
-    quaternion is renormalised at the end."""
-    half = 0.5 * dt
-    k1 = _derivative(state, wrench_start, constants)
-    k2 = _derivative([a + half * b for a, b in zip(state, k1)], wrench_mid, constants)
-    k3 = _derivative([a + half * b for a, b in zip(state, k2)], wrench_mid, constants)
-    k4 = _derivative([a + dt * b for a, b in zip(state, k3)], wrench_end, constants)
-    sixth = dt / 6.0
-    out = [a + sixth * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(state, k1, k2, k3, k4)]
-    qw, qx, qy, qz = out[6:10]
+    quaternion is renormalised at the end.
+
+    The acceleration depends on the attitude only, so RK4's position and velocity stages reduce
+    exactly to p += dt v + dt^2/6 (a1 + a2 + a3), v += dt/6 (a1 + 2 a2 + 2 a3 + a4): the stages
+    are formed for the 7 attitude and rate variables only (this is the per-step hot path).
+    """
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = state
+    h, c = 0.5 * dt, constants
+    a1x, a1y, a1z, d1w, d1x, d1y, d1z, e1x, e1y, e1z = _rates(qw, qx, qy, qz, wx, wy, wz, wrench_start, c)
+    a2x, a2y, a2z, d2w, d2x, d2y, d2z, e2x, e2y, e2z = _rates(
+        qw + h * d1w, qx + h * d1x, qy + h * d1y, qz + h * d1z, wx + h * e1x, wy + h * e1y, wz + h * e1z, wrench_mid, c
+    )
+    a3x, a3y, a3z, d3w, d3x, d3y, d3z, e3x, e3y, e3z = _rates(
+        qw + h * d2w, qx + h * d2x, qy + h * d2y, qz + h * d2z, wx + h * e2x, wy + h * e2y, wz + h * e2z, wrench_mid, c
+    )
+    a4x, a4y, a4z, d4w, d4x, d4y, d4z, e4x, e4y, e4z = _rates(
+        qw + dt * d3w, qx + dt * d3x, qy + dt * d3y, qz + dt * d3z, wx + dt * e3x, wy + dt * e3y, wz + dt * e3z, wrench_end, c
+    )
+    s6, p6 = dt / 6.0, dt * dt / 6.0
+    qw += s6 * (d1w + 2.0 * (d2w + d3w) + d4w)
+    qx += s6 * (d1x + 2.0 * (d2x + d3x) + d4x)
+    qy += s6 * (d1y + 2.0 * (d2y + d3y) + d4y)
+    qz += s6 * (d1z + 2.0 * (d2z + d3z) + d4z)
     scale = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    out[6:10] = [qw * scale, qx * scale, qy * scale, qz * scale]
-    return out
+    return [
+        px + dt * vx + p6 * (a1x + a2x + a3x),
+        py + dt * vy + p6 * (a1y + a2y + a3y),
+        pz + dt * vz + p6 * (a1z + a2z + a3z),
+        vx + s6 * (a1x + 2.0 * (a2x + a3x) + a4x),
+        vy + s6 * (a1y + 2.0 * (a2y + a3y) + a4y),
+        vz + s6 * (a1z + 2.0 * (a2z + a3z) + a4z),
+        qw * scale,
+        qx * scale,
+        qy * scale,
+        qz * scale,
+        wx + s6 * (e1x + 2.0 * (e2x + e3x) + e4x),
+        wy + s6 * (e1y + 2.0 * (e2y + e3y) + e4y),
+        wz + s6 * (e1z + 2.0 * (e2z + e3z) + e4z),
+    ]
 
 
 def ground_contact(state: list[float], wrench: Sequence[float], constants: RigidBodyConstants) -> list[float]:

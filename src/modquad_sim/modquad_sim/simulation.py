@@ -32,9 +32,11 @@ from .dynamics import (
     StructureBody,
     ground_contact,
     make_state,
+    extended_wrenches,
+    from_extended,
     module_forces,
     rk4_body,
-    stage_wrenches,
+    to_extended,
     yaw_quaternion,
 )
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
@@ -77,8 +79,8 @@ class SimParams:
     max_rate: float = DEFAULT_MAX_RATE
     max_distance: float = DEFAULT_MAX_DISTANCE
     constants: RigidBodyConstants = field(init=False, repr=False)
-    stage_times: FloatArray = field(init=False, repr=False)
-    stage_decay: FloatArray | None = field(init=False, repr=False)
+    extended_time_constants: FloatArray = field(init=False, repr=False)
+    limits_squared: tuple[float, float, float] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0.0):
@@ -88,17 +90,12 @@ class SimParams:
         for name in ("max_speed", "max_rate", "max_distance"):
             if not getattr(self, name) > 0.0:
                 raise SimSettingsError(f"{name} must be > 0, got {getattr(self, name)}")
-        times = np.array([0.0, 0.5 * self.dt, self.dt])
-        times.setflags(write=False)
         object.__setattr__(self, "constants", RigidBodyConstants.from_body(self.body, self.gravity))
-        object.__setattr__(self, "stage_times", times)
-        # Without rate limits the lag error at the stage times is the start error times a
-        # constant factor per column: precompute it.
-        decay = None
-        if self.actuators.rate_limits is None:
-            decay = np.exp(-times[:, None, None] / self.actuators.time_constants)
-            decay.setflags(write=False)
-        object.__setattr__(self, "stage_decay", decay)
+        object.__setattr__(self, "limits_squared", (self.max_speed**2, self.max_rate**2, self.max_distance**2))
+        # time constant per row of the extended actuator layout (a, b, a + pi/2, b + pi/2, T)
+        tau = self.actuators.time_constants[[0, 1, 0, 1, 2]][:, None]
+        tau.setflags(write=False)
+        object.__setattr__(self, "extended_time_constants", tau)
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,25 +107,62 @@ class SimState:
     actuators: FloatArray
 
 
+#: Most steps whose actuator stages are computed in one batch (bounds the temporary arrays).
+_BATCH = 1000
+
+
 def _advance(
-    body: list[float], actuators: FloatArray, command: FloatArray, params: SimParams
-) -> tuple[list[float], FloatArray]:
-    """One step on the internal representation: body as 13 floats, saturated command, and the
-    angle columns of ``actuators`` unwrapped relative to the command (see :func:`align_angles`),
-    so the short-way-round error is a plain difference and no wrap is needed per step."""
-    if params.stage_decay is not None:
-        stages = command - (command - actuators) * params.stage_decay
-    else:
-        stages = lag_response(actuators, command, params.stage_times, params.actuators, wrap=False)
-    wrenches = stage_wrenches(stages, params.body)
-    body = rk4_body(body, wrenches[0], wrenches[1], wrenches[2], params.dt, params.constants)
-    body = ground_contact(body, wrenches[2], params.constants)
-    _check_divergence(body, params)
-    return body, stages[2]
+    body: list[float],
+    extended: FloatArray,
+    wrench_start: list[float],
+    command: FloatArray,
+    command_extended: FloatArray,
+    params: SimParams,
+    steps: int,
+) -> tuple[list[float], FloatArray, list[float], int, SimulationDivergedError | None]:
+    """``steps`` steps with one command held, on the internal representation.
+
+    ``body``: 13 floats; ``extended``: actuator state (5, n) in the extended layout of
+    :func:`modquad_sim.dynamics.to_extended`, angles aligned with the command (see
+    :func:`align_angles`) so the short-way-round error is a plain difference; ``wrench_start``:
+    the body wrench of that actuator state; ``command`` (n, 3) saturated and its extended form.
+
+    With the command held the actuator trajectory is known in closed form, so the actuator
+    states and body wrenches at every RK4 stage time of the whole batch (dt/2 and dt of each
+    step; the start wrench of a step is the end wrench of the previous one) come from one set of
+    numpy calls; only the 13-float RK4 runs per step.
+
+    Returns the body, actuator state and wrench after the last good step, the number of steps
+    done, and the divergence error that stopped the batch early (None when all were done).
+    """
+    done = 0
+    while done < steps:
+        batch = min(steps - done, _BATCH)
+        times = params.dt * (np.arange(batch)[:, None] + np.array([0.5, 1.0])).ravel()
+        if params.actuators.rate_limits is None:
+            decay = np.exp(-times[:, None, None] / params.extended_time_constants)
+            stages = command_extended - (command_extended - extended) * decay
+        else:
+            state = from_extended(extended)
+            stages = to_extended(lag_response(state, command, times, params.actuators, wrap=False))
+        wrenches = extended_wrenches(stages, params.body)
+        for k in range(batch):
+            end = wrenches[2 * k + 1]
+            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, params.dt, params.constants)
+            new_body = ground_contact(new_body, end, params.constants)
+            try:
+                _check_divergence(new_body, params)
+            except SimulationDivergedError as error:
+                extended = stages[2 * k - 1] if k else extended
+                return body, extended, wrench_start, done + k, error
+            body, wrench_start = new_body, end
+        extended = stages[-1]
+        done += batch
+    return body, extended, wrench_start, done, None
 
 
 def align_angles(actuators: FloatArray, command: FloatArray) -> FloatArray:
-    """Actuator states with the angle columns shifted by multiples of 2 pi so that
+    """Actuator states (n, 3) with the angle columns shifted by multiples of 2 pi so that
     ``command - state`` is the wrapped (short way round) error; thrust unchanged. The lag then
     keeps |error| non-increasing, so one alignment per command suffices."""
     return command - command_error(actuators, command)
@@ -142,20 +176,22 @@ def wrapped(actuators: FloatArray) -> FloatArray:
 
 
 def _check_divergence(body: list[float], params: SimParams) -> None:
-    px, py, pz, vx, vy, vz = body[0:6]
-    wx, wy, wz = body[10:13]
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = body
     speed2 = vx * vx + vy * vy + vz * vz
     rate2 = wx * wx + wy * wy + wz * wz
     dist2 = px * px + py * py + pz * pz
-    total = speed2 + rate2 + dist2 + sum(body[6:10])
-    if not math.isfinite(total):
+    q_sum = qw + qx + qy + qz
+    max_speed2, max_rate2, max_dist2 = params.limits_squared
+    # every comparison with NaN is False, so NaN anywhere falls through to the checks below
+    if speed2 <= max_speed2 and rate2 <= max_rate2 and dist2 <= max_dist2 and q_sum == q_sum:
+        return
+    if not all(math.isfinite(v) for v in body):
         raise SimulationDivergedError(f"the state is no longer finite: {body}")
-    if speed2 > params.max_speed**2:
+    if speed2 > max_speed2:
         raise SimulationDivergedError(f"speed {math.sqrt(speed2):.3g} m/s exceeds the limit {params.max_speed} m/s")
-    if rate2 > params.max_rate**2:
+    if rate2 > max_rate2:
         raise SimulationDivergedError(f"body rate {math.sqrt(rate2):.3g} rad/s exceeds the limit {params.max_rate} rad/s")
-    if dist2 > params.max_distance**2:
-        raise SimulationDivergedError(f"distance {math.sqrt(dist2):.3g} m exceeds the limit {params.max_distance} m")
+    raise SimulationDivergedError(f"distance {math.sqrt(dist2):.3g} m exceeds the limit {params.max_distance} m")
 
 
 def step(state: SimState, command: npt.ArrayLike, params: SimParams, steps: int = 1) -> SimState:
@@ -164,11 +200,14 @@ def step(state: SimState, command: npt.ArrayLike, params: SimParams, steps: int 
     Raises :class:`SimulationDivergedError` when a new state is not physical."""
     command = validate_command(command, params.body.n)
     saturated = saturate_command(command, params.body.max_thrusts)
-    actuators = align_angles(np.asarray(state.actuators, dtype=np.float64), saturated)
+    command_extended = to_extended(saturated)
+    extended = to_extended(align_angles(np.asarray(state.actuators, dtype=np.float64), saturated))
+    wrench = extended_wrenches(extended[None], params.body)[0]
     body = np.asarray(state.body, dtype=np.float64).tolist()
-    for _ in range(steps):
-        body, actuators = _advance(body, actuators, saturated, params)
-    return SimState(np.array(body), wrapped(actuators))
+    body, extended, wrench, _, error = _advance(body, extended, wrench, saturated, command_extended, params, steps)
+    if error is not None:
+        raise error
+    return SimState(np.array(body), wrapped(from_extended(extended)))
 
 
 def validate_command(command: npt.ArrayLike, n: int) -> FloatArray:
@@ -271,10 +310,16 @@ class Simulator:
         actuators and command at zero thrust, no command received."""
         cfg = self.config
         self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
-        self._actuators = np.zeros((self.structure.n, 3))
-        self._command = np.zeros((self.structure.n, 3))
-        self._idle = self._command
+        self._hold(np.zeros((self.structure.n, 3)))
+        self._extended = to_extended(np.zeros((self.structure.n, 3)))
+        self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
         self.command_stamp_ns: int | None = None
+
+    def _hold(self, saturated: FloatArray) -> None:
+        idle = saturated.copy()
+        idle[:, THRUST] = 0.0
+        self._command, self._command_extended = saturated, to_extended(saturated)
+        self._idle, self._idle_extended = idle, to_extended(idle)
 
     @property
     def n(self) -> int:
@@ -287,9 +332,14 @@ class Simulator:
         return self.time_ns * 1e-9
 
     @property
+    def actuators(self) -> FloatArray:
+        """Actuator state (n, 3) (tilt rad, twist rad, thrust N), angles wrapped to [-pi, pi)."""
+        return wrapped(from_extended(self._extended))
+
+    @property
     def state(self) -> SimState:
         """The true state (copies; angles wrapped to [-pi, pi))."""
-        return SimState(np.array(self._body), wrapped(self._actuators))
+        return SimState(np.array(self._body), self.actuators)
 
     @property
     def command(self) -> FloatArray:
@@ -301,12 +351,10 @@ class Simulator:
         its stamp (sim time, ns; None = now). Raises :class:`CommandError` for a wrong shape or
         NaN/inf entries, and then keeps the previous command."""
         array = validate_command(command, self.n)
-        self._command = saturate_command(array, self.params.body.max_thrusts)
-        idle = self._command.copy()
-        idle[:, THRUST] = 0.0
-        self._idle = idle
+        self._hold(saturate_command(array, self.params.body.max_thrusts))
         self.command_stamp_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
-        self._actuators = align_angles(self._actuators, self._command)
+        # shifting angles by 2 pi leaves the wrench unchanged
+        self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
 
     def command_timed_out(self) -> bool:
         """True when the held command is older than the timeout (or none was received)."""
@@ -322,12 +370,23 @@ class Simulator:
         steps, rest = divmod(int(duration_ns), self.config.step_ns)
         if rest or steps < 0:
             raise SimSettingsError(f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns")
-        body, actuators, params = self._body, self._actuators, self.params
-        for _ in range(steps):
-            command = self._idle if self.command_timed_out() else self._command
-            body, actuators = _advance(body, actuators, command, params)
-            self._body, self._actuators = body, actuators
-            self.time_ns += self.config.step_ns
+        step_ns = self.config.step_ns
+        while steps > 0:
+            if self.command_timed_out():
+                command, extended_command, batch = self._idle, self._idle_extended, steps
+            else:
+                command, extended_command, batch = self._command, self._command_extended, steps
+                if self.config.command_timeout is not None:
+                    # steps that start no later than stamp + timeout still hold the command
+                    deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
+                    batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
+            self._body, self._extended, self._wrench, done, error = _advance(
+                self._body, self._extended, self._wrench, command, extended_command, self.params, batch
+            )
+            self.time_ns += done * step_ns
+            if error is not None:
+                raise error
+            steps -= done
 
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in
@@ -342,7 +401,7 @@ class Simulator:
 
     def module_forces(self) -> FloatArray:
         """Current module forces (n, 3), N, structure frame."""
-        return module_forces(self._actuators)
+        return module_forces(from_extended(self._extended))
 
 
 __all__ = [

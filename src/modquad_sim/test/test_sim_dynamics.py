@@ -14,7 +14,9 @@ from modquad_sim.dynamics import (
     make_state,
     module_forces,
     quaternion_to_rotation,
-    stage_wrenches,
+    extended_wrenches,
+    from_extended,
+    to_extended,
 )
 from modquad_sim.simulation import SimParams, SimState, hover_command, step
 
@@ -51,7 +53,8 @@ def test_body_wrench_matches_independent_sum_and_fast_path():
     expected = np.concatenate([forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)])
     np.testing.assert_allclose(body_wrench(u, body), expected, atol=1e-12)
     shifted = u + np.array([2 * np.pi, -2 * np.pi, 0.0])  # the fast path may see unwrapped angles
-    np.testing.assert_allclose(stage_wrenches(shifted[None], body)[0], expected, atol=1e-10)
+    np.testing.assert_allclose(extended_wrenches(to_extended(shifted[None]), body)[0], expected, atol=1e-10)
+    np.testing.assert_array_equal(from_extended(to_extended(u)), u)
 
 
 def test_hover_forces_keep_the_structure_still():

@@ -101,3 +101,19 @@ def test_same_seed_same_run():
 
     np.testing.assert_array_equal(trajectory(5), trajectory(5))
     assert not np.array_equal(trajectory(5), trajectory(6))
+
+
+def test_non_finite_state_is_divergence():
+    from modquad_sim.dynamics import StructureBody, make_state
+    from modquad_sim.simulation import SimParams, SimState, step
+
+    structure = square()
+    params = SimParams(StructureBody.from_structure(structure))
+    state = SimState(make_state((0.0, 0.0, 5.0)), np.zeros((4, 3)))
+    broken = SimState(state.body.copy(), state.actuators)
+    broken.body[10] = np.nan
+    with pytest.raises(SimulationDivergedError, match="no longer finite"):
+        step(broken, np.zeros((4, 3)), params)
+    far = SimState(make_state((2.0e5, 0.0, 5.0)), np.zeros((4, 3)))
+    with pytest.raises(SimulationDivergedError, match="distance"):
+        step(far, np.zeros((4, 3)), params)
