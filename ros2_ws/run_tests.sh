@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Run the modquad test suite in the bootstrapped workspace.
+#
+#   bash ros2_ws/bootstrap.sh && bash ros2_ws/run_tests.sh [extra pytest args]
+#
+# Runs `python -m pytest -q` over the package test dirs and tests/ (those that exist), with
+# LOCALHOST-only DDS discovery and a ROS_DOMAIN_ID of its own (1..100, from the PID; override
+# with MODQUAD_TEST_DOMAIN_ID). MODQUAD_TEST_PATHS="a b" replaces the default test paths.
+# Exits non-zero on any failure, and also when pytest collected no test (pytest exit code 5).
+set -eo pipefail
+
+WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+REPO="$(dirname "$WS")"
+
+[ -f "$WS/env.sh" ] || { echo "run_tests.sh: $WS/env.sh missing: run bash ros2_ws/bootstrap.sh first" >&2; exit 2; }
+# shellcheck disable=SC1091
+source "$WS/env.sh"
+
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Domain IDs 0..101 are valid for every participant count on Linux; skip 0 (the default
+# domain other ROS users on the machine may be on).
+export ROS_DOMAIN_ID="${MODQUAD_TEST_DOMAIN_ID:-$(( 1 + $$ % 100 ))}"
+
+cd "$REPO"
+paths=()
+if [ -n "${MODQUAD_TEST_PATHS:-}" ]; then
+    read -r -a paths <<< "$MODQUAD_TEST_PATHS"
+else
+    for d in src/modquad_opt/test src/modquad_sim/test src/modquad_ctrl/test tests; do
+        [ -d "$d" ] && paths+=("$d")
+    done
+fi
+if [ "${#paths[@]}" -eq 0 ]; then
+    echo "run_tests.sh: no test directories found" >&2
+    exit 1
+fi
+
+echo "run_tests.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE python=$(python -c 'import sys; print(sys.version.split()[0])')"
+echo "run_tests.sh: python -m pytest -q ${paths[*]} $*"
+set +e
+python -m pytest -q "${paths[@]}" "$@"
+rc=$?
+set -e
+if [ "$rc" -eq 5 ]; then
+    echo "run_tests.sh: FAILED: pytest collected no tests (exit code 5)" >&2
+    exit 5
+fi
+exit "$rc"
