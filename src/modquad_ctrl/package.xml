@@ -1,0 +1,29 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>modquad_ctrl</name>
+  <version>0.1.0</version>
+  <description>Control of modular quadrotor structures: reference trajectories, hierarchical controller, force-decomposition allocation, inverse kinematics, the controller node and a ROS-free closed-loop runner.</description>
+  <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
+  <license>MIT</license>
+
+  <depend>rclpy</depend>
+  <depend>modquad_msgs</depend>
+  <depend>modquad_opt</depend>
+  <depend>modquad_sim</depend>
+  <depend>std_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>nav_msgs</depend>
+  <depend>trajectory_msgs</depend>
+  <depend>std_srvs</depend>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,30 @@
+"""Installation of the ament_python package modquad_ctrl (colcon / ament_python)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'modquad_ctrl'
+
+setup(
+    name=PACKAGE_NAME,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
+        ('share/' + PACKAGE_NAME, ['package.xml']),
+        ('share/' + PACKAGE_NAME + '/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
+    zip_safe=True,
+    maintainer='modquad maintainers',
+    maintainer_email='maintainers@modquad.dev',
+    description='Control of modular quadrotor structures.',
+    license='MIT',
+    python_requires='>=3.11',
+    entry_points={
+        'console_scripts': [
+            'controller_node = modquad_ctrl.controller_node:main',
+        ],
+    },
+)

@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>modquad_opt</name>
+  <version>0.1.0</version>
+  <description>Flight-structure planning for modular quadrotors: structure model (assembly incidence matrix to module positions, mass properties), fitness, genetic and exhaustive optimizers, the planner node and the modquad-plan CLI.</description>
+  <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
+  <license>MIT</license>
+
+  <depend>rclpy</depend>
+  <depend>modquad_msgs</depend>
+  <depend>std_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>visualization_msgs</depend>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

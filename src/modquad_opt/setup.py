@@ -1,0 +1,32 @@
+"""Installation of the ament_python package modquad_opt (colcon / ament_python)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'modquad_opt'
+
+setup(
+    name=PACKAGE_NAME,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
+        ('share/' + PACKAGE_NAME, ['package.xml']),
+        ('share/' + PACKAGE_NAME + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE_NAME + '/inventories', sorted(glob('inventories/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
+    zip_safe=True,
+    maintainer='modquad maintainers',
+    maintainer_email='maintainers@modquad.dev',
+    description='Flight-structure planning for modular quadrotors.',
+    license='MIT',
+    python_requires='>=3.11',
+    entry_points={
+        'console_scripts': [
+            'planner_node = modquad_opt.planner_node:main',
+            'modquad-plan = modquad_opt.cli:main',
+        ],
+    },
+)
