@@ -256,7 +256,7 @@ def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
 #: Rows per retry round once few children are left: each pending child then gets several
 #: attempts at once and keeps its first feasible one, which is the same law as one-by-one
 #: retries but saves numpy call overhead on the long tail of hard chromosomes.
-_TAIL_ROWS = 2048
+_TAIL_ROWS = 1024
 _MAX_ATTEMPTS = 64
 
 
