@@ -36,6 +36,7 @@ from typing import Optional
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from .errors import ModquadError, SettingsError
 from .fitness import GRAVITY, FitnessModel, _terms_from_moments, evaluate_cells, hover_margins_cells
@@ -183,40 +184,25 @@ def _connected(cells: IntArray) -> bool:
     return len(seen) == len(index)
 
 
-def _articulation_mask(cells: IntArray, index: dict) -> npt.NDArray[np.bool_]:
-    """True for modules whose removal disconnects the (connected) cell graph (Tarjan, iterative)."""
-    n = cells.shape[0]
-    nbrs = [[index[c] for c in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)) if c in index] for x, y in cells.tolist()]
-    disc = [-1] * n
-    low = [0] * n
-    cut = [False] * n
-    disc[0] = low[0] = 0
-    timer = 1
-    root_children = 0
-    stack = [(0, -1, iter(nbrs[0]))]
-    while stack:
-        node, par, it = stack[-1]
-        advanced = False
-        for nxt in it:
-            if disc[nxt] < 0:
-                disc[nxt] = low[nxt] = timer
-                timer += 1
-                if node == 0:
-                    root_children += 1
-                stack.append((nxt, node, iter(nbrs[nxt])))
-                advanced = True
-                break
-            if nxt != par:
-                low[node] = min(low[node], disc[nxt])
-        if advanced:
-            continue
-        stack.pop()
-        if par >= 0:
-            low[par] = min(low[par], low[node])
-            if par != 0 and low[node] >= disc[par]:
-                cut[par] = True
-    cut[0] = root_children > 1
-    return np.array(cut, dtype=bool)
+# 8-neighbourhood ring, counter-clockwise from +x: E, NE, N, NW, W, SW, S, SE.
+_RING = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+
+def _locally_removable_table() -> np.ndarray:
+    """For each 8-bit ring occupancy code: are the occupied edge neighbours (even bits) one
+    group when joined through occupied corners (odd bits)? Then removing the centre cannot
+    disconnect the layout. Codes with no edge neighbour cannot occur in a connected layout."""
+    table = np.zeros(256, dtype=bool)
+    for code in range(256):
+        bits = [(code >> k) & 1 for k in range(8)]
+        edges = [k for k in (0, 2, 4, 6) if bits[k]]
+        links = sum(1 for k in (0, 2, 4, 6) if bits[k] and bits[(k + 1) % 8] and bits[(k + 2) % 8])
+        groups = len(edges) - links if links < 4 else 1
+        table[code] = len(edges) >= 1 and groups <= 1
+    return table
+
+
+_LOCALLY_REMOVABLE = _locally_removable_table()
 
 
 def _raw_sums(cells: IntArray, masses: np.ndarray) -> np.ndarray:
@@ -288,8 +274,28 @@ class _Layout:
 
     def set(self, cells: IntArray) -> None:
         self.cells = np.array(cells, dtype=np.int64)
-        self.index = {c: i for i, c in enumerate(map(tuple, self.cells.tolist()))}
         self.sums = _raw_sums(self.cells, self.model.masses)
+        # Occupancy grid with a 2-cell margin: grid[c - origin] is True where a module sits.
+        self.origin = self.cells.min(axis=0) - 2
+        local = self.cells - self.origin
+        self.grid = np.zeros(tuple(local.max(axis=0) + 3), dtype=bool)
+        self.grid[local[:, 0], local[:, 1]] = True
+
+    def movable(self) -> np.ndarray:
+        """Modules whose removal keeps the layout edge-connected (0-based indices, sorted).
+
+        A module whose occupied edge neighbours are joined through its 8-neighbourhood ring is
+        removable (a local test, vectorised); only the others get an exact graph check."""
+        g = self.grid
+        local = self.cells - self.origin
+        ring = np.stack([g[local[:, 0] + dx, local[:, 1] + dy] for dx, dy in _RING], axis=1)  # (n, 8)
+        code = ring.astype(np.int64) @ (1 << np.arange(8))
+        candidates = _LOCALLY_REMOVABLE[code]
+        for i in np.flatnonzero(~candidates):
+            g[local[i, 0], local[i, 1]] = False
+            candidates[i] = ndimage.label(g)[1] == 1  # default structure: edge connectivity
+            g[local[i, 0], local[i, 1]] = True
+        return np.flatnonzero(candidates)
 
     # -- neighbourhoods -----------------------------------------------------------------------
 
@@ -315,15 +321,15 @@ class _Layout:
         """
         cells = self.cells
         n = cells.shape[0]
-        movable = np.flatnonzero(~_articulation_mask(cells, self.index))
+        movable = self.movable()
         # Free cells touching the layout, with how many modules they touch.
-        touch: dict = {}
-        for x, y in cells.tolist():
-            for c in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)):
-                if c not in self.index:
-                    touch[c] = touch.get(c, 0) + 1
-        free = np.array(list(touch.keys()), dtype=np.int64).reshape(-1, 2)
-        count = np.array(list(touch.values()), dtype=np.int64)
+        g = self.grid
+        count_grid = np.zeros(g.shape, dtype=np.int64)
+        count_grid[1:-1, 1:-1] = g[2:, 1:-1].astype(np.int64) + g[:-2, 1:-1] + g[1:-1, 2:] + g[1:-1, :-2]
+        count_grid[g] = 0
+        fx, fy = np.nonzero(count_grid)
+        count = count_grid[fx, fy]
+        free = np.stack([fx, fy], axis=1) + self.origin
         src = cells[movable]  # (a, 2)
         adjacent = np.abs(src[:, None, :] - free[None, :, :]).sum(axis=2) == 1  # (a, f)
         valid = count[None, :] - adjacent >= 1  # the target must touch a module that stays

@@ -14,7 +14,6 @@ from modquad_opt.inventory import load_inventory
 from modquad_opt.local_search import (
     DefaultSettings,
     InfeasibleHoverError,
-    _articulation_mask,
     _fitness_from_sums,
     _Layout,
     _margins_from_sums,
@@ -235,21 +234,24 @@ def test_move_neighbourhood_and_hover_margins_match_reference():
         layout.set(cells[rng.integers(module.size)])
 
 
-def test_articulation_mask_matches_removal_check():
+def test_movable_modules_match_removal_check():
+    """Modules the move neighbourhood may lift are exactly those whose removal keeps the layout
+    connected (shapes with holes and necks included: all 8-cell polyominoes, random masses)."""
     rng = np.random.default_rng(2)
-    for n in (5, 8, 12):
-        for _ in range(5):
-            cells = fixed_polyominoes(n)[rng.integers(len(fixed_polyominoes(n)))] if n <= 8 else compact_layout(np.ones(n), (0.3, 0.1))
-            index = {c: i for i, c in enumerate(map(tuple, cells.tolist()))}
-            mask = _articulation_mask(cells, index)
-            for i in range(n):
-                rest = np.delete(cells, i, axis=0)
-                try:
-                    canonical_aim(rest)
-                    connected = True
-                except ModquadError:
-                    connected = False
-                assert mask[i] == (not connected)
+    shapes = fixed_polyominoes(8)
+    model = small_model(8, 1)
+    for k in rng.choice(len(shapes), size=60, replace=False):
+        cells = shapes[k][rng.permutation(8)]
+        movable = set(_Layout(cells, model).movable().tolist())
+        for i in range(8):
+            try:
+                canonical_aim(np.delete(cells, i, axis=0))
+                connected = True
+            except ModquadError:
+                connected = False
+            assert (i in movable) == connected
+    ring = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [1, 2], [0, 2], [0, 1]])  # a hole
+    assert _Layout(ring, small_model(8, 2)).movable().tolist() == list(range(8))
 
 
 @pytest.mark.parametrize(
