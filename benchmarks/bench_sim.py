@@ -1,7 +1,7 @@
 """Simulator benchmarks: core real-time factor, and the node's achieved rates.
 
     PYTHONPATH=src/modquad_opt:src/modquad_sim python benchmarks/bench_sim.py          # core only
-    source ros2_ws/env.sh && python benchmarks/bench_sim.py                          # + node
+    source ros2_ws/env.sh && python benchmarks/bench_sim.py [--core-only]            # + node
 
 1. Core: real-time factor (sim seconds per wall second) of :class:`Simulator` for n = 30 (the
    shipped case1 inventory, a 5 x 6 block) at 1 kHz physics with a new command every 10 ms (as
@@ -51,15 +51,17 @@ def reference_op_us() -> float:
     return min(timeit.repeat(lambda: x + 3.0, number=20000, repeat=3)) / 20000 * 1e6
 
 
-def simulator_rtf(structure, sim_seconds=2.0) -> float:
+def simulator_rtf(structure, sim_seconds=2.0) -> tuple[float, float]:
+    """(wall-clock, CPU-time) real-time factors of 2 s of hover with 100 Hz commands. The CPU
+    time of this process excludes the time other processes held the cores."""
     sim = Simulator(structure, SimConfig(initial_position=(0.0, 0.0, 50.0)), np.random.default_rng(0))
     command = hover_command(structure)
     period = 10_000_000  # 100 Hz commands
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(round(sim_seconds * 100)):
         sim.set_command(command, sim.time_ns)
         sim.advance(period)
-    return sim_seconds / (time.perf_counter() - start)
+    return sim_seconds / (time.perf_counter() - start), sim_seconds / (time.process_time() - cpu)
 
 
 def step_api_rtf(structure, steps=1000) -> float:
@@ -82,11 +84,12 @@ def core() -> None:
     print("core: Simulator.advance at 1 kHz physics, command every 10 ms (median of %d runs of 2 s sim)" % RUNS)
     for n, structure in structures.items():
         ref = reference_op_us()
-        rtfs = [simulator_rtf(structure) for _ in range(RUNS)]
-        rtf = statistics.median(rtfs)
+        runs = [simulator_rtf(structure) for _ in range(RUNS)]
+        rtfs = [wall for wall, _ in runs]
+        rtf, cpu_rtf = statistics.median(rtfs), statistics.median(c for _, c in runs)
         print(
-            f"  n = {n:3d}: real-time factor {rtf:6.1f}x  ({1e3 / rtf:6.1f} us/step; runs "
-            f"{min(rtfs):.1f}-{max(rtfs):.1f}x; reference numpy op {ref:.2f} us)"
+            f"  n = {n:3d}: real-time factor {rtf:6.1f}x wall ({1e3 / rtf:6.1f} us/step; runs "
+            f"{min(rtfs):.1f}-{max(rtfs):.1f}x), {cpu_rtf:6.1f}x per CPU second; reference numpy op {ref:.2f} us"
         )
     structure = structures[30]
     rtfs = [step_api_rtf(structure) for _ in range(RUNS)]
@@ -163,4 +166,5 @@ def node() -> None:
 
 if __name__ == "__main__":
     core()
-    node()
+    if "--core-only" not in sys.argv:
+        node()

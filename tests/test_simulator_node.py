@@ -222,3 +222,57 @@ def test_lockstep_is_bit_identical_for_one_seed(tmp_path, five):
     assert truth_a[-1, 5] > 0.5 and truth_a[-1, 0] != 0.0  # it really flew: climbing (1.3 x hover), tilted
     assert np.any(measured_a[1:, 0:3] != truth_a[1:, 0:3])  # /odom carries noise
     print(f"lockstep: {steps} steps of {1 / CONTROL_RATE:g} s in {wall_a:.2f} s / {wall_b:.2f} s wall")
+
+
+def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five):
+    from modquad_sim.conversions import (
+        StructureMessageError,
+        command_from_msg,
+        CommandMismatchError,
+        odometry_msg,
+        structure_from_msg,
+        time_msg,
+        transform_msg,
+    )
+    from modquad_sim.dynamics import make_state
+
+    yaw = np.pi / 2  # structure x axis = world y axis
+    state = make_state((1.0, 2.0, 3.0), (0.0, 1.0, 0.0), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)), (0.1, 0.2, 0.3))
+    odom = odometry_msg(state, 1_500_000_000, "world", "structure")
+    q = odom.pose.pose.orientation
+    np.testing.assert_allclose([q.x, q.y, q.z, q.w], [0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    v = odom.twist.twist.linear
+    np.testing.assert_allclose([v.x, v.y, v.z], [1.0, 0.0, 0.0], atol=1e-15)  # world +y = structure +x
+    assert (odom.header.stamp.sec, odom.header.stamp.nanosec) == (1, 500_000_000)
+    tf = transform_msg(state, 7, "world", "structure")
+    assert (tf.transform.rotation.w, tf.transform.translation.z) == (q.w, 3.0)
+
+    plus, tee = five
+    assert structure_from_msg(structure_msg(plus, "p")).aim.tolist() == plus.aim.tolist()
+    bad = structure_msg(plus, "p")
+    bad.aim = bad.aim[:-4]
+    with pytest.raises(StructureMessageError, match="aim has 16 entries for 5 modules"):
+        structure_from_msg(bad)
+    command = np.arange(15, dtype=float).reshape(5, 3)
+    parsed, stamp = command_from_msg(command_msg(command, "p", time_msg(42)), "p", 5)
+    np.testing.assert_array_equal(parsed, command)
+    assert stamp == 42
+    with pytest.raises(CommandMismatchError, match="structure 'q'"):
+        command_from_msg(command_msg(command, "q", time_msg(0)), "p", 5)
+    with pytest.raises(CommandMismatchError, match="lengths"):
+        command_from_msg(command_msg(command[:4], "p", time_msg(0)), "p", 5)
+
+
+def test_invalid_parameters_stop_the_node_with_a_clear_message(tmp_path):
+    sim = start_simulator(tmp_path, "bad_mode", time_mode="warp")
+    try:
+        code = sim.process.wait(timeout=30)
+    finally:
+        sim.stop()
+    assert code == 2 and "time_mode must be one of realtime, lockstep" in sim.log(), sim.log()
+    sim = start_simulator(tmp_path, "bad_rate", physics_rate=250.0)
+    try:
+        code = sim.process.wait(timeout=30)
+    finally:
+        sim.stop()
+    assert code == 2 and "integer multiple of control_rate" in sim.log(), sim.log()

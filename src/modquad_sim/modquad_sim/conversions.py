@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, TransformStamped
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
@@ -130,6 +130,19 @@ def odometry_msg(
         twist_var = [noise.velocity_std**2] * 3 + [noise.rate_std**2] * 3
         msg.pose.covariance = np.diag(pose_var).ravel()
         msg.twist.covariance = np.diag(twist_var).ravel()
+    return msg
+
+
+def transform_msg(state: FloatArray, ns: int, world_frame: str, structure_frame: str) -> TransformStamped:
+    """TF transform world -> structure of a body state (13,) at sim time ns."""
+    msg = TransformStamped()
+    msg.header.stamp = time_msg(ns)
+    msg.header.frame_id = world_frame
+    msg.child_frame_id = structure_frame
+    px, py, pz, _, _, _, qw, qx, qy, qz = state[:10].tolist()
+    t, r = msg.transform.translation, msg.transform.rotation
+    t.x, t.y, t.z = px, py, pz
+    r.x, r.y, r.z, r.w = qx, qy, qz, qw
     return msg
 
 

@@ -1,17 +1,20 @@
 """The simulation step (body + module actuators) and a ROS-free simulator with fault handling.
 
-:func:`step` is pure: ``step(state, command, params) -> state`` advances a :class:`SimState`
-(body state (13,) of :mod:`.dynamics` + actuator state (n, 3) of :mod:`.actuators`) by
-``params.dt`` with the command held. Within the step the actuators follow their exact lag
-solution; RK4 evaluates the body wrench at the stage times 0, dt/2 and dt; the quaternion is
-renormalised; ground contact is applied; a diverging state raises
+:func:`step` is pure: ``step(state, command, params, steps=1) -> state`` advances a
+:class:`SimState` (body state (13,) of :mod:`.dynamics` + actuator state (n, 3) of
+:mod:`.actuators`) by ``steps`` physics steps of ``params.dt`` with the command held (thrust
+saturated to [0, max_thrust_i]). Within each step the actuators follow their exact lag solution
+(closed form, not inside RK4); RK4 evaluates the body wrench at the stage times 0, dt/2 and dt;
+the quaternion is renormalised; ground contact is applied (:func:`.dynamics.ground_contact`); a
+diverging state (NaN/inf, |v| > max_speed, |omega| > max_rate, |p| > max_distance) raises
 :class:`SimulationDivergedError`.
 
 :class:`Simulator` wraps the step with what a node needs and the core can still test: integer
 nanosecond sim time, the last valid command with its stamp (NaN/inf or wrongly sized commands
-raise :class:`CommandError` and leave it untouched), the command timeout (an older command than
-``command_timeout`` in sim time drops the thrust command to zero, so the thrust decays through
-its lag as on link loss), reset to the initial pose and seeded noisy measurements.
+raise :class:`CommandError` and leave it untouched), the command timeout (a step that starts
+more than ``command_timeout`` of sim time after the command's stamp holds thrust command 0, so
+the thrust decays through its lag as on link loss; angles hold), reset to the initial pose at
+rest, and seeded noisy measurements. On divergence it keeps the last good state and raises.
 """
 
 from __future__ import annotations

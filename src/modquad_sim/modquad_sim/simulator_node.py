@@ -22,6 +22,7 @@ All physics, faults and noise are in the core (:mod:`.simulation`); messages are
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time
 from dataclasses import dataclass, replace
@@ -51,10 +52,17 @@ from .conversions import (
     odometry_msg,
     structure_from_msg,
     thrust_markers_msg,
+    transform_msg,
 )
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .sensors import NoiseParams
 from .simulation import SimConfig, Simulator
+
+#: TF (world -> structure) is published when tf2 messages are importable (not in the PyPI
+#: wheels; a full ROS install has them).
+TF_AVAILABLE = importlib.util.find_spec("tf2_msgs") is not None
+if TF_AVAILABLE:
+    from tf2_msgs.msg import TFMessage
 
 TIME_MODES = ("realtime", "lockstep")
 WARN_PERIOD = 2.0  # s between repeats of one throttled warning
@@ -213,6 +221,7 @@ class SimulatorNode(Node):
         self.states_pub = self.create_publisher(ModuleCommandArray, "module_states", 10)
         self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", 10)
         self.clock_pub = self.create_publisher(Clock, "clock", 10)
+        self.tf_pub = self.create_publisher(TFMessage, "/tf", 100) if TF_AVAILABLE else None
         self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
         self.create_subscription(ModuleCommandArray, "module_commands", self._on_command, 10)
         self.create_service(Trigger, "reset", self._on_reset)
@@ -329,6 +338,8 @@ class SimulatorNode(Node):
         self.odom_pub.publish(self.last_odom)
         self.waiting_since = time.monotonic()
         self.truth_pub.publish(odometry_msg(truth.body, ns, s.world_frame, s.structure_frame))
+        if self.tf_pub is not None:
+            self.tf_pub.publish(TFMessage(transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]))
         self.states_pub.publish(module_states_msg(truth.actuators, ns, self.structure_id, s.structure_frame))
         if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
             body = sim.params.body
@@ -347,7 +358,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ModquadError, rclpy.exceptions.InvalidParameterValueException) as error:
+    except (ModquadError, rclpy.exceptions.ParameterException) as error:
         print(f"simulator_node: {error}", flush=True)
         code = 2
     finally:
