@@ -8,7 +8,9 @@ For each inventory (case1 n=30, case2 n=37) prints, as medians over seeds:
   hover constraint off, so the comparison is like for like), and how many seeds reached it within
   ``--target-time-limit``;
 * the default optimizer's own final fitness and time with default settings, hover constraint
-  on and off.
+  on and off;
+* a long run (100 stall descents, one seed) as the best reachable reference, and the default's
+  time to get within 0.01 % of it.
 
 The machine is shared and noisy: compare the ratios within one run.
 
@@ -76,6 +78,17 @@ def main() -> None:
         t_reach = float(np.median([t if ok else np.inf for (_, t), ok in zip(hits, reached)]))
         print(f"{case}: time to GA1 fitness " + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in hits), flush=True)
 
+        # A long run (one seed, 100 stall descents) as a reference for the best reachable fitness,
+        # and the default's time to get within 0.01 % of it.
+        (long_run, long_time) = timed(lambda: run_default(model, DefaultSettings(hover_constraint=False, max_stall_descents=100), np.random.default_rng(1000)))
+        near = long_run.fitness * (1 + 1e-4)
+        near_settings = DefaultSettings(hover_constraint=False, target_fitness=near, max_stall_descents=10**9)
+        nears = [timed(lambda s=s: run_default(model, near_settings, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
+        near_hit = sum(r.stopped_by == "target" for r, _ in nears)
+        t_near = float(np.median([t if r.stopped_by == "target" else np.inf for r, t in nears]))
+        print(f"{case}: long run {long_run.fitness:.4f} in {long_time:.1f} s; time to within 0.01 %: "
+              + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in nears), flush=True)
+
         own = {}
         for hover in (False, True):
             runs = [timed(lambda s=s: run_default(model, DefaultSettings(hover_constraint=hover), np.random.default_rng(s))) for s in seeds]
@@ -83,19 +96,22 @@ def main() -> None:
             own[hover] = (float(np.median([r.fitness for r, _ in runs])), float(np.median([t for _, t in runs])), min(margins))
             print(f"{case}: default hover={hover} fits " + " ".join(f"{r.fitness:.4f}" for r, _ in runs)
                   + "; times " + " ".join(f"{t:.3f}" for _, t in runs) + f"; min hover margin {min(margins):.2f} N", flush=True)
-        rows.append((case, model.n, ga_fit, ga_time, t_reach, sum(reached), own))
+        rows.append((case, model.n, ga_fit, ga_time, t_reach, sum(reached), own, long_run.fitness, t_near, near_hit))
 
     print()
     print(f"medians over {args.seeds} seeds; wall times on a shared machine (compare ratios)")
     header = (f"{'case':6} {'n':>3} | {'GA1 fit':>10} {'GA1 s':>7} | {'reach s':>8} {'hit':>4} {'GA1/reach':>9} | "
-              f"{'fit (off)':>10} {'s':>6} | {'fit (on)':>10} {'s':>6} {'margin N':>8}")
+              f"{'fit (off)':>10} {'s':>6} | {'fit (on)':>10} {'s':>6} {'margin N':>8} | {'long fit':>10} {'0.01% s':>8} {'hit':>4}")
     print(header)
     print("-" * len(header))
-    for case, n, ga_fit, ga_time, t_reach, hit, own in rows:
+    for case, n, ga_fit, ga_time, t_reach, hit, own, long_fit, t_near, near_hit in rows:
         ratio = ga_time / t_reach if np.isfinite(t_reach) and t_reach > 0 else float("nan")
         off, on = own[False], own[True]
         print(f"{case:6} {n:3d} | {ga_fit:10.4f} {ga_time:7.2f} | {t_reach:8.3f} {hit:>2}/{args.seeds} {ratio:9.0f} | "
-              f"{off[0]:10.4f} {off[1]:6.3f} | {on[0]:10.4f} {on[1]:6.3f} {on[2]:8.2f}")
+              f"{off[0]:10.4f} {off[1]:6.3f} | {on[0]:10.4f} {on[1]:6.3f} {on[2]:8.2f} | "
+              f"{long_fit:10.4f} {t_near:8.3f} {near_hit:>2}/{args.seeds}")
+    print("reach s: time for the default optimizer (hover off) to reach GA1's median final fitness; "
+          "0.01% s: to get within 0.01 % of the long run's fitness; margin N: smallest hover margin, constraint on.")
 
 
 if __name__ == "__main__":

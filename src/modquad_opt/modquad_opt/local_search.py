@@ -15,11 +15,16 @@ changes a few terms of these sums, so a whole neighbourhood is scored in one vec
   module must not be an articulation point of the cell graph and the new cell must touch another
   module.
 
-Steepest ascent over both neighbourhoods runs from a compact start (the n grid cells nearest to
-a centre, heaviest modules innermost: the fitness rewards small mass-weighted spread relative to
-the unit-weighted spread). At a local optimum a random kick of a few swaps/moves is applied and
-the ascent is repeated, keeping the kicked optimum when it is at least as good (iterated local
-search); the run stops after ``max_stall_kicks`` kicks without improvement.
+Steepest ascent over both neighbourhoods runs first from the best of a few compact starts (the
+n grid cells nearest to a centre, heaviest modules innermost: the fitness rewards a small
+mass-weighted spread relative to the unit-weighted one). Every further descent starts, with
+probability ``restart_probability``, from a randomised compact layout (random centre, aspect
+ratio, orientation and noise), else from the best layout after a kick of ``kick_size`` random
+swaps/moves; the best layout is kept (iterated local search with restarts). Kicks alone mostly
+fall back into the same basin; restarts reach other near-disc shapes, which is where the
+remaining gains are. The run stops after ``max_stall_descents`` descents without improvement.
+Removable modules (for moves) are found by a vectorised 8-neighbourhood test with an exact
+``scipy.ndimage.label`` check where the local test cannot decide.
 
 Hover constraint. The minimum-norm hover allocation ``f_i = a + b x_i + c y_i`` (see
 ``fitness.hover_thrusts_cells``) solves a 3x3 system whose matrix holds the unit sums and whose
@@ -72,7 +77,7 @@ class DefaultSettings:
     ----------
     max_stall_descents : int
         Stop after this many descents in a row (each from a restart or a kick) that did not
-        improve the best layout (default 30; >= 0; 0 = one steepest ascent from the compact start).
+        improve the best layout (default 10; >= 0; 0 = one steepest ascent from the compact start).
     restart_probability : float
         Probability that a descent starts from a fresh randomised compact layout rather than from
         a kick of the best layout (default 0.8; in [0, 1]).
@@ -88,7 +93,7 @@ class DefaultSettings:
         "target"``); None (default) = no target.
     """
 
-    max_stall_descents: int = 30
+    max_stall_descents: int = 10
     restart_probability: float = 0.8
     kick_size: int = 3
     max_rounds: int = 100_000
