@@ -15,6 +15,7 @@ from modquad_opt.ga import GA1, GA2, PRESETS, GASettings, run_ga, tournament
 from modquad_opt.inventory import load_inventory
 from modquad_opt.module_model import random_inventory
 from modquad_opt.optimizer import Budget
+from modquad_opt.tree_ops import chain_population, crossover_batch
 
 SMALL = GASettings(pop_size=60, generations=40, tournament_size=10, children=6, crossover_probability=0.9, patience=5)
 
@@ -148,8 +149,6 @@ def test_ga2_finds_the_plus_shape_of_five_equal_modules():
     assert arms == {(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)}
     assert result.stopped_by == "converged"
     # Nothing fitter exists among a broad random sample of five-module trees.
-    from modquad_opt.tree_ops import chain_population, crossover_batch
-
     rng = np.random.default_rng(5)
     pool_cells, pool_parent = chain_population(5, 2000, rng)
     best_other = -np.inf
