@@ -128,7 +128,7 @@ def test_realtime_odom_at_control_rate_rejections_and_reset(tmp_path, five):
 
         # Commands for another structure are rejected (warning), thrust stays at zero.
         probe.answer = lambda odom: command_msg(hover(plus), "other", odom.header.stamp)
-        assert probe.spin_until(lambda: "rejected /module_commands" in sim.log(), 5.0), sim.log()
+        assert probe.spin_until(lambda: "rejected /module_commands: command for structure 'other'" in sim.log(), 5.0), sim.log()
         assert all(max(s.thrust) == 0.0 for s in probe.states)
 
         # Hover commands answering each /odom: received at the control rate, thrust -> m g.
@@ -187,7 +187,10 @@ def fly_lockstep(tmp_path, name: str, structure, steps: int, seed: int):
         measured[stamp] = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z)
         # a reproducible, state-dependent command: climb and tilt depending on the measured height
         tilt = 0.05 * np.tanh(p.z - 1.0)
-        return command_msg(hover(structure, 1.3, tilt), "s", odom.header.stamp)
+        command = hover(structure, 1.3, tilt)
+        if len(measured) == 50:
+            command[2, 1] = np.nan  # rejected: the last valid command is held and the run goes on
+        return command_msg(command, "s", odom.header.stamp)
 
     def on_truth(odom):
         p, v = odom.pose.pose.position, odom.twist.twist.linear
@@ -207,6 +210,7 @@ def fly_lockstep(tmp_path, name: str, structure, steps: int, seed: int):
         probe.close()
         code = sim.stop()
     assert code == 0, sim.log()
+    assert "rejected /module_commands (holding the last valid command)" in sim.log()
     assert np.all(np.diff(keys) == round(1e9 / CONTROL_RATE)), "lockstep skipped or repeated a step"
     return np.array([measured[k] for k in keys]), np.array([truth[k] for k in keys]), wall
 

@@ -45,6 +45,7 @@ from modquad_opt.errors import ModquadError
 
 from .actuators import ActuatorParams
 from .conversions import (
+    CommandMismatchError,
     clear_markers_msg,
     clock_msg,
     command_from_msg,
@@ -274,14 +275,19 @@ class SimulatorNode(Node):
             return
         try:
             command, stamp = command_from_msg(msg, self.structure_id, sim.n)
-            lockstep = self.settings.time_mode == "lockstep"
-            if lockstep and stamp != sim.time_ns:
-                return  # a duplicate or an answer to an older /odom: not the step we wait for
-            sim.set_command(command, stamp)
-        except CommandError as error:
-            self.get_logger().warning(f"rejected /module_commands (holding the last valid command): {error}", throttle_duration_sec=WARN_PERIOD)
+        except CommandMismatchError as error:
+            self.get_logger().warning(f"rejected /module_commands: {error}", throttle_duration_sec=WARN_PERIOD)
             return
-        self.commanded = True
+        lockstep = self.settings.time_mode == "lockstep"
+        if lockstep and stamp != sim.time_ns:
+            return  # a duplicate or an answer to an older /odom: not the step we wait for
+        try:
+            sim.set_command(command, stamp)
+            self.commanded = True
+        except CommandError as error:
+            # NaN/inf: keep flying the last valid command (in lockstep the step still goes on,
+            # so a bad answer cannot stall the run)
+            self.get_logger().warning(f"rejected /module_commands (holding the last valid command): {error}", throttle_duration_sec=WARN_PERIOD)
         if lockstep:
             self._step_and_publish()
 
