@@ -86,3 +86,15 @@ def test_thrust_saturates_to_zero_and_max_thrust():
 def test_bad_actuator_settings_are_named(settings, match):
     with pytest.raises(SimSettingsError, match=match):
         ActuatorParams(**settings)
+
+
+def test_batched_steps_with_rate_limits_follow_the_closed_form():
+    settings = ActuatorParams(thrust_rate_limit=80.0, angle_rate_limit=1.5)
+    params = SimParams(StructureBody.from_structure(square()), dt=1e-3, actuators=settings)
+    command = np.array([[0.8, -0.4, 45.0], [-3.0, 0.2, 10.0], [0.0, 0.0, 0.0], [0.3, 0.3, 60.0]])
+    start = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 30.0], [0.1, -0.1, 20.0], [0.0, 0.0, 60.0]])
+    state = SimState(make_state((0, 0, 50.0)), start)
+    after = step(state, command, params, steps=300)
+    expected = lag_response(start, saturate_command(command, params.body.max_thrusts), np.array([0.3]), settings)[0]
+    np.testing.assert_allclose(after.actuators, expected, atol=1e-9)
+    assert after.actuators[0, 2] == pytest.approx(0.3 * 80.0, abs=1e-9)  # still in the linear phase
