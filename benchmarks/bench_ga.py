@@ -27,6 +27,7 @@ from modquad_opt.fitness import FitnessModel, evaluate_cells
 from modquad_opt.ga import PRESETS, run_ga
 from modquad_opt.inventory import load_inventory
 from modquad_opt.structure import tree_to_aim
+from modquad_opt import tree_ops
 from modquad_opt.tree_ops import chain_population, crossover_children, crossover_reference
 
 
@@ -100,9 +101,12 @@ def bench_crossover(model: FitnessModel, case: str, repeats: int = 3) -> None:
                 crossover_reference(aim, rng)
         reference.append((time.process_time() - start) / (3 * len(aims)) * 1e6)
     b, r = statistics.median(batched), statistics.median(reference)
+    # Share of single attempts that are feasible (Alg. 3 retries the rest).
+    feasible, _, _ = tree_ops._attempt(tree_ops._Sources(cells[sources], parent[sources]), which, rng)
     print(
         f"{case:6s} crossover cpu per child (median of {repeats}): batched {b:7.2f} us "
-        f"(100 sources x 30 children)  reference {r:8.1f} us  ratio {r / b:6.0f}x"
+        f"(100 sources x 30 children)  reference {r:8.1f} us  ratio {r / b:6.0f}x  "
+        f"attempt acceptance {feasible.mean():.2f}"
     )
     start = time.process_time()
     for _ in range(repeats):
