@@ -77,7 +77,7 @@ class DefaultSettings:
     ----------
     max_stall_descents : int
         Stop after this many descents in a row (each from a restart or a kick) that did not
-        improve the best layout (default 10; >= 0; 0 = one steepest ascent from the compact start).
+        improve the best layout (default 20; >= 0; 0 = one steepest ascent from the compact start).
     restart_probability : float
         Probability that a descent starts from a fresh randomised compact layout rather than from
         a kick of the best layout (default 0.8; in [0, 1]).
@@ -93,7 +93,7 @@ class DefaultSettings:
         "target"``); None (default) = no target.
     """
 
-    max_stall_descents: int = 10
+    max_stall_descents: int = 20
     restart_probability: float = 0.8
     kick_size: int = 3
     max_rounds: int = 100_000
