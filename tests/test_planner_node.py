@@ -9,6 +9,8 @@ files, the ``modquad-plan --service`` client, and a clean Ctrl-C.
 from __future__ import annotations
 
 import math
+import os
+import signal
 import subprocess
 import time
 
@@ -81,6 +83,24 @@ def test_ctrl_c_exits_cleanly(start_executable):
     assert process.wait_for_output("ready", TIMEOUT), process.output()
     assert process.stop() == 0
     assert "Traceback" not in process.output()
+
+
+def test_ctrl_c_during_a_plan_answers_the_client_and_exits(start_executable, ros):
+    process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS)
+    client = ros.node.create_client(PlanStructure, "/plan_structure_side_check")
+    try:
+        assert client.wait_for_service(timeout_sec=TIMEOUT), process.output()
+        future = client.call_async(plan_request(modules=LARGE, method="ga1", seed=2, time_limit=30.0))
+        assert ros.spin_until(lambda: "planning 100 modules" in process.output(), TIMEOUT), process.output()
+        start = time.monotonic()
+        os.kill(process.pid, signal.SIGINT)
+        response = ros.result(future, TIMEOUT)
+        assert not response.success and "shutting down" in response.message
+        assert process.popen.wait(timeout=TIMEOUT) == 0
+        assert time.monotonic() - start < 10.0
+        assert "Traceback" not in process.output() and "exception" not in process.output().lower()
+    finally:
+        ros.node.destroy_client(client)
 
 
 def test_bad_startup_parameter_exits_with_the_reason(start_executable):

@@ -25,6 +25,7 @@ plan. The node only converts messages and parameters and calls
 
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 import time
@@ -40,6 +41,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from modquad_msgs.action import PlanStructure as PlanStructureAction
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
@@ -341,15 +343,32 @@ class PlannerNode(Node):
             goal_handle.abort()
         return reply
 
-    def shutdown(self) -> None:
-        """Stop a running plan (it returns its best so far) before the node is destroyed."""
+    def shutdown(self, timeout: float = 10.0) -> bool:
+        """Stop a running plan (it ends at its next generation and its client gets success =
+        false) and wait up to ``timeout`` s for it; True when no plan runs any more."""
         self._shutting_down.set()
-        self._action_server.destroy()
+        if self._plan_lock.acquire(blocking=False):
+            self._plan_lock.release()
+            return True
+        if not self._plan_lock.acquire(timeout=timeout):
+            return False
+        self._plan_lock.release()
+        # The planning thread sends its answer after the callback returns; rclpy's
+        # Executor.shutdown does not wait for that, so give it a moment.
+        time.sleep(0.2)
+        return True
 
 
 def main(args=None) -> int:
-    """Spin the node until Ctrl-C / SIGTERM (exit 0), or exit 1 with the reason on a bad parameter."""
-    rclpy.init(args=args)
+    """Spin the node until SIGINT (Ctrl-C) or SIGTERM (exit 0), or exit 1 with the reason when a
+    start-up parameter is invalid."""
+    # Own handlers instead of rclpy's: a signal first stops a running plan and lets its client
+    # get an answer, then the node is destroyed (rclpy's handler would invalidate the context
+    # under the planning thread). They also override a SIG_IGN inherited from a shell's `&`.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     node = None
     executor = MultiThreadedExecutor(num_threads=4)  # plans on one thread, the rest on others
     try:
@@ -359,17 +378,18 @@ def main(args=None) -> int:
             print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
             return 1
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        node.get_logger().info("shutting down")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.shutdown()  # a running plan stops at its next generation
-        executor.shutdown(timeout_sec=10.0)
+        if node is not None and not node.shutdown():
+            print(f"{NODE_NAME}: a plan did not stop within 10 s", file=sys.stderr)
+        executor.shutdown(timeout_sec=5.0)
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0
 
 
