@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 import numpy.typing as npt
+from threadpoolctl import threadpool_limits
 
 from .errors import SettingsError, UnknownMethodError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
@@ -141,7 +142,10 @@ def plan(
     rng = np.random.default_rng(seed)
     model = FitnessModel.from_modules(modules, settings.module_size, settings.lambda1, settings.lambda2)
     start = time.perf_counter()
-    result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop, start), progress)
+    # The optimizers' matrix products are skinny ((5P, n) @ (n, 2)); a threaded BLAS makes them
+    # up to 15x slower on a 2-core machine (measured: 11 ms vs 0.6 ms at n = 37), so plan on one.
+    with threadpool_limits(limits=1, user_api="blas"):
+        result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop, start), progress)
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
     reference = structure_fitness(structure, settings.lambda1, settings.lambda2)
