@@ -116,6 +116,62 @@ def test_config_file_matches_the_declared_defaults():
     assert values == {name: default for name, (default, _) in PARAMETERS.items()}
 
 
+def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start_executable, ros, tmp_path):
+    saved = plan(load_inventory("five_equal"), PlannerSettings(method="default", seed=2))
+    path = save_result(saved, tmp_path / "five.json")
+    process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_file:={path}")
+    structures = []
+    sub = ros.node.create_subscription(FlightStructureMsg, "/flight_structure_side_check", structures.append, LATCHED_QOS)
+    try:
+        assert ros.spin_until(lambda: structures, TIMEOUT), process.output()
+    finally:
+        ros.node.destroy_subscription(sub)
+    assert structure_from_msg(structures[0]).aim.tolist() == saved.structure.aim.tolist()
+    assert structures[0].fitness == pytest.approx(saved.fitness, rel=1e-12)
+    assert process.stop() == 0
+    document = path.read_text().replace('"aim": [', '"aim": [[0, 0, 0, 0], ', 1)
+    (tmp_path / "bad.json").write_text(document)
+    bad = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_file:={tmp_path / 'bad.json'}")
+    assert bad.popen.wait(timeout=TIMEOUT) == 1
+    assert "bad.json" in bad.output() and "Traceback" not in bad.output()
+
+
+# ---------------------------------------------------------------- conversions (no DDS)
+
+
+def test_structure_message_round_trip_and_inconsistent_messages():
+    from builtin_interfaces.msg import Time
+
+    from modquad_opt.conversions import StructureMessageError, markers, structure_to_msg
+    from modquad_opt.errors import AsymmetricLinkError
+
+    result = plan(SIX, PlannerSettings(method="default", seed=5))
+    msg = structure_to_msg(result, Time(sec=3), "id-1")
+    back = structure_from_msg(msg)
+    np.testing.assert_array_equal(back.cells, result.structure.cells)
+    np.testing.assert_allclose(back.positions, result.structure.positions, atol=1e-15)
+    bare = structure_to_msg(result.structure, Time(sec=3), "id-2", lambda1=1.0, lambda2=1.0, method="file")
+    assert bare.fitness == pytest.approx(result.fitness, rel=1e-12) and bare.seed == -1
+    msg.positions[2].x += 1e-4  # 0.1 mm off the AIM's layout
+    with pytest.raises(StructureMessageError, match="disagree with the AIM"):
+        structure_from_msg(msg)
+    msg = structure_to_msg(result, Time(sec=3), "id-1")
+    msg.aim = list(msg.aim)[:-4]
+    with pytest.raises(StructureMessageError, match="24"):
+        structure_from_msg(msg)
+    msg = structure_to_msg(result, Time(sec=3), "id-1")
+    aim = np.asarray(msg.aim).reshape(6, 4)
+    i, p = np.argwhere(aim > 0)[0]
+    aim[i, p] = 0  # one side of a link removed
+    msg.aim = [int(v) for v in aim.reshape(-1)]
+    with pytest.raises(AsymmetricLinkError):
+        structure_from_msg(msg)
+    equal = markers(plan(load_inventory("five_equal"), PlannerSettings(seed=0)).structure, Time())
+    cubes = [m for m in equal.markers if m.type == Marker.CUBE]
+    assert len(cubes) == 5 and len({(c.color.r, c.color.g, c.color.b) for c in cubes}) == 1
+    assert all(c.scale.x == pytest.approx(0.95 * 0.4) for c in cubes)
+
+
 # ---------------------------------------------------------------- the shared node
 
 
