@@ -16,6 +16,8 @@
   <depend>nav_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>std_srvs</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>rcl_interfaces</depend>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
