@@ -173,8 +173,8 @@ BUILD_STAMP="$WS/build/.modquad-build.stamp"
 src_hash="$(
     cd "$REPO/src"
     {
-        find . \( -name '.*' -o -name __pycache__ -o -name '*.egg-info' \) -prune -o -print | LC_ALL=C sort
-        find . \( -name '.*' -o -name __pycache__ -o -name '*.egg-info' \) -prune -o -type f \
+        find . -mindepth 1 \( -name '.*' -o -name __pycache__ -o -name '*.egg-info' \) -prune -o -print | LC_ALL=C sort
+        find . -mindepth 1 \( -name '.*' -o -name __pycache__ -o -name '*.egg-info' \) -prune -o -type f \
             \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
                -o -name '*.msg' -o -name '*.srv' -o -name '*.action' \) -print0 \
             | LC_ALL=C sort -z | xargs -0 -r sha256sum
@@ -184,6 +184,9 @@ src_hash="$(
 run_colcon_build() {
     local t=$SECONDS
     rm -f "$BUILD_STAMP"
+    # Links to source files deleted since the last --symlink-install build would otherwise
+    # be installed again (or fail the data-file copy): drop dangling links first.
+    find "$WS/build" "$WS/install" -xtype l -delete 2>/dev/null || true
     log "colcon build of $REPO/src ..."
     (
         cd "$WS"

@@ -1,7 +1,15 @@
 """Installation of the ament_python package modquad_sim (colcon / ament_python)."""
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
+
+
+def data(pattern):
+    """Files matching pattern, sorted; skips the dangling links a colcon --symlink-install
+    build directory keeps for data files deleted since the last build."""
+    return sorted(f for f in glob(pattern) if os.path.isfile(f))
+
 
 PACKAGE_NAME = 'modquad_sim'
 
@@ -12,7 +20,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
         ('share/' + PACKAGE_NAME, ['package.xml']),
-        ('share/' + PACKAGE_NAME + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE_NAME + '/config', data('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     extras_require={'test': ['pytest']},
