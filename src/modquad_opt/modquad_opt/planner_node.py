@@ -120,7 +120,7 @@ class PlannerNode(Node):
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
         # Initial values (from a params file) get the same checks as later changes.
-        initial = self._validate({name: self.get_parameter(name).value for name in PARAMETERS})
+        initial = self._validate({name: self.get_parameter(name).value for name in PARAMETERS}, load_file=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
 
@@ -155,13 +155,14 @@ class PlannerNode(Node):
 
     # -------------------------------------------------------------- parameters
 
-    def _validate(self, values: dict) -> dict:
-        """Check a full set of parameter values (raises ModquadError); loads structure_file."""
+    def _validate(self, values: dict, load_file: bool) -> dict:
+        """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
+        loads a non-empty structure_file (into ``structure_file_loaded``)."""
         _check_method(values["method"])
         if values["lambda1"] == 0.0 and values["lambda2"] == 0.0:
             raise SettingsError("lambda1 and lambda2 must not both be 0")
         checked = dict(values)
-        if values["structure_file"]:
+        if load_file and values["structure_file"]:
             checked["structure_file_loaded"] = load_structure_file(values["structure_file"])
         return checked
 
@@ -169,13 +170,13 @@ class PlannerNode(Node):
         # Ranges and read-only were checked by rclpy against the descriptors before this call.
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
         values.update({p.name: p.value for p in parameters})
+        changed_file = any(p.name == "structure_file" for p in parameters)
         try:
-            checked = self._validate(values)
+            checked = self._validate(values, load_file=changed_file)
         except ModquadError as error:
             self.get_logger().warning(f"parameter change rejected: {error}")
             return SetParametersResult(successful=False, reason=str(error))
-        changed_file = any(p.name == "structure_file" for p in parameters)
-        self._pending_file = checked.get("structure_file_loaded") if changed_file else None
+        self._pending_file = checked.get("structure_file_loaded")
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, _parameters) -> None:
