@@ -14,7 +14,6 @@ import os
 import time
 from typing import Sequence
 
-from .conversions import modules_to_msgs, plan_result_from_reply
 from .errors import ModquadError
 from .fitness import structure_fitness
 from .inventory import Module, validate_modules
@@ -51,12 +50,20 @@ def plan_via_service(
     the node planned with another module size / other fitness weights than ``settings``; and the
     core's errors for invalid modules or settings (checked before anything is sent).
     """
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
-    from modquad_msgs.srv import PlanStructure
+    try:
+        import rclpy
+        from modquad_msgs.srv import PlanStructure
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        from .conversions import modules_to_msgs, plan_result_from_reply
+    except ImportError as error:
+        raise PlanServiceError(
+            f"planning through the service needs ROS 2 (rclpy) and modquad_msgs: {error}; "
+            "run bash ros2_ws/bootstrap.sh and source ros2_ws/env.sh"
+        ) from None
 
     modules = validate_modules(modules)
     settings = settings.validated()
