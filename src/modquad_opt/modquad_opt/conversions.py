@@ -224,10 +224,10 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
     """The layout as a MarkerArray in ``frame_id`` (namespace ``layout``), centred at the origin.
 
     First a DELETEALL (so a smaller new layout leaves no stale cubes), then per module i a CUBE
-    (id i, side ``module_size``, coloured by mass from blue = lightest to red = heaviest) at d_i,
+    (id i, side 0.95 ``module_size`` so docked neighbours stay apart, coloured by mass from blue = lightest to red = heaviest) at d_i,
     and its id as TEXT_VIEW_FACING above it (id n + i).
     """
-    l = float(structure.module_size)
+    size = float(structure.module_size)  # m
     masses = structure.masses
     lightest, heaviest = float(masses.min()), float(masses.max())
     array = MarkerArray()
@@ -242,14 +242,14 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
         cube.header.stamp = stamp
         cube.pose.position = Point(x=float(x), y=float(y), z=float(z))
         cube.pose.orientation.w = 1.0
-        cube.scale = Vector3(x=0.95 * l, y=0.95 * l, z=_CUBE_HEIGHT_FRACTION * l)
+        cube.scale = Vector3(x=0.95 * size, y=0.95 * size, z=_CUBE_HEIGHT_FRACTION * size)
         cube.color = _mass_colour(float(module.mass), lightest, heaviest)
         text = Marker(ns=MARKER_NAMESPACE, id=n + i, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
         text.header.frame_id = frame_id
         text.header.stamp = stamp
-        text.pose.position = Point(x=float(x), y=float(y), z=float(z) + _CUBE_HEIGHT_FRACTION * l)
+        text.pose.position = Point(x=float(x), y=float(y), z=float(z) + _CUBE_HEIGHT_FRACTION * size)
         text.pose.orientation.w = 1.0
-        text.scale.z = 0.3 * l  # text height, m
+        text.scale.z = 0.3 * size  # text height, m
         text.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
         text.text = module.id
         array.markers.extend((cube, text))

@@ -52,7 +52,7 @@ from . import conversions
 from .errors import ModquadError, SettingsError, UnknownMethodError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .optimizer import Progress
-from .planner import METHODS, PlannerSettings, PlanResult, plan
+from .planner import METHODS, PlannerSettings, plan
 from .results import load_structure_file
 from .structure import FlightStructure
 
