@@ -21,6 +21,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- plots of modquad-plan (imported only when plotting) -->
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- threadpoolctl (BLAS thread limit while optimizing): pip install threadpoolctl;
+       Debian/Ubuntu package python3-threadpoolctl -->
 
   <test_depend>python3-pytest</test_depend>
 
