@@ -1,0 +1,392 @@
+"""rosbag2 bags with the pure-Python ``rosbags`` library (no rclpy): message definitions for
+writing, and reading recorded topics back into numpy arrays.
+
+Writing (:class:`MessageTypes`): a rosbag2 connection needs the full message definition and its
+RIHS01 type hash. The standard Jazzy types come with rosbags; other packages' types (our
+modquad_msgs) are parsed from the ``share/<pkg>/msg/<Name>.msg`` files of the installed packages
+(found on AMENT_PREFIX_PATH), so bags carry their definitions and any reader (Foxglove,
+``ros2 bag``, :func:`open_bag`) decodes them without our code.
+
+Reading: :func:`open_bag` / :func:`bag_summary` / :func:`read_topic` turn every failure of a
+missing, non-bag or corrupt path into :class:`BagError` with a one-line message; the
+``*_series`` functions convert decoded messages into arrays sorted by header stamp (int ns).
+Quaternions in the arrays keep the geometry_msgs order (x, y, z, w).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.base import Nodetype
+
+from modquad_opt.errors import ModquadError
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+NS_PER_S = 1_000_000_000
+
+
+class BagError(ModquadError):
+    """A bag cannot be written or read: missing path, not a rosbag2 bag, corrupt content,
+    unknown message type."""
+
+
+# ---------------------------------------------------------------------------------- writing
+def find_msg_file(typename: str, prefixes: Sequence[str] | None = None) -> Path | None:
+    """The ``.msg`` file of ``pkg/msg/Name`` under ``<prefix>/share/<pkg>/msg/`` for the
+    prefixes (default: AMENT_PREFIX_PATH), or None."""
+    parts = typename.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        return None
+    package, _, name = parts
+    if prefixes is None:
+        prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for prefix in prefixes:
+        candidate = Path(prefix) / "share" / package / "msg" / f"{name}.msg"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _referenced_types(fields) -> Iterator[str]:
+    for _, (node, detail) in fields:
+        if node == Nodetype.NAME:
+            yield detail
+        elif node in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            inner_node, inner_detail = detail[0]
+            if inner_node == Nodetype.NAME:
+                yield inner_detail
+
+
+class MessageTypes:
+    """Message definitions and RIHS01 hashes for writing bags (rosbags typestore of ROS 2 Jazzy,
+    extended on demand from installed ``.msg`` files).
+
+    Parameters
+    ----------
+    find : typename -> path of its .msg file or None (default :func:`find_msg_file`).
+    """
+
+    def __init__(self, find: Callable[[str], Path | None] = find_msg_file) -> None:
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._find = find
+
+    def _load(self, typename: str) -> None:
+        pending, loaded = [typename], {}
+        while pending:
+            name = pending.pop()
+            if name in loaded or name in self.typestore.fielddefs:
+                continue
+            path = self._find(name)
+            if path is None:
+                raise BagError(f"no message definition for {name!r} (not a ROS 2 Jazzy type, no installed share/*/msg file)")
+            try:
+                types = get_types_from_msg(path.read_text(), name)
+            except Exception as error:  # the parser's errors are of several kinds
+                raise BagError(f"cannot parse {path}: {error}") from None
+            loaded.update(types)
+            for _, fields in types.values():
+                pending.extend(_referenced_types(fields))
+        self.typestore.register(loaded)
+
+    def definition(self, typename: str) -> tuple[str, str]:
+        """(message definition text, RIHS01 hash) of ``pkg/msg/Name``; raises :class:`BagError`."""
+        if typename not in self.typestore.fielddefs:
+            self._load(typename)
+        msgdef, _ = self.typestore.generate_msgdef(typename, ros_version=2)
+        return msgdef, self.typestore.hash_rihs01(typename)
+
+
+# ---------------------------------------------------------------------------------- reading
+@dataclass(frozen=True)
+class TopicSummary:
+    """One topic of a bag. Times are the bag's receive (log) times.
+
+    Attributes
+    ----------
+    name, msgtype : topic name and ``pkg/msg/Name``.
+    count : messages.
+    first_ns, last_ns : receive times of the first / last message, ns (0 without messages).
+    duration : (last - first), s.
+    rate : (count - 1) / duration, Hz (0 when undefined).
+    """
+
+    name: str
+    msgtype: str
+    count: int
+    first_ns: int
+    last_ns: int
+    duration: float
+    rate: float
+
+
+@dataclass(frozen=True)
+class BagSummary:
+    """Path, storage, time span (receive times, ns and s) and topics of a bag."""
+
+    path: Path
+    storage: str
+    start_ns: int
+    end_ns: int
+    duration: float
+    message_count: int
+    topics: tuple[TopicSummary, ...]
+
+    def topic(self, name: str) -> TopicSummary | None:
+        """The topic called ``name`` (None when the bag has no such topic)."""
+        return next((t for t in self.topics if t.name == name), None)
+
+
+@contextmanager
+def open_bag(path: str | os.PathLike) -> Iterator[AnyReader]:
+    """An open rosbags AnyReader of the rosbag2 bag at ``path`` (a bag directory or one .mcap /
+    .db3 file); raises :class:`BagError` when it is missing or not a readable bag."""
+    bag = Path(path)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such file or directory")
+    if bag.is_dir() and not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a rosbag2 bag (no metadata.yaml)")
+    if bag.is_file() and bag.suffix not in (".mcap", ".db3"):
+        raise BagError(f"{bag}: not a rosbag2 bag (expected a bag directory, .mcap or .db3)")
+    try:
+        reader = AnyReader([bag])
+        reader.open()
+    except BagError:
+        raise
+    except Exception as error:  # rosbags raises several kinds for corrupt files
+        raise BagError(f"{bag}: cannot open bag: {_describe(error)}") from None
+    try:
+        yield reader
+    finally:
+        try:
+            reader.close()
+        except Exception:  # closing a half-read corrupt file must not mask the first error
+            pass
+
+
+def _describe(error: Exception) -> str:
+    text = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
+
+
+def bag_summary(reader: AnyReader, path: str | os.PathLike) -> BagSummary:
+    """Per-topic counts, rates and time spans (one pass over the raw messages)."""
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    try:
+        for connection, timestamp, _ in reader.messages():
+            topic = connection.topic
+            first.setdefault(topic, timestamp)
+            last[topic] = timestamp
+            counts[topic] = counts.get(topic, 0) + 1
+        connections = {c.topic: c.msgtype for c in reader.connections}
+    except Exception as error:
+        raise BagError(f"{path}: corrupt bag: {_describe(error)}") from None
+    topics = []
+    for name in sorted(connections):
+        count = counts.get(name, 0)
+        t0, t1 = first.get(name, 0), last.get(name, 0)
+        duration = (t1 - t0) / NS_PER_S
+        topics.append(TopicSummary(name, connections[name], count, t0, t1, duration, (count - 1) / duration if duration > 0 else 0.0))
+    start = min(first.values(), default=0)
+    end = max(last.values(), default=0)
+    return BagSummary(Path(path), _storage(path), start, end, (end - start) / NS_PER_S, sum(counts.values()), tuple(topics))
+
+
+def _storage(path: str | os.PathLike) -> str:
+    bag = Path(path)
+    files = [bag] if bag.is_file() else sorted(bag.iterdir())
+    suffixes = {f.suffix for f in files if f.suffix in (".mcap", ".db3")}
+    return ",".join(sorted({".mcap": "mcap", ".db3": "sqlite3"}[s] for s in suffixes))
+
+
+def read_topic(reader: AnyReader, topic: str) -> list[tuple[int, object]]:
+    """(receive time ns, decoded message) of every message on ``topic``, in receive order
+    (empty when the bag has no such topic)."""
+    connections = [c for c in reader.connections if c.topic == topic]
+    if not connections:
+        return []
+    try:
+        return [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages(connections=connections)]
+    except Exception as error:
+        raise BagError(f"corrupt messages on {topic}: {_describe(error)}") from None
+
+
+# ---------------------------------------------------------------------------------- arrays
+def stamp_ns(stamp) -> int:
+    """Integer ns of a builtin_interfaces/Time (decoded message or rclpy)."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def duration_ns(duration) -> int:
+    """Integer ns of a builtin_interfaces/Duration."""
+    return int(duration.sec) * NS_PER_S + int(duration.nanosec)
+
+
+@dataclass(frozen=True)
+class PoseSeries:
+    """Poses sorted by stamp: stamps (N,) int ns; positions (N, 3) m, world; quaternions (N, 4)
+    (x, y, z, w) body -> world; velocities (N, 3) m/s (Odometry: in the child frame;
+    reference: world)."""
+
+    stamps: IntArray
+    positions: FloatArray
+    quaternions: FloatArray
+    velocities: FloatArray
+
+    @property
+    def size(self) -> int:
+        return int(self.stamps.size)
+
+
+def _pose_series(stamps: list[int], rows: list[list[float]]) -> PoseSeries:
+    t = np.asarray(stamps, dtype=np.int64)
+    data = np.asarray(rows, dtype=np.float64).reshape(-1, 10)
+    order = np.argsort(t, kind="stable")
+    t, data = t[order], data[order]
+    return PoseSeries(t, data[:, 0:3], data[:, 3:7], data[:, 7:10])
+
+
+def odometry_series(messages: Sequence[tuple[int, object]]) -> PoseSeries:
+    """Poses of nav_msgs/Odometry messages, by header stamp."""
+    stamps, rows = [], []
+    for _, msg in messages:
+        p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+        stamps.append(stamp_ns(msg.header.stamp))
+        rows.append([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z])
+    return _pose_series(stamps, rows)
+
+
+def reference_series(messages: Sequence[tuple[int, object]]) -> tuple[PoseSeries, int]:
+    """Setpoints of trajectory_msgs/MultiDOFJointTrajectory messages (DESIGN.md: one point, the
+    current setpoint) and the number of messages skipped for having no point / transform.
+
+    The setpoint's time is header.stamp + points[0].time_from_start; its pose is
+    points[0].transforms[0] and its velocity points[0].velocities[0].linear (zeros if absent).
+    """
+    stamps, rows, skipped = [], [], 0
+    for _, msg in messages:
+        if not msg.points or not msg.points[0].transforms:
+            skipped += 1
+            continue
+        point = msg.points[0]
+        t, r = point.transforms[0].translation, point.transforms[0].rotation
+        v = point.velocities[0].linear if point.velocities else None
+        stamps.append(stamp_ns(msg.header.stamp) + duration_ns(point.time_from_start))
+        rows.append([t.x, t.y, t.z, r.x, r.y, r.z, r.w, *((v.x, v.y, v.z) if v is not None else (0.0, 0.0, 0.0))])
+    return _pose_series(stamps, rows), skipped
+
+
+@dataclass(frozen=True)
+class ActuatorSegment:
+    """Consecutive modquad_msgs/ModuleCommandArray samples of one structure, sorted by stamp:
+    stamps (N,) int ns; tilt, twist (N, n) rad; thrust (N, n) N."""
+
+    structure_id: str
+    stamps: IntArray
+    tilt: FloatArray
+    twist: FloatArray
+    thrust: FloatArray
+
+
+def actuator_segments(messages: Sequence[tuple[int, object]]) -> list[ActuatorSegment]:
+    """ModuleCommandArray messages split into runs of one structure_id and module count (a
+    structure change starts a new segment); messages with unequal array lengths are skipped."""
+    segments: list[ActuatorSegment] = []
+    current: tuple[str, int] | None = None
+    stamps: list[int] = []
+    rows: list[list[list[float]]] = []
+
+    def flush() -> None:
+        if current is not None and stamps:
+            t = np.asarray(stamps, dtype=np.int64)
+            data = np.asarray(rows, dtype=np.float64).reshape(len(stamps), 3, current[1])
+            order = np.argsort(t, kind="stable")
+            t, data = t[order], data[order]
+            segments.append(ActuatorSegment(current[0], t, data[:, 0], data[:, 1], data[:, 2]))
+
+    for _, msg in messages:
+        n = len(msg.thrust)
+        if len(msg.tilt) != n or len(msg.twist) != n:
+            continue
+        key = (str(msg.structure_id), n)
+        if key != current:
+            flush()
+            current, stamps, rows = key, [], []
+        stamps.append(stamp_ns(msg.header.stamp))
+        rows.append([list(msg.tilt), list(msg.twist), list(msg.thrust)])
+    flush()
+    return segments
+
+
+@dataclass(frozen=True)
+class StructureInfo:
+    """The fields of a modquad_msgs/FlightStructure message the inspector reports.
+
+    max_thrusts (n,) N in structure order; fitness dimensionless (-inf under-actuated);
+    hover_thrust_margin N; total_mass kg; received_ns the bag receive time.
+    """
+
+    structure_id: str
+    n: int
+    module_ids: tuple[str, ...]
+    max_thrusts: FloatArray
+    total_mass: float
+    fitness: float
+    condition_number: float
+    over_actuated: bool
+    hover_thrust_margin: float
+    method: str
+    seed: int
+    received_ns: int
+
+
+def structures(messages: Sequence[tuple[int, object]]) -> list[StructureInfo]:
+    """FlightStructure messages in receive order, one entry per structure_id (the first)."""
+    seen: dict[str, StructureInfo] = {}
+    for received, msg in messages:
+        if msg.structure_id in seen:
+            continue
+        seen[msg.structure_id] = StructureInfo(
+            structure_id=str(msg.structure_id),
+            n=len(msg.modules),
+            module_ids=tuple(str(m.id) for m in msg.modules),
+            max_thrusts=np.array([m.max_thrust for m in msg.modules], dtype=np.float64),
+            total_mass=float(sum(m.mass for m in msg.modules)),
+            fitness=float(msg.fitness),
+            condition_number=float(msg.condition_number),
+            over_actuated=bool(msg.over_actuated),
+            hover_thrust_margin=float(msg.hover_thrust_margin),
+            method=str(msg.method),
+            seed=int(msg.seed),
+            received_ns=int(received),
+        )
+    return list(seen.values())
+
+
+__all__ = [
+    "ActuatorSegment",
+    "BagError",
+    "BagSummary",
+    "MessageTypes",
+    "PoseSeries",
+    "StructureInfo",
+    "TopicSummary",
+    "actuator_segments",
+    "bag_summary",
+    "find_msg_file",
+    "odometry_series",
+    "open_bag",
+    "read_topic",
+    "reference_series",
+    "structures",
+]

@@ -1,0 +1,295 @@
+"""recorder: records topics, serialised (CDR) exactly as received, into a rosbag2 bag (MCAP).
+
+``ros2 bag record`` is not installable from PyPI; this node writes the same format with the
+pure-Python ``rosbags`` library, so ``ros2 bag info/play``, Foxglove and ``modquad-inspect`` read
+its bags. Each message is stored with its receive time (the node clock: wall time, or sim time
+with ``use_sim_time:=true``). The bag carries the full message definitions (custom types from
+the installed ``share/<pkg>/msg`` files) and each topic's offered QoS, so ``ros2 bag play``
+re-publishes /flight_structure latched.
+
+Parameters:
+
+* ``topics`` (string[]): topics to record (default: the modquad graph of DESIGN.md).
+* ``types`` (string[]): ``"topic=pkg/msg/Type"`` entries fixing a topic's type. Otherwise the
+  type is the DESIGN.md one for the default topic names, else resolved from the ROS graph once
+  a publisher appears.
+* ``latched_topics`` (string[]): topics subscribed reliable + transient local (default
+  /flight_structure), so a message published before the recorder started is still recorded.
+* ``output`` (string): bag directory; "" = ``modquad_<date>-<time>`` in the working directory.
+  An existing path is never overwritten: the node exits with a message instead.
+* ``queue_depth`` (int): subscription history depth.
+
+Ctrl-C / SIGINT / SIGTERM close the bag cleanly (metadata.yaml written) and exit 0.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+from modquad_opt.errors import ModquadError
+
+from .bag_io import BagError, MessageTypes
+
+#: The modquad graph (DESIGN.md): default topics and their types.
+KNOWN_TYPES: dict[str, str] = {
+    "/odom": "nav_msgs/msg/Odometry",
+    "/ground_truth/odom": "nav_msgs/msg/Odometry",
+    "/module_commands": "modquad_msgs/msg/ModuleCommandArray",
+    "/module_states": "modquad_msgs/msg/ModuleCommandArray",
+    "/flight_structure": "modquad_msgs/msg/FlightStructure",
+    "/reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    "/wrench_cmd": "geometry_msgs/msg/WrenchStamped",
+    "/structure_markers": "visualization_msgs/msg/MarkerArray",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
+DEFAULT_TOPICS = list(KNOWN_TYPES)
+RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknown type
+SPIN_TIMEOUT = 0.1  # s; the longest a stop signal waits to be noticed
+
+
+class RecorderSettingsError(ModquadError):
+    """A recorder parameter is unusable (bad topic/type entry, existing output path)."""
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """Checked settings: absolute topic names in order, fixed types, latched topics, output."""
+
+    topics: tuple[str, ...]
+    types: dict[str, str]
+    latched: frozenset[str]
+    output: Path
+    queue_depth: int
+
+
+def default_output(now: float | None = None) -> str:
+    """``modquad_YYYY_MM_DD-HH_MM_SS`` (local time), like ``ros2 bag record``'s default name."""
+    return time.strftime("modquad_%Y_%m_%d-%H_%M_%S", time.localtime(now))
+
+
+def parse_type_entries(entries: list[str], resolve) -> dict[str, str]:
+    """``{"/topic": "pkg/msg/Type"}`` of ``"topic=pkg/msg/Type"`` entries (topic names passed
+    through ``resolve``)."""
+    types = {}
+    for entry in entries:
+        topic, sep, typename = entry.partition("=")
+        parts = typename.strip().split("/")
+        if not sep or not topic.strip() or len(parts) != 3 or parts[1] != "msg" or not all(parts):
+            raise RecorderSettingsError(f"types entry {entry!r} must look like 'topic=pkg/msg/Type'")
+        types[resolve(topic.strip())] = typename.strip()
+    return types
+
+
+def message_class(typename: str):
+    """The rclpy message class of ``pkg/msg/Type``."""
+    package, _, name = typename.split("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        raise RecorderSettingsError(f"message type {typename!r} is not importable (package not built / sourced?)") from None
+
+
+def _qos_time(duration) -> QosTime:
+    sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+    return QosTime(2**31 - 1, 2**32 - 1) if sec >= 2**31 - 1 else QosTime(sec, nsec)
+
+
+def bag_qos(profile: QoSProfile) -> Qos:
+    """rosbags Qos of an rclpy QoSProfile (the enums share the rmw numbering)."""
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=_qos_time(profile.deadline),
+        lifespan=_qos_time(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def _string_array(description: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=True)
+
+
+class RecorderNode(Node):
+    """Subscribes raw (serialised) to each topic once its type is known, writes every message."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        self.declare_parameter("topics", DEFAULT_TOPICS, _string_array("topics to record"))
+        self.declare_parameter("types", Parameter.Type.STRING_ARRAY, _string_array("'topic=pkg/msg/Type' entries (optional)"))
+        self.declare_parameter("latched_topics", ["/flight_structure"], _string_array("topics subscribed reliable + transient local"))
+        self.declare_parameter("output", "", _string_array("bag directory; '' = modquad_<date>-<time>"))
+        self.declare_parameter(
+            "queue_depth",
+            100,
+            ParameterDescriptor(
+                description="subscription history depth",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)],
+            ),
+        )
+        self.settings = self._settings()
+        self.types = MessageTypes()
+        for topic, typename in self.settings.types.items():
+            self.types.definition(typename)  # fail now, not at the first message
+            message_class(typename)
+        self.connections: dict[str, object] = {}
+        self.counts: dict[str, int] = dict.fromkeys(self.settings.topics, 0)
+        self.subscribed: dict[str, str] = {}
+        self.warned: set[str] = set()
+        for topic in self.settings.topics:
+            if topic in self.settings.types:
+                self._subscribe(topic, self.settings.types[topic])
+        self.resolve_timer = self.create_timer(RESOLVE_PERIOD, self._resolve)
+        self._resolve()
+        # opened last: nothing above can leave a half-written bag behind; no callback runs
+        # before the node is spun
+        self.writer = Writer(self.settings.output, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        waiting = [t for t in self.settings.topics if t not in self.subscribed]
+        self.get_logger().info(
+            f"recording {len(self.settings.topics)} topics to {self.settings.output}"
+            + (f" (type from the graph pending: {', '.join(waiting)})" if waiting else "")
+        )
+
+    def _settings(self) -> RecorderSettings:
+        value = self.get_parameter
+        topics = tuple(dict.fromkeys(self.resolve_topic_name(t) for t in value("topics").value if t.strip()))
+        if not topics:
+            raise RecorderSettingsError("topics is empty: nothing to record")
+        try:
+            entries = list(value("types").value)
+        except ParameterUninitializedException:
+            entries = []
+        types = {t: KNOWN_TYPES[t] for t in topics if t in KNOWN_TYPES}
+        types.update(parse_type_entries(entries, self.resolve_topic_name))
+        output = Path(value("output").value or default_output()).expanduser()
+        if output.exists():
+            raise RecorderSettingsError(f"output {str(output)!r} already exists: not overwriting it (choose another 'output')")
+        latched = frozenset(self.resolve_topic_name(t) for t in value("latched_topics").value if t.strip())
+        return RecorderSettings(topics, types, latched, output, int(value("queue_depth").value))
+
+    def _qos(self, topic: str) -> QoSProfile:
+        durability = DurabilityPolicy.TRANSIENT_LOCAL if topic in self.settings.latched else DurabilityPolicy.VOLATILE
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.settings.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=durability,
+        )
+
+    def _subscribe(self, topic: str, typename: str) -> None:
+        self.create_subscription(
+            message_class(typename), topic, lambda data, topic=topic: self._on_message(topic, data), self._qos(topic), raw=True
+        )
+        self.subscribed[topic] = typename
+
+    def _resolve(self) -> None:
+        """Subscribe to the topics whose type has appeared in the graph; warn once about topics
+        whose publishers use another type than the one recorded."""
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self.settings.topics:
+            offered = graph.get(topic, [])
+            if topic not in self.subscribed:
+                if len(offered) == 1:
+                    try:
+                        self.types.definition(offered[0])
+                        self._subscribe(topic, offered[0])
+                        self.get_logger().info(f"recording {topic} as {offered[0]} (from the graph)")
+                    except ModquadError as error:
+                        self._warn_once(topic, f"cannot record {topic}: {error}")
+                elif len(offered) > 1:
+                    self._warn_once(topic, f"{topic} has several types {offered}: set one in the 'types' parameter")
+            elif offered and self.subscribed[topic] not in offered:
+                self._warn_once(topic, f"{topic} is published as {offered}, recording it as {self.subscribed[topic]}")
+        if all(t in self.subscribed for t in self.settings.topics):
+            self.resolve_timer.cancel()
+
+    def _warn_once(self, topic: str, text: str) -> None:
+        if topic not in self.warned:
+            self.warned.add(topic)
+            self.get_logger().warning(text)
+
+    def _connection(self, topic: str):
+        typename = self.subscribed[topic]
+        msgdef, rihs01 = self.types.definition(typename)
+        offered = [bag_qos(info.qos_profile) for info in self.get_publishers_info_by_topic(topic)]
+        return self.writer.add_connection(
+            topic, typename, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=offered or [bag_qos(self._qos(topic))]
+        )
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        stamp = self.get_clock().now().nanoseconds
+        connection = self.connections.get(topic)
+        if connection is None:
+            connection = self.connections[topic] = self._connection(topic)
+        self.writer.write(connection, stamp, data)
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        """Close the bag (writes metadata.yaml) and log what was recorded."""
+        self.writer.close()
+        silent = [t for t, c in self.counts.items() if c == 0]
+        self.get_logger().info(
+            f"bag closed: {self.settings.output} ({sum(self.counts.values())} messages)"
+            + (f"; nothing received on {', '.join(silent)}" if silent else "")
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Record until SIGINT / SIGTERM / shutdown, then close the bag; exit 0 (2 on bad settings)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def on_signal(signum, frame) -> None:  # only flag it: the bag is closed by the main loop
+        stop.append(signum)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ModquadError, WriterError, rclpy.exceptions.ParameterException) as error:
+        print(f"recorder: {error}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            try:
+                node.close()
+            except (WriterError, BagError, OSError) as error:
+                print(f"recorder: could not close the bag: {error}", file=sys.stderr, flush=True)
+                code = 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
