@@ -256,3 +256,25 @@ def test_recorder_closes_the_bag_on_sigterm(start_executable, ros, tmp_path):
     with rosbags_highlevel.AnyReader([bag]) as reader:
         assert reader.message_count == 3
         assert [c.topic for c in reader.connections] == ["/term_test"]
+
+
+def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable, ros, tmp_path):
+    from std_msgs.msg import String
+
+    bag = tmp_path / "graph"
+    recorder = start_executable("modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topics:=[/graph_test]")
+    assert recorder.wait_for_output("type from the graph pending: /graph_test", READY_TIMEOUT), recorder.output()
+    publisher = ros.node.create_publisher(String, "/graph_test", 10)
+    assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, READY_TIMEOUT), recorder.output()
+    sent = [String(data=f"hello {i}") for i in range(4)]
+    for msg in sent:
+        publisher.publish(msg)
+        ros.spin_for(0.02)
+    ros.spin_for(0.5)
+    assert recorder.stop() == 0, recorder.output()
+    ros.node.destroy_publisher(publisher)
+    assert "recording /graph_test as std_msgs/msg/String (from the graph)" in recorder.output()
+    with rosbags_highlevel.AnyReader([bag]) as reader:
+        (connection,) = reader.connections
+        assert connection.msgtype == "std_msgs/msg/String"
+        assert [reader.deserialize(raw, connection.msgtype).data for _, _, raw in reader.messages()] == [m.data for m in sent]

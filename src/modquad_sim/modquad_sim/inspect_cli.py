@@ -230,7 +230,8 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
     pose = arrays.get("pose")
     if pose is None and not arrays.get("segments"):
         raise BagError("nothing to plot: no pose and no module states in the bag")
-    t0 = min([pose.stamps[0]] if pose is not None else [] + [s.stamps[0] for s in arrays.get("segments", [])])
+    firsts = [int(s.stamps[0]) for s in arrays.get("segments", [])] + ([int(pose.stamps[0])] if pose is not None else [])
+    t0 = min(firsts)
     seconds = lambda t: (t - t0) * 1e-9  # noqa: E731
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     if pose is not None:
@@ -248,6 +249,7 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
         twin.plot(seconds(pose.stamps[matched]), att_err, color="tab:orange", label="attitude error, rad")
         axes[1].set_ylabel("position error, m")
         twin.set_ylabel("attitude error, rad")
+        axes[1].legend(handles=axes[1].get_lines() + twin.get_lines(), fontsize="small")
     else:
         axes[1].text(0.5, 0.5, "no reference: no tracking errors", ha="center", va="center", transform=axes[1].transAxes)
     for segment in arrays.get("segments", []):
