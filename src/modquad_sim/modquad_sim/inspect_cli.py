@@ -36,7 +36,7 @@ from .bag_io import (
     reference_series,
     structures,
 )
-from .metrics import MetricsError, quaternion_angle, thrust_metrics, time_base, tracking_errors, tracking_metrics
+from .metrics import MetricsError, thrust_metrics, time_base, tracking_errors, tracking_metrics
 
 PROG = "modquad-inspect"
 
@@ -267,7 +267,10 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not args.max_age >= 0:
+        parser.error(f"--max-age must be >= 0 s, got {args.max_age}")
     try:
         with open_bag(args.bag) as reader:
             if args.topic_list:

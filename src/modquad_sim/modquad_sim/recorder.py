@@ -274,7 +274,7 @@ def main(args: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ModquadError, WriterError, rclpy.exceptions.ParameterException) as error:
+    except (ModquadError, WriterError, OSError, rclpy.exceptions.ParameterException) as error:
         print(f"recorder: {error}", file=sys.stderr, flush=True)
         code = 2
     finally:
