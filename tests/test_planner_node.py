@@ -226,6 +226,7 @@ def test_six_modules_plan_matches_the_core(ros, planner, method):
     np.testing.assert_allclose(response.best_fitness_per_generation, core.best_fitness_history, rtol=1e-12)
     assert msg.hover_thrust_margin == pytest.approx(core.hover_margin, rel=1e-9)
     assert msg.condition_number == pytest.approx(core.condition, rel=1e-9)
+    assert response.stopped_by == core.stopped_by and response.generations == core.generations
     assert response.planning_time > 0
 
 

@@ -167,18 +167,19 @@ def fill_plan_reply(reply, result: PlanResult, stamp: Time, structure_id: str):
     reply.best_fitness_per_generation = [float(f) for f in result.best_fitness_history]
     reply.evaluations = int(result.evaluations)
     reply.planning_time = float(result.wall_time)
+    reply.stopped_by = result.stopped_by
+    reply.generations = int(result.generations)
     return reply
 
 
-def plan_result_from_reply(reply, settings: PlannerSettings, stopped_by: str = "not reported") -> PlanResult:
+def plan_result_from_reply(reply, settings: PlannerSettings) -> PlanResult:
     """A core :class:`PlanResult` of a successful PlanStructure response (or action result).
 
     The structure is rebuilt and checked with :func:`structure_from_msg`; fitness, condition,
     sigma_min and hover margin are the node's; the per-module hover thrusts are recomputed with
     the reference form (they are not in the message). ``settings`` are the requested ones with
-    the method, seed and module size the node actually used. The message carries neither the
-    stop reason nor the per-generation layouts: ``stopped_by`` says so and the layout history is
-    the final layout only.
+    the method, seed and module size the node actually used. The message does not carry the
+    per-generation layouts: the layout history is the final layout only.
     """
     msg = reply.structure
     structure = structure_from_msg(msg)
@@ -203,9 +204,9 @@ def plan_result_from_reply(reply, settings: PlannerSettings, stopped_by: str = "
         settings=used,
         seed=int(msg.seed),
         evaluations=int(reply.evaluations),
-        generations=max(len(history) - 1, 0),
+        generations=int(reply.generations),
         wall_time=float(reply.planning_time),
-        stopped_by=stopped_by,
+        stopped_by=reply.stopped_by,
         best_fitness_history=history,
         best_cells_history=(structure.cells,),
     )
