@@ -130,15 +130,15 @@ class PlannerNode(Node):
         self._pending_file: Optional[tuple[FlightStructure, dict]] = None
         self._layouts = 0
 
-        self._structure_pub = self.create_publisher(FlightStructureMsg, "/flight_structure", LATCHED_QOS)
-        self._marker_pub = self.create_publisher(MarkerArray, "/structure_markers", LATCHED_QOS)
+        self._structure_pub = self.create_publisher(FlightStructureMsg, "flight_structure", LATCHED_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
         planning = ReentrantCallbackGroup()  # several callbacks may enter; the lock admits one plan
         other = MutuallyExclusiveCallbackGroup()
-        self.create_service(PlanStructure, "/plan_structure", self._on_plan_service, callback_group=planning)
+        self.create_service(PlanStructure, "plan_structure", self._on_plan_service, callback_group=planning)
         self._action_server = ActionServer(
             self,
             PlanStructureAction,
-            "/plan_structure",
+            "plan_structure",
             execute_callback=self._execute_goal,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
