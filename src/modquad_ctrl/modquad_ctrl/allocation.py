@@ -1,0 +1,148 @@
+"""Force-decomposition allocation and the module inverse kinematics (paper Sec. III-D).
+
+The body wrench u = [force; torque] (structure frame, N and N m about the mass centre) is linear
+in the stacked module forces F = (F_1, ..., F_n) (structure frame, N):
+
+    u = W F,   W = [I ... I; [d_1]x ... [d_n]x]   (6 x 3n, :func:`modquad_opt.structure.allocation_matrix`)
+
+so any wrench of a full-rank structure is produced by the minimum-norm forces F = pinv(W) u
+(minimum sum |F_i|^2, the thrust-energy measure of the paper). W has rank 6 exactly when the
+modules are not collinear; a collinear structure cannot make a torque about its own line and
+raises :class:`UnderActuatedError`.
+
+Each module then realises its force with tilt alpha, twist beta and thrust T >= 0 (DESIGN.md):
+F_i = [sin b, -sin a cos b, cos a cos b] T, inverted by :func:`inverse_kinematics`.
+
+No thrust bounds are applied here: |F_i| <= T_max,i is a second-order-cone constraint per module,
+not a box, and the simulator saturates T at the module; the tracking runs report how often that
+happens (``max_fraction`` / ``saturated_samples`` of the thrust metrics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from modquad_opt.errors import ModquadError
+from modquad_opt.structure import FlightStructure, allocation_matrix
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Relative singular-value tolerance of the rank test (sigma_min / sigma_max below it = deficient).
+RANK_TOLERANCE = 1e-9
+
+
+class AllocationError(ModquadError):
+    """A wrench cannot be allocated (non-finite or wrongly sized input)."""
+
+
+class UnderActuatedError(AllocationError):
+    """The allocation matrix W has rank < 6 (collinear modules): not every wrench is reachable."""
+
+
+@dataclass(frozen=True, eq=False)
+class Allocator:
+    """Minimum-norm allocation of a structure's wrench to its module forces.
+
+    Attributes
+    ----------
+    positions : (n, 3) d_i, m, structure frame.
+    matrix : (6, 3n) W (derived).
+    pseudo_inverse : (3n, 6) pinv(W) (derived).
+    singular_values : (6,) of W, descending (derived).
+    """
+
+    positions: FloatArray
+    matrix: FloatArray = field(init=False, repr=False)
+    pseudo_inverse: FloatArray = field(init=False, repr=False)
+    singular_values: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        positions = np.array(self.positions, dtype=np.float64)
+        if positions.ndim != 2 or positions.shape[1] != 3 or positions.shape[0] < 1 or not np.all(np.isfinite(positions)):
+            raise AllocationError(f"positions must be a finite (n, 3) array, got shape {positions.shape}")
+        matrix = allocation_matrix(positions)
+        sigma = np.linalg.svd(matrix, compute_uv=False)
+        if sigma[-1] <= RANK_TOLERANCE * sigma[0]:
+            rank = int(np.count_nonzero(sigma > RANK_TOLERANCE * sigma[0]))
+            raise UnderActuatedError(
+                f"the allocation matrix has rank {rank} < 6: the {positions.shape[0]} modules are collinear, "
+                "so the structure cannot produce a torque about their line"
+            )
+        for name, value in (("positions", positions), ("matrix", matrix), ("pseudo_inverse", np.linalg.pinv(matrix)), ("singular_values", sigma)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_structure(cls, structure: FlightStructure) -> "Allocator":
+        """The allocator of a structure's module positions."""
+        return cls(structure.positions)
+
+    @property
+    def n(self) -> int:
+        """Number of modules."""
+        return self.positions.shape[0]
+
+    def forces(self, wrench: npt.ArrayLike) -> FloatArray:
+        """Module forces (n, 3), N, structure frame, of minimum sum |F_i|^2 with W F = wrench.
+
+        ``wrench``: (6,) [force N; torque N m], structure frame, about the mass centre.
+        """
+        u = np.asarray(wrench, dtype=np.float64)
+        if u.shape != (6,) or not np.all(np.isfinite(u)):
+            raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
+        return (self.pseudo_inverse @ u).reshape(self.n, 3)
+
+
+def forward_kinematics(actuators: npt.ArrayLike) -> FloatArray:
+    """Module forces (..., 3), N, of actuator states (..., 3) (tilt a rad, twist b rad, thrust T N):
+    F = [sin b, -sin a cos b, cos a cos b] T."""
+    u = np.asarray(actuators, dtype=np.float64)
+    a, b, t = u[..., 0], u[..., 1], u[..., 2]
+    return np.stack([np.sin(b) * t, -np.sin(a) * np.cos(b) * t, np.cos(a) * np.cos(b) * t], axis=-1)
+
+
+def inverse_kinematics(forces: npt.ArrayLike, previous: npt.ArrayLike | None = None, zero_thrust: float = 1e-9) -> FloatArray:
+    """Actuator commands (n, 3) (tilt alpha rad, twist beta rad, thrust T N) realising module forces.
+
+    T = |F_i|, beta = asin(F_x / T) in [-pi/2, pi/2], alpha = atan2(-F_y, F_z) in (-pi, pi]; then
+    [sin b, -sin a cos b, cos a cos b] T = F_i exactly. A module whose |F_i| <= ``zero_thrust`` N has
+    no direction: it keeps its ``previous`` angles ((n, 2) or (n, 3) tilt, twist; 0 when None) at T = 0.
+
+    Parameters
+    ----------
+    forces : (n, 3) N, structure frame.
+    previous : (n, 2 or 3) previous commands (only the angle columns are read), or None.
+    zero_thrust : N.
+    """
+    f = np.asarray(forces, dtype=np.float64)
+    if f.ndim != 2 or f.shape[1] != 3 or not np.all(np.isfinite(f)):
+        raise AllocationError(f"forces must be a finite (n, 3) array, got shape {f.shape}")
+    thrust = np.linalg.norm(f, axis=1)
+    idle = thrust <= zero_thrust
+    safe = np.where(idle, 1.0, thrust)
+    twist = np.arcsin(np.clip(f[:, 0] / safe, -1.0, 1.0))
+    tilt = np.arctan2(-f[:, 1], f[:, 2])
+    if np.any(idle):
+        if previous is None:
+            keep = np.zeros((f.shape[0], 2))
+        else:
+            keep = np.asarray(previous, dtype=np.float64)
+            if keep.ndim != 2 or keep.shape[0] != f.shape[0] or keep.shape[1] < 2:
+                raise AllocationError(f"previous must be (n, 2 or 3) with n = {f.shape[0]}, got shape {keep.shape}")
+        tilt = np.where(idle, keep[:, 0], tilt)
+        twist = np.where(idle, keep[:, 1], twist)
+        thrust = np.where(idle, 0.0, thrust)
+    return np.column_stack([tilt, twist, thrust])
+
+
+__all__ = [
+    "AllocationError",
+    "Allocator",
+    "RANK_TOLERANCE",
+    "UnderActuatedError",
+    "forward_kinematics",
+    "inverse_kinematics",
+]

@@ -1,0 +1,226 @@
+"""Hierarchical controller of a flight structure (paper Sec. III-C/D).
+
+Outer loop, position (world frame): a PD(+I) law with acceleration feed-forward gives the force
+
+    f_w = M (a_ref + Kp e_p + Kd e_v + Ki int e_p + g z),  e_p = p_ref - p, e_v = v_ref - v
+
+which is rotated into the structure frame, f = R^T f_w. An over-actuated structure produces it in
+any direction, so the attitude is free to follow its own reference.
+
+Inner loop, attitude (structure frame): the geometric PD law on SO(3) (Lee, Leok, McClamroch
+2010) with the gyroscopic and reference feed-forward of the rigid body J_S w' = tau - w x J_S w:
+
+    e_R = 1/2 vee(R_d^T R - R^T R_d),  e_w = w - R^T R_d w_d
+    tau = -K_R e_R - K_w e_w + w x J_S w - J_S ([w]x R^T R_d w_d - R^T R_d w_d')
+
+Gains are given as natural frequencies and damping ratios and scaled by the structure: Kp = M wp^2,
+Kd = 2 zeta_p wp M, K_R = wa^2 J_S, K_w = 2 zeta_a wa J_S, so every structure has the same
+closed-loop poles (per axis: s^2 + 2 zeta w s + w^2) whatever its mass and inertia.
+
+State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dynamics`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from modquad_opt.errors import ModquadError
+from modquad_opt.fitness import GRAVITY
+from modquad_opt.structure import FlightStructure
+from modquad_sim.dynamics import quaternion_to_rotation
+
+from .allocation import Allocator, inverse_kinematics
+from .trajectories import Reference
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class GainsError(ModquadError):
+    """A controller gain is out of its range."""
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Controller gains as closed-loop frequencies (scaled by M and J_S, see the module docstring).
+
+    Attributes
+    ----------
+    position_frequency : rad/s, wp (default 2: a 1 m step settles in ~3 s, well inside the
+        attitude loop).
+    position_damping : zeta_p (default 1, critically damped).
+    integral_ratio : Ki = M wp^3 * integral_ratio (Routh: < 2 zeta_p for stability of
+        s^3 + 2 zeta wp s^2 + wp^2 s + ratio wp^3). Default 0 (PD): the feed-forward M g is exact
+        for a known structure and a clamped integral only slowed the settling of a 0.8 m step in
+        the runner (5 s error 0.7 mm with PD vs 5 mm with ratio 0.5, limit 0.02); use it
+        (e.g. 0.5) against a mass mismatch or a steady disturbance.
+    integral_limit : m s, bound of each component of int e_p (anti wind-up, default 0.02).
+    attitude_frequency : rad/s, wa (default 6: below the 10 rad/s module angle loop of
+        :mod:`modquad_sim.actuators`, which sets the yaw and lateral forces).
+    attitude_damping : zeta_a (default 1).
+    """
+
+    position_frequency: float = 2.0
+    position_damping: float = 1.0
+    integral_ratio: float = 0.0
+    integral_limit: float = 0.02
+    attitude_frequency: float = 6.0
+    attitude_damping: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("position_frequency", "position_damping", "attitude_frequency", "attitude_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise GainsError(f"{name} must be finite and > 0, got {value}")
+        if not (math.isfinite(self.integral_ratio) and 0 <= self.integral_ratio < 2 * self.position_damping):
+            raise GainsError(
+                f"integral_ratio must be in [0, 2 position_damping) = [0, {2 * self.position_damping:g}), got {self.integral_ratio}"
+            )
+        if not (math.isfinite(self.integral_limit) and self.integral_limit >= 0):
+            raise GainsError(f"integral_limit must be finite and >= 0 m s, got {self.integral_limit}")
+
+
+@dataclass(frozen=True, eq=False)
+class ControlParams:
+    """What the controller needs of a structure.
+
+    Attributes
+    ----------
+    mass : M, kg.
+    inertia : (3, 3) J_S, kg m^2, structure frame.
+    allocator : :class:`Allocator` of the module positions (raises for collinear structures).
+    max_thrusts : (n,) N.
+    gravity : m/s^2 along world -z.
+    """
+
+    mass: float
+    inertia: FloatArray
+    allocator: Allocator
+    max_thrusts: FloatArray
+    gravity: float = GRAVITY
+
+    @classmethod
+    def from_structure(cls, structure: FlightStructure, gravity: float = GRAVITY) -> "ControlParams":
+        """Parameters of a :class:`FlightStructure` (its M, J_S, positions, max thrusts)."""
+        return cls(structure.total_mass, structure.inertia, Allocator.from_structure(structure), structure.max_thrusts, gravity)
+
+    @property
+    def n(self) -> int:
+        """Number of modules."""
+        return self.allocator.n
+
+
+def vee(matrix: FloatArray) -> FloatArray:
+    """The vector (3,) of a skew-symmetric matrix (3, 3)."""
+    return np.array([matrix[2, 1], matrix[0, 2], matrix[1, 0]])
+
+
+def attitude_errors(rotation: FloatArray, rates: FloatArray, reference: Reference) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(e_R, e_w, w_d in the body frame) of :func:`compute_wrench` (structure frame, rad, rad/s)."""
+    relative = rotation.T @ reference.rotation  # R^T R_d
+    e_r = 0.5 * vee(relative.T - relative)
+    w_d = relative @ reference.angular_velocity
+    return e_r, rates - w_d, w_d
+
+
+def compute_wrench(
+    state: npt.ArrayLike,
+    reference: Reference,
+    params: ControlParams,
+    gains: Gains,
+    integral: npt.ArrayLike | None = None,
+) -> FloatArray:
+    """Desired body wrench (6,) [force N; torque N m], structure frame, about the mass centre.
+
+    Parameters
+    ----------
+    state : (13,) body state (position m world, velocity m/s world, quaternion (w, x, y, z)
+        structure -> world, body rates rad/s).
+    reference : setpoint and derivatives (:class:`Reference`).
+    params, gains : the structure and the gains.
+    integral : (3,) int e_p dt, m s, world frame (None = zeros); see :func:`integrate_error`.
+    """
+    s = np.asarray(state, dtype=np.float64)
+    rotation = quaternion_to_rotation(s[6:10])
+    rates = s[10:13]
+    m, j = params.mass, params.inertia
+    wp, zp = gains.position_frequency, gains.position_damping
+    e_p = reference.position - s[0:3]
+    e_v = reference.velocity - s[3:6]
+    acc = reference.acceleration + wp * wp * e_p + 2.0 * zp * wp * e_v
+    if integral is not None:
+        acc = acc + gains.integral_ratio * wp**3 * np.asarray(integral, dtype=np.float64)
+    force_world = m * (acc + np.array([0.0, 0.0, params.gravity]))
+    wa, za = gains.attitude_frequency, gains.attitude_damping
+    e_r, e_w, w_d = attitude_errors(rotation, rates, reference)
+    relative = rotation.T @ reference.rotation
+    feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
+    torque = j @ (-wa * wa * e_r - 2.0 * za * wa * e_w) + np.cross(rates, j @ rates) - j @ feed
+    return np.concatenate([rotation.T @ force_world, torque])
+
+
+def integrate_error(integral: npt.ArrayLike, state: npt.ArrayLike, reference: Reference, dt: float, gains: Gains) -> FloatArray:
+    """int e_p after one more period ``dt`` s (world frame, m s), each component clipped to
+    +-``gains.integral_limit`` (anti wind-up)."""
+    e_p = reference.position - np.asarray(state, dtype=np.float64)[0:3]
+    limit = gains.integral_limit
+    return np.clip(np.asarray(integral, dtype=np.float64) + dt * e_p, -limit, limit)
+
+
+@dataclass(frozen=True, eq=False)
+class ControlOutput:
+    """One controller answer.
+
+    Attributes
+    ----------
+    wrench : (6,) desired [force N; torque N m], structure frame.
+    forces : (n, 3) module forces N, structure frame (minimum norm, W forces = wrench).
+    command : (n, 3) module commands (tilt rad, twist rad, thrust N), unsaturated.
+    """
+
+    wrench: FloatArray
+    forces: FloatArray
+    command: FloatArray
+
+
+@dataclass
+class Controller:
+    """The controller with its memory: the position-error integral and the last command (whose
+    angles a zero-thrust module keeps). ``step`` is the per-period entry point."""
+
+    params: ControlParams
+    gains: Gains = field(default_factory=Gains)
+    integral: FloatArray = field(default_factory=lambda: np.zeros(3))
+    last_command: FloatArray | None = None
+
+    def reset(self) -> None:
+        """Forget the integral and the last command."""
+        self.integral = np.zeros(3)
+        self.last_command = None
+
+    def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
+        """The command for ``state`` (13,) against ``reference``; then integrate e_p over ``dt`` s
+        (the time until the next call)."""
+        wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
+        forces = self.params.allocator.forces(wrench)
+        command = inverse_kinematics(forces, self.last_command)
+        if self.gains.integral_ratio > 0:
+            self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
+        self.last_command = command
+        return ControlOutput(wrench, forces, command)
+
+
+__all__ = [
+    "ControlOutput",
+    "ControlParams",
+    "Controller",
+    "Gains",
+    "GainsError",
+    "attitude_errors",
+    "compute_wrench",
+    "integrate_error",
+    "vee",
+]

@@ -1,0 +1,188 @@
+"""ROS-free closed loop: the modquad_sim physics and the controller at the control rate.
+
+Each control period k (t_k = k / control_rate): measure the body (seeded noise of
+:mod:`modquad_sim.sensors`), sample the reference at t_k, compute the command, and advance the
+physics (:func:`modquad_sim.simulation.step`: RK4 body, first-order module actuators, thrust
+saturation) by one period with the command held -- the same sequence as the lockstep ROS graph.
+The pure step is used rather than :class:`modquad_sim.simulation.Simulator` because a run may
+start *trimmed on the reference* (at its pose and velocity with the actuators already at the
+feed-forward command), which the Simulator's reset (level, at rest, zero thrust) cannot express.
+
+Metrics are those of :mod:`modquad_sim.metrics` (shared with the bag inspector), computed on the
+true state at the control samples from ``metrics_start`` on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from modquad_opt.errors import ModquadError
+from modquad_opt.structure import FlightStructure
+from modquad_sim.actuators import ActuatorParams
+from modquad_sim.dynamics import StructureBody, make_state
+from modquad_sim.metrics import ThrustMetrics, TrackingMetrics, thrust_metrics, tracking_metrics
+from modquad_sim.sensors import NoiseParams, measure
+from modquad_sim.simulation import SimParams, SimState, step
+
+from .allocation import inverse_kinematics
+from .controller import ControlParams, Controller, Gains, compute_wrench
+from .trajectories import Trajectory
+
+FloatArray = npt.NDArray[np.float64]
+
+#: No measurement noise (exact state feedback).
+NO_NOISE = NoiseParams(0.0, 0.0, 0.0, 0.0)
+START_MODES = ("reference", "ground")
+
+
+class RunSettingsError(ModquadError):
+    """A closed-loop run setting is out of its range."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Settings of a closed-loop run.
+
+    Attributes
+    ----------
+    duration : s of sim time (> 0).
+    control_rate : Hz (the shared control.yaml default, 100).
+    physics_rate : Hz, an integer multiple of control_rate (default 1000).
+    actuators : module actuator lags / rate limits (modquad_sim defaults).
+    noise : measurement noise (default: the simulator's defaults; :data:`NO_NOISE` for none).
+    gains : controller gains.
+    start : "reference" -- at the reference pose, velocity and rates at t = 0 (plus
+        ``initial_offset``), actuators at the controller's command there; "ground" -- level at
+        rest at the origin with zero thrust, as the simulator node starts.
+    initial_offset : (3,) m added to the initial position (a position step for start="reference").
+    metrics_start : s; samples before it are left out of the metrics (a take-off or step transient).
+    """
+
+    duration: float = 10.0
+    control_rate: float = 100.0
+    physics_rate: float = 1000.0
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    gains: Gains = field(default_factory=Gains)
+    start: str = "reference"
+    initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    metrics_start: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise RunSettingsError(f"duration must be > 0 s, got {self.duration}")
+        if not (math.isfinite(self.control_rate) and self.control_rate > 0):
+            raise RunSettingsError(f"control_rate must be > 0 Hz, got {self.control_rate}")
+        substeps = round(self.physics_rate / self.control_rate)
+        period_ns = round(1e9 / self.control_rate)
+        if substeps < 1 or abs(substeps * self.control_rate - self.physics_rate) > 1e-9 * self.physics_rate or period_ns % substeps:
+            raise RunSettingsError(
+                f"physics_rate {self.physics_rate} Hz must be an integer multiple of control_rate {self.control_rate} Hz"
+            )
+        if self.start not in START_MODES:
+            raise RunSettingsError(f"start must be one of {', '.join(START_MODES)}, got {self.start!r}")
+        offset = tuple(float(v) for v in self.initial_offset)
+        if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+            raise RunSettingsError(f"initial_offset must be 3 finite numbers (m), got {self.initial_offset}")
+        object.__setattr__(self, "initial_offset", offset)
+        if not (math.isfinite(self.metrics_start) and 0 <= self.metrics_start < self.duration):
+            raise RunSettingsError(f"metrics_start must be in [0, duration) s, got {self.metrics_start}")
+
+    @property
+    def period_ns(self) -> int:
+        """Control period, ns."""
+        return round(1e9 / self.control_rate)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return round(self.physics_rate / self.control_rate)
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """Sampled closed-loop run (one row per control period k, N rows).
+
+    Attributes
+    ----------
+    stamps : (N,) int64 ns, t_k.
+    states : (N, 13) true body state at t_k (layout of :mod:`modquad_sim.dynamics`).
+    measurements : (N, 13) what the controller saw.
+    reference_positions : (N, 3) m, world.
+    reference_quaternions : (N, 4) (w, x, y, z).
+    wrenches : (N, 6) desired wrench, structure frame.
+    commands : (N, n, 3) commands sent (tilt rad, twist rad, thrust N).
+    actuators : (N, n, 3) actuator state at t_k (applied tilt, twist, thrust).
+    tracking : metrics from ``metrics_start`` on.
+    thrust : thrust metrics (actual module thrusts) from ``metrics_start`` on.
+    """
+
+    stamps: npt.NDArray[np.int64]
+    states: FloatArray
+    measurements: FloatArray
+    reference_positions: FloatArray
+    reference_quaternions: FloatArray
+    wrenches: FloatArray
+    commands: FloatArray
+    actuators: FloatArray
+    tracking: TrackingMetrics
+    thrust: ThrustMetrics
+
+    @property
+    def times(self) -> FloatArray:
+        """(N,) s."""
+        return self.stamps * 1e-9
+
+
+def _initial_state(structure: FlightStructure, trajectory: Trajectory, control: ControlParams, config: RunConfig) -> SimState:
+    if config.start == "ground":
+        body = make_state((0.0, 0.0, 0.0))
+        return SimState(body, np.zeros((structure.n, 3)))
+    ref = trajectory.sample(0.0)
+    body = make_state(ref.position + np.array(config.initial_offset), ref.velocity, ref.quaternion, ref.angular_velocity)
+    wrench = compute_wrench(body, ref, control, config.gains)
+    actuators = inverse_kinematics(control.allocator.forces(wrench))
+    actuators[:, 2] = np.clip(actuators[:, 2], 0.0, structure.max_thrusts)
+    return SimState(body, actuators)
+
+
+def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator) -> RunResult:
+    """Fly ``trajectory`` with ``structure`` for ``config.duration`` s of sim time.
+
+    Deterministic for a given ``rng`` seed (the measurement noise is its only draw). Raises
+    :class:`modquad_sim.errors.SimulationDivergedError` if the flight blows up and
+    :class:`~modquad_ctrl.allocation.UnderActuatedError` for a collinear structure.
+    """
+    control = ControlParams.from_structure(structure)
+    controller = Controller(control, config.gains)
+    params = SimParams(StructureBody.from_structure(structure), config.period_ns // config.substeps * 1e-9, config.actuators)
+    state = _initial_state(structure, trajectory, control, config)
+    period_ns, dt = config.period_ns, config.period_ns * 1e-9
+    steps = int(math.floor(config.duration * config.control_rate + 1e-9)) + 1
+    n = structure.n
+    stamps = np.arange(steps, dtype=np.int64) * period_ns
+    states, measured = np.empty((steps, 13)), np.empty((steps, 13))
+    ref_p, ref_q, wrenches = np.empty((steps, 3)), np.empty((steps, 4)), np.empty((steps, 6))
+    commands, actuators = np.empty((steps, n, 3)), np.empty((steps, n, 3))
+    for k in range(steps):
+        reference = trajectory.sample(k * dt)
+        seen = measure(state.body, config.noise, rng)
+        out = controller.step(seen, reference, dt)
+        states[k], measured[k], actuators[k] = state.body, seen, state.actuators
+        ref_p[k], ref_q[k], wrenches[k], commands[k] = reference.position, reference.quaternion, out.wrench, out.command
+        if k + 1 < steps:
+            state = step(state, out.command, params, config.substeps)
+    first = int(math.ceil(config.metrics_start * config.control_rate - 1e-9))
+    window = slice(first, None)
+    tracking = tracking_metrics(
+        stamps[window], states[window, 0:3], states[window, 6:10], stamps[window], ref_p[window], ref_q[window]
+    )
+    thrust = thrust_metrics(stamps[window], actuators[window, :, 2], structure.max_thrusts)
+    return RunResult(stamps, states, measured, ref_p, ref_q, wrenches, commands, actuators, tracking, thrust)
+
+
+__all__ = ["NO_NOISE", "RunConfig", "RunResult", "RunSettingsError", "START_MODES", "run"]
