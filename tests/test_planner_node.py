@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -419,3 +420,34 @@ def test_modquad_plan_service_client(ros, planner, ros_env, tmp_path):
     missing = subprocess.run(base + ["--service-name", "/no_such_planner", "--timeout", "1.5"],
                              env=ros_env, capture_output=True, text=True, timeout=TIMEOUT)
     assert missing.returncode == 1 and "/no_such_planner is not available after 1.5 s" in missing.stderr
+
+
+def _fill(message, fields):
+    """Set message fields from a YAML mapping, as `ros2 service call` does."""
+    for name, value in fields.items():
+        current = getattr(message, name)
+        if isinstance(value, dict):
+            _fill(current, value)
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            item_type = type(message).SLOT_TYPES[list(message.get_fields_and_field_types()).index(name)].value_type
+            module = __import__(".".join(item_type.namespaces), fromlist=[item_type.name])
+            items = []
+            for entry in value:
+                item = getattr(module, item_type.name)()
+                _fill(item, entry)
+                items.append(item)
+            setattr(message, name, items)
+        else:
+            setattr(message, name, type(current)(value))
+
+
+def test_readme_service_call_example_is_a_valid_request(ros, planner):
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    marker = 'ros2 service call /plan_structure modquad_msgs/srv/PlanStructure "'
+    start = readme.index(marker) + len(marker)
+    request = PlanStructure.Request()
+    _fill(request, yaml.safe_load(readme[start : readme.index('"\n```', start)]))
+    assert len(request.modules) == 5 and request.seed == 7
+    response = call_plan(ros, request)
+    assert response.success, response.message
+    assert response.structure.over_actuated and len(response.structure.aim) == 20

@@ -1,0 +1,29 @@
+# modquad on a full ROS 2 Jazzy (ros2 CLI, launch, rosbag2, rviz2 available), same packages.
+#
+#   docker build -f docker/Dockerfile -t modquad .
+#   docker run --rm -it --network host -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST modquad \
+#     bash -c "ros2 run modquad_opt planner_node & sleep 2; modquad-plan --service case1"
+#
+# Not built on the development machines (they have no Docker engine); it uses only the official
+# image, Ubuntu's packages and PyPI.
+FROM ros:jazzy-ros-base
+
+RUN apt-get update && apt-get install -y --no-install-recommends \
+        python3-numpy python3-scipy python3-yaml python3-matplotlib python3-threadpoolctl \
+        python3-pytest python3-hypothesis python3-pip \
+        ros-jazzy-rosbag2-storage-mcap \
+    && rm -rf /var/lib/apt/lists/*
+# rosbags (bag writing for the recorder / modquad-inspect) is not packaged by Ubuntu.
+RUN pip3 install --no-cache-dir --break-system-packages rosbags==0.11.9
+
+ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+WORKDIR /modquad_ws
+COPY src/ src/
+RUN . /opt/ros/jazzy/setup.sh && colcon build
+# Source ROS and the workspace in every shell; put the user-facing commands on PATH.
+RUN printf '%s\n' '. /opt/ros/jazzy/setup.bash' '. /modquad_ws/install/setup.bash' \
+        'export PATH="/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:$PATH"' \
+        >> /etc/bash.bashrc
+SHELL ["/bin/bash", "-c"]
+ENTRYPOINT ["/bin/bash", "-c", "source /opt/ros/jazzy/setup.bash && source /modquad_ws/install/setup.bash && export PATH=/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:$PATH && exec \"$@\"", "--"]
+CMD ["bash"]
