@@ -33,6 +33,7 @@ setup(
     entry_points={
         'console_scripts': [
             'controller_node = modquad_ctrl.controller_node:main',
+            'modquad-fly = modquad_ctrl.runner_cli:main',
         ],
     },
 )

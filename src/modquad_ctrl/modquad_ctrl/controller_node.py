@@ -1,0 +1,278 @@
+"""controller_node: flies the current flight structure along a reference (thin ROS layer).
+
+Subscribes ``/flight_structure`` (reliable + transient local), ``/odom`` (pose world, twist in
+the structure frame) and, with ``trajectory:=external``, ``/reference``. It computes on every
+/odom (not on a timer: DESIGN.md "Time and lockstep") and answers with ``/module_commands``
+stamped with that /odom's stamp and the current structure_id, ``/wrench_cmd`` (the desired body
+wrench, structure frame) and, unless the reference is external, ``/reference`` (the setpoint it
+tracks, with velocity and acceleration). A re-sent /odom (same stamp) gets the same answer again
+without stepping the controller.
+
+The reference time is the /odom stamp minus the stamp of the first /odom of the structure; a new
+structure_id restarts it and clears the controller's memory. With ``trajectory:=external`` the
+last /reference received is held; until one arrives the node holds the position of the first
+/odom, level.
+
+Control law, allocation and kinematics are in the core (:mod:`.controller`, :mod:`.allocation`);
+message conversion in :mod:`.conversions`.
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import ModuleCommandArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from modquad_opt.conversions import structure_from_msg
+from modquad_opt.errors import ModquadError
+
+from .allocation import UnderActuatedError
+from .controller import ControlParams, Controller, Gains
+from .conversions import (
+    command_msg,
+    reference_from_msg,
+    reference_msg,
+    stamp_ns,
+    state_from_odometry,
+    wrench_msg,
+)
+from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
+
+TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
+WARN_PERIOD = 2.0  # s between repeats of one throttled warning
+GAIN_NAMES = ("position_frequency", "position_damping", "integral_ratio", "integral_limit", "attitude_frequency", "attitude_damping")
+
+
+def _float(description: str, low: float, high: float, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=description,
+        read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
+    )
+
+
+_DEFAULT_GAINS = Gains()
+
+#: name -> (default, descriptor). The gains are dynamic; the rest is read-only.
+PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
+    "control_rate": (100.0, _float("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
+    "trajectory": (
+        "hover",
+        ParameterDescriptor(
+            description="reference: hover, circle, six_dof (built in) or external (subscribe /reference)",
+            additional_constraints="one of: " + ", ".join(TRAJECTORY_CHOICES),
+            read_only=True,
+        ),
+    ),
+    "height": (1.0, _float("m, world z of the built-in trajectories", 0.0, 100.0)),
+    "position_frequency": (_DEFAULT_GAINS.position_frequency, _float("rad/s, position loop natural frequency", 0.01, 50.0, False)),
+    "position_damping": (_DEFAULT_GAINS.position_damping, _float("position loop damping ratio", 0.05, 10.0, False)),
+    "integral_ratio": (_DEFAULT_GAINS.integral_ratio, _float("Ki = M wp^3 ratio; 0 = PD; < 2 position_damping", 0.0, 20.0, False)),
+    "integral_limit": (_DEFAULT_GAINS.integral_limit, _float("m s, anti wind-up bound of the position-error integral", 0.0, 10.0, False)),
+    "attitude_frequency": (_DEFAULT_GAINS.attitude_frequency, _float("rad/s, attitude loop natural frequency", 0.01, 100.0, False)),
+    "attitude_damping": (_DEFAULT_GAINS.attitude_damping, _float("attitude loop damping ratio", 0.05, 10.0, False)),
+    "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
+    "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
+}
+
+
+def gains_from(values: dict[str, object]) -> Gains:
+    """Gains of the parameter values (raises GainsError)."""
+    return Gains(**{name: float(values[name]) for name in GAIN_NAMES})  # type: ignore[arg-type]
+
+
+def check_parameters(values: dict[str, object]) -> str | None:
+    """Why the parameter values are not acceptable together (None when they are)."""
+    if values["trajectory"] not in TRAJECTORY_CHOICES:
+        return f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, got {values['trajectory']!r}"
+    for name in ("world_frame", "structure_frame"):
+        if not str(values[name]).strip():
+            return f"{name} must not be empty"
+    try:
+        gains_from(values)
+    except ModquadError as error:
+        return str(error)
+    return None
+
+
+@dataclass
+class Flight:
+    """What the node knows about the structure it flies."""
+
+    structure_id: str
+    controller: Controller
+    start_ns: int | None = None  # stamp of its first /odom
+    hold: Reference | None = None  # external mode: setpoint until a /reference arrives
+    last_stamp: int | None = None
+    last_messages: tuple | None = None
+
+
+class ControllerNode(Node):
+    """The controller's ROS boundary: wiring in ``__init__``, tiny callbacks calling the core."""
+
+    def __init__(self) -> None:
+        super().__init__("controller_node")
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        values = self._values()
+        reason = check_parameters(values)
+        if reason:
+            raise ModquadError(reason)
+        self.gains = gains_from(values)
+        self.period = 1.0 / float(values["control_rate"])
+        self.mode = str(values["trajectory"])
+        self.trajectory = None if self.mode == "external" else make_trajectory(self.mode, float(values["height"]))
+        self.world_frame, self.structure_frame = str(values["world_frame"]), str(values["structure_frame"])
+        self.flight: Flight | None = None
+        self.external: Reference | None = None
+
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.command_pub = self.create_publisher(ModuleCommandArray, "module_commands", 10)
+        self.wrench_pub = self.create_publisher(WrenchStamped, "wrench_cmd", 10)
+        self.reference_pub = None
+        if self.mode == "external":
+            self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, 10)
+        else:
+            self.reference_pub = self.create_publisher(MultiDOFJointTrajectory, "reference", 10)
+        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
+        self.create_subscription(Odometry, "odom", self._on_odom, 10)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.get_logger().info(
+            f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz; waiting for /flight_structure"
+        )
+
+    # ------------------------------------------------------------------ parameters
+    def _values(self) -> dict[str, object]:
+        return {name: self.get_parameter(name).value for name in PARAMETERS}
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        values = {name: self.get_parameter(name).value for name in PARAMETERS if self.has_parameter(name)}
+        values.update({p.name: p.value for p in parameters})
+        if all(name in values for name in PARAMETERS):
+            reason = check_parameters(values)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters: list[Parameter]) -> None:
+        self.gains = gains_from(self._values())
+        if self.flight is not None:
+            self.flight.controller.gains = self.gains
+
+    # ------------------------------------------------------------------ callbacks
+    def _warn(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
+
+    def _on_structure(self, msg: FlightStructureMsg) -> None:
+        if self.flight is not None and msg.structure_id == self.flight.structure_id:
+            return  # latched re-delivery
+        try:
+            structure = structure_from_msg(msg)
+            params = ControlParams.from_structure(structure)
+        except UnderActuatedError as error:
+            self.get_logger().error(f"cannot fly structure {msg.structure_id!r}: {error}")
+            self.flight = None
+            return
+        except ModquadError as error:
+            self._warn(f"rejected /flight_structure {msg.structure_id!r}: {error}")
+            return
+        self.flight = Flight(msg.structure_id, Controller(params, self.gains))
+        self.get_logger().info(f"controlling structure {msg.structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)")
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        try:
+            self.external = reference_from_msg(msg)
+        except ModquadError as error:
+            self._warn(f"rejected /reference: {error}")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        flight = self.flight
+        if flight is None:
+            self._warn("got /odom but no flyable /flight_structure yet")
+            return
+        stamp = stamp_ns(msg.header.stamp)
+        if stamp == flight.last_stamp and flight.last_messages is not None:
+            self._publish(flight.last_messages)  # a re-sent /odom: the same answer
+            return
+        try:
+            state = state_from_odometry(msg)
+            if flight.start_ns is None:
+                flight.start_ns = stamp
+                flight.hold = Hover(tuple(state[0:3].tolist()))
+            t = (stamp - flight.start_ns) * 1e-9
+            reference = self._reference(flight, t)
+            output = flight.controller.step(state, reference, self.period)
+        except ModquadError as error:
+            self._warn(f"rejected /odom: {error}")
+            return
+        messages = (
+            command_msg(output.command, flight.structure_id, msg.header.stamp, self.structure_frame),
+            wrench_msg(output.wrench, msg.header.stamp, self.structure_frame),
+            None if self.reference_pub is None else reference_msg(reference, msg.header.stamp, t, self.world_frame),
+        )
+        flight.last_stamp, flight.last_messages = stamp, messages
+        self._publish(messages)
+
+    # ------------------------------------------------------------------ actions
+    def _reference(self, flight: Flight, t: float) -> Reference:
+        if self.trajectory is not None:
+            return self.trajectory.sample(t)
+        if self.external is None:
+            self._warn("no /reference received yet: holding the first /odom position")
+            return flight.hold.sample(t)
+        return self.external
+
+    def _publish(self, messages: tuple) -> None:
+        command, wrench, reference = messages
+        self.command_pub.publish(command)
+        self.wrench_pub.publish(wrench)
+        if reference is not None:
+            self.reference_pub.publish(reference)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run controller_node until Ctrl-C / SIGTERM / shutdown.
+
+    rclpy's own signal handler would shut the context down under a callback that is publishing
+    (the lockstep loop is always busy) and make it raise; here SIGINT/SIGTERM become a
+    KeyboardInterrupt in the spinning thread instead, and the node is destroyed after the spin.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node = None
+    code = 0
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ModquadError, rclpy.exceptions.ParameterException) as error:
+        print(f"controller_node: {error}", flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

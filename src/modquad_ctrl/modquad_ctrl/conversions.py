@@ -1,0 +1,151 @@
+"""Conversions between ROS messages and the controller core (the only place that does them).
+
+* /odom (nav_msgs/Odometry): pose in the world frame, twist in the structure frame (child
+  frame, as :func:`modquad_sim.conversions.odometry_msg` publishes it) -> body state (13,) of
+  :mod:`modquad_sim.dynamics` (velocity rotated into the world frame, quaternion (w, x, y, z)).
+* /reference (trajectory_msgs/MultiDOFJointTrajectory, one point, joint ``structure``): the
+  transform is the pose in the world frame; velocities[0].linear and accelerations[0].linear are
+  world-frame m/s and m/s^2; velocities[0].angular and accelerations[0].angular are the
+  reference's angular velocity (rad/s) and acceleration (rad/s^2) in the *reference* structure
+  frame (what :class:`modquad_ctrl.trajectories.Reference` holds). A point without velocities or
+  accelerations means zeros.
+* /module_commands, /wrench_cmd from the core's arrays.
+
+Quaternions: (w, x, y, z) in the core, (x, y, z, w) in geometry_msgs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Transform, Twist, WrenchStamped
+from modquad_msgs.msg import ModuleCommandArray
+from nav_msgs.msg import Odometry
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from modquad_opt.errors import ModquadError
+from modquad_sim.dynamics import quaternion_to_rotation
+
+from .trajectories import Reference
+
+FloatArray = npt.NDArray[np.float64]
+#: Joint name of the one "joint" of a /reference message.
+REFERENCE_JOINT = "structure"
+
+
+class MessageError(ModquadError):
+    """A message cannot be used (non-finite numbers, zero quaternion, missing point)."""
+
+
+def stamp_ns(stamp: Time) -> int:
+    """Integer ns of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _finite(values: list[float], what: str) -> FloatArray:
+    array = np.array(values, dtype=np.float64)
+    if not np.all(np.isfinite(array)):
+        raise MessageError(f"{what} has NaN/inf entries")
+    return array
+
+
+def _quaternion(q, what: str) -> FloatArray:
+    array = _finite([q.w, q.x, q.y, q.z], what)
+    norm = float(np.linalg.norm(array))
+    if norm < 1e-6:
+        raise MessageError(f"{what} is a zero quaternion")
+    return array / norm
+
+
+def state_from_odometry(msg: Odometry) -> FloatArray:
+    """Body state (13,) of an /odom message (pose world, twist structure frame)."""
+    pose, twist = msg.pose.pose, msg.twist.twist
+    position = _finite([pose.position.x, pose.position.y, pose.position.z], "odometry position")
+    quaternion = _quaternion(pose.orientation, "odometry orientation")
+    v_body = _finite([twist.linear.x, twist.linear.y, twist.linear.z], "odometry linear velocity")
+    rates = _finite([twist.angular.x, twist.angular.y, twist.angular.z], "odometry angular velocity")
+    return np.concatenate([position, quaternion_to_rotation(quaternion) @ v_body, quaternion, rates])
+
+
+def _xyz(v) -> list[float]:
+    return [v.x, v.y, v.z]
+
+
+def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
+    """The setpoint of a /reference message (its first point; see the module docstring)."""
+    if not msg.points or not msg.points[0].transforms:
+        raise MessageError("a /reference message needs one point with one transform")
+    point = msg.points[0]
+    transform = point.transforms[0]
+    position = _finite(_xyz(transform.translation), "reference translation")
+    quaternion = _quaternion(transform.rotation, "reference rotation")
+    velocity, angular_velocity = np.zeros(3), np.zeros(3)
+    acceleration, angular_acceleration = np.zeros(3), np.zeros(3)
+    if point.velocities:
+        velocity = _finite(_xyz(point.velocities[0].linear), "reference velocity")
+        angular_velocity = _finite(_xyz(point.velocities[0].angular), "reference angular velocity")
+    if point.accelerations:
+        acceleration = _finite(_xyz(point.accelerations[0].linear), "reference acceleration")
+        angular_acceleration = _finite(_xyz(point.accelerations[0].angular), "reference angular acceleration")
+    return Reference(position, velocity, acceleration, quaternion, angular_velocity, angular_acceleration)
+
+
+def _twist(linear: FloatArray, angular: FloatArray) -> Twist:
+    twist = Twist()
+    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in linear)
+    twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in angular)
+    return twist
+
+
+def reference_msg(reference: Reference, stamp: Time, t: float, frame: str) -> MultiDOFJointTrajectory:
+    """A /reference message (one point at time_from_start ``t`` s) of a setpoint."""
+    msg = MultiDOFJointTrajectory(joint_names=[REFERENCE_JOINT])
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    transform = Transform()
+    transform.translation.x, transform.translation.y, transform.translation.z = (float(v) for v in reference.position)
+    w, x, y, z = (float(v) for v in reference.quaternion)
+    transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w = x, y, z, w
+    sec, nanosec = divmod(max(0, round(t * 1e9)), 1_000_000_000)
+    point = MultiDOFJointTrajectoryPoint(
+        transforms=[transform],
+        velocities=[_twist(reference.velocity, reference.angular_velocity)],
+        accelerations=[_twist(reference.acceleration, reference.angular_acceleration)],
+        time_from_start=Duration(sec=int(sec), nanosec=int(nanosec)),
+    )
+    msg.points = [point]
+    return msg
+
+
+def command_msg(command: FloatArray, structure_id: str, stamp: Time, frame: str) -> ModuleCommandArray:
+    """/module_commands of commands (n, 3) (tilt rad, twist rad, thrust N) answering ``stamp``."""
+    msg = ModuleCommandArray(structure_id=structure_id)
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    msg.tilt = command[:, 0].tolist()
+    msg.twist = command[:, 1].tolist()
+    msg.thrust = command[:, 2].tolist()
+    return msg
+
+
+def wrench_msg(wrench: FloatArray, stamp: Time, frame: str) -> WrenchStamped:
+    """/wrench_cmd of a wrench (6,) [force N; torque N m] in the structure frame."""
+    msg = WrenchStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    f, tau = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, tau.x, tau.y, tau.z = (float(v) for v in wrench)
+    return msg
+
+
+__all__ = [
+    "MessageError",
+    "REFERENCE_JOINT",
+    "command_msg",
+    "reference_from_msg",
+    "reference_msg",
+    "stamp_ns",
+    "state_from_odometry",
+    "wrench_msg",
+]

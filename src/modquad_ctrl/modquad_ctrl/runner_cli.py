@@ -1,0 +1,154 @@
+"""``modquad-fly``: fly a structure in the ROS-free closed loop and print its tracking figures.
+
+    modquad-fly STRUCTURE_FILE_OR_INVENTORY [--trajectory hover|circle|six_dof] [--duration S]
+                [--seed N] [--height M] [--start reference|ground] [--no-noise]
+                [--metrics-start S] [--plot FILE.png]
+
+STRUCTURE_FILE_OR_INVENTORY is a structure file written by ``modquad-plan --output`` (JSON/YAML
+with ``modules``, ``aim``, ``module_size``), or an inventory (shipped name or YAML path), which is
+then planned in-process with the default optimizer and ``--seed``. Prints position / attitude RMS
+errors, the thrust energy index and the saturation figures (modquad_sim.metrics). Exit status: 0,
+1 when the input is rejected or the flight diverges (one-line reason), 2 on a usage error, 130 on
+Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+import yaml
+
+from modquad_opt.errors import ModquadError
+from modquad_opt.inventory import load_inventory
+from modquad_opt.planner import PlannerSettings, plan
+from modquad_opt.results import load_structure_file
+from modquad_opt.structure import FlightStructure
+
+from .runner import NO_NOISE, START_MODES, RunConfig, RunResult, run
+from .trajectories import TRAJECTORY_NAMES, make_trajectory
+
+PROG = "modquad-fly"
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop.")
+    parser.add_argument("structure", help="structure file (modquad-plan --output) or inventory name / YAML path")
+    parser.add_argument("--trajectory", choices=TRAJECTORY_NAMES, default="hover", help="reference (default: hover)")
+    parser.add_argument("--duration", type=_finite_float, default=10.0, help="s of sim time (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise (and of the planner for an inventory)")
+    parser.add_argument("--height", type=_finite_float, default=1.0, help="m, height of the reference (default 1)")
+    parser.add_argument("--start", choices=START_MODES, default="reference", help="trimmed on the reference, or on the ground")
+    parser.add_argument("--no-noise", action="store_true", help="exact state feedback (no measurement noise)")
+    parser.add_argument("--metrics-start", type=_finite_float, default=0.0, help="s; earlier samples are not scored")
+    parser.add_argument("--plot", type=Path, default=None, help="write a PNG of position and attitude tracking")
+    return parser
+
+
+def _is_structure_file(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))  # JSON is YAML too
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(document, dict) and "aim" in document
+
+
+def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
+    """The structure of a structure file, or the planned structure of an inventory; with a label."""
+    path = Path(name)
+    if _is_structure_file(path):
+        return load_structure_file(path)[0], f"structure file {path}"
+    modules = load_inventory(name)
+    result = plan(modules, PlannerSettings(seed=seed))
+    return result.structure, f"inventory {name} planned (default optimizer, seed {seed}, fitness {result.fitness:.4g})"
+
+
+def summary(result: RunResult) -> str:
+    """Printable figures of a run."""
+    t, e = result.tracking, result.thrust
+    return "\n".join(
+        [
+            f"samples          {t.time.samples} at {t.time.sample_rate:.4g} Hz over {t.time.duration:.3f} s",
+            f"position RMS     {t.position_rms:.4g} m (max {t.position_max:.4g} m)",
+            f"attitude RMS     {t.attitude_rms:.4g} rad = {math.degrees(t.attitude_rms):.4g} deg (max {math.degrees(t.attitude_max):.4g} deg)",
+            f"thrust energy    {e.energy_index:.6g} N^2 (sum over samples of |T|^2; mean {e.mean_squared_thrust:.4g} N^2)",
+            f"max thrust       {e.max_fraction:.3f} of max_thrust; saturated samples {e.saturated_samples}",
+        ]
+    )
+
+
+def plot(result: RunResult, path: Path, title: str) -> None:
+    """Position (reference dashed) and attitude error over time, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from modquad_sim.metrics import quaternion_angle
+
+    t = result.times
+    fig, (ax_p, ax_a) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for i, axis in enumerate("xyz"):
+        (line,) = ax_p.plot(t, result.states[:, i], label=axis)
+        ax_p.plot(t, result.reference_positions[:, i], "--", color=line.get_color())
+    ax_p.set_ylabel("position, m (dashed: reference)")
+    ax_p.legend(loc="upper right")
+    ax_a.plot(t, np.degrees(quaternion_angle(result.states[:, 6:10], result.reference_quaternions)))
+    ax_a.set_ylabel("attitude error, deg")
+    ax_a.set_xlabel("time, s")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        structure, label = load_structure(args.structure, args.seed)
+        config = RunConfig(
+            duration=args.duration,
+            noise=NO_NOISE if args.no_noise else RunConfig().noise,
+            start=args.start,
+            metrics_start=args.metrics_start,
+        )
+        trajectory = make_trajectory(args.trajectory, args.height)
+        print(f"{PROG}: {label}: {structure.n} modules, {structure.total_mass:.3f} kg; trajectory {args.trajectory}")
+        result = run(structure, trajectory, config, np.random.default_rng(args.seed))
+    except KeyboardInterrupt:
+        return 130
+    except ModquadError as error:
+        print(f"{PROG}: {error}", file=sys.stderr)
+        return 1
+    print(summary(result))
+    if args.plot is not None:
+        try:
+            plot(result, args.plot, f"{args.trajectory}: {label}")
+        except ImportError:
+            print(f"{PROG}: --plot needs matplotlib", file=sys.stderr)
+            return 1
+        except OSError as error:
+            print(f"{PROG}: cannot write {args.plot}: {error.strerror or error}", file=sys.stderr)
+            return 1
+        print(f"plot             {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
