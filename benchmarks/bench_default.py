@@ -18,6 +18,7 @@ Usage::
 
     PYTHONPATH=src/modquad_opt python benchmarks/bench_default.py [--seeds 3]
         [--ga1-fitness case1=-186.6,case2=-271.5] [--cases case1,case2]
+    PYTHONPATH=src/modquad_opt python benchmarks/bench_default.py --small-n   # exactness, n = 4..8
 """
 
 from __future__ import annotations
@@ -50,15 +51,50 @@ def parse_targets(text: str | None) -> dict[str, float]:
     return out
 
 
+def small_n_exactness(seeds: range) -> None:
+    """How often the default settings reach the exact optimum (exhaustive.py) for n = 4..8."""
+    from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
+    from modquad_opt.local_search import InfeasibleHoverError
+    from modquad_opt.module_model import random_inventory
+
+    print("small n: runs that reach the exhaustive optimum (10 random inventories x seeds)")
+    print(f"{'n':>2} | {'free':>7} | {'thrust 1.15 Mg/n':>16} | {'thrust 1.05 Mg/n':>16} | {'s/run':>6}")
+    for n in range(4, 9):
+        hits = {None: 0, 1.15: 0, 1.05: 0}
+        total, spent = 0, 0.0
+        for inv in range(10):
+            base = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(1000 * n + inv), 0.4))
+            for factor in hits:
+                limits = base.max_thrusts if factor is None else np.full(n, factor * base.total_mass * 9.81 / n)
+                model = FitnessModel(base.masses, base.inertias, limits, base.module_size)
+                hover = factor is not None
+                exact = run_exhaustive(model, ExhaustiveSettings(hover_constraint=hover), np.random.default_rng(0)).fitness
+                for s in seeds:
+                    start = time.perf_counter()
+                    try:
+                        got = run_default(model, DefaultSettings(hover_constraint=hover), np.random.default_rng(s)).fitness
+                    except InfeasibleHoverError:
+                        got = -np.inf
+                    spent += time.perf_counter() - start
+                    total += 1
+                    hits[factor] += got >= exact - 1e-9 * abs(exact)
+        runs = 10 * len(seeds)
+        print(f"{n:2d} | {hits[None]:3d}/{runs:<3d} | {hits[1.15]:12d}/{runs:<3d} | {hits[1.05]:12d}/{runs:<3d} | {spent / total:6.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=3, help="seeds per configuration (>= 3 for medians)")
     parser.add_argument("--cases", default="case1,case2")
     parser.add_argument("--ga1-fitness", default=None, help="skip GA1 runs: e.g. case1=-186.6,case2=-271.5")
+    parser.add_argument("--small-n", action="store_true", help="only the small-n exactness check against exhaustive.py")
     parser.add_argument("--target-time-limit", type=float, default=30.0, help="s allowed to reach the GA1 fitness")
     args = parser.parse_args()
     given = parse_targets(args.ga1_fitness)
     seeds = range(args.seeds)
+    if args.small_n:
+        small_n_exactness(seeds)
+        return
     rows = []
     for case in args.cases.split(","):
         model = FitnessModel.from_modules(load_inventory(case))

@@ -123,8 +123,8 @@ def test_matches_exhaustive_baseline(n, hover):
     """Global optimum of the exact baseline (exhaustive.py) on 3 random inventories each.
 
     With max thrusts only 15 % above the mean hover load the feasible layouts form islands; on
-    this setting the default settings found the constrained optimum on 18 of 18 runs at n = 6
-    (6 inventories x 3 seeds) but 17 of 18 at n = 7, so the constrained check uses n = 6."""
+    this setting the default settings miss the constrained optimum now and then (figures:
+    ``benchmarks/bench_default.py --small-n``), so the constrained check uses n = 6."""
     from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
 
     for seed in range(3):
