@@ -28,7 +28,7 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -52,6 +52,7 @@ from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
 WARN_PERIOD = 2.0  # s between repeats of one throttled warning
+SPIN_PERIOD = 0.1  # s, longest wall-clock wait of the spin loop (signal latency)
 GAIN_NAMES = ("position_frequency", "position_damping", "integral_ratio", "integral_limit", "attitude_frequency", "attitude_damping")
 
 
@@ -252,7 +253,8 @@ def main(args: list[str] | None = None) -> int:
 
     rclpy's own signal handler would shut the context down under a callback that is publishing
     (the lockstep loop is always busy) and make it raise; here SIGINT/SIGTERM become a
-    KeyboardInterrupt in the spinning thread instead, and the node is destroyed after the spin.
+    KeyboardInterrupt in the spinning thread instead (the spin waits at most SPIN_PERIOD, so an
+    idle node sees it too), and the node is destroyed after the spin.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
@@ -261,7 +263,11 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = ControllerNode()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            # a bounded wait hands control back to Python, so a signal is seen while idle too
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ModquadError, rclpy.exceptions.ParameterException) as error:

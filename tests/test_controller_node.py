@@ -1,0 +1,225 @@
+"""controller_node + simulator_node over DDS: the installed executables in lockstep.
+
+The test publishes a /flight_structure (transient local) and listens; the controller answers
+every /odom of the simulator, so the structure takes off from the ground and hovers / tracks its
+reference in sim time. Every wait has a wall-clock deadline; the processes are always stopped
+(conftest.start_executable).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("modquad_msgs.msg")
+
+from geometry_msgs.msg import Transform, WrenchStamped  # noqa: E402
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
+
+from modquad_opt.inventory import load_inventory  # noqa: E402
+from modquad_opt.structure import FlightStructure  # noqa: E402
+from modquad_sim.metrics import tracking_metrics  # noqa: E402
+from sim_helpers import share_file, structure_msg  # noqa: E402
+
+PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+NS = 1_000_000_000
+START_TIMEOUT = 15.0  # s wall for the nodes to come up and the first answers to flow
+
+
+def ns(stamp) -> int:
+    return stamp.sec * NS + stamp.nanosec
+
+
+class Listener:
+    """Records what the pair publishes (on the shared test node)."""
+
+    def __init__(self, ros, suffix: str) -> None:
+        node = ros.node
+        self.truth: list[Odometry] = []
+        self.odom_stamps: list[int] = []
+        self.commands: list[ModuleCommandArray] = []
+        self.references: list[MultiDOFJointTrajectory] = []
+        self.wrenches: list[WrenchStamped] = []
+        self.subscriptions = [
+            node.create_subscription(Odometry, "ground_truth/odom", self.truth.append, 500),
+            node.create_subscription(Odometry, "odom", lambda m: self.odom_stamps.append(ns(m.header.stamp)), 500),
+            node.create_subscription(ModuleCommandArray, "module_commands", self.commands.append, 500),
+            node.create_subscription(MultiDOFJointTrajectory, "reference", self.references.append, 500),
+            node.create_subscription(WrenchStamped, "wrench_cmd", self.wrenches.append, 500),
+        ]
+        self.structure_pub = node.create_publisher(FlightStructureMsg, "flight_structure", LATCHED)
+        self.reference_pub = node.create_publisher(MultiDOFJointTrajectory, "reference", 10)
+        self.odom_pub = node.create_publisher(Odometry, "odom", 10)
+        self.node = node
+        self.suffix = suffix
+
+    def sim_time(self) -> float:
+        return ns(self.truth[-1].header.stamp) / NS if self.truth else 0.0
+
+    def close(self) -> None:
+        for sub in self.subscriptions:
+            self.node.destroy_subscription(sub)
+        for pub in (self.structure_pub, self.reference_pub, self.odom_pub):
+            self.node.destroy_publisher(pub)
+
+    def truth_arrays(self, since: float):
+        rows = [m for m in self.truth if ns(m.header.stamp) >= since * NS]
+        stamps = np.array([ns(m.header.stamp) for m in rows], dtype=np.int64)
+        p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for m in rows])
+        q = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in rows])
+        return stamps, p, q
+
+
+def _params(tmp_path, name: str, node: str, values: dict) -> str:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": values}}))
+    return str(path)
+
+
+def _start_pair(start_executable, tmp_path, controller_values: dict):
+    control = str(share_file("modquad_sim", "config/control.yaml"))
+    sim_args = [
+        "--ros-args",
+        "--params-file", control,
+        "--params-file", str(share_file("modquad_sim", "config/simulator.yaml")),
+        "--params-file", _params(tmp_path, "sim.yaml", "simulator_node", {"time_mode": "lockstep", "marker_rate": 0.0, "seed": 3}),
+    ]
+    ctrl_args = [
+        "--ros-args",
+        "--params-file", control,
+        "--params-file", str(share_file("modquad_ctrl", "config/controller.yaml")),
+        "--params-file", _params(tmp_path, "ctrl.yaml", "controller_node", controller_values),
+    ]
+    sim = start_executable("modquad_sim", "simulator_node", *sim_args)
+    ctrl = start_executable("modquad_ctrl", "controller_node", *ctrl_args)
+    for process, text in ((sim, "simulator ready"), (ctrl, "controller ready")):
+        assert process.wait_for_output(text, START_TIMEOUT), process.output()
+    return sim, ctrl
+
+
+@pytest.fixture(scope="module")
+def plus():
+    return FlightStructure(load_inventory("five_equal"), PLUS, 0.4)
+
+
+def _fly(ros, listener, structure, structure_id: str, sim_seconds: float, processes) -> None:
+    listener.structure_pub.publish(structure_msg(structure, structure_id))
+    reached = ros.spin_until(lambda: listener.sim_time() >= sim_seconds, timeout=25.0)
+    logs = "\n".join(p.output()[-2000:] for p in processes)
+    assert reached, f"sim time reached only {listener.sim_time():.2f} s\n{logs}"
+
+
+def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus):
+    listener = Listener(ros, "hover")
+    try:
+        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
+        _fly(ros, listener, plus, "plus-hover", 6.0, (sim, ctrl))
+        stamps, p, _ = listener.truth_arrays(since=4.0)
+        assert stamps.size > 50
+        # took off from the ground (z = 0) and holds [0, 0, 1] within the noise (std 5 mm)
+        assert np.abs(p - [0.0, 0.0, 1.0]).max() < 0.03
+        # lockstep: every command answers an /odom stamp, for the current structure
+        assert {c.structure_id for c in listener.commands} == {"plus-hover"}
+        command_stamps = {ns(c.header.stamp) for c in listener.commands}
+        assert command_stamps <= set(listener.odom_stamps)
+        assert len(command_stamps) > 400
+        last = listener.commands[-1]
+        assert len(last.thrust) == plus.n
+        assert sum(last.thrust) == pytest.approx(plus.total_mass * 9.81, rel=0.1)
+        # the setpoint it tracks is published with the answer's stamp
+        ref = listener.references[-1]
+        assert ref.joint_names == ["structure"]
+        np.testing.assert_allclose(
+            [ref.points[0].transforms[0].translation.x, ref.points[0].transforms[0].translation.y, ref.points[0].transforms[0].translation.z],
+            [0.0, 0.0, 1.0],
+        )
+        assert listener.wrenches[-1].header.frame_id == "structure"
+        assert listener.wrenches[-1].wrench.force.z == pytest.approx(plus.total_mass * 9.81, rel=0.1)
+        # a bad /odom (NaN) gets a warning, not a crash; the flight goes on
+        bad = Odometry()
+        bad.header.stamp.sec = 999
+        bad.pose.pose.position.x = math.nan
+        bad.pose.pose.orientation.w = 1.0
+        listener.odom_pub.publish(bad)
+        now = listener.sim_time()
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 0.5, timeout=10.0)
+        assert ctrl.wait_for_output("rejected /odom", 5.0)
+        assert ctrl.popen.poll() is None
+        # Ctrl-C: a clean exit while the lockstep loop is busy
+        assert ctrl.stop() == 0, ctrl.output()[-2000:]
+        assert "Traceback" not in ctrl.output()
+    finally:
+        listener.close()
+
+
+def test_tracks_an_external_reference(ros, start_executable, tmp_path, plus):
+    listener = Listener(ros, "external")
+    try:
+        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "external"})
+        target = (0.5, -0.3, 0.8)
+        msg = MultiDOFJointTrajectory(joint_names=["structure"])
+        msg.header.frame_id = "world"
+        transform = Transform()
+        transform.translation.x, transform.translation.y, transform.translation.z = target
+        transform.rotation.w = 1.0
+        msg.points = [MultiDOFJointTrajectoryPoint(transforms=[transform])]
+        # a volatile topic: keep publishing (20 Hz wall) so the controller gets it once matched
+        timer = ros.node.create_timer(0.05, lambda: listener.reference_pub.publish(msg))
+        try:
+            _fly(ros, listener, plus, "plus-external", 6.0, (sim, ctrl))
+        finally:
+            ros.node.destroy_timer(timer)
+        stamps, p, _ = listener.truth_arrays(since=5.0)
+        assert stamps.size > 30
+        assert np.abs(p - target).max() < 0.03, p[-1]
+        assert {c.structure_id for c in listener.commands} == {"plus-external"}
+    finally:
+        listener.close()
+
+
+def test_tracks_the_circle(ros, start_executable, tmp_path, plus):
+    listener = Listener(ros, "circle")
+    try:
+        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "circle", "height": 1.0})
+        _fly(ros, listener, plus, "plus-circle", 9.0, (sim, ctrl))
+        stamps, p, q = listener.truth_arrays(since=5.0)
+        refs = [r for r in listener.references if ns(r.header.stamp) >= 5 * NS]
+        ref_stamps = np.array([ns(r.header.stamp) for r in refs], dtype=np.int64)
+        order = np.argsort(ref_stamps, kind="stable")
+        t = [refs[i].points[0].transforms[0] for i in order]
+        ref_p = np.array([[x.translation.x, x.translation.y, x.translation.z] for x in t])
+        ref_q = np.array([[x.rotation.x, x.rotation.y, x.rotation.z, x.rotation.w] for x in t])
+        metrics = tracking_metrics(stamps, p, q, ref_stamps[order], ref_p, ref_q)
+        # the circle moves at 0.63 m/s; noise std 5 mm: the ROS-free runner gets 6 mm RMS
+        assert metrics.position_rms < 0.03, metrics
+        assert metrics.attitude_rms < 0.02, metrics
+        radius = np.hypot(p[:, 0], p[:, 1])
+        assert np.abs(radius - 1.0).max() < 0.05
+    finally:
+        listener.close()
+
+
+def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
+    values = {"trajectory": "loop"}
+    ctrl = start_executable(
+        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", _params(tmp_path, "bad.yaml", "controller_node", values)
+    )
+    ctrl.popen.wait(timeout=15.0)
+    assert ctrl.popen.returncode == 2
+    assert "trajectory must be one of" in ctrl.output()
+    gains = {"integral_ratio": 3.0, "position_damping": 1.0}
+    ctrl = start_executable(
+        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", _params(tmp_path, "bad2.yaml", "controller_node", gains)
+    )
+    ctrl.popen.wait(timeout=15.0)
+    assert ctrl.popen.returncode == 2
+    assert "integral_ratio" in ctrl.output()
