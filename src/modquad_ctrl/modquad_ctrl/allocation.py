@@ -107,7 +107,7 @@ def forward_kinematics(actuators: npt.ArrayLike) -> FloatArray:
 def inverse_kinematics(forces: npt.ArrayLike, previous: npt.ArrayLike | None = None, zero_thrust: float = 1e-9) -> FloatArray:
     """Actuator commands (n, 3) (tilt alpha rad, twist beta rad, thrust T N) realising module forces.
 
-    T = |F_i|, beta = asin(F_x / T) in [-pi/2, pi/2], alpha = atan2(-F_y, F_z) in (-pi, pi]; then
+    T = |F_i|, beta = asin(F_x / T) in [-pi/2, pi/2] (computed as atan2(F_x, hypot(F_y, F_z))), alpha = atan2(-F_y, F_z) in (-pi, pi]; then
     [sin b, -sin a cos b, cos a cos b] T = F_i exactly. A module whose |F_i| <= ``zero_thrust`` N has
     no direction: it keeps its ``previous`` angles ((n, 2) or (n, 3) tilt, twist; 0 when None) at T = 0.
 
@@ -122,8 +122,9 @@ def inverse_kinematics(forces: npt.ArrayLike, previous: npt.ArrayLike | None = N
         raise AllocationError(f"forces must be a finite (n, 3) array, got shape {f.shape}")
     thrust = np.linalg.norm(f, axis=1)
     idle = thrust <= zero_thrust
-    safe = np.where(idle, 1.0, thrust)
-    twist = np.arcsin(np.clip(f[:, 0] / safe, -1.0, 1.0))
+    # atan2(F_x, |(F_y, F_z)|) is asin(F_x / T) (cos b >= 0), without asin's loss of precision
+    # near b = +-pi/2
+    twist = np.arctan2(f[:, 0], np.hypot(f[:, 1], f[:, 2]))
     tilt = np.arctan2(-f[:, 1], f[:, 2])
     if np.any(idle):
         if previous is None:

@@ -1,0 +1,59 @@
+"""modquad-fly (ROS-free closed loop on the command line)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from modquad_opt.inventory import load_inventory, module_to_dict
+from modquad_opt.structure import FlightStructure
+from modquad_ctrl.runner_cli import main
+
+PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
+
+
+@pytest.fixture
+def structure_file(tmp_path):
+    structure = FlightStructure(load_inventory("five_equal"), PLUS, 0.4)
+    document = {
+        "modules": [module_to_dict(m) for m in structure.modules],
+        "aim": structure.aim.tolist(),
+        "module_size": 0.4,
+        "positions": structure.positions.tolist(),
+    }
+    path = tmp_path / "plus.json"
+    path.write_text(json.dumps(document))
+    return path
+
+
+def _figure(output: str, label: str) -> float:
+    line = next(line for line in output.splitlines() if line.startswith(label))
+    return float(line.split()[2])
+
+
+def test_flies_a_structure_file(structure_file, capsys):
+    assert main([str(structure_file), "--trajectory", "circle", "--duration", "5", "--no-noise"]) == 0
+    out = capsys.readouterr().out
+    assert "5 modules, 10.000 kg" in out
+    assert 0 < _figure(out, "position RMS") < 0.01
+    energy = _figure(out, "thrust energy")
+    # 501 samples near hover: sum |T|^2 ~ 501 * 5 * (2 * 9.81)^2
+    assert energy == pytest.approx(501 * 5 * (2 * 9.81) ** 2, rel=0.01)
+
+
+def test_same_seed_same_figures(structure_file, capsys):
+    assert main([str(structure_file), "--duration", "2", "--seed", "4"]) == 0
+    first = capsys.readouterr().out
+    assert main([str(structure_file), "--duration", "2", "--seed", "4"]) == 0
+    assert capsys.readouterr().out == first
+
+
+def test_bad_input_is_one_line_and_status_1(tmp_path, capsys):
+    assert main([str(tmp_path / "missing.yaml")]) == 1
+    assert "missing.yaml" in capsys.readouterr().err
+    line = tmp_path / "line.json"
+    modules = [module_to_dict(m) for m in load_inventory("five_equal")]
+    aim = [[2, 0, 0, 0], [3, 0, 1, 0], [4, 0, 2, 0], [5, 0, 3, 0], [0, 0, 4, 0]]
+    line.write_text(json.dumps({"modules": modules, "aim": aim, "module_size": 0.4}))
+    assert main([str(line)]) == 1
+    assert "collinear" in capsys.readouterr().err
