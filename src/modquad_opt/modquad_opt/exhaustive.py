@@ -30,7 +30,7 @@ where the cut provably loses nothing:
 For one shape with geometric-centred cells (u_k, v_k) the unit-weight moments are shape-only and
 the mass-weighted ones are one matrix product ``(A, n) masses @ (n, 5) [u, v, u^2, v^2, uv]``; the
 moments about each assignment's mass centre follow by the parallel-axis theorem and go through
-the closed form of :func:`fitness._terms_from_moments` in bulk.
+the closed form of :func:`fitness.terms_from_moments` in bulk.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ import numpy.typing as npt
 
 from . import polyomino
 from .errors import ExhaustiveTooLargeError, SettingsError
-from .fitness import GRAVITY, FitnessBatch, FitnessModel, _terms_from_moments, evaluate_cells
+from .fitness import GRAVITY, FitnessBatch, FitnessModel, terms_from_moments, evaluate_cells
 from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback
 from .structure import is_collinear, normalize_cells
 
@@ -224,7 +224,7 @@ def shape_fitness(shape: npt.ArrayLike, mass_matrix: npt.ArrayLike, model: Fitne
     mass_matrix = np.asarray(mass_matrix, dtype=np.float64)
     moments, _, _ = _moments(_ShapeGeometry.of(shape, model.module_size), mass_matrix.T, model)
     collinear = np.full(mass_matrix.shape[0], bool(is_collinear(shape)))
-    return _terms_from_moments(*moments, model, collinear)
+    return terms_from_moments(*moments, model, collinear)
 
 
 def shape_hover_margins(
@@ -403,7 +403,7 @@ def run_exhaustive(
             block = slice(start, stop)
             mass_block = masses[:, block] if precompute else model.masses[assignments[block].T]
             moments, _, _ = _moments(geom, mass_block, model)
-            values = _terms_from_moments(*moments, model, no_collinear[: stop - start]).fitness
+            values = terms_from_moments(*moments, model, no_collinear[: stop - start]).fitness
             if settings.hover_constraint:
                 thrust_block = (
                     thrusts[:, block] if precompute else model.max_thrusts[assignments[block].T]

@@ -113,7 +113,7 @@ class FitnessBatch:
     sigma_min: npt.NDArray[np.float64]
 
 
-def _terms_from_moments(
+def terms_from_moments(
     sxx, syy, sxy, wxx, wyy, wxy, model: FitnessModel, collinear
 ) -> FitnessBatch:
     """Closed-form singular values of D_bar from centred moment sums (arrays (P,)).
@@ -193,7 +193,7 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         np.multiply(x, y, out=buffer[2])
         sums = (buffer.reshape(3 * rows, n) @ model._weights).reshape(3, rows, 2)
         sxx, syy, sxy = sums[0, :, 0], sums[1, :, 0], sums[2, :, 0]
-        batch = _terms_from_moments(
+        batch = terms_from_moments(
             sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
             model, _collinear_from_moments(sxx, syy, model.module_size),
         )
@@ -249,7 +249,7 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
         chunk = cells[start : start + _CHUNK]
         moments = _centred_moments(chunk, model)
         collinear = _collinear_from_moments(moments[0], moments[1], model.module_size)
-        batch = _terms_from_moments(*moments, model, collinear)
+        batch = terms_from_moments(*moments, model, collinear)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness, batch.condition, batch.sigma_min,

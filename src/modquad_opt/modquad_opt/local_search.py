@@ -7,7 +7,7 @@ The fitness (``fitness.py``) of a layout depends only on ten raw moment sums of 
 
 (the module inertias enter only through their layout-independent total). A neighbour of a layout
 changes a few terms of these sums, so a whole neighbourhood is scored in one vectorised call of
-``fitness._terms_from_moments`` without building any candidate layout:
+``fitness.terms_from_moments`` without building any candidate layout:
 
 * **swap** two modules of different mass between their cells (the cell set, hence every unit
   sum, is unchanged; O(n^2) pairs);
@@ -44,7 +44,7 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from .errors import ModquadError, SettingsError
-from .fitness import GRAVITY, FitnessModel, _terms_from_moments, evaluate_cells, hover_margins_cells
+from .fitness import GRAVITY, FitnessModel, terms_from_moments, evaluate_cells, hover_margins_cells
 from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback
 from .structure import FACE_STEPS
 
@@ -240,7 +240,7 @@ def _fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.n
     wxx = (sums[:, _MXX] - mass * mx * mx) * l2
     wyy = (sums[:, _MYY] - mass * my * my) * l2
     wxy = (sums[:, _MXY] - mass * mx * my) * l2
-    return _terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
 
 
 def _margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel) -> np.ndarray:
