@@ -106,7 +106,7 @@ def test_ctrl_c_during_a_plan_answers_the_client_and_exits(start_executable, ros
 
 def test_bad_startup_parameter_exits_with_the_reason(start_executable):
     process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", "method:=annealing")
-    assert process.popen.wait(timeout=TIMEOUT) == 1
+    assert process.popen.wait(timeout=TIMEOUT) == 2
     assert "unknown method 'annealing'" in process.output()
     assert "Traceback" not in process.output()
 
@@ -133,7 +133,7 @@ def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start
     document = path.read_text().replace('"aim": [', '"aim": [[0, 0, 0, 0], ', 1)
     (tmp_path / "bad.json").write_text(document)
     bad = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_file:={tmp_path / 'bad.json'}")
-    assert bad.popen.wait(timeout=TIMEOUT) == 1
+    assert bad.popen.wait(timeout=TIMEOUT) == 2
     assert "bad.json" in bad.output() and "Traceback" not in bad.output()
 
 
@@ -336,7 +336,11 @@ def test_parameters_answer_while_a_long_plan_runs_and_a_second_plan_is_refused(r
     assert not second.success and "a plan is already running" in second.message
     response = ros.result(long_plan, TIMEOUT)
     assert response.success, response.message
-    assert 3.0 <= response.planning_time < 3.0 + 2.0
+    # GA1 on 100 modules runs into the 3 s limit, or finishes its 100 generations first on a fast machine.
+    assert response.stopped_by in ("time_limit", "max_generations", "converged")
+    assert response.planning_time < 3.0 + 2.0
+    if response.stopped_by == "time_limit":
+        assert response.planning_time >= 3.0
     assert call_plan(ros, plan_request(seed=3)).success
 
 

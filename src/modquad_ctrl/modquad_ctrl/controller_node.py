@@ -19,24 +19,21 @@ message conversion in :mod:`.conversions`.
 
 from __future__ import annotations
 
-import signal
 from dataclasses import dataclass
 
-import rclpy
 from geometry_msgs.msg import WrenchStamped
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from modquad_opt.conversions import structure_from_msg
 from modquad_opt.errors import ModquadError
+from modquad_opt.node_main import spin_node
 
 from .allocation import UnderActuatedError
 from .controller import ControlParams, Controller, Gains
@@ -52,7 +49,6 @@ from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
 WARN_PERIOD = 2.0  # s between repeats of one throttled warning
-SPIN_PERIOD = 0.1  # s, longest wall-clock wait of the spin loop (signal latency)
 GAIN_NAMES = ("position_frequency", "position_damping", "integral_ratio", "integral_limit", "attitude_frequency", "attitude_damping")
 
 
@@ -244,40 +240,9 @@ class ControllerNode(Node):
             self.reference_pub.publish(reference)
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
 def main(args: list[str] | None = None) -> int:
-    """Run controller_node until Ctrl-C / SIGTERM / shutdown.
-
-    rclpy's own signal handler would shut the context down under a callback that is publishing
-    (the lockstep loop is always busy) and make it raise; here SIGINT/SIGTERM become a
-    KeyboardInterrupt in the spinning thread instead (the spin waits at most SPIN_PERIOD, so an
-    idle node sees it too), and the node is destroyed after the spin.
-    """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
-    code = 0
-    try:
-        node = ControllerNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            # a bounded wait hands control back to Python, so a signal is seen while idle too
-            executor.spin_once(timeout_sec=SPIN_PERIOD)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ModquadError, rclpy.exceptions.ParameterException) as error:
-        print(f"controller_node: {error}", flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Spin until SIGINT / SIGTERM (exit 0); exit 2 with the reason on an invalid parameter."""
+    return spin_node(ControllerNode, "controller_node", args)
 
 
 if __name__ == "__main__":

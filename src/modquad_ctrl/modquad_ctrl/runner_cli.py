@@ -27,6 +27,7 @@ from modquad_opt.errors import ModquadError
 from modquad_opt.inventory import load_inventory
 from modquad_opt.planner import PlannerSettings, plan
 from modquad_opt.results import load_structure_file
+from modquad_opt.cli import finite_float
 from modquad_opt.structure import FlightStructure
 
 from .runner import NO_NOISE, START_MODES, RunConfig, RunResult, run
@@ -35,26 +36,16 @@ from .trajectories import TRAJECTORY_NAMES, make_trajectory
 PROG = "modquad-fly"
 
 
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop.")
     parser.add_argument("structure", help="structure file (modquad-plan --output) or inventory name / YAML path")
     parser.add_argument("--trajectory", choices=TRAJECTORY_NAMES, default="hover", help="reference (default: hover)")
-    parser.add_argument("--duration", type=_finite_float, default=10.0, help="s of sim time (default 10)")
+    parser.add_argument("--duration", type=finite_float, default=10.0, help="s of sim time (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise (and of the planner for an inventory)")
-    parser.add_argument("--height", type=_finite_float, default=1.0, help="m, height of the reference (default 1)")
+    parser.add_argument("--height", type=finite_float, default=1.0, help="m, height of the reference (default 1)")
     parser.add_argument("--start", choices=START_MODES, default="reference", help="trimmed on the reference, or on the ground")
     parser.add_argument("--no-noise", action="store_true", help="exact state feedback (no measurement noise)")
-    parser.add_argument("--metrics-start", type=_finite_float, default=0.0, help="s; earlier samples are not scored")
+    parser.add_argument("--metrics-start", type=finite_float, default=0.0, help="s; earlier samples are not scored")
     parser.add_argument("--plot", type=Path, default=None, help="write a PNG of position and attitude tracking")
     return parser
 

@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_opt.errors import ModquadError
+from modquad_sim.dynamics import quaternion_to_rotation
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -62,18 +63,6 @@ class Trajectory(Protocol):
     """Anything with ``sample(t: float) -> Reference`` (t in s)."""
 
     def sample(self, t: float) -> Reference: ...
-
-
-def quaternion_to_rotation(q: npt.ArrayLike) -> FloatArray:
-    """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first)."""
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def euler_quaternion(roll: float, pitch: float, yaw: float) -> FloatArray:

@@ -31,7 +31,8 @@ from .planner import METHODS, PlannerSettings, PlanResult, plan
 PROG = "modquad-plan"
 
 
-def _finite_float(text: str) -> float:
+def finite_float(text: str) -> float:
+    """argparse type: a finite float."""
     try:
         value = float(text)
     except ValueError:
@@ -50,10 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("inventory", help="shipped inventory name or path to an inventory YAML file")
     parser.add_argument("--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)")
     parser.add_argument("--seed", type=int, default=None, help="RNG seed (default: fresh, reported)")
-    parser.add_argument("--lambda1", type=_finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
-    parser.add_argument("--lambda2", type=_finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
-    parser.add_argument("--module-size", type=_finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
-    parser.add_argument("--time-limit", type=_finite_float, default=0.0, help="s, 0 = none (best so far on expiry)")
+    parser.add_argument("--lambda1", type=finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
+    parser.add_argument("--lambda2", type=finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
+    parser.add_argument("--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
+    parser.add_argument("--time-limit", type=finite_float, default=0.0, help="s, 0 = none (best so far on expiry)")
     parser.add_argument(
         "--no-hover-constraint",
         action="store_true",
@@ -64,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.add_argument("--service", action="store_true", help="plan through a running planner_node (ROS 2)")
     parser.add_argument("--service-name", default="/plan_structure", help="service to call with --service")
-    parser.add_argument("--timeout", type=_finite_float, default=120.0, help="s to wait for the service answer")
+    parser.add_argument("--timeout", type=finite_float, default=120.0, help="s to wait for the service answer")
     return parser
 
 

@@ -46,7 +46,6 @@ from scipy import ndimage
 from .errors import ModquadError, SettingsError
 from .fitness import GRAVITY, FitnessModel, terms_from_moments, evaluate_cells, hover_margins_cells
 from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback
-from .structure import FACE_STEPS
 
 IntArray = npt.NDArray[np.int64]
 

@@ -25,7 +25,6 @@ plan. The node only converts messages and parameters and calls
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
@@ -33,15 +32,11 @@ import uuid
 from dataclasses import replace
 from typing import Callable, Optional
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from modquad_msgs.action import PlanStructure as PlanStructureAction
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
@@ -49,6 +44,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions
+from .node_main import spin_node
 from .errors import ModquadError, SettingsError, UnknownMethodError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .optimizer import Progress
@@ -360,38 +356,17 @@ class PlannerNode(Node):
         return True
 
 
-def main(args=None) -> int:
-    """Spin the node until SIGINT (Ctrl-C) or SIGTERM (exit 0), or exit 1 with the reason when a
-    start-up parameter is invalid."""
-    # Own handlers instead of rclpy's: a signal first stops a running plan and lets its client
-    # get an answer, then the node is destroyed (rclpy's handler would invalidate the context
-    # under the planning thread). They also override a SIG_IGN inherited from a shell's `&`.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    node = None
-    executor = MultiThreadedExecutor(num_threads=4)  # plans on one thread, the rest on others
-    try:
-        try:
-            node = PlannerNode()
-        except (ModquadError, ParameterException) as error:
-            print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
-            return 1
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        node.get_logger().info("shutting down")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None and not node.shutdown():
-            print(f"{NODE_NAME}: a plan did not stop within 10 s", file=sys.stderr)
-        executor.shutdown(timeout_sec=5.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def _stop_planning(node: "PlannerNode") -> int:
+    node.get_logger().info("shutting down")
+    if not node.shutdown():  # a running plan is stopped and its client answered first
+        print(f"{NODE_NAME}: a plan did not stop within 10 s", file=sys.stderr)
     return 0
+
+
+def main(args=None) -> int:
+    """Spin the node until SIGINT (Ctrl-C) or SIGTERM (exit 0), or exit 2 with the reason when a
+    start-up parameter is invalid. Plans run on one of the executor's threads, the rest on others."""
+    return spin_node(PlannerNode, NODE_NAME, args, threads=4, on_stop=_stop_planning)
 
 
 if __name__ == "__main__":

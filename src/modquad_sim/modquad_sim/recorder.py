@@ -25,24 +25,21 @@ Ctrl-C / SIGINT / SIGTERM close the bag cleanly (metadata.yaml written) and exit
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import rclpy
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
 from modquad_opt.errors import ModquadError
+from modquad_opt.node_main import spin_node
 
 from .bag_io import BagError, MessageTypes
 
@@ -60,7 +57,6 @@ KNOWN_TYPES: dict[str, str] = {
 }
 DEFAULT_TOPICS = list(KNOWN_TYPES)
 RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknown type
-SPIN_TIMEOUT = 0.1  # s; the longest a stop signal waits to be noticed
 
 
 class RecorderSettingsError(ModquadError):
@@ -255,40 +251,18 @@ class RecorderNode(Node):
         )
 
 
+def _close_bag(node: "RecorderNode") -> int:
+    try:
+        node.close()
+    except (WriterError, BagError, OSError) as error:
+        print(f"recorder: could not close the bag: {error}", file=sys.stderr, flush=True)
+        return 1
+    return 0
+
+
 def main(args: list[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM / shutdown, then close the bag; exit 0 (2 on bad settings)."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-
-    def on_signal(signum, frame) -> None:  # only flag it: the bag is closed by the main loop
-        stop.append(signum)
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    code = 0
-    try:
-        node = RecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ModquadError, WriterError, OSError, rclpy.exceptions.ParameterException) as error:
-        print(f"recorder: {error}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            try:
-                node.close()
-            except (WriterError, BagError, OSError) as error:
-                print(f"recorder: could not close the bag: {error}", file=sys.stderr, flush=True)
-                code = 1
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return code
+    return spin_node(RecorderNode, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag)
 
 
 if __name__ == "__main__":

@@ -28,12 +28,10 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-import rclpy
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -42,6 +40,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from modquad_opt.errors import ModquadError
+from modquad_opt.node_main import spin_node
 
 from .actuators import ActuatorParams
 from .conversions import (
@@ -355,23 +354,8 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run simulator_node until Ctrl-C / shutdown."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ModquadError, rclpy.exceptions.ParameterException) as error:
-        print(f"simulator_node: {error}", flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Spin until SIGINT / SIGTERM (exit 0); exit 2 with the reason on an invalid parameter."""
+    return spin_node(SimulatorNode, "simulator_node", args)
 
 
 if __name__ == "__main__":
