@@ -18,6 +18,7 @@ operation measured in the same run, so runs on a loaded machine can be compared 
 from __future__ import annotations
 
 import statistics
+import os
 import sys
 import tempfile
 import time
@@ -97,6 +98,9 @@ def core() -> None:
 
 
 def node() -> None:
+    # The probe and the simulator process must share one domain; DDS stays on this machine.
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     try:
         import rclpy  # noqa: F401
         from sim_helpers import NodeProcess, command_msg, share_file, spin_until, structure_msg
