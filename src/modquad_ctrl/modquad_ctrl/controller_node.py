@@ -218,7 +218,7 @@ class ControllerNode(Node):
         messages = (
             command_msg(output.command, flight.structure_id, msg.header.stamp, self.structure_frame),
             wrench_msg(output.wrench, msg.header.stamp, self.structure_frame),
-            None if self.reference_pub is None else reference_msg(reference, msg.header.stamp, t, self.world_frame),
+            None if self.reference_pub is None else reference_msg(reference, msg.header.stamp, self.world_frame),
         )
         flight.last_stamp, flight.last_messages = stamp, messages
         self._publish(messages)

@@ -98,8 +98,10 @@ def _twist(linear: FloatArray, angular: FloatArray) -> Twist:
     return twist
 
 
-def reference_msg(reference: Reference, stamp: Time, t: float, frame: str) -> MultiDOFJointTrajectory:
-    """A /reference message (one point at time_from_start ``t`` s) of a setpoint."""
+def reference_msg(reference: Reference, stamp: Time, frame: str) -> MultiDOFJointTrajectory:
+    """A /reference message of the setpoint for time ``stamp``: one point with time_from_start 0
+    (a trajectory message's point is due at header.stamp + time_from_start, which is how the bag
+    inspector aligns it with the state)."""
     msg = MultiDOFJointTrajectory(joint_names=[REFERENCE_JOINT])
     msg.header.stamp = stamp
     msg.header.frame_id = frame
@@ -107,12 +109,11 @@ def reference_msg(reference: Reference, stamp: Time, t: float, frame: str) -> Mu
     transform.translation.x, transform.translation.y, transform.translation.z = (float(v) for v in reference.position)
     w, x, y, z = (float(v) for v in reference.quaternion)
     transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w = x, y, z, w
-    sec, nanosec = divmod(max(0, round(t * 1e9)), 1_000_000_000)
     point = MultiDOFJointTrajectoryPoint(
         transforms=[transform],
         velocities=[_twist(reference.velocity, reference.angular_velocity)],
         accelerations=[_twist(reference.acceleration, reference.angular_acceleration)],
-        time_from_start=Duration(sec=int(sec), nanosec=int(nanosec)),
+        time_from_start=Duration(sec=0, nanosec=0),
     )
     msg.points = [point]
     return msg

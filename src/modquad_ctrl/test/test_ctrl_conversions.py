@@ -37,7 +37,11 @@ def test_bad_odometry_raises():
 
 def test_reference_round_trip():
     ref = SixDof().sample(2.7)
-    back = reference_from_msg(reference_msg(ref, Time(sec=2, nanosec=700_000_000), 2.7, "world"))
+    msg = reference_msg(ref, Time(sec=2, nanosec=700_000_000), "world")
+    # due at header.stamp + time_from_start: the stamp of the state it answers
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 700_000_000)
+    assert (msg.points[0].time_from_start.sec, msg.points[0].time_from_start.nanosec) == (0, 0)
+    back = reference_from_msg(msg)
     for name in ("position", "velocity", "acceleration", "quaternion", "angular_velocity", "angular_acceleration"):
         np.testing.assert_allclose(getattr(back, name), getattr(ref, name), atol=1e-12, err_msg=name)
 
