@@ -1,6 +1,8 @@
-"""modquad_sim: structure dynamics, module actuator model, sensors and the simulator node.
+"""modquad_sim: structure dynamics, module actuator model, sensors, metrics, the simulator node
+and the bag tools.
 
 The core modules (:mod:`.dynamics`, :mod:`.actuators`, :mod:`.sensors`, :mod:`.simulation`,
-:mod:`.errors`) use numpy only and never import rclpy; :mod:`.conversions` and
-:mod:`.simulator_node` are the ROS boundary.
+:mod:`.metrics`, :mod:`.errors`) use numpy only and never import rclpy; :mod:`.bag_io` reads
+rosbag2 directories with ``rosbags``; :mod:`.conversions`, :mod:`.simulator_node` and
+:mod:`.recorder` are the ROS boundary; :mod:`.inspect_cli` is ``modquad-inspect``.
 """
