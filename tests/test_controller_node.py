@@ -223,3 +223,33 @@ def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
     ctrl.popen.wait(timeout=15.0)
     assert ctrl.popen.returncode == 2
     assert "integral_ratio" in ctrl.output()
+
+
+def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_executable, tmp_path, plus):
+    """Re-planning in flight: the simulator keeps flying the old layout until `reset`, and so
+    must the controller, or every command would be rejected as a mismatch."""
+    from std_srvs.srv import Trigger
+
+    listener = Listener(ros, "replan")
+    try:
+        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
+        _fly(ros, listener, plus, "plus-a", 2.0, (sim, ctrl))
+        tee = FlightStructure(load_inventory("five_equal"), np.array([[0, 0], [1, 0], [2, 0], [1, 1], [1, 2]]), 0.4)
+        listener.structure_pub.publish(structure_msg(tee, "tee-b"))
+        now = listener.sim_time()
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 1.0, timeout=15.0), ctrl.output()[-2000:]
+        assert ctrl.wait_for_output("pending", 5.0)
+        assert listener.commands[-1].structure_id == "plus-a"  # still flying the old layout
+        reset = ros.node.create_client(Trigger, "reset")
+        try:
+            assert reset.wait_for_service(timeout_sec=10.0)
+            assert ros.call(reset, Trigger.Request(), 10.0).success
+        finally:
+            ros.node.destroy_client(reset)
+        now = listener.sim_time()
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=15.0), sim.output()[-2000:]
+        assert listener.commands[-1].structure_id == "tee-b"
+        assert ctrl.wait_for_output("the simulator took it", 5.0)
+        assert "rejected /module_commands" not in sim.output()
+    finally:
+        listener.close()

@@ -8,8 +8,12 @@ wrench, structure frame) and, unless the reference is external, ``/reference`` (
 tracks, with velocity and acceleration). A re-sent /odom (same stamp) gets the same answer again
 without stepping the controller.
 
-The reference time is the /odom stamp minus the stamp of the first /odom of the structure; a new
-structure_id restarts it and clears the controller's memory. With ``trajectory:=external`` the
+A new structure is taken at once while the current one has not flown yet (no /odom answered);
+otherwise it is held pending and taken when the simulator flies it (its ``/module_states`` carry
+the new structure_id: the simulator switches only at a ``reset``), so controller and simulator
+never fly different layouts. The reference time is the /odom stamp minus the stamp of the first
+/odom of the structure; taking a structure restarts it and clears the controller's memory. (A
+``reset`` that keeps the same structure is not visible here: the reference time runs on.) With ``trajectory:=external`` the
 last /reference received is held; until one arrives the node holds the position of the first
 /odom, level.
 
@@ -134,6 +138,7 @@ class ControllerNode(Node):
         self.trajectory = None if self.mode == "external" else make_trajectory(self.mode, float(values["height"]))
         self.world_frame, self.structure_frame = str(values["world_frame"]), str(values["structure_frame"])
         self.flight: Flight | None = None
+        self.pending: Flight | None = None  # a newer structure the simulator has not taken yet
         self.external: Reference | None = None
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -146,6 +151,7 @@ class ControllerNode(Node):
             self.reference_pub = self.create_publisher(MultiDOFJointTrajectory, "reference", 10)
         self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
+        self.create_subscription(ModuleCommandArray, "module_states", self._on_module_states, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.get_logger().info(
             f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz; waiting for /flight_structure"
@@ -174,20 +180,33 @@ class ControllerNode(Node):
         self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
 
     def _on_structure(self, msg: FlightStructureMsg) -> None:
-        if self.flight is not None and msg.structure_id == self.flight.structure_id:
+        known = [f.structure_id for f in (self.flight, self.pending) if f is not None]
+        if msg.structure_id in known:
             return  # latched re-delivery
         try:
             structure = structure_from_msg(msg)
             params = ControlParams.from_structure(structure)
         except UnderActuatedError as error:
             self.get_logger().error(f"cannot fly structure {msg.structure_id!r}: {error}")
-            self.flight = None
+            if self.flight is None or self.flight.start_ns is None:
+                self.flight = None  # the simulator takes it at once: stop commanding
             return
         except ModquadError as error:
             self._warn(f"rejected /flight_structure {msg.structure_id!r}: {error}")
             return
-        self.flight = Flight(msg.structure_id, Controller(params, self.gains))
-        self.get_logger().info(f"controlling structure {msg.structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)")
+        flight = Flight(msg.structure_id, Controller(params, self.gains))
+        summary = f"structure {msg.structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)"
+        if self.flight is None or self.flight.start_ns is None:
+            self.flight, self.pending = flight, None
+            self.get_logger().info(f"controlling {summary}")
+        else:
+            self.pending = flight
+            self.get_logger().info(f"{summary} pending: flying {self.flight.structure_id!r} until the simulator takes it")
+
+    def _on_module_states(self, msg: ModuleCommandArray) -> None:
+        if self.pending is not None and msg.structure_id == self.pending.structure_id:
+            self.flight, self.pending = self.pending, None
+            self.get_logger().info(f"controlling structure {msg.structure_id!r} (the simulator took it)")
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
