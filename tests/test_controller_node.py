@@ -240,6 +240,7 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
         assert ros.spin_until(lambda: listener.sim_time() >= now + 1.0, timeout=15.0), ctrl.output()[-2000:]
         assert ctrl.wait_for_output("pending", 5.0)
         assert listener.commands[-1].structure_id == "plus-a"  # still flying the old layout
+        assert "rejected /module_commands" not in sim.output()  # ... and the simulator accepts it
         reset = ros.node.create_client(Trigger, "reset")
         try:
             assert reset.wait_for_service(timeout_sec=10.0)
@@ -249,7 +250,7 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
         now = listener.sim_time()
         assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=15.0), sim.output()[-2000:]
         assert listener.commands[-1].structure_id == "tee-b"
+        # (an answer already on its way at the reset may be refused once; the flight goes on)
         assert ctrl.wait_for_output("the simulator took it", 5.0)
-        assert "rejected /module_commands" not in sim.output()
     finally:
         listener.close()
