@@ -280,3 +280,27 @@ def test_invalid_parameters_stop_the_node_with_a_clear_message(tmp_path):
     finally:
         sim.stop()
     assert code == 2 and "integer multiple of control_rate" in sim.log(), sim.log()
+
+
+def test_runtime_parameter_changes_get_the_start_up_checks(tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    sim = start_simulator(tmp_path, "params")
+    probe = Probe("sim_params_probe")
+    try:
+        client = probe.node.create_client(SetParameters, "/simulator_node/set_parameters")
+        assert client.wait_for_service(timeout_sec=15.0), sim.log()
+
+        def set_timeout(seconds):
+            value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=seconds)
+            future = client.call_async(SetParameters.Request(parameters=[Parameter(name="command_timeout", value=value)]))
+            assert probe.spin_until(future.done, 10.0)
+            return future.result().results[0]
+
+        refused = set_timeout(0.005)  # below the 10 ms control period: refused, as at start-up
+        assert not refused.successful and "control period" in refused.reason
+        assert set_timeout(0.2).successful
+    finally:
+        probe.close()
+        sim.stop()

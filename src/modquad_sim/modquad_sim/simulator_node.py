@@ -244,6 +244,13 @@ class SimulatorNode(Node):
             reason = check_parameter(parameter.name, parameter.value)
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
+        # Checks across parameters (e.g. command_timeout must exceed the control period), as at start.
+        if all(self.has_parameter(name) for name in PARAMETERS):  # not while declaring
+            values = {**self._values(), **{p.name: p.value for p in parameters}}
+            try:
+                NodeSettings.from_values(values)
+            except ModquadError as error:
+                return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, parameters: list[Parameter]) -> None:
