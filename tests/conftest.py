@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import pytest
+from process_helpers import find_executable
 
 #: Seconds a process gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT = 10.0
@@ -35,16 +36,6 @@ def ros_env(tmp_path_factory) -> dict[str, str]:
     env["ROS_LOG_DIR"] = str(tmp_path_factory.mktemp("ros_log"))
     env["PYTHONUNBUFFERED"] = "1"
     return env
-
-
-def find_executable(package: str, name: str) -> Path:
-    """The installed ``lib/<package>/<name>`` on AMENT_PREFIX_PATH (where ``ros2 run`` looks);
-    skips the test when the workspace is not built/sourced."""
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        candidate = Path(prefix) / "lib" / package / name
-        if prefix and candidate.is_file() and os.access(candidate, os.X_OK):
-            return candidate
-    pytest.skip(f"{package}/{name} is not installed: run bash ros2_ws/bootstrap.sh and source ros2_ws/env.sh")
 
 
 class NodeProcess:

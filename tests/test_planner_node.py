@@ -41,7 +41,7 @@ from modquad_opt.planner_node import LATCHED_QOS, PARAMETERS  # noqa: E402
 from modquad_opt.results import load_structure_file, save_result  # noqa: E402
 from modquad_opt.structure import FlightStructure, is_collinear  # noqa: E402
 
-from conftest import find_executable  # noqa: E402
+from process_helpers import find_executable  # noqa: E402
 
 TIMEOUT = 20.0  # s, for any single answer that should come at once
 SIX = random_inventory(6, np.random.default_rng(11), 0.4)

@@ -255,7 +255,7 @@ def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five)
     assert structure_from_msg(structure_msg(plus, "p")).aim.tolist() == plus.aim.tolist()
     bad = structure_msg(plus, "p")
     bad.aim = bad.aim[:-4]
-    with pytest.raises(StructureMessageError, match="aim has 16 entries for 5 modules"):
+    with pytest.raises(StructureMessageError, match="the AIM has 16 entries; 5 modules need 4 n = 20"):
         structure_from_msg(bad)
     command = np.arange(15, dtype=float).reshape(5, 3)
     parsed, stamp = command_from_msg(command_msg(command, "p", time_msg(42)), "p", 5)

@@ -36,12 +36,23 @@ from .trajectories import TRAJECTORY_NAMES, make_trajectory
 PROG = "modquad-fly"
 
 
+def seed_value(text: str) -> int:
+    """argparse type: a seed, an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop.")
     parser.add_argument("structure", help="structure file (modquad-plan --output) or inventory name / YAML path")
     parser.add_argument("--trajectory", choices=TRAJECTORY_NAMES, default="hover", help="reference (default: hover)")
     parser.add_argument("--duration", type=finite_float, default=10.0, help="s of sim time (default 10)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the noise (and of the planner for an inventory)")
+    parser.add_argument("--seed", type=seed_value, default=0, help="seed of the noise (and of the planner for an inventory)")
     parser.add_argument("--height", type=finite_float, default=1.0, help="m, height of the reference (default 1)")
     parser.add_argument("--start", choices=START_MODES, default="reference", help="trimmed on the reference, or on the ground")
     parser.add_argument("--no-noise", action="store_true", help="exact state feedback (no measurement noise)")
@@ -55,7 +66,7 @@ def _is_structure_file(path: Path) -> bool:
         return False
     try:
         document = yaml.safe_load(path.read_text(encoding="utf-8"))  # JSON is YAML too
-    except (OSError, yaml.YAMLError):
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return False
     return isinstance(document, dict) and "aim" in document
 

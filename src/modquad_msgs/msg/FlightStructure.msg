@@ -25,16 +25,17 @@ geometry_msgs/Point[] positions
 # Edge length of one square module (distance between docked module centres), m.
 float64 module_size
 
-# Fitness of the layout: 1 / sigma_min(D-bar)^2 (dimensionless); -inf when
-# under-actuated (all modules collinear).
+# Fitness of the layout (paper eq. fitness, higher is better, <= 0):
+#   -lambda1 cond(D-bar) - lambda2 / sigma_min(D-bar)^2,  D-bar = J_S^-1 [d_1]x .. [d_n]x
+# -inf when under-actuated (all modules collinear).
 float64 fitness
 
-# Condition number sigma_max / sigma_min of the allocation matrix D-bar (dimensionless);
-# inf when under-actuated.
+# Condition number sigma_max / sigma_min of D-bar = J_S^-1 [d_1]x .. [d_n]x (the map from
+# module forces to angular acceleration; dimensionless); inf when under-actuated.
 float64 condition_number
 
-# Smallest singular value sigma_min of the allocation matrix D-bar (dimensionless); 0 when
-# under-actuated.
+# Smallest singular value sigma_min of D-bar, 1/(kg m) (rad/s^2 of angular acceleration per N
+# of module force); 0 when under-actuated.
 float64 smallest_singular_value
 
 # True when the structure can produce any 6-D wrench (modules not all collinear).

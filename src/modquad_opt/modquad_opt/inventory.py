@@ -30,6 +30,7 @@ from .errors import (
     TooFewModulesError,
     TooManyModulesError,
 )
+from .files import read_text
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
@@ -172,10 +173,7 @@ def resolve_inventory_path(name_or_path: str | os.PathLike) -> Path:
 def load_inventory(name_or_path: str | os.PathLike) -> tuple[Module, ...]:
     """Read and validate an inventory YAML file, or a shipped inventory by name."""
     path = resolve_inventory_path(name_or_path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise InventoryFileError(f"cannot read {path}: {error.strerror or error}") from None
+    text = read_text(path, InventoryFileError)
     try:
         document = yaml.safe_load(text)
     except yaml.YAMLError as error:

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from .errors import ModquadError, StructureError
+from .files import read_text
 from .inventory import module_to_dict, modules_from_dicts
 from .planner import PlanResult
 from .structure import FlightStructure
@@ -99,14 +100,11 @@ def save_result(result: PlanResult, path: str | Path) -> Path:
 
 def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, Any]]:
     """Read a structure file written by :func:`save_result` (or by hand: ``modules``, ``aim`` and
-    ``module_size`` are required). The AIM is decoded and, when the file has ``positions``, they
-    must agree with it to 1e-6 m. Returns the structure and the whole document."""
+    ``module_size`` are required; ``lambda1``/``lambda2``, when present, must be finite and >= 0).
+    The AIM is decoded and, when the file has ``positions``, they must agree with it to 1e-6 m. Returns the structure and the whole document."""
     path = Path(path)
     kind = _format(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise StructureFileError(f"cannot read {path}: {error.strerror or error}") from None
+    text = read_text(path, StructureFileError)
     try:
         document = json.loads(text) if kind == "json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as error:
@@ -121,6 +119,10 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
         structure = FlightStructure.from_aim(modules, np.asarray(document["aim"]), float(document["module_size"]))
     except (ModquadError, TypeError, ValueError) as error:
         raise StructureFileError(f"{path}: {error}") from None
+    for key in ("lambda1", "lambda2"):
+        value = document.get(key, 1.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise StructureFileError(f"{path}: {key} must be a finite number >= 0, got {value!r}")
     if "positions" in document:
         try:
             positions = np.asarray(document["positions"], dtype=np.float64)

@@ -102,3 +102,20 @@ def test_structure_file_errors(tmp_path):
     partial.write_text("modules: []\n")
     with pytest.raises(StructureFileError, match="missing aim, module_size"):
         load_structure_file(partial)
+
+
+def test_non_text_and_bad_weights_are_named_errors(tmp_path, capsys):
+    binary = tmp_path / "random.yaml"
+    binary.write_bytes(bytes(range(128, 256)) * 4)
+    assert main([str(binary)]) == 1
+    assert "not a UTF-8 text file" in capsys.readouterr().err
+    with pytest.raises(StructureFileError, match="not a UTF-8 text file"):
+        load_structure_file(binary)
+    out = tmp_path / "plan.yaml"
+    assert main(["five_equal", "--method", "exhaustive", "--output", str(out), "--quiet"]) == 0
+    document = yaml.safe_load(out.read_text())
+    for bad in ("abc", None, -1.0, float("nan")):
+        document["lambda1"] = bad
+        out.write_text(yaml.safe_dump(document))
+        with pytest.raises(StructureFileError, match="lambda1 must be a finite number >= 0"):
+            load_structure_file(out)

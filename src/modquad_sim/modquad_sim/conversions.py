@@ -10,29 +10,19 @@ import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, TransformStamped
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
-from modquad_opt.errors import StructureError
-from modquad_opt.inventory import make_module
-from modquad_opt.structure import FlightStructure
+# One decoder of FlightStructure messages for planner, simulator and controller (re-exported).
+from modquad_opt.conversions import POSITION_TOLERANCE, StructureMessageError, structure_from_msg  # noqa: F401
 
 from .dynamics import quaternion_to_rotation
 from .errors import CommandError
 from .sensors import NoiseParams
 
 FloatArray = npt.NDArray[np.float64]
-
-#: Largest difference, m, between a message's positions and those rebuilt from its AIM.
-POSITION_TOLERANCE = 1e-6
-
-
-class StructureMessageError(StructureError):
-    """A FlightStructure message is inconsistent (positions disagree with the AIM, sizes differ)."""
-
 
 class CommandMismatchError(CommandError):
     """A ModuleCommandArray is for another structure (structure_id or array length)."""
@@ -52,30 +42,6 @@ def stamp_ns(stamp: Time) -> int:
 def clock_msg(ns: int) -> Clock:
     """rosgraph_msgs/Clock at a sim time in ns."""
     return Clock(clock=time_msg(ns))
-
-
-def structure_from_msg(msg: FlightStructureMsg) -> FlightStructure:
-    """Rebuild the structure of a FlightStructure message from its modules, AIM and module size.
-
-    Raises a ModquadError subclass (invalid module, invalid AIM, or
-    :class:`StructureMessageError` when the message's positions are not those of its AIM).
-    """
-    modules = tuple(
-        make_module(m.id, m.mass, (m.inertia.x, m.inertia.y, m.inertia.z), m.max_thrust) for m in msg.modules
-    )
-    aim = np.asarray(msg.aim, dtype=np.int64)
-    if aim.size != 4 * len(modules):
-        raise StructureMessageError(f"aim has {aim.size} entries for {len(modules)} modules (need 4 n)")
-    structure = FlightStructure.from_aim(modules, aim.reshape(-1, 4), float(msg.module_size))
-    positions = np.array([(p.x, p.y, p.z) for p in msg.positions], dtype=np.float64).reshape(-1, 3)
-    if positions.shape != structure.positions.shape:
-        raise StructureMessageError(f"{len(msg.positions)} positions for {structure.n} modules")
-    error = float(np.abs(positions - structure.positions).max())
-    if error > POSITION_TOLERANCE:
-        raise StructureMessageError(
-            f"positions disagree with the AIM by up to {error:.3g} m (tolerance {POSITION_TOLERANCE} m)"
-        )
-    return structure
 
 
 def command_from_msg(msg: ModuleCommandArray, structure_id: str, n: int) -> tuple[FloatArray, int]:

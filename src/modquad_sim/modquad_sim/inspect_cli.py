@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from modquad_opt.cli import finite_float
 from modquad_opt.errors import ModquadError
 
 from .bag_io import (
@@ -51,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--reference-topic", default="/reference", help="setpoints (trajectory_msgs/MultiDOFJointTrajectory)")
     parser.add_argument("--states-topic", default="/module_states", help="applied actuator states (modquad_msgs/ModuleCommandArray)")
     parser.add_argument("--structure-topic", default="/flight_structure", help="modquad_msgs/FlightStructure")
-    parser.add_argument("--max-age", type=float, default=0.5, help="s; a setpoint older than this at a state stamp is not compared")
+    parser.add_argument("--max-age", type=finite_float, default=0.5, help="s; a setpoint older than this at a state stamp is not compared")
     return parser
 
 
