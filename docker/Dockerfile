@@ -22,8 +22,8 @@ COPY src/ src/
 RUN . /opt/ros/jazzy/setup.sh && colcon build
 # Source ROS and the workspace in every shell; put the user-facing commands on PATH.
 RUN printf '%s\n' '. /opt/ros/jazzy/setup.bash' '. /modquad_ws/install/setup.bash' \
-        'export PATH="/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:$PATH"' \
+        'export PATH="/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:$PATH"' \
         >> /etc/bash.bashrc
 SHELL ["/bin/bash", "-c"]
-ENTRYPOINT ["/bin/bash", "-c", "source /opt/ros/jazzy/setup.bash && source /modquad_ws/install/setup.bash && export PATH=/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:$PATH && exec \"$@\"", "--"]
+ENTRYPOINT ["/bin/bash", "-c", "source /opt/ros/jazzy/setup.bash && source /modquad_ws/install/setup.bash && export PATH=/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:$PATH && exec \"$@\"", "--"]
 CMD ["bash"]

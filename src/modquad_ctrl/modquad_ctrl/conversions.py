@@ -25,6 +25,7 @@ from nav_msgs.msg import Odometry
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from modquad_opt.errors import ModquadError
+from modquad_sim.conversions import stamp_ns  # noqa: F401  (re-exported for the node)
 from modquad_sim.dynamics import quaternion_to_rotation
 
 from .trajectories import Reference
@@ -36,11 +37,6 @@ REFERENCE_JOINT = "structure"
 
 class MessageError(ModquadError):
     """A message cannot be used (non-finite numbers, zero quaternion, missing point)."""
-
-
-def stamp_ns(stamp: Time) -> int:
-    """Integer ns of a builtin_interfaces/Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _finite(values: list[float], what: str) -> FloatArray:

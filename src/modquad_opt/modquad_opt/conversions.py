@@ -75,13 +75,6 @@ def modules_from_msgs(msgs: Sequence[ModuleMsg]) -> tuple[Module, ...]:
 # ------------------------------------------------------------------ structures
 
 
-def time_msg(seconds: float) -> Time:
-    """builtin_interfaces/Time of a time in s (>= 0)."""
-    nanoseconds = int(round(seconds * 1e9))
-    sec, nanosec = divmod(nanoseconds, 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
-
-
 def structure_to_msg(
     source: PlanResult | FlightStructure,
     stamp: Time,

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .inventory import Module
-from .structure import FlightStructure, is_collinear, positions_from_cells, skew, total_inertia
+from .structure import FlightStructure, allocation_matrix, is_collinear, skew, total_inertia
 
 GRAVITY = 9.81  # m/s^2
 
@@ -336,13 +336,6 @@ def structure_fitness(
 
 def hover_thrusts_pinv(positions: npt.ArrayLike, total_mass: float) -> npt.NDArray[np.float64]:
     """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3n) allocation matrix."""
-    from .structure import allocation_matrix
-
     wrench = np.array([0.0, 0.0, total_mass * GRAVITY, 0.0, 0.0, 0.0])
     forces = np.linalg.pinv(allocation_matrix(positions)) @ wrench
     return np.linalg.norm(forces.reshape(-1, 3), axis=1)
-
-
-def model_positions(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
-    """Positions (..., n, 3) of cells under ``model`` (mass-centred, m)."""
-    return positions_from_cells(cells, model.masses, model.module_size)

@@ -51,7 +51,8 @@ def test_ga2_stays_below_and_near_the_optimum(n):
     gaps = np.array([relative_gap(run_ga(model, PRESETS["ga2"], np.random.default_rng(s)).fitness, optimum) for s in range(SEEDS)])
     assert gaps.min() >= -1e-12
     assert gaps.max() <= 0.08, f"GA2 worst gap {gaps.max():.3g} (measured 4.2e-2 at n = 7)"
-    assert np.mean(gaps <= 1e-9) >= (0.5 if n <= 6 else 0.0)
+    if n <= 6:  # measured 15/20; at n = 7 it is 1/20, too rare to pin
+        assert np.mean(gaps <= 1e-9) >= 0.5
 
 
 def test_ga1_finds_the_optimum_at_n5():

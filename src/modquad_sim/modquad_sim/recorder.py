@@ -132,7 +132,7 @@ class RecorderNode(Node):
         super().__init__("recorder")
         self.declare_parameter("topics", DEFAULT_TOPICS, _string_array("topics to record"))
         self.declare_parameter("types", Parameter.Type.STRING_ARRAY, _string_array("'topic=pkg/msg/Type' entries (optional)"))
-        self.declare_parameter("latched_topics", ["/flight_structure"], _string_array("topics subscribed reliable + transient local"))
+        self.declare_parameter("latched_topics", ["/flight_structure", "/structure_markers"], _string_array("topics subscribed reliable + transient local"))
         self.declare_parameter("output", "", _string_array("bag directory; '' = modquad_<date>-<time>"))
         self.declare_parameter(
             "queue_depth",

@@ -219,7 +219,8 @@ class SimulatorNode(Node):
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
         self.truth_pub = self.create_publisher(Odometry, "ground_truth/odom", 10)
         self.states_pub = self.create_publisher(ModuleCommandArray, "module_states", 10)
-        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", 10)
+        # latched like the planner's layout markers on the same topic, so one QoS matches both
+        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", latched)
         self.clock_pub = self.create_publisher(Clock, "clock", 10)
         self.tf_pub = self.create_publisher(TFMessage, "/tf", 100) if TF_AVAILABLE else None
         self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
