@@ -34,9 +34,9 @@ GRAVITY = 9.81  # m/s^2
 #: 10-inch propellers (rotor span ~0.35 m), the class that lifts the 1-5.5 kg modules of the paper.
 DEFAULT_MODULE_SIZE = 0.4
 #: Default weights. lambda1 = 1 weighs the dimensionless condition number; lambda2 = 1 kg^-2 m^-2
-#: weighs 1/sigma_min^2 as it is. For the shipped inventories the second term is 10-1000 times
-#: the first, as in the paper (its case 1 converges near -1000 with cond close to 1), so the
-#: optimum is the thrust-efficient layout and cond breaks ties between near-equal ones.
+#: weighs 1/sigma_min^2 as it is. The second term is then ~145x the first on case1, ~210x on case2
+#: and ~3x on five_equal (the paper's case 1 also converges far below -cond, near -1000), so the
+#: optimum is the thrust-efficient layout and cond separates near-equal ones.
 DEFAULT_LAMBDA1 = 1.0
 DEFAULT_LAMBDA2 = 1.0
 
