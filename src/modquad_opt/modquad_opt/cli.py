@@ -111,6 +111,8 @@ def summary(result: PlanResult) -> str:
         "layout (module numbers, y up):",
         layout_ascii(s.cells),
     ]
+    if result.settings.method == "exhaustive" and result.stopped_by != "complete":
+        lines.insert(4, "not every layout was evaluated: this is the best found, not the proven optimum")
     return "\n".join(lines)
 
 

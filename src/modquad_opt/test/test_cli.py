@@ -119,3 +119,11 @@ def test_non_text_and_bad_weights_are_named_errors(tmp_path, capsys):
         out.write_text(yaml.safe_dump(document))
         with pytest.raises(StructureFileError, match="lambda1 must be a finite number >= 0"):
             load_structure_file(out)
+
+
+def test_exhaustive_cut_short_says_it_is_not_the_optimum(tmp_path, capsys):
+    masses = [1.0 + 0.37 * k for k in range(10)]
+    path = write_inventory(tmp_path / "ten.yaml", masses)
+    assert main([str(path), "--method", "exhaustive", "--time-limit", "0.5", "--quiet", "--no-hover-constraint"]) == 0
+    out = capsys.readouterr().out
+    assert "stopped by time_limit" in out and "not the proven optimum" in out
