@@ -119,6 +119,13 @@ class DefaultSettings:
 # Layout geometry helpers.
 
 
+def _square_of_cells(radius: int) -> IntArray:
+    """All cells (x, y) with |x|, |y| <= radius, (m, 2): the candidates of a compact layout."""
+    grid = np.arange(-radius, radius + 1)
+    xs, ys = np.meshgrid(grid, grid, indexing="ij")
+    return np.stack([xs.ravel(), ys.ravel()], axis=1)
+
+
 def compact_layout(masses: npt.ArrayLike, centre: tuple[float, float] = (0.0, 0.0)) -> IntArray:
     """A compact layout: the n cells nearest to ``centre`` (cells), heaviest modules innermost.
 
@@ -132,9 +139,7 @@ def compact_layout(masses: npt.ArrayLike, centre: tuple[float, float] = (0.0, 0.
     masses = np.asarray(masses, dtype=np.float64)
     n = masses.shape[0]
     radius = int(np.ceil(np.sqrt(n))) + 2
-    grid = np.arange(-radius, radius + 1)
-    xs, ys = np.meshgrid(grid, grid, indexing="ij")
-    pool = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    pool = _square_of_cells(radius)
     dx = pool[:, 0] - centre[0]
     dy = pool[:, 1] - centre[1]
     order = np.lexsort((np.arctan2(dy, dx), np.round(dx * dx + dy * dy, 9)))
@@ -157,9 +162,7 @@ def random_compact_layout(masses: npt.ArrayLike, rng: np.random.Generator) -> In
     masses = np.asarray(masses, dtype=np.float64)
     n = masses.shape[0]
     radius = int(np.ceil(np.sqrt(n))) + 3
-    grid = np.arange(-radius, radius + 1)
-    xs, ys = np.meshgrid(grid, grid, indexing="ij")
-    pool = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    pool = _square_of_cells(radius)
     centre = rng.random(2)
     aspect = float(np.exp(_RESTART_ASPECT_SIGMA * rng.standard_normal()))
     angle = float(rng.random() * np.pi)

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 from modquad_opt.fitness import GRAVITY
 from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FACE_STEPS, FlightStructure
+from modquad_opt.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import StructureBody, body_wrench, extended_wrenches, module_forces, to_extended
 from modquad_sim.simulation import hover_command
 
@@ -14,14 +14,8 @@ from modquad_sim.simulation import hover_command
 def random_structure(seed: int, n: int) -> FlightStructure:
     """A random connected layout grown cell by cell (independent of the optimizers)."""
     rng = np.random.default_rng(seed)
-    cells = [(0, 0)]
-    while len(cells) < n:
-        base = cells[rng.integers(len(cells))]
-        step = FACE_STEPS[rng.integers(4)]
-        cell = (base[0] + int(step[0]), base[1] + int(step[1]))
-        if cell not in cells:
-            cells.append(cell)
-    return FlightStructure(random_inventory(n, rng, 0.4), np.array(cells), 0.4)
+    cells = random_layout(n, rng)
+    return FlightStructure(random_inventory(n, rng, 0.4), cells, 0.4)
 
 
 @settings(max_examples=25, deadline=None)
