@@ -11,11 +11,9 @@
 set -eo pipefail
 
 WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-[ -f "$WS/env.sh" ] || { echo "run_demo.sh: $WS/env.sh missing: run bash ros2_ws/bootstrap.sh first" >&2; exit 2; }
 # shellcheck disable=SC1091
-source "$WS/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID="${MODQUAD_DEMO_DOMAIN_ID:-$(( 1 + $$ % 100 ))}"
+source "$WS/session.sh"
+modquad_session run_demo.sh "${MODQUAD_DEMO_DOMAIN_ID:-}"
 
 INVENTORY="${1:-case1}"
 shift || true

@@ -12,14 +12,9 @@ set -eo pipefail
 WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(dirname "$WS")"
 
-[ -f "$WS/env.sh" ] || { echo "run_tests.sh: $WS/env.sh missing: run bash ros2_ws/bootstrap.sh first" >&2; exit 2; }
 # shellcheck disable=SC1091
-source "$WS/env.sh"
-
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-# Domain IDs 0..101 are valid for every participant count on Linux; skip 0 (the default
-# domain other ROS users on the machine may be on).
-export ROS_DOMAIN_ID="${MODQUAD_TEST_DOMAIN_ID:-$(( 1 + $$ % 100 ))}"
+source "$WS/session.sh"
+modquad_session run_tests.sh "${MODQUAD_TEST_DOMAIN_ID:-}"
 
 cd "$REPO"
 paths=()
