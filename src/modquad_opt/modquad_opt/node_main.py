@@ -20,6 +20,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from threadpoolctl import threadpool_limits
 
 from .errors import ModquadError
 
@@ -50,6 +51,10 @@ def spin_node(
         Called with the node after the spin ends, before it is destroyed; may return a non-zero
         exit status (e.g. a bag that could not be closed).
     """
+    # One BLAS thread per node process: the cores' matrix products are small and skinny (a
+    # threaded OpenBLAS is slower on them and competes with the other nodes for the cores), and a
+    # fixed summation order keeps lockstep runs bit-identical.
+    threadpool_limits(limits=1, user_api="blas")
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
