@@ -15,6 +15,11 @@ The vectorised form uses that every matrix involved is block diagonal for a plan
 squared singular values of D_bar are the eigenvalues of J^-1 P J^-1 per block, in closed form
 from six moment sums (weighted and unweighted x^2, y^2, xy). Units: sigma in 1/(kg m), so
 1/sigma_min^2 in kg^2 m^2 (thrust energy per squared angular acceleration, eq. obj2).
+
+Passive modules (max_thrust 0: a dead module carried as payload) keep their mass and inertia in
+the mass centre and J_S but give no thrust, so D_hat (and D_bar) keeps only the *actuated*
+modules' columns ``[d_i]x``, the collinearity test looks at the actuated modules, and the hover
+allocation spreads M g over the actuated modules only (the margin is their minimum).
 """
 
 from __future__ import annotations
@@ -71,7 +76,8 @@ class FitnessModel:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         # Columns: unit weights (moments of D_hat) and masses (moments of J_S).
-        weights = np.stack([np.ones_like(self.masses), self.masses], axis=1)
+        # Unit weights count only actuated modules: D_hat holds the actuated columns only.
+        weights = np.stack([(self.max_thrusts > 0.0).astype(np.float64), self.masses], axis=1)
         weights.setflags(write=False)
         object.__setattr__(self, "_weights", weights)
 
@@ -99,6 +105,15 @@ class FitnessModel:
     @property
     def total_mass(self) -> float:
         return float(self.masses.sum())
+
+    @property
+    def actuated(self) -> npt.NDArray[np.bool_]:
+        """(n,) True for modules that give thrust (max_thrust > 0); False for passive ones."""
+        return self.max_thrusts > 0.0
+
+    @property
+    def n_actuated(self) -> int:
+        return int(np.count_nonzero(self.max_thrusts > 0.0))
 
 
 @dataclass(frozen=True)
@@ -220,7 +235,7 @@ def _centred_moments(cells: np.ndarray, model: FitnessModel):
     np.multiply(cy, cy, out=features[3])
     np.multiply(cx, cy, out=features[4])
     sums = (features.reshape(5 * rows, n) @ model._weights).reshape(5, rows, 2)
-    count = float(n)
+    count = float(model.n_actuated)
     mass = model.total_mass
     mx = sums[0, :, 1] / mass  # mass centre, in cells
     my = sums[1, :, 1] / mass
@@ -233,6 +248,46 @@ def _centred_moments(cells: np.ndarray, model: FitnessModel):
     wyy = (sums[3, :, 1] - mass * my * my) * l2
     wxy = (sums[4, :, 1] - mass * mx * my) * l2
     return sxx, syy, sxy, wxx, wyy, wxy
+
+
+def raw_sums_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
+    """The ten raw moment sums of layouts (P, n, 2) or (n, 2) -> (P, 10) or (10,), in cells.
+
+    Columns: unit-weight (actuated modules only) sum x, y, x^2, y^2, xy, then the mass-weighted
+    (kg cells, kg cells^2) sums of the same. A layout change adds or subtracts a few terms, so a
+    search can score a neighbourhood by :func:`fitness_from_raw_sums` without building layouts.
+    """
+    cells = np.asarray(cells)
+    x = cells[..., 0].astype(np.float64)
+    y = cells[..., 1].astype(np.float64)
+    features = np.stack([x, y, x * x, y * y, x * y], axis=-2)  # (..., 5, n)
+    return np.concatenate([features @ model._weights[:, 0], features @ model._weights[:, 1]], axis=-1)
+
+
+def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
+    """Fitness terms of layouts given their raw sums (P, 10) (see :func:`raw_sums_cells`).
+
+    Collinearity of the actuated modules is decided exactly from the unit-weight moments
+    (threshold l^2 / 4, as in :func:`evaluate_cells`)."""
+    sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
+    count = float(model.n_actuated)
+    mass = model.total_mass
+    l2 = model.module_size**2
+    mx = sums[:, 5] / mass
+    my = sums[:, 6] / mass
+    sxx = (sums[:, 2] - 2 * mx * sums[:, 0] + count * mx * mx) * l2
+    syy = (sums[:, 3] - 2 * my * sums[:, 1] + count * my * my) * l2
+    sxy = (sums[:, 4] - mx * sums[:, 1] - my * sums[:, 0] + count * mx * my) * l2
+    wxx = (sums[:, 7] - mass * mx * mx) * l2
+    wyy = (sums[:, 8] - mass * my * my) * l2
+    wxy = (sums[:, 9] - mass * mx * my) * l2
+    # The unit-weight spread about the actuated centroid decides collinearity exactly.
+    ax = sums[:, 0] / count
+    ay = sums[:, 1] / count
+    spread_x = (sums[:, 2] - count * ax * ax) * l2
+    spread_y = (sums[:, 3] - count * ay * ay) * l2
+    collinear = _collinear_from_moments(spread_x, spread_y, model.module_size)
+    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear)
 
 
 def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -264,7 +319,8 @@ def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArra
     force set has no horizontal part and vertical forces f = a + b x + c y (the row space of
     [1; x; y]), from the 3x3 normal equations. It is not proportional to module mass unless all
     masses are equal. A negative f_i is a module flipped by its gimbal; its thrust is |f_i|.
-    Collinear layouts get the minimum-norm solution of the singular system (lstsq).
+    Collinear layouts get the minimum-norm solution of the singular system (lstsq). Passive
+    modules (max_thrust 0) get 0 and the actuated ones carry M g.
     """
     cells = np.asarray(cells)
     if cells.ndim == 2:
@@ -275,12 +331,13 @@ def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArra
     my = cells[..., 1] @ model.masses / mass
     x = (cells[..., 0] - mx[:, None]) * l
     y = (cells[..., 1] - my[:, None]) * l
-    basis = np.stack([np.ones_like(x), x, y], axis=1)  # (P, 3, n)
+    active = model.actuated.astype(np.float64)
+    basis = np.stack([np.ones_like(x), x, y], axis=1) * active  # (P, 3, n)
     gram = basis @ basis.transpose(0, 2, 1)  # (P, 3, 3)
     rhs = np.zeros((cells.shape[0], 3))
     rhs[:, 0] = mass * GRAVITY
     coef = np.empty_like(rhs)
-    collinear = np.atleast_1d(is_collinear(cells))
+    collinear = np.atleast_1d(is_collinear(cells[:, model.actuated]))
     if np.any(~collinear):
         coef[~collinear] = np.linalg.solve(gram[~collinear], rhs[~collinear][..., None])[..., 0]
     for k in np.flatnonzero(collinear):
@@ -289,21 +346,30 @@ def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArra
 
 
 def hover_margins_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
-    """Hover thrust margin, N, (P,): min over modules of max_thrust_i - hover thrust_i.
+    """Hover thrust margin, N, (P,): min over actuated modules of max_thrust_i - hover thrust_i.
     Negative when some module would have to exceed its max thrust to hover."""
-    return np.min(model.max_thrusts - hover_thrusts_cells(cells, model), axis=-1)
+    slack = model.max_thrusts - hover_thrusts_cells(cells, model)
+    return np.min(slack[..., model.actuated], axis=-1)
 
 
 # ---------------------------------------------------------------------------------------------
 # Per-structure reference forms (plain linear algebra, used for reporting and as test oracles).
 
 
-def d_bar(positions: npt.ArrayLike, masses: npt.ArrayLike, inertias: npt.ArrayLike) -> np.ndarray:
-    """D_bar = J_S^-1 [[d_1]x ... [d_n]x], (3, 3n), 1/(kg m)."""
+def d_bar(
+    positions: npt.ArrayLike,
+    masses: npt.ArrayLike,
+    inertias: npt.ArrayLike,
+    actuated: npt.ArrayLike | None = None,
+) -> np.ndarray:
+    """D_bar = J_S^-1 [[d_i]x for actuated i], (3, 3 n_actuated), 1/(kg m).
+
+    J_S holds every module; ``actuated`` (n,) bool selects the columns (None = all modules)."""
     d = np.asarray(positions, dtype=np.float64)
     if d.shape[-1] == 2:
         d = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
-    d_hat = np.concatenate(list(skew(d)), axis=1)
+    columns = d if actuated is None else d[np.asarray(actuated, dtype=bool)]
+    d_hat = np.concatenate(list(skew(columns)), axis=1)
     return np.linalg.solve(total_inertia(d, masses, inertias), d_hat)
 
 
@@ -324,9 +390,11 @@ def structure_fitness(
     lambda2: float = DEFAULT_LAMBDA2,
 ) -> StructureFitness:
     """Fitness by an SVD of D_bar and hover thrusts by pinv(W) — the plain reference forms."""
-    sigma = np.linalg.svd(d_bar(structure.positions, structure.masses, structure.inertias), compute_uv=False)
-    thrusts = hover_thrusts_pinv(structure.positions, structure.total_mass)
-    margin = float(np.min(structure.max_thrusts - thrusts))
+    actuated = structure.max_thrusts > 0.0
+    matrix = d_bar(structure.positions, structure.masses, structure.inertias, actuated)
+    sigma = np.linalg.svd(matrix, compute_uv=False)
+    thrusts = hover_thrusts_pinv(structure.positions, structure.total_mass, actuated)
+    margin = float(np.min((structure.max_thrusts - thrusts)[actuated]))
     if not structure.over_actuated:
         return StructureFitness(-np.inf, np.inf, 0.0, margin, thrusts)
     condition = float(sigma[0] / sigma[-1])
@@ -334,8 +402,15 @@ def structure_fitness(
     return StructureFitness(fitness, condition, float(sigma[-1]), margin, thrusts)
 
 
-def hover_thrusts_pinv(positions: npt.ArrayLike, total_mass: float) -> npt.NDArray[np.float64]:
-    """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3n) allocation matrix."""
+def hover_thrusts_pinv(
+    positions: npt.ArrayLike, total_mass: float, actuated: npt.ArrayLike | None = None
+) -> npt.NDArray[np.float64]:
+    """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3 n_actuated) allocation
+    matrix of the actuated modules (``actuated`` (n,) bool, None = all); passive modules get 0."""
+    d = np.asarray(positions, dtype=np.float64)
+    mask = np.ones(d.shape[0], dtype=bool) if actuated is None else np.asarray(actuated, dtype=bool)
     wrench = np.array([0.0, 0.0, total_mass * GRAVITY, 0.0, 0.0, 0.0])
-    forces = np.linalg.pinv(allocation_matrix(positions)) @ wrench
-    return np.linalg.norm(forces.reshape(-1, 3), axis=1)
+    forces = np.linalg.pinv(allocation_matrix(d[mask])) @ wrench
+    thrusts = np.zeros(d.shape[0])
+    thrusts[mask] = np.linalg.norm(forces.reshape(-1, 3), axis=1)
+    return thrusts

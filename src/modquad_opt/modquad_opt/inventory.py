@@ -34,9 +34,12 @@ from .files import read_text
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
-#: Largest inventory the planner accepts. Above it the GA population arrays (P x n x 2) and the
-#: per-generation time grow past what online re-planning on a 2-core machine can sustain.
-MAX_MODULES = 100
+#: Largest inventory the planner accepts. Set by the default optimizer's O(n^2) swap
+#: neighbourhood: at n = 200 one steepest-ascent round scores ~20,000 swaps plus ~40,000 moves
+#: (about 60 MB of candidate arrays) and reaches within 0.5 % of its own 30 s best in a few
+#: seconds on one core (``benchmarks/bench_reconfigure.py --scale``); the cost per round grows as
+#: n^2, so n = 400 would need ~4x that time and memory per round for every re-plan.
+MAX_MODULES = 200
 
 
 @dataclass(frozen=True)
@@ -53,8 +56,14 @@ class Module:
         Principal moments (Jx, Jy, Jz) about the module centre in the module (= structure) axes,
         kg m^2. All must be > 0.
     max_thrust : float
-        Largest thrust the module's quadcopter can produce, N.
+        Largest thrust the module's quadcopter can produce, N; 0 = a passive module (carried,
+        gives no thrust).
     """
+
+    @property
+    def passive(self) -> bool:
+        """True for a module that gives no thrust (max_thrust 0)."""
+        return self.max_thrust == 0.0
 
     id: str
     mass: float
@@ -62,16 +71,22 @@ class Module:
     max_thrust: float
 
 
-def _positive_finite(value: object, what: str) -> float:
+def _positive_finite(value: object, what: str, allow_zero: bool = False) -> float:
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise InvalidModuleError(f"{what} must be a number, got {value!r}") from None
     if not math.isfinite(number):
         raise InvalidModuleError(f"{what} must be finite, got {number}")
-    if number <= 0.0:
-        raise InvalidModuleError(f"{what} must be > 0, got {number}")
+    if number < 0.0 or (number == 0.0 and not allow_zero):
+        raise InvalidModuleError(f"{what} must be {'>= 0' if allow_zero else '> 0'}, got {number}")
     return number
+
+
+def validate_max_thrust(value: object, what: str) -> float:
+    """A module's max thrust, N: finite and >= 0. ``0`` marks a *passive* module (a dead module
+    carried as payload: its mass and inertia stay, it gives no thrust; see ``fitness``)."""
+    return _positive_finite(value, what, allow_zero=True)
 
 
 def make_module(module_id: object, mass: object, inertia: object, max_thrust: object) -> Module:
@@ -89,7 +104,7 @@ def make_module(module_id: object, mass: object, inertia: object, max_thrust: ob
         id=module_id,
         mass=_positive_finite(mass, f"{name}: mass"),
         inertia=tuple(_positive_finite(j, f"{name}: inertia[{k}]") for k, j in enumerate(moments)),  # type: ignore[arg-type]
-        max_thrust=_positive_finite(max_thrust, f"{name}: max_thrust"),
+        max_thrust=validate_max_thrust(max_thrust, f"{name}: max_thrust"),
     )
 
 
@@ -106,6 +121,12 @@ def validate_modules(modules: Sequence[Module]) -> tuple[Module, ...]:
         )
     if len(modules) > MAX_MODULES:
         raise TooManyModulesError(f"{len(modules)} modules given; the planner supports at most {MAX_MODULES}")
+    actuated = sum(1 for module in modules if float(module.max_thrust) > 0.0)
+    if actuated < MIN_MODULES:
+        raise TooFewModulesError(
+            f"{actuated} actuated module(s) (max_thrust > 0) given: at least {MIN_MODULES} are needed "
+            "for an over-actuated structure; passive modules give no thrust"
+        )
     seen: set[str] = set()
     for module in modules:
         checked = make_module(module.id, module.mass, module.inertia, module.max_thrust)

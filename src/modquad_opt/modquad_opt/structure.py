@@ -312,8 +312,9 @@ class FlightStructure:
 
     @property
     def over_actuated(self) -> bool:
-        """True unless all modules are collinear."""
-        return not is_collinear(self.cells)
+        """True unless all actuated modules (max_thrust > 0) are collinear."""
+        actuated = self.max_thrusts > 0.0
+        return int(actuated.sum()) >= 3 and not is_collinear(self.cells[actuated])
 
 
 def random_layout(n: int, rng: np.random.Generator) -> IntArray:

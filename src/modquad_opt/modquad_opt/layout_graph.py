@@ -1,0 +1,113 @@
+"""The edge-adjacency graph of a grid layout: connectivity, articulation points, free border.
+
+Cells are integer (x, y) pairs in units of the module size (see ``structure``); two modules are
+docked neighbours when their cells differ by one step along x or y. Plain Python over sets: the
+layouts here have at most a few hundred cells and these tests run once per search step.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+import numpy.typing as npt
+
+Cell = tuple[int, int]
+
+_STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))
+
+
+def neighbours(cell: Cell) -> tuple[Cell, Cell, Cell, Cell]:
+    """The four edge neighbours of ``cell`` in face order f1..f4 (+x, +y, -x, -y)."""
+    x, y = cell
+    return ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1))
+
+
+def as_cells(cells: npt.ArrayLike) -> list[Cell]:
+    """An (n, 2) integer array as a list of (x, y) tuples."""
+    return [(int(x), int(y)) for x, y in np.asarray(cells, dtype=np.int64).reshape(-1, 2)]
+
+
+def is_connected(occupied: Iterable[Cell]) -> bool:
+    """True when the cells form one edge-connected group (an empty set counts as connected)."""
+    cells = set(occupied)
+    if not cells:
+        return True
+    start = next(iter(cells))
+    seen = {start}
+    stack = [start]
+    while stack:
+        for other in neighbours(stack.pop()):
+            if other in cells and other not in seen:
+                seen.add(other)
+                stack.append(other)
+    return len(seen) == len(cells)
+
+
+def components(occupied: Iterable[Cell]) -> list[set[Cell]]:
+    """The edge-connected groups of the cells, largest first."""
+    cells = set(occupied)
+    groups = []
+    while cells:
+        start = cells.pop()
+        group = {start}
+        stack = [start]
+        while stack:
+            for other in neighbours(stack.pop()):
+                if other in cells:
+                    cells.discard(other)
+                    group.add(other)
+                    stack.append(other)
+        groups.append(group)
+    return sorted(groups, key=len, reverse=True)
+
+
+def articulation_points(occupied: Iterable[Cell]) -> set[Cell]:
+    """Cells whose removal disconnects the rest (iterative Tarjan low-link, O(n))."""
+    cells = set(occupied)
+    if len(cells) <= 2:
+        return set()
+    root = min(cells)
+    order = {root: 0}
+    low = {root: 0}
+    cut: set[Cell] = set()
+    root_children = 0
+    # Stack of (cell, parent, iterator over neighbours).
+    stack = [(root, None, iter(neighbours(root)))]
+    while stack:
+        cell, parent, todo = stack[-1]
+        advanced = False
+        for other in todo:
+            if other not in cells or other == parent:
+                continue
+            if other in order:
+                low[cell] = min(low[cell], order[other])
+                continue
+            order[other] = low[other] = len(order)
+            stack.append((other, cell, iter(neighbours(other))))
+            advanced = True
+            break
+        if advanced:
+            continue
+        stack.pop()
+        if parent is None:
+            continue
+        low[parent] = min(low[parent], low[cell])
+        if parent == root:
+            root_children += 1
+        elif low[cell] >= order[parent]:
+            cut.add(parent)
+    if root_children > 1:
+        cut.add(root)
+    return cut
+
+
+def free_border(occupied: Iterable[Cell]) -> dict[Cell, int]:
+    """Empty cells next to the layout, each with its number of occupied edge neighbours."""
+    cells = set(occupied)
+    border: dict[Cell, int] = {}
+    for cell in cells:
+        for other in neighbours(cell):
+            if other not in cells:
+                border[other] = border.get(other, 0) + 1
+    return border
