@@ -38,6 +38,7 @@ from typing import Optional, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from .docking import DockingSequence, docking_sequence
 from .errors import ModquadError, SettingsError
 from .fitness import (
     DEFAULT_LAMBDA1,
@@ -49,6 +50,7 @@ from .fitness import (
     raw_sums_cells,
 )
 from .inventory import Module, validate_modules
+from .replan_exact import EXACT_MAX_MODULES, exact_front
 from .layout_graph import Cell, articulation_points, as_cells, components, free_border, neighbours
 from .structure import FlightStructure
 
@@ -88,6 +90,9 @@ class ReconfigureSettings:
         Random relocations per kick (>= 1).
     time_limit : float
         s, 0 = none; on expiry the front computed so far is returned.
+    exact_max_modules : int
+        Inventories of at most this many modules are enumerated exactly (``replan_exact``;
+        default :data:`~modquad_opt.replan_exact.EXACT_MAX_MODULES`; 0 = always search).
     """
 
     max_moves: Optional[int] = None
@@ -98,11 +103,12 @@ class ReconfigureSettings:
     stall_kicks: int = 6
     kick_size: int = 2
     time_limit: float = 0.0
+    exact_max_modules: int = EXACT_MAX_MODULES
 
     def __post_init__(self) -> None:
         if self.max_moves is not None and (isinstance(self.max_moves, bool) or int(self.max_moves) < 0):
             raise SettingsError(f"max_moves must be >= 0 or None (unlimited), got {self.max_moves!r}")
-        for name, low in (("stall_kicks", 0), ("kick_size", 1)):
+        for name, low in (("stall_kicks", 0), ("kick_size", 1), ("exact_max_modules", 0)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise SettingsError(f"ReconfigureSettings.{name} must be an integer >= {low}, got {value!r}")
@@ -142,6 +148,8 @@ class Reconfiguration:
         The from-scratch optimum (default optimizer on the new inventory, refined), aligned to the
         current layout by its best mirror image and translation; ``max_moves`` = its moves.
     common_ids, new_ids, removed_ids, passive_ids : tuple[str, ...]
+    sequence : DockingSequence
+        The single-module steps from the current layout to ``chosen`` (``docking``).
     wall_time : float
         s.
     stopped_by : str
@@ -157,6 +165,7 @@ class Reconfiguration:
     new_ids: tuple[str, ...]
     removed_ids: tuple[str, ...]
     passive_ids: tuple[str, ...]
+    sequence: DockingSequence
     settings: ReconfigureSettings = field(repr=False)
     wall_time: float = 0.0
     stopped_by: str = "complete"
@@ -193,8 +202,12 @@ class _Problem:
         return np.count_nonzero(away, axis=-1)
 
     def best_alignment(self, cells: IntArray, mirrors: bool) -> tuple[int, IntArray]:
-        """Fewest moves of ``cells`` over grid translations (and mirror images) and that image."""
+        """Fewest moves of ``cells`` over grid translations (and mirror images) and that image.
+
+        With fixed (passive) modules at their cells only the zero translation keeps them."""
         best: tuple[int, IntArray] | None = None
+        if np.any(self.fixed) and not mirrors:
+            return int(self.moves(cells)), cells
         for sx, sy in _MIRRORS if mirrors else _MIRRORS[:1]:
             image = cells * np.array([sx, sy], dtype=np.int64)
             if not np.any(self.common):
@@ -554,11 +567,74 @@ def reconfigure(
     rng = rng if rng is not None else np.random.default_rng(0)
     modules = validate_modules(modules)
     problem, common_ids, new_ids, removed_ids, passive_ids = _build_problem(current, modules, settings)
+    if problem.n <= settings.exact_max_modules:
+        points, scratch, stopped_by = _exact_points(problem)
+    else:
+        points, scratch, stopped_by = _searched_points(problem, modules, current, settings, rng, start_time)
+    if not points:
+        raise ReconfigurationError(
+            f"no connected{' hover-feasible' if problem.hover_constraint else ' over-actuated'} "
+            "layout found: add thrust, drop heavy modules or lift the hover constraint"
+        )
+    front: list[FrontPoint] = []
+    for point in sorted(points, key=lambda p: (p.moves, -p.fitness)):
+        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(1.0, abs(front[-1].fitness)):
+            front.append(point)
+    limit = settings.max_moves
+    within = [p for p in front if limit is None or p.moves <= limit]
+    if not within:
+        raise ReconfigurationError(
+            f"no connected{' hover-feasible' if problem.hover_constraint else ''} layout moves at "
+            f"most {limit} modules; the fewest found is {front[0].moves}"
+        )
+    chosen = within[-1]
+    if not settings.pareto:
+        front = within
+    sequence = docking_sequence(
+        current.modules, current.cells, modules, chosen.cells,
+        current.module_size, settings.lambda1, settings.lambda2,
+    )
+    return Reconfiguration(
+        modules=modules,
+        current=current,
+        chosen=chosen,
+        front=tuple(front),
+        scratch=scratch,
+        common_ids=common_ids,
+        new_ids=new_ids,
+        removed_ids=removed_ids,
+        passive_ids=passive_ids,
+        sequence=sequence,
+        settings=settings,
+        wall_time=time.perf_counter() - start_time,
+        stopped_by=stopped_by,
+    )
 
+
+def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]:
+    """Every layout enumerated (``replan_exact``); the scratch optimum is the best of them."""
+    best = exact_front(problem.model, problem.anchor, problem.common, problem.fixed, problem.hover_constraint)
+    points = [FrontPoint(k, k, fit, margin, cells) for k, (fit, margin, cells) in sorted(best.items())]
+    if not points:
+        raise ReconfigurationError("no connected hover-feasible layout of these modules exists")
+    # From scratch, passive modules could sit anywhere: the unconstrained optimum.
+    free = exact_front(
+        problem.model, problem.anchor, problem.common, np.zeros_like(problem.fixed), problem.hover_constraint
+    ) if np.any(problem.fixed) else best
+    fit, margin, cells = max(free.values(), key=lambda v: v[0])
+    moves = min(k for k, v in free.items() if v[0] >= fit)
+    scratch = FrontPoint(moves, moves, fit, margin, free[moves][2])
+    return points, scratch, "complete"
+
+
+def _searched_points(problem, modules, current, settings, rng, start_time):
+    """The K scan of the local search (module docstring)."""
     scratch_cells = _scratch_layout(modules, current, settings, rng)
-    free_problem = _Problem(problem.model, problem.anchor, problem.common, np.zeros_like(problem.fixed), problem.hover_constraint)
+    free_problem = _Problem(
+        problem.model, problem.anchor, problem.common, np.zeros_like(problem.fixed), problem.hover_constraint
+    )
     scratch_state = _descend(free_problem, _score(free_problem, scratch_cells), problem.n * 4)
-    scratch_moves, scratch_aligned = problem.best_alignment(scratch_state.cells, mirrors=True)
+    scratch_moves, scratch_aligned = free_problem.best_alignment(scratch_state.cells, mirrors=True)
     scratch = FrontPoint(scratch_moves, scratch_moves, scratch_state.fitness, scratch_state.margin, scratch_aligned)
     scratch_seed = _score(problem, scratch_aligned)
     scratch_valid = not np.any(problem.fixed & np.any(scratch_aligned != problem.anchor, axis=1))
@@ -568,9 +644,7 @@ def reconfigure(
     limit = settings.max_moves
     last = max(k0, scratch_moves)
     if limit is not None and not settings.pareto:
-        last = max(k0, limit)
-    elif limit is not None:
-        last = max(last, min(limit, problem.n))
+        last = max(k0, min(limit, last))
     best_per_k: list[tuple[int, _Scored]] = []
     state = start
     stopped_by = "complete"
@@ -583,50 +657,15 @@ def reconfigure(
         if settings.time_limit > 0 and time.perf_counter() - start_time >= settings.time_limit:
             stopped_by = "time_limit"
             break
-    # Unlimited: one more unconstrained search from the last one and the scratch image.
-    if limit is None and stopped_by == "complete":
+    # Beyond the scratch moves: one more search with the whole budget.
+    final_budget = problem.n if limit is None else limit
+    if stopped_by == "complete" and final_budget > last:
         seeds = [state] + ([scratch_seed] if scratch_valid else [])
-        state = _search(problem, seeds, problem.n, settings, rng)
-        if _better(problem, state, best_per_k[-1][1]):
-            best_per_k.append((problem.n, state))
-    if problem.hover_constraint and best_per_k[-1][1].margin < 0.0:
-        raise ReconfigurationError(
-            f"no hover-feasible layout found with at most {best_per_k[-1][0]} moves (best margin "
-            f"{best_per_k[-1][1].margin:.3g} N): add thrust, drop heavy modules or lift the hover constraint"
-        )
-    points = [
-        FrontPoint(k, s.moves, s.fitness, s.margin, s.cells)
-        for k, s in best_per_k
-        if s.margin >= 0.0 or not problem.hover_constraint
-    ]
-    front: list[FrontPoint] = []
-    for point in points:
-        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(1.0, abs(front[-1].fitness)):
-            front.append(point)
-    if limit is None:
-        chosen = front[-1]
-    else:
-        within = [p for p in points if p.max_moves <= limit]
-        if not within:
-            raise ReconfigurationError(
-                f"no connected{' hover-feasible' if problem.hover_constraint else ''} layout moves at "
-                f"most {limit} modules; the fewest found is {k0}"
-            )
-        chosen = within[-1]
-        chosen = next(p for p in front if p.fitness >= chosen.fitness - _REL_EPS * max(1.0, abs(chosen.fitness)))
-    if not settings.pareto:
-        front = [p for p in front if p.moves <= chosen.moves]
-    return Reconfiguration(
-        modules=modules,
-        current=current,
-        chosen=chosen,
-        front=tuple(front),
-        scratch=scratch,
-        common_ids=common_ids,
-        new_ids=new_ids,
-        removed_ids=removed_ids,
-        passive_ids=passive_ids,
-        settings=settings,
-        wall_time=time.perf_counter() - start_time,
-        stopped_by=stopped_by,
-    )
+        state = _search(problem, seeds, final_budget, settings, rng)
+        best_per_k.append((final_budget, state))
+    points = []
+    for k, s in best_per_k:
+        if s.margin >= 0.0 or not problem.hover_constraint:
+            moves, aligned = problem.best_alignment(s.cells, mirrors=False)
+            points.append(FrontPoint(k, moves, s.fitness, s.margin, aligned))
+    return points, scratch, stopped_by

@@ -1,0 +1,313 @@
+"""Re-planning from a current layout (issue 11): moves, Pareto front, passive modules, docking
+sequence; checked against an independent brute force over every layout for n <= 7."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+
+import numpy as np
+import pytest
+
+from modquad_opt.docking import docking_sequence
+from modquad_opt.fitness import (
+    GRAVITY,
+    FitnessModel,
+    evaluate_cells,
+    hover_margins_cells,
+    hover_thrusts_cells,
+    structure_fitness,
+)
+from modquad_opt.inventory import Module
+from modquad_opt.layout_graph import articulation_points, is_connected
+from modquad_opt.module_model import random_inventory
+from modquad_opt.reconfigure import ReconfigurationError, ReconfigureSettings, reconfigure
+from modquad_opt.structure import FlightStructure, random_layout
+
+L = 0.4
+
+
+@functools.lru_cache(maxsize=None)
+def fixed_polyominoes(n: int) -> np.ndarray:
+    """Every edge-connected set of n cells up to translation, (S, n, 2) (own enumerator)."""
+    shapes = {((0, 0),)}
+    for _ in range(n - 1):
+        grown = set()
+        for shape in shapes:
+            occupied = set(shape)
+            for x, y in shape:
+                for c in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)):
+                    if c not in occupied:
+                        cells = occupied | {c}
+                        mx = min(p[0] for p in cells)
+                        my = min(p[1] for p in cells)
+                        grown.add(tuple(sorted((p[0] - mx, p[1] - my) for p in cells)))
+        shapes = grown
+    return np.array(sorted(shapes), dtype=np.int64)
+
+
+def brute_force_front(current: FlightStructure, modules, hover=True) -> dict[int, float]:
+    """Best fitness with at most K moves, for every K, over every labelled layout.
+
+    Moves are counted as defined: common modules off their current cell under the best
+    translation (every translation that puts some common module on its cell is tried; passive
+    common modules must stay, so only translations keeping all of them are allowed)."""
+    n = len(modules)
+    model = FitnessModel.from_modules(modules, current.module_size)
+    where = {m.id: c for m, c in zip(current.modules, current.cells)}
+    common = np.array([m.id in where for m in modules])
+    anchor = np.array([where.get(m.id, (0, 0)) for m in modules], dtype=np.int64)
+    fixed = common & np.array([m.max_thrust == 0 for m in modules])
+    perms = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
+    best: dict[int, float] = {}
+    for shape in fixed_polyominoes(n):
+        layouts = shape[perms]  # (P, n, 2): module k at shape[perm[k]]
+        fit = evaluate_cells(layouts, model).fitness
+        idx = np.flatnonzero(common)
+        moves = np.full(layouts.shape[0], n + 1) if idx.size else np.zeros(layouts.shape[0], int)
+        # A cell (x, y) as the integer 1000 x + y: a translation adds a constant (|y| < 500).
+        codes = layouts[..., 0] * 1000 + layouts[..., 1]
+        home = anchor[:, 0] * 1000 + anchor[:, 1]
+        # Every translation that puts some common module i on its current cell.
+        for i in idx:
+            placed = codes + (home[i] - codes[:, i])[:, None]
+            off = (placed != home) & common  # (P, n)
+            count = np.where(np.any(off & fixed, axis=-1), n + 1, off.sum(axis=-1))
+            moves = np.minimum(moves, count)
+        for k in np.unique(moves[np.isfinite(fit)]):
+            if k > n:
+                continue
+            # Fittest first; the hover test only until the first feasible one.
+            rows = np.flatnonzero((moves == k) & (fit > best.get(int(k), -np.inf)))
+            for r in rows[np.argsort(-fit[rows])]:
+                if not hover or hover_margins_cells(layouts[r], model)[0] >= 0.0:
+                    best[int(k)] = float(fit[r])
+                    break
+    running, out = -np.inf, {}
+    for k in range(n + 1):
+        running = max(running, best.get(k, -np.inf))
+        out[k] = running
+    return out
+
+
+def make_case(seed: int, n_current: int, removed: int = 0, added: int = 0, passive: int = 0):
+    rng = np.random.default_rng(seed)
+    modules = random_inventory(n_current + added, rng, L)
+    current_modules = modules[:n_current]
+    cells = random_layout(n_current, rng)
+    current = FlightStructure(current_modules, cells, L)
+    keep = list(current_modules)
+    for k in sorted(rng.choice(n_current, size=removed, replace=False), reverse=True):
+        del keep[k]
+    for k in range(passive):
+        keep[k] = dataclasses.replace(keep[k], max_thrust=0.0)
+    return current, tuple(keep) + tuple(modules[n_current:])
+
+
+CASES = [
+    # (seed, current n, removed, added, passive)
+    (1, 5, 0, 0, 0),
+    (2, 6, 1, 0, 0),
+    (3, 5, 0, 1, 0),
+    (4, 7, 1, 0, 0),
+    (5, 6, 1, 0, 1),
+    (6, 7, 2, 1, 0),
+    (7, 8, 1, 0, 0),
+]
+
+
+@pytest.mark.parametrize("seed, n_current, removed, added, passive", CASES)
+def test_replan_equals_brute_force_for_every_budget(seed, n_current, removed, added, passive):
+    current, modules = make_case(seed, n_current, removed, added, passive)
+    exact = brute_force_front(current, modules)
+    result = reconfigure(current, modules, ReconfigureSettings(max_moves=len(modules)))
+    feasible = [k for k in exact if np.isfinite(exact[k])]
+    for point in result.front:
+        assert point.fitness == pytest.approx(exact[point.moves], rel=1e-9, abs=1e-9)
+    for k in range(result.front[0].moves):
+        assert exact[k] == -np.inf, (k, exact[k])  # nothing this cheap exists
+    for k in sorted({feasible[0], feasible[len(feasible) // 2], len(modules)}):
+        chosen = reconfigure(current, modules, ReconfigureSettings(max_moves=k, pareto=False)).chosen
+        assert chosen.moves <= k
+        assert chosen.fitness == pytest.approx(exact[k], rel=1e-9, abs=1e-9), k
+
+
+def test_removed_only_k0_keeps_the_current_layout_and_unlimited_reaches_scratch():
+    current, _ = make_case(11, 12)
+    cells = [tuple(c) for c in current.cells.tolist()]
+    leaf = next(k for k, c in enumerate(cells) if c not in articulation_points(cells))
+    modules = current.modules[:leaf] + current.modules[leaf + 1 :]
+    rest = np.delete(current.cells, leaf, axis=0)
+    result = reconfigure(current, modules, ReconfigureSettings(max_moves=0))
+    assert result.chosen.moves == 0
+    np.testing.assert_array_equal(result.chosen.cells, rest)
+    assert result.sequence.steps[0].kind == "drop" and len(result.sequence.steps) == 1
+    full = reconfigure(current, modules, ReconfigureSettings(max_moves=len(modules)))
+    assert full.chosen.fitness >= full.scratch.fitness - 1e-9 * abs(full.scratch.fitness)
+
+
+def test_pareto_front_is_monotone_and_covers_the_scratch_moves():
+    current, modules = make_case(12, 20, removed=3, added=2)
+    result = reconfigure(current, modules, ReconfigureSettings())
+    moves = [p.moves for p in result.front]
+    fitness = [p.fitness for p in result.front]
+    assert moves == sorted(set(moves))
+    assert all(b > a for a, b in zip(fitness, fitness[1:]))
+    assert all(p.hover_margin >= 0.0 for p in result.front)
+    assert result.front[-1].fitness >= result.scratch.fitness - 1e-9 * abs(result.scratch.fitness)
+    for point in result.front:
+        assert is_connected(map(tuple, point.cells.tolist()))
+        assert len(set(map(tuple, point.cells.tolist()))) == len(modules)
+
+
+def test_a_removed_articulation_module_makes_the_cut_off_part_move():
+    # A plus with arms of three: removing the centre leaves four parts, so K = 0 is impossible.
+    arms = [(0, 0)] + [(s * r, 0) for s in (1, -1) for r in (1, 2, 3)]
+    arms += [(0, s * r) for s in (1, -1) for r in (1, 2, 3)]
+    modules = random_inventory(len(arms), np.random.default_rng(3), L)
+    current = FlightStructure(modules, np.array(arms), L)
+    new = modules[1:]
+    with pytest.raises(ReconfigurationError, match="moves at most 0"):
+        reconfigure(current, new, ReconfigureSettings(max_moves=0))
+    result = reconfigure(current, new, ReconfigureSettings())
+    assert result.front[0].moves >= 1
+    assert result.removed_ids == (modules[0].id,)
+    for point in result.front:
+        assert is_connected(map(tuple, point.cells.tolist()))
+    _check_sequence(current, new, result)
+
+
+def _check_sequence(current, new_modules, result):
+    """Every step changes exactly one module and leaves a connected structure."""
+    placed = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist())}
+    target = {m.id: tuple(c) for m, c in zip(new_modules, result.chosen.cells.tolist())}
+    for step in result.sequence.steps:
+        before = dict(placed)
+        if step.kind == "drop":
+            assert step.module_id not in target
+            del placed[step.module_id]
+        else:
+            rest = {c for i, c in placed.items() if i != step.module_id}
+            assert is_connected(rest), step
+            assert step.to_cell not in rest
+            assert any(
+                (step.to_cell[0] + dx, step.to_cell[1] + dy) in rest
+                for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1))
+            ), step
+            if step.kind == "dock":
+                assert step.module_id not in before
+            placed[step.module_id] = step.to_cell
+        changed = {i for i in set(before) | set(placed) if before.get(i) != placed.get(i)}
+        assert changed == {step.module_id}
+        assert is_connected(placed.values()), step
+    assert placed == target
+    sequence = result.sequence
+    assert len(sequence.steps) >= sequence.lower_bound
+    if len(sequence.steps) == sequence.lower_bound:
+        assert sequence.minimal
+
+
+@pytest.mark.parametrize("seed, removed, added", [(21, 2, 0), (22, 0, 3), (23, 5, 0), (24, 1, 1)])
+def test_every_docking_step_moves_one_module_and_stays_connected(seed, removed, added):
+    current, modules = make_case(seed, 16, removed=removed, added=added)
+    unlimited = reconfigure(current, modules, ReconfigureSettings())
+    _check_sequence(current, modules, unlimited)
+    few = unlimited.front[0].moves + 1
+    _check_sequence(current, modules, reconfigure(current, modules, ReconfigureSettings(max_moves=few)))
+
+
+def test_exact_sequence_order_has_the_best_worst_margin_of_all_direct_orders():
+    rng = np.random.default_rng(31)
+    modules = random_inventory(10, rng, L)
+    start = random_layout(10, rng)
+    # A target reached by relocating four distinct modules once each: a direct order exists.
+    cells = [tuple(c) for c in start.tolist()]
+    moved: set[int] = set()
+    while len(moved) < 4:
+        k = int(rng.integers(10))
+        if k in moved or cells[k] in articulation_points(cells):
+            continue
+        rest = cells[:k] + cells[k + 1 :]
+        free = sorted({(x + dx, y + dy) for x, y in rest for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1))} - set(cells))
+        cells[k] = free[int(rng.integers(len(free)))]
+        moved.add(k)
+    sequence = docking_sequence(modules, start, modules, np.array(cells), L)
+    assert sequence.exact and sequence.minimal and len(sequence.steps) == sequence.lower_bound
+    # Every order of the same steps that keeps the structure connected is no better.
+    model = FitnessModel.from_modules(modules, L)
+    best = -np.inf
+    for order in itertools.permutations(sequence.steps):
+        placed = {m.id: tuple(c) for m, c in zip(modules, start.tolist())}
+        worst = np.inf
+        for step in order:
+            rest = {c for i, c in placed.items() if i != step.module_id}
+            touches = any((step.to_cell[0] + dx, step.to_cell[1] + dy) in rest for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1)))
+            if not is_connected(rest) or step.to_cell in rest or not touches:
+                worst = None
+                break
+            placed[step.module_id] = step.to_cell
+            layout = np.array([placed[m.id] for m in modules])
+            worst = min(worst, float(hover_margins_cells(layout[None], model)[0]))
+        if worst is not None:
+            best = max(best, worst)
+    assert sequence.worst_margin == pytest.approx(best, rel=1e-12)
+
+
+def test_two_modules_trading_cells_need_a_parking_step():
+    # A 3 x 2 block; m0 and m1 trade cells: one of them must wait on a third cell.
+    masses = [1.0, 5.0, 1.0, 1.0, 1.0, 2.0]
+    modules = tuple(Module(f"m{k}", m, (0.05, 0.05, 0.03), 60.0) for k, m in enumerate(masses))
+    current_cells = np.array([[0, 0], [1, 0], [2, 0], [0, 1], [1, 1], [2, 1]])
+    target = current_cells.copy()
+    target[[0, 1]] = target[[1, 0]]
+    sequence = docking_sequence(modules, current_cells, modules, target, L)
+    # A* proves that three steps are the fewest (the lower bound of one per module is 2).
+    assert sequence.minimal and sequence.lower_bound == 2 and len(sequence.steps) == 3
+    assert sum(s.parking for s in sequence.steps) == 1
+
+
+def test_passive_module_fitness_uses_only_actuated_columns_of_d_bar():
+    rng = np.random.default_rng(5)
+    modules = list(random_inventory(8, rng, L))
+    modules[2] = dataclasses.replace(modules[2], max_thrust=0.0)
+    cells = random_layout(8, rng)
+    structure = FlightStructure(tuple(modules), cells, L)
+    # Independent: J_S of all modules, D_hat of the actuated ones only.
+    d = structure.positions
+    j_s = np.diag(structure.inertias.sum(axis=0)) + sum(
+        m * (np.dot(p, p) * np.eye(3) - np.outer(p, p)) for m, p in zip(structure.masses, d)
+    )
+    cols = [np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]]) for p in np.delete(d, 2, axis=0)]
+    sigma = np.linalg.svd(np.linalg.solve(j_s, np.hstack(cols)), compute_uv=False)
+    expected = -sigma[0] / sigma[-1] - 1.0 / sigma[-1] ** 2
+    model = FitnessModel.from_modules(modules, L)
+    assert float(evaluate_cells(cells, model).fitness[0]) == pytest.approx(expected, rel=1e-10)
+    assert structure_fitness(structure).fitness == pytest.approx(expected, rel=1e-10)
+    thrusts = hover_thrusts_cells(cells, model)[0]
+    assert thrusts[2] == 0.0
+    # The actuated modules carry M g with zero torque about the mass centre.
+    assert thrusts.sum() == pytest.approx(structure.total_mass * GRAVITY)
+    np.testing.assert_allclose(thrusts @ d[:, :2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(structure_fitness(structure).hover_thrusts, thrusts, rtol=1e-9)
+
+
+def test_passive_modules_stay_and_new_passive_modules_are_refused():
+    current, modules = make_case(41, 14, removed=1, passive=2)
+    result = reconfigure(current, modules, ReconfigureSettings())
+    where = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist())}
+    for m, c in zip(modules, result.chosen.cells.tolist()):
+        if m.max_thrust == 0.0:
+            assert where[m.id] == tuple(c)
+    assert all(s.module_id not in result.passive_ids or s.kind == "drop" for s in result.sequence.steps)
+    ghost = Module("ghost", 2.0, (0.05, 0.05, 0.03), 0.0)
+    with pytest.raises(ReconfigurationError, match="cannot fly in to dock"):
+        reconfigure(current, modules + (ghost,), ReconfigureSettings())
+
+
+def test_articulation_points_match_a_removal_check():
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        cells = [tuple(c) for c in random_layout(int(rng.integers(3, 25)), rng).tolist()]
+        expected = {c for c in cells if not is_connected(set(cells) - {c})}
+        assert articulation_points(cells) == expected
