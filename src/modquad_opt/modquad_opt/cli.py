@@ -4,10 +4,14 @@
                  [--lambda1 X --lambda2 Y --module-size L] [--time-limit S]
                  [--no-hover-constraint] [--output FILE.json|.yaml] [--plot FILE.png] [--quiet]
                  [--service [--service-name /plan_structure] [--timeout S]]
+    modquad-plan NEW_INVENTORY --from CURRENT_PLAN.json [--max-moves K] [--no-pareto] [...]
 
 INVENTORY is a shipped name (five_equal, case1, case2) or a YAML path. Progress (generation, best
 fitness) goes to stderr, the summary to stdout. ``--service`` sends the request to a running
-planner_node over ROS 2 instead of planning in-process. Exit status: 0 on success, 1 when the
+planner_node over ROS 2 instead of planning in-process. ``--from`` re-plans from the structure
+file of the flying layout (``reconfigure``): the Pareto front of (moves, fitness), the layout of at
+most ``--max-moves`` moved modules and its docking sequence, all saved by ``--output`` and drawn
+(a strip of the sequence beside the layout) by ``--plot``. Exit status: 0 on success, 1 when the
 input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 on Ctrl-C.
 """
 
@@ -66,6 +70,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--service", action="store_true", help="plan through a running planner_node (ROS 2)")
     parser.add_argument("--service-name", default="/plan_structure", help="service to call with --service")
     parser.add_argument("--timeout", type=finite_float, default=120.0, help="s to wait for the service answer")
+    parser.add_argument(
+        "--from", dest="from_plan", metavar="CURRENT_PLAN",
+        help="re-plan from this structure file (.json/.yaml) of the flying layout",
+    )
+    parser.add_argument(
+        "--max-moves", type=int, default=None, metavar="K",
+        help="with --from: move at most K modules (default: unlimited; negative = unlimited)",
+    )
+    parser.add_argument("--no-pareto", action="store_true", help="with --from: skip the front beyond K")
     return parser
 
 
@@ -116,6 +129,37 @@ def summary(result: PlanResult) -> str:
     return "\n".join(lines)
 
 
+def _strip_path(plot_path: str) -> str:
+    """``plan.png`` -> ``plan_sequence.png``: the docking-sequence strip beside the layout."""
+    root, ext = os.path.splitext(plot_path)
+    return f"{root}_sequence{ext or '.png'}"
+
+
+def _replan(args, modules, settings: PlannerSettings):
+    """Re-plan in-process from the structure file ``args.from_plan`` (``--from``)."""
+    from .reconfigure import ReconfigureSettings, reconfigure
+    from .reconfigure_report import plan_result
+    from .results import load_structure_file
+
+    if args.service:
+        raise ModquadError("--from plans in-process; the service takes the current structure in its request")
+    current, _ = load_structure_file(args.from_plan)
+    limit = None if args.max_moves is None or args.max_moves < 0 else args.max_moves
+    seed = settings.seed if settings.seed is not None else int(np.random.SeedSequence().entropy % 2**62)
+    replan_settings = ReconfigureSettings(
+        max_moves=limit,
+        pareto=not args.no_pareto,
+        lambda1=settings.lambda1,
+        lambda2=settings.lambda2,
+        hover_constraint=settings.hover_constraint,
+        time_limit=settings.time_limit,
+    )
+    if not args.quiet:
+        print(f"[{PROG}] re-planning {len(modules)} modules from {args.from_plan} ...", file=sys.stderr, flush=True)
+    replan = reconfigure(current, modules, replan_settings, np.random.default_rng(seed))
+    return replan, plan_result(replan, settings, seed)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -130,21 +174,35 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             time_limit=args.time_limit,
             hover_constraint=not args.no_hover_constraint,
         ).validated()
-        if args.service:
+        if args.max_moves is not None and not args.from_plan:
+            parser.error("--max-moves needs --from CURRENT_PLAN")
+        replan = None
+        if args.from_plan:
+            replan, result = _replan(args, modules, settings)
+        elif args.service:
             from .plan_client import plan_via_service
 
             result = plan_via_service(modules, settings, args.service_name, args.timeout)
         else:
             result = plan(modules, settings, progress=_ProgressPrinter(args.quiet))
         print(summary(result))
+        extra = None
+        if replan is not None:
+            from .reconfigure_report import reconfiguration_document, reconfiguration_summary
+
+            print(reconfiguration_summary(replan))
+            extra = {"reconfiguration": reconfiguration_document(replan)}
         if args.output:
             from .results import save_result
 
-            print(f"wrote {save_result(result, args.output)}")
+            print(f"wrote {save_result(result, args.output, extra)}")
         if args.plot:
-            from .plot import plot_result
+            from .plot import plot_result, plot_sequence
 
             print(f"wrote {plot_result(result, args.plot)}")
+            if replan is not None:
+                strip = _strip_path(args.plot)
+                print(f"wrote {plot_sequence(replan, strip)}")
     except ModquadError as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1

@@ -58,3 +58,62 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+#: Most panels drawn in a docking-sequence strip (longer sequences show evenly spaced steps).
+STRIP_MAX_PANELS = 16
+
+
+def plot_sequence(result, path: str | Path) -> Path:
+    """Draw a re-plan's docking sequence as a strip of small layouts into ``path``.
+
+    ``result`` is a :class:`~modquad_opt.reconfigure.Reconfiguration`. Panel 0 is the current
+    layout, panel k the structure after step k (the module of the step outlined in red, passive
+    modules grey, the rest coloured by mass), titled with the step and its hover margin (N)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Rectangle
+
+    specs = {m.id: m for m in result.current.modules} | {m.id: m for m in result.modules}
+    placed = {m.id: tuple(c) for m, c in zip(result.current.modules, result.current.cells.tolist())}
+    frames = [(dict(placed), None, "current")]
+    for k, step in enumerate(result.sequence.steps, start=1):
+        if step.kind == "drop":
+            placed.pop(step.module_id)
+        else:
+            placed[step.module_id] = step.to_cell
+        frames.append((dict(placed), step.module_id, f"{k}: {step.kind} {step.module_id}\n{step.hover_margin:.1f} N"))
+    if len(frames) > STRIP_MAX_PANELS:
+        keep = np.unique(np.linspace(0, len(frames) - 1, STRIP_MAX_PANELS).round().astype(int))
+        frames = [frames[k] for k in keep]
+    every = np.array([c for layout, _, _ in frames for c in layout.values()])
+    low, high = every.min(axis=0) - 1, every.max(axis=0) + 1
+    masses = [m.mass for m in specs.values()]
+    norm = Normalize(vmin=min(masses), vmax=max(max(masses), min(masses) + 1e-9))
+    cmap = plt.get_cmap("viridis")
+    fig, axes = plt.subplots(1, len(frames), figsize=(1.8 * len(frames), 2.4), squeeze=False)
+    for ax, (layout, mover, title) in zip(axes[0], frames):
+        for module_id, (x, y) in layout.items():
+            spec = specs[module_id]
+            face = "lightgrey" if spec.max_thrust == 0.0 else cmap(norm(spec.mass))
+            edge, width = ("red", 2.0) if module_id == mover else ("black", 0.5)
+            ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, facecolor=face, edgecolor=edge, linewidth=width))
+        ax.set_xlim(low[0] - 0.5, high[0] + 0.5)
+        ax.set_ylim(low[1] - 0.5, high[1] + 0.5)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(title, fontsize=7)
+    fig.suptitle(
+        f"docking sequence: {len(result.sequence.steps)} steps, worst hover margin "
+        f"{result.sequence.worst_margin:.1f} N",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

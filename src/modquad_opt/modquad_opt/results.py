@@ -79,10 +79,12 @@ def _format(path: Path) -> str:
     raise StructureFileError(f"{path}: structure files end in .json, .yaml or .yml")
 
 
-def save_result(result: PlanResult, path: str | Path) -> Path:
-    """Write ``result`` to ``path`` (.json / .yaml); returns the path."""
+def save_result(result: PlanResult, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+    """Write ``result`` to ``path`` (.json / .yaml), with the sections of ``extra`` (e.g. the
+    ``reconfiguration`` of a re-plan) appended; returns the path."""
     path = Path(path)
     document = result_document(result)
+    document.update(extra or {})
     if _format(path) == "json":
         text = json.dumps(document, indent=1) + "\n"
     else:
