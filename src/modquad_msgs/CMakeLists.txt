@@ -11,7 +11,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Module.msg"
   "msg/FlightStructure.msg"
   "msg/ModuleCommandArray.msg"
+  "msg/ModuleStateArray.msg"
   "srv/PlanStructure.srv"
+  "srv/InjectFault.srv"
   "action/PlanStructure.action"
   DEPENDENCIES std_msgs geometry_msgs action_msgs
 )

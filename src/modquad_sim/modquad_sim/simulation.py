@@ -15,6 +15,11 @@ raise :class:`CommandError` and leave it untouched), the command timeout (a step
 more than ``command_timeout`` of sim time after the command's stamp holds thrust command 0, so
 the thrust decays through its lag as on link loss; angles hold), reset to the initial pose at
 rest, and seeded noisy measurements. On divergence it keeps the last good state and raises.
+It also applies module faults (:mod:`.faults`): scripted ones of ``SimConfig.faults`` (times
+after the flight start, re-armed at every load/reset) and run-time ones of
+:meth:`Simulator.inject_fault`; a reset repairs every module. Each fault takes effect at the
+first physics step that starts at or after its time (the batch of steps is split there), and
+:attr:`Simulator.health` / :attr:`Simulator.available_max_thrusts` say what each module can give.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from .dynamics import (
     yaw_quaternion,
 )
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
+from .faults import FaultError, Health, ModuleFault, available_max_thrusts
 from .sensors import NoiseParams, measure
 
 FloatArray = npt.NDArray[np.float64]
@@ -255,6 +261,10 @@ class SimConfig:
         Reset position of the mass centre, m, world (z >= 0).
     initial_yaw : float
         Reset yaw, rad (the reset attitude is level).
+    faults : tuple of ModuleFault
+        Scripted module faults, times in s after the flight start (load or reset); a fault for a
+        module id the flown structure lacks is skipped (listed in
+        :attr:`Simulator.unmatched_faults`).
     """
 
     step_ns: int = 1_000_000
@@ -267,6 +277,7 @@ class SimConfig:
     max_distance: float = DEFAULT_MAX_DISTANCE
     initial_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     initial_yaw: float = 0.0
+    faults: tuple[ModuleFault, ...] = ()
 
     def __post_init__(self) -> None:
         if not (isinstance(self.step_ns, (int, np.integer)) and self.step_ns > 0):
@@ -279,10 +290,14 @@ class SimConfig:
         if not math.isfinite(self.initial_yaw):
             raise SimSettingsError(f"initial_yaw must be finite, got {self.initial_yaw}")
         object.__setattr__(self, "initial_position", position)
+        faults = tuple(self.faults)
+        if not all(isinstance(fault, ModuleFault) for fault in faults):
+            raise SimSettingsError("faults must be ModuleFault instances (see modquad_sim.faults.parse_faults)")
+        object.__setattr__(self, "faults", faults)
 
 
 class Simulator:
-    """A structure in flight with sim time, command handling and measurements (no ROS).
+    """A structure in flight with sim time, command handling, faults and measurements (no ROS).
 
     Parameters
     ----------
@@ -303,6 +318,7 @@ class Simulator:
         body = StructureBody.from_structure(structure)
         cfg = self.config
         self.structure = structure
+        self.module_index = {module.id: i for i, module in enumerate(structure.modules)}
         self.params = SimParams(
             body, cfg.step_ns * 1e-9, cfg.actuators, cfg.gravity, cfg.max_speed, cfg.max_rate, cfg.max_distance
         )
@@ -310,18 +326,40 @@ class Simulator:
 
     def reset(self) -> None:
         """Back to the initial pose at rest: level at ``initial_yaw``, zero velocity and rates,
-        actuators and command at zero thrust, no command received."""
-        cfg = self.config
+        actuators and command at zero thrust, no command received, every module repaired, the
+        scripted faults re-armed from now (the flight start)."""
+        cfg, n = self.config, self.structure.n
+        self.flight_start_ns = self.time_ns
         self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
-        self._hold(np.zeros((self.structure.n, 3)))
-        self._extended = to_extended(np.zeros((self.structure.n, 3)))
+        self._health = np.full(n, Health.HEALTHY, dtype=np.uint8)
+        self._weak_factors = np.ones(n)
+        self._frozen = np.zeros((n, 3))
+        self._pending: list[tuple[int, int, int, ModuleFault]] = []  # (time ns, order, index, fault)
+        self._applied: list[ModuleFault] = []
+        self._scheduled_count = 0  # ties between faults at one time strike in scheduling order
+        self._raw_command = np.zeros((n, 3))
+        self._extended = to_extended(np.zeros((n, 3)))
+        self._hold()
         self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
         self.command_stamp_ns: int | None = None
+        unmatched = []
+        for fault in cfg.faults:
+            if fault.module_id in self.module_index:
+                self._schedule(fault)
+            else:
+                unmatched.append(fault)
+        self.unmatched_faults: tuple[ModuleFault, ...] = tuple(unmatched)
+        self._apply_due_faults()
 
-    def _hold(self, saturated: FloatArray) -> None:
-        idle = saturated.copy()
+    def _hold(self) -> None:
+        """Derive the held command and its idle (timed-out) form from the last valid command and
+        the module health: thrust saturated to what each module can give, stuck modules frozen."""
+        command = saturate_command(self._raw_command, self.available_max_thrusts)
+        idle = command.copy()
         idle[:, THRUST] = 0.0
-        self._command, self._command_extended = saturated, to_extended(saturated)
+        stuck = self._health == Health.STUCK
+        command[stuck] = idle[stuck] = self._frozen[stuck]
+        self._command, self._command_extended = command, to_extended(command)
         self._idle, self._idle_extended = idle, to_extended(idle)
 
     @property
@@ -335,6 +373,11 @@ class Simulator:
         return self.time_ns * 1e-9
 
     @property
+    def flight_time(self) -> float:
+        """Sim time since the flight started (the last load or reset), s."""
+        return (self.time_ns - self.flight_start_ns) * 1e-9
+
+    @property
     def actuators(self) -> FloatArray:
         """Actuator state (n, 3) (tilt rad, twist rad, thrust N), angles wrapped to [-pi, pi)."""
         return wrapped(from_extended(self._extended))
@@ -346,15 +389,91 @@ class Simulator:
 
     @property
     def command(self) -> FloatArray:
-        """The last valid command, saturated (n, 3) (copy)."""
+        """The command the actuators track (n, 3) (copy): the last valid one, saturated to what
+        each module can give, stuck modules at their frozen state."""
         return self._command.copy()
+
+    @property
+    def health(self) -> npt.NDArray[np.uint8]:
+        """Health code (n,) of each module (:class:`~modquad_sim.faults.Health` values) (copy)."""
+        return self._health.copy()
+
+    @property
+    def available_max_thrusts(self) -> FloatArray:
+        """Largest thrust (n,) N each module can give now: max_thrust healthy, factor * max_thrust
+        weak, 0 dead, the frozen thrust stuck."""
+        return available_max_thrusts(self.params.body.max_thrusts, self._health, self._weak_factors, self._frozen[:, THRUST])
+
+    @property
+    def pending_faults(self) -> tuple[ModuleFault, ...]:
+        """Faults scheduled and not applied yet, in the order they will strike."""
+        return tuple(entry[3] for entry in self._pending)
+
+    def pop_applied_faults(self) -> list[ModuleFault]:
+        """The faults applied since the last call, in the order they struck (for logging each
+        once)."""
+        applied, self._applied = self._applied, []
+        return applied
+
+    def inject_fault(self, fault: ModuleFault) -> None:
+        """Schedule ``fault`` (its time in s after the flight start); one that is due now is
+        applied at once. Raises :class:`~modquad_sim.faults.FaultError` for a module id not in
+        the structure, a time before now, or a module that is dead already."""
+        index = self.module_index.get(fault.module_id)
+        if index is None:
+            known = ", ".join(list(self.module_index)[:12])
+            raise FaultError(f"no module {fault.module_id!r} in the flown structure (modules: {known})")
+        if self._fault_ns(fault) < self.time_ns - self.config.step_ns // 2:
+            raise FaultError(
+                f"fault time {fault.time:.6g} s after the flight start is in the past "
+                f"(now {self.flight_time:.6g} s)"
+            )
+        if self._health[index] == Health.DEAD:
+            raise FaultError(f"module {fault.module_id!r} is dead already")
+        self._schedule(fault)
+        self._apply_due_faults()
+
+    def _fault_ns(self, fault: ModuleFault) -> int:
+        return self.flight_start_ns + round(fault.time * 1e9)
+
+    def _schedule(self, fault: ModuleFault) -> None:
+        entry = (self._fault_ns(fault), self._scheduled_count, self.module_index[fault.module_id], fault)
+        self._scheduled_count += 1
+        self._pending.append(entry)
+        self._pending.sort(key=lambda e: (e[0], e[1]))
+
+    def _next_fault_ns(self) -> int | None:
+        return self._pending[0][0] if self._pending else None
+
+    def _apply_due_faults(self) -> None:
+        """Apply every scheduled fault whose time has come (time <= now)."""
+        changed = False
+        while self._pending and self._pending[0][0] <= self.time_ns:
+            _, _, index, fault = self._pending.pop(0)
+            if self._health[index] == Health.DEAD:
+                continue  # nothing revives (or changes) a dead module
+            state = from_extended(self._extended)
+            if fault.kind == "stuck":
+                self._frozen[index] = wrapped(state[index : index + 1])[0]
+                self._weak_factors[index] = 1.0
+            else:
+                self._weak_factors[index] = fault.factor if fault.kind == "weak" else 0.0
+                state[index, THRUST] = min(state[index, THRUST], fault.factor * self.params.body.max_thrusts[index])
+            self._health[index] = fault.health
+            self._applied.append(fault)
+            self._extended = to_extended(state)
+            changed = True
+        if changed:
+            self._hold()
+            self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
+            self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
 
     def set_command(self, command: npt.ArrayLike, stamp_ns: int | None = None) -> None:
         """Hold ``command`` (n, 3) (tilt rad, twist rad, thrust N) from now on; ``stamp_ns`` is
         its stamp (sim time, ns; None = now). Raises :class:`CommandError` for a wrong shape or
         NaN/inf entries, and then keeps the previous command."""
-        array = validate_command(command, self.n)
-        self._hold(saturate_command(array, self.params.body.max_thrusts))
+        self._raw_command = validate_command(command, self.n)
+        self._hold()
         self.command_stamp_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
         # shifting angles by 2 pi leaves the wrench unchanged
         self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
@@ -368,13 +487,15 @@ class Simulator:
         return timeout is not None and self.time_ns - self.command_stamp_ns > round(timeout * 1e9)
 
     def advance(self, duration_ns: int) -> None:
-        """Integrate ``duration_ns`` (a multiple of the physics step) of sim time. Raises
-        :class:`SimulationDivergedError` (the state is then left at the last good step)."""
+        """Integrate ``duration_ns`` (a multiple of the physics step) of sim time, applying the
+        faults that come due on the way. Raises :class:`SimulationDivergedError` (the state is
+        then left at the last good step)."""
         steps, rest = divmod(int(duration_ns), self.config.step_ns)
         if rest or steps < 0:
             raise SimSettingsError(f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns")
         step_ns = self.config.step_ns
         while steps > 0:
+            self._apply_due_faults()
             if self.command_timed_out():
                 command, extended_command, batch = self._idle, self._idle_extended, steps
             else:
@@ -383,6 +504,10 @@ class Simulator:
                     # steps that start no later than stamp + timeout still hold the command
                     deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
                     batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
+            next_fault = self._next_fault_ns()
+            if next_fault is not None:
+                # the step that starts at or after the fault time must see it
+                batch = min(batch, -(-(next_fault - self.time_ns) // step_ns))
             self._body, self._extended, self._wrench, done, error = _advance(
                 self._body, self._extended, self._wrench, command, extended_command, self.params, batch
             )
@@ -390,6 +515,7 @@ class Simulator:
             if error is not None:
                 raise error
             steps -= done
+        self._apply_due_faults()
 
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in
