@@ -8,9 +8,12 @@ with actuator state (alpha_i, beta_i, T_i) produces, in the structure frame (DES
 
 and the body obeys, with R the rotation structure -> world and omega the body rates::
 
-    M dv/dt   = R sum_i F_i + M g,            g = (0, 0, -9.81) m/s^2 (world, ENU)
-    J_S dw/dt = sum_i d_i x F_i - w x J_S w   (structure frame)
+    M dv/dt   = R sum_i F_i + M g + f_ext,          g = (0, 0, -9.81) m/s^2 (world, ENU)
+    J_S dw/dt = sum_i d_i x F_i - w x J_S w + tau_ext   (structure frame)
     dq/dt     = 1/2 q (x) (0, w)
+
+where f_ext (world, N) and tau_ext (structure, N m) are the external disturbance of
+:mod:`.disturbances` (zero unless set), held in :class:`RigidBodyConstants`.
 
 Body state: a float array (13,) with the layout
 
@@ -213,12 +216,18 @@ def body_wrench(actuators: npt.ArrayLike, body: StructureBody) -> FloatArray:
 
 @dataclass(frozen=True, eq=False)
 class RigidBodyConstants:
-    """Scalars of the derivative, unpacked once per structure (Python floats for speed)."""
+    """Scalars of the derivative, unpacked once per structure (Python floats for speed).
+
+    ``external_acceleration`` is f_ext / M (m/s^2, world, without gravity) and
+    ``external_torque`` tau_ext (N m, structure frame): the disturbance held over a step.
+    """
 
     mass_inv: float
     gravity: float
     inertia: tuple[float, ...]  # row-major J_S, 9 floats
     inertia_inv: tuple[float, ...]  # row-major J_S^-1, 9 floats
+    external_acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    external_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
     def from_body(cls, body: StructureBody, gravity: float = GRAVITY) -> "RigidBodyConstants":
@@ -247,14 +256,16 @@ def _rates(
     hx = j00 * wx + j01 * wy + j02 * wz
     hy = j10 * wx + j11 * wy + j12 * wz
     hz = j20 * wx + j21 * wy + j22 * wz
-    rx = tx - (wy * hz - wz * hy)
-    ry = ty - (wz * hx - wx * hz)
-    rz = tz - (wx * hy - wy * hx)
+    ex, ey, ez = c.external_torque
+    rx = tx - (wy * hz - wz * hy) + ex
+    ry = ty - (wz * hx - wx * hz) + ey
+    rz = tz - (wx * hy - wy * hx) + ez
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = c.inertia_inv
+    ax, ay, az = c.external_acceleration
     return (
-        (fx + k * (qy * uz - qz * uy)) * m_inv,
-        (fy + k * (qz * ux - qx * uz)) * m_inv,
-        (fz + k * (qx * uy - qy * ux)) * m_inv - c.gravity,
+        (fx + k * (qy * uz - qz * uy)) * m_inv + ax,
+        (fy + k * (qz * ux - qx * uz)) * m_inv + ay,
+        (fz + k * (qx * uy - qy * ux)) * m_inv - c.gravity + az,
         -0.5 * (qx * wx + qy * wy + qz * wz),
         0.5 * (qw * wx + qy * wz - qz * wy),
         0.5 * (qw * wy + qz * wx - qx * wz),
@@ -329,8 +340,9 @@ def ground_contact(state: list[float], wrench: Sequence[float], constants: Rigid
 
     The structure is a flat plate: contact is at the mass centre's height. Below the ground it
     is put back on it and loses its downward velocity; on the ground, while the world-z force of
-    ``wrench`` (structure frame) cannot lift the weight, it rests: velocity and body rates are
-    zeroed (friction and the landing gear hold it; the attitude is kept).
+    ``wrench`` (structure frame) plus the external force cannot lift the weight, it rests:
+    velocity and body rates are zeroed (friction and the landing gear hold it, also against a
+    lateral external force; the attitude is kept).
     """
     z = state[2]
     if z > 0.0:
@@ -340,7 +352,7 @@ def ground_contact(state: list[float], wrench: Sequence[float], constants: Rigid
     # world z component of R f
     lift = 2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz
     state[2] = 0.0
-    if lift * constants.mass_inv <= constants.gravity:
+    if lift * constants.mass_inv + constants.external_acceleration[2] <= constants.gravity:
         state[3:6] = [0.0, 0.0, 0.0]
         state[10:13] = [0.0, 0.0, 0.0]
     elif state[5] < 0.0:

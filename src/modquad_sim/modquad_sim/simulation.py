@@ -25,7 +25,7 @@ first physics step that starts at or after its time (the batch of steps is split
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -47,6 +47,7 @@ from .dynamics import (
     to_extended,
     yaw_quaternion,
 )
+from .disturbances import Disturbances, gust_next, gust_start
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .faults import FaultError, Health, ModuleFault, available_max_thrusts
 from .sensors import NoiseParams, measure
@@ -128,13 +129,16 @@ def _advance(
     command_extended: FloatArray,
     params: SimParams,
     steps: int,
+    constants: RigidBodyConstants | None = None,
 ) -> tuple[list[float], FloatArray, list[float], int, SimulationDivergedError | None]:
     """``steps`` steps with one command held, on the internal representation.
 
     ``body``: 13 floats; ``extended``: actuator state (5, n) in the extended layout of
     :func:`modquad_sim.dynamics.to_extended`, angles aligned with the command (see
     :func:`align_angles`) so the short-way-round error is a plain difference; ``wrench_start``:
-    the body wrench of that actuator state; ``command`` (n, 3) saturated and its extended form.
+    the body wrench of that actuator state; ``command`` (n, 3) saturated and its extended form;
+    ``constants`` those of the body with the external disturbance held over the steps (None =
+    ``params.constants``, no disturbance).
 
     With the command held the actuator trajectory is known in closed form, so the actuator
     states and body wrenches at every RK4 stage time of the whole batch (dt/2 and dt of each
@@ -144,6 +148,7 @@ def _advance(
     Returns the body, actuator state and wrench after the last good step, the number of steps
     done, and the divergence error that stopped the batch early (None when all were done).
     """
+    constants = params.constants if constants is None else constants
     done = 0
     while done < steps:
         batch = min(steps - done, _BATCH)
@@ -157,8 +162,8 @@ def _advance(
         wrenches = extended_wrenches(stages, params.body)
         for k in range(batch):
             end = wrenches[2 * k + 1]
-            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, params.dt, params.constants)
-            new_body = ground_contact(new_body, end, params.constants)
+            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, params.dt, constants)
+            new_body = ground_contact(new_body, end, constants)
             try:
                 _check_divergence(new_body, params)
             except SimulationDivergedError as error:
@@ -265,6 +270,9 @@ class SimConfig:
         Scripted module faults, times in s after the flight start (load or reset); a fault for a
         module id the flown structure lacks is skipped (listed in
         :attr:`Simulator.unmatched_faults`).
+    disturbances : Disturbances
+        Wind, gusts and payload step (:mod:`.disturbances`); the gust sample period must be a
+        multiple of ``step_ns``.
     """
 
     step_ns: int = 1_000_000
@@ -278,6 +286,7 @@ class SimConfig:
     initial_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     initial_yaw: float = 0.0
     faults: tuple[ModuleFault, ...] = ()
+    disturbances: Disturbances = field(default_factory=Disturbances)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.step_ns, (int, np.integer)) and self.step_ns > 0):
@@ -294,10 +303,23 @@ class SimConfig:
         if not all(isinstance(fault, ModuleFault) for fault in faults):
             raise SimSettingsError("faults must be ModuleFault instances (see modquad_sim.faults.parse_faults)")
         object.__setattr__(self, "faults", faults)
+        if not isinstance(self.disturbances, Disturbances):
+            raise SimSettingsError("disturbances must be a Disturbances (modquad_sim.disturbances)")
+        gust = self.disturbances.gust
+        if gust.active and round(gust.sample_period * 1e9) % self.step_ns:
+            raise SimSettingsError(
+                f"gust sample_period {gust.sample_period} s must be a multiple of the physics step {self.step_ns} ns"
+            )
+
+    @property
+    def gust_period_ns(self) -> int:
+        """Gust sample period, ns."""
+        return round(self.disturbances.gust.sample_period * 1e9)
 
 
 class Simulator:
-    """A structure in flight with sim time, command handling, faults and measurements (no ROS).
+    """A structure in flight with sim time, command handling, faults, disturbances and
+    measurements (no ROS).
 
     Parameters
     ----------
@@ -305,11 +327,21 @@ class Simulator:
     config : SimConfig
     rng : numpy Generator
         Source of the measurement noise.
+    gust_rng : numpy Generator or None
+        Source of the gust process; None = a child of ``rng`` (``rng.spawn(1)[0]``: determined
+        by ``rng``'s seed, and drawing from it leaves the noise stream unchanged).
     """
 
-    def __init__(self, structure: FlightStructure, config: SimConfig, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        structure: FlightStructure,
+        config: SimConfig,
+        rng: np.random.Generator,
+        gust_rng: np.random.Generator | None = None,
+    ) -> None:
         self.config = config
         self.rng = rng
+        self.gust_rng = rng.spawn(1)[0] if gust_rng is None else gust_rng
         self.time_ns = 0
         self.load(structure)
 
@@ -319,17 +351,26 @@ class Simulator:
         cfg = self.config
         self.structure = structure
         self.module_index = {module.id: i for i, module in enumerate(structure.modules)}
-        self.params = SimParams(
+        self._structure_params = SimParams(
             body, cfg.step_ns * 1e-9, cfg.actuators, cfg.gravity, cfg.max_speed, cfg.max_rate, cfg.max_distance
         )
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial pose at rest: level at ``initial_yaw``, zero velocity and rates,
-        actuators and command at zero thrust, no command received, every module repaired, the
-        scripted faults re-armed from now (the flight start)."""
+        actuators and command at zero thrust, no command received, every module repaired, no
+        payload, the scripted faults and payload step re-armed from now (the flight start), the
+        gust process restarted from its stationary law."""
         cfg, n = self.config, self.structure.n
         self.flight_start_ns = self.time_ns
+        self.params = self._structure_params
+        disturbances = cfg.disturbances
+        self._payload_ns = (
+            None if disturbances.payload is None else self.flight_start_ns + round(disturbances.payload.time * 1e9)
+        )
+        self._gust = gust_start(disturbances.gust, self.gust_rng) if disturbances.gust.active else np.zeros(6)
+        self._next_gust_ns = self.flight_start_ns + cfg.gust_period_ns if disturbances.gust.active else None
+        self._update_constants()
         self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
         self._health = np.full(n, Health.HEALTHY, dtype=np.uint8)
         self._weak_factors = np.ones(n)
@@ -349,7 +390,42 @@ class Simulator:
             else:
                 unmatched.append(fault)
         self.unmatched_faults: tuple[ModuleFault, ...] = tuple(unmatched)
+        self._apply_due_events()
+
+    def _update_constants(self) -> None:
+        """Body constants with the current external wrench (wind + gust) folded in."""
+        wrench = self.config.disturbances.wind + self._gust
+        constants = self.params.constants
+        if np.any(wrench != 0.0):
+            constants = replace(
+                constants,
+                external_acceleration=tuple((wrench[:3] / self.params.body.mass).tolist()),
+                external_torque=tuple(wrench[3:].tolist()),
+            )
+        self._constants = constants
+
+    def _apply_due_events(self) -> None:
+        """Apply the payload step, gust samples and faults whose time has come (time <= now)."""
+        if self._payload_ns is not None and self._payload_ns <= self.time_ns:
+            payload = self.config.disturbances.payload
+            body = self.params.body
+            mass, inertia = payload.added_to(body.mass, body.inertia)
+            # same positions and max thrusts: the module wrench map (and the held wrench) stay
+            self.params = replace(self.params, body=StructureBody(mass, inertia, body.positions, body.max_thrusts))
+            self._payload_ns = None
+            self._update_constants()
+        if self._next_gust_ns is not None and self._next_gust_ns <= self.time_ns:
+            gust = self.config.disturbances.gust
+            while self._next_gust_ns <= self.time_ns:
+                self._gust = gust_next(self._gust, gust, self.gust_rng)
+                self._next_gust_ns += self.config.gust_period_ns
+            self._update_constants()
         self._apply_due_faults()
+
+    def _next_event_ns(self) -> int | None:
+        """Sim time, ns, of the next scheduled event (fault, gust sample, payload), or None."""
+        times = [t for t in (self._next_fault_ns(), self._next_gust_ns, self._payload_ns) if t is not None]
+        return min(times) if times else None
 
     def _hold(self) -> None:
         """Derive the held command and its idle (timed-out) form from the last valid command and
@@ -392,6 +468,21 @@ class Simulator:
         """The command the actuators track (n, 3) (copy): the last valid one, saturated to what
         each module can give, stuck modules at their frozen state."""
         return self._command.copy()
+
+    @property
+    def mass(self) -> float:
+        """Mass of the flying body now (structure + payload once attached), kg."""
+        return self.params.body.mass
+
+    @property
+    def inertia(self) -> FloatArray:
+        """Inertia (3, 3) of the flying body now about its mass centre, structure frame, kg m^2."""
+        return self.params.body.inertia.copy()
+
+    @property
+    def external_wrench(self) -> FloatArray:
+        """External disturbance (6,) acting now: force N (world), torque N m (structure)."""
+        return self.config.disturbances.wind + self._gust
 
     @property
     def health(self) -> npt.NDArray[np.uint8]:
@@ -495,7 +586,7 @@ class Simulator:
             raise SimSettingsError(f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns")
         step_ns = self.config.step_ns
         while steps > 0:
-            self._apply_due_faults()
+            self._apply_due_events()
             if self.command_timed_out():
                 command, extended_command, batch = self._idle, self._idle_extended, steps
             else:
@@ -504,18 +595,18 @@ class Simulator:
                     # steps that start no later than stamp + timeout still hold the command
                     deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
                     batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
-            next_fault = self._next_fault_ns()
-            if next_fault is not None:
-                # the step that starts at or after the fault time must see it
-                batch = min(batch, -(-(next_fault - self.time_ns) // step_ns))
+            next_event = self._next_event_ns()
+            if next_event is not None:
+                # the step that starts at or after the event time must see it
+                batch = min(batch, -(-(next_event - self.time_ns) // step_ns))
             self._body, self._extended, self._wrench, done, error = _advance(
-                self._body, self._extended, self._wrench, command, extended_command, self.params, batch
+                self._body, self._extended, self._wrench, command, extended_command, self.params, batch, self._constants
             )
             self.time_ns += done * step_ns
             if error is not None:
                 raise error
             steps -= done
-        self._apply_due_faults()
+        self._apply_due_events()
 
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in
