@@ -20,7 +20,7 @@ pytest.importorskip("rclpy")
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
 from geometry_msgs.msg import Point, Transform, Twist  # noqa: E402
-from modquad_msgs.msg import FlightStructure, Module, ModuleCommandArray  # noqa: E402
+from modquad_msgs.msg import FlightStructure, Module, ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
@@ -81,7 +81,8 @@ def make_messages():
         yaw_quaternion(transform.rotation, yaw)
         ref.points = [MultiDOFJointTrajectoryPoint(transforms=[transform], velocities=[Twist()], accelerations=[Twist()])]
         reference.append(ref)
-        state = ModuleCommandArray(structure_id="rec-test", tilt=[0.0] * 3, twist=[0.0] * 3, thrust=thrusts(k))
+        state = ModuleStateArray(structure_id="rec-test", tilt=[0.0] * 3, twist=[0.0] * 3, thrust=thrusts(k))
+        state.available_max_thrust, state.health = [30.0] * 3, [0] * 3
         stamp(state, ns)
         states.append(state)
     return structure, truth, reference, states
@@ -97,7 +98,7 @@ def recorded(start_executable_module, ros, tmp_path_factory):
     pubs = {
         "/ground_truth/odom": ros.node.create_publisher(Odometry, "/ground_truth/odom", 100),
         "/reference": ros.node.create_publisher(MultiDOFJointTrajectory, "/reference", 100),
-        "/module_states": ros.node.create_publisher(ModuleCommandArray, "/module_states", 100),
+        "/module_states": ros.node.create_publisher(ModuleStateArray, "/module_states", 100),
     }
     bag = tmp_path_factory.mktemp("bags") / "flight"
     recorder = start_executable_module("modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}")
@@ -134,7 +135,7 @@ def test_bag_holds_exactly_the_published_messages(recorded):
             "/flight_structure": "modquad_msgs/msg/FlightStructure",
             "/ground_truth/odom": "nav_msgs/msg/Odometry",
             "/reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
-            "/module_states": "modquad_msgs/msg/ModuleCommandArray",
+            "/module_states": "modquad_msgs/msg/ModuleStateArray",
         }
         for topic, published in messages.items():
             connections = [c for c in reader.connections if c.topic == topic]

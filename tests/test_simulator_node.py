@@ -16,7 +16,7 @@ rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -56,7 +56,7 @@ class Probe:
         self.executor.add_node(self.node)
         self.odom: list[tuple[float, Odometry]] = []
         self.truth: list[Odometry] = []
-        self.states: list[ModuleCommandArray] = []
+        self.states: list[ModuleStateArray] = []
         self.markers: list[MarkerArray] = []
         self.clock: list[Clock] = []
         self.answer = None  # callable(odom) -> ModuleCommandArray | None, called on every /odom
@@ -65,7 +65,7 @@ class Probe:
         self.command_pub = n.create_publisher(ModuleCommandArray, "module_commands", 10)
         n.create_subscription(Odometry, "odom", self._on_odom, 50)
         n.create_subscription(Odometry, "ground_truth/odom", self.truth.append, 50)
-        n.create_subscription(ModuleCommandArray, "module_states", self.states.append, 50)
+        n.create_subscription(ModuleStateArray, "module_states", self.states.append, 50)
         n.create_subscription(MarkerArray, "structure_markers", self.markers.append, 10)
         n.create_subscription(Clock, "clock", self.clock.append, 50)
         self.reset_client = n.create_client(Trigger, "reset")

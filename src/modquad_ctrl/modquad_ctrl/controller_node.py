@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from geometry_msgs.msg import WrenchStamped
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.msg import ModuleCommandArray
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -151,7 +151,7 @@ class ControllerNode(Node):
             self.reference_pub = self.create_publisher(MultiDOFJointTrajectory, "reference", 10)
         self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
-        self.create_subscription(ModuleCommandArray, "module_states", self._on_module_states, 10)
+        self.create_subscription(ModuleStateArray, "module_states", self._on_module_states, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.get_logger().info(
             f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz; waiting for /flight_structure"
@@ -203,7 +203,7 @@ class ControllerNode(Node):
             self.pending = flight
             self.get_logger().info(f"{summary} pending: flying {self.flight.structure_id!r} until the simulator takes it")
 
-    def _on_module_states(self, msg: ModuleCommandArray) -> None:
+    def _on_module_states(self, msg: ModuleStateArray) -> None:
         if self.pending is not None and msg.structure_id == self.pending.structure_id:
             self.flight, self.pending = self.pending, None
             self.get_logger().info(f"controlling structure {msg.structure_id!r} (the simulator took it)")

@@ -288,7 +288,8 @@ def reference_series(messages: Sequence[tuple[int, object]]) -> tuple[PoseSeries
 
 @dataclass(frozen=True)
 class ActuatorSegment:
-    """Consecutive modquad_msgs/ModuleCommandArray samples of one structure, sorted by stamp:
+    """Consecutive /module_states samples (modquad_msgs/ModuleStateArray, or the
+    ModuleCommandArray of older bags) of one structure, sorted by stamp:
     stamps (N,) int ns; tilt, twist (N, n) rad; thrust (N, n) N."""
 
     structure_id: str
@@ -299,7 +300,8 @@ class ActuatorSegment:
 
 
 def actuator_segments(messages: Sequence[tuple[int, object]]) -> list[ActuatorSegment]:
-    """ModuleCommandArray messages split into runs of one structure_id and module count (a
+    """ModuleStateArray (or ModuleCommandArray) messages split into runs of one structure_id and
+    module count (a
     structure change starts a new segment); messages with unequal array lengths are skipped."""
     segments: list[ActuatorSegment] = []
     current: tuple[str, int] | None = None

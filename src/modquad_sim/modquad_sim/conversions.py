@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, TransformStamped
-from modquad_msgs.msg import ModuleCommandArray
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
@@ -59,14 +59,24 @@ def command_from_msg(msg: ModuleCommandArray, structure_id: str, n: int) -> tupl
     return command, stamp_ns(msg.header.stamp)
 
 
-def module_states_msg(actuators: FloatArray, ns: int, structure_id: str, frame: str) -> ModuleCommandArray:
-    """/module_states message of actuator states (n, 3) (tilt, twist, thrust) at sim time ns."""
-    msg = ModuleCommandArray(structure_id=structure_id)
+def module_states_msg(
+    actuators: FloatArray,
+    available_max_thrusts: FloatArray,
+    health: npt.ArrayLike,
+    ns: int,
+    structure_id: str,
+    frame: str,
+) -> ModuleStateArray:
+    """/module_states message at sim time ns: actuator states (n, 3) (tilt rad, twist rad,
+    thrust N), available max thrusts (n,) N and health codes (n,) (modquad_sim.faults.Health)."""
+    msg = ModuleStateArray(structure_id=structure_id)
     msg.header.stamp = time_msg(ns)
     msg.header.frame_id = frame
     msg.tilt = actuators[:, 0].tolist()
     msg.twist = actuators[:, 1].tolist()
     msg.thrust = actuators[:, 2].tolist()
+    msg.available_max_thrust = np.asarray(available_max_thrusts, dtype=np.float64).tolist()
+    msg.health = np.asarray(health, dtype=np.uint8).tolist()
     return msg
 
 

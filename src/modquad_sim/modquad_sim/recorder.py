@@ -48,7 +48,7 @@ KNOWN_TYPES: dict[str, str] = {
     "/odom": "nav_msgs/msg/Odometry",
     "/ground_truth/odom": "nav_msgs/msg/Odometry",
     "/module_commands": "modquad_msgs/msg/ModuleCommandArray",
-    "/module_states": "modquad_msgs/msg/ModuleCommandArray",
+    "/module_states": "modquad_msgs/msg/ModuleStateArray",
     "/flight_structure": "modquad_msgs/msg/FlightStructure",
     "/reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
     "/wrench_cmd": "geometry_msgs/msg/WrenchStamped",

@@ -2,8 +2,15 @@
 
 Subscribes ``/flight_structure`` (reliable + transient local) and ``/module_commands``; publishes
 ``/odom`` (noisy), ``/ground_truth/odom``, ``/module_states``, ``/structure_markers`` and
-``/clock`` (sim time, which this node owns; its own timers run on the wall clock). Service
-``reset`` (std_srvs/Trigger): back to the initial pose at rest, flying the newest structure.
+``/clock`` (sim time, which this node owns; its own timers run on the wall clock). Services
+``reset`` (std_srvs/Trigger): back to the initial pose at rest, flying the newest structure,
+every module repaired; ``~/inject_fault`` (modquad_msgs/InjectFault): make a module dead, weak
+or stuck now or at a later sim time. ``/module_states`` (modquad_msgs/ModuleStateArray) carries
+each module's applied actuator state, available max thrust and health code.
+
+Faults and disturbances are parameters too (``faults``: "id:time:kind[:factor]" strings, times
+in s after the flight start; wind, gusts, payload step: see config/simulator.yaml). Each fault is
+logged once, when it strikes.
 
 A new structure takes effect at once while no command has been applied since the last
 load/reset; afterwards it waits for ``reset`` (re-docking in flight is not physical).
@@ -29,7 +36,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.msg import ModuleCommandArray
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+from modquad_msgs.srv import InjectFault
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -54,7 +62,9 @@ from .conversions import (
     thrust_markers_msg,
     transform_msg,
 )
+from .disturbances import DEFAULT_GUST_SAMPLE_PERIOD, DEFAULT_GUST_TIME_CONSTANT, Disturbances, GustParams, Payload
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
+from .faults import FAULT_KINDS, FaultError, ModuleFault, parse_faults
 from .sensors import NoiseParams
 from .simulation import SimConfig, Simulator
 
@@ -117,6 +127,56 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "lockstep_resend_period": (0.5, _float("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
     "world_frame": ("world", ParameterDescriptor(description="frame of poses and markers", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="child frame of /odom (twist frame)", read_only=True)),
+    # Faults and disturbances (scripted runs; run-time faults: the ~/inject_fault service)
+    "faults": (
+        [""],
+        ParameterDescriptor(
+            description='module faults "id:time:kind[:factor]", time s after the flight start, kind '
+            'dead | weak (factor in [0, 1)) | stuck; [""] = none',
+            read_only=True,
+        ),
+    ),
+    "wind_force": ([0.0, 0.0, 0.0], ParameterDescriptor(description="N, world [x, y, z]: constant external force", read_only=True)),
+    "wind_torque": (
+        [0.0, 0.0, 0.0],
+        ParameterDescriptor(description="N m, structure [x, y, z]: constant external torque about the mass centre", read_only=True),
+    ),
+    "gust_force_std": (
+        [0.0, 0.0, 0.0],
+        ParameterDescriptor(description="N, world [x, y, z] >= 0: std of the Gauss-Markov gust force", read_only=True),
+    ),
+    "gust_torque_std": (
+        [0.0, 0.0, 0.0],
+        ParameterDescriptor(description="N m, structure [x, y, z] >= 0: std of the gust torque", read_only=True),
+    ),
+    "gust_time_constant": (DEFAULT_GUST_TIME_CONSTANT, _float("s, correlation time of the gusts", 1e-3, 1e4)),
+    "gust_sample_period": (
+        DEFAULT_GUST_SAMPLE_PERIOD,
+        _float("s, gust sample-and-hold period; a multiple of the physics step", 1e-5, 10.0),
+    ),
+    "gust_seed": (
+        0,
+        ParameterDescriptor(
+            description="seed of the gust generator (separate from the noise seed)",
+            read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
+        ),
+    ),
+    "payload_mass": (0.0, _float("kg, payload fixed at the mass centre at payload_time; 0 = none", 0.0, 1e4)),
+    "payload_inertia": (
+        [0.0, 0.0, 0.0],
+        ParameterDescriptor(description="kg m^2 >= 0, payload principal moments about its centre (structure axes)", read_only=True),
+    ),
+    "payload_time": (0.0, _float("s after the flight start when the payload is attached", 0.0, 1e6)),
+}
+
+#: Parameters that are 3-vectors, and whether they must be >= 0 per axis.
+VECTOR_PARAMETERS = {
+    "wind_force": False,
+    "wind_torque": False,
+    "gust_force_std": True,
+    "gust_torque_std": True,
+    "payload_inertia": True,
 }
 
 
@@ -131,7 +191,38 @@ def check_parameter(name: str, value: object) -> str | None:
             return f"initial_position must be [x, y, z] finite with z >= 0 m, got {value!r}"
     if name in ("world_frame", "structure_frame") and not str(value).strip():
         return f"{name} must not be empty"
+    if name == "faults":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            return 'faults must be a list of strings "id:time:kind[:factor]"'
+        try:
+            parse_faults(value)
+        except FaultError as error:
+            return str(error)
+    if name in VECTOR_PARAMETERS:
+        values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else []
+        try:
+            numbers = [float(v) for v in values]
+        except (TypeError, ValueError):
+            numbers = []
+        if len(numbers) != 3 or not all(math.isfinite(v) for v in numbers):
+            return f"{name} must be 3 finite numbers [x, y, z], got {value!r}"
+        if VECTOR_PARAMETERS[name] and min(numbers) < 0.0:
+            return f"{name} must be >= 0 per axis, got {value!r}"
     return None
+
+
+def disturbances_from(p: dict[str, object]) -> Disturbances:
+    """Disturbances of the parameter values (SimSettingsError on a bad combination)."""
+
+    def vector(name: str) -> tuple[float, float, float]:
+        return tuple(float(v) for v in p[name])  # type: ignore[union-attr, return-value]
+
+    gust = GustParams(
+        vector("gust_force_std"), vector("gust_torque_std"), float(p["gust_time_constant"]), float(p["gust_sample_period"])
+    )
+    mass = float(p["payload_mass"])
+    payload = Payload(mass, vector("payload_inertia"), float(p["payload_time"])) if mass > 0.0 else None
+    return Disturbances(vector("wind_force"), vector("wind_torque"), gust, payload)
 
 
 @dataclass(frozen=True)
@@ -142,6 +233,7 @@ class NodeSettings:
     period_ns: int
     config: SimConfig
     seed: int
+    gust_seed: int
     marker_every: int  # control periods between marker messages; 0 = never
     marker_scale: float
     resend_period: float
@@ -172,6 +264,8 @@ class NodeSettings:
             max_rate=float(p["max_rate"]),
             initial_position=tuple(float(v) for v in p["initial_position"]),  # type: ignore[union-attr]
             initial_yaw=float(p["initial_yaw"]),
+            faults=parse_faults(p["faults"]),  # type: ignore[arg-type]
+            disturbances=disturbances_from(p),
         )
         if config.command_timeout is not None and config.command_timeout * 1e9 <= period_ns:
             raise SimSettingsError(f"command_timeout {config.command_timeout} s must exceed the control period")
@@ -181,6 +275,7 @@ class NodeSettings:
             period_ns=period_ns,
             config=config,
             seed=int(p["seed"]),  # type: ignore[arg-type]
+            gust_seed=int(p["gust_seed"]),  # type: ignore[arg-type]
             marker_every=max(1, round(control_rate / marker_rate)) if marker_rate > 0 else 0,
             marker_scale=float(p["marker_scale"]),
             resend_period=float(p["lockstep_resend_period"]),
@@ -207,6 +302,7 @@ class SimulatorNode(Node):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.settings = NodeSettings.from_values(self._values())
         self.rng = np.random.default_rng(self.settings.seed)
+        self.gust_rng = np.random.default_rng(self.settings.gust_seed)
         self.sim: Simulator | None = None
         self.structure_id = ""
         self.pending: tuple[str, object] | None = None  # (structure_id, FlightStructure) awaiting reset
@@ -218,7 +314,7 @@ class SimulatorNode(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
         self.truth_pub = self.create_publisher(Odometry, "ground_truth/odom", 10)
-        self.states_pub = self.create_publisher(ModuleCommandArray, "module_states", 10)
+        self.states_pub = self.create_publisher(ModuleStateArray, "module_states", 10)
         # latched like the planner's layout markers on the same topic, so one QoS matches both
         self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", latched)
         self.clock_pub = self.create_publisher(Clock, "clock", 10)
@@ -226,6 +322,7 @@ class SimulatorNode(Node):
         self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
         self.create_subscription(ModuleCommandArray, "module_commands", self._on_command, 10)
         self.create_service(Trigger, "reset", self._on_reset)
+        self.create_service(InjectFault, "~/inject_fault", self._on_inject_fault)
         period = self.settings.period_ns * 1e-9
         if self.settings.time_mode == "realtime":
             self.create_timer(period, self._on_tick)
@@ -320,12 +417,57 @@ class SimulatorNode(Node):
         response.message = f"reset to the initial pose with structure {structure_id!r} at t = {self.sim.time:.3f} s"
         return response
 
+    def _on_inject_fault(self, request: InjectFault.Request, response: InjectFault.Response) -> InjectFault.Response:
+        response.success, response.message = False, ""
+        sim = self.sim
+        try:
+            if sim is None:
+                raise FaultError("no structure received yet on /flight_structure")
+            if request.kind not in FAULT_KINDS:
+                raise FaultError(f"kind must be one of {', '.join(FAULT_KINDS)}, got {request.kind!r}")
+            if not math.isfinite(request.at_time):
+                raise FaultError(f"at_time must be a finite sim time in s (negative = now), got {request.at_time}")
+            if request.at_time < 0.0:
+                flight_time = sim.flight_time
+            else:
+                flight_time = (round(request.at_time * 1e9) - sim.flight_start_ns) * 1e-9
+                if flight_time < 0.0 or round(request.at_time * 1e9) < sim.time_ns:
+                    raise FaultError(
+                        f"at_time {request.at_time:.6g} s is in the past (sim time {sim.time:.6g} s); "
+                        "a negative at_time means now"
+                    )
+            factor = float(request.factor) if request.kind == "weak" else 0.0
+            fault = ModuleFault(request.module_id, flight_time, request.kind, factor)
+            sim.inject_fault(fault)
+        except FaultError as error:
+            response.message = f"fault rejected: {error}"
+            self.get_logger().warning(response.message, throttle_duration_sec=WARN_PERIOD)
+            return response
+        response.success = True
+        strike_ns = sim.flight_start_ns + round(fault.time * 1e9)
+        when = "struck" if request.at_time < 0.0 else "scheduled"
+        # exact ns in the text: a client can match it with the /module_states stamps
+        response.message = f"{fault.kind} fault of module {fault.module_id!r} {when} at sim time {strike_ns * 1e-9:.9f} s"
+        self._log_faults()
+        return response
+
     # ------------------------------------------------------------------ actions
+    def _log_faults(self) -> None:
+        """Log each fault once, when it strikes."""
+        sim = self.sim
+        for fault in sim.pop_applied_faults():
+            self.get_logger().warning(
+                f"module fault: {fault.describe()} after the flight start (sim time {sim.time:.3f} s)"
+            )
+
     def _load(self, structure_id: str, structure) -> None:
         if self.sim is None:
-            self.sim = Simulator(structure, self.settings.config, self.rng)
+            self.sim = Simulator(structure, self.settings.config, self.rng, self.gust_rng)
         else:
             self.sim.load(structure)
+        for fault in self.sim.unmatched_faults:
+            self.get_logger().warning(f"scripted fault {fault.describe()} skipped: no module {fault.module_id!r} in {structure_id!r}")
+        self._log_faults()
         self.structure_id, self.pending = structure_id, None
         self.commanded = self.diverged = False
         self.marker_pub.publish(clear_markers_msg(self.settings.world_frame))
@@ -353,7 +495,10 @@ class SimulatorNode(Node):
         self.truth_pub.publish(odometry_msg(truth.body, ns, s.world_frame, s.structure_frame))
         if self.tf_pub is not None:
             self.tf_pub.publish(TFMessage(transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]))
-        self.states_pub.publish(module_states_msg(truth.actuators, ns, self.structure_id, s.structure_frame))
+        self._log_faults()
+        self.states_pub.publish(
+            module_states_msg(truth.actuators, sim.available_max_thrusts, sim.health, ns, self.structure_id, s.structure_frame)
+        )
         if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
             body = sim.params.body
             self.marker_pub.publish(
