@@ -25,6 +25,23 @@ simulator_node:
     command_timeout: 0.5          # s of sim time; older commands -> thrust decays to zero
     max_speed: 200.0              # m/s, beyond it the run is declared diverged
     max_rate: 200.0               # rad/s, likewise for the body rates
+    # Module faults for scripted runs: "id:time:kind[:factor]", time = s of sim time after the
+    # flight start (load or reset), kind dead | weak (factor = remaining fraction of max
+    # thrust, in [0, 1)) | stuck (actuator frozen, still pushing); e.g.
+    #   faults: ["m03:5.0:dead", "m07:2.5:weak:0.4"]
+    # [""] = none (a ROS string array cannot be empty). At run time: the ~/inject_fault service.
+    faults: [""]
+    # Disturbances (deterministic for gust_seed; zero = none)
+    wind_force: [0.0, 0.0, 0.0]        # N, world [x, y, z]: constant force on the structure
+    wind_torque: [0.0, 0.0, 0.0]       # N m, structure axes: constant torque about the mass centre
+    gust_force_std: [0.0, 0.0, 0.0]    # N, world, >= 0: std of the first-order Gauss-Markov gust
+    gust_torque_std: [0.0, 0.0, 0.0]   # N m, structure axes, >= 0: std of the gust torque
+    gust_time_constant: 1.0            # s, gust correlation time tau_g (autocorrelation exp(-dt/tau_g))
+    gust_sample_period: 0.01           # s, gust sample-and-hold period; a multiple of the physics step
+    gust_seed: 0                       # seed of the gust generator (independent of `seed`)
+    payload_mass: 0.0                  # kg, payload fixed at the mass centre at payload_time; 0 = none
+    payload_inertia: [0.0, 0.0, 0.0]   # kg m^2 >= 0, payload principal moments about its own centre
+    payload_time: 0.0                  # s of sim time after the flight start
     # Initial pose (also the pose the reset service returns to), at rest, level
     initial_position: [0.0, 0.0, 0.0]   # m, world; z >= 0 (0 = on the ground)
     initial_yaw: 0.0              # rad
