@@ -220,6 +220,8 @@ class RigidBodyConstants:
 
     ``external_acceleration`` is f_ext / M (m/s^2, world, without gravity) and
     ``external_torque`` tau_ext (N m, structure frame): the disturbance held over a step.
+    ``applied`` (derived) packs what the derivative adds: (f_ext / M - g z (world, m/s^2);
+    tau_ext (N m)), one unpacking per stage in the hot path.
     """
 
     mass_inv: float
@@ -228,6 +230,13 @@ class RigidBodyConstants:
     inertia_inv: tuple[float, ...]  # row-major J_S^-1, 9 floats
     external_acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
     external_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    applied: tuple[float, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        ax, ay, az = (float(a) for a in self.external_acceleration)
+        # 0.0 - g: x + (0 - g) rounds exactly as x - g, so a calm body integrates as before
+        applied = (ax, ay, az - self.gravity, *(float(t) for t in self.external_torque))
+        object.__setattr__(self, "applied", applied)
 
     @classmethod
     def from_body(cls, body: StructureBody, gravity: float = GRAVITY) -> "RigidBodyConstants":
@@ -256,16 +265,15 @@ def _rates(
     hx = j00 * wx + j01 * wy + j02 * wz
     hy = j10 * wx + j11 * wy + j12 * wz
     hz = j20 * wx + j21 * wy + j22 * wz
-    ex, ey, ez = c.external_torque
-    rx = tx - (wy * hz - wz * hy) + ex
-    ry = ty - (wz * hx - wx * hz) + ey
-    rz = tz - (wx * hy - wy * hx) + ez
+    ax, ay, az, ex, ey, ez = c.applied
+    rx = tx + ex - (wy * hz - wz * hy)
+    ry = ty + ey - (wz * hx - wx * hz)
+    rz = tz + ez - (wx * hy - wy * hx)
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = c.inertia_inv
-    ax, ay, az = c.external_acceleration
     return (
         (fx + k * (qy * uz - qz * uy)) * m_inv + ax,
         (fy + k * (qz * ux - qx * uz)) * m_inv + ay,
-        (fz + k * (qx * uy - qy * ux)) * m_inv - c.gravity + az,
+        (fz + k * (qx * uy - qy * ux)) * m_inv + az,
         -0.5 * (qx * wx + qy * wy + qz * wz),
         0.5 * (qw * wx + qy * wz - qz * wy),
         0.5 * (qw * wy + qz * wx - qx * wz),
@@ -352,7 +360,7 @@ def ground_contact(state: list[float], wrench: Sequence[float], constants: Rigid
     # world z component of R f
     lift = 2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz
     state[2] = 0.0
-    if lift * constants.mass_inv + constants.external_acceleration[2] <= constants.gravity:
+    if lift * constants.mass_inv + constants.applied[2] <= 0.0:
         state[3:6] = [0.0, 0.0, 0.0]
         state[10:13] = [0.0, 0.0, 0.0]
     elif state[5] < 0.0:

@@ -375,6 +375,7 @@ class Simulator:
         self._health = np.full(n, Health.HEALTHY, dtype=np.uint8)
         self._weak_factors = np.ones(n)
         self._frozen = np.zeros((n, 3))
+        self._update_limits()
         self._pending: list[tuple[int, int, int, ModuleFault]] = []  # (time ns, order, index, fault)
         self._applied: list[ModuleFault] = []
         self._scheduled_count = 0  # ties between faults at one time strike in scheduling order
@@ -424,17 +425,30 @@ class Simulator:
 
     def _next_event_ns(self) -> int | None:
         """Sim time, ns, of the next scheduled event (fault, gust sample, payload), or None."""
-        times = [t for t in (self._next_fault_ns(), self._next_gust_ns, self._payload_ns) if t is not None]
-        return min(times) if times else None
+        following = None
+        for t in (self._pending[0][0] if self._pending else None, self._next_gust_ns, self._payload_ns):
+            if t is not None and (following is None or t < following):
+                following = t
+        return following
+
+    def _update_limits(self) -> None:
+        """Cache what each module can give and which are stuck (they change with faults only;
+        the held command is derived from them at every command)."""
+        self._available = available_max_thrusts(
+            self.params.body.max_thrusts, self._health, self._weak_factors, self._frozen[:, THRUST]
+        )
+        self._available.setflags(write=False)
+        stuck = np.flatnonzero(self._health == Health.STUCK)
+        self._stuck = stuck if stuck.size else None
 
     def _hold(self) -> None:
         """Derive the held command and its idle (timed-out) form from the last valid command and
         the module health: thrust saturated to what each module can give, stuck modules frozen."""
-        command = saturate_command(self._raw_command, self.available_max_thrusts)
+        command = saturate_command(self._raw_command, self._available)
         idle = command.copy()
         idle[:, THRUST] = 0.0
-        stuck = self._health == Health.STUCK
-        command[stuck] = idle[stuck] = self._frozen[stuck]
+        if self._stuck is not None:
+            command[self._stuck] = idle[self._stuck] = self._frozen[self._stuck]
         self._command, self._command_extended = command, to_extended(command)
         self._idle, self._idle_extended = idle, to_extended(idle)
 
@@ -493,7 +507,7 @@ class Simulator:
     def available_max_thrusts(self) -> FloatArray:
         """Largest thrust (n,) N each module can give now: max_thrust healthy, factor * max_thrust
         weak, 0 dead, the frozen thrust stuck."""
-        return available_max_thrusts(self.params.body.max_thrusts, self._health, self._weak_factors, self._frozen[:, THRUST])
+        return self._available.copy()
 
     @property
     def pending_faults(self) -> tuple[ModuleFault, ...]:
@@ -533,9 +547,6 @@ class Simulator:
         self._pending.append(entry)
         self._pending.sort(key=lambda e: (e[0], e[1]))
 
-    def _next_fault_ns(self) -> int | None:
-        return self._pending[0][0] if self._pending else None
-
     def _apply_due_faults(self) -> None:
         """Apply every scheduled fault whose time has come (time <= now)."""
         changed = False
@@ -555,6 +566,7 @@ class Simulator:
             self._extended = to_extended(state)
             changed = True
         if changed:
+            self._update_limits()
             self._hold()
             self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
             self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
