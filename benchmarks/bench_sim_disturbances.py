@@ -37,15 +37,23 @@ def variants(structure: FlightStructure) -> dict[str, SimConfig]:
     faults = (ModuleFault(ids[0], 0.5, "dead"), ModuleFault(ids[7], 1.0, "stuck"))
 
     def windy(period: float) -> Disturbances:
-        gust = GustParams(force_std=(2.0, 2.0, 0.5), torque_std=(0.2, 0.2, 0.1), sample_period=period)
-        return Disturbances(wind_force=(3.0, 0.0, 0.0), gust=gust, payload=Payload(2.0, (0.05, 0.05, 0.1), 1.0))
+        gust = GustParams(
+            force_std=(2.0, 2.0, 0.5), torque_std=(0.2, 0.2, 0.1), sample_period=period
+        )
+        return Disturbances(
+            wind_force=(3.0, 0.0, 0.0), gust=gust, payload=Payload(2.0, (0.05, 0.05, 0.1), 1.0)
+        )
 
     start = (0.0, 0.0, 50.0)
     return {
         "calm": SimConfig(initial_position=start),
         "2 faults": SimConfig(initial_position=start, faults=faults),
-        "wind + gusts every 10 ms + payload": SimConfig(initial_position=start, disturbances=windy(0.01)),
-        "wind + gusts every 1 ms + payload": SimConfig(initial_position=start, disturbances=windy(0.001)),
+        "wind + gusts every 10 ms + payload": SimConfig(
+            initial_position=start, disturbances=windy(0.01)
+        ),
+        "wind + gusts every 1 ms + payload": SimConfig(
+            initial_position=start, disturbances=windy(0.001)
+        ),
     }
 
 
@@ -62,17 +70,24 @@ def cpu_rtf(structure: FlightStructure, config: SimConfig) -> float:
 
 def main() -> None:
     case1 = load_inventory("case1")
-    structure = FlightStructure(tuple(case1), np.array([[i % 6, i // 6] for i in range(len(case1))]), 0.4)
+    structure = FlightStructure(
+        tuple(case1), np.array([[i % 6, i // 6] for i in range(len(case1))]), 0.4
+    )
     configs = variants(structure)
     results: dict[str, list[float]] = {name: [] for name in configs}
     for _ in range(RUNS):
         for name, config in configs.items():
             results[name].append(cpu_rtf(structure, config))
     calm = statistics.median(results["calm"])
-    print(f"simulator core, n = {structure.n}, 1 kHz physics, 100 Hz commands; median of {RUNS} runs (CPU time)")
+    print(
+        f"simulator core, n = {structure.n}, 1 kHz physics, 100 Hz commands; "
+        f"median of {RUNS} runs (CPU time)"
+    )
     for name, rtfs in results.items():
         median = statistics.median(rtfs)
-        print(f"  {name:36s} {median:6.1f}x real time per CPU second ({median / calm:5.2f} of calm)")
+        print(
+            f"  {name:36s} {median:6.1f}x real time per CPU second ({median / calm:5.2f} of calm)"
+        )
 
 
 if __name__ == "__main__":

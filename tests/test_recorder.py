@@ -81,7 +81,9 @@ def make_messages():
         yaw_quaternion(transform.rotation, yaw)
         ref.points = [MultiDOFJointTrajectoryPoint(transforms=[transform], velocities=[Twist()], accelerations=[Twist()])]
         reference.append(ref)
-        state = ModuleStateArray(structure_id="rec-test", tilt=[0.0] * 3, twist=[0.0] * 3, thrust=thrusts(k))
+        state = ModuleStateArray(
+            structure_id="rec-test", tilt=[0.0] * 3, twist=[0.0] * 3, thrust=thrusts(k)
+        )
         state.available_max_thrust, state.health = [30.0] * 3, [0] * 3
         stamp(state, ns)
         states.append(state)

@@ -23,10 +23,18 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 
 from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
-from sim_helpers import NodeProcess, command_msg, share_file, spin_until, structure_msg  # noqa: E402
+from sim_helpers import (  # noqa: E402
+    NodeProcess,
+    command_msg,
+    share_file,
+    spin_until,
+    structure_msg,
+)
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 PERIOD_NS = 10_000_000  # control period of the shipped control.yaml (100 Hz)
 
 
@@ -40,9 +48,12 @@ def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
     override_file = tmp_path / f"{name}_overrides.yaml"
     override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
     ros_args = [
-        "--params-file", str(share_file("modquad_sim", "config/control.yaml")),
-        "--params-file", str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file", str(override_file),
+        "--params-file",
+        str(share_file("modquad_sim", "config/control.yaml")),
+        "--params-file",
+        str(share_file("modquad_sim", "config/simulator.yaml")),
+        "--params-file",
+        str(override_file),
     ]
     return NodeProcess("modquad_sim", "simulator_node", ros_args, tmp_path / f"{name}.log")
 
@@ -76,9 +87,15 @@ class HoverProbe:
     def spin_until(self, predicate, timeout: float) -> bool:
         return spin_until(self.executor, predicate, timeout)
 
-    def inject(self, module_id: str, kind: str, factor: float = 0.0, at_time: float = -1.0) -> InjectFault.Response:
-        assert self.fault_client.wait_for_service(timeout_sec=15.0), "inject_fault service not available"
-        request = InjectFault.Request(module_id=module_id, kind=kind, factor=factor, at_time=at_time)
+    def inject(
+        self, module_id: str, kind: str, factor: float = 0.0, at_time: float = -1.0
+    ) -> InjectFault.Response:
+        assert self.fault_client.wait_for_service(
+            timeout_sec=15.0
+        ), "inject_fault service not available"
+        request = InjectFault.Request(
+            module_id=module_id, kind=kind, factor=factor, at_time=at_time
+        )
         future = self.fault_client.call_async(request)
         assert self.spin_until(future.done, 10.0), "inject_fault did not answer"
         return future.result()
@@ -110,7 +127,9 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
     )
     probe = HoverProbe("sim_fault_probe", plus, "p")
     try:
-        assert probe.spin_until(lambda: probe.states and stamp_ns(probe.latest().header.stamp) >= 300_000_000, 30.0), sim.log()
+        assert probe.spin_until(
+            lambda: probe.states and stamp_ns(probe.latest().header.stamp) >= 300_000_000, 30.0
+        ), sim.log()
         first = min(probe.states, key=lambda s: stamp_ns(s.header.stamp))
         assert list(first.health) == [ModuleStateArray.HEALTHY] * 5
         np.testing.assert_allclose(first.available_max_thrust, max_thrust)
@@ -138,7 +157,9 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         answer = probe.inject(ids[2], "dead")
         assert answer.success and "struck at sim time" in answer.message, answer.message
         struck_ns = round(float(answer.message.split("sim time ")[1].split(" s")[0]) * 1e9)
-        assert probe.spin_until(lambda: probe.latest().health[2] == ModuleStateArray.DEAD, 10.0), sim.log()
+        assert probe.spin_until(
+            lambda: probe.latest().health[2] == ModuleStateArray.DEAD, 10.0
+        ), sim.log()
         dead = [s for s in probe.states if s.health[2] == ModuleStateArray.DEAD]
         # the state at the strike time was out already; the next one, a period later, shows it
         assert min(stamp_ns(s.header.stamp) for s in dead) == struck_ns + PERIOD_NS
@@ -147,14 +168,18 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         # a stuck fault scheduled 0.1 s ahead in sim time strikes then, holding its thrust
         at_time = (stamp_ns(probe.latest().header.stamp) + 100_000_000) * 1e-9
         assert probe.inject(ids[3], "stuck", at_time=at_time).success
-        assert probe.spin_until(lambda: probe.latest().health[3] == ModuleStateArray.STUCK, 10.0), sim.log()
+        assert probe.spin_until(
+            lambda: probe.latest().health[3] == ModuleStateArray.STUCK, 10.0
+        ), sim.log()
         stuck = [s for s in probe.states if s.health[3] == ModuleStateArray.STUCK]
         assert min(stamp_ns(s.header.stamp) for s in stuck) == round(at_time * 1e9)
         assert stuck[-1].available_max_thrust[3] == pytest.approx(stuck[-1].thrust[3])
         assert list(probe.latest().health) == [0, 1, 3, 2, 0]
 
         count = len(probe.odom_stamps)
-        assert probe.spin_until(lambda: len(probe.odom_stamps) > count + 10, 10.0), "the node stopped stepping"
+        assert probe.spin_until(
+            lambda: len(probe.odom_stamps) > count + 10, 10.0
+        ), "the node stopped stepping"
     finally:
         probe.close()
         code = sim.stop()
@@ -172,13 +197,67 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         ({"faults": ["m1:soon:dead"]}, "must be numbers"),
         ({"gust_force_std": [1.0, -1.0, 0.0]}, "gust_force_std must be >= 0"),
         ({"wind_force": [1.0, 2.0]}, "wind_force must be 3 finite numbers"),
-        ({"gust_force_std": [1.0, 0.0, 0.0], "gust_sample_period": 0.0015}, "multiple of the physics step"),
+        (
+            {"gust_force_std": [1.0, 0.0, 0.0], "gust_sample_period": 0.0015},
+            "multiple of the physics step",
+        ),
     ],
 )
-def test_invalid_fault_and_disturbance_parameters_stop_the_node_with_the_reason(tmp_path, overrides, reason):
+def test_invalid_fault_and_disturbance_parameters_stop_the_node_with_the_reason(
+    tmp_path, overrides, reason
+):
     sim = start_simulator(tmp_path, "bad_disturbance", **overrides)
     try:
         code = sim.process.wait(timeout=30)
     finally:
         sim.stop()
     assert code == 2 and reason in sim.log(), sim.log()
+
+
+def fly_disturbed(tmp_path, name: str, gust_seed: int, steps: int = 60) -> np.ndarray:
+    """Ground truth (steps + 1, 6) of a lockstep hover under wind, gusts, a payload step and a
+    scripted fault, stamp-ordered."""
+    plus = FlightStructure(load_inventory("five_equal"), PLUS, 0.4)
+    sim = start_simulator(
+        tmp_path,
+        name,
+        time_mode="lockstep",
+        initial_position=[0.0, 0.0, 5.0],
+        faults=["m2:0.25:stuck"],
+        wind_force=[1.0, -0.5, 0.0],
+        wind_torque=[0.0, 0.0, 0.05],
+        gust_force_std=[1.0, 1.0, 0.5],
+        gust_torque_std=[0.05, 0.05, 0.02],
+        gust_time_constant=0.3,
+        gust_seed=gust_seed,
+        payload_mass=1.0,
+        payload_inertia=[0.01, 0.01, 0.02],
+        payload_time=0.3,
+    )
+    probe = HoverProbe(f"sim_{name}_probe", plus, "p")
+    truth: dict[int, tuple[float, ...]] = {}
+
+    def on_truth(odom):
+        p, v = odom.pose.pose.position, odom.twist.twist.linear
+        truth[stamp_ns(odom.header.stamp)] = (p.x, p.y, p.z, v.x, v.y, v.z)
+
+    probe.node.create_subscription(Odometry, "ground_truth/odom", on_truth, 50)
+    try:
+        assert probe.spin_until(lambda: len(truth) > steps, 60.0), sim.log()
+    finally:
+        probe.close()
+        code = sim.stop()
+    assert code == 0, sim.log()
+    keys = sorted(truth)[: steps + 1]
+    assert np.all(np.diff(keys) == PERIOD_NS), "lockstep skipped or repeated a step"
+    return np.array([truth[k] for k in keys])
+
+
+def test_disturbed_lockstep_runs_are_bit_identical_for_a_gust_seed(tmp_path):
+    first = fly_disturbed(tmp_path, "disturbed_a", gust_seed=11)
+    again = fly_disturbed(tmp_path, "disturbed_b", gust_seed=11)
+    other = fly_disturbed(tmp_path, "disturbed_c", gust_seed=12)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+    # the wind (1, -0.5, 0) N pushes the hovering structure along +x, -y
+    assert first[-1, 0] > 0.0 and first[-1, 1] < 0.0

@@ -36,11 +36,11 @@ simulator_node:
     wind_torque: [0.0, 0.0, 0.0]       # N m, structure axes: constant torque about the mass centre
     gust_force_std: [0.0, 0.0, 0.0]    # N, world, >= 0: std of the first-order Gauss-Markov gust
     gust_torque_std: [0.0, 0.0, 0.0]   # N m, structure axes, >= 0: std of the gust torque
-    gust_time_constant: 1.0            # s, gust correlation time tau_g (autocorrelation exp(-dt/tau_g))
-    gust_sample_period: 0.01           # s, gust sample-and-hold period; a multiple of the physics step
+    gust_time_constant: 1.0            # s, correlation time tau_g: autocorrelation exp(-dt/tau_g)
+    gust_sample_period: 0.01           # s, sample-and-hold period; a multiple of the physics step
     gust_seed: 0                       # seed of the gust generator (independent of `seed`)
-    payload_mass: 0.0                  # kg, payload fixed at the mass centre at payload_time; 0 = none
-    payload_inertia: [0.0, 0.0, 0.0]   # kg m^2 >= 0, payload principal moments about its own centre
+    payload_mass: 0.0                  # kg, fixed at the mass centre at payload_time; 0 = none
+    payload_inertia: [0.0, 0.0, 0.0]   # kg m^2 >= 0, payload principal moments about its centre
     payload_time: 0.0                  # s of sim time after the flight start
     # Initial pose (also the pose the reset service returns to), at rest, level
     initial_position: [0.0, 0.0, 0.0]   # m, world; z >= 0 (0 = on the ground)

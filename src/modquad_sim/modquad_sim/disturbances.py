@@ -83,8 +83,12 @@ class GustParams:
     sample_period: float = DEFAULT_GUST_SAMPLE_PERIOD
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "force_std", _vector(self.force_std, "gust force_std", nonnegative=True))
-        object.__setattr__(self, "torque_std", _vector(self.torque_std, "gust torque_std", nonnegative=True))
+        object.__setattr__(
+            self, "force_std", _vector(self.force_std, "gust force_std", nonnegative=True)
+        )
+        object.__setattr__(
+            self, "torque_std", _vector(self.torque_std, "gust torque_std", nonnegative=True)
+        )
         for name in ("time_constant", "sample_period"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
@@ -127,7 +131,9 @@ class Payload:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mass) and self.mass > 0.0):
             raise SimSettingsError(f"payload mass must be finite and > 0 kg, got {self.mass!r}")
-        object.__setattr__(self, "inertia", _vector(self.inertia, "payload inertia", nonnegative=True))
+        object.__setattr__(
+            self, "inertia", _vector(self.inertia, "payload inertia", nonnegative=True)
+        )
         if not (math.isfinite(self.time) and self.time >= 0.0):
             raise SimSettingsError(f"payload time must be a finite time >= 0 s, got {self.time!r}")
 
@@ -184,7 +190,9 @@ def gust_start(gust: GustParams, rng: np.random.Generator) -> FloatArray:
 def gust_next(sample: npt.ArrayLike, gust: GustParams, rng: np.random.Generator) -> FloatArray:
     """The gust sample (6,) one sample period after ``sample`` (6,) (exact discretisation)."""
     phi = gust.correlation
-    return phi * np.asarray(sample, dtype=np.float64) + gust.stds * math.sqrt(1.0 - phi * phi) * rng.standard_normal(6)
+    return phi * np.asarray(sample, dtype=np.float64) + gust.stds * math.sqrt(
+        1.0 - phi * phi
+    ) * rng.standard_normal(6)
 
 
 def gust_series(gust: GustParams, count: int, rng: np.random.Generator) -> FloatArray:

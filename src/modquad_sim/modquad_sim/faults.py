@@ -78,7 +78,9 @@ class ModuleFault:
         if not isinstance(self.module_id, str) or not self.module_id.strip():
             raise FaultError(f"a fault needs a module id (Module.id), got {self.module_id!r}")
         if self.kind not in FAULT_KINDS:
-            raise FaultError(f"fault kind must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}")
+            raise FaultError(
+                f"fault kind must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}"
+            )
         time, factor = float(self.time), float(self.factor)
         if not (math.isfinite(time) and time >= 0.0):
             raise FaultError(f"fault time must be a finite sim time >= 0 s, got {self.time!r}")
@@ -106,10 +108,16 @@ def parse_fault(text: str) -> ModuleFault:
     the reason."""
     parts = [part.strip() for part in str(text).split(":")]
     if len(parts) not in (3, 4):
-        raise FaultError(f"fault {text!r} must read id:time:kind[:factor], e.g. m03:5.0:dead or m07:2.5:weak:0.4")
+        raise FaultError(
+            f"fault {text!r} must read id:time:kind[:factor], "
+            "e.g. m03:5.0:dead or m07:2.5:weak:0.4"
+        )
     module_id, time_text, kind = parts[:3]
     if kind == "weak" and len(parts) != 4:
-        raise FaultError(f"fault {text!r}: a weak fault needs a factor in [0, 1), e.g. {module_id}:{time_text}:weak:0.5")
+        raise FaultError(
+            f"fault {text!r}: a weak fault needs a factor in [0, 1), "
+            f"e.g. {module_id}:{time_text}:weak:0.5"
+        )
     try:
         time = float(time_text)
         factor = float(parts[3]) if len(parts) == 4 else 0.0
@@ -128,7 +136,10 @@ def parse_faults(texts: Sequence[str]) -> tuple[ModuleFault, ...]:
 
 
 def available_max_thrusts(
-    max_thrusts: npt.ArrayLike, health: npt.ArrayLike, factors: npt.ArrayLike, frozen_thrusts: npt.ArrayLike
+    max_thrusts: npt.ArrayLike,
+    health: npt.ArrayLike,
+    factors: npt.ArrayLike,
+    frozen_thrusts: npt.ArrayLike,
 ) -> FloatArray:
     """Largest thrust (n,) N each module can give now: max_thrust (HEALTHY), factor * max_thrust
     (WEAK), 0 (DEAD), its frozen thrust (STUCK).

@@ -50,7 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plot", metavar="FILE.png", help="also save a figure: position vs reference, errors, thrust")
     parser.add_argument("--pose-topic", default="/ground_truth/odom", help="state (default /ground_truth/odom; /odom when absent)")
     parser.add_argument("--reference-topic", default="/reference", help="setpoints (trajectory_msgs/MultiDOFJointTrajectory)")
-    parser.add_argument("--states-topic", default="/module_states", help="applied actuator states (modquad_msgs/ModuleStateArray)")
+    parser.add_argument(
+        "--states-topic",
+        default="/module_states",
+        help="applied actuator states (modquad_msgs/ModuleStateArray)",
+    )
     parser.add_argument("--structure-topic", default="/flight_structure", help="modquad_msgs/FlightStructure")
     parser.add_argument("--max-age", type=finite_float, default=0.5, help="s; a setpoint older than this at a state stamp is not compared")
     return parser

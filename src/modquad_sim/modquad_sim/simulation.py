@@ -301,14 +301,15 @@ class SimConfig:
         object.__setattr__(self, "initial_position", position)
         faults = tuple(self.faults)
         if not all(isinstance(fault, ModuleFault) for fault in faults):
-            raise SimSettingsError("faults must be ModuleFault instances (see modquad_sim.faults.parse_faults)")
+            raise SimSettingsError("faults must be ModuleFault instances (faults.parse_faults)")
         object.__setattr__(self, "faults", faults)
         if not isinstance(self.disturbances, Disturbances):
-            raise SimSettingsError("disturbances must be a Disturbances (modquad_sim.disturbances)")
+            raise SimSettingsError("disturbances must be a Disturbances (.disturbances)")
         gust = self.disturbances.gust
         if gust.active and round(gust.sample_period * 1e9) % self.step_ns:
             raise SimSettingsError(
-                f"gust sample_period {gust.sample_period} s must be a multiple of the physics step {self.step_ns} ns"
+                f"gust sample_period {gust.sample_period} s must be a multiple of the physics "
+                f"step {self.step_ns} ns"
             )
 
     @property
@@ -365,18 +366,19 @@ class Simulator:
         self.flight_start_ns = self.time_ns
         self.params = self._structure_params
         disturbances = cfg.disturbances
-        self._payload_ns = (
-            None if disturbances.payload is None else self.flight_start_ns + round(disturbances.payload.time * 1e9)
-        )
-        self._gust = gust_start(disturbances.gust, self.gust_rng) if disturbances.gust.active else np.zeros(6)
-        self._next_gust_ns = self.flight_start_ns + cfg.gust_period_ns if disturbances.gust.active else None
+        payload, gusty = disturbances.payload, disturbances.gust.active
+        start = self.flight_start_ns
+        self._payload_ns = None if payload is None else start + round(payload.time * 1e9)
+        self._gust = gust_start(disturbances.gust, self.gust_rng) if gusty else np.zeros(6)
+        self._next_gust_ns = start + cfg.gust_period_ns if gusty else None
         self._update_constants()
         self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
         self._health = np.full(n, Health.HEALTHY, dtype=np.uint8)
         self._weak_factors = np.ones(n)
         self._frozen = np.zeros((n, 3))
         self._update_limits()
-        self._pending: list[tuple[int, int, int, ModuleFault]] = []  # (time ns, order, index, fault)
+        # (time ns, scheduling order, module index, fault), sorted
+        self._pending: list[tuple[int, int, int, ModuleFault]] = []
         self._applied: list[ModuleFault] = []
         self._scheduled_count = 0  # ties between faults at one time strike in scheduling order
         self._raw_command = np.zeros((n, 3))
@@ -412,7 +414,8 @@ class Simulator:
             body = self.params.body
             mass, inertia = payload.added_to(body.mass, body.inertia)
             # same positions and max thrusts: the module wrench map (and the held wrench) stay
-            self.params = replace(self.params, body=StructureBody(mass, inertia, body.positions, body.max_thrusts))
+            loaded = StructureBody(mass, inertia, body.positions, body.max_thrusts)
+            self.params = replace(self.params, body=loaded)
             self._payload_ns = None
             self._update_constants()
         if self._next_gust_ns is not None and self._next_gust_ns <= self.time_ns:
@@ -426,7 +429,8 @@ class Simulator:
     def _next_event_ns(self) -> int | None:
         """Sim time, ns, of the next scheduled event (fault, gust sample, payload), or None."""
         following = None
-        for t in (self._pending[0][0] if self._pending else None, self._next_gust_ns, self._payload_ns):
+        next_fault = self._pending[0][0] if self._pending else None
+        for t in (next_fault, self._next_gust_ns, self._payload_ns):
             if t is not None and (following is None or t < following):
                 following = t
         return following
@@ -527,7 +531,9 @@ class Simulator:
         index = self.module_index.get(fault.module_id)
         if index is None:
             known = ", ".join(list(self.module_index)[:12])
-            raise FaultError(f"no module {fault.module_id!r} in the flown structure (modules: {known})")
+            raise FaultError(
+                f"no module {fault.module_id!r} in the flown structure (modules: {known})"
+            )
         if self._fault_ns(fault) < self.time_ns - self.config.step_ns // 2:
             raise FaultError(
                 f"fault time {fault.time:.6g} s after the flight start is in the past "
@@ -542,7 +548,8 @@ class Simulator:
         return self.flight_start_ns + round(fault.time * 1e9)
 
     def _schedule(self, fault: ModuleFault) -> None:
-        entry = (self._fault_ns(fault), self._scheduled_count, self.module_index[fault.module_id], fault)
+        index = self.module_index[fault.module_id]
+        entry = (self._fault_ns(fault), self._scheduled_count, index, fault)
         self._scheduled_count += 1
         self._pending.append(entry)
         self._pending.sort(key=lambda e: (e[0], e[1]))
@@ -560,7 +567,8 @@ class Simulator:
                 self._weak_factors[index] = 1.0
             else:
                 self._weak_factors[index] = fault.factor if fault.kind == "weak" else 0.0
-                state[index, THRUST] = min(state[index, THRUST], fault.factor * self.params.body.max_thrusts[index])
+                cap = fault.factor * self.params.body.max_thrusts[index]
+                state[index, THRUST] = min(state[index, THRUST], cap)
             self._health[index] = fault.health
             self._applied.append(fault)
             self._extended = to_extended(state)
@@ -568,7 +576,8 @@ class Simulator:
         if changed:
             self._update_limits()
             self._hold()
-            self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
+            aligned = align_angles(from_extended(self._extended), self._command)
+            self._extended = to_extended(aligned)
             self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
 
     def set_command(self, command: npt.ArrayLike, stamp_ns: int | None = None) -> None:
@@ -612,7 +621,14 @@ class Simulator:
                 # the step that starts at or after the event time must see it
                 batch = min(batch, -(-(next_event - self.time_ns) // step_ns))
             self._body, self._extended, self._wrench, done, error = _advance(
-                self._body, self._extended, self._wrench, command, extended_command, self.params, batch, self._constants
+                self._body,
+                self._extended,
+                self._wrench,
+                command,
+                extended_command,
+                self.params,
+                batch,
+                self._constants,
             )
             self.time_ns += done * step_ns
             if error is not None:

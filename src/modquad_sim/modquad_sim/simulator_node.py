@@ -62,7 +62,13 @@ from .conversions import (
     thrust_markers_msg,
     transform_msg,
 )
-from .disturbances import DEFAULT_GUST_SAMPLE_PERIOD, DEFAULT_GUST_TIME_CONSTANT, Disturbances, GustParams, Payload
+from .disturbances import (
+    DEFAULT_GUST_SAMPLE_PERIOD,
+    DEFAULT_GUST_TIME_CONSTANT,
+    Disturbances,
+    GustParams,
+    Payload,
+)
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .faults import FAULT_KINDS, FaultError, ModuleFault, parse_faults
 from .sensors import NoiseParams
@@ -84,6 +90,10 @@ def _float(description: str, low: float, high: float, read_only: bool = True) ->
         read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
     )
+
+
+def _fixed(description: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=True)
 
 
 #: name -> (default, descriptor). Dynamic (read_only=False): the noise stds and command_timeout.
@@ -130,26 +140,28 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     # Faults and disturbances (scripted runs; run-time faults: the ~/inject_fault service)
     "faults": (
         [""],
-        ParameterDescriptor(
-            description='module faults "id:time:kind[:factor]", time s after the flight start, kind '
-            'dead | weak (factor in [0, 1)) | stuck; [""] = none',
-            read_only=True,
+        _fixed(
+            'module faults "id:time:kind[:factor]", time s after the flight start, kind dead | '
+            'weak (factor in [0, 1)) | stuck; [""] = none'
         ),
     ),
-    "wind_force": ([0.0, 0.0, 0.0], ParameterDescriptor(description="N, world [x, y, z]: constant external force", read_only=True)),
+    "wind_force": ([0.0, 0.0, 0.0], _fixed("N, world [x, y, z]: constant external force")),
     "wind_torque": (
         [0.0, 0.0, 0.0],
-        ParameterDescriptor(description="N m, structure [x, y, z]: constant external torque about the mass centre", read_only=True),
+        _fixed("N m, structure [x, y, z]: constant external torque about the mass centre"),
     ),
     "gust_force_std": (
         [0.0, 0.0, 0.0],
-        ParameterDescriptor(description="N, world [x, y, z] >= 0: std of the Gauss-Markov gust force", read_only=True),
+        _fixed("N, world [x, y, z] >= 0: std of the Gauss-Markov gust force"),
     ),
     "gust_torque_std": (
         [0.0, 0.0, 0.0],
-        ParameterDescriptor(description="N m, structure [x, y, z] >= 0: std of the gust torque", read_only=True),
+        _fixed("N m, structure [x, y, z] >= 0: std of the gust torque"),
     ),
-    "gust_time_constant": (DEFAULT_GUST_TIME_CONSTANT, _float("s, correlation time of the gusts", 1e-3, 1e4)),
+    "gust_time_constant": (
+        DEFAULT_GUST_TIME_CONSTANT,
+        _float("s, correlation time of the gusts", 1e-3, 1e4),
+    ),
     "gust_sample_period": (
         DEFAULT_GUST_SAMPLE_PERIOD,
         _float("s, gust sample-and-hold period; a multiple of the physics step", 1e-5, 10.0),
@@ -162,12 +174,18 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
         ),
     ),
-    "payload_mass": (0.0, _float("kg, payload fixed at the mass centre at payload_time; 0 = none", 0.0, 1e4)),
+    "payload_mass": (
+        0.0,
+        _float("kg, payload fixed at the mass centre at payload_time; 0 = none", 0.0, 1e4),
+    ),
     "payload_inertia": (
         [0.0, 0.0, 0.0],
-        ParameterDescriptor(description="kg m^2 >= 0, payload principal moments about its centre (structure axes)", read_only=True),
+        _fixed("kg m^2 >= 0, payload principal moments about its centre (structure axes)"),
     ),
-    "payload_time": (0.0, _float("s after the flight start when the payload is attached", 0.0, 1e6)),
+    "payload_time": (
+        0.0,
+        _float("s after the flight start when the payload is attached", 0.0, 1e6),
+    ),
 }
 
 #: Parameters that are 3-vectors, and whether they must be >= 0 per axis.
@@ -218,10 +236,15 @@ def disturbances_from(p: dict[str, object]) -> Disturbances:
         return tuple(float(v) for v in p[name])  # type: ignore[union-attr, return-value]
 
     gust = GustParams(
-        vector("gust_force_std"), vector("gust_torque_std"), float(p["gust_time_constant"]), float(p["gust_sample_period"])
+        vector("gust_force_std"),
+        vector("gust_torque_std"),
+        float(p["gust_time_constant"]),
+        float(p["gust_sample_period"]),
     )
     mass = float(p["payload_mass"])
-    payload = Payload(mass, vector("payload_inertia"), float(p["payload_time"])) if mass > 0.0 else None
+    payload = None
+    if mass > 0.0:
+        payload = Payload(mass, vector("payload_inertia"), float(p["payload_time"]))
     return Disturbances(vector("wind_force"), vector("wind_torque"), gust, payload)
 
 
@@ -417,23 +440,30 @@ class SimulatorNode(Node):
         response.message = f"reset to the initial pose with structure {structure_id!r} at t = {self.sim.time:.3f} s"
         return response
 
-    def _on_inject_fault(self, request: InjectFault.Request, response: InjectFault.Response) -> InjectFault.Response:
+    def _on_inject_fault(
+        self, request: InjectFault.Request, response: InjectFault.Response
+    ) -> InjectFault.Response:
         response.success, response.message = False, ""
         sim = self.sim
         try:
             if sim is None:
                 raise FaultError("no structure received yet on /flight_structure")
             if request.kind not in FAULT_KINDS:
-                raise FaultError(f"kind must be one of {', '.join(FAULT_KINDS)}, got {request.kind!r}")
+                kinds = ", ".join(FAULT_KINDS)
+                raise FaultError(f"kind must be one of {kinds}, got {request.kind!r}")
             if not math.isfinite(request.at_time):
-                raise FaultError(f"at_time must be a finite sim time in s (negative = now), got {request.at_time}")
+                raise FaultError(
+                    "at_time must be a finite sim time in s (negative = now), "
+                    f"got {request.at_time}"
+                )
             if request.at_time < 0.0:
                 flight_time = sim.flight_time
             else:
                 flight_time = (round(request.at_time * 1e9) - sim.flight_start_ns) * 1e-9
                 if flight_time < 0.0 or round(request.at_time * 1e9) < sim.time_ns:
                     raise FaultError(
-                        f"at_time {request.at_time:.6g} s is in the past (sim time {sim.time:.6g} s); "
+                        f"at_time {request.at_time:.6g} s is in the past "
+                        f"(sim time {sim.time:.6g} s); "
                         "a negative at_time means now"
                     )
             factor = float(request.factor) if request.kind == "weak" else 0.0
@@ -447,7 +477,10 @@ class SimulatorNode(Node):
         strike_ns = sim.flight_start_ns + round(fault.time * 1e9)
         when = "struck" if request.at_time < 0.0 else "scheduled"
         # exact ns in the text: a client can match it with the /module_states stamps
-        response.message = f"{fault.kind} fault of module {fault.module_id!r} {when} at sim time {strike_ns * 1e-9:.9f} s"
+        response.message = (
+            f"{fault.kind} fault of module {fault.module_id!r} {when} "
+            f"at sim time {strike_ns * 1e-9:.9f} s"
+        )
         self._log_faults()
         return response
 
@@ -457,7 +490,8 @@ class SimulatorNode(Node):
         sim = self.sim
         for fault in sim.pop_applied_faults():
             self.get_logger().warning(
-                f"module fault: {fault.describe()} after the flight start (sim time {sim.time:.3f} s)"
+                f"module fault: {fault.describe()} after the flight start "
+                f"(sim time {sim.time:.3f} s)"
             )
 
     def _load(self, structure_id: str, structure) -> None:
@@ -466,7 +500,10 @@ class SimulatorNode(Node):
         else:
             self.sim.load(structure)
         for fault in self.sim.unmatched_faults:
-            self.get_logger().warning(f"scripted fault {fault.describe()} skipped: no module {fault.module_id!r} in {structure_id!r}")
+            self.get_logger().warning(
+                f"scripted fault {fault.describe()} skipped: "
+                f"no module {fault.module_id!r} in {structure_id!r}"
+            )
         self._log_faults()
         self.structure_id, self.pending = structure_id, None
         self.commanded = self.diverged = False
@@ -497,7 +534,14 @@ class SimulatorNode(Node):
             self.tf_pub.publish(TFMessage(transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]))
         self._log_faults()
         self.states_pub.publish(
-            module_states_msg(truth.actuators, sim.available_max_thrusts, sim.health, ns, self.structure_id, s.structure_frame)
+            module_states_msg(
+                truth.actuators,
+                sim.available_max_thrusts,
+                sim.health,
+                ns,
+                self.structure_id,
+                s.structure_frame,
+            )
         )
         if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
             body = sim.params.body

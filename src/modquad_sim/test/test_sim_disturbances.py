@@ -31,15 +31,23 @@ def test_a_constant_external_force_accelerates_the_body_at_f_over_m_in_the_world
     t, accel = 2.0, np.array(force) / mass
     body = sim.state.body
     np.testing.assert_allclose(body[3:6], accel * t, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(body[0:3], np.array([1.0, -2.0, 100.0]) + 0.5 * accel * t * t, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(body[10:13], 0.0, atol=1e-15)  # through the mass centre: no rotation
+    np.testing.assert_allclose(
+        body[0:3], np.array([1.0, -2.0, 100.0]) + 0.5 * accel * t * t, rtol=0, atol=1e-10
+    )
+    np.testing.assert_allclose(
+        body[10:13], 0.0, atol=1e-15
+    )  # through the mass centre: no rotation
 
 
 def test_the_force_adds_to_gravity_and_the_modules_hover_thrust():
     structure = square()
     sim = Simulator(
         structure,
-        SimConfig(initial_position=(0, 0, 50), command_timeout=None, disturbances=Disturbances(wind_force=(0, 0, -8.0))),
+        SimConfig(
+            initial_position=(0, 0, 50),
+            command_timeout=None,
+            disturbances=Disturbances(wind_force=(0, 0, -8.0)),
+        ),
         np.random.default_rng(0),
     )
     sim.set_command(hover_command(structure), 0)
@@ -82,7 +90,11 @@ def test_a_payload_makes_the_hover_thrust_of_the_bare_structure_sink_at_the_expe
     payload = Payload(mass=2.0, time=1.0)
     sim = Simulator(
         structure,
-        SimConfig(initial_position=(0, 0, 50), command_timeout=None, disturbances=Disturbances(payload=payload)),
+        SimConfig(
+            initial_position=(0, 0, 50),
+            command_timeout=None,
+            disturbances=Disturbances(payload=payload),
+        ),
         np.random.default_rng(0),
     )
     sim.set_command(hover_command(structure), 0)
@@ -95,7 +107,12 @@ def test_a_payload_makes_the_hover_thrust_of_the_bare_structure_sink_at_the_expe
 
 
 def test_the_gust_process_has_the_stated_mean_variance_and_correlation():
-    gust = GustParams(force_std=(2.0, 1.0, 0.5), torque_std=(0.3, 0.0, 0.1), time_constant=0.5, sample_period=0.05)
+    gust = GustParams(
+        force_std=(2.0, 1.0, 0.5),
+        torque_std=(0.3, 0.0, 0.1),
+        time_constant=0.5,
+        sample_period=0.05,
+    )
     samples = gust_series(gust, 40_000, np.random.default_rng(12345))
     phi = math.exp(-0.1)
     assert gust.correlation == pytest.approx(phi)
@@ -117,14 +134,21 @@ def test_the_gust_process_has_the_stated_mean_variance_and_correlation():
 
 
 def test_the_simulator_holds_each_gust_sample_for_one_period_from_its_own_generator():
-    gust = GustParams(force_std=(1.0, 2.0, 0.5), torque_std=(0.05, 0.05, 0.0), time_constant=1.0, sample_period=0.01)
+    gust = GustParams(
+        force_std=(1.0, 2.0, 0.5),
+        torque_std=(0.05, 0.05, 0.0),
+        time_constant=1.0,
+        sample_period=0.01,
+    )
     sim = drifting(disturbances=Disturbances(wind_force=(0.5, 0.0, 0.0), gust=gust), seed=7)
     expected = gust_series(gust, 30, np.random.default_rng(7).spawn(1)[0])
     seen = []
     for k in range(30):
         seen.append(sim.external_wrench - np.array([0.5, 0, 0, 0, 0, 0]))
         sim.advance(5 * MS)
-        np.testing.assert_array_equal(sim.external_wrench - np.array([0.5, 0, 0, 0, 0, 0]), seen[-1])
+        np.testing.assert_array_equal(
+            sim.external_wrench - np.array([0.5, 0, 0, 0, 0, 0]), seen[-1]
+        )
         sim.advance(5 * MS)
     np.testing.assert_allclose(np.array(seen), expected, rtol=0, atol=1e-15)
 
@@ -136,7 +160,9 @@ def test_gusts_are_deterministic_for_a_seed_and_leave_the_noise_stream_alone():
         structure = lopsided()
         disturbances = Disturbances(gust=gust) if gusty else Disturbances()
         sim = Simulator(
-            structure, SimConfig(initial_position=(0, 0, 20), disturbances=disturbances), np.random.default_rng(seed)
+            structure,
+            SimConfig(initial_position=(0, 0, 20), disturbances=disturbances),
+            np.random.default_rng(seed),
         )
         for _ in range(50):
             sim.set_command(hover_command(structure), sim.time_ns)
@@ -158,7 +184,11 @@ def test_no_disturbance_is_bit_identical_to_a_calm_simulator():
     structure = lopsided()
     runs = []
     for disturbances in (Disturbances(), Disturbances(wind_force=(0.0, 0.0, 0.0))):
-        sim = Simulator(structure, SimConfig(initial_position=(0, 0, 3), disturbances=disturbances), np.random.default_rng(1))
+        sim = Simulator(
+            structure,
+            SimConfig(initial_position=(0, 0, 3), disturbances=disturbances),
+            np.random.default_rng(1),
+        )
         for k in range(20):
             command = hover_command(structure)
             command[:, 0] = 0.05 * math.sin(k)
@@ -182,7 +212,11 @@ def test_no_disturbance_is_bit_identical_to_a_calm_simulator():
         (lambda: Payload(mass=1.0, inertia=(0.1, -0.1, 0.0)), "payload inertia must be >= 0"),
         (lambda: Payload(mass=1.0, time=-2.0), "payload time must be a finite time >= 0"),
         (
-            lambda: SimConfig(disturbances=Disturbances(gust=GustParams(force_std=(1, 0, 0), sample_period=0.0015))),
+            lambda: SimConfig(
+                disturbances=Disturbances(
+                    gust=GustParams(force_std=(1, 0, 0), sample_period=0.0015)
+                )
+            ),
             "multiple of the physics step",
         ),
         (lambda: SimConfig(disturbances="windy"), "disturbances must be a Disturbances"),

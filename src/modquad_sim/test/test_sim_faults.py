@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from modquad_sim.dynamics import derivative
-from modquad_sim.faults import FaultError, Health, ModuleFault, available_max_thrusts, parse_fault, parse_faults
+from modquad_sim.faults import (
+    FaultError,
+    Health,
+    ModuleFault,
+    available_max_thrusts,
+    parse_fault,
+    parse_faults,
+)
 from modquad_sim.simulation import SimConfig, Simulator, hover_command
 
 from sim_structures import lopsided, square
@@ -19,7 +26,11 @@ def flying(structure=None, faults=(), **settings):
     """A simulator at 10 m holding its hover command (no timeout), actuators settled."""
     structure = structure or square()
     settings.setdefault("initial_position", (0.0, 0.0, 10.0))
-    sim = Simulator(structure, SimConfig(command_timeout=None, faults=tuple(faults), **settings), np.random.default_rng(0))
+    sim = Simulator(
+        structure,
+        SimConfig(command_timeout=None, faults=tuple(faults), **settings),
+        np.random.default_rng(0),
+    )
     sim.set_command(hover_command(structure), 0)
     sim.advance(1000 * MS)  # 25 thrust time constants: the actuators sit on the command
     return sim
@@ -49,10 +60,14 @@ def test_a_dead_module_gives_no_force_but_its_weight_still_pulls():
     forces = sim.module_forces()
     np.testing.assert_array_equal(forces[3], 0.0)
     masses = structure.masses
-    np.testing.assert_allclose(forces[:, 2], np.where(np.arange(5) == 3, 0.0, masses * G), rtol=1e-6)
+    np.testing.assert_allclose(
+        forces[:, 2], np.where(np.arange(5) == 3, 0.0, masses * G), rtol=1e-6
+    )
     # vertical acceleration right after the fault: the others carry their own weight only, so
     # the dead module's weight pulls the whole mass down: a_z = -g m_4 / M
-    wrench = np.concatenate([forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)])
+    wrench = np.concatenate(
+        [forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)]
+    )
     rates = derivative(sim.state.body, wrench, sim.params.constants)
     assert rates[5] == pytest.approx(-G * masses[3] / structure.total_mass, rel=1e-5)
     assert sim.mass == pytest.approx(structure.total_mass)
@@ -67,7 +82,9 @@ def test_a_weak_module_is_capped_at_factor_times_max_thrust():
     max_thrust = sim.structure.max_thrusts[1]
     sim.inject_fault(ModuleFault("m2", sim.flight_time, "weak", 0.25))  # cap 15 N < hover 19.6 N
     cap = 0.25 * max_thrust
-    assert sim.actuators[1, 2] == pytest.approx(cap)  # the thrust above the cap drops to it at once
+    assert sim.actuators[1, 2] == pytest.approx(
+        cap
+    )  # the thrust above the cap drops to it at once
     sim.set_command(np.tile([0.0, 0.0, max_thrust], (4, 1)), sim.time_ns)
     thrusts = []
     for _ in range(50):
@@ -101,7 +118,11 @@ def test_a_stuck_module_holds_its_actuator_state_and_keeps_pushing():
 
 def test_a_stuck_module_keeps_pushing_when_the_command_times_out():
     structure = square()
-    sim = Simulator(structure, SimConfig(initial_position=(0, 0, 10), command_timeout=0.1), np.random.default_rng(0))
+    sim = Simulator(
+        structure,
+        SimConfig(initial_position=(0, 0, 10), command_timeout=0.1),
+        np.random.default_rng(0),
+    )
     sim.set_command(hover_command(structure), 0)
     sim.advance(100 * MS)
     frozen = sim.actuators[0].copy()
@@ -115,7 +136,9 @@ def test_a_stuck_module_keeps_pushing_when_the_command_times_out():
 def test_scripted_faults_strike_at_the_first_step_at_or_after_their_time_and_once():
     faults = (ModuleFault("m1", 0.0105, "dead"), ModuleFault("m2", 0.02, "weak", 0.5))
     structure = square()
-    sim = Simulator(structure, SimConfig(command_timeout=None, faults=faults), np.random.default_rng(0))
+    sim = Simulator(
+        structure, SimConfig(command_timeout=None, faults=faults), np.random.default_rng(0)
+    )
     sim.set_command(hover_command(structure), 0)
     assert sim.pending_faults == faults
     sim.advance(10 * MS)
@@ -133,8 +156,11 @@ def test_a_fault_between_two_steps_strikes_at_the_later_one():
     def body_after_fault_at(seconds):
         structure = square()
         faults = (ModuleFault("m1", seconds, "dead"),)
-        sim = Simulator(structure, SimConfig(initial_position=(0, 0, 5), command_timeout=None, faults=faults),
-                        np.random.default_rng(0))
+        sim = Simulator(
+            structure,
+            SimConfig(initial_position=(0, 0, 5), command_timeout=None, faults=faults),
+            np.random.default_rng(0),
+        )
         sim.set_command(hover_command(structure), 0)
         sim.advance(7 * MS)
         sim.advance(23 * MS)  # the batch is split at the fault
@@ -147,7 +173,9 @@ def test_a_fault_between_two_steps_strikes_at_the_later_one():
 
 def test_reset_repairs_every_module_and_rearms_the_scripted_faults():
     faults = (ModuleFault("m3", 0.05, "stuck"),)
-    sim = Simulator(square(), SimConfig(command_timeout=None, faults=faults), np.random.default_rng(0))
+    sim = Simulator(
+        square(), SimConfig(command_timeout=None, faults=faults), np.random.default_rng(0)
+    )
     sim.advance(100 * MS)
     sim.inject_fault(ModuleFault("m1", sim.flight_time, "dead"))
     assert list(sim.health) == [Health.DEAD, 0, Health.STUCK, 0]
@@ -234,5 +262,7 @@ def test_parse_fault_rejects_bad_text_with_the_reason(text, reason):
 
 
 def test_available_max_thrusts_of_each_health():
-    available = available_max_thrusts([10.0, 20.0, 30.0, 40.0], [0, 1, 2, 3], [1.0, 0.3, 1.0, 0.0], [0, 0, 7.5, 0])
+    available = available_max_thrusts(
+        [10.0, 20.0, 30.0, 40.0], [0, 1, 2, 3], [1.0, 0.3, 1.0, 0.0], [0, 0, 7.5, 0]
+    )
     np.testing.assert_allclose(available, [10.0, 6.0, 7.5, 0.0])
