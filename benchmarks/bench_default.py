@@ -31,7 +31,7 @@ import numpy as np
 from modquad_opt import ga
 from modquad_opt.fitness import FitnessModel, hover_margins_cells
 from modquad_opt.inventory import load_inventory
-from modquad_opt.local_search import DefaultSettings, run_default
+from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.optimizer import Budget
 
 
@@ -54,7 +54,7 @@ def parse_targets(text: str | None) -> dict[str, float]:
 def small_n_exactness(seeds: range) -> None:
     """How often the default settings reach the exact optimum (exhaustive.py) for n = 4..8."""
     from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
-    from modquad_opt.local_search import InfeasibleHoverError
+    from modquad_opt.errors import InfeasibleHoverError
     from modquad_opt.module_model import random_inventory
 
     print("small n: runs that reach the exhaustive optimum (10 random inventories x seeds)")
@@ -72,7 +72,7 @@ def small_n_exactness(seeds: range) -> None:
                 for s in seeds:
                     start = time.perf_counter()
                     try:
-                        got = run_default(model, DefaultSettings(hover_constraint=hover), np.random.default_rng(s)).fitness
+                        got = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(s)).fitness
                     except InfeasibleHoverError:
                         got = -np.inf
                     spent += time.perf_counter() - start
@@ -108,18 +108,18 @@ def main() -> None:
             print(f"{case}: GA1 {ga_note}; times " + " ".join(f"{t:.1f}" for _, t in runs), flush=True)
 
         # Time to reach GA1's median final fitness (constraint off, like the GA).
-        reach = DefaultSettings(hover_constraint=False, target_fitness=ga_fit, max_stall_descents=10**9)
-        hits = [timed(lambda s=s: run_default(model, reach, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
+        reach = LocalSearchSettings(hover_constraint=False, target_fitness=ga_fit, max_stall_descents=10**9)
+        hits = [timed(lambda s=s: run_iterated_local_search(model, reach, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
         reached = [r.stopped_by == "target" for r, _ in hits]
         t_reach = float(np.median([t if ok else np.inf for (_, t), ok in zip(hits, reached)]))
         print(f"{case}: time to GA1 fitness " + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in hits), flush=True)
 
         # A long run (one seed, 100 stall descents) as a reference for the best reachable fitness,
         # and the default's time to get within 0.01 % of it.
-        (long_run, long_time) = timed(lambda: run_default(model, DefaultSettings(hover_constraint=False, max_stall_descents=100), np.random.default_rng(1000)))
+        (long_run, long_time) = timed(lambda: run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_stall_descents=100), np.random.default_rng(1000)))
         near = long_run.fitness * (1 + 1e-4)
-        near_settings = DefaultSettings(hover_constraint=False, target_fitness=near, max_stall_descents=10**9)
-        nears = [timed(lambda s=s: run_default(model, near_settings, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
+        near_settings = LocalSearchSettings(hover_constraint=False, target_fitness=near, max_stall_descents=10**9)
+        nears = [timed(lambda s=s: run_iterated_local_search(model, near_settings, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
         near_hit = sum(r.stopped_by == "target" for r, _ in nears)
         t_near = float(np.median([t if r.stopped_by == "target" else np.inf for r, t in nears]))
         print(f"{case}: long run {long_run.fitness:.4f} in {long_time:.1f} s; time to within 0.01 %: "
@@ -127,7 +127,7 @@ def main() -> None:
 
         own = {}
         for hover in (False, True):
-            runs = [timed(lambda s=s: run_default(model, DefaultSettings(hover_constraint=hover), np.random.default_rng(s))) for s in seeds]
+            runs = [timed(lambda s=s: run_iterated_local_search(model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(s))) for s in seeds]
             margins = [float(hover_margins_cells(r.cells, model)[0]) for r, _ in runs]
             own[hover] = (float(np.median([r.fitness for r, _ in runs])), float(np.median([t for _, t in runs])), min(margins))
             print(f"{case}: default hover={hover} fits " + " ".join(f"{r.fitness:.4f}" for r, _ in runs)

@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "modquad_op
 
 from modquad_opt.fitness import FitnessModel, evaluate_cells, evaluate_positions  # noqa: E402
 from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import aims_to_cells, canonical_aim, positions_from_cells, random_layout, skew, total_inertia  # noqa: E402
+from modquad_opt.structure import aims_to_cells, canonical_aim, positions_from_cells, random_layout, total_inertia  # noqa: E402
+from modquad_common.geometry import skew  # noqa: E402
 
 
 def svd_reference(positions, model):

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "modquad_op
 from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive  # noqa: E402
 from modquad_opt.fitness import FitnessModel  # noqa: E402
 from modquad_opt.ga import PRESETS, run_ga  # noqa: E402
-from modquad_opt.local_search import DefaultSettings, run_default  # noqa: E402
+from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 
 
@@ -34,7 +34,7 @@ def main():
     methods = {"ga2": lambda m, rng: run_ga(m, PRESETS["ga2"], rng)}
     if args.ga1:
         methods["ga1"] = lambda m, rng: run_ga(m, PRESETS["ga1"], rng)
-    methods["default"] = lambda m, rng: run_default(m, DefaultSettings(hover_constraint=False), rng)
+    methods["default"] = lambda m, rng: run_iterated_local_search(m, LocalSearchSettings(hover_constraint=False), rng)
     print(f"{'n':>2} {'method':8} {'hits':>7} {'median gap':>11} {'worst gap':>10} {'median s':>9}   exhaustive s")
     for n in args.sizes:
         model = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(100 + n), module_size=0.4))

@@ -17,6 +17,8 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import Module as ModuleMsg
 from modquad_msgs.msg import ModuleCommandArray
 
+from modquad_common.ros.messages import module_command_array
+
 REPO = Path(__file__).resolve().parent.parent
 INSTALL = REPO / "ros2_ws" / "install"
 
@@ -102,14 +104,9 @@ def structure_msg(structure, structure_id: str) -> FlightStructureMsg:
 
 
 def command_msg(command, structure_id: str, stamp) -> ModuleCommandArray:
-    """A ModuleCommandArray of an (n, 3) command (tilt, twist, thrust) answering ``stamp``."""
-    msg = ModuleCommandArray(structure_id=structure_id)
-    msg.header.stamp = stamp
-    msg.header.frame_id = "structure"
-    msg.tilt = [float(v) for v in command[:, 0]]
-    msg.twist = [float(v) for v in command[:, 1]]
-    msg.thrust = [float(v) for v in command[:, 2]]
-    return msg
+    """A ModuleCommandArray of an (n, 3) command (tilt, twist, thrust) answering ``stamp``, in
+    the structure frame."""
+    return module_command_array(command, structure_id, stamp, "structure")
 
 
 __all__ = ["NodeProcess", "command_msg", "find_installed", "rclpy", "share_file", "spin_until", "structure_msg"]

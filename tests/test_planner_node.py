@@ -37,8 +37,9 @@ from modquad_opt.conversions import modules_to_msgs, structure_from_msg  # noqa:
 from modquad_opt.inventory import MAX_MODULES, load_inventory  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.planner import PlannerSettings, plan  # noqa: E402
-from modquad_opt.planner_node import LATCHED_QOS, PARAMETERS  # noqa: E402
-from modquad_opt.results import load_structure_file, save_result  # noqa: E402
+from modquad_opt.planner_node import PARAMETERS  # noqa: E402
+from modquad_common.ros.qos import LATCHED_QOS  # noqa: E402
+from modquad_opt.structure_file import load_structure_file, save_result  # noqa: E402
 from modquad_opt.structure import FlightStructure, is_collinear  # noqa: E402
 
 from process_helpers import find_executable  # noqa: E402

@@ -229,13 +229,12 @@ def test_lockstep_is_bit_identical_for_one_seed(tmp_path, five):
 
 
 def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five):
+    from modquad_common.ros.messages import time_msg
+    from modquad_opt.conversions import StructureMessageError, structure_from_msg
     from modquad_sim.conversions import (
-        StructureMessageError,
         command_from_msg,
         CommandMismatchError,
         odometry_msg,
-        structure_from_msg,
-        time_msg,
         transform_msg,
     )
     from modquad_sim.dynamics import make_state

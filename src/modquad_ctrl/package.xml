@@ -9,6 +9,7 @@
 
   <depend>rclpy</depend>
   <depend>modquad_msgs</depend>
+  <depend>modquad_common</depend>
   <depend>modquad_opt</depend>
   <depend>modquad_sim</depend>
   <depend>std_msgs</depend>

@@ -9,6 +9,7 @@
 
   <depend>rclpy</depend>
   <depend>modquad_msgs</depend>
+  <depend>modquad_common</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>visualization_msgs</depend>

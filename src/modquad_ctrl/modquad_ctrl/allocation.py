@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
+from modquad_common.errors import ModquadError
 from modquad_opt.structure import FlightStructure, allocation_matrix
 
 FloatArray = npt.NDArray[np.float64]
@@ -96,14 +96,6 @@ class Allocator:
         return (self.pseudo_inverse @ u).reshape(self.n, 3)
 
 
-def forward_kinematics(actuators: npt.ArrayLike) -> FloatArray:
-    """Module forces (..., 3), N, of actuator states (..., 3) (tilt a rad, twist b rad, thrust T N):
-    F = [sin b, -sin a cos b, cos a cos b] T."""
-    u = np.asarray(actuators, dtype=np.float64)
-    a, b, t = u[..., 0], u[..., 1], u[..., 2]
-    return np.stack([np.sin(b) * t, -np.sin(a) * np.cos(b) * t, np.cos(a) * np.cos(b) * t], axis=-1)
-
-
 def inverse_kinematics(forces: npt.ArrayLike, previous: npt.ArrayLike | None = None, zero_thrust: float = 1e-9) -> FloatArray:
     """Actuator commands (n, 3) (tilt alpha rad, twist beta rad, thrust T N) realising module forces.
 
@@ -144,6 +136,5 @@ __all__ = [
     "Allocator",
     "RANK_TOLERANCE",
     "UnderActuatedError",
-    "forward_kinematics",
     "inverse_kinematics",
 ]

@@ -28,10 +28,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.fitness import GRAVITY
+from modquad_common.errors import ModquadError
+from modquad_common.geometry import GRAVITY, quaternion_to_rotation, vee
 from modquad_opt.structure import FlightStructure
-from modquad_sim.dynamics import quaternion_to_rotation
 
 from .allocation import Allocator, inverse_kinematics
 from .trajectories import Reference
@@ -111,11 +110,6 @@ class ControlParams:
     def n(self) -> int:
         """Number of modules."""
         return self.allocator.n
-
-
-def vee(matrix: FloatArray) -> FloatArray:
-    """The vector (3,) of a skew-symmetric matrix (3, 3)."""
-    return np.array([matrix[2, 1], matrix[0, 2], matrix[1, 0]])
 
 
 def attitude_errors(rotation: FloatArray, rates: FloatArray, reference: Reference) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -222,5 +216,4 @@ __all__ = [
     "attitude_errors",
     "compute_wrench",
     "integrate_error",
-    "vee",
 ]

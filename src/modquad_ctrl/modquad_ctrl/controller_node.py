@@ -29,46 +29,39 @@ from geometry_msgs.msg import WrenchStamped
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from modquad_opt.conversions import structure_from_msg
-from modquad_opt.errors import ModquadError
-from modquad_opt.node_main import spin_node
+from modquad_common.errors import ModquadError
+from modquad_common.ros.messages import module_command_array
+from modquad_common.ros.node_main import spin_node
+from modquad_common.ros.parameters import float_descriptor
+from modquad_common.ros.qos import LATCHED_QOS
+from modquad_common.ros.throttle import WARN_PERIOD
+from modquad_common.stamps import stamp_ns
 
 from .allocation import UnderActuatedError
 from .controller import ControlParams, Controller, Gains
 from .conversions import (
-    command_msg,
     reference_from_msg,
     reference_msg,
-    stamp_ns,
     state_from_odometry,
     wrench_msg,
 )
 from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
-WARN_PERIOD = 2.0  # s between repeats of one throttled warning
 GAIN_NAMES = ("position_frequency", "position_damping", "integral_ratio", "integral_limit", "attitude_frequency", "attitude_damping")
-
-
-def _float(description: str, low: float, high: float, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=description,
-        read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
-    )
 
 
 _DEFAULT_GAINS = Gains()
 
 #: name -> (default, descriptor). The gains are dynamic; the rest is read-only.
 PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
-    "control_rate": (100.0, _float("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
+    "control_rate": (100.0, float_descriptor("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
     "trajectory": (
         "hover",
         ParameterDescriptor(
@@ -77,13 +70,13 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             read_only=True,
         ),
     ),
-    "height": (1.0, _float("m, world z of the built-in trajectories", 0.0, 100.0)),
-    "position_frequency": (_DEFAULT_GAINS.position_frequency, _float("rad/s, position loop natural frequency", 0.01, 50.0, False)),
-    "position_damping": (_DEFAULT_GAINS.position_damping, _float("position loop damping ratio", 0.05, 10.0, False)),
-    "integral_ratio": (_DEFAULT_GAINS.integral_ratio, _float("Ki = M wp^3 ratio; 0 = PD; < 2 position_damping", 0.0, 20.0, False)),
-    "integral_limit": (_DEFAULT_GAINS.integral_limit, _float("m s, anti wind-up bound of the position-error integral", 0.0, 10.0, False)),
-    "attitude_frequency": (_DEFAULT_GAINS.attitude_frequency, _float("rad/s, attitude loop natural frequency", 0.01, 100.0, False)),
-    "attitude_damping": (_DEFAULT_GAINS.attitude_damping, _float("attitude loop damping ratio", 0.05, 10.0, False)),
+    "height": (1.0, float_descriptor("m, world z of the built-in trajectories", 0.0, 100.0)),
+    "position_frequency": (_DEFAULT_GAINS.position_frequency, float_descriptor("rad/s, position loop natural frequency", 0.01, 50.0, False)),
+    "position_damping": (_DEFAULT_GAINS.position_damping, float_descriptor("position loop damping ratio", 0.05, 10.0, False)),
+    "integral_ratio": (_DEFAULT_GAINS.integral_ratio, float_descriptor("Ki = M wp^3 ratio; 0 = PD; < 2 position_damping", 0.0, 20.0, False)),
+    "integral_limit": (_DEFAULT_GAINS.integral_limit, float_descriptor("m s, anti wind-up bound of the position-error integral", 0.0, 10.0, False)),
+    "attitude_frequency": (_DEFAULT_GAINS.attitude_frequency, float_descriptor("rad/s, attitude loop natural frequency", 0.01, 100.0, False)),
+    "attitude_damping": (_DEFAULT_GAINS.attitude_damping, float_descriptor("attitude loop damping ratio", 0.05, 10.0, False)),
     "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
 }
@@ -141,7 +134,6 @@ class ControllerNode(Node):
         self.pending: Flight | None = None  # a newer structure the simulator has not taken yet
         self.external: Reference | None = None
 
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.command_pub = self.create_publisher(ModuleCommandArray, "module_commands", 10)
         self.wrench_pub = self.create_publisher(WrenchStamped, "wrench_cmd", 10)
         self.reference_pub = None
@@ -149,7 +141,7 @@ class ControllerNode(Node):
             self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, 10)
         else:
             self.reference_pub = self.create_publisher(MultiDOFJointTrajectory, "reference", 10)
-        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
+        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS)
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.create_subscription(ModuleCommandArray, "module_states", self._on_module_states, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
@@ -235,7 +227,7 @@ class ControllerNode(Node):
             self._warn(f"rejected /odom: {error}")
             return
         messages = (
-            command_msg(output.command, flight.structure_id, msg.header.stamp, self.structure_frame),
+            module_command_array(output.command, flight.structure_id, msg.header.stamp, self.structure_frame),
             wrench_msg(output.wrench, msg.header.stamp, self.structure_frame),
             None if self.reference_pub is None else reference_msg(reference, msg.header.stamp, self.world_frame),
         )

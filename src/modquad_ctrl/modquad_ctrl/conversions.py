@@ -20,13 +20,11 @@ import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
-from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from modquad_opt.errors import ModquadError
-from modquad_sim.conversions import stamp_ns  # noqa: F401  (re-exported for the node)
-from modquad_sim.dynamics import quaternion_to_rotation
+from modquad_common.errors import ModquadError
+from modquad_common.geometry import quaternion_to_rotation
 
 from .trajectories import Reference
 
@@ -115,17 +113,6 @@ def reference_msg(reference: Reference, stamp: Time, frame: str) -> MultiDOFJoin
     return msg
 
 
-def command_msg(command: FloatArray, structure_id: str, stamp: Time, frame: str) -> ModuleCommandArray:
-    """/module_commands of commands (n, 3) (tilt rad, twist rad, thrust N) answering ``stamp``."""
-    msg = ModuleCommandArray(structure_id=structure_id)
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame
-    msg.tilt = command[:, 0].tolist()
-    msg.twist = command[:, 1].tolist()
-    msg.thrust = command[:, 2].tolist()
-    return msg
-
-
 def wrench_msg(wrench: FloatArray, stamp: Time, frame: str) -> WrenchStamped:
     """/wrench_cmd of a wrench (6,) [force N; torque N m] in the structure frame."""
     msg = WrenchStamped()
@@ -139,10 +126,8 @@ def wrench_msg(wrench: FloatArray, stamp: Time, frame: str) -> WrenchStamped:
 __all__ = [
     "MessageError",
     "REFERENCE_JOINT",
-    "command_msg",
     "reference_from_msg",
     "reference_msg",
-    "stamp_ns",
     "state_from_odometry",
     "wrench_msg",
 ]

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
+from modquad_common.errors import ModquadError
+from modquad_common.rates import physics_substeps
 from modquad_opt.structure import FlightStructure
 from modquad_sim.actuators import ActuatorParams
 from modquad_sim.dynamics import StructureBody, make_state
@@ -77,9 +78,7 @@ class RunConfig:
             raise RunSettingsError(f"duration must be > 0 s, got {self.duration}")
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
             raise RunSettingsError(f"control_rate must be > 0 Hz, got {self.control_rate}")
-        substeps = round(self.physics_rate / self.control_rate)
-        period_ns = round(1e9 / self.control_rate)
-        if substeps < 1 or abs(substeps * self.control_rate - self.physics_rate) > 1e-9 * self.physics_rate or period_ns % substeps:
+        if physics_substeps(self.control_rate, self.physics_rate) is None:
             raise RunSettingsError(
                 f"physics_rate {self.physics_rate} Hz must be an integer multiple of control_rate {self.control_rate} Hz"
             )

@@ -21,13 +21,12 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
-import yaml
 
-from modquad_opt.errors import ModquadError
+from modquad_common.cli_types import finite_float
+from modquad_common.errors import ModquadError
 from modquad_opt.inventory import load_inventory
 from modquad_opt.planner import PlannerSettings, plan
-from modquad_opt.results import load_structure_file
-from modquad_opt.cli import finite_float
+from modquad_opt.structure_file import is_structure_file, load_structure_file
 from modquad_opt.structure import FlightStructure
 
 from .runner import NO_NOISE, START_MODES, RunConfig, RunResult, run
@@ -61,20 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _is_structure_file(path: Path) -> bool:
-    if not path.is_file():
-        return False
-    try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))  # JSON is YAML too
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return False
-    return isinstance(document, dict) and "aim" in document
-
-
 def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
     """The structure of a structure file, or the planned structure of an inventory; with a label."""
     path = Path(name)
-    if _is_structure_file(path):
+    if is_structure_file(path):
         return load_structure_file(path)[0], f"structure file {path}"
     modules = load_inventory(name)
     result = plan(modules, PlannerSettings(seed=seed))

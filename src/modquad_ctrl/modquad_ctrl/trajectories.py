@@ -24,8 +24,8 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
-from modquad_sim.dynamics import quaternion_to_rotation
+from modquad_common.errors import ModquadError
+from modquad_common.geometry import quaternion_to_rotation
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -277,5 +277,4 @@ __all__ = [
     "euler_quaternion",
     "euler_rates",
     "make_trajectory",
-    "quaternion_to_rotation",
 ]

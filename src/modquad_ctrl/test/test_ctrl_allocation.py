@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces
 from modquad_opt.inventory import load_inventory
 from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
@@ -13,7 +13,6 @@ from modquad_ctrl.allocation import (
     AllocationError,
     Allocator,
     UnderActuatedError,
-    forward_kinematics,
     inverse_kinematics,
 )
 
@@ -73,7 +72,7 @@ def test_bad_wrench_raises():
     st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(0.01, 100.0)
 )
 def test_inverse_kinematics_round_trip(tilt, twist, thrust):
-    force = forward_kinematics([tilt, twist, thrust])
+    force = module_forces([tilt, twist, thrust])
     expected = np.array(
         [np.sin(twist), -np.sin(tilt) * np.cos(twist), np.cos(tilt) * np.cos(twist)]
     ) * thrust
@@ -86,7 +85,7 @@ def test_inverse_kinematics_round_trip(tilt, twist, thrust):
 @given(st.lists(st.floats(-50, 50), min_size=3, max_size=3).filter(lambda f: np.linalg.norm(f) > 1e-3))
 def test_forward_of_inverse_is_identity(force):
     force = np.array([force])
-    np.testing.assert_allclose(forward_kinematics(inverse_kinematics(force)), force, atol=1e-9)
+    np.testing.assert_allclose(module_forces(inverse_kinematics(force)), force, atol=1e-9)
 
 
 def test_zero_thrust_keeps_previous_angles():

@@ -14,8 +14,8 @@ from modquad_ctrl.trajectories import (
     TrajectoryError,
     euler_quaternion,
     make_trajectory,
-    quaternion_to_rotation,
 )
+from modquad_common.geometry import quaternion_to_rotation
 
 TRAJECTORIES = [Hover((0.5, -1.0, 2.0), 0.3), Circle(1.5, 7.0, 1.2, (0.3, -0.2), 0.4), SixDof()]
 H = 1e-5

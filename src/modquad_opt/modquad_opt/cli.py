@@ -14,7 +14,6 @@ input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -22,24 +21,15 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import ModquadError
+from modquad_common.cli_types import finite_float
+from modquad_common.errors import ModquadError
+
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .inventory import load_inventory, shipped_inventory_names
-from .optimizer import Progress
+from .optimizer import Progress, StopReason
 from .planner import METHODS, PlannerSettings, PlanResult, plan
 
 PROG = "modquad-plan"
-
-
-def finite_float(text: str) -> float:
-    """argparse type: a finite float."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -111,7 +101,7 @@ def summary(result: PlanResult) -> str:
         "layout (module numbers, y up):",
         layout_ascii(s.cells),
     ]
-    if result.settings.method == "exhaustive" and result.stopped_by != "complete":
+    if result.settings.method == "exhaustive" and result.stopped_by != StopReason.COMPLETE:
         lines.insert(4, "not every layout was evaluated: this is the best found, not the proven optimum")
     return "\n".join(lines)
 
@@ -138,7 +128,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             result = plan(modules, settings, progress=_ProgressPrinter(args.quiet))
         print(summary(result))
         if args.output:
-            from .results import save_result
+            from .structure_file import save_result
 
             print(f"wrote {save_result(result, args.output)}")
         if args.plot:

@@ -22,6 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from .errors import InvalidModuleError, StructureError
 from .fitness import structure_fitness
 from .inventory import Module, make_module, validate_modules
+from .optimizer import StopReason
 from .planner import PlannerSettings, PlanResult
 from .structure import FlightStructure
 
@@ -160,7 +161,7 @@ def fill_plan_reply(reply, result: PlanResult, stamp: Time, structure_id: str):
     reply.best_fitness_per_generation = [float(f) for f in result.best_fitness_history]
     reply.evaluations = int(result.evaluations)
     reply.planning_time = float(result.wall_time)
-    reply.stopped_by = result.stopped_by
+    reply.stopped_by = str(result.stopped_by)
     reply.generations = int(result.generations)
     return reply
 
@@ -199,7 +200,7 @@ def plan_result_from_reply(reply, settings: PlannerSettings) -> PlanResult:
         evaluations=int(reply.evaluations),
         generations=int(reply.generations),
         wall_time=float(reply.planning_time),
-        stopped_by=reply.stopped_by,
+        stopped_by=StopReason(reply.stopped_by),
         best_fitness_history=history,
         best_cells_history=(structure.cells,),
     )

@@ -1,13 +1,14 @@
 """Named exceptions of the planning core.
 
-Every domain error derives from :class:`ModquadError` (a ``ValueError``), so the ROS nodes and the
-CLI can turn any of them into ``success=false`` / a one-line message without catching programming
-errors by accident.
+Every domain error derives from :class:`modquad_common.errors.ModquadError` (a ``ValueError``),
+so the ROS nodes and the CLI can turn any of them into ``success=false`` / a one-line message
+without catching programming errors by accident.
 """
 
+import numpy as np
+import numpy.typing as npt
 
-class ModquadError(ValueError):
-    """Base class of every input or domain error raised by the modquad cores."""
+from modquad_common.errors import ModquadError
 
 
 class InventoryError(ModquadError):
@@ -60,3 +61,13 @@ class SettingsError(ModquadError):
 
 class ExhaustiveTooLargeError(ModquadError):
     """The exhaustive baseline was asked for more modules than it can enumerate."""
+
+
+class InfeasibleHoverError(ModquadError):
+    """No layout was found whose minimum-norm hover allocation stays within every module's
+    max thrust. ``best_cells`` holds the layout of largest (negative) margin ``best_margin`` (N)."""
+
+    def __init__(self, message: str, best_cells: npt.NDArray[np.int64], best_margin: float) -> None:
+        super().__init__(message)
+        self.best_cells = best_cells
+        self.best_margin = best_margin

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 from dataclasses import dataclass
 from typing import Optional
 
@@ -45,9 +44,11 @@ import numpy as np
 import numpy.typing as npt
 
 from . import polyomino
+from modquad_common.geometry import GRAVITY
+
 from .errors import ExhaustiveTooLargeError, SettingsError
-from .fitness import GRAVITY, FitnessBatch, FitnessModel, terms_from_moments, evaluate_cells
-from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback
+from .fitness import FitnessBatch, FitnessModel, terms_from_moments, evaluate_cells
+from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
 from .structure import is_collinear, normalize_cells
 
 IntArray = npt.NDArray[np.int64]
@@ -305,9 +306,10 @@ def estimate_evaluations(model: FitnessModel, settings: ExhaustiveSettings) -> i
     return shapes * per_shape
 
 
-def plan_exhaustive(model: FitnessModel, settings: ExhaustiveSettings = ExhaustiveSettings()) -> ExhaustivePlan:
+def plan_exhaustive(model: FitnessModel, settings: Optional[ExhaustiveSettings] = None) -> ExhaustivePlan:
     """Enumerate the shapes and assignments of a run; raises ExhaustiveTooLargeError if n is
-    above ``settings.max_modules``."""
+    above ``settings.max_modules`` (None: the default ExhaustiveSettings)."""
+    settings = ExhaustiveSettings() if settings is None else settings
     n = model.n
     if n > settings.max_modules:
         layouts = estimate_evaluations(model, settings)
@@ -342,9 +344,9 @@ def _duration(seconds: float) -> str:
 
 def run_exhaustive(
     model: FitnessModel,
-    settings: ExhaustiveSettings = ExhaustiveSettings(),
+    settings: Optional[ExhaustiveSettings] = None,
     rng: Optional[np.random.Generator] = None,
-    budget: Budget = Budget(),
+    budget: Budget = UNLIMITED,
     progress: Optional[ProgressCallback] = None,
 ) -> OptimizerResult:
     """Global optimum of the fitness over all planar layouts (see the module docstring).
@@ -352,11 +354,12 @@ def run_exhaustive(
     Parameters
     ----------
     model : FitnessModel
-    settings : ExhaustiveSettings
+    settings : ExhaustiveSettings or None
+        None: the defaults.
     rng : numpy Generator or None
         Unused (the search is deterministic); accepted for the common optimizer signature.
     budget : Budget
-        Checked after every block of assignments; the first block always runs.
+        Started at the call; checked after every block of assignments (the first always runs).
     progress : callable or None
         Called with a :class:`Progress` after every shape (generation = shapes done).
 
@@ -374,11 +377,13 @@ def run_exhaustive(
         the first layout considered.
     """
     del rng  # deterministic
+    timer = budget.start()
+    settings = ExhaustiveSettings() if settings is None else settings
     plan = plan_exhaustive(model, settings)
     n = model.n
     if plan.shapes.shape[0] == 0:  # n <= 2: every layout is collinear
         chain = np.stack([np.arange(n), np.zeros(n, dtype=np.int64)], axis=1)
-        return OptimizerResult(chain, -np.inf, 0, 0, (-np.inf,), (chain,), "complete")
+        return OptimizerResult(chain, -np.inf, 0, 0, (-np.inf,), (chain,), StopReason.COMPLETE)
 
     assignments = plan.assignments
     count = assignments.shape[0]
@@ -393,8 +398,7 @@ def run_exhaustive(
     cells_history: list[IntArray] = []
     evaluations = 0
     completed = 0
-    stopped_by = "complete"
-    started = time.perf_counter()  # Budget() defaults are built at import: time from here
+    stopped_by = StopReason.COMPLETE
     no_collinear = np.zeros(min(count, _BLOCK), dtype=bool)  # collinear shapes are not in plan
     for shape in plan.shapes:
         geom = _ShapeGeometry.of(shape, model.module_size)
@@ -417,15 +421,15 @@ def run_exhaustive(
                 best_cells = layout_cells(shape, assignments[start + top : start + top + 1])[0]
             completed += stop == count
             if evaluations < plan.layouts_evaluated:
-                reason = budget.exhausted()
+                reason = timer.exhausted()
                 if reason is not None:
                     stopped_by = reason
                     break
         history.append(best_fitness)
         cells_history.append(normalize_cells(best_cells))
         if progress is not None:
-            progress(Progress(completed, best_fitness, evaluations, time.perf_counter() - started))
-        if stopped_by != "complete":
+            progress(Progress(completed, best_fitness, evaluations, timer.elapsed()))
+        if stopped_by != StopReason.COMPLETE:
             break
 
     best_cells = normalize_cells(best_cells)

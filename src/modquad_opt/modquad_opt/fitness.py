@@ -25,10 +25,10 @@ from typing import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from .inventory import Module
-from .structure import FlightStructure, allocation_matrix, is_collinear, skew, total_inertia
+from modquad_common.geometry import GRAVITY, skew
 
-GRAVITY = 9.81  # m/s^2
+from .inventory import Module
+from .structure import FlightStructure, allocation_matrix, is_collinear, total_inertia
 
 #: Default module size l, m: the side of the cubic docking frame. 0.4 m fits a quadcopter with
 #: 10-inch propellers (rotor span ~0.35 m), the class that lifts the 1-5.5 kg modules of the paper.

@@ -19,7 +19,6 @@ paper prescribes. Chromosomes are trees stored as (cells, parent), see :mod:`.tr
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from numbers import Integral, Real
 
@@ -27,7 +26,7 @@ import numpy as np
 
 from .errors import SettingsError
 from .fitness import FitnessModel, evaluate_cells
-from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback
+from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
 from .tree_ops import chain_population, crossover_children
 
 
@@ -88,7 +87,7 @@ def run_ga(
     model: FitnessModel,
     settings: GASettings,
     rng: np.random.Generator,
-    budget: Budget = Budget(),
+    budget: Budget = UNLIMITED,
     progress: ProgressCallback | None = None,
 ) -> OptimizerResult:
     """Run Alg. 1 on the modules of ``model``.
@@ -99,7 +98,7 @@ def run_ga(
     """
     if not isinstance(settings, GASettings):
         raise SettingsError(f"run_ga needs GASettings, got {type(settings).__name__}")
-    start = time.perf_counter()
+    timer = budget.start()
     n = model.n
     pop = settings.pop_size
     n_children = settings.tournament_size * settings.children
@@ -117,10 +116,10 @@ def run_ga(
     cells_history = [pool_cells[0].astype(np.int64)]
     source = np.repeat(np.arange(settings.tournament_size), settings.children)
     stall = 0
-    stopped_by = "max_generations"
+    stopped_by = StopReason.MAX_GENERATIONS
     generation = 0
     while generation < settings.generations:
-        reason = budget.exhausted()
+        reason = timer.exhausted()
         if reason is not None:
             stopped_by = reason
             break
@@ -148,9 +147,9 @@ def run_ga(
         fit_history.append(best)
         cells_history.append(pool_cells[0].astype(np.int64))
         if progress is not None:
-            progress(Progress(generation, best, evaluations, time.perf_counter() - start))
+            progress(Progress(generation, best, evaluations, timer.elapsed()))
         if stall >= settings.patience:
-            stopped_by = "converged"
+            stopped_by = StopReason.CONVERGED
             break
     cells, fit = pool_cells[:pop], pool_fit[:pop]
     return OptimizerResult(

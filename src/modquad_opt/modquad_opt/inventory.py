@@ -22,6 +22,8 @@ from typing import Iterable, Sequence
 
 import yaml
 
+from modquad_common.errors import ModquadError
+
 from .errors import (
     DuplicateModuleIdError,
     InvalidModuleError,
@@ -30,7 +32,6 @@ from .errors import (
     TooFewModulesError,
     TooManyModulesError,
 )
-from .files import read_text
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
@@ -170,10 +171,20 @@ def resolve_inventory_path(name_or_path: str | os.PathLike) -> Path:
     raise InventoryFileError(f"no inventory file {str(name_or_path)!r} (shipped inventories: {names})")
 
 
+def read_text_file(path: Path, error: type[ModquadError]) -> str:
+    """The UTF-8 text of ``path``; an unreadable or non-text file raises ``error`` with the reason."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as failure:
+        raise error(f"cannot read {path}: {failure.strerror or failure}") from None
+    except UnicodeDecodeError:
+        raise error(f"{path} is not a UTF-8 text file") from None
+
+
 def load_inventory(name_or_path: str | os.PathLike) -> tuple[Module, ...]:
     """Read and validate an inventory YAML file, or a shipped inventory by name."""
     path = resolve_inventory_path(name_or_path)
-    text = read_text(path, InventoryFileError)
+    text = read_text_file(path, InventoryFileError)
     try:
         document = yaml.safe_load(text)
     except yaml.YAMLError as error:

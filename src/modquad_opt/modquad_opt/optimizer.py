@@ -1,18 +1,42 @@
-"""What every optimizer (GA, exhaustive, default local search) takes and returns.
+"""The contract every optimizer (GA, exhaustive, default local search) follows.
 
-Optimizers are pure functions ``run_X(model, settings, rng, budget, progress) -> OptimizerResult``
-over a :class:`~modquad_opt.fitness.FitnessModel`; they never import rclpy. Layouts are integer
-grid cells (n, 2); the planner turns the best one into a :class:`FlightStructure`.
+An optimizer is a pure function (:class:`Optimizer`)
+``run_X(model, settings, rng, budget, progress) -> OptimizerResult`` over a
+:class:`~modquad_opt.fitness.FitnessModel`; it never imports rclpy. Layouts are integer grid
+cells (n, 2); the planner turns the best one into a :class:`FlightStructure`. Every optimizer
+starts its :class:`Budget` when it is called (``budget.start()``) and takes its stop checks and
+its progress times from the one :class:`BudgetTimer` that returns.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Callable, Optional
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Callable, Optional, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
+
+from .fitness import FitnessModel
+
+
+class StopReason(StrEnum):
+    """Why an optimizer stopped; the values are the strings the service reports in
+    ``stopped_by`` (a StrEnum compares equal to, and formats as, its value)."""
+
+    #: The best fitness repeated K generations (GA) / K descents without improvement (default).
+    CONVERGED = "converged"
+    #: The generation / improvement-round cap was reached.
+    MAX_GENERATIONS = "max_generations"
+    #: The budget's time limit ran out; the result is the best so far.
+    TIME_LIMIT = "time_limit"
+    #: ``should_stop`` returned True; the result is the best so far.
+    CANCELLED = "cancelled"
+    #: A requested target fitness was reached (default optimizer).
+    TARGET = "target"
+    #: Every layout was evaluated (exhaustive): the result is the global optimum.
+    COMPLETE = "complete"
 
 
 @dataclass(frozen=True)
@@ -22,39 +46,64 @@ class Progress:
     generation: int
     best_fitness: float
     evaluations: int
-    elapsed: float  # s since the optimizer started
+    elapsed: float  # s since the optimizer started (BudgetTimer.elapsed)
 
 
 ProgressCallback = Callable[[Progress], None]
+#: A monotonic clock in s (``time.perf_counter`` unless a test injects another).
+Clock = Callable[[], float]
 
 
 @dataclass(frozen=True)
 class Budget:
-    """When an optimizer must stop early.
+    """When an optimizer must stop early. Immutable and holds no start time: an optimizer starts
+    it when called (:meth:`start`), so one Budget can be built early and reused.
 
     Attributes
     ----------
     time_limit : float
-        Wall-clock limit in s; 0 means none. An optimizer checks it between generations and
-        returns its best so far (``stopped_by = "time_limit"``).
+        Wall-clock limit in s from the start of the optimizer; 0 means none. An optimizer checks
+        it between generations and returns its best so far (``StopReason.TIME_LIMIT``).
     should_stop : callable or None
-        Polled between generations; True cancels (``stopped_by = "cancelled"``).
+        Polled between generations; True cancels (``StopReason.CANCELLED``).
+    clock : callable or None
+        The clock (s) to time with; None = ``time.perf_counter``, looked up at :meth:`start`.
     """
 
     time_limit: float = 0.0
     should_stop: Optional[Callable[[], bool]] = None
-    start: float = field(default_factory=time.perf_counter)
+    clock: Optional[Clock] = None
+
+    def start(self) -> BudgetTimer:
+        """The running budget of one optimizer call, timed from now."""
+        clock = self.clock if self.clock is not None else time.perf_counter
+        return BudgetTimer(self, clock, clock())
+
+
+@dataclass(frozen=True)
+class BudgetTimer:
+    """A :class:`Budget` started at ``started`` (s, on ``clock``): what an optimizer polls."""
+
+    budget: Budget
+    clock: Clock
+    started: float
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.start
+        """s since the optimizer started."""
+        return self.clock() - self.started
 
-    def exhausted(self) -> Optional[str]:
+    def exhausted(self) -> Optional[StopReason]:
         """The reason to stop now, or None."""
-        if self.should_stop is not None and self.should_stop():
-            return "cancelled"
-        if self.time_limit > 0 and self.elapsed() >= self.time_limit:
-            return "time_limit"
+        if self.budget.should_stop is not None and self.budget.should_stop():
+            return StopReason.CANCELLED
+        if self.budget.time_limit > 0 and self.elapsed() >= self.budget.time_limit:
+            return StopReason.TIME_LIMIT
         return None
+
+
+#: No time limit and no cancellation: the default of every optimizer (immutable, so sharing it
+#: is safe; it is started at each call, never at import).
+UNLIMITED = Budget()
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,9 +124,8 @@ class OptimizerResult:
         Best fitness after each generation; entry 0 is the initial population.
     best_cells_history : tuple[int array (n, 2), ...]
         Best layout after each generation (same indexing), for the paper's Fig. 5 / Table I.
-    stopped_by : str
-        "converged" (best repeated K generations), "max_generations", "time_limit", "cancelled",
-        "target" (reached a requested fitness) or "complete" (exhaustive).
+    stopped_by : StopReason
+        Why it stopped (see :class:`StopReason`).
     """
 
     cells: npt.NDArray[np.int64]
@@ -86,4 +134,27 @@ class OptimizerResult:
     generations: int
     best_fitness_history: tuple[float, ...]
     best_cells_history: tuple[npt.NDArray[np.int64], ...]
-    stopped_by: str
+    stopped_by: StopReason
+
+
+SettingsT = TypeVar("SettingsT", contravariant=True)
+
+
+class Optimizer(Protocol[SettingsT]):
+    """The signature every optimizer has: :func:`modquad_opt.ga.run_ga` (``GASettings``),
+    :func:`modquad_opt.exhaustive.run_exhaustive` (``ExhaustiveSettings``; ``rng`` unused) and
+    :func:`modquad_opt.iterated_local_search.run_iterated_local_search`
+    (``LocalSearchSettings``, the ``default`` method).
+
+    ``budget`` is started at the call; ``progress`` is called after every generation / round /
+    shape. Bad settings raise a :class:`~modquad_opt.errors.SettingsError`.
+    """
+
+    def __call__(
+        self,
+        model: FitnessModel,
+        settings: SettingsT,
+        rng: np.random.Generator,
+        budget: Budget = UNLIMITED,
+        progress: Optional[ProgressCallback] = None,
+    ) -> OptimizerResult: ...

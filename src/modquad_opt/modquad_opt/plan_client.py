@@ -14,7 +14,7 @@ import os
 import time
 from typing import Sequence
 
-from .errors import ModquadError
+from modquad_common.errors import ModquadError
 from .fitness import structure_fitness
 from .inventory import Module, validate_modules
 from .planner import PlannerSettings, PlanResult

@@ -1,6 +1,6 @@
 """The planning front door: modules + settings -> the best flight structure and its statistics.
 
-Dispatches to the optimizers (``default`` local search, the paper's GA presets ``ga1``/``ga2``,
+Dispatches to the optimizers (:class:`~.optimizer.Optimizer`: ``default`` = the iterated local search, the paper's GA presets ``ga1``/``ga2``,
 the ``exhaustive`` baseline), then re-evaluates the winner with the plain per-structure forms
 (SVD of D_bar, pinv hover allocation) so every reported figure comes from the reference
 computation, not the optimizer's vectorised shortcut. Used by the CLI and the planner node.
@@ -20,12 +20,19 @@ from threadpoolctl import threadpool_limits
 from .errors import SettingsError, UnknownMethodError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
 from .inventory import Module, validate_modules
-from .optimizer import Budget, OptimizerResult, ProgressCallback
+from .optimizer import Budget, Optimizer, OptimizerResult, ProgressCallback, StopReason
 from .structure import FlightStructure
 
 METHODS = ("default", "ga1", "ga2", "exhaustive")
-#: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message field.
-_SEED_BOUND = 2**62
+#: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message field;
+#: the planner node's ``seed`` parameter has the same upper bound.
+SEED_BOUND = 2**62
+
+
+def check_method(method: str) -> None:
+    """Raise UnknownMethodError unless ``method`` is one of :data:`METHODS`."""
+    if method not in METHODS:
+        raise UnknownMethodError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
 
 
 @dataclass(frozen=True)
@@ -60,8 +67,7 @@ class PlannerSettings:
 
     def validated(self) -> "PlannerSettings":
         """Return self after checking every field (raises UnknownMethodError / SettingsError)."""
-        if self.method not in METHODS:
-            raise UnknownMethodError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        check_method(self.method)
         if self.seed is not None and not (0 <= int(self.seed) < 2**63):
             raise SettingsError(f"seed must be in [0, 2^63), got {self.seed}")
         for name in ("module_size", "lambda1", "lambda2", "time_limit"):
@@ -98,7 +104,7 @@ class PlanResult:
     evaluations: int
     generations: int
     wall_time: float
-    stopped_by: str
+    stopped_by: StopReason
     best_fitness_history: tuple[float, ...]
     best_cells_history: tuple[npt.NDArray[np.int64], ...]
 
@@ -111,41 +117,47 @@ def _run_optimizer(
     progress: Optional[ProgressCallback],
 ) -> OptimizerResult:
     # Imported here so a broken optional optimizer cannot stop the others from loading.
+    optimizer: Optimizer
     if settings.method in ("ga1", "ga2"):
         from .ga import PRESETS, run_ga
 
-        return run_ga(model, PRESETS[settings.method], rng, budget, progress)
-    if settings.method == "exhaustive":
+        optimizer, optimizer_settings = run_ga, PRESETS[settings.method]
+    elif settings.method == "exhaustive":
         from .exhaustive import ExhaustiveSettings, run_exhaustive
 
-        return run_exhaustive(model, ExhaustiveSettings(hover_constraint=settings.hover_constraint), rng, budget, progress)
-    from .local_search import DefaultSettings, run_default
+        optimizer = run_exhaustive
+        optimizer_settings = ExhaustiveSettings(hover_constraint=settings.hover_constraint)
+    else:
+        from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
 
-    return run_default(model, DefaultSettings(hover_constraint=settings.hover_constraint), rng, budget, progress)
+        optimizer = run_iterated_local_search
+        optimizer_settings = LocalSearchSettings(hover_constraint=settings.hover_constraint)
+    return optimizer(model, optimizer_settings, rng, budget, progress)
 
 
 def plan(
     modules: Sequence[Module],
-    settings: PlannerSettings = PlannerSettings(),
+    settings: Optional[PlannerSettings] = None,
     progress: Optional[ProgressCallback] = None,
     should_stop=None,
 ) -> PlanResult:
-    """Plan a flight structure for ``modules`` (validated) with ``settings`` (validated).
+    """Plan a flight structure for ``modules`` (validated) with ``settings`` (validated; None =
+    the defaults).
 
     ``progress`` is called after every generation; ``should_stop()`` is polled between
     generations to cancel (the best so far is returned). Raises a ModquadError subclass for bad
     input.
     """
     modules = validate_modules(modules)
-    settings = settings.validated()
-    seed = int(settings.seed) if settings.seed is not None else int(np.random.SeedSequence().entropy % _SEED_BOUND)
+    settings = (PlannerSettings() if settings is None else settings).validated()
+    seed = int(settings.seed) if settings.seed is not None else int(np.random.SeedSequence().entropy % SEED_BOUND)
     rng = np.random.default_rng(seed)
     model = FitnessModel.from_modules(modules, settings.module_size, settings.lambda1, settings.lambda2)
     start = time.perf_counter()
     # The optimizers' matrix products are skinny ((5P, n) @ (n, 2)); a threaded BLAS makes them
     # up to 15x slower on a 2-core machine (measured: 11 ms vs 0.6 ms at n = 37), so plan on one.
     with threadpool_limits(limits=1, user_api="blas"):
-        result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop, start), progress)
+        result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop), progress)
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
     reference = structure_fitness(structure, settings.lambda1, settings.lambda2)

@@ -32,11 +32,10 @@ import uuid
 from dataclasses import replace
 from typing import Callable, Optional
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from modquad_msgs.action import PlanStructure as PlanStructureAction
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
@@ -44,68 +43,50 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions
-from .node_main import spin_node
-from .errors import ModquadError, SettingsError, UnknownMethodError
+from modquad_common.errors import ModquadError
+from modquad_common.ros.node_main import spin_node
+from modquad_common.ros.parameters import describe
+from modquad_common.ros.qos import LATCHED_QOS
+
+from .errors import SettingsError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
-from .optimizer import Progress
-from .planner import METHODS, PlannerSettings, plan
-from .results import load_structure_file
+from .optimizer import Progress, StopReason
+from .planner import METHODS, SEED_BOUND, PlannerSettings, check_method, plan
+from .structure_file import load_structure_file
 from .structure import FlightStructure
 
 NODE_NAME = "planner_node"
-#: Latched topics: the last layout stays available to subscribers that join later.
-LATCHED_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
-_SEED_MAX = 2**62
-
-
-def _describe(description: str, *, float_range=None, int_range=None, read_only=False, constraints="") -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description, read_only=read_only, additional_constraints=constraints)
-    if float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
-    return descriptor
 
 
 #: name -> (default, descriptor). Defaults equal config/planner.yaml.
 PARAMETERS = {
-    "method": ("default", _describe(
+    "method": ("default", describe(
         "Optimizer used when a request leaves method empty", constraints="one of " + ", ".join(METHODS))),
-    "seed": (-1, _describe(
+    "seed": (-1, describe(
         "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan (reported)",
-        int_range=(-1, _SEED_MAX))),
-    "module_size": (DEFAULT_MODULE_SIZE, _describe(
+        int_range=(-1, SEED_BOUND))),
+    "module_size": (DEFAULT_MODULE_SIZE, describe(
         "Side l of a module's square docking frame (distance between docked centres), m",
         float_range=(0.01, 10.0))),
-    "lambda1": (DEFAULT_LAMBDA1, _describe(
+    "lambda1": (DEFAULT_LAMBDA1, describe(
         "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
-    "lambda2": (DEFAULT_LAMBDA2, _describe(
+    "lambda2": (DEFAULT_LAMBDA2, describe(
         "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
-    "time_limit": (0.0, _describe(
+    "time_limit": (0.0, describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
         float_range=(0.0, 86400.0))),
-    "hover_constraint": (True, _describe(
+    "hover_constraint": (True, describe(
         "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
         "every module's max_thrust")),
-    "structure_file": ("", _describe(
+    "structure_file": ("", describe(
         "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
         "'' = none. A file that cannot be loaded is rejected with the reason")),
-    "marker_frame": (conversions.MARKER_FRAME, _describe(
+    "marker_frame": (conversions.MARKER_FRAME, describe(
         "Frame of the /structure_markers markers", read_only=True)),
 }
-
-
-def _check_method(value: str) -> None:
-    if value not in METHODS:
-        raise UnknownMethodError(f"unknown method {value!r}; choose one of {', '.join(METHODS)}")
 
 
 class PlannerNode(Node):
@@ -154,7 +135,7 @@ class PlannerNode(Node):
     def _validate(self, values: dict, load_file: bool) -> dict:
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
         loads a non-empty structure_file (into ``structure_file_loaded``)."""
-        _check_method(values["method"])
+        check_method(values["method"])
         if values["lambda1"] == 0.0 and values["lambda2"] == 0.0:
             raise SettingsError("lambda1 and lambda2 must not both be 0")
         checked = dict(values)
@@ -198,7 +179,7 @@ class PlannerNode(Node):
         """Node settings with the request's overrides (sentinels of srv/PlanStructure)."""
         settings = self._settings()
         if request.method:
-            _check_method(request.method)
+            check_method(request.method)
             settings = replace(settings, method=request.method)
         if request.seed >= 0:
             settings = replace(settings, seed=int(request.seed))
@@ -294,7 +275,7 @@ class PlannerNode(Node):
         if self._shutting_down.is_set():
             reply.success, reply.message = False, "the planner node is shutting down"
             return reply, None
-        if result.stopped_by == "cancelled":
+        if result.stopped_by == StopReason.CANCELLED:
             reply.success = False
             reply.message = (
                 f"cancelled after {result.generations} generations; the structure is the best so far "
@@ -332,7 +313,7 @@ class PlannerNode(Node):
             progress=progress,
             cancelled=lambda: goal_handle.is_cancel_requested,
         )
-        if result is not None and result.stopped_by == "cancelled" and goal_handle.is_cancel_requested:
+        if result is not None and result.stopped_by == StopReason.CANCELLED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif reply.success:
             goal_handle.succeed()

@@ -22,6 +22,8 @@ from typing import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from modquad_common.geometry import skew
+
 from .errors import AsymmetricLinkError, DisconnectedStructureError, OverlapError, StructureError
 from .inventory import Module
 
@@ -171,6 +173,15 @@ def canonical_tree(cells: npt.ArrayLike) -> IntArray:
     return parent
 
 
+def is_edge_connected(cells: npt.ArrayLike) -> bool:
+    """True when the (non-overlapping) cells (n, 2) form one edge-connected layout."""
+    try:
+        canonical_tree(cells)
+    except DisconnectedStructureError:
+        return False
+    return True
+
+
 def canonical_aim(cells: npt.ArrayLike) -> IntArray:
     """The canonical AIM of a layout (DESIGN.md): the breadth-first tree from module 1."""
     return tree_to_aim(cells, canonical_tree(cells))
@@ -218,20 +229,6 @@ def total_inertia(positions: npt.ArrayLike, masses: npt.ArrayLike, inertias: npt
     second = np.einsum("n,...ni,...nj->...ij", masses, d, d)
     trace = np.trace(second, axis1=-2, axis2=-1)[..., None, None]
     return own + trace * np.eye(3) - second
-
-
-def skew(vector: npt.ArrayLike) -> FloatArray:
-    """Skew-symmetric matrix [v]x with [v]x w = v x w; (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(vector, dtype=np.float64)
-    zero = np.zeros(v.shape[:-1])
-    return np.stack(
-        [
-            np.stack([zero, -v[..., 2], v[..., 1]], axis=-1),
-            np.stack([v[..., 2], zero, -v[..., 0]], axis=-1),
-            np.stack([-v[..., 1], v[..., 0], zero], axis=-1),
-        ],
-        axis=-2,
-    )
 
 
 def allocation_matrix(positions: npt.ArrayLike) -> FloatArray:

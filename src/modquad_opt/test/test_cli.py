@@ -10,7 +10,7 @@ import yaml
 from modquad_opt.cli import main
 from modquad_opt.fitness import FitnessModel, evaluate_cells
 from modquad_opt.inventory import MAX_MODULES, load_inventory
-from modquad_opt.results import StructureFileError, load_structure_file
+from modquad_opt.structure_file import StructureFileError, load_structure_file
 
 
 def write_inventory(path, masses, **overrides):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from modquad_common.geometry import GRAVITY, skew
 from modquad_opt.fitness import (
-    GRAVITY,
     FitnessModel,
     evaluate_cells,
     evaluate_positions,
@@ -14,7 +14,7 @@ from modquad_opt.fitness import (
     structure_fitness,
 )
 from modquad_opt.inventory import Module, load_inventory
-from modquad_opt.structure import FlightStructure, is_collinear, positions_from_cells, random_layout, skew
+from modquad_opt.structure import FlightStructure, is_collinear, positions_from_cells, random_layout
 
 
 def heterogeneous(n, rng, isotropic=False):

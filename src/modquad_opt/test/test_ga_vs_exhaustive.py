@@ -15,7 +15,7 @@ import pytest
 from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
 from modquad_opt.fitness import FitnessModel
 from modquad_opt.ga import PRESETS, run_ga
-from modquad_opt.local_search import DefaultSettings, run_default
+from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.module_model import random_inventory
 
 SEEDS = 20
@@ -38,7 +38,7 @@ def test_default_optimizer_finds_the_exhaustive_optimum(n):
     model, optimum = small_case(n)
     hits = 0
     for seed in range(SEEDS):
-        result = run_default(model, DefaultSettings(hover_constraint=False), np.random.default_rng(seed))
+        result = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False), np.random.default_rng(seed))
         gap = relative_gap(result.fitness, optimum)
         assert gap >= -1e-12  # nothing beats the global optimum
         hits += gap <= 1e-9

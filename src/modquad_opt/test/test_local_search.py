@@ -8,23 +8,20 @@ import itertools
 import numpy as np
 import pytest
 
-from modquad_opt.errors import ModquadError, SettingsError
+from modquad_common.errors import ModquadError
+from modquad_opt.errors import SettingsError
 from modquad_opt.fitness import FitnessModel, evaluate_cells, hover_margins_cells, hover_thrusts_cells
 from modquad_opt.inventory import load_inventory
-from modquad_opt.local_search import (
-    DefaultSettings,
-    InfeasibleHoverError,
-    _fitness_from_sums,
-    _Layout,
-    _margins_from_sums,
-    compact_layout,
-    run_default,
-)
+from modquad_opt.compact_layouts import compact_layout
+from modquad_opt.errors import InfeasibleHoverError
+from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
+from modquad_opt.layout_neighbourhoods import LayoutState
+from modquad_opt.moment_sums import fitness_from_sums, margins_from_sums
 from modquad_opt.module_model import random_inventory
 from modquad_opt.optimizer import Budget
 from modquad_opt.structure import canonical_aim, check_no_overlap
 
-OFF = DefaultSettings(hover_constraint=False)
+OFF = LocalSearchSettings(hover_constraint=False)
 
 
 @functools.lru_cache(maxsize=None)
@@ -65,7 +62,7 @@ def test_polyomino_enumerator_counts():
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_result_is_valid_layout_with_consistent_fitness(case):
     model = FitnessModel.from_modules(load_inventory(case))
-    result = run_default(model, DefaultSettings(max_stall_descents=3), np.random.default_rng(1))
+    result = run_iterated_local_search(model, LocalSearchSettings(max_stall_descents=3), np.random.default_rng(1))
     check_no_overlap(result.cells)
     canonical_aim(result.cells)  # raises if not edge-connected
     assert result.cells.shape == (model.n, 2)
@@ -83,9 +80,9 @@ def test_result_is_valid_layout_with_consistent_fitness(case):
 
 def test_deterministic_per_seed():
     model = FitnessModel.from_modules(load_inventory("case1"))
-    settings = DefaultSettings(max_stall_descents=5)
-    a = run_default(model, settings, np.random.default_rng(7))
-    b = run_default(model, settings, np.random.default_rng(7))
+    settings = LocalSearchSettings(max_stall_descents=5)
+    a = run_iterated_local_search(model, settings, np.random.default_rng(7))
+    b = run_iterated_local_search(model, settings, np.random.default_rng(7))
     assert np.array_equal(a.cells, b.cells)
     assert a.fitness == b.fitness
     assert a.best_fitness_history == b.best_fitness_history
@@ -94,7 +91,7 @@ def test_deterministic_per_seed():
 
 def test_five_equal_gives_plus_shape():
     model = FitnessModel.from_modules(load_inventory("five_equal"))
-    result = run_default(model, DefaultSettings(), np.random.default_rng(0))
+    result = run_iterated_local_search(model, LocalSearchSettings(), np.random.default_rng(0))
     cells = result.cells
     # A plus: one module with four neighbours, the others with exactly one.
     degree = (np.abs(cells[:, None, :] - cells[None, :, :]).sum(axis=2) == 1).sum(axis=1)
@@ -111,7 +108,7 @@ def test_matches_brute_force_optimum_for_small_heterogeneous_n():
         for seed in range(4):
             model = small_model(n, 100 * n + seed)
             best = evaluate_cells(layouts, model).fitness.max()
-            result = run_default(model, OFF, np.random.default_rng(seed))
+            result = run_iterated_local_search(model, OFF, np.random.default_rng(seed))
             assert result.fitness <= best * (1 - 1e-12)  # fitness < 0: no layout beats the optimum
             if result.fitness < best - 1e-9 * abs(best):
                 misses.append((n, seed, result.fitness, best))
@@ -133,7 +130,7 @@ def test_matches_exhaustive_baseline(n, hover):
         limits = np.full(n, 1.15 * base.total_mass * 9.81 / n)
         model = FitnessModel(base.masses, base.inertias, limits, base.module_size)
         exact = run_exhaustive(model, ExhaustiveSettings(hover_constraint=hover), np.random.default_rng(0))
-        ours = run_default(model, DefaultSettings(hover_constraint=hover), np.random.default_rng(seed))
+        ours = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(seed))
         assert ours.fitness == pytest.approx(exact.fitness, rel=1e-9)
         if hover:
             assert hover_margins_cells(ours.cells, model)[0] >= 0
@@ -158,10 +155,10 @@ def test_hover_constraint_changes_the_answer():
     constrained_best = fit[feasible].max()
     assert constrained_best < fit[free_best]
 
-    unconstrained = run_default(weak, OFF, np.random.default_rng(0))
+    unconstrained = run_iterated_local_search(weak, OFF, np.random.default_rng(0))
     assert unconstrained.fitness == pytest.approx(fit[free_best], rel=1e-12)
     assert hover_margins_cells(unconstrained.cells, weak)[0] < 0
-    constrained = run_default(weak, DefaultSettings(), np.random.default_rng(0))
+    constrained = run_iterated_local_search(weak, LocalSearchSettings(), np.random.default_rng(0))
     assert hover_margins_cells(constrained.cells, weak)[0] >= 0
     assert constrained.fitness == pytest.approx(constrained_best, rel=1e-12)
 
@@ -170,14 +167,14 @@ def test_hover_constraint_respected_on_case_inventory_with_weak_modules():
     modules = load_inventory("case1")
     model = FitnessModel.from_modules(modules)
     # Weaken the four heaviest modules below what they carry in the unconstrained result.
-    free = run_default(model, DefaultSettings(hover_constraint=False, max_stall_descents=2), np.random.default_rng(0))
+    free = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_stall_descents=2), np.random.default_rng(0))
     thrusts = hover_thrusts_cells(free.cells, model)[0]
     limits = model.max_thrusts.copy()
     heavy = np.argsort(-model.masses)[:4]
     limits[heavy] = thrusts[heavy] * 0.97
     weak = FitnessModel(model.masses, model.inertias, limits, model.module_size)
     assert hover_margins_cells(free.cells, weak)[0] < 0
-    result = run_default(weak, DefaultSettings(max_stall_descents=2), np.random.default_rng(0))
+    result = run_iterated_local_search(weak, LocalSearchSettings(max_stall_descents=2), np.random.default_rng(0))
     assert hover_margins_cells(result.cells, weak)[0] >= 0
     canonical_aim(result.cells)
 
@@ -186,20 +183,20 @@ def test_infeasible_hover_raises_named_error():
     base = small_model(6, 3)
     weak = FitnessModel(base.masses, base.inertias, np.full(6, 5.0), base.module_size)  # 5 N each
     with pytest.raises(InfeasibleHoverError, match="hover") as info:
-        run_default(weak, DefaultSettings(max_stall_descents=2), np.random.default_rng(0))
+        run_iterated_local_search(weak, LocalSearchSettings(max_stall_descents=2), np.random.default_rng(0))
     assert isinstance(info.value, ModquadError)
     assert info.value.best_margin < 0
     assert info.value.best_cells.shape == (6, 2)
     # Switched off, the same modules give a layout.
-    assert np.isfinite(run_default(weak, OFF, np.random.default_rng(0)).fitness)
+    assert np.isfinite(run_iterated_local_search(weak, OFF, np.random.default_rng(0)).fitness)
 
 
 def test_target_fitness_stops_early():
     model = FitnessModel.from_modules(load_inventory("case1"))
-    full = run_default(model, OFF, np.random.default_rng(0))
+    full = run_iterated_local_search(model, OFF, np.random.default_rng(0))
     start = full.best_fitness_history[0]
     target = 0.5 * (start + full.fitness)  # halfway between start and final: reached mid-run
-    result = run_default(model, DefaultSettings(hover_constraint=False, target_fitness=target), np.random.default_rng(0))
+    result = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, target_fitness=target), np.random.default_rng(0))
     assert result.stopped_by == "target"
     assert result.fitness >= target
     assert result.generations < full.generations
@@ -209,11 +206,11 @@ def test_target_fitness_stops_early():
 def test_budget_cancel_and_progress():
     model = FitnessModel.from_modules(load_inventory("case1"))
     reports = []
-    result = run_default(model, OFF, np.random.default_rng(0), Budget(should_stop=lambda: len(reports) >= 3), reports.append)
+    result = run_iterated_local_search(model, OFF, np.random.default_rng(0), Budget(should_stop=lambda: len(reports) >= 3), reports.append)
     assert result.stopped_by == "cancelled"
     assert [p.generation for p in reports] == [1, 2, 3]
     assert all(p.evaluations > 0 for p in reports)
-    capped = run_default(model, DefaultSettings(hover_constraint=False, max_rounds=2), np.random.default_rng(0))
+    capped = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_rounds=2), np.random.default_rng(0))
     assert capped.stopped_by == "max_generations" and capped.generations == 2
 
 
@@ -221,16 +218,16 @@ def test_move_neighbourhood_and_hover_margins_match_reference():
     """Incremental sums/connectivity/margins against full recomputation on a case inventory."""
     model = FitnessModel.from_modules(load_inventory("case2"))
     rng = np.random.default_rng(5)
-    layout = _Layout(compact_layout(model.masses, (0.5, 0.0)), model)
+    layout = LayoutState(compact_layout(model.masses, (0.5, 0.0)), model)
     for _ in range(3):
         module, target, sums, collinear = layout.moves()
         cells = np.repeat(layout.cells[None], module.size, axis=0)
         cells[np.arange(module.size), module] = target
         for c in cells[::7]:
             canonical_aim(c)  # moves keep the layout connected and overlap-free
-        np.testing.assert_allclose(_fitness_from_sums(sums, model, collinear), evaluate_cells(cells, model).fitness, rtol=1e-9)
+        np.testing.assert_allclose(fitness_from_sums(sums, model, collinear), evaluate_cells(cells, model).fitness, rtol=1e-9)
         x, y = layout.coords_after_moves(module, target)
-        np.testing.assert_allclose(_margins_from_sums(sums, x, y, model), hover_margins_cells(cells, model), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(margins_from_sums(sums, x, y, model), hover_margins_cells(cells, model), rtol=1e-9, atol=1e-9)
         layout.set(cells[rng.integers(module.size)])
 
 
@@ -242,7 +239,7 @@ def test_movable_modules_match_removal_check():
     model = small_model(8, 1)
     for k in rng.choice(len(shapes), size=60, replace=False):
         cells = shapes[k][rng.permutation(8)]
-        movable = set(_Layout(cells, model).movable().tolist())
+        movable = set(LayoutState(cells, model).movable().tolist())
         for i in range(8):
             try:
                 canonical_aim(np.delete(cells, i, axis=0))
@@ -251,7 +248,7 @@ def test_movable_modules_match_removal_check():
                 connected = False
             assert (i in movable) == connected
     ring = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [1, 2], [0, 2], [0, 1]])  # a hole
-    assert _Layout(ring, small_model(8, 2)).movable().tolist() == list(range(8))
+    assert LayoutState(ring, small_model(8, 2)).movable().tolist() == list(range(8))
 
 
 @pytest.mark.parametrize(
@@ -269,10 +266,10 @@ def test_movable_modules_match_removal_check():
 )
 def test_settings_validation(kwargs):
     with pytest.raises(SettingsError):
-        DefaultSettings(**kwargs)
+        LocalSearchSettings(**kwargs)
 
 
 def test_wrong_settings_type_rejected():
     model = small_model(4, 0)
-    with pytest.raises(SettingsError, match="DefaultSettings"):
-        run_default(model, object(), np.random.default_rng(0))
+    with pytest.raises(SettingsError, match="LocalSearchSettings"):
+        run_iterated_local_search(model, object(), np.random.default_rng(0))

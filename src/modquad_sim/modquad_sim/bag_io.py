@@ -27,11 +27,11 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import Nodetype
 
-from modquad_opt.errors import ModquadError
+from modquad_common.errors import ModquadError
+from modquad_common.stamps import NS_PER_S, duration_ns, stamp_ns
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-NS_PER_S = 1_000_000_000
 
 
 class BagError(ModquadError):
@@ -222,16 +222,6 @@ def read_topic(reader: AnyReader, topic: str) -> list[tuple[int, object]]:
 
 
 # ---------------------------------------------------------------------------------- arrays
-def stamp_ns(stamp) -> int:
-    """Integer ns of a builtin_interfaces/Time (decoded message or rclpy)."""
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
-
-
-def duration_ns(duration) -> int:
-    """Integer ns of a builtin_interfaces/Duration."""
-    return int(duration.sec) * NS_PER_S + int(duration.nanosec)
-
-
 @dataclass(frozen=True)
 class PoseSeries:
     """Poses sorted by stamp: stamps (N,) int ns; positions (N, 3) m, world; quaternions (N, 4)

@@ -15,10 +15,10 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
-# One decoder of FlightStructure messages for planner, simulator and controller (re-exported).
-from modquad_opt.conversions import POSITION_TOLERANCE, StructureMessageError, structure_from_msg  # noqa: F401
+from modquad_common.geometry import quaternion_to_rotation
+from modquad_common.ros.messages import time_msg
+from modquad_common.stamps import stamp_ns
 
-from .dynamics import quaternion_to_rotation
 from .errors import CommandError
 from .sensors import NoiseParams
 
@@ -26,17 +26,6 @@ FloatArray = npt.NDArray[np.float64]
 
 class CommandMismatchError(CommandError):
     """A ModuleCommandArray is for another structure (structure_id or array length)."""
-
-
-def time_msg(ns: int) -> Time:
-    """builtin_interfaces/Time of a sim time in ns (>= 0)."""
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def stamp_ns(stamp: Time) -> int:
-    """Integer ns of a builtin_interfaces/Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def clock_msg(ns: int) -> Clock:

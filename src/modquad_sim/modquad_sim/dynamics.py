@@ -38,7 +38,7 @@ from typing import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces
 from modquad_opt.structure import FlightStructure, allocation_matrix
 
 from .errors import SimSettingsError
@@ -68,23 +68,6 @@ def make_state(
     if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
         raise SimSettingsError("position, velocity and rates must be 3 finite numbers each")
     return state
-
-
-def yaw_quaternion(yaw: float) -> FloatArray:
-    """Quaternion (w, x, y, z) of a rotation by ``yaw`` rad about the world z axis."""
-    return np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
-
-
-def quaternion_to_rotation(q: npt.ArrayLike) -> FloatArray:
-    """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first): structure -> world."""
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,17 +140,6 @@ class StructureBody:
     def n(self) -> int:
         """Number of modules."""
         return self.positions.shape[0]
-
-
-def module_forces(actuators: npt.ArrayLike) -> FloatArray:
-    """Module forces F_i (..., n, 3), N, structure frame, from actuator states (..., n, 3)
-    (tilt a rad, twist b rad, thrust T N): F_i = [sin b, -sin a cos b, cos a cos b] T."""
-    u = np.asarray(actuators, dtype=np.float64)
-    sin = np.sin(u[..., :2])
-    cos = np.cos(u[..., :2])
-    thrust = u[..., 2]
-    cos_b_thrust = cos[..., 1] * thrust
-    return np.stack([sin[..., 1] * thrust, -sin[..., 0] * cos_b_thrust, cos[..., 0] * cos_b_thrust], axis=-1)
 
 
 #: Rows of the extended actuator layout (5, n) of the fast path: a, b, a + pi/2, b + pi/2, T.

@@ -1,6 +1,6 @@
 """Named exceptions of the simulator core (all derive from modquad_opt's ModquadError)."""
 
-from modquad_opt.errors import ModquadError
+from modquad_common.errors import ModquadError
 
 
 class SimulationError(ModquadError):

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from modquad_opt.cli import finite_float
-from modquad_opt.errors import ModquadError
+from modquad_common.cli_types import finite_float
+from modquad_common.errors import ModquadError
 
 from .bag_io import (
     BagError,

@@ -21,12 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
+from modquad_common.errors import ModquadError
+from modquad_common.stamps import NS_PER_S
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-NS_PER_S = 1_000_000_000
 #: A thrust at or above this fraction of its module's max_thrust counts as saturated.
 SATURATION_FRACTION = 1.0 - 1e-9
 

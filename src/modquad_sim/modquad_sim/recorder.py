@@ -38,8 +38,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.node_main import spin_node
+from modquad_common.errors import ModquadError
+from modquad_common.ros.node_main import spin_node
 
 from .bag_io import BagError, MessageTypes
 

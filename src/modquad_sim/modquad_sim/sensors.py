@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from modquad_common.geometry import quaternion_multiply
+
 from .dynamics import POSITION, QUATERNION, RATES, VELOCITY
 from .errors import SimSettingsError
 
@@ -73,17 +75,3 @@ def measure(state: npt.ArrayLike, noise: NoiseParams, rng: np.random.Generator) 
         dq = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
         out[QUATERNION] = quaternion_multiply(truth[QUATERNION], dq)
     return out
-
-
-def quaternion_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
-    """Hamilton product a (x) b of quaternions in (w, x, y, z) order."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces, yaw_quaternion
 from modquad_opt.structure import FlightStructure
 
 from .actuators import THRUST, ActuatorParams, command_error, lag_response, saturate_command, wrap_angle
@@ -37,10 +37,8 @@ from .dynamics import (
     make_state,
     extended_wrenches,
     from_extended,
-    module_forces,
     rk4_body,
     to_extended,
-    yaw_quaternion,
 )
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .sensors import NoiseParams, measure

@@ -31,16 +31,20 @@ import numpy as np
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.node_main import spin_node
+from modquad_common.errors import ModquadError
+from modquad_common.rates import physics_substeps
+from modquad_common.ros.node_main import spin_node
+from modquad_common.ros.parameters import float_descriptor
+from modquad_common.ros.qos import LATCHED_QOS
+from modquad_common.ros.throttle import WARN_PERIOD
+from modquad_opt.conversions import structure_from_msg
 
 from .actuators import ActuatorParams
 from .conversions import (
@@ -50,7 +54,6 @@ from .conversions import (
     command_from_msg,
     module_states_msg,
     odometry_msg,
-    structure_from_msg,
     thrust_markers_msg,
     transform_msg,
 )
@@ -65,21 +68,12 @@ if TF_AVAILABLE:
     from tf2_msgs.msg import TFMessage
 
 TIME_MODES = ("realtime", "lockstep")
-WARN_PERIOD = 2.0  # s between repeats of one throttled warning
-
-
-def _float(description: str, low: float, high: float, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=description,
-        read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
-    )
 
 
 #: name -> (default, descriptor). Dynamic (read_only=False): the noise stds and command_timeout.
 PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
-    "control_rate": (100.0, _float("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
-    "physics_rate": (1000.0, _float("Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0)),
+    "control_rate": (100.0, float_descriptor("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
+    "physics_rate": (1000.0, float_descriptor("Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0)),
     "time_mode": (
         "realtime",
         ParameterDescriptor(
@@ -96,25 +90,25 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
         ),
     ),
-    "thrust_time_constant": (0.04, _float("s, first-order lag of module thrust", 1e-4, 10.0)),
-    "angle_time_constant": (0.1, _float("s, first-order lag of module tilt and twist", 1e-4, 10.0)),
-    "thrust_rate_limit": (0.0, _float("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6)),
-    "angle_rate_limit": (0.0, _float("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4)),
-    "position_noise_std": (0.005, _float("m, std of /odom position noise per axis", 0.0, 10.0, False)),
-    "velocity_noise_std": (0.02, _float("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False)),
-    "attitude_noise_std": (0.005, _float("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
-    "rate_noise_std": (0.01, _float("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
-    "command_timeout": (0.5, _float("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
-    "max_speed": (200.0, _float("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
-    "max_rate": (200.0, _float("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
+    "thrust_time_constant": (0.04, float_descriptor("s, first-order lag of module thrust", 1e-4, 10.0)),
+    "angle_time_constant": (0.1, float_descriptor("s, first-order lag of module tilt and twist", 1e-4, 10.0)),
+    "thrust_rate_limit": (0.0, float_descriptor("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6)),
+    "angle_rate_limit": (0.0, float_descriptor("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4)),
+    "position_noise_std": (0.005, float_descriptor("m, std of /odom position noise per axis", 0.0, 10.0, False)),
+    "velocity_noise_std": (0.02, float_descriptor("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False)),
+    "attitude_noise_std": (0.005, float_descriptor("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
+    "rate_noise_std": (0.01, float_descriptor("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
+    "command_timeout": (0.5, float_descriptor("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
+    "max_speed": (200.0, float_descriptor("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
+    "max_rate": (200.0, float_descriptor("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
     "initial_position": (
         [0.0, 0.0, 0.0],
         ParameterDescriptor(description="m, world [x, y, z >= 0]: start and reset position, at rest, level", read_only=True),
     ),
-    "initial_yaw": (0.0, _float("rad, start and reset yaw", -math.pi, math.pi)),
-    "marker_rate": (10.0, _float("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0)),
-    "marker_scale": (0.01, _float("m of thrust arrow per N", 0.0, 1.0)),
-    "lockstep_resend_period": (0.5, _float("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
+    "initial_yaw": (0.0, float_descriptor("rad, start and reset yaw", -math.pi, math.pi)),
+    "marker_rate": (10.0, float_descriptor("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0)),
+    "marker_scale": (0.01, float_descriptor("m of thrust arrow per N", 0.0, 1.0)),
+    "lockstep_resend_period": (0.5, float_descriptor("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
     "world_frame": ("world", ParameterDescriptor(description="frame of poses and markers", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="child frame of /odom (twist frame)", read_only=True)),
 }
@@ -151,9 +145,9 @@ class NodeSettings:
     @classmethod
     def from_values(cls, p: dict[str, object]) -> "NodeSettings":
         control_rate, physics_rate = float(p["control_rate"]), float(p["physics_rate"])
-        substeps = round(physics_rate / control_rate)
+        substeps = physics_substeps(control_rate, physics_rate)
         period_ns = round(1e9 / control_rate)
-        if substeps < 1 or abs(substeps * control_rate - physics_rate) > 1e-9 * physics_rate or period_ns % substeps:
+        if substeps is None:
             raise SimSettingsError(
                 f"physics_rate {physics_rate} Hz must be an integer multiple of control_rate {control_rate} Hz "
                 "that divides the control period in whole nanoseconds"
@@ -215,15 +209,14 @@ class SimulatorNode(Node):
         self.last_odom: Odometry | None = None
         self.waiting_since = time.monotonic()
 
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
         self.truth_pub = self.create_publisher(Odometry, "ground_truth/odom", 10)
         self.states_pub = self.create_publisher(ModuleCommandArray, "module_states", 10)
         # latched like the planner's layout markers on the same topic, so one QoS matches both
-        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", latched)
+        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
         self.clock_pub = self.create_publisher(Clock, "clock", 10)
         self.tf_pub = self.create_publisher(TFMessage, "/tf", 100) if TF_AVAILABLE else None
-        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
+        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS)
         self.create_subscription(ModuleCommandArray, "module_commands", self._on_command, 10)
         self.create_service(Trigger, "reset", self._on_reset)
         period = self.settings.period_ns * 1e-9

@@ -5,15 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces, quaternion_to_rotation
 from modquad_sim.dynamics import (
     RigidBodyConstants,
     StructureBody,
     body_wrench,
     derivative,
     make_state,
-    module_forces,
-    quaternion_to_rotation,
     extended_wrenches,
     from_extended,
     to_extended,

@@ -4,10 +4,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces
 from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
-from modquad_sim.dynamics import StructureBody, body_wrench, extended_wrenches, module_forces, to_extended
+from modquad_sim.dynamics import StructureBody, body_wrench, extended_wrenches, to_extended
 from modquad_sim.simulation import hover_command
 
 

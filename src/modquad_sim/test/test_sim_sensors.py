@@ -5,7 +5,8 @@ import pytest
 
 from modquad_sim.dynamics import make_state
 from modquad_sim.errors import SimSettingsError
-from modquad_sim.sensors import NoiseParams, measure, quaternion_multiply
+from modquad_common.geometry import quaternion_multiply
+from modquad_sim.sensors import NoiseParams, measure
 
 
 def test_noise_has_the_configured_standard_deviations_and_keeps_the_quaternion_unit():

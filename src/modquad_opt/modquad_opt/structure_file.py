@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import ModquadError, StructureError
-from .files import read_text
-from .inventory import module_to_dict, modules_from_dicts
+from modquad_common.errors import ModquadError
+from .errors import StructureError
+from .inventory import module_to_dict, modules_from_dicts, read_text_file
 from .planner import PlanResult
 from .structure import FlightStructure
 
@@ -64,10 +64,22 @@ def result_document(result: PlanResult) -> dict[str, Any]:
         "evaluations": result.evaluations,
         "generations": result.generations,
         "wall_time": result.wall_time,
-        "stopped_by": result.stopped_by,
+        "stopped_by": str(result.stopped_by),
         "best_fitness_per_generation": [_number(f) for f in result.best_fitness_history],
         "best_cells_per_generation": [np.asarray(c).tolist() for c in result.best_cells_history],
     }
+
+
+def is_structure_file(path: Path) -> bool:
+    """True when ``path`` is a readable JSON/YAML mapping with an ``aim`` (a structure file, not
+    an inventory); anything else (missing, unreadable, not YAML) is False, never an error."""
+    if not path.is_file():
+        return False
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))  # JSON is YAML too
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False
+    return isinstance(document, dict) and "aim" in document
 
 
 def _format(path: Path) -> str:
@@ -104,7 +116,7 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
     The AIM is decoded and, when the file has ``positions``, they must agree with it to 1e-6 m. Returns the structure and the whole document."""
     path = Path(path)
     kind = _format(path)
-    text = read_text(path, StructureFileError)
+    text = read_text_file(path, StructureFileError)
     try:
         document = json.loads(text) if kind == "json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as error:

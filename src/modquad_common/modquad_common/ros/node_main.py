@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from threadpoolctl import threadpool_limits
 
-from .errors import ModquadError
+from modquad_common.errors import ModquadError
 
 SPIN_PERIOD = 0.1  # s, the longest a stop signal waits to be noticed
 #: Exit status when the node cannot start (an invalid parameter, file or setting).

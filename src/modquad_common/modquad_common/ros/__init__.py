@@ -1,0 +1,7 @@
+"""The ROS boundary every modquad node shares (imports rclpy and the message packages).
+
+:mod:`.node_main` (``spin_node``: main, signal handling, exit status), :mod:`.qos` (the QoS
+profiles, the latched one included), :mod:`.parameters` (parameter descriptors),
+:mod:`.throttle` (throttled warnings), :mod:`.messages` (stamp and message builders used by
+more than one package).
+"""

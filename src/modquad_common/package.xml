@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>modquad_common</name>
+  <version>0.1.0</version>
+  <description>The root of the modquad dependency chain: geometry and physics constants (gravity, skew/vee, quaternions, the module force model), the base error, small CLI helpers (pure, no rclpy), and the ROS boundary every node shares (spin/main with signal handling, QoS profiles, parameter descriptors, throttled warnings, stamp conversions, shared message builders).</description>
+  <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
+  <license>MIT</license>
+
+  <depend>rclpy</depend>
+  <depend>modquad_msgs</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>rcl_interfaces</depend>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- threadpoolctl (one BLAS thread per node process): pip install threadpoolctl;
+       Debian/Ubuntu package python3-threadpoolctl -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

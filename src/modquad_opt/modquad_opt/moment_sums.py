@@ -1,0 +1,76 @@
+"""Fitness and hover margin of layouts from ten raw moment sums of their cells.
+
+The fitness (``fitness.py``) of a layout depends only on ten raw moment sums of the cells,
+
+    unit weight:  sum x, sum y, sum x^2, sum y^2, sum xy
+    mass weight:  sum m x, sum m y, sum m x^2, sum m y^2, sum m xy       (cells, kg cells^2)
+
+(the module inertias enter only through their layout-independent total), so a neighbour of a
+layout (:mod:`.layout_neighbourhoods`) is scored from its updated sums without building it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from modquad_common.geometry import GRAVITY
+
+from .fitness import FitnessModel, terms_from_moments
+
+IntArray = npt.NDArray[np.int64]
+
+# Column order of the raw sums vector (see module docstring).
+SX, SY, SXX, SYY, SXY, MX, MY, MXX, MYY, MXY = range(10)
+
+
+def raw_sums(cells: IntArray, masses: np.ndarray) -> np.ndarray:
+    """The ten raw sums (10,) of a layout's cells (n, 2) with module masses (n,) kg, in the
+    column order above."""
+    x = cells[:, 0].astype(np.float64)
+    y = cells[:, 1].astype(np.float64)
+    feats = np.stack([x, y, x * x, y * y, x * y])  # (5, n)
+    return np.concatenate([feats.sum(axis=1), feats @ masses])
+
+
+def fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.ndarray:
+    """Fitness of candidates given raw sums (P, 10) in cells (see module docstring)."""
+    n = float(model.n)
+    mass = model.total_mass
+    l2 = model.module_size**2
+    mx = sums[:, MX] / mass
+    my = sums[:, MY] / mass
+    sxx = (sums[:, SXX] - 2 * mx * sums[:, SX] + n * mx * mx) * l2
+    syy = (sums[:, SYY] - 2 * my * sums[:, SY] + n * my * my) * l2
+    sxy = (sums[:, SXY] - mx * sums[:, SY] - my * sums[:, SX] + n * mx * my) * l2
+    wxx = (sums[:, MXX] - mass * mx * mx) * l2
+    wyy = (sums[:, MYY] - mass * my * my) * l2
+    wxy = (sums[:, MXY] - mass * mx * my) * l2
+    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+
+
+def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel) -> np.ndarray:
+    """Hover margins (P,) N of candidates with raw sums (P, 10) and cell coordinates x, y (P, n).
+
+    f = a + b x + c y with G [a, b, c] = M g [1, mx, my], G the unit-weight Gram matrix of
+    [1, x, y]: sum f = M g and zero torque about the mass centre (mx, my), the minimum-norm
+    allocation of ``fitness.hover_thrusts_cells`` written in raw cell coordinates.
+    """
+    mass = model.total_mass
+    n = float(model.n)
+    gram = np.empty((sums.shape[0], 3, 3))
+    gram[:, 0, 0] = n
+    gram[:, 0, 1] = gram[:, 1, 0] = sums[:, SX]
+    gram[:, 0, 2] = gram[:, 2, 0] = sums[:, SY]
+    gram[:, 1, 1] = sums[:, SXX]
+    gram[:, 1, 2] = gram[:, 2, 1] = sums[:, SXY]
+    gram[:, 2, 2] = sums[:, SYY]
+    rhs = mass * GRAVITY * np.stack([np.ones(sums.shape[0]), sums[:, MX] / mass, sums[:, MY] / mass], axis=1)
+    margin = np.full(sums.shape[0], -np.inf)
+    ok = np.abs(np.linalg.det(gram)) > 1e-9
+    if np.any(ok):
+        coef = np.linalg.solve(gram[ok], rhs[ok][..., None])[..., 0]
+        thrust = np.abs(coef[:, :1] + coef[:, 1:2] * x[ok] + coef[:, 2:3] * y[ok])
+        margin[ok] = np.min(model.max_thrusts - thrust, axis=1)
+    # Collinear candidates (singular G) keep -inf: they are under-actuated anyway.
+    return margin
