@@ -1,0 +1,123 @@
+"""The contract every optimizer shares: signature, StopReason, and one budget timed from the call.
+
+The budget tests use an injected or patched clock, never the wall clock: a frozen clock makes
+every elapsed time exactly 0 when the budget is started at the call.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+
+import numpy as np
+import pytest
+
+from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
+from modquad_opt.fitness import FitnessModel
+from modquad_opt.ga import GASettings, run_ga
+from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
+from modquad_opt.module_model import random_inventory
+from modquad_opt.optimizer import UNLIMITED, Budget, StopReason
+
+GA_SMALL = GASettings(
+    pop_size=40, generations=30, tournament_size=8, children=4, crossover_probability=0.9,
+    patience=1000,
+)
+SEARCH = LocalSearchSettings(hover_constraint=False, max_stall_descents=3)
+EXHAUSTIVE = ExhaustiveSettings()
+OPTIMIZERS = {
+    "ga": (run_ga, GA_SMALL),
+    "exhaustive": (run_exhaustive, EXHAUSTIVE),
+    "default": (run_iterated_local_search, SEARCH),
+}
+
+
+class FakeClock:
+    """A clock (s) that moves only when told: ``step`` s per reading, or by ``advance``."""
+
+    def __init__(self, now: float, step: float = 0.0) -> None:
+        self.now = now
+        self.step = step
+
+    def __call__(self) -> float:
+        value = self.now
+        self.now += self.step
+        return value
+
+    def advance(self, seconds: float) -> None:
+        self.now += seconds
+
+
+@pytest.fixture(scope="module")
+def model():
+    modules = random_inventory(5, np.random.default_rng(4), 0.4)
+    return FitnessModel.from_modules(modules, module_size=0.4)
+
+
+def test_every_optimizer_has_the_protocol_signature():
+    for run, _ in OPTIMIZERS.values():
+        parameters = inspect.signature(run).parameters
+        assert list(parameters) == ["model", "settings", "rng", "budget", "progress"]
+        assert parameters["budget"].default is UNLIMITED
+        assert parameters["progress"].default is None
+
+
+def test_stop_reasons_are_the_service_strings():
+    assert [reason.value for reason in StopReason] == [
+        "converged", "max_generations", "time_limit", "cancelled", "target", "complete",
+    ]
+    assert StopReason.TIME_LIMIT == "time_limit" and f"{StopReason.COMPLETE}" == "complete"
+    assert str(StopReason.CANCELLED) == "cancelled"
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+def test_default_budget_is_timed_from_the_call_not_from_import(name, model, monkeypatch):
+    """B008: a ``Budget()`` default argument took its start time at import, so a direct
+    caller's elapsed times counted from import. Frozen long after import, the clock must give
+    elapsed == 0 for every progress report of a call."""
+    run, settings = OPTIMIZERS[name]
+    clock = FakeClock(time.perf_counter() + 1000.0)  # a call 1000 s after import
+    monkeypatch.setattr(time, "perf_counter", clock)
+    reports = []
+    result = run(model, settings, np.random.default_rng(0), progress=reports.append)
+    assert reports, "every optimizer reports progress"
+    assert [report.elapsed for report in reports] == [0.0] * len(reports)
+    assert result.stopped_by != StopReason.TIME_LIMIT
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+def test_a_budget_built_early_starts_at_the_call(name, model):
+    run, settings = OPTIMIZERS[name]
+    clock = FakeClock(50.0)
+    budget = Budget(time_limit=5.0, clock=clock)
+    clock.advance(100.0)  # the budget waits longer than its limit before the optimizer runs
+    reports = []
+    result = run(model, settings, np.random.default_rng(0), budget, reports.append)
+    assert result.stopped_by != StopReason.TIME_LIMIT
+    assert [report.elapsed for report in reports] == [0.0] * len(reports)
+    # The same budget serves a second call, timed from that call.
+    again = run(model, settings, np.random.default_rng(0), budget)
+    assert again.stopped_by == result.stopped_by and again.generations == result.generations
+
+
+def test_time_limit_counts_on_the_injected_clock(model):
+    clock = FakeClock(0.0, step=1.0)  # every reading is one second later
+    reports = []
+    result = run_ga(model, GA_SMALL, np.random.default_rng(0), Budget(3.0, clock=clock),
+                    reports.append)
+    assert result.stopped_by == StopReason.TIME_LIMIT
+    assert 0 < result.generations < GA_SMALL.generations
+    elapsed = [report.elapsed for report in reports]
+    assert elapsed == sorted(elapsed) and elapsed[-1] < 3.0 + len(reports)
+
+
+def test_budget_started_twice_gives_independent_timers():
+    clock = FakeClock(10.0)
+    budget = Budget(time_limit=2.0, clock=clock)
+    first = budget.start()
+    clock.advance(2.5)
+    second = budget.start()
+    assert first.exhausted() == StopReason.TIME_LIMIT and first.elapsed() == 2.5
+    assert second.exhausted() is None and second.elapsed() == 0.0
+    cancelled = Budget(should_stop=lambda: True, clock=clock).start()
+    assert cancelled.exhausted() == StopReason.CANCELLED
