@@ -3,7 +3,12 @@
 <package format="3">
   <name>modquad_common</name>
   <version>0.1.0</version>
-  <description>The root of the modquad dependency chain: geometry and physics constants (gravity, skew/vee, quaternions, the module force model), the base error, small CLI helpers (pure, no rclpy), and the ROS boundary every node shares (spin/main with signal handling, QoS profiles, parameter descriptors, throttled warnings, stamp conversions, shared message builders).</description>
+  <description>
+    The root of the modquad dependency chain: geometry and physics constants (gravity, skew/vee,
+    quaternions, the module force model), the base error and small CLI helpers (pure, no rclpy),
+    and the ROS boundary every node shares (spin/main with signal handling, QoS profiles,
+    parameter descriptors, throttled warnings, stamp conversions, shared message builders).
+  </description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>
 

@@ -16,7 +16,7 @@ setup(
     zip_safe=True,
     maintainer='modquad maintainers',
     maintainer_email='maintainers@modquad.dev',
-    description='Geometry, physics constants and the ROS boundary shared by every modquad package.',
+    description='Geometry, physics constants and the ROS boundary shared by modquad packages.',
     license='MIT',
     python_requires='>=3.11',
 )

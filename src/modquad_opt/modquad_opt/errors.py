@@ -65,9 +65,12 @@ class ExhaustiveTooLargeError(ModquadError):
 
 class InfeasibleHoverError(ModquadError):
     """No layout was found whose minimum-norm hover allocation stays within every module's
-    max thrust. ``best_cells`` holds the layout of largest (negative) margin ``best_margin`` (N)."""
+    max thrust. ``best_cells`` holds the layout of largest (negative) margin ``best_margin``
+    (N)."""
 
-    def __init__(self, message: str, best_cells: npt.NDArray[np.int64], best_margin: float) -> None:
+    def __init__(
+        self, message: str, best_cells: npt.NDArray[np.int64], best_margin: float
+    ) -> None:
         super().__init__(message)
         self.best_cells = best_cells
         self.best_margin = best_margin

@@ -306,7 +306,9 @@ def estimate_evaluations(model: FitnessModel, settings: ExhaustiveSettings) -> i
     return shapes * per_shape
 
 
-def plan_exhaustive(model: FitnessModel, settings: Optional[ExhaustiveSettings] = None) -> ExhaustivePlan:
+def plan_exhaustive(
+    model: FitnessModel, settings: Optional[ExhaustiveSettings] = None
+) -> ExhaustivePlan:
     """Enumerate the shapes and assignments of a run; raises ExhaustiveTooLargeError if n is
     above ``settings.max_modules`` (None: the default ExhaustiveSettings)."""
     settings = ExhaustiveSettings() if settings is None else settings

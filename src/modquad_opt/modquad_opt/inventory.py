@@ -172,7 +172,8 @@ def resolve_inventory_path(name_or_path: str | os.PathLike) -> Path:
 
 
 def read_text_file(path: Path, error: type[ModquadError]) -> str:
-    """The UTF-8 text of ``path``; an unreadable or non-text file raises ``error`` with the reason."""
+    """The UTF-8 text of a file users hand us (inventories here, structure files in
+    :mod:`.structure_file`); an unreadable or non-text file raises ``error`` with the reason."""
     try:
         return path.read_text(encoding="utf-8")
     except OSError as failure:
