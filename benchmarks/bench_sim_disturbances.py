@@ -2,7 +2,7 @@
 (n = 30, a 5 x 6 block) at 1 kHz physics with 100 Hz commands, calm vs. with a dead and a stuck
 module, vs. with wind + gusts (sampled every 10 ms / every 1 ms) + a payload step.
 
-    PYTHONPATH=src/modquad_opt:src/modquad_sim python benchmarks/bench_sim_disturbances.py
+    source ros2_ws/env.sh && python benchmarks/bench_sim_disturbances.py
 
 The variants run interleaved, RUNS times each, and the medians are printed with the ratio to
 calm from the same run (the machine may be shared: compare the ratios, not the factors).
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-for extra in ("src/modquad_opt", "src/modquad_sim"):
+for extra in ("src/modquad_common", "src/modquad_opt", "src/modquad_sim"):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 

@@ -39,16 +39,20 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 from modquad_msgs.srv import InjectFault
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.node_main import spin_node
+from modquad_common.errors import ModquadError
+from modquad_common.rates import physics_substeps
+from modquad_common.ros.node_main import spin_node
+from modquad_common.ros.parameters import describe, float_descriptor
+from modquad_common.ros.qos import LATCHED_QOS
+from modquad_common.ros.throttle import WARN_PERIOD
+from modquad_opt.conversions import structure_from_msg
 
 from .actuators import ActuatorParams
 from .conversions import (
@@ -58,7 +62,6 @@ from .conversions import (
     command_from_msg,
     module_states_msg,
     odometry_msg,
-    structure_from_msg,
     thrust_markers_msg,
     transform_msg,
 )
@@ -81,25 +84,16 @@ if TF_AVAILABLE:
     from tf2_msgs.msg import TFMessage
 
 TIME_MODES = ("realtime", "lockstep")
-WARN_PERIOD = 2.0  # s between repeats of one throttled warning
 
 
-def _float(description: str, low: float, high: float, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=description,
-        read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
-    )
-
-
-def _fixed(description: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=True)
+def _read_only(description: str) -> ParameterDescriptor:
+    return describe(description, read_only=True)
 
 
 #: name -> (default, descriptor). Dynamic (read_only=False): the noise stds and command_timeout.
 PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
-    "control_rate": (100.0, _float("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
-    "physics_rate": (1000.0, _float("Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0)),
+    "control_rate": (100.0, float_descriptor("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
+    "physics_rate": (1000.0, float_descriptor("Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0)),
     "time_mode": (
         "realtime",
         ParameterDescriptor(
@@ -116,75 +110,79 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
         ),
     ),
-    "thrust_time_constant": (0.04, _float("s, first-order lag of module thrust", 1e-4, 10.0)),
-    "angle_time_constant": (0.1, _float("s, first-order lag of module tilt and twist", 1e-4, 10.0)),
-    "thrust_rate_limit": (0.0, _float("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6)),
-    "angle_rate_limit": (0.0, _float("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4)),
-    "position_noise_std": (0.005, _float("m, std of /odom position noise per axis", 0.0, 10.0, False)),
-    "velocity_noise_std": (0.02, _float("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False)),
-    "attitude_noise_std": (0.005, _float("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
-    "rate_noise_std": (0.01, _float("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
-    "command_timeout": (0.5, _float("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
-    "max_speed": (200.0, _float("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
-    "max_rate": (200.0, _float("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
+    "thrust_time_constant": (0.04, float_descriptor("s, first-order lag of module thrust", 1e-4, 10.0)),
+    "angle_time_constant": (0.1, float_descriptor("s, first-order lag of module tilt and twist", 1e-4, 10.0)),
+    "thrust_rate_limit": (0.0, float_descriptor("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6)),
+    "angle_rate_limit": (0.0, float_descriptor("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4)),
+    "position_noise_std": (0.005, float_descriptor("m, std of /odom position noise per axis", 0.0, 10.0, False)),
+    "velocity_noise_std": (0.02, float_descriptor("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False)),
+    "attitude_noise_std": (0.005, float_descriptor("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
+    "rate_noise_std": (0.01, float_descriptor("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
+    "command_timeout": (0.5, float_descriptor("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
+    "max_speed": (200.0, float_descriptor("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
+    "max_rate": (200.0, float_descriptor("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
     "initial_position": (
         [0.0, 0.0, 0.0],
         ParameterDescriptor(description="m, world [x, y, z >= 0]: start and reset position, at rest, level", read_only=True),
     ),
-    "initial_yaw": (0.0, _float("rad, start and reset yaw", -math.pi, math.pi)),
-    "marker_rate": (10.0, _float("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0)),
-    "marker_scale": (0.01, _float("m of thrust arrow per N", 0.0, 1.0)),
-    "lockstep_resend_period": (0.5, _float("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
+    "initial_yaw": (0.0, float_descriptor("rad, start and reset yaw", -math.pi, math.pi)),
+    "marker_rate": (10.0, float_descriptor("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0)),
+    "marker_scale": (0.01, float_descriptor("m of thrust arrow per N", 0.0, 1.0)),
+    "lockstep_resend_period": (0.5, float_descriptor("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
     "world_frame": ("world", ParameterDescriptor(description="frame of poses and markers", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="child frame of /odom (twist frame)", read_only=True)),
     # Faults and disturbances (scripted runs; run-time faults: the ~/inject_fault service)
     "faults": (
         [""],
-        _fixed(
+        _read_only(
             'module faults "id:time:kind[:factor]", time s after the flight start, kind dead | '
             'weak (factor in [0, 1)) | stuck; [""] = none'
         ),
     ),
-    "wind_force": ([0.0, 0.0, 0.0], _fixed("N, world [x, y, z]: constant external force")),
+    "wind_force": ([0.0, 0.0, 0.0], _read_only("N, world [x, y, z]: constant external force")),
     "wind_torque": (
         [0.0, 0.0, 0.0],
-        _fixed("N m, structure [x, y, z]: constant external torque about the mass centre"),
+        _read_only("N m, structure [x, y, z]: constant external torque about the mass centre"),
     ),
     "gust_force_std": (
         [0.0, 0.0, 0.0],
-        _fixed("N, world [x, y, z] >= 0: std of the Gauss-Markov gust force"),
+        _read_only("N, world [x, y, z] >= 0: std of the Gauss-Markov gust force"),
     ),
     "gust_torque_std": (
         [0.0, 0.0, 0.0],
-        _fixed("N m, structure [x, y, z] >= 0: std of the gust torque"),
+        _read_only("N m, structure [x, y, z] >= 0: std of the gust torque"),
     ),
     "gust_time_constant": (
         DEFAULT_GUST_TIME_CONSTANT,
-        _float("s, correlation time of the gusts", 1e-3, 1e4),
+        float_descriptor("s, correlation time of the gusts", 1e-3, 1e4),
     ),
     "gust_sample_period": (
         DEFAULT_GUST_SAMPLE_PERIOD,
-        _float("s, gust sample-and-hold period; a multiple of the physics step", 1e-5, 10.0),
+        float_descriptor(
+            "s, gust sample-and-hold period; a multiple of the physics step", 1e-5, 10.0
+        ),
     ),
     "gust_seed": (
         0,
-        ParameterDescriptor(
-            description="seed of the gust generator (separate from the noise seed)",
+        describe(
+            "seed of the gust generator (separate from the noise seed)",
+            int_range=(0, 2**31 - 1),
             read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
         ),
     ),
     "payload_mass": (
         0.0,
-        _float("kg, payload fixed at the mass centre at payload_time; 0 = none", 0.0, 1e4),
+        float_descriptor(
+            "kg, payload fixed at the mass centre at payload_time; 0 = none", 0.0, 1e4
+        ),
     ),
     "payload_inertia": (
         [0.0, 0.0, 0.0],
-        _fixed("kg m^2 >= 0, payload principal moments about its centre (structure axes)"),
+        _read_only("kg m^2 >= 0, payload principal moments about its centre (structure axes)"),
     ),
     "payload_time": (
         0.0,
-        _float("s after the flight start when the payload is attached", 0.0, 1e6),
+        float_descriptor("s after the flight start when the payload is attached", 0.0, 1e6),
     ),
 }
 
@@ -266,9 +264,9 @@ class NodeSettings:
     @classmethod
     def from_values(cls, p: dict[str, object]) -> "NodeSettings":
         control_rate, physics_rate = float(p["control_rate"]), float(p["physics_rate"])
-        substeps = round(physics_rate / control_rate)
+        substeps = physics_substeps(control_rate, physics_rate)
         period_ns = round(1e9 / control_rate)
-        if substeps < 1 or abs(substeps * control_rate - physics_rate) > 1e-9 * physics_rate or period_ns % substeps:
+        if substeps is None:
             raise SimSettingsError(
                 f"physics_rate {physics_rate} Hz must be an integer multiple of control_rate {control_rate} Hz "
                 "that divides the control period in whole nanoseconds"
@@ -334,15 +332,14 @@ class SimulatorNode(Node):
         self.last_odom: Odometry | None = None
         self.waiting_since = time.monotonic()
 
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
         self.truth_pub = self.create_publisher(Odometry, "ground_truth/odom", 10)
         self.states_pub = self.create_publisher(ModuleStateArray, "module_states", 10)
         # latched like the planner's layout markers on the same topic, so one QoS matches both
-        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", latched)
+        self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
         self.clock_pub = self.create_publisher(Clock, "clock", 10)
         self.tf_pub = self.create_publisher(TFMessage, "/tf", 100) if TF_AVAILABLE else None
-        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, latched)
+        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS)
         self.create_subscription(ModuleCommandArray, "module_commands", self._on_command, 10)
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(InjectFault, "~/inject_fault", self._on_inject_fault)
