@@ -4,7 +4,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from modquad_opt.module_model import random_inventory
+from modquad_opt.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import derivative
 from modquad_sim.faults import (
     FaultError,
@@ -266,3 +270,49 @@ def test_available_max_thrusts_of_each_health():
         [10.0, 20.0, 30.0, 40.0], [0, 1, 2, 3], [1.0, 0.3, 1.0, 0.0], [0, 0, 7.5, 0]
     )
     np.testing.assert_allclose(available, [10.0, 6.0, 7.5, 0.0])
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 12))
+def test_no_module_ever_exceeds_what_its_health_allows(seed, n):
+    """Random structures, random fault sequences and random commands (some above max thrust):
+    at every control period no thrust exceeds the available max thrust, dead modules give no
+    force, stuck ones keep their frozen state, and the health codes follow the last fault."""
+    rng = np.random.default_rng(seed)
+    structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
+    config = SimConfig(initial_position=(0.0, 0.0, 1e3), command_timeout=None, max_speed=1e5)
+    sim = Simulator(structure, config, np.random.default_rng(seed))
+    ids = [module.id for module in structure.modules]
+    frozen: dict[int, np.ndarray] = {}
+    expected = np.zeros(n, dtype=int)
+    for _ in range(12):
+        if rng.random() < 0.5:
+            index = int(rng.integers(n))
+            kind = ("dead", "weak", "stuck")[int(rng.integers(3))]
+            factor = float(rng.uniform(0.0, 0.99)) if kind == "weak" else 0.0
+            fault = ModuleFault(ids[index], sim.flight_time, kind, factor)
+            if expected[index] == Health.DEAD:
+                with pytest.raises(FaultError):
+                    sim.inject_fault(fault)
+            else:
+                sim.inject_fault(fault)
+                expected[index] = fault.health
+                frozen.pop(index, None)
+                if kind == "stuck":
+                    frozen[index] = sim.actuators[index].copy()
+        command = np.column_stack(
+            [
+                rng.uniform(-0.6, 0.6, n),
+                rng.uniform(-0.6, 0.6, n),
+                rng.uniform(0.0, 1.5, n) * structure.max_thrusts,
+            ]
+        )
+        sim.set_command(command, sim.time_ns)
+        sim.advance(10 * MS)
+        thrust = sim.actuators[:, 2]
+        assert np.all(thrust <= sim.available_max_thrusts * (1 + 1e-12) + 1e-12)
+        np.testing.assert_array_equal(sim.health, expected)
+        dead = expected == Health.DEAD
+        np.testing.assert_array_equal(sim.module_forces()[dead], 0.0)
+        for index, state in frozen.items():
+            np.testing.assert_allclose(sim.actuators[index], state, atol=1e-9)
