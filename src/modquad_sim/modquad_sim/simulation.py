@@ -19,7 +19,11 @@ It also applies module faults (:mod:`.faults`): scripted ones of ``SimConfig.fau
 after the flight start, re-armed at every load/reset) and run-time ones of
 :meth:`Simulator.inject_fault`; a reset repairs every module. Each fault takes effect at the
 first physics step that starts at or after its time (the batch of steps is split there), and
-:attr:`Simulator.health` / :attr:`Simulator.available_max_thrusts` say what each module can give.
+:attr:`Simulator.health` / :attr:`Simulator.available_max_thrusts` say what each module can
+give. The external disturbance of ``SimConfig.disturbances`` (:mod:`.disturbances`: wind, gust
+samples held over their period, the payload step) enters the body constants the same way: the
+batch of steps is split at each gust sample and at the payload time. The pure :func:`step`
+knows neither faults nor disturbances.
 """
 
 from __future__ import annotations
