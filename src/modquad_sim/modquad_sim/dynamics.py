@@ -8,9 +8,12 @@ with actuator state (alpha_i, beta_i, T_i) produces, in the structure frame (DES
 
 and the body obeys, with R the rotation structure -> world and omega the body rates::
 
-    M dv/dt   = R sum_i F_i + M g,            g = (0, 0, -9.81) m/s^2 (world, ENU)
-    J_S dw/dt = sum_i d_i x F_i - w x J_S w   (structure frame)
+    M dv/dt   = R sum_i F_i + M g + f_ext,          g = (0, 0, -9.81) m/s^2 (world, ENU)
+    J_S dw/dt = sum_i d_i x F_i - w x J_S w + tau_ext   (structure frame)
     dq/dt     = 1/2 q (x) (0, w)
+
+where f_ext (world, N) and tau_ext (structure, N m) are the external disturbance of
+:mod:`.disturbances` (zero unless set), held in :class:`RigidBodyConstants`.
 
 Body state: a float array (13,) with the layout
 
@@ -38,7 +41,7 @@ from typing import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces
 from modquad_opt.structure import FlightStructure, allocation_matrix
 
 from .errors import SimSettingsError
@@ -68,23 +71,6 @@ def make_state(
     if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
         raise SimSettingsError("position, velocity and rates must be 3 finite numbers each")
     return state
-
-
-def yaw_quaternion(yaw: float) -> FloatArray:
-    """Quaternion (w, x, y, z) of a rotation by ``yaw`` rad about the world z axis."""
-    return np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
-
-
-def quaternion_to_rotation(q: npt.ArrayLike) -> FloatArray:
-    """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first): structure -> world."""
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,17 +145,6 @@ class StructureBody:
         return self.positions.shape[0]
 
 
-def module_forces(actuators: npt.ArrayLike) -> FloatArray:
-    """Module forces F_i (..., n, 3), N, structure frame, from actuator states (..., n, 3)
-    (tilt a rad, twist b rad, thrust T N): F_i = [sin b, -sin a cos b, cos a cos b] T."""
-    u = np.asarray(actuators, dtype=np.float64)
-    sin = np.sin(u[..., :2])
-    cos = np.cos(u[..., :2])
-    thrust = u[..., 2]
-    cos_b_thrust = cos[..., 1] * thrust
-    return np.stack([sin[..., 1] * thrust, -sin[..., 0] * cos_b_thrust, cos[..., 0] * cos_b_thrust], axis=-1)
-
-
 #: Rows of the extended actuator layout (5, n) of the fast path: a, b, a + pi/2, b + pi/2, T.
 #: One sine call on rows 0..3 gives sin a, sin b, cos a, cos b; the lag is linear, so the shifted
 #: rows evolve exactly like the angles when their command is shifted the same way.
@@ -213,12 +188,27 @@ def body_wrench(actuators: npt.ArrayLike, body: StructureBody) -> FloatArray:
 
 @dataclass(frozen=True, eq=False)
 class RigidBodyConstants:
-    """Scalars of the derivative, unpacked once per structure (Python floats for speed)."""
+    """Scalars of the derivative, unpacked once per structure (Python floats for speed).
+
+    ``external_acceleration`` is f_ext / M (m/s^2, world, without gravity) and
+    ``external_torque`` tau_ext (N m, structure frame): the disturbance held over a step.
+    ``applied`` (derived) packs what the derivative adds: (f_ext / M - g z (world, m/s^2);
+    tau_ext (N m)), one unpacking per stage in the hot path.
+    """
 
     mass_inv: float
     gravity: float
     inertia: tuple[float, ...]  # row-major J_S, 9 floats
     inertia_inv: tuple[float, ...]  # row-major J_S^-1, 9 floats
+    external_acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    external_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    applied: tuple[float, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        ax, ay, az = (float(a) for a in self.external_acceleration)
+        # 0.0 - g: x + (0 - g) rounds exactly as x - g, so a calm body integrates as before
+        applied = (ax, ay, az - self.gravity, *(float(t) for t in self.external_torque))
+        object.__setattr__(self, "applied", applied)
 
     @classmethod
     def from_body(cls, body: StructureBody, gravity: float = GRAVITY) -> "RigidBodyConstants":
@@ -247,14 +237,15 @@ def _rates(
     hx = j00 * wx + j01 * wy + j02 * wz
     hy = j10 * wx + j11 * wy + j12 * wz
     hz = j20 * wx + j21 * wy + j22 * wz
-    rx = tx - (wy * hz - wz * hy)
-    ry = ty - (wz * hx - wx * hz)
-    rz = tz - (wx * hy - wy * hx)
+    ax, ay, az, ex, ey, ez = c.applied
+    rx = tx + ex - (wy * hz - wz * hy)
+    ry = ty + ey - (wz * hx - wx * hz)
+    rz = tz + ez - (wx * hy - wy * hx)
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = c.inertia_inv
     return (
-        (fx + k * (qy * uz - qz * uy)) * m_inv,
-        (fy + k * (qz * ux - qx * uz)) * m_inv,
-        (fz + k * (qx * uy - qy * ux)) * m_inv - c.gravity,
+        (fx + k * (qy * uz - qz * uy)) * m_inv + ax,
+        (fy + k * (qz * ux - qx * uz)) * m_inv + ay,
+        (fz + k * (qx * uy - qy * ux)) * m_inv + az,
         -0.5 * (qx * wx + qy * wy + qz * wz),
         0.5 * (qw * wx + qy * wz - qz * wy),
         0.5 * (qw * wy + qz * wx - qx * wz),
@@ -329,8 +320,9 @@ def ground_contact(state: list[float], wrench: Sequence[float], constants: Rigid
 
     The structure is a flat plate: contact is at the mass centre's height. Below the ground it
     is put back on it and loses its downward velocity; on the ground, while the world-z force of
-    ``wrench`` (structure frame) cannot lift the weight, it rests: velocity and body rates are
-    zeroed (friction and the landing gear hold it; the attitude is kept).
+    ``wrench`` (structure frame) plus the external force cannot lift the weight, it rests:
+    velocity and body rates are zeroed (friction and the landing gear hold it, also against a
+    lateral external force; the attitude is kept).
     """
     z = state[2]
     if z > 0.0:
@@ -340,7 +332,7 @@ def ground_contact(state: list[float], wrench: Sequence[float], constants: Rigid
     # world z component of R f
     lift = 2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz
     state[2] = 0.0
-    if lift * constants.mass_inv <= constants.gravity:
+    if lift * constants.mass_inv + constants.applied[2] <= 0.0:
         state[3:6] = [0.0, 0.0, 0.0]
         state[10:13] = [0.0, 0.0, 0.0]
     elif state[5] < 0.0:
