@@ -232,6 +232,36 @@ def test_six_modules_plan_matches_the_core(ros, planner, method):
     assert response.planning_time > 0
 
 
+def test_replan_from_the_given_and_the_last_published_structure(ros, planner):
+    """Re-planning requests (issue 11): the front, the sequence and the moves come back."""
+    twelve = random_inventory(12, np.random.default_rng(4), 0.4)
+    first = call_plan(ros, plan_request(modules=twelve, seed=3))
+    assert first.success, first.message
+    assert first.moves == -1 and not first.pareto_front
+    fewer = [m for m in twelve if m.id != twelve[5].id]
+    request = plan_request(modules=fewer, seed=3)
+    request.source = PlanStructure.Request.SOURCE_LAST_PUBLISHED
+    request.max_moves = 2
+    request.pareto = True
+    last = call_plan(ros, request, timeout=60.0)
+    assert last.success, last.message
+    assert 0 <= last.moves <= 2 and len(last.structure.modules) == 11
+    front = [(p.moves, p.fitness) for p in last.pareto_front]
+    assert [m for m, _ in front] == sorted({m for m, _ in front})
+    assert all(b[1] > a[1] for a, b in zip(front, front[1:]))
+    assert last.docking_sequence[0].kind == "drop" and last.docking_sequence[0].module_id == twelve[5].id
+    assert sum(s.kind == "move" for s in last.docking_sequence) >= last.moves
+    assert all(len(p.cells) == 2 * 11 for p in last.pareto_front)
+    # The same from the structure given in the request.
+    request.source = PlanStructure.Request.SOURCE_GIVEN
+    request.current_structure = first.structure
+    given = call_plan(ros, request, timeout=60.0)
+    assert given.success, given.message
+    assert given.structure.fitness == pytest.approx(last.structure.fitness, rel=1e-12)
+    request.source = 7
+    assert "unknown source" in call_plan(ros, request).message
+
+
 def test_late_subscriber_receives_the_structure_and_markers(ros, planner):
     response = call_plan(ros, plan_request(seed=8))
     assert response.success, response.message
@@ -276,7 +306,7 @@ INVALID = {
     "negative inertia": (plan_request(modules=[_module(1), _module(2, inertia=(-0.05, 0.05, 0.03)), _module(3)]),
                          "'m2': inertia[0] must be > 0"),
     "negative max thrust": (plan_request(modules=[_module(1), _module(2), _module(3, max_thrust=-1.0)]),
-                            "'m3': max_thrust must be > 0"),
+                            "'m3': max_thrust must be >= 0"),
     "duplicate ids": (plan_request(modules=[_module(1), _module(2), _module(3, name="m1")]), "duplicate module id 'm1'"),
     "too many": (plan_request(modules=[_module(i) for i in range(MAX_MODULES + 1)]), f"at most {MAX_MODULES}"),
     "unknown method": (plan_request(method="annealing"), "unknown method 'annealing'"),

@@ -11,6 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Module.msg"
   "msg/FlightStructure.msg"
   "msg/ModuleCommandArray.msg"
+  "msg/ParetoPoint.msg"
+  "msg/DockingStep.msg"
   "msg/ModuleStateArray.msg"
   "srv/PlanStructure.srv"
   "srv/InjectFault.srv"

@@ -35,6 +35,7 @@ setup(
         'console_scripts': [
             'planner_node = modquad_opt.planner_node:main',
             'modquad-plan = modquad_opt.cli:main',
+            'modquad-replan-fault = modquad_opt.fault_replan_cli:main',
         ],
     },
 )

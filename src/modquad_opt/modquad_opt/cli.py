@@ -129,7 +129,7 @@ def _replan(args, modules, settings: PlannerSettings):
     """Re-plan in-process from the structure file ``args.from_plan`` (``--from``)."""
     from .reconfigure import ReconfigureSettings, reconfigure
     from .reconfigure_report import plan_result
-    from .results import load_structure_file
+    from .structure_file import load_structure_file
 
     if args.service:
         raise ModquadError("--from plans in-process; the service takes the current structure in its request")

@@ -249,3 +249,39 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
         text.text = module.id
         array.markers.extend((cube, text))
     return array
+
+
+# ------------------------------------------------------------------ re-planning
+
+
+def fill_replan_reply(reply, replan) -> None:
+    """Add a re-plan's Pareto front, docking sequence and moves to a PlanStructure response or
+    action result (``replan`` is a :class:`~modquad_opt.reconfigure.Reconfiguration`); the
+    structure fields are filled by :func:`fill_plan_reply` from its chosen layout."""
+    from modquad_msgs.msg import DockingStep as DockingStepMsg
+    from modquad_msgs.msg import ParetoPoint as ParetoPointMsg
+
+    reply.pareto_front = [
+        ParetoPointMsg(
+            max_moves=int(p.max_moves),
+            moves=int(p.moves),
+            fitness=float(p.fitness),
+            hover_margin=float(p.hover_margin),
+            cells=[int(v) for v in np.asarray(p.cells).reshape(-1)],
+        )
+        for p in replan.front
+    ]
+    reply.docking_sequence = [
+        DockingStepMsg(
+            kind=s.kind,
+            module_id=s.module_id,
+            from_cell=[int(v) for v in s.from_cell] if s.from_cell is not None else [],
+            to_cell=[int(v) for v in s.to_cell] if s.to_cell is not None else [],
+            fitness=float(s.fitness),
+            hover_margin=float(s.hover_margin),
+            over_actuated=bool(s.over_actuated),
+            parking=bool(s.parking),
+        )
+        for s in replan.sequence.steps
+    ]
+    reply.moves = int(replan.chosen.moves)

@@ -118,7 +118,9 @@ class _Search:
         self.rng = rng
         masses = model.masses
         i, j = np.triu_indices(model.n, k=1)
-        keep = masses[i] != masses[j]  # swapping equal masses changes nothing
+        actuated = model.actuated
+        # Swapping two modules of equal mass and actuation changes nothing.
+        keep = (masses[i] != masses[j]) | (actuated[i] != actuated[j])
         self.pair_i, self.pair_j = i[keep], j[keep]
         self.evaluations = 0
 

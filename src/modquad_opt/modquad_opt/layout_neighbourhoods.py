@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .fitness import FitnessModel
-from .moment_sums import MX, MXX, MXY, MY, MYY, raw_sums
+from .moment_sums import MX, MXX, MXY, MY, MYY, SX, SXX, SXY, SY, SYY, raw_sums
 from .removability import removable_modules
 
 IntArray = npt.NDArray[np.int64]
@@ -27,7 +27,7 @@ class LayoutState:
 
     def set(self, cells: IntArray) -> None:
         self.cells = np.array(cells, dtype=np.int64)
-        self.sums = raw_sums(self.cells, self.model.masses)
+        self.sums = raw_sums(self.cells, self.model.masses, self.model.actuated)
         # Occupancy grid with a 2-cell margin: grid[c - origin] is True where a module sits.
         self.origin = self.cells.min(axis=0) - 2
         local = self.cells - self.origin
@@ -47,6 +47,12 @@ class LayoutState:
         dm = self.model.masses[pair_i] - self.model.masses[pair_j]
         xi, yi, xj, yj = x[pair_i], y[pair_i], x[pair_j], y[pair_j]
         sums = np.repeat(self.sums[None], pair_i.shape[0], axis=0)
+        # Unit sums change only when one of the two is passive (no D_hat column).
+        unit = self.model.actuated.astype(np.float64)
+        du = unit[pair_i] - unit[pair_j]
+        changes = (xj - xi, yj - yi, xj * xj - xi * xi, yj * yj - yi * yi, xj * yj - xi * yi)
+        for column, change in zip((SX, SY, SXX, SYY, SXY), changes):
+            sums[:, column] += du * change
         # Module i moves to j's cell and vice versa: unit sums unchanged, mass sums shift by dm.
         sums[:, MX] += dm * (xj - xi)
         sums[:, MY] += dm * (yj - yi)
@@ -83,7 +89,8 @@ class LayoutState:
         y1 = target[:, 1].astype(np.float64)
         m = self.model.masses[module]
         delta = np.stack([x1 - x0, y1 - y0, x1 * x1 - x0 * x0, y1 * y1 - y0 * y0, x1 * y1 - x0 * y0], axis=1)
-        sums = self.sums[None] + np.concatenate([delta, delta * m[:, None]], axis=1)
+        unit = self.model.actuated[module].astype(np.float64)[:, None]
+        sums = self.sums[None] + np.concatenate([delta * unit, delta * m[:, None]], axis=1)
         # Collinear after the move iff the other n-1 modules share the target's row or column.
         low = cells.min(axis=0) - 1  # targets lie within one cell of the bounding box
         col_x = np.bincount(cells[:, 0] - low[0], minlength=n + 3)[target[:, 0] - low[0]] - (x0 == x1)

@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 
-from .fitness import FitnessModel, terms_from_moments
+from .fitness import FitnessModel, fitness_from_raw_sums, terms_from_moments
 
 IntArray = npt.NDArray[np.int64]
 
@@ -24,18 +24,24 @@ IntArray = npt.NDArray[np.int64]
 SX, SY, SXX, SYY, SXY, MX, MY, MXX, MYY, MXY = range(10)
 
 
-def raw_sums(cells: IntArray, masses: np.ndarray) -> np.ndarray:
+def raw_sums(cells: IntArray, masses: np.ndarray, actuated: np.ndarray | None = None) -> np.ndarray:
     """The ten raw sums (10,) of a layout's cells (n, 2) with module masses (n,) kg, in the
-    column order above."""
+    column order above. The unit-weight sums count only ``actuated`` modules ((n,) bool, None =
+    all): passive ones (max_thrust 0) have no column in D_hat (``fitness``)."""
     x = cells[:, 0].astype(np.float64)
     y = cells[:, 1].astype(np.float64)
     feats = np.stack([x, y, x * x, y * y, x * y])  # (5, n)
-    return np.concatenate([feats.sum(axis=1), feats @ masses])
+    unit = feats.sum(axis=1) if actuated is None else feats @ np.asarray(actuated, dtype=np.float64)
+    return np.concatenate([unit, feats @ masses])
 
 
 def fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.ndarray:
-    """Fitness of candidates given raw sums (P, 10) in cells (see module docstring)."""
-    n = float(model.n)
+    """Fitness of candidates given raw sums (P, 10) in cells (see module docstring).
+
+    ``collinear`` (P,) flags candidates known to be collinear; the exact moment test of the
+    actuated modules (``fitness.fitness_from_raw_sums``) is applied on top, so a layout whose
+    actuated modules are collinear is caught even when a passive one is off their line."""
+    n = float(model.n_actuated)
     mass = model.total_mass
     l2 = model.module_size**2
     mx = sums[:, MX] / mass
@@ -46,6 +52,7 @@ def fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.nd
     wxx = (sums[:, MXX] - mass * mx * mx) * l2
     wyy = (sums[:, MYY] - mass * my * my) * l2
     wxy = (sums[:, MXY] - mass * mx * my) * l2
+    collinear = np.asarray(collinear) | ~np.isfinite(fitness_from_raw_sums(sums, model).fitness)
     return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
 
 
@@ -57,7 +64,7 @@ def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: Fit
     allocation of ``fitness.hover_thrusts_cells`` written in raw cell coordinates.
     """
     mass = model.total_mass
-    n = float(model.n)
+    n = float(model.n_actuated)
     gram = np.empty((sums.shape[0], 3, 3))
     gram[:, 0, 0] = n
     gram[:, 0, 1] = gram[:, 1, 0] = sums[:, SX]
@@ -71,6 +78,7 @@ def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: Fit
     if np.any(ok):
         coef = np.linalg.solve(gram[ok], rhs[ok][..., None])[..., 0]
         thrust = np.abs(coef[:, :1] + coef[:, 1:2] * x[ok] + coef[:, 2:3] * y[ok])
-        margin[ok] = np.min(model.max_thrusts - thrust, axis=1)
+        # Passive modules give no thrust; the margin is the actuated modules' minimum.
+        margin[ok] = np.min((model.max_thrusts - thrust)[:, model.actuated], axis=1)
     # Collinear candidates (singular G) keep -inf: they are under-actuated anyway.
     return margin

@@ -20,7 +20,10 @@ runs is refused at once with success = false and "a plan is already running ..."
 so a client never waits behind a search of unknown length). Plans run on executor threads of
 their own callback group, so parameter, Trigger and other service calls are answered during a
 plan. The node only converts messages and parameters and calls
-:func:`modquad_opt.planner.plan`.
+:func:`modquad_opt.planner.plan`, or :func:`modquad_opt.reconfigure.reconfigure` when a request's
+``source`` asks to re-plan from the given structure or the one it last published (the answer
+then also holds the Pareto front and the docking sequence; a re-plan honours the time limit but
+not a cancel).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import uuid
 from dataclasses import replace
 from typing import Callable, Optional
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -53,6 +57,8 @@ from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .optimizer import Progress, StopReason
 from .planner import METHODS, SEED_BOUND, PlannerSettings, check_method, plan
 from .structure_file import load_structure_file
+from .reconfigure import ReconfigureSettings, reconfigure
+from .reconfigure_report import plan_result
 from .structure import FlightStructure
 
 NODE_NAME = "planner_node"
@@ -105,6 +111,7 @@ class PlannerNode(Node):
         self._publish_lock = threading.Lock()
         self._shutting_down = threading.Event()
         self._pending_file: Optional[tuple[FlightStructure, dict]] = None
+        self._last_published: Optional[FlightStructure] = None  # SOURCE_LAST_PUBLISHED re-plans
         self._layouts = 0
 
         self._structure_pub = self.create_publisher(FlightStructureMsg, "flight_structure", LATCHED_QOS)
@@ -191,6 +198,7 @@ class PlannerNode(Node):
 
     def _publish(self, structure_msg: FlightStructureMsg, structure: FlightStructure) -> None:
         with self._publish_lock:
+            self._last_published = structure
             self._structure_pub.publish(structure_msg)
             frame = self.get_parameter("marker_frame").value
             self._marker_pub.publish(conversions.markers(structure, structure_msg.header.stamp, frame))
@@ -255,12 +263,16 @@ class PlannerNode(Node):
                     f"planning {len(modules)} modules with {settings.method} (seed {settings.seed}, "
                     f"time limit {settings.time_limit} s)"
                 )
-                result = plan(
-                    modules,
-                    settings,
-                    progress=progress,
-                    should_stop=lambda: self._shutting_down.is_set() or cancelled(),
-                )
+                replan = None
+                if request.source == PlanStructure.Request.SOURCE_SCRATCH:
+                    result = plan(
+                        modules,
+                        settings,
+                        progress=progress,
+                        should_stop=lambda: self._shutting_down.is_set() or cancelled(),
+                    )
+                else:
+                    replan, result = self._replan(request, modules, settings)
             except ModquadError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
                 reply.success, reply.message = False, str(error)
@@ -272,6 +284,10 @@ class PlannerNode(Node):
         finally:
             self._plan_lock.release()
         conversions.fill_plan_reply(reply, result, self.get_clock().now().to_msg(), self._new_structure_id())
+        if replan is not None:
+            conversions.fill_replan_reply(reply, replan)
+        else:
+            reply.moves = -1
         if self._shutting_down.is_set():
             reply.success, reply.message = False, "the planner node is shutting down"
             return reply, None
@@ -289,6 +305,32 @@ class PlannerNode(Node):
             f"{reply.structure.structure_id}"
         )
         return reply, result
+
+    def _replan(self, request, modules, settings: PlannerSettings):
+        """Re-plan from the given or the last published structure (request.source)."""
+        if request.source == PlanStructure.Request.SOURCE_GIVEN:
+            current = conversions.structure_from_msg(request.current_structure)
+        elif request.source == PlanStructure.Request.SOURCE_LAST_PUBLISHED:
+            with self._publish_lock:
+                current = self._last_published
+            if current is None:
+                raise ModquadError("source is the last published structure, but none was published yet")
+        else:
+            raise SettingsError(f"unknown source {request.source}: 0 scratch, 1 given, 2 last published")
+        seed = settings.seed if settings.seed is not None else int(np.random.SeedSequence().entropy % SEED_BOUND)
+        replan_settings = ReconfigureSettings(
+            max_moves=None if request.max_moves < 0 else int(request.max_moves),
+            pareto=bool(request.pareto),
+            lambda1=settings.lambda1,
+            lambda2=settings.lambda2,
+            hover_constraint=settings.hover_constraint,
+            time_limit=settings.time_limit,
+        )
+        self.get_logger().info(
+            f"re-planning {len(modules)} modules from {current.n} (max_moves {request.max_moves})"
+        )
+        replan = reconfigure(current, modules, replan_settings, np.random.default_rng(seed))
+        return replan, plan_result(replan, settings, seed)
 
     def _on_plan_service(self, request, response):
         reply, _ = self._run_plan(request, response)

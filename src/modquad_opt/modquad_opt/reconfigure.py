@@ -529,12 +529,14 @@ def _start_layout(problem: _Problem) -> IntArray:
 
 def _scratch_layout(modules, current, settings, rng) -> IntArray:
     """The default optimizer's layout for the new inventory (no knowledge of the current one)."""
-    from .local_search import DefaultSettings, InfeasibleHoverError, run_default
+    from .errors import InfeasibleHoverError
+    from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
     from .optimizer import Budget
 
     model = FitnessModel.from_modules(modules, current.module_size, settings.lambda1, settings.lambda2)
+    search = LocalSearchSettings(hover_constraint=settings.hover_constraint)
     try:
-        return run_default(model, DefaultSettings(hover_constraint=settings.hover_constraint), rng, Budget()).cells
+        return run_iterated_local_search(model, search, rng, Budget()).cells
     except InfeasibleHoverError as error:
         return error.best_cells
 

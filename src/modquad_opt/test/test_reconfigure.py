@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from modquad_opt.docking import docking_sequence
+from modquad_common.geometry import GRAVITY
 from modquad_opt.fitness import (
-    GRAVITY,
     FitnessModel,
     evaluate_cells,
     hover_margins_cells,
@@ -311,3 +311,57 @@ def test_articulation_points_match_a_removal_check():
         cells = [tuple(c) for c in random_layout(int(rng.integers(3, 25)), rng).tolist()]
         expected = {c for c in cells if not is_connected(set(cells) - {c})}
         assert articulation_points(cells) == expected
+
+
+def test_fault_report_makes_dead_modules_passive_or_drops_them():
+    from modquad_opt.fault_replan import FaultReplanError, dead_module_ids, passive_inventories
+
+    current, _ = make_case(51, 10)
+    dead = dead_module_ids(current, [0, 0, 3, 0, 1, 0, 0, 0, 0, 0], dead_code=3)
+    assert dead == (current.modules[2].id,)
+    carried, modules = passive_inventories(current, dead, drop=False)
+    assert [m.max_thrust for m in carried.modules][2] == 0.0 and len(modules) == 10
+    np.testing.assert_array_equal(carried.cells, current.cells)
+    _, dropped = passive_inventories(current, dead, drop=True)
+    assert [m.id for m in dropped] == [m.id for m in current.modules if m.id not in dead]
+    with pytest.raises(FaultReplanError, match="not in the flying structure"):
+        passive_inventories(current, ["nope"], drop=False)
+    with pytest.raises(FaultReplanError, match="no dead module"):
+        passive_inventories(current, [], drop=False)
+    with pytest.raises(FaultReplanError, match="3 health codes"):
+        dead_module_ids(current, [0, 0, 3], dead_code=3)
+    result = reconfigure(carried, modules, ReconfigureSettings(max_moves=3))
+    assert result.passive_ids == dead and result.chosen.moves <= 3
+
+
+def test_cli_replans_from_a_plan_file(tmp_path, capsys):
+    import json
+
+    import yaml
+
+    from modquad_opt.cli import main
+    from modquad_opt.inventory import module_to_dict
+
+    current, modules = make_case(61, 12, removed=1, added=1)
+    plan_file = tmp_path / "current.json"
+    # A structure file of the current layout, as modquad-plan --output writes it.
+    from modquad_opt.planner import PlannerSettings, plan
+    from modquad_opt.structure_file import save_result
+
+    result = plan(current.modules, PlannerSettings(seed=1))
+    save_result(result, plan_file)
+    inventory = tmp_path / "new.yaml"
+    inventory.write_text(yaml.safe_dump({"modules": [module_to_dict(m) for m in modules]}))
+    out = tmp_path / "replan.json"
+    code = main([str(inventory), "--from", str(plan_file), "--max-moves", "3", "--seed", "2",
+                 "--output", str(out), "--quiet"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "Pareto front" in text and "docking sequence" in text
+    document = json.loads(out.read_text())
+    section = document["reconfiguration"]
+    assert section["moves"] <= 3 and section["max_moves"] == 3
+    assert [p["moves"] for p in section["pareto_front"]] == sorted({p["moves"] for p in section["pareto_front"]})
+    assert len(document["modules"]) == len(modules) and document["method"] == "reconfigure"
+    with pytest.raises(SystemExit):
+        main([str(inventory), "--max-moves", "3"])

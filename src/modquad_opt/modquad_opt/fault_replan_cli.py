@@ -1,0 +1,130 @@
+"""``modquad-replan-fault``: when the simulator reports a dead module, re-plan from the flying
+layout and print the reconfiguration plan.
+
+    modquad-replan-fault [--drop] [--max-moves K] [--timeout S] [--output FILE.json]
+                         [--plot FILE.png] [--structure-topic /flight_structure]
+                         [--states-topic /module_states]
+
+Waits (up to ``--timeout`` s) for the latched ``/flight_structure`` and for a
+``/module_states`` message (modquad_msgs/ModuleStateArray) of that structure with a module whose
+health is DEAD; then re-plans (``reconfigure``) with the dead modules passive (``--drop``: left
+out) and prints the Pareto front and the docking sequence. The flight itself goes on with the
+faulty structure (physical re-docking is not simulated). Exit status 0 on a plan, 1 when no
+fault was reported in time or the re-plan failed (one-line reason), 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .errors import ModquadError
+
+PROG = "modquad-replan-fault"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("--drop", action="store_true", help="drop the dead modules instead of carrying them")
+    parser.add_argument("--max-moves", type=int, default=-1, metavar="K", help="move at most K modules (-1 = unlimited)")
+    parser.add_argument("--timeout", type=float, default=60.0, help="s to wait for the structure and a dead module")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the re-planner")
+    parser.add_argument("--output", help="write the plan (structure file with its reconfiguration section)")
+    parser.add_argument("--plot", help="draw the layout and the docking-sequence strip")
+    parser.add_argument("--structure-topic", default="/flight_structure")
+    parser.add_argument("--states-topic", default="/module_states")
+    return parser
+
+
+def wait_for_dead_module(structure_topic: str, states_topic: str, timeout: float):
+    """(flying FlightStructure, dead ids) from the topics, or raise ModquadError on timeout."""
+    import rclpy
+    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+    from modquad_msgs.msg import ModuleStateArray
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+
+    from modquad_common.ros.qos import LATCHED_QOS
+
+    from .conversions import structure_from_msg
+    from .fault_replan import dead_module_ids
+
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("modquad_replan_fault", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    seen: dict = {}
+
+    def on_structure(msg) -> None:
+        seen["structure"] = (msg.structure_id, msg)
+
+    def on_states(msg) -> None:
+        current = seen.get("structure")
+        if current is None or msg.structure_id != current[0]:
+            return
+        if any(code == ModuleStateArray.DEAD for code in msg.health):
+            seen["health"] = list(msg.health)
+
+    node.create_subscription(FlightStructureMsg, structure_topic, on_structure, LATCHED_QOS)
+    node.create_subscription(ModuleStateArray, states_topic, on_states, 10)
+    deadline = time.monotonic() + timeout
+    try:
+        while "health" not in seen:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                what = "a flight structure" if "structure" not in seen else "a dead module"
+                raise ModquadError(f"no {what} reported within {timeout} s on {structure_topic} / {states_topic}")
+            executor.spin_once(timeout_sec=min(remaining, 0.1))
+        structure = structure_from_msg(seen["structure"][1])
+        return structure, dead_module_ids(structure, seen["health"], ModuleStateArray.DEAD)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        from .fault_replan import passive_inventories
+        from .reconfigure import ReconfigureSettings, reconfigure
+        from .reconfigure_report import plan_result, reconfiguration_document, reconfiguration_summary
+        from .planner import PlannerSettings
+
+        flying, dead = wait_for_dead_module(args.structure_topic, args.states_topic, args.timeout)
+        print(f"dead module(s): {', '.join(dead)} of {flying.n}; re-planning with them "
+              f"{'dropped' if args.drop else 'passive'}", flush=True)
+        current, modules = passive_inventories(flying, dead, args.drop)
+        limit = None if args.max_moves < 0 else args.max_moves
+        replan = reconfigure(current, modules, ReconfigureSettings(max_moves=limit), np.random.default_rng(args.seed))
+        result = plan_result(replan, PlannerSettings(module_size=current.module_size, seed=args.seed), args.seed)
+        print(reconfiguration_summary(replan))
+        if args.output:
+            from .structure_file import save_result
+
+            print(f"wrote {save_result(result, args.output, {'reconfiguration': reconfiguration_document(replan)})}")
+        if args.plot:
+            from .plot import plot_result, plot_sequence
+
+            print(f"wrote {plot_result(result, args.plot)}")
+            root, ext = os.path.splitext(args.plot)
+            print(f"wrote {plot_sequence(replan, f'{root}_sequence{ext or '.png'}')}")
+    except ModquadError as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
