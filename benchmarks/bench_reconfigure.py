@@ -13,7 +13,8 @@ Regimes, fixed before measuring:
   ``module_model.random_inventory``). The reference is the best fitness of one 30 s run of the
   default optimizer that never stops on stalls (seed 0). The default optimizer with its default
   settings then runs for 1 s (n = 100) or 5 s (n = 200) of budget (seeds 1..3): its gap to the
-  reference, median and worst; plus its own convergence time without a budget. Peak memory at
+  reference, median and worst; budgets count this process's CPU time (the search is
+  single-threaded: on an idle machine that is its wall time; here it is what it got). Memory at
   n = 200 is the increase of the process's max RSS over the run (``resource.getrusage``).
 * **case2 spread** (``--case2``): the default optimizer with default settings on case2, seeds
   0..4: the spread (max - min) / |mean| of the final fitness.
@@ -54,45 +55,57 @@ def scenarios(repeats: int, max_moves: int) -> None:
     current = plan(case1, PlannerSettings(seed=1)).structure
     order = np.random.default_rng(7).permutation(len(case1))
     extra = random_inventory(3, np.random.default_rng(8), L, prefix="new")
-    cases = {f"{k} removed": tuple(m for i, m in enumerate(case1) if i not in set(order[:k])) for k in (1, 2, 5)}
+    cases = {
+        f"{k} removed": tuple(m for i, m in enumerate(case1) if i not in set(order[:k]))
+        for k in (1, 2, 5)
+    }
     cases["3 added"] = tuple(case1) + extra
-    print(f"current: case1 planned by the default optimizer (seed 1), fitness "
-          f"{plan(case1, PlannerSettings(seed=1)).fitness:.4f}")
+    print(
+        f"current: case1 planned by the default optimizer (seed 1), fitness "
+        f"{plan(case1, PlannerSettings(seed=1)).fitness:.4f}"
+    )
     for name, modules in cases.items():
         times = []
         with threadpool_limits(limits=1, user_api="blas"):
             for _ in range(repeats):
                 start = time.perf_counter()
-                result = reconfigure(current, modules, ReconfigureSettings(), np.random.default_rng(0))
+                result = reconfigure(
+                    current, modules, ReconfigureSettings(), np.random.default_rng(0)
+                )
                 times.append(time.perf_counter() - start)
             limited = reconfigure(
-                current, modules, ReconfigureSettings(max_moves=max_moves, pareto=False), np.random.default_rng(0)
+                current,
+                modules,
+                ReconfigureSettings(max_moves=max_moves, pareto=False),
+                np.random.default_rng(0),
             )
         front = ", ".join(f"{p.moves}:{p.fitness:.3f}" for p in result.front)
         print(f"\n== case1, {name} ({len(modules)} modules)")
         print(f"from scratch: fitness {result.scratch.fitness:.4f}, {result.scratch.moves} moves")
         print(f"Pareto front (moves:fitness): {front}")
-        print(f"time for the whole front + sequence: median {statistics.median(times):.2f} s "
-              f"(min {min(times):.2f}, {repeats} runs)")
+        print(
+            f"time for the whole front + sequence: median {statistics.median(times):.2f} s "
+            f"(min {min(times):.2f}, {repeats} runs)"
+        )
         for label, res in (("unlimited", result), (f"max {max_moves} moves", limited)):
             seq = res.sequence
-            print(f"{label}: chosen {res.chosen.moves} moves, fitness {res.chosen.fitness:.4f}; sequence "
-                  f"{len(seq.steps)} steps (lower bound {seq.lower_bound}, minimal {seq.minimal}, "
-                  f"exact order {seq.exact}), worst-step margin {seq.worst_margin:.2f} N, "
-                  f"infeasible steps {list(seq.infeasible_steps) or 'none'}")
+            print(
+                f"{label}: chosen {res.chosen.moves} moves, fitness {res.chosen.fitness:.4f}; "
+                f"sequence "
+                f"{len(seq.steps)} steps (lower bound {seq.lower_bound}, minimal {seq.minimal}, "
+                f"exact order {seq.exact}), worst-step margin {seq.worst_margin:.2f} N, "
+                f"infeasible steps {list(seq.infeasible_steps) or 'none'}"
+            )
 
 
-def _trace_run(model, settings, seed, time_limit):
-    trace = []
-
-    def progress(p):
-        trace.append((p.elapsed, p.best_fitness))
-
+def _cpu_run(model, settings, seed, time_limit):
+    """One run with its budget on this process's CPU time (the machine is shared: wall time is
+    not what the optimizer gets); returns the result and the CPU time used, s."""
     with threadpool_limits(limits=1, user_api="blas"):
-        start = time.perf_counter()
-        result = run_iterated_local_search(model, settings, np.random.default_rng(seed), Budget(time_limit), progress)
-        wall = time.perf_counter() - start
-    return result, wall, trace
+        start = time.process_time()
+        budget = Budget(time_limit, clock=time.process_time)
+        result = run_iterated_local_search(model, settings, np.random.default_rng(seed), budget)
+        return result, time.process_time() - start
 
 
 def scale(reference_time: float, seeds: int) -> None:
@@ -101,33 +114,39 @@ def scale(reference_time: float, seeds: int) -> None:
         model = FitnessModel.from_modules(modules, L)
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         never_stop = LocalSearchSettings(max_stall_descents=10**9)
-        ref, _, _ = _trace_run(model, never_stop, 0, reference_time)
+        ref, _ = _cpu_run(model, never_stop, 0, reference_time)
         rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        gaps, converged = [], []
+        gaps = []
         for seed in range(1, seeds + 1):
-            short, _, _ = _trace_run(model, LocalSearchSettings(), seed, budget)
+            short, _ = _cpu_run(model, LocalSearchSettings(), seed, budget)
             gaps.append(100.0 * (ref.fitness - short.fitness) / abs(ref.fitness))
-            _, wall, _ = _trace_run(model, LocalSearchSettings(), seed, 0.0)
-            converged.append(wall)
-        print(f"n = {n}: reference ({reference_time:.0f} s run) {ref.fitness:.4f}; within {budget:.0f} s budget: "
-              f"gap median {statistics.median(gaps):.3f} %, worst {max(gaps):.3f} % (target {target} %), "
-              f"seeds 1..{seeds}; own convergence time median {statistics.median(converged):.2f} s")
+        print(
+            f"n = {n}: reference ({reference_time:.0f} s CPU run) {ref.fitness:.4f}; "
+            f"within {budget:.0f} s CPU budget: gap median {statistics.median(gaps):.3f} %, "
+            f"worst {max(gaps):.3f} % (target {target} %), seeds 1..{seeds}",
+            flush=True,
+        )
         if n == 200:
-            print(f"n = 200: max RSS grew by {(rss1 - rss0) / 1024:.1f} MB during the 30 s run "
-                  f"(process max RSS {rss1 / 1024:.1f} MB)")
+            print(
+                f"n = 200: max RSS grew by {(rss1 - rss0) / 1024:.1f} MB during the reference run "
+                f"(process max RSS {rss1 / 1024:.1f} MB)",
+                flush=True,
+            )
 
 
 def case2_spread(seeds: int) -> None:
     model = FitnessModel.from_modules(load_inventory("case2"), L)
-    finals, walls = [], []
+    finals, cpu = [], []
     for seed in range(seeds):
-        result, wall, _ = _trace_run(model, LocalSearchSettings(), seed, 0.0)
+        result, used = _cpu_run(model, LocalSearchSettings(), seed, 0.0)
         finals.append(result.fitness)
-        walls.append(wall)
+        cpu.append(used)
     spread = (max(finals) - min(finals)) / abs(statistics.mean(finals))
-    print(f"case2, default settings, seeds 0..{seeds - 1}: final fitness "
-          f"{', '.join(f'{f:.4f}' for f in finals)}; spread {100 * spread:.4f} % (target 0.01 %); "
-          f"time median {statistics.median(walls):.2f} s")
+    print(
+        f"case2, default settings, seeds 0..{seeds - 1}: final fitness "
+        f"{', '.join(f'{f:.4f}' for f in finals)}; spread {100 * spread:.4f} % (target 0.01 %); "
+        f"CPU time median {statistics.median(cpu):.2f} s"
+    )
 
 
 def main() -> None:

@@ -249,7 +249,8 @@ def test_replan_from_the_given_and_the_last_published_structure(ros, planner):
     front = [(p.moves, p.fitness) for p in last.pareto_front]
     assert [m for m, _ in front] == sorted({m for m, _ in front})
     assert all(b[1] > a[1] for a, b in zip(front, front[1:]))
-    assert last.docking_sequence[0].kind == "drop" and last.docking_sequence[0].module_id == twelve[5].id
+    drops = [s.module_id for s in last.docking_sequence if s.kind == "drop"]
+    assert drops == [twelve[5].id]
     assert sum(s.kind == "move" for s in last.docking_sequence) >= last.moves
     assert all(len(p.cells) == 2 * 11 for p in last.pareto_front)
     # The same from the structure given in the request.

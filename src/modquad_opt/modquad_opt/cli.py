@@ -68,7 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-moves", type=int, default=None, metavar="K",
         help="with --from: move at most K modules (default: unlimited; negative = unlimited)",
     )
-    parser.add_argument("--no-pareto", action="store_true", help="with --from: skip the front beyond K")
+    parser.add_argument(
+        "--no-pareto", action="store_true", help="with --from: skip the front beyond K"
+    )
     return parser
 
 
@@ -132,10 +134,14 @@ def _replan(args, modules, settings: PlannerSettings):
     from .structure_file import load_structure_file
 
     if args.service:
-        raise ModquadError("--from plans in-process; the service takes the current structure in its request")
+        raise ModquadError(
+            "--from plans in-process; the service takes the current structure in its request"
+        )
     current, _ = load_structure_file(args.from_plan)
     limit = None if args.max_moves is None or args.max_moves < 0 else args.max_moves
-    seed = settings.seed if settings.seed is not None else int(np.random.SeedSequence().entropy % 2**62)
+    seed = settings.seed
+    if seed is None:
+        seed = int(np.random.SeedSequence().entropy % 2**62)
     replan_settings = ReconfigureSettings(
         max_moves=limit,
         pareto=not args.no_pareto,
@@ -145,7 +151,11 @@ def _replan(args, modules, settings: PlannerSettings):
         time_limit=settings.time_limit,
     )
     if not args.quiet:
-        print(f"[{PROG}] re-planning {len(modules)} modules from {args.from_plan} ...", file=sys.stderr, flush=True)
+        print(
+            f"[{PROG}] re-planning {len(modules)} modules from {args.from_plan} ...",
+            file=sys.stderr,
+            flush=True,
+        )
     replan = reconfigure(current, modules, replan_settings, np.random.default_rng(seed))
     return replan, plan_result(replan, settings, seed)
 

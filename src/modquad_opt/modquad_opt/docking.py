@@ -99,7 +99,9 @@ class DockingSequence:
 class _Scorer:
     """Fitness and hover margin of any set of placed modules (cached per layout)."""
 
-    def __init__(self, specs: dict[str, Module], module_size: float, lambda1: float, lambda2: float):
+    def __init__(
+        self, specs: dict[str, Module], module_size: float, lambda1: float, lambda2: float
+    ):
         self.specs = specs
         self.module_size = module_size
         self.lambdas = (lambda1, lambda2)
@@ -114,7 +116,9 @@ class _Scorer:
         model = FitnessModel.from_modules(modules, self.module_size, *self.lambdas)
         cells = np.array([placed[i] for i in ids], dtype=np.int64)
         actuated = cells[model.actuated]
-        over = model.n_actuated >= 3 and bool(np.ptp(actuated[:, 0]) > 0 and np.ptp(actuated[:, 1]) > 0)
+        over = model.n_actuated >= 3 and bool(
+            np.ptp(actuated[:, 0]) > 0 and np.ptp(actuated[:, 1]) > 0
+        )
         if over:
             fit = float(evaluate_cells(cells[None], model).fitness[0])
             margin = float(hover_margins_cells(cells[None], model)[0])
@@ -152,7 +156,9 @@ def _apply(task: _Task, placed: dict[str, Cell]) -> dict[str, Cell]:
     return out
 
 
-def _step_record(task: _Task, before: dict[str, Cell], after: dict[str, Cell], scorer, parking=False):
+def _step_record(
+    task: _Task, before: dict[str, Cell], after: dict[str, Cell], scorer, parking=False
+):
     fit, margin, over = scorer(after)
     return DockingStep(
         kind=task.kind,
@@ -203,7 +209,9 @@ def _exact_order(tasks: list[_Task], placed: dict[str, Cell], scorer) -> Optiona
     return order[::-1]
 
 
-def _greedy(tasks: list[_Task], placed: dict[str, Cell], scorer, targets: dict[str, Cell], passive):
+def _greedy(
+    tasks: list[_Task], placed: dict[str, Cell], scorer, targets: dict[str, Cell], passive
+):
     """Direct step of best margin first; park a module when no direct step is possible.
 
     A parked module may not return before some other step was made (no undoing a parking)."""
@@ -229,7 +237,9 @@ def _greedy(tasks: list[_Task], placed: dict[str, Cell], scorer, targets: dict[s
             continue
         park = _parking(pending, placed, scorer, targets, passive | tabu)
         if park is None:
-            raise DockingSequenceError("no module can leave or reach its target without disconnecting the rest")
+            raise DockingSequenceError(
+                "no module can leave or reach its target without disconnecting the rest"
+            )
         module_id, cell = park
         move = _Task("move", module_id, cell)
         after = _apply(move, placed)
@@ -262,7 +272,12 @@ def _parking(pending, placed, scorer, targets, frozen=frozenset()):
                 continue
             after = _apply(_Task("move", module_id, cell), placed)
             enabled = sum(1 for t in pending if t.module_id != module_id and _possible(t, after))
-            key = (enabled, module_id in pending_ids, placed[module_id] in blocked, scorer(after)[1])
+            key = (
+                enabled,
+                module_id in pending_ids,
+                placed[module_id] in blocked,
+                scorer(after)[1],
+            )
             if best is None or key > best[0]:
                 best = (key, module_id, cell)
     return None if best is None else (best[1], best[2])
@@ -301,10 +316,16 @@ def _shortest(placed, targets, scorer, passive, max_expansions):
                 successors.append((_Task("drop", i, None), False))
             elif i not in passive:
                 successors += [
-                    (_Task("move", i, free), free != targets[i]) for free in free_border(rest) if free != cell
+                    (_Task("move", i, free), free != targets[i])
+                    for free in free_border(rest)
+                    if free != cell
                 ]
         for i, cell in targets.items():
-            if i not in state and cell not in occupied and any(o in occupied for o in neighbours(cell)):
+            if (
+                i not in state
+                and cell not in occupied
+                and any(o in occupied for o in neighbours(cell))
+            ):
                 successors.append((_Task("dock", i, cell), False))
         for task, parking in successors:
             after = _apply(task, state)
@@ -338,8 +359,12 @@ def docking_sequence(
     specs = {m.id: m for m in current_modules}
     specs.update({m.id: m for m in target_modules})
     scorer = _Scorer(specs, module_size, lambda1, lambda2)
-    placed = {m.id: (int(c[0]), int(c[1])) for m, c in zip(current_modules, np.asarray(current_cells))}
-    targets = {m.id: (int(c[0]), int(c[1])) for m, c in zip(target_modules, np.asarray(target_cells))}
+    placed = {
+        m.id: (int(c[0]), int(c[1])) for m, c in zip(current_modules, np.asarray(current_cells))
+    }
+    targets = {
+        m.id: (int(c[0]), int(c[1])) for m, c in zip(target_modules, np.asarray(target_cells))
+    }
     tasks = [_Task("drop", i, None) for i in placed if i not in targets]
     tasks += [_Task("move", i, c) for i, c in targets.items() if i in placed and placed[i] != c]
     tasks += [_Task("dock", i, c) for i, c in targets.items() if i not in placed]

@@ -39,7 +39,9 @@ def passive_inventories(
     known = {m.id for m in flying.modules}
     unknown = sorted(dead - known)
     if unknown:
-        raise FaultReplanError(f"dead module(s) {', '.join(unknown)} are not in the flying structure")
+        raise FaultReplanError(
+            f"dead module(s) {', '.join(unknown)} are not in the flying structure"
+        )
     modules = tuple(
         dataclasses.replace(m, max_thrust=0.0) if m.id in dead else m for m in flying.modules
     )
@@ -48,10 +50,14 @@ def passive_inventories(
     return current, new
 
 
-def dead_module_ids(structure: FlightStructure, health: Iterable[int], dead_code: int) -> tuple[str, ...]:
+def dead_module_ids(
+    structure: FlightStructure, health: Iterable[int], dead_code: int
+) -> tuple[str, ...]:
     """Ids of the modules whose health code equals ``dead_code`` (one code per module, in
     structure order, as on /module_states)."""
     codes = list(health)
     if len(codes) != structure.n:
-        raise FaultReplanError(f"{len(codes)} health codes for a structure of {structure.n} modules")
+        raise FaultReplanError(
+            f"{len(codes)} health codes for a structure of {structure.n} modules"
+        )
     return tuple(m.id for m, code in zip(structure.modules, codes) if code == dead_code)

@@ -30,11 +30,23 @@ PROG = "modquad-replan-fault"
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    parser.add_argument("--drop", action="store_true", help="drop the dead modules instead of carrying them")
-    parser.add_argument("--max-moves", type=int, default=-1, metavar="K", help="move at most K modules (-1 = unlimited)")
-    parser.add_argument("--timeout", type=float, default=60.0, help="s to wait for the structure and a dead module")
+    parser.add_argument(
+        "--drop", action="store_true", help="drop the dead modules instead of carrying them"
+    )
+    parser.add_argument(
+        "--max-moves",
+        type=int,
+        default=-1,
+        metavar="K",
+        help="move at most K modules (-1 = unlimited)",
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=60.0, help="s to wait for the structure and a dead module"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the re-planner")
-    parser.add_argument("--output", help="write the plan (structure file with its reconfiguration section)")
+    parser.add_argument(
+        "--output", help="write the plan (structure file with its reconfiguration section)"
+    )
     parser.add_argument("--plot", help="draw the layout and the docking-sequence strip")
     parser.add_argument("--structure-topic", default="/flight_structure")
     parser.add_argument("--states-topic", default="/module_states")
@@ -81,7 +93,9 @@ def wait_for_dead_module(structure_topic: str, states_topic: str, timeout: float
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 what = "a flight structure" if "structure" not in seen else "a dead module"
-                raise ModquadError(f"no {what} reported within {timeout} s on {structure_topic} / {states_topic}")
+                raise ModquadError(
+                    f"no {what} reported within {timeout} s on {structure_topic} / {states_topic}"
+                )
             executor.spin_once(timeout_sec=min(remaining, 0.1))
         structure = structure_from_msg(seen["structure"][1])
         return structure, dead_module_ids(structure, seen["health"], ModuleStateArray.DEAD)
@@ -96,27 +110,45 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         from .fault_replan import passive_inventories
         from .reconfigure import ReconfigureSettings, reconfigure
-        from .reconfigure_report import plan_result, reconfiguration_document, reconfiguration_summary
+        from .reconfigure_report import (
+            plan_result,
+            reconfiguration_document,
+            reconfiguration_summary,
+        )
         from .planner import PlannerSettings
 
         flying, dead = wait_for_dead_module(args.structure_topic, args.states_topic, args.timeout)
-        print(f"dead module(s): {', '.join(dead)} of {flying.n}; re-planning with them "
-              f"{'dropped' if args.drop else 'passive'}", flush=True)
+        print(
+            f"dead module(s): {', '.join(dead)} of {flying.n}; re-planning with them "
+            f"{'dropped' if args.drop else 'passive'}",
+            flush=True,
+        )
         current, modules = passive_inventories(flying, dead, args.drop)
         limit = None if args.max_moves < 0 else args.max_moves
-        replan = reconfigure(current, modules, ReconfigureSettings(max_moves=limit), np.random.default_rng(args.seed))
-        result = plan_result(replan, PlannerSettings(module_size=current.module_size, seed=args.seed), args.seed)
+        replan = reconfigure(
+            current,
+            modules,
+            ReconfigureSettings(max_moves=limit),
+            np.random.default_rng(args.seed),
+        )
+        result = plan_result(
+            replan, PlannerSettings(module_size=current.module_size, seed=args.seed), args.seed
+        )
         print(reconfiguration_summary(replan))
         if args.output:
             from .structure_file import save_result
 
-            print(f"wrote {save_result(result, args.output, {'reconfiguration': reconfiguration_document(replan)})}")
+            section = reconfiguration_document(replan)
+            print(
+                f"wrote {save_result(result, args.output, {'reconfiguration': section})}"
+            )
         if args.plot:
             from .plot import plot_result, plot_sequence
 
             print(f"wrote {plot_result(result, args.plot)}")
             root, ext = os.path.splitext(args.plot)
-            print(f"wrote {plot_sequence(replan, f'{root}_sequence{ext or '.png'}')}")
+            strip = root + "_sequence" + (ext or ".png")
+            print(f"wrote {plot_sequence(replan, strip)}")
     except ModquadError as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1

@@ -261,7 +261,8 @@ def raw_sums_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.
     x = cells[..., 0].astype(np.float64)
     y = cells[..., 1].astype(np.float64)
     features = np.stack([x, y, x * x, y * y, x * y], axis=-2)  # (..., 5, n)
-    return np.concatenate([features @ model._weights[:, 0], features @ model._weights[:, 1]], axis=-1)
+    unit, mass = features @ model._weights[:, 0], features @ model._weights[:, 1]
+    return np.concatenate([unit, mass], axis=-1)
 
 
 def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -408,7 +409,9 @@ def hover_thrusts_pinv(
     """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3 n_actuated) allocation
     matrix of the actuated modules (``actuated`` (n,) bool, None = all); passive modules get 0."""
     d = np.asarray(positions, dtype=np.float64)
-    mask = np.ones(d.shape[0], dtype=bool) if actuated is None else np.asarray(actuated, dtype=bool)
+    mask = np.ones(d.shape[0], dtype=bool)
+    if actuated is not None:
+        mask = np.asarray(actuated, dtype=bool)
     wrench = np.array([0.0, 0.0, total_mass * GRAVITY, 0.0, 0.0, 0.0])
     forces = np.linalg.pinv(allocation_matrix(d[mask])) @ wrench
     thrusts = np.zeros(d.shape[0])

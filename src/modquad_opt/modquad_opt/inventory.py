@@ -125,8 +125,8 @@ def validate_modules(modules: Sequence[Module]) -> tuple[Module, ...]:
     actuated = sum(1 for module in modules if float(module.max_thrust) > 0.0)
     if actuated < MIN_MODULES:
         raise TooFewModulesError(
-            f"{actuated} actuated module(s) (max_thrust > 0) given: at least {MIN_MODULES} are needed "
-            "for an over-actuated structure; passive modules give no thrust"
+            f"{actuated} actuated module(s) (max_thrust > 0) given: at least {MIN_MODULES} are "
+            "needed for an over-actuated structure; passive modules give no thrust"
         )
     seen: set[str] = set()
     for module in modules:

@@ -24,14 +24,17 @@ IntArray = npt.NDArray[np.int64]
 SX, SY, SXX, SYY, SXY, MX, MY, MXX, MYY, MXY = range(10)
 
 
-def raw_sums(cells: IntArray, masses: np.ndarray, actuated: np.ndarray | None = None) -> np.ndarray:
+def raw_sums(
+    cells: IntArray, masses: np.ndarray, actuated: np.ndarray | None = None
+) -> np.ndarray:
     """The ten raw sums (10,) of a layout's cells (n, 2) with module masses (n,) kg, in the
     column order above. The unit-weight sums count only ``actuated`` modules ((n,) bool, None =
     all): passive ones (max_thrust 0) have no column in D_hat (``fitness``)."""
     x = cells[:, 0].astype(np.float64)
     y = cells[:, 1].astype(np.float64)
     feats = np.stack([x, y, x * x, y * y, x * y])  # (5, n)
-    unit = feats.sum(axis=1) if actuated is None else feats @ np.asarray(actuated, dtype=np.float64)
+    weights = np.ones(cells.shape[0]) if actuated is None else np.asarray(actuated, dtype=float)
+    unit = feats @ weights
     return np.concatenate([unit, feats @ masses])
 
 

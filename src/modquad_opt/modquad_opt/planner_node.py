@@ -314,10 +314,16 @@ class PlannerNode(Node):
             with self._publish_lock:
                 current = self._last_published
             if current is None:
-                raise ModquadError("source is the last published structure, but none was published yet")
+                raise ModquadError(
+                    "source is the last published structure, but none was published yet"
+                )
         else:
-            raise SettingsError(f"unknown source {request.source}: 0 scratch, 1 given, 2 last published")
-        seed = settings.seed if settings.seed is not None else int(np.random.SeedSequence().entropy % SEED_BOUND)
+            raise SettingsError(
+                f"unknown source {request.source}: 0 scratch, 1 given, 2 last published"
+            )
+        seed = settings.seed
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % SEED_BOUND)
         replan_settings = ReconfigureSettings(
             max_moves=None if request.max_moves < 0 else int(request.max_moves),
             pareto=bool(request.pareto),

@@ -78,14 +78,16 @@ def plot_sequence(result, path: str | Path) -> Path:
     from matplotlib.patches import Rectangle
 
     specs = {m.id: m for m in result.current.modules} | {m.id: m for m in result.modules}
-    placed = {m.id: tuple(c) for m, c in zip(result.current.modules, result.current.cells.tolist())}
+    current = result.current
+    placed = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist())}
     frames = [(dict(placed), None, "current")]
     for k, step in enumerate(result.sequence.steps, start=1):
         if step.kind == "drop":
             placed.pop(step.module_id)
         else:
             placed[step.module_id] = step.to_cell
-        frames.append((dict(placed), step.module_id, f"{k}: {step.kind} {step.module_id}\n{step.hover_margin:.1f} N"))
+        title = f"{k}: {step.kind} {step.module_id}\n{step.hover_margin:.1f} N"
+        frames.append((dict(placed), step.module_id, title))
     if len(frames) > STRIP_MAX_PANELS:
         keep = np.unique(np.linspace(0, len(frames) - 1, STRIP_MAX_PANELS).round().astype(int))
         frames = [frames[k] for k in keep]
@@ -100,7 +102,8 @@ def plot_sequence(result, path: str | Path) -> Path:
             spec = specs[module_id]
             face = "lightgrey" if spec.max_thrust == 0.0 else cmap(norm(spec.mass))
             edge, width = ("red", 2.0) if module_id == mover else ("black", 0.5)
-            ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, facecolor=face, edgecolor=edge, linewidth=width))
+            square = Rectangle((x - 0.5, y - 0.5), 1, 1, facecolor=face, edgecolor=edge, lw=width)
+            ax.add_patch(square)
         ax.set_xlim(low[0] - 0.5, high[0] + 0.5)
         ax.set_ylim(low[1] - 0.5, high[1] + 0.5)
         ax.set_aspect("equal")

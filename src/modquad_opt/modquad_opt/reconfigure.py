@@ -106,12 +106,18 @@ class ReconfigureSettings:
     exact_max_modules: int = EXACT_MAX_MODULES
 
     def __post_init__(self) -> None:
-        if self.max_moves is not None and (isinstance(self.max_moves, bool) or int(self.max_moves) < 0):
-            raise SettingsError(f"max_moves must be >= 0 or None (unlimited), got {self.max_moves!r}")
+        if self.max_moves is not None and (
+            isinstance(self.max_moves, bool) or int(self.max_moves) < 0
+        ):
+            raise SettingsError(
+                f"max_moves must be >= 0 or None (unlimited), got {self.max_moves!r}"
+            )
         for name, low in (("stall_kicks", 0), ("kick_size", 1), ("exact_max_modules", 0)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise SettingsError(f"ReconfigureSettings.{name} must be an integer >= {low}, got {value!r}")
+                raise SettingsError(
+                    f"ReconfigureSettings.{name} must be an integer >= {low}, got {value!r}"
+                )
         if not (np.isfinite(self.time_limit) and self.time_limit >= 0):
             raise SettingsError(f"time_limit must be >= 0 s (0 = none), got {self.time_limit!r}")
 
@@ -173,9 +179,12 @@ class Reconfiguration:
     def moved_ids(self, point: Optional[FrontPoint] = None) -> tuple[str, ...]:
         """Ids of the common modules that the layout of ``point`` (default: chosen) moves."""
         point = point or self.chosen
-        problem_anchor = {m.id: c for m, c in zip(self.current.modules, as_cells(self.current.cells))}
+        problem_anchor = {
+            m.id: c for m, c in zip(self.current.modules, as_cells(self.current.cells))
+        }
         return tuple(
-            m.id for m, c in zip(self.modules, as_cells(point.cells))
+            m.id
+            for m, c in zip(self.modules, as_cells(point.cells))
             if m.id in problem_anchor and problem_anchor[m.id] != c
         )
 
@@ -240,7 +249,9 @@ def _build_problem(current: FlightStructure, modules: tuple[Module, ...], settin
         if m.id in where:
             anchor[k] = current.cells[where[m.id]]
     fixed = common & np.array([m.passive for m in modules])
-    model = FitnessModel.from_modules(modules, current.module_size, settings.lambda1, settings.lambda2)
+    model = FitnessModel.from_modules(
+        modules, current.module_size, settings.lambda1, settings.lambda2
+    )
     problem = _Problem(model, anchor, common, fixed, bool(settings.hover_constraint))
     common_ids = tuple(m.id for m in modules if m.id in where)
     passive_ids = tuple(m.id for m in modules if m.passive)
@@ -294,7 +305,8 @@ class _Neighbourhood:
         free = np.array(list(border), dtype=np.int64).reshape(-1, 2)
         touching = np.array(list(border.values()), dtype=np.int64)
         movable = np.array(
-            [i for i, c in enumerate(occupied) if c not in cut and not problem.fixed[i]], dtype=np.int64
+            [i for i, c in enumerate(occupied) if c not in cut and not problem.fixed[i]],
+            dtype=np.int64,
         )
         # Relocation i -> f is valid when f still touches a module once i has left.
         adjacent = np.zeros((movable.size, free.shape[0]), dtype=bool)
@@ -316,7 +328,9 @@ class _Neighbourhood:
         away = (np.any(cells != problem.anchor, axis=1) & problem.common).astype(np.int64)
         total = int(away.sum())
         anchor, common = problem.anchor, problem.common
-        rel_away = np.any(self.rel_target != anchor[self.rel_module], axis=1) & common[self.rel_module]
+        rel_away = (
+            np.any(self.rel_target != anchor[self.rel_module], axis=1) & common[self.rel_module]
+        )
         self.rel_moves = total - away[self.rel_module] + rel_away
         si, sj = self.pair_i, self.pair_j
         i_away = np.any(cells[sj] != anchor[si], axis=1) & common[si]
@@ -325,10 +339,14 @@ class _Neighbourhood:
         ok_rel = self.rel_moves <= budget
         ok_swap = self.swap_moves <= budget
         self.rel_module, self.rel_target, self.rel_moves = (
-            self.rel_module[ok_rel], self.rel_target[ok_rel], self.rel_moves[ok_rel],
+            self.rel_module[ok_rel],
+            self.rel_target[ok_rel],
+            self.rel_moves[ok_rel],
         )
         self.pair_i, self.pair_j, self.swap_moves = (
-            self.pair_i[ok_swap], self.pair_j[ok_swap], self.swap_moves[ok_swap],
+            self.pair_i[ok_swap],
+            self.pair_j[ok_swap],
+            self.swap_moves[ok_swap],
         )
 
     @property
@@ -385,7 +403,9 @@ def _step(problem: _Problem, state: _Scored, budget: int) -> Optional[_Scored]:
     if feasible_now:
         tol = _REL_EPS * max(1.0, abs(state.fitness)) if np.isfinite(state.fitness) else 0.0
         if np.isfinite(state.fitness):
-            better = (fit > state.fitness + tol) | ((fit >= state.fitness - tol) & (moves < state.moves))
+            better = (fit > state.fitness + tol) | (
+                (fit >= state.fitness - tol) & (moves < state.moves)
+            )
         else:
             better = np.isfinite(fit) | (moves < state.moves)
         picks = np.flatnonzero(better)
@@ -403,7 +423,9 @@ def _step(problem: _Problem, state: _Scored, budget: int) -> Optional[_Scored]:
             ok = np.flatnonzero(margins >= 0.0)
             if ok.size:
                 k = int(ok[0])
-                return _Scored(layouts[k], float(fit[chunk[k]]), float(margins[k]), int(moves[chunk[k]]))
+                return _Scored(
+                    layouts[k], float(fit[chunk[k]]), float(margins[k]), int(moves[chunk[k]])
+                )
         return None
     # Infeasible: the fittest feasible neighbour, else the one with the largest margin.
     everyone = np.arange(hood.size)
@@ -428,7 +450,9 @@ def _descend(problem: _Problem, state: _Scored, budget: int, max_rounds: int = 1
     return state
 
 
-def _kick(problem: _Problem, state: _Scored, budget: int, size: int, rng: np.random.Generator) -> _Scored:
+def _kick(
+    problem: _Problem, state: _Scored, budget: int, size: int, rng: np.random.Generator
+) -> _Scored:
     cells = state.cells.copy()
     for _ in range(size):
         hood = _Neighbourhood(problem, cells, budget)
@@ -481,11 +505,14 @@ def _start_layout(problem: _Problem) -> IntArray:
     groups = components(anchors) if anchors else []
     placed: dict[int, Cell] = {}
     if groups:
+
         def rank(group: set) -> tuple[int, int]:
             return (sum(bool(problem.fixed[anchors[c]]) for c in group), len(group))
 
         main = max(groups, key=rank)
-        stray_passive = [anchors[c] for g in groups if g is not main for c in g if problem.fixed[anchors[c]]]
+        stray_passive = [
+            anchors[c] for g in groups if g is not main for c in g if problem.fixed[anchors[c]]
+        ]
         if stray_passive:
             raise ReconfigurationError(
                 "passive modules are cut off from the main part of the structure and cannot move; "
@@ -505,15 +532,23 @@ def _start_layout(problem: _Problem) -> IntArray:
         sub_cells = np.array([placed[k] for k in members], dtype=np.int64)
         sub = np.concatenate([members, [i]])
         sub_model = FitnessModel(
-            problem.model.masses[sub], problem.model.inertias[sub], problem.model.max_thrusts[sub],
-            problem.model.module_size, problem.model.lambda1, problem.model.lambda2,
+            problem.model.masses[sub],
+            problem.model.inertias[sub],
+            problem.model.max_thrusts[sub],
+            problem.model.module_size,
+            problem.model.lambda1,
+            problem.model.lambda2,
         )
         cells = np.concatenate(
             [np.repeat(sub_cells[None], len(border), axis=0), np.array(border)[:, None, :]], axis=1
         )
         if sub_model.n_actuated >= 3:
             fit = evaluate_cells(cells, sub_model).fitness
-            margin = hover_margins_cells(cells, sub_model) if problem.hover_constraint else np.zeros(len(border))
+            margin = (
+                hover_margins_cells(cells, sub_model)
+                if problem.hover_constraint
+                else np.zeros(len(border))
+            )
             key = np.where(margin >= 0.0, fit, -1e300 + margin)
             key = np.where(np.isfinite(key), key, -np.inf)
             k = int(np.argmax(key)) if np.any(np.isfinite(key)) else 0
@@ -533,7 +568,9 @@ def _scratch_layout(modules, current, settings, rng) -> IntArray:
     from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
     from .optimizer import Budget
 
-    model = FitnessModel.from_modules(modules, current.module_size, settings.lambda1, settings.lambda2)
+    model = FitnessModel.from_modules(
+        modules, current.module_size, settings.lambda1, settings.lambda2
+    )
     search = LocalSearchSettings(hover_constraint=settings.hover_constraint)
     try:
         return run_iterated_local_search(model, search, rng, Budget()).cells
@@ -568,11 +605,15 @@ def reconfigure(
     start_time = time.perf_counter()
     rng = rng if rng is not None else np.random.default_rng(0)
     modules = validate_modules(modules)
-    problem, common_ids, new_ids, removed_ids, passive_ids = _build_problem(current, modules, settings)
+    problem, common_ids, new_ids, removed_ids, passive_ids = _build_problem(
+        current, modules, settings
+    )
     if problem.n <= settings.exact_max_modules:
         points, scratch, stopped_by = _exact_points(problem)
     else:
-        points, scratch, stopped_by = _searched_points(problem, modules, current, settings, rng, start_time)
+        points, scratch, stopped_by = _searched_points(
+            problem, modules, current, settings, rng, start_time
+        )
     if not points:
         raise ReconfigurationError(
             f"no connected{' hover-feasible' if problem.hover_constraint else ' over-actuated'} "
@@ -580,7 +621,9 @@ def reconfigure(
         )
     front: list[FrontPoint] = []
     for point in sorted(points, key=lambda p: (p.moves, -p.fitness)):
-        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(1.0, abs(front[-1].fitness)):
+        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(
+            1.0, abs(front[-1].fitness)
+        ):
             front.append(point)
     limit = settings.max_moves
     within = [p for p in front if limit is None or p.moves <= limit]
@@ -593,8 +636,13 @@ def reconfigure(
     if not settings.pareto:
         front = within
     sequence = docking_sequence(
-        current.modules, current.cells, modules, chosen.cells,
-        current.module_size, settings.lambda1, settings.lambda2,
+        current.modules,
+        current.cells,
+        modules,
+        chosen.cells,
+        current.module_size,
+        settings.lambda1,
+        settings.lambda2,
     )
     return Reconfiguration(
         modules=modules,
@@ -615,14 +663,26 @@ def reconfigure(
 
 def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]:
     """Every layout enumerated (``replan_exact``); the scratch optimum is the best of them."""
-    best = exact_front(problem.model, problem.anchor, problem.common, problem.fixed, problem.hover_constraint)
-    points = [FrontPoint(k, k, fit, margin, cells) for k, (fit, margin, cells) in sorted(best.items())]
+    best = exact_front(
+        problem.model, problem.anchor, problem.common, problem.fixed, problem.hover_constraint
+    )
+    points = [
+        FrontPoint(k, k, fit, margin, cells) for k, (fit, margin, cells) in sorted(best.items())
+    ]
     if not points:
         raise ReconfigurationError("no connected hover-feasible layout of these modules exists")
     # From scratch, passive modules could sit anywhere: the unconstrained optimum.
-    free = exact_front(
-        problem.model, problem.anchor, problem.common, np.zeros_like(problem.fixed), problem.hover_constraint
-    ) if np.any(problem.fixed) else best
+    free = (
+        exact_front(
+            problem.model,
+            problem.anchor,
+            problem.common,
+            np.zeros_like(problem.fixed),
+            problem.hover_constraint,
+        )
+        if np.any(problem.fixed)
+        else best
+    )
     fit, margin, cells = max(free.values(), key=lambda v: v[0])
     moves = min(k for k, v in free.items() if v[0] >= fit)
     scratch = FrontPoint(moves, moves, fit, margin, free[moves][2])
@@ -633,11 +693,17 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
     """The K scan of the local search (module docstring)."""
     scratch_cells = _scratch_layout(modules, current, settings, rng)
     free_problem = _Problem(
-        problem.model, problem.anchor, problem.common, np.zeros_like(problem.fixed), problem.hover_constraint
+        problem.model,
+        problem.anchor,
+        problem.common,
+        np.zeros_like(problem.fixed),
+        problem.hover_constraint,
     )
     scratch_state = _descend(free_problem, _score(free_problem, scratch_cells), problem.n * 4)
     scratch_moves, scratch_aligned = free_problem.best_alignment(scratch_state.cells, mirrors=True)
-    scratch = FrontPoint(scratch_moves, scratch_moves, scratch_state.fitness, scratch_state.margin, scratch_aligned)
+    scratch = FrontPoint(
+        scratch_moves, scratch_moves, scratch_state.fitness, scratch_state.margin, scratch_aligned
+    )
     scratch_seed = _score(problem, scratch_aligned)
     scratch_valid = not np.any(problem.fixed & np.any(scratch_aligned != problem.anchor, axis=1))
 

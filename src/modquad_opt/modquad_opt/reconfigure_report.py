@@ -36,7 +36,9 @@ def plan_result(result: Reconfiguration, settings: PlannerSettings, seed: int) -
         sigma_min=reference.sigma_min,
         hover_margin=reference.hover_margin,
         hover_thrusts=reference.hover_thrusts,
-        settings=dataclasses.replace(settings, method="reconfigure", module_size=current.module_size),
+        settings=dataclasses.replace(
+            settings, method="reconfigure", module_size=current.module_size
+        ),
         seed=seed,
         evaluations=0,
         generations=len(front),

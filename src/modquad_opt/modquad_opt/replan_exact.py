@@ -80,7 +80,9 @@ def exact_front(
             continue
         layouts, fit = layouts[keep], fit[keep]
         if common_idx.size:
-            moves, shift = _fewest_moves(layouts[:, common_idx], anchor[common_idx], fixed[common_idx])
+            moves, shift = _fewest_moves(
+                layouts[:, common_idx], anchor[common_idx], fixed[common_idx]
+            )
         else:
             moves = np.zeros(fit.shape[0], dtype=np.int64)
             shift = np.zeros((fit.shape[0], 2), dtype=np.int64)

@@ -128,7 +128,9 @@ def test_replan_equals_brute_force_for_every_budget(seed, n_current, removed, ad
     for k in range(result.front[0].moves):
         assert exact[k] == -np.inf, (k, exact[k])  # nothing this cheap exists
     for k in sorted({feasible[0], feasible[len(feasible) // 2], len(modules)}):
-        chosen = reconfigure(current, modules, ReconfigureSettings(max_moves=k, pareto=False)).chosen
+        chosen = reconfigure(
+            current, modules, ReconfigureSettings(max_moves=k, pareto=False)
+        ).chosen
         assert chosen.moves <= k
         assert chosen.fitness == pytest.approx(exact[k], rel=1e-9, abs=1e-9), k
 
@@ -214,7 +216,9 @@ def test_every_docking_step_moves_one_module_and_stays_connected(seed, removed, 
     unlimited = reconfigure(current, modules, ReconfigureSettings())
     _check_sequence(current, modules, unlimited)
     few = unlimited.front[0].moves + 1
-    _check_sequence(current, modules, reconfigure(current, modules, ReconfigureSettings(max_moves=few)))
+    _check_sequence(
+        current, modules, reconfigure(current, modules, ReconfigureSettings(max_moves=few))
+    )
 
 
 def test_exact_sequence_order_has_the_best_worst_margin_of_all_direct_orders():
@@ -229,7 +233,10 @@ def test_exact_sequence_order_has_the_best_worst_margin_of_all_direct_orders():
         if k in moved or cells[k] in articulation_points(cells):
             continue
         rest = cells[:k] + cells[k + 1 :]
-        free = sorted({(x + dx, y + dy) for x, y in rest for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1))} - set(cells))
+        free = sorted(
+            {(x + dx, y + dy) for x, y in rest for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1))}
+            - set(cells)
+        )
         cells[k] = free[int(rng.integers(len(free)))]
         moved.add(k)
     sequence = docking_sequence(modules, start, modules, np.array(cells), L)
@@ -242,7 +249,10 @@ def test_exact_sequence_order_has_the_best_worst_margin_of_all_direct_orders():
         worst = np.inf
         for step in order:
             rest = {c for i, c in placed.items() if i != step.module_id}
-            touches = any((step.to_cell[0] + dx, step.to_cell[1] + dy) in rest for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1)))
+            touches = any(
+                (step.to_cell[0] + dx, step.to_cell[1] + dy) in rest
+                for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1))
+            )
             if not is_connected(rest) or step.to_cell in rest or not touches:
                 worst = None
                 break
@@ -278,7 +288,10 @@ def test_passive_module_fitness_uses_only_actuated_columns_of_d_bar():
     j_s = np.diag(structure.inertias.sum(axis=0)) + sum(
         m * (np.dot(p, p) * np.eye(3) - np.outer(p, p)) for m, p in zip(structure.masses, d)
     )
-    cols = [np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]]) for p in np.delete(d, 2, axis=0)]
+    cols = [
+        np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+        for p in np.delete(d, 2, axis=0)
+    ]
     sigma = np.linalg.svd(np.linalg.solve(j_s, np.hstack(cols)), compute_uv=False)
     expected = -sigma[0] / sigma[-1] - 1.0 / sigma[-1] ** 2
     model = FitnessModel.from_modules(modules, L)
@@ -299,7 +312,9 @@ def test_passive_modules_stay_and_new_passive_modules_are_refused():
     for m, c in zip(modules, result.chosen.cells.tolist()):
         if m.max_thrust == 0.0:
             assert where[m.id] == tuple(c)
-    assert all(s.module_id not in result.passive_ids or s.kind == "drop" for s in result.sequence.steps)
+    assert all(
+        s.module_id not in result.passive_ids or s.kind == "drop" for s in result.sequence.steps
+    )
     ghost = Module("ghost", 2.0, (0.05, 0.05, 0.03), 0.0)
     with pytest.raises(ReconfigurationError, match="cannot fly in to dock"):
         reconfigure(current, modules + (ghost,), ReconfigureSettings())
@@ -353,15 +368,29 @@ def test_cli_replans_from_a_plan_file(tmp_path, capsys):
     inventory = tmp_path / "new.yaml"
     inventory.write_text(yaml.safe_dump({"modules": [module_to_dict(m) for m in modules]}))
     out = tmp_path / "replan.json"
-    code = main([str(inventory), "--from", str(plan_file), "--max-moves", "3", "--seed", "2",
-                 "--output", str(out), "--quiet"])
+    code = main(
+        [
+            str(inventory),
+            "--from",
+            str(plan_file),
+            "--max-moves",
+            "3",
+            "--seed",
+            "2",
+            "--output",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "Pareto front" in text and "docking sequence" in text
     document = json.loads(out.read_text())
     section = document["reconfiguration"]
     assert section["moves"] <= 3 and section["max_moves"] == 3
-    assert [p["moves"] for p in section["pareto_front"]] == sorted({p["moves"] for p in section["pareto_front"]})
+    assert [p["moves"] for p in section["pareto_front"]] == sorted(
+        {p["moves"] for p in section["pareto_front"]}
+    )
     assert len(document["modules"]) == len(modules) and document["method"] == "reconfigure"
     with pytest.raises(SystemExit):
         main([str(inventory), "--max-moves", "3"])
