@@ -107,6 +107,10 @@ _REL_EPS = 1e-12
 # Centres (cells) of the compact start layouts tried; the best is kept.
 _START_CENTRES = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.5), (0.25, 0.5))
 _KICK_SWAP_P = 0.5
+# Batched swaps (``_Search._batched``) from this many modules on.
+_BATCH_MIN_N = 50
+# At most n / _BATCH_DIVISOR swaps per batch.
+_BATCH_DIVISOR = 10
 
 
 class _Search:
@@ -164,7 +168,8 @@ class _Search:
                 if ok.size == 0:
                     return None
                 pick = pick[ok]
-            return self._cells_of(layout, int(pick[0]), n_swap, module, target)
+            best = self._cells_of(layout, int(pick[0]), n_swap, module, target)
+            return self._batched(layout, pick, n_swap, best, float(cand_fit[pick[0]]))
         # Infeasible under the constraint: the best feasible neighbour, else the largest margin.
         everyone = np.arange(sums.shape[0])
         margins = self._margins(layout, everyone, n_swap, sums, module, target)
@@ -176,6 +181,35 @@ class _Search:
             if not margins[best] > margin + _REL_EPS * max(1.0, abs(margin)):
                 return None
         return self._cells_of(layout, best, n_swap, module, target)
+
+    def _batched(self, layout, pick, n_swap, best: IntArray, best_fit: float) -> IntArray:
+        """Large layouts: apply the best improving swaps of disjoint modules at once (up to
+        n / 20 of them) when that beats the single best step (checked exactly, hover included).
+
+        Swaps keep the cell set, so the layout stays connected; the first descents from a compact
+        start then take a fraction of the rounds. Below ``_BATCH_MIN_N`` modules one step per
+        round is kept (the search is fast there and its published figures unchanged)."""
+        limit = self.model.n // _BATCH_DIVISOR
+        if self.model.n < _BATCH_MIN_N or limit < 2:
+            return best
+        used: set[int] = set()
+        cells = layout.cells.copy()
+        count = 0
+        for k in pick[pick < n_swap]:
+            i, j = int(self.pair_i[k]), int(self.pair_j[k])
+            if i in used or j in used:
+                continue
+            cells[[i, j]] = cells[[j, i]]
+            used.update((i, j))
+            count += 1
+            if count >= limit:
+                break
+        if count < 2:
+            return best
+        fit, margin = self.score(cells)
+        if (margin >= 0.0 or not self.constrained) and fit > best_fit:
+            return cells
+        return best
 
     def _margins(self, layout, pick, n_swap, sums, module, target) -> np.ndarray:
         is_swap = pick < n_swap
