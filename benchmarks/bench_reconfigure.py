@@ -65,14 +65,15 @@ def scenarios(repeats: int, max_moves: int) -> None:
         f"{plan(case1, PlannerSettings(seed=1)).fitness:.4f}"
     )
     for name, modules in cases.items():
-        times = []
+        times, cpu = [], []
         with threadpool_limits(limits=1, user_api="blas"):
             for _ in range(repeats):
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 result = reconfigure(
                     current, modules, ReconfigureSettings(), np.random.default_rng(0)
                 )
                 times.append(time.perf_counter() - start)
+                cpu.append(time.process_time() - start_cpu)
             limited = reconfigure(
                 current,
                 modules,
@@ -84,8 +85,8 @@ def scenarios(repeats: int, max_moves: int) -> None:
         print(f"from scratch: fitness {result.scratch.fitness:.4f}, {result.scratch.moves} moves")
         print(f"Pareto front (moves:fitness): {front}")
         print(
-            f"time for the whole front + sequence: median {statistics.median(times):.2f} s "
-            f"(min {min(times):.2f}, {repeats} runs)"
+            f"time for the whole front + sequence: median {statistics.median(times):.2f} s wall, "
+            f"{statistics.median(cpu):.2f} s CPU ({repeats} runs)"
         )
         for label, res in (("unlimited", result), (f"max {max_moves} moves", limited)):
             seq = res.sequence

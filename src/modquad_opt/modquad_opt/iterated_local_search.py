@@ -184,7 +184,7 @@ class _Search:
 
     def _batched(self, layout, pick, n_swap, best: IntArray, best_fit: float) -> IntArray:
         """Large layouts: apply the best improving swaps of disjoint modules at once (up to
-        n / 20 of them) when that beats the single best step (checked exactly, hover included).
+        n / _BATCH_DIVISOR of them) when that beats the single best step (checked exactly, hover included).
 
         Swaps keep the cell set, so the layout stays connected; the first descents from a compact
         start then take a fraction of the rounds. Below ``_BATCH_MIN_N`` modules one step per
