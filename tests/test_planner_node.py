@@ -93,7 +93,7 @@ def test_ctrl_c_during_a_plan_answers_the_client_and_exits(start_executable, ros
     try:
         assert client.wait_for_service(timeout_sec=TIMEOUT), process.output()
         future = client.call_async(plan_request(modules=LARGE, method="ga1", seed=2, time_limit=30.0))
-        assert ros.spin_until(lambda: "planning 100 modules" in process.output(), TIMEOUT), process.output()
+        assert ros.spin_until(lambda: f"planning {MAX_MODULES} modules" in process.output(), TIMEOUT), process.output()
         start = time.monotonic()
         os.kill(process.pid, signal.SIGINT)
         response = ros.result(future, TIMEOUT)
@@ -358,7 +358,7 @@ def test_lambdas_cannot_both_be_zero(ros, planner):
 
 def test_parameters_answer_while_a_long_plan_runs_and_a_second_plan_is_refused(ros, planner):
     long_plan = ros.plan_client.call_async(plan_request(modules=LARGE, method="ga1", seed=2, time_limit=3.0))
-    ros.spin_until(lambda: "planning 100 modules" in planner.output(), TIMEOUT)
+    ros.spin_until(lambda: f"planning {MAX_MODULES} modules" in planner.output(), TIMEOUT)
     start = time.monotonic()
     assert get_parameters(ros, "method", "module_size") == ["default", 0.4]
     answered_after = time.monotonic() - start

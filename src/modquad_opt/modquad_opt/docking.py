@@ -38,7 +38,7 @@ from .inventory import Module
 from .layout_graph import Cell, free_border, is_connected, neighbours
 
 #: Largest number of pending steps ordered exactly (2^m subsets are visited).
-EXACT_MAX_STEPS = 12
+EXACT_MAX_STEPS = 10
 #: Layouts the A* fallback may expand before it gives up.
 SHORTEST_MAX_LAYOUTS = 4_000
 
@@ -391,7 +391,10 @@ def docking_sequence(
         passive = frozenset(i for i, m in specs.items() if m.passive)
         path = None
         if len(tasks) <= EXACT_MAX_STEPS:
-            path = _shortest(placed, targets, scorer, passive, SHORTEST_MAX_LAYOUTS)
+            # Each expansion costs O(n) connectivity checks per module: a smaller budget for
+            # large structures keeps a failed search short (the greedy order follows).
+            budget = SHORTEST_MAX_LAYOUTS if len(placed) <= 12 else SHORTEST_MAX_LAYOUTS // 10
+            path = _shortest(placed, targets, scorer, passive, budget)
         if path is not None:
             shortest = True
             for task, parking in path:
@@ -399,7 +402,19 @@ def docking_sequence(
                 steps.append(_step_record(task, placed, after, scorer, parking=parking))
                 placed = after
         else:
-            rest, placed = _greedy(tasks, placed, scorer, targets, passive)
+            try:
+                rest, placed = _greedy(tasks, placed, scorer, targets, passive)
+            except DockingSequenceError:
+                # Last resort: the full A* budget, whatever the size.
+                path = _shortest(placed, targets, scorer, passive, SHORTEST_MAX_LAYOUTS)
+                if path is None:
+                    raise
+                shortest = True
+                rest = []
+                for task, parking in path:
+                    after = _apply(task, placed)
+                    rest.append(_step_record(task, placed, after, scorer, parking=parking))
+                    placed = after
             steps.extend(rest)
     if placed != targets:
         raise DockingSequenceError("the sequence did not reach the target layout")

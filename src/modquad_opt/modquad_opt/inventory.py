@@ -35,11 +35,12 @@ from .errors import (
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
-#: Largest inventory the planner accepts. Set by the default optimizer's O(n^2) swap
-#: neighbourhood: at n = 200 one steepest-ascent round scores ~20,000 swaps plus ~40,000 moves
-#: (about 60 MB of candidate arrays) and reaches within 0.5 % of its own 30 s best in a few
-#: seconds on one core (``benchmarks/bench_reconfigure.py --scale``); the cost per round grows as
-#: n^2, so n = 400 would need ~4x that time and memory per round for every re-plan.
+#: Largest inventory the planner accepts (issue 11 asks for >= 200). What bounds it is the default
+#: optimizer's round: it scores every swap, n (n - 1) / 2 of them (19,900 at n = 200, ~4x that
+#: at 400), so time and candidate memory per round grow as n^2 and a re-plan at n = 400 would
+#: take ~4x the seconds measured at 200 (``benchmarks/bench_reconfigure.py --scale``). The
+#: exhaustive method keeps its own limit (10); the GA's population of 3000 x n x 2 cells is
+#: 9.6 MB at n = 200 (int64, arithmetic), not the bound.
 MAX_MODULES = 200
 
 
