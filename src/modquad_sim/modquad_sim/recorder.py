@@ -18,8 +18,13 @@ Parameters:
 * ``output`` (string): bag directory; "" = ``modquad_<date>-<time>`` in the working directory.
   An existing path is never overwritten: the node exits with a message instead.
 * ``queue_depth`` (int): subscription history depth.
+* ``sync_period`` (s, wall): how often the bag is made durable (pending chunk written, file
+  fsync'ed, metadata.yaml rewritten; :mod:`.bag_durability`). A SIGKILL or power loss costs
+  at most the messages of the last period; ``modquad-inspect`` then recovers the rest.
+* ``chunk_bytes`` (int): MCAP chunk bound, bytes (a chunk is also written at every sync).
 
-Ctrl-C / SIGINT / SIGTERM close the bag cleanly (metadata.yaml written) and exit 0.
+Ctrl-C / SIGINT / SIGTERM close the bag cleanly (summary, footer, metadata.yaml) and exit 0.
+metadata.yaml exists from the start and lists what was synced so far.
 """
 
 from __future__ import annotations
@@ -30,17 +35,18 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import WriterError
 
 from modquad_opt.errors import ModquadError
 from modquad_opt.node_main import spin_node
 
+from .bag_durability import CHUNK_BYTES_RANGE, DEFAULT_CHUNK_BYTES, DurableWriter
 from .bag_io import BagError, MessageTypes
 
 #: The modquad graph (DESIGN.md): default topics and their types.
@@ -57,6 +63,10 @@ KNOWN_TYPES: dict[str, str] = {
 }
 DEFAULT_TOPICS = list(KNOWN_TYPES)
 RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknown type
+#: Default s (wall) between syncs of the bag: the data a SIGKILL can cost.
+DEFAULT_SYNC_PERIOD = 0.5
+SYNC_PERIOD_RANGE = (0.05, 10.0)  # s
+WARN_PERIOD = 2.0  # s between repeats of one throttled warning
 
 
 class RecorderSettingsError(ModquadError):
@@ -72,6 +82,8 @@ class RecorderSettings:
     latched: frozenset[str]
     output: Path
     queue_depth: int
+    sync_period: float
+    chunk_bytes: int
 
 
 def default_output(now: float | None = None) -> str:
@@ -143,6 +155,24 @@ class RecorderNode(Node):
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)],
             ),
         )
+        self.declare_parameter(
+            "sync_period",
+            DEFAULT_SYNC_PERIOD,
+            ParameterDescriptor(
+                description="s (wall) between syncs (chunk written, fsync, metadata.yaml): what a SIGKILL can cost",
+                read_only=True,
+                floating_point_range=[FloatingPointRange(from_value=SYNC_PERIOD_RANGE[0], to_value=SYNC_PERIOD_RANGE[1], step=0.0)],
+            ),
+        )
+        self.declare_parameter(
+            "chunk_bytes",
+            DEFAULT_CHUNK_BYTES,
+            ParameterDescriptor(
+                description="bytes, MCAP chunk bound (a chunk is also written at every sync)",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=CHUNK_BYTES_RANGE[0], to_value=CHUNK_BYTES_RANGE[1], step=1)],
+            ),
+        )
         self.settings = self._settings()
         self.types = MessageTypes()
         for topic, typename in self.settings.types.items():
@@ -159,8 +189,9 @@ class RecorderNode(Node):
         self._resolve()
         # opened last: nothing above can leave a half-written bag behind; no callback runs
         # before the node is spun
-        self.writer = Writer(self.settings.output, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.open()
+        self.writer = DurableWriter(self.settings.output, chunk_bytes=self.settings.chunk_bytes)
+        self.writer.open()  # metadata.yaml from the start
+        self.sync_timer = self.create_timer(self.settings.sync_period, self._sync)
         waiting = [t for t in self.settings.topics if t not in self.subscribed]
         self.get_logger().info(
             f"recording {len(self.settings.topics)} topics to {self.settings.output}"
@@ -182,7 +213,10 @@ class RecorderNode(Node):
         if output.exists():
             raise RecorderSettingsError(f"output {str(output)!r} already exists: not overwriting it (choose another 'output')")
         latched = frozenset(self.resolve_topic_name(t) for t in value("latched_topics").value if t.strip())
-        return RecorderSettings(topics, types, latched, output, int(value("queue_depth").value))
+        return RecorderSettings(
+            topics, types, latched, output, int(value("queue_depth").value), float(value("sync_period").value),
+            int(value("chunk_bytes").value),
+        )
 
     def _qos(self, topic: str) -> QoSProfile:
         durability = DurabilityPolicy.TRANSIENT_LOCAL if topic in self.settings.latched else DurabilityPolicy.VOLATILE
@@ -235,14 +269,27 @@ class RecorderNode(Node):
 
     def _on_message(self, topic: str, data: bytes) -> None:
         stamp = self.get_clock().now().nanoseconds
-        connection = self.connections.get(topic)
-        if connection is None:
-            connection = self.connections[topic] = self._connection(topic)
-        self.writer.write(connection, stamp, data)
+        try:
+            connection = self.connections.get(topic)
+            if connection is None:
+                connection = self.connections[topic] = self._connection(topic)
+            self.writer.write(connection, stamp, data)
+        except (WriterError, BagError, OSError) as error:  # a full disk must not stop the node
+            self.get_logger().error(f"cannot record a message on {topic}: {error}", throttle_duration_sec=WARN_PERIOD)
+            return
         self.counts[topic] += 1
 
+    def _sync(self) -> None:
+        """Make what was received durable; a failing disk is reported, recording goes on (the
+        next sync retries)."""
+        try:
+            self.writer.sync()
+        except OSError as error:
+            self.get_logger().error(f"cannot sync the bag: {error}", throttle_duration_sec=WARN_PERIOD)
+
     def close(self) -> None:
-        """Close the bag (writes metadata.yaml) and log what was recorded."""
+        """Close the bag (summary, footer, metadata.yaml) and log what was recorded."""
+        self.sync_timer.cancel()
         self.writer.close()
         silent = [t for t, c in self.counts.items() if c == 0]
         self.get_logger().info(
