@@ -203,17 +203,16 @@ def test_inspect_without_reference_reports_state_only(recorded, tmp_path):
     assert report["state_statistics"]["position_mean"][2] == pytest.approx(np.mean([1.0 + 0.02 * k for k in range(SAMPLES)]))
 
 
-@pytest.mark.parametrize("case", ["missing", "not_a_bag", "truncated", "bad_metadata"])
+@pytest.mark.parametrize("case", ["missing", "not_a_bag", "not_an_mcap", "bad_metadata"])
 def test_inspect_error_paths_are_one_line(recorded, tmp_path, case):
     bag, _, _, _ = recorded
     target = tmp_path / case
     if case == "not_a_bag":
         target.mkdir()
         (target / "notes.txt").write_text("hello")
-    elif case == "truncated":
+    elif case == "not_an_mcap":
         shutil.copytree(bag, target)
-        mcap = target / "flight.mcap"
-        mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+        (target / "flight.mcap").write_bytes(b"not an mcap file at all")
     elif case == "bad_metadata":
         shutil.copytree(bag, target)
         (target / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
@@ -222,6 +221,33 @@ def test_inspect_error_paths_are_one_line(recorded, tmp_path, case):
     assert "Traceback" not in result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("modquad-inspect: error:"), result.stderr
+
+
+def test_inspect_reads_a_truncated_bag_and_says_what_it_recovered(recorded, tmp_path):
+    """A bag cut in the middle of its MCAP (what a crash leaves): the complete chunks are read, the
+    report says how many messages survived, and the bag itself is only changed by --recover."""
+    from modquad_sim.bag_recovery import scan_mcap
+
+    bag, messages, _, _ = recorded
+    target = tmp_path / "truncated"
+    shutil.copytree(bag, target)
+    mcap = target / "flight.mcap"
+    data_end = scan_mcap(mcap).data_end  # where the summary starts
+    mcap.write_bytes(mcap.read_bytes()[: data_end - 1])  # the last record torn, no summary
+    cut = mcap.read_bytes()
+    result = run_inspect(str(target), "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    recovery = report["recovery"]
+    total = sum(len(m) for m in messages.values())
+    assert recovery["repaired_files"] == ["flight.mcap"] and recovery["dropped_bytes"] > 0
+    assert 0 < recovery["messages"] == report["bag"]["message_count"] <= total
+    assert recovery["listed_before"] == total
+    assert mcap.read_bytes() == cut
+    repaired = run_inspect(str(target), "--recover")
+    assert repaired.returncode == 0 and f"recovered {recovery['messages']} messages" in repaired.stdout
+    with rosbags_highlevel.AnyReader([target]) as reader:
+        assert reader.message_count == recovery["messages"]
 
 
 def test_recorder_refuses_to_overwrite(start_executable, tmp_path):

@@ -1,6 +1,6 @@
 """modquad-inspect: what a rosbag2 bag of a modquad flight holds, and how well it tracked.
 
-    modquad-inspect BAG [--topic-list] [--json] [--plot FILE.png]
+    modquad-inspect BAG [--topic-list] [--json] [--plot FILE.png] [--recover]
 
 Prints per-topic counts, rates and durations (receive times), the structure(s) from
 /flight_structure (n, fitness, structure_id), the tracking metrics of the ground-truth pose
@@ -8,6 +8,11 @@ Prints per-topic counts, rates and durations (receive times), the structure(s) f
 :mod:`.metrics`) and, from /module_states, the thrust energy index sum ||T||^2 and the thrust
 saturation. Without /reference it reports state statistics only and says so. Reads bags with
 rosbags only (no rclpy). A missing, non-bag or corrupt path: one line on stderr, exit 1.
+
+A bag whose recorder was killed (MCAP without footer, metadata.yaml stale or missing) is read
+through :mod:`.bag_recovery`: into a temporary copy by default (the bag is left as it is), or
+repaired in place with ``--recover`` (like ``ros2 bag reindex``); the report says how many
+messages were recovered and how many bytes of torn tail were dropped.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 from dataclasses import asdict
 from pathlib import Path
 
@@ -37,6 +43,7 @@ from .bag_io import (
     reference_series,
     structures,
 )
+from .bag_recovery import Recovery, needs_recovery, recover_bag
 from .metrics import MetricsError, thrust_metrics, time_base, tracking_errors, tracking_metrics
 
 PROG = "modquad-inspect"
@@ -52,6 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--reference-topic", default="/reference", help="setpoints (trajectory_msgs/MultiDOFJointTrajectory)")
     parser.add_argument("--states-topic", default="/module_states", help="applied actuator states (modquad_msgs/ModuleCommandArray)")
     parser.add_argument("--structure-topic", default="/flight_structure", help="modquad_msgs/FlightStructure")
+    parser.add_argument(
+        "--recover", action="store_true",
+        help="repair a bag whose recorder was killed in place (close its MCAP, rebuild metadata.yaml)",
+    )
     parser.add_argument("--max-age", type=finite_float, default=0.5, help="s; a setpoint older than this at a state stamp is not compared")
     return parser
 
@@ -218,6 +229,8 @@ def text_report(report: dict) -> str:
             f"  {saturation}",
         ]
     lines += [f"note: {n}" for n in report["notes"]]
+    if report.get("recovery"):
+        lines.append(f"recovery: {report['recovery']['description']}")
     return "\n".join(lines)
 
 
@@ -267,34 +280,69 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
         plt.close(fig)
 
 
+def recovery_dict(recovery: Recovery, in_place: bool) -> dict:
+    """The ``recovery`` entry of the report."""
+    return {
+        "description": recovery.describe() + ("" if in_place or not recovery.repaired else "; the bag itself is unchanged (--recover repairs it)"),
+        "repaired_files": list(recovery.repaired),
+        "in_place": in_place,
+        "messages": recovery.messages,
+        "first_ns": recovery.first_ns,
+        "last_ns": recovery.last_ns,
+        "dropped_bytes": recovery.dropped_bytes,
+        "listed_before": recovery.listed_before,
+        "topic_counts": recovery.topic_counts,
+    }
+
+
+def _report(bag: str, args: argparse.Namespace, recovery: dict | None) -> int:
+    with open_bag(bag) as reader:
+        if args.topic_list:
+            summary = bag_summary(reader, bag)
+            topics = [asdict(t) for t in summary.topics]
+            if args.json:
+                print(json.dumps(_json_safe({"bag": args.bag, "topics": topics, "recovery": recovery}), indent=2, default=str))
+            else:
+                print("\n".join(topic_table(topics) + ([f"recovery: {recovery['description']}"] if recovery else [])))
+            return 0
+        report, arrays = analyse(reader, bag, args)
+    report["bag"]["path"] = args.bag
+    report["recovery"] = recovery
+    if args.plot:
+        save_plot(args.plot, arrays, report)
+        report["plot"] = args.plot
+    if args.json:
+        print(json.dumps(_json_safe(report), indent=2, default=str))
+    else:
+        print(text_report(report) + (f"\nplot: {args.plot}" if args.plot else ""))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not args.max_age >= 0:
         parser.error(f"--max-age must be >= 0 s, got {args.max_age}")
     try:
-        with open_bag(args.bag) as reader:
-            if args.topic_list:
-                summary = bag_summary(reader, args.bag)
-                topics = [asdict(t) for t in summary.topics]
-                if args.json:
-                    print(json.dumps(_json_safe({"bag": str(summary.path), "topics": topics}), indent=2, default=str))
-                else:
-                    print("\n".join(topic_table(topics)))
-                return 0
-            report, arrays = analyse(reader, args.bag, args)
-        if args.plot:
-            save_plot(args.plot, arrays, report)
-            report["plot"] = args.plot
-        if args.json:
-            print(json.dumps(_json_safe(report), indent=2, default=str))
-        else:
-            print(text_report(report) + (f"\nplot: {args.plot}" if args.plot else ""))
+        bag = Path(args.bag)
+        if args.recover:
+            if not bag.exists():
+                raise BagError(f"{bag}: no such file or directory")
+            recovery = recover_bag(bag) if needs_recovery(bag) else None
+            return _report(args.bag, args, recovery and recovery_dict(recovery, in_place=True))
+        if bag.exists() and needs_recovery(bag):
+            with tempfile.TemporaryDirectory(prefix="modquad-inspect-") as work:
+                recovery = recover_bag(bag, Path(work) / (bag.stem if bag.is_file() else bag.name))
+                return _report(str(recovery.bag), args, recovery_dict(recovery, in_place=False))
+        return _report(args.bag, args, None)
     except ModquadError as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
     except BrokenPipeError:  # output piped into e.g. head
         sys.stdout = open(os.devnull, "w")
+    except OSError as error:  # e.g. a bag that cannot be repaired in place (read-only)
+        print(f"{PROG}: error: {args.bag}: {error.strerror or error}", file=sys.stderr)
+        return 1
     return 0
 
 
