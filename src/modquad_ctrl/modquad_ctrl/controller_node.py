@@ -30,7 +30,6 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -38,6 +37,9 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from modquad_opt.conversions import structure_from_msg
 from modquad_opt.errors import ModquadError
 from modquad_opt.node_main import spin_node
+from modquad_sim.callback_guard import GuardedNode
+from modquad_sim.dynamics import StructureBody
+from modquad_sim.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE, FUTURE_STAMP_TOLERANCE_RANGE, FutureStampError, check_stamp_not_ahead
 
 from .allocation import UnderActuatedError
 from .controller import ControlParams, Controller, Gains
@@ -86,6 +88,12 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "attitude_damping": (_DEFAULT_GAINS.attitude_damping, _float("attitude loop damping ratio", 0.05, 10.0, False)),
     "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
+    # its commands carry the /odom stamp: a future one would outlive the simulator's command_timeout
+    "future_stamp_tolerance": (
+        DEFAULT_FUTURE_STAMP_TOLERANCE,
+        _float("s; an /odom stamped later than the node clock (/clock under use_sim_time) + this is rejected",
+               *FUTURE_STAMP_TOLERANCE_RANGE, False),
+    ),
 }
 
 
@@ -120,7 +128,7 @@ class Flight:
     last_messages: tuple | None = None
 
 
-class ControllerNode(Node):
+class ControllerNode(GuardedNode):
     """The controller's ROS boundary: wiring in ``__init__``, tiny callbacks calling the core."""
 
     def __init__(self) -> None:
@@ -185,6 +193,7 @@ class ControllerNode(Node):
             return  # latched re-delivery
         try:
             structure = structure_from_msg(msg)
+            StructureBody.from_structure(structure)  # finite M and J_S, as the simulator demands
             params = ControlParams.from_structure(structure)
         except UnderActuatedError as error:
             self.get_logger().error(f"cannot fly structure {msg.structure_id!r}: {error}")
@@ -222,6 +231,12 @@ class ControllerNode(Node):
         stamp = stamp_ns(msg.header.stamp)
         if stamp == flight.last_stamp and flight.last_messages is not None:
             self._publish(flight.last_messages)  # a re-sent /odom: the same answer
+            return
+        tolerance_ns = round(float(self.get_parameter("future_stamp_tolerance").value) * 1e9)
+        try:  # its own throttled line: a stamp attack is not hidden behind other warnings
+            check_stamp_not_ahead(stamp, self.get_clock().now().nanoseconds, tolerance_ns, "the node clock")
+        except FutureStampError as error:
+            self.get_logger().warning(f"rejected /odom: {error}", throttle_duration_sec=WARN_PERIOD)
             return
         try:
             state = state_from_odometry(msg)

@@ -37,7 +37,6 @@ from pathlib import Path
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -48,6 +47,7 @@ from modquad_opt.node_main import spin_node
 
 from .bag_durability import CHUNK_BYTES_RANGE, DEFAULT_CHUNK_BYTES, DurableWriter
 from .bag_io import BagError, MessageTypes
+from .callback_guard import GuardedNode
 
 #: The modquad graph (DESIGN.md): default topics and their types.
 KNOWN_TYPES: dict[str, str] = {
@@ -137,7 +137,7 @@ def _string_array(description: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=True)
 
 
-class RecorderNode(Node):
+class RecorderNode(GuardedNode):
     """Subscribes raw (serialised) to each topic once its type is known, writes every message."""
 
     def __init__(self) -> None:

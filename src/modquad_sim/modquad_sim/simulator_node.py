@@ -32,7 +32,6 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -43,6 +42,8 @@ from modquad_opt.errors import ModquadError
 from modquad_opt.node_main import spin_node
 
 from .actuators import ActuatorParams
+from .callback_guard import GuardedNode, KeyedThrottle
+from .dynamics import StructureBody
 from .conversions import (
     CommandMismatchError,
     clear_markers_msg,
@@ -57,6 +58,7 @@ from .conversions import (
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .sensors import NoiseParams
 from .simulation import SimConfig, Simulator
+from .stamps import DEFAULT_FUTURE_STAMP_TOLERANCE, FUTURE_STAMP_TOLERANCE_RANGE, FutureStampError, check_stamp_not_ahead
 
 #: TF (world -> structure) is published when tf2 messages are importable (not in the PyPI
 #: wheels; a full ROS install has them).
@@ -105,6 +107,10 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "attitude_noise_std": (0.005, _float("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
     "rate_noise_std": (0.01, _float("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
     "command_timeout": (0.5, _float("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
+    "future_stamp_tolerance": (
+        DEFAULT_FUTURE_STAMP_TOLERANCE,
+        _float("s; a /module_commands stamped later than sim time + this is rejected", *FUTURE_STAMP_TOLERANCE_RANGE, False),
+    ),
     "max_speed": (200.0, _float("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
     "max_rate": (200.0, _float("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
     "initial_position": (
@@ -145,6 +151,7 @@ class NodeSettings:
     marker_every: int  # control periods between marker messages; 0 = never
     marker_scale: float
     resend_period: float
+    future_stamp_tolerance_ns: int
     world_frame: str
     structure_frame: str
 
@@ -184,6 +191,7 @@ class NodeSettings:
             marker_every=max(1, round(control_rate / marker_rate)) if marker_rate > 0 else 0,
             marker_scale=float(p["marker_scale"]),
             resend_period=float(p["lockstep_resend_period"]),
+            future_stamp_tolerance_ns=round(float(p["future_stamp_tolerance"]) * 1e9),
             world_frame=str(p["world_frame"]),
             structure_frame=str(p["structure_frame"]),
         )
@@ -196,7 +204,7 @@ def noise_from(p: dict[str, object]) -> NoiseParams:
     )
 
 
-class SimulatorNode(Node):
+class SimulatorNode(GuardedNode):
     """The simulator's ROS boundary: wiring in ``__init__``, tiny callbacks calling the core."""
 
     def __init__(self) -> None:
@@ -214,6 +222,9 @@ class SimulatorNode(Node):
         self.diverged = False
         self.last_odom: Odometry | None = None
         self.waiting_since = time.monotonic()
+        # one line per rejected structure_id per WARN_PERIOD: two different bad structures are
+        # both reported, a flood of one is not
+        self.structure_warnings = KeyedThrottle(self.get_logger().warning, WARN_PERIOD)
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.odom_pub = self.create_publisher(Odometry, "odom", 10)
@@ -257,7 +268,8 @@ class SimulatorNode(Node):
     def _after_set_parameters(self, parameters: list[Parameter]) -> None:
         values = self._values()
         config = replace(self.settings.config, noise=noise_from(values), command_timeout=float(values["command_timeout"]))
-        self.settings = replace(self.settings, config=config)
+        tolerance_ns = round(float(values["future_stamp_tolerance"]) * 1e9)
+        self.settings = replace(self.settings, config=config, future_stamp_tolerance_ns=tolerance_ns)
         if self.sim is not None:
             self.sim.config = self.settings.config
 
@@ -267,14 +279,20 @@ class SimulatorNode(Node):
             return  # latched re-delivery of a structure we already have
         try:
             structure = structure_from_msg(msg)
+            # what the physics needs (total mass, J_S) must be finite too: refused here, a latched
+            # structure whose total overflows can never stop a load or reset later
+            StructureBody.from_structure(structure)
         except ModquadError as error:
-            self.get_logger().warning(f"rejected /flight_structure {msg.structure_id!r}: {error}", throttle_duration_sec=WARN_PERIOD)
+            self.structure_warnings(msg.structure_id, f"rejected /flight_structure {msg.structure_id!r}: {error}")
             return
         if self.sim is not None and self.commanded:
             self.pending = (msg.structure_id, structure)
             self.get_logger().info(f"structure {msg.structure_id!r} ({structure.n} modules) takes effect on reset")
             return
-        self._load(msg.structure_id, structure)
+        try:
+            self._load(msg.structure_id, structure)
+        except ModquadError as error:
+            self.structure_warnings(msg.structure_id, f"cannot fly /flight_structure {msg.structure_id!r}: {error}")
 
     def _on_command(self, msg: ModuleCommandArray) -> None:
         sim = self.sim
@@ -282,7 +300,9 @@ class SimulatorNode(Node):
             return
         try:
             command, stamp = command_from_msg(msg, self.structure_id, sim.n)
-        except CommandMismatchError as error:
+            # a stamp from the future would keep the command alive past command_timeout
+            check_stamp_not_ahead(stamp, sim.time_ns, self.settings.future_stamp_tolerance_ns, "sim time")
+        except (CommandMismatchError, FutureStampError) as error:
             self.get_logger().warning(f"rejected /module_commands: {error}", throttle_duration_sec=WARN_PERIOD)
             return
         lockstep = self.settings.time_mode == "lockstep"
@@ -315,7 +335,12 @@ class SimulatorNode(Node):
         # One period without physics: the reset state gets a stamp of its own, and no answer to
         # an /odom of the old flight can apply to it.
         self.sim.idle(self.settings.period_ns)
-        self._load(structure_id, structure)
+        try:
+            self._load(structure_id, structure)
+        except ModquadError as error:  # checked at receipt already; a reset must answer anyway
+            self.pending = None
+            response.success, response.message = False, f"cannot fly structure {structure_id!r}: {error}"
+            return response
         response.success = True
         response.message = f"reset to the initial pose with structure {structure_id!r} at t = {self.sim.time:.3f} s"
         return response

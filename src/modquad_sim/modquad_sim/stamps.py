@@ -1,0 +1,37 @@
+"""Stamps from the future: the check that keeps a forged or broken stamp from defeating a
+staleness timeout (pure; no rclpy).
+
+The simulator holds a command until ``command_timeout`` after its stamp, so one command stamped
+``sec = 2**31 - 1`` would be held forever; the controller echoes /odom stamps onto its commands.
+Both therefore refuse a stamp more than a tolerance ahead of their own notion of now (sim time
+for the simulator; the /clock time or the newest accepted /odom for the controller).
+"""
+
+from __future__ import annotations
+
+from modquad_opt.errors import ModquadError
+
+NS_PER_S = 1_000_000_000
+#: Default tolerance, s, of a stamp ahead of the receiver's time (the ``future_stamp_tolerance``
+#: parameter of simulator_node and controller_node): a few control periods at 100 Hz.
+DEFAULT_FUTURE_STAMP_TOLERANCE = 0.05
+#: Accepted range of the tolerance parameter, s.
+FUTURE_STAMP_TOLERANCE_RANGE = (0.0, 10.0)
+
+
+class FutureStampError(ModquadError):
+    """A message is stamped further in the future than the receiver tolerates."""
+
+
+def check_stamp_not_ahead(stamp_ns: int, now_ns: int, tolerance_ns: int, now_name: str) -> None:
+    """Raise :class:`FutureStampError` when ``stamp_ns`` is more than ``tolerance_ns`` after
+    ``now_ns`` (integer ns; ``now_name`` says what ``now_ns`` is, e.g. "sim time")."""
+    lead = int(stamp_ns) - int(now_ns)
+    if lead > tolerance_ns:
+        raise FutureStampError(
+            f"stamp {stamp_ns / NS_PER_S:.9g} s is {lead / NS_PER_S:.6g} s ahead of {now_name} "
+            f"{now_ns / NS_PER_S:.9g} s (future_stamp_tolerance {tolerance_ns / NS_PER_S:g} s)"
+        )
+
+
+__all__ = ["DEFAULT_FUTURE_STAMP_TOLERANCE", "FUTURE_STAMP_TOLERANCE_RANGE", "FutureStampError", "check_stamp_not_ahead"]
