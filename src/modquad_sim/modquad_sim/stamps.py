@@ -29,8 +29,8 @@ def check_stamp_not_ahead(stamp_ns: int, now_ns: int, tolerance_ns: int, now_nam
     lead = int(stamp_ns) - int(now_ns)
     if lead > tolerance_ns:
         raise FutureStampError(
-            f"stamp {stamp_ns / NS_PER_S:.9g} s is {lead / NS_PER_S:.6g} s ahead of {now_name} "
-            f"{now_ns / NS_PER_S:.9g} s (future_stamp_tolerance {tolerance_ns / NS_PER_S:g} s)"
+            f"stamp {stamp_ns / NS_PER_S:.3f} s is {lead / NS_PER_S:.3f} s ahead of {now_name} "
+            f"{now_ns / NS_PER_S:.3f} s (future_stamp_tolerance {tolerance_ns / NS_PER_S:g} s)"
         )
 
 
