@@ -7,12 +7,14 @@ without footer, and loses the whole pending chunk (all of a recording shorter th
 
 * **bounded chunks**: a chunk is written out once it holds ``chunk_bytes`` (default
   :data:`DEFAULT_CHUNK_BYTES`);
-* **sync**: :meth:`DurableWriter.sync` writes the pending chunk even if small, flushes the file
-  and ``fsync``\\ s it, then rewrites ``metadata.yaml`` atomically (temporary file, fsync, rename,
-  fsync of the directory). The recorder calls it every sync period, so after a SIGKILL the bag
-  holds every message received up to the last sync, a metadata.yaml listing them, and an MCAP
-  whose complete records :mod:`.bag_recovery` closes (as ``ros2 bag reindex`` / ``mcap recover``
-  would) for any reader;
+* **sync**: :meth:`DurableWriter.sync` writes the pending chunk even if small and flushes the
+  file to the kernel (what a SIGKILL cannot take back), then ``fsync``\\ s it and rewrites
+  ``metadata.yaml`` atomically (temporary file, fsync, rename, fsync of the directory: what a
+  power loss cannot take back). With ``wait=False`` the fsyncs and the metadata (about 20 ms on a
+  busy disk) run in a worker thread, so the caller's executor keeps taking messages. The
+  recorder syncs every sync period, so after a SIGKILL the bag holds every message received up
+  to the last sync, a metadata.yaml listing (nearly) them, and an MCAP whose complete records
+  :mod:`.bag_recovery` closes (as ``ros2 bag reindex`` / ``mcap recover`` would) for any reader;
 * metadata.yaml **from the start**: :meth:`DurableWriter.open` syncs once, so even a bag killed
   before its first message is a readable (empty) bag.
 
@@ -22,6 +24,7 @@ without footer, and loses the whole pending chunk (all of a recording shorter th
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 
 import yaml
@@ -37,6 +40,7 @@ CHUNK_BYTES_RANGE = (4 * 1024, 64 * 1024 * 1024)
 #: rosbag2 metadata format written (Jazzy).
 BAG_VERSION = 9
 METADATA_NAME = "metadata.yaml"
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: 5x faster
 
 
 class BoundedChunkMcapWriter(McapWriter):
@@ -50,12 +54,11 @@ class BoundedChunkMcapWriter(McapWriter):
         if self.chunk.bio.tell() >= self.chunk_bytes:
             self.close_chunk()
 
-    def sync(self) -> None:
-        """Write the pending chunk (schemas and channels too), flush and fsync the file."""
+    def flush(self) -> None:
+        """Write the pending chunk (schemas and channels too) and hand the file to the kernel."""
         if self.chunk.bio.tell():
             self.close_chunk()
         self.bio.flush()
-        os.fsync(self.bio.fileno())
 
 
 def write_metadata(bag: Path, document: dict) -> None:
@@ -64,7 +67,7 @@ def write_metadata(bag: Path, document: dict) -> None:
     target = bag / METADATA_NAME
     temporary = target.with_suffix(".yaml.tmp")
     with open(temporary, "w", encoding="utf-8") as stream:
-        yaml.safe_dump(document, stream, default_flow_style=False, sort_keys=False)
+        yaml.dump(document, stream, Dumper=_DUMPER, default_flow_style=False, sort_keys=False)
         stream.flush()
         os.fsync(stream.fileno())
     os.replace(temporary, target)
@@ -151,7 +154,9 @@ class DurableWriter(Writer):
             raise WriterError(f"chunk_bytes must be in [{low}, {high}] bytes, got {chunk_bytes}")
         super().__init__(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         self.chunk_bytes = int(chunk_bytes)
-        self.synced_messages = 0
+        self.synced_messages = 0  # messages flushed to the kernel by the last sync
+        self._worker: threading.Thread | None = None
+        self._worker_error: OSError | None = None
 
     def open(self) -> None:
         """Create the bag directory and MCAP file; write metadata.yaml at once."""
@@ -166,13 +171,49 @@ class DurableWriter(Writer):
             self.max_timestamp, self.custom_data,
         )
 
-    def sync(self) -> None:
-        """Make every message written so far durable, and metadata.yaml list them."""
+    def sync(self, wait: bool = True) -> None:
+        """Flush every message written so far to the kernel, then fsync the file and rewrite
+        metadata.yaml: here (``wait``), or in a worker thread, skipped while the previous one
+        still runs (the next sync catches up). Raises OSError (also one of the last worker)."""
         if not self.storage:
             raise WriterError("Bag was not opened.")
-        self.storage.sync()
-        write_metadata(self.path, self.metadata())
+        error, self._worker_error = self._worker_error, None
+        if error is not None:
+            raise error
+        self.storage.flush()
         self.synced_messages = sum(self.counts.values())
+        fileno, document = self.storage.bio.fileno(), self.metadata()
+        if wait:
+            self._join()
+            self._make_durable(fileno, document)
+        elif self._worker is None or not self._worker.is_alive():
+            self._worker = threading.Thread(target=self._durable_in_worker, args=(fileno, document), daemon=True)
+            self._worker.start()
+
+    def _make_durable(self, fileno: int, document: dict) -> None:
+        os.fsync(fileno)
+        write_metadata(self.path, document)
+
+    def _durable_in_worker(self, fileno: int, document: dict) -> None:
+        try:
+            self._make_durable(fileno, document)
+        except OSError as error:
+            self._worker_error = error
+
+    def _join(self) -> None:
+        if self._worker is not None:
+            self._worker.join()
+            self._worker = None
+
+    def close(self) -> None:
+        """Wait for a running sync, then close as rosbags does (summary, footer, metadata)."""
+        self._join()
+        super().close()
+
+    def abort(self) -> None:
+        """Wait for a running sync, then close without summary and metadata."""
+        self._join()
+        super().abort()
 
 
 __all__ = [

@@ -283,7 +283,7 @@ class RecorderNode(GuardedNode):
         """Make what was received durable; a failing disk is reported, recording goes on (the
         next sync retries)."""
         try:
-            self.writer.sync()
+            self.writer.sync(wait=False)  # fsync + metadata off the executor thread
         except OSError as error:
             self.get_logger().error(f"cannot sync the bag: {error}", throttle_duration_sec=WARN_PERIOD)
 
