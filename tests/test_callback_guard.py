@@ -10,8 +10,9 @@ rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from modquad_sim.callback_guard import MAX_REASON_CHARS, GuardedNode, KeyedThrottle, guard_callback, short_reason  # noqa: E402
-from modquad_sim.stamps import NS_PER_S, FutureStampError, check_stamp_not_ahead  # noqa: E402
+from modquad_common.ros.callback_guard import MAX_REASON_CHARS, GuardedNode, guard_callback, short_reason  # noqa: E402
+from modquad_common.ros.throttle import KeyedThrottle  # noqa: E402
+from modquad_common.stamps import NS_PER_S, FutureStampError, check_stamp_not_ahead  # noqa: E402
 
 TIMEOUT = 15.0
 

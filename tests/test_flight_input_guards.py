@@ -28,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 
 from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
-from modquad_sim.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE  # noqa: E402
+from modquad_common.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE  # noqa: E402
 from sim_helpers import command_msg, share_file, structure_msg  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])

@@ -42,12 +42,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import WriterError
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.node_main import spin_node
+from modquad_common.errors import ModquadError
+from modquad_common.ros.callback_guard import GuardedNode
+from modquad_common.ros.node_main import spin_node
+from modquad_common.ros.throttle import WARN_PERIOD
 
 from .bag_durability import CHUNK_BYTES_RANGE, DEFAULT_CHUNK_BYTES, DurableWriter
 from .bag_io import BagError, MessageTypes
-from .callback_guard import GuardedNode
 
 #: The modquad graph (DESIGN.md): default topics and their types.
 KNOWN_TYPES: dict[str, str] = {
@@ -66,7 +67,6 @@ RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknow
 #: Default s (wall) between syncs of the bag: the data a SIGKILL can cost.
 DEFAULT_SYNC_PERIOD = 0.5
 SYNC_PERIOD_RANGE = (0.05, 10.0)  # s
-WARN_PERIOD = 2.0  # s between repeats of one throttled warning
 
 
 class RecorderSettingsError(ModquadError):

@@ -14,17 +14,11 @@ from __future__ import annotations
 
 import functools
 import inspect
-import time
-from collections import OrderedDict
 from collections.abc import Callable
 
 from rclpy.node import Node
 
-#: s between two log lines of one throttle key (the first one is always logged).
-THROTTLE_PERIOD = 2.0
-#: Keys a throttle remembers (least recently logged forgotten first): bounded memory under a
-#: flood of distinct keys.
-THROTTLE_KEYS = 256
+from .throttle import KeyedThrottle
 #: Characters of an error text put into a log line or a service answer.
 MAX_REASON_CHARS = 300
 
@@ -34,39 +28,6 @@ def short_reason(error: BaseException) -> str:
     lines = str(error).strip().splitlines()
     text = f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
     return text if len(text) <= MAX_REASON_CHARS else text[: MAX_REASON_CHARS - 3] + "..."
-
-
-class KeyedThrottle:
-    """At most one log line per key per ``period`` s (monotonic clock); counts what it held back.
-
-    Parameters
-    ----------
-    log : callable taking the text to log.
-    period : s between two lines of one key.
-    keys : keys remembered at most.
-    clock : s, monotonic (injectable for tests).
-    """
-
-    def __init__(
-        self, log: Callable[[str], object], period: float = THROTTLE_PERIOD, keys: int = THROTTLE_KEYS,
-        clock: Callable[[], float] = time.monotonic,
-    ) -> None:
-        self._log, self._period, self._keys, self._clock = log, period, keys, clock
-        self._last: OrderedDict[str, tuple[float, int]] = OrderedDict()  # key -> (time, held back)
-
-    def __call__(self, key: str, text: str) -> bool:
-        """Log ``text`` unless ``key`` was logged less than ``period`` ago; True when logged."""
-        now = self._clock()
-        last, held = self._last.get(key, (None, 0))
-        if last is not None and now - last < self._period:
-            self._last[key] = (last, held + 1)
-            return False
-        self._log(text + (f" ({held} more like it since the last report)" if held else ""))
-        self._last[key] = (now, 0)
-        self._last.move_to_end(key)
-        while len(self._last) > self._keys:
-            self._last.popitem(last=False)
-        return True
 
 
 def guard_callback(callback: Callable, label: str, throttle: KeyedThrottle, service: bool = False) -> Callable:
@@ -135,4 +96,4 @@ class GuardedNode(Node):
         return super().create_timer(timer_period_sec, guarded, *args, **kwargs)
 
 
-__all__ = ["GuardedNode", "KeyedThrottle", "guard_callback", "short_reason"]
+__all__ = ["GuardedNode", "guard_callback", "short_reason"]
