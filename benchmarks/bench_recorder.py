@@ -56,13 +56,16 @@ RECORDER: list[str] = []  # --recorder: another build's executable, for a compar
 def recorder_executable() -> str:
     if RECORDER:
         return RECORDER[0]
-    for prefix in [Path(__file__).resolve().parent.parent / "ros2_ws" / "install" / "modquad_sim"] + [
-        Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p
-    ]:
+    for prefix in [
+        Path(__file__).resolve().parent.parent / "ros2_ws" / "install" / "modquad_sim"
+    ] + [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]:
         candidate = prefix / "lib" / "modquad_sim" / "recorder"
         if candidate.is_file():
             return str(candidate)
-    sys.exit("bench_recorder: the recorder is not installed (bash ros2_ws/bootstrap.sh; source ros2_ws/env.sh)")
+    sys.exit(
+        "bench_recorder: the recorder is not installed "
+        "(bash ros2_ws/bootstrap.sh; source ros2_ws/env.sh)"
+    )
 
 
 class Recording:
@@ -70,12 +73,24 @@ class Recording:
 
     def __init__(self, node, work: Path, name: str) -> None:
         self.bag = work / name
-        topic = f"{TOPIC}_{name.replace('.', '_')}"  # its own: a killed recorder's ghost reader lingers in discovery
+        # a topic of its own: a killed recorder's ghost reader lingers in discovery
+        topic = f"{TOPIC}_{name.replace('.', '_')}"
         self.log = open(work / f"{name}.log", "w")
         self.process = subprocess.Popen(
-            [recorder_executable(), "--ros-args", "-p", f"output:={self.bag}", "-p", f"topics:=[{topic}]",
-             "-p", f"types:=[{topic}=nav_msgs/msg/Odometry]"],
-            stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            [
+                recorder_executable(),
+                "--ros-args",
+                "-p",
+                f"output:={self.bag}",
+                "-p",
+                f"topics:=[{topic}]",
+                "-p",
+                f"types:=[{topic}=nav_msgs/msg/Odometry]",
+            ],
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
         qos = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.node = node
@@ -84,7 +99,9 @@ class Recording:
         while self.publisher.get_subscription_count() < 1:
             if time.monotonic() > deadline or self.process.poll() is not None:
                 self.close()
-                sys.exit(f"bench_recorder: the recorder did not subscribe (log: {work / name}.log)")
+                sys.exit(
+                    f"bench_recorder: the recorder did not subscribe (log: {work / name}.log)"
+                )
             time.sleep(0.01)
         time.sleep(0.5)  # let the recorder's first sync happen before the clock starts
         self.message = Odometry(child_frame_id="structure")
@@ -99,7 +116,9 @@ class Recording:
             wait = start + (k - first) / rate - time.perf_counter()
             if wait > 0:
                 time.sleep(wait)
-            self.message.header.stamp.sec, self.message.header.stamp.nanosec = divmod(k, 1_000_000_000)
+            self.message.header.stamp.sec, self.message.header.stamp.nanosec = divmod(
+                k, 1_000_000_000
+            )
             self.publisher.publish(self.message)
             self.sent_ns.append(time.time_ns())
 
@@ -115,7 +134,9 @@ class Recording:
         self.log.close()
 
 
-def survival(node, work: Path, kill_after: float, rate: float, run: int) -> tuple[float, float, int, int]:
+def survival(
+    node, work: Path, kill_after: float, rate: float, run: int
+) -> tuple[float, float, int, int]:
     """(recovered fraction, s of data lost at the end, recovered, published) of one killed run."""
     recording = Recording(node, work, f"kill_{kill_after:g}s_{run}")
     recording.publish_for(kill_after, rate)
@@ -159,9 +180,15 @@ def writer_cost(work: Path, messages: int = 50_000) -> dict[str, float]:
     for name in ("rosbags Writer", "DurableWriter"):
         path = work / f"writer_{name.replace(' ', '_')}_{time.monotonic_ns()}"
         durable = name == "DurableWriter"
-        writer = DurableWriter(path) if durable else Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = (
+            DurableWriter(path)
+            if durable
+            else Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        )
         writer.open()
-        connection = writer.add_connection("/x", "nav_msgs/msg/Odometry", msgdef=msgdef, rihs01=digest)
+        connection = writer.add_connection(
+            "/x", "nav_msgs/msg/Odometry", msgdef=msgdef, rihs01=digest
+        )
         start = time.perf_counter()
         for k in range(messages):
             writer.write(connection, k, data)
@@ -178,8 +205,12 @@ def main() -> None:
     parser.add_argument("--kill-after", default="1,5,30", help="s of recording before the SIGKILL")
     parser.add_argument("--rate", type=float, default=1000.0, help="Hz of the survival runs")
     parser.add_argument("--rates", default="1000,3000,10000", help="Hz of the loss runs")
-    parser.add_argument("--burst-seconds", type=float, default=2.0, help="s of publishing per loss run")
-    parser.add_argument("--recorder", help="recorder executable to measure instead of this tree's (e.g. main's)")
+    parser.add_argument(
+        "--burst-seconds", type=float, default=2.0, help="s of publishing per loss run"
+    )
+    parser.add_argument(
+        "--recorder", help="recorder executable to measure instead of this tree's (e.g. main's)"
+    )
     parser.add_argument("--skip-survival", action="store_true", help="only the loss runs")
     args = parser.parse_args()
     if args.recorder:
@@ -191,27 +222,46 @@ def main() -> None:
             work = Path(tmp)
             print(f"recorder: {recorder_executable()}")
             costs = [writer_cost(work) for _ in range(args.runs)]
-            print("bag writer cost per message (no DDS), median of runs: " + ", ".join(
-                f"{name} {statistics.median(c[name] for c in costs):.1f} us" for name in costs[0]))
+            print(
+                "bag writer cost per message (no DDS), median of runs: "
+                + ", ".join(
+                    f"{name} {statistics.median(c[name] for c in costs):.1f} us"
+                    for name in costs[0]
+                )
+            )
             if not args.skip_survival:
-                print(f"recorder survival after SIGKILL: {args.rate:g} Hz of nav_msgs/Odometry, sync_period "
-                      f"{DEFAULT_SYNC_PERIOD:g} s (default), median of {args.runs} runs")
-            for kill_after in [] if args.skip_survival else (float(x) for x in args.kill_after.split(",")):
+                print(
+                    f"recorder survival after SIGKILL: {args.rate:g} Hz of nav_msgs/Odometry, "
+                    "sync_period "
+                    f"{DEFAULT_SYNC_PERIOD:g} s (default), median of {args.runs} runs"
+                )
+            for kill_after in (
+                [] if args.skip_survival else (float(x) for x in args.kill_after.split(","))
+            ):
                 runs = [survival(node, work, kill_after, args.rate, r) for r in range(args.runs)]
                 fraction = statistics.median(r[0] for r in runs)
                 tail = statistics.median(r[1] for r in runs)
                 worst = max(r[1] for r in runs)
                 detail = ", ".join(f"{r[2]}/{r[3]}" for r in runs)
-                print(f"  killed after {kill_after:4g} s: recovered {100 * fraction:5.1f} %, data lost at the end "
-                      f"{tail:.3f} s (worst {worst:.3f} s)  [recovered/published: {detail}]")
-            print(f"recorder loss at publish rates: {args.burst_seconds:g} s bursts, queue depth {QUEUE_DEPTH}, "
-                  f"clean stop, median of {args.runs} runs")
+                print(
+                    f"  killed after {kill_after:4g} s: recovered {100 * fraction:5.1f} %, "
+                    "data lost at the end "
+                    f"{tail:.3f} s (worst {worst:.3f} s)  [recovered/published: {detail}]"
+                )
+            print(
+                f"recorder loss at publish rates: {args.burst_seconds:g} s bursts, "
+                f"queue depth {QUEUE_DEPTH}, "
+                f"clean stop, median of {args.runs} runs"
+            )
             for rate in (float(x) for x in args.rates.split(",")):
                 runs = [loss(node, work, rate, args.burst_seconds, r) for r in range(args.runs)]
                 lost = statistics.median(r[0] for r in runs)
                 achieved = statistics.median(r[1] for r in runs)
                 detail = ", ".join(f"{r[2]}/{r[3]}" for r in runs)
-                print(f"  {rate:7g} Hz (achieved {achieved:7.0f} Hz): lost {100 * lost:5.1f} %  [recorded/published: {detail}]")
+                print(
+                    f"  {rate:7g} Hz (achieved {achieved:7.0f} Hz): lost {100 * lost:5.1f} %  "
+                    f"[recorded/published: {detail}]"
+                )
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -10,7 +10,12 @@ rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from modquad_common.ros.callback_guard import MAX_REASON_CHARS, GuardedNode, guard_callback, short_reason  # noqa: E402
+from modquad_common.ros.callback_guard import (
+    MAX_REASON_CHARS,
+    GuardedNode,
+    guard_callback,
+    short_reason,
+)  # noqa: E402
 from modquad_common.ros.throttle import KeyedThrottle  # noqa: E402
 from modquad_common.stamps import NS_PER_S, FutureStampError, check_stamp_not_ahead  # noqa: E402
 
@@ -19,9 +24,15 @@ TIMEOUT = 15.0
 
 def test_future_stamp_check_at_the_tolerance_boundary():
     tolerance = NS_PER_S // 20
-    check_stamp_not_ahead(10 * NS_PER_S + tolerance, 10 * NS_PER_S, tolerance, "sim time")  # at it: accepted
-    check_stamp_not_ahead(0, 10 * NS_PER_S, tolerance, "sim time")  # the past is not this check's business
-    with pytest.raises(FutureStampError, match=r"ahead of sim time 10.000 s \(future_stamp_tolerance 0.05 s\)"):
+    check_stamp_not_ahead(
+        10 * NS_PER_S + tolerance, 10 * NS_PER_S, tolerance, "sim time"
+    )  # at it: accepted
+    check_stamp_not_ahead(
+        0, 10 * NS_PER_S, tolerance, "sim time"
+    )  # the past is not this check's business
+    with pytest.raises(
+        FutureStampError, match=r"ahead of sim time 10.000 s \(future_stamp_tolerance 0.05 s\)"
+    ):
         check_stamp_not_ahead(10 * NS_PER_S + tolerance + 1, 10 * NS_PER_S, tolerance, "sim time")
     with pytest.raises(FutureStampError, match="stamp 2147483647.000 s"):
         check_stamp_not_ahead((2**31 - 1) * NS_PER_S, 0, tolerance, "sim time")
@@ -47,10 +58,18 @@ def test_guard_returns_a_refusal_and_bounds_the_reason():
     def broken_service(request, response):
         raise ZeroDivisionError("x" * 10 * MAX_REASON_CHARS)
 
-    response = guard_callback(broken_service, "service /x", throttle, service=True)(Trigger.Request(), Trigger.Response())
-    assert not response.success and response.message.startswith("internal error: ZeroDivisionError: xxx")
+    response = guard_callback(broken_service, "service /x", throttle, service=True)(
+        Trigger.Request(), Trigger.Response()
+    )
+    assert not response.success and response.message.startswith(
+        "internal error: ZeroDivisionError: xxx"
+    )
     assert len(response.message) <= MAX_REASON_CHARS + len("internal error: ")
-    assert len(short_reason(KeyError("a\nb"))) < 20 and lines and "service /x: unhandled ZeroDivisionError" in lines[0]
+    assert (
+        len(short_reason(KeyError("a\nb"))) < 20
+        and lines
+        and "service /x: unhandled ZeroDivisionError" in lines[0]
+    )
 
 
 def test_a_guarded_node_keeps_serving_after_its_callbacks_raise(ros):
@@ -85,7 +104,10 @@ def test_a_guarded_node_keeps_serving_after_its_callbacks_raise(ros):
         assert ros.spin_until(lambda: calls["messages"] == 3 and calls["timer"] >= 3, TIMEOUT)
         for _ in range(2):  # answered every time, with the reason
             response = ros.call(client, Trigger.Request(), TIMEOUT)
-            assert not response.success and response.message == "internal error: IndexError: index 6 is out of bounds"
+            assert (
+                not response.success
+                and response.message == "internal error: IndexError: index 6 is out of bounds"
+            )
     finally:
         ros.executor.remove_node(node)
         ros.node.destroy_client(client)

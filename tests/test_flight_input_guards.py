@@ -32,12 +32,14 @@ from modquad_common.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE  # noqa: E402
 from sim_helpers import command_msg, share_file, structure_msg  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 START_TIMEOUT = 20.0  # s wall
 #: Each module's mass finite, their sum (five modules) not: the issue's 1e308 kg case.
 OVERFLOWING_MASS = sys.float_info.max / 2
 #: A module size whose squared distances overflow J_S (the issue's 1e200 m case).
-OVERFLOWING_SIZE = sys.float_info.max ** 0.5 * 10
+OVERFLOWING_SIZE = sys.float_info.max**0.5 * 10
 #: The largest builtin_interfaces/Time sec (int32): a stamp 68 years ahead of any sim time.
 LATEST_STAMP_SEC = 2**31 - 1
 COMMAND_TIMEOUT = 0.5  # s of sim time: the shipped simulator.yaml
@@ -74,9 +76,12 @@ def _params(tmp_path, name: str, node: str, values: dict) -> str:
 def start_simulator(start_executable, tmp_path, **values):
     args = [
         "--ros-args",
-        "--params-file", str(share_file("modquad_sim", "config/control.yaml")),
-        "--params-file", str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file", _params(tmp_path, "sim.yaml", "simulator_node", {"marker_rate": 0.0, **values}),
+        "--params-file",
+        str(share_file("modquad_sim", "config/control.yaml")),
+        "--params-file",
+        str(share_file("modquad_sim", "config/simulator.yaml")),
+        "--params-file",
+        _params(tmp_path, "sim.yaml", "simulator_node", {"marker_rate": 0.0, **values}),
     ]
     sim = start_executable("modquad_sim", "simulator_node", *args)
     assert sim.wait_for_output("simulator ready", START_TIMEOUT), sim.output()
@@ -93,7 +98,9 @@ def reset(ros, timeout: float = 10.0):
         ros.node.destroy_client(client)
 
 
-def test_a_latched_overflowing_structure_never_stops_the_simulator(ros, start_executable, tmp_path, plus):
+def test_a_latched_overflowing_structure_never_stops_the_simulator(
+    ros, start_executable, tmp_path, plus
+):
     structure_pub = ros.node.create_publisher(FlightStructureMsg, "/flight_structure", LATCHED)
     states: list[ModuleCommandArray] = []
     sub = ros.node.create_subscription(ModuleCommandArray, "/module_states", states.append, 50)
@@ -101,18 +108,26 @@ def test_a_latched_overflowing_structure_never_stops_the_simulator(ros, start_ex
     try:
         structure_pub.publish(overflowing_mass(plus))  # latched before the simulator exists
         sim = start_simulator(start_executable, tmp_path)
-        assert sim.wait_for_output("rejected /flight_structure 'huge-mass'", START_TIMEOUT), sim.output()
+        assert sim.wait_for_output("rejected /flight_structure 'huge-mass'", START_TIMEOUT), (
+            sim.output()
+        )
         refused = reset(ros)
         assert not refused.success and "no structure" in refused.message
         assert sim.popen.poll() is None, sim.output()
 
         structure_pub.publish(structure_msg(plus, "plus"))
-        assert ros.spin_until(lambda: any(s.structure_id == "plus" for s in states), START_TIMEOUT), sim.output()
-        commands.publish(command_msg(np.zeros((plus.n, 3)), "plus", states[-1].header.stamp))  # now in flight
+        assert ros.spin_until(
+            lambda: any(s.structure_id == "plus" for s in states), START_TIMEOUT
+        ), sim.output()
+        commands.publish(
+            command_msg(np.zeros((plus.n, 3)), "plus", states[-1].header.stamp)
+        )  # now in flight
         assert sim.wait_for_output("flying structure 'plus'", START_TIMEOUT)
 
         structure_pub.publish(overflowing_size(plus))
-        assert sim.wait_for_output("rejected /flight_structure 'huge-size'", START_TIMEOUT), sim.output()
+        assert sim.wait_for_output("rejected /flight_structure 'huge-size'", START_TIMEOUT), (
+            sim.output()
+        )
         structure_pub.publish(overflowing_mass(plus))
         response = reset(ros)
         assert response.success and "'plus'" in response.message, response.message
@@ -136,21 +151,31 @@ def test_a_command_stamped_in_the_far_future_is_not_held(ros, start_executable, 
     hover = np.zeros((plus.n, 3))
     hover[:, 2] = plus.masses * 9.81
     try:
-        sim = start_simulator(start_executable, tmp_path, initial_position=[0.0, 0.0, 1000.0], command_timeout=COMMAND_TIMEOUT)
+        sim = start_simulator(
+            start_executable,
+            tmp_path,
+            initial_position=[0.0, 0.0, 1000.0],
+            command_timeout=COMMAND_TIMEOUT,
+        )
         structure_pub.publish(structure_msg(plus, "plus"))
         assert ros.spin_until(lambda: bool(states), START_TIMEOUT), sim.output()
         # a normal command: applied
         commands.publish(command_msg(hover, "plus", states[-1].header.stamp))
-        assert ros.spin_until(lambda: min(states[-1].thrust) > 0.5 * hover[:, 2].min(), START_TIMEOUT), sim.output()
+        assert ros.spin_until(
+            lambda: min(states[-1].thrust) > 0.5 * hover[:, 2].min(), START_TIMEOUT
+        ), sim.output()
         # the same thrust stamped at the end of int32 time: refused, so the held command ages out
         commands.publish(command_msg(hover, "plus", Time(sec=LATEST_STAMP_SEC, nanosec=0)))
         assert sim.wait_for_output("rejected /module_commands: stamp", START_TIMEOUT), sim.output()
         assert "future_stamp_tolerance" in sim.output()
-        assert ros.spin_until(lambda: max(states[-1].thrust) < 1e-3 * hover[:, 2].min(), START_TIMEOUT), (
-            f"thrust still {max(states[-1].thrust)} N: the command was held past command_timeout"
-        )
+        assert ros.spin_until(
+            lambda: max(states[-1].thrust) < 1e-3 * hover[:, 2].min(), START_TIMEOUT
+        ), f"thrust still {max(states[-1].thrust)} N: the command was held past command_timeout"
         decayed = states[-1].header.stamp
-        assert decayed.sec < LATEST_STAMP_SEC and decayed.sec + decayed.nanosec * 1e-9 > COMMAND_TIMEOUT
+        assert (
+            decayed.sec < LATEST_STAMP_SEC
+            and decayed.sec + decayed.nanosec * 1e-9 > COMMAND_TIMEOUT
+        )
     finally:
         ros.node.destroy_publisher(structure_pub)
         ros.node.destroy_publisher(commands)
@@ -158,11 +183,15 @@ def test_a_command_stamped_in_the_far_future_is_not_held(ros, start_executable, 
     assert sim.stop() == 0, sim.output()
 
 
-def test_the_controller_refuses_an_odom_stamped_in_the_future(ros, start_executable, tmp_path, plus):
+def test_the_controller_refuses_an_odom_stamped_in_the_future(
+    ros, start_executable, tmp_path, plus
+):
     args = [
         "--ros-args",
-        "--params-file", str(share_file("modquad_sim", "config/control.yaml")),
-        "--params-file", str(share_file("modquad_ctrl", "config/controller.yaml")),
+        "--params-file",
+        str(share_file("modquad_sim", "config/control.yaml")),
+        "--params-file",
+        str(share_file("modquad_ctrl", "config/controller.yaml")),
     ]
     ctrl = start_executable("modquad_ctrl", "controller_node", *args)
     assert ctrl.wait_for_output("controller ready", START_TIMEOUT), ctrl.output()
@@ -172,7 +201,9 @@ def test_the_controller_refuses_an_odom_stamped_in_the_future(ros, start_executa
     sub = ros.node.create_subscription(ModuleCommandArray, "/module_commands", answers.append, 50)
     try:
         structure_pub.publish(overflowing_mass(plus))
-        assert ctrl.wait_for_output("rejected /flight_structure 'huge-mass'", START_TIMEOUT), ctrl.output()
+        assert ctrl.wait_for_output("rejected /flight_structure 'huge-mass'", START_TIMEOUT), (
+            ctrl.output()
+        )
         structure_pub.publish(structure_msg(plus, "plus"))
         assert ctrl.wait_for_output("controlling structure 'plus'", START_TIMEOUT), ctrl.output()
         assert ros.spin_until(lambda: odom_pub.get_subscription_count() >= 1, START_TIMEOUT)

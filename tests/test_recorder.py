@@ -245,7 +245,8 @@ def test_inspect_reads_a_truncated_bag_and_says_what_it_recovered(recorded, tmp_
     assert recovery["listed_before"] == total
     assert mcap.read_bytes() == cut
     repaired = run_inspect(str(target), "--recover")
-    assert repaired.returncode == 0 and f"recovered {recovery['messages']} messages" in repaired.stdout
+    assert repaired.returncode == 0
+    assert f"recovered {recovery['messages']} messages" in repaired.stdout
     with rosbags_highlevel.AnyReader([target]) as reader:
         assert reader.message_count == recovery["messages"]
 

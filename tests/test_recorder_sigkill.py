@@ -35,7 +35,11 @@ TOPICS = ("/ground_truth/odom", "/module_states")
 def _listed_count(bag) -> int:
     """message_count of the recorder's current metadata.yaml (0 while it is unreadable)."""
     try:
-        return int(yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["message_count"])
+        return int(
+            yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"][
+                "message_count"
+            ]
+        )
     except (OSError, yaml.YAMLError, TypeError, KeyError):
         return 0
 
@@ -50,21 +54,33 @@ def _numbered(k: int):
 
 @pytest.fixture
 def crashed(start_executable, ros, tmp_path):
-    """(bag, publish wall times ns by sequence number, kill wall time ns, metadata count at the kill)."""
+    """(bag, publish wall times ns by sequence number, kill wall time ns, metadata count at the
+    kill)."""
     bag = tmp_path / "crashed"
     recorder = start_executable(
-        "modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}", "-p", f"topics:=[{','.join(TOPICS)}]",
+        "modquad_sim",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        f"topics:=[{','.join(TOPICS)}]",
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     odom_pub = ros.node.create_publisher(Odometry, TOPICS[0], 100)
     state_pub = ros.node.create_publisher(ModuleCommandArray, TOPICS[1], 100)
-    assert ros.spin_until(lambda: odom_pub.get_subscription_count() >= 1 and state_pub.get_subscription_count() >= 1, READY_TIMEOUT)
+    assert ros.spin_until(
+        lambda: odom_pub.get_subscription_count() >= 1 and state_pub.get_subscription_count() >= 1,
+        READY_TIMEOUT,
+    )
     wanted = 2 * round(SYNCS_BEFORE_KILL * DEFAULT_SYNC_PERIOD / PUBLISH_PERIOD)
     published: list[int] = []
     deadline = time.monotonic() + 60.0
     listed = 0
     while listed < wanted:
-        assert time.monotonic() < deadline, f"the recorder's metadata.yaml listed only {listed} messages"
+        assert time.monotonic() < deadline, (
+            f"the recorder's metadata.yaml listed only {listed} messages"
+        )
         odom, state = _numbered(len(published))
         odom_pub.publish(odom)
         state_pub.publish(state)
@@ -112,7 +128,10 @@ def test_sigkilled_recorder_keeps_all_but_the_last_second(crashed):
         received = {}
         for topic in TOPICS:
             connections = [c for c in reader.connections if c.topic == topic]
-            messages = [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages(connections=connections)]
+            messages = [
+                (t, reader.deserialize(raw, c.msgtype))
+                for c, t, raw in reader.messages(connections=connections)
+            ]
             received[topic] = messages
             numbers = [m.header.stamp.nanosec for _, m in messages]
             # exactly the first messages published, in order: nothing lost before the torn tail
@@ -124,11 +143,16 @@ def test_sigkilled_recorder_keeps_all_but_the_last_second(crashed):
     survived_until = killed_ns - round(SURVIVAL_BOUND * 1e9)
     due = sum(1 for sent in published if sent <= survived_until)
     for topic, messages in received.items():
-        assert len(messages) >= due, f"{topic}: {len(messages)} recovered, {due} published > {SURVIVAL_BOUND} s before the kill"
+        assert len(messages) >= due, (
+            f"{topic}: {len(messages)} recovered, {due} published > {SURVIVAL_BOUND} s before "
+            "the kill"
+        )
         last_received_ns = messages[-1][0]
-        assert last_received_ns >= survived_until, f"{topic}: the recovered data ends {(killed_ns - last_received_ns) * 1e-9:.3f} s before the kill"
+        assert last_received_ns >= survived_until, (
+            f"{topic}: the recovered data ends {(killed_ns - last_received_ns) * 1e-9:.3f} s "
+            "before the kill"
+        )
     assert all(len(m) <= len(published) for m in received.values())
-
 
     # a second --recover finds nothing to do and changes nothing
     repaired = mcap.read_bytes()

@@ -86,11 +86,13 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "attitude_damping": (_DEFAULT_GAINS.attitude_damping, float_descriptor("attitude loop damping ratio", 0.05, 10.0, False)),
     "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
-    # its commands carry the /odom stamp: a future one would outlive the simulator's command_timeout
+    # its commands carry the /odom stamp: a future one would outlive the simulator's timeout
     "future_stamp_tolerance": (
         DEFAULT_FUTURE_STAMP_TOLERANCE,
-        float_descriptor("s; an /odom stamped later than the node clock (/clock under use_sim_time) + this is rejected",
-                         *FUTURE_STAMP_TOLERANCE_RANGE, False),
+        float_descriptor(
+            "s; an /odom stamped later than the node clock (/clock under use_sim_time) + this "
+            "is rejected", *FUTURE_STAMP_TOLERANCE_RANGE, False,
+        ),
     ),
 }
 
@@ -231,9 +233,12 @@ class ControllerNode(GuardedNode):
             return
         tolerance_ns = round(float(self.get_parameter("future_stamp_tolerance").value) * 1e9)
         try:  # its own throttled line: a stamp attack is not hidden behind other warnings
-            check_stamp_not_ahead(stamp, self.get_clock().now().nanoseconds, tolerance_ns, "the node clock")
+            now_ns = self.get_clock().now().nanoseconds
+            check_stamp_not_ahead(stamp, now_ns, tolerance_ns, "the node clock")
         except FutureStampError as error:
-            self.get_logger().warning(f"rejected /odom: {error}", throttle_duration_sec=WARN_PERIOD)
+            self.get_logger().warning(
+                f"rejected /odom: {error}", throttle_duration_sec=WARN_PERIOD
+            )
             return
         try:
             state = state_from_odometry(msg)

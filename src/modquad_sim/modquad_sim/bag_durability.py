@@ -167,8 +167,12 @@ class DurableWriter(Writer):
     def metadata(self) -> dict:
         """The metadata document of what was written so far."""
         return metadata_document(
-            self.storage.path.name, self.connections, self.counts, self.min_timestamp,
-            self.max_timestamp, self.custom_data,
+            self.storage.path.name,
+            self.connections,
+            self.counts,
+            self.min_timestamp,
+            self.max_timestamp,
+            self.custom_data,
         )
 
     def sync(self, wait: bool = True) -> None:
@@ -187,7 +191,9 @@ class DurableWriter(Writer):
             self._join()
             self._make_durable(fileno, document)
         elif self._worker is None or not self._worker.is_alive():
-            self._worker = threading.Thread(target=self._durable_in_worker, args=(fileno, document), daemon=True)
+            self._worker = threading.Thread(
+                target=self._durable_in_worker, args=(fileno, document), daemon=True
+            )
             self._worker.start()
 
     def _make_durable(self, fileno: int, document: dict) -> None:

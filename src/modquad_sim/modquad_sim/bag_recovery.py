@@ -28,7 +28,14 @@ from .bag_durability import METADATA_NAME, metadata_document, write_metadata
 from .bag_io import BagError
 
 MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END = 0x01, 0x02, 0x04, 0x05, 0x06, 0x0F
+OP_HEADER, OP_FOOTER, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END = (
+    0x01,
+    0x02,
+    0x04,
+    0x05,
+    0x06,
+    0x0F,
+)
 RECORD_PREFIX = 9  # opcode (1 byte) + content length (uint64)
 FOOTER_BYTES = RECORD_PREFIX + 20 + len(MAGIC)  # footer record + end magic
 #: Largest record accepted while scanning, bytes (a chunk is at most a few MiB; a larger
@@ -86,7 +93,7 @@ def mcap_is_closed(path: Path) -> bool:
     with open(path, "rb") as stream:
         stream.seek(size - FOOTER_BYTES)
         tail = stream.read(FOOTER_BYTES)
-    return tail[0] == OP_FOOTER and tail[-len(MAGIC):] == MAGIC
+    return tail[0] == OP_FOOTER and tail[-len(MAGIC) :] == MAGIC
 
 
 def _scan_records(data: bytes, scan: McapScan) -> None:
@@ -119,7 +126,9 @@ def _chunk_content(record: bytes) -> bytes:
     offset += name_length + 8
     if offset + compressed_size > len(record):
         raise ValueError("chunk data past the record end")
-    return decompress(record[offset : offset + compressed_size], compression, uncompressed_size, crc)
+    return decompress(
+        record[offset : offset + compressed_size], compression, uncompressed_size, crc
+    )
 
 
 def scan_mcap(path: str | os.PathLike) -> McapScan:
@@ -160,7 +169,11 @@ def scan_mcap(path: str | os.PathLike) -> McapScan:
                 for channel, count in counted.counts.items():
                     scan.counts[channel] = scan.counts.get(channel, 0) + count
                 if counted.messages:
-                    scan.first_ns = counted.first_ns if not scan.messages else min(scan.first_ns, counted.first_ns)
+                    scan.first_ns = (
+                        counted.first_ns
+                        if not scan.messages
+                        else min(scan.first_ns, counted.first_ns)
+                    )
                     scan.last_ns = max(scan.last_ns, counted.last_ns)
                     scan.messages += counted.messages
             else:
@@ -173,7 +186,9 @@ def close_mcap(source: Path, scan: McapScan, target: Path | None = None) -> None
     """Make an unclosed MCAP valid: its first ``scan.data_end`` bytes, then DataEnd, a footer
     without summary section and the end magic; written to ``target`` (a copy), else in place."""
     ending = bytes([OP_DATA_END]) + _U64.pack(4) + _U32.pack(0)
-    ending += bytes([OP_FOOTER]) + _U64.pack(20) + _U64.pack(0) + _U64.pack(0) + _U32.pack(0) + MAGIC
+    ending += (
+        bytes([OP_FOOTER]) + _U64.pack(20) + _U64.pack(0) + _U64.pack(0) + _U32.pack(0) + MAGIC
+    )
     if target is None:
         with open(source, "r+b") as stream:
             stream.truncate(scan.data_end)
@@ -225,10 +240,15 @@ class Recovery:
         if not self.repaired:
             return f"bag closed cleanly: {self.messages} messages, nothing to recover"
         span = (self.last_ns - self.first_ns) * 1e-9 if self.messages else 0.0
-        listed = "" if self.listed_before is None else f"; its metadata.yaml listed {self.listed_before}"
+        listed = (
+            ""
+            if self.listed_before is None
+            else f"; its metadata.yaml listed {self.listed_before}"
+        )
         return (
-            f"bag was not closed (writer killed?): recovered {self.messages} messages over {span:.3f} s "
-            f"from {', '.join(self.repaired)}, dropped a torn tail of {self.dropped_bytes} bytes{listed}"
+            f"bag was not closed (writer killed?): recovered {self.messages} messages over "
+            f"{span:.3f} s from {', '.join(self.repaired)}, dropped a torn tail of "
+            f"{self.dropped_bytes} bytes{listed}"
         )
 
 
@@ -244,11 +264,15 @@ def _mcap_file(bag: Path, old: dict | None) -> Path:
     listed = []
     if old is not None and isinstance(old.get("relative_file_paths"), list):
         listed = [bag / Path(str(p)).name for p in old["relative_file_paths"]]
-    files = [f for f in listed if f.suffix == ".mcap" and f.is_file()] or sorted(bag.glob("*.mcap"))
+    files = [f for f in listed if f.suffix == ".mcap" and f.is_file()] or sorted(
+        bag.glob("*.mcap")
+    )
     if not files:
         raise BagError(f"{bag}: not a rosbag2 bag (no metadata.yaml and no .mcap file)")
     if len(files) > 1:
-        raise BagError(f"{bag}: {len(files)} MCAP files; recovery handles one-file bags (as the recorder writes)")
+        raise BagError(
+            f"{bag}: {len(files)} MCAP files; recovery handles one-file bags (the recorder's)"
+        )
     return files[0]
 
 
@@ -269,7 +293,9 @@ def _type_hashes(old: dict | None) -> dict[tuple[str, str], str]:
     for entry in (old or {}).get("topics_with_message_count") or []:
         try:
             meta = entry["topic_metadata"]
-            hashes[(str(meta["name"]), str(meta["type"]))] = str(meta.get("type_description_hash", ""))
+            hashes[(str(meta["name"]), str(meta["type"]))] = str(
+                meta.get("type_description_hash", "")
+            )
         except (TypeError, KeyError):
             continue
     return hashes
@@ -303,10 +329,15 @@ def recover_bag(bag: str | os.PathLike, output: str | os.PathLike | None = None)
         reader = Reader(file)
         reader.open()
     except Exception as error:  # rosbags raises several kinds for corrupt files
-        raise BagError(f"{file}: unreadable after recovery: {type(error).__name__}: {error}") from None
+        raise BagError(
+            f"{file}: unreadable after recovery: {type(error).__name__}: {error}"
+        ) from None
     try:
         hashes = _type_hashes(old)
-        connections = [c._replace(digest=hashes.get((c.topic, c.msgtype), c.digest)) for c in reader.connections]
+        connections = [
+            c._replace(digest=hashes.get((c.topic, c.msgtype), c.digest))
+            for c in reader.connections
+        ]
         counts = {c.id: c.msgcount for c in connections}
         total = sum(counts.values())
         first, last = (reader.start_time, reader.end_time - 1) if total else (0, 0)
@@ -317,9 +348,23 @@ def recover_bag(bag: str | os.PathLike, output: str | os.PathLike | None = None)
     topic_counts: dict[str, int] = {}
     for c in connections:
         topic_counts[c.topic] = topic_counts.get(c.topic, 0) + counts[c.id]
-    listed = old.get("message_count") if old is not None and isinstance(old.get("message_count"), int) else None
+    listed = (
+        old.get("message_count")
+        if old is not None and isinstance(old.get("message_count"), int)
+        else None
+    )
     repaired = () if scan.closed else (source.name,)
-    return Recovery(target_dir or file, repaired, total, first, last, scan.dropped_bytes, listed, topic_counts)
+    return Recovery(
+        target_dir or file, repaired, total, first, last, scan.dropped_bytes, listed, topic_counts
+    )
 
 
-__all__ = ["McapScan", "Recovery", "close_mcap", "mcap_is_closed", "needs_recovery", "recover_bag", "scan_mcap"]
+__all__ = [
+    "McapScan",
+    "Recovery",
+    "close_mcap",
+    "mcap_is_closed",
+    "needs_recovery",
+    "recover_bag",
+    "scan_mcap",
+]

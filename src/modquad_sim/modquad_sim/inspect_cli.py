@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--structure-topic", default="/flight_structure", help="modquad_msgs/FlightStructure")
     parser.add_argument(
         "--recover", action="store_true",
-        help="repair a bag whose recorder was killed in place (close its MCAP, rebuild metadata.yaml)",
+        help="repair a killed recorder's bag in place (close its MCAP, rebuild metadata.yaml)",
     )
     parser.add_argument("--max-age", type=finite_float, default=0.5, help="s; a setpoint older than this at a state stamp is not compared")
     return parser
@@ -283,7 +283,10 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
 def recovery_dict(recovery: Recovery, in_place: bool) -> dict:
     """The ``recovery`` entry of the report."""
     return {
-        "description": recovery.describe() + ("" if in_place or not recovery.repaired else "; the bag itself is unchanged (--recover repairs it)"),
+        "description": recovery.describe() + (
+            "" if in_place or not recovery.repaired
+            else "; the bag itself is unchanged (--recover repairs it)"
+        ),
         "repaired_files": list(recovery.repaired),
         "in_place": in_place,
         "messages": recovery.messages,
@@ -301,9 +304,13 @@ def _report(bag: str, args: argparse.Namespace, recovery: dict | None) -> int:
             summary = bag_summary(reader, bag)
             topics = [asdict(t) for t in summary.topics]
             if args.json:
-                print(json.dumps(_json_safe({"bag": args.bag, "topics": topics, "recovery": recovery}), indent=2, default=str))
+                document = {"bag": args.bag, "topics": topics, "recovery": recovery}
+                print(json.dumps(_json_safe(document), indent=2, default=str))
             else:
-                print("\n".join(topic_table(topics) + ([f"recovery: {recovery['description']}"] if recovery else [])))
+                lines = topic_table(topics)
+                if recovery:
+                    lines.append(f"recovery: {recovery['description']}")
+                print("\n".join(lines))
             return 0
         report, arrays = analyse(reader, bag, args)
     report["bag"]["path"] = args.bag

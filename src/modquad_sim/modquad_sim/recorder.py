@@ -159,9 +159,14 @@ class RecorderNode(GuardedNode):
             "sync_period",
             DEFAULT_SYNC_PERIOD,
             ParameterDescriptor(
-                description="s (wall) between syncs (chunk written, fsync, metadata.yaml): what a SIGKILL can cost",
+                description="s (wall) between syncs (chunk written, fsync, metadata.yaml): "
+                "what a SIGKILL can cost",
                 read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=SYNC_PERIOD_RANGE[0], to_value=SYNC_PERIOD_RANGE[1], step=0.0)],
+                floating_point_range=[
+                    FloatingPointRange(
+                        from_value=SYNC_PERIOD_RANGE[0], to_value=SYNC_PERIOD_RANGE[1], step=0.0
+                    )
+                ],
             ),
         )
         self.declare_parameter(
@@ -170,7 +175,11 @@ class RecorderNode(GuardedNode):
             ParameterDescriptor(
                 description="bytes, MCAP chunk bound (a chunk is also written at every sync)",
                 read_only=True,
-                integer_range=[IntegerRange(from_value=CHUNK_BYTES_RANGE[0], to_value=CHUNK_BYTES_RANGE[1], step=1)],
+                integer_range=[
+                    IntegerRange(
+                        from_value=CHUNK_BYTES_RANGE[0], to_value=CHUNK_BYTES_RANGE[1], step=1
+                    )
+                ],
             ),
         )
         self.settings = self._settings()
@@ -214,8 +223,8 @@ class RecorderNode(GuardedNode):
             raise RecorderSettingsError(f"output {str(output)!r} already exists: not overwriting it (choose another 'output')")
         latched = frozenset(self.resolve_topic_name(t) for t in value("latched_topics").value if t.strip())
         return RecorderSettings(
-            topics, types, latched, output, int(value("queue_depth").value), float(value("sync_period").value),
-            int(value("chunk_bytes").value),
+            topics, types, latched, output, int(value("queue_depth").value),
+            float(value("sync_period").value), int(value("chunk_bytes").value),
         )
 
     def _qos(self, topic: str) -> QoSProfile:
@@ -275,7 +284,9 @@ class RecorderNode(GuardedNode):
                 connection = self.connections[topic] = self._connection(topic)
             self.writer.write(connection, stamp, data)
         except (WriterError, BagError, OSError) as error:  # a full disk must not stop the node
-            self.get_logger().error(f"cannot record a message on {topic}: {error}", throttle_duration_sec=WARN_PERIOD)
+            self.get_logger().error(
+                f"cannot record a message on {topic}: {error}", throttle_duration_sec=WARN_PERIOD
+            )
             return
         self.counts[topic] += 1
 
@@ -285,7 +296,9 @@ class RecorderNode(GuardedNode):
         try:
             self.writer.sync(wait=False)  # fsync + metadata off the executor thread
         except OSError as error:
-            self.get_logger().error(f"cannot sync the bag: {error}", throttle_duration_sec=WARN_PERIOD)
+            self.get_logger().error(
+                f"cannot sync the bag: {error}", throttle_duration_sec=WARN_PERIOD
+            )
 
     def close(self) -> None:
         """Close the bag (summary, footer, metadata.yaml) and log what was recorded."""

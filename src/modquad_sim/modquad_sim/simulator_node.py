@@ -108,7 +108,10 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "command_timeout": (0.5, float_descriptor("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
     "future_stamp_tolerance": (
         DEFAULT_FUTURE_STAMP_TOLERANCE,
-        float_descriptor("s; a /module_commands stamped later than sim time + this is rejected", *FUTURE_STAMP_TOLERANCE_RANGE, False),
+        float_descriptor(
+            "s; a /module_commands stamped later than sim time + this is rejected",
+            *FUTURE_STAMP_TOLERANCE_RANGE, False,
+        ),
     ),
     "max_speed": (200.0, float_descriptor("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
     "max_rate": (200.0, float_descriptor("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
@@ -267,7 +270,9 @@ class SimulatorNode(GuardedNode):
         values = self._values()
         config = replace(self.settings.config, noise=noise_from(values), command_timeout=float(values["command_timeout"]))
         tolerance_ns = round(float(values["future_stamp_tolerance"]) * 1e9)
-        self.settings = replace(self.settings, config=config, future_stamp_tolerance_ns=tolerance_ns)
+        self.settings = replace(
+            self.settings, config=config, future_stamp_tolerance_ns=tolerance_ns
+        )
         if self.sim is not None:
             self.sim.config = self.settings.config
 
@@ -281,7 +286,9 @@ class SimulatorNode(GuardedNode):
             # structure whose total overflows can never stop a load or reset later
             StructureBody.from_structure(structure)
         except ModquadError as error:
-            self.structure_warnings(msg.structure_id, f"rejected /flight_structure {msg.structure_id!r}: {error}")
+            self.structure_warnings(
+                msg.structure_id, f"rejected /flight_structure {msg.structure_id!r}: {error}"
+            )
             return
         if self.sim is not None and self.commanded:
             self.pending = (msg.structure_id, structure)
@@ -290,7 +297,9 @@ class SimulatorNode(GuardedNode):
         try:
             self._load(msg.structure_id, structure)
         except ModquadError as error:
-            self.structure_warnings(msg.structure_id, f"cannot fly /flight_structure {msg.structure_id!r}: {error}")
+            self.structure_warnings(
+                msg.structure_id, f"cannot fly /flight_structure {msg.structure_id!r}: {error}"
+            )
 
     def _on_command(self, msg: ModuleCommandArray) -> None:
         sim = self.sim
@@ -299,7 +308,8 @@ class SimulatorNode(GuardedNode):
         try:
             command, stamp = command_from_msg(msg, self.structure_id, sim.n)
             # a stamp from the future would keep the command alive past command_timeout
-            check_stamp_not_ahead(stamp, sim.time_ns, self.settings.future_stamp_tolerance_ns, "sim time")
+            tolerance_ns = self.settings.future_stamp_tolerance_ns
+            check_stamp_not_ahead(stamp, sim.time_ns, tolerance_ns, "sim time")
         except (CommandMismatchError, FutureStampError) as error:
             self.get_logger().warning(f"rejected /module_commands: {error}", throttle_duration_sec=WARN_PERIOD)
             return
@@ -337,7 +347,8 @@ class SimulatorNode(GuardedNode):
             self._load(structure_id, structure)
         except ModquadError as error:  # checked at receipt already; a reset must answer anyway
             self.pending = None
-            response.success, response.message = False, f"cannot fly structure {structure_id!r}: {error}"
+            response.success = False
+            response.message = f"cannot fly structure {structure_id!r}: {error}"
             return response
         response.success = True
         response.message = f"reset to the initial pose with structure {structure_id!r} at t = {self.sim.time:.3f} s"

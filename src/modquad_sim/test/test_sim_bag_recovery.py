@@ -51,7 +51,9 @@ def numbers(bag) -> list[int]:
 
 
 def listed(bag) -> int:
-    return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["message_count"]
+    return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"][
+        "message_count"
+    ]
 
 
 def test_metadata_exists_from_the_start_and_follows_each_sync(tmp_path):
@@ -63,7 +65,9 @@ def test_metadata_exists_from_the_start_and_follows_each_sync(tmp_path):
     writer.sync()
     assert listed(bag) == 30 == writer.synced_messages
     writer.close()
-    assert mcap_is_closed(bag / "bag.mcap") and listed(bag) == 30 and numbers(bag) == list(range(30))
+    assert (
+        mcap_is_closed(bag / "bag.mcap") and listed(bag) == 30 and numbers(bag) == list(range(30))
+    )
     assert not needs_recovery(bag)
 
 
@@ -76,7 +80,9 @@ def test_a_killed_writer_keeps_every_synced_message(tmp_path):
     crashed = tmp_path / "crashed"
     crashed.mkdir()
     (crashed / "crashed.mcap").write_bytes((bag / "bag.mcap").read_bytes())  # what is on disk
-    (crashed / "metadata.yaml").write_text((bag / "metadata.yaml").read_text().replace("bag.mcap", "crashed.mcap"))
+    (crashed / "metadata.yaml").write_text(
+        (bag / "metadata.yaml").read_text().replace("bag.mcap", "crashed.mcap")
+    )
     writer.close()
 
     assert needs_recovery(crashed)
@@ -101,12 +107,16 @@ def test_size_bounded_chunks_survive_without_a_sync(tmp_path):
     assert not scan.closed and scan.chunks > 10
     recovery = recover_bag(bag, copy)
     got = numbers(copy)
-    assert got == list(range(len(got))) and 2000 - len(got) <= 2 * CHUNK_BYTES_RANGE[0] // len(payload(0))
+    assert got == list(range(len(got))) and 2000 - len(got) <= 2 * CHUNK_BYTES_RANGE[0] // len(
+        payload(0)
+    )
     assert recovery.messages == len(got) == scan.messages
     writer.close()
 
 
-@pytest.mark.parametrize("where", ["inside_the_last_chunk", "after_the_last_chunk", "garbage_tail"])
+@pytest.mark.parametrize(
+    "where", ["inside_the_last_chunk", "after_the_last_chunk", "garbage_tail"]
+)
 def test_a_torn_tail_is_dropped_and_reported(tmp_path, where):
     bag = tmp_path / "bag"
     writer, connection = open_writer(bag)

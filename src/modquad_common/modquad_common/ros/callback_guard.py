@@ -19,6 +19,7 @@ from collections.abc import Callable
 from rclpy.node import Node
 
 from .throttle import KeyedThrottle
+
 #: Characters of an error text put into a log line or a service answer.
 MAX_REASON_CHARS = 300
 
@@ -30,7 +31,9 @@ def short_reason(error: BaseException) -> str:
     return text if len(text) <= MAX_REASON_CHARS else text[: MAX_REASON_CHARS - 3] + "..."
 
 
-def guard_callback(callback: Callable, label: str, throttle: KeyedThrottle, service: bool = False) -> Callable:
+def guard_callback(
+    callback: Callable, label: str, throttle: KeyedThrottle, service: bool = False
+) -> Callable:
     """``callback`` that logs (through ``throttle``, keyed by ``label``) any exception it raises
     instead of letting it reach the executor. A ``service`` callback, called with (request,
     response), then returns the response with ``success=False`` and the reason when it has those
@@ -87,7 +90,9 @@ class GuardedNode(Node):
         return super().create_subscription(msg_type, topic, guarded, qos_profile, **kwargs)
 
     def create_service(self, srv_type, srv_name, callback, **kwargs):
-        guarded = guard_callback(callback, f"service {srv_name}", self.callback_throttle, service=True)
+        guarded = guard_callback(
+            callback, f"service {srv_name}", self.callback_throttle, service=True
+        )
         return super().create_service(srv_type, srv_name, guarded, **kwargs)
 
     def create_timer(self, timer_period_sec, callback, *args, **kwargs):

@@ -82,7 +82,8 @@ def spin_node(
             except ExternalShutdownException:
                 raise
             except Exception as error:  # noqa: BLE001 -- last line of defence behind GuardedNode
-                unhandled(type(error).__name__, f"a callback raised {short_reason(error)}; the node keeps spinning")
+                text = f"a callback raised {short_reason(error)}; the node keeps spinning"
+                unhandled(type(error).__name__, text)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
