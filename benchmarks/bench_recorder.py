@@ -51,6 +51,7 @@ READY_TIMEOUT = 30.0  # s
 
 
 RECORDER: list[str] = []  # --recorder: another build's executable, for a comparison
+RECORDER_ARGS: list[str] = []  # --sync-period / --chunk-bytes overrides
 
 
 def recorder_executable() -> str:
@@ -86,6 +87,7 @@ class Recording:
                 f"topics:=[{topic}]",
                 "-p",
                 f"types:=[{topic}=nav_msgs/msg/Odometry]",
+                *RECORDER_ARGS,
             ],
             stdout=self.log,
             stderr=subprocess.STDOUT,
@@ -212,15 +214,21 @@ def main() -> None:
         "--recorder", help="recorder executable to measure instead of this tree's (e.g. main's)"
     )
     parser.add_argument("--skip-survival", action="store_true", help="only the loss runs")
+    parser.add_argument("--sync-period", type=float, help="s, the recorder's sync_period")
+    parser.add_argument("--chunk-bytes", type=int, help="the recorder's chunk_bytes")
     args = parser.parse_args()
     if args.recorder:
         RECORDER.append(args.recorder)
+    if args.sync_period is not None:
+        RECORDER_ARGS.extend(["-p", f"sync_period:={args.sync_period}"])
+    if args.chunk_bytes is not None:
+        RECORDER_ARGS.extend(["-p", f"chunk_bytes:={args.chunk_bytes}"])
     rclpy.init()
     node = rclpy.create_node("bench_recorder")
     try:
         with tempfile.TemporaryDirectory(prefix="bench_recorder_") as tmp:
             work = Path(tmp)
-            print(f"recorder: {recorder_executable()}")
+            print(f"recorder: {recorder_executable()} {' '.join(RECORDER_ARGS)}")
             costs = [writer_cost(work) for _ in range(args.runs)]
             print(
                 "bag writer cost per message (no DDS), median of runs: "
@@ -233,7 +241,7 @@ def main() -> None:
                 print(
                     f"recorder survival after SIGKILL: {args.rate:g} Hz of nav_msgs/Odometry, "
                     "sync_period "
-                    f"{DEFAULT_SYNC_PERIOD:g} s (default), median of {args.runs} runs"
+                    f"{args.sync_period or DEFAULT_SYNC_PERIOD:g} s, median of {args.runs} runs"
                 )
             for kill_after in (
                 [] if args.skip_survival else (float(x) for x in args.kill_after.split(","))

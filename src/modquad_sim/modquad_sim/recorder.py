@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -200,7 +201,9 @@ class RecorderNode(GuardedNode):
         # before the node is spun
         self.writer = DurableWriter(self.settings.output, chunk_bytes=self.settings.chunk_bytes)
         self.writer.open()  # metadata.yaml from the start
-        self.sync_timer = self.create_timer(self.settings.sync_period, self._sync)
+        # steady clock: syncs go on while sim time (use_sim_time) stands still
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.sync_timer = self.create_timer(self.settings.sync_period, self._sync, clock=steady)
         waiting = [t for t in self.settings.topics if t not in self.subscribed]
         self.get_logger().info(
             f"recording {len(self.settings.topics)} topics to {self.settings.output}"
