@@ -22,7 +22,7 @@ pytest.importorskip("modquad_msgs.msg")
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
@@ -102,8 +102,8 @@ def test_a_latched_overflowing_structure_never_stops_the_simulator(
     ros, start_executable, tmp_path, plus
 ):
     structure_pub = ros.node.create_publisher(FlightStructureMsg, "/flight_structure", LATCHED)
-    states: list[ModuleCommandArray] = []
-    sub = ros.node.create_subscription(ModuleCommandArray, "/module_states", states.append, 50)
+    states: list[ModuleStateArray] = []
+    sub = ros.node.create_subscription(ModuleStateArray, "/module_states", states.append, 50)
     commands = ros.node.create_publisher(ModuleCommandArray, "/module_commands", 10)
     try:
         structure_pub.publish(overflowing_mass(plus))  # latched before the simulator exists
@@ -146,8 +146,8 @@ def test_a_latched_overflowing_structure_never_stops_the_simulator(
 def test_a_command_stamped_in_the_far_future_is_not_held(ros, start_executable, tmp_path, plus):
     structure_pub = ros.node.create_publisher(FlightStructureMsg, "/flight_structure", LATCHED)
     commands = ros.node.create_publisher(ModuleCommandArray, "/module_commands", 10)
-    states: list[ModuleCommandArray] = []
-    sub = ros.node.create_subscription(ModuleCommandArray, "/module_states", states.append, 100)
+    states: list[ModuleStateArray] = []
+    sub = ros.node.create_subscription(ModuleStateArray, "/module_states", states.append, 100)
     hover = np.zeros((plus.n, 3))
     hover[:, 2] = plus.masses * 9.81
     try:

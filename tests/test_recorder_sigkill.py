@@ -18,7 +18,7 @@ import yaml
 pytest.importorskip("rclpy")
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
-from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
+from modquad_msgs.msg import ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from test_recorder import READY_TIMEOUT, run_inspect  # noqa: E402
 
@@ -47,7 +47,7 @@ def _listed_count(bag) -> int:
 def _numbered(k: int):
     odom = Odometry(child_frame_id="structure")
     odom.header.stamp.sec, odom.header.stamp.nanosec = 0, k
-    state = ModuleCommandArray(structure_id="crash", tilt=[0.0], twist=[0.0], thrust=[float(k)])
+    state = ModuleStateArray(structure_id="crash", tilt=[0.0], twist=[0.0], thrust=[float(k)])
     state.header.stamp.sec, state.header.stamp.nanosec = 0, k
     return odom, state
 
@@ -68,7 +68,7 @@ def crashed(start_executable, ros, tmp_path):
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     odom_pub = ros.node.create_publisher(Odometry, TOPICS[0], 100)
-    state_pub = ros.node.create_publisher(ModuleCommandArray, TOPICS[1], 100)
+    state_pub = ros.node.create_publisher(ModuleStateArray, TOPICS[1], 100)
     assert ros.spin_until(
         lambda: odom_pub.get_subscription_count() >= 1 and state_pub.get_subscription_count() >= 1,
         READY_TIMEOUT,
