@@ -147,6 +147,8 @@ def scan_mcap(path: str | os.PathLike) -> McapScan:
         if len(head) < RECORD_PREFIX or head[0] != OP_HEADER:
             raise BagError(f"{path}: not an MCAP file (no header record)")
         position = stream.seek(_U64.unpack_from(head, 1)[0], os.SEEK_CUR)
+        if position > size:
+            raise BagError(f"{path}: not an MCAP file (torn header record)")
         scan.data_end = position
         while position + RECORD_PREFIX <= size:
             head = stream.read(RECORD_PREFIX)
