@@ -30,6 +30,9 @@ SURVIVAL_BOUND = 1.0
 PUBLISH_PERIOD = 0.005  # s (wall) between message pairs: 200 Hz per topic
 SYNCS_BEFORE_KILL = 4  # sync periods of data the metadata must list before the kill
 TOPICS = ("/ground_truth/odom", "/module_states")
+#: Publisher and recorder history, messages: the whole run, so a recorder starved of CPU on a
+#: busy machine still receives every message (reliable) and only the kill can lose any.
+HISTORY_DEPTH = 10_000
 
 
 def _listed_count(bag) -> int:
@@ -65,10 +68,12 @@ def crashed(start_executable, ros, tmp_path):
         f"output:={bag}",
         "-p",
         f"topics:=[{','.join(TOPICS)}]",
+        "-p",
+        f"queue_depth:={HISTORY_DEPTH}",
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
-    odom_pub = ros.node.create_publisher(Odometry, TOPICS[0], 100)
-    state_pub = ros.node.create_publisher(ModuleStateArray, TOPICS[1], 100)
+    odom_pub = ros.node.create_publisher(Odometry, TOPICS[0], HISTORY_DEPTH)
+    state_pub = ros.node.create_publisher(ModuleStateArray, TOPICS[1], HISTORY_DEPTH)
     assert ros.spin_until(
         lambda: odom_pub.get_subscription_count() >= 1 and state_pub.get_subscription_count() >= 1,
         READY_TIMEOUT,
