@@ -29,7 +29,9 @@ from modquad_sim.recorder import DEFAULT_SYNC_PERIOD  # noqa: E402
 SURVIVAL_BOUND = 1.0
 PUBLISH_PERIOD = 0.005  # s (wall) between message pairs: 200 Hz per topic
 SYNCS_BEFORE_KILL = 4  # sync periods of data the metadata must list before the kill
-TOPICS = ("/ground_truth/odom", "/module_states")
+#: The flight topics' types, under a namespace of each run's own: the subscriptions of a killed
+#: recorder linger in discovery until their lease ends and would count as matched readers.
+TYPES = ("nav_msgs/msg/Odometry", "modquad_msgs/msg/ModuleStateArray")
 #: Publisher and recorder history, messages: the whole run, so a recorder starved of CPU on a
 #: busy machine still receives every message (reliable) and only the kill can lose any.
 HISTORY_DEPTH = 10_000
@@ -57,9 +59,12 @@ def _numbered(k: int):
 
 @pytest.fixture
 def crashed(start_executable, ros, tmp_path):
-    """(bag, publish wall times ns by sequence number, kill wall time ns, metadata count at the
-    kill)."""
+    """(bag, its topics, publish wall times ns by sequence number, kill wall time ns, metadata
+    count at the kill)."""
     bag = tmp_path / "crashed"
+    run = f"/sigkill_{os.getpid()}_{time.monotonic_ns()}"
+    topics = (f"{run}/ground_truth/odom", f"{run}/module_states")
+    types = ",".join(f"{t}={m}" for t, m in zip(topics, TYPES))
     recorder = start_executable(
         "modquad_sim",
         "recorder",
@@ -67,13 +72,15 @@ def crashed(start_executable, ros, tmp_path):
         "-p",
         f"output:={bag}",
         "-p",
-        f"topics:=[{','.join(TOPICS)}]",
+        f"topics:=[{','.join(topics)}]",
+        "-p",
+        f"types:=[{types}]",
         "-p",
         f"queue_depth:={HISTORY_DEPTH}",
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
-    odom_pub = ros.node.create_publisher(Odometry, TOPICS[0], HISTORY_DEPTH)
-    state_pub = ros.node.create_publisher(ModuleStateArray, TOPICS[1], HISTORY_DEPTH)
+    odom_pub = ros.node.create_publisher(Odometry, topics[0], HISTORY_DEPTH)
+    state_pub = ros.node.create_publisher(ModuleStateArray, topics[1], HISTORY_DEPTH)
     assert ros.spin_until(
         lambda: odom_pub.get_subscription_count() >= 1 and state_pub.get_subscription_count() >= 1,
         READY_TIMEOUT,
@@ -105,11 +112,11 @@ def crashed(start_executable, ros, tmp_path):
     assert recorder.popen.wait(timeout=READY_TIMEOUT) == -signal.SIGKILL
     ros.node.destroy_publisher(odom_pub)
     ros.node.destroy_publisher(state_pub)
-    return bag, published, killed_ns, listed
+    return bag, topics, published, killed_ns, listed
 
 
 def test_sigkilled_recorder_keeps_all_but_the_last_second(crashed):
-    bag, published, killed_ns, listed = crashed
+    bag, topics, published, killed_ns, listed = crashed
     mcap = bag / "crashed.mcap"
     assert (bag / "metadata.yaml").is_file() and not mcap_is_closed(mcap)
     before = mcap.read_bytes()
@@ -131,7 +138,8 @@ def test_sigkilled_recorder_keeps_all_but_the_last_second(crashed):
 
     with rosbags_highlevel.AnyReader([bag]) as reader:
         received = {}
-        for topic in TOPICS:
+        assert {c.topic for c in reader.connections} == set(topics)
+        for topic in topics:
             connections = [c for c in reader.connections if c.topic == topic]
             messages = [
                 (t, reader.deserialize(raw, c.msgtype))
