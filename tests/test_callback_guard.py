@@ -113,3 +113,52 @@ def test_a_guarded_node_keeps_serving_after_its_callbacks_raise(ros):
         ros.node.destroy_client(client)
         ros.node.destroy_publisher(publisher)
         node.destroy_node()
+
+
+SPIN_SCRIPT = """
+import sys
+from rclpy.node import Node
+from modquad_common.ros.node_main import spin_node
+
+class Unguarded(Node):  # a plain Node: only spin_node stands between its bug and the executor
+    def __init__(self):
+        super().__init__("unguarded_spin_test")
+        self.ticks = 0
+        self.create_timer(0.05, self.broken)
+        self.create_timer(0.05, self.alive)
+
+    def broken(self):
+        raise ValueError("a bug no validation foresaw")
+
+    def alive(self):
+        self.ticks += 1
+        print(f"alive {self.ticks}", flush=True)
+
+sys.exit(spin_node(Unguarded, "unguarded_spin_test"))
+"""
+
+
+def test_spin_node_survives_an_exception_escaping_a_callback(ros_env, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    log = tmp_path / "spin.log"
+    with open(log, "w") as out:
+        process = subprocess.Popen(
+            [sys.executable, "-c", SPIN_SCRIPT], env=ros_env, stdout=out, stderr=subprocess.STDOUT
+        )
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while "alive 20" not in log.read_text() and process.poll() is None:
+            assert time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=TIMEOUT) == 0, log.read_text()
+    finally:
+        if process.poll() is None:
+            process.kill()
+    text = log.read_text()
+    assert "a callback raised ValueError: a bug no validation foresaw" in text
+    assert "the node keeps spinning" in text and "Traceback" not in text
