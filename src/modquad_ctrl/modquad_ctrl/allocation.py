@@ -13,9 +13,9 @@ raises :class:`UnderActuatedError`.
 Each module then realises its force with tilt alpha, twist beta and thrust T >= 0 (DESIGN.md):
 F_i = [sin b, -sin a cos b, cos a cos b] T, inverted by :func:`inverse_kinematics`.
 
-No thrust bounds are applied here: |F_i| <= T_max,i is a second-order-cone constraint per module,
-not a box, and the simulator saturates T at the module; the tracking runs report how often that
-happens (``max_fraction`` / ``saturated_samples`` of the thrust metrics).
+:meth:`Allocator.forces` applies no thrust bounds (``allocation: min_norm``; the simulator then
+saturates T at the module). :meth:`Allocator.limited` solves the thrust-limited problem (one
+second-order cone |F_i| <= T_max,i per module, :mod:`.limited`; ``allocation: thrust_limited``).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ import numpy.typing as npt
 
 from modquad_opt.errors import ModquadError
 from modquad_opt.structure import FlightStructure, allocation_matrix
+
+from .limited import LimitedResult, allocate_limited
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -95,6 +97,17 @@ class Allocator:
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
         return (self.pseudo_inverse @ u).reshape(self.n, 3)
 
+    def limited(self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None) -> LimitedResult:
+        """Module forces of minimum sum |F_i|^2 with W F = wrench and |F_i| <= limits_i (n,) N, or
+        the prioritised closest reachable wrench (:func:`.limited.allocate_limited`)."""
+        u = np.asarray(wrench, dtype=np.float64)
+        if u.shape != (6,) or not np.all(np.isfinite(u)):
+            raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
+        t = np.asarray(limits, dtype=np.float64)
+        if t.shape != (self.n,) or not np.all(np.isfinite(t)) or np.any(t < 0):
+            raise AllocationError(f"limits must be {self.n} finite thrusts >= 0 N, got {t!r}")
+        return allocate_limited(self.matrix, self.pseudo_inverse, t, u, warm_start)
+
 
 def forward_kinematics(actuators: npt.ArrayLike) -> FloatArray:
     """Module forces (..., 3), N, of actuator states (..., 3) (tilt a rad, twist b rad, thrust T N):
@@ -104,35 +117,63 @@ def forward_kinematics(actuators: npt.ArrayLike) -> FloatArray:
     return np.stack([np.sin(b) * t, -np.sin(a) * np.cos(b) * t, np.cos(a) * np.cos(b) * t], axis=-1)
 
 
-def inverse_kinematics(forces: npt.ArrayLike, previous: npt.ArrayLike | None = None, zero_thrust: float = 1e-9) -> FloatArray:
+def wrap_angle(angle: npt.ArrayLike) -> FloatArray:
+    """Angles wrapped to [-pi, pi), rad."""
+    return np.mod(np.asarray(angle, dtype=np.float64) + np.pi, 2.0 * np.pi) - np.pi
+
+
+def inverse_kinematics(
+    forces: npt.ArrayLike,
+    previous: npt.ArrayLike | None = None,
+    zero_thrust: float = 1e-9,
+    singular_cos: float = 1e-6,
+) -> FloatArray:
     """Actuator commands (n, 3) (tilt alpha rad, twist beta rad, thrust T N) realising module forces.
 
-    T = |F_i|, beta = asin(F_x / T) in [-pi/2, pi/2] (computed as atan2(F_x, hypot(F_y, F_z))), alpha = atan2(-F_y, F_z) in (-pi, pi]; then
-    [sin b, -sin a cos b, cos a cos b] T = F_i exactly. A module whose |F_i| <= ``zero_thrust`` N has
-    no direction: it keeps its ``previous`` angles ((n, 2) or (n, 3) tilt, twist; 0 when None) at T = 0.
+    F_i = [sin b, -sin a cos b, cos a cos b] T has two solutions for T = |F_i| > 0: (a, b) with
+    b = atan2(F_x, hypot(F_y, F_z)) in [-pi/2, pi/2], a = atan2(-F_y, F_z), and (a + pi, pi - b)
+    (the gimbal has no angle limits). With ``previous`` angles the one nearer to them is taken
+    (sum of the angle distances modulo 2 pi), so a module never swings the long way round; angles
+    are returned wrapped to [-pi, pi). Without ``previous`` the first solution is taken (cos b >= 0).
+    A module with |F_i| <= ``zero_thrust`` N keeps its previous angles at T = 0 (0 when None); one
+    with |cos b| <= ``singular_cos`` (F along +-x, where a is undefined) keeps its previous tilt a
+    and takes the twist of the nearer solution for it.
 
     Parameters
     ----------
     forces : (n, 3) N, structure frame.
     previous : (n, 2 or 3) previous commands (only the angle columns are read), or None.
     zero_thrust : N.
+    singular_cos : |cos b| below which the tilt is held.
     """
     f = np.asarray(forces, dtype=np.float64)
     if f.ndim != 2 or f.shape[1] != 3 or not np.all(np.isfinite(f)):
         raise AllocationError(f"forces must be a finite (n, 3) array, got shape {f.shape}")
     thrust = np.linalg.norm(f, axis=1)
-    idle = thrust <= zero_thrust
+    lateral = np.hypot(f[:, 1], f[:, 2])
     # atan2(F_x, |(F_y, F_z)|) is asin(F_x / T) (cos b >= 0), without asin's loss of precision
     # near b = +-pi/2
-    twist = np.arctan2(f[:, 0], np.hypot(f[:, 1], f[:, 2]))
+    twist = np.arctan2(f[:, 0], lateral)
     tilt = np.arctan2(-f[:, 1], f[:, 2])
+    if previous is None:
+        keep = np.zeros((f.shape[0], 2))
+        idle = thrust <= zero_thrust
+    else:
+        keep = np.asarray(previous, dtype=np.float64)
+        if keep.ndim != 2 or keep.shape[0] != f.shape[0] or keep.shape[1] < 2 or not np.all(np.isfinite(keep[:, :2])):
+            raise AllocationError(f"previous must be finite (n, 2 or 3) with n = {f.shape[0]}, got shape {keep.shape}")
+        idle = thrust <= zero_thrust
+        singular = ~idle & (lateral <= singular_cos * thrust)
+        # held tilt: (a_prev, b) realises F up to |cos b| T; pick b or pi - b nearer b_prev
+        tilt = np.where(singular, keep[:, 0], tilt)
+        other_tilt, other_twist = tilt + np.pi, np.pi - twist
+        distance = np.abs(wrap_angle(tilt - keep[:, 0])) + np.abs(wrap_angle(twist - keep[:, 1]))
+        other = np.abs(wrap_angle(other_tilt - keep[:, 0])) + np.abs(wrap_angle(other_twist - keep[:, 1]))
+        flip = np.where(singular, np.abs(wrap_angle(other_twist - keep[:, 1])) < np.abs(wrap_angle(twist - keep[:, 1])), other < distance)
+        tilt = np.where(flip & ~singular, other_tilt, tilt)
+        twist = np.where(flip, other_twist, twist)
+    tilt, twist = wrap_angle(tilt), wrap_angle(twist)
     if np.any(idle):
-        if previous is None:
-            keep = np.zeros((f.shape[0], 2))
-        else:
-            keep = np.asarray(previous, dtype=np.float64)
-            if keep.ndim != 2 or keep.shape[0] != f.shape[0] or keep.shape[1] < 2:
-                raise AllocationError(f"previous must be (n, 2 or 3) with n = {f.shape[0]}, got shape {keep.shape}")
         tilt = np.where(idle, keep[:, 0], tilt)
         twist = np.where(idle, keep[:, 1], twist)
         thrust = np.where(idle, 0.0, thrust)
@@ -146,4 +187,5 @@ __all__ = [
     "UnderActuatedError",
     "forward_kinematics",
     "inverse_kinematics",
+    "wrap_angle",
 ]

@@ -13,9 +13,15 @@ Inner loop, attitude (structure frame): the geometric PD law on SO(3) (Lee, Leok
     e_R = 1/2 vee(R_d^T R - R^T R_d),  e_w = w - R^T R_d w_d
     tau = -K_R e_R - K_w e_w + w x J_S w - J_S ([w]x R^T R_d w_d - R^T R_d w_d')
 
-Gains are given as natural frequencies and damping ratios and scaled by the structure: Kp = M wp^2,
-Kd = 2 zeta_p wp M, K_R = wa^2 J_S, K_w = 2 zeta_a wa J_S, so every structure has the same
-closed-loop poles (per axis: s^2 + 2 zeta w s + w^2) whatever its mass and inertia.
+Gains are given as natural frequencies and damping ratios times a gain model (M_g, J_g):
+Kp = M_g wp^2, Kd = 2 zeta_p wp M_g, K_R = wa^2 J_g, K_w = 2 zeta_a wa J_g. ``gain_mode``
+``scaled`` takes the structure's (M, J_S), so every structure has the same closed-loop poles (per
+axis: s^2 + 2 zeta w s + w^2) whatever its mass and inertia; ``fixed`` takes (``nominal_mass``,
+diag(``nominal_inertia``)) -- the same K_p, K_d, K_R, K_w for every structure.
+``feedforward_model`` picks the (M_f, J_f) of the feed-forward terms M_f (a_ref + g z),
+w x J_f w and J_f (...): ``true`` (the structure's), ``nominal`` (the nominal ones) or ``none``
+(no a_ref, gyroscopic or reference angular feed-forward; the weight is still compensated, with
+the gain model's mass M_g, since no hover exists without it).
 
 State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dynamics`.
 """
@@ -33,10 +39,15 @@ from modquad_opt.fitness import GRAVITY
 from modquad_opt.structure import FlightStructure
 from modquad_sim.dynamics import quaternion_to_rotation
 
-from .allocation import Allocator, inverse_kinematics
+from .allocation import AllocationError, Allocator, inverse_kinematics
+from .faults import FaultAllocation, FaultStatus, FaultTolerantAllocator, ModuleAvailability
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
+
+
+GAIN_MODES = ("scaled", "fixed")
+FEEDFORWARD_MODELS = ("true", "nominal", "none")
 
 
 class GainsError(ModquadError):
@@ -61,6 +72,10 @@ class Gains:
     attitude_frequency : rad/s, wa (default 6: below the 10 rad/s module angle loop of
         :mod:`modquad_sim.actuators`, which sets the yaw and lateral forces).
     attitude_damping : zeta_a (default 1).
+    gain_mode : "scaled" (per-structure M, J_S) | "fixed" (nominal_mass, nominal_inertia).
+    nominal_mass : kg, M of the fixed gains and of feedforward_model "nominal".
+    nominal_inertia : (3,) principal moments kg m^2 (structure x, y, z) of the same.
+    feedforward_model : "true" | "nominal" | "none" (module docstring).
     """
 
     position_frequency: float = 2.0
@@ -69,8 +84,22 @@ class Gains:
     integral_limit: float = 0.02
     attitude_frequency: float = 6.0
     attitude_damping: float = 1.0
+    gain_mode: str = "scaled"
+    nominal_mass: float = 1.0
+    nominal_inertia: tuple[float, float, float] = (0.05, 0.05, 0.1)
+    feedforward_model: str = "true"
 
     def __post_init__(self) -> None:
+        if self.gain_mode not in GAIN_MODES:
+            raise GainsError(f"gain_mode must be one of {', '.join(GAIN_MODES)}, got {self.gain_mode!r}")
+        if self.feedforward_model not in FEEDFORWARD_MODELS:
+            raise GainsError(f"feedforward_model must be one of {', '.join(FEEDFORWARD_MODELS)}, got {self.feedforward_model!r}")
+        if not (math.isfinite(self.nominal_mass) and self.nominal_mass > 0):
+            raise GainsError(f"nominal_mass must be finite and > 0 kg, got {self.nominal_mass}")
+        inertia = tuple(float(v) for v in self.nominal_inertia)
+        if len(inertia) != 3 or not all(math.isfinite(v) and v > 0 for v in inertia):
+            raise GainsError(f"nominal_inertia must be 3 finite moments > 0 kg m^2, got {self.nominal_inertia}")
+        object.__setattr__(self, "nominal_inertia", inertia)
         for name in ("position_frequency", "position_damping", "attitude_frequency", "attitude_damping"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -146,19 +175,27 @@ def compute_wrench(
     s = np.asarray(state, dtype=np.float64)
     rotation = quaternion_to_rotation(s[6:10])
     rates = s[10:13]
-    m, j = params.mass, params.inertia
+    nominal_j = np.diag(gains.nominal_inertia)
+    m_gain, j_gain = (params.mass, params.inertia) if gains.gain_mode == "scaled" else (gains.nominal_mass, nominal_j)
+    feedforward = gains.feedforward_model != "none"
+    m_ff, j_ff = {"true": (params.mass, params.inertia), "nominal": (gains.nominal_mass, nominal_j)}.get(
+        gains.feedforward_model, (m_gain, j_gain)
+    )
     wp, zp = gains.position_frequency, gains.position_damping
     e_p = reference.position - s[0:3]
     e_v = reference.velocity - s[3:6]
-    acc = reference.acceleration + wp * wp * e_p + 2.0 * zp * wp * e_v
+    feedback = wp * wp * e_p + 2.0 * zp * wp * e_v
     if integral is not None:
-        acc = acc + gains.integral_ratio * wp**3 * np.asarray(integral, dtype=np.float64)
-    force_world = m * (acc + np.array([0.0, 0.0, params.gravity]))
+        feedback = feedback + gains.integral_ratio * wp**3 * np.asarray(integral, dtype=np.float64)
+    gravity = np.array([0.0, 0.0, params.gravity])
+    force_world = m_gain * feedback + m_ff * ((reference.acceleration if feedforward else 0.0) + gravity)
     wa, za = gains.attitude_frequency, gains.attitude_damping
     e_r, e_w, w_d = attitude_errors(rotation, rates, reference)
-    relative = rotation.T @ reference.rotation
-    feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
-    torque = j @ (-wa * wa * e_r - 2.0 * za * wa * e_w) + np.cross(rates, j @ rates) - j @ feed
+    torque = j_gain @ (-wa * wa * e_r - 2.0 * za * wa * e_w)
+    if feedforward:
+        relative = rotation.T @ reference.rotation
+        feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
+        torque = torque + np.cross(rates, j_ff @ rates) - j_ff @ feed
     return np.concatenate([rotation.T @ force_world, torque])
 
 
@@ -177,46 +214,74 @@ class ControlOutput:
     Attributes
     ----------
     wrench : (6,) desired [force N; torque N m], structure frame.
-    forces : (n, 3) module forces N, structure frame (minimum norm, W forces = wrench).
-    command : (n, 3) module commands (tilt rad, twist rad, thrust N), unsaturated.
+    forces : (n, 3) module forces N, structure frame (allocated; a stuck module's frozen force).
+    command : (n, 3) module commands (tilt rad, twist rad, thrust N).
+    allocation : the fault-tolerant allocation (allocated wrench, error, status).
     """
 
     wrench: FloatArray
     forces: FloatArray
     command: FloatArray
+    allocation: FaultAllocation | None = None
+
+    @property
+    def status(self) -> FaultStatus:
+        """The allocation status (OK without an allocation record)."""
+        return FaultStatus.OK if self.allocation is None else self.allocation.status
 
 
 @dataclass
 class Controller:
-    """The controller with its memory: the position-error integral and the last command (whose
-    angles a zero-thrust module keeps). ``step`` is the per-period entry point."""
+    """The controller with its memory: the position-error integral, the last command (whose
+    angles a zero-thrust module keeps), the module availability and the allocator (with its
+    warm start). ``step`` is the per-period entry point.
+
+    ``allocation``: "thrust_limited" (default) or "min_norm" (:mod:`.faults`). The integral is
+    not advanced while the allocation could not give the demanded wrench (anti wind-up).
+    """
 
     params: ControlParams
     gains: Gains = field(default_factory=Gains)
     integral: FloatArray = field(default_factory=lambda: np.zeros(3))
     last_command: FloatArray | None = None
+    allocation: str = "thrust_limited"
+    availability: ModuleAvailability | None = None
+    allocator: FaultTolerantAllocator = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.allocator = FaultTolerantAllocator(self.params.allocator.positions, self.params.max_thrusts, self.allocation)
 
     def reset(self) -> None:
         """Forget the integral and the last command."""
         self.integral = np.zeros(3)
         self.last_command = None
 
+    def set_availability(self, availability: ModuleAvailability | None) -> None:
+        """Module faults from now on (None: all healthy); re-allocation is from the next step."""
+        if availability is not None and availability.n != self.params.n:
+            raise AllocationError(f"availability is for {availability.n} modules, the structure has {self.params.n}")
+        self.availability = availability
+
     def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
         """The command for ``state`` (13,) against ``reference``; then integrate e_p over ``dt`` s
         (the time until the next call)."""
         wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
-        forces = self.params.allocator.forces(wrench)
-        command = inverse_kinematics(forces, self.last_command)
-        if self.gains.integral_ratio > 0:
+        allocation = self.allocator.allocate(wrench, self.availability)
+        command = inverse_kinematics(allocation.forces, self.last_command)
+        if allocation.status is FaultStatus.UNDER_ACTUATED:
+            command[allocation.usable, 2] = 0.0  # safe action: thrust cut, angles held
+        if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
         self.last_command = command
-        return ControlOutput(wrench, forces, command)
+        return ControlOutput(wrench, allocation.forces, command, allocation)
 
 
 __all__ = [
     "ControlOutput",
     "ControlParams",
     "Controller",
+    "FEEDFORWARD_MODELS",
+    "GAIN_MODES",
     "Gains",
     "GainsError",
     "attitude_errors",

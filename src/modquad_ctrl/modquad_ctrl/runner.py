@@ -8,6 +8,13 @@ The pure step is used rather than :class:`modquad_sim.simulation.Simulator` beca
 start *trimmed on the reference* (at its pose and velocity with the actuators already at the
 feed-forward command), which the Simulator's reset (level, at rest, zero thrust) cannot express.
 
+Module faults (``RunConfig.faults``, :class:`modquad_sim.faults.ModuleFault`, times after the
+start) strike at the first control period starting at or after their time, with the simulator's
+semantics (dead: thrust state to 0, no thrust from then on; weak: thrust state and commands capped
+at factor * max_thrust; stuck: actuator frozen, commands ignored). The controller sees them as the
+simulator's ``/module_states`` shows them: from the sample taken at that period on (detection
+latency 0 control periods here; the ROS graph's is in the README).
+
 Metrics are those of :mod:`modquad_sim.metrics` (shared with the bag inspector), computed on the
 true state at the control samples from ``metrics_start`` on.
 """
@@ -24,12 +31,14 @@ from modquad_opt.errors import ModquadError
 from modquad_opt.structure import FlightStructure
 from modquad_sim.actuators import ActuatorParams
 from modquad_sim.dynamics import StructureBody, make_state
+from modquad_sim.faults import Health, ModuleFault
 from modquad_sim.metrics import ThrustMetrics, TrackingMetrics, thrust_metrics, tracking_metrics
 from modquad_sim.sensors import NoiseParams, measure
 from modquad_sim.simulation import SimParams, SimState, step
 
 from .allocation import inverse_kinematics
 from .controller import ControlParams, Controller, Gains, compute_wrench
+from .faults import ALLOCATION_MODES, FaultTolerantAllocator, ModuleAvailability
 from .trajectories import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
@@ -60,6 +69,8 @@ class RunConfig:
         rest at the origin with zero thrust, as the simulator node starts.
     initial_offset : (3,) m added to the initial position (a position step for start="reference").
     metrics_start : s; samples before it are left out of the metrics (a take-off or step transient).
+    allocation : "thrust_limited" (default) | "min_norm" (then the simulator clips the thrust).
+    faults : module faults, times in s after the start (module docstring).
     """
 
     duration: float = 10.0
@@ -71,8 +82,16 @@ class RunConfig:
     start: str = "reference"
     initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     metrics_start: float = 0.0
+    allocation: str = "thrust_limited"
+    faults: tuple[ModuleFault, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.allocation not in ALLOCATION_MODES:
+            raise RunSettingsError(f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.allocation!r}")
+        faults = tuple(self.faults)
+        if not all(isinstance(fault, ModuleFault) for fault in faults):
+            raise RunSettingsError("faults must be ModuleFault instances (modquad_sim.faults.parse_faults)")
+        object.__setattr__(self, "faults", faults)
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise RunSettingsError(f"duration must be > 0 s, got {self.duration}")
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
@@ -119,6 +138,11 @@ class RunResult:
     actuators : (N, n, 3) actuator state at t_k (applied tilt, twist, thrust).
     tracking : metrics from ``metrics_start`` on.
     thrust : thrust metrics (actual module thrusts) from ``metrics_start`` on.
+    statuses : (N,) allocation status values (:class:`~modquad_ctrl.faults.FaultStatus`).
+    wrench_errors : (N, 6) demanded minus allocated wrench.
+    health : (N, n) module health codes at t_k.
+    over_limit_samples : samples (from ``metrics_start`` on) with a commanded thrust above the
+        module's available max thrust (what the simulator then clips).
     """
 
     stamps: npt.NDArray[np.int64]
@@ -131,6 +155,10 @@ class RunResult:
     actuators: FloatArray
     tracking: TrackingMetrics
     thrust: ThrustMetrics
+    statuses: tuple[str, ...]
+    wrench_errors: FloatArray
+    health: npt.NDArray[np.uint8]
+    over_limit_samples: int
 
     @property
     def times(self) -> FloatArray:
@@ -138,16 +166,60 @@ class RunResult:
         return self.stamps * 1e-9
 
 
-def _initial_state(structure: FlightStructure, trajectory: Trajectory, control: ControlParams, config: RunConfig) -> SimState:
+def _initial_state(structure: FlightStructure, trajectory: Trajectory, controller: Controller, config: RunConfig) -> SimState:
     if config.start == "ground":
         body = make_state((0.0, 0.0, 0.0))
         return SimState(body, np.zeros((structure.n, 3)))
     ref = trajectory.sample(0.0)
     body = make_state(ref.position + np.array(config.initial_offset), ref.velocity, ref.quaternion, ref.angular_velocity)
-    wrench = compute_wrench(body, ref, control, config.gains)
-    actuators = inverse_kinematics(control.allocator.forces(wrench))
+    wrench = compute_wrench(body, ref, controller.params, config.gains)
+    trim = FaultTolerantAllocator(controller.params.allocator.positions, structure.max_thrusts, config.allocation)
+    actuators = inverse_kinematics(trim.allocate(wrench).forces)
     actuators[:, 2] = np.clip(actuators[:, 2], 0.0, structure.max_thrusts)
     return SimState(body, actuators)
+
+
+class _ModuleFaults:
+    """The faults of a run, applied with the simulator's semantics at control-period starts."""
+
+    def __init__(self, structure: FlightStructure, faults: tuple[ModuleFault, ...]) -> None:
+        index = {module.id: i for i, module in enumerate(structure.modules)}
+        unknown = [fault.module_id for fault in faults if fault.module_id not in index]
+        if unknown:
+            raise RunSettingsError(f"faults name modules not in the structure: {', '.join(unknown)}")
+        self.pending = sorted(((f.time, k, index[f.module_id], f) for k, f in enumerate(faults)), key=lambda e: e[:2])
+        self.max_thrusts = structure.max_thrusts
+        self.health = np.full(structure.n, Health.HEALTHY, dtype=np.uint8)
+        self.available = structure.max_thrusts.copy()
+        self.frozen = np.zeros((structure.n, 3))
+
+    def strike(self, t: float, state: SimState) -> SimState:
+        """Apply the faults due at time ``t`` s to ``state`` (returns the new state)."""
+        actuators = state.actuators.copy()
+        while self.pending and self.pending[0][0] <= t + 1e-12:
+            _, _, i, fault = self.pending.pop(0)
+            if self.health[i] == Health.DEAD:
+                continue
+            if fault.kind == "stuck":
+                self.frozen[i] = actuators[i]
+                self.available[i] = actuators[i, 2]
+            else:
+                self.available[i] = fault.factor * self.max_thrusts[i]
+                actuators[i, 2] = min(actuators[i, 2], self.available[i])
+            self.health[i] = fault.health
+        return SimState(state.body, actuators)
+
+    def applied(self, command: FloatArray) -> FloatArray:
+        """The command the modules follow: thrust capped to what they can give, stuck frozen."""
+        out = command.copy()
+        out[:, 2] = np.minimum(out[:, 2], self.available)
+        stuck = self.health == Health.STUCK
+        out[stuck] = self.frozen[stuck]
+        return out
+
+    def availability(self, actuators: FloatArray) -> ModuleAvailability:
+        """What /module_states shows: available thrusts, health, applied actuator states."""
+        return ModuleAvailability.from_states(self.available, self.health, actuators)
 
 
 def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator) -> RunResult:
@@ -158,9 +230,10 @@ def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, r
     :class:`~modquad_ctrl.allocation.UnderActuatedError` for a collinear structure.
     """
     control = ControlParams.from_structure(structure)
-    controller = Controller(control, config.gains)
+    controller = Controller(control, config.gains, allocation=config.allocation)
+    faults = _ModuleFaults(structure, config.faults)
     params = SimParams(StructureBody.from_structure(structure), config.period_ns // config.substeps * 1e-9, config.actuators)
-    state = _initial_state(structure, trajectory, control, config)
+    state = _initial_state(structure, trajectory, controller, config)
     period_ns, dt = config.period_ns, config.period_ns * 1e-9
     steps = int(math.floor(config.duration * config.control_rate + 1e-9)) + 1
     n = structure.n
@@ -168,21 +241,32 @@ def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, r
     states, measured = np.empty((steps, 13)), np.empty((steps, 13))
     ref_p, ref_q, wrenches = np.empty((steps, 3)), np.empty((steps, 4)), np.empty((steps, 6))
     commands, actuators = np.empty((steps, n, 3)), np.empty((steps, n, 3))
+    errors, health, over = np.empty((steps, 6)), np.empty((steps, n), dtype=np.uint8), np.zeros(steps, dtype=bool)
+    statuses: list[str] = []
     for k in range(steps):
+        state = faults.strike(k * dt, state)
         reference = trajectory.sample(k * dt)
         seen = measure(state.body, config.noise, rng)
+        if config.faults:
+            controller.set_availability(faults.availability(state.actuators))
         out = controller.step(seen, reference, dt)
         states[k], measured[k], actuators[k] = state.body, seen, state.actuators
         ref_p[k], ref_q[k], wrenches[k], commands[k] = reference.position, reference.quaternion, out.wrench, out.command
+        errors[k], health[k] = out.allocation.error, faults.health
+        over[k] = bool(np.any(out.command[:, 2] > faults.available * (1.0 + 1e-12)))
+        statuses.append(out.status.value)
         if k + 1 < steps:
-            state = step(state, out.command, params, config.substeps)
+            state = step(state, faults.applied(out.command), params, config.substeps)
     first = int(math.ceil(config.metrics_start * config.control_rate - 1e-9))
     window = slice(first, None)
     tracking = tracking_metrics(
         stamps[window], states[window, 0:3], states[window, 6:10], stamps[window], ref_p[window], ref_q[window]
     )
     thrust = thrust_metrics(stamps[window], actuators[window, :, 2], structure.max_thrusts)
-    return RunResult(stamps, states, measured, ref_p, ref_q, wrenches, commands, actuators, tracking, thrust)
+    return RunResult(
+        stamps, states, measured, ref_p, ref_q, wrenches, commands, actuators, tracking, thrust,
+        tuple(statuses), errors, health, int(np.count_nonzero(over[window])),
+    )
 
 
 __all__ = ["NO_NOISE", "RunConfig", "RunResult", "RunSettingsError", "START_MODES", "run"]

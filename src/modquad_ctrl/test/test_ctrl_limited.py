@@ -1,0 +1,286 @@
+"""Thrust-limited and fault-tolerant allocation, and gimbal-continuous inverse kinematics."""
+
+import clarabel
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from modquad_opt.fitness import GRAVITY
+from modquad_opt.inventory import load_inventory
+from modquad_opt.module_model import random_inventory
+from modquad_opt.structure import FlightStructure, random_layout
+from modquad_ctrl.allocation import Allocator, forward_kinematics, inverse_kinematics, wrap_angle
+from modquad_ctrl.faults import (
+    DEAD,
+    STUCK,
+    WEAK,
+    FaultStatus,
+    FaultTolerantAllocator,
+    ModuleAvailability,
+)
+from modquad_ctrl.limited import BISECTION_STEPS, AllocationStatus, allocate_limited, solve_dual
+
+T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])  # a T: module 4 off the line of 1-3
+
+
+def over_actuated(n: int, rng: np.random.Generator) -> FlightStructure:
+    while True:
+        structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
+        if structure.over_actuated:
+            return structure
+
+
+def reachable_by_clarabel(allocator: Allocator, limits: np.ndarray, wrench: np.ndarray) -> bool:
+    """Independent feasibility check: W F = wrench with |F_i| <= T_i (SOCP, clarabel)."""
+    n = allocator.n
+    cone_rows = sp.lil_matrix((4 * n, 3 * n))
+    for i in range(n):
+        for j in range(3):
+            cone_rows[4 * i + 1 + j, 3 * i + j] = -1.0
+    a = sp.vstack([sp.csc_matrix(allocator.matrix), cone_rows.tocsc()]).tocsc()
+    b = np.concatenate([wrench, np.zeros(4 * n)])
+    b[6::4] = limits
+    options = clarabel.DefaultSettings()
+    options.verbose = False
+    solver = clarabel.DefaultSolver(
+        sp.csc_matrix((3 * n, 3 * n)), np.zeros(3 * n), a, b, [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n, options
+    )
+    return solver.solve().status == clarabel.SolverStatus.Solved
+
+
+def demand(structure: FlightStructure, rng: np.random.Generator, scale: float) -> np.ndarray:
+    weight = structure.total_mass * GRAVITY
+    lateral = rng.normal(size=2) * 0.2 * weight * scale
+    torque = rng.normal(size=3) * 0.05 * weight * scale
+    return np.concatenate([lateral, [weight * (0.8 + 0.4 * rng.random())], torque])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(3, 14), st.integers(0, 2**32 - 1))
+def test_equals_pinv_when_no_limit_binds(n, seed):
+    rng = np.random.default_rng(seed)
+    structure = over_actuated(n, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, 1.0)
+    min_norm = allocator.forces(wrench)
+    limits = np.linalg.norm(min_norm, axis=1) * 1.5 + 1e-3
+    np.testing.assert_array_equal(allocator.limited(wrench, limits).forces, min_norm)  # fast path
+    # the dual solver itself (no fast path) reaches the same point
+    solve = solve_dual(allocator.matrix, limits, wrench, start=np.ones(6))
+    assert solve.reachable
+    np.testing.assert_allclose(solve.forces, min_norm, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(4, 14), st.integers(0, 2**32 - 1), st.floats(0.5, 0.98))
+def test_binding_limits_keep_the_wrench_and_every_limit(n, seed, tightness):
+    rng = np.random.default_rng(seed)
+    structure = over_actuated(n, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, 1.0)
+    peak = np.linalg.norm(allocator.forces(wrench), axis=1)
+    limits = np.minimum(peak, tightness * peak.max()) + rng.random(n) * 0.05 * peak.max()
+    result = allocator.limited(wrench, limits)
+    norms = np.linalg.norm(result.forces, axis=1)
+    assert np.all(np.isfinite(result.forces))
+    assert np.all(norms <= limits)
+    np.testing.assert_allclose(result.wrench, allocator.matrix @ result.forces.ravel())
+    np.testing.assert_allclose(result.error, wrench - result.wrench)
+    if result.status is AllocationStatus.EXACT:
+        np.testing.assert_allclose(result.wrench, wrench, atol=1e-9 * max(1.0, np.linalg.norm(wrench)))
+        # optimality: no feasible point with a smaller norm along any null-space direction
+        null = np.linalg.svd(allocator.matrix)[2][6:]
+        for direction in null[:5]:
+            for step in (1e-4, -1e-4):
+                other = result.forces.ravel() + step * direction * np.linalg.norm(result.forces)
+                if np.all(np.linalg.norm(other.reshape(n, 3), axis=1) <= limits):
+                    assert np.sum(other**2) >= np.sum(result.forces**2) - 1e-9
+    else:
+        assert not reachable_by_clarabel(allocator, limits, wrench * (1 - 1e-6))
+
+
+def test_limited_optimum_matches_the_socp_solver():
+    rng = np.random.default_rng(3)
+    structure = over_actuated(12, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, 1.0)
+    peak = np.linalg.norm(allocator.forces(wrench), axis=1)
+    # the most loaded modules capped at 90 % of the peak, the others with headroom
+    limits = np.where(peak > 0.9 * peak.max(), 0.9 * peak.max(), 2.0 * peak.max())
+    assert reachable_by_clarabel(allocator, limits, wrench)
+    result = allocator.limited(wrench, limits)
+    assert result.status is AllocationStatus.EXACT and result.iterations > 0
+    n = allocator.n
+    cone_rows = sp.lil_matrix((4 * n, 3 * n))
+    for i in range(n):
+        for j in range(3):
+            cone_rows[4 * i + 1 + j, 3 * i + j] = -1.0
+    a = sp.vstack([sp.csc_matrix(allocator.matrix), cone_rows.tocsc()]).tocsc()
+    b = np.concatenate([wrench, np.zeros(4 * n)])
+    b[6::4] = limits
+    options = clarabel.DefaultSettings()
+    options.verbose = False
+    solution = clarabel.DefaultSolver(
+        sp.identity(3 * n, format="csc"), np.zeros(3 * n), a, b, [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n, options
+    ).solve()
+    np.testing.assert_allclose(result.forces.ravel(), np.array(solution.x), atol=1e-5 * peak.max())
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(4, 10), st.integers(0, 2**32 - 1), st.floats(1.2, 4.0))
+def test_unreachable_wrench_keeps_the_priority(n, seed, overload):
+    rng = np.random.default_rng(seed)
+    structure = over_actuated(n, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, overload)
+    limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
+    result = allocator.limited(wrench, limits)
+    assert np.all(np.isfinite(result.forces)) and np.all(np.linalg.norm(result.forces, axis=1) <= limits)
+    np.testing.assert_allclose(result.error, wrench - allocator.matrix @ result.forces.ravel())
+    tol = 1e-9 * max(1.0, np.linalg.norm(wrench))
+    step = 2.0**-BISECTION_STEPS * 2
+    if result.status is AllocationStatus.EXACT:
+        return
+    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
+    lateral[:2], vertical[2], torque[3:] = wrench[:2], wrench[2], wrench[3:]
+    if result.status is AllocationStatus.LATERAL_LIMITED:
+        np.testing.assert_allclose(result.wrench[2:], wrench[2:], atol=tol)
+        np.testing.assert_allclose(result.wrench[:2], result.scale * wrench[:2], atol=tol)
+        bigger = vertical + torque + min(1.0, result.scale + step) * lateral
+    elif result.status is AllocationStatus.VERTICAL_LIMITED:
+        assert reachable_by_clarabel(allocator, limits, torque)
+        assert not reachable_by_clarabel(allocator, limits, vertical + torque)
+        np.testing.assert_allclose(result.wrench, torque + result.scale * vertical, atol=tol)
+        bigger = torque + min(1.0, result.scale + step) * vertical
+    else:
+        assert not reachable_by_clarabel(allocator, limits, torque)
+        np.testing.assert_allclose(result.wrench, result.scale * torque, atol=tol)
+        bigger = min(1.0, result.scale + step) * torque
+    # minimal in the priority: a slightly larger kept fraction is out of reach
+    assert not reachable_by_clarabel(allocator, limits, bigger)
+
+
+def test_warm_start_gives_the_same_answer():
+    rng = np.random.default_rng(7)
+    structure = over_actuated(30, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, 1.0)
+    peak = np.linalg.norm(allocator.forces(wrench), axis=1)
+    limits = np.where(peak > 0.9 * peak.max(), 0.9 * peak.max(), 2.0 * peak.max())
+    cold = allocator.limited(wrench, limits)
+    assert cold.status is AllocationStatus.EXACT and cold.iterations > 0
+    warm = allocator.limited(wrench * 1.001, limits, cold.multiplier)
+    again = allocator.limited(wrench * 1.001, limits)
+    np.testing.assert_allclose(warm.forces, again.forces, atol=1e-9)
+    assert warm.iterations <= again.iterations
+
+
+def test_ik_never_jumps_on_a_smooth_path_through_negative_fz():
+    # a loop in the y-z plane (F_z from +5 to -5 and back) with a small F_x: away from +-x
+    s = np.linspace(0.0, 4.0 * np.pi, 4001)
+    path = np.column_stack([0.3 * np.sin(0.5 * s), 5.0 * np.sin(s), 5.0 * np.cos(s)])
+    previous = None
+    angles = []
+    for force in path:
+        command = inverse_kinematics(force[None, :], previous)
+        np.testing.assert_allclose(forward_kinematics(command)[0], force, atol=1e-12)
+        previous = command
+        angles.append(command[0, :2])
+    jumps = np.abs(wrap_angle(np.diff(np.array(angles), axis=0)))
+    assert jumps.max() < np.pi / 2
+    assert jumps.max() < 0.05  # a fine sampling gives small steps everywhere
+
+
+def test_ik_holds_tilt_along_x_and_angles_at_zero_thrust():
+    previous = np.array([[0.7, 0.2, 3.0]])
+    along_x = inverse_kinematics(np.array([[4.0, 0.0, 0.0]]), previous)
+    assert along_x[0, 0] == pytest.approx(0.7)
+    assert along_x[0, 1] == pytest.approx(np.pi / 2)
+    np.testing.assert_allclose(forward_kinematics(along_x)[0], [4.0, 0.0, 0.0], atol=1e-12)
+    idle = inverse_kinematics(np.zeros((1, 3)), previous)
+    np.testing.assert_array_equal(idle, [[0.7, 0.2, 0.0]])
+
+
+def test_ik_takes_the_nearer_solution():
+    force = np.array([[0.0, 0.0, -2.0]])  # pointing down: (pi, 0) or (0, pi)
+    near_twist = inverse_kinematics(force, np.array([[0.1, 3.0]]))
+    near_tilt = inverse_kinematics(force, np.array([[3.0, 0.1]]))
+    assert abs(wrap_angle(near_twist[0, 1] - np.pi)) < 1e-12 and abs(near_twist[0, 0]) < 1e-12
+    assert abs(wrap_angle(near_tilt[0, 0] - np.pi)) < 1e-12 and abs(near_tilt[0, 1]) < 1e-12
+
+
+def _case1():
+    modules = load_inventory("case1")
+    cells = np.array([[i % 6, i // 6] for i in range(len(modules))])
+    return FlightStructure(modules, cells, 0.4)
+
+
+def test_stuck_module_force_is_compensated_exactly():
+    structure = _case1()
+    n = structure.n
+    allocator = FaultTolerantAllocator(structure.positions, structure.max_thrusts)
+    weight = structure.total_mass * GRAVITY
+    wrench = np.array([0.5, -0.3, weight, 0.2, -0.1, 0.05])
+    actuators = np.zeros((n, 3))
+    actuators[:, 2] = 1.0
+    actuators[4] = [0.4, -0.3, 0.9 * structure.max_thrusts[4]]  # frozen tilted
+    health = np.zeros(n, dtype=np.int64)
+    health[4] = STUCK
+    availability = ModuleAvailability.from_states(structure.max_thrusts, health, actuators)
+    out = allocator.allocate(wrench, availability)
+    assert out.status is FaultStatus.OK
+    np.testing.assert_array_equal(out.forces[4], forward_kinematics(actuators[4]))
+    np.testing.assert_allclose(Allocator(structure.positions).matrix @ out.forces.ravel(), wrench, atol=1e-9)
+    assert not out.usable[4]
+
+
+def test_dead_and_weak_modules_get_what_they_can_give():
+    structure = _case1()
+    n = structure.n
+    allocator = FaultTolerantAllocator(structure.positions, structure.max_thrusts)
+    weight = structure.total_mass * GRAVITY
+    wrench = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
+    available = structure.max_thrusts.copy()
+    health = np.zeros(n, dtype=np.int64)
+    health[0], available[0] = DEAD, 0.0
+    health[7], available[7] = WEAK, 0.1 * structure.max_thrusts[7]
+    out = allocator.allocate(wrench, ModuleAvailability(available, health, np.zeros((n, 3))))
+    assert out.status is FaultStatus.OK
+    np.testing.assert_array_equal(out.forces[0], 0.0)
+    assert np.linalg.norm(out.forces[7]) <= available[7]
+    np.testing.assert_allclose(out.wrench, wrench, atol=1e-9)
+
+
+def test_weight_not_carried_keeps_attitude_and_cuts_vertical():
+    structure = _case1()
+    n = structure.n
+    allocator = FaultTolerantAllocator(structure.positions, structure.max_thrusts)
+    weight = structure.total_mass * GRAVITY
+    wrench = np.array([0.3, 0.0, weight, 0.1, 0.0, 0.0])
+    available = 0.8 * weight / n * np.ones(n)  # all weak: 80 % of the weight in total
+    out = allocator.allocate(wrench, ModuleAvailability(available, np.full(n, WEAK), np.zeros((n, 3))))
+    assert out.status is FaultStatus.WEIGHT_NOT_CARRIED
+    np.testing.assert_allclose(out.wrench[3:], wrench[3:], atol=1e-9)
+    np.testing.assert_allclose(out.wrench[:2], 0.0, atol=1e-9)
+    # the largest vertical force with that torque (the mass centre is off the layout's centre,
+    # so less than the 80 % total): a little more is out of reach
+    assert 0.5 * weight < out.wrench[2] < 0.8 * weight
+    more = out.wrench.copy()
+    more[2] += 1e-3 * weight
+    assert not reachable_by_clarabel(Allocator(structure.positions), available, more)
+    assert np.all(np.linalg.norm(out.forces, axis=1) <= available)
+
+
+def test_collinear_after_a_fault_is_a_named_under_actuation():
+    modules = load_inventory("five_equal")[:4]
+    structure = FlightStructure(modules, T_CELLS, 0.4)
+    allocator = FaultTolerantAllocator(structure.positions, structure.max_thrusts)
+    health = np.array([0, 0, 0, DEAD])
+    available = structure.max_thrusts.copy()
+    available[3] = 0.0
+    out = allocator.allocate([0, 0, structure.total_mass * GRAVITY, 0, 0, 0], ModuleAvailability(available, health, np.zeros((4, 3))))
+    assert out.status is FaultStatus.UNDER_ACTUATED
+    assert "collinear" in allocator.under_actuated_reason
+    np.testing.assert_array_equal(out.forces, 0.0)
