@@ -223,6 +223,13 @@ def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
     ctrl.popen.wait(timeout=15.0)
     assert ctrl.popen.returncode == 2
     assert "integral_ratio" in ctrl.output()
+    for name, value in (("gain_mode", "adaptive"), ("allocation", "pinv"), ("feedforward_model", "exact")):
+        ctrl = start_executable(
+            "modquad_ctrl", "controller_node", "--ros-args", "--params-file", _params(tmp_path, f"bad_{name}.yaml", "controller_node", {name: value})
+        )
+        ctrl.popen.wait(timeout=15.0)
+        assert ctrl.popen.returncode == 2
+        assert f"{name} must be one of" in ctrl.output()
 
 
 def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_executable, tmp_path, plus):

@@ -18,5 +18,18 @@ controller_node:
     integral_limit: 0.02        # m s, anti wind-up bound of the position-error integral
     attitude_frequency: 6.0     # rad/s (below the 10 rad/s module angle loop)
     attitude_damping: 1.0       # damping ratio
+    # Allocation (read-only): thrust_limited = min sum |F_i|^2 with W F = u and
+    # |F_i| <= available max thrust (prioritised closest reachable wrench when out of reach:
+    # torque, then vertical force, then lateral force); min_norm = pinv(W) u, the simulator clips.
+    allocation: thrust_limited
+    # Gain model (dynamic): scaled = gains from the structure's M and J_S (same poles for every
+    # structure); fixed = the same Kp, Kd, K_R, K_w for every structure, from nominal_mass and
+    # nominal_inertia. feedforward_model: M and J_S of the feed-forward and gyroscopic terms
+    # (true = the structure's, nominal = the nominal ones, none = no a_ref / gyroscopic /
+    # angular feed-forward; the weight is then compensated with the gain model's mass).
+    gain_mode: scaled
+    nominal_mass: 1.0           # kg (0.01 .. 10000)
+    nominal_inertia: [0.05, 0.05, 0.1]  # kg m^2, principal moments x, y, z (1e-6 .. 1e5)
+    feedforward_model: "true"   # true | nominal | none (quoted: YAML would read a boolean)
     world_frame: world
     structure_frame: structure

@@ -40,7 +40,8 @@ from modquad_opt.errors import ModquadError
 from modquad_opt.node_main import spin_node
 
 from .allocation import UnderActuatedError
-from .controller import ControlParams, Controller, Gains
+from .controller import FEEDFORWARD_MODELS, GAIN_MODES, ControlParams, Controller, Gains, GainsError
+from .faults import ALLOCATION_MODES
 from .conversions import (
     command_msg,
     reference_from_msg,
@@ -54,6 +55,14 @@ from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
 WARN_PERIOD = 2.0  # s between repeats of one throttled warning
 GAIN_NAMES = ("position_frequency", "position_damping", "integral_ratio", "integral_limit", "attitude_frequency", "attitude_damping")
+#: Gain-model parameters (dynamic, like the gains): strings and the nominal mass / inertia.
+MODEL_NAMES = ("gain_mode", "nominal_mass", "nominal_inertia", "feedforward_model")
+
+
+def _choice(description: str, choices: tuple[str, ...], read_only: bool) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=description, additional_constraints="one of: " + ", ".join(choices), read_only=read_only
+    )
 
 
 def _float(description: str, low: float, high: float, read_only: bool = True) -> ParameterDescriptor:
@@ -84,6 +93,20 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "integral_limit": (_DEFAULT_GAINS.integral_limit, _float("m s, anti wind-up bound of the position-error integral", 0.0, 10.0, False)),
     "attitude_frequency": (_DEFAULT_GAINS.attitude_frequency, _float("rad/s, attitude loop natural frequency", 0.01, 100.0, False)),
     "attitude_damping": (_DEFAULT_GAINS.attitude_damping, _float("attitude loop damping ratio", 0.05, 10.0, False)),
+    "allocation": (
+        "thrust_limited",
+        _choice("thrust_limited (min sum |F|^2 with |F_i| <= available max thrust) or min_norm (pinv)", ALLOCATION_MODES, True),
+    ),
+    "gain_mode": (_DEFAULT_GAINS.gain_mode, _choice("scaled (per-structure M, J_S) or fixed (nominal_mass, nominal_inertia)", GAIN_MODES, False)),
+    "nominal_mass": (_DEFAULT_GAINS.nominal_mass, _float("kg, mass of the fixed gains and of feedforward_model nominal", 0.01, 10000.0, False)),
+    "nominal_inertia": (
+        list(_DEFAULT_GAINS.nominal_inertia),
+        _float("kg m^2, 3 principal moments (x, y, z) of the fixed gains / nominal feed-forward", 1e-6, 1e5, False),
+    ),
+    "feedforward_model": (
+        _DEFAULT_GAINS.feedforward_model,
+        _choice("M and J_S of the feed-forward and gyroscopic terms: true, nominal or none", FEEDFORWARD_MODELS, False),
+    ),
     "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
 }
@@ -91,13 +114,24 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
 
 def gains_from(values: dict[str, object]) -> Gains:
     """Gains of the parameter values (raises GainsError)."""
-    return Gains(**{name: float(values[name]) for name in GAIN_NAMES})  # type: ignore[arg-type]
+    inertia = tuple(float(v) for v in values["nominal_inertia"])  # type: ignore[union-attr]
+    if len(inertia) != 3:
+        raise GainsError(f"nominal_inertia must be 3 principal moments (kg m^2), got {len(inertia)} values")
+    return Gains(
+        **{name: float(values[name]) for name in GAIN_NAMES},  # type: ignore[arg-type]
+        gain_mode=str(values["gain_mode"]),
+        nominal_mass=float(values["nominal_mass"]),  # type: ignore[arg-type]
+        nominal_inertia=inertia,  # type: ignore[arg-type]
+        feedforward_model=str(values["feedforward_model"]),
+    )
 
 
 def check_parameters(values: dict[str, object]) -> str | None:
     """Why the parameter values are not acceptable together (None when they are)."""
     if values["trajectory"] not in TRAJECTORY_CHOICES:
         return f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, got {values['trajectory']!r}"
+    if values["allocation"] not in ALLOCATION_MODES:
+        return f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {values['allocation']!r}"
     for name in ("world_frame", "structure_frame"):
         if not str(values[name]).strip():
             return f"{name} must not be empty"
@@ -133,6 +167,7 @@ class ControllerNode(Node):
         if reason:
             raise ModquadError(reason)
         self.gains = gains_from(values)
+        self.allocation = str(values["allocation"])
         self.period = 1.0 / float(values["control_rate"])
         self.mode = str(values["trajectory"])
         self.trajectory = None if self.mode == "external" else make_trajectory(self.mode, float(values["height"]))
@@ -154,7 +189,8 @@ class ControllerNode(Node):
         self.create_subscription(ModuleCommandArray, "module_states", self._on_module_states, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.get_logger().info(
-            f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz; waiting for /flight_structure"
+            f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz, allocation {self.allocation}, "
+            f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}; waiting for /flight_structure"
         )
 
     # ------------------------------------------------------------------ parameters
@@ -194,7 +230,7 @@ class ControllerNode(Node):
         except ModquadError as error:
             self._warn(f"rejected /flight_structure {msg.structure_id!r}: {error}")
             return
-        flight = Flight(msg.structure_id, Controller(params, self.gains))
+        flight = Flight(msg.structure_id, Controller(params, self.gains, allocation=self.allocation))
         summary = f"structure {msg.structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)"
         if self.flight is None or self.flight.start_ns is None:
             self.flight, self.pending = flight, None

@@ -3,11 +3,19 @@
     modquad-fly STRUCTURE_FILE_OR_INVENTORY [--trajectory hover|circle|six_dof] [--duration S]
                 [--seed N] [--height M] [--start reference|ground] [--no-noise]
                 [--metrics-start S] [--plot FILE.png]
+                [--allocation thrust_limited|min_norm] [--gain-mode scaled|fixed]
+                [--nominal-mass KG] [--nominal-inertia JX JY JZ]
+                [--feedforward-model true|nominal|none] [--integral-ratio R]
+                [--fault ID:TIME:KIND[:FACTOR]]... [--max-thrust-scale S]
 
 STRUCTURE_FILE_OR_INVENTORY is a structure file written by ``modquad-plan --output`` (JSON/YAML
 with ``modules``, ``aim``, ``module_size``), or an inventory (shipped name or YAML path), which is
 then planned in-process with the default optimizer and ``--seed``. Prints position / attitude RMS
-errors, the thrust energy index and the saturation figures (modquad_sim.metrics). Exit status: 0,
+errors, the thrust energy index, the saturation figures (modquad_sim.metrics), the commanded
+samples above a module's limit and the allocation statuses seen. ``--fault`` (repeatable) makes a
+module fail: ``m03:5.0:dead``, ``m07:2.5:weak:0.5``, ``m04:3:stuck`` (time s after the start;
+the module ids of the structure file). ``--max-thrust-scale`` scales every module's max thrust
+(e.g. 0.6 to make the limits bind). Exit status: 0,
 1 when the input is rejected or the flight diverges (one-line reason), 2 on a usage error, 130 on
 Ctrl-C.
 """
@@ -15,6 +23,7 @@ Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -30,6 +39,10 @@ from modquad_opt.results import load_structure_file
 from modquad_opt.cli import finite_float
 from modquad_opt.structure import FlightStructure
 
+from modquad_sim.faults import parse_faults
+
+from .controller import FEEDFORWARD_MODELS, GAIN_MODES, Gains
+from .faults import ALLOCATION_MODES
 from .runner import NO_NOISE, START_MODES, RunConfig, RunResult, run
 from .trajectories import TRAJECTORY_NAMES, make_trajectory
 
@@ -58,7 +71,29 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-noise", action="store_true", help="exact state feedback (no measurement noise)")
     parser.add_argument("--metrics-start", type=finite_float, default=0.0, help="s; earlier samples are not scored")
     parser.add_argument("--plot", type=Path, default=None, help="write a PNG of position and attitude tracking")
+    defaults = Gains()
+    parser.add_argument("--allocation", choices=ALLOCATION_MODES, default="thrust_limited", help="default: thrust_limited")
+    parser.add_argument("--gain-mode", choices=GAIN_MODES, default=defaults.gain_mode, help="scaled (per structure) or fixed")
+    parser.add_argument("--nominal-mass", type=finite_float, default=defaults.nominal_mass, help="kg, of the fixed gains")
+    parser.add_argument(
+        "--nominal-inertia", type=finite_float, nargs=3, default=list(defaults.nominal_inertia), metavar=("JX", "JY", "JZ"),
+        help="kg m^2, principal moments of the fixed gains",
+    )
+    parser.add_argument("--feedforward-model", choices=FEEDFORWARD_MODELS, default=defaults.feedforward_model, help="default: true")
+    parser.add_argument("--integral-ratio", type=finite_float, default=defaults.integral_ratio, help="Ki = M wp^3 ratio (0 = PD)")
+    parser.add_argument("--fault", action="append", default=[], help="ID:TIME:KIND[:FACTOR], repeatable")
+    parser.add_argument("--max-thrust-scale", type=finite_float, default=1.0, help="scale of every max thrust (0, 1]")
     return parser
+
+
+def scaled_max_thrusts(structure: FlightStructure, scale: float) -> FlightStructure:
+    """The structure with every module's max thrust times ``scale`` (in (0, 1])."""
+    if not (0.0 < scale <= 1.0):
+        raise ModquadError(f"--max-thrust-scale must be in (0, 1], got {scale}")
+    if scale == 1.0:
+        return structure
+    modules = tuple(dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in structure.modules)
+    return FlightStructure(modules, structure.cells, structure.module_size)
 
 
 def _is_structure_file(path: Path) -> bool:
@@ -91,8 +126,21 @@ def summary(result: RunResult) -> str:
             f"attitude RMS     {t.attitude_rms:.4g} rad = {math.degrees(t.attitude_rms):.4g} deg (max {math.degrees(t.attitude_max):.4g} deg)",
             f"thrust energy    {e.energy_index:.6g} N^2 (sum over samples of |T|^2; mean {e.mean_squared_thrust:.4g} N^2)",
             f"max thrust       {e.max_fraction:.3f} of max_thrust; saturated samples {e.saturated_samples}",
+            f"over limit       {result.over_limit_samples} samples with a commanded thrust above the module's limit",
+            f"allocation       {statuses(result)}",
         ]
     )
+
+
+def statuses(result: RunResult) -> str:
+    """``ok 1000`` or e.g. ``ok 500, weight_not_carried 501 (from 5.000 s)``: samples per status."""
+    parts = []
+    times = result.times
+    for status in dict.fromkeys(result.statuses):
+        count = sum(1 for s in result.statuses if s == status)
+        first = next(k for k, s in enumerate(result.statuses) if s == status)
+        parts.append(f"{status} {count}" + (f" (from {times[first]:.3f} s)" if first else ""))
+    return ", ".join(parts)
 
 
 def plot(result: RunResult, path: Path, title: str) -> None:
@@ -124,11 +172,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         structure, label = load_structure(args.structure, args.seed)
+        structure = scaled_max_thrusts(structure, args.max_thrust_scale)
+        gains = Gains(
+            integral_ratio=args.integral_ratio,
+            gain_mode=args.gain_mode,
+            nominal_mass=args.nominal_mass,
+            nominal_inertia=tuple(args.nominal_inertia),
+            feedforward_model=args.feedforward_model,
+        )
         config = RunConfig(
             duration=args.duration,
             noise=NO_NOISE if args.no_noise else RunConfig().noise,
+            gains=gains,
             start=args.start,
             metrics_start=args.metrics_start,
+            allocation=args.allocation,
+            faults=parse_faults(args.fault),
         )
         trajectory = make_trajectory(args.trajectory, args.height)
         print(f"{PROG}: {label}: {structure.n} modules, {structure.total_mass:.3f} kg; trajectory {args.trajectory}")
