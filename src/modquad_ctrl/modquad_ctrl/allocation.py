@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
+from modquad_common.errors import ModquadError
 from modquad_opt.structure import FlightStructure, allocation_matrix
+from modquad_sim.actuators import wrap_angle
 
 from .limited import LimitedResult, allocate_limited
 
@@ -109,19 +110,6 @@ class Allocator:
         return allocate_limited(self.matrix, self.pseudo_inverse, t, u, warm_start)
 
 
-def forward_kinematics(actuators: npt.ArrayLike) -> FloatArray:
-    """Module forces (..., 3), N, of actuator states (..., 3) (tilt a rad, twist b rad, thrust T N):
-    F = [sin b, -sin a cos b, cos a cos b] T."""
-    u = np.asarray(actuators, dtype=np.float64)
-    a, b, t = u[..., 0], u[..., 1], u[..., 2]
-    return np.stack([np.sin(b) * t, -np.sin(a) * np.cos(b) * t, np.cos(a) * np.cos(b) * t], axis=-1)
-
-
-def wrap_angle(angle: npt.ArrayLike) -> FloatArray:
-    """Angles wrapped to [-pi, pi), rad."""
-    return np.mod(np.asarray(angle, dtype=np.float64) + np.pi, 2.0 * np.pi) - np.pi
-
-
 def inverse_kinematics(
     forces: npt.ArrayLike,
     previous: npt.ArrayLike | None = None,
@@ -185,7 +173,5 @@ __all__ = [
     "Allocator",
     "RANK_TOLERANCE",
     "UnderActuatedError",
-    "forward_kinematics",
     "inverse_kinematics",
-    "wrap_angle",
 ]

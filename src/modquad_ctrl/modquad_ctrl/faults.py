@@ -31,7 +31,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from .allocation import AllocationError, Allocator, UnderActuatedError, forward_kinematics
+from modquad_common.geometry import module_forces
+
+from .allocation import AllocationError, Allocator, UnderActuatedError
 from .limited import AllocationStatus, LimitedResult
 
 FloatArray = npt.NDArray[np.float64]
@@ -110,7 +112,7 @@ class ModuleAvailability:
         """From a /module_states sample: available thrusts (n,), health (n,), applied actuator
         states (n, 3) (tilt rad, twist rad, thrust N) -- a stuck module's frozen force is their
         forward kinematics."""
-        return cls(available_max_thrust, health, forward_kinematics(actuators))
+        return cls(available_max_thrust, health, module_forces(actuators))
 
     @property
     def n(self) -> int:

@@ -11,7 +11,9 @@ from modquad_opt.fitness import GRAVITY
 from modquad_opt.inventory import load_inventory
 from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
-from modquad_ctrl.allocation import Allocator, forward_kinematics, inverse_kinematics, wrap_angle
+from modquad_common.geometry import module_forces as forward_kinematics
+from modquad_ctrl.allocation import Allocator, inverse_kinematics
+from modquad_sim.actuators import wrap_angle
 from modquad_ctrl.faults import (
     DEAD,
     STUCK,
