@@ -144,7 +144,7 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         )
         assert listener.wrenches[-1].header.frame_id == "structure"
         assert listener.wrenches[-1].wrench.force.z == pytest.approx(plus.total_mass * 9.81, rel=0.1)
-        # a bad /odom (NaN) gets a warning, not a crash; the flight goes on
+        # a bad /odom (NaN) gets a warning and the hover failsafe, not a crash; the flight goes on
         bad = Odometry()
         bad.header.stamp.sec = 999
         bad.pose.pose.position.x = math.nan
@@ -152,7 +152,8 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         listener.odom_pub.publish(bad)
         now = listener.sim_time()
         assert ros.spin_until(lambda: listener.sim_time() >= now + 0.5, timeout=10.0)
-        assert ctrl.wait_for_output("rejected /odom", 5.0)
+        assert ctrl.wait_for_output("bad /odom", 5.0)
+        assert ctrl.wait_for_output("good /odom again after the failsafe", 5.0)
         assert ctrl.popen.poll() is None
         # Ctrl-C: a clean exit while the lockstep loop is busy
         assert ctrl.stop() == 0, ctrl.output()[-2000:]

@@ -240,15 +240,17 @@ class Controller:
     last_command: FloatArray | None = None
     allocation: str = "thrust_limited"
     availability: ModuleAvailability | None = None
+    last_good_state: FloatArray | None = None
     allocator: FaultTolerantAllocator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.allocator = FaultTolerantAllocator(self.params.allocator.positions, self.params.max_thrusts, self.allocation)
 
     def reset(self) -> None:
-        """Forget the integral and the last command."""
+        """Forget the integral, the last command and the last good state."""
         self.integral = np.zeros(3)
         self.last_command = None
+        self.last_good_state = None
 
     def set_availability(self, availability: ModuleAvailability | None) -> None:
         """Module faults from now on (None: all healthy); re-allocation is from the next step."""
@@ -258,7 +260,9 @@ class Controller:
 
     def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
         """The command for ``state`` (13,) against ``reference``; then integrate e_p over ``dt`` s
-        (the time until the next call)."""
+        (the time until the next call). A non-finite state gets :meth:`hover` (failsafe)."""
+        if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
+            return self.hover()
         wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
         allocation = self.allocator.allocate(wrench, self.availability)
         command = inverse_kinematics(allocation.forces, self.last_command)
@@ -266,6 +270,22 @@ class Controller:
             command[allocation.usable, 2] = 0.0  # safe action: thrust cut, angles held
         if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
+        self.last_command = command
+        self.last_good_state = np.array(state, dtype=np.float64)
+        return ControlOutput(wrench, allocation.forces, command, allocation)
+
+    def hover(self) -> ControlOutput:
+        """Failsafe command (stale or non-finite state): the hover wrench of the last good
+        attitude, [R^T (0, 0, M g); 0] (level when no state was good yet), allocated as usual.
+        The integral and the last good state are left as they are."""
+        quaternion = np.array([1.0, 0.0, 0.0, 0.0]) if self.last_good_state is None else self.last_good_state[6:10]
+        rotation = quaternion_to_rotation(quaternion)
+        weight = np.array([0.0, 0.0, self.params.mass * self.params.gravity])
+        wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])
+        allocation = self.allocator.allocate(wrench, self.availability)
+        command = inverse_kinematics(allocation.forces, self.last_command)
+        if allocation.status is FaultStatus.UNDER_ACTUATED:
+            command[allocation.usable, 2] = 0.0
         self.last_command = command
         return ControlOutput(wrench, allocation.forces, command, allocation)
 

@@ -19,6 +19,23 @@ last /reference received is held; until one arrives the node holds the position 
 
 Control law, allocation and kinematics are in the core (:mod:`.controller`, :mod:`.allocation`);
 message conversion in :mod:`.conversions`.
+
+Faults (README "Faults"): every ``/module_states`` (modquad_msgs/ModuleStateArray) of the flown
+structure sets the controller's module availability (health, available max thrust, applied
+actuator state); the command answering an /odom uses the newest one received before it. The
+simulator publishes /module_states t_k right after /odom t_k, so a fault that strikes in the
+period before t_k is allocated around from the answer to /odom t_k or t_k+1: a detection latency
+of at most 1 control period. Each change of the module health is logged once.
+
+Status: ``~/status`` (std_msgs/String, latched) is re-published when it changes:
+``"<allocation status>; <modules>[; failsafe: <reason>]"``, e.g.
+``"ok; healthy"``, ``"ok; module m03 dead"``, ``"weight_not_carried; module 1 weak (2 N), ..."``,
+``"under_actuated; module m04 dead; the remaining modules are collinear: thrust cut"``.
+
+Failsafes: an /odom with NaN/inf entries, or no /odom for ``odom_timeout`` s of the node's clock
+(checked every control period on a timer of that clock; with ``use_sim_time`` it only advances
+with /clock, so a lockstep simulator that waits never trips it), commands the hover wrench of the
+last good attitude (throttled warnings); the next good /odom recovers.
 """
 
 from __future__ import annotations
@@ -28,6 +45,7 @@ from dataclasses import dataclass
 from geometry_msgs.msg import WrenchStamped
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+from std_msgs.msg import String
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -45,7 +63,7 @@ from modquad_common.stamps import stamp_ns
 
 from .allocation import UnderActuatedError
 from .controller import FEEDFORWARD_MODELS, GAIN_MODES, ControlParams, Controller, Gains, GainsError
-from .faults import ALLOCATION_MODES
+from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability
 from .conversions import (
     reference_from_msg,
     reference_msg,
@@ -98,6 +116,10 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         _DEFAULT_GAINS.feedforward_model,
         _choice("M and J_S of the feed-forward and gyroscopic terms: true, nominal or none", FEEDFORWARD_MODELS, False),
     ),
+    "odom_timeout": (
+        0.5,
+        float_descriptor("s of the node's clock without /odom before the hover failsafe (0 = off)", 0.0, 60.0),
+    ),
     "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
     "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
 }
@@ -143,6 +165,8 @@ class Flight:
     hold: Reference | None = None  # external mode: setpoint until a /reference arrives
     last_stamp: int | None = None
     last_messages: tuple | None = None
+    module_ids: tuple[str, ...] = ()
+    health: tuple[int, ...] | None = None  # last health vector seen on /module_states
 
 
 class ControllerNode(Node):
@@ -166,7 +190,12 @@ class ControllerNode(Node):
         self.flight: Flight | None = None
         self.pending: Flight | None = None  # a newer structure the simulator has not taken yet
         self.external: Reference | None = None
+        self.odom_timeout = float(values["odom_timeout"])
+        self.last_odom_time = None  # node clock at the last /odom
+        self.failsafe: str | None = None
+        self.status_text = ""
 
+        self.status_pub = self.create_publisher(String, "~/status", LATCHED_QOS)
         self.command_pub = self.create_publisher(ModuleCommandArray, "module_commands", 10)
         self.wrench_pub = self.create_publisher(WrenchStamped, "wrench_cmd", 10)
         self.reference_pub = None
@@ -178,6 +207,8 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.create_subscription(ModuleStateArray, "module_states", self._on_module_states, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
+        if self.odom_timeout > 0:
+            self.create_timer(self.period, self._check_odom)
         self.get_logger().info(
             f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz, allocation {self.allocation}, "
             f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}; waiting for /flight_structure"
@@ -220,7 +251,11 @@ class ControllerNode(Node):
         except ModquadError as error:
             self._warn(f"rejected /flight_structure {msg.structure_id!r}: {error}")
             return
-        flight = Flight(msg.structure_id, Controller(params, self.gains, allocation=self.allocation))
+        flight = Flight(
+            msg.structure_id,
+            Controller(params, self.gains, allocation=self.allocation),
+            module_ids=tuple(m.id for m in structure.modules),
+        )
         summary = f"structure {msg.structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)"
         if self.flight is None or self.flight.start_ns is None:
             self.flight, self.pending = flight, None
@@ -233,6 +268,73 @@ class ControllerNode(Node):
         if self.pending is not None and msg.structure_id == self.pending.structure_id:
             self.flight, self.pending = self.pending, None
             self.get_logger().info(f"controlling structure {msg.structure_id!r} (the simulator took it)")
+        flight = self.flight
+        if flight is None or msg.structure_id != flight.structure_id:
+            return
+        n = flight.controller.params.n
+        arrays = (msg.tilt, msg.twist, msg.thrust, msg.available_max_thrust, msg.health)
+        if any(len(a) != n for a in arrays):
+            self._warn(f"rejected /module_states: {n} modules expected, got arrays of {[len(a) for a in arrays]}")
+            return
+        health = tuple(int(h) for h in msg.health)
+        try:
+            availability = ModuleAvailability.from_states(
+                list(msg.available_max_thrust), health, list(zip(msg.tilt, msg.twist, msg.thrust))
+            )
+        except ModquadError as error:
+            self._warn(f"rejected /module_states: {error}")
+            return
+        flight.controller.set_availability(availability)
+        if health != flight.health:
+            if flight.health is not None or any(health):
+                self.get_logger().warning(f"module health of {flight.structure_id!r}: {self._describe(flight, availability)}")
+            flight.health = health
+
+    def _describe(self, flight: Flight, availability: ModuleAvailability) -> str:
+        names = {1: "weak", 2: "stuck", 3: "dead"}
+        parts = []
+        for i, code in enumerate(availability.health.tolist()):
+            if code in names:
+                extra = f" ({availability.available_max_thrust[i]:.3g} N)" if code == 1 else ""
+                parts.append(f"module {flight.module_ids[i]} {names[code]}{extra}")
+        return ", ".join(parts) if parts else "healthy"
+
+    def _set_status(self, flight: Flight, status: FaultStatus) -> None:
+        controller = flight.controller
+        availability = controller.availability or ModuleAvailability.healthy(controller.params.max_thrusts)
+        text = f"{status.value}; {self._describe(flight, availability)}"
+        if status is FaultStatus.UNDER_ACTUATED:
+            text += f"; {controller.allocator.under_actuated_reason}: thrust cut (safe action)"
+        if self.failsafe:
+            text += f"; failsafe: {self.failsafe}"
+        if text == self.status_text:
+            return
+        self.status_text = text
+        self.status_pub.publish(String(data=text))
+        # one call site per severity (rclpy's rule)
+        if status is FaultStatus.UNDER_ACTUATED:
+            self.get_logger().error(f"status: {text}")
+        elif status is not FaultStatus.OK or self.failsafe:
+            self.get_logger().warning(f"status: {text}")
+        else:
+            self.get_logger().info(f"status: {text}")
+
+    def _check_odom(self) -> None:
+        """Timer on the node's clock: the hover failsafe when /odom is stale."""
+        flight = self.flight
+        if flight is None or flight.start_ns is None or self.last_odom_time is None:
+            return
+        now = self.get_clock().now()
+        silent = (now - self.last_odom_time).nanoseconds * 1e-9
+        if silent <= self.odom_timeout:
+            return
+        self.failsafe = f"no /odom for {silent:.2f} s"
+        self._warn(f"stale odometry ({self.failsafe}): commanding the hover wrench of the last good attitude")
+        output = flight.controller.hover()
+        stamp = now.to_msg()
+        self.command_pub.publish(module_command_array(output.command, flight.structure_id, stamp, self.structure_frame))
+        self.wrench_pub.publish(wrench_msg(output.wrench, stamp, self.structure_frame))
+        self._set_status(flight, output.status)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
@@ -249,21 +351,38 @@ class ControllerNode(Node):
         if stamp == flight.last_stamp and flight.last_messages is not None:
             self._publish(flight.last_messages)  # a re-sent /odom: the same answer
             return
+        self.last_odom_time = self.get_clock().now()
         try:
             state = state_from_odometry(msg)
-            if flight.start_ns is None:
-                flight.start_ns = stamp
-                flight.hold = Hover(tuple(state[0:3].tolist()))
-            t = (stamp - flight.start_ns) * 1e-9
-            reference = self._reference(flight, t)
-            output = flight.controller.step(state, reference, self.period)
         except ModquadError as error:
-            self._warn(f"rejected /odom: {error}")
-            return
+            if flight.start_ns is None:
+                self._warn(f"rejected /odom: {error}")
+                return
+            # in flight: hover at the last good attitude, answered with this /odom's stamp so a
+            # lockstep simulator goes on
+            self.failsafe = f"bad /odom ({error})"
+            self._warn(f"{self.failsafe}: commanding the hover wrench of the last good attitude")
+            output = flight.controller.hover()
+            reference = None
+        else:
+            try:
+                if flight.start_ns is None:
+                    flight.start_ns = stamp
+                    flight.hold = Hover(tuple(state[0:3].tolist()))
+                t = (stamp - flight.start_ns) * 1e-9
+                reference = self._reference(flight, t)
+                output = flight.controller.step(state, reference, self.period)
+            except ModquadError as error:
+                self._warn(f"rejected /odom: {error}")
+                return
+            if self.failsafe:
+                self.get_logger().info(f"good /odom again after the failsafe ({self.failsafe}): tracking resumes")
+                self.failsafe = None
+        self._set_status(flight, output.status)
         messages = (
             module_command_array(output.command, flight.structure_id, msg.header.stamp, self.structure_frame),
             wrench_msg(output.wrench, msg.header.stamp, self.structure_frame),
-            None if self.reference_pub is None else reference_msg(reference, msg.header.stamp, self.world_frame),
+            None if self.reference_pub is None or reference is None else reference_msg(reference, msg.header.stamp, self.world_frame),
         )
         flight.last_stamp, flight.last_messages = stamp, messages
         self._publish(messages)
