@@ -1,19 +1,18 @@
-"""ROS-free closed loop: the modquad_sim physics and the controller at the control rate.
+"""ROS-free closed loop: the modquad_sim simulator core and the controller at the control rate.
 
 Each control period k (t_k = k / control_rate): measure the body (seeded noise of
-:mod:`modquad_sim.sensors`), sample the reference at t_k, compute the command, and advance the
-physics (:func:`modquad_sim.simulation.step`: RK4 body, first-order module actuators, thrust
-saturation) by one period with the command held -- the same sequence as the lockstep ROS graph.
-The pure step is used rather than :class:`modquad_sim.simulation.Simulator` because a run may
-start *trimmed on the reference* (at its pose and velocity with the actuators already at the
-feed-forward command), which the Simulator's reset (level, at rest, zero thrust) cannot express.
+:mod:`modquad_sim.sensors`), read the module availability (what ``/module_states`` carries: health,
+available max thrust, applied actuator state), sample the reference at t_k, compute the command,
+and advance the :class:`modquad_sim.simulation.Simulator` (RK4 body, first-order module actuators,
+thrust saturation, faults, disturbances) by one period with the command held -- the same sequence
+as the lockstep ROS graph. A run may start *trimmed on the reference* (at its pose and velocity
+with the actuators already at the controller's command there, :meth:`Simulator.place`).
 
 Module faults (``RunConfig.faults``, :class:`modquad_sim.faults.ModuleFault`, times after the
-start) strike at the first control period starting at or after their time, with the simulator's
-semantics (dead: thrust state to 0, no thrust from then on; weak: thrust state and commands capped
-at factor * max_thrust; stuck: actuator frozen, commands ignored). The controller sees them as the
-simulator's ``/module_states`` shows them: from the sample taken at that period on (detection
-latency 0 control periods here; the ROS graph's is in the README).
+start) and disturbances (``RunConfig.disturbances``: wind, gusts, payload step) are the
+simulator's. The controller sees a fault from the first sample at or after the physics step it
+struck in (detection latency here: at most 1 control period, 0 for a fault time on the control
+grid).
 
 Metrics are those of :mod:`modquad_sim.metrics` (shared with the bag inspector), computed on the
 true state at the control samples from ``metrics_start`` on.
@@ -31,11 +30,12 @@ from modquad_common.errors import ModquadError
 from modquad_common.rates import physics_substeps
 from modquad_opt.structure import FlightStructure
 from modquad_sim.actuators import ActuatorParams
-from modquad_sim.dynamics import StructureBody, make_state
+from modquad_sim.disturbances import Disturbances
+from modquad_sim.dynamics import make_state
 from modquad_sim.faults import Health, ModuleFault
 from modquad_sim.metrics import ThrustMetrics, TrackingMetrics, thrust_metrics, tracking_metrics
-from modquad_sim.sensors import NoiseParams, measure
-from modquad_sim.simulation import SimParams, SimState, step
+from modquad_sim.sensors import NoiseParams
+from modquad_sim.simulation import SimConfig, SimState, Simulator
 
 from .allocation import inverse_kinematics
 from .controller import ControlParams, Controller, Gains, compute_wrench
@@ -72,6 +72,7 @@ class RunConfig:
     metrics_start : s; samples before it are left out of the metrics (a take-off or step transient).
     allocation : "thrust_limited" (default) | "min_norm" (then the simulator clips the thrust).
     faults : module faults, times in s after the start (module docstring).
+    disturbances : wind, gusts and payload step of the simulator core.
     """
 
     duration: float = 10.0
@@ -85,6 +86,7 @@ class RunConfig:
     metrics_start: float = 0.0
     allocation: str = "thrust_limited"
     faults: tuple[ModuleFault, ...] = ()
+    disturbances: Disturbances = field(default_factory=Disturbances)
 
     def __post_init__(self) -> None:
         if self.allocation not in ALLOCATION_MODES:
@@ -178,61 +180,32 @@ def _initial_state(structure: FlightStructure, trajectory: Trajectory, controlle
     return SimState(body, actuators)
 
 
-class _ModuleFaults:
-    """The faults of a run, applied with the simulator's semantics at control-period starts."""
-
-    def __init__(self, structure: FlightStructure, faults: tuple[ModuleFault, ...]) -> None:
-        index = {module.id: i for i, module in enumerate(structure.modules)}
-        unknown = [fault.module_id for fault in faults if fault.module_id not in index]
-        if unknown:
-            raise RunSettingsError(f"faults name modules not in the structure: {', '.join(unknown)}")
-        self.pending = sorted(((f.time, k, index[f.module_id], f) for k, f in enumerate(faults)), key=lambda e: e[:2])
-        self.max_thrusts = structure.max_thrusts
-        self.health = np.full(structure.n, Health.HEALTHY, dtype=np.uint8)
-        self.available = structure.max_thrusts.copy()
-        self.frozen = np.zeros((structure.n, 3))
-
-    def strike(self, t: float, state: SimState) -> SimState:
-        """Apply the faults due at time ``t`` s to ``state`` (returns the new state)."""
-        actuators = state.actuators.copy()
-        while self.pending and self.pending[0][0] <= t + 1e-12:
-            _, _, i, fault = self.pending.pop(0)
-            if self.health[i] == Health.DEAD:
-                continue
-            if fault.kind == "stuck":
-                self.frozen[i] = actuators[i]
-                self.available[i] = actuators[i, 2]
-            else:
-                self.available[i] = fault.factor * self.max_thrusts[i]
-                actuators[i, 2] = min(actuators[i, 2], self.available[i])
-            self.health[i] = fault.health
-        return SimState(state.body, actuators)
-
-    def applied(self, command: FloatArray) -> FloatArray:
-        """The command the modules follow: thrust capped to what they can give, stuck frozen."""
-        out = command.copy()
-        out[:, 2] = np.minimum(out[:, 2], self.available)
-        stuck = self.health == Health.STUCK
-        out[stuck] = self.frozen[stuck]
-        return out
-
-    def availability(self, actuators: FloatArray) -> ModuleAvailability:
-        """What /module_states shows: available thrusts, health, applied actuator states."""
-        return ModuleAvailability.from_states(self.available, self.health, actuators)
-
-
 def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator) -> RunResult:
     """Fly ``trajectory`` with ``structure`` for ``config.duration`` s of sim time.
 
-    Deterministic for a given ``rng`` seed (the measurement noise is its only draw). Raises
-    :class:`modquad_sim.errors.SimulationDivergedError` if the flight blows up and
-    :class:`~modquad_ctrl.allocation.UnderActuatedError` for a collinear structure.
+    Deterministic for a given ``rng`` seed (measurement noise; gusts draw from a child of it).
+    Raises :class:`modquad_sim.errors.SimulationDivergedError` if the flight blows up,
+    :class:`~modquad_ctrl.allocation.UnderActuatedError` for a collinear structure and
+    :class:`RunSettingsError` for a fault naming a module the structure lacks.
     """
     control = ControlParams.from_structure(structure)
     controller = Controller(control, config.gains, allocation=config.allocation)
-    faults = _ModuleFaults(structure, config.faults)
-    params = SimParams(StructureBody.from_structure(structure), config.period_ns // config.substeps * 1e-9, config.actuators)
-    state = _initial_state(structure, trajectory, controller, config)
+    known = {module.id for module in structure.modules}
+    unknown = [fault.module_id for fault in config.faults if fault.module_id not in known]
+    if unknown:
+        raise RunSettingsError(f"faults name modules not in the structure: {', '.join(unknown)}")
+    sim_config = SimConfig(
+        step_ns=config.period_ns // config.substeps,
+        actuators=config.actuators,
+        noise=config.noise,
+        command_timeout=None,
+        faults=config.faults,
+        disturbances=config.disturbances,
+    )
+    sim = Simulator(structure, sim_config, rng)
+    start = _initial_state(structure, trajectory, controller, config)
+    if config.start == "reference":
+        sim.place(start.body, start.actuators)
     period_ns, dt = config.period_ns, config.period_ns * 1e-9
     steps = int(math.floor(config.duration * config.control_rate + 1e-9)) + 1
     n = structure.n
@@ -243,19 +216,20 @@ def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, r
     errors, health, over = np.empty((steps, 6)), np.empty((steps, n), dtype=np.uint8), np.zeros(steps, dtype=bool)
     statuses: list[str] = []
     for k in range(steps):
-        state = faults.strike(k * dt, state)
         reference = trajectory.sample(k * dt)
-        seen = measure(state.body, config.noise, rng)
-        if config.faults:
-            controller.set_availability(faults.availability(state.actuators))
+        truth, available = sim.state, sim.available_max_thrusts
+        seen = sim.measure()
+        controller.set_availability(ModuleAvailability.from_states(available, sim.health, truth.actuators))
         out = controller.step(seen, reference, dt)
-        states[k], measured[k], actuators[k] = state.body, seen, state.actuators
+        states[k], measured[k], actuators[k] = truth.body, seen, truth.actuators
         ref_p[k], ref_q[k], wrenches[k], commands[k] = reference.position, reference.quaternion, out.wrench, out.command
-        errors[k], health[k] = out.allocation.error, faults.health
-        over[k] = bool(np.any(out.command[:, 2] > faults.available * (1.0 + 1e-12)))
+        errors[k], health[k] = out.allocation.error, sim.health
+        driven = sim.health != Health.STUCK  # a stuck module ignores its command
+        over[k] = bool(np.any(out.command[driven, 2] > available[driven] * (1.0 + 1e-12)))
         statuses.append(out.status.value)
         if k + 1 < steps:
-            state = step(state, faults.applied(out.command), params, config.substeps)
+            sim.set_command(out.command)
+            sim.advance(period_ns)
     first = int(math.ceil(config.metrics_start * config.control_rate - 1e-9))
     window = slice(first, None)
     tracking = tracking_metrics(

@@ -638,6 +638,19 @@ class Simulator:
             steps -= done
         self._apply_due_events()
 
+    def place(self, body: npt.ArrayLike, actuators: npt.ArrayLike) -> None:
+        """Put the structure at ``body`` (13,) with actuator state ``actuators`` (n, 3) now,
+        holding that actuator state as the command (thrust capped to what each module can
+        give), stamped now. For runs that start trimmed on a reference (modquad_ctrl's ROS-free
+        runner); the flight start, faults and disturbances stay as the last load/reset set them."""
+        state = np.array(body, dtype=np.float64)
+        if state.shape != (13,) or not np.all(np.isfinite(state)):
+            raise SimSettingsError(f"a body state must be 13 finite numbers, got shape {state.shape}")
+        self.set_command(actuators)
+        self._body = state.tolist()
+        self._extended = to_extended(self._command)
+        self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
+
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in
         lockstep so that the next /odom has a new stamp and no answer to an old one applies."""
