@@ -262,3 +262,49 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
         assert ctrl.wait_for_output("the simulator took it", 5.0)
     finally:
         listener.close()
+
+
+def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(ros, start_executable, tmp_path, plus):
+    """simulator_node + controller_node in lockstep; module 2 of the plus dies through the
+    simulator's ~/inject_fault mid-flight: from the first /module_states that shows it, the
+    controller's commands drop the module within one control period (the stated latency), the
+    status says so, and the structure keeps hovering."""
+    from modquad_msgs.msg import ModuleStateArray
+    from modquad_msgs.srv import InjectFault
+    from std_msgs.msg import String
+
+    listener = Listener(ros, "fault")
+    states: list[ModuleStateArray] = []
+    statuses: list[str] = []
+    node = ros.node
+    state_sub = node.create_subscription(ModuleStateArray, "module_states", states.append, 500)
+    status_sub = node.create_subscription(String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED)
+    client = node.create_client(InjectFault, "simulator_node/inject_fault")
+    dead = 1  # cell (1, 0)
+    period = NS // 100
+    try:
+        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
+        _fly(ros, listener, plus, "plus-fault", 3.0, (sim, ctrl))
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(InjectFault.Request(module_id=plus.modules[dead].id, kind="dead", factor=0.0, at_time=-1.0))
+        assert ros.spin_until(future.done, 10.0)
+        assert future.result().success, future.result().message
+        now = listener.sim_time()
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=25.0)
+        seen = [ns(m.header.stamp) for m in states if m.structure_id == "plus-fault" and m.health[dead] == ModuleStateArray.DEAD]
+        assert seen, "no /module_states showed the fault"
+        first_dead = min(seen)
+        commands = sorted(((ns(c.header.stamp), c.thrust[dead]) for c in listener.commands), key=lambda x: x[0])
+        assert all(thrust > 0.0 for stamp, thrust in commands if stamp < first_dead)  # before the fault
+        late = [thrust for stamp, thrust in commands if stamp >= first_dead + period]
+        assert late and all(thrust == 0.0 for thrust in late)  # latency <= 1 control period
+        assert ros.spin_until(lambda: any("dead" in s for s in statuses), timeout=5.0)
+        assert any(s.startswith("ok; module") and "dead" in s for s in statuses), statuses
+        assert ctrl.wait_for_output("module health of 'plus-fault'", 5.0)
+        _, p, _ = listener.truth_arrays(since=now + 1.0)
+        assert np.abs(p - [0.0, 0.0, 1.0]).max() < 0.05
+    finally:
+        node.destroy_subscription(state_sub)
+        node.destroy_subscription(status_sub)
+        node.destroy_client(client)
+        listener.close()
