@@ -105,7 +105,7 @@ def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
     return result.structure, f"inventory {name} planned (default optimizer, seed {seed}, fitness {result.fitness:.4g})"
 
 
-def summary(result: RunResult) -> str:
+def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
     """Printable figures of a run."""
     t, e = result.tracking, result.thrust
     return "\n".join(
@@ -117,8 +117,23 @@ def summary(result: RunResult) -> str:
             f"max thrust       {e.max_fraction:.3f} of max_thrust; saturated samples {e.saturated_samples}",
             f"over limit       {result.over_limit_samples} samples with a commanded thrust above the module's limit",
             f"allocation       {statuses(result)}",
+            f"faults           {faults_seen(result, module_ids)}",
         ]
     )
+
+
+def faults_seen(result: RunResult, module_ids: Sequence[str]) -> str:
+    """``none`` or e.g. ``m2 dead from 5.000 s``: each module's health changes as the
+    controller saw them."""
+    names = {1: "weak", 2: "stuck", 3: "dead"}
+    parts = []
+    for i, module_id in enumerate(module_ids):
+        previous = 0
+        for k, code in enumerate(result.health[:, i].tolist()):
+            if code != previous:
+                parts.append(f"{module_id} {names.get(code, 'healthy')} from {result.times[k]:.3f} s")
+                previous = code
+    return ", ".join(parts) if parts else "none"
 
 
 def statuses(result: RunResult) -> str:
@@ -186,7 +201,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except ModquadError as error:
         print(f"{PROG}: {error}", file=sys.stderr)
         return 1
-    print(summary(result))
+    print(summary(result, [m.id for m in structure.modules]))
     if args.plot is not None:
         try:
             plot(result, args.plot, f"{args.trajectory}: {label}")

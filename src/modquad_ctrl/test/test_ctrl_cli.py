@@ -57,3 +57,29 @@ def test_bad_input_is_one_line_and_status_1(tmp_path, capsys):
     line.write_text(json.dumps({"modules": modules, "aim": aim, "module_size": 0.4}))
     assert main([str(line)]) == 1
     assert "collinear" in capsys.readouterr().err
+
+
+def test_faults_and_control_settings_on_the_command_line(structure_file, capsys):
+    args = [str(structure_file), "--duration", "1", "--no-noise", "--fault", "m2:0.5:dead", "--gain-mode", "fixed",
+            "--nominal-mass", "10", "--nominal-inertia", "0.5", "0.5", "1.0", "--feedforward-model", "nominal"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "faults           m2 dead from 0.500 s" in out
+    assert "allocation       ok 101" in out
+    assert main([str(structure_file), "--duration", "1", "--allocation", "min_norm", "--max-thrust-scale", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert _figure(out, "over limit") > 0  # 12 N per module cannot carry 20 N: min_norm clips
+
+
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (["--fault", "m2:0.5:broken"], "fault kind"),
+        (["--fault", "m9:0.5:dead"], "m9"),
+        (["--max-thrust-scale", "1.5"], "max-thrust-scale"),
+        (["--nominal-mass", "-1", "--gain-mode", "fixed"], "nominal_mass"),
+    ],
+)
+def test_bad_settings_are_a_one_line_error(structure_file, capsys, args, reason):
+    assert main([str(structure_file), "--duration", "0.1", *args]) == 1
+    assert reason in capsys.readouterr().err
