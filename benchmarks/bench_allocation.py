@@ -24,7 +24,8 @@ Printed per solver and n: median cycle time (ms; median over the cycles, then me
 |F_i| / T_i, the mean relative excess of sum |F_i|^2 over clarabel's at tight tolerances (the
 optimality; the polyhedral forms pay for their smaller feasible set), and the cycles a solver
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
-radius). The machine is shared: compare ratios within one run.
+radius). Then the cycle time of demands out of reach (vertical force doubled, lateral force x 8:
+the prioritised closest reachable wrench). The machine is shared: compare ratios within one run.
 """
 
 from __future__ import annotations
@@ -295,6 +296,19 @@ def main(argv: list[str] | None = None) -> int:
                 f"{name:16s} {n:3d}  {seconds * 1e3:8.3f}  {residual:10.2e}  {ratio:9.6f}  {excess:10.2e}  "
                 f"{np.count_nonzero(~solved):8d}  {len(f):6d}  {binding:7.0%}"
             )
+    print("\nout of reach (the priority path: bisections of dual solves), 20 cycles:")
+    print("case                n  cycle ms  statuses")
+    for n in args.sizes:
+        allocator, limits, wrenches = problem(n, args.cycles)
+        for label, factor in (("vertical x 2", np.array([1, 1, 2, 1, 1, 1])), ("lateral x 8", np.array([8, 8, 1, 1, 1, 1]))):
+            cases = wrenches[:20] * factor
+            times, seen = [], set()
+            for u in cases:
+                start = time.perf_counter()
+                result = allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
+                times.append(time.perf_counter() - start)
+                seen.add(result.status.value)
+            print(f"{label:16s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  {', '.join(sorted(seen))}")
     return 0
 
 
