@@ -80,7 +80,11 @@ def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, 
     limits = top * structure.max_thrusts
     for factor in np.arange(1.0, 0.2, -0.02):
         trial = factor * top * structure.max_thrusts
-        if not all(allocate_limited(allocator.matrix, allocator.pseudo_inverse, trial, u).status.value == "exact" for u in wrenches):
+        if not all(
+            allocate_limited(allocator.matrix, allocator.pseudo_inverse, trial, u).status.value
+            == "exact"
+            for u in wrenches
+        ):
             break
         limits = trial
     return allocator, limits * 1.02, wrenches
@@ -100,7 +104,9 @@ def inner_polytope(limits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     k = np.arange(HULL_POINTS) + 0.5
     z = 1.0 - 2.0 * k / HULL_POINTS
     phi = np.pi * (1.0 + 5**0.5) * k
-    points = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
+    points = np.column_stack(
+        [np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z]
+    )
     facets = ConvexHull(points).equations  # normal . x + offset <= 0
     normals, offsets = facets[:, :3], -facets[:, 3]
     rows = []
@@ -115,7 +121,13 @@ def make_dual(allocator: Allocator, limits: np.ndarray, warm: bool) -> Solver:
     state = {"lambda": None}
 
     def solve(u: np.ndarray) -> np.ndarray:
-        result = allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u, state["lambda"] if warm else None)
+        result = allocate_limited(
+            allocator.matrix,
+            allocator.pseudo_inverse,
+            limits,
+            u,
+            state["lambda"] if warm else None,
+        )
         if result.iterations:
             state["lambda"] = result.multiplier
         return result.forces.ravel()
@@ -157,7 +169,9 @@ def make_clarabel(allocator: Allocator, limits: np.ndarray, tight: bool = False)
     return solve
 
 
-def _qp_constraints(allocator: Allocator, limits: np.ndarray, form: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _qp_constraints(
+    allocator: Allocator, limits: np.ndarray, form: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C, lower, upper) of the inequality part of a QP form: "box" or "hull"."""
     cols = 3 * allocator.n
     if form == "box":
@@ -177,8 +191,19 @@ def make_osqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> So
     a = sp.vstack([sp.csc_matrix(allocator.matrix), sp.csc_matrix(c)]).tocsc()
     solver = osqp.OSQP()
     zeros = np.zeros(6)
-    solver.setup(sp.identity(cols, format="csc"), np.zeros(cols), a, np.concatenate([zeros, lower]), np.concatenate([zeros, upper]),
-                 verbose=False, eps_abs=1e-9, eps_rel=1e-9, polishing=True, warm_starting=True, max_iter=20000)
+    solver.setup(
+        sp.identity(cols, format="csc"),
+        np.zeros(cols),
+        a,
+        np.concatenate([zeros, lower]),
+        np.concatenate([zeros, upper]),
+        verbose=False,
+        eps_abs=1e-9,
+        eps_rel=1e-9,
+        polishing=True,
+        warm_starting=True,
+        max_iter=20000,
+    )
 
     def solve(u: np.ndarray) -> np.ndarray:
         solver.update(l=np.concatenate([u, lower]), u=np.concatenate([u, upper]))
@@ -198,10 +223,14 @@ def make_daqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> So
     h = np.eye(cols)
     f = np.zeros(cols)
     a = np.vstack([allocator.matrix, c])  # daqp needs a writable buffer
-    sense = np.concatenate([np.full(6, 5, dtype=np.int32), np.zeros(len(upper), dtype=np.int32)])  # 5 = equality
+    sense = np.concatenate(
+        [np.full(6, 5, dtype=np.int32), np.zeros(len(upper), dtype=np.int32)]
+    )  # 5 = equality
 
     def solve(u: np.ndarray) -> np.ndarray:
-        x, _, flag, _ = daqp.solve(h, f, a, np.concatenate([u, upper]), np.concatenate([u, lower]), sense)
+        x, _, flag, _ = daqp.solve(
+            h, f, a, np.concatenate([u, upper]), np.concatenate([u, lower]), sense
+        )
         return np.array(x) if flag >= 1 else np.full(cols, np.nan)
 
     return solve
@@ -219,7 +248,15 @@ def make_proxsuite(allocator: Allocator, limits: np.ndarray, form: str = "box") 
     # WARM_START_WITH_PREVIOUS_RESULT segfaults (proxsuite 0.8.0) on an update after an
     # infeasible solve, which the box form has: no warm start
     qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
-    qp.init(np.eye(cols), np.zeros(cols), np.array(allocator.matrix), np.zeros(6), np.array(c), np.array(lower), np.array(upper))
+    qp.init(
+        np.eye(cols),
+        np.zeros(cols),
+        np.array(allocator.matrix),
+        np.zeros(6),
+        np.array(c),
+        np.array(lower),
+        np.array(upper),
+    )
 
     def solve(u: np.ndarray) -> np.ndarray:
         qp.update(b=u)
@@ -269,38 +306,67 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--sizes", type=int, nargs="+", default=[5, 30, 100])
     args = parser.parse_args(argv)
-    print("solver            n  cycle ms   max|WF-u|   max|F|/T  obj/obj*-1  unsolved  cycles  binding")
+    print(
+        "solver            n  cycle ms   max|WF-u|   max|F|/T  obj/obj*-1  unsolved  cycles  "
+        "binding"
+    )
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
         reference = make_clarabel(allocator, limits, tight=True)
         exact = np.array([reference(u) for u in wrenches])
         exact_norm = np.sum(exact**2, axis=1)
-        binding = np.mean(np.any(np.linalg.norm((wrenches @ allocator.pseudo_inverse.T).reshape(len(wrenches), n, 3), axis=2) > limits, axis=1))
+        binding = np.mean(
+            np.any(
+                np.linalg.norm(
+                    (wrenches @ allocator.pseudo_inverse.T).reshape(len(wrenches), n, 3), axis=2
+                )
+                > limits,
+                axis=1,
+            )
+        )
         for name, maker in MAKERS.items():
             hull = name.endswith("_hull")
             if hull and n > 30:
                 continue
             cases = wrenches[:HULL_CYCLES] if hull else wrenches
             try:
-                seconds, forces = time_solver(maker, allocator, limits, cases, 1 if hull else args.runs)
+                seconds, forces = time_solver(
+                    maker, allocator, limits, cases, 1 if hull else args.runs
+                )
             except ImportError as error:
                 print(f"{name:16s} {n:3d}  not installed ({error})")
                 continue
             solved = np.all(np.isfinite(forces), axis=1)
             f = np.where(solved[:, None], forces, 0.0)
-            residual = np.abs(f @ allocator.matrix.T - cases)[solved].max() if solved.any() else float("nan")
-            ratio = (np.linalg.norm(f.reshape(len(f), n, 3), axis=2) / limits)[solved].max() if solved.any() else float("nan")
+            residual = (
+                np.abs(f @ allocator.matrix.T - cases)[solved].max()
+                if solved.any()
+                else float("nan")
+            )
+            ratio = (
+                (np.linalg.norm(f.reshape(len(f), n, 3), axis=2) / limits)[solved].max()
+                if solved.any()
+                else float("nan")
+            )
             # mean relative excess of sum |F_i|^2 over clarabel's at tight tolerances (<0: lower)
-            excess = float(np.mean(np.sum(f[solved] ** 2, axis=1) / exact_norm[: len(f)][solved] - 1.0)) if solved.any() else float("nan")
+            excess = (
+                float(np.mean(np.sum(f[solved] ** 2, axis=1) / exact_norm[: len(f)][solved] - 1.0))
+                if solved.any()
+                else float("nan")
+            )
             print(
-                f"{name:16s} {n:3d}  {seconds * 1e3:8.3f}  {residual:10.2e}  {ratio:9.6f}  {excess:10.2e}  "
+                f"{name:16s} {n:3d}  {seconds * 1e3:8.3f}  {residual:10.2e}  {ratio:9.6f}  "
+                f"{excess:10.2e}  "
                 f"{np.count_nonzero(~solved):8d}  {len(f):6d}  {binding:7.0%}"
             )
     print("\nout of reach (the priority path: bisections of dual solves), 20 cycles:")
     print("case                n  cycle ms  statuses")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
-        for label, factor in (("vertical x 2", np.array([1, 1, 2, 1, 1, 1])), ("lateral x 8", np.array([8, 8, 1, 1, 1, 1]))):
+        for label, factor in (
+            ("vertical x 2", np.array([1, 1, 2, 1, 1, 1])),
+            ("lateral x 8", np.array([8, 8, 1, 1, 1, 1])),
+        ):
             cases = wrenches[:20] * factor
             times, seen = [], set()
             for u in cases:
@@ -308,7 +374,10 @@ def main(argv: list[str] | None = None) -> int:
                 result = allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
                 times.append(time.perf_counter() - start)
                 seen.add(result.status.value)
-            print(f"{label:16s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  {', '.join(sorted(seen))}")
+            print(
+                f"{label:16s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
+                f"{', '.join(sorted(seen))}"
+            )
     return 0
 
 

@@ -50,7 +50,9 @@ T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])
 
 
 def case1_block(scale: float = 1.0) -> FlightStructure:
-    modules = tuple(dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in load_inventory("case1"))
+    modules = tuple(
+        dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in load_inventory("case1")
+    )
     cells = np.array([[i % 6, i // 6] for i in range(len(modules))])
     return FlightStructure(modules, cells, 0.4)
 
@@ -76,16 +78,25 @@ def saturation() -> None:
     print("1. saturation: case1 block, max thrusts x 0.6, six_dof, 8 s")
     structure = case1_block(0.6)
     for allocation in ("min_norm", "thrust_limited"):
-        result = run(structure, SixDof(), RunConfig(duration=8.0, noise=NO_NOISE, allocation=allocation), np.random.default_rng(0))
+        result = run(
+            structure,
+            SixDof(),
+            RunConfig(duration=8.0, noise=NO_NOISE, allocation=allocation),
+            np.random.default_rng(0),
+        )
         t = result.tracking
         print(
-            f"   {allocation:15s} position RMS {t.position_rms:.4f} m, attitude RMS {math.degrees(t.attitude_rms):.3f} deg, "
+            f"   {allocation:15s} position RMS {t.position_rms:.4f} m, attitude RMS "
+            f"{math.degrees(t.attitude_rms):.3f} deg, "
             f"commanded samples above a limit {result.over_limit_samples} of {t.time.samples}"
         )
 
 
 def faults() -> None:
-    print("2. faults at t = 5 s, case1 block, six_dof, 10 s (RMS [1, 5) s -> [6, 10) s; peak in [5, 6) s)")
+    print(
+        "2. faults at t = 5 s, case1 block, six_dof, 10 s (RMS [1, 5) s -> [6, 10) s; peak in [5, "
+        "6) s)"
+    )
     structure = case1_block()
     for label, fault in (
         ("no fault", None),
@@ -94,14 +105,23 @@ def faults() -> None:
         ("m01 stuck", ModuleFault("m01", 5.0, "stuck")),
     ):
         faults = () if fault is None else (fault,)
-        result = run(structure, SixDof(), RunConfig(duration=10.0, noise=NO_NOISE, faults=faults), np.random.default_rng(0))
+        result = run(
+            structure,
+            SixDof(),
+            RunConfig(duration=10.0, noise=NO_NOISE, faults=faults),
+            np.random.default_rng(0),
+        )
         p, a = errors(result)
         t = result.times
         print(
-            f"   {label:14s} position RMS {window_rms(p, t, 1, 5) * 1e3:.2f} -> {window_rms(p, t, 6, 10) * 1e3:.2f} mm, "
-            f"peak {window_max(p, t, 5, 6) * 1e3:.2f} mm; attitude RMS {math.degrees(window_rms(a, t, 1, 5)):.3f} -> "
-            f"{math.degrees(window_rms(a, t, 6, 10)):.3f} deg, peak {math.degrees(window_max(a, t, 5, 6)):.3f} deg; "
-            f"statuses {sorted(set(result.statuses))}, over-limit samples {result.over_limit_samples}"
+            f"   {label:14s} position RMS {window_rms(p, t, 1, 5) * 1e3:.2f} -> "
+            f"{window_rms(p, t, 6, 10) * 1e3:.2f} mm, "
+            f"peak {window_max(p, t, 5, 6) * 1e3:.2f} mm; attitude RMS "
+            f"{math.degrees(window_rms(a, t, 1, 5)):.3f} -> "
+            f"{math.degrees(window_rms(a, t, 6, 10)):.3f} deg, peak "
+            f"{math.degrees(window_max(a, t, 5, 6)):.3f} deg; "
+            f"statuses {sorted(set(result.statuses))}, over-limit samples "
+            f"{result.over_limit_samples}"
         )
 
 
@@ -109,7 +129,9 @@ def weight_not_carried() -> None:
     print("3. weight not carried: every module weak at 50 % at t = 2 s, hover at 5 m, 5 s")
     structure = case1_block()
     config = RunConfig(
-        duration=5.0, noise=NO_NOISE, faults=tuple(ModuleFault(m.id, 2.0, "weak", 0.5) for m in structure.modules)
+        duration=5.0,
+        noise=NO_NOISE,
+        faults=tuple(ModuleFault(m.id, 2.0, "weak", 0.5) for m in structure.modules),
     )
     result = run(structure, Hover((0.0, 0.0, 5.0)), config, np.random.default_rng(0))
     _, a = errors(result)
@@ -119,9 +141,12 @@ def weight_not_carried() -> None:
     touchdown = t[~airborne & (t > 2.0)][0] if np.any(~airborne & (t > 2.0)) else float("nan")
     before = (t >= 2.0) & airborne
     print(
-        f"   statuses after 2 s {sorted(set(s for s, k in zip(result.statuses, t) if k >= 2.0))}; attitude error max "
-        f"{math.degrees(a[after & airborne].max()):.3f} deg in the air after 2.5 s; vertical acceleration "
-        f"{np.polyfit(t[before], result.states[before, 5], 1)[0]:.3f} m/s^2 from 2 s to touchdown at {touchdown:.2f} s "
+        f"   statuses after 2 s {sorted(set(s for s, k in zip(result.statuses, t) if k >= 2.0))}; "
+        "attitude error max "
+        f"{math.degrees(a[after & airborne].max()):.3f} deg in the air after 2.5 s; vertical "
+        "acceleration "
+        f"{np.polyfit(t[before], result.states[before, 5], 1)[0]:.3f} m/s^2 from 2 s to touchdown "
+        f"at {touchdown:.2f} s "
         f"(speed then {result.states[before, 5][-1]:.2f} m/s)"
     )
 
@@ -129,14 +154,18 @@ def weight_not_carried() -> None:
 def collinear() -> None:
     print("4. T structure, stem module m4 dead at t = 2 s, hover at 5 m, 3 s")
     structure = FlightStructure(load_inventory("five_equal")[:4], T_CELLS, 0.4)
-    config = RunConfig(duration=3.0, noise=NO_NOISE, faults=(ModuleFault(structure.modules[3].id, 2.0, "dead"),))
+    config = RunConfig(
+        duration=3.0, noise=NO_NOISE, faults=(ModuleFault(structure.modules[3].id, 2.0, "dead"),)
+    )
     result = run(structure, Hover((0.0, 0.0, 5.0)), config, np.random.default_rng(0))
     _, a = errors(result)
     after = result.times >= 2.0
     print(
-        f"   statuses after 2 s {sorted(set(s for s, k in zip(result.statuses, after) if k))}; commands finite "
+        f"   statuses after 2 s {sorted(set(s for s, k in zip(result.statuses, after) if k))}; "
+        "commands finite "
         f"{bool(np.all(np.isfinite(result.commands)))}; max commanded thrust after 2.01 s "
-        f"{result.commands[result.times >= 2.01, :, 2].max():.3g} N; attitude error max {math.degrees(a[after].max()):.3f} deg; "
+        f"{result.commands[result.times >= 2.01, :, 2].max():.3g} N; attitude error max "
+        f"{math.degrees(a[after].max()):.3f} deg; "
         f"height at 3 s {result.states[-1, 2]:.3f} m"
     )
 
@@ -150,12 +179,18 @@ def disturbances() -> None:
         ("payload 10 kg at 2 s", Disturbances(payload=Payload(10.0, (0.1, 0.1, 0.2), 2.0))),
     ):
         for ratio in (0.0, 0.5):
-            config = RunConfig(duration=12.0, noise=NO_NOISE, gains=dataclasses.replace(gains, integral_ratio=ratio), disturbances=disturbance)
+            config = RunConfig(
+                duration=12.0,
+                noise=NO_NOISE,
+                gains=dataclasses.replace(gains, integral_ratio=ratio),
+                disturbances=disturbance,
+            )
             result = run(structure, Hover((0.0, 0.0, 1.0)), config, np.random.default_rng(0))
             p, _ = errors(result)
             t = result.times
             print(
-                f"   {label:21s} integral_ratio {ratio}: mean |e| over [10, 12) s {np.mean(p[t >= 10.0]) * 1e3:.3f} mm, "
+                f"   {label:21s} integral_ratio {ratio}: mean |e| over [10, 12) s "
+                f"{np.mean(p[t >= 10.0]) * 1e3:.3f} mm, "
                 f"peak {p.max() * 1e3:.2f} mm"
             )
 

@@ -224,16 +224,27 @@ def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
     ctrl.popen.wait(timeout=15.0)
     assert ctrl.popen.returncode == 2
     assert "integral_ratio" in ctrl.output()
-    for name, value in (("gain_mode", "adaptive"), ("allocation", "pinv"), ("feedforward_model", "exact")):
+    bad_values = (
+        ("gain_mode", "adaptive"),
+        ("allocation", "pinv"),
+        ("feedforward_model", "exact"),
+    )
+    for name, value in bad_values:
         ctrl = start_executable(
-            "modquad_ctrl", "controller_node", "--ros-args", "--params-file", _params(tmp_path, f"bad_{name}.yaml", "controller_node", {name: value})
+            "modquad_ctrl",
+            "controller_node",
+            "--ros-args",
+            "--params-file",
+            _params(tmp_path, f"bad_{name}.yaml", "controller_node", {name: value}),
         )
         ctrl.popen.wait(timeout=15.0)
         assert ctrl.popen.returncode == 2
         assert f"{name} must be one of" in ctrl.output()
 
 
-def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_executable, tmp_path, plus):
+def test_a_new_structure_in_flight_waits_for_the_simulator_reset(
+    ros, start_executable, tmp_path, plus
+):
     """Re-planning in flight: the simulator keeps flying the old layout until `reset`, and so
     must the controller, or every command would be rejected as a mismatch."""
     from std_srvs.srv import Trigger
@@ -242,10 +253,14 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
     try:
         sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
         _fly(ros, listener, plus, "plus-a", 2.0, (sim, ctrl))
-        tee = FlightStructure(load_inventory("five_equal"), np.array([[0, 0], [1, 0], [2, 0], [1, 1], [1, 2]]), 0.4)
+        tee = FlightStructure(
+            load_inventory("five_equal"), np.array([[0, 0], [1, 0], [2, 0], [1, 1], [1, 2]]), 0.4
+        )
         listener.structure_pub.publish(structure_msg(tee, "tee-b"))
         now = listener.sim_time()
-        assert ros.spin_until(lambda: listener.sim_time() >= now + 1.0, timeout=15.0), ctrl.output()[-2000:]
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 1.0, timeout=15.0), (
+            ctrl.output()[-2000:]
+        )
         assert ctrl.wait_for_output("pending", 5.0)
         assert listener.commands[-1].structure_id == "plus-a"  # still flying the old layout
         assert "rejected /module_commands" not in sim.output()  # ... and the simulator accepts it
@@ -256,7 +271,9 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
         finally:
             ros.node.destroy_client(reset)
         now = listener.sim_time()
-        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=15.0), sim.output()[-2000:]
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=15.0), (
+            sim.output()[-2000:]
+        )
         assert listener.commands[-1].structure_id == "tee-b"
         # (an answer already on its way at the reset may be refused once; the flight goes on)
         assert ctrl.wait_for_output("the simulator took it", 5.0)
@@ -264,7 +281,9 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
         listener.close()
 
 
-def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(ros, start_executable, tmp_path, plus):
+def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
+    ros, start_executable, tmp_path, plus
+):
     """simulator_node + controller_node in lockstep; module 2 of the plus dies through the
     simulator's ~/inject_fault mid-flight: from the first /module_states that shows it, the
     controller's commands drop the module within one control period (the stated latency), the
@@ -278,7 +297,9 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(ros, s
     statuses: list[str] = []
     node = ros.node
     state_sub = node.create_subscription(ModuleStateArray, "module_states", states.append, 500)
-    status_sub = node.create_subscription(String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED)
+    status_sub = node.create_subscription(
+        String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED
+    )
     client = node.create_client(InjectFault, "simulator_node/inject_fault")
     dead = 1  # cell (1, 0)
     period = NS // 100
@@ -286,16 +307,28 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(ros, s
         sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
         _fly(ros, listener, plus, "plus-fault", 3.0, (sim, ctrl))
         assert client.wait_for_service(timeout_sec=10.0)
-        future = client.call_async(InjectFault.Request(module_id=plus.modules[dead].id, kind="dead", factor=0.0, at_time=-1.0))
+        future = client.call_async(
+            InjectFault.Request(
+                module_id=plus.modules[dead].id, kind="dead", factor=0.0, at_time=-1.0
+            )
+        )
         assert ros.spin_until(future.done, 10.0)
         assert future.result().success, future.result().message
         now = listener.sim_time()
         assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=25.0)
-        seen = [ns(m.header.stamp) for m in states if m.structure_id == "plus-fault" and m.health[dead] == ModuleStateArray.DEAD]
+        seen = [
+            ns(m.header.stamp)
+            for m in states
+            if m.structure_id == "plus-fault" and m.health[dead] == ModuleStateArray.DEAD
+        ]
         assert seen, "no /module_states showed the fault"
         first_dead = min(seen)
-        commands = sorted(((ns(c.header.stamp), c.thrust[dead]) for c in listener.commands), key=lambda x: x[0])
-        assert all(thrust > 0.0 for stamp, thrust in commands if stamp < first_dead)  # before the fault
+        commands = sorted(
+            ((ns(c.header.stamp), c.thrust[dead]) for c in listener.commands), key=lambda x: x[0]
+        )
+        assert all(
+            thrust > 0.0 for stamp, thrust in commands if stamp < first_dead
+        )  # before the fault
         late = [thrust for stamp, thrust in commands if stamp >= first_dead + period]
         assert late and all(thrust == 0.0 for thrust in late)  # latency <= 1 control period
         assert ros.spin_until(lambda: any("dead" in s for s in statuses), timeout=5.0)

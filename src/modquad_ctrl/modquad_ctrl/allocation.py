@@ -98,7 +98,9 @@ class Allocator:
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
         return (self.pseudo_inverse @ u).reshape(self.n, 3)
 
-    def limited(self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None) -> LimitedResult:
+    def limited(
+        self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
+    ) -> LimitedResult:
         """Module forces of minimum sum |F_i|^2 with W F = wrench and |F_i| <= limits_i (n,) N, or
         the prioritised closest reachable wrench (:func:`.limited.allocate_limited`)."""
         u = np.asarray(wrench, dtype=np.float64)
@@ -122,7 +124,8 @@ def inverse_kinematics(
     b = atan2(F_x, hypot(F_y, F_z)) in [-pi/2, pi/2], a = atan2(-F_y, F_z), and (a + pi, pi - b)
     (the gimbal has no angle limits). With ``previous`` angles the one nearer to them is taken
     (sum of the angle distances modulo 2 pi), so a module never swings the long way round; angles
-    are returned wrapped to [-pi, pi). Without ``previous`` the first solution is taken (cos b >= 0).
+    are returned wrapped to [-pi, pi). Without ``previous`` the first solution is taken
+    (cos b >= 0).
     A module with |F_i| <= ``zero_thrust`` N keeps its previous angles at T = 0 (0 when None); one
     with |cos b| <= ``singular_cos`` (F along +-x, where a is undefined) keeps its previous tilt a
     and takes the twist of the nearer solution for it.
@@ -148,16 +151,30 @@ def inverse_kinematics(
         idle = thrust <= zero_thrust
     else:
         keep = np.asarray(previous, dtype=np.float64)
-        if keep.ndim != 2 or keep.shape[0] != f.shape[0] or keep.shape[1] < 2 or not np.all(np.isfinite(keep[:, :2])):
-            raise AllocationError(f"previous must be finite (n, 2 or 3) with n = {f.shape[0]}, got shape {keep.shape}")
+        if (
+            keep.ndim != 2
+            or keep.shape[0] != f.shape[0]
+            or keep.shape[1] < 2
+            or not np.all(np.isfinite(keep[:, :2]))
+        ):
+            raise AllocationError(
+                f"previous must be finite (n, 2 or 3) with n = {f.shape[0]}, got shape "
+                f"{keep.shape}"
+            )
         idle = thrust <= zero_thrust
         singular = ~idle & (lateral <= singular_cos * thrust)
         # held tilt: (a_prev, b) realises F up to |cos b| T; pick b or pi - b nearer b_prev
         tilt = np.where(singular, keep[:, 0], tilt)
         other_tilt, other_twist = tilt + np.pi, np.pi - twist
         distance = np.abs(wrap_angle(tilt - keep[:, 0])) + np.abs(wrap_angle(twist - keep[:, 1]))
-        other = np.abs(wrap_angle(other_tilt - keep[:, 0])) + np.abs(wrap_angle(other_twist - keep[:, 1]))
-        flip = np.where(singular, np.abs(wrap_angle(other_twist - keep[:, 1])) < np.abs(wrap_angle(twist - keep[:, 1])), other < distance)
+        other = np.abs(wrap_angle(other_tilt - keep[:, 0])) + np.abs(
+            wrap_angle(other_twist - keep[:, 1])
+        )
+        flip = np.where(
+            singular,
+            np.abs(wrap_angle(other_twist - keep[:, 1])) < np.abs(wrap_angle(twist - keep[:, 1])),
+            other < distance,
+        )
         tilt = np.where(flip & ~singular, other_tilt, tilt)
         twist = np.where(flip, other_twist, twist)
     tilt, twist = wrap_angle(tilt), wrap_angle(twist)

@@ -90,25 +90,42 @@ class Gains:
 
     def __post_init__(self) -> None:
         if self.gain_mode not in GAIN_MODES:
-            raise GainsError(f"gain_mode must be one of {', '.join(GAIN_MODES)}, got {self.gain_mode!r}")
+            raise GainsError(
+                f"gain_mode must be one of {', '.join(GAIN_MODES)}, got {self.gain_mode!r}"
+            )
         if self.feedforward_model not in FEEDFORWARD_MODELS:
-            raise GainsError(f"feedforward_model must be one of {', '.join(FEEDFORWARD_MODELS)}, got {self.feedforward_model!r}")
+            raise GainsError(
+                f"feedforward_model must be one of {', '.join(FEEDFORWARD_MODELS)}, got "
+                f"{self.feedforward_model!r}"
+            )
         if not (math.isfinite(self.nominal_mass) and self.nominal_mass > 0):
             raise GainsError(f"nominal_mass must be finite and > 0 kg, got {self.nominal_mass}")
         inertia = tuple(float(v) for v in self.nominal_inertia)
         if len(inertia) != 3 or not all(math.isfinite(v) and v > 0 for v in inertia):
-            raise GainsError(f"nominal_inertia must be 3 finite moments > 0 kg m^2, got {self.nominal_inertia}")
+            raise GainsError(
+                f"nominal_inertia must be 3 finite moments > 0 kg m^2, got {self.nominal_inertia}"
+            )
         object.__setattr__(self, "nominal_inertia", inertia)
-        for name in ("position_frequency", "position_damping", "attitude_frequency", "attitude_damping"):
+        for name in (
+            "position_frequency",
+            "position_damping",
+            "attitude_frequency",
+            "attitude_damping",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise GainsError(f"{name} must be finite and > 0, got {value}")
-        if not (math.isfinite(self.integral_ratio) and 0 <= self.integral_ratio < 2 * self.position_damping):
+        if not (
+            math.isfinite(self.integral_ratio)
+            and 0 <= self.integral_ratio < 2 * self.position_damping
+        ):
             raise GainsError(
                 f"integral_ratio must be in [0, 2 position_damping) = [0, {2 * self.position_damping:g}), got {self.integral_ratio}"
             )
         if not (math.isfinite(self.integral_limit) and self.integral_limit >= 0):
-            raise GainsError(f"integral_limit must be finite and >= 0 m s, got {self.integral_limit}")
+            raise GainsError(
+                f"integral_limit must be finite and >= 0 m s, got {self.integral_limit}"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,9 +148,17 @@ class ControlParams:
     gravity: float = GRAVITY
 
     @classmethod
-    def from_structure(cls, structure: FlightStructure, gravity: float = GRAVITY) -> "ControlParams":
+    def from_structure(
+        cls, structure: FlightStructure, gravity: float = GRAVITY
+    ) -> "ControlParams":
         """Parameters of a :class:`FlightStructure` (its M, J_S, positions, max thrusts)."""
-        return cls(structure.total_mass, structure.inertia, Allocator.from_structure(structure), structure.max_thrusts, gravity)
+        return cls(
+            structure.total_mass,
+            structure.inertia,
+            Allocator.from_structure(structure),
+            structure.max_thrusts,
+            gravity,
+        )
 
     @property
     def n(self) -> int:
@@ -141,7 +166,9 @@ class ControlParams:
         return self.allocator.n
 
 
-def attitude_errors(rotation: FloatArray, rates: FloatArray, reference: Reference) -> tuple[FloatArray, FloatArray, FloatArray]:
+def attitude_errors(
+    rotation: FloatArray, rates: FloatArray, reference: Reference
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(e_R, e_w, w_d in the body frame) of :func:`compute_wrench` (structure frame, rad, rad/s)."""
     relative = rotation.T @ reference.rotation  # R^T R_d
     e_r = 0.5 * vee(relative.T - relative)
@@ -170,11 +197,16 @@ def compute_wrench(
     rotation = quaternion_to_rotation(s[6:10])
     rates = s[10:13]
     nominal_j = np.diag(gains.nominal_inertia)
-    m_gain, j_gain = (params.mass, params.inertia) if gains.gain_mode == "scaled" else (gains.nominal_mass, nominal_j)
-    feedforward = gains.feedforward_model != "none"
-    m_ff, j_ff = {"true": (params.mass, params.inertia), "nominal": (gains.nominal_mass, nominal_j)}.get(
-        gains.feedforward_model, (m_gain, j_gain)
+    m_gain, j_gain = (
+        (params.mass, params.inertia)
+        if gains.gain_mode == "scaled"
+        else (gains.nominal_mass, nominal_j)
     )
+    feedforward = gains.feedforward_model != "none"
+    m_ff, j_ff = {
+        "true": (params.mass, params.inertia),
+        "nominal": (gains.nominal_mass, nominal_j),
+    }.get(gains.feedforward_model, (m_gain, j_gain))
     wp, zp = gains.position_frequency, gains.position_damping
     e_p = reference.position - s[0:3]
     e_v = reference.velocity - s[3:6]
@@ -182,7 +214,9 @@ def compute_wrench(
     if integral is not None:
         feedback = feedback + gains.integral_ratio * wp**3 * np.asarray(integral, dtype=np.float64)
     gravity = np.array([0.0, 0.0, params.gravity])
-    force_world = m_gain * feedback + m_ff * ((reference.acceleration if feedforward else 0.0) + gravity)
+    force_world = m_gain * feedback + m_ff * (
+        (reference.acceleration if feedforward else 0.0) + gravity
+    )
     wa, za = gains.attitude_frequency, gains.attitude_damping
     e_r, e_w, w_d = attitude_errors(rotation, rates, reference)
     torque = j_gain @ (-wa * wa * e_r - 2.0 * za * wa * e_w)
@@ -193,7 +227,9 @@ def compute_wrench(
     return np.concatenate([rotation.T @ force_world, torque])
 
 
-def integrate_error(integral: npt.ArrayLike, state: npt.ArrayLike, reference: Reference, dt: float, gains: Gains) -> FloatArray:
+def integrate_error(
+    integral: npt.ArrayLike, state: npt.ArrayLike, reference: Reference, dt: float, gains: Gains
+) -> FloatArray:
     """int e_p after one more period ``dt`` s (world frame, m s), each component clipped to
     +-``gains.integral_limit`` (anti wind-up)."""
     e_p = reference.position - np.asarray(state, dtype=np.float64)[0:3]
@@ -244,7 +280,9 @@ class Controller:
     allocator: FaultTolerantAllocator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self.allocator = FaultTolerantAllocator(self.params.allocator.positions, self.params.max_thrusts, self.allocation)
+        self.allocator = FaultTolerantAllocator(
+            self.params.allocator.positions, self.params.max_thrusts, self.allocation
+        )
 
     def reset(self) -> None:
         """Forget the integral, the last command and the last good state."""
@@ -255,7 +293,9 @@ class Controller:
     def set_availability(self, availability: ModuleAvailability | None) -> None:
         """Module faults from now on (None: all healthy); re-allocation is from the next step."""
         if availability is not None and availability.n != self.params.n:
-            raise AllocationError(f"availability is for {availability.n} modules, the structure has {self.params.n}")
+            raise AllocationError(
+                f"availability is for {availability.n} modules, the structure has {self.params.n}"
+            )
         self.availability = availability
 
     def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
@@ -278,7 +318,11 @@ class Controller:
         """Failsafe command (stale or non-finite state): the hover wrench of the last good
         attitude, [R^T (0, 0, M g); 0] (level when no state was good yet), allocated as usual.
         The integral and the last good state are left as they are."""
-        quaternion = np.array([1.0, 0.0, 0.0, 0.0]) if self.last_good_state is None else self.last_good_state[6:10]
+        quaternion = (
+            np.array([1.0, 0.0, 0.0, 0.0])
+            if self.last_good_state is None
+            else self.last_good_state[6:10]
+        )
         rotation = quaternion_to_rotation(quaternion)
         weight = np.array([0.0, 0.0, self.params.mass * self.params.gravity])
         wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])

@@ -62,7 +62,14 @@ from modquad_common.ros.throttle import WARN_PERIOD
 from modquad_common.stamps import stamp_ns
 
 from .allocation import UnderActuatedError
-from .controller import FEEDFORWARD_MODELS, GAIN_MODES, ControlParams, Controller, Gains, GainsError
+from .controller import (
+    FEEDFORWARD_MODELS,
+    GAIN_MODES,
+    ControlParams,
+    Controller,
+    Gains,
+    GainsError,
+)
 from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability
 from .conversions import (
     reference_from_msg,
@@ -73,7 +80,14 @@ from .conversions import (
 from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
-GAIN_NAMES = ("position_frequency", "position_damping", "integral_ratio", "integral_limit", "attitude_frequency", "attitude_damping")
+GAIN_NAMES = (
+    "position_frequency",
+    "position_damping",
+    "integral_ratio",
+    "integral_limit",
+    "attitude_frequency",
+    "attitude_damping",
+)
 #: Gain-model parameters (dynamic, like the gains): strings and the nominal mass / inertia.
 MODEL_NAMES = ("gain_mode", "nominal_mass", "nominal_inertia", "feedforward_model")
 
@@ -86,7 +100,12 @@ _DEFAULT_GAINS = Gains()
 
 #: name -> (default, descriptor). The gains are dynamic; the rest is read-only.
 PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
-    "control_rate": (100.0, float_descriptor("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
+    "control_rate": (
+        100.0,
+        float_descriptor(
+            "Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0
+        ),
+    ),
     "trajectory": (
         "hover",
         ParameterDescriptor(
@@ -96,32 +115,87 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         ),
     ),
     "height": (1.0, float_descriptor("m, world z of the built-in trajectories", 0.0, 100.0)),
-    "position_frequency": (_DEFAULT_GAINS.position_frequency, float_descriptor("rad/s, position loop natural frequency", 0.01, 50.0, False)),
-    "position_damping": (_DEFAULT_GAINS.position_damping, float_descriptor("position loop damping ratio", 0.05, 10.0, False)),
-    "integral_ratio": (_DEFAULT_GAINS.integral_ratio, float_descriptor("Ki = M wp^3 ratio; 0 = PD; < 2 position_damping", 0.0, 20.0, False)),
-    "integral_limit": (_DEFAULT_GAINS.integral_limit, float_descriptor("m s, anti wind-up bound of the position-error integral", 0.0, 10.0, False)),
-    "attitude_frequency": (_DEFAULT_GAINS.attitude_frequency, float_descriptor("rad/s, attitude loop natural frequency", 0.01, 100.0, False)),
-    "attitude_damping": (_DEFAULT_GAINS.attitude_damping, float_descriptor("attitude loop damping ratio", 0.05, 10.0, False)),
+    "position_frequency": (
+        _DEFAULT_GAINS.position_frequency,
+        float_descriptor("rad/s, position loop natural frequency", 0.01, 50.0, False),
+    ),
+    "position_damping": (
+        _DEFAULT_GAINS.position_damping,
+        float_descriptor("position loop damping ratio", 0.05, 10.0, False),
+    ),
+    "integral_ratio": (
+        _DEFAULT_GAINS.integral_ratio,
+        float_descriptor("Ki = M wp^3 ratio; 0 = PD; < 2 position_damping", 0.0, 20.0, False),
+    ),
+    "integral_limit": (
+        _DEFAULT_GAINS.integral_limit,
+        float_descriptor(
+            "m s, anti wind-up bound of the position-error integral", 0.0, 10.0, False
+        ),
+    ),
+    "attitude_frequency": (
+        _DEFAULT_GAINS.attitude_frequency,
+        float_descriptor("rad/s, attitude loop natural frequency", 0.01, 100.0, False),
+    ),
+    "attitude_damping": (
+        _DEFAULT_GAINS.attitude_damping,
+        float_descriptor("attitude loop damping ratio", 0.05, 10.0, False),
+    ),
     "allocation": (
         "thrust_limited",
-        _choice("thrust_limited (min sum |F|^2 with |F_i| <= available max thrust) or min_norm (pinv)", ALLOCATION_MODES, True),
+        _choice(
+            "thrust_limited (min sum |F|^2 with |F_i| <= available max thrust) or min_norm (pinv)",
+            ALLOCATION_MODES,
+            True,
+        ),
     ),
-    "gain_mode": (_DEFAULT_GAINS.gain_mode, _choice("scaled (per-structure M, J_S) or fixed (nominal_mass, nominal_inertia)", GAIN_MODES, False)),
-    "nominal_mass": (_DEFAULT_GAINS.nominal_mass, float_descriptor("kg, mass of the fixed gains and of feedforward_model nominal", 0.01, 10000.0, False)),
+    "gain_mode": (
+        _DEFAULT_GAINS.gain_mode,
+        _choice(
+            "scaled (per-structure M, J_S) or fixed (nominal_mass, nominal_inertia)",
+            GAIN_MODES,
+            False,
+        ),
+    ),
+    "nominal_mass": (
+        _DEFAULT_GAINS.nominal_mass,
+        float_descriptor(
+            "kg, mass of the fixed gains and of feedforward_model nominal", 0.01, 10000.0, False
+        ),
+    ),
     "nominal_inertia": (
         list(_DEFAULT_GAINS.nominal_inertia),
-        float_descriptor("kg m^2, 3 principal moments (x, y, z) of the fixed gains / nominal feed-forward", 1e-6, 1e5, False),
+        float_descriptor(
+            "kg m^2, 3 principal moments (x, y, z) of the fixed gains / nominal feed-forward",
+            1e-6,
+            1e5,
+            False,
+        ),
     ),
     "feedforward_model": (
         _DEFAULT_GAINS.feedforward_model,
-        _choice("M and J_S of the feed-forward and gyroscopic terms: true, nominal or none", FEEDFORWARD_MODELS, False),
+        _choice(
+            "M and J_S of the feed-forward and gyroscopic terms: true, nominal or none",
+            FEEDFORWARD_MODELS,
+            False,
+        ),
     ),
     "odom_timeout": (
         0.5,
-        float_descriptor("s of the node's clock without /odom before the hover failsafe (0 = off)", 0.0, 60.0),
+        float_descriptor(
+            "s of the node's clock without /odom before the hover failsafe (0 = off)", 0.0, 60.0
+        ),
     ),
-    "world_frame": ("world", ParameterDescriptor(description="frame of /reference", read_only=True)),
-    "structure_frame": ("structure", ParameterDescriptor(description="frame of /module_commands and /wrench_cmd", read_only=True)),
+    "world_frame": (
+        "world",
+        ParameterDescriptor(description="frame of /reference", read_only=True),
+    ),
+    "structure_frame": (
+        "structure",
+        ParameterDescriptor(
+            description="frame of /module_commands and /wrench_cmd", read_only=True
+        ),
+    ),
 }
 
 
@@ -129,7 +203,9 @@ def gains_from(values: dict[str, object]) -> Gains:
     """Gains of the parameter values (raises GainsError)."""
     inertia = tuple(float(v) for v in values["nominal_inertia"])  # type: ignore[union-attr]
     if len(inertia) != 3:
-        raise GainsError(f"nominal_inertia must be 3 principal moments (kg m^2), got {len(inertia)} values")
+        raise GainsError(
+            f"nominal_inertia must be 3 principal moments (kg m^2), got {len(inertia)} values"
+        )
     return Gains(
         **{name: float(values[name]) for name in GAIN_NAMES},  # type: ignore[arg-type]
         gain_mode=str(values["gain_mode"]),
@@ -144,7 +220,8 @@ def check_parameters(values: dict[str, object]) -> str | None:
     if values["trajectory"] not in TRAJECTORY_CHOICES:
         return f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, got {values['trajectory']!r}"
     if values["allocation"] not in ALLOCATION_MODES:
-        return f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {values['allocation']!r}"
+        choices = ", ".join(ALLOCATION_MODES)
+        return f"allocation must be one of {choices}, got {values['allocation']!r}"
     for name in ("world_frame", "structure_frame"):
         if not str(values[name]).strip():
             return f"{name} must not be empty"
@@ -185,8 +262,15 @@ class ControllerNode(Node):
         self.allocation = str(values["allocation"])
         self.period = 1.0 / float(values["control_rate"])
         self.mode = str(values["trajectory"])
-        self.trajectory = None if self.mode == "external" else make_trajectory(self.mode, float(values["height"]))
-        self.world_frame, self.structure_frame = str(values["world_frame"]), str(values["structure_frame"])
+        self.trajectory = (
+            None
+            if self.mode == "external"
+            else make_trajectory(self.mode, float(values["height"]))
+        )
+        self.world_frame, self.structure_frame = (
+            str(values["world_frame"]),
+            str(values["structure_frame"]),
+        )
         self.flight: Flight | None = None
         self.pending: Flight | None = None  # a newer structure the simulator has not taken yet
         self.external: Reference | None = None
@@ -203,15 +287,19 @@ class ControllerNode(Node):
             self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, 10)
         else:
             self.reference_pub = self.create_publisher(MultiDOFJointTrajectory, "reference", 10)
-        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS)
+        self.create_subscription(
+            FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS
+        )
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.create_subscription(ModuleStateArray, "module_states", self._on_module_states, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         if self.odom_timeout > 0:
             self.create_timer(self.period, self._check_odom)
         self.get_logger().info(
-            f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz, allocation {self.allocation}, "
-            f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}; waiting for /flight_structure"
+            f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz, "
+            f"allocation {self.allocation}, "
+            f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}; "
+            "waiting for /flight_structure"
         )
 
     # ------------------------------------------------------------------ parameters
@@ -219,7 +307,9 @@ class ControllerNode(Node):
         return {name: self.get_parameter(name).value for name in PARAMETERS}
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        values = {name: self.get_parameter(name).value for name in PARAMETERS if self.has_parameter(name)}
+        values = {
+            name: self.get_parameter(name).value for name in PARAMETERS if self.has_parameter(name)
+        }
         values.update({p.name: p.value for p in parameters})
         if all(name in values for name in PARAMETERS):
             reason = check_parameters(values)
@@ -262,19 +352,27 @@ class ControllerNode(Node):
             self.get_logger().info(f"controlling {summary}")
         else:
             self.pending = flight
-            self.get_logger().info(f"{summary} pending: flying {self.flight.structure_id!r} until the simulator takes it")
+            self.get_logger().info(
+                f"{summary} pending: flying {self.flight.structure_id!r} until the simulator "
+                "takes it"
+            )
 
     def _on_module_states(self, msg: ModuleStateArray) -> None:
         if self.pending is not None and msg.structure_id == self.pending.structure_id:
             self.flight, self.pending = self.pending, None
-            self.get_logger().info(f"controlling structure {msg.structure_id!r} (the simulator took it)")
+            self.get_logger().info(
+                f"controlling structure {msg.structure_id!r} (the simulator took it)"
+            )
         flight = self.flight
         if flight is None or msg.structure_id != flight.structure_id:
             return
         n = flight.controller.params.n
         arrays = (msg.tilt, msg.twist, msg.thrust, msg.available_max_thrust, msg.health)
         if any(len(a) != n for a in arrays):
-            self._warn(f"rejected /module_states: {n} modules expected, got arrays of {[len(a) for a in arrays]}")
+            self._warn(
+                f"rejected /module_states: {n} modules expected, got arrays of "
+                f"{[len(a) for a in arrays]}"
+            )
             return
         health = tuple(int(h) for h in msg.health)
         try:
@@ -287,7 +385,10 @@ class ControllerNode(Node):
         flight.controller.set_availability(availability)
         if health != flight.health:
             if flight.health is not None or any(health):
-                self.get_logger().warning(f"module health of {flight.structure_id!r}: {self._describe(flight, availability)}")
+                self.get_logger().warning(
+                    f"module health of {flight.structure_id!r}: "
+                    f"{self._describe(flight, availability)}"
+                )
             flight.health = health
 
     def _describe(self, flight: Flight, availability: ModuleAvailability) -> str:
@@ -301,7 +402,9 @@ class ControllerNode(Node):
 
     def _set_status(self, flight: Flight, status: FaultStatus) -> None:
         controller = flight.controller
-        availability = controller.availability or ModuleAvailability.healthy(controller.params.max_thrusts)
+        availability = controller.availability or ModuleAvailability.healthy(
+            controller.params.max_thrusts
+        )
         text = f"{status.value}; {self._describe(flight, availability)}"
         if status is FaultStatus.UNDER_ACTUATED:
             text += f"; {controller.allocator.under_actuated_reason}: thrust cut (safe action)"
@@ -329,10 +432,15 @@ class ControllerNode(Node):
         if silent <= self.odom_timeout:
             return
         self.failsafe = f"no /odom for {silent:.2f} s"
-        self._warn(f"stale odometry ({self.failsafe}): commanding the hover wrench of the last good attitude")
+        self._warn(
+            f"stale odometry ({self.failsafe}): commanding the hover wrench of the last good "
+            "attitude"
+        )
         output = flight.controller.hover()
         stamp = now.to_msg()
-        self.command_pub.publish(module_command_array(output.command, flight.structure_id, stamp, self.structure_frame))
+        self.command_pub.publish(
+            module_command_array(output.command, flight.structure_id, stamp, self.structure_frame)
+        )
         self.wrench_pub.publish(wrench_msg(output.wrench, stamp, self.structure_frame))
         self._set_status(flight, output.status)
 
@@ -376,13 +484,19 @@ class ControllerNode(Node):
                 self._warn(f"rejected /odom: {error}")
                 return
             if self.failsafe:
-                self.get_logger().info(f"good /odom again after the failsafe ({self.failsafe}): tracking resumes")
+                self.get_logger().info(
+                    f"good /odom again after the failsafe ({self.failsafe}): tracking resumes"
+                )
                 self.failsafe = None
         self._set_status(flight, output.status)
         messages = (
-            module_command_array(output.command, flight.structure_id, msg.header.stamp, self.structure_frame),
+            module_command_array(
+                output.command, flight.structure_id, msg.header.stamp, self.structure_frame
+            ),
             wrench_msg(output.wrench, msg.header.stamp, self.structure_frame),
-            None if self.reference_pub is None or reference is None else reference_msg(reference, msg.header.stamp, self.world_frame),
+            None
+            if self.reference_pub is None or reference is None
+            else reference_msg(reference, msg.header.stamp, self.world_frame),
         )
         flight.last_stamp, flight.last_messages = stamp, messages
         self._publish(messages)

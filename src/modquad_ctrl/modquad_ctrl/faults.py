@@ -91,11 +91,19 @@ class ModuleAvailability:
                 f"availability needs (n,) thrusts, (n,) health and (n, 3) stuck forces, got "
                 f"{limits.shape}, {health.shape}, {stuck.shape}"
             )
-        if not (np.all(np.isfinite(limits)) and np.all(limits >= 0) and np.all(np.isfinite(stuck))):
-            raise AllocationError("available max thrusts must be finite and >= 0 N, stuck forces finite")
+        if not (
+            np.all(np.isfinite(limits)) and np.all(limits >= 0) and np.all(np.isfinite(stuck))
+        ):
+            raise AllocationError(
+                "available max thrusts must be finite and >= 0 N, stuck forces finite"
+            )
         if np.any((health < HEALTHY) | (health > DEAD)):
             raise AllocationError(f"health codes must be in 0..3, got {health.tolist()}")
-        for name, value in (("available_max_thrust", limits), ("health", health), ("stuck_forces", stuck)):
+        for name, value in (
+            ("available_max_thrust", limits),
+            ("health", health),
+            ("stuck_forces", stuck),
+        ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -103,7 +111,9 @@ class ModuleAvailability:
     def healthy(cls, max_thrusts: npt.ArrayLike) -> "ModuleAvailability":
         """Every module healthy at its max thrust (n,) N."""
         limits = np.asarray(max_thrusts, dtype=np.float64)
-        return cls(limits, np.zeros(limits.shape[0], dtype=np.int64), np.zeros((limits.shape[0], 3)))
+        return cls(
+            limits, np.zeros(limits.shape[0], dtype=np.int64), np.zeros((limits.shape[0], 3))
+        )
 
     @classmethod
     def from_states(
@@ -122,7 +132,11 @@ class ModuleAvailability:
     @property
     def usable(self) -> npt.NDArray[np.bool_]:
         """(n,) modules the allocation uses (not dead, not stuck, some thrust left)."""
-        return (self.health != DEAD) & (self.health != STUCK) & (self.available_max_thrust > DEAD_THRUST)
+        return (
+            (self.health != DEAD)
+            & (self.health != STUCK)
+            & (self.available_max_thrust > DEAD_THRUST)
+        )
 
     @property
     def stuck(self) -> npt.NDArray[np.bool_]:
@@ -182,7 +196,9 @@ class FaultTolerantAllocator:
 
     def __post_init__(self) -> None:
         if self.mode not in ALLOCATION_MODES:
-            raise AllocationError(f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.mode!r}")
+            raise AllocationError(
+                f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.mode!r}"
+            )
         self.positions = np.asarray(self.positions, dtype=np.float64)
         self.max_thrusts = np.asarray(self.max_thrusts, dtype=np.float64)
         self._matrix_full = Allocator(self.positions).matrix  # raises for a collinear structure
@@ -209,7 +225,9 @@ class FaultTolerantAllocator:
         except UnderActuatedError as error:
             self._under_actuated = str(UnderActuatedFault(f"after the faults, {error}"))
 
-    def allocate(self, wrench: npt.ArrayLike, availability: ModuleAvailability | None = None) -> FaultAllocation:
+    def allocate(
+        self, wrench: npt.ArrayLike, availability: ModuleAvailability | None = None
+    ) -> FaultAllocation:
         """Forces of every module for ``wrench`` (6,) [N; N m], structure frame."""
         u = np.asarray(wrench, dtype=np.float64)
         if u.shape != (6,) or not np.all(np.isfinite(u)):
@@ -217,7 +235,9 @@ class FaultTolerantAllocator:
         if availability is None:
             availability = ModuleAvailability.healthy(self.max_thrusts)
         if availability.n != self.n:
-            raise AllocationError(f"availability is for {availability.n} modules, the structure has {self.n}")
+            raise AllocationError(
+                f"availability is for {availability.n} modules, the structure has {self.n}"
+            )
         usable, stuck = availability.usable, availability.stuck
         self._select(usable)
         forces = np.zeros((self.n, 3))

@@ -95,7 +95,9 @@ class _Solve:
     iterations: int
 
 
-def project_to_balls(vectors: FloatArray, radii: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def project_to_balls(
+    vectors: FloatArray, radii: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(projections (n, 3), norms (n,), active mask (n,)) of rows of ``vectors`` onto balls."""
     norms = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
     active = norms > radii
@@ -158,12 +160,23 @@ def solve_dual(
             # optimum g is flat to rounding and only the residual still tells progress)
             trial = lam + step * direction
             t_forces, t_norms, t_active, t_residual, t_value = evaluate(trial)
-            if t_value >= value + 1e-4 * step * slope or float(np.linalg.norm(t_residual)) < 0.5 * residual_norm or step < 1e-6:
+            if (
+                t_value >= value + 1e-4 * step * slope
+                or float(np.linalg.norm(t_residual)) < 0.5 * residual_norm
+                or step < 1e-6
+            ):
                 break
             step *= 0.5
         if step < 1e-6 and t_value <= value:
             return _Solve(forces, lam, False, iteration)  # no progress: on or past the boundary
-        lam, forces, norms, active, residual, value = trial, t_forces, t_norms, t_active, t_residual, t_value
+        lam, forces, norms, active, residual, value = (
+            trial,
+            t_forces,
+            t_norms,
+            t_active,
+            t_residual,
+            t_value,
+        )
     reachable = bool(np.linalg.norm(residual) <= 1e3 * RESIDUAL_TOLERANCE * scale_u)
     return _Solve(forces, lam, reachable, max_iterations)
 
@@ -186,7 +199,9 @@ def allocate_limited(
     limits = np.asarray(limits, dtype=np.float64)
     fast = (pseudo_inverse @ u).reshape(n, 3)
     if np.all(np.einsum("ij,ij->i", fast, fast) <= limits**2):
-        return LimitedResult(fast, u.copy(), np.zeros(6), AllocationStatus.EXACT, 1.0, 0, np.full(6, np.nan))
+        return LimitedResult(
+            fast, u.copy(), np.zeros(6), AllocationStatus.EXACT, 1.0, 0, np.full(6, np.nan)
+        )
     radii = _radii(limits)
     solve = solve_dual(matrix, radii, u, warm_start)
     iterations = solve.iterations
@@ -206,7 +221,9 @@ def allocate_limited(
         low, best, high = 0.0, base, 1.0
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (low + high)
-            trial = solve_dual(matrix, radii, fixed + mid * scaled, best.multiplier, BISECTION_ITERATIONS)
+            trial = solve_dual(
+                matrix, radii, fixed + mid * scaled, best.multiplier, BISECTION_ITERATIONS
+            )
             iterations += trial.iterations
             if trial.reachable:
                 low, best = mid, trial
@@ -217,12 +234,23 @@ def allocate_limited(
     return _result(matrix, zero, u, AllocationStatus.TORQUE_LIMITED, 0.0, iterations)
 
 
-def _result(matrix: FloatArray, solve: _Solve, u: FloatArray, status: AllocationStatus, scale: float, iterations: int) -> LimitedResult:
+def _result(
+    matrix: FloatArray,
+    solve: _Solve,
+    u: FloatArray,
+    status: AllocationStatus,
+    scale: float,
+    iterations: int,
+) -> LimitedResult:
     allocated = matrix @ solve.forces.ravel()
-    return LimitedResult(solve.forces, allocated, u - allocated, status, scale, iterations, solve.multiplier)
+    return LimitedResult(
+        solve.forces, allocated, u - allocated, status, scale, iterations, solve.multiplier
+    )
 
 
-def reachable_support(matrix: FloatArray, limits: npt.ArrayLike, direction: npt.ArrayLike) -> float:
+def reachable_support(
+    matrix: FloatArray, limits: npt.ArrayLike, direction: npt.ArrayLike
+) -> float:
     """s_R(d) = max over reachable wrenches w of d^T w = sum T_i |W_i^T d| (for tests)."""
     d = np.asarray(direction, dtype=np.float64)
     v = (d @ matrix).reshape(-1, 3)

@@ -90,10 +90,14 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         if self.allocation not in ALLOCATION_MODES:
-            raise RunSettingsError(f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.allocation!r}")
+            raise RunSettingsError(
+                f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.allocation!r}"
+            )
         faults = tuple(self.faults)
         if not all(isinstance(fault, ModuleFault) for fault in faults):
-            raise RunSettingsError("faults must be ModuleFault instances (modquad_sim.faults.parse_faults)")
+            raise RunSettingsError(
+                "faults must be ModuleFault instances (modquad_sim.faults.parse_faults)"
+            )
         object.__setattr__(self, "faults", faults)
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise RunSettingsError(f"duration must be > 0 s, got {self.duration}")
@@ -104,13 +108,19 @@ class RunConfig:
                 f"physics_rate {self.physics_rate} Hz must be an integer multiple of control_rate {self.control_rate} Hz"
             )
         if self.start not in START_MODES:
-            raise RunSettingsError(f"start must be one of {', '.join(START_MODES)}, got {self.start!r}")
+            raise RunSettingsError(
+                f"start must be one of {', '.join(START_MODES)}, got {self.start!r}"
+            )
         offset = tuple(float(v) for v in self.initial_offset)
         if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
-            raise RunSettingsError(f"initial_offset must be 3 finite numbers (m), got {self.initial_offset}")
+            raise RunSettingsError(
+                f"initial_offset must be 3 finite numbers (m), got {self.initial_offset}"
+            )
         object.__setattr__(self, "initial_offset", offset)
         if not (math.isfinite(self.metrics_start) and 0 <= self.metrics_start < self.duration):
-            raise RunSettingsError(f"metrics_start must be in [0, duration) s, got {self.metrics_start}")
+            raise RunSettingsError(
+                f"metrics_start must be in [0, duration) s, got {self.metrics_start}"
+            )
 
     @property
     def period_ns(self) -> int:
@@ -167,20 +177,31 @@ class RunResult:
         return self.stamps * 1e-9
 
 
-def _initial_state(structure: FlightStructure, trajectory: Trajectory, controller: Controller, config: RunConfig) -> SimState:
+def _initial_state(
+    structure: FlightStructure, trajectory: Trajectory, controller: Controller, config: RunConfig
+) -> SimState:
     if config.start == "ground":
         body = make_state((0.0, 0.0, 0.0))
         return SimState(body, np.zeros((structure.n, 3)))
     ref = trajectory.sample(0.0)
-    body = make_state(ref.position + np.array(config.initial_offset), ref.velocity, ref.quaternion, ref.angular_velocity)
+    body = make_state(
+        ref.position + np.array(config.initial_offset),
+        ref.velocity,
+        ref.quaternion,
+        ref.angular_velocity,
+    )
     wrench = compute_wrench(body, ref, controller.params, config.gains)
-    trim = FaultTolerantAllocator(controller.params.allocator.positions, structure.max_thrusts, config.allocation)
+    trim = FaultTolerantAllocator(
+        controller.params.allocator.positions, structure.max_thrusts, config.allocation
+    )
     actuators = inverse_kinematics(trim.allocate(wrench).forces)
     actuators[:, 2] = np.clip(actuators[:, 2], 0.0, structure.max_thrusts)
     return SimState(body, actuators)
 
 
-def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator) -> RunResult:
+def run(
+    structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator
+) -> RunResult:
     """Fly ``trajectory`` with ``structure`` for ``config.duration`` s of sim time.
 
     Deterministic for a given ``rng`` seed (measurement noise; gusts draw from a child of it).
@@ -213,16 +234,27 @@ def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, r
     states, measured = np.empty((steps, 13)), np.empty((steps, 13))
     ref_p, ref_q, wrenches = np.empty((steps, 3)), np.empty((steps, 4)), np.empty((steps, 6))
     commands, actuators = np.empty((steps, n, 3)), np.empty((steps, n, 3))
-    errors, health, over = np.empty((steps, 6)), np.empty((steps, n), dtype=np.uint8), np.zeros(steps, dtype=bool)
+    errors, health, over = (
+        np.empty((steps, 6)),
+        np.empty((steps, n), dtype=np.uint8),
+        np.zeros(steps, dtype=bool),
+    )
     statuses: list[str] = []
     for k in range(steps):
         reference = trajectory.sample(k * dt)
         truth, available = sim.state, sim.available_max_thrusts
         seen = sim.measure()
-        controller.set_availability(ModuleAvailability.from_states(available, sim.health, truth.actuators))
+        controller.set_availability(
+            ModuleAvailability.from_states(available, sim.health, truth.actuators)
+        )
         out = controller.step(seen, reference, dt)
         states[k], measured[k], actuators[k] = truth.body, seen, truth.actuators
-        ref_p[k], ref_q[k], wrenches[k], commands[k] = reference.position, reference.quaternion, out.wrench, out.command
+        ref_p[k], ref_q[k], wrenches[k], commands[k] = (
+            reference.position,
+            reference.quaternion,
+            out.wrench,
+            out.command,
+        )
         errors[k], health[k] = out.allocation.error, sim.health
         driven = sim.health != Health.STUCK  # a stuck module ignores its command
         over[k] = bool(np.any(out.command[driven, 2] > available[driven] * (1.0 + 1e-12)))
@@ -233,12 +265,29 @@ def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, r
     first = int(math.ceil(config.metrics_start * config.control_rate - 1e-9))
     window = slice(first, None)
     tracking = tracking_metrics(
-        stamps[window], states[window, 0:3], states[window, 6:10], stamps[window], ref_p[window], ref_q[window]
+        stamps[window],
+        states[window, 0:3],
+        states[window, 6:10],
+        stamps[window],
+        ref_p[window],
+        ref_q[window],
     )
     thrust = thrust_metrics(stamps[window], actuators[window, :, 2], structure.max_thrusts)
     return RunResult(
-        stamps, states, measured, ref_p, ref_q, wrenches, commands, actuators, tracking, thrust,
-        tuple(statuses), errors, health, int(np.count_nonzero(over[window])),
+        stamps,
+        states,
+        measured,
+        ref_p,
+        ref_q,
+        wrenches,
+        commands,
+        actuators,
+        tracking,
+        thrust,
+        tuple(statuses),
+        errors,
+        health,
+        int(np.count_nonzero(over[window])),
     )
 
 

@@ -71,17 +71,53 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--metrics-start", type=finite_float, default=0.0, help="s; earlier samples are not scored")
     parser.add_argument("--plot", type=Path, default=None, help="write a PNG of position and attitude tracking")
     defaults = Gains()
-    parser.add_argument("--allocation", choices=ALLOCATION_MODES, default="thrust_limited", help="default: thrust_limited")
-    parser.add_argument("--gain-mode", choices=GAIN_MODES, default=defaults.gain_mode, help="scaled (per structure) or fixed")
-    parser.add_argument("--nominal-mass", type=finite_float, default=defaults.nominal_mass, help="kg, of the fixed gains")
     parser.add_argument(
-        "--nominal-inertia", type=finite_float, nargs=3, default=list(defaults.nominal_inertia), metavar=("JX", "JY", "JZ"),
+        "--allocation",
+        choices=ALLOCATION_MODES,
+        default="thrust_limited",
+        help="default: thrust_limited",
+    )
+    parser.add_argument(
+        "--gain-mode",
+        choices=GAIN_MODES,
+        default=defaults.gain_mode,
+        help="scaled (per structure) or fixed",
+    )
+    parser.add_argument(
+        "--nominal-mass",
+        type=finite_float,
+        default=defaults.nominal_mass,
+        help="kg, of the fixed gains",
+    )
+    parser.add_argument(
+        "--nominal-inertia",
+        type=finite_float,
+        nargs=3,
+        default=list(defaults.nominal_inertia),
+        metavar=("JX", "JY", "JZ"),
         help="kg m^2, principal moments of the fixed gains",
     )
-    parser.add_argument("--feedforward-model", choices=FEEDFORWARD_MODELS, default=defaults.feedforward_model, help="default: true")
-    parser.add_argument("--integral-ratio", type=finite_float, default=defaults.integral_ratio, help="Ki = M wp^3 ratio (0 = PD)")
-    parser.add_argument("--fault", action="append", default=[], help="ID:TIME:KIND[:FACTOR], repeatable")
-    parser.add_argument("--max-thrust-scale", type=finite_float, default=1.0, help="scale of every max thrust (0, 1]")
+    parser.add_argument(
+        "--feedforward-model",
+        choices=FEEDFORWARD_MODELS,
+        default=defaults.feedforward_model,
+        help="default: true",
+    )
+    parser.add_argument(
+        "--integral-ratio",
+        type=finite_float,
+        default=defaults.integral_ratio,
+        help="Ki = M wp^3 ratio (0 = PD)",
+    )
+    parser.add_argument(
+        "--fault", action="append", default=[], help="ID:TIME:KIND[:FACTOR], repeatable"
+    )
+    parser.add_argument(
+        "--max-thrust-scale",
+        type=finite_float,
+        default=1.0,
+        help="scale of every max thrust (0, 1]",
+    )
     return parser
 
 
@@ -91,7 +127,9 @@ def scaled_max_thrusts(structure: FlightStructure, scale: float) -> FlightStruct
         raise ModquadError(f"--max-thrust-scale must be in (0, 1], got {scale}")
     if scale == 1.0:
         return structure
-    modules = tuple(dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in structure.modules)
+    modules = tuple(
+        dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in structure.modules
+    )
     return FlightStructure(modules, structure.cells, structure.module_size)
 
 
@@ -102,7 +140,10 @@ def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
         return load_structure_file(path)[0], f"structure file {path}"
     modules = load_inventory(name)
     result = plan(modules, PlannerSettings(seed=seed))
-    return result.structure, f"inventory {name} planned (default optimizer, seed {seed}, fitness {result.fitness:.4g})"
+    return (
+        result.structure,
+        f"inventory {name} planned (default optimizer, seed {seed}, fitness {result.fitness:.4g})",
+    )
 
 
 def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
@@ -115,7 +156,8 @@ def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
             f"attitude RMS     {t.attitude_rms:.4g} rad = {math.degrees(t.attitude_rms):.4g} deg (max {math.degrees(t.attitude_max):.4g} deg)",
             f"thrust energy    {e.energy_index:.6g} N^2 (sum over samples of |T|^2; mean {e.mean_squared_thrust:.4g} N^2)",
             f"max thrust       {e.max_fraction:.3f} of max_thrust; saturated samples {e.saturated_samples}",
-            f"over limit       {result.over_limit_samples} samples with a commanded thrust above the module's limit",
+            f"over limit       {result.over_limit_samples} samples with a commanded thrust above "
+            "the module's limit",
             f"allocation       {statuses(result)}",
             f"faults           {faults_seen(result, module_ids)}",
         ]
@@ -131,13 +173,16 @@ def faults_seen(result: RunResult, module_ids: Sequence[str]) -> str:
         previous = 0
         for k, code in enumerate(result.health[:, i].tolist()):
             if code != previous:
-                parts.append(f"{module_id} {names.get(code, 'healthy')} from {result.times[k]:.3f} s")
+                parts.append(
+                    f"{module_id} {names.get(code, 'healthy')} from {result.times[k]:.3f} s"
+                )
                 previous = code
     return ", ".join(parts) if parts else "none"
 
 
 def statuses(result: RunResult) -> str:
-    """``ok 1000`` or e.g. ``ok 500, weight_not_carried 501 (from 5.000 s)``: samples per status."""
+    """Samples per status: ``ok 1000`` or e.g.
+    ``ok 500, weight_not_carried 501 (from 5.000 s)``."""
     parts = []
     times = result.times
     for status in dict.fromkeys(result.statuses):
@@ -163,7 +208,9 @@ def plot(result: RunResult, path: Path, title: str) -> None:
         ax_p.plot(t, result.reference_positions[:, i], "--", color=line.get_color())
     ax_p.set_ylabel("position, m (dashed: reference)")
     ax_p.legend(loc="upper right")
-    ax_a.plot(t, np.degrees(quaternion_angle(result.states[:, 6:10], result.reference_quaternions)))
+    ax_a.plot(
+        t, np.degrees(quaternion_angle(result.states[:, 6:10], result.reference_quaternions))
+    )
     ax_a.set_ylabel("attitude error, deg")
     ax_a.set_xlabel("time, s")
     fig.suptitle(title)
@@ -194,7 +241,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             faults=parse_faults(args.fault),
         )
         trajectory = make_trajectory(args.trajectory, args.height)
-        print(f"{PROG}: {label}: {structure.n} modules, {structure.total_mass:.3f} kg; trajectory {args.trajectory}")
+        print(
+            f"{PROG}: {label}: {structure.n} modules, {structure.total_mass:.3f} kg; trajectory "
+            f"{args.trajectory}"
+        )
         result = run(structure, trajectory, config, np.random.default_rng(args.seed))
     except KeyboardInterrupt:
         return 130

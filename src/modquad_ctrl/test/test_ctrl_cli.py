@@ -60,13 +60,42 @@ def test_bad_input_is_one_line_and_status_1(tmp_path, capsys):
 
 
 def test_faults_and_control_settings_on_the_command_line(structure_file, capsys):
-    args = [str(structure_file), "--duration", "1", "--no-noise", "--fault", "m2:0.5:dead", "--gain-mode", "fixed",
-            "--nominal-mass", "10", "--nominal-inertia", "0.5", "0.5", "1.0", "--feedforward-model", "nominal"]
+    args = [
+        str(structure_file),
+        "--duration",
+        "1",
+        "--no-noise",
+        "--fault",
+        "m2:0.5:dead",
+        "--gain-mode",
+        "fixed",
+        "--nominal-mass",
+        "10",
+        "--nominal-inertia",
+        "0.5",
+        "0.5",
+        "1.0",
+        "--feedforward-model",
+        "nominal",
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "faults           m2 dead from 0.500 s" in out
     assert "allocation       ok 101" in out
-    assert main([str(structure_file), "--duration", "1", "--allocation", "min_norm", "--max-thrust-scale", "0.2"]) == 0
+    assert (
+        main(
+            [
+                str(structure_file),
+                "--duration",
+                "1",
+                "--allocation",
+                "min_norm",
+                "--max-thrust-scale",
+                "0.2",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert _figure(out, "over limit") > 0  # 12 N per module cannot carry 20 N: min_norm clips
 

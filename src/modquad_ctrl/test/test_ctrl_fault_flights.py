@@ -22,7 +22,9 @@ T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])
 
 
 def case1_block(scale: float = 1.0) -> FlightStructure:
-    modules = tuple(dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in load_inventory("case1"))
+    modules = tuple(
+        dataclasses.replace(m, max_thrust=m.max_thrust * scale) for m in load_inventory("case1")
+    )
     return FlightStructure(modules, np.array([[i % 6, i // 6] for i in range(30)]), 0.4)
 
 
@@ -40,7 +42,12 @@ def _errors(result):
 def test_thrust_limited_respects_the_limits_and_tracks_better_than_clipping():
     structure = case1_block(0.6)  # six_dof then asks some modules for more than they have
     results = {
-        allocation: run(structure, SixDof(), RunConfig(duration=4.0, noise=NO_NOISE, allocation=allocation), np.random.default_rng(0))
+        allocation: run(
+            structure,
+            SixDof(),
+            RunConfig(duration=4.0, noise=NO_NOISE, allocation=allocation),
+            np.random.default_rng(0),
+        )
         for allocation in ("min_norm", "thrust_limited")
     }
     clipped, limited = results["min_norm"], results["thrust_limited"]
@@ -63,7 +70,11 @@ def baseline(case1):
 
 @pytest.mark.parametrize(
     "fault",
-    [ModuleFault("m01", 5.0, "dead"), ModuleFault("m01", 5.0, "weak", 0.5), ModuleFault("m01", 5.0, "stuck")],
+    [
+        ModuleFault("m01", 5.0, "dead"),
+        ModuleFault("m01", 5.0, "weak", 0.5),
+        ModuleFault("m01", 5.0, "stuck"),
+    ],
     ids=["dead", "weak", "stuck"],
 )
 def test_rim_module_fault_keeps_tracking(case1, baseline, fault):
@@ -86,7 +97,12 @@ def test_rim_module_fault_keeps_tracking(case1, baseline, fault):
 def test_weight_not_carried_descends_level(case1):
     # all weak at 50 %: 900 N of the 990 N weight (case1 hovers at 55 % of its max thrust)
     faults = tuple(ModuleFault(m.id, 1.0, "weak", 0.5) for m in case1.modules)
-    result = run(case1, Hover((0.0, 0.0, 5.0)), RunConfig(duration=3.0, noise=NO_NOISE, faults=faults), np.random.default_rng(0))
+    result = run(
+        case1,
+        Hover((0.0, 0.0, 5.0)),
+        RunConfig(duration=3.0, noise=NO_NOISE, faults=faults),
+        np.random.default_rng(0),
+    )
     t = result.times
     after = t >= 1.0 - 1e-9
     assert set(np.array(result.statuses)[after]) == {"weight_not_carried"}
@@ -102,7 +118,12 @@ def test_weight_not_carried_descends_level(case1):
 def test_t_structure_losing_its_stem_is_under_actuated_and_cuts_thrust():
     structure = FlightStructure(load_inventory("five_equal")[:4], T_CELLS, 0.4)
     fault = ModuleFault(structure.modules[3].id, 1.0, "dead")
-    result = run(structure, Hover((0.0, 0.0, 5.0)), RunConfig(duration=1.5, noise=NO_NOISE, faults=(fault,)), np.random.default_rng(0))
+    result = run(
+        structure,
+        Hover((0.0, 0.0, 5.0)),
+        RunConfig(duration=1.5, noise=NO_NOISE, faults=(fault,)),
+        np.random.default_rng(0),
+    )
     t = result.times
     after = t >= 1.0 - 1e-9
     assert set(np.array(result.statuses)[after]) == {"under_actuated"}
@@ -137,4 +158,9 @@ def test_payload_step_is_carried(case1):
 
 def test_a_fault_for_an_unknown_module_is_rejected(case1):
     with pytest.raises(RunSettingsError, match="m99"):
-        run(case1, Hover(), RunConfig(duration=0.1, faults=(ModuleFault("m99", 0.0, "dead"),)), np.random.default_rng(0))
+        run(
+            case1,
+            Hover(),
+            RunConfig(duration=0.1, faults=(ModuleFault("m99", 0.0, "dead"),)),
+            np.random.default_rng(0),
+        )

@@ -20,7 +20,12 @@ def plus():
 
 def _off_reference(t: float = 1.3):
     ref = SixDof().sample(t)
-    state = make_state(ref.position + [0.05, -0.02, 0.03], ref.velocity + [0.1, 0, 0], ref.quaternion, ref.angular_velocity + [0.05, 0.1, 0])
+    state = make_state(
+        ref.position + [0.05, -0.02, 0.03],
+        ref.velocity + [0.1, 0, 0],
+        ref.quaternion,
+        ref.angular_velocity + [0.05, 0.1, 0],
+    )
     return ref, state
 
 
@@ -30,18 +35,35 @@ def test_fixed_gains_with_the_true_model_equal_scaled(plus):
     moments = np.diag(plus.inertia)
     assert np.allclose(plus.inertia, np.diag(moments))  # the plus is symmetric: J_S diagonal
     fixed = Gains(gain_mode="fixed", nominal_mass=plus.total_mass, nominal_inertia=tuple(moments))
-    np.testing.assert_allclose(compute_wrench(state, ref, params, fixed), compute_wrench(state, ref, params, Gains()), atol=1e-12)
+    np.testing.assert_allclose(
+        compute_wrench(state, ref, params, fixed),
+        compute_wrench(state, ref, params, Gains()),
+        atol=1e-12,
+    )
 
 
 def test_fixed_gains_do_not_depend_on_the_structure(plus):
     """Feedback of the fixed mode is the same for a structure of twice the mass and inertia."""
     ref, state = _off_reference()
     params = ControlParams.from_structure(plus)
-    heavy = ControlParams(2 * params.mass, 2 * params.inertia, params.allocator, params.max_thrusts)
-    gains = Gains(gain_mode="fixed", nominal_mass=3.0, nominal_inertia=(0.2, 0.2, 0.4), feedforward_model="nominal")
-    np.testing.assert_allclose(compute_wrench(state, ref, params, gains), compute_wrench(state, ref, heavy, gains), atol=1e-12)
+    heavy = ControlParams(
+        2 * params.mass, 2 * params.inertia, params.allocator, params.max_thrusts
+    )
+    gains = Gains(
+        gain_mode="fixed",
+        nominal_mass=3.0,
+        nominal_inertia=(0.2, 0.2, 0.4),
+        feedforward_model="nominal",
+    )
+    np.testing.assert_allclose(
+        compute_wrench(state, ref, params, gains),
+        compute_wrench(state, ref, heavy, gains),
+        atol=1e-12,
+    )
     scaled = Gains()
-    assert not np.allclose(compute_wrench(state, ref, params, scaled), compute_wrench(state, ref, heavy, scaled))
+    assert not np.allclose(
+        compute_wrench(state, ref, params, scaled), compute_wrench(state, ref, heavy, scaled)
+    )
 
 
 def test_feedforward_none_drops_the_dynamic_terms(plus):
@@ -50,10 +72,16 @@ def test_feedforward_none_drops_the_dynamic_terms(plus):
     params = ControlParams.from_structure(plus)
     wrench = compute_wrench(on_reference, ref, params, Gains(feedforward_model="none"))
     # no error, no feed-forward: only the weight (with the gain model's mass), no torque
-    np.testing.assert_allclose(ref.rotation @ wrench[:3], [0, 0, plus.total_mass * 9.81], atol=1e-9)
+    np.testing.assert_allclose(
+        ref.rotation @ wrench[:3], [0, 0, plus.total_mass * 9.81], atol=1e-9
+    )
     np.testing.assert_allclose(wrench[3:], 0.0, atol=1e-12)
-    nominal = compute_wrench(on_reference, ref, params, Gains(feedforward_model="nominal", nominal_mass=1.0))
-    np.testing.assert_allclose(ref.rotation @ nominal[:3], 1.0 * (ref.acceleration + [0, 0, 9.81]), atol=1e-9)
+    nominal = compute_wrench(
+        on_reference, ref, params, Gains(feedforward_model="nominal", nominal_mass=1.0)
+    )
+    np.testing.assert_allclose(
+        ref.rotation @ nominal[:3], 1.0 * (ref.acceleration + [0, 0, 9.81]), atol=1e-9
+    )
 
 
 @pytest.mark.parametrize(
@@ -75,8 +103,18 @@ def test_runner_flies_every_mode(plus):
     """Each combination tracks six_dof; with a wrong nominal model the error is larger."""
     rms = {}
     for mode, model in (("scaled", "true"), ("fixed", "nominal"), ("fixed", "none")):
-        gains = Gains(gain_mode=mode, nominal_mass=0.5 * plus.total_mass, nominal_inertia=(0.1, 0.1, 0.2), feedforward_model=model)
-        result = run(plus, SixDof(), RunConfig(duration=3.0, noise=NO_NOISE, gains=gains), np.random.default_rng(0))
+        gains = Gains(
+            gain_mode=mode,
+            nominal_mass=0.5 * plus.total_mass,
+            nominal_inertia=(0.1, 0.1, 0.2),
+            feedforward_model=model,
+        )
+        result = run(
+            plus,
+            SixDof(),
+            RunConfig(duration=3.0, noise=NO_NOISE, gains=gains),
+            np.random.default_rng(0),
+        )
         rms[(mode, model)] = result.tracking.position_rms
         assert np.all(np.isfinite(result.commands))
     assert rms[("scaled", "true")] < rms[("fixed", "nominal")]

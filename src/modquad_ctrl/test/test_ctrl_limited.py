@@ -47,7 +47,12 @@ def reachable_by_clarabel(allocator: Allocator, limits: np.ndarray, wrench: np.n
     options = clarabel.DefaultSettings()
     options.verbose = False
     solver = clarabel.DefaultSolver(
-        sp.csc_matrix((3 * n, 3 * n)), np.zeros(3 * n), a, b, [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n, options
+        sp.csc_matrix((3 * n, 3 * n)),
+        np.zeros(3 * n),
+        a,
+        b,
+        [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n,
+        options,
     )
     return solver.solve().status == clarabel.SolverStatus.Solved
 
@@ -91,7 +96,9 @@ def test_binding_limits_keep_the_wrench_and_every_limit(n, seed, tightness):
     np.testing.assert_allclose(result.wrench, allocator.matrix @ result.forces.ravel())
     np.testing.assert_allclose(result.error, wrench - result.wrench)
     if result.status is AllocationStatus.EXACT:
-        np.testing.assert_allclose(result.wrench, wrench, atol=1e-9 * max(1.0, np.linalg.norm(wrench)))
+        np.testing.assert_allclose(
+            result.wrench, wrench, atol=1e-9 * max(1.0, np.linalg.norm(wrench))
+        )
         # optimality: no feasible point with a smaller norm along any null-space direction
         null = np.linalg.svd(allocator.matrix)[2][6:]
         for direction in null[:5]:
@@ -125,7 +132,12 @@ def test_limited_optimum_matches_the_socp_solver():
     options = clarabel.DefaultSettings()
     options.verbose = False
     solution = clarabel.DefaultSolver(
-        sp.identity(3 * n, format="csc"), np.zeros(3 * n), a, b, [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n, options
+        sp.identity(3 * n, format="csc"),
+        np.zeros(3 * n),
+        a,
+        b,
+        [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n,
+        options,
     ).solve()
     np.testing.assert_allclose(result.forces.ravel(), np.array(solution.x), atol=1e-5 * peak.max())
 
@@ -139,7 +151,9 @@ def test_unreachable_wrench_keeps_the_priority(n, seed, overload):
     wrench = demand(structure, rng, overload)
     limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
     result = allocator.limited(wrench, limits)
-    assert np.all(np.isfinite(result.forces)) and np.all(np.linalg.norm(result.forces, axis=1) <= limits)
+    assert np.all(np.isfinite(result.forces)) and np.all(
+        np.linalg.norm(result.forces, axis=1) <= limits
+    )
     np.testing.assert_allclose(result.error, wrench - allocator.matrix @ result.forces.ravel())
     tol = 1e-9 * max(1.0, np.linalg.norm(wrench))
     step = 2.0**-BISECTION_STEPS * 2
@@ -234,7 +248,9 @@ def test_stuck_module_force_is_compensated_exactly():
     out = allocator.allocate(wrench, availability)
     assert out.status is FaultStatus.OK
     np.testing.assert_array_equal(out.forces[4], forward_kinematics(actuators[4]))
-    np.testing.assert_allclose(Allocator(structure.positions).matrix @ out.forces.ravel(), wrench, atol=1e-9)
+    np.testing.assert_allclose(
+        Allocator(structure.positions).matrix @ out.forces.ravel(), wrench, atol=1e-9
+    )
     assert not out.usable[4]
 
 
@@ -262,7 +278,9 @@ def test_weight_not_carried_keeps_attitude_and_cuts_vertical():
     weight = structure.total_mass * GRAVITY
     wrench = np.array([0.3, 0.0, weight, 0.1, 0.0, 0.0])
     available = 0.8 * weight / n * np.ones(n)  # all weak: 80 % of the weight in total
-    out = allocator.allocate(wrench, ModuleAvailability(available, np.full(n, WEAK), np.zeros((n, 3))))
+    out = allocator.allocate(
+        wrench, ModuleAvailability(available, np.full(n, WEAK), np.zeros((n, 3)))
+    )
     assert out.status is FaultStatus.WEIGHT_NOT_CARRIED
     np.testing.assert_allclose(out.wrench[3:], wrench[3:], atol=1e-9)
     np.testing.assert_allclose(out.wrench[:2], 0.0, atol=1e-9)
@@ -282,7 +300,10 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
     health = np.array([0, 0, 0, DEAD])
     available = structure.max_thrusts.copy()
     available[3] = 0.0
-    out = allocator.allocate([0, 0, structure.total_mass * GRAVITY, 0, 0, 0], ModuleAvailability(available, health, np.zeros((4, 3))))
+    out = allocator.allocate(
+        [0, 0, structure.total_mass * GRAVITY, 0, 0, 0],
+        ModuleAvailability(available, health, np.zeros((4, 3))),
+    )
     assert out.status is FaultStatus.UNDER_ACTUATED
     assert "collinear" in allocator.under_actuated_reason
     np.testing.assert_array_equal(out.forces, 0.0)

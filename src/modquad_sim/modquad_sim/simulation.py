@@ -645,7 +645,9 @@ class Simulator:
         runner); the flight start, faults and disturbances stay as the last load/reset set them."""
         state = np.array(body, dtype=np.float64)
         if state.shape != (13,) or not np.all(np.isfinite(state)):
-            raise SimSettingsError(f"a body state must be 13 finite numbers, got shape {state.shape}")
+            raise SimSettingsError(
+                f"a body state must be 13 finite numbers, got shape {state.shape}"
+            )
         self.set_command(actuators)
         self._body = state.tolist()
         self._extended = to_extended(self._command)
