@@ -341,3 +341,53 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
         node.destroy_subscription(status_sub)
         node.destroy_client(client)
         listener.close()
+
+
+def test_stale_odometry_gets_the_hover_failsafe_and_recovers(ros, start_executable, tmp_path, plus):
+    """controller_node alone (no simulator): the test is its /odom source. While /odom flows the
+    controller answers each one; when it stops for odom_timeout of the node's (wall) clock, the
+    controller commands the hover wrench on its own timer and says so on ~/status; the next
+    /odom ends the failsafe."""
+    from std_msgs.msg import String
+
+    listener = Listener(ros, "stale")
+    statuses: list[str] = []
+    status_sub = ros.node.create_subscription(
+        String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED
+    )
+    control = str(share_file("modquad_sim", "config/control.yaml"))
+    values = {"trajectory": "hover", "height": 1.0, "odom_timeout": 0.3}
+    ctrl = start_executable(
+        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", control,
+        "--params-file", _params(tmp_path, "ctrl.yaml", "controller_node", values),
+    )
+    try:
+        assert ctrl.wait_for_output("controller ready", START_TIMEOUT), ctrl.output()
+        listener.structure_pub.publish(structure_msg(plus, "plus-stale"))
+        assert ctrl.wait_for_output("controlling structure 'plus-stale'", START_TIMEOUT)
+
+        def send_odom(k: int) -> None:
+            odom = Odometry()
+            odom.header.stamp.sec, odom.header.stamp.nanosec = divmod(k * 10_000_000, NS)
+            odom.pose.pose.position.z = 1.0
+            odom.pose.pose.orientation.w = 1.0
+            listener.odom_pub.publish(odom)
+
+        for k in range(1, 6):
+            send_odom(k)
+            assert ros.spin_until(lambda: len(listener.commands) >= k, timeout=10.0)
+        answered = {ns(c.header.stamp) for c in listener.commands}
+        assert answered == {k * 10_000_000 for k in range(1, 6)}
+        # silence: failsafe commands stamped with the node's clock, hovering thrust
+        assert ros.spin_until(lambda: any("failsafe: no /odom" in s for s in statuses), 10.0)
+        assert ros.spin_until(lambda: len(listener.commands) >= 8, timeout=10.0)
+        failsafe = listener.commands[-1]
+        assert ns(failsafe.header.stamp) not in answered
+        assert sum(failsafe.thrust) == pytest.approx(plus.total_mass * 9.81, rel=1e-6)
+        send_odom(6)
+        assert ros.spin_until(lambda: statuses and "failsafe" not in statuses[-1], timeout=10.0)
+        assert ctrl.wait_for_output("good /odom again after the failsafe", 5.0)
+        assert ctrl.popen.poll() is None
+    finally:
+        ros.node.destroy_subscription(status_sub)
+        listener.close()

@@ -307,3 +307,24 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
     assert out.status is FaultStatus.UNDER_ACTUATED
     assert "collinear" in allocator.under_actuated_reason
     np.testing.assert_array_equal(out.forces, 0.0)
+
+
+def test_non_finite_state_gets_the_hover_wrench_of_the_last_good_attitude():
+    from modquad_ctrl.controller import ControlParams, Controller
+    from modquad_ctrl.trajectories import Hover, euler_quaternion
+    from modquad_sim.dynamics import make_state
+    from modquad_common.geometry import quaternion_to_rotation
+
+    structure = _case1()
+    controller = Controller(ControlParams.from_structure(structure))
+    tilted = euler_quaternion(0.1, -0.05, 0.3)
+    reference = Hover((0.0, 0.0, 1.0)).sample(0.0)
+    controller.step(make_state((0, 0, 1), quaternion=tilted), reference, 0.01)
+    bad = make_state((0, 0, 1))
+    bad[0] = np.nan
+    out = controller.step(bad, reference, 0.01)
+    weight = np.array([0.0, 0.0, structure.total_mass * GRAVITY])
+    np.testing.assert_allclose(out.wrench[:3], quaternion_to_rotation(tilted).T @ weight, atol=1e-9)
+    np.testing.assert_array_equal(out.wrench[3:], 0.0)
+    np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-9)
+    assert np.all(np.isfinite(out.command))
