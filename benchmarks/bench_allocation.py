@@ -12,6 +12,8 @@ reachable, so limits bind in most cycles (the last column says in how many). Sol
 * ``min_norm``: F = pinv(W) u (today's; the fast path of the others);
 * ``dual_newton``: modquad_ctrl.limited (exact, warm-started from the previous cycle);
 * ``dual_newton_cold``: the same without warm start;
+* ``fast_path``: dual_newton with limits 100 times higher (none binds): pinv(W) u and the limit
+  check, what an unconstrained cycle costs with ``thrust_limited``;
 * ``clarabel``: the SOCP (one second-order cone per module), a new solver per cycle (an interior
   point method has no warm start);
 * ``osqp`` / ``daqp`` / ``proxsuite``: the QP form with a polyhedral inner approximation of each
@@ -24,7 +26,9 @@ Printed per solver and n: median cycle time (ms; median over the cycles, then me
 |F_i| / T_i, the mean relative excess of sum |F_i|^2 over clarabel's at tight tolerances (the
 optimality; the polyhedral forms pay for their smaller feasible set), and the cycles a solver
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
-radius). Then the cycle time of demands out of reach (vertical force doubled, lateral force x 8:
+radius). Then the cost of a whole unconstrained allocation call of the controller (today's
+``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of demands
+(vertical force doubled, lateral force x 8:
 the prioritised closest reachable wrench). The machine is shared: compare ratios within one run.
 """
 
@@ -34,6 +38,7 @@ import argparse
 import statistics
 import sys
 import time
+import timeit
 from pathlib import Path
 from typing import Callable
 
@@ -49,6 +54,7 @@ from modquad_opt.fitness import GRAVITY  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
 from modquad_ctrl.allocation import Allocator  # noqa: E402
+from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
 from modquad_ctrl.limited import allocate_limited  # noqa: E402
 
 
@@ -271,6 +277,8 @@ MAKERS: dict[str, Callable[[Allocator, np.ndarray], Solver]] = {
     "min_norm": make_min_norm,
     "dual_newton": lambda a, t: make_dual(a, t, True),
     "dual_newton_cold": lambda a, t: make_dual(a, t, False),
+    # the same with limits 100 times higher: no limit binds, the pinv fast path and its check
+    "fast_path": lambda a, t: make_dual(a, 100.0 * t, True),
     "clarabel": make_clarabel,
     "osqp_box": make_osqp,
     "daqp_box": make_daqp,
@@ -359,6 +367,18 @@ def main(argv: list[str] | None = None) -> int:
                 f"{excess:10.2e}  "
                 f"{np.count_nonzero(~solved):8d}  {len(f):6d}  {binding:7.0%}"
             )
+    print("\nunconstrained cycle, the controller's whole allocation call (us, best of 5 x 2000):")
+    print("n     Allocator.forces (today)  FaultTolerant min_norm  FaultTolerant thrust_limited")
+    for n in args.sizes:
+        allocator, limits, wrenches = problem(n, args.cycles)
+        u, free = wrenches[0], 100.0 * limits  # no limit binds
+        calls = (
+            lambda: allocator.forces(u),
+            lambda a=FaultTolerantAllocator(allocator.positions, free, "min_norm"): a.allocate(u),
+            lambda a=FaultTolerantAllocator(allocator.positions, free): a.allocate(u),
+        )
+        costs = [min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6 for call in calls]
+        print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")
     print("\nout of reach (the priority path: bisections of dual solves), 20 cycles:")
     print("case                n  cycle ms  statuses")
     for n in args.sizes:

@@ -343,7 +343,9 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
         listener.close()
 
 
-def test_stale_odometry_gets_the_hover_failsafe_and_recovers(ros, start_executable, tmp_path, plus):
+def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
+    ros, start_executable, tmp_path, plus
+):
     """controller_node alone (no simulator): the test is its /odom source. While /odom flows the
     controller answers each one; when it stops for odom_timeout of the node's (wall) clock, the
     controller commands the hover wrench on its own timer and says so on ~/status; the next

@@ -42,6 +42,8 @@ HEALTHY, WEAK, STUCK, DEAD = 0, 1, 2, 3
 #: N; a module that can give no more than this is treated as dead.
 DEAD_THRUST = 1e-6
 ALLOCATION_MODES = ("min_norm", "thrust_limited")
+_ZERO_WRENCH = np.zeros(6)
+_ZERO_WRENCH.setflags(write=False)
 
 
 class UnderActuatedFault(UnderActuatedError):
@@ -99,13 +101,17 @@ class ModuleAvailability:
             )
         if np.any((health < HEALTHY) | (health > DEAD)):
             raise AllocationError(f"health codes must be in 0..3, got {health.tolist()}")
+        usable = (health != DEAD) & (health != STUCK) & (limits > DEAD_THRUST)
         for name, value in (
             ("available_max_thrust", limits),
             ("health", health),
             ("stuck_forces", stuck),
+            ("_usable", usable),
+            ("_stuck", health == STUCK),
         ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+        object.__setattr__(self, "all_usable", bool(np.all(usable)))
 
     @classmethod
     def healthy(cls, max_thrusts: npt.ArrayLike) -> "ModuleAvailability":
@@ -132,16 +138,12 @@ class ModuleAvailability:
     @property
     def usable(self) -> npt.NDArray[np.bool_]:
         """(n,) modules the allocation uses (not dead, not stuck, some thrust left)."""
-        return (
-            (self.health != DEAD)
-            & (self.health != STUCK)
-            & (self.available_max_thrust > DEAD_THRUST)
-        )
+        return self._usable  # type: ignore[attr-defined, no-any-return]
 
     @property
     def stuck(self) -> npt.NDArray[np.bool_]:
         """(n,) STUCK modules."""
-        return self.health == STUCK
+        return self._stuck  # type: ignore[attr-defined, no-any-return]
 
     def describe(self) -> str:
         """``"healthy"`` or e.g. ``"module 3 dead, module 5 weak (2.1 N)"`` (1-based)."""
@@ -202,6 +204,10 @@ class FaultTolerantAllocator:
         self.positions = np.asarray(self.positions, dtype=np.float64)
         self.max_thrusts = np.asarray(self.max_thrusts, dtype=np.float64)
         self._matrix_full = Allocator(self.positions).matrix  # raises for a collinear structure
+        self._healthy = ModuleAvailability.healthy(self.max_thrusts)
+        self._limits_of: ModuleAvailability | None = None
+        self._limits = self.max_thrusts
+        self._limits_squared = self.max_thrusts**2
 
     @property
     def n(self) -> int:
@@ -233,13 +239,15 @@ class FaultTolerantAllocator:
         if u.shape != (6,) or not np.all(np.isfinite(u)):
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
         if availability is None:
-            availability = ModuleAvailability.healthy(self.max_thrusts)
+            availability = self._healthy
         if availability.n != self.n:
             raise AllocationError(
                 f"availability is for {availability.n} modules, the structure has {self.n}"
             )
         usable, stuck = availability.usable, availability.stuck
         self._select(usable)
+        if availability.all_usable and self._sub is not None:
+            return self._allocate_all(u, availability)
         forces = np.zeros((self.n, 3))
         forces[stuck] = availability.stuck_forces[stuck]
         stuck_wrench = self._matrix_full @ forces.ravel()
@@ -259,6 +267,30 @@ class FaultTolerantAllocator:
             status = _STATUS_OF[limited.status]
         allocated = self._matrix_full @ forces.ravel()
         return FaultAllocation(forces, allocated, u - allocated, status, usable, limited)
+
+    def _allocate_all(self, u: FloatArray, availability: ModuleAvailability) -> FaultAllocation:
+        """Every module usable (the common case): the sub-allocator is the whole structure."""
+        assert self._sub is not None
+        if self.mode == "min_norm":
+            # W pinv(W) = I for a full-rank W: the wrench is exact
+            return FaultAllocation(
+                self._sub.forces(u), u, _ZERO_WRENCH, FaultStatus.OK, availability.usable
+            )
+        if availability is not self._limits_of:
+            self._limits = np.minimum(self.max_thrusts, availability.available_max_thrust)
+            self._limits_squared = self._limits**2
+            self._limits_of = availability
+        # fast path (no limit binds): pinv(W) u as it is, the old min_norm cost plus one check
+        fast = (self._sub.pseudo_inverse @ u).reshape(self.n, 3)
+        if np.all(np.einsum("ij,ij->i", fast, fast) <= self._limits_squared):
+            return FaultAllocation(fast, u, _ZERO_WRENCH, FaultStatus.OK, availability.usable)
+        limited = self._sub.limited(u, self._limits, self._warm)
+        if limited.iterations:
+            self._warm = limited.multiplier
+        status = _STATUS_OF[limited.status]
+        return FaultAllocation(
+            limited.forces, limited.wrench, limited.error, status, availability.usable, limited
+        )
 
 
 __all__ = [

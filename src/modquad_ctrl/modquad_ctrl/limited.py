@@ -54,6 +54,12 @@ BISECTION_ITERATIONS = 15
 RADIUS_MARGIN = 4e-16
 
 
+_ZERO_WRENCH = np.zeros(6)
+_ZERO_WRENCH.setflags(write=False)
+_NO_MULTIPLIER = np.full(6, np.nan)  # fast path: no dual solve, no warm start to give
+_NO_MULTIPLIER.setflags(write=False)
+
+
 class AllocationStatus(enum.Enum):
     """How the allocated wrench relates to the demanded one."""
 
@@ -199,9 +205,8 @@ def allocate_limited(
     limits = np.asarray(limits, dtype=np.float64)
     fast = (pseudo_inverse @ u).reshape(n, 3)
     if np.all(np.einsum("ij,ij->i", fast, fast) <= limits**2):
-        return LimitedResult(
-            fast, u.copy(), np.zeros(6), AllocationStatus.EXACT, 1.0, 0, np.full(6, np.nan)
-        )
+        status = AllocationStatus.EXACT
+        return LimitedResult(fast, u.copy(), _ZERO_WRENCH, status, 1.0, 0, _NO_MULTIPLIER)
     radii = _radii(limits)
     solve = solve_dual(matrix, radii, u, warm_start)
     iterations = solve.iterations

@@ -324,7 +324,8 @@ def test_non_finite_state_gets_the_hover_wrench_of_the_last_good_attitude():
     bad[0] = np.nan
     out = controller.step(bad, reference, 0.01)
     weight = np.array([0.0, 0.0, structure.total_mass * GRAVITY])
-    np.testing.assert_allclose(out.wrench[:3], quaternion_to_rotation(tilted).T @ weight, atol=1e-9)
+    expected = quaternion_to_rotation(tilted).T @ weight
+    np.testing.assert_allclose(out.wrench[:3], expected, atol=1e-9)
     np.testing.assert_array_equal(out.wrench[3:], 0.0)
     np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-9)
     assert np.all(np.isfinite(out.command))
