@@ -48,18 +48,25 @@ from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 from std_msgs.msg import String
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from modquad_opt.conversions import structure_from_msg
 from modquad_common.errors import ModquadError
 from modquad_common.ros.messages import module_command_array
+from modquad_common.ros.callback_guard import GuardedNode
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
 from modquad_common.ros.throttle import WARN_PERIOD
-from modquad_common.stamps import stamp_ns
+from modquad_common.stamps import (
+    DEFAULT_FUTURE_STAMP_TOLERANCE,
+    FUTURE_STAMP_TOLERANCE_RANGE,
+    FutureStampError,
+    check_stamp_not_ahead,
+    stamp_ns,
+)
+from modquad_sim.dynamics import StructureBody
 
 from .allocation import UnderActuatedError
 from .controller import (
@@ -196,6 +203,14 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             description="frame of /module_commands and /wrench_cmd", read_only=True
         ),
     ),
+    # its commands carry the /odom stamp: a future one would outlive the simulator's timeout
+    "future_stamp_tolerance": (
+        DEFAULT_FUTURE_STAMP_TOLERANCE,
+        float_descriptor(
+            "s; an /odom stamped later than the node clock (/clock under use_sim_time) + this "
+            "is rejected", *FUTURE_STAMP_TOLERANCE_RANGE, False,
+        ),
+    ),
 }
 
 
@@ -246,7 +261,7 @@ class Flight:
     health: tuple[int, ...] | None = None  # last health vector seen on /module_states
 
 
-class ControllerNode(Node):
+class ControllerNode(GuardedNode):
     """The controller's ROS boundary: wiring in ``__init__``, tiny callbacks calling the core."""
 
     def __init__(self) -> None:
@@ -332,6 +347,7 @@ class ControllerNode(Node):
             return  # latched re-delivery
         try:
             structure = structure_from_msg(msg)
+            StructureBody.from_structure(structure)  # finite M and J_S, as the simulator demands
             params = ControlParams.from_structure(structure)
         except UnderActuatedError as error:
             self.get_logger().error(f"cannot fly structure {msg.structure_id!r}: {error}")
@@ -458,6 +474,15 @@ class ControllerNode(Node):
         stamp = stamp_ns(msg.header.stamp)
         if stamp == flight.last_stamp and flight.last_messages is not None:
             self._publish(flight.last_messages)  # a re-sent /odom: the same answer
+            return
+        tolerance_ns = round(float(self.get_parameter("future_stamp_tolerance").value) * 1e9)
+        try:  # its own throttled line: a stamp attack is not hidden behind other warnings
+            now_ns = self.get_clock().now().nanoseconds
+            check_stamp_not_ahead(stamp, now_ns, tolerance_ns, "the node clock")
+        except FutureStampError as error:
+            self.get_logger().warning(
+                f"rejected /odom: {error}", throttle_duration_sec=WARN_PERIOD
+            )
             return
         self.last_odom_time = self.get_clock().now()
         try:
