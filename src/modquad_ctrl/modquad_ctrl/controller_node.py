@@ -25,7 +25,8 @@ structure sets the controller's module availability (health, available max thrus
 actuator state); the command answering an /odom uses the newest one received before it. The
 simulator publishes /module_states t_k right after /odom t_k, so a fault that strikes in the
 period before t_k is allocated around from the answer to /odom t_k or t_k+1: a detection latency
-of at most 1 control period. Each change of the module health is logged once.
+of at most 1 control period (the /module_states subscription is created first, so the executor
+takes a waiting /module_states t_k before /odom t_k+1). Each change of the module health is logged once.
 
 Status: ``~/status`` (std_msgs/String, latched) is re-published when it changes:
 ``"<allocation status>; <modules>[; failsafe: <reason>]"``, e.g.
@@ -305,8 +306,10 @@ class ControllerNode(GuardedNode):
         self.create_subscription(
             FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS
         )
-        self.create_subscription(Odometry, "odom", self._on_odom, 10)
+        # /module_states before /odom: when both are waiting, the executor takes them in creation
+        # order, so the answer to /odom t_k+1 sees /module_states t_k (the stated latency)
         self.create_subscription(ModuleStateArray, "module_states", self._on_module_states, 10)
+        self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         if self.odom_timeout > 0:
             self.create_timer(self.period, self._check_odom)
