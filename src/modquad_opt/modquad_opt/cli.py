@@ -25,6 +25,7 @@ import numpy as np
 from .errors import ModquadError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .inventory import load_inventory, shipped_inventory_names
+from .limits import MAX_TIME_LIMIT, quote
 from .optimizer import Progress
 from .planner import METHODS, PlannerSettings, PlanResult, plan
 
@@ -32,13 +33,32 @@ PROG = "modquad-plan"
 
 
 def finite_float(text: str) -> float:
-    """argparse type: a finite float."""
+    """argparse type: a finite float (the message quotes at most a bounded part of ``text``)."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {quote(text)}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+        raise argparse.ArgumentTypeError(f"must be finite: {quote(text)}")
+    return value
+
+
+def seed_int(text: str) -> int:
+    """argparse type: a seed, an integer in [0, 2^63) (the message quotes a bounded part)."""
+    try:
+        value = int(text) if len(text) <= 20 else -1
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {quote(text)}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2^63), got {quote(text)}")
+    return value
+
+
+def timeout_seconds(text: str) -> float:
+    """argparse type: a service timeout in (0, MAX_TIME_LIMIT] s."""
+    value = finite_float(text)
+    if not 0 < value <= MAX_TIME_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_TIME_LIMIT:g}] s, got {quote(text)}")
     return value
 
 
@@ -50,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("inventory", help="shipped inventory name or path to an inventory YAML file")
     parser.add_argument("--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)")
-    parser.add_argument("--seed", type=int, default=None, help="RNG seed (default: fresh, reported)")
+    parser.add_argument("--seed", type=seed_int, default=None, help="RNG seed (default: fresh, reported)")
     parser.add_argument("--lambda1", type=finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
     parser.add_argument("--lambda2", type=finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
     parser.add_argument("--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
@@ -65,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.add_argument("--service", action="store_true", help="plan through a running planner_node (ROS 2)")
     parser.add_argument("--service-name", default="/plan_structure", help="service to call with --service")
-    parser.add_argument("--timeout", type=finite_float, default=120.0, help="s to wait for the service answer")
+    parser.add_argument("--timeout", type=timeout_seconds, default=120.0, help="s to wait for the service answer")
     return parser
 
 

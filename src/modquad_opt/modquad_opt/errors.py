@@ -60,3 +60,12 @@ class SettingsError(ModquadError):
 
 class ExhaustiveTooLargeError(ModquadError):
     """The exhaustive baseline was asked for more modules than it can enumerate."""
+
+
+class NoOverActuatedLayoutError(ModquadError):
+    """The optimizer found no over-actuated (non-collinear, finite-fitness) layout within its
+    budget. ``stopped_by`` says why it stopped (e.g. "time_limit" before one GA generation)."""
+
+    def __init__(self, message: str, stopped_by: str) -> None:
+        super().__init__(message)
+        self.stopped_by = stopped_by

@@ -14,13 +14,12 @@ Inventory YAML schema (see ``share/modquad_opt/inventories/*.yaml``)::
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-import yaml
+import numpy as np
 
 from .errors import (
     DuplicateModuleIdError,
@@ -30,7 +29,8 @@ from .errors import (
     TooFewModulesError,
     TooManyModulesError,
 )
-from .files import read_text
+from .files import MAX_INVENTORY_FILE_BYTES, display_path, load_yaml, read_text
+from .limits import MAX_MODULE_ID_LENGTH, check_inertia, check_mass, check_max_thrust, quote
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
@@ -62,61 +62,71 @@ class Module:
     max_thrust: float
 
 
-def _positive_finite(value: object, what: str) -> float:
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidModuleError(f"{what} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise InvalidModuleError(f"{what} must be finite, got {number}")
-    if number <= 0.0:
-        raise InvalidModuleError(f"{what} must be > 0, got {number}")
-    return number
+def check_module_count(count: int) -> None:
+    """Refuse an inventory of fewer than MIN_MODULES or more than MAX_MODULES modules (checked
+    before any module is looked at, so a huge list costs nothing)."""
+    if count == 0:
+        raise TooFewModulesError("the inventory is empty: at least 3 modules are needed")
+    if count < MIN_MODULES:
+        raise TooFewModulesError(
+            f"{count} module(s) given: fewer than {MIN_MODULES} modules always lie on one line, "
+            "so no layout of them can be over-actuated"
+        )
+    if count > MAX_MODULES:
+        raise TooManyModulesError(f"{count} modules given; the planner supports at most {MAX_MODULES}")
+
+
+def check_module_id(module_id: object) -> str:
+    """A module id: a non-empty string of at most MAX_MODULE_ID_LENGTH characters."""
+    if not isinstance(module_id, str) or not module_id.strip():
+        raise InvalidModuleError(f"module id must be a non-empty string, got {quote(module_id)}")
+    if len(module_id) > MAX_MODULE_ID_LENGTH:
+        raise InvalidModuleError(
+            f"module id {quote(module_id)} is longer than {MAX_MODULE_ID_LENGTH} characters"
+        )
+    return module_id
 
 
 def make_module(module_id: object, mass: object, inertia: object, max_thrust: object) -> Module:
-    """Build a validated :class:`Module`; raises :class:`InvalidModuleError` with the field name."""
-    if not isinstance(module_id, str) or not module_id.strip():
-        raise InvalidModuleError(f"module id must be a non-empty string, got {module_id!r}")
-    name = f"module {module_id!r}"
-    try:
-        moments = list(inertia)  # type: ignore[call-overload]
-    except TypeError:
-        raise InvalidModuleError(f"{name}: inertia must be a list [Jx, Jy, Jz], got {inertia!r}") from None
-    if len(moments) != 3:
-        raise InvalidModuleError(f"{name}: inertia must have 3 principal moments, got {len(moments)}")
+    """Build a validated :class:`Module`; raises :class:`InvalidModuleError` naming the module
+    and field. Mass, inertia and max thrust must lie in the ranges of :mod:`.limits`."""
+    name = f"module {quote(check_module_id(module_id))}"
+    if not isinstance(inertia, (list, tuple, np.ndarray)):
+        raise InvalidModuleError(f"{name}: inertia must be a list [Jx, Jy, Jz], got {quote(inertia)}")
+    if len(inertia) != 3:  # type: ignore[arg-type]
+        raise InvalidModuleError(
+            f"{name}: inertia must have 3 principal moments, got {len(inertia)}"  # type: ignore[arg-type]
+        )
+    moments = tuple(
+        check_inertia(j, f"{name}: inertia[{k}]", InvalidModuleError)
+        for k, j in enumerate(inertia)  # type: ignore[call-overload]
+    )
     return Module(
-        id=module_id,
-        mass=_positive_finite(mass, f"{name}: mass"),
-        inertia=tuple(_positive_finite(j, f"{name}: inertia[{k}]") for k, j in enumerate(moments)),  # type: ignore[arg-type]
-        max_thrust=_positive_finite(max_thrust, f"{name}: max_thrust"),
+        id=module_id,  # type: ignore[arg-type]
+        mass=check_mass(mass, f"{name}: mass", InvalidModuleError),
+        inertia=moments,  # type: ignore[arg-type]
+        max_thrust=check_max_thrust(max_thrust, f"{name}: max_thrust", InvalidModuleError),
     )
 
 
 def validate_modules(modules: Sequence[Module]) -> tuple[Module, ...]:
-    """Check an inventory as a whole: size within [MIN_MODULES, MAX_MODULES], unique ids, each
-    module valid. Returns the modules as a tuple (the structure order)."""
+    """Check an inventory as a whole: size within [MIN_MODULES, MAX_MODULES] (first), unique ids,
+    each module valid. Returns the modules as a tuple (the structure order)."""
     modules = tuple(modules)
-    if len(modules) == 0:
-        raise TooFewModulesError("the inventory is empty: at least 3 modules are needed")
-    if len(modules) < MIN_MODULES:
-        raise TooFewModulesError(
-            f"{len(modules)} module(s) given: fewer than {MIN_MODULES} modules always lie on one line, "
-            "so no layout of them can be over-actuated"
-        )
-    if len(modules) > MAX_MODULES:
-        raise TooManyModulesError(f"{len(modules)} modules given; the planner supports at most {MAX_MODULES}")
+    check_module_count(len(modules))
     seen: set[str] = set()
     for module in modules:
         checked = make_module(module.id, module.mass, module.inertia, module.max_thrust)
         if checked.id in seen:
-            raise DuplicateModuleIdError(f"duplicate module id {checked.id!r}")
+            raise DuplicateModuleIdError(f"duplicate module id {quote(checked.id)}")
         seen.add(checked.id)
     return modules
 
 
 def modules_from_dicts(entries: Iterable[object]) -> tuple[Module, ...]:
     """Modules from a list of mappings with keys id, mass, inertia, max_thrust (validated)."""
+    entries = list(entries)
+    check_module_count(len(entries))
     modules = []
     for index, entry in enumerate(entries):
         if not isinstance(entry, dict):
@@ -161,31 +171,34 @@ def shipped_inventory_names() -> list[str]:
 def resolve_inventory_path(name_or_path: str | os.PathLike) -> Path:
     """A shipped inventory name (``case1``) or a path to a YAML file -> the file's path."""
     path = Path(name_or_path)
-    if path.is_file():
-        return path
-    shipped = shipped_inventory_dir() / f"{path.name}.yaml"
-    if path.suffix == "" and shipped.is_file():
-        return shipped
+    try:
+        if path.is_file():
+            return path
+        shipped = shipped_inventory_dir() / f"{path.name}.yaml"
+        if path.suffix == "" and shipped.is_file():
+            return shipped
+    except (OSError, ValueError) as error:  # a name too long for the file system, a NUL byte
+        raise InventoryFileError(f"cannot read inventory {quote(str(name_or_path))}: {error}") from None
     names = ", ".join(shipped_inventory_names()) or "none found"
-    raise InventoryFileError(f"no inventory file {str(name_or_path)!r} (shipped inventories: {names})")
+    raise InventoryFileError(
+        f"no inventory file {quote(str(name_or_path))} (shipped inventories: {names})"
+    )
 
 
 def load_inventory(name_or_path: str | os.PathLike) -> tuple[Module, ...]:
     """Read and validate an inventory YAML file, or a shipped inventory by name."""
     path = resolve_inventory_path(name_or_path)
-    text = read_text(path, InventoryFileError)
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise InventoryFileError(f"{path} is not valid YAML: {str(error).splitlines()[0]}") from None
+    text = read_text(path, InventoryFileError, MAX_INVENTORY_FILE_BYTES)
+    shown = display_path(path)
+    document = load_yaml(text, shown, InventoryFileError)
     if not isinstance(document, dict) or "modules" not in document:
-        raise InventoryFileError(f"{path}: expected a mapping with a 'modules' list")
+        raise InventoryFileError(f"{shown}: expected a mapping with a 'modules' list")
     entries = document["modules"]
     if entries is None:
         entries = []
     if not isinstance(entries, list):
-        raise InventoryFileError(f"{path}: 'modules' must be a list")
+        raise InventoryFileError(f"{shown}: 'modules' must be a list")
     try:
         return modules_from_dicts(entries)
     except InventoryError as error:
-        raise type(error)(f"{path}: {error}") from None
+        raise type(error)(f"{shown}: {error}") from None

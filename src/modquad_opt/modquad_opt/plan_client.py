@@ -17,6 +17,7 @@ from typing import Sequence
 from .errors import ModquadError
 from .fitness import structure_fitness
 from .inventory import Module, validate_modules
+from .limits import quote
 from .planner import PlannerSettings, PlanResult
 
 #: Relative agreement required between the node's fitness and the one of the requested weights.
@@ -76,7 +77,10 @@ def plan_via_service(
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        client = node.create_client(PlanStructure, service_name)
+        try:
+            client = node.create_client(PlanStructure, service_name)
+        except Exception as error:  # rclpy's InvalidServiceNameException and kin
+            raise PlanServiceError(f"invalid service name {quote(service_name)}: {type(error).__name__}") from None
         if not client.wait_for_service(timeout_sec=timeout):
             raise PlanServiceError(
                 f"service {service_name} is not available after {timeout:g} s: is planner_node running "

@@ -17,9 +17,10 @@ import numpy as np
 import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
-from .errors import SettingsError, UnknownMethodError
+from .errors import NoOverActuatedLayoutError, SettingsError, UnknownMethodError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
 from .inventory import Module, validate_modules
+from .limits import check_lambda, check_module_size, check_time_limit, quote
 from .optimizer import Budget, OptimizerResult, ProgressCallback
 from .structure import FlightStructure
 
@@ -61,19 +62,22 @@ class PlannerSettings:
     def validated(self) -> "PlannerSettings":
         """Return self after checking every field (raises UnknownMethodError / SettingsError)."""
         if self.method not in METHODS:
-            raise UnknownMethodError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        if self.seed is not None and not (0 <= int(self.seed) < 2**63):
-            raise SettingsError(f"seed must be in [0, 2^63), got {self.seed}")
-        for name in ("module_size", "lambda1", "lambda2", "time_limit"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise SettingsError(f"{name} must be a finite number, got {value!r}")
-        if self.module_size <= 0:
-            raise SettingsError(f"module_size must be > 0 m, got {self.module_size}")
-        if self.lambda1 < 0 or self.lambda2 < 0 or (self.lambda1 == 0 and self.lambda2 == 0):
-            raise SettingsError(f"lambda1, lambda2 must be >= 0 and not both 0, got {self.lambda1}, {self.lambda2}")
-        if self.time_limit < 0:
-            raise SettingsError(f"time_limit must be >= 0 s (0 = none), got {self.time_limit}")
+            raise UnknownMethodError(
+                f"unknown method {quote(self.method)}; choose one of {', '.join(METHODS)}"
+            )
+        if self.seed is not None and (
+            isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
+            or not 0 <= int(self.seed) < 2**63
+        ):
+            raise SettingsError(f"seed must be an integer in [0, 2^63), got {quote(self.seed)}")
+        check_module_size(self.module_size, "module_size", SettingsError)
+        check_lambda(self.lambda1, "lambda1", SettingsError)
+        check_lambda(self.lambda2, "lambda2", SettingsError)
+        if self.lambda1 == 0 and self.lambda2 == 0:
+            raise SettingsError("lambda1 and lambda2 must not both be 0")
+        check_time_limit(self.time_limit, "time_limit", SettingsError)
+        if not isinstance(self.hover_constraint, (bool, np.bool_)):
+            raise SettingsError(f"hover_constraint must be a bool, got {quote(self.hover_constraint)}")
         return self
 
 
@@ -149,6 +153,16 @@ def plan(
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
     reference = structure_fitness(structure, settings.lambda1, settings.lambda2)
+    if not (structure.over_actuated and math.isfinite(reference.fitness)):
+        # Never hand on a collinear (-inf) layout as a plan: e.g. a GA stopped before its first
+        # generation still holds its initial population of serial chains.
+        raise NoOverActuatedLayoutError(
+            f"{settings.method} found no over-actuated layout (stopped by {result.stopped_by} after "
+            f"{result.generations} generations, {result.evaluations} evaluations, {wall_time:.3g} s): "
+            + ("give it a longer time_limit" if "time_limit" in str(result.stopped_by) else
+               "try another seed or method"),
+            str(result.stopped_by),
+        )
     return PlanResult(
         structure=structure,
         fitness=reference.fitness,

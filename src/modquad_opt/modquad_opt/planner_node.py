@@ -45,11 +45,14 @@ from visualization_msgs.msg import MarkerArray
 
 from . import conversions
 from .node_main import spin_node
-from .errors import ModquadError, SettingsError, UnknownMethodError
+from .errors import ModquadError, NoOverActuatedLayoutError, SettingsError, UnknownMethodError
+from .files import PACKAGE_PREFIX, allowed_directories, confine_path, display_path
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .inventory import shipped_inventory_dir
+from .limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE, quote
 from .optimizer import Progress
 from .planner import METHODS, PlannerSettings, plan
-from .results import load_structure_file
+from .results import StructureFileError, load_structure_file
 from .structure import FlightStructure
 
 NODE_NAME = "planner_node"
@@ -64,6 +67,25 @@ LATCHED_QOS = QoSProfile(
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
 _SEED_MAX = 2**62
+#: Depth of the request and response queues of /plan_structure (and of the action's services).
+#: rclpy's default (KEEP_LAST 10) drops requests when more than 10 clients call at once (20
+#: simultaneous clients: 9-10 never answered). Requests are taken and answered (planned or refused
+#: as busy) in milliseconds, so the queue only has to hold one burst: 256 holds five times the 50
+#: simultaneous clients the node is tested with, at most ~1.5 MB of queued requests of 100 modules.
+SERVICE_QUEUE_DEPTH = 256
+SERVICE_QOS = QoSProfile(
+    depth=SERVICE_QUEUE_DEPTH,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Default wall-time limit of an exhaustive plan that asks for none, s (parameter
+#: exhaustive_time_limit): n = 10 distinct modules would hold the only plan slot for about an hour.
+EXHAUSTIVE_TIME_LIMIT = 60.0
+#: Where structure_file may point (parameter structure_dirs): the package's share and the cwd.
+DEFAULT_STRUCTURE_DIRS = [f"{PACKAGE_PREFIX}modquad_opt", "."]
+#: Least time between two identical "busy" warnings in the log, s.
+BUSY_LOG_PERIOD = 1.0
 
 
 def _describe(description: str, *, float_range=None, int_range=None, read_only=False, constraints="") -> ParameterDescriptor:
@@ -84,20 +106,31 @@ PARAMETERS = {
         int_range=(-1, _SEED_MAX))),
     "module_size": (DEFAULT_MODULE_SIZE, _describe(
         "Side l of a module's square docking frame (distance between docked centres), m",
-        float_range=(0.01, 10.0))),
+        float_range=(MIN_MODULE_SIZE, MAX_MODULE_SIZE))),
     "lambda1": (DEFAULT_LAMBDA1, _describe(
-        "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+        "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)",
+        float_range=(0.0, MAX_LAMBDA))),
     "lambda2": (DEFAULT_LAMBDA2, _describe(
-        "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+        "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)",
+        float_range=(0.0, MAX_LAMBDA))),
     "time_limit": (0.0, _describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
-        float_range=(0.0, 86400.0))),
+        float_range=(0.0, MAX_TIME_LIMIT))),
+    "exhaustive_time_limit": (EXHAUSTIVE_TIME_LIMIT, _describe(
+        "Wall-time limit of an exhaustive plan whose time limit (request or time_limit parameter) "
+        "is 0 = none, s; 0 = exhaustive plans may run unbounded",
+        float_range=(0.0, MAX_TIME_LIMIT))),
     "hover_constraint": (True, _describe(
         "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
         "every module's max_thrust")),
     "structure_file": ("", _describe(
         "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
-        "'' = none. A file that cannot be loaded is rejected with the reason")),
+        "'' = none. It must lie inside one of structure_dirs; a file that cannot be loaded is "
+        "rejected with the reason")),
+    "structure_dirs": (list(DEFAULT_STRUCTURE_DIRS), _describe(
+        "Directories structure_file may point into (read-only: set at start). "
+        f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are paths, "
+        "relative ones from the node's working directory ('.')", read_only=True)),
     "marker_frame": (conversions.MARKER_FRAME, _describe(
         "Frame of the /structure_markers markers", read_only=True)),
 }
@@ -105,7 +138,7 @@ PARAMETERS = {
 
 def _check_method(value: str) -> None:
     if value not in METHODS:
-        raise UnknownMethodError(f"unknown method {value!r}; choose one of {', '.join(METHODS)}")
+        raise UnknownMethodError(f"unknown method {quote(value)}; choose one of {', '.join(METHODS)}")
 
 
 class PlannerNode(Node):
@@ -115,6 +148,10 @@ class PlannerNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
+        # Fixed at start (read-only): a peer that may set parameters cannot widen it.
+        self._structure_dirs = allowed_directories(
+            list(self.get_parameter("structure_dirs").value), shipped_inventory_dir().parent
+        )
         # Initial values (from a params file) get the same checks as later changes.
         initial = self._validate({name: self.get_parameter(name).value for name in PARAMETERS}, load_file=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -130,7 +167,10 @@ class PlannerNode(Node):
         self._marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
         planning = ReentrantCallbackGroup()  # several callbacks may enter; the lock admits one plan
         other = MutuallyExclusiveCallbackGroup()
-        self.create_service(PlanStructure, "plan_structure", self._on_plan_service, callback_group=planning)
+        self.create_service(
+            PlanStructure, "plan_structure", self._on_plan_service, qos_profile=SERVICE_QOS,
+            callback_group=planning,
+        )
         self._action_server = ActionServer(
             self,
             PlanStructureAction,
@@ -139,6 +179,9 @@ class PlannerNode(Node):
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=planning,
+            goal_service_qos_profile=SERVICE_QOS,
+            result_service_qos_profile=SERVICE_QOS,
+            cancel_service_qos_profile=SERVICE_QOS,
         )
         self.create_service(Trigger, "~/publish_structure_file", self._on_publish_file, callback_group=other)
 
@@ -155,12 +198,15 @@ class PlannerNode(Node):
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
         loads a non-empty structure_file (into ``structure_file_loaded``)."""
         _check_method(values["method"])
-        if values["lambda1"] == 0.0 and values["lambda2"] == 0.0:
-            raise SettingsError("lambda1 and lambda2 must not both be 0")
+        self._settings_of(values).validated()  # the named ranges of .limits, NaN included
         checked = dict(values)
         if load_file and values["structure_file"]:
-            checked["structure_file_loaded"] = load_structure_file(values["structure_file"])
+            checked["structure_file_loaded"] = self._load_structure_file(values["structure_file"])
         return checked
+
+    def _load_structure_file(self, path: str) -> tuple[FlightStructure, dict]:
+        """Load a structure file that lies inside the structure_dirs (else refused unopened)."""
+        return load_structure_file(confine_path(path, self._structure_dirs, StructureFileError))
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         # Ranges and read-only were checked by rclpy against the descriptors before this call.
@@ -182,16 +228,19 @@ class PlannerNode(Node):
 
     def _settings(self) -> PlannerSettings:
         """The node's default planner settings from its parameters."""
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
-        seed = int(value("seed"))
+        return self._settings_of({name: self.get_parameter(name).value for name in PARAMETERS})
+
+    @staticmethod
+    def _settings_of(values: dict) -> PlannerSettings:
+        seed = int(values["seed"])
         return PlannerSettings(
-            method=value("method"),
+            method=values["method"],
             seed=None if seed < 0 else seed,
-            module_size=float(value("module_size")),
-            lambda1=float(value("lambda1")),
-            lambda2=float(value("lambda2")),
-            time_limit=float(value("time_limit")),
-            hover_constraint=bool(value("hover_constraint")),
+            module_size=float(values["module_size"]),
+            lambda1=float(values["lambda1"]),
+            lambda2=float(values["lambda2"]),
+            time_limit=float(values["time_limit"]),
+            hover_constraint=bool(values["hover_constraint"]),
         )
 
     def _request_settings(self, request) -> PlannerSettings:
@@ -204,7 +253,11 @@ class PlannerNode(Node):
             settings = replace(settings, seed=int(request.seed))
         if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
             settings = replace(settings, time_limit=float(request.time_limit))
-        return settings.validated()
+        settings = settings.validated()
+        exhaustive_limit = float(self.get_parameter("exhaustive_time_limit").value)
+        if settings.method == "exhaustive" and settings.time_limit == 0 and exhaustive_limit > 0:
+            settings = replace(settings, time_limit=exhaustive_limit)
+        return settings
 
     # -------------------------------------------------------------- publishing
 
@@ -222,18 +275,22 @@ class PlannerNode(Node):
     def _publish_file(self, structure: FlightStructure, document: dict) -> None:
         method = document.get("method", "file")
         seed = document.get("seed", -1)
+        if not isinstance(method, str) or len(method) > 32:
+            method = "file"
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            seed = -1
         msg = conversions.structure_to_msg(
             structure,
             self.get_clock().now().to_msg(),
             self._new_structure_id(),
             lambda1=float(document.get("lambda1", self.get_parameter("lambda1").value)),
             lambda2=float(document.get("lambda2", self.get_parameter("lambda2").value)),
-            method=str(method) if method else "file",
-            seed=int(seed) if isinstance(seed, int) and seed >= 0 else -1,
+            method=method or "file",
+            seed=seed,
         )
         self._publish(msg, structure)
         self.get_logger().info(
-            f"published structure file {self.get_parameter('structure_file').value or '(initial)'}: "
+            f"published structure file {display_path(self.get_parameter('structure_file').value)}: "
             f"{structure.n} modules, structure_id {msg.structure_id}"
         )
 
@@ -243,13 +300,13 @@ class PlannerNode(Node):
             response.success, response.message = False, "the structure_file parameter is empty"
             return response
         try:
-            structure, document = load_structure_file(path)
+            structure, document = self._load_structure_file(path)
         except ModquadError as error:
             self.get_logger().warning(f"structure file rejected: {error}")
             response.success, response.message = False, str(error)
             return response
         self._publish_file(structure, document)
-        response.success, response.message = True, f"published {path} ({structure.n} modules)"
+        response.success, response.message = True, f"published {display_path(path)} ({structure.n} modules)"
         return response
 
     # -------------------------------------------------------------- planning
@@ -263,7 +320,9 @@ class PlannerNode(Node):
     ):
         """Plan for a service request or action goal and fill ``reply`` (same fields)."""
         if not self._plan_lock.acquire(blocking=False):
-            self.get_logger().warning(f"plan request refused: {BUSY_MESSAGE}")
+            self.get_logger().warning(
+                f"plan request refused: {BUSY_MESSAGE}", throttle_duration_sec=BUSY_LOG_PERIOD
+            )
             reply.success, reply.message = False, BUSY_MESSAGE
             return reply, None
         try:
@@ -280,13 +339,19 @@ class PlannerNode(Node):
                     progress=progress,
                     should_stop=lambda: self._shutting_down.is_set() or cancelled(),
                 )
+            except NoOverActuatedLayoutError as error:
+                self.get_logger().warning(f"plan request rejected: {error}")
+                reply.success, reply.message = False, str(error)
+                reply.stopped_by = error.stopped_by
+                return reply, None
             except ModquadError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
                 reply.success, reply.message = False, str(error)
                 return reply, None
             except Exception as error:  # keep serving; the reason goes back to the client
-                self.get_logger().error(f"plan failed: {type(error).__name__}: {error}")
-                reply.success, reply.message = False, f"internal error: {type(error).__name__}: {error}"
+                reason = f"{type(error).__name__}: {str(error)[:200]}"
+                self.get_logger().error(f"plan failed: {reason}")
+                reply.success, reply.message = False, f"internal error: {reason}"
                 return reply, None
         finally:
             self._plan_lock.release()
@@ -326,13 +391,14 @@ class PlannerNode(Node):
             )
             goal_handle.publish_feedback(feedback)
 
-        reply, result = self._run_plan(
+        reply, _ = self._run_plan(
             goal_handle.request,
             PlanStructureAction.Result(),
             progress=progress,
             cancelled=lambda: goal_handle.is_cancel_requested,
         )
-        if result is not None and result.stopped_by == "cancelled" and goal_handle.is_cancel_requested:
+        cancelled_now = reply.stopped_by == "cancelled" and goal_handle.is_cancel_requested
+        if cancelled_now:
             goal_handle.canceled()
         elif reply.success:
             goal_handle.succeed()

@@ -6,7 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ModquadError
+from .files import display_path
 from .planner import PlanResult
+
+
+class PlotFileError(ModquadError):
+    """The figure cannot be written (missing directory, no permission, unknown format)."""
 
 
 def plot_result(result: PlanResult, path: str | Path) -> Path:
@@ -55,6 +61,12 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     ax_curve.grid(True, alpha=0.3)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=120)
+    except OSError as error:
+        raise PlotFileError(f"cannot write {display_path(path)}: {error.strerror or error}") from None
+    except ValueError as error:  # e.g. an extension matplotlib has no writer for
+        raise PlotFileError(f"cannot write {display_path(path)}: {str(error)[:200]}") from None
+    finally:
+        plt.close(fig)
     return path

@@ -25,7 +25,8 @@ import numpy as np
 import yaml
 
 from .errors import ModquadError, StructureError
-from .files import read_text
+from .files import MAX_STRUCTURE_FILE_BYTES, display_path, load_json, load_yaml, read_text
+from .limits import check_lambda, check_module_size
 from .inventory import module_to_dict, modules_from_dicts
 from .planner import PlanResult
 from .structure import FlightStructure
@@ -76,7 +77,7 @@ def _format(path: Path) -> str:
         return "json"
     if suffix in (".yaml", ".yml"):
         return "yaml"
-    raise StructureFileError(f"{path}: structure files end in .json, .yaml or .yml")
+    raise StructureFileError(f"{display_path(path)}: structure files end in .json, .yaml or .yml")
 
 
 def save_result(result: PlanResult, path: str | Path) -> Path:
@@ -94,41 +95,62 @@ def save_result(result: PlanResult, path: str | Path) -> Path:
     try:
         path.write_text(text, encoding="utf-8")
     except OSError as error:
-        raise StructureFileError(f"cannot write {path}: {error.strerror or error}") from None
+        raise StructureFileError(f"cannot write {display_path(path)}: {error.strerror or error}") from None
     return path
+
+
+#: Largest difference, m, accepted between a file's positions and those decoded from its AIM.
+POSITION_TOLERANCE = 1e-6
+
+
+def _aim_array(aim: Any, n: int) -> np.ndarray:
+    """The AIM of a file as an int array, after checking its size (n x 4 entries) so a huge or
+    ragged list is refused before numpy copies it."""
+    if not isinstance(aim, list) or len(aim) != n or not all(
+        isinstance(row, list) and len(row) == 4 for row in aim
+    ):
+        raise StructureFileError(f"aim must be an n x 4 list of module numbers for the {n} modules")
+    if not all(isinstance(j, int) and not isinstance(j, bool) for row in aim for j in row):
+        raise StructureFileError("aim entries must be integers (0 = free face, else 1..n)")
+    return np.asarray(aim, dtype=np.int64)
 
 
 def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, Any]]:
     """Read a structure file written by :func:`save_result` (or by hand: ``modules``, ``aim`` and
     ``module_size`` are required; ``lambda1``/``lambda2``, when present, must be finite and >= 0).
-    The AIM is decoded and, when the file has ``positions``, they must agree with it to 1e-6 m. Returns the structure and the whole document."""
+    The AIM is decoded and, when the file has ``positions``, they must agree with it to
+    :data:`POSITION_TOLERANCE` m. The file is read within the bounds of :mod:`.files`
+    (:data:`~.files.MAX_STRUCTURE_FILE_BYTES`, nesting, aliases). Returns the structure and the
+    whole document."""
     path = Path(path)
     kind = _format(path)
-    text = read_text(path, StructureFileError)
-    try:
-        document = json.loads(text) if kind == "json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as error:
-        raise StructureFileError(f"{path} is not valid {kind.upper()}: {str(error).splitlines()[0]}") from None
+    shown = display_path(path)
+    text = read_text(path, StructureFileError, MAX_STRUCTURE_FILE_BYTES)
+    if kind == "json":
+        document = load_json(text, shown, StructureFileError)
+    else:
+        document = load_yaml(text, shown, StructureFileError)
     if not isinstance(document, dict):
-        raise StructureFileError(f"{path}: expected a mapping")
+        raise StructureFileError(f"{shown}: expected a mapping")
     missing = [key for key in ("modules", "aim", "module_size") if key not in document]
     if missing:
-        raise StructureFileError(f"{path}: missing {', '.join(missing)}")
+        raise StructureFileError(f"{shown}: missing {', '.join(missing)}")
     try:
         modules = modules_from_dicts(document["modules"] or [])
-        structure = FlightStructure.from_aim(modules, np.asarray(document["aim"]), float(document["module_size"]))
+        module_size = check_module_size(document["module_size"], "module_size", StructureFileError)
+        structure = FlightStructure.from_aim(modules, _aim_array(document["aim"], len(modules)), module_size)
     except (ModquadError, TypeError, ValueError) as error:
-        raise StructureFileError(f"{path}: {error}") from None
+        raise StructureFileError(f"{shown}: {error}") from None
     for key in ("lambda1", "lambda2"):
-        value = document.get(key, 1.0)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-            raise StructureFileError(f"{path}: {key} must be a finite number >= 0, got {value!r}")
+        check_lambda(document.get(key, 1.0), f"{shown}: {key}", StructureFileError)
     if "positions" in document:
         try:
             positions = np.asarray(document["positions"], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise StructureFileError(f"{path}: positions must be an n x 3 list of numbers") from None
-        if positions.shape != structure.positions.shape or not np.allclose(positions, structure.positions, atol=1e-6):
-            raise StructureFileError(f"{path}: positions do not match the AIM")
+        except (TypeError, ValueError, OverflowError):
+            raise StructureFileError(f"{shown}: positions must be an n x 3 list of numbers") from None
+        if positions.shape != structure.positions.shape or not np.allclose(
+            positions, structure.positions, atol=POSITION_TOLERANCE
+        ):
+            raise StructureFileError(f"{shown}: positions do not match the AIM")
     return structure, document
 

@@ -58,8 +58,8 @@ def test_plot_is_written(tmp_path):
         ([], {}, "empty"),
         ([2.0, 2.0], {}, "cannot be over-actuated|can be over-actuated"),
         ([2.0, 2.0, math.nan], {}, "mass must be finite"),
-        ([2.0, 2.0, -3.0], {}, "mass must be > 0"),
-        ([2.0, 2.0, 2.0], {"inertia": [0.1, -0.1, 0.1]}, r"inertia\[1\] must be > 0"),
+        ([2.0, 2.0, -3.0], {}, r"mass must be in \[0.001, 1000\] kg"),
+        ([2.0, 2.0, 2.0], {"inertia": [0.1, -0.1, 0.1]}, r"inertia\[1\] must be in \[1e-09, 10000\] kg m\^2"),
         ([2.0, 2.0, 2.0], {"max_thrust": math.inf}, "max_thrust must be finite"),
         ([2.0, 2.0, 2.0], {"id": "m0"}, "duplicate module id"),
         ([2.0] * (MAX_MODULES + 1), {}, f"at most {MAX_MODULES}"),
@@ -117,7 +117,7 @@ def test_non_text_and_bad_weights_are_named_errors(tmp_path, capsys):
     for bad in ("abc", None, -1.0, float("nan")):
         document["lambda1"] = bad
         out.write_text(yaml.safe_dump(document))
-        with pytest.raises(StructureFileError, match="lambda1 must be a finite number >= 0"):
+        with pytest.raises(StructureFileError, match=r"lambda1 must be (a number|a finite number|finite|in \[0, 1e\+06\])"):
             load_structure_file(out)
 
 
