@@ -35,6 +35,9 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from modquad_opt.conversions import modules_to_msgs, structure_from_msg  # noqa: E402
 from modquad_opt.inventory import MAX_MODULES, load_inventory  # noqa: E402
+from modquad_opt.limits import (  # noqa: E402
+    MAX_MAX_THRUST, MAX_MODULE_INERTIA, MAX_MODULE_MASS, MIN_MAX_THRUST, MIN_MODULE_INERTIA, MIN_MODULE_MASS,
+)
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.planner import PlannerSettings, plan  # noqa: E402
 from modquad_opt.planner_node import LATCHED_QOS, PARAMETERS  # noqa: E402
@@ -61,6 +64,8 @@ def param_value(value) -> ParameterValue:
         return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
     if isinstance(value, float):
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    if isinstance(value, list):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=value)
     return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
 
 
@@ -120,7 +125,8 @@ def test_config_file_matches_the_declared_defaults():
 def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start_executable, ros, tmp_path):
     saved = plan(load_inventory("five_equal"), PlannerSettings(method="default", seed=2))
     path = save_result(saved, tmp_path / "five.json")
-    process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_file:={path}")
+    process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_dirs:=['{tmp_path}']",
+                               "-p", f"structure_file:={path}")
     structures = []
     sub = ros.node.create_subscription(FlightStructureMsg, "/flight_structure_side_check", structures.append, LATCHED_QOS)
     try:
@@ -132,7 +138,8 @@ def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start
     assert process.stop() == 0
     document = path.read_text().replace('"aim": [', '"aim": [[0, 0, 0, 0], ', 1)
     (tmp_path / "bad.json").write_text(document)
-    bad = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_file:={tmp_path / 'bad.json'}")
+    bad = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_dirs:=['{tmp_path}']",
+                           "-p", f"structure_file:={tmp_path / 'bad.json'}")
     assert bad.popen.wait(timeout=TIMEOUT) == 2
     assert "bad.json" in bad.output() and "Traceback" not in bad.output()
 
@@ -177,8 +184,15 @@ def test_structure_message_round_trip_and_inconsistent_messages():
 
 
 @pytest.fixture(scope="module")
-def planner(start_executable_module, ros):
-    process = start_executable_module("modquad_opt", "planner_node", "--ros-args", "--params-file", str(installed_config()))
+def structure_dir(tmp_path_factory):
+    """The one directory the shared node may read structure files from (structure_dirs)."""
+    return tmp_path_factory.mktemp("structures")
+
+
+@pytest.fixture(scope="module")
+def planner(start_executable_module, ros, structure_dir):
+    process = start_executable_module("modquad_opt", "planner_node", "--ros-args", "--params-file", str(installed_config()),
+                                      "-p", f"structure_dirs:=['{structure_dir}']")
     client = ros.node.create_client(PlanStructure, "/plan_structure")
     if not client.wait_for_service(timeout_sec=TIMEOUT):
         pytest.fail(f"/plan_structure did not appear within {TIMEOUT} s:\n{process.output()}")
@@ -271,15 +285,15 @@ INVALID = {
     "NaN mass": (plan_request(modules=[_module(1), _module(2, mass=math.nan), _module(3)]), "'m2': mass must be finite"),
     "inf inertia": (plan_request(modules=[_module(1), _module(2), _module(3, inertia=(0.05, math.inf, 0.03))]),
                     "'m3': inertia[1] must be finite"),
-    "zero mass": (plan_request(modules=[_module(1, mass=0.0), _module(2), _module(3)]), "'m1': mass must be > 0"),
+    "zero mass": (plan_request(modules=[_module(1, mass=0.0), _module(2), _module(3)]), f"'m1': mass must be in [{MIN_MODULE_MASS:g}, {MAX_MODULE_MASS:g}] kg"),
     "negative inertia": (plan_request(modules=[_module(1), _module(2, inertia=(-0.05, 0.05, 0.03)), _module(3)]),
-                         "'m2': inertia[0] must be > 0"),
+                         f"'m2': inertia[0] must be in [{MIN_MODULE_INERTIA:g}, {MAX_MODULE_INERTIA:g}] kg m^2"),
     "negative max thrust": (plan_request(modules=[_module(1), _module(2), _module(3, max_thrust=-1.0)]),
-                            "'m3': max_thrust must be > 0"),
+                            f"'m3': max_thrust must be in [{MIN_MAX_THRUST:g}, {MAX_MAX_THRUST:g}] N"),
     "duplicate ids": (plan_request(modules=[_module(1), _module(2), _module(3, name="m1")]), "duplicate module id 'm1'"),
     "too many": (plan_request(modules=[_module(i) for i in range(MAX_MODULES + 1)]), f"at most {MAX_MODULES}"),
     "unknown method": (plan_request(method="annealing"), "unknown method 'annealing'"),
-    "NaN time limit": (plan_request(time_limit=math.nan), "time_limit must be a finite number"),
+    "NaN time limit": (plan_request(time_limit=math.nan), "time_limit must be finite"),
 }
 
 
@@ -303,7 +317,8 @@ def test_invalid_request_is_refused_and_the_next_one_succeeds(ros, planner, case
         ("seed", -2, "seed"),
         ("method", "annealing", "unknown method 'annealing'"),
         ("marker_frame", "map", "read-only"),
-        ("structure_file", "/nonexistent/structure.json", "cannot read /nonexistent/structure.json"),
+        ("structure_file", "/nonexistent/structure.json", "is not inside an allowed directory"),
+        ("structure_dirs", ["/"], "read-only"),
     ],
 )
 def test_parameter_out_of_range_is_rejected_with_a_reason(ros, planner, name, value, reason):
@@ -383,7 +398,8 @@ def test_action_cancel_returns_the_best_so_far(ros, planner):
     assert call_plan(ros, plan_request(seed=3)).success
 
 
-def test_structure_file_parameter_and_service_publish_a_saved_layout(ros, planner, tmp_path):
+def test_structure_file_parameter_and_service_publish_a_saved_layout(ros, planner, structure_dir):
+    tmp_path = structure_dir
     saved = plan(load_inventory("five_equal"), PlannerSettings(method="exhaustive", seed=0))
     path = save_result(saved, tmp_path / "five.yaml")
     structures = []

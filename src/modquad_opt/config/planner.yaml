@@ -21,12 +21,20 @@ planner_node:
     # Wall-time budget of a plan when a request's time_limit is negative, s; 0 = no limit
     # (0 .. 86400). On expiry the best layout so far is returned.
     time_limit: 0.0
+    # Wall-time limit of an exhaustive plan whose time limit (request, or time_limit above) is
+    # 0 = none, s (0 .. 86400); 0 = exhaustive plans may run unbounded (n = 10: about an hour).
+    exhaustive_time_limit: 60.0
     # default / exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay
     # within every module's max_thrust (the GA presets never apply it, as published).
     hover_constraint: true
     # Saved structure file (.json / .yaml written by modquad-plan --output) to publish on
     # /flight_structure at start and whenever this is set; "" = none. A file that cannot be
-    # loaded is rejected with the reason (at start: the node exits with the reason).
+    # loaded is rejected with the reason (at start: the node exits with the reason). It must lie
+    # inside one of structure_dirs, else it is refused without being opened.
     structure_file: ""
+    # Directories structure_file may point into (read-only: only at start, e.g. from this file).
+    # "package://modquad_opt" = the package's share directory; other entries are paths, relative
+    # ones from the node's working directory ("." = the directory it was started in).
+    structure_dirs: ["package://modquad_opt", "."]
     # Frame of the /structure_markers markers (read-only).
     marker_frame: world

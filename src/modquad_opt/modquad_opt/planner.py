@@ -29,6 +29,13 @@ METHODS = ("default", "ga1", "ga2", "exhaustive")
 _SEED_BOUND = 2**62
 
 
+#: What to do when an optimizer stopped (by this reason) without an over-actuated layout.
+_NO_LAYOUT_ADVICE = {
+    "time_limit": "give it a longer time_limit",
+    "cancelled": "it was cancelled before finding one",
+}
+
+
 @dataclass(frozen=True)
 class PlannerSettings:
     """What to plan with.
@@ -159,8 +166,7 @@ def plan(
         raise NoOverActuatedLayoutError(
             f"{settings.method} found no over-actuated layout (stopped by {result.stopped_by} after "
             f"{result.generations} generations, {result.evaluations} evaluations, {wall_time:.3g} s): "
-            + ("give it a longer time_limit" if "time_limit" in str(result.stopped_by) else
-               "try another seed or method"),
+            + _NO_LAYOUT_ADVICE.get(str(result.stopped_by), "try another seed or method"),
             str(result.stopped_by),
         )
     return PlanResult(

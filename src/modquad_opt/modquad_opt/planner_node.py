@@ -341,8 +341,8 @@ class PlannerNode(Node):
                 )
             except NoOverActuatedLayoutError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
-                reply.success, reply.message = False, str(error)
-                reply.stopped_by = error.stopped_by
+                reply.success, reply.stopped_by = False, error.stopped_by
+                reply.message = "the planner node is shutting down" if self._shutting_down.is_set() else str(error)
                 return reply, None
             except ModquadError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
