@@ -60,6 +60,7 @@ def plan_via_service(
         from rclpy.signals import SignalHandlerOptions
 
         from .conversions import modules_to_msgs, plan_result_from_reply
+        from .planner_node import SERVICE_QOS
     except ImportError as error:
         raise PlanServiceError(
             f"planning through the service needs ROS 2 (rclpy) and modquad_msgs: {error}; "
@@ -78,7 +79,8 @@ def plan_via_service(
     executor.add_node(node)
     try:
         try:
-            client = node.create_client(PlanStructure, service_name)
+            # The node's deep queue: every client receives every response of a burst.
+            client = node.create_client(PlanStructure, service_name, qos_profile=SERVICE_QOS)
         except Exception as error:  # rclpy's InvalidServiceNameException and kin
             raise PlanServiceError(f"invalid service name {quote(service_name)}: {type(error).__name__}") from None
         if not client.wait_for_service(timeout_sec=timeout):

@@ -68,10 +68,13 @@ FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
 _SEED_MAX = 2**62
 #: Depth of the request and response queues of /plan_structure (and of the action's services).
-#: rclpy's default (KEEP_LAST 10) drops requests when more than 10 clients call at once (20
-#: simultaneous clients: 9-10 never answered). Requests are taken and answered (planned or refused
-#: as busy) in milliseconds, so the queue only has to hold one burst: 256 holds five times the 50
-#: simultaneous clients the node is tested with, at most ~1.5 MB of queued requests of 100 modules.
+#: rclpy's default (KEEP_LAST 10) drops requests when more than 10 clients call at once
+#: (measured: 50 clients at once, 10-12 answered). Requests are taken and answered (planned or
+#: refused as busy) in milliseconds, so the queue only has to hold one burst: 256 holds five times
+#: the 50 simultaneous clients the node is tested with (~1.5 MB of requests of 100 modules). A
+#: client needs the same depth for its responses (SERVICE_QOS): with Fast DDS every client's
+#: response reader receives the responses to all clients and keeps its own; with depth 10, a
+#: burst of 50 loses ~30 answers although the node sent them all.
 SERVICE_QUEUE_DEPTH = 256
 SERVICE_QOS = QoSProfile(
     depth=SERVICE_QUEUE_DEPTH,
