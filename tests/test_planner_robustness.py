@@ -32,7 +32,7 @@ from modquad_opt.conversions import modules_to_msgs  # noqa: E402
 from modquad_opt.files import MAX_DOCUMENT_NODES  # noqa: E402
 from modquad_opt.inventory import MAX_MODULES  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
-from modquad_opt.planner_node import LATCHED_QOS, SERVICE_QOS  # noqa: E402
+from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS  # noqa: E402
 
 TIMEOUT = 20.0  # s, for any single answer that should come at once
 #: Requests sent by the service fuzz per run (the CLI fuzz adds its own).
@@ -168,7 +168,7 @@ def test_fuzzed_service_requests_are_answered_or_refused_and_the_node_survives(r
 def test_a_burst_of_clients_is_answered_or_refused_as_busy(ros, node):
     # Every client's response reader receives every response of the burst (Fast DDS filters
     # them by client after delivery), so clients need the deep queue too.
-    clients = [ros.node.create_client(PlanStructure, "/plan_robust", qos_profile=SERVICE_QOS)
+    clients = [ros.node.create_client(PlanStructure, "/plan_robust", qos_profile=PLAN_SERVICE_QOS)
                for _ in range(BURST_CLIENTS)]
     try:
         assert all(c.wait_for_service(timeout_sec=TIMEOUT) for c in clients)

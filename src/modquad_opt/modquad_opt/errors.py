@@ -1,13 +1,14 @@
 """Named exceptions of the planning core.
 
-Every domain error derives from :class:`ModquadError` (a ``ValueError``), so the ROS nodes and the
-CLI can turn any of them into ``success=false`` / a one-line message without catching programming
-errors by accident.
+Every domain error derives from :class:`modquad_common.errors.ModquadError` (a ``ValueError``),
+so the ROS nodes and the CLI can turn any of them into ``success=false`` / a one-line message
+without catching programming errors by accident.
 """
 
+import numpy as np
+import numpy.typing as npt
 
-class ModquadError(ValueError):
-    """Base class of every input or domain error raised by the modquad cores."""
+from modquad_common.errors import ModquadError
 
 
 class InventoryError(ModquadError):
@@ -64,8 +65,22 @@ class ExhaustiveTooLargeError(ModquadError):
 
 class NoOverActuatedLayoutError(ModquadError):
     """The optimizer found no over-actuated (non-collinear, finite-fitness) layout within its
-    budget. ``stopped_by`` says why it stopped (e.g. "time_limit" before one GA generation)."""
+    budget. ``stopped_by`` (a ``StopReason``) says why it stopped, e.g. the time limit before one
+    GA generation."""
 
     def __init__(self, message: str, stopped_by: str) -> None:
         super().__init__(message)
         self.stopped_by = stopped_by
+
+
+class InfeasibleHoverError(ModquadError):
+    """No layout was found whose minimum-norm hover allocation stays within every module's
+    max thrust. ``best_cells`` holds the layout of largest (negative) margin ``best_margin``
+    (N)."""
+
+    def __init__(
+        self, message: str, best_cells: npt.NDArray[np.int64], best_margin: float
+    ) -> None:
+        super().__init__(message)
+        self.best_cells = best_cells
+        self.best_margin = best_margin

@@ -1,6 +1,6 @@
 """The planning front door: modules + settings -> the best flight structure and its statistics.
 
-Dispatches to the optimizers (``default`` local search, the paper's GA presets ``ga1``/``ga2``,
+Dispatches to the optimizers (:class:`~.optimizer.Optimizer`: ``default`` = the iterated local search, the paper's GA presets ``ga1``/``ga2``,
 the ``exhaustive`` baseline), then re-evaluates the winner with the plain per-structure forms
 (SVD of D_bar, pinv hover allocation) so every reported figure comes from the reference
 computation, not the optimizer's vectorised shortcut. Used by the CLI and the planner node.
@@ -21,18 +21,25 @@ from .errors import NoOverActuatedLayoutError, SettingsError, UnknownMethodError
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
 from .inventory import Module, validate_modules
 from .limits import check_lambda, check_module_size, check_time_limit, quote
-from .optimizer import Budget, OptimizerResult, ProgressCallback
+from .optimizer import Budget, Optimizer, OptimizerResult, ProgressCallback, StopReason
 from .structure import FlightStructure
 
 METHODS = ("default", "ga1", "ga2", "exhaustive")
-#: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message field.
-_SEED_BOUND = 2**62
+#: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message field;
+#: the planner node's ``seed`` parameter has the same upper bound.
+SEED_BOUND = 2**62
+
+
+def check_method(method: str) -> None:
+    """Raise UnknownMethodError unless ``method`` is one of :data:`METHODS`."""
+    if method not in METHODS:
+        raise UnknownMethodError(f"unknown method {quote(method)}; choose one of {', '.join(METHODS)}")
 
 
 #: What to do when an optimizer stopped (by this reason) without an over-actuated layout.
 _NO_LAYOUT_ADVICE = {
-    "time_limit": "give it a longer time_limit",
-    "cancelled": "it was cancelled before finding one",
+    StopReason.TIME_LIMIT: "give it a longer time_limit",
+    StopReason.CANCELLED: "it was cancelled before finding one",
 }
 
 
@@ -68,10 +75,7 @@ class PlannerSettings:
 
     def validated(self) -> "PlannerSettings":
         """Return self after checking every field (raises UnknownMethodError / SettingsError)."""
-        if self.method not in METHODS:
-            raise UnknownMethodError(
-                f"unknown method {quote(self.method)}; choose one of {', '.join(METHODS)}"
-            )
+        check_method(self.method)
         if self.seed is not None and (
             isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
             or not 0 <= int(self.seed) < 2**63
@@ -109,7 +113,7 @@ class PlanResult:
     evaluations: int
     generations: int
     wall_time: float
-    stopped_by: str
+    stopped_by: StopReason
     best_fitness_history: tuple[float, ...]
     best_cells_history: tuple[npt.NDArray[np.int64], ...]
 
@@ -122,41 +126,47 @@ def _run_optimizer(
     progress: Optional[ProgressCallback],
 ) -> OptimizerResult:
     # Imported here so a broken optional optimizer cannot stop the others from loading.
+    optimizer: Optimizer
     if settings.method in ("ga1", "ga2"):
         from .ga import PRESETS, run_ga
 
-        return run_ga(model, PRESETS[settings.method], rng, budget, progress)
-    if settings.method == "exhaustive":
+        optimizer, optimizer_settings = run_ga, PRESETS[settings.method]
+    elif settings.method == "exhaustive":
         from .exhaustive import ExhaustiveSettings, run_exhaustive
 
-        return run_exhaustive(model, ExhaustiveSettings(hover_constraint=settings.hover_constraint), rng, budget, progress)
-    from .local_search import DefaultSettings, run_default
+        optimizer = run_exhaustive
+        optimizer_settings = ExhaustiveSettings(hover_constraint=settings.hover_constraint)
+    else:
+        from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
 
-    return run_default(model, DefaultSettings(hover_constraint=settings.hover_constraint), rng, budget, progress)
+        optimizer = run_iterated_local_search
+        optimizer_settings = LocalSearchSettings(hover_constraint=settings.hover_constraint)
+    return optimizer(model, optimizer_settings, rng, budget, progress)
 
 
 def plan(
     modules: Sequence[Module],
-    settings: PlannerSettings = PlannerSettings(),
+    settings: Optional[PlannerSettings] = None,
     progress: Optional[ProgressCallback] = None,
     should_stop=None,
 ) -> PlanResult:
-    """Plan a flight structure for ``modules`` (validated) with ``settings`` (validated).
+    """Plan a flight structure for ``modules`` (validated) with ``settings`` (validated; None =
+    the defaults).
 
     ``progress`` is called after every generation; ``should_stop()`` is polled between
     generations to cancel (the best so far is returned). Raises a ModquadError subclass for bad
     input.
     """
     modules = validate_modules(modules)
-    settings = settings.validated()
-    seed = int(settings.seed) if settings.seed is not None else int(np.random.SeedSequence().entropy % _SEED_BOUND)
+    settings = (PlannerSettings() if settings is None else settings).validated()
+    seed = int(settings.seed) if settings.seed is not None else int(np.random.SeedSequence().entropy % SEED_BOUND)
     rng = np.random.default_rng(seed)
     model = FitnessModel.from_modules(modules, settings.module_size, settings.lambda1, settings.lambda2)
     start = time.perf_counter()
     # The optimizers' matrix products are skinny ((5P, n) @ (n, 2)); a threaded BLAS makes them
     # up to 15x slower on a 2-core machine (measured: 11 ms vs 0.6 ms at n = 37), so plan on one.
     with threadpool_limits(limits=1, user_api="blas"):
-        result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop, start), progress)
+        result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop), progress)
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
     reference = structure_fitness(structure, settings.lambda1, settings.lambda2)
@@ -166,8 +176,8 @@ def plan(
         raise NoOverActuatedLayoutError(
             f"{settings.method} found no over-actuated layout (stopped by {result.stopped_by} after "
             f"{result.generations} generations, {result.evaluations} evaluations, {wall_time:.3g} s): "
-            + _NO_LAYOUT_ADVICE.get(str(result.stopped_by), "try another seed or method"),
-            str(result.stopped_by),
+            + _NO_LAYOUT_ADVICE.get(result.stopped_by, "try another seed or method"),
+            StopReason(result.stopped_by),
         )
     return PlanResult(
         structure=structure,

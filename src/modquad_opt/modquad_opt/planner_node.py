@@ -32,56 +32,36 @@ import uuid
 from dataclasses import replace
 from typing import Callable, Optional
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from modquad_msgs.action import PlanStructure as PlanStructureAction
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from modquad_common.errors import ModquadError
+from modquad_common.ros.node_main import spin_node
+from modquad_common.ros.parameters import describe
+from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
+
 from . import conversions
-from .node_main import spin_node
-from .errors import ModquadError, NoOverActuatedLayoutError, SettingsError, UnknownMethodError
+from .errors import NoOverActuatedLayoutError
 from .files import PACKAGE_PREFIX, allowed_directories, confine_path, display_path
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .inventory import shipped_inventory_dir
-from .limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE, quote
-from .optimizer import Progress
-from .planner import METHODS, PlannerSettings, plan
-from .results import StructureFileError, load_structure_file
+from .limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE
+from .optimizer import Progress, StopReason
+from .planner import METHODS, SEED_BOUND, PlannerSettings, check_method, plan
+from .structure_file import StructureFileError, load_structure_file
 from .structure import FlightStructure
 
 NODE_NAME = "planner_node"
-#: Latched topics: the last layout stays available to subscribers that join later.
-LATCHED_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
-_SEED_MAX = 2**62
-#: Depth of the request and response queues of /plan_structure (and of the action's services).
-#: rclpy's default (KEEP_LAST 10) drops requests when more than 10 clients call at once
-#: (measured: 50 clients at once, 10-12 answered). Requests are taken and answered (planned or
-#: refused as busy) in milliseconds, so the queue only has to hold one burst: 256 holds five times
-#: the 50 simultaneous clients the node is tested with (~1.5 MB of requests of 100 modules). A
-#: client needs the same depth for its responses (SERVICE_QOS): with Fast DDS every client's
-#: response reader receives the responses to all clients and keeps its own; with depth 10, a
-#: burst of 50 loses ~30 answers although the node sent them all.
-SERVICE_QUEUE_DEPTH = 256
-SERVICE_QOS = QoSProfile(
-    depth=SERVICE_QUEUE_DEPTH,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 #: Default wall-time limit of an exhaustive plan that asks for none, s (parameter
 #: exhaustive_time_limit): n = 10 distinct modules would hold the only plan slot for about an hour.
 EXHAUSTIVE_TIME_LIMIT = 60.0
@@ -91,57 +71,43 @@ DEFAULT_STRUCTURE_DIRS = [f"{PACKAGE_PREFIX}modquad_opt", "."]
 BUSY_LOG_PERIOD = 1.0
 
 
-def _describe(description: str, *, float_range=None, int_range=None, read_only=False, constraints="") -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description, read_only=read_only, additional_constraints=constraints)
-    if float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
-    return descriptor
-
-
 #: name -> (default, descriptor). Defaults equal config/planner.yaml.
 PARAMETERS = {
-    "method": ("default", _describe(
+    "method": ("default", describe(
         "Optimizer used when a request leaves method empty", constraints="one of " + ", ".join(METHODS))),
-    "seed": (-1, _describe(
+    "seed": (-1, describe(
         "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan (reported)",
-        int_range=(-1, _SEED_MAX))),
-    "module_size": (DEFAULT_MODULE_SIZE, _describe(
+        int_range=(-1, SEED_BOUND))),
+    "module_size": (DEFAULT_MODULE_SIZE, describe(
         "Side l of a module's square docking frame (distance between docked centres), m",
         float_range=(MIN_MODULE_SIZE, MAX_MODULE_SIZE))),
-    "lambda1": (DEFAULT_LAMBDA1, _describe(
+    "lambda1": (DEFAULT_LAMBDA1, describe(
         "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)",
         float_range=(0.0, MAX_LAMBDA))),
-    "lambda2": (DEFAULT_LAMBDA2, _describe(
+    "lambda2": (DEFAULT_LAMBDA2, describe(
         "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)",
         float_range=(0.0, MAX_LAMBDA))),
-    "time_limit": (0.0, _describe(
+    "time_limit": (0.0, describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
         float_range=(0.0, MAX_TIME_LIMIT))),
-    "exhaustive_time_limit": (EXHAUSTIVE_TIME_LIMIT, _describe(
+    "exhaustive_time_limit": (EXHAUSTIVE_TIME_LIMIT, describe(
         "Wall-time limit of an exhaustive plan whose time limit (request or time_limit parameter) "
         "is 0 = none, s; 0 = exhaustive plans may run unbounded",
         float_range=(0.0, MAX_TIME_LIMIT))),
-    "hover_constraint": (True, _describe(
+    "hover_constraint": (True, describe(
         "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
         "every module's max_thrust")),
-    "structure_file": ("", _describe(
+    "structure_file": ("", describe(
         "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
         "'' = none. It must lie inside one of structure_dirs; a file that cannot be loaded is "
         "rejected with the reason")),
-    "structure_dirs": (list(DEFAULT_STRUCTURE_DIRS), _describe(
+    "structure_dirs": (list(DEFAULT_STRUCTURE_DIRS), describe(
         "Directories structure_file may point into (read-only: set at start). "
         f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are paths, "
         "relative ones from the node's working directory ('.')", read_only=True)),
-    "marker_frame": (conversions.MARKER_FRAME, _describe(
+    "marker_frame": (conversions.MARKER_FRAME, describe(
         "Frame of the /structure_markers markers", read_only=True)),
 }
-
-
-def _check_method(value: str) -> None:
-    if value not in METHODS:
-        raise UnknownMethodError(f"unknown method {quote(value)}; choose one of {', '.join(METHODS)}")
 
 
 class PlannerNode(Node):
@@ -171,7 +137,7 @@ class PlannerNode(Node):
         planning = ReentrantCallbackGroup()  # several callbacks may enter; the lock admits one plan
         other = MutuallyExclusiveCallbackGroup()
         self.create_service(
-            PlanStructure, "plan_structure", self._on_plan_service, qos_profile=SERVICE_QOS,
+            PlanStructure, "plan_structure", self._on_plan_service, qos_profile=PLAN_SERVICE_QOS,
             callback_group=planning,
         )
         self._action_server = ActionServer(
@@ -182,9 +148,9 @@ class PlannerNode(Node):
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=planning,
-            goal_service_qos_profile=SERVICE_QOS,
-            result_service_qos_profile=SERVICE_QOS,
-            cancel_service_qos_profile=SERVICE_QOS,
+            goal_service_qos_profile=PLAN_SERVICE_QOS,
+            result_service_qos_profile=PLAN_SERVICE_QOS,
+            cancel_service_qos_profile=PLAN_SERVICE_QOS,
         )
         self.create_service(Trigger, "~/publish_structure_file", self._on_publish_file, callback_group=other)
 
@@ -200,7 +166,7 @@ class PlannerNode(Node):
     def _validate(self, values: dict, load_file: bool) -> dict:
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
         loads a non-empty structure_file (into ``structure_file_loaded``)."""
-        _check_method(values["method"])
+        check_method(values["method"])
         self._settings_of(values).validated()  # the named ranges of .limits, NaN included
         checked = dict(values)
         if load_file and values["structure_file"]:
@@ -250,7 +216,7 @@ class PlannerNode(Node):
         """Node settings with the request's overrides (sentinels of srv/PlanStructure)."""
         settings = self._settings()
         if request.method:
-            _check_method(request.method)
+            check_method(request.method)
             settings = replace(settings, method=request.method)
         if request.seed >= 0:
             settings = replace(settings, seed=int(request.seed))
@@ -362,7 +328,7 @@ class PlannerNode(Node):
         if self._shutting_down.is_set():
             reply.success, reply.message = False, "the planner node is shutting down"
             return reply, None
-        if result.stopped_by == "cancelled":
+        if result.stopped_by == StopReason.CANCELLED:
             reply.success = False
             reply.message = (
                 f"cancelled after {result.generations} generations; the structure is the best so far "
@@ -400,7 +366,7 @@ class PlannerNode(Node):
             progress=progress,
             cancelled=lambda: goal_handle.is_cancel_requested,
         )
-        cancelled_now = reply.stopped_by == "cancelled" and goal_handle.is_cancel_requested
+        cancelled_now = reply.stopped_by == StopReason.CANCELLED and goal_handle.is_cancel_requested
         if cancelled_now:
             goal_handle.canceled()
         elif reply.success:

@@ -39,7 +39,7 @@ from modquad_opt.files import (
 from modquad_opt.inventory import MAX_MODULES, Module, load_inventory, make_module, modules_from_dicts
 from modquad_opt.limits import quote
 from modquad_opt.planner import PlannerSettings, plan
-from modquad_opt.results import StructureFileError, load_structure_file, save_result
+from modquad_opt.structure_file import StructureFileError, load_structure_file, save_result
 
 GOOD = {"mass": 2.0, "inertia": [0.05, 0.05, 0.03], "max_thrust": 60.0}
 

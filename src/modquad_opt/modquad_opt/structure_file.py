@@ -24,10 +24,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import ModquadError, StructureError
+from modquad_common.errors import ModquadError
+
+from .errors import StructureError
 from .files import MAX_STRUCTURE_FILE_BYTES, display_path, load_json, load_yaml, read_text
-from .limits import check_lambda, check_module_size
 from .inventory import module_to_dict, modules_from_dicts
+from .limits import check_lambda, check_module_size
 from .planner import PlanResult
 from .structure import FlightStructure
 
@@ -65,10 +67,22 @@ def result_document(result: PlanResult) -> dict[str, Any]:
         "evaluations": result.evaluations,
         "generations": result.generations,
         "wall_time": result.wall_time,
-        "stopped_by": result.stopped_by,
+        "stopped_by": str(result.stopped_by),
         "best_fitness_per_generation": [_number(f) for f in result.best_fitness_history],
         "best_cells_per_generation": [np.asarray(c).tolist() for c in result.best_cells_history],
     }
+
+
+def is_structure_file(path: Path) -> bool:
+    """True when ``path`` is a readable JSON/YAML mapping with an ``aim`` (a structure file, not
+    an inventory); anything else (missing, unreadable, not YAML) is False, never an error."""
+    if not path.is_file():
+        return False
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))  # JSON is YAML too
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False
+    return isinstance(document, dict) and "aim" in document
 
 
 def _format(path: Path) -> str:
