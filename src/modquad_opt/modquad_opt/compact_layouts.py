@@ -7,10 +7,12 @@ Cells are integer grid coordinates (n, 2); ``cells[i]`` is the cell of module i.
 
 from __future__ import annotations
 
+import heapq
+
 import numpy as np
 import numpy.typing as npt
 
-from .structure import is_edge_connected
+from .structure import FACE_STEPS
 
 IntArray = npt.NDArray[np.int64]
 
@@ -25,6 +27,34 @@ def _square_of_cells(radius: int) -> IntArray:
     grid = np.arange(-radius, radius + 1)
     xs, ys = np.meshgrid(grid, grid, indexing="ij")
     return np.stack([xs.ravel(), ys.ravel()], axis=1)
+
+
+def grow_edge_connected(pool: IntArray, keys: npt.ArrayLike, n: int) -> IntArray:
+    """The n cells of ``pool`` grown edge-connected by smallest key: start at the cell of
+    smallest key, then repeatedly add the frontier cell (edge neighbour of the chosen ones) of
+    smallest key. When the n cells of smallest key are edge-connected these are exactly they;
+    otherwise the nearest connected set. ``pool`` (m, 2) must be edge-connected with m >= n.
+
+    Returns
+    -------
+    cells : int array (n, 2), in the order they were added.
+    """
+    keys = np.asarray(keys, dtype=np.float64)
+    index = {(int(x), int(y)): k for k, (x, y) in enumerate(pool.tolist())}
+    first = int(np.argmin(keys))
+    frontier = [(float(keys[first]), first)]
+    queued = {first}
+    chosen: list[int] = []
+    while len(chosen) < n:
+        _, k = heapq.heappop(frontier)
+        chosen.append(k)
+        x, y = pool[k]
+        for dx, dy in FACE_STEPS:
+            neighbour = index.get((int(x + dx), int(y + dy)))
+            if neighbour is not None and neighbour not in queued:
+                queued.add(neighbour)
+                heapq.heappush(frontier, (float(keys[neighbour]), neighbour))
+    return pool[chosen]
 
 
 def compact_layout(masses: npt.ArrayLike, centre: tuple[float, float] = (0.0, 0.0)) -> IntArray:
@@ -53,8 +83,10 @@ def compact_layout(masses: npt.ArrayLike, centre: tuple[float, float] = (0.0, 0.
 def random_compact_layout(masses: npt.ArrayLike, rng: np.random.Generator) -> IntArray:
     """A randomised compact layout (a restart of the search): the n cells of smallest noisy
     elliptic distance to a random centre (aspect ratio exp(N(0, 0.5^2)), random orientation),
-    modules assigned by mass to the cells nearest their centroid, with noise. Falls back to the
-    noise-free disc when the noise leaves the cells disconnected.
+    modules assigned by mass to the cells nearest their centroid, with noise. The cells are
+    grown edge-connected (:func:`grow_edge_connected`): the n smallest noisy distances alone
+    are often not (a diagonal pair at n = 3), and a disconnected start breaks the search (issue
+    7: 11 % of n = 3 plans failed).
 
     Returns
     -------
@@ -70,9 +102,7 @@ def random_compact_layout(masses: npt.ArrayLike, rng: np.random.Generator) -> In
     u = np.cos(angle) * (pool[:, 0] - centre[0]) + np.sin(angle) * (pool[:, 1] - centre[1])
     v = -np.sin(angle) * (pool[:, 0] - centre[0]) + np.cos(angle) * (pool[:, 1] - centre[1])
     base = u * u * aspect + v * v / aspect
-    chosen = pool[np.argsort(base + _RESTART_NOISE * rng.random(pool.shape[0]), kind="stable")[:n]]
-    if not is_edge_connected(chosen):
-        chosen = pool[np.argsort(base, kind="stable")[:n]]
+    chosen = grow_edge_connected(pool, base + _RESTART_NOISE * rng.random(pool.shape[0]), n)
     spread = ((chosen - chosen.mean(axis=0)) ** 2).sum(axis=1) + _RESTART_NOISE * rng.random(n)
     cells = np.empty((n, 2), dtype=np.int64)
     cells[np.argsort(-masses, kind="stable")] = chosen[np.argsort(spread, kind="stable")]
