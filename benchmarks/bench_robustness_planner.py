@@ -70,8 +70,9 @@ def sweep(sizes: list[int], seeds: int) -> None:
             optimal += bool(np.isclose(result.fitness, exact.fitness, rtol=1e-9, atol=0.0))
         planned = seeds - sum(failures.values()) - infeasible
         print(
-            f"n = {n}: failures {sum(failures.values())} / {seeds}, infeasible (confirmed by exhaustive) "
-            f"{infeasible}, planned {planned}, equal to the exhaustive optimum {optimal} / {planned}, "
+            f"n = {n}: failures {sum(failures.values())} / {seeds}, infeasible (confirmed by "
+            f"exhaustive) {infeasible}, planned {planned}, equal to the exhaustive optimum "
+            f"{optimal} / {planned}, "
             f"median plan time {1e3 * statistics.median(times):.1f} ms"
         )
         for reason, count in failures.most_common():
@@ -98,8 +99,12 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
     node = Node(f"burst_client_{os.getpid()}")
     qos = PLAN_SERVICE_QOS if deep_queue else qos_profile_services_default
     client = node.create_client(PlanStructure, service, qos_profile=qos)
-    request = PlanStructure.Request(modules=modules_to_msgs(load_inventory("case1")), method="default",
-                                    seed=index, time_limit=0.0)
+    request = PlanStructure.Request(
+        modules=modules_to_msgs(load_inventory("case1")),
+        method="default",
+        seed=index,
+        time_limit=0.0,
+    )
     if not client.wait_for_service(timeout_sec=60.0):
         print(json.dumps({"outcome": "no service"}), flush=True)
         return
@@ -128,8 +133,19 @@ def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> C
         go_file = os.path.join(scratch, "go")
         processes = [
             subprocess.Popen(
-                [sys.executable, __file__, _WORKER, service, go_file, str(int(deep_queue)), str(timeout), str(k)],
-                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                [
+                    sys.executable,
+                    __file__,
+                    _WORKER,
+                    service,
+                    go_file,
+                    str(int(deep_queue)),
+                    str(timeout),
+                    str(k),
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                text=True,
             )
             for k in range(clients)
         ]
@@ -151,7 +167,9 @@ def planner_executable() -> Path:
         candidate = Path(prefix) / "lib" / "modquad_opt" / "planner_node"
         if prefix and candidate.is_file():
             return candidate
-    raise SystemExit("planner_node is not installed: run bash ros2_ws/bootstrap.sh; source ros2_ws/env.sh")
+    raise SystemExit(
+        "planner_node is not installed: run bash ros2_ws/bootstrap.sh; source ros2_ws/env.sh"
+    )
 
 
 def burst(clients: int, runs: int, timeout: float) -> None:
@@ -159,24 +177,42 @@ def burst(clients: int, runs: int, timeout: float) -> None:
     domain = os.environ.setdefault("ROS_DOMAIN_ID", "22")
     service = "/plan_burst_bench"
     node = subprocess.Popen(
-        [str(planner_executable()), "--ros-args", "-r", "__node:=planner_burst_bench", "-r",
-         f"/plan_structure:={service}", "-r", "/flight_structure:=/flight_burst_bench",
-         "-r", "/structure_markers:=/markers_burst_bench"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            str(planner_executable()),
+            "--ros-args",
+            "-r",
+            "__node:=planner_burst_bench",
+            "-r",
+            f"/plan_structure:={service}",
+            "-r",
+            "/flight_structure:=/flight_burst_bench",
+            "-r",
+            "/structure_markers:=/markers_burst_bench",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
-        print(f"burst of {clients} client processes at one instant (ROS_DOMAIN_ID={domain}, case1 requests, "
-              f"answer timeout {timeout:g} s; machine shared with other jobs)")
+        print(
+            f"burst of {clients} client processes at one instant (ROS_DOMAIN_ID={domain}, case1 "
+            f"requests, answer timeout {timeout:g} s; machine shared with other jobs)"
+        )
         for deep_queue in (True, False):
-            label = "clients on PLAN_SERVICE_QOS (depth 256)" if deep_queue else "clients on rclpy default (depth 10)"
+            label = (
+                "clients on PLAN_SERVICE_QOS (depth 256)"
+                if deep_queue
+                else "clients on rclpy default (depth 10)"
+            )
             per_run = [burst_run(service, clients, deep_queue, timeout) for _ in range(runs)]
             for k, outcomes in enumerate(per_run):
                 print(f"  {label}, run {k + 1}: {dict(sorted(outcomes.items()))}")
             keys = ("planned", "busy", "lost")
             medians = {key: statistics.median(o.get(key, 0) for o in per_run) for key in keys}
             answered = medians["planned"] + medians["busy"]
-            print(f"  {label}: median answered {answered:g} (planned {medians['planned']:g}, busy "
-                  f"{medians['busy']:g}), refused otherwise / lost {medians['lost']:g} of {clients}")
+            print(
+                f"  {label}: median answered {answered:g} (planned {medians['planned']:g}, busy "
+                f"{medians['busy']:g}), refused otherwise / lost {medians['lost']:g} of {clients}"
+            )
         if node.poll() is not None:
             print("  planner_node DIED during the burst")
     finally:

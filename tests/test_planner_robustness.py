@@ -42,15 +42,26 @@ BURST_CLIENTS = 50
 #: Exhaustive limit the node runs with here, s: bounds the exhaustive requests of the fuzz.
 EXHAUSTIVE_LIMIT = 0.5
 FIVE = random_inventory(5, np.random.default_rng(3), 0.4)
+INERTIA_RANGE = (
+    f"inertia[0] must be in [{limits.MIN_MODULE_INERTIA:g}, {limits.MAX_MODULE_INERTIA:g}] kg m^2"
+)
 
 
 def module_msg(name="m", mass=2.0, inertia=(0.05, 0.05, 0.03), max_thrust=60.0) -> ModuleMsg:
-    return ModuleMsg(id=name, mass=mass, inertia=Vector3(x=inertia[0], y=inertia[1], z=inertia[2]),
-                     max_thrust=max_thrust)
+    return ModuleMsg(
+        id=name,
+        mass=mass,
+        inertia=Vector3(x=inertia[0], y=inertia[1], z=inertia[2]),
+        max_thrust=max_thrust,
+    )
 
 
 def request(modules=FIVE, method="default", seed=1, time_limit=0.0) -> PlanStructure.Request:
-    msgs = list(modules) if modules and isinstance(modules[0], ModuleMsg) else modules_to_msgs(modules)
+    msgs = (
+        list(modules)
+        if modules and isinstance(modules[0], ModuleMsg)
+        else modules_to_msgs(modules)
+    )
     return PlanStructure.Request(modules=msgs, method=method, seed=seed, time_limit=time_limit)
 
 
@@ -62,10 +73,21 @@ def allowed_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def node(start_executable_module, ros, allowed_dir):
     process = start_executable_module(
-        "modquad_opt", "planner_node", "--ros-args",
-        "-r", "__node:=planner_robustness", "-r", "/plan_structure:=/plan_robust",
-        "-r", "/flight_structure:=/flight_robust", "-r", "/structure_markers:=/markers_robust",
-        "-p", f"structure_dirs:=['{allowed_dir}']", "-p", f"exhaustive_time_limit:={EXHAUSTIVE_LIMIT}",
+        "modquad_opt",
+        "planner_node",
+        "--ros-args",
+        "-r",
+        "__node:=planner_robustness",
+        "-r",
+        "/plan_structure:=/plan_robust",
+        "-r",
+        "/flight_structure:=/flight_robust",
+        "-r",
+        "/structure_markers:=/markers_robust",
+        "-p",
+        f"structure_dirs:=['{allowed_dir}']",
+        "-p",
+        f"exhaustive_time_limit:={EXHAUSTIVE_LIMIT}",
     )
     ros.robust_client = ros.node.create_client(PlanStructure, "/plan_robust")
     ros.robust_params = ros.node.create_client(SetParameters, "/planner_robustness/set_parameters")
@@ -84,7 +106,9 @@ def set_parameter(ros, name, value):
     if isinstance(value, str):
         parameter_value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
     else:
-        parameter_value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+        parameter_value = ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)
+        )
     req = SetParameters.Request(parameters=[Parameter(name=name, value=parameter_value)])
     return ros.call(ros.robust_params, req, TIMEOUT).results[0]
 
@@ -99,7 +123,9 @@ def assert_alive_and_planning(ros, node):
 def latched_structures(ros):
     """A list that receives every /flight_robust message (the latched one first), and the sub."""
     received = []
-    sub = ros.node.create_subscription(FlightStructureMsg, "/flight_robust", received.append, LATCHED_QOS)
+    sub = ros.node.create_subscription(
+        FlightStructureMsg, "/flight_robust", received.append, LATCHED_QOS
+    )
     return received, sub
 
 
@@ -107,7 +133,9 @@ def latched_structures(ros):
 
 MAGNITUDES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
-    st.sampled_from([0.0, -1.0, 5e-324, 1e-200, 1e100, 1e200, 1e308, math.nan, math.inf, -math.inf]),
+    st.sampled_from(
+        [0.0, -1.0, 5e-324, 1e-200, 1e100, 1e200, 1e308, math.nan, math.inf, -math.inf]
+    ),
     st.floats(min_value=limits.MIN_MODULE_MASS, max_value=10.0),
 )
 PLAUSIBLE_MODULE = st.builds(
@@ -129,13 +157,23 @@ def fuzz_requests(draw) -> PlanStructure.Request:
         mass, inertia, thrust = draw(kind)
         name = draw(IDS)
         modules.append(module_msg(f"m{index}" if name is None else name, mass, inertia, thrust))
-    method = draw(st.sampled_from(["", "default", "exhaustive", "ga1", "ga2", "annealing", "x" * 300]))
+    method = draw(
+        st.sampled_from(["", "default", "exhaustive", "ga1", "ga2", "annealing", "x" * 300])
+    )
     if method.startswith("ga"):
         # A GA plan without a short limit runs for seconds: fuzz its budget near one generation.
-        time_limit = draw(st.one_of(st.floats(1e-9, 0.05), st.sampled_from([math.nan, math.inf, 1e300, -1e300])))
+        time_limit = draw(
+            st.one_of(st.floats(1e-9, 0.05), st.sampled_from([math.nan, math.inf, 1e300, -1e300]))
+        )
     else:
-        time_limit = draw(st.one_of(st.just(0.0), st.floats(-10.0, 5.0), st.floats(allow_nan=True),
-                                    st.sampled_from([limits.MAX_TIME_LIMIT * 2, 5e-324])))
+        time_limit = draw(
+            st.one_of(
+                st.just(0.0),
+                st.floats(-10.0, 5.0),
+                st.floats(allow_nan=True),
+                st.sampled_from([limits.MAX_TIME_LIMIT * 2, 5e-324]),
+            )
+        )
     seed = draw(st.integers(-(2**63), 2**63 - 1))
     return PlanStructure.Request(modules=modules, method=method, seed=seed, time_limit=time_limit)
 
@@ -143,8 +181,12 @@ def fuzz_requests(draw) -> PlanStructure.Request:
 def test_fuzzed_service_requests_are_answered_or_refused_and_the_node_survives(ros, node):
     answered = []
 
-    @settings(max_examples=FUZZ_REQUESTS, deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+    @settings(
+        max_examples=FUZZ_REQUESTS,
+        deadline=None,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+    )
     @given(fuzz_requests())
     def one_request(req):
         response = call(ros, req)
@@ -168,8 +210,10 @@ def test_fuzzed_service_requests_are_answered_or_refused_and_the_node_survives(r
 def test_a_burst_of_clients_is_answered_or_refused_as_busy(ros, node):
     # Every client's response reader receives every response of the burst (Fast DDS filters
     # them by client after delivery), so clients need the deep queue too.
-    clients = [ros.node.create_client(PlanStructure, "/plan_robust", qos_profile=PLAN_SERVICE_QOS)
-               for _ in range(BURST_CLIENTS)]
+    clients = [
+        ros.node.create_client(PlanStructure, "/plan_robust", qos_profile=PLAN_SERVICE_QOS)
+        for _ in range(BURST_CLIENTS)
+    ]
     try:
         assert all(c.wait_for_service(timeout_sec=TIMEOUT) for c in clients)
         # A plan that keeps the node busy while the burst arrives.
@@ -215,17 +259,27 @@ def test_ga_without_a_layout_in_its_budget_fails_and_publishes_nothing(ros, node
 @pytest.mark.parametrize(
     "modules, reason",
     [
-        ([module_msg(f"m{k}", inertia=(1e100,) * 3) for k in range(5)],
-         f"inertia[0] must be in [{limits.MIN_MODULE_INERTIA:g}, {limits.MAX_MODULE_INERTIA:g}] kg m^2"),
-        ([module_msg(f"m{k}", inertia=(1e308,) * 3) for k in range(5)],
-         f"inertia[0] must be in [{limits.MIN_MODULE_INERTIA:g}, {limits.MAX_MODULE_INERTIA:g}] kg m^2"),
+        (
+            [module_msg(f"m{k}", inertia=(1e100,) * 3) for k in range(5)],
+            INERTIA_RANGE,
+        ),
+        (
+            [module_msg(f"m{k}", inertia=(1e308,) * 3) for k in range(5)],
+            INERTIA_RANGE,
+        ),
         ([module_msg(f"m{k}", 5e-324, (5e-324,) * 3, 5e-324) for k in range(5)], "must be in ["),
-        ([module_msg(f"m{k}", mass=1e308) for k in range(5)],
-         f"mass must be in [{limits.MIN_MODULE_MASS:g}, {limits.MAX_MODULE_MASS:g}] kg"),
-        ([module_msg(f"m{k}", max_thrust=0.0) for k in range(5)],
-         f"max_thrust must be in [{limits.MIN_MAX_THRUST:g}, {limits.MAX_MAX_THRUST:g}] N"),
-        ([module_msg("x" * 100_000)] + [module_msg(f"m{k}") for k in range(4)],
-         f"longer than {limits.MAX_MODULE_ID_LENGTH} characters"),
+        (
+            [module_msg(f"m{k}", mass=1e308) for k in range(5)],
+            f"mass must be in [{limits.MIN_MODULE_MASS:g}, {limits.MAX_MODULE_MASS:g}] kg",
+        ),
+        (
+            [module_msg(f"m{k}", max_thrust=0.0) for k in range(5)],
+            f"max_thrust must be in [{limits.MIN_MAX_THRUST:g}, {limits.MAX_MAX_THRUST:g}] N",
+        ),
+        (
+            [module_msg("x" * 100_000)] + [module_msg(f"m{k}") for k in range(4)],
+            f"longer than {limits.MAX_MODULE_ID_LENGTH} characters",
+        ),
     ],
 )
 def test_extreme_magnitudes_are_refused_by_the_named_ranges(ros, node, modules, reason):
@@ -240,8 +294,11 @@ def test_alias_bomb_structure_file_is_refused_at_once(ros, node, allowed_dir):
     lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
     lines += [f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 9)}]" for k in range(1, 10)]
     bomb = allowed_dir / "bomb.yaml"
-    bomb.write_text("\n".join(lines) + "\nmodules:\n  - {id: *a9, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\n"
-                    "aim: [[0, 0, 0, 0]]\nmodule_size: 0.4\n")
+    bomb.write_text(
+        "\n".join(lines)
+        + "\nmodules:\n  - {id: *a9, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\n"
+        "aim: [[0, 0, 0, 0]]\nmodule_size: 0.4\n"
+    )
     assert bomb.stat().st_size < 1024
     result = set_parameter(ros, "structure_file", str(bomb))
     assert not result.successful and f"more than {MAX_DOCUMENT_NODES} nodes" in result.reason
@@ -262,7 +319,11 @@ def test_structure_file_outside_the_allowed_directories_is_refused_alike(ros, no
 
 def test_exhaustive_without_a_time_limit_gets_the_service_default(ros, node):
     nine = random_inventory(9, np.random.default_rng(5), 0.4)  # one to two minutes if unbounded
-    answer = call(ros, request(modules=nine, method="exhaustive", time_limit=0.0), timeout=TIMEOUT + EXHAUSTIVE_LIMIT)
+    answer = call(
+        ros,
+        request(modules=nine, method="exhaustive", time_limit=0.0),
+        timeout=TIMEOUT + EXHAUSTIVE_LIMIT,
+    )
     assert answer.success, answer.message
     assert answer.stopped_by == "time_limit"
     assert answer.planning_time >= EXHAUSTIVE_LIMIT

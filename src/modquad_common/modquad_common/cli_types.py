@@ -11,7 +11,8 @@ QUOTED_ARGUMENT_CHARS = 60
 
 
 def _quoted(text: str) -> str:
-    return repr(text if len(text) <= QUOTED_ARGUMENT_CHARS else text[:QUOTED_ARGUMENT_CHARS] + "...")
+    cut = text if len(text) <= QUOTED_ARGUMENT_CHARS else text[:QUOTED_ARGUMENT_CHARS] + "..."
+    return repr(cut)
 
 
 def finite_float(text: str) -> float:

@@ -48,7 +48,9 @@ def timeout_seconds(text: str) -> float:
     """argparse type: a service timeout in (0, MAX_TIME_LIMIT] s."""
     value = finite_float(text)
     if not 0 < value <= MAX_TIME_LIMIT:
-        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_TIME_LIMIT:g}] s, got {quote(text)}")
+        raise argparse.ArgumentTypeError(
+            f"must be in (0, {MAX_TIME_LIMIT:g}] s, got {quote(text)}"
+        )
     return value
 
 
@@ -60,7 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("inventory", help="shipped inventory name or path to an inventory YAML file")
     parser.add_argument("--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)")
-    parser.add_argument("--seed", type=seed_int, default=None, help="RNG seed (default: fresh, reported)")
+    parser.add_argument(
+        "--seed", type=seed_int, default=None, help="RNG seed (default: fresh, reported)"
+    )
     parser.add_argument("--lambda1", type=finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
     parser.add_argument("--lambda2", type=finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
     parser.add_argument("--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
@@ -75,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.add_argument("--service", action="store_true", help="plan through a running planner_node (ROS 2)")
     parser.add_argument("--service-name", default="/plan_structure", help="service to call with --service")
-    parser.add_argument("--timeout", type=timeout_seconds, default=120.0, help="s to wait for the service answer")
+    parser.add_argument(
+        "--timeout", type=timeout_seconds, default=120.0, help="s to wait for the service answer"
+    )
     return parser
 
 

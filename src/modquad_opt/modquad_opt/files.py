@@ -64,9 +64,11 @@ def allowed_directories(entries: list[str], share_dir: Path) -> list[Path]:
     directories = []
     for entry in entries:
         if entry.startswith(PACKAGE_PREFIX):
-            name, _, rest = entry[len(PACKAGE_PREFIX):].partition("/")
+            name, _, rest = entry[len(PACKAGE_PREFIX) :].partition("/")
             if name != share_dir.name:
-                raise ModquadError(f"only {PACKAGE_PREFIX}{share_dir.name} is known, got {quote(entry)}")
+                raise ModquadError(
+                    f"only {PACKAGE_PREFIX}{share_dir.name} is known, got {quote(entry)}"
+                )
             directories.append(share_dir / rest if rest else share_dir)
         elif entry:
             directories.append(Path(entry).expanduser())
@@ -165,9 +167,13 @@ def _check_expanded_size(root) -> None:
             depth[key] = 1 + max((depth[id(k)] for k in kids), default=0)
             on_path.discard(key)
             if size[key] > MAX_DOCUMENT_NODES:
-                raise _LimitExceeded(f"more than {MAX_DOCUMENT_NODES} nodes with its aliases expanded")
+                raise _LimitExceeded(
+                    f"more than {MAX_DOCUMENT_NODES} nodes with its aliases expanded"
+                )
             if depth[key] > MAX_NESTING_DEPTH:
-                raise _LimitExceeded(f"nested deeper than {MAX_NESTING_DEPTH} levels (aliases expanded)")
+                raise _LimitExceeded(
+                    f"nested deeper than {MAX_NESTING_DEPTH} levels (aliases expanded)"
+                )
             continue
         if key in size:
             continue
@@ -203,7 +209,9 @@ def load_yaml(text: str, what: str, error: type[ModquadError]) -> Any:
         first = str(failure).splitlines()[0] if str(failure) else type(failure).__name__
         raise error(f"{what} is not valid YAML: {first[:200]}") from None
     except (ValueError, OverflowError, RecursionError) as failure:  # e.g. a 10^5-digit integer
-        raise error(f"{what} is not usable YAML: {type(failure).__name__}: {str(failure)[:120]}") from None
+        raise error(
+            f"{what} is not usable YAML: {type(failure).__name__}: {str(failure)[:120]}"
+        ) from None
     finally:
         loader.dispose()
 
@@ -247,8 +255,9 @@ def load_json(text: str, what: str, error: type[ModquadError]) -> Any:
     except json.JSONDecodeError as failure:
         raise error(f"{what} is not valid JSON: {str(failure)[:200]}") from None
     except (ValueError, OverflowError, RecursionError) as failure:  # e.g. a 10^5-digit integer
-        raise error(f"{what} is not usable JSON: {type(failure).__name__}: {str(failure)[:120]}") from None
-
+        raise error(
+            f"{what} is not usable JSON: {type(failure).__name__}: {str(failure)[:120]}"
+        ) from None
 
 
 #: Entry of an allowed-directory list that stands for an installed package's share directory.
@@ -264,8 +273,8 @@ def confine_path(path: str, allowed: list[Path], error: type[ModquadError]) -> P
     """
     refusal = error(
         f"structure_file {quote(path)} is not inside an allowed directory "
-        f"({', '.join(display_path(d) for d in allowed) or 'none configured'}); files elsewhere are "
-        "not opened"
+        f"({', '.join(display_path(d) for d in allowed) or 'none configured'}); files elsewhere "
+        "are not opened"
     )
     try:
         resolved = Path(path).expanduser().resolve()

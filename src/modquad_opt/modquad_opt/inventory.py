@@ -73,7 +73,9 @@ def check_module_count(count: int) -> None:
             "so no layout of them can be over-actuated"
         )
     if count > MAX_MODULES:
-        raise TooManyModulesError(f"{count} modules given; the planner supports at most {MAX_MODULES}")
+        raise TooManyModulesError(
+            f"{count} modules given; the planner supports at most {MAX_MODULES}"
+        )
 
 
 def check_module_id(module_id: object) -> str:
@@ -92,10 +94,12 @@ def make_module(module_id: object, mass: object, inertia: object, max_thrust: ob
     and field. Mass, inertia and max thrust must lie in the ranges of :mod:`.limits`."""
     name = f"module {quote(check_module_id(module_id))}"
     if not isinstance(inertia, (list, tuple, np.ndarray)):
-        raise InvalidModuleError(f"{name}: inertia must be a list [Jx, Jy, Jz], got {quote(inertia)}")
-    if len(inertia) != 3:  # type: ignore[arg-type]
         raise InvalidModuleError(
-            f"{name}: inertia must have 3 principal moments, got {len(inertia)}"  # type: ignore[arg-type]
+            f"{name}: inertia must be a list [Jx, Jy, Jz], got {quote(inertia)}"
+        )
+    if len(inertia) != 3:
+        raise InvalidModuleError(
+            f"{name}: inertia must have 3 principal moments, got {len(inertia)}"
         )
     moments = tuple(
         check_inertia(j, f"{name}: inertia[{k}]", InvalidModuleError)
@@ -178,7 +182,9 @@ def resolve_inventory_path(name_or_path: str | os.PathLike) -> Path:
         if path.suffix == "" and shipped.is_file():
             return shipped
     except (OSError, ValueError) as error:  # a name too long for the file system, a NUL byte
-        raise InventoryFileError(f"cannot read inventory {quote(str(name_or_path))}: {error}") from None
+        raise InventoryFileError(
+            f"cannot read inventory {quote(str(name_or_path))}: {error}"
+        ) from None
     names = ", ".join(shipped_inventory_names()) or "none found"
     raise InventoryFileError(
         f"no inventory file {quote(str(name_or_path))} (shipped inventories: {names})"

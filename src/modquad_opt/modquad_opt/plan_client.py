@@ -82,7 +82,9 @@ def plan_via_service(
             # The node's deep queue: every client receives every response of a burst.
             client = node.create_client(PlanStructure, service_name, qos_profile=PLAN_SERVICE_QOS)
         except Exception as error:  # rclpy's InvalidServiceNameException and kin
-            raise PlanServiceError(f"invalid service name {quote(service_name)}: {type(error).__name__}") from None
+            raise PlanServiceError(
+                f"invalid service name {quote(service_name)}: {type(error).__name__}"
+            ) from None
         if not client.wait_for_service(timeout_sec=timeout):
             raise PlanServiceError(
                 f"service {service_name} is not available after {timeout:g} s: is planner_node running "

@@ -33,7 +33,9 @@ SEED_BOUND = 2**62
 def check_method(method: str) -> None:
     """Raise UnknownMethodError unless ``method`` is one of :data:`METHODS`."""
     if method not in METHODS:
-        raise UnknownMethodError(f"unknown method {quote(method)}; choose one of {', '.join(METHODS)}")
+        raise UnknownMethodError(
+            f"unknown method {quote(method)}; choose one of {', '.join(METHODS)}"
+        )
 
 
 #: What to do when an optimizer stopped (by this reason) without an over-actuated layout.
@@ -88,7 +90,9 @@ class PlannerSettings:
             raise SettingsError("lambda1 and lambda2 must not both be 0")
         check_time_limit(self.time_limit, "time_limit", SettingsError)
         if not isinstance(self.hover_constraint, (bool, np.bool_)):
-            raise SettingsError(f"hover_constraint must be a bool, got {quote(self.hover_constraint)}")
+            raise SettingsError(
+                f"hover_constraint must be a bool, got {quote(self.hover_constraint)}"
+            )
         return self
 
 
@@ -174,8 +178,9 @@ def plan(
         # Never hand on a collinear (-inf) layout as a plan: e.g. a GA stopped before its first
         # generation still holds its initial population of serial chains.
         raise NoOverActuatedLayoutError(
-            f"{settings.method} found no over-actuated layout (stopped by {result.stopped_by} after "
-            f"{result.generations} generations, {result.evaluations} evaluations, {wall_time:.3g} s): "
+            f"{settings.method} found no over-actuated layout (stopped by {result.stopped_by} "
+            f"after {result.generations} generations, {result.evaluations} evaluations, "
+            f"{wall_time:.3g} s): "
             + _NO_LAYOUT_ADVICE.get(result.stopped_by, "try another seed or method"),
             StopReason(result.stopped_by),
         )

@@ -259,7 +259,8 @@ class PlannerNode(Node):
         )
         self._publish(msg, structure)
         self.get_logger().info(
-            f"published structure file {display_path(self.get_parameter('structure_file').value)}: "
+            "published structure file "
+            f"{display_path(self.get_parameter('structure_file').value)}: "
             f"{structure.n} modules, structure_id {msg.structure_id}"
         )
 
@@ -275,7 +276,8 @@ class PlannerNode(Node):
             response.success, response.message = False, str(error)
             return response
         self._publish_file(structure, document)
-        response.success, response.message = True, f"published {display_path(path)} ({structure.n} modules)"
+        response.success = True
+        response.message = f"published {display_path(path)} ({structure.n} modules)"
         return response
 
     # -------------------------------------------------------------- planning
@@ -311,7 +313,8 @@ class PlannerNode(Node):
             except NoOverActuatedLayoutError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
                 reply.success, reply.stopped_by = False, error.stopped_by
-                reply.message = "the planner node is shutting down" if self._shutting_down.is_set() else str(error)
+                stopping = self._shutting_down.is_set()
+                reply.message = "the planner node is shutting down" if stopping else str(error)
                 return reply, None
             except ModquadError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
@@ -366,8 +369,7 @@ class PlannerNode(Node):
             progress=progress,
             cancelled=lambda: goal_handle.is_cancel_requested,
         )
-        cancelled_now = reply.stopped_by == StopReason.CANCELLED and goal_handle.is_cancel_requested
-        if cancelled_now:
+        if reply.stopped_by == StopReason.CANCELLED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif reply.success:
             goal_handle.succeed()

@@ -64,7 +64,8 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     try:
         fig.savefig(path, dpi=120)
     except OSError as error:
-        raise PlotFileError(f"cannot write {display_path(path)}: {error.strerror or error}") from None
+        reason = error.strerror or error
+        raise PlotFileError(f"cannot write {display_path(path)}: {reason}") from None
     except ValueError as error:  # e.g. an extension matplotlib has no writer for
         raise PlotFileError(f"cannot write {display_path(path)}: {str(error)[:200]}") from None
     finally:

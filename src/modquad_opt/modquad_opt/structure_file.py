@@ -91,7 +91,9 @@ def _format(path: Path) -> str:
         return "json"
     if suffix in (".yaml", ".yml"):
         return "yaml"
-    raise StructureFileError(f"{display_path(path)}: structure files end in .json, .yaml or .yml")
+    raise StructureFileError(
+        f"{display_path(path)}: structure files end in .json, .yaml or .yml"
+    )
 
 
 def save_result(result: PlanResult, path: str | Path) -> Path:
@@ -109,7 +111,8 @@ def save_result(result: PlanResult, path: str | Path) -> Path:
     try:
         path.write_text(text, encoding="utf-8")
     except OSError as error:
-        raise StructureFileError(f"cannot write {display_path(path)}: {error.strerror or error}") from None
+        reason = error.strerror or error
+        raise StructureFileError(f"cannot write {display_path(path)}: {reason}") from None
     return path
 
 
@@ -123,7 +126,9 @@ def _aim_array(aim: Any, n: int) -> np.ndarray:
     if not isinstance(aim, list) or len(aim) != n or not all(
         isinstance(row, list) and len(row) == 4 for row in aim
     ):
-        raise StructureFileError(f"aim must be an n x 4 list of module numbers for the {n} modules")
+        raise StructureFileError(
+            f"aim must be an n x 4 list of module numbers for the {n} modules"
+        )
     if not all(isinstance(j, int) and not isinstance(j, bool) for row in aim for j in row):
         raise StructureFileError("aim entries must be integers (0 = free face, else 1..n)")
     return np.asarray(aim, dtype=np.int64)
@@ -152,7 +157,8 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
     try:
         modules = modules_from_dicts(document["modules"] or [])
         module_size = check_module_size(document["module_size"], "module_size", StructureFileError)
-        structure = FlightStructure.from_aim(modules, _aim_array(document["aim"], len(modules)), module_size)
+        aim = _aim_array(document["aim"], len(modules))
+        structure = FlightStructure.from_aim(modules, aim, module_size)
     except (ModquadError, TypeError, ValueError) as error:
         raise StructureFileError(f"{shown}: {error}") from None
     for key in ("lambda1", "lambda2"):
@@ -161,7 +167,9 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
         try:
             positions = np.asarray(document["positions"], dtype=np.float64)
         except (TypeError, ValueError, OverflowError):
-            raise StructureFileError(f"{shown}: positions must be an n x 3 list of numbers") from None
+            raise StructureFileError(
+                f"{shown}: positions must be an n x 3 list of numbers"
+            ) from None
         if positions.shape != structure.positions.shape or not np.allclose(
             positions, structure.positions, atol=POSITION_TOLERANCE
         ):

@@ -47,7 +47,10 @@ MODULE = st.fixed_dictionaries(
 )
 GOOD_MODULE = st.builds(
     lambda k, m, j, t: {"id": f"m{k}", "mass": m, "inertia": [j, j, 0.7 * j], "max_thrust": t},
-    st.integers(0, 10**6), st.floats(0.5, 5.5), st.floats(0.01, 0.2), st.floats(20.0, 200.0),
+    st.integers(0, 10**6),
+    st.floats(0.5, 5.5),
+    st.floats(0.01, 0.2),
+    st.floats(20.0, 200.0),
 )
 
 
@@ -68,18 +71,26 @@ def inventory_texts(draw) -> str:
         count = draw(st.sampled_from([MAX_MODULES + 1, 3 * MAX_MODULES]))
         return "modules:\n" + "".join(row % k for k in range(count))
     depth = draw(st.integers(1, 3 * MAX_NESTING_DEPTH))
-    return draw(st.sampled_from([
-        "modules: " + "[" * depth + "]" * depth + "\n",
-        "a: &a [x, x, x]\nb: &b [*a, *a, *a]\nc: &c [*b, *b, *b]\nmodules: [{id: *c, mass: 1}]\n",
-        "modules: &m [*m]\n",
-        "modules: !!python/object:os.system [ls]\n",
-        "modules: [{id: a, mass: " + "9" * 5000 + "}]\n",
-        "\t\x00 modules: [\n",
-    ]))
+    return draw(
+        st.sampled_from(
+            [
+                "modules: " + "[" * depth + "]" * depth + "\n",
+                "a: &a [x, x, x]\nb: &b [*a, *a, *a]\nc: &c [*b, *b, *b]\n"
+                "modules: [{id: *c, mass: 1}]\n",
+                "modules: &m [*m]\n",
+                "modules: !!python/object:os.system [ls]\n",
+                "modules: [{id: a, mass: " + "9" * 5000 + "}]\n",
+                "\t\x00 modules: [\n",
+            ]
+        )
+    )
 
 
-FLOAT_TEXT = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=8),
-                       st.sampled_from(["1e200", "1e-200", "0", "-1", "nan", "0.4", "1e400"]))
+FLOAT_TEXT = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=8),
+    st.sampled_from(["1e200", "1e-200", "0", "-1", "nan", "0.4", "1e400"]),
+)
 
 
 @st.composite
@@ -120,8 +131,12 @@ def run_main(argv: list[str]) -> tuple[int, str, str]:
 def test_fuzzed_cli_runs_end_with_a_plan_or_a_one_line_reason(tmp_path):
     runs = []
 
-    @settings(max_examples=FUZZ_RUNS, deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+    @settings(
+        max_examples=FUZZ_RUNS,
+        deadline=None,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+    )
     @given(st.data())
     def one_run(data):
         scratch = Path(tempfile.mkdtemp(dir=tmp_path))
@@ -158,7 +173,9 @@ def installed_cli() -> Path:
             return candidate
     found = shutil.which("modquad-plan")
     if found is None:
-        pytest.skip("modquad-plan is not installed (run ros2_ws/bootstrap.sh and source ros2_ws/env.sh)")
+        pytest.skip(
+            "modquad-plan is not installed (run ros2_ws/bootstrap.sh and source ros2_ws/env.sh)"
+        )
     return Path(found)
 
 
@@ -169,15 +186,30 @@ def issue_cases(tmp_path: Path) -> list[list[str]]:
     bomb = tmp_path / "bomb.yaml"
     lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
     lines += [f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 9)}]" for k in range(1, 10)]
-    bomb.write_text("\n".join(lines) + "\nmodules:\n  - {id: *a9, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\n")
+    bomb.write_text(
+        "\n".join(lines)
+        + "\nmodules:\n  - {id: *a9, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\n"
+    )
     deep = tmp_path / "deep.yaml"
     deep.write_text("modules: " + "[" * 100_000 + "]" * 100_000 + "\n")
     heavy = tmp_path / "heavy.yaml"
-    heavy.write_text(yaml.safe_dump({"modules": [
-        {"id": f"m{k}", "mass": 1e308, "inertia": [0.1, 0.1, 0.1], "max_thrust": 60.0} for k in range(5)]}))
+    heavy.write_text(
+        yaml.safe_dump(
+            {
+                "modules": [
+                    {"id": f"m{k}", "mass": 1e308, "inertia": [0.1, 0.1, 0.1], "max_thrust": 60.0}
+                    for k in range(5)
+                ]
+            }
+        )
+    )
     return [
-        [str(comments)], [str(bomb)], [str(deep)], [str(heavy)],
-        ["five_equal", "--module-size", "1e200"], ["five_equal", "--module-size", "1e-200"],
+        [str(comments)],
+        [str(bomb)],
+        [str(deep)],
+        [str(heavy)],
+        ["five_equal", "--module-size", "1e200"],
+        ["five_equal", "--module-size", "1e-200"],
         ["five_equal", "--seed", "1", "--plot", str(tmp_path / "no" / "dir" / "x.png")],
     ]
 
@@ -185,7 +217,11 @@ def issue_cases(tmp_path: Path) -> list[list[str]]:
 def test_issue_cases_through_the_installed_executable(tmp_path):
     executable = installed_cli()
     for argv in issue_cases(tmp_path):
-        done = subprocess.run([str(executable), *argv, "--quiet"], capture_output=True, text=True, timeout=120)
+        done = subprocess.run(
+            [str(executable), *argv, "--quiet"], capture_output=True, text=True, timeout=120
+        )
         assert done.returncode == 1, (argv, done.returncode, done.stderr[-500:])
-        assert "Traceback" not in done.stderr and done.stderr.startswith("modquad-plan: error: "), done.stderr
+        assert "Traceback" not in done.stderr and done.stderr.startswith(
+            "modquad-plan: error: "
+        ), done.stderr
         assert len(done.stderr) < 1000

@@ -58,6 +58,8 @@ def test_growth_keeps_the_smallest_keys_when_they_are_connected():
     grown = grow_edge_connected(pool, keys, 5)
     smallest = pool[np.argsort(keys)[:5]]
     assert {tuple(c) for c in grown.tolist()} == {tuple(c) for c in smallest.tolist()}
-    diagonal = np.where(np.abs(pool[:, 0] - pool[:, 1]) == 0, 0.0, 10.0) + 0.01 * np.arange(len(pool))
+    diagonal = np.where(np.abs(pool[:, 0] - pool[:, 1]) == 0, 0.0, 10.0) + 0.01 * np.arange(
+        len(pool)
+    )
     grown = grow_edge_connected(pool, diagonal, 3)  # the three smallest keys lie on a diagonal
     assert is_edge_connected(grown) and not is_edge_connected(pool[np.argsort(diagonal)[:3]])

@@ -36,7 +36,13 @@ from modquad_opt.files import (
     confine_path,
     json_nesting_depth,
 )
-from modquad_opt.inventory import MAX_MODULES, Module, load_inventory, make_module, modules_from_dicts
+from modquad_opt.inventory import (
+    MAX_MODULES,
+    Module,
+    load_inventory,
+    make_module,
+    modules_from_dicts,
+)
 from modquad_opt.limits import quote
 from modquad_opt.planner import PlannerSettings, plan
 from modquad_opt.structure_file import StructureFileError, load_structure_file, save_result
@@ -71,7 +77,19 @@ RANGES = [
 def test_module_quantities_inside_their_range_pass_and_outside_are_refused(field, low, high):
     for value in (low, high):
         make_module("a", **{**GOOD, field: value})
-    for value in (low / 2, high * 2, 0.0, -low, 5e-324, 1e308, math.nan, math.inf, 10**400, True, "2"):
+    for value in (
+        low / 2,
+        high * 2,
+        0.0,
+        -low,
+        5e-324,
+        1e308,
+        math.nan,
+        math.inf,
+        10**400,
+        True,
+        "2",
+    ):
         with pytest.raises(InvalidModuleError, match=f"'a': {field} must be"):
             make_module("a", **{**GOOD, field: value})
 
@@ -83,7 +101,9 @@ def test_inertia_range_and_every_moment_checked():
         for value in (low / 2, high * 2, 1e200, 1e308, 5e-324):
             moments = [0.05, 0.05, 0.03]
             moments[k] = value
-            with pytest.raises(InvalidModuleError, match=rf"inertia\[{k}\] must be in \[{low:g}, {high:g}\]"):
+            with pytest.raises(
+                InvalidModuleError, match=rf"inertia\[{k}\] must be in \[{low:g}, {high:g}\]"
+            ):
                 make_module("a", 2.0, moments, 60.0)
 
 
@@ -94,7 +114,9 @@ def test_zero_max_thrust_is_refused_by_the_one_named_function():
 
 def test_module_id_length_is_bounded_and_the_message_is_short():
     make_module("x" * limits.MAX_MODULE_ID_LENGTH, **GOOD)
-    with pytest.raises(InvalidModuleError, match=f"longer than {limits.MAX_MODULE_ID_LENGTH}") as caught:
+    with pytest.raises(
+        InvalidModuleError, match=f"longer than {limits.MAX_MODULE_ID_LENGTH}"
+    ) as caught:
         make_module("x" * 1_000_000, **GOOD)
     assert len(str(caught.value)) < 8 * limits.MAX_QUOTED_CHARS
 
@@ -112,7 +134,9 @@ def test_planner_settings_ranges(field, low, high):
     PlannerSettings(**{field: high}).validated()
     if low > 0:
         PlannerSettings(**{field: low}).validated()
-    for value in (high * 2, -1.0, 1e200, math.nan, math.inf) + ((low / 2, 1e-200) if low > 0 else ()):
+    for value in (high * 2, -1.0, 1e200, math.nan, math.inf) + (
+        (low / 2, 1e-200) if low > 0 else ()
+    ):
         with pytest.raises(SettingsError, match=f"{field} must be"):
             PlannerSettings(**{field: value}).validated()
 
@@ -128,10 +152,19 @@ def test_extremes_of_every_range_plan_without_overflow():
     for mass, spread in ((limits.MIN_MODULE_MASS, 0.1), (limits.MAX_MODULE_MASS, -0.1)):
         for inertia in (limits.MIN_MODULE_INERTIA, limits.MAX_MODULE_INERTIA):
             for size in (limits.MIN_MODULE_SIZE, limits.MAX_MODULE_SIZE):
-                modules = [Module(f"m{k}", mass * (1 + spread * k), (inertia,) * 3, limits.MAX_MAX_THRUST)
-                           for k in range(5)]
-                result = plan(modules, PlannerSettings(seed=0, module_size=size, lambda1=limits.MAX_LAMBDA,
-                                                       lambda2=limits.MAX_LAMBDA))
+                modules = [
+                    Module(f"m{k}", mass * (1 + spread * k), (inertia,) * 3, limits.MAX_MAX_THRUST)
+                    for k in range(5)
+                ]
+                result = plan(
+                    modules,
+                    PlannerSettings(
+                        seed=0,
+                        module_size=size,
+                        lambda1=limits.MAX_LAMBDA,
+                        lambda2=limits.MAX_LAMBDA,
+                    ),
+                )
                 assert result.structure.over_actuated and math.isfinite(result.fitness)
                 assert math.isfinite(result.condition) and result.sigma_min > 0
 
@@ -155,14 +188,19 @@ def test_quote_is_bounded_for_huge_and_shared_values():
 def alias_bomb(levels: int = 10, width: int = 9) -> str:
     lines = [f"a0: &a0 [{', '.join(['x'] * width)}]"]
     lines += [f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * width)}]" for k in range(1, levels)]
-    return "\n".join(lines) + f"\nmodules:\n  - {{id: *a{levels - 1}, mass: 1, inertia: [1, 1, 1], max_thrust: 9}}\n"
+    return (
+        "\n".join(lines)
+        + f"\nmodules:\n  - {{id: *a{levels - 1}, mass: 1, inertia: [1, 1, 1], max_thrust: 9}}\n"
+    )
 
 
 def test_alias_bomb_inventory_is_refused_without_expanding(tmp_path):
     path = tmp_path / "bomb.yaml"
     path.write_text(alias_bomb())
     assert path.stat().st_size < 1024
-    with pytest.raises(InventoryFileError, match=f"more than {MAX_DOCUMENT_NODES} nodes") as caught:
+    with pytest.raises(
+        InventoryFileError, match=f"more than {MAX_DOCUMENT_NODES} nodes"
+    ) as caught:
         load_inventory(path)
     assert len(str(caught.value)) < 400
 
@@ -176,8 +214,11 @@ def test_alias_bomb_structure_file_is_refused(tmp_path):
 
 def test_too_many_aliases_and_recursive_aliases_are_refused(tmp_path):
     path = tmp_path / "aliases.yaml"
-    path.write_text("m: &m {id: a, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\nmodules: ["
-                    + ", ".join(["*m"] * (MAX_YAML_ALIASES + 1)) + "]\n")
+    path.write_text(
+        "m: &m {id: a, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\nmodules: ["
+        + ", ".join(["*m"] * (MAX_YAML_ALIASES + 1))
+        + "]\n"
+    )
     with pytest.raises(InventoryFileError, match=f"more than {MAX_YAML_ALIASES} YAML aliases"):
         load_inventory(path)
     path.write_text("modules: &a [*a]\n")
@@ -186,7 +227,9 @@ def test_too_many_aliases_and_recursive_aliases_are_refused(tmp_path):
 
 
 def test_deep_yaml_and_json_are_refused(tmp_path):
-    deep_map = "modules:\n" + "".join(" " * k + f"k{k}:\n" for k in range(1, 2 * MAX_NESTING_DEPTH))
+    deep_map = "modules:\n" + "".join(
+        " " * k + f"k{k}:\n" for k in range(1, 2 * MAX_NESTING_DEPTH)
+    )
     (tmp_path / "map.yaml").write_text(deep_map)
     with pytest.raises(InventoryFileError, match=f"nested deeper than {MAX_NESTING_DEPTH}"):
         load_inventory(tmp_path / "map.yaml")
@@ -202,12 +245,16 @@ def test_files_over_the_byte_limit_are_refused_unread(tmp_path):
     big = tmp_path / "comments.yaml"
     with open(big, "wb") as stream:  # sparse: 60 MB of zeros would be the same refusal
         stream.truncate(60 * 1024 * 1024)
-    with pytest.raises(InventoryFileError, match=f"larger than the limit of {MAX_INVENTORY_FILE_BYTES} bytes"):
+    with pytest.raises(
+        InventoryFileError, match=f"larger than the limit of {MAX_INVENTORY_FILE_BYTES} bytes"
+    ):
         load_inventory(big)
     big_json = tmp_path / "big.json"
     with open(big_json, "wb") as stream:
         stream.truncate(MAX_STRUCTURE_FILE_BYTES + 1)
-    with pytest.raises(StructureFileError, match=f"larger than the limit of {MAX_STRUCTURE_FILE_BYTES} bytes"):
+    with pytest.raises(
+        StructureFileError, match=f"larger than the limit of {MAX_STRUCTURE_FILE_BYTES} bytes"
+    ):
         load_structure_file(big_json)
 
 
@@ -223,15 +270,19 @@ def test_non_regular_files_are_refused_without_blocking(tmp_path):
 
 
 def test_huge_integers_in_files_are_refused(tmp_path):
-    (tmp_path / "int.yaml").write_text(f"modules: [{{id: a, mass: {'9' * 5000}, inertia: [1, 1, 1], max_thrust: 9}}]\n")
+    (tmp_path / "int.yaml").write_text(
+        f"modules: [{{id: a, mass: {'9' * 5000}, inertia: [1, 1, 1], max_thrust: 9}}]\n"
+    )
     with pytest.raises(InventoryFileError):
         load_inventory(tmp_path / "int.yaml")
 
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.text(alphabet='[]{}"\\ab,: '),
-    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(alphabet='[]{}"\\a'), children,
-                                                                          max_size=3),
+    lambda children: (
+        st.lists(children, max_size=4)
+        | st.dictionaries(st.text(alphabet='[]{}"\\a'), children, max_size=3)
+    ),
     max_leaves=20,
 )
 
@@ -281,14 +332,16 @@ def test_allowed_directories_resolve_the_package_share(tmp_path):
         allowed_directories(["package://other_pkg"], share)
 
 
-# ---------------------------------------------------------------- no -inf layout as a plan (item 3)
+# ---------------------------------------------------------------- no -inf layout as a plan
 
 FIVE = tuple(Module(f"m{k}", 1.0 + k, (0.05, 0.05, 0.03), 60.0) for k in range(5))
 
 
 @pytest.mark.parametrize("method", ["ga1", "ga2"])
 def test_ga_shorter_than_a_generation_is_a_failure_with_a_reason(method):
-    with pytest.raises(NoOverActuatedLayoutError, match="no over-actuated layout.*longer time_limit") as caught:
+    with pytest.raises(
+        NoOverActuatedLayoutError, match="no over-actuated layout.*longer time_limit"
+    ) as caught:
         plan(FIVE, PlannerSettings(method=method, seed=1, time_limit=1e-9))
     assert caught.value.stopped_by == "time_limit"
 
@@ -305,9 +358,15 @@ def test_cancelled_before_any_layout_is_a_failure_with_a_reason():
 @pytest.mark.parametrize(
     "overrides, message",
     [
-        ({"mass": 1e308}, f"mass must be in \\[{limits.MIN_MODULE_MASS:g}, {limits.MAX_MODULE_MASS:g}\\] kg"),
-        ({"inertia": [1e200] * 3}, f"inertia\\[0\\] must be in \\[{limits.MIN_MODULE_INERTIA:g}, "
-                                   f"{limits.MAX_MODULE_INERTIA:g}\\]"),
+        (
+            {"mass": 1e308},
+            f"mass must be in \\[{limits.MIN_MODULE_MASS:g}, {limits.MAX_MODULE_MASS:g}\\] kg",
+        ),
+        (
+            {"inertia": [1e200] * 3},
+            f"inertia\\[0\\] must be in \\[{limits.MIN_MODULE_INERTIA:g}, "
+            f"{limits.MAX_MODULE_INERTIA:g}\\]",
+        ),
         ({"mass": 5e-324, "inertia": [5e-324] * 3, "max_thrust": 5e-324}, "must be in"),
     ],
 )
@@ -324,7 +383,10 @@ def test_cli_extreme_inventories_end_with_a_reason(tmp_path, capsys, overrides, 
         (["--module-size", "1e200"], f"module_size must be in \\[{limits.MIN_MODULE_SIZE:g}, "),
         (["--module-size", "1e-200"], f"module_size must be in \\[{limits.MIN_MODULE_SIZE:g}, "),
         (["--lambda1", "1e300"], re.escape(f"lambda1 must be in [0, {limits.MAX_LAMBDA:g}]")),
-        (["--time-limit", "1e300"], re.escape(f"time_limit must be in [0, {limits.MAX_TIME_LIMIT:g}]")),
+        (
+            ["--time-limit", "1e300"],
+            re.escape(f"time_limit must be in [0, {limits.MAX_TIME_LIMIT:g}]"),
+        ),
         (["--plot", "no/such/dir/x.png"], "cannot write no/such/dir/x.png"),
         (["--output", "no/such/dir/x.json"], "cannot write no/such/dir/x.json"),
     ],
@@ -352,7 +414,9 @@ def test_cli_oversized_and_huge_module_count_files_end_quickly(tmp_path, capsys)
     assert code == 1 and f"larger than the limit of {MAX_INVENTORY_FILE_BYTES} bytes" in err
     many = tmp_path / "many.yaml"
     row = "  - {id: m, mass: 1, inertia: [1, 1, 1], max_thrust: 9}\n"
-    many.write_text("modules:\n" + row * (MAX_INVENTORY_FILE_BYTES // len(row) + 1))  # > 10^3 modules
+    many.write_text(
+        "modules:\n" + row * (MAX_INVENTORY_FILE_BYTES // len(row) + 1)
+    )  # > 10^3 modules
     code, _, err = run_cli([many], capsys)
     assert code == 1 and "larger than the limit" in err
     few_bytes = tmp_path / "counted.yaml"
@@ -365,8 +429,13 @@ def test_structure_file_positions_and_aim_shapes_are_checked(tmp_path):
     result = plan(FIVE, PlannerSettings(seed=3))
     path = save_result(result, tmp_path / "plan.json")
     document = json.loads(path.read_text())
-    for key, value in (("aim", [[0] * 4] * 10**4), ("aim", "ab"), ("module_size", 1e300),
-                       ("positions", [["x"]]), ("lambda2", 1e300)):
+    for key, value in (
+        ("aim", [[0] * 4] * 10**4),
+        ("aim", "ab"),
+        ("module_size", 1e300),
+        ("positions", [["x"]]),
+        ("lambda2", 1e300),
+    ):
         broken = dict(document, **{key: value})
         path.write_text(json.dumps(broken))
         with pytest.raises(StructureError):
