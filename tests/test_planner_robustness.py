@@ -30,7 +30,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from modquad_opt import limits  # noqa: E402
 from modquad_opt.conversions import modules_to_msgs  # noqa: E402
 from modquad_opt.files import MAX_DOCUMENT_NODES  # noqa: E402
-from modquad_opt.inventory import MAX_MODULES  # noqa: E402
+from modquad_opt.inventory import MAX_MODULES, load_inventory  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS  # noqa: E402
 
@@ -233,6 +233,14 @@ def test_a_burst_of_clients_is_answered_or_refused_as_busy(ros, node):
 
 
 # ---------------------------------------------------------------- regression cases
+
+
+@pytest.mark.parametrize("seed", [2, 5, 33])
+def test_first_three_case1_modules_plan_over_the_service(ros, node, seed):
+    # Issue 7 item 2: these seeds answered "internal error" (disconnected restart layouts).
+    answer = call(ros, request(modules=load_inventory("case1")[:3], seed=seed))
+    assert answer.success, answer.message
+    assert answer.structure.over_actuated and math.isfinite(answer.structure.fitness)
 
 
 @pytest.mark.parametrize("method", ["ga1", "ga2"])

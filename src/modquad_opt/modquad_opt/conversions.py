@@ -21,7 +21,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from .errors import InvalidModuleError, StructureError
 from .fitness import structure_fitness
-from .inventory import Module, make_module, validate_modules
+from .inventory import Module, check_module_count, make_module, validate_modules
 from .optimizer import StopReason
 from .planner import PlannerSettings, PlanResult
 from .structure import FlightStructure
@@ -64,6 +64,7 @@ def modules_from_msgs(msgs: Sequence[ModuleMsg]) -> tuple[Module, ...]:
     empty id or a NaN/inf/non-positive mass, inertia or max_thrust, and the inventory errors of
     :func:`~modquad_opt.inventory.validate_modules` (empty, n < 3, n over the limit, duplicate ids).
     """
+    check_module_count(len(msgs))  # before any module: a huge request costs nothing more
     modules = []
     for index, msg in enumerate(msgs):
         if not msg.id.strip():

@@ -12,8 +12,14 @@ Interfaces (default names, all remappable):
   by the ``structure_file`` parameter.
 
 Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, time_limit,
-hover_constraint, structure_file, marker_frame (read-only). Changes are validated; a rejected
-change leaves the old value and returns the reason.
+exhaustive_time_limit (the limit of an exhaustive plan that asks for none), hover_constraint,
+structure_file (confined to structure_dirs, read-only), marker_frame (read-only). Changes are
+validated against the named ranges of :mod:`.limits`; a rejected change leaves the old value and
+returns the reason.
+
+The services use ``PLAN_SERVICE_QOS`` (depth 256): a burst of clients is queued, not dropped,
+and every request is then planned or refused as busy within milliseconds. A plan that finds no
+over-actuated layout in its budget answers success = false with the reason and publishes nothing.
 
 One plan at a time: a plan request (service or action goal) that arrives while another plan
 runs is refused at once with success = false and "a plan is already running ..." (not queued,
