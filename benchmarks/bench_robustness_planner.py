@@ -176,6 +176,7 @@ def burst(clients: int, runs: int, timeout: float) -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     domain = os.environ.setdefault("ROS_DOMAIN_ID", "22")
     service = "/plan_burst_bench"
+    log = tempfile.NamedTemporaryFile("w+", suffix=".log")
     node = subprocess.Popen(
         [
             str(planner_executable()),
@@ -189,10 +190,13 @@ def burst(clients: int, runs: int, timeout: float) -> None:
             "-r",
             "/structure_markers:=/markers_burst_bench",
         ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stdout=log,
+        stderr=subprocess.STDOUT,
     )
     try:
+        deadline = time.monotonic() + 60.0
+        while "ready" not in Path(log.name).read_text() and time.monotonic() < deadline:
+            time.sleep(0.1)
         print(
             f"burst of {clients} client processes at one instant (ROS_DOMAIN_ID={domain}, case1 "
             f"requests, answer timeout {timeout:g} s; machine shared with other jobs)"
@@ -218,6 +222,7 @@ def burst(clients: int, runs: int, timeout: float) -> None:
     finally:
         node.terminate()
         node.wait(timeout=20)
+        log.close()
 
 
 def main() -> None:
