@@ -109,7 +109,10 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
         print(json.dumps({"outcome": "no service"}), flush=True)
         return
     print("ready", flush=True)
+    give_up = time.monotonic() + DISCOVERY_TIMEOUT
     while not os.path.exists(go_file):
+        if time.monotonic() > give_up:  # the parent is gone
+            return
         time.sleep(0.001)
     future = client.call_async(request)
     deadline = time.monotonic() + timeout
@@ -149,15 +152,21 @@ def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> C
             )
             for k in range(clients)
         ]
-        for process in processes:  # every client has discovered the service
-            line = process.stdout.readline().strip()
-            if line != "ready":
-                raise RuntimeError(f"a client did not start: {line!r}")
-        Path(go_file).touch()
-        outcomes: Counter[str] = Counter()
-        for process in processes:
-            out, _ = process.communicate(timeout=timeout + 60)
-            outcomes[json.loads(out.strip().splitlines()[-1])["outcome"]] += 1
+        try:
+            for process in processes:  # every client has discovered the service
+                line = process.stdout.readline().strip()
+                if line != "ready":
+                    raise RuntimeError(f"a client did not start: {line!r}")
+            Path(go_file).touch()
+            outcomes: Counter[str] = Counter()
+            for process in processes:
+                out, _ = process.communicate(timeout=timeout + 60)
+                outcomes[json.loads(out.strip().splitlines()[-1])["outcome"]] += 1
+        finally:
+            for process in processes:  # rclpy handles SIGTERM: kill what is left
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
     return outcomes
 
 
