@@ -82,6 +82,8 @@ def sweep(sizes: list[int], seeds: int) -> None:
 # ---------------------------------------------------------------- burst
 
 _WORKER = "worker"
+#: s a client process may take to discover the service (50 processes start on 2 shared cores).
+DISCOVERY_TIMEOUT = 300.0
 
 
 def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: int) -> None:
@@ -105,7 +107,7 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
         seed=index,
         time_limit=0.0,
     )
-    if not client.wait_for_service(timeout_sec=60.0):
+    if not client.wait_for_service(timeout_sec=DISCOVERY_TIMEOUT):
         print(json.dumps({"outcome": "no service"}), flush=True)
         return
     print("ready", flush=True)
