@@ -156,14 +156,18 @@ def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> C
         ]
         try:
             for process in processes:  # every client has discovered the service
+                # Fast DDS may log (e.g. a shared-memory port in use) on stdout: skip such lines.
                 line = process.stdout.readline().strip()
+                while line and line != "ready" and not line.startswith("{"):
+                    line = process.stdout.readline().strip()
                 if line != "ready":
-                    raise RuntimeError(f"a client did not start: {line!r}")
+                    raise RuntimeError(f"a client did not start: {line[:200]!r}")
             Path(go_file).touch()
             outcomes: Counter[str] = Counter()
             for process in processes:
                 out, _ = process.communicate(timeout=timeout + 60)
-                outcomes[json.loads(out.strip().splitlines()[-1])["outcome"]] += 1
+                reports = [x for x in out.splitlines() if x.startswith("{")]
+                outcomes[json.loads(reports[-1])["outcome"] if reports else "lost"] += 1
         finally:
             for process in processes:  # rclpy handles SIGTERM: kill what is left
                 if process.poll() is None:
