@@ -129,8 +129,7 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
     else:
         outcome = "refused: " + future.result().message[:60]
     print(json.dumps({"outcome": outcome}), flush=True)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    os._exit(0)  # the report is out; skip rclpy teardown (it can stall with 50 peers)
 
 
 def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> Counter[str]:
@@ -165,7 +164,11 @@ def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> C
             Path(go_file).touch()
             outcomes: Counter[str] = Counter()
             for process in processes:
-                out, _ = process.communicate(timeout=timeout + 60)
+                try:
+                    out, _ = process.communicate(timeout=timeout + 60)
+                except subprocess.TimeoutExpired:  # hung after its answer (or without one)
+                    process.kill()
+                    out, _ = process.communicate()
                 reports = [x for x in out.splitlines() if x.startswith("{")]
                 outcomes[json.loads(reports[-1])["outcome"] if reports else "lost"] += 1
         finally:
@@ -234,6 +237,10 @@ def burst(clients: int, runs: int, timeout: float) -> None:
             )
         if node.poll() is not None:
             print("  planner_node DIED during the burst")
+        # rmw_fastrtps drops an answer to a client whose response reader the node has not yet
+        # discovered (after waiting 100 ms); rclpy warns once per call site.
+        dropped = Path(log.name).read_text().count("failed to send response")
+        print(f"  planner_node log: 'failed to send response' warnings: {dropped} (shown once)")
     finally:
         node.terminate()
         node.wait(timeout=20)
