@@ -41,7 +41,6 @@ from typing import Callable, Optional
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.node import Node
 from modquad_msgs.action import PlanStructure as PlanStructureAction
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
@@ -49,6 +48,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from modquad_common.errors import ModquadError
+from modquad_common.ros.callback_guard import GuardedNode, short_reason
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
@@ -116,7 +116,7 @@ PARAMETERS = {
 }
 
 
-class PlannerNode(Node):
+class PlannerNode(GuardedNode):
     """Thin ROS wrapper of :func:`modquad_opt.planner.plan` (see the module docstring)."""
 
     def __init__(self, **kwargs) -> None:
@@ -193,6 +193,10 @@ class PlannerNode(Node):
         except ModquadError as error:
             self.get_logger().warning(f"parameter change rejected: {error}")
             return SetParametersResult(successful=False, reason=str(error))
+        except Exception as error:  # noqa: BLE001 -- a change is refused, never a traceback
+            reason = f"internal error: {short_reason(error)}"
+            self.get_logger().error(f"parameter change rejected: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
         self._pending_file = checked.get("structure_file_loaded")
         return SetParametersResult(successful=True)
 
@@ -327,7 +331,7 @@ class PlannerNode(Node):
                 reply.success, reply.message = False, str(error)
                 return reply, None
             except Exception as error:  # keep serving; the reason goes back to the client
-                reason = f"{type(error).__name__}: {str(error)[:200]}"
+                reason = short_reason(error)
                 self.get_logger().error(f"plan failed: {reason}")
                 reply.success, reply.message = False, f"internal error: {reason}"
                 return reply, None
