@@ -1,12 +1,18 @@
-"""ROS-free closed loop: the modquad_sim physics and the controller at the control rate.
+"""ROS-free closed loop: the modquad_sim simulator core and the controller at the control rate.
 
 Each control period k (t_k = k / control_rate): measure the body (seeded noise of
-:mod:`modquad_sim.sensors`), sample the reference at t_k, compute the command, and advance the
-physics (:func:`modquad_sim.simulation.step`: RK4 body, first-order module actuators, thrust
-saturation) by one period with the command held -- the same sequence as the lockstep ROS graph.
-The pure step is used rather than :class:`modquad_sim.simulation.Simulator` because a run may
-start *trimmed on the reference* (at its pose and velocity with the actuators already at the
-feed-forward command), which the Simulator's reset (level, at rest, zero thrust) cannot express.
+:mod:`modquad_sim.sensors`), read the module availability (what ``/module_states`` carries: health,
+available max thrust, applied actuator state), sample the reference at t_k, compute the command,
+and advance the :class:`modquad_sim.simulation.Simulator` (RK4 body, first-order module actuators,
+thrust saturation, faults, disturbances) by one period with the command held -- the same sequence
+as the lockstep ROS graph. A run may start *trimmed on the reference* (at its pose and velocity
+with the actuators already at the controller's command there, :meth:`Simulator.place`).
+
+Module faults (``RunConfig.faults``, :class:`modquad_sim.faults.ModuleFault`, times after the
+start) and disturbances (``RunConfig.disturbances``: wind, gusts, payload step) are the
+simulator's. The controller sees a fault from the first sample at or after the physics step it
+struck in (detection latency here: at most 1 control period, 0 for a fault time on the control
+grid).
 
 Metrics are those of :mod:`modquad_sim.metrics` (shared with the bag inspector), computed on the
 true state at the control samples from ``metrics_start`` on.
@@ -24,13 +30,16 @@ from modquad_common.errors import ModquadError
 from modquad_common.rates import physics_substeps
 from modquad_opt.structure import FlightStructure
 from modquad_sim.actuators import ActuatorParams
-from modquad_sim.dynamics import StructureBody, make_state
+from modquad_sim.disturbances import Disturbances
+from modquad_sim.dynamics import make_state
+from modquad_sim.faults import Health, ModuleFault
 from modquad_sim.metrics import ThrustMetrics, TrackingMetrics, thrust_metrics, tracking_metrics
-from modquad_sim.sensors import NoiseParams, measure
-from modquad_sim.simulation import SimParams, SimState, step
+from modquad_sim.sensors import NoiseParams
+from modquad_sim.simulation import SimConfig, SimState, Simulator
 
 from .allocation import inverse_kinematics
 from .controller import ControlParams, Controller, Gains, compute_wrench
+from .faults import ALLOCATION_MODES, FaultTolerantAllocator, ModuleAvailability
 from .trajectories import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
@@ -61,6 +70,9 @@ class RunConfig:
         rest at the origin with zero thrust, as the simulator node starts.
     initial_offset : (3,) m added to the initial position (a position step for start="reference").
     metrics_start : s; samples before it are left out of the metrics (a take-off or step transient).
+    allocation : "thrust_limited" (default) | "min_norm" (then the simulator clips the thrust).
+    faults : module faults, times in s after the start (module docstring).
+    disturbances : wind, gusts and payload step of the simulator core.
     """
 
     duration: float = 10.0
@@ -72,8 +84,21 @@ class RunConfig:
     start: str = "reference"
     initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     metrics_start: float = 0.0
+    allocation: str = "thrust_limited"
+    faults: tuple[ModuleFault, ...] = ()
+    disturbances: Disturbances = field(default_factory=Disturbances)
 
     def __post_init__(self) -> None:
+        if self.allocation not in ALLOCATION_MODES:
+            raise RunSettingsError(
+                f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.allocation!r}"
+            )
+        faults = tuple(self.faults)
+        if not all(isinstance(fault, ModuleFault) for fault in faults):
+            raise RunSettingsError(
+                "faults must be ModuleFault instances (modquad_sim.faults.parse_faults)"
+            )
+        object.__setattr__(self, "faults", faults)
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise RunSettingsError(f"duration must be > 0 s, got {self.duration}")
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
@@ -83,13 +108,19 @@ class RunConfig:
                 f"physics_rate {self.physics_rate} Hz must be an integer multiple of control_rate {self.control_rate} Hz"
             )
         if self.start not in START_MODES:
-            raise RunSettingsError(f"start must be one of {', '.join(START_MODES)}, got {self.start!r}")
+            raise RunSettingsError(
+                f"start must be one of {', '.join(START_MODES)}, got {self.start!r}"
+            )
         offset = tuple(float(v) for v in self.initial_offset)
         if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
-            raise RunSettingsError(f"initial_offset must be 3 finite numbers (m), got {self.initial_offset}")
+            raise RunSettingsError(
+                f"initial_offset must be 3 finite numbers (m), got {self.initial_offset}"
+            )
         object.__setattr__(self, "initial_offset", offset)
         if not (math.isfinite(self.metrics_start) and 0 <= self.metrics_start < self.duration):
-            raise RunSettingsError(f"metrics_start must be in [0, duration) s, got {self.metrics_start}")
+            raise RunSettingsError(
+                f"metrics_start must be in [0, duration) s, got {self.metrics_start}"
+            )
 
     @property
     def period_ns(self) -> int:
@@ -118,6 +149,11 @@ class RunResult:
     actuators : (N, n, 3) actuator state at t_k (applied tilt, twist, thrust).
     tracking : metrics from ``metrics_start`` on.
     thrust : thrust metrics (actual module thrusts) from ``metrics_start`` on.
+    statuses : (N,) allocation status values (:class:`~modquad_ctrl.faults.FaultStatus`).
+    wrench_errors : (N, 6) demanded minus allocated wrench.
+    health : (N, n) module health codes at t_k.
+    over_limit_samples : samples (from ``metrics_start`` on) with a commanded thrust above the
+        module's available max thrust (what the simulator then clips).
     """
 
     stamps: npt.NDArray[np.int64]
@@ -130,6 +166,10 @@ class RunResult:
     actuators: FloatArray
     tracking: TrackingMetrics
     thrust: ThrustMetrics
+    statuses: tuple[str, ...]
+    wrench_errors: FloatArray
+    health: npt.NDArray[np.uint8]
+    over_limit_samples: int
 
     @property
     def times(self) -> FloatArray:
@@ -137,29 +177,56 @@ class RunResult:
         return self.stamps * 1e-9
 
 
-def _initial_state(structure: FlightStructure, trajectory: Trajectory, control: ControlParams, config: RunConfig) -> SimState:
+def _initial_state(
+    structure: FlightStructure, trajectory: Trajectory, controller: Controller, config: RunConfig
+) -> SimState:
     if config.start == "ground":
         body = make_state((0.0, 0.0, 0.0))
         return SimState(body, np.zeros((structure.n, 3)))
     ref = trajectory.sample(0.0)
-    body = make_state(ref.position + np.array(config.initial_offset), ref.velocity, ref.quaternion, ref.angular_velocity)
-    wrench = compute_wrench(body, ref, control, config.gains)
-    actuators = inverse_kinematics(control.allocator.forces(wrench))
+    body = make_state(
+        ref.position + np.array(config.initial_offset),
+        ref.velocity,
+        ref.quaternion,
+        ref.angular_velocity,
+    )
+    wrench = compute_wrench(body, ref, controller.params, config.gains)
+    trim = FaultTolerantAllocator(
+        controller.params.allocator.positions, structure.max_thrusts, config.allocation
+    )
+    actuators = inverse_kinematics(trim.allocate(wrench).forces)
     actuators[:, 2] = np.clip(actuators[:, 2], 0.0, structure.max_thrusts)
     return SimState(body, actuators)
 
 
-def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator) -> RunResult:
+def run(
+    structure: FlightStructure, trajectory: Trajectory, config: RunConfig, rng: np.random.Generator
+) -> RunResult:
     """Fly ``trajectory`` with ``structure`` for ``config.duration`` s of sim time.
 
-    Deterministic for a given ``rng`` seed (the measurement noise is its only draw). Raises
-    :class:`modquad_sim.errors.SimulationDivergedError` if the flight blows up and
-    :class:`~modquad_ctrl.allocation.UnderActuatedError` for a collinear structure.
+    Deterministic for a given ``rng`` seed (measurement noise; gusts draw from a child of it).
+    Raises :class:`modquad_sim.errors.SimulationDivergedError` if the flight blows up,
+    :class:`~modquad_ctrl.allocation.UnderActuatedError` for a collinear structure and
+    :class:`RunSettingsError` for a fault naming a module the structure lacks.
     """
     control = ControlParams.from_structure(structure)
-    controller = Controller(control, config.gains)
-    params = SimParams(StructureBody.from_structure(structure), config.period_ns // config.substeps * 1e-9, config.actuators)
-    state = _initial_state(structure, trajectory, control, config)
+    controller = Controller(control, config.gains, allocation=config.allocation)
+    known = {module.id for module in structure.modules}
+    unknown = [fault.module_id for fault in config.faults if fault.module_id not in known]
+    if unknown:
+        raise RunSettingsError(f"faults name modules not in the structure: {', '.join(unknown)}")
+    sim_config = SimConfig(
+        step_ns=config.period_ns // config.substeps,
+        actuators=config.actuators,
+        noise=config.noise,
+        command_timeout=None,
+        faults=config.faults,
+        disturbances=config.disturbances,
+    )
+    sim = Simulator(structure, sim_config, rng)
+    start = _initial_state(structure, trajectory, controller, config)
+    if config.start == "reference":
+        sim.place(start.body, start.actuators)
     period_ns, dt = config.period_ns, config.period_ns * 1e-9
     steps = int(math.floor(config.duration * config.control_rate + 1e-9)) + 1
     n = structure.n
@@ -167,21 +234,61 @@ def run(structure: FlightStructure, trajectory: Trajectory, config: RunConfig, r
     states, measured = np.empty((steps, 13)), np.empty((steps, 13))
     ref_p, ref_q, wrenches = np.empty((steps, 3)), np.empty((steps, 4)), np.empty((steps, 6))
     commands, actuators = np.empty((steps, n, 3)), np.empty((steps, n, 3))
+    errors, health, over = (
+        np.empty((steps, 6)),
+        np.empty((steps, n), dtype=np.uint8),
+        np.zeros(steps, dtype=bool),
+    )
+    statuses: list[str] = []
     for k in range(steps):
         reference = trajectory.sample(k * dt)
-        seen = measure(state.body, config.noise, rng)
+        truth, available = sim.state, sim.available_max_thrusts
+        seen = sim.measure()
+        controller.set_availability(
+            ModuleAvailability.from_states(available, sim.health, truth.actuators)
+        )
         out = controller.step(seen, reference, dt)
-        states[k], measured[k], actuators[k] = state.body, seen, state.actuators
-        ref_p[k], ref_q[k], wrenches[k], commands[k] = reference.position, reference.quaternion, out.wrench, out.command
+        states[k], measured[k], actuators[k] = truth.body, seen, truth.actuators
+        ref_p[k], ref_q[k], wrenches[k], commands[k] = (
+            reference.position,
+            reference.quaternion,
+            out.wrench,
+            out.command,
+        )
+        errors[k], health[k] = out.allocation.error, sim.health
+        driven = sim.health != Health.STUCK  # a stuck module ignores its command
+        over[k] = bool(np.any(out.command[driven, 2] > available[driven] * (1.0 + 1e-12)))
+        statuses.append(out.status.value)
         if k + 1 < steps:
-            state = step(state, out.command, params, config.substeps)
+            sim.set_command(out.command)
+            sim.advance(period_ns)
     first = int(math.ceil(config.metrics_start * config.control_rate - 1e-9))
     window = slice(first, None)
     tracking = tracking_metrics(
-        stamps[window], states[window, 0:3], states[window, 6:10], stamps[window], ref_p[window], ref_q[window]
+        stamps[window],
+        states[window, 0:3],
+        states[window, 6:10],
+        stamps[window],
+        ref_p[window],
+        ref_q[window],
     )
     thrust = thrust_metrics(stamps[window], actuators[window, :, 2], structure.max_thrusts)
-    return RunResult(stamps, states, measured, ref_p, ref_q, wrenches, commands, actuators, tracking, thrust)
+    return RunResult(
+        stamps,
+        states,
+        measured,
+        ref_p,
+        ref_q,
+        wrenches,
+        commands,
+        actuators,
+        tracking,
+        thrust,
+        tuple(statuses),
+        errors,
+        health,
+        int(np.count_nonzero(over[window])),
+    )
 
 
 __all__ = ["NO_NOISE", "RunConfig", "RunResult", "RunSettingsError", "START_MODES", "run"]
