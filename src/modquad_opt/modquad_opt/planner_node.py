@@ -12,8 +12,14 @@ Interfaces (default names, all remappable):
   by the ``structure_file`` parameter.
 
 Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, time_limit,
-hover_constraint, structure_file, marker_frame (read-only). Changes are validated; a rejected
-change leaves the old value and returns the reason.
+exhaustive_time_limit (the limit of an exhaustive plan that asks for none), hover_constraint,
+structure_file (confined to structure_dirs, read-only), marker_frame (read-only). Changes are
+validated against the named ranges of :mod:`.limits`; a rejected change leaves the old value and
+returns the reason.
+
+The services use ``PLAN_SERVICE_QOS`` (depth 256): a burst of clients is queued, not dropped,
+and every request is then planned or refused as busy within milliseconds. A plan that finds no
+over-actuated layout in its budget answers success = false with the reason and publishes nothing.
 
 One plan at a time: a plan request (service or action goal) that arrives while another plan
 runs is refused at once with success = false and "a plan is already running ..." (not queued,
@@ -35,30 +41,40 @@ from typing import Callable, Optional
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.node import Node
 from modquad_msgs.action import PlanStructure as PlanStructureAction
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from . import conversions
 from modquad_common.errors import ModquadError
+from modquad_common.ros.callback_guard import GuardedNode, short_reason
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe
-from modquad_common.ros.qos import LATCHED_QOS
+from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
 
-from .errors import SettingsError
+from . import conversions
+from .errors import NoOverActuatedLayoutError
+from .files import PACKAGE_PREFIX, allowed_directories, confine_path, display_path
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .inventory import shipped_inventory_dir
+from .limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE
 from .optimizer import Progress, StopReason
 from .planner import METHODS, SEED_BOUND, PlannerSettings, check_method, plan
-from .structure_file import load_structure_file
+from .structure_file import StructureFileError, load_structure_file
 from .structure import FlightStructure
 
 NODE_NAME = "planner_node"
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
+#: Default wall-time limit of an exhaustive plan that asks for none, s (parameter
+#: exhaustive_time_limit): n = 10 distinct modules would hold the only plan slot for about an hour.
+EXHAUSTIVE_TIME_LIMIT = 60.0
+#: Where structure_file may point (parameter structure_dirs): the package's share and the cwd.
+DEFAULT_STRUCTURE_DIRS = [f"{PACKAGE_PREFIX}modquad_opt", "."]
+#: Least time between two identical "busy" warnings in the log, s.
+BUSY_LOG_PERIOD = 1.0
 
 
 #: name -> (default, descriptor). Defaults equal config/planner.yaml.
@@ -70,32 +86,47 @@ PARAMETERS = {
         int_range=(-1, SEED_BOUND))),
     "module_size": (DEFAULT_MODULE_SIZE, describe(
         "Side l of a module's square docking frame (distance between docked centres), m",
-        float_range=(0.01, 10.0))),
+        float_range=(MIN_MODULE_SIZE, MAX_MODULE_SIZE))),
     "lambda1": (DEFAULT_LAMBDA1, describe(
-        "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+        "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)",
+        float_range=(0.0, MAX_LAMBDA))),
     "lambda2": (DEFAULT_LAMBDA2, describe(
-        "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+        "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)",
+        float_range=(0.0, MAX_LAMBDA))),
     "time_limit": (0.0, describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
-        float_range=(0.0, 86400.0))),
+        float_range=(0.0, MAX_TIME_LIMIT))),
+    "exhaustive_time_limit": (EXHAUSTIVE_TIME_LIMIT, describe(
+        "Wall-time limit of an exhaustive plan whose time limit (request or time_limit parameter) "
+        "is 0 = none, s; 0 = exhaustive plans may run unbounded",
+        float_range=(0.0, MAX_TIME_LIMIT))),
     "hover_constraint": (True, describe(
         "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
         "every module's max_thrust")),
     "structure_file": ("", describe(
         "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
-        "'' = none. A file that cannot be loaded is rejected with the reason")),
+        "'' = none. It must lie inside one of structure_dirs; a file that cannot be loaded is "
+        "rejected with the reason")),
+    "structure_dirs": (list(DEFAULT_STRUCTURE_DIRS), describe(
+        "Directories structure_file may point into (read-only: set at start). "
+        f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are paths, "
+        "relative ones from the node's working directory ('.')", read_only=True)),
     "marker_frame": (conversions.MARKER_FRAME, describe(
         "Frame of the /structure_markers markers", read_only=True)),
 }
 
 
-class PlannerNode(Node):
+class PlannerNode(GuardedNode):
     """Thin ROS wrapper of :func:`modquad_opt.planner.plan` (see the module docstring)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
+        # Fixed at start (read-only): a peer that may set parameters cannot widen it.
+        self._structure_dirs = allowed_directories(
+            list(self.get_parameter("structure_dirs").value), shipped_inventory_dir().parent
+        )
         # Initial values (from a params file) get the same checks as later changes.
         initial = self._validate({name: self.get_parameter(name).value for name in PARAMETERS}, load_file=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -111,7 +142,10 @@ class PlannerNode(Node):
         self._marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
         planning = ReentrantCallbackGroup()  # several callbacks may enter; the lock admits one plan
         other = MutuallyExclusiveCallbackGroup()
-        self.create_service(PlanStructure, "plan_structure", self._on_plan_service, callback_group=planning)
+        self.create_service(
+            PlanStructure, "plan_structure", self._on_plan_service, qos_profile=PLAN_SERVICE_QOS,
+            callback_group=planning,
+        )
         self._action_server = ActionServer(
             self,
             PlanStructureAction,
@@ -120,6 +154,9 @@ class PlannerNode(Node):
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=planning,
+            goal_service_qos_profile=PLAN_SERVICE_QOS,
+            result_service_qos_profile=PLAN_SERVICE_QOS,
+            cancel_service_qos_profile=PLAN_SERVICE_QOS,
         )
         self.create_service(Trigger, "~/publish_structure_file", self._on_publish_file, callback_group=other)
 
@@ -136,12 +173,15 @@ class PlannerNode(Node):
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
         loads a non-empty structure_file (into ``structure_file_loaded``)."""
         check_method(values["method"])
-        if values["lambda1"] == 0.0 and values["lambda2"] == 0.0:
-            raise SettingsError("lambda1 and lambda2 must not both be 0")
+        self._settings_of(values).validated()  # the named ranges of .limits, NaN included
         checked = dict(values)
         if load_file and values["structure_file"]:
-            checked["structure_file_loaded"] = load_structure_file(values["structure_file"])
+            checked["structure_file_loaded"] = self._load_structure_file(values["structure_file"])
         return checked
+
+    def _load_structure_file(self, path: str) -> tuple[FlightStructure, dict]:
+        """Load a structure file that lies inside the structure_dirs (else refused unopened)."""
+        return load_structure_file(confine_path(path, self._structure_dirs, StructureFileError))
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         # Ranges and read-only were checked by rclpy against the descriptors before this call.
@@ -153,6 +193,10 @@ class PlannerNode(Node):
         except ModquadError as error:
             self.get_logger().warning(f"parameter change rejected: {error}")
             return SetParametersResult(successful=False, reason=str(error))
+        except Exception as error:  # noqa: BLE001 -- a change is refused, never a traceback
+            reason = f"internal error: {short_reason(error)}"
+            self.get_logger().error(f"parameter change rejected: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
         self._pending_file = checked.get("structure_file_loaded")
         return SetParametersResult(successful=True)
 
@@ -163,16 +207,19 @@ class PlannerNode(Node):
 
     def _settings(self) -> PlannerSettings:
         """The node's default planner settings from its parameters."""
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
-        seed = int(value("seed"))
+        return self._settings_of({name: self.get_parameter(name).value for name in PARAMETERS})
+
+    @staticmethod
+    def _settings_of(values: dict) -> PlannerSettings:
+        seed = int(values["seed"])
         return PlannerSettings(
-            method=value("method"),
+            method=values["method"],
             seed=None if seed < 0 else seed,
-            module_size=float(value("module_size")),
-            lambda1=float(value("lambda1")),
-            lambda2=float(value("lambda2")),
-            time_limit=float(value("time_limit")),
-            hover_constraint=bool(value("hover_constraint")),
+            module_size=float(values["module_size"]),
+            lambda1=float(values["lambda1"]),
+            lambda2=float(values["lambda2"]),
+            time_limit=float(values["time_limit"]),
+            hover_constraint=bool(values["hover_constraint"]),
         )
 
     def _request_settings(self, request) -> PlannerSettings:
@@ -185,7 +232,11 @@ class PlannerNode(Node):
             settings = replace(settings, seed=int(request.seed))
         if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
             settings = replace(settings, time_limit=float(request.time_limit))
-        return settings.validated()
+        settings = settings.validated()
+        exhaustive_limit = float(self.get_parameter("exhaustive_time_limit").value)
+        if settings.method == "exhaustive" and settings.time_limit == 0 and exhaustive_limit > 0:
+            settings = replace(settings, time_limit=exhaustive_limit)
+        return settings
 
     # -------------------------------------------------------------- publishing
 
@@ -203,18 +254,23 @@ class PlannerNode(Node):
     def _publish_file(self, structure: FlightStructure, document: dict) -> None:
         method = document.get("method", "file")
         seed = document.get("seed", -1)
+        if not isinstance(method, str) or len(method) > 32:
+            method = "file"
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            seed = -1
         msg = conversions.structure_to_msg(
             structure,
             self.get_clock().now().to_msg(),
             self._new_structure_id(),
             lambda1=float(document.get("lambda1", self.get_parameter("lambda1").value)),
             lambda2=float(document.get("lambda2", self.get_parameter("lambda2").value)),
-            method=str(method) if method else "file",
-            seed=int(seed) if isinstance(seed, int) and seed >= 0 else -1,
+            method=method or "file",
+            seed=seed,
         )
         self._publish(msg, structure)
         self.get_logger().info(
-            f"published structure file {self.get_parameter('structure_file').value or '(initial)'}: "
+            "published structure file "
+            f"{display_path(self.get_parameter('structure_file').value)}: "
             f"{structure.n} modules, structure_id {msg.structure_id}"
         )
 
@@ -224,13 +280,14 @@ class PlannerNode(Node):
             response.success, response.message = False, "the structure_file parameter is empty"
             return response
         try:
-            structure, document = load_structure_file(path)
+            structure, document = self._load_structure_file(path)
         except ModquadError as error:
             self.get_logger().warning(f"structure file rejected: {error}")
             response.success, response.message = False, str(error)
             return response
         self._publish_file(structure, document)
-        response.success, response.message = True, f"published {path} ({structure.n} modules)"
+        response.success = True
+        response.message = f"published {display_path(path)} ({structure.n} modules)"
         return response
 
     # -------------------------------------------------------------- planning
@@ -244,7 +301,9 @@ class PlannerNode(Node):
     ):
         """Plan for a service request or action goal and fill ``reply`` (same fields)."""
         if not self._plan_lock.acquire(blocking=False):
-            self.get_logger().warning(f"plan request refused: {BUSY_MESSAGE}")
+            self.get_logger().warning(
+                f"plan request refused: {BUSY_MESSAGE}", throttle_duration_sec=BUSY_LOG_PERIOD
+            )
             reply.success, reply.message = False, BUSY_MESSAGE
             return reply, None
         try:
@@ -261,13 +320,20 @@ class PlannerNode(Node):
                     progress=progress,
                     should_stop=lambda: self._shutting_down.is_set() or cancelled(),
                 )
+            except NoOverActuatedLayoutError as error:
+                self.get_logger().warning(f"plan request rejected: {error}")
+                reply.success, reply.stopped_by = False, error.stopped_by
+                stopping = self._shutting_down.is_set()
+                reply.message = "the planner node is shutting down" if stopping else str(error)
+                return reply, None
             except ModquadError as error:
                 self.get_logger().warning(f"plan request rejected: {error}")
                 reply.success, reply.message = False, str(error)
                 return reply, None
             except Exception as error:  # keep serving; the reason goes back to the client
-                self.get_logger().error(f"plan failed: {type(error).__name__}: {error}")
-                reply.success, reply.message = False, f"internal error: {type(error).__name__}: {error}"
+                reason = short_reason(error)
+                self.get_logger().error(f"plan failed: {reason}")
+                reply.success, reply.message = False, f"internal error: {reason}"
                 return reply, None
         finally:
             self._plan_lock.release()
@@ -307,13 +373,13 @@ class PlannerNode(Node):
             )
             goal_handle.publish_feedback(feedback)
 
-        reply, result = self._run_plan(
+        reply, _ = self._run_plan(
             goal_handle.request,
             PlanStructureAction.Result(),
             progress=progress,
             cancelled=lambda: goal_handle.is_cancel_requested,
         )
-        if result is not None and result.stopped_by == StopReason.CANCELLED and goal_handle.is_cancel_requested:
+        if reply.stopped_by == StopReason.CANCELLED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif reply.success:
             goal_handle.succeed()
