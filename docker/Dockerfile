@@ -8,6 +8,10 @@
 # image, Ubuntu's packages and PyPI.
 FROM ros:jazzy-ros-base
 
+# Ubuntu's package versions are not pinned: the base tag moves with Jazzy's sync releases and the
+# archive drops superseded versions, so a pin would break the build; the image is as current as
+# its ros:jazzy base.
+# hadolint ignore=DL3008
 RUN apt-get update && apt-get install -y --no-install-recommends \
         python3-numpy python3-scipy python3-yaml python3-matplotlib python3-threadpoolctl \
         python3-pytest python3-hypothesis python3-pip \
@@ -18,9 +22,14 @@ RUN pip3 install --no-cache-dir --break-system-packages rosbags==0.11.9
 
 ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 WORKDIR /modquad_ws
+# VERSION is read by the packages' setup.py (one version for the repository); pyproject.toml and
+# ament_flake8.ini configure the lint tests of `colcon test`.
+COPY VERSION pyproject.toml ament_flake8.ini ./
 COPY src/ src/
 RUN . /opt/ros/jazzy/setup.sh && colcon build
-# Source ROS and the workspace in every shell; put the user-facing commands on PATH.
+# Source ROS and the workspace in every shell; put the user-facing commands on PATH. The single
+# quotes are meant: $PATH is expanded when a shell starts, not when the image is built.
+# hadolint ignore=SC2016
 RUN printf '%s\n' '. /opt/ros/jazzy/setup.bash' '. /modquad_ws/install/setup.bash' \
         'export PATH="/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:$PATH"' \
         >> /etc/bash.bashrc

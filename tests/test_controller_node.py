@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
+pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
@@ -118,6 +119,7 @@ def _fly(ros, listener, structure, structure_id: str, sim_seconds: float, proces
     assert reached, f"sim time reached only {listener.sim_time():.2f} s\n{logs}"
 
 
+@pytest.mark.slow
 def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "hover")
     try:
@@ -161,6 +163,7 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         listener.close()
 
 
+@pytest.mark.slow
 def test_tracks_an_external_reference(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "external")
     try:
@@ -186,6 +189,7 @@ def test_tracks_an_external_reference(ros, start_executable, tmp_path, plus):
         listener.close()
 
 
+@pytest.mark.slow
 def test_tracks_the_circle(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "circle")
     try:

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
+pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 
 from action_msgs.msg import GoalStatus  # noqa: E402

@@ -21,10 +21,14 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- plots of modquad-plan (imported only when plotting) -->
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- threadpoolctl (BLAS thread limit while optimizing): pip install threadpoolctl;
-       Debian/Ubuntu package python3-threadpoolctl -->
+  <!-- BLAS thread limit while optimizing -->
+  <exec_depend>python3-threadpoolctl</exec_depend>
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -25,9 +25,14 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (pure-Python rosbag2 reader/writer, PyPI) has no rosdep key: pip install rosbags -->
+  <!-- rosbags (pure-Python rosbag2 reader/writer, PyPI) has no rosdep key:
+       pip install rosbags==0.11.9 (README, "On a ROS 2 Jazzy install") -->
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
