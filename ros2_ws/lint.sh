@@ -24,7 +24,8 @@ mapfile -t python_files < <(
     find src tests benchmarks -name '*.py' -not -path '*/__pycache__/*' | LC_ALL=C sort
 )
 mapfile -t duplicate_scope < <(
-    printf '%s\n' "${python_files[@]}" | grep -Ev '/(setup|test_flake8|test_pep257)\.py$'
+    printf '%s\n' "${python_files[@]}" \
+        | grep -Ev '/(setup|test_[a-z]*_flake8|test_[a-z]*_pep257)\.py$'
 )
 mapfile -t core_dirs < <(
     for d in src/*/modquad_*; do [ -f "$d/__init__.py" ] && echo "$d"; done
@@ -52,7 +53,7 @@ check "duplicate code" "$(tool pylint)" --rcfile=pyproject.toml --disable=all \
 echo "lint.sh: summary"
 printf 'lint.sh:   %s\n' "${results[@]}"
 if [ "$failed" -ne 0 ]; then
-    echo "lint.sh: FAILED (see above; ruff check --fix and ruff format fix most style findings)" >&2
+    echo "lint.sh: FAILED (see above; ruff check --fix and ruff format fix most findings)" >&2
     exit 1
 fi
 echo "lint.sh: all checks passed"

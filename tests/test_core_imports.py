@@ -10,10 +10,10 @@ later, is a core by this rule and must import.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -30,7 +30,9 @@ BOUNDARY = re.compile(
 BLOCKER = r"""
 import importlib.abc, json, re, sys, traceback
 
-BLOCKED = re.compile(r"^(rclpy|rpyutils|rosidl\w*|rmw\w*|modquad_msgs|\w+_msgs|\w+_srvs|\w+_interfaces)$")
+BLOCKED = re.compile(
+    r"^(rclpy|rpyutils|rosidl\w*|rmw\w*|modquad_msgs|\w+_msgs|\w+_srvs|\w+_interfaces)$"
+)
 
 
 class RefuseRos(importlib.abc.MetaPathFinder):
@@ -64,7 +66,7 @@ def package_sources() -> dict[str, Path]:
 def all_modules() -> list[str]:
     """Dotted names of every module of the packages (tests and setup.py are not modules)."""
     modules = []
-    for package, source in package_sources().items():
+    for source in package_sources().values():
         for path in sorted(source.rglob("*.py")):
             parts = path.relative_to(source.parent).with_suffix("").parts
             if parts[-1] == "__init__":
@@ -79,7 +81,8 @@ def core_modules() -> list[str]:
 
 def import_blocked(modules: list[str]) -> dict[str, str]:
     """Import ``modules`` in a child interpreter with ROS refused; ``{module: traceback}`` of the
-    ones that failed."""
+    ones that failed.
+    """
     python_path = [str(source.parent) for source in package_sources().values()]
     env_path = ":".join(python_path + sys.path)
     result = subprocess.run(

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import ast
 import os
+from pathlib import Path
 import re
 import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
 import yaml
@@ -106,7 +106,9 @@ def test_every_package_has_a_ros_changelog_whose_top_entry_is_the_version():
         lines = (package_xml.parent / "CHANGELOG.rst").read_text().splitlines()
         title = f"Changelog for package {name}"
         assert lines[:3] == ["^" * len(title), title, "^" * len(title)], name
-        entries = [line for line in lines if re.fullmatch(r"\d+\.\d+\.\d+ \(\d{4}-\d\d-\d\d\)", line)]
+        entries = [
+            line for line in lines if re.fullmatch(r"\d+\.\d+\.\d+ \(\d{4}-\d\d-\d\d\)", line)
+        ]
         assert entries and entries[0].startswith(f"{VERSION} ("), name
 
 
@@ -141,7 +143,8 @@ def test_pip_only_dependencies_are_documented_with_their_pin():
 
 def launch_nodes() -> list[dict]:
     """The ``Node(...)`` actions of flight.launch.py: package, executable, name and the params
-    files given as ``config(package, file)``."""
+    files given as ``config(package, file)``.
+    """
     tree = ast.parse(LAUNCH_FILE.read_text(), str(LAUNCH_FILE))
     nodes = []
     for call in ast.walk(tree):
@@ -158,7 +161,7 @@ def launch_nodes() -> list[dict]:
 
 
 def run_flight_config() -> dict[str, list[tuple[str, str]]]:
-    """``{node name: [(package, file), ...]}`` of the params files run_flight.sh gives each node."""
+    """``{node name: [(package, file), ...]}``: the params files run_flight.sh gives a node."""
     script = (REPO / "ros2_ws" / "run_flight.sh").read_text().replace("\\\n", " ")
     files = {}
     for line in script.splitlines():
@@ -170,7 +173,12 @@ def run_flight_config() -> dict[str, list[tuple[str, str]]]:
 
 def test_launch_file_starts_the_nodes_of_run_flight_with_its_params_files():
     nodes = launch_nodes()
-    assert {n["name"] for n in nodes} == {"planner_node", "simulator_node", "controller_node", "recorder"}
+    assert {n["name"] for n in nodes} == {
+        "planner_node",
+        "simulator_node",
+        "controller_node",
+        "recorder",
+    }
     expected = run_flight_config()
     for node in nodes:
         assert node["config"] == expected[node["name"]], node["name"]
@@ -210,4 +218,6 @@ def test_dockerfile_passes_hadolint():
 def test_dockerfile_copies_what_the_build_reads():
     text = (REPO / "docker" / "Dockerfile").read_text()
     copied = re.search(r"^COPY (.+) \./$", text, re.MULTILINE)
-    assert copied and {"VERSION", "pyproject.toml", "ament_flake8.ini"} <= set(copied.group(1).split())
+    assert copied and {"VERSION", "pyproject.toml", "ament_flake8.ini"} <= set(
+        copied.group(1).split()
+    )

@@ -24,46 +24,69 @@ from launch_ros.actions import Node
 
 def config(package: str, name: str) -> str:
     """Path of ``share/<package>/config/<name>`` in the install."""
-    return os.path.join(get_package_share_directory(package), 'config', name)
+    return os.path.join(get_package_share_directory(package), "config", name)
 
 
 def generate_launch_description() -> LaunchDescription:
     """Planner, simulator, controller and the optional recorder."""
-    trajectory = LaunchConfiguration('trajectory')
-    time_mode = LaunchConfiguration('time_mode')
-    return LaunchDescription([
-        DeclareLaunchArgument(
-            'trajectory', default_value='six_dof',
-            description='controller reference: hover | circle | six_dof | external'),
-        DeclareLaunchArgument(
-            'time_mode', default_value='lockstep',
-            description='simulator time: lockstep (deterministic, sim time) | realtime'),
-        DeclareLaunchArgument(
-            'record', default_value='false', description='also start the bag recorder'),
-        DeclareLaunchArgument(
-            'bag', default_value='modquad_flight',
-            description='bag directory of the recorder (must not exist)'),
-        Node(
-            package='modquad_opt', executable='planner_node', name='planner_node',
-            parameters=[config('modquad_opt', 'planner.yaml')], output='screen'),
-        Node(
-            package='modquad_sim', executable='simulator_node', name='simulator_node',
-            parameters=[
-                config('modquad_sim', 'control.yaml'),
-                config('modquad_sim', 'simulator.yaml'),
-                {'time_mode': time_mode},
-            ],
-            output='screen'),
-        Node(
-            package='modquad_ctrl', executable='controller_node', name='controller_node',
-            parameters=[
-                config('modquad_sim', 'control.yaml'),
-                config('modquad_ctrl', 'controller.yaml'),
-                {'trajectory': trajectory},
-            ],
-            output='screen'),
-        Node(
-            package='modquad_sim', executable='recorder', name='recorder',
-            parameters=[{'output': LaunchConfiguration('bag')}],
-            condition=IfCondition(LaunchConfiguration('record')), output='screen'),
-    ])
+    trajectory = LaunchConfiguration("trajectory")
+    time_mode = LaunchConfiguration("time_mode")
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                "trajectory",
+                default_value="six_dof",
+                description="controller reference: hover | circle | six_dof | external",
+            ),
+            DeclareLaunchArgument(
+                "time_mode",
+                default_value="lockstep",
+                description="simulator time: lockstep (deterministic, sim time) | realtime",
+            ),
+            DeclareLaunchArgument(
+                "record", default_value="false", description="also start the bag recorder"
+            ),
+            DeclareLaunchArgument(
+                "bag",
+                default_value="modquad_flight",
+                description="bag directory of the recorder (must not exist)",
+            ),
+            Node(
+                package="modquad_opt",
+                executable="planner_node",
+                name="planner_node",
+                parameters=[config("modquad_opt", "planner.yaml")],
+                output="screen",
+            ),
+            Node(
+                package="modquad_sim",
+                executable="simulator_node",
+                name="simulator_node",
+                parameters=[
+                    config("modquad_sim", "control.yaml"),
+                    config("modquad_sim", "simulator.yaml"),
+                    {"time_mode": time_mode},
+                ],
+                output="screen",
+            ),
+            Node(
+                package="modquad_ctrl",
+                executable="controller_node",
+                name="controller_node",
+                parameters=[
+                    config("modquad_sim", "control.yaml"),
+                    config("modquad_ctrl", "controller.yaml"),
+                    {"trajectory": trajectory},
+                ],
+                output="screen",
+            ),
+            Node(
+                package="modquad_sim",
+                executable="recorder",
+                name="recorder",
+                parameters=[{"output": LaunchConfiguration("bag")}],
+                condition=IfCondition(LaunchConfiguration("record")),
+                output="screen",
+            ),
+        ]
+    )

@@ -1,7 +1,8 @@
 """ament_flake8 over this package, as `colcon test` runs it on a Jazzy build farm.
 
 Configured by the repository's ament_flake8.ini, which agrees with ruff (pyproject.toml): the
-same line length, import order and quotes.
+same line length, import order and quotes. (The file name carries the package name: pytest runs
+every package's tests in one session.)
 """
 
 from pathlib import Path
