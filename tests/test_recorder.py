@@ -57,6 +57,14 @@ def thrusts(k: int) -> list[float]:
     return [2.0 + 0.1 * k, 5.0, min(8.0 + 0.2 * k, 15.0)]
 
 
+def all_acknowledged(publishers) -> bool:
+    """Wait until the recorder's reliable readers hold every message published (it writes what
+    it holds before it closes the bag on a stop signal); False after READY_TIMEOUT s."""
+    from rclpy.duration import Duration
+
+    return all(p.wait_for_all_acked(Duration(seconds=READY_TIMEOUT)) for p in publishers)
+
+
 def make_messages():
     structure = FlightStructure(structure_id="rec-test", module_size=0.4, fitness=-12.5, over_actuated=True, method="ga1", seed=7)
     structure.modules = [Module(id=f"m{i}", mass=1.5, max_thrust=t) for i, t in enumerate(MAX_THRUST)]
@@ -105,12 +113,11 @@ def recorded(start_executable_module, ros, tmp_path_factory):
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     all_pubs = [structure_pub, *pubs.values()]
     assert ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in all_pubs), READY_TIMEOUT), recorder.output()
-    for odom, ref, state in zip(truth, reference, states):
+    for odom, ref, state in zip(truth, reference, states, strict=True):
         pubs["/ground_truth/odom"].publish(odom)
         pubs["/reference"].publish(ref)
         pubs["/module_states"].publish(state)
-        ros.spin_for(0.003)
-    ros.spin_for(1.0)  # let the reliable streams drain
+    assert all_acknowledged(all_pubs), recorder.output()
     code = recorder.stop()
     for publisher in all_pubs:
         ros.node.destroy_publisher(publisher)
@@ -247,8 +254,7 @@ def test_recorder_closes_the_bag_on_sigterm(start_executable, ros, tmp_path):
     assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, READY_TIMEOUT)
     for _ in range(3):
         publisher.publish(Odometry())
-        ros.spin_for(0.05)
-    ros.spin_for(0.5)
+    assert all_acknowledged([publisher]), recorder.output()
     os.kill(recorder.pid, signal.SIGTERM)
     assert recorder.popen.wait(timeout=READY_TIMEOUT) == 0, recorder.output()
     ros.node.destroy_publisher(publisher)
@@ -269,8 +275,7 @@ def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable
     sent = [String(data=f"hello {i}") for i in range(4)]
     for msg in sent:
         publisher.publish(msg)
-        ros.spin_for(0.02)
-    ros.spin_for(0.5)
+    assert all_acknowledged([publisher]), recorder.output()
     assert recorder.stop() == 0, recorder.output()
     ros.node.destroy_publisher(publisher)
     assert "recording /graph_test as std_msgs/msg/String (from the graph)" in recorder.output()

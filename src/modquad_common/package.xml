@@ -18,10 +18,14 @@
   <depend>rcl_interfaces</depend>
 
   <exec_depend>python3-numpy</exec_depend>
-  <!-- threadpoolctl (one BLAS thread per node process): pip install threadpoolctl;
-       Debian/Ubuntu package python3-threadpoolctl -->
+  <!-- one BLAS thread per node process -->
+  <exec_depend>python3-threadpoolctl</exec_depend>
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

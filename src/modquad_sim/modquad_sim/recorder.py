@@ -241,8 +241,18 @@ class RecorderNode(Node):
         self.writer.write(connection, stamp, data)
         self.counts[topic] += 1
 
+    def drain(self) -> None:
+        """Write the messages the subscriptions hold but have not delivered yet: a stop signal
+        ends the spin between two callbacks, so without this a Ctrl-C drops what is queued."""
+        for subscription in self.subscriptions:
+            with subscription.handle:
+                take = subscription.handle.take_message
+                while (taken := take(subscription.msg_type, subscription.raw)) is not None:
+                    subscription.callback(taken[0])
+
     def close(self) -> None:
-        """Close the bag (writes metadata.yaml) and log what was recorded."""
+        """Write what is queued, close the bag (writes metadata.yaml), log what was recorded."""
+        self.drain()
         self.writer.close()
         silent = [t for t, c in self.counts.items() if c == 0]
         self.get_logger().info(
