@@ -101,7 +101,7 @@ def main() -> None:
         if case in given:
             ga_fit, ga_time, ga_note = given[case], float("nan"), "given"
         else:
-            runs = [timed(lambda s=s: ga.run_ga(model, ga.PRESETS["ga1"], np.random.default_rng(s))) for s in seeds]
+            runs = [timed(lambda s=s, model=model: ga.run_ga(model, ga.PRESETS["ga1"], np.random.default_rng(s))) for s in seeds]
             ga_fit = float(np.median([r.fitness for r, _ in runs]))
             ga_time = float(np.median([t for _, t in runs]))
             ga_note = "fits " + " ".join(f"{r.fitness:.3f}" for r, _ in runs) + ", gens " + " ".join(str(r.generations) for r, _ in runs)
@@ -109,17 +109,17 @@ def main() -> None:
 
         # Time to reach GA1's median final fitness (constraint off, like the GA).
         reach = LocalSearchSettings(hover_constraint=False, target_fitness=ga_fit, max_stall_descents=10**9)
-        hits = [timed(lambda s=s: run_iterated_local_search(model, reach, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
+        hits = [timed(lambda s=s, model=model, reach=reach: run_iterated_local_search(model, reach, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
         reached = [r.stopped_by == "target" for r, _ in hits]
-        t_reach = float(np.median([t if ok else np.inf for (_, t), ok in zip(hits, reached)]))
+        t_reach = float(np.median([t if ok else np.inf for (_, t), ok in zip(hits, reached, strict=True)]))
         print(f"{case}: time to GA1 fitness " + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in hits), flush=True)
 
         # A long run (one seed, 100 stall descents) as a reference for the best reachable fitness,
         # and the default's time to get within 0.01 % of it.
-        (long_run, long_time) = timed(lambda: run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_stall_descents=100), np.random.default_rng(1000)))
+        (long_run, long_time) = timed(lambda model=model: run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_stall_descents=100), np.random.default_rng(1000)))
         near = long_run.fitness * (1 + 1e-4)
         near_settings = LocalSearchSettings(hover_constraint=False, target_fitness=near, max_stall_descents=10**9)
-        nears = [timed(lambda s=s: run_iterated_local_search(model, near_settings, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
+        nears = [timed(lambda s=s, model=model, near_settings=near_settings: run_iterated_local_search(model, near_settings, np.random.default_rng(s), Budget(time_limit=args.target_time_limit))) for s in seeds]
         near_hit = sum(r.stopped_by == "target" for r, _ in nears)
         t_near = float(np.median([t if r.stopped_by == "target" else np.inf for r, t in nears]))
         print(f"{case}: long run {long_run.fitness:.4f} in {long_time:.1f} s; time to within 0.01 %: "
@@ -127,7 +127,7 @@ def main() -> None:
 
         own = {}
         for hover in (False, True):
-            runs = [timed(lambda s=s: run_iterated_local_search(model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(s))) for s in seeds]
+            runs = [timed(lambda s=s, model=model, hover=hover: run_iterated_local_search(model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(s))) for s in seeds]
             margins = [float(hover_margins_cells(r.cells, model)[0]) for r, _ in runs]
             own[hover] = (float(np.median([r.fitness for r, _ in runs])), float(np.median([t for _, t in runs])), min(margins))
             print(f"{case}: default hover={hover} fits " + " ".join(f"{r.fitness:.4f}" for r, _ in runs)

@@ -82,7 +82,7 @@ def core() -> None:
         30: block(case1, 6),
         100: block([Module(f"x{i}", m.mass, m.inertia, m.max_thrust) for i in range(4) for m in case1][:100], 10),
     }
-    print("core: Simulator.advance at 1 kHz physics, command every 10 ms (median of %d runs of 2 s sim)" % RUNS)
+    print(f"core: Simulator.advance at 1 kHz physics, command every 10 ms (median of {RUNS} runs of 2 s sim)")
     for n, structure in structures.items():
         ref = reference_op_us()
         runs = [simulator_rtf(structure) for _ in range(RUNS)]

@@ -364,7 +364,7 @@ def test_action_gives_feedback_and_the_result(ros, planner):
     best = [f.best_fitness for f in feedback]
     evaluations = [f.evaluations for f in feedback]
     assert generations == sorted(generations) and evaluations == sorted(evaluations)
-    assert all(b2 >= b1 for b1, b2 in zip(best, best[1:]))  # elitist GA: the best never falls
+    assert all(b2 >= b1 for b1, b2 in zip(best, best[1:], strict=False))  # elitist GA: the best never falls
     assert best[-1] <= result.structure.fitness * (1 - 1e-9) or best[-1] == pytest.approx(result.structure.fitness)
     assert result.best_fitness_per_generation[generations[-1]] == pytest.approx(best[-1], rel=1e-9)
 

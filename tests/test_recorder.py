@@ -79,7 +79,7 @@ def make_messages():
         odom.header.frame_id = "world"
         stamp(odom, ns)
         p = odom.pose.pose.position
-        p.x, p.y, p.z = (s + o for s, o in zip(setpoint, OFFSET))
+        p.x, p.y, p.z = (s + o for s, o in zip(setpoint, OFFSET, strict=True))
         yaw_quaternion(odom.pose.pose.orientation, yaw + YAW_ERROR)
         truth.append(odom)
         ref = MultiDOFJointTrajectory(joint_names=["structure"])

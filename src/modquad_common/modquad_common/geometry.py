@@ -58,8 +58,8 @@ def quaternion_to_rotation(q: npt.ArrayLike) -> FloatArray:
 
 def quaternion_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     """Hamilton product a (x) b of quaternions in (w, x, y, z) order."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
+    aw, ax, ay, az = np.asarray(a, dtype=float)
+    bw, bx, by, bz = np.asarray(b, dtype=float)
     return np.array(
         [
             aw * bw - ax * bx - ay * by - az * bz,

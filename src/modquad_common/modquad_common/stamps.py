@@ -6,15 +6,17 @@ builtin_interfaces/Time or Duration from rclpy, or the same types decoded by ``r
 
 from __future__ import annotations
 
+from typing import Any
+
 #: Nanoseconds per second.
 NS_PER_S = 1_000_000_000
 
 
-def stamp_ns(stamp) -> int:
+def stamp_ns(stamp: Any) -> int:
     """Integer ns of a Time (``sec``, ``nanosec``)."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
-def duration_ns(duration) -> int:
+def duration_ns(duration: Any) -> int:
     """Integer ns of a Duration (``sec``, ``nanosec``; ``sec`` may be negative)."""
     return int(duration.sec) * NS_PER_S + int(duration.nanosec)

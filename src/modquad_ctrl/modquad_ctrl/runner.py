@@ -134,7 +134,7 @@ class RunResult:
     @property
     def times(self) -> FloatArray:
         """(N,) s."""
-        return self.stamps * 1e-9
+        return (self.stamps * 1e-9).astype(np.float64)
 
 
 def _initial_state(structure: FlightStructure, trajectory: Trajectory, control: ControlParams, config: RunConfig) -> SimState:

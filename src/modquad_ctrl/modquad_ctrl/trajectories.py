@@ -130,13 +130,20 @@ def _vector3(owner: object, name: str) -> None:
     object.__setattr__(owner, name, value)
 
 
-def _reference(position, velocity, acceleration, angles, rates, accelerations) -> Reference:
+def _reference(
+    position: npt.ArrayLike,
+    velocity: npt.ArrayLike,
+    acceleration: npt.ArrayLike,
+    angles: npt.ArrayLike,
+    rates: npt.ArrayLike,
+    accelerations: npt.ArrayLike,
+) -> Reference:
     omega, omega_dot = euler_rates(np.asarray(angles), np.asarray(rates), np.asarray(accelerations))
     return Reference(
         np.asarray(position, dtype=np.float64),
         np.asarray(velocity, dtype=np.float64),
         np.asarray(acceleration, dtype=np.float64),
-        euler_quaternion(*angles),
+        euler_quaternion(*np.asarray(angles, dtype=np.float64)),
         omega,
         omega_dot,
     )

@@ -231,7 +231,7 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
     clear.header.stamp = stamp
     array.markers.append(clear)
     n = structure.n
-    for i, (module, (x, y, z)) in enumerate(zip(structure.modules, structure.positions)):
+    for i, (module, (x, y, z)) in enumerate(zip(structure.modules, structure.positions, strict=True)):
         cube = Marker(ns=MARKER_NAMESPACE, id=i, type=Marker.CUBE, action=Marker.ADD)
         cube.header.frame_id = frame_id
         cube.header.stamp = stamp

@@ -47,11 +47,12 @@ from . import polyomino
 from modquad_common.geometry import GRAVITY
 
 from .errors import ExhaustiveTooLargeError, SettingsError
-from .fitness import FitnessBatch, FitnessModel, terms_from_moments, evaluate_cells
+from .fitness import FitnessBatch, FitnessModel, Moments, terms_from_moments, evaluate_cells
 from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
 from .structure import is_collinear, normalize_cells
 
 IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
 
 #: Default largest n. With all masses distinct n = 9 evaluates 1285 * 9! = 4.7e8 layouts (one to
 #: two minutes) and n = 10 4655 * 10! = 1.7e10 (about an hour), far fewer if modules are equal.
@@ -182,7 +183,9 @@ class _ShapeGeometry:
         return cls(features, float(u @ u), float(v @ v), float(u @ v))
 
 
-def _moments(geom: _ShapeGeometry, masses_t: np.ndarray, model: FitnessModel):
+def _moments(
+    geom: _ShapeGeometry, masses_t: np.ndarray, model: FitnessModel
+) -> tuple[Moments, FloatArray, FloatArray]:
     """Moment sums about each assignment's mass centre (m^2 and kg m^2) and the offset (du, dv)
     of the mass centre from the geometric centre (m). ``masses_t`` (n, A): mass at cell k in
     assignment r is ``masses_t[k, r]`` (cells-major keeps every row below contiguous)."""
@@ -247,7 +250,9 @@ def shape_hover_margins(
     return _hover_margins(geom, mass_t, np.asarray(thrust_matrix, dtype=np.float64).T, model)
 
 
-def _hover_margins(geom: _ShapeGeometry, masses_t, thrusts_t, model: FitnessModel):
+def _hover_margins(
+    geom: _ShapeGeometry, masses_t: np.ndarray, thrusts_t: np.ndarray, model: FitnessModel
+) -> FloatArray:
     """Margins (A,) from cells-major (n, A) mass and max-thrust matrices."""
     n = masses_t.shape[0]
     weight = model.total_mass * GRAVITY
@@ -407,12 +412,12 @@ def run_exhaustive(
         for start in range(0, count, _BLOCK):
             stop = min(start + _BLOCK, count)
             block = slice(start, stop)
-            mass_block = masses[:, block] if precompute else model.masses[assignments[block].T]
+            mass_block = masses[:, block] if masses is not None else model.masses[assignments[block].T]
             moments, _, _ = _moments(geom, mass_block, model)
             values = terms_from_moments(*moments, model, no_collinear[: stop - start]).fitness
             if settings.hover_constraint:
                 thrust_block = (
-                    thrusts[:, block] if precompute else model.max_thrusts[assignments[block].T]
+                    thrusts[:, block] if thrusts is not None else model.max_thrusts[assignments[block].T]
                 )
                 feasible = _hover_margins(geom, mass_block, thrust_block, model) >= 0.0
                 values = np.where(feasible, values, -np.inf)

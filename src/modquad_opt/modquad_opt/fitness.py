@@ -30,6 +30,11 @@ from modquad_common.geometry import GRAVITY, skew
 from .inventory import Module
 from .structure import FlightStructure, allocation_matrix, is_collinear, total_inertia
 
+#: A batch of moment sums (P,): m^2 (unit weights) or kg m^2 (mass weights).
+Moment = npt.NDArray[np.float64]
+#: sxx, syy, sxy (unit weights) and wxx, wyy, wxy (mass weights) of a batch.
+Moments = tuple[Moment, Moment, Moment, Moment, Moment, Moment]
+
 #: Default module size l, m: the side of the cubic docking frame. 0.4 m fits a quadcopter with
 #: 10-inch propellers (rotor span ~0.35 m), the class that lifts the 1-5.5 kg modules of the paper.
 DEFAULT_MODULE_SIZE = 0.4
@@ -114,7 +119,14 @@ class FitnessBatch:
 
 
 def terms_from_moments(
-    sxx, syy, sxy, wxx, wyy, wxy, model: FitnessModel, collinear
+    sxx: Moment,
+    syy: Moment,
+    sxy: Moment,
+    wxx: Moment,
+    wyy: Moment,
+    wxy: Moment,
+    model: FitnessModel,
+    collinear: npt.NDArray[np.bool_],
 ) -> FitnessBatch:
     """Closed-form singular values of D_bar from centred moment sums (arrays (P,)).
 
@@ -155,7 +167,9 @@ def terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
-def _collinear_from_moments(sxx, syy, module_size: float):
+def _collinear_from_moments(
+    sxx: Moment, syy: Moment, module_size: float
+) -> npt.NDArray[np.bool_]:
     """Exact collinearity test for layouts on a grid of pitch l from centred unit-weight moments.
 
     A layout is collinear iff all its y (or x) are equal, i.e. sum (y_i - c)^2 = 0 about any c.
@@ -204,7 +218,7 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
     return FitnessBatch(*out)
 
 
-def _centred_moments(cells: np.ndarray, model: FitnessModel):
+def _centred_moments(cells: np.ndarray, model: FitnessModel) -> Moments:
     """Centred moment sums of integer cells (P, n, 2) about the mass centre.
 
     Returns sxx, syy, sxy (m^2, unit weights) and wxx, wyy, wxy (kg m^2, mass weights), each (P,).
@@ -269,12 +283,12 @@ def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArra
     cells = np.asarray(cells)
     if cells.ndim == 2:
         cells = cells[None]
-    l = model.module_size
+    pitch = model.module_size
     mass = model.total_mass
     mx = cells[..., 0] @ model.masses / mass
     my = cells[..., 1] @ model.masses / mass
-    x = (cells[..., 0] - mx[:, None]) * l
-    y = (cells[..., 1] - my[:, None]) * l
+    x = (cells[..., 0] - mx[:, None]) * pitch
+    y = (cells[..., 1] - my[:, None]) * pitch
     basis = np.stack([np.ones_like(x), x, y], axis=1)  # (P, 3, n)
     gram = basis @ basis.transpose(0, 2, 1)  # (P, 3, 3)
     rhs = np.zeros((cells.shape[0], 3))

@@ -151,10 +151,9 @@ def run_ga(
         if stall >= settings.patience:
             stopped_by = StopReason.CONVERGED
             break
-    cells, fit = pool_cells[:pop], pool_fit[:pop]
     return OptimizerResult(
-        cells=cells[0].astype(np.int64),
-        fitness=float(fit[0]),
+        cells=pool_cells[0].astype(np.int64),
+        fitness=float(pool_fit[0]),
         evaluations=int(evaluations),
         generations=generation,
         best_fitness_history=tuple(fit_history),

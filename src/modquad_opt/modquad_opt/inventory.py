@@ -81,7 +81,7 @@ def make_module(module_id: object, mass: object, inertia: object, max_thrust: ob
         raise InvalidModuleError(f"module id must be a non-empty string, got {module_id!r}")
     name = f"module {module_id!r}"
     try:
-        moments = list(inertia)  # type: ignore[call-overload]
+        moments = list(inertia)
     except TypeError:
         raise InvalidModuleError(f"{name}: inertia must be a list [Jx, Jy, Jz], got {inertia!r}") from None
     if len(moments) != 3:

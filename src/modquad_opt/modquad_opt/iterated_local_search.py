@@ -175,7 +175,15 @@ class _Search:
                 return None
         return self._cells_of(layout, best, n_swap, module, target)
 
-    def _margins(self, layout, pick, n_swap, sums, module, target) -> np.ndarray:
+    def _margins(
+        self,
+        layout: LayoutState,
+        pick: np.ndarray,
+        n_swap: int,
+        sums: np.ndarray,
+        module: np.ndarray,
+        target: np.ndarray,
+    ) -> np.ndarray:
         is_swap = pick < n_swap
         out = np.empty(pick.shape[0])
         if np.any(is_swap):
@@ -188,7 +196,9 @@ class _Search:
             out[~is_swap] = margins_from_sums(sums[k], x, y, self.model)
         return out
 
-    def _cells_of(self, layout, k, n_swap, module, target) -> IntArray:
+    def _cells_of(
+        self, layout: LayoutState, k: int, n_swap: int, module: np.ndarray, target: np.ndarray
+    ) -> IntArray:
         cells = layout.cells.copy()
         if k < n_swap:
             i, j = self.pair_i[k], self.pair_j[k]

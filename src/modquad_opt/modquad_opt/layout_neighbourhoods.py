@@ -40,7 +40,7 @@ class LayoutState:
 
     # -- neighbourhoods -----------------------------------------------------------------------
 
-    def swaps(self, pair_i: np.ndarray, pair_j: np.ndarray):
+    def swaps(self, pair_i: np.ndarray, pair_j: np.ndarray) -> np.ndarray:
         """Raw sums (P, 10) after swapping the modules of each pair (i, j)."""
         x = self.cells[:, 0].astype(np.float64)
         y = self.cells[:, 1].astype(np.float64)

@@ -15,7 +15,14 @@ import yaml
 
 from .fitness import DEFAULT_MODULE_SIZE
 from .inventory import Module, module_to_dict
-from .module_model import FRAME_MASS, MAX_THRUST, SHIPPED, module_inertia, random_inventory
+from .module_model import (
+    FRAME_MASS,
+    MAX_THRUST,
+    SHIPPED,
+    module_inertia,
+    random_inventory,
+    rounded_inertia,
+)
 
 
 def build(name: str) -> tuple[Module, ...]:
@@ -24,7 +31,7 @@ def build(name: str) -> tuple[Module, ...]:
         mass = 2.0
         inertia = module_inertia(mass, DEFAULT_MODULE_SIZE)
         return tuple(
-            Module(f"m{k + 1}", mass, tuple(float(round(j, 6)) for j in inertia), MAX_THRUST) for k in range(n)
+            Module(f"m{k + 1}", mass, rounded_inertia(inertia), MAX_THRUST) for k in range(n)
         )
     return random_inventory(n, np.random.default_rng(seed), DEFAULT_MODULE_SIZE)
 

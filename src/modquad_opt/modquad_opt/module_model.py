@@ -41,6 +41,12 @@ def module_inertia(mass: float, module_size: float) -> tuple[float, float, float
     return (roll_pitch, roll_pitch, yaw)
 
 
+def rounded_inertia(inertia: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Principal moments rounded to 1e-6 kg m^2, as the shipped inventory files hold them."""
+    jx, jy, jz = (float(round(j, 6)) for j in inertia)
+    return jx, jy, jz
+
+
 def random_inventory(
     n: int,
     rng: np.random.Generator,
@@ -56,7 +62,7 @@ def random_inventory(
         Module(
             id=f"{prefix}{k + 1:0{width}d}",
             mass=float(round(m, 4)),
-            inertia=tuple(float(round(j, 6)) for j in module_inertia(float(round(m, 4)), module_size)),
+            inertia=rounded_inertia(module_inertia(float(round(m, 4)), module_size)),
             max_thrust=max_thrust,
         )
         for k, m in enumerate(masses)

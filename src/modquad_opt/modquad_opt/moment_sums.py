@@ -33,7 +33,9 @@ def raw_sums(cells: IntArray, masses: np.ndarray) -> np.ndarray:
     return np.concatenate([feats.sum(axis=1), feats @ masses])
 
 
-def fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.ndarray:
+def fitness_from_sums(
+    sums: np.ndarray, model: FitnessModel, collinear: npt.NDArray[np.bool_]
+) -> np.ndarray:
     """Fitness of candidates given raw sums (P, 10) in cells (see module docstring)."""
     n = float(model.n)
     mass = model.total_mass

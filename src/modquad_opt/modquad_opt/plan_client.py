@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 from modquad_common.errors import ModquadError
 from .fitness import structure_fitness
@@ -27,7 +27,7 @@ class PlanServiceError(ModquadError):
     """The planner service is unreachable, did not answer in time, or refused the request."""
 
 
-def _wait(executor, future, deadline: float) -> bool:
+def _wait(executor: Any, future: Any, deadline: float) -> bool:
     while not future.done():
         remaining = deadline - time.monotonic()
         if remaining <= 0:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -118,6 +118,7 @@ def _run_optimizer(
 ) -> OptimizerResult:
     # Imported here so a broken optional optimizer cannot stop the others from loading.
     optimizer: Optimizer
+    optimizer_settings: object
     if settings.method in ("ga1", "ga2"):
         from .ga import PRESETS, run_ga
 
@@ -139,7 +140,7 @@ def plan(
     modules: Sequence[Module],
     settings: Optional[PlannerSettings] = None,
     progress: Optional[ProgressCallback] = None,
-    should_stop=None,
+    should_stop: Optional[Callable[[], bool]] = None,
 ) -> PlanResult:
     """Plan a flight structure for ``modules`` (validated) with ``settings`` (validated; None =
     the defaults).
@@ -150,7 +151,9 @@ def plan(
     """
     modules = validate_modules(modules)
     settings = (PlannerSettings() if settings is None else settings).validated()
-    seed = int(settings.seed) if settings.seed is not None else int(np.random.SeedSequence().entropy % SEED_BOUND)
+    # a SeedSequence made without arguments draws its entropy as one int
+    fresh = cast(int, np.random.SeedSequence().entropy)
+    seed = int(settings.seed) if settings.seed is not None else fresh % SEED_BOUND
     rng = np.random.default_rng(seed)
     model = FitnessModel.from_modules(modules, settings.module_size, settings.lambda1, settings.lambda2)
     start = time.perf_counter()

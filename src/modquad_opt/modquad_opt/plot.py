@@ -24,15 +24,15 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     fig, (ax_layout, ax_curve) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
     norm = Normalize(vmin=float(s.masses.min()), vmax=float(max(s.masses.max(), s.masses.min() + 1e-9)))
     cmap = plt.get_cmap("viridis")
-    l = s.module_size
-    for module, (x, y, _) in zip(s.modules, s.positions):
+    size = s.module_size
+    for module, (x, y, _) in zip(s.modules, s.positions, strict=True):
         ax_layout.add_patch(
-            Rectangle((x - l / 2, y - l / 2), l, l, facecolor=cmap(norm(module.mass)), edgecolor="black", linewidth=0.8)
+            Rectangle((x - size / 2, y - size / 2), size, size, facecolor=cmap(norm(module.mass)), edgecolor="black", linewidth=0.8)
         )
         colour = "white" if norm(module.mass) < 0.6 else "black"
         ax_layout.text(x, y, module.id, ha="center", va="center", fontsize=7, color=colour)
     ax_layout.plot(0, 0, marker="+", color="red", markersize=12, mew=2, label="mass centre")
-    span = np.abs(s.positions[:, :2]).max() + l
+    span = np.abs(s.positions[:, :2]).max() + size
     ax_layout.set_xlim(-span, span)
     ax_layout.set_ylim(-span, span)
     ax_layout.set_aspect("equal")

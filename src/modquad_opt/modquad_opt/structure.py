@@ -119,7 +119,7 @@ def aim_to_cells(aim: npt.ArrayLike) -> IntArray:
 def check_no_overlap(cells: npt.ArrayLike) -> None:
     """Raise :class:`OverlapError` when two modules share a cell."""
     cells = np.asarray(cells, dtype=np.int64)
-    keys = {}
+    keys: dict[tuple[int, ...], int] = {}
     for index, cell in enumerate(map(tuple, cells)):
         if cell in keys:
             raise OverlapError(f"modules {keys[cell] + 1} and {index + 1} both occupy cell {cell}")

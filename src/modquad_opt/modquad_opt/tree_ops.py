@@ -183,7 +183,9 @@ class _Sources:
         x, y = np.divmod(key.astype(np.int64), self.width)
         return np.stack([x - self.shift, y - self.shift], axis=-1)
 
-    def pick_faces(self, which: IntArray, row: IntArray, rng: np.random.Generator):
+    def pick_faces(
+        self, which: IntArray, row: IntArray, rng: np.random.Generator
+    ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
         """Uniform L in LF and R in RF for cut r of source ``which`` (``row = which * n + r``):
         (lm, lf, rm, rf). Flat indices throughout: 1-D takes beat 2-D fancy indexing."""
         n = self.n
@@ -209,7 +211,9 @@ class _Sources:
         return left >> 2, left & 3, right >> 2, right & 3
 
 
-def _attempt(src: _Sources, which: IntArray, rng: np.random.Generator):
+def _attempt(
+    src: _Sources, which: IntArray, rng: np.random.Generator
+) -> tuple[npt.NDArray[np.bool_], IntArray, IntArray]:
     """One crossover attempt for each row; row c comes from source ``which[c]``.
 
     Returns (feasible (B,) bool, packed cell keys (F, n), parent (F, n)) of the F feasible
@@ -344,7 +348,9 @@ def _tree_parents(aim: IntArray) -> list[int]:
     return parents
 
 
-def dfs_tree_search(aim: IntArray, r: int):
+def dfs_tree_search(
+    aim: IntArray, r: int
+) -> tuple[list[tuple[int, int]], list[tuple[int, int]], list[tuple[int, int]], list[int]]:
     """DFSTreeSearch of Alg. 3 for cut module r (0-based, not the root).
 
     Returns (LF, RF, DF): free (module, face) pairs of the left and right trees after deleting
@@ -364,7 +370,8 @@ def dfs_tree_search(aim: IntArray, r: int):
     df = [(pr, int(np.flatnonzero(aim[pr] == r + 1)[0])), (r, int(np.flatnonzero(aim[r] == pr + 1)[0]))]
     cut = set(df)
     n = aim.shape[0]
-    lf, rf = [], []
+    lf: list[tuple[int, int]] = []
+    rf: list[tuple[int, int]] = []
     for i in range(n):
         for p in range(4):
             if aim[i, p] == 0 or (i, p) in cut:
@@ -372,7 +379,9 @@ def dfs_tree_search(aim: IntArray, r: int):
     return lf, rf, df, sorted(right)
 
 
-def crossover_given(aim: npt.ArrayLike, r: int, left: tuple[int, int], right_face: tuple[int, int]):
+def crossover_given(
+    aim: npt.ArrayLike, r: int, left: tuple[int, int], right_face: tuple[int, int]
+) -> IntArray | None:
     """The child of one attempt with cut module r and faces L, R (0-based), or None if infeasible."""
     chr_ = np.array(aim, dtype=np.int64)
     _, _, df, right = dfs_tree_search(chr_, r)

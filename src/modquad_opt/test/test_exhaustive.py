@@ -86,7 +86,7 @@ def test_orbits_partition_fixed_polyominoes(n):
         reps, sizes = polyomino.orbit_representatives(n, order)
         assert sizes.sum() == A001168[n - 1]
         covered = set()
-        for rep, size in zip(reps, sizes):
+        for rep, size in zip(reps, sizes, strict=True):
             orbit = {tuple(map(tuple, polyomino.transform(rep, g))) for g in group}
             assert len(orbit) == size and orbit <= fixed
             covered |= orbit
@@ -232,7 +232,7 @@ def hover_inventory():
     masses[3] = masses[1]
     thrusts = [42.0, 50.0, 42.0, 42.0, 50.0]
     return FitnessModel.from_modules(
-        [Module(f"m{k}", float(m), module_inertia(float(m), 0.4), t) for k, (m, t) in enumerate(zip(masses, thrusts))]
+        [Module(f"m{k}", float(m), module_inertia(float(m), 0.4), t) for k, (m, t) in enumerate(zip(masses, thrusts, strict=True))]
     )
 
 

@@ -30,7 +30,7 @@ def heterogeneous(n, rng, isotropic=False):
 def svd_fitness(positions, masses, inertias, lambda1, lambda2):
     """Independent reference: build J_S and D_bar element by element, take an SVD."""
     j_s = np.diag(inertias.sum(axis=0)).astype(float)
-    for m, (x, y, _) in zip(masses, positions):
+    for m, (x, y, _) in zip(masses, positions, strict=True):
         j_s += m * np.array([[y * y, -x * y, 0], [-x * y, x * x, 0], [0, 0, x * x + y * y]])
     d_hat = np.hstack([skew(d) for d in positions])
     sigma = np.linalg.svd(np.linalg.inv(j_s) @ d_hat, compute_uv=False)

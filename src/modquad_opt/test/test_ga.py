@@ -77,7 +77,7 @@ def test_ga_is_deterministic_for_a_seed(model):
     b = run_ga(model, SMALL, np.random.default_rng(7))
     assert a.best_fitness_history == b.best_fitness_history
     assert a.evaluations == b.evaluations and a.stopped_by == b.stopped_by
-    for x, y in zip(a.best_cells_history, b.best_cells_history):
+    for x, y in zip(a.best_cells_history, b.best_cells_history, strict=True):
         np.testing.assert_array_equal(x, y)
 
 
@@ -125,7 +125,7 @@ def test_progress_is_reported_every_generation(model):
     assert [p.generation for p in reports] == list(range(1, result.generations + 1))
     assert [p.best_fitness for p in reports] == list(result.best_fitness_history[1:])
     assert reports[-1].evaluations == result.evaluations
-    assert all(a.elapsed <= b.elapsed for a, b in zip(reports, reports[1:]))
+    assert all(a.elapsed <= b.elapsed for a, b in zip(reports, reports[1:], strict=False))
 
 
 def test_budget_cancel_and_time_limit(model):

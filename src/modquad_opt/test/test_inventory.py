@@ -28,10 +28,10 @@ def test_shipped_inventories_load():
 
 
 def test_module_model_inertia():
-    l = 0.4
-    bare = module_inertia(FRAME_MASS, l)
-    assert bare == pytest.approx((FRAME_MASS * l * l / 6,) * 3)
-    heavy = module_inertia(5.5, l)
+    size = 0.4
+    bare = module_inertia(FRAME_MASS, size)
+    assert bare == pytest.approx((FRAME_MASS * size * size / 6,) * 3)
+    heavy = module_inertia(5.5, size)
     assert heavy[0] == heavy[1] > bare[0] and heavy[2] > bare[2]
     assert heavy[0] - bare[0] == pytest.approx(4.5 * (0.2**2 / 12 + 0.2**2))
 

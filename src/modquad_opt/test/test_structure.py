@@ -118,7 +118,7 @@ def test_total_inertia_matches_point_mass_sum():
     mods = modules(7, rng)
     s = FlightStructure(mods, random_layout(7, rng), 0.4)
     expected = np.diag(s.inertias.sum(axis=0))
-    for m, d in zip(s.masses, s.positions):
+    for m, d in zip(s.masses, s.positions, strict=True):
         expected += m * (d @ d * np.eye(3) - np.outer(d, d))
     np.testing.assert_allclose(s.inertia, expected, rtol=1e-12)
     x, y = s.positions[:, 0], s.positions[:, 1]
@@ -166,6 +166,6 @@ def test_batched_aim_decoding_matches_single():
     # Spanning trees other than the canonical one: depth-first trees from random layouts' growth.
     aims = np.stack([canonical_aim(c) for c in layouts])
     decoded = aims_to_cells(aims)
-    for cells, aim, got in zip(layouts, aims, decoded):
+    for cells, aim, got in zip(layouts, aims, decoded, strict=True):
         np.testing.assert_array_equal(got, aim_to_cells(aim))
         np.testing.assert_array_equal(got, cells - cells[0])

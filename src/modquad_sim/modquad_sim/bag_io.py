@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +33,8 @@ from modquad_common.stamps import NS_PER_S, duration_ns, stamp_ns
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+#: A message decoded by rosbags: an instance of a dataclass it builds at run time.
+DecodedMessage = Any
 
 
 class BagError(ModquadError):
@@ -56,7 +59,7 @@ def find_msg_file(typename: str, prefixes: Sequence[str] | None = None) -> Path 
     return None
 
 
-def _referenced_types(fields) -> Iterator[str]:
+def _referenced_types(fields: Sequence[Any]) -> Iterator[str]:
     for _, (node, detail) in fields:
         if node == Nodetype.NAME:
             yield detail
@@ -209,7 +212,7 @@ def _storage(path: str | os.PathLike) -> str:
     return ",".join(sorted({".mcap": "mcap", ".db3": "sqlite3"}[s] for s in suffixes))
 
 
-def read_topic(reader: AnyReader, topic: str) -> list[tuple[int, object]]:
+def read_topic(reader: AnyReader, topic: str) -> list[tuple[int, DecodedMessage]]:
     """(receive time ns, decoded message) of every message on ``topic``, in receive order
     (empty when the bag has no such topic)."""
     connections = [c for c in reader.connections if c.topic == topic]
@@ -246,7 +249,7 @@ def _pose_series(stamps: list[int], rows: list[list[float]]) -> PoseSeries:
     return PoseSeries(t, data[:, 0:3], data[:, 3:7], data[:, 7:10])
 
 
-def odometry_series(messages: Sequence[tuple[int, object]]) -> PoseSeries:
+def odometry_series(messages: Sequence[tuple[int, DecodedMessage]]) -> PoseSeries:
     """Poses of nav_msgs/Odometry messages, by header stamp."""
     stamps, rows = [], []
     for _, msg in messages:
@@ -256,7 +259,7 @@ def odometry_series(messages: Sequence[tuple[int, object]]) -> PoseSeries:
     return _pose_series(stamps, rows)
 
 
-def reference_series(messages: Sequence[tuple[int, object]]) -> tuple[PoseSeries, int]:
+def reference_series(messages: Sequence[tuple[int, DecodedMessage]]) -> tuple[PoseSeries, int]:
     """Setpoints of trajectory_msgs/MultiDOFJointTrajectory messages (DESIGN.md: one point, the
     current setpoint) and the number of messages skipped for having no point / transform.
 
@@ -288,7 +291,7 @@ class ActuatorSegment:
     thrust: FloatArray
 
 
-def actuator_segments(messages: Sequence[tuple[int, object]]) -> list[ActuatorSegment]:
+def actuator_segments(messages: Sequence[tuple[int, DecodedMessage]]) -> list[ActuatorSegment]:
     """ModuleCommandArray messages split into runs of one structure_id and module count (a
     structure change starts a new segment); messages with unequal array lengths are skipped."""
     segments: list[ActuatorSegment] = []
@@ -340,7 +343,7 @@ class StructureInfo:
     received_ns: int
 
 
-def structures(messages: Sequence[tuple[int, object]]) -> list[StructureInfo]:
+def structures(messages: Sequence[tuple[int, DecodedMessage]]) -> list[StructureInfo]:
     """FlightStructure messages in receive order, one entry per structure_id (the first)."""
     seen: dict[str, StructureInfo] = {}
     for received, msg in messages:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, TransformStamped
 from modquad_msgs.msg import ModuleCommandArray
 from nav_msgs.msg import Odometry
@@ -119,7 +118,7 @@ def thrust_markers_msg(
     fraction = np.clip(np.linalg.norm(forces, axis=1) / max_thrusts, 0.0, 1.0)
     stamp = time_msg(ns)
     array = MarkerArray()
-    for i, (start, end, level) in enumerate(zip(centres.tolist(), tips.tolist(), fraction.tolist())):
+    for i, (start, end, level) in enumerate(zip(centres.tolist(), tips.tolist(), fraction.tolist(), strict=True)):
         marker = Marker(ns="thrust", id=i, type=Marker.ARROW, action=Marker.ADD)
         marker.header.stamp = stamp
         marker.header.frame_id = world_frame

@@ -53,10 +53,10 @@ RATES = slice(10, 13)
 
 
 def make_state(
-    position: Sequence[float] = (0.0, 0.0, 0.0),
-    velocity: Sequence[float] = (0.0, 0.0, 0.0),
-    quaternion: Sequence[float] = (1.0, 0.0, 0.0, 0.0),
-    rates: Sequence[float] = (0.0, 0.0, 0.0),
+    position: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
+    velocity: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
+    quaternion: Sequence[float] | FloatArray = (1.0, 0.0, 0.0, 0.0),
+    rates: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
 ) -> FloatArray:
     """A body state (13,): position m (world), velocity m/s (world), quaternion (w, x, y, z)
     structure -> world (normalised here), body rates rad/s (structure frame)."""
@@ -241,7 +241,9 @@ def derivative(state: npt.ArrayLike, wrench: npt.ArrayLike, constants: RigidBody
     """Time derivative (13,) of a body state (13,) under a body wrench (6,) [force N; torque N m]
     in the structure frame (see the module docstring for the layout)."""
     s = np.asarray(state, dtype=np.float64).tolist()
-    rates = _rates(*s[6:13], np.asarray(wrench, dtype=np.float64).tolist(), constants)
+    qw, qx, qy, qz, wx, wy, wz = s[6:13]
+    wrench_list = np.asarray(wrench, dtype=np.float64).tolist()
+    rates = _rates(qw, qx, qy, qz, wx, wy, wz, wrench_list, constants)
     return np.array(s[3:6] + list(rates))
 
 

@@ -21,6 +21,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+from rosbags.highlevel import AnyReader
 
 from modquad_common.cli_types import finite_float
 from modquad_common.errors import ModquadError
@@ -73,7 +74,7 @@ def state_statistics(pose: PoseSeries) -> dict:
     }
 
 
-def analyse(reader, path: str, args: argparse.Namespace) -> tuple[dict, dict]:
+def analyse(reader: AnyReader, path: str, args: argparse.Namespace) -> tuple[dict, dict]:
     """(report, arrays for the plot)."""
     summary = bag_summary(reader, path)
     report: dict = {"bag": _summary_dict(summary), "notes": []}
@@ -89,9 +90,9 @@ def analyse(reader, path: str, args: argparse.Namespace) -> tuple[dict, dict]:
         notes.append(f"no {args.structure_topic}: structure unknown, no saturation figures")
 
     pose_topic = args.pose_topic
-    if not summary.topic(pose_topic) or summary.topic(pose_topic).count == 0:
+    if not (pose_summary := summary.topic(pose_topic)) or pose_summary.count == 0:
         fallback = "/odom"
-        if pose_topic == "/ground_truth/odom" and summary.topic(fallback) and summary.topic(fallback).count:
+        if pose_topic == "/ground_truth/odom" and (odom_summary := summary.topic(fallback)) and odom_summary.count:
             notes.append("no /ground_truth/odom: using /odom (measured, with noise)")
             pose_topic = fallback
         else:
@@ -237,13 +238,13 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     if pose is not None:
         ref = arrays.get("reference")
-        for k, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
+        for k, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
             axes[0].plot(seconds(pose.stamps), pose.positions[:, k], color=colour, label=f"{axis}")
             if ref is not None:
                 axes[0].step(seconds(ref.stamps), ref.positions[:, k], where="post", color=colour, linestyle="--", label=f"{axis} ref")
         axes[0].set_ylabel("position, m")
         axes[0].legend(ncol=6, fontsize="small")
-    if "errors" in arrays:
+    if "errors" in arrays and pose is not None:
         matched, pos_err, att_err = arrays["errors"]
         axes[1].plot(seconds(pose.stamps[matched]), pos_err, color="tab:purple", label="position error, m")
         twin = axes[1].twinx()

@@ -145,7 +145,7 @@ class RecorderNode(Node):
         )
         self.settings = self._settings()
         self.types = MessageTypes()
-        for topic, typename in self.settings.types.items():
+        for typename in self.settings.types.values():
             self.types.definition(typename)  # fail now, not at the first message
             message_class(typename)
         self.connections: dict[str, object] = {}

@@ -377,7 +377,7 @@ class Simulator:
                 command, extended_command, batch = self._idle, self._idle_extended, steps
             else:
                 command, extended_command, batch = self._command, self._command_extended, steps
-                if self.config.command_timeout is not None:
+                if self.config.command_timeout is not None and self.command_stamp_ns is not None:
                     # steps that start no later than stamp + timeout still hold the command
                     deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
                     batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
