@@ -32,7 +32,7 @@ PERIOD_NS = 10_000_000  # 100 Hz stamps
 OFFSET = (0.03, -0.04, 0.0)  # m, truth - reference: |offset| = 0.05 m
 YAW_ERROR = 0.1  # rad, truth yaw - reference yaw
 MAX_THRUST = (10.0, 12.0, 15.0)  # N
-READY_TIMEOUT = 15.0
+READY_TIMEOUT = 60.0  # s: node start-up on a loaded 2-core machine took up to ~20 s
 
 
 def inspect_command() -> list[str]:
@@ -172,6 +172,15 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
     report = json.loads(result.stdout)
     counts = {t["name"]: t["count"] for t in report["bag"]["topics"]}
     assert counts == {"/flight_structure": 1, "/ground_truth/odom": SAMPLES, "/reference": SAMPLES, "/module_states": SAMPLES}
+    # the stamp rate is the rate of the header stamps (100 Hz here), whatever the publishing pace
+    topics = {t["name"]: t for t in report["bag"]["topics"]}
+    for name in ("/ground_truth/odom", "/reference", "/module_states"):
+        assert topics[name]["stamped"], name
+        assert topics[name]["stamp_rate"] == pytest.approx(1e9 / PERIOD_NS, rel=1e-12), name
+        span = (SAMPLES - 1) * PERIOD_NS * 1e-9
+        assert topics[name]["stamp_duration"] == pytest.approx(span), name
+        assert topics[name]["receive_rate"] > 0.0
+    assert topics["/flight_structure"]["stamp_rate"] == 0.0  # one message: no rate
     (structure,) = report["structures"]
     assert (structure["structure_id"], structure["n"], structure["fitness"]) == ("rec-test", 3, -12.5)
     tracking = report["tracking"]
@@ -187,6 +196,8 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
     assert plot.is_file() and plot.stat().st_size > 1000
     text = run_inspect(str(bag))
     assert text.returncode == 0 and "position RMS error" in text.stdout and "rec-test" in text.stdout
+    assert "stamp Hz" in text.stdout and "receive Hz" in text.stdout
+    assert "(header stamps)" in text.stdout
     listing = run_inspect(str(bag), "--topic-list")
     assert listing.returncode == 0 and "/module_states" in listing.stdout and "RMS" not in listing.stdout
 
@@ -286,3 +297,13 @@ def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable
         (connection,) = reader.connections
         assert connection.msgtype == "std_msgs/msg/String"
         assert [reader.deserialize(raw, connection.msgtype).data for _, _, raw in reader.messages()] == [m.data for m in sent]
+
+
+def test_cdr_stamp_is_read_from_the_serialised_bytes_in_either_byte_order():
+    from modquad_sim.bag_io import cdr_stamp_ns
+
+    odom = Odometry()
+    stamp(odom, 12 * 1_000_000_000 + 345_678_901)
+    assert cdr_stamp_ns(serialize_message(odom)) == 12_345_678_901  # rclpy writes little-endian
+    big_endian = bytes(4) + (-3).to_bytes(4, "big", signed=True) + (7).to_bytes(4, "big")
+    assert cdr_stamp_ns(big_endian) == -3 * 1_000_000_000 + 7

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -111,7 +111,7 @@ class MessageTypes:
 # ---------------------------------------------------------------------------------- reading
 @dataclass(frozen=True)
 class TopicSummary:
-    """One topic of a bag. Times are the bag's receive (log) times.
+    """One topic of a bag: receive (log) times, and the stamps the messages carry.
 
     Attributes
     ----------
@@ -119,7 +119,12 @@ class TopicSummary:
     count : messages.
     first_ns, last_ns : receive times of the first / last message, ns (0 without messages).
     duration : (last - first), s.
-    rate : (count - 1) / duration, Hz (0 when undefined).
+    receive_rate : (count - 1) / duration, Hz of the receive clock (wall time unless the
+        recorder ran on sim time; 0 when undefined).
+    stamped : whether the type starts with a std_msgs/Header (or is rosgraph_msgs/Clock).
+    stamp_duration : s between the earliest and the latest stamp (0 when not stamped).
+    stamp_rate : (count - 1) / stamp_duration, Hz of the stamps' clock: the sim-time rate of a
+        simulated stream (0 when not stamped or undefined).
     """
 
     name: str
@@ -128,7 +133,10 @@ class TopicSummary:
     first_ns: int
     last_ns: int
     duration: float
-    rate: float
+    receive_rate: float
+    stamped: bool = False
+    stamp_duration: float = 0.0
+    stamp_rate: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -180,17 +188,45 @@ def _describe(error: Exception) -> str:
     return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
 
 
+#: First fields that put a stamp (int32 sec, uint32 nanosec) at the start of the CDR payload.
+_STAMP_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+
+
+def _is_stamped(reader: AnyReader, msgtype: str) -> bool:
+    """Whether messages of ``msgtype`` begin with a Header or a Time (e.g. rosgraph_msgs/Clock)."""
+    definition = reader.typestore.fielddefs.get(msgtype)
+    if not definition or not definition[1]:
+        return False
+    _, (node, detail) = definition[1][0]
+    return node == Nodetype.NAME and detail in _STAMP_FIELDS
+
+
+def cdr_stamp_ns(raw: bytes) -> int:
+    """The leading stamp of a serialised stamped message, ns: after the 4-byte encapsulation
+    header (byte 1: 1 little-endian, 0 big-endian) come int32 sec and uint32 nanosec."""
+    order: Literal["little", "big"] = "little" if raw[1] == 1 else "big"
+    sec = int.from_bytes(raw[4:8], order, signed=True)
+    return sec * NS_PER_S + int.from_bytes(raw[8:12], order)
+
+
 def bag_summary(reader: AnyReader, path: str | os.PathLike) -> BagSummary:
-    """Per-topic counts, rates and time spans (one pass over the raw messages)."""
+    """Per-topic counts, receive and stamp rates and time spans (one pass over the raw
+    messages; stamps read from the CDR bytes, nothing else decoded)."""
     first: dict[str, int] = {}
     last: dict[str, int] = {}
     counts: dict[str, int] = {}
+    stamp_span: dict[str, tuple[int, int]] = {}
     try:
-        for connection, timestamp, _ in reader.messages():
+        stamped = {c.topic: _is_stamped(reader, c.msgtype) for c in reader.connections}
+        for connection, timestamp, raw in reader.messages():
             topic = connection.topic
             first.setdefault(topic, timestamp)
             last[topic] = timestamp
             counts[topic] = counts.get(topic, 0) + 1
+            if stamped[topic] and len(raw) >= 12:
+                stamp = cdr_stamp_ns(raw)
+                low, high = stamp_span.get(topic, (stamp, stamp))
+                stamp_span[topic] = (min(low, stamp), max(high, stamp))
         connections = {c.topic: c.msgtype for c in reader.connections}
     except Exception as error:
         raise BagError(f"{path}: corrupt bag: {_describe(error)}") from None
@@ -199,7 +235,22 @@ def bag_summary(reader: AnyReader, path: str | os.PathLike) -> BagSummary:
         count = counts.get(name, 0)
         t0, t1 = first.get(name, 0), last.get(name, 0)
         duration = (t1 - t0) / NS_PER_S
-        topics.append(TopicSummary(name, connections[name], count, t0, t1, duration, (count - 1) / duration if duration > 0 else 0.0))
+        low, high = stamp_span.get(name, (0, 0))
+        stamp_duration = (high - low) / NS_PER_S
+        topics.append(
+            TopicSummary(
+                name,
+                connections[name],
+                count,
+                t0,
+                t1,
+                duration,
+                receive_rate=(count - 1) / duration if duration > 0 else 0.0,
+                stamped=stamped.get(name, False),
+                stamp_duration=stamp_duration,
+                stamp_rate=(count - 1) / stamp_duration if stamp_duration > 0 else 0.0,
+            )
+        )
     start = min(first.values(), default=0)
     end = max(last.values(), default=0)
     return BagSummary(Path(path), _storage(path), start, end, (end - start) / NS_PER_S, sum(counts.values()), tuple(topics))

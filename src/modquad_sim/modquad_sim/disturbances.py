@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -48,16 +49,17 @@ DEFAULT_GUST_TIME_CONSTANT = 1.0
 DEFAULT_GUST_SAMPLE_PERIOD = 0.01
 
 
-def _vector(value: object, name: str, nonnegative: bool = False) -> tuple[float, float, float]:
+def _vector(value: Any, name: str, nonnegative: bool = False) -> tuple[float, float, float]:
     try:
-        values = tuple(float(v) for v in value)  # type: ignore[union-attr]
+        values = tuple(float(v) for v in value)
     except (TypeError, ValueError):
         raise SimSettingsError(f"{name} must be 3 numbers, got {value!r}") from None
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise SimSettingsError(f"{name} must be 3 finite numbers, got {value!r}")
     if nonnegative and min(values) < 0.0:
         raise SimSettingsError(f"{name} must be >= 0 per axis, got {value!r}")
-    return values  # type: ignore[return-value]
+    x, y, z = values
+    return x, y, z
 
 
 @dataclass(frozen=True)

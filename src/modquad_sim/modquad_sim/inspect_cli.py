@@ -2,7 +2,10 @@
 
     modquad-inspect BAG [--topic-list] [--json] [--plot FILE.png]
 
-Prints per-topic counts, rates and durations (receive times), the structure(s) from
+Prints per-topic counts, the rate and span of the message stamps (sim time in a simulated
+run) and of the receive times (the recorder's clock: wall time unless it ran with
+use_sim_time, so a lockstep run faster than real time has a receive rate above its stamp
+rate), the structure(s) from
 /flight_structure (n, fitness, structure_id), the tracking metrics of the ground-truth pose
 (/ground_truth/odom, else /odom, said so) against /reference (zero-order hold by stamp,
 :mod:`.metrics`) and, from /module_states, the thrust energy index sum ||T||^2 and the thrust
@@ -174,9 +177,23 @@ def _json_safe(value):
 def topic_table(topics: list[dict]) -> list[str]:
     width = max([len(t["name"]) for t in topics] + [5])
     twidth = max([len(t["msgtype"]) for t in topics] + [4])
-    lines = [f"  {'topic':<{width}}  {'type':<{twidth}}  {'count':>7}  {'rate Hz':>8}  {'duration s':>10}"]
+    """Per topic: count; rate and span of the stamps (sim time in a simulated run; "-" for a
+    type without a header); rate and span of the receive times (the recorder's clock)."""
+    head = f"  {'topic':<{width}}  {'type':<{twidth}}  {'count':>7}"
+    lines = [
+        f"{head}  {'stamp Hz':>9}  {'stamp s':>9}  {'receive Hz':>10}  {'receive s':>9}",
+        f"  {'':<{width}}  {'':<{twidth}}  {'':>7}"
+        f"  {'(header stamps)':>20}  {'(recorder clock)':>21}",
+    ]
     for t in topics:
-        lines.append(f"  {t['name']:<{width}}  {t['msgtype']:<{twidth}}  {t['count']:>7}  {t['rate']:>8.2f}  {t['duration']:>10.3f}")
+        if t["stamped"]:
+            stamp = f"{t['stamp_rate']:>9.2f}  {t['stamp_duration']:>9.3f}"
+        else:
+            stamp = f"{'-':>9}  {'-':>9}"
+        lines.append(
+            f"  {t['name']:<{width}}  {t['msgtype']:<{twidth}}  {t['count']:>7}  {stamp}"
+            f"  {t['receive_rate']:>10.2f}  {t['duration']:>9.3f}"
+        )
     return lines
 
 

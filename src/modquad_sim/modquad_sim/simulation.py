@@ -413,6 +413,7 @@ class Simulator:
         """Apply the payload step, gust samples and faults whose time has come (time <= now)."""
         if self._payload_ns is not None and self._payload_ns <= self.time_ns:
             payload = self.config.disturbances.payload
+            assert payload is not None  # _payload_ns is set only for a configured payload
             body = self.params.body
             mass, inertia = payload.added_to(body.mass, body.inertia)
             # same positions and max thrusts: the module wrench map (and the held wrench) stay
