@@ -9,7 +9,8 @@ pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 pytest.importorskip("trajectory_msgs.msg")
 
-from builtin_interfaces.msg import Time  # noqa: E402
+# after importorskip: flake8-import-order orders across statements, ruff (the contract) does not
+from builtin_interfaces.msg import Time  # noqa: E402, I100
 
 from modquad_ctrl.conversions import MessageError, reference_from_msg, reference_msg, state_from_odometry  # noqa: E402
 from modquad_ctrl.trajectories import SixDof  # noqa: E402

@@ -1,7 +1,9 @@
 """ament_pep257 over this package, as `colcon test` runs it on a Jazzy build farm.
 
-Its "ament" convention plus the docstring codes that ament_flake8.ini ignores (one list for
-both, agreeing with ruff's pydocstyle rules in pyproject.toml).
+The pep257 convention (what ruff checks, pyproject.toml) less the docstring codes that
+ament_flake8.ini ignores: one list for flake8-docstrings and ament_pep257. (ament_pep257's own
+"ament" convention enables every code outside its ignore list, D213 and D413 among them, which
+contradict ruff's.)
 """
 
 import configparser
@@ -24,5 +26,6 @@ def ignored_docstring_codes() -> list[str]:
 @pytest.mark.pep257
 def test_pep257():
     main = pytest.importorskip("ament_pep257.main").main
-    rc = main(argv=[str(PACKAGE), "--add-ignore", *ignored_docstring_codes()])
+    codes = ignored_docstring_codes()
+    rc = main(argv=[str(PACKAGE), "--convention", "pep257", "--add-ignore", *codes])
     assert rc == 0, "Found code style errors / warnings"

@@ -143,7 +143,7 @@ def test_the_simulator_holds_each_gust_sample_for_one_period_from_its_own_genera
     sim = drifting(disturbances=Disturbances(wind_force=(0.5, 0.0, 0.0), gust=gust), seed=7)
     expected = gust_series(gust, 30, np.random.default_rng(7).spawn(1)[0])
     seen = []
-    for k in range(30):
+    for _ in range(30):
         seen.append(sim.external_wrench - np.array([0.5, 0, 0, 0, 0, 0]))
         sim.advance(5 * MS)
         np.testing.assert_array_equal(
