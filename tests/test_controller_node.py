@@ -132,7 +132,12 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         # lockstep: every command answers an /odom stamp, for the current structure
         assert {c.structure_id for c in listener.commands} == {"plus-hover"}
         command_stamps = {ns(c.header.stamp) for c in listener.commands}
-        assert command_stamps <= set(listener.odom_stamps)
+        # /odom and /module_commands are separate streams (no order between them): wait until
+        # the /odom of every answer seen so far has arrived too
+        def answered() -> bool:
+            return command_stamps <= set(listener.odom_stamps)
+
+        assert ros.spin_until(answered, timeout=10.0), command_stamps - set(listener.odom_stamps)
         assert len(command_stamps) > 400
         last = listener.commands[-1]
         assert len(last.thrust) == plus.n
