@@ -6,6 +6,10 @@ traceback; and a process started with a shell's ``&`` inherits SIGINT as ignored
 explicit handler overrides. Here a signal only sets a flag; the spin loop waits at most
 ``SPIN_PERIOD`` so an idle node notices it too, then ``on_stop`` runs (stop a plan, close a bag)
 before the node is destroyed.
+
+An exception escaping a callback (nodes derive from :class:`.callback_guard.GuardedNode`, so
+only one the guard could not see) is logged, throttled per exception type, and spinning goes on:
+no input stops a node.
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ from rclpy.signals import SignalHandlerOptions
 from threadpoolctl import threadpool_limits
 
 from modquad_common.errors import ModquadError
+
+from .callback_guard import short_reason
+from .throttle import KeyedThrottle
 
 SPIN_PERIOD = 0.1  # s, the longest a stop signal waits to be noticed
 #: Exit status when the node cannot start (an invalid parameter, file or setting).
@@ -68,8 +75,15 @@ def spin_node(
             print(f"{name}: error: {error}", file=sys.stderr, flush=True)
             return EXIT_BAD_CONFIGURATION
         executor.add_node(node)
+        unhandled = KeyedThrottle(node.get_logger().error)
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_PERIOD)
+            try:
+                executor.spin_once(timeout_sec=SPIN_PERIOD)
+            except ExternalShutdownException:
+                raise
+            except Exception as error:  # noqa: BLE001 -- last line of defence behind GuardedNode
+                text = f"a callback raised {short_reason(error)}; the node keeps spinning"
+                unhandled(type(error).__name__, text)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
