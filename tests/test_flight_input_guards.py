@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
+pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 

@@ -15,6 +15,7 @@ import time
 import pytest
 import yaml
 
+pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 pytest.importorskip("rclpy")
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
@@ -64,7 +65,7 @@ def crashed(start_executable, ros, tmp_path):
     bag = tmp_path / "crashed"
     run = f"/sigkill_{os.getpid()}_{time.monotonic_ns()}"
     topics = (f"{run}/ground_truth/odom", f"{run}/module_states")
-    types = ",".join(f"{t}={m}" for t, m in zip(topics, TYPES))
+    types = ",".join(f"{t}={m}" for t, m in zip(topics, TYPES, strict=True))
     recorder = start_executable(
         "modquad_sim",
         "recorder",

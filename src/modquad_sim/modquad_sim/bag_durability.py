@@ -26,6 +26,7 @@ from __future__ import annotations
 import os
 import threading
 from pathlib import Path
+from typing import Literal, cast
 
 import yaml
 from rosbags.interfaces import Connection, ConnectionExtRosbag2
@@ -38,7 +39,7 @@ DEFAULT_CHUNK_BYTES = 256 * 1024
 #: Smallest and largest accepted chunk bound, bytes.
 CHUNK_BYTES_RANGE = (4 * 1024, 64 * 1024 * 1024)
 #: rosbag2 metadata format written (Jazzy).
-BAG_VERSION = 9
+BAG_VERSION: Literal[9] = 9
 METADATA_NAME = "metadata.yaml"
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: 5x faster
 
@@ -161,13 +162,19 @@ class DurableWriter(Writer):
     def open(self) -> None:
         """Create the bag directory and MCAP file; write metadata.yaml at once."""
         super().open()
-        self.storage.chunk_bytes = self.chunk_bytes
+        self._mcap().chunk_bytes = self.chunk_bytes
         self.sync()
+
+    def _mcap(self) -> BoundedChunkMcapWriter:
+        """The open storage (STORAGE_PLUGINS makes it a BoundedChunkMcapWriter)."""
+        if self.storage is None:
+            raise WriterError("Bag was not opened.")
+        return cast(BoundedChunkMcapWriter, self.storage)
 
     def metadata(self) -> dict:
         """The metadata document of what was written so far."""
         return metadata_document(
-            self.storage.path.name,
+            self._mcap().path.name,
             self.connections,
             self.counts,
             self.min_timestamp,
@@ -184,9 +191,10 @@ class DurableWriter(Writer):
         error, self._worker_error = self._worker_error, None
         if error is not None:
             raise error
-        self.storage.flush()
+        storage = self._mcap()
+        storage.flush()
         self.synced_messages = sum(self.counts.values())
-        fileno, document = self.storage.bio.fileno(), self.metadata()
+        fileno, document = storage.bio.fileno(), self.metadata()
         if wait:
             self._join()
             self._make_durable(fileno, document)

@@ -358,7 +358,8 @@ def main(argv: list[str] | None = None) -> int:
             if not bag.exists():
                 raise BagError(f"{bag}: no such file or directory")
             recovery = recover_bag(bag) if needs_recovery(bag) else None
-            return _report(args.bag, args, recovery and recovery_dict(recovery, in_place=True))
+            report = recovery_dict(recovery, in_place=True) if recovery is not None else None
+            return _report(args.bag, args, report)
         if bag.exists() and needs_recovery(bag):
             with tempfile.TemporaryDirectory(prefix="modquad-inspect-") as work:
                 recovery = recover_bag(bag, Path(work) / (bag.stem if bag.is_file() else bag.name))
