@@ -35,7 +35,14 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "tests"):
 from modquad_opt.inventory import Module, load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.dynamics import make_state  # noqa: E402
-from modquad_sim.simulation import SimConfig, SimParams, SimState, Simulator, hover_command, step  # noqa: E402
+from modquad_sim.simulation import (  # noqa: E402
+    SimConfig,
+    SimParams,
+    SimState,
+    Simulator,
+    hover_command,
+    step,
+)
 from modquad_sim.dynamics import StructureBody  # noqa: E402
 
 RUNS = 5

@@ -10,7 +10,7 @@ rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from modquad_common.ros.callback_guard import (
+from modquad_common.ros.callback_guard import (  # noqa: E402
     MAX_REASON_CHARS,
     GuardedNode,
     guard_callback,

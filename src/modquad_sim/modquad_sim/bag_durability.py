@@ -8,7 +8,7 @@ without footer, and loses the whole pending chunk (all of a recording shorter th
 * **bounded chunks**: a chunk is written out once it holds ``chunk_bytes`` (default
   :data:`DEFAULT_CHUNK_BYTES`);
 * **sync**: :meth:`DurableWriter.sync` writes the pending chunk even if small and flushes the
-  file to the kernel (what a SIGKILL cannot take back), then ``fsync``\\ s it and rewrites
+  file to the kernel (what a SIGKILL cannot take back), then fsyncs it and rewrites
   ``metadata.yaml`` atomically (temporary file, fsync, rename, fsync of the directory: what a
   power loss cannot take back). With ``wait=False`` the fsyncs and the metadata (about 20 ms on a
   busy disk) run in a worker thread, so the caller's executor keeps taking messages. The
