@@ -151,7 +151,7 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         )
         assert listener.wrenches[-1].header.frame_id == "structure"
         assert listener.wrenches[-1].wrench.force.z == pytest.approx(plus.total_mass * 9.81, rel=0.1)
-        # a bad /odom (NaN) gets a warning, not a crash; the flight goes on
+        # a bad /odom (NaN) gets a warning and the hover failsafe, not a crash; the flight goes on
         bad = Odometry()
         bad.header.stamp.sec = 999
         bad.pose.pose.position.x = math.nan
@@ -159,7 +159,8 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         listener.odom_pub.publish(bad)
         now = listener.sim_time()
         assert ros.spin_until(lambda: listener.sim_time() >= now + 0.5, timeout=10.0)
-        assert ctrl.wait_for_output("rejected /odom", 5.0)
+        assert ctrl.wait_for_output("bad /odom", 5.0)
+        assert ctrl.wait_for_output("good /odom again after the failsafe", 5.0)
         assert ctrl.popen.poll() is None
         # Ctrl-C: a clean exit while the lockstep loop is busy
         assert ctrl.stop() == 0, ctrl.output()[-2000:]
@@ -232,9 +233,27 @@ def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
     ctrl.popen.wait(timeout=15.0)
     assert ctrl.popen.returncode == 2
     assert "integral_ratio" in ctrl.output()
+    bad_values = (
+        ("gain_mode", "adaptive"),
+        ("allocation", "pinv"),
+        ("feedforward_model", "exact"),
+    )
+    for name, value in bad_values:
+        ctrl = start_executable(
+            "modquad_ctrl",
+            "controller_node",
+            "--ros-args",
+            "--params-file",
+            _params(tmp_path, f"bad_{name}.yaml", "controller_node", {name: value}),
+        )
+        ctrl.popen.wait(timeout=15.0)
+        assert ctrl.popen.returncode == 2
+        assert f"{name} must be one of" in ctrl.output()
 
 
-def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_executable, tmp_path, plus):
+def test_a_new_structure_in_flight_waits_for_the_simulator_reset(
+    ros, start_executable, tmp_path, plus
+):
     """Re-planning in flight: the simulator keeps flying the old layout until `reset`, and so
     must the controller, or every command would be rejected as a mismatch."""
     from std_srvs.srv import Trigger
@@ -243,10 +262,14 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
     try:
         sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
         _fly(ros, listener, plus, "plus-a", 2.0, (sim, ctrl))
-        tee = FlightStructure(load_inventory("five_equal"), np.array([[0, 0], [1, 0], [2, 0], [1, 1], [1, 2]]), 0.4)
+        tee = FlightStructure(
+            load_inventory("five_equal"), np.array([[0, 0], [1, 0], [2, 0], [1, 1], [1, 2]]), 0.4
+        )
         listener.structure_pub.publish(structure_msg(tee, "tee-b"))
         now = listener.sim_time()
-        assert ros.spin_until(lambda: listener.sim_time() >= now + 1.0, timeout=15.0), ctrl.output()[-2000:]
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 1.0, timeout=15.0), (
+            ctrl.output()[-2000:]
+        )
         assert ctrl.wait_for_output("pending", 5.0)
         assert listener.commands[-1].structure_id == "plus-a"  # still flying the old layout
         assert "rejected /module_commands" not in sim.output()  # ... and the simulator accepts it
@@ -257,9 +280,125 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(ros, start_exec
         finally:
             ros.node.destroy_client(reset)
         now = listener.sim_time()
-        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=15.0), sim.output()[-2000:]
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=15.0), (
+            sim.output()[-2000:]
+        )
         assert listener.commands[-1].structure_id == "tee-b"
         # (an answer already on its way at the reset may be refused once; the flight goes on)
         assert ctrl.wait_for_output("the simulator took it", 5.0)
     finally:
+        listener.close()
+
+
+def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
+    ros, start_executable, tmp_path, plus
+):
+    """simulator_node + controller_node in lockstep; module 2 of the plus dies through the
+    simulator's ~/inject_fault mid-flight: from the first /module_states that shows it, the
+    controller's commands drop the module within one control period (the stated latency), the
+    status says so, and the structure keeps hovering."""
+    from modquad_msgs.msg import ModuleStateArray
+    from modquad_msgs.srv import InjectFault
+    from std_msgs.msg import String
+
+    listener = Listener(ros, "fault")
+    states: list[ModuleStateArray] = []
+    statuses: list[str] = []
+    node = ros.node
+    state_sub = node.create_subscription(ModuleStateArray, "module_states", states.append, 500)
+    status_sub = node.create_subscription(
+        String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED
+    )
+    client = node.create_client(InjectFault, "simulator_node/inject_fault")
+    dead = 1  # cell (1, 0)
+    period = NS // 100
+    try:
+        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "hover", "height": 1.0})
+        _fly(ros, listener, plus, "plus-fault", 3.0, (sim, ctrl))
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(
+            InjectFault.Request(
+                module_id=plus.modules[dead].id, kind="dead", factor=0.0, at_time=-1.0
+            )
+        )
+        assert ros.spin_until(future.done, 10.0)
+        assert future.result().success, future.result().message
+        now = listener.sim_time()
+        assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=25.0)
+        seen = [
+            ns(m.header.stamp)
+            for m in states
+            if m.structure_id == "plus-fault" and m.health[dead] == ModuleStateArray.DEAD
+        ]
+        assert seen, "no /module_states showed the fault"
+        first_dead = min(seen)
+        commands = sorted(
+            ((ns(c.header.stamp), c.thrust[dead]) for c in listener.commands), key=lambda x: x[0]
+        )
+        assert all(
+            thrust > 0.0 for stamp, thrust in commands if stamp < first_dead
+        )  # before the fault
+        late = [thrust for stamp, thrust in commands if stamp >= first_dead + period]
+        assert late and all(thrust == 0.0 for thrust in late)  # latency <= 1 control period
+        assert ros.spin_until(lambda: any("dead" in s for s in statuses), timeout=5.0)
+        assert any(s.startswith("ok; module") and "dead" in s for s in statuses), statuses
+        assert ctrl.wait_for_output("module health of 'plus-fault'", 5.0)
+        _, p, _ = listener.truth_arrays(since=now + 1.0)
+        assert np.abs(p - [0.0, 0.0, 1.0]).max() < 0.05
+    finally:
+        node.destroy_subscription(state_sub)
+        node.destroy_subscription(status_sub)
+        node.destroy_client(client)
+        listener.close()
+
+
+def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
+    ros, start_executable, tmp_path, plus
+):
+    """controller_node alone (no simulator): the test is its /odom source. While /odom flows the
+    controller answers each one; when it stops for odom_timeout of the node's (wall) clock, the
+    controller commands the hover wrench on its own timer and says so on ~/status; the next
+    /odom ends the failsafe."""
+    from std_msgs.msg import String
+
+    listener = Listener(ros, "stale")
+    statuses: list[str] = []
+    status_sub = ros.node.create_subscription(
+        String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED
+    )
+    control = str(share_file("modquad_sim", "config/control.yaml"))
+    values = {"trajectory": "hover", "height": 1.0, "odom_timeout": 0.3}
+    ctrl = start_executable(
+        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", control,
+        "--params-file", _params(tmp_path, "ctrl.yaml", "controller_node", values),
+    )
+    try:
+        assert ctrl.wait_for_output("controller ready", START_TIMEOUT), ctrl.output()
+        listener.structure_pub.publish(structure_msg(plus, "plus-stale"))
+        assert ctrl.wait_for_output("controlling structure 'plus-stale'", START_TIMEOUT)
+
+        def send_odom(k: int) -> None:
+            odom = Odometry()
+            odom.header.stamp.sec, odom.header.stamp.nanosec = divmod(k * 10_000_000, NS)
+            odom.pose.pose.position.z = 1.0
+            odom.pose.pose.orientation.w = 1.0
+            listener.odom_pub.publish(odom)
+
+        for k in range(1, 6):
+            send_odom(k)
+            assert ros.spin_until(lambda: len(listener.commands) >= k, timeout=10.0)
+        answered = {ns(c.header.stamp) for c in listener.commands}
+        assert answered == {k * 10_000_000 for k in range(1, 6)}
+        # silence: failsafe commands stamped with the node's clock, hovering thrust
+        assert ros.spin_until(lambda: any("failsafe: no /odom" in s for s in statuses), 10.0)
+        assert ros.spin_until(lambda: len(listener.commands) >= 8, timeout=10.0)
+        failsafe = listener.commands[-1]
+        assert ns(failsafe.header.stamp) not in answered
+        assert sum(failsafe.thrust) == pytest.approx(plus.total_mass * 9.81, rel=1e-6)
+        send_odom(6)
+        assert ros.spin_until(lambda: statuses and "failsafe" not in statuses[-1], timeout=10.0)
+        assert ctrl.wait_for_output("good /odom again after the failsafe", 5.0)
+        assert ctrl.popen.poll() is None
+    finally:
+        ros.node.destroy_subscription(status_sub)
         listener.close()
