@@ -372,10 +372,12 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
         u, free = wrenches[0], 100.0 * limits  # no limit binds
+        min_norm = FaultTolerantAllocator(allocator.positions, free, "min_norm")
+        limited = FaultTolerantAllocator(allocator.positions, free)
         calls = (
-            lambda: allocator.forces(u),
-            lambda a=FaultTolerantAllocator(allocator.positions, free, "min_norm"): a.allocate(u),
-            lambda a=FaultTolerantAllocator(allocator.positions, free): a.allocate(u),
+            lambda u=u, allocator=allocator: allocator.forces(u),
+            lambda u=u, a=min_norm: a.allocate(u),
+            lambda u=u, a=limited: a.allocate(u),
         )
         costs = [min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6 for call in calls]
         print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")

@@ -386,7 +386,7 @@ def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
 
         for k in range(1, 6):
             send_odom(k)
-            assert ros.spin_until(lambda: len(listener.commands) >= k, timeout=10.0)
+            assert ros.spin_until(lambda k=k: len(listener.commands) >= k, timeout=10.0)
         answered = {ns(c.header.stamp) for c in listener.commands}
         assert answered == {k * 10_000_000 for k in range(1, 6)}
         # silence: failsafe commands stamped with the node's clock, hovering thrust

@@ -396,7 +396,9 @@ class ControllerNode(GuardedNode):
         health = tuple(int(h) for h in msg.health)
         try:
             availability = ModuleAvailability.from_states(
-                list(msg.available_max_thrust), health, list(zip(msg.tilt, msg.twist, msg.thrust))
+                list(msg.available_max_thrust),
+                health,
+                list(zip(msg.tilt, msg.twist, msg.thrust, strict=True)),
             )
         except ModquadError as error:
             self._warn(f"rejected /module_states: {error}")

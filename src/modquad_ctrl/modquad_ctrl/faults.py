@@ -82,6 +82,10 @@ class ModuleAvailability:
     available_max_thrust: FloatArray
     health: npt.NDArray[np.int64]
     stuck_forces: FloatArray
+    # derived in __post_init__ (read-only arrays)
+    _usable: npt.NDArray[np.bool_] = field(init=False, repr=False)
+    _stuck: npt.NDArray[np.bool_] = field(init=False, repr=False)
+    all_usable: bool = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         limits = np.array(self.available_max_thrust, dtype=np.float64)
@@ -128,7 +132,11 @@ class ModuleAvailability:
         """From a /module_states sample: available thrusts (n,), health (n,), applied actuator
         states (n, 3) (tilt rad, twist rad, thrust N) -- a stuck module's frozen force is their
         forward kinematics."""
-        return cls(available_max_thrust, health, module_forces(actuators))
+        return cls(
+            np.asarray(available_max_thrust, dtype=np.float64),
+            np.asarray(health, dtype=np.int64),
+            module_forces(actuators),
+        )
 
     @property
     def n(self) -> int:
@@ -138,12 +146,12 @@ class ModuleAvailability:
     @property
     def usable(self) -> npt.NDArray[np.bool_]:
         """(n,) modules the allocation uses (not dead, not stuck, some thrust left)."""
-        return self._usable  # type: ignore[attr-defined, no-any-return]
+        return self._usable
 
     @property
     def stuck(self) -> npt.NDArray[np.bool_]:
         """(n,) STUCK modules."""
-        return self._stuck  # type: ignore[attr-defined, no-any-return]
+        return self._stuck
 
     def describe(self) -> str:
         """``"healthy"`` or e.g. ``"module 3 dead, module 5 weak (2.1 N)"`` (1-based)."""

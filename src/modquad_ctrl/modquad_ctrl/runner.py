@@ -255,6 +255,7 @@ def run(
             out.wrench,
             out.command,
         )
+        assert out.allocation is not None  # Controller.step always reports its allocation
         errors[k], health[k] = out.allocation.error, sim.health
         driven = sim.health != Health.STUCK  # a stuck module ignores its command
         over[k] = bool(np.any(out.command[driven, 2] > available[driven] * (1.0 + 1e-12)))

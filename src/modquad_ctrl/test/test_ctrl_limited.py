@@ -22,7 +22,7 @@ from modquad_ctrl.faults import (
     FaultTolerantAllocator,
     ModuleAvailability,
 )
-from modquad_ctrl.limited import BISECTION_STEPS, AllocationStatus, allocate_limited, solve_dual
+from modquad_ctrl.limited import BISECTION_STEPS, AllocationStatus, solve_dual
 
 T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])  # a T: module 4 off the line of 1-3
 
