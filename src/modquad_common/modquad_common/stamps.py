@@ -12,18 +12,20 @@ own notion of now (:func:`check_stamp_not_ahead`; sim time for the simulator, th
 
 from __future__ import annotations
 
+from typing import Any
+
 from .errors import ModquadError
 
 #: Nanoseconds per second.
 NS_PER_S = 1_000_000_000
 
 
-def stamp_ns(stamp) -> int:
+def stamp_ns(stamp: Any) -> int:
     """Integer ns of a Time (``sec``, ``nanosec``)."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
-def duration_ns(duration) -> int:
+def duration_ns(duration: Any) -> int:
     """Integer ns of a Duration (``sec``, ``nanosec``; ``sec`` may be negative)."""
     return int(duration.sec) * NS_PER_S + int(duration.nanosec)
 

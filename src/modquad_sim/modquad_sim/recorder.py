@@ -185,7 +185,7 @@ class RecorderNode(GuardedNode):
         )
         self.settings = self._settings()
         self.types = MessageTypes()
-        for topic, typename in self.settings.types.items():
+        for typename in self.settings.types.values():
             self.types.definition(typename)  # fail now, not at the first message
             message_class(typename)
         self.connections: dict[str, object] = {}
@@ -303,9 +303,20 @@ class RecorderNode(GuardedNode):
                 f"cannot sync the bag: {error}", throttle_duration_sec=WARN_PERIOD
             )
 
+    def drain(self) -> None:
+        """Write the messages the subscriptions hold but have not delivered yet: a stop signal
+        ends the spin between two callbacks, so without this a Ctrl-C drops what is queued."""
+        for subscription in self.subscriptions:
+            with subscription.handle:
+                take = subscription.handle.take_message
+                while (taken := take(subscription.msg_type, subscription.raw)) is not None:
+                    subscription.callback(taken[0])
+
     def close(self) -> None:
-        """Close the bag (summary, footer, metadata.yaml) and log what was recorded."""
+        """Write what is queued, close the bag (summary, footer, metadata.yaml), log what was
+        recorded."""
         self.sync_timer.cancel()
+        self.drain()
         self.writer.close()
         silent = [t for t, c in self.counts.items() if c == 0]
         self.get_logger().info(

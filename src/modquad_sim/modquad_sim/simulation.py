@@ -413,6 +413,7 @@ class Simulator:
         """Apply the payload step, gust samples and faults whose time has come (time <= now)."""
         if self._payload_ns is not None and self._payload_ns <= self.time_ns:
             payload = self.config.disturbances.payload
+            assert payload is not None  # _payload_ns is set only for a configured payload
             body = self.params.body
             mass, inertia = payload.added_to(body.mass, body.inertia)
             # same positions and max thrusts: the module wrench map (and the held wrench) stay
@@ -614,7 +615,7 @@ class Simulator:
                 command, extended_command, batch = self._idle, self._idle_extended, steps
             else:
                 command, extended_command, batch = self._command, self._command_extended, steps
-                if self.config.command_timeout is not None:
+                if self.config.command_timeout is not None and self.command_stamp_ns is not None:
                     # steps that start no later than stamp + timeout still hold the command
                     deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
                     batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
