@@ -16,6 +16,7 @@ import sys
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 pytest.importorskip("rclpy")
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
@@ -31,7 +32,7 @@ PERIOD_NS = 10_000_000  # 100 Hz stamps
 OFFSET = (0.03, -0.04, 0.0)  # m, truth - reference: |offset| = 0.05 m
 YAW_ERROR = 0.1  # rad, truth yaw - reference yaw
 MAX_THRUST = (10.0, 12.0, 15.0)  # N
-READY_TIMEOUT = 15.0
+READY_TIMEOUT = 60.0  # s: node start-up on a loaded 2-core machine took up to ~20 s
 
 
 def inspect_command() -> list[str]:
@@ -56,6 +57,14 @@ def thrusts(k: int) -> list[float]:
     return [2.0 + 0.1 * k, 5.0, min(8.0 + 0.2 * k, 15.0)]
 
 
+def all_acknowledged(publishers) -> bool:
+    """Wait until the recorder's reliable readers hold every message published (it writes what
+    it holds before it closes the bag on a stop signal); False after READY_TIMEOUT s."""
+    from rclpy.duration import Duration
+
+    return all(p.wait_for_all_acked(Duration(seconds=READY_TIMEOUT)) for p in publishers)
+
+
 def make_messages():
     structure = FlightStructure(structure_id="rec-test", module_size=0.4, fitness=-12.5, over_actuated=True, method="ga1", seed=7)
     structure.modules = [Module(id=f"m{i}", mass=1.5, max_thrust=t) for i, t in enumerate(MAX_THRUST)]
@@ -70,7 +79,7 @@ def make_messages():
         odom.header.frame_id = "world"
         stamp(odom, ns)
         p = odom.pose.pose.position
-        p.x, p.y, p.z = (s + o for s, o in zip(setpoint, OFFSET))
+        p.x, p.y, p.z = (s + o for s, o in zip(setpoint, OFFSET, strict=True))
         yaw_quaternion(odom.pose.pose.orientation, yaw + YAW_ERROR)
         truth.append(odom)
         ref = MultiDOFJointTrajectory(joint_names=["structure"])
@@ -107,12 +116,11 @@ def recorded(start_executable_module, ros, tmp_path_factory):
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     all_pubs = [structure_pub, *pubs.values()]
     assert ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in all_pubs), READY_TIMEOUT), recorder.output()
-    for odom, ref, state in zip(truth, reference, states):
+    for odom, ref, state in zip(truth, reference, states, strict=True):
         pubs["/ground_truth/odom"].publish(odom)
         pubs["/reference"].publish(ref)
         pubs["/module_states"].publish(state)
-        ros.spin_for(0.003)
-    ros.spin_for(1.0)  # let the reliable streams drain
+    assert all_acknowledged(all_pubs), recorder.output()
     code = recorder.stop()
     for publisher in all_pubs:
         ros.node.destroy_publisher(publisher)
@@ -164,6 +172,15 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
     report = json.loads(result.stdout)
     counts = {t["name"]: t["count"] for t in report["bag"]["topics"]}
     assert counts == {"/flight_structure": 1, "/ground_truth/odom": SAMPLES, "/reference": SAMPLES, "/module_states": SAMPLES}
+    # the stamp rate is the rate of the header stamps (100 Hz here), whatever the publishing pace
+    topics = {t["name"]: t for t in report["bag"]["topics"]}
+    for name in ("/ground_truth/odom", "/reference", "/module_states"):
+        assert topics[name]["stamped"], name
+        assert topics[name]["stamp_rate"] == pytest.approx(1e9 / PERIOD_NS, rel=1e-12), name
+        span = (SAMPLES - 1) * PERIOD_NS * 1e-9
+        assert topics[name]["stamp_duration"] == pytest.approx(span), name
+        assert topics[name]["receive_rate"] > 0.0
+    assert topics["/flight_structure"]["stamp_rate"] == 0.0  # one message: no rate
     (structure,) = report["structures"]
     assert (structure["structure_id"], structure["n"], structure["fitness"]) == ("rec-test", 3, -12.5)
     tracking = report["tracking"]
@@ -179,6 +196,8 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
     assert plot.is_file() and plot.stat().st_size > 1000
     text = run_inspect(str(bag))
     assert text.returncode == 0 and "position RMS error" in text.stdout and "rec-test" in text.stdout
+    assert "stamp Hz" in text.stdout and "receive Hz" in text.stdout
+    assert "(header stamps)" in text.stdout
     listing = run_inspect(str(bag), "--topic-list")
     assert listing.returncode == 0 and "/module_states" in listing.stdout and "RMS" not in listing.stdout
 
@@ -276,8 +295,7 @@ def test_recorder_closes_the_bag_on_sigterm(start_executable, ros, tmp_path):
     assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, READY_TIMEOUT)
     for _ in range(3):
         publisher.publish(Odometry())
-        ros.spin_for(0.05)
-    ros.spin_for(0.5)
+    assert all_acknowledged([publisher]), recorder.output()
     os.kill(recorder.pid, signal.SIGTERM)
     assert recorder.popen.wait(timeout=READY_TIMEOUT) == 0, recorder.output()
     ros.node.destroy_publisher(publisher)
@@ -298,8 +316,7 @@ def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable
     sent = [String(data=f"hello {i}") for i in range(4)]
     for msg in sent:
         publisher.publish(msg)
-        ros.spin_for(0.02)
-    ros.spin_for(0.5)
+    assert all_acknowledged([publisher]), recorder.output()
     assert recorder.stop() == 0, recorder.output()
     ros.node.destroy_publisher(publisher)
     assert "recording /graph_test as std_msgs/msg/String (from the graph)" in recorder.output()
@@ -307,3 +324,13 @@ def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable
         (connection,) = reader.connections
         assert connection.msgtype == "std_msgs/msg/String"
         assert [reader.deserialize(raw, connection.msgtype).data for _, _, raw in reader.messages()] == [m.data for m in sent]
+
+
+def test_cdr_stamp_is_read_from_the_serialised_bytes_in_either_byte_order():
+    from modquad_sim.bag_io import cdr_stamp_ns
+
+    odom = Odometry()
+    stamp(odom, 12 * 1_000_000_000 + 345_678_901)
+    assert cdr_stamp_ns(serialize_message(odom)) == 12_345_678_901  # rclpy writes little-endian
+    big_endian = bytes(4) + (-3).to_bytes(4, "big", signed=True) + (7).to_bytes(4, "big")
+    assert cdr_stamp_ns(big_endian) == -3 * 1_000_000_000 + 7

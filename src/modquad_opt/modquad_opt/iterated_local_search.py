@@ -184,7 +184,8 @@ class _Search:
 
     def _batched(self, layout, pick, n_swap, best: IntArray, best_fit: float) -> IntArray:
         """Large layouts: apply the best improving swaps of disjoint modules at once (up to
-        n / _BATCH_DIVISOR of them) when that beats the single best step (checked exactly, hover included).
+        n / _BATCH_DIVISOR of them) when that beats the single best step (checked exactly, hover
+        included).
 
         Swaps keep the cell set, so the layout stays connected; the first descents from a compact
         start then take a fraction of the rounds. Below ``_BATCH_MIN_N`` modules one step per
@@ -211,7 +212,15 @@ class _Search:
             return cells
         return best
 
-    def _margins(self, layout, pick, n_swap, sums, module, target) -> np.ndarray:
+    def _margins(
+        self,
+        layout: LayoutState,
+        pick: np.ndarray,
+        n_swap: int,
+        sums: np.ndarray,
+        module: np.ndarray,
+        target: np.ndarray,
+    ) -> np.ndarray:
         is_swap = pick < n_swap
         out = np.empty(pick.shape[0])
         if np.any(is_swap):
@@ -224,7 +233,9 @@ class _Search:
             out[~is_swap] = margins_from_sums(sums[k], x, y, self.model)
         return out
 
-    def _cells_of(self, layout, k, n_swap, module, target) -> IntArray:
+    def _cells_of(
+        self, layout: LayoutState, k: int, n_swap: int, module: np.ndarray, target: np.ndarray
+    ) -> IntArray:
         cells = layout.cells.copy()
         if k < n_swap:
             i, j = self.pair_i[k], self.pair_j[k]

@@ -38,7 +38,9 @@ def raw_sums(
     return np.concatenate([unit, feats @ masses])
 
 
-def fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.ndarray:
+def fitness_from_sums(
+    sums: np.ndarray, model: FitnessModel, collinear: npt.NDArray[np.bool_]
+) -> np.ndarray:
     """Fitness of candidates given raw sums (P, 10) in cells (see module docstring).
 
     ``collinear`` (P,) flags candidates known to be collinear; the exact moment test of the
