@@ -44,8 +44,8 @@ from modquad_opt.inventory import load_inventory
 from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.module_model import random_inventory
 from modquad_opt.optimizer import Budget
-from modquad_opt.planner import PlannerSettings, plan
-from modquad_opt.reconfigure import ReconfigureSettings, reconfigure
+from modquad_opt.planner import plan, PlannerSettings
+from modquad_opt.reconfigure import reconfigure, ReconfigureSettings
 
 L = 0.4
 
@@ -101,7 +101,8 @@ def scenarios(repeats: int, max_moves: int) -> None:
 
 def _cpu_run(model, settings, seed, time_limit):
     """One run with its budget on this process's CPU time (the machine is shared: wall time is
-    not what the optimizer gets); returns the result and the CPU time used, s."""
+    not what the optimizer gets); returns the result and the CPU time used, s.
+    """
     with threadpool_limits(limits=1, user_api="blas"):
         start = time.process_time()
         budget = Budget(time_limit, clock=time.process_time)

@@ -27,13 +27,13 @@ such a sequence is not proven minimal.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 
 from .errors import ModquadError
-from .fitness import FitnessModel, evaluate_cells, hover_margins_cells
+from .fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from .inventory import Module
 from .layout_graph import Cell, free_border, is_connected, neighbours
 
@@ -53,12 +53,13 @@ class DockingStep:
 
     ``from_cell`` / ``to_cell`` are grid cells in the current structure's frame (None for the
     side a dock or drop does not have); ``fitness`` and ``hover_margin`` (N) are those of the
-    structure after the step; ``parking`` marks an extra move to a temporary cell."""
+    structure after the step; ``parking`` marks an extra move to a temporary cell.
+    """
 
     kind: str
     module_id: str
-    from_cell: Optional[Cell]
-    to_cell: Optional[Cell]
+    from_cell: Cell | None
+    to_cell: Cell | None
     fitness: float
     hover_margin: float
     over_actuated: bool
@@ -76,7 +77,8 @@ class DockingSequence:
     ``lower_bound`` is the fewest steps any sequence can have (one per module that differs);
     ``minimal`` is True when no sequence has fewer steps (it has ``lower_bound`` steps, or the
     A* search found it); ``exact`` when its order was chosen by the subset programme (then its
-    worst-step margin is the best of all direct orders that drop removed modules first)."""
+    worst-step margin is the best of all direct orders that drop removed modules first).
+    """
 
     steps: tuple[DockingStep, ...]
     lower_bound: int
@@ -132,7 +134,7 @@ class _Scorer:
 class _Task:
     kind: str  # drop | move | dock
     module_id: str
-    target: Optional[Cell]
+    target: Cell | None
 
 
 def _possible(task: _Task, placed: dict[str, Cell]) -> bool:
@@ -172,7 +174,7 @@ def _step_record(
     )
 
 
-def _exact_order(tasks: list[_Task], placed: dict[str, Cell], scorer) -> Optional[list[int]]:
+def _exact_order(tasks: list[_Task], placed: dict[str, Cell], scorer) -> list[int] | None:
     """Best worst-margin order of direct steps by a programme over subsets, or None."""
     m = len(tasks)
     full = (1 << m) - 1
@@ -214,7 +216,8 @@ def _greedy(
 ):
     """Direct step of best margin first; park a module when no direct step is possible.
 
-    A parked module may not return before some other step was made (no undoing a parking)."""
+    A parked module may not return before some other step was made (no undoing a parking).
+    """
     pending = list(tasks)
     steps = []
     limit = 3 * len(tasks) + 10
@@ -256,7 +259,8 @@ def _parking(pending, placed, scorer, targets, frozen=frozenset()):
 
     Ranked by: the number of other pending steps it makes possible, then pending modules before
     modules already in place (those must come back), then those sitting on a pending target,
-    then the hover margin after it. ``frozen`` modules (passive, just parked) stay."""
+    then the hover margin after it. ``frozen`` modules (passive, just parked) stay.
+    """
     blocked = {t.target for t in pending if t.target is not None}
     reserved = set(targets.values())
     pending_ids = {t.module_id for t in pending if t.kind == "move"}
@@ -286,7 +290,8 @@ def _parking(pending, placed, scorer, targets, frozen=frozenset()):
 def _shortest(placed, targets, scorer, passive, max_expansions):
     """A* over layouts with any single-module step (h = modules not yet right: admissible, so the
     first goal reached has the fewest steps; among equal f the path of better worst margin so
-    far is expanded first). None if more than ``max_expansions`` layouts are expanded."""
+    far is expanded first). None if more than ``max_expansions`` layouts are expanded.
+    """
     import heapq
 
     def h(state: dict) -> int:
@@ -360,10 +365,12 @@ def docking_sequence(
     specs.update({m.id: m for m in target_modules})
     scorer = _Scorer(specs, module_size, lambda1, lambda2)
     placed = {
-        m.id: (int(c[0]), int(c[1])) for m, c in zip(current_modules, np.asarray(current_cells))
+        m.id: (int(c[0]), int(c[1]))
+        for m, c in zip(current_modules, np.asarray(current_cells), strict=False)
     }
     targets = {
-        m.id: (int(c[0]), int(c[1])) for m, c in zip(target_modules, np.asarray(target_cells))
+        m.id: (int(c[0]), int(c[1]))
+        for m, c in zip(target_modules, np.asarray(target_cells), strict=False)
     }
     tasks = [_Task("drop", i, None) for i in placed if i not in targets]
     tasks += [_Task("move", i, c) for i, c in targets.items() if i in placed and placed[i] != c]

@@ -9,8 +9,8 @@ place or drops them (``drop=True``).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 import dataclasses
-from typing import Iterable
 
 from .errors import ModquadError
 from .inventory import Module
@@ -54,10 +54,13 @@ def dead_module_ids(
     structure: FlightStructure, health: Iterable[int], dead_code: int
 ) -> tuple[str, ...]:
     """Ids of the modules whose health code equals ``dead_code`` (one code per module, in
-    structure order, as on /module_states)."""
+    structure order, as on /module_states).
+    """
     codes = list(health)
     if len(codes) != structure.n:
         raise FaultReplanError(
             f"{len(codes)} health codes for a structure of {structure.n} modules"
         )
-    return tuple(m.id for m, code in zip(structure.modules, codes) if code == dead_code)
+    return tuple(
+        m.id for m, code in zip(structure.modules, codes, strict=False) if code == dead_code
+    )

@@ -16,10 +16,10 @@ fault was reported in time or the re-plan failed (one-line reason), 130 on Ctrl-
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import os
 import sys
 import time
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -56,14 +56,14 @@ def build_parser() -> argparse.ArgumentParser:
 def wait_for_dead_module(structure_topic: str, states_topic: str, timeout: float):
     """(flying FlightStructure, dead ids) from the topics, or raise ModquadError on timeout."""
     import rclpy
-    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-    from modquad_msgs.msg import ModuleStateArray
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
     from modquad_common.ros.qos import LATCHED_QOS
+    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+    from modquad_msgs.msg import ModuleStateArray
 
     from .conversions import structure_from_msg
     from .fault_replan import dead_module_ids
@@ -105,17 +105,17 @@ def wait_for_dead_module(structure_topic: str, states_topic: str, timeout: float
         context.try_shutdown()
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         from .fault_replan import passive_inventories
-        from .reconfigure import ReconfigureSettings, reconfigure
+        from .planner import PlannerSettings
+        from .reconfigure import reconfigure, ReconfigureSettings
         from .reconfigure_report import (
             plan_result,
             reconfiguration_document,
             reconfiguration_summary,
         )
-        from .planner import PlannerSettings
 
         flying, dead = wait_for_dead_module(args.structure_topic, args.states_topic, args.timeout)
         print(
@@ -139,9 +139,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             from .structure_file import save_result
 
             section = reconfiguration_document(replan)
-            print(
-                f"wrote {save_result(result, args.output, {'reconfiguration': section})}"
-            )
+            print(f"wrote {save_result(result, args.output, {'reconfiguration': section})}")
         if args.plot:
             from .plot import plot_result, plot_sequence
 

@@ -7,7 +7,7 @@ layouts here have at most a few hundred cells and these tests run once per searc
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 import numpy.typing as npt

@@ -31,27 +31,27 @@ allocation stays within every actuated module's max thrust are returned.
 
 from __future__ import annotations
 
-import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+import time
 
 import numpy as np
 import numpy.typing as npt
 
-from .docking import DockingSequence, docking_sequence
+from .docking import docking_sequence, DockingSequence
 from .errors import ModquadError, SettingsError
 from .fitness import (
     DEFAULT_LAMBDA1,
     DEFAULT_LAMBDA2,
-    FitnessModel,
     evaluate_cells,
     fitness_from_raw_sums,
+    FitnessModel,
     hover_margins_cells,
     raw_sums_cells,
 )
 from .inventory import Module, validate_modules
-from .replan_exact import EXACT_MAX_MODULES, exact_front
-from .layout_graph import Cell, articulation_points, as_cells, components, free_border, neighbours
+from .layout_graph import articulation_points, as_cells, Cell, components, free_border, neighbours
+from .replan_exact import exact_front, EXACT_MAX_MODULES
 from .structure import FlightStructure
 
 IntArray = npt.NDArray[np.int64]
@@ -66,7 +66,8 @@ _MIRRORS = ((1, 1), (-1, 1), (1, -1), (-1, -1))
 
 class ReconfigurationError(ModquadError):
     """The current structure and the new inventory cannot be re-planned (e.g. a new passive
-    module, or no hover-feasible layout within the move budget)."""
+    module, or no hover-feasible layout within the move budget).
+    """
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,7 @@ class ReconfigureSettings:
         default :data:`~modquad_opt.replan_exact.EXACT_MAX_MODULES`; 0 = always search).
     """
 
-    max_moves: Optional[int] = None
+    max_moves: int | None = None
     pareto: bool = True
     lambda1: float = DEFAULT_LAMBDA1
     lambda2: float = DEFAULT_LAMBDA2
@@ -127,7 +128,8 @@ class FrontPoint:
     """The best layout found with at most ``max_moves`` moves.
 
     ``cells`` (n, 2) are in the current structure's frame, rows in the new inventory's order;
-    ``moves`` is what it really uses (<= max_moves); ``hover_margin`` in N."""
+    ``moves`` is what it really uses (<= max_moves); ``hover_margin`` in N.
+    """
 
     max_moves: int
     moves: int
@@ -176,15 +178,16 @@ class Reconfiguration:
     wall_time: float = 0.0
     stopped_by: str = "complete"
 
-    def moved_ids(self, point: Optional[FrontPoint] = None) -> tuple[str, ...]:
+    def moved_ids(self, point: FrontPoint | None = None) -> tuple[str, ...]:
         """Ids of the common modules that the layout of ``point`` (default: chosen) moves."""
         point = point or self.chosen
         problem_anchor = {
-            m.id: c for m, c in zip(self.current.modules, as_cells(self.current.cells))
+            m.id: c
+            for m, c in zip(self.current.modules, as_cells(self.current.cells), strict=False)
         }
         return tuple(
             m.id
-            for m, c in zip(self.modules, as_cells(point.cells))
+            for m, c in zip(self.modules, as_cells(point.cells), strict=False)
             if m.id in problem_anchor and problem_anchor[m.id] != c
         )
 
@@ -213,7 +216,8 @@ class _Problem:
     def best_alignment(self, cells: IntArray, mirrors: bool) -> tuple[int, IntArray]:
         """Fewest moves of ``cells`` over grid translations (and mirror images) and that image.
 
-        With fixed (passive) modules at their cells only the zero translation keeps them."""
+        With fixed (passive) modules at their cells only the zero translation keeps them.
+        """
         best: tuple[int, IntArray] | None = None
         if np.any(self.fixed) and not mirrors:
             return int(self.moves(cells)), cells
@@ -392,7 +396,7 @@ class _Neighbourhood:
         return out
 
 
-def _step(problem: _Problem, state: _Scored, budget: int) -> Optional[_Scored]:
+def _step(problem: _Problem, state: _Scored, budget: int) -> _Scored | None:
     """The best improving neighbour of ``state`` within ``budget`` moves, or None."""
     hood = _Neighbourhood(problem, state.cells, budget)
     if hood.size == 0:
@@ -472,7 +476,7 @@ def _search(
     rng: np.random.Generator,
 ) -> _Scored:
     """Iterated steepest ascent within ``budget`` moves from the best of ``seeds``."""
-    best: Optional[_Scored] = None
+    best: _Scored | None = None
     for seed in seeds:
         result = _descend(problem, seed, budget)
         if best is None or _better(problem, result, best):
@@ -498,7 +502,8 @@ def _start_layout(problem: _Problem) -> IntArray:
     The main part is the connected group holding the most passive modules (they cannot move),
     then the most modules. Every module outside it is relocated (cut-off modules) or docked (new
     ones), one at a time, to the free border cell of the best (hover margin if the constraint is
-    on and unmet, else fitness) partial layout."""
+    on and unmet, else fitness) partial layout.
+    """
     n = problem.n
     common = np.flatnonzero(problem.common)
     anchors = {tuple(problem.anchor[i].tolist()): int(i) for i in common}
@@ -582,7 +587,7 @@ def reconfigure(
     current: FlightStructure,
     modules: Sequence[Module],
     settings: ReconfigureSettings = ReconfigureSettings(),
-    rng: Optional[np.random.Generator] = None,
+    rng: np.random.Generator | None = None,
 ) -> Reconfiguration:
     """Re-plan ``modules`` (the new inventory) from the ``current`` structure.
 

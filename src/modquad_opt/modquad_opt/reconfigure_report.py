@@ -68,7 +68,8 @@ def reconfiguration_document(result: Reconfiguration) -> dict[str, Any]:
     in the current frame, rows in the new inventory's order), ``docking_sequence`` (steps: kind,
     module, from_cell, to_cell, fitness, hover_thrust_margin, over_actuated, hover_feasible,
     parking), ``sequence_lower_bound``, ``sequence_minimal``, ``sequence_exact``,
-    ``worst_step_margin``, ``infeasible_steps`` (1-based), ``wall_time`` (s)."""
+    ``worst_step_margin``, ``infeasible_steps`` (1-based), ``wall_time`` (s).
+    """
     sequence = result.sequence
     return {
         "current_modules": [m.id for m in result.current.modules],

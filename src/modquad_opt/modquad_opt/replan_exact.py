@@ -15,7 +15,7 @@ import itertools
 import numpy as np
 import numpy.typing as npt
 
-from .fitness import FitnessModel, evaluate_cells, hover_margins_cells
+from .fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from .polyomino import fixed_polyominoes
 
 #: Largest n enumerated exactly (n = 8 would be 2725 x 40320 = 1.1e8 layouts, ~1 min here).
@@ -29,7 +29,8 @@ def _fewest_moves(cells: IntArray, anchor: IntArray, fixed: npt.NDArray[np.bool_
 
     A translation t leaves module j in place iff t = anchor_j - cell_j = d_j, so the best one is
     the most frequent d_j, and with passive modules it must be their (common) d; moves = c minus
-    the modules it leaves in place (> c when no translation keeps every passive module)."""
+    the modules it leaves in place (> c when no translation keeps every passive module).
+    """
     count = cells.shape[1]
     d = anchor[None] - cells  # (P, c, 2)
     span = 4 * (int(np.abs(d).max()) + 1)

@@ -1,5 +1,6 @@
 """Re-planning from a current layout (issue 11): moves, Pareto front, passive modules, docking
-sequence; checked against an independent brute force over every layout for n <= 7."""
+sequence; checked against an independent brute force over every layout for n <= 7.
+"""
 
 from __future__ import annotations
 
@@ -10,11 +11,11 @@ import itertools
 import numpy as np
 import pytest
 
-from modquad_opt.docking import docking_sequence
 from modquad_common.geometry import GRAVITY
+from modquad_opt.docking import docking_sequence
 from modquad_opt.fitness import (
-    FitnessModel,
     evaluate_cells,
+    FitnessModel,
     hover_margins_cells,
     hover_thrusts_cells,
     structure_fitness,
@@ -22,13 +23,13 @@ from modquad_opt.fitness import (
 from modquad_opt.inventory import Module
 from modquad_opt.layout_graph import articulation_points, is_connected
 from modquad_opt.module_model import random_inventory
-from modquad_opt.reconfigure import ReconfigurationError, ReconfigureSettings, reconfigure
+from modquad_opt.reconfigure import ReconfigurationError, reconfigure, ReconfigureSettings
 from modquad_opt.structure import FlightStructure, random_layout
 
 L = 0.4
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def fixed_polyominoes(n: int) -> np.ndarray:
     """Every edge-connected set of n cells up to translation, (S, n, 2) (own enumerator)."""
     shapes = {((0, 0),)}
@@ -52,10 +53,11 @@ def brute_force_front(current: FlightStructure, modules, hover=True) -> dict[int
 
     Moves are counted as defined: common modules off their current cell under the best
     translation (every translation that puts some common module on its cell is tried; passive
-    common modules must stay, so only translations keeping all of them are allowed)."""
+    common modules must stay, so only translations keeping all of them are allowed).
+    """
     n = len(modules)
     model = FitnessModel.from_modules(modules, current.module_size)
-    where = {m.id: c for m, c in zip(current.modules, current.cells)}
+    where = {m.id: c for m, c in zip(current.modules, current.cells, strict=False)}
     common = np.array([m.id in where for m in modules])
     anchor = np.array([where.get(m.id, (0, 0)) for m in modules], dtype=np.int64)
     fixed = common & np.array([m.max_thrust == 0 for m in modules])
@@ -155,7 +157,7 @@ def test_pareto_front_is_monotone_and_covers_the_scratch_moves():
     moves = [p.moves for p in result.front]
     fitness = [p.fitness for p in result.front]
     assert moves == sorted(set(moves))
-    assert all(b > a for a, b in zip(fitness, fitness[1:]))
+    assert all(b > a for a, b in zip(fitness, fitness[1:], strict=False))
     assert all(p.hover_margin >= 0.0 for p in result.front)
     assert result.front[-1].fitness >= result.scratch.fitness - 1e-9 * abs(result.scratch.fitness)
     for point in result.front:
@@ -182,8 +184,12 @@ def test_a_removed_articulation_module_makes_the_cut_off_part_move():
 
 def _check_sequence(current, new_modules, result):
     """Every step changes exactly one module and leaves a connected structure."""
-    placed = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist())}
-    target = {m.id: tuple(c) for m, c in zip(new_modules, result.chosen.cells.tolist())}
+    placed = {
+        m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist(), strict=False)
+    }
+    target = {
+        m.id: tuple(c) for m, c in zip(new_modules, result.chosen.cells.tolist(), strict=False)
+    }
     for step in result.sequence.steps:
         before = dict(placed)
         if step.kind == "drop":
@@ -245,7 +251,7 @@ def test_exact_sequence_order_has_the_best_worst_margin_of_all_direct_orders():
     model = FitnessModel.from_modules(modules, L)
     best = -np.inf
     for order in itertools.permutations(sequence.steps):
-        placed = {m.id: tuple(c) for m, c in zip(modules, start.tolist())}
+        placed = {m.id: tuple(c) for m, c in zip(modules, start.tolist(), strict=False)}
         worst = np.inf
         for step in order:
             rest = {c for i, c in placed.items() if i != step.module_id}
@@ -286,7 +292,8 @@ def test_passive_module_fitness_uses_only_actuated_columns_of_d_bar():
     # Independent: J_S of all modules, D_hat of the actuated ones only.
     d = structure.positions
     j_s = np.diag(structure.inertias.sum(axis=0)) + sum(
-        m * (np.dot(p, p) * np.eye(3) - np.outer(p, p)) for m, p in zip(structure.masses, d)
+        m * (np.dot(p, p) * np.eye(3) - np.outer(p, p))
+        for m, p in zip(structure.masses, d, strict=False)
     )
     cols = [
         np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
@@ -308,8 +315,8 @@ def test_passive_module_fitness_uses_only_actuated_columns_of_d_bar():
 def test_passive_modules_stay_and_new_passive_modules_are_refused():
     current, modules = make_case(41, 14, removed=1, passive=2)
     result = reconfigure(current, modules, ReconfigureSettings())
-    where = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist())}
-    for m, c in zip(modules, result.chosen.cells.tolist()):
+    where = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist(), strict=False)}
+    for m, c in zip(modules, result.chosen.cells.tolist(), strict=False):
         if m.max_thrust == 0.0:
             assert where[m.id] == tuple(c)
     assert all(
@@ -329,7 +336,7 @@ def test_articulation_points_match_a_removal_check():
 
 
 def test_fault_report_makes_dead_modules_passive_or_drops_them():
-    from modquad_opt.fault_replan import FaultReplanError, dead_module_ids, passive_inventories
+    from modquad_opt.fault_replan import dead_module_ids, FaultReplanError, passive_inventories
 
     current, _ = make_case(51, 10)
     dead = dead_module_ids(current, [0, 0, 3, 0, 1, 0, 0, 0, 0, 0], dead_code=3)
@@ -360,7 +367,7 @@ def test_cli_replans_from_a_plan_file(tmp_path, capsys):
     current, modules = make_case(61, 12, removed=1, added=1)
     plan_file = tmp_path / "current.json"
     # A structure file of the current layout, as modquad-plan --output writes it.
-    from modquad_opt.planner import PlannerSettings, plan
+    from modquad_opt.planner import plan, PlannerSettings
     from modquad_opt.structure_file import save_result
 
     result = plan(current.modules, PlannerSettings(seed=1))
