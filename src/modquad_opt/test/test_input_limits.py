@@ -77,10 +77,11 @@ RANGES = [
 def test_module_quantities_inside_their_range_pass_and_outside_are_refused(field, low, high):
     for value in (low, high):
         make_module("a", **{**GOOD, field: value})
+    refused_zero = (0.0,) if field == "mass" else ()  # max_thrust 0 = a passive module
     for value in (
         low / 2,
         high * 2,
-        0.0,
+        *refused_zero,
         -low,
         5e-324,
         1e308,
@@ -107,9 +108,12 @@ def test_inertia_range_and_every_moment_checked():
                 make_module("a", 2.0, moments, 60.0)
 
 
-def test_zero_max_thrust_is_refused_by_the_one_named_function():
+def test_zero_max_thrust_is_a_passive_module_and_the_range_holds_above_it():
+    # issue 11: the one named function accepts exactly 0 (a passive module) and nothing else
+    # below MIN_MAX_THRUST.
+    assert limits.check_max_thrust(0.0, "max_thrust", InvalidModuleError) == 0.0
     with pytest.raises(InvalidModuleError, match="max_thrust must be in"):
-        limits.check_max_thrust(0.0, "max_thrust", InvalidModuleError)
+        limits.check_max_thrust(limits.MIN_MAX_THRUST / 2, "max_thrust", InvalidModuleError)
 
 
 def test_module_id_length_is_bounded_and_the_message_is_short():
