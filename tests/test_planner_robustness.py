@@ -281,8 +281,13 @@ def test_ga_without_a_layout_in_its_budget_fails_and_publishes_nothing(ros, node
             f"mass must be in [{limits.MIN_MODULE_MASS:g}, {limits.MAX_MODULE_MASS:g}] kg",
         ),
         (
-            [module_msg(f"m{k}", max_thrust=0.0) for k in range(5)],
+            # 0 N is a passive module (issue 11); below it the named range refuses
+            [module_msg(f"m{k}", max_thrust=-1.0) for k in range(5)],
             f"max_thrust must be in [{limits.MIN_MAX_THRUST:g}, {limits.MAX_MAX_THRUST:g}] N",
+        ),
+        (
+            [module_msg(f"m{k}", max_thrust=0.0) for k in range(5)],
+            "0 actuated module(s)",
         ),
         (
             [module_msg("x" * 100_000)] + [module_msg(f"m{k}") for k in range(4)],

@@ -58,7 +58,7 @@ from modquad_common.ros.parameters import describe
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
 
 from . import conversions
-from .errors import NoOverActuatedLayoutError
+from .errors import NoOverActuatedLayoutError, SettingsError
 from .files import PACKAGE_PREFIX, allowed_directories, confine_path, display_path
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
 from .inventory import shipped_inventory_dir
