@@ -34,6 +34,7 @@ The wrench error u - W F is reported with the status.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,13 @@ BISECTION_STEPS = 14
 BISECTION_ITERATIONS = 15
 #: Radii shrink by this relative margin so rounding never puts |F_i| above T_i.
 RADIUS_MARGIN = 4e-16
+#: The kept fraction is certified to be at most this far below the largest reachable one.
+FRACTION_TOLERANCE = 3e-5
+#: Trials of :func:`_largest_fraction` before it falls back to bisection.
+FRACTION_TRIALS = 40
+#: How the largest fraction is found: a bracket certified by the support function (default) or
+#: plain bisection (the reference of the benchmark).
+FRACTION_METHODS = ("bracket", "bisection")
 
 
 _ZERO_WRENCH = np.zeros(6)
@@ -112,6 +120,101 @@ def project_to_balls(
     return vectors * scale[:, None], norms, active
 
 
+class _DualProblem:
+    """Per-call data of the dual iteration for one W (m, 3n) and radii (n,) (margin included):
+    the 3-column blocks W_i and their Gram blocks W_i W_i^T, so a Hessian is one (n,) x (n, m^2)
+    product and a rank-one update per saturated module."""
+
+    def __init__(self, matrix: FloatArray, radii: FloatArray) -> None:
+        self.matrix, self.radii = matrix, radii
+        self.m, cols = matrix.shape
+        self.n = cols // 3
+        self.blocks = matrix.reshape(self.m, self.n, 3)
+        self.gram = np.einsum("kni,lni->nkl", self.blocks, self.blocks).reshape(self.n, -1)
+        self.half_squared = 0.5 * radii * radii
+
+    def support(self, direction: FloatArray) -> float:
+        """s_R(d) = sum T_i |W_i^T d| of the radii."""
+        v = (direction @ self.matrix).reshape(self.n, 3)
+        return float(self.radii @ np.sqrt(np.einsum("ij,ij->i", v, v)))
+
+    def _evaluate(
+        self, lam: FloatArray, wrench: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, float]:
+        """(W_i^T lambda (n, 3), forces (n, 3), norms (n,), active (n,), residual (m,), g)."""
+        radii = self.radii
+        v = (lam @ self.matrix).reshape(self.n, 3)
+        squared = np.einsum("ij,ij->i", v, v)
+        norms = np.sqrt(squared)
+        active = norms > radii
+        # dual value g = u.lam - sum h(v): h = |v|^2/2 inside, T |v| - T^2/2 on the ball
+        if active.any():
+            ratio = np.where(active, radii / np.where(active, norms, 1.0), 1.0)
+            forces = v * ratio[:, None]
+            h = np.where(active, radii * norms - self.half_squared, 0.5 * squared)
+        else:
+            forces, h = v, 0.5 * squared
+        residual = wrench - self.matrix @ forces.ravel()
+        return v, forces, norms, active, residual, float(wrench @ lam) - float(h.sum())
+
+    def solve(
+        self,
+        wrench: FloatArray,
+        start: FloatArray | None = None,
+        max_iterations: int = MAX_ITERATIONS,
+    ) -> _Solve:
+        """Semi-smooth Newton on the dual (module docstring), see :func:`solve_dual`."""
+        matrix, radii, m = self.matrix, self.radii, self.m
+        lam = np.zeros(m) if start is None else np.array(start, dtype=np.float64)
+        if start is None or not np.all(np.isfinite(lam)):
+            lam = np.linalg.solve(matrix @ matrix.T, wrench)
+        scale_u = max(1.0, math.sqrt(float(wrench @ wrench)))
+        tolerance = RESIDUAL_TOLERANCE * scale_u
+        v, forces, norms, active, residual, value = self._evaluate(lam, wrench)
+        residual_norm = math.sqrt(float(residual @ residual))
+        for iteration in range(1, max_iterations + 1):
+            if residual_norm <= tolerance:
+                return _Solve(forces, lam, True, iteration - 1)
+            if float(wrench @ lam) > float(radii @ norms) * (1.0 + 1e-12):
+                return _Solve(forces, lam, False, iteration - 1)  # u outside R: certificate
+            # generalised Hessian H = sum W_i J_i W_i^T, J_i = I inside and
+            # c (I - e e^T), c = T_i/|v_i|, on the ball: sum w_i W_i W_i^T - sum c (W_i e)(W_i e)^T
+            if active.any():
+                ratio = radii[active] / norms[active]
+                weights = np.ones(self.n)
+                weights[active] = ratio
+                unit = v[active] / norms[active, None]
+                pushed = np.einsum("kni,ni->nk", self.blocks[:, active], unit)
+                hessian = (weights @ self.gram).reshape(m, m) - (pushed.T * ratio) @ pushed
+            else:
+                hessian = self.gram.sum(axis=0).reshape(m, m)
+            hessian.flat[:: m + 1] += 1e-14 * float(hessian.trace()) + 1e-300
+            try:
+                direction = np.linalg.solve(hessian, residual)
+            except np.linalg.LinAlgError:
+                direction = residual
+            step, slope = 1.0, float(residual @ direction)
+            while True:  # backtracking: Armijo on the concave dual, or a smaller residual (near
+                # the optimum g is flat to rounding and only the residual still tells progress)
+                trial = lam + step * direction
+                evaluated = self._evaluate(trial, wrench)
+                t_residual, t_value = evaluated[4], evaluated[5]
+                t_norm = math.sqrt(float(t_residual @ t_residual))
+                if (
+                    t_value >= value + 1e-4 * step * slope
+                    or t_norm < 0.5 * residual_norm
+                    or step < 1e-6
+                ):
+                    break
+                step *= 0.5
+            if step < 1e-6 and t_value <= value:
+                return _Solve(forces, lam, False, iteration)  # no progress: on or past the boundary
+            lam, residual_norm = trial, t_norm
+            v, forces, norms, active, residual, value = evaluated
+        reachable = bool(residual_norm <= 1e3 * tolerance)
+        return _Solve(forces, lam, reachable, max_iterations)
+
+
 def solve_dual(
     matrix: FloatArray,
     radii: FloatArray,
@@ -124,67 +227,69 @@ def solve_dual(
     ``radii`` (n,) must already include :data:`RADIUS_MARGIN`. Returns the KKT forces when the
     wrench is reachable; otherwise ``reachable`` is False (certificate or iteration cap) and the
     forces are the last iterate's (feasible, not matching the wrench)."""
-    m, cols = matrix.shape
-    n = cols // 3
-    blocks = matrix.reshape(m, n, 3)
-    lam = np.zeros(m) if start is None else np.array(start, dtype=np.float64)
-    if start is None or not np.all(np.isfinite(lam)):
-        lam = np.linalg.solve(matrix @ matrix.T, wrench)
-    scale_u = max(1.0, float(np.linalg.norm(wrench)))
-    eye = np.eye(3)
+    radii = np.asarray(radii, dtype=np.float64)
+    wrench = np.asarray(wrench, dtype=np.float64)
+    return _DualProblem(matrix, radii).solve(wrench, start, max_iterations)
 
-    def evaluate(lam_: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
-        v = (lam_ @ matrix).reshape(n, 3)
-        forces, norms, active = project_to_balls(v, radii)
-        residual = wrench - matrix @ forces.ravel()
-        # dual value g = u.lam - sum h(v): h = |v|^2/2 inside, T |v| - T^2/2 on the ball
-        h = np.where(active, radii * norms - 0.5 * radii**2, 0.5 * norms**2)
-        return forces, norms, active, residual, float(wrench @ lam_ - h.sum())
 
-    forces, norms, active, residual, value = evaluate(lam)
-    for iteration in range(1, max_iterations + 1):
-        if np.linalg.norm(residual) <= RESIDUAL_TOLERANCE * scale_u:
-            return _Solve(forces, lam, True, iteration - 1)
-        if float(wrench @ lam) > float(radii @ norms) * (1.0 + 1e-12):
-            return _Solve(forces, lam, False, iteration - 1)  # u outside R: certificate
-        # generalised Hessian H = sum W_i J_i W_i^T
-        jac = np.broadcast_to(eye, (n, 3, 3)).copy()
-        if np.any(active):
-            unit = (lam @ matrix).reshape(n, 3)[active] / norms[active, None]
-            ratio = (radii[active] / norms[active])[:, None, None]
-            jac[active] = ratio * (eye - unit[:, :, None] * unit[:, None, :])
-        weighted = np.einsum("knj,nji->kni", blocks, jac).reshape(m, cols)
-        hessian = weighted @ matrix.T
-        hessian[np.diag_indices(m)] += 1e-14 * np.trace(hessian) + 1e-300
-        try:
-            direction = np.linalg.solve(hessian, residual)
-        except np.linalg.LinAlgError:
-            direction = residual
-        step, slope = 1.0, float(residual @ direction)
-        residual_norm = float(np.linalg.norm(residual))
-        while True:  # backtracking: Armijo on the concave dual, or a smaller residual (near the
-            # optimum g is flat to rounding and only the residual still tells progress)
-            trial = lam + step * direction
-            t_forces, t_norms, t_active, t_residual, t_value = evaluate(trial)
-            if (
-                t_value >= value + 1e-4 * step * slope
-                or float(np.linalg.norm(t_residual)) < 0.5 * residual_norm
-                or step < 1e-6
-            ):
-                break
-            step *= 0.5
-        if step < 1e-6 and t_value <= value:
-            return _Solve(forces, lam, False, iteration)  # no progress: on or past the boundary
-        lam, forces, norms, active, residual, value = (
-            trial,
-            t_forces,
-            t_norms,
-            t_active,
-            t_residual,
-            t_value,
+def _largest_fraction(
+    problem: _DualProblem, fixed: FloatArray, scaled: FloatArray, base: _Solve
+) -> tuple[_Solve, float, int] | None:
+    """(min-norm solve at s, s, iterations) with s within :data:`FRACTION_TOLERANCE` below the
+    largest s* such that fixed + s scaled is reachable (``fixed`` must be; ``base`` its solve);
+    None if the search ran out of trials.
+
+    A bracket lo <= s* <= up, tightened from both sides: lo by a trial that solved (exact W F,
+    limits kept), up by the support function at every multiplier lambda met, s* <= U(lambda) =
+    (s_R(lambda) - lambda.fixed) / (lambda.scaled) when lambda.scaled > 0 (any reachable
+    fixed + s scaled has lambda.(fixed + s scaled) <= s_R(lambda)). Near s* the multiplier turns
+    to the boundary normal and U to s*, so trials are placed near up, backing off after a miss."""
+    low, best, iterations = 0.0, base, 0
+
+    def bound(multiplier: FloatArray) -> float:
+        along = float(multiplier @ scaled)
+        if along <= 0.0:
+            return 1.0
+        return (problem.support(multiplier) - float(multiplier @ fixed)) / along
+
+    high = min(1.0, bound(base.multiplier))
+    reach = 0.9  # where in [low, high] the next trial goes: nearer high after a hit
+    for _ in range(FRACTION_TRIALS):
+        if high - low <= FRACTION_TOLERANCE:
+            return best, low, iterations
+        trial_fraction = min(
+            max(low + reach * (high - low), low + 0.5 * FRACTION_TOLERANCE),
+            high - 0.25 * FRACTION_TOLERANCE,
         )
-    reachable = bool(np.linalg.norm(residual) <= 1e3 * RESIDUAL_TOLERANCE * scale_u)
-    return _Solve(forces, lam, reachable, max_iterations)
+        trial = problem.solve(
+            fixed + trial_fraction * scaled, best.multiplier, BISECTION_ITERATIONS
+        )
+        iterations += trial.iterations
+        if trial.reachable:
+            low, best = trial_fraction, trial
+            reach = 0.5 * (1.0 + reach)
+        else:
+            high = trial_fraction
+            reach *= 0.5
+        high = min(high, max(low, bound(trial.multiplier)))
+    return None
+
+
+def _bisect_fraction(
+    problem: _DualProblem, fixed: FloatArray, scaled: FloatArray, base: _Solve
+) -> tuple[_Solve, float, int]:
+    """The same by bisection on s (2^-BISECTION_STEPS; the fallback of
+    :func:`_largest_fraction`, and what the benchmark compares it with)."""
+    low, best, high, iterations = 0.0, base, 1.0, 0
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (low + high)
+        trial = problem.solve(fixed + mid * scaled, best.multiplier, BISECTION_ITERATIONS)
+        iterations += trial.iterations
+        if trial.reachable:
+            low, best = mid, trial
+        else:
+            high = mid
+    return best, low, iterations
 
 
 def _radii(limits: FloatArray) -> FloatArray:
@@ -197,9 +302,13 @@ def allocate_limited(
     limits: npt.ArrayLike,
     wrench: npt.ArrayLike,
     warm_start: FloatArray | None = None,
+    fraction_method: str = "bracket",
 ) -> LimitedResult:
     """Thrust-limited allocation of ``wrench`` (6,) with W = ``matrix`` (6, 3n), pinv(W), and
-    limits T_i (n,) N; see the module docstring for the priority when it is not reachable."""
+    limits T_i (n,) N; see the module docstring for the priority when it is not reachable.
+    ``fraction_method``: one of :data:`FRACTION_METHODS` (bisection is kept for comparison)."""
+    if fraction_method not in FRACTION_METHODS:
+        raise ValueError(f"fraction_method must be one of {FRACTION_METHODS}")
     u = np.asarray(wrench, dtype=np.float64)
     n = matrix.shape[1] // 3
     limits = np.asarray(limits, dtype=np.float64)
@@ -208,7 +317,8 @@ def allocate_limited(
         status = AllocationStatus.EXACT
         return LimitedResult(fast, u.copy(), _ZERO_WRENCH, status, 1.0, 0, _NO_MULTIPLIER)
     radii = _radii(limits)
-    solve = solve_dual(matrix, radii, u, warm_start)
+    problem = _DualProblem(matrix, radii)
+    solve = problem.solve(u, warm_start)
     iterations = solve.iterations
     if solve.reachable:
         return _result(matrix, solve, u, AllocationStatus.EXACT, 1.0, iterations)
@@ -219,22 +329,17 @@ def allocate_limited(
         (AllocationStatus.VERTICAL_LIMITED, torque, vertical),
         (AllocationStatus.TORQUE_LIMITED, np.zeros(6), torque),
     ):
-        base = solve_dual(matrix, radii, fixed)  # cold: an unreachable solve's lambda diverged
+        base = problem.solve(fixed)  # cold: an unreachable solve's lambda diverged
         iterations += base.iterations
         if not base.reachable:
             continue
-        low, best, high = 0.0, base, 1.0
-        for _ in range(BISECTION_STEPS):
-            mid = 0.5 * (low + high)
-            trial = solve_dual(
-                matrix, radii, fixed + mid * scaled, best.multiplier, BISECTION_ITERATIONS
-            )
-            iterations += trial.iterations
-            if trial.reachable:
-                low, best = mid, trial
-            else:
-                high = mid
-        return _result(matrix, best, u, status, low, iterations)
+        found = None
+        if fraction_method == "bracket":
+            found = _largest_fraction(problem, fixed, scaled, base)
+        if found is None:
+            found = _bisect_fraction(problem, fixed, scaled, base)
+        best, fraction, spent = found
+        return _result(matrix, best, u, status, fraction, iterations + spent)
     zero = _Solve(np.zeros((n, 3)), np.zeros(6), True, 0)  # unreachable only for a zero limit set
     return _result(matrix, zero, u, AllocationStatus.TORQUE_LIMITED, 0.0, iterations)
 
