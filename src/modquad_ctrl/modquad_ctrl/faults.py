@@ -26,6 +26,7 @@ Failure ends (:class:`FaultStatus`):
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +45,8 @@ DEAD_THRUST = 1e-6
 ALLOCATION_MODES = ("min_norm", "thrust_limited")
 _ZERO_WRENCH = np.zeros(6)
 _ZERO_WRENCH.setflags(write=False)
+_ONES3 = np.ones(3)  # (n, 3) squares @ ones: the squared norms (faster than a sum over axis 1)
+_ONES3.setflags(write=False)
 
 
 class UnderActuatedFault(UnderActuatedError):
@@ -178,6 +181,29 @@ class FaultAllocation:
     usable: npt.NDArray[np.bool_]
     limited: LimitedResult | None = None
 
+    @classmethod
+    def _of(
+        cls,
+        forces: FloatArray,
+        wrench: FloatArray,
+        error: FloatArray,
+        status: FaultStatus,
+        usable: npt.NDArray[np.bool_],
+        limited: LimitedResult | None = None,
+    ) -> "FaultAllocation":
+        """The same record built without the frozen-dataclass ``__init__`` (a third of its cost;
+        the per-cycle path, whose fields are the allocator's own arrays)."""
+        result = object.__new__(cls)
+        result.__dict__.update(
+            forces=forces,
+            wrench=wrench,
+            error=error,
+            status=status,
+            usable=usable,
+            limited=limited,
+        )
+        return result
+
 
 @dataclass
 class FaultTolerantAllocator:
@@ -204,8 +230,16 @@ class FaultTolerantAllocator:
         self.positions = np.asarray(self.positions, dtype=np.float64)
         self.max_thrusts = np.asarray(self.max_thrusts, dtype=np.float64)
         self._matrix_full = Allocator(self.positions).matrix  # raises for a collinear structure
+        if self.max_thrusts.shape != (self.n,) or not (
+            np.isfinite(self.max_thrusts).all() and (self.max_thrusts >= 0).all()
+        ):
+            raise AllocationError(
+                f"max_thrusts must be {self.n} finite thrusts >= 0 N, got {self.max_thrusts!r}"
+            )
         self._healthy = ModuleAvailability.healthy(self.max_thrusts)
-        self._limits_of: ModuleAvailability | None = None
+        # what the per-cycle path needs of the current availability, rebuilt when it changes
+        self._prepared_for: ModuleAvailability | None = None
+        self._fast: FloatArray | None = None  # pinv(W) when every module is usable
         self._limits = self.max_thrusts
         self._limits_squared = self.max_thrusts**2
 
@@ -231,23 +265,49 @@ class FaultTolerantAllocator:
         except UnderActuatedError as error:
             self._under_actuated = str(UnderActuatedFault(f"after the faults, {error}"))
 
+    def _prepare(self, availability: ModuleAvailability) -> None:
+        """Checks and per-availability arrays, once per availability (not every cycle): the size,
+        the usable set's sub-allocator, the limits and their squares."""
+        if availability.n != self.n:
+            raise AllocationError(
+                f"availability is for {availability.n} modules, the structure has {self.n}"
+            )
+        self._select(availability.usable)
+        self._limits = np.minimum(self.max_thrusts, availability.available_max_thrust)
+        self._limits_squared = self._limits**2
+        self._fast = None
+        if availability.all_usable and self._sub is not None:
+            self._fast = self._sub.pseudo_inverse
+        self._prepared_for = availability
+
     def allocate(
         self, wrench: npt.ArrayLike, availability: ModuleAvailability | None = None
     ) -> FaultAllocation:
         """Forces of every module for ``wrench`` (6,) [N; N m], structure frame."""
         u = np.asarray(wrench, dtype=np.float64)
-        if u.shape != (6,) or not np.all(np.isfinite(u)):
+        if u.shape != (6,):
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
         if availability is None:
             availability = self._healthy
-        if availability.n != self.n:
-            raise AllocationError(
-                f"availability is for {availability.n} modules, the structure has {self.n}"
-            )
-        usable, stuck = availability.usable, availability.stuck
-        self._select(usable)
-        if availability.all_usable and self._sub is not None:
+        if availability is not self._prepared_for:
+            self._prepare(availability)
+        pseudo_inverse = self._fast
+        if pseudo_inverse is not None:
+            # every module usable (the common case): pinv(W) u, exact for a full-rank W
+            forces = pseudo_inverse.dot(u).reshape(self.n, 3)
+            if self.mode == "min_norm":
+                # a sum is non-finite when an entry is (and, rarely, when it overflows)
+                if not math.isfinite(u.sum()):
+                    _check_finite(u)
+                return FaultAllocation._of(forces, u, _ZERO_WRENCH, FaultStatus.OK, self._usable)
+            # no limit binds: the old min_norm cost plus one check (a non-finite u fails it and
+            # is rejected below)
+            if (((forces * forces) @ _ONES3) <= self._limits_squared).all():
+                return FaultAllocation._of(forces, u, _ZERO_WRENCH, FaultStatus.OK, self._usable)
+        _check_finite(u)
+        if pseudo_inverse is not None:
             return self._allocate_all(u, availability)
+        usable, stuck = availability.usable, availability.stuck
         forces = np.zeros((self.n, 3))
         forces[stuck] = availability.stuck_forces[stuck]
         stuck_wrench = self._matrix_full @ forces.ravel()
@@ -259,8 +319,7 @@ class FaultTolerantAllocator:
             forces[usable] = self._sub.forces(target)
             status = FaultStatus.OK
         else:
-            limits = np.minimum(self.max_thrusts, availability.available_max_thrust)[usable]
-            limited = self._sub.limited(target, limits, self._warm)
+            limited = self._sub.limited(target, self._limits[usable], self._warm)
             if limited.iterations:
                 self._warm = limited.multiplier
             forces[usable] = limited.forces
@@ -268,22 +327,14 @@ class FaultTolerantAllocator:
         allocated = self._matrix_full @ forces.ravel()
         return FaultAllocation(forces, allocated, u - allocated, status, usable, limited)
 
+    @property
+    def _usable(self) -> npt.NDArray[np.bool_]:
+        assert self._prepared_for is not None
+        return self._prepared_for.usable
+
     def _allocate_all(self, u: FloatArray, availability: ModuleAvailability) -> FaultAllocation:
-        """Every module usable (the common case): the sub-allocator is the whole structure."""
+        """Every module usable and some limit binding: the thrust-limited solve."""
         assert self._sub is not None
-        if self.mode == "min_norm":
-            # W pinv(W) = I for a full-rank W: the wrench is exact
-            return FaultAllocation(
-                self._sub.forces(u), u, _ZERO_WRENCH, FaultStatus.OK, availability.usable
-            )
-        if availability is not self._limits_of:
-            self._limits = np.minimum(self.max_thrusts, availability.available_max_thrust)
-            self._limits_squared = self._limits**2
-            self._limits_of = availability
-        # fast path (no limit binds): pinv(W) u as it is, the old min_norm cost plus one check
-        fast = (self._sub.pseudo_inverse @ u).reshape(self.n, 3)
-        if np.all(np.einsum("ij,ij->i", fast, fast) <= self._limits_squared):
-            return FaultAllocation(fast, u, _ZERO_WRENCH, FaultStatus.OK, availability.usable)
         limited = self._sub.limited(u, self._limits, self._warm)
         if limited.iterations:
             self._warm = limited.multiplier
@@ -291,6 +342,11 @@ class FaultTolerantAllocator:
         return FaultAllocation(
             limited.forces, limited.wrench, limited.error, status, availability.usable, limited
         )
+
+
+def _check_finite(u: FloatArray) -> None:
+    if not np.isfinite(u).all():
+        raise AllocationError(f"a wrench must be 6 finite numbers, got {u.tolist()}")
 
 
 __all__ = [

@@ -208,7 +208,7 @@ class _DualProblem:
                     break
                 step *= 0.5
             if step < 1e-6 and t_value <= value:
-                return _Solve(forces, lam, False, iteration)  # no progress: on or past the boundary
+                return _Solve(forces, lam, False, iteration)  # no progress: on or past it
             lam, residual_norm = trial, t_norm
             v, forces, norms, active, residual, value = evaluated
         reachable = bool(residual_norm <= 1e3 * tolerance)
