@@ -55,6 +55,7 @@ from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
 from modquad_ctrl.allocation import Allocator  # noqa: E402
 from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
+from modquad_ctrl import limited  # noqa: E402
 from modquad_ctrl.limited import allocate_limited  # noqa: E402
 
 
@@ -308,6 +309,88 @@ def time_solver(maker, allocator, limits, wrenches, runs: int) -> tuple[float, n
     return statistics.median(medians), np.array(out)
 
 
+def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(fixed, scaled) of each priority status (modquad_ctrl.limited's docstring)."""
+    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
+    lateral[0:2], vertical[2], torque[3:6] = u[0:2], u[2], u[3:6]
+    return {
+        "lateral_limited": (vertical + torque, lateral),
+        "vertical_limited": (torque, vertical),
+        "torque_limited": (np.zeros(6), torque),
+    }
+
+
+def clarabel_fraction(matrix: np.ndarray, radii: np.ndarray, fixed, scaled) -> float:
+    """max s s.t. W F = fixed + s scaled, |F_i| <= radii_i, s <= 1 (SOCP, clarabel, tight)."""
+    import clarabel
+
+    cols = 3 * (matrix.shape[1] // 3) + 1
+    n = matrix.shape[1] // 3
+    equality = sp.hstack([sp.csc_matrix(matrix), sp.csc_matrix(-scaled[:, None])])
+    rows = np.arange(4 * n).reshape(n, 4)[:, 1:].ravel()
+    cone = sp.csc_matrix((-np.ones(3 * n), (rows, np.arange(3 * n))), shape=(4 * n, cols))
+    cap = sp.csc_matrix(([1.0], ([0], [cols - 1])), shape=(1, cols))
+    b = np.concatenate([fixed, np.zeros(4 * n), [1.0]])
+    b[6 : 6 + 4 * n : 4] = radii
+    q = np.zeros(cols)
+    q[-1] = -1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    cones = (
+        [clarabel.ZeroConeT(6)]
+        + [clarabel.SecondOrderConeT(4)] * n
+        + [clarabel.NonnegativeConeT(1)]
+    )
+    solver = clarabel.DefaultSolver(
+        sp.csc_matrix((cols, cols)), q, sp.vstack([equality, cone, cap]).tocsc(), b, cones,
+        settings,
+    )
+    return float(solver.solve().x[-1])
+
+
+def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result) -> float:
+    """clarabel's largest fraction of the group ``result.status`` cut (1 when exact)."""
+    if result.status.value == "exact":
+        return 1.0
+    fixed, scaled = _groups(u)[result.status.value]
+    return clarabel_fraction(allocator.matrix, limited._radii(limits), fixed, scaled)
+
+
+def _clarabel_search(problem, fixed, scaled, base):
+    """The candidate "clarabel s* then the min-norm forces just inside it": the SOCP gives s*,
+    a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached)."""
+    top = clarabel_fraction(problem.matrix, problem.radii, fixed, scaled)
+    iterations = 0
+    for back in (0.5, 2.0, 8.0):
+        fraction = max(0.0, top - back * limited.FRACTION_TOLERANCE)
+        trial = problem.solve(fixed + fraction * scaled, base.multiplier)
+        iterations += trial.iterations
+        if trial.reachable:
+            return trial, fraction, iterations
+    return None
+
+
+def _with_clarabel(allocator: Allocator, limits: np.ndarray, u: np.ndarray):
+    kept = limited._largest_fraction
+    limited._largest_fraction = _clarabel_search  # the candidate in place of the bracket
+    try:
+        return allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
+    finally:
+        limited._largest_fraction = kept
+
+
+#: The largest-fraction searches compared on the unreachable demands.
+FRACTION_SOLVERS = {
+    "dual_newton_bracket": lambda a, t, u: allocate_limited(
+        a.matrix, a.pseudo_inverse, t, u, fraction_method="bracket"
+    ),
+    "dual_newton_bisection": lambda a, t, u: allocate_limited(
+        a.matrix, a.pseudo_inverse, t, u, fraction_method="bisection"
+    ),
+    "clarabel_max_fraction": _with_clarabel,
+}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cycles", type=int, default=200)
@@ -379,8 +462,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         costs = [min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6 for call in calls]
         print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")
-    print("\nout of reach (the priority path: bisections of dual solves), 20 cycles:")
-    print("case                n  cycle ms  statuses")
+    print(
+        "\nunreachable demand (the priority path), 20 cycles; fraction: median kept fraction "
+        "minus clarabel's max"
+    )
+    print("solver                 case            n  cycle ms  fraction-s*  statuses")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
         for label, factor in (
@@ -388,16 +474,21 @@ def main(argv: list[str] | None = None) -> int:
             ("lateral x 8", np.array([8, 8, 1, 1, 1, 1])),
         ):
             cases = wrenches[:20] * factor
-            times, seen = [], set()
-            for u in cases:
-                start = time.perf_counter()
-                result = allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
-                times.append(time.perf_counter() - start)
-                seen.add(result.status.value)
-            print(
-                f"{label:16s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
-                f"{', '.join(sorted(seen))}"
-            )
+            for name, run in FRACTION_SOLVERS.items():
+                times, seen, offsets = [], set(), []
+                for _ in range(args.runs):
+                    for u in cases:
+                        start = time.perf_counter()
+                        result = run(allocator, limits, u)
+                        times.append(time.perf_counter() - start)
+                        seen.add(result.status.value)
+                for u in cases:
+                    result = run(allocator, limits, u)
+                    offsets.append(result.scale - max_fraction(allocator, limits, u, result))
+                print(
+                    f"{name:22s} {label:13s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
+                    f"{statistics.median(offsets):11.2e}  {', '.join(sorted(seen))}"
+                )
     return 0
 
 

@@ -22,7 +22,13 @@ from modquad_ctrl.faults import (
     FaultTolerantAllocator,
     ModuleAvailability,
 )
-from modquad_ctrl.limited import BISECTION_STEPS, AllocationStatus, allocate_limited, solve_dual
+from modquad_ctrl.limited import (
+    BISECTION_STEPS,
+    FRACTION_TOLERANCE,
+    AllocationStatus,
+    allocate_limited,
+    solve_dual,
+)
 
 T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])  # a T: module 4 off the line of 1-3
 
@@ -176,6 +182,80 @@ def test_unreachable_wrench_keeps_the_priority(n, seed, overload):
         bigger = min(1.0, result.scale + step) * torque
     # minimal in the priority: a slightly larger kept fraction is out of reach
     assert not reachable_by_clarabel(allocator, limits, bigger)
+
+
+def max_fraction_by_clarabel(allocator: Allocator, limits, fixed, scaled) -> float:
+    """Independent: max s s.t. W F = fixed + s scaled, |F_i| <= T_i, s <= 1 (SOCP, clarabel)."""
+    n = allocator.n
+    cols = 3 * n + 1
+    equality = sp.hstack([sp.csc_matrix(allocator.matrix), sp.csc_matrix(-scaled[:, None])])
+    cone_rows = sp.lil_matrix((4 * n, cols))
+    for i in range(n):
+        for j in range(3):
+            cone_rows[4 * i + 1 + j, 3 * i + j] = -1.0
+    cap = sp.csc_matrix(([1.0], ([0], [cols - 1])), shape=(1, cols))
+    b = np.concatenate([fixed, np.zeros(4 * n), [1.0]])
+    b[6 : 6 + 4 * n : 4] = limits
+    q = np.zeros(cols)
+    q[-1] = -1.0
+    options = clarabel.DefaultSettings()
+    options.verbose = False
+    options.tol_gap_abs = options.tol_gap_rel = options.tol_feas = 1e-9
+    solution = clarabel.DefaultSolver(
+        sp.csc_matrix((cols, cols)),
+        q,
+        sp.vstack([equality, cone_rows.tocsc(), cap]).tocsc(),
+        b,
+        [clarabel.ZeroConeT(6)]
+        + [clarabel.SecondOrderConeT(4)] * n
+        + [clarabel.NonnegativeConeT(1)],
+        options,
+    ).solve()
+    # AlmostSolved: the same point at clarabel's reduced tolerances (seen with s* near 0.15)
+    assert solution.status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
+    return float(solution.x[-1])
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(4, 12), st.integers(0, 2**32 - 1), st.floats(1.2, 4.0))
+def test_kept_fraction_matches_the_socp_maximum(n, seed, overload):
+    # the kept fraction is at most FRACTION_TOLERANCE below clarabel's max and never above it
+    # (1e-6: clarabel's own accuracy)
+    rng = np.random.default_rng(seed)
+    structure = over_actuated(n, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, overload)
+    limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
+    result = allocator.limited(wrench, limits)
+    if result.status is AllocationStatus.EXACT:
+        return
+    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
+    lateral[:2], vertical[2], torque[3:] = wrench[:2], wrench[2], wrench[3:]
+    fixed, scaled = {
+        AllocationStatus.LATERAL_LIMITED: (vertical + torque, lateral),
+        AllocationStatus.VERTICAL_LIMITED: (torque, vertical),
+        AllocationStatus.TORQUE_LIMITED: (np.zeros(6), torque),
+    }[result.status]
+    top = max_fraction_by_clarabel(allocator, limits, fixed, scaled)
+    assert top - FRACTION_TOLERANCE - 1e-6 <= result.scale <= top + 1e-6
+    np.testing.assert_allclose(
+        result.wrench, fixed + result.scale * scaled, atol=1e-9 * max(1.0, np.linalg.norm(wrench))
+    )
+
+
+def test_bracket_and_bisection_keep_the_same_fraction():
+    rng = np.random.default_rng(11)
+    structure = over_actuated(30, rng)
+    allocator = Allocator.from_structure(structure)
+    wrench = demand(structure, rng, 2.0)
+    limits = structure.max_thrusts * 0.2
+    args = (allocator.matrix, allocator.pseudo_inverse, limits, wrench)
+    bracket = allocate_limited(*args, fraction_method="bracket")
+    bisection = allocate_limited(*args, fraction_method="bisection")
+    assert bracket.status is bisection.status is not AllocationStatus.EXACT
+    assert abs(bracket.scale - bisection.scale) <= FRACTION_TOLERANCE + 2.0**-BISECTION_STEPS
+    with pytest.raises(ValueError, match="fraction_method"):
+        allocate_limited(*args, fraction_method="secant")
 
 
 def test_warm_start_gives_the_same_answer():
