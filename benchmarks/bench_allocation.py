@@ -1,6 +1,7 @@
 """Allocation benchmark: thrust-limited solvers side by side on the controller's own problem.
 
     source ros2_ws/env.sh && python benchmarks/bench_allocation.py [--cycles 200] [--runs 5]
+        [--sections solvers unconstrained unreachable]
 
 Problem (what ``allocation: thrust_limited`` solves every control period):
 min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i. For n = 5, 30, 100 a random over-actuated layout
@@ -28,8 +29,11 @@ optimality; the polyhedral forms pay for their smaller feasible set), and the cy
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
 radius). Then the cost of a whole unconstrained allocation call of the controller (today's
 ``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of demands
-(vertical force doubled, lateral force x 8:
-the prioritised closest reachable wrench). The machine is shared: compare ratios within one run.
+out of reach (vertical force doubled, lateral force x 8: the prioritised closest reachable
+wrench) for each search of the largest kept fraction -- ``bracket`` (kept), ``bisection`` (the
+one before) and clarabel's max-fraction SOCP followed by a dual solve just inside it -- with the
+median kept fraction minus clarabel's (tight) maximum. The machine is shared: compare ratios
+within one run.
 """
 
 from __future__ import annotations
@@ -396,7 +400,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cycles", type=int, default=200)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--sizes", type=int, nargs="+", default=[5, 30, 100])
+    parser.add_argument(
+        "--sections",
+        nargs="+",
+        choices=SECTIONS,
+        default=list(SECTIONS),
+        help="which tables to print (default all)",
+    )
     args = parser.parse_args(argv)
+    if "solvers" in args.sections:
+        solver_table(args)
+    if "unconstrained" in args.sections:
+        unconstrained_table(args)
+    if "unreachable" in args.sections:
+        unreachable_table(args)
+    return 0
+
+
+SECTIONS = ("solvers", "unconstrained", "unreachable")
+
+
+def solver_table(args: argparse.Namespace) -> None:
+    """The solvers side by side on reachable demands with limits binding."""
     print(
         "solver            n  cycle ms   max|WF-u|   max|F|/T  obj/obj*-1  unsolved  cycles  "
         "binding"
@@ -450,6 +475,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"{excess:10.2e}  "
                 f"{np.count_nonzero(~solved):8d}  {len(f):6d}  {binding:7.0%}"
             )
+
+
+def unconstrained_table(args: argparse.Namespace) -> None:
+    """The controller's whole allocation call when no limit binds."""
     print("\nunconstrained cycle, the controller's whole allocation call (us, best of 5 x 2000):")
     print("n     Allocator.forces (today)  FaultTolerant min_norm  FaultTolerant thrust_limited")
     for n in args.sizes:
@@ -462,6 +491,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         costs = [min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6 for call in calls]
         print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")
+
+
+def unreachable_table(args: argparse.Namespace) -> None:
+    """The priority path of each largest-fraction search on demands out of reach."""
     print(
         "\nunreachable demand (the priority path), 20 cycles; fraction: median kept fraction "
         "minus clarabel's max"
@@ -489,7 +522,6 @@ def main(argv: list[str] | None = None) -> int:
                     f"{name:22s} {label:13s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
                     f"{statistics.median(offsets):11.2e}  {', '.join(sorted(seen))}"
                 )
-    return 0
 
 
 if __name__ == "__main__":

@@ -21,14 +21,19 @@ function s_R(d) = sum T_i |W_i^T d|. Any lambda with u^T lambda > s_R(lambda) pr
 
 Priority when u is not reachable (documented in the README): the result is the reachable wrench
 that keeps, in this order, (1) the torque, (2) the vertical force (structure z), (3) the lateral
-force (structure x, y) -- each as a largest reachable fraction of its demand, found by bisection:
+force (structure x, y) -- each as the largest reachable fraction of its demand (to
+:data:`FRACTION_TOLERANCE` below it, certified), found by :func:`_largest_fraction`:
 
 * u(s) = (s f_xy, f_z, tau): if u(0) is reachable, the largest s in [0, 1] (lateral_limited);
 * else (0, 0, k f_z, tau): the largest k in [0, 1] -- the weight is not carried, the attitude is
   kept and the structure descends level (vertical_limited);
 * else (0, 0, 0, r tau): the largest r in [0, 1] (torque_limited).
 
-The wrench error u - W F is reported with the status.
+The wrench error u - W F is reported with the status. The fraction search brackets s* between
+a trial that solved (the min-norm forces there, W F exact, limits kept) and the support function
+at the multipliers met, U(lambda) = (s_R(lambda) - lambda.fixed) / (lambda.scaled) >= s* (the
+certificate above): 2-3 times fewer Newton iterations than the bisection it replaced (kept as
+``fraction_method="bisection"`` and as the fallback), compared in ``bench_allocation.py``.
 """
 
 from __future__ import annotations
