@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
+pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
@@ -118,6 +119,7 @@ def _fly(ros, listener, structure, structure_id: str, sim_seconds: float, proces
     assert reached, f"sim time reached only {listener.sim_time():.2f} s\n{logs}"
 
 
+@pytest.mark.slow
 def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "hover")
     try:
@@ -130,7 +132,12 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         # lockstep: every command answers an /odom stamp, for the current structure
         assert {c.structure_id for c in listener.commands} == {"plus-hover"}
         command_stamps = {ns(c.header.stamp) for c in listener.commands}
-        assert command_stamps <= set(listener.odom_stamps)
+        # /odom and /module_commands are separate streams (no order between them): wait until
+        # the /odom of every answer seen so far has arrived too
+        def answered() -> bool:
+            return command_stamps <= set(listener.odom_stamps)
+
+        assert ros.spin_until(answered, timeout=10.0), command_stamps - set(listener.odom_stamps)
         assert len(command_stamps) > 400
         last = listener.commands[-1]
         assert len(last.thrust) == plus.n
@@ -162,6 +169,7 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         listener.close()
 
 
+@pytest.mark.slow
 def test_tracks_an_external_reference(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "external")
     try:
@@ -187,6 +195,7 @@ def test_tracks_an_external_reference(ros, start_executable, tmp_path, plus):
         listener.close()
 
 
+@pytest.mark.slow
 def test_tracks_the_circle(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "circle")
     try:
@@ -377,7 +386,7 @@ def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
 
         for k in range(1, 6):
             send_odom(k)
-            assert ros.spin_until(lambda: len(listener.commands) >= k, timeout=10.0)
+            assert ros.spin_until(lambda k=k: len(listener.commands) >= k, timeout=10.0)
         answered = {ns(c.header.stamp) for c in listener.commands}
         assert answered == {k * 10_000_000 for k in range(1, 6)}
         # silence: failsafe commands stamped with the node's clock, hovering thrust

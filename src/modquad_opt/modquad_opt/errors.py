@@ -63,6 +63,16 @@ class ExhaustiveTooLargeError(ModquadError):
     """The exhaustive baseline was asked for more modules than it can enumerate."""
 
 
+class NoOverActuatedLayoutError(ModquadError):
+    """The optimizer found no over-actuated (non-collinear, finite-fitness) layout within its
+    budget. ``stopped_by`` (a ``StopReason``) says why it stopped, e.g. the time limit before one
+    GA generation."""
+
+    def __init__(self, message: str, stopped_by: str) -> None:
+        super().__init__(message)
+        self.stopped_by = stopped_by
+
+
 class InfeasibleHoverError(ModquadError):
     """No layout was found whose minimum-norm hover allocation stays within every module's
     max thrust. ``best_cells`` holds the layout of largest (negative) margin ``best_margin``

@@ -28,10 +28,10 @@ def test_shipped_inventories_load():
 
 
 def test_module_model_inertia():
-    l = 0.4
-    bare = module_inertia(FRAME_MASS, l)
-    assert bare == pytest.approx((FRAME_MASS * l * l / 6,) * 3)
-    heavy = module_inertia(5.5, l)
+    size = 0.4
+    bare = module_inertia(FRAME_MASS, size)
+    assert bare == pytest.approx((FRAME_MASS * size * size / 6,) * 3)
+    heavy = module_inertia(5.5, size)
     assert heavy[0] == heavy[1] > bare[0] and heavy[2] > bare[2]
     assert heavy[0] - bare[0] == pytest.approx(4.5 * (0.2**2 / 12 + 0.2**2))
 
@@ -42,14 +42,14 @@ def test_module_model_inertia():
         ([], TooFewModulesError, "empty"),
         ([entry(0), entry(1)], TooFewModulesError, "over-actuated"),
         ([entry(0), entry(1), entry(1)], DuplicateModuleIdError, "duplicate module id 'm1'"),
-        ([entry(0), entry(1), entry(2, mass=0.0)], InvalidModuleError, "mass must be > 0"),
-        ([entry(0), entry(1), entry(2, mass=-1)], InvalidModuleError, "mass must be > 0"),
+        ([entry(0), entry(1), entry(2, mass=0.0)], InvalidModuleError, r"mass must be in \[0.001, 1000\] kg"),
+        ([entry(0), entry(1), entry(2, mass=-1)], InvalidModuleError, r"mass must be in \[0.001, 1000\] kg"),
         ([entry(0), entry(1), entry(2, mass=math.nan)], InvalidModuleError, "mass must be finite"),
         ([entry(0), entry(1), entry(2, mass=math.inf)], InvalidModuleError, "mass must be finite"),
-        ([entry(0), entry(1), entry(2, inertia=(0.1, 0.0, 0.1))], InvalidModuleError, r"inertia\[1\] must be > 0"),
+        ([entry(0), entry(1), entry(2, inertia=(0.1, 0.0, 0.1))], InvalidModuleError, r"inertia\[1\] must be in \[1e-09, 10000\] kg m\^2"),
         ([entry(0), entry(1), entry(2, inertia=(0.1, 0.1, math.nan))], InvalidModuleError, r"inertia\[2\] must be finite"),
         ([entry(0), entry(1), entry(2, inertia=(0.1, 0.1))], InvalidModuleError, "3 principal moments"),
-        ([entry(0), entry(1), entry(2, max_thrust=0)], InvalidModuleError, "max_thrust must be > 0"),
+        ([entry(0), entry(1), entry(2, max_thrust=0)], InvalidModuleError, r"max_thrust must be in \[0.001, 100000\] N"),
         ([entry(0), entry(1), entry(2, max_thrust=math.inf)], InvalidModuleError, "max_thrust must be finite"),
         ([entry(0), entry(1), entry(2, mass="heavy")], InvalidModuleError, "must be a number"),
         ([entry(k) for k in range(MAX_MODULES + 1)], TooManyModulesError, f"at most {MAX_MODULES}"),

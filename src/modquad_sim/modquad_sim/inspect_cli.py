@@ -2,7 +2,10 @@
 
     modquad-inspect BAG [--topic-list] [--json] [--plot FILE.png] [--recover]
 
-Prints per-topic counts, rates and durations (receive times), the structure(s) from
+Prints per-topic counts, the rate and span of the message stamps (sim time in a simulated
+run) and of the receive times (the recorder's clock: wall time unless it ran with
+use_sim_time, so a lockstep run faster than real time has a receive rate above its stamp
+rate), the structure(s) from
 /flight_structure (n, fitness, structure_id), the tracking metrics of the ground-truth pose
 (/ground_truth/odom, else /odom, said so) against /reference (zero-order hold by stamp,
 :mod:`.metrics`) and, from /module_states, the thrust energy index sum ||T||^2 and the thrust
@@ -27,6 +30,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+from rosbags.highlevel import AnyReader
 
 from modquad_common.cli_types import finite_float
 from modquad_common.errors import ModquadError
@@ -88,7 +92,7 @@ def state_statistics(pose: PoseSeries) -> dict:
     }
 
 
-def analyse(reader, path: str, args: argparse.Namespace) -> tuple[dict, dict]:
+def analyse(reader: AnyReader, path: str, args: argparse.Namespace) -> tuple[dict, dict]:
     """(report, arrays for the plot)."""
     summary = bag_summary(reader, path)
     report: dict = {"bag": _summary_dict(summary), "notes": []}
@@ -104,9 +108,9 @@ def analyse(reader, path: str, args: argparse.Namespace) -> tuple[dict, dict]:
         notes.append(f"no {args.structure_topic}: structure unknown, no saturation figures")
 
     pose_topic = args.pose_topic
-    if not summary.topic(pose_topic) or summary.topic(pose_topic).count == 0:
+    if not (pose_summary := summary.topic(pose_topic)) or pose_summary.count == 0:
         fallback = "/odom"
-        if pose_topic == "/ground_truth/odom" and summary.topic(fallback) and summary.topic(fallback).count:
+        if pose_topic == "/ground_truth/odom" and (odom_summary := summary.topic(fallback)) and odom_summary.count:
             notes.append("no /ground_truth/odom: using /odom (measured, with noise)")
             pose_topic = fallback
         else:
@@ -184,9 +188,23 @@ def _json_safe(value):
 def topic_table(topics: list[dict]) -> list[str]:
     width = max([len(t["name"]) for t in topics] + [5])
     twidth = max([len(t["msgtype"]) for t in topics] + [4])
-    lines = [f"  {'topic':<{width}}  {'type':<{twidth}}  {'count':>7}  {'rate Hz':>8}  {'duration s':>10}"]
+    """Per topic: count; rate and span of the stamps (sim time in a simulated run; "-" for a
+    type without a header); rate and span of the receive times (the recorder's clock)."""
+    head = f"  {'topic':<{width}}  {'type':<{twidth}}  {'count':>7}"
+    lines = [
+        f"{head}  {'stamp Hz':>9}  {'stamp s':>9}  {'receive Hz':>10}  {'receive s':>9}",
+        f"  {'':<{width}}  {'':<{twidth}}  {'':>7}"
+        f"  {'(header stamps)':>20}  {'(recorder clock)':>21}",
+    ]
     for t in topics:
-        lines.append(f"  {t['name']:<{width}}  {t['msgtype']:<{twidth}}  {t['count']:>7}  {t['rate']:>8.2f}  {t['duration']:>10.3f}")
+        if t["stamped"]:
+            stamp = f"{t['stamp_rate']:>9.2f}  {t['stamp_duration']:>9.3f}"
+        else:
+            stamp = f"{'-':>9}  {'-':>9}"
+        lines.append(
+            f"  {t['name']:<{width}}  {t['msgtype']:<{twidth}}  {t['count']:>7}  {stamp}"
+            f"  {t['receive_rate']:>10.2f}  {t['duration']:>9.3f}"
+        )
     return lines
 
 
@@ -254,13 +272,13 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     if pose is not None:
         ref = arrays.get("reference")
-        for k, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
+        for k, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
             axes[0].plot(seconds(pose.stamps), pose.positions[:, k], color=colour, label=f"{axis}")
             if ref is not None:
                 axes[0].step(seconds(ref.stamps), ref.positions[:, k], where="post", color=colour, linestyle="--", label=f"{axis} ref")
         axes[0].set_ylabel("position, m")
         axes[0].legend(ncol=6, fontsize="small")
-    if "errors" in arrays:
+    if "errors" in arrays and pose is not None:
         matched, pos_err, att_err = arrays["errors"]
         axes[1].plot(seconds(pose.stamps[matched]), pos_err, color="tab:purple", label="position error, m")
         twin = axes[1].twinx()
@@ -340,7 +358,8 @@ def main(argv: list[str] | None = None) -> int:
             if not bag.exists():
                 raise BagError(f"{bag}: no such file or directory")
             recovery = recover_bag(bag) if needs_recovery(bag) else None
-            return _report(args.bag, args, recovery and recovery_dict(recovery, in_place=True))
+            report = recovery_dict(recovery, in_place=True) if recovery is not None else None
+            return _report(args.bag, args, report)
         if bag.exists() and needs_recovery(bag):
             with tempfile.TemporaryDirectory(prefix="modquad-inspect-") as work:
                 recovery = recover_bag(bag, Path(work) / (bag.stem if bag.is_file() else bag.name))
