@@ -325,7 +325,7 @@ def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def clarabel_fraction(matrix: np.ndarray, radii: np.ndarray, fixed, scaled) -> float:
-    """max s s.t. W F = fixed + s scaled, |F_i| <= radii_i, s <= 1 (SOCP, clarabel, tight)."""
+    """The max s s.t. W F = fixed + s scaled, |F_i| <= radii_i, s <= 1 (SOCP, clarabel)."""
     import clarabel
 
     cols = 3 * (matrix.shape[1] // 3) + 1
@@ -353,7 +353,7 @@ def clarabel_fraction(matrix: np.ndarray, radii: np.ndarray, fixed, scaled) -> f
 
 
 def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result) -> float:
-    """clarabel's largest fraction of the group ``result.status`` cut (1 when exact)."""
+    """The largest fraction (clarabel) of the group ``result.status`` cut (1 when exact)."""
     if result.status.value == "exact":
         return 1.0
     fixed, scaled = _groups(u)[result.status.value]
