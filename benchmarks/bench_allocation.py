@@ -57,9 +57,9 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl"):
 from modquad_opt.fitness import GRAVITY  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
+from modquad_ctrl import limited  # noqa: E402
 from modquad_ctrl.allocation import Allocator  # noqa: E402
 from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
-from modquad_ctrl import limited  # noqa: E402
 from modquad_ctrl.limited import allocate_limited  # noqa: E402
 
 
@@ -362,7 +362,8 @@ def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result
 
 def _clarabel_search(problem, fixed, scaled, base):
     """The candidate "clarabel s* then the min-norm forces just inside it": the SOCP gives s*,
-    a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached)."""
+    a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached).
+    """
     top = clarabel_fraction(problem.matrix, problem.radii, fixed, scaled)
     iterations = 0
     for back in (0.5, 2.0, 8.0):

@@ -25,9 +25,9 @@ Failure ends (:class:`FaultStatus`):
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import enum
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -134,7 +134,8 @@ class ModuleAvailability:
     ) -> "ModuleAvailability":
         """From a /module_states sample: available thrusts (n,), health (n,), applied actuator
         states (n, 3) (tilt rad, twist rad, thrust N) -- a stuck module's frozen force is their
-        forward kinematics."""
+        forward kinematics.
+        """
         return cls(
             np.asarray(available_max_thrust, dtype=np.float64),
             np.asarray(health, dtype=np.int64),
@@ -198,9 +199,10 @@ class FaultAllocation:
         status: FaultStatus,
         usable: npt.NDArray[np.bool_],
         limited: LimitedResult | None = None,
-    ) -> "FaultAllocation":
+    ) -> FaultAllocation:
         """The same record built without the frozen-dataclass ``__init__`` (a third of its cost;
-        the per-cycle path, whose fields are the allocator's own arrays)."""
+        the per-cycle path, whose fields are the allocator's own arrays).
+        """
         result = object.__new__(cls)
         result.__dict__.update(
             forces=forces,
@@ -275,7 +277,8 @@ class FaultTolerantAllocator:
 
     def _prepare(self, availability: ModuleAvailability) -> None:
         """Checks and per-availability arrays, once per availability (not every cycle): the size,
-        the usable set's sub-allocator, the limits and their squares."""
+        the usable set's sub-allocator, the limits and their squares.
+        """
         if availability.n != self.n:
             raise AllocationError(
                 f"availability is for {availability.n} modules, the structure has {self.n}"

@@ -38,9 +38,9 @@ certificate above): 2-3 times fewer Newton iterations than the bisection it repl
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import enum
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -128,7 +128,8 @@ def project_to_balls(
 class _DualProblem:
     """Per-call data of the dual iteration for one W (m, 3n) and radii (n,) (margin included):
     the 3-column blocks W_i and their Gram blocks W_i W_i^T, so a Hessian is one (n,) x (n, m^2)
-    product and a rank-one update per saturated module."""
+    product and a rank-one update per saturated module.
+    """
 
     def __init__(self, matrix: FloatArray, radii: FloatArray) -> None:
         self.matrix, self.radii = matrix, radii
@@ -231,7 +232,8 @@ def solve_dual(
 
     ``radii`` (n,) must already include :data:`RADIUS_MARGIN`. Returns the KKT forces when the
     wrench is reachable; otherwise ``reachable`` is False (certificate or iteration cap) and the
-    forces are the last iterate's (feasible, not matching the wrench)."""
+    forces are the last iterate's (feasible, not matching the wrench).
+    """
     radii = np.asarray(radii, dtype=np.float64)
     wrench = np.asarray(wrench, dtype=np.float64)
     return _DualProblem(matrix, radii).solve(wrench, start, max_iterations)
@@ -248,7 +250,8 @@ def _largest_fraction(
     limits kept), up by the support function at every multiplier lambda met, s* <= U(lambda) =
     (s_R(lambda) - lambda.fixed) / (lambda.scaled) when lambda.scaled > 0 (any reachable
     fixed + s scaled has lambda.(fixed + s scaled) <= s_R(lambda)). Near s* the multiplier turns
-    to the boundary normal and U to s*, so trials are placed near up, backing off after a miss."""
+    to the boundary normal and U to s*, so trials are placed near up, backing off after a miss.
+    """
     low, best, iterations = 0.0, base, 0
 
     def bound(multiplier: FloatArray) -> float:
@@ -284,7 +287,8 @@ def _bisect_fraction(
     problem: _DualProblem, fixed: FloatArray, scaled: FloatArray, base: _Solve
 ) -> tuple[_Solve, float, int]:
     """The same by bisection on s (2^-BISECTION_STEPS; the fallback of
-    :func:`_largest_fraction`, and what the benchmark compares it with)."""
+    :func:`_largest_fraction`, and what the benchmark compares it with).
+    """
     low, best, high, iterations = 0.0, base, 1.0, 0
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * (low + high)
@@ -311,7 +315,8 @@ def allocate_limited(
 ) -> LimitedResult:
     """Thrust-limited allocation of ``wrench`` (6,) with W = ``matrix`` (6, 3n), pinv(W), and
     limits T_i (n,) N; see the module docstring for the priority when it is not reachable.
-    ``fraction_method``: one of :data:`FRACTION_METHODS` (bisection is kept for comparison)."""
+    ``fraction_method``: one of :data:`FRACTION_METHODS` (bisection is kept for comparison).
+    """
     if fraction_method not in FRACTION_METHODS:
         raise ValueError(f"fraction_method must be one of {FRACTION_METHODS}")
     u = np.asarray(wrench, dtype=np.float64)
