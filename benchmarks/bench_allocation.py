@@ -1,6 +1,7 @@
 """Allocation benchmark: thrust-limited solvers side by side on the controller's own problem.
 
     source ros2_ws/env.sh && python benchmarks/bench_allocation.py [--cycles 200] [--runs 5]
+        [--sections solvers unconstrained unreachable]
 
 Problem (what ``allocation: thrust_limited`` solves every control period):
 min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i. For n = 5, 30, 100 a random over-actuated layout
@@ -28,8 +29,11 @@ optimality; the polyhedral forms pay for their smaller feasible set), and the cy
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
 radius). Then the cost of a whole unconstrained allocation call of the controller (today's
 ``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of demands
-(vertical force doubled, lateral force x 8:
-the prioritised closest reachable wrench). The machine is shared: compare ratios within one run.
+out of reach (vertical force doubled, lateral force x 8: the prioritised closest reachable
+wrench) for each search of the largest kept fraction -- ``bracket`` (kept), ``bisection`` (the
+one before) and clarabel's max-fraction SOCP followed by a dual solve just inside it -- with the
+median kept fraction minus clarabel's (tight) maximum. The machine is shared: compare ratios
+within one run.
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl"):
 from modquad_opt.fitness import GRAVITY  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
+from modquad_ctrl import limited  # noqa: E402
 from modquad_ctrl.allocation import Allocator  # noqa: E402
 from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
 from modquad_ctrl.limited import allocate_limited  # noqa: E402
@@ -308,12 +313,116 @@ def time_solver(maker, allocator, limits, wrenches, runs: int) -> tuple[float, n
     return statistics.median(medians), np.array(out)
 
 
+def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(fixed, scaled) of each priority status (modquad_ctrl.limited's docstring)."""
+    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
+    lateral[0:2], vertical[2], torque[3:6] = u[0:2], u[2], u[3:6]
+    return {
+        "lateral_limited": (vertical + torque, lateral),
+        "vertical_limited": (torque, vertical),
+        "torque_limited": (np.zeros(6), torque),
+    }
+
+
+def clarabel_fraction(matrix: np.ndarray, radii: np.ndarray, fixed, scaled) -> float:
+    """The max s s.t. W F = fixed + s scaled, |F_i| <= radii_i, s <= 1 (SOCP, clarabel)."""
+    import clarabel
+
+    cols = 3 * (matrix.shape[1] // 3) + 1
+    n = matrix.shape[1] // 3
+    equality = sp.hstack([sp.csc_matrix(matrix), sp.csc_matrix(-scaled[:, None])])
+    rows = np.arange(4 * n).reshape(n, 4)[:, 1:].ravel()
+    cone = sp.csc_matrix((-np.ones(3 * n), (rows, np.arange(3 * n))), shape=(4 * n, cols))
+    cap = sp.csc_matrix(([1.0], ([0], [cols - 1])), shape=(1, cols))
+    b = np.concatenate([fixed, np.zeros(4 * n), [1.0]])
+    b[6 : 6 + 4 * n : 4] = radii
+    q = np.zeros(cols)
+    q[-1] = -1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    cones = (
+        [clarabel.ZeroConeT(6)]
+        + [clarabel.SecondOrderConeT(4)] * n
+        + [clarabel.NonnegativeConeT(1)]
+    )
+    solver = clarabel.DefaultSolver(
+        sp.csc_matrix((cols, cols)), q, sp.vstack([equality, cone, cap]).tocsc(), b, cones,
+        settings,
+    )
+    return float(solver.solve().x[-1])
+
+
+def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result) -> float:
+    """The largest fraction (clarabel) of the group ``result.status`` cut (1 when exact)."""
+    if result.status.value == "exact":
+        return 1.0
+    fixed, scaled = _groups(u)[result.status.value]
+    return clarabel_fraction(allocator.matrix, limited._radii(limits), fixed, scaled)
+
+
+def _clarabel_search(problem, fixed, scaled, base):
+    """The candidate "clarabel s* then the min-norm forces just inside it": the SOCP gives s*,
+    a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached).
+    """
+    top = clarabel_fraction(problem.matrix, problem.radii, fixed, scaled)
+    iterations = 0
+    for back in (0.5, 2.0, 8.0):
+        fraction = max(0.0, top - back * limited.FRACTION_TOLERANCE)
+        trial = problem.solve(fixed + fraction * scaled, base.multiplier)
+        iterations += trial.iterations
+        if trial.reachable:
+            return trial, fraction, iterations
+    return None
+
+
+def _with_clarabel(allocator: Allocator, limits: np.ndarray, u: np.ndarray):
+    kept = limited._largest_fraction
+    limited._largest_fraction = _clarabel_search  # the candidate in place of the bracket
+    try:
+        return allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
+    finally:
+        limited._largest_fraction = kept
+
+
+#: The largest-fraction searches compared on the unreachable demands.
+FRACTION_SOLVERS = {
+    "dual_newton_bracket": lambda a, t, u: allocate_limited(
+        a.matrix, a.pseudo_inverse, t, u, fraction_method="bracket"
+    ),
+    "dual_newton_bisection": lambda a, t, u: allocate_limited(
+        a.matrix, a.pseudo_inverse, t, u, fraction_method="bisection"
+    ),
+    "clarabel_max_fraction": _with_clarabel,
+}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cycles", type=int, default=200)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--sizes", type=int, nargs="+", default=[5, 30, 100])
+    parser.add_argument(
+        "--sections",
+        nargs="+",
+        choices=SECTIONS,
+        default=list(SECTIONS),
+        help="which tables to print (default all)",
+    )
     args = parser.parse_args(argv)
+    if "solvers" in args.sections:
+        solver_table(args)
+    if "unconstrained" in args.sections:
+        unconstrained_table(args)
+    if "unreachable" in args.sections:
+        unreachable_table(args)
+    return 0
+
+
+SECTIONS = ("solvers", "unconstrained", "unreachable")
+
+
+def solver_table(args: argparse.Namespace) -> None:
+    """The solvers side by side on reachable demands with limits binding."""
     print(
         "solver            n  cycle ms   max|WF-u|   max|F|/T  obj/obj*-1  unsolved  cycles  "
         "binding"
@@ -367,6 +476,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"{excess:10.2e}  "
                 f"{np.count_nonzero(~solved):8d}  {len(f):6d}  {binding:7.0%}"
             )
+
+
+def unconstrained_table(args: argparse.Namespace) -> None:
+    """The controller's whole allocation call when no limit binds."""
     print("\nunconstrained cycle, the controller's whole allocation call (us, best of 5 x 2000):")
     print("n     Allocator.forces (today)  FaultTolerant min_norm  FaultTolerant thrust_limited")
     for n in args.sizes:
@@ -381,8 +494,15 @@ def main(argv: list[str] | None = None) -> int:
         )
         costs = [min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6 for call in calls]
         print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")
-    print("\nout of reach (the priority path: bisections of dual solves), 20 cycles:")
-    print("case                n  cycle ms  statuses")
+
+
+def unreachable_table(args: argparse.Namespace) -> None:
+    """The priority path of each largest-fraction search on demands out of reach."""
+    print(
+        "\nunreachable demand (the priority path), 20 cycles; fraction: median kept fraction "
+        "minus clarabel's max"
+    )
+    print("solver                 case            n  cycle ms  fraction-s*  statuses")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
         for label, factor in (
@@ -390,17 +510,21 @@ def main(argv: list[str] | None = None) -> int:
             ("lateral x 8", np.array([8, 8, 1, 1, 1, 1])),
         ):
             cases = wrenches[:20] * factor
-            times, seen = [], set()
-            for u in cases:
-                start = time.perf_counter()
-                result = allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
-                times.append(time.perf_counter() - start)
-                seen.add(result.status.value)
-            print(
-                f"{label:16s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
-                f"{', '.join(sorted(seen))}"
-            )
-    return 0
+            for name, run in FRACTION_SOLVERS.items():
+                times, seen, offsets = [], set(), []
+                for _ in range(args.runs):
+                    for u in cases:
+                        start = time.perf_counter()
+                        result = run(allocator, limits, u)
+                        times.append(time.perf_counter() - start)
+                        seen.add(result.status.value)
+                for u in cases:
+                    result = run(allocator, limits, u)
+                    offsets.append(result.scale - max_fraction(allocator, limits, u, result))
+                print(
+                    f"{name:22s} {label:13s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
+                    f"{statistics.median(offsets):11.2e}  {', '.join(sorted(seen))}"
+                )
 
 
 if __name__ == "__main__":
