@@ -98,7 +98,7 @@ def test_ctrl_c_during_a_plan_answers_the_client_and_exits(start_executable, ros
     try:
         assert client.wait_for_service(timeout_sec=TIMEOUT), process.output()
         future = client.call_async(plan_request(modules=LARGE, method="ga1", seed=2, time_limit=30.0))
-        assert ros.spin_until(lambda: "planning 100 modules" in process.output(), TIMEOUT), process.output()
+        assert ros.spin_until(lambda: f"planning {MAX_MODULES} modules" in process.output(), TIMEOUT), process.output()
         os.kill(process.pid, signal.SIGINT)
         response = ros.result(future, TIMEOUT)
         assert not response.success and "shutting down" in response.message
@@ -242,6 +242,37 @@ def test_six_modules_plan_matches_the_core(ros, planner, method):
     assert msg.condition_number == pytest.approx(core.condition, rel=1e-9)
     assert response.stopped_by == core.stopped_by and response.generations == core.generations
     assert response.planning_time > 0
+
+
+def test_replan_from_the_given_and_the_last_published_structure(ros, planner):
+    """Re-planning requests (issue 11): the front, the sequence and the moves come back."""
+    twelve = random_inventory(12, np.random.default_rng(4), 0.4)
+    first = call_plan(ros, plan_request(modules=twelve, seed=3))
+    assert first.success, first.message
+    assert first.moves == -1 and not first.pareto_front
+    fewer = [m for m in twelve if m.id != twelve[5].id]
+    request = plan_request(modules=fewer, seed=3)
+    request.source = PlanStructure.Request.SOURCE_LAST_PUBLISHED
+    request.max_moves = 2
+    request.pareto = True
+    last = call_plan(ros, request, timeout=60.0)
+    assert last.success, last.message
+    assert 0 <= last.moves <= 2 and len(last.structure.modules) == 11
+    front = [(p.moves, p.fitness) for p in last.pareto_front]
+    assert [m for m, _ in front] == sorted({m for m, _ in front})
+    assert all(b[1] > a[1] for a, b in zip(front, front[1:]))
+    drops = [s.module_id for s in last.docking_sequence if s.kind == "drop"]
+    assert drops == [twelve[5].id]
+    assert sum(s.kind == "move" for s in last.docking_sequence) >= last.moves
+    assert all(len(p.cells) == 2 * 11 for p in last.pareto_front)
+    # The same from the structure given in the request.
+    request.source = PlanStructure.Request.SOURCE_GIVEN
+    request.current_structure = first.structure
+    given = call_plan(ros, request, timeout=60.0)
+    assert given.success, given.message
+    assert given.structure.fitness == pytest.approx(last.structure.fitness, rel=1e-12)
+    request.source = 7
+    assert "unknown source" in call_plan(ros, request).message
 
 
 def test_late_subscriber_receives_the_structure_and_markers(ros, planner):

@@ -34,9 +34,13 @@ from .limits import MAX_MODULE_ID_LENGTH, check_inertia, check_mass, check_max_t
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
-#: Largest inventory the planner accepts. Above it the GA population arrays (P x n x 2) and the
-#: per-generation time grow past what online re-planning on a 2-core machine can sustain.
-MAX_MODULES = 100
+#: Largest inventory the planner accepts (issue 11 asks for >= 200). What bounds it is the default
+#: optimizer's round: it scores every swap, n (n - 1) / 2 of them (19,900 at n = 200, ~4x that
+#: at 400), so time and candidate memory per round grow as n^2 and a re-plan at n = 400 would
+#: take ~4x the seconds measured at 200 (``benchmarks/bench_reconfigure.py --scale``). The
+#: exhaustive method keeps its own limit (10); the GA's population of 3000 x n x 2 cells is
+#: 9.6 MB at n = 200 (int64, arithmetic), not the bound.
+MAX_MODULES = 200
 
 
 @dataclass(frozen=True)
@@ -53,8 +57,14 @@ class Module:
         Principal moments (Jx, Jy, Jz) about the module centre in the module (= structure) axes,
         kg m^2. All must be > 0.
     max_thrust : float
-        Largest thrust the module's quadcopter can produce, N.
+        Largest thrust the module's quadcopter can produce, N; 0 = a passive module (carried,
+        gives no thrust).
     """
+
+    @property
+    def passive(self) -> bool:
+        """True for a module that gives no thrust (max_thrust 0)."""
+        return self.max_thrust == 0.0
 
     id: str
     mass: float
@@ -118,6 +128,12 @@ def validate_modules(modules: Sequence[Module]) -> tuple[Module, ...]:
     each module valid. Returns the modules as a tuple (the structure order)."""
     modules = tuple(modules)
     check_module_count(len(modules))
+    actuated = sum(1 for module in modules if float(module.max_thrust) > 0.0)
+    if actuated < MIN_MODULES:
+        raise TooFewModulesError(
+            f"{actuated} actuated module(s) (max_thrust > 0) given: at least {MIN_MODULES} are "
+            "needed for an over-actuated structure; passive modules give no thrust"
+        )
     seen: set[str] = set()
     for module in modules:
         checked = make_module(module.id, module.mass, module.inertia, module.max_thrust)

@@ -110,11 +110,10 @@ def check_inertia(value: object, what: str, error: type[ModquadError] = RangeErr
 
 
 def check_max_thrust(value: object, what: str, error: type[ModquadError] = RangeError) -> float:
-    """A module's max thrust in [MIN_MAX_THRUST, MAX_MAX_THRUST] N.
-
-    The one place that refuses 0 N: a passive (unpowered) module is not supported by the
-    planner today; relaxing this function to accept 0 is how passive modules get in.
-    """
+    """A module's max thrust: exactly 0 (a *passive* module: a dead one carried as payload,
+    issue 11; see ``fitness``) or in [MIN_MAX_THRUST, MAX_MAX_THRUST] N."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
+        return 0.0
     return check_range(value, what, MIN_MAX_THRUST, MAX_MAX_THRUST, error, unit="N")
 
 
