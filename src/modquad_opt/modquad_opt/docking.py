@@ -36,6 +36,7 @@ from .errors import ModquadError
 from .fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from .inventory import Module
 from .layout_graph import Cell, free_border, is_connected, neighbours
+from .structure import is_collinear
 
 #: Largest number of pending steps ordered exactly (2^m subsets are visited).
 EXACT_MAX_STEPS = 10
@@ -118,9 +119,7 @@ class _Scorer:
         model = FitnessModel.from_modules(modules, self.module_size, *self.lambdas)
         cells = np.array([placed[i] for i in ids], dtype=np.int64)
         actuated = cells[model.actuated]
-        over = model.n_actuated >= 3 and bool(
-            np.ptp(actuated[:, 0]) > 0 and np.ptp(actuated[:, 1]) > 0
-        )
+        over = model.n_actuated >= 3 and not is_collinear(actuated)
         if over:
             fit = float(evaluate_cells(cells[None], model).fitness[0])
             margin = float(hover_margins_cells(cells[None], model)[0])

@@ -182,17 +182,25 @@ def terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
-def _collinear_from_moments(
-    sxx: Moment, syy: Moment, module_size: float
+def _collinear_from_integer_moments(
+    count: Moment, sx: Moment, sy: Moment, sxx: Moment, syy: Moment, sxy: Moment
 ) -> npt.NDArray[np.bool_]:
-    """Exact collinearity test for layouts on a grid of pitch l from centred unit-weight moments.
+    """Exact collinearity test from raw unit-weight moment sums of integer cells (arrays (P,)).
 
-    A layout is collinear iff all its y (or x) are equal, i.e. sum (y_i - c)^2 = 0 about any c.
-    Otherwise two modules differ by at least l in y, so the sum is >= l^2 / 2 about any c; the
-    threshold l^2 / 4 separates the two cases with a margin far above rounding.
+    With a = n Sxx - Sx^2, c = n Syy - Sy^2, b = n Sxy - Sx Sy (n^2 times the centred second
+    moments, integers), the cells lie on one line iff that matrix is singular: a c == b^2
+    (a c >= b^2 always). The sums are exact in float64 for grid cells; a, b, c are rounded to
+    int64 and the determinant taken there (|a c| <= (n^2 spread^2)^2, far below 2^63 for
+    n <= 200 modules spanning <= 200 cells).
     """
-    threshold = 0.25 * module_size * module_size
-    return (sxx < threshold) | (syy < threshold)
+    def exact(value: Moment) -> npt.NDArray[np.int64]:
+        return np.rint(np.asarray(value, dtype=np.float64)).astype(np.int64)
+
+    n, x, y = exact(count), exact(sx), exact(sy)
+    a = n * exact(sxx) - x * x
+    c = n * exact(syy) - y * y
+    b = n * exact(sxy) - x * y
+    return np.asarray(a * c - b * b == 0) | (n < 3)
 
 
 def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -222,9 +230,11 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         np.multiply(x, y, out=buffer[2])
         sums = (buffer.reshape(3 * rows, n) @ model._weights).reshape(3, rows, 2)
         sxx, syy, sxy = sums[0, :, 0], sums[1, :, 0], sums[2, :, 0]
+        # Positions are grid-spaced: offsets from module 1 in cells are exact integers.
+        offsets = np.rint((chunk[..., :2] - chunk[:, :1, :2]) / model.module_size)
+        collinear = np.atleast_1d(is_collinear(offsets[:, model.actuated].astype(np.int64)))
         batch = terms_from_moments(
-            sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
-            model, _collinear_from_moments(sxx, syy, model.module_size),
+            sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1], model, collinear
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
@@ -282,8 +292,8 @@ def raw_sums_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.
 def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     """Fitness terms of layouts given their raw sums (P, 10) (see :func:`raw_sums_cells`).
 
-    Collinearity of the actuated modules is decided exactly from the unit-weight moments
-    (threshold l^2 / 4, as in :func:`evaluate_cells`)."""
+    Collinearity of the actuated modules is decided exactly from the integer unit-weight moments
+    (the centred second-moment matrix is singular), as :func:`evaluate_cells` does on cells."""
     sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
     count = float(model.n_actuated)
     mass = model.total_mass
@@ -296,12 +306,10 @@ def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBa
     wxx = (sums[:, 7] - mass * mx * mx) * l2
     wyy = (sums[:, 8] - mass * my * my) * l2
     wxy = (sums[:, 9] - mass * mx * my) * l2
-    # The unit-weight spread about the actuated centroid decides collinearity exactly.
-    ax = sums[:, 0] / count
-    ay = sums[:, 1] / count
-    spread_x = (sums[:, 2] - count * ax * ax) * l2
-    spread_y = (sums[:, 3] - count * ay * ay) * l2
-    collinear = _collinear_from_moments(spread_x, spread_y, model.module_size)
+    # The raw unit-weight (actuated) sums are integers: collinearity is decided exactly.
+    collinear = _collinear_from_integer_moments(
+        np.full(sums.shape[0], count), sums[:, 0], sums[:, 1], sums[:, 2], sums[:, 3], sums[:, 4]
+    )
     return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear)
 
 
@@ -318,7 +326,7 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     for start in range(0, total, _CHUNK):
         chunk = cells[start : start + _CHUNK]
         moments = _centred_moments(chunk, model)
-        collinear = _collinear_from_moments(moments[0], moments[1], model.module_size)
+        collinear = np.atleast_1d(is_collinear(chunk[:, model.actuated]))
         batch = terms_from_moments(*moments, model, collinear)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (

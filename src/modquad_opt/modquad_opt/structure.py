@@ -194,14 +194,22 @@ def normalize_cells(cells: npt.ArrayLike) -> IntArray:
 
 
 def is_collinear(cells: npt.ArrayLike) -> npt.NDArray[np.bool_] | bool:
-    """True where all modules lie on one grid line (exact integer test; under-actuated).
+    """True where all modules lie on one straight line (exact integer test; under-actuated).
 
-    ``cells`` is (n, 2) or a population (P, n, 2). A connected planar layout is collinear exactly
-    when all x cells or all y cells are equal.
+    ``cells`` is (n, 2) or a population (P, n, 2) of integer grid cells, not necessarily
+    connected (the actuated subset of a layout with passive modules is not). The layout is
+    collinear iff every cross product (p_i - p_0) x (p_k - p_0) is 0, with p_k the first cell
+    that differs from p_0; this includes fewer than three modules and diagonal lines.
     """
-    cells = np.asarray(cells)
-    spread = cells.max(axis=-2) - cells.min(axis=-2)
-    result = np.any(spread == 0, axis=-1)
+    cells = np.asarray(cells, dtype=np.int64)
+    if cells.shape[-2] == 0:
+        result = np.ones(cells.shape[:-2], dtype=bool)
+        return bool(result) if result.ndim == 0 else result
+    offsets = cells - cells[..., :1, :]
+    first = np.argmax(np.any(offsets != 0, axis=-1), axis=-1)  # 0 when all cells coincide
+    direction = np.take_along_axis(offsets, first[..., None, None], axis=-2)  # (..., 1, 2)
+    cross = offsets[..., 0] * direction[..., 1] - offsets[..., 1] * direction[..., 0]
+    result = np.all(cross == 0, axis=-1)
     return bool(result) if result.ndim == 0 else result
 
 
