@@ -253,13 +253,14 @@ def _greedy(
     return steps, placed
 
 
-def _parking(pending, placed, scorer, targets, frozen=frozenset()):
+def _parking(pending, placed, scorer, targets, frozen=None):
     """(module id, cell): a module moved to a free border cell that is no target, or None.
 
     Ranked by: the number of other pending steps it makes possible, then pending modules before
     modules already in place (those must come back), then those sitting on a pending target,
-    then the hover margin after it. ``frozen`` modules (passive, just parked) stay.
+    then the hover margin after it. ``frozen`` modules (passive, just parked; default none) stay.
     """
+    frozen = frozenset() if frozen is None else frozen
     blocked = {t.target for t in pending if t.target is not None}
     reserved = set(targets.values())
     pending_ids = {t.module_id for t in pending if t.kind == "move"}

@@ -18,7 +18,14 @@ import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
 from .errors import NoOverActuatedLayoutError, SettingsError, UnknownMethodError
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
+from .fitness import (
+    DEFAULT_LAMBDA1,
+    DEFAULT_LAMBDA2,
+    DEFAULT_MODULE_SIZE,
+    FitnessModel,
+    structure_fitness,
+    StructureFitness,
+)
 from .inventory import Module, validate_modules
 from .limits import check_lambda, check_module_size, check_time_limit, quote
 from .optimizer import Budget, Optimizer, OptimizerResult, ProgressCallback, StopReason
@@ -187,6 +194,38 @@ def plan(
             + _NO_LAYOUT_ADVICE.get(result.stopped_by, "try another seed or method"),
             StopReason(result.stopped_by),
         )
+    return plan_result_for(
+        structure,
+        settings,
+        seed,
+        evaluations=int(result.evaluations),
+        generations=int(result.generations),
+        wall_time=wall_time,
+        stopped_by=result.stopped_by,
+        best_fitness_history=tuple(float(f) for f in result.best_fitness_history),
+        best_cells_history=tuple(result.best_cells_history),
+        reference=reference,
+    )
+
+
+def plan_result_for(
+    structure: FlightStructure,
+    settings: PlannerSettings,
+    seed: int,
+    *,
+    evaluations: int,
+    generations: int,
+    wall_time: float,
+    stopped_by: StopReason | str,
+    best_fitness_history: tuple[float, ...],
+    best_cells_history: tuple[npt.NDArray[np.int64], ...],
+    reference: StructureFitness | None = None,
+) -> PlanResult:
+    """A PlanResult for ``structure`` with every figure from the reference forms (SVD of D_bar
+    with ``settings``' lambdas, pinv(W) hover; ``reference`` if already computed); the run's own
+    figures are passed through."""
+    if reference is None:
+        reference = structure_fitness(structure, settings.lambda1, settings.lambda2)
     return PlanResult(
         structure=structure,
         fitness=reference.fitness,
@@ -196,10 +235,10 @@ def plan(
         hover_thrusts=reference.hover_thrusts,
         settings=settings,
         seed=seed,
-        evaluations=int(result.evaluations),
-        generations=int(result.generations),
+        evaluations=int(evaluations),
+        generations=int(generations),
         wall_time=wall_time,
-        stopped_by=result.stopped_by,
-        best_fitness_history=tuple(float(f) for f in result.best_fitness_history),
-        best_cells_history=tuple(result.best_cells_history),
+        stopped_by=stopped_by,
+        best_fitness_history=best_fitness_history,
+        best_cells_history=best_cells_history,
     )

@@ -162,6 +162,8 @@ class Reconfiguration:
         s.
     stopped_by : str
         "complete" or "time_limit".
+    evaluations : int
+        Layouts scored (fitness evaluations), the from-scratch optimizer's included.
     """
 
     modules: tuple[Module, ...]
@@ -177,6 +179,7 @@ class Reconfiguration:
     settings: ReconfigureSettings = field(repr=False)
     wall_time: float = 0.0
     stopped_by: str = "complete"
+    evaluations: int = 0
 
     def moved_ids(self, point: FrontPoint | None = None) -> tuple[str, ...]:
         """Ids of the common modules that the layout of ``point`` (default: chosen) moves."""
@@ -196,6 +199,16 @@ class Reconfiguration:
 # The problem in arrays.
 
 
+class _EvaluationCount:
+    """Layouts scored so far (fitness evaluations), shared by every view of one problem."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def add(self, layouts: int) -> None:
+        self.count += int(layouts)
+
+
 @dataclass(frozen=True, eq=False)
 class _Problem:
     model: FitnessModel
@@ -203,6 +216,7 @@ class _Problem:
     common: npt.NDArray[np.bool_]  # (n,)
     fixed: npt.NDArray[np.bool_]  # (n,) common passive modules: they keep their cell
     hover_constraint: bool
+    evaluations: _EvaluationCount = field(default_factory=_EvaluationCount)
 
     @property
     def n(self) -> int:
@@ -275,6 +289,7 @@ class _Scored:
 
 
 def _score(problem: _Problem, cells: IntArray) -> _Scored:
+    problem.evaluations.add(1)
     fit = float(evaluate_cells(cells[None], problem.model).fitness[0])
     margin = float(hover_margins_cells(cells[None], problem.model)[0])
     return _Scored(cells.copy(), fit, margin, int(problem.moves(cells)))
@@ -378,6 +393,7 @@ class _Neighbourhood:
         dm = (mass[a] - mass[b])[:, None]
         swap = base + np.concatenate([swapped * du, swapped * dm], axis=1)
         sums = np.concatenate([rel, swap])
+        self.problem.evaluations.add(sums.shape[0])
         return fitness_from_raw_sums(sums, model).fitness if sums.size else np.empty(0)
 
     def moves(self) -> np.ndarray:
@@ -549,6 +565,7 @@ def _start_layout(problem: _Problem) -> IntArray:
         )
         if sub_model.n_actuated >= 3:
             fit = evaluate_cells(cells, sub_model).fitness
+            problem.evaluations.add(cells.shape[0])
             margin = (
                 hover_margins_cells(cells, sub_model)
                 if problem.hover_constraint
@@ -567,8 +584,9 @@ def _start_layout(problem: _Problem) -> IntArray:
 # Front door.
 
 
-def _scratch_layout(modules, current, settings, rng) -> IntArray:
-    """The default optimizer's layout for the new inventory (no knowledge of the current one)."""
+def _scratch_layout(modules, current, settings, rng) -> tuple[IntArray, int]:
+    """The default optimizer's layout for the new inventory (no knowledge of the current one)
+    and the fitness evaluations it made (as of its last progress report if it failed)."""
     from .errors import InfeasibleHoverError
     from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
     from .optimizer import Budget
@@ -577,16 +595,22 @@ def _scratch_layout(modules, current, settings, rng) -> IntArray:
         modules, current.module_size, settings.lambda1, settings.lambda2
     )
     search = LocalSearchSettings(hover_constraint=settings.hover_constraint)
+    reported = [0]
+
+    def track(progress) -> None:
+        reported[0] = int(progress.evaluations)
+
     try:
-        return run_iterated_local_search(model, search, rng, Budget()).cells
+        result = run_iterated_local_search(model, search, rng, Budget(), track)
     except InfeasibleHoverError as error:
-        return error.best_cells
+        return error.best_cells, reported[0]
+    return result.cells, int(result.evaluations)
 
 
 def reconfigure(
     current: FlightStructure,
     modules: Sequence[Module],
-    settings: ReconfigureSettings = ReconfigureSettings(),
+    settings: ReconfigureSettings | None = None,
     rng: np.random.Generator | None = None,
 ) -> Reconfiguration:
     """Re-plan ``modules`` (the new inventory) from the ``current`` structure.
@@ -597,7 +621,8 @@ def reconfigure(
         The flying layout; its cells are the frame of every returned layout.
     modules : sequence of Module
         The new inventory (validated; ids match the current modules; max_thrust 0 = passive).
-    settings : ReconfigureSettings
+    settings : ReconfigureSettings, optional
+        Default ``ReconfigureSettings()``.
     rng : numpy Generator
         Drives the from-scratch optimizer and the kicks (default: seeded with 0).
 
@@ -608,6 +633,7 @@ def reconfigure(
         hover (with the hover constraint).
     """
     start_time = time.perf_counter()
+    settings = settings if settings is not None else ReconfigureSettings()
     rng = rng if rng is not None else np.random.default_rng(0)
     modules = validate_modules(modules)
     problem, common_ids, new_ids, removed_ids, passive_ids = _build_problem(
@@ -634,8 +660,8 @@ def reconfigure(
     within = [p for p in front if limit is None or p.moves <= limit]
     if not within:
         raise ReconfigurationError(
-            f"no connected{' hover-feasible' if problem.hover_constraint else ''} layout moves at "
-            f"most {limit} modules; the fewest found is {front[0].moves}"
+            f"no connected{' hover-feasible' if problem.hover_constraint else ' over-actuated'} "
+            f"layout moves at most {limit} modules; the fewest found is {front[0].moves}"
         )
     chosen = within[-1]
     if not settings.pareto:
@@ -663,46 +689,43 @@ def reconfigure(
         settings=settings,
         wall_time=time.perf_counter() - start_time,
         stopped_by=stopped_by,
+        evaluations=problem.evaluations.count,
     )
 
 
 def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]:
     """Every layout enumerated (``replan_exact``); the scratch optimum is the best of them."""
     best = exact_front(
-        problem.model, problem.anchor, problem.common, problem.fixed, problem.hover_constraint
+        problem.model,
+        problem.anchor,
+        problem.common,
+        problem.fixed,
+        problem.hover_constraint,
+        problem.evaluations.add,
     )
     points = [
         FrontPoint(k, k, fit, margin, cells) for k, (fit, margin, cells) in sorted(best.items())
     ]
     if not points:
-        raise ReconfigurationError("no connected hover-feasible layout of these modules exists")
-    # From scratch, passive modules could sit anywhere: the unconstrained optimum.
-    free = (
-        exact_front(
-            problem.model,
-            problem.anchor,
-            problem.common,
-            np.zeros_like(problem.fixed),
-            problem.hover_constraint,
-        )
-        if np.any(problem.fixed)
-        else best
-    )
-    fit, margin, cells = max(free.values(), key=lambda v: v[0])
-    moves = min(k for k, v in free.items() if v[0] >= fit)
-    scratch = FrontPoint(moves, moves, fit, margin, free[moves][2])
+        kind = "hover-feasible" if problem.hover_constraint else "over-actuated"
+        raise ReconfigurationError(f"no connected {kind} layout of these modules exists")
+    # From scratch with passive modules in place (they cannot move by themselves): the best
+    # layout of any number of moves, reached with the fewest.
+    scratch = _best_point(points)
     return points, scratch, "complete"
 
 
 def _searched_points(problem, modules, current, settings, rng, start_time):
     """The K scan of the local search (module docstring)."""
-    scratch_cells = _scratch_layout(modules, current, settings, rng)
+    scratch_cells, scratch_evaluations = _scratch_layout(modules, current, settings, rng)
+    problem.evaluations.add(scratch_evaluations)
     free_problem = _Problem(
         problem.model,
         problem.anchor,
         problem.common,
         np.zeros_like(problem.fixed),
         problem.hover_constraint,
+        problem.evaluations,
     )
     scratch_state = _descend(free_problem, _score(free_problem, scratch_cells), problem.n * 4)
     scratch_moves, scratch_aligned = free_problem.best_alignment(scratch_state.cells, mirrors=True)
@@ -741,4 +764,14 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
         if s.margin >= 0.0 or not problem.hover_constraint:
             moves, aligned = problem.best_alignment(s.cells, mirrors=False)
             points.append(FrontPoint(k, moves, s.fitness, s.margin, aligned))
+    if np.any(problem.fixed) and points:
+        # The free scratch layout moves passive modules, which cannot move by themselves: the
+        # reachable reference is the best layout found with passive modules in place.
+        scratch = _best_point(points)
     return points, scratch, stopped_by
+
+
+def _best_point(points: Sequence[FrontPoint]) -> FrontPoint:
+    """The highest-fitness point, the fewest moves among equal fitness."""
+    best = max(p.fitness for p in points)
+    return min((p for p in points if p.fitness >= best), key=lambda p: p.moves)

@@ -13,8 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .fitness import structure_fitness
-from .planner import PlannerSettings, PlanResult
+from .planner import plan_result_for, PlannerSettings, PlanResult
 from .reconfigure import FrontPoint, Reconfiguration
 from .structure import FlightStructure
 
@@ -24,27 +23,26 @@ def _number(value: float) -> Any:
 
 
 def plan_result(result: Reconfiguration, settings: PlannerSettings, seed: int) -> PlanResult:
-    """The chosen layout as a PlanResult, every figure from the reference forms (SVD, pinv)."""
+    """The chosen layout as a PlanResult, every figure from the reference forms (SVD, pinv);
+    ``evaluations`` is the number of layouts the re-planner scored."""
     current = result.current
     structure = FlightStructure(result.modules, result.chosen.cells, current.module_size)
-    reference = structure_fitness(structure, result.settings.lambda1, result.settings.lambda2)
-    front = tuple(p.fitness for p in result.front)
-    return PlanResult(
-        structure=structure,
-        fitness=reference.fitness,
-        condition=reference.condition,
-        sigma_min=reference.sigma_min,
-        hover_margin=reference.hover_margin,
-        hover_thrusts=reference.hover_thrusts,
-        settings=dataclasses.replace(
-            settings, method="reconfigure", module_size=current.module_size
-        ),
-        seed=seed,
-        evaluations=0,
-        generations=len(front),
+    used = dataclasses.replace(
+        settings,
+        method="reconfigure",
+        module_size=current.module_size,
+        lambda1=result.settings.lambda1,
+        lambda2=result.settings.lambda2,
+    )
+    return plan_result_for(
+        structure,
+        used,
+        seed,
+        evaluations=result.evaluations,
+        generations=len(result.front),
         wall_time=result.wall_time,
         stopped_by=result.stopped_by,
-        best_fitness_history=front,
+        best_fitness_history=tuple(p.fitness for p in result.front),
         best_cells_history=tuple(p.cells for p in result.front),
     )
 

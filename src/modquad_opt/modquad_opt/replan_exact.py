@@ -10,6 +10,7 @@ margins are computed only for layouts that would improve the best of their move 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import itertools
 
 import numpy as np
@@ -54,6 +55,7 @@ def exact_front(
     common: npt.NDArray[np.bool_],
     fixed: npt.NDArray[np.bool_],
     hover_constraint: bool,
+    on_evaluated: Callable[[int], None] | None = None,
 ) -> dict[int, tuple[float, float, IntArray]]:
     """Best layout for each exact move count.
 
@@ -63,6 +65,7 @@ def exact_front(
     anchor : int array (n, 2), current cell of each common module (current frame).
     common, fixed : bool arrays (n,): module present in the current structure; passive common.
     hover_constraint : bool, keep only layouts with hover margin >= 0.
+    on_evaluated : callable, optional, called with the number of layouts scored per shape.
 
     Returns
     -------
@@ -76,6 +79,8 @@ def exact_front(
     for shape in fixed_polyominoes(n):
         layouts = shape[perms]  # (P, n, 2): module k sits at shape[perm[k]]
         fit = evaluate_cells(layouts, model).fitness
+        if on_evaluated is not None:
+            on_evaluated(layouts.shape[0])
         keep = np.isfinite(fit)
         if not np.any(keep):
             continue

@@ -173,15 +173,6 @@ def canonical_tree(cells: npt.ArrayLike) -> IntArray:
     return parent
 
 
-def is_edge_connected(cells: npt.ArrayLike) -> bool:
-    """True when the (non-overlapping) cells (n, 2) form one edge-connected layout."""
-    try:
-        canonical_tree(cells)
-    except DisconnectedStructureError:
-        return False
-    return True
-
-
 def canonical_aim(cells: npt.ArrayLike) -> IntArray:
     """The canonical AIM of a layout (DESIGN.md): the breadth-first tree from module 1."""
     return tree_to_aim(cells, canonical_tree(cells))

@@ -12,7 +12,7 @@ from modquad_opt.errors import InfeasibleHoverError
 from modquad_opt.inventory import load_inventory
 from modquad_opt.module_model import random_inventory
 from modquad_opt.planner import PlannerSettings, plan
-from modquad_opt.structure import is_edge_connected
+from modquad_opt.layout_graph import as_cells, is_connected
 
 #: Seeds per n here (a few hundred); the benchmark sweep runs 1,000.
 SEEDS = 200
@@ -49,7 +49,7 @@ def test_restart_layouts_are_always_edge_connected():
     for n in range(1, 40):
         for _ in range(100):
             cells = random_compact_layout(np.linspace(1.0, 5.5, n), rng)
-            assert is_edge_connected(cells) and len({tuple(c) for c in cells.tolist()}) == n
+            assert is_connected(as_cells(cells)) and len({tuple(c) for c in cells.tolist()}) == n
 
 
 def test_growth_keeps_the_smallest_keys_when_they_are_connected():
@@ -62,4 +62,5 @@ def test_growth_keeps_the_smallest_keys_when_they_are_connected():
         len(pool)
     )
     grown = grow_edge_connected(pool, diagonal, 3)  # the three smallest keys lie on a diagonal
-    assert is_edge_connected(grown) and not is_edge_connected(pool[np.argsort(diagonal)[:3]])
+    assert is_connected(as_cells(grown))
+    assert not is_connected(as_cells(pool[np.argsort(diagonal)[:3]]))
