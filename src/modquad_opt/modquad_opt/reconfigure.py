@@ -154,7 +154,9 @@ class Reconfiguration:
         The Pareto front: strictly better fitness with each extra move, fewest moves first.
     scratch : FrontPoint
         The from-scratch optimum (default optimizer on the new inventory, refined), aligned to the
-        current layout by its best mirror image and translation; ``max_moves`` = its moves.
+        current layout by its best mirror image and translation; ``max_moves`` = its moves. With
+        passive modules (which cannot move) it is the best layout found that keeps them in place
+        (the best front point; for n <= 7 the best of the exact enumeration).
     common_ids, new_ids, removed_ids, passive_ids : tuple[str, ...]
     sequence : DockingSequence
         The single-module steps from the current layout to ``chosen`` (``docking``).

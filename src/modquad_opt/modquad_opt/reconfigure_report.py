@@ -113,7 +113,8 @@ def reconfiguration_summary(result: Reconfiguration) -> str:
         f"{len(result.new_ids)} new ({', '.join(result.new_ids) or '-'}), "
         f"{len(result.removed_ids)} removed ({', '.join(result.removed_ids) or '-'}), "
         f"{len(result.passive_ids)} passive ({', '.join(result.passive_ids) or '-'})",
-        f"from scratch: fitness {result.scratch.fitness:.6g} with {result.scratch.moves} moves",
+        f"from scratch{' (passive modules in place)' if result.passive_ids else ''}: fitness "
+        f"{result.scratch.fitness:.6g} with {result.scratch.moves} moves",
         "Pareto front (moves -> best fitness, hover margin):",
         "  moves  fitness        margin (N)",
     ]
