@@ -18,6 +18,10 @@ planner_node:
     # inverse smallest singular value (kg^2 m^2).
     lambda1: 1.0
     lambda2: 1.0
+    # Beyond the paper: weight of the minimum-norm level-hover thrust energy sum_i T_i^2 (N^2),
+    # 1/N^2 (0 .. 1e6): fitness -= lambda3 E_hover. 0 = the paper's fitness exactly. A request's
+    # lambda3 overrides it unless negative.
+    lambda3: 0.0
     # Wall-time budget of a plan when a request's time_limit is negative, s; 0 = no limit
     # (0 .. 86400). On expiry the best layout so far is returned.
     time_limit: 0.0

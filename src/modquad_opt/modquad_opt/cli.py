@@ -1,7 +1,7 @@
 """``modquad-plan``: plan a flight structure from an inventory on the command line.
 
     modquad-plan INVENTORY [--method default|ga1|ga2|exhaustive] [--seed N]
-                 [--lambda1 X --lambda2 Y --module-size L] [--time-limit S]
+                 [--lambda1 X --lambda2 Y --lambda3 Z --module-size L] [--time-limit S]
                  [--no-hover-constraint] [--output FILE.json|.yaml] [--plot FILE.png] [--quiet]
                  [--service [--service-name /plan_structure] [--timeout S]]
 
@@ -23,7 +23,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .errors import ModquadError
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE
 from .inventory import load_inventory, shipped_inventory_names
 from .optimizer import Progress
 from .planner import METHODS, PlannerSettings, PlanResult, plan
@@ -53,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=None, help="RNG seed (default: fresh, reported)")
     parser.add_argument("--lambda1", type=finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
     parser.add_argument("--lambda2", type=finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
+    parser.add_argument(
+        "--lambda3", type=finite_float, default=DEFAULT_LAMBDA3,
+        help="weight (1/N^2) of the minimum-norm hover thrust energy; 0 = the paper's fitness",
+    )
     parser.add_argument("--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
     parser.add_argument("--time-limit", type=finite_float, default=0.0, help="s, 0 = none (best so far on expiry)")
     parser.add_argument(
@@ -127,6 +131,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             module_size=args.module_size,
             lambda1=args.lambda1,
             lambda2=args.lambda2,
+            lambda3=args.lambda3,
             time_limit=args.time_limit,
             hover_constraint=not args.no_hover_constraint,
         ).validated()

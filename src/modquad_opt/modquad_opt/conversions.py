@@ -82,6 +82,7 @@ def structure_to_msg(
     *,
     lambda1: Optional[float] = None,
     lambda2: Optional[float] = None,
+    lambda3: float = 0.0,
     method: str = "",
     seed: int = -1,
 ) -> FlightStructureMsg:
@@ -103,7 +104,7 @@ def structure_to_msg(
         if lambda1 is None or lambda2 is None:
             raise TypeError("lambda1 and lambda2 are needed to evaluate a bare FlightStructure")
         structure = source
-        reference = structure_fitness(structure, lambda1, lambda2)
+        reference = structure_fitness(structure, lambda1, lambda2, lambda3)
         fitness, condition, sigma_min, margin = (
             reference.fitness, reference.condition, reference.sigma_min, reference.hover_margin
         )
@@ -182,10 +183,11 @@ def plan_result_from_reply(reply, settings: PlannerSettings) -> PlanResult:
         module_size=structure.module_size,
         lambda1=settings.lambda1,
         lambda2=settings.lambda2,
+        lambda3=settings.lambda3,
         time_limit=settings.time_limit,
         hover_constraint=settings.hover_constraint,
     )
-    reference = structure_fitness(structure, used.lambda1, used.lambda2)
+    reference = structure_fitness(structure, used.lambda1, used.lambda2, used.lambda3)
     history = tuple(float(f) for f in reply.best_fitness_per_generation)
     return PlanResult(
         structure=structure,

@@ -222,9 +222,10 @@ def shape_fitness(shape: npt.ArrayLike, mass_matrix: npt.ArrayLike, model: Fitne
     """
     shape = np.asarray(shape)
     mass_matrix = np.asarray(mass_matrix, dtype=np.float64)
-    moments, _, _ = _moments(_ShapeGeometry.of(shape, model.module_size), mass_matrix.T, model)
+    moments, du, dv = _moments(_ShapeGeometry.of(shape, model.module_size), mass_matrix.T, model)
     collinear = np.full(mass_matrix.shape[0], bool(is_collinear(shape)))
-    return terms_from_moments(*moments, model, collinear)
+    n = shape.shape[0]  # sum u = 0 about the geometric centre: first moments are -n du, -n dv
+    return terms_from_moments(*moments, model, collinear, -n * du, -n * dv)
 
 
 def shape_hover_margins(
@@ -402,8 +403,10 @@ def run_exhaustive(
             stop = min(start + _BLOCK, count)
             block = slice(start, stop)
             mass_block = masses[:, block] if precompute else model.masses[assignments[block].T]
-            moments, _, _ = _moments(geom, mass_block, model)
-            values = terms_from_moments(*moments, model, no_collinear[: stop - start]).fitness
+            moments, du, dv = _moments(geom, mass_block, model)
+            values = terms_from_moments(
+                *moments, model, no_collinear[: stop - start], -model.n * du, -model.n * dv
+            ).fitness
             if settings.hover_constraint:
                 thrust_block = (
                     thrusts[:, block] if precompute else model.max_thrusts[assignments[block].T]

@@ -10,6 +10,13 @@ For a structure with module positions d_i (m, mass-centre origin) and total iner
 (the "max(svd(D))^2" of the paper's computeFitness listing is a typo). Collinear layouts are
 under-actuated and get exactly ``-inf`` by an integer test on the cells.
 
+Beyond the paper, an optional third term ``- lambda3 E_hover`` weighs the hover thrust energy
+E_hover = sum_i T_i^2 (N^2) of the minimum-norm allocation of the level hover wrench
+[0, 0, M g, 0, 0, 0]: the part of the flight energy that depends on the layout through the split
+of the weight and that the paper's two terms do not model. lambda3 (1/N^2) defaults to 0, which
+leaves the paper's fitness unchanged bit for bit. In closed form (see :func:`hover_energy_from_moments`)
+E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of [1; x; y] over the modules.
+
 The vectorised form uses that every matrix involved is block diagonal for a planar layout:
 ``D_hat D_hat^T = sum_i [d_i]x [d_i]x^T`` and J_S both have an xy 2x2 block and a zz entry, so the
 squared singular values of D_bar are the eigenvalues of J^-1 P J^-1 per block, in closed form
@@ -33,6 +40,8 @@ GRAVITY = 9.81  # m/s^2
 #: Default module size l, m: the side of the cubic docking frame. 0.4 m fits a quadcopter with
 #: 10-inch propellers (rotor span ~0.35 m), the class that lifts the 1-5.5 kg modules of the paper.
 DEFAULT_MODULE_SIZE = 0.4
+#: Default weight of the hover-energy term, 1/N^2: off, so the fitness is the paper's.
+DEFAULT_LAMBDA3 = 0.0
 #: Default weights. lambda1 = 1 weighs the dimensionless condition number; lambda2 = 1 kg^-2 m^-2
 #: weighs 1/sigma_min^2 as it is. The second term is then ~145x the first on case1, ~210x on case2
 #: and ~3x on five_equal (the paper's case 1 also converges far below -cond, near -1000), so the
@@ -55,6 +64,7 @@ class FitnessModel:
     max_thrusts : float array (n,), N
     module_size : float, m
     lambda1, lambda2 : float, weights of cond(D_bar) and sigma_max(pinv(D_bar))^2
+    lambda3 : float, 1/N^2, weight of the minimum-norm hover thrust energy (0 = the paper's fitness)
     """
 
     masses: npt.NDArray[np.float64]
@@ -63,6 +73,7 @@ class FitnessModel:
     module_size: float = DEFAULT_MODULE_SIZE
     lambda1: float = DEFAULT_LAMBDA1
     lambda2: float = DEFAULT_LAMBDA2
+    lambda3: float = DEFAULT_LAMBDA3
     _weights: npt.NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -82,6 +93,7 @@ class FitnessModel:
         module_size: float = DEFAULT_MODULE_SIZE,
         lambda1: float = DEFAULT_LAMBDA1,
         lambda2: float = DEFAULT_LAMBDA2,
+        lambda3: float = DEFAULT_LAMBDA3,
     ) -> "FitnessModel":
         return cls(
             masses=np.array([m.mass for m in modules]),
@@ -90,6 +102,7 @@ class FitnessModel:
             module_size=float(module_size),
             lambda1=float(lambda1),
             lambda2=float(lambda2),
+            lambda3=float(lambda3),
         )
 
     @property
@@ -113,12 +126,29 @@ class FitnessBatch:
     sigma_min: npt.NDArray[np.float64]
 
 
+def hover_energy_from_moments(sx, sy, sxx, syy, sxy, n: int, total_mass: float, gravity: float = GRAVITY):
+    """Minimum-norm level-hover thrust energy sum_i T_i^2, N^2, from moment sums (arrays (P,)).
+
+    sx, sy (m) and sxx, syy, sxy (m^2) are unit-weight sums of x, y, x^2, y^2, xy about the mass
+    centre (sx, sy are not 0 where the module centroid is off the mass centre). The vertical
+    forces f = G-row-space of [1; x; y] solve G c = [M g, 0, 0]; E = f.f = c.[M g, 0, 0] =
+    (M g)^2 [G^-1]_00 = (M g)^2 (sxx syy - sxy^2) / det G. Collinear layouts (det G = 0) give nan.
+    """
+    minor = sxx * syy - sxy * sxy
+    det = n * minor - sx * (sx * syy - sxy * sy) + sy * (sx * sxy - sxx * sy)
+    weight = total_mass * gravity
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(det > 0, weight * weight * minor / det, np.nan)
+
+
 def terms_from_moments(
-    sxx, syy, sxy, wxx, wyy, wxy, model: FitnessModel, collinear
+    sxx, syy, sxy, wxx, wyy, wxy, model: FitnessModel, collinear, sx=None, sy=None
 ) -> FitnessBatch:
     """Closed-form singular values of D_bar from centred moment sums (arrays (P,)).
 
     s.. are unit-weight sums of x^2, y^2, xy (m^2); w.. the mass-weighted ones (kg m^2).
+    sx, sy (m), the unit-weight first moments about the mass centre, are needed only when
+    ``model.lambda3`` is not 0 (the hover-energy term, :func:`hover_energy_from_moments`).
     """
     own = model.inertias.sum(axis=0)
     # J_S xy block [[a, b], [b, c]] and zz entry; P = D_hat D_hat^T xy block [[p, q], [q, r]].
@@ -148,6 +178,11 @@ def terms_from_moments(
         lam_min = np.minimum(lam_min_xy, lam_z)
         condition = np.sqrt(lam_max / lam_min)
         fitness = -model.lambda1 * condition - model.lambda2 / lam_min
+    if model.lambda3 != 0.0:
+        if sx is None or sy is None:
+            raise ValueError("lambda3 != 0 needs the first moments sx, sy of the layouts")
+        energy = hover_energy_from_moments(sx, sy, sxx, syy, sxy, model.n, model.total_mass)
+        fitness = fitness - model.lambda3 * energy
     sigma_min = np.sqrt(np.maximum(lam_min, 0.0))
     fitness = np.where(collinear, -np.inf, fitness)
     condition = np.where(collinear, np.inf, condition)
@@ -193,9 +228,10 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         np.multiply(x, y, out=buffer[2])
         sums = (buffer.reshape(3 * rows, n) @ model._weights).reshape(3, rows, 2)
         sxx, syy, sxy = sums[0, :, 0], sums[1, :, 0], sums[2, :, 0]
+        first = (x.sum(axis=1), y.sum(axis=1)) if model.lambda3 != 0.0 else (None, None)
         batch = terms_from_moments(
             sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
-            model, _collinear_from_moments(sxx, syy, model.module_size),
+            model, _collinear_from_moments(sxx, syy, model.module_size), *first,
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
@@ -207,7 +243,8 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
 def _centred_moments(cells: np.ndarray, model: FitnessModel):
     """Centred moment sums of integer cells (P, n, 2) about the mass centre.
 
-    Returns sxx, syy, sxy (m^2, unit weights) and wxx, wyy, wxy (kg m^2, mass weights), each (P,).
+    Returns sxx, syy, sxy (m^2, unit weights) and wxx, wyy, wxy (kg m^2, mass weights), each (P,),
+    then sx, sy (m, unit-weight first moments about the mass centre).
     Cells are small integers, so the raw sums are exact and centring loses at most a few bits.
     """
     rows, n = cells.shape[0], cells.shape[1]
@@ -232,7 +269,9 @@ def _centred_moments(cells: np.ndarray, model: FitnessModel):
     wxx = (sums[2, :, 1] - mass * mx * mx) * l2
     wyy = (sums[3, :, 1] - mass * my * my) * l2
     wxy = (sums[4, :, 1] - mass * mx * my) * l2
-    return sxx, syy, sxy, wxx, wyy, wxy
+    sx = (sums[0, :, 0] - count * mx) * model.module_size
+    sy = (sums[1, :, 0] - count * my) * model.module_size
+    return sxx, syy, sxy, wxx, wyy, wxy, sx, sy
 
 
 def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -247,9 +286,9 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     out = [np.empty(total) for _ in range(3)]
     for start in range(0, total, _CHUNK):
         chunk = cells[start : start + _CHUNK]
-        moments = _centred_moments(chunk, model)
+        *moments, sx, sy = _centred_moments(chunk, model)
         collinear = _collinear_from_moments(moments[0], moments[1], model.module_size)
-        batch = terms_from_moments(*moments, model, collinear)
+        batch = terms_from_moments(*moments, model, collinear, sx, sy)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness, batch.condition, batch.sigma_min,
@@ -322,8 +361,10 @@ def structure_fitness(
     structure: FlightStructure,
     lambda1: float = DEFAULT_LAMBDA1,
     lambda2: float = DEFAULT_LAMBDA2,
+    lambda3: float = DEFAULT_LAMBDA3,
 ) -> StructureFitness:
-    """Fitness by an SVD of D_bar and hover thrusts by pinv(W) — the plain reference forms."""
+    """Fitness by an SVD of D_bar and hover thrusts by pinv(W) — the plain reference forms
+    (the lambda3 term is sum_i T_i^2 of those pinv(W) hover thrusts)."""
     sigma = np.linalg.svd(d_bar(structure.positions, structure.masses, structure.inertias), compute_uv=False)
     thrusts = hover_thrusts_pinv(structure.positions, structure.total_mass)
     margin = float(np.min(structure.max_thrusts - thrusts))
@@ -331,6 +372,8 @@ def structure_fitness(
         return StructureFitness(-np.inf, np.inf, 0.0, margin, thrusts)
     condition = float(sigma[0] / sigma[-1])
     fitness = -lambda1 * condition - lambda2 / float(sigma[-1]) ** 2
+    if lambda3 != 0.0:
+        fitness -= lambda3 * float(thrusts @ thrusts)
     return StructureFitness(fitness, condition, float(sigma[-1]), margin, thrusts)
 
 

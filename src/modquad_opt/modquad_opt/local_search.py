@@ -242,7 +242,9 @@ def _fitness_from_sums(sums: np.ndarray, model: FitnessModel, collinear) -> np.n
     wxx = (sums[:, _MXX] - mass * mx * mx) * l2
     wyy = (sums[:, _MYY] - mass * my * my) * l2
     wxy = (sums[:, _MXY] - mass * mx * my) * l2
-    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+    sx = (sums[:, _SX] - n * mx) * model.module_size  # first moments: the lambda3 term
+    sy = (sums[:, _SY] - n * my) * model.module_size
+    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy).fitness
 
 
 def _margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel) -> np.ndarray:

@@ -88,6 +88,7 @@ def plan_via_service(
             method=settings.method,
             seed=-1 if settings.seed is None else int(settings.seed),
             time_limit=float(settings.time_limit),
+            lambda3=float(settings.lambda3),
         )
         future = client.call_async(request)
         if not _wait(executor, future, deadline):
@@ -105,7 +106,9 @@ def plan_via_service(
             f"the node planned with module_size {result.structure.module_size} m, not the requested "
             f"{settings.module_size} m: set its module_size parameter, or plan without --service"
         )
-    expected = structure_fitness(result.structure, settings.lambda1, settings.lambda2).fitness
+    expected = structure_fitness(
+        result.structure, settings.lambda1, settings.lambda2, settings.lambda3
+    ).fitness
     if not (expected == result.fitness or math.isclose(expected, result.fitness, rel_tol=FITNESS_RTOL)):
         raise PlanServiceError(
             f"the node's fitness {result.fitness:.9g} is not that of lambda1={settings.lambda1}, "

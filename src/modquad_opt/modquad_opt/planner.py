@@ -18,7 +18,9 @@ import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
 from .errors import SettingsError, UnknownMethodError
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
+from .fitness import (
+    DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness,
+)
 from .inventory import Module, validate_modules
 from .optimizer import Budget, OptimizerResult, ProgressCallback
 from .structure import FlightStructure
@@ -42,6 +44,9 @@ class PlannerSettings:
         l, m.
     lambda1, lambda2 : float
         Fitness weights (eq. fitness), >= 0 and not both 0.
+    lambda3 : float
+        1/N^2, >= 0: weight of the minimum-norm hover thrust energy (beyond the paper; 0 = the
+        paper's fitness exactly).
     time_limit : float
         s; 0 = no limit. The optimizer returns its best so far when it runs out.
     hover_constraint : bool
@@ -55,6 +60,7 @@ class PlannerSettings:
     module_size: float = DEFAULT_MODULE_SIZE
     lambda1: float = DEFAULT_LAMBDA1
     lambda2: float = DEFAULT_LAMBDA2
+    lambda3: float = DEFAULT_LAMBDA3
     time_limit: float = 0.0
     hover_constraint: bool = True
 
@@ -64,7 +70,7 @@ class PlannerSettings:
             raise UnknownMethodError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         if self.seed is not None and not (0 <= int(self.seed) < 2**63):
             raise SettingsError(f"seed must be in [0, 2^63), got {self.seed}")
-        for name in ("module_size", "lambda1", "lambda2", "time_limit"):
+        for name in ("module_size", "lambda1", "lambda2", "lambda3", "time_limit"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise SettingsError(f"{name} must be a finite number, got {value!r}")
@@ -72,6 +78,8 @@ class PlannerSettings:
             raise SettingsError(f"module_size must be > 0 m, got {self.module_size}")
         if self.lambda1 < 0 or self.lambda2 < 0 or (self.lambda1 == 0 and self.lambda2 == 0):
             raise SettingsError(f"lambda1, lambda2 must be >= 0 and not both 0, got {self.lambda1}, {self.lambda2}")
+        if self.lambda3 < 0:
+            raise SettingsError(f"lambda3 must be >= 0 (1/N^2), got {self.lambda3}")
         if self.time_limit < 0:
             raise SettingsError(f"time_limit must be >= 0 s (0 = none), got {self.time_limit}")
         return self
@@ -140,7 +148,9 @@ def plan(
     settings = settings.validated()
     seed = int(settings.seed) if settings.seed is not None else int(np.random.SeedSequence().entropy % _SEED_BOUND)
     rng = np.random.default_rng(seed)
-    model = FitnessModel.from_modules(modules, settings.module_size, settings.lambda1, settings.lambda2)
+    model = FitnessModel.from_modules(
+        modules, settings.module_size, settings.lambda1, settings.lambda2, settings.lambda3
+    )
     start = time.perf_counter()
     # The optimizers' matrix products are skinny ((5P, n) @ (n, 2)); a threaded BLAS makes them
     # up to 15x slower on a 2-core machine (measured: 11 ms vs 0.6 ms at n = 37), so plan on one.
@@ -148,7 +158,7 @@ def plan(
         result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop, start), progress)
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
-    reference = structure_fitness(structure, settings.lambda1, settings.lambda2)
+    reference = structure_fitness(structure, settings.lambda1, settings.lambda2, settings.lambda3)
     return PlanResult(
         structure=structure,
         fitness=reference.fitness,

@@ -46,7 +46,7 @@ from visualization_msgs.msg import MarkerArray
 from . import conversions
 from .node_main import spin_node
 from .errors import ModquadError, SettingsError, UnknownMethodError
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE
 from .optimizer import Progress
 from .planner import METHODS, PlannerSettings, plan
 from .results import load_structure_file
@@ -89,6 +89,9 @@ PARAMETERS = {
         "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
     "lambda2": (DEFAULT_LAMBDA2, _describe(
         "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
+    "lambda3": (DEFAULT_LAMBDA3, _describe(
+        "Fitness weight of the minimum-norm hover thrust energy, 1/N^2, >= 0; 0 = the paper's fitness "
+        "(used when a request's lambda3 is negative)", float_range=(0.0, 1.0e6))),
     "time_limit": (0.0, _describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
         float_range=(0.0, 86400.0))),
@@ -190,6 +193,7 @@ class PlannerNode(Node):
             module_size=float(value("module_size")),
             lambda1=float(value("lambda1")),
             lambda2=float(value("lambda2")),
+            lambda3=float(value("lambda3")),
             time_limit=float(value("time_limit")),
             hover_constraint=bool(value("hover_constraint")),
         )
@@ -204,6 +208,8 @@ class PlannerNode(Node):
             settings = replace(settings, seed=int(request.seed))
         if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
             settings = replace(settings, time_limit=float(request.time_limit))
+        if not (request.lambda3 < 0):  # negative = the node's lambda3; NaN/inf rejected below
+            settings = replace(settings, lambda3=float(request.lambda3))
         return settings.validated()
 
     # -------------------------------------------------------------- publishing
@@ -228,6 +234,7 @@ class PlannerNode(Node):
             self._new_structure_id(),
             lambda1=float(document.get("lambda1", self.get_parameter("lambda1").value)),
             lambda2=float(document.get("lambda2", self.get_parameter("lambda2").value)),
+            lambda3=float(document.get("lambda3", self.get_parameter("lambda3").value)),
             method=str(method) if method else "file",
             seed=int(seed) if isinstance(seed, int) and seed >= 0 else -1,
         )

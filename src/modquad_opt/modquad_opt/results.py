@@ -57,6 +57,7 @@ def result_document(result: PlanResult) -> dict[str, Any]:
         "total_mass": s.total_mass,
         "lambda1": result.settings.lambda1,
         "lambda2": result.settings.lambda2,
+        "lambda3": result.settings.lambda3,
         "module_size": s.module_size,
         "method": result.settings.method,
         "hover_constraint": result.settings.hover_constraint,
@@ -119,8 +120,8 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
         structure = FlightStructure.from_aim(modules, np.asarray(document["aim"]), float(document["module_size"]))
     except (ModquadError, TypeError, ValueError) as error:
         raise StructureFileError(f"{path}: {error}") from None
-    for key in ("lambda1", "lambda2"):
-        value = document.get(key, 1.0)
+    for key, default in (("lambda1", 1.0), ("lambda2", 1.0), ("lambda3", 0.0)):
+        value = document.get(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise StructureFileError(f"{path}: {key} must be a finite number >= 0, got {value!r}")
     if "positions" in document:

@@ -1,0 +1,386 @@
+"""The studies of the paper's evaluation as functions of seeds and sizes, returning plain data.
+
+* :func:`five_module_layouts` -- Fig. 3: every layout of five equal modules ranked by fitness.
+* :func:`convergence` -- Fig. 5: GA1 / GA2 best fitness per generation over seeds, the default
+  optimizer's best fitness against wall time, the GA1 layouts at chosen generations.
+* :func:`sample_structures` -- Table I: layouts sampled along a GA1 run on case1 plus the default
+  optimizer's, layouts planned with lambda3 > 0 and, where the run does not span the paper's
+  fitness range, random valid layouts.
+* :data:`REGIMES`, :func:`fly_regime` -- Table I / Fig. 6: each structure flown in each regime
+  with the same (paired) noise seeds.
+* :func:`optimality` -- Fig. 7: planning time and gap to the exhaustive optimum by n, and the
+  large-n times.
+
+The regimes, the reference trajectories, the take-off window, the lambda3 values and the
+structure sampling are fixed here, before any result is generated, and printed verbatim into
+``docs/results.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from modquad_opt.fitness import FitnessModel, evaluate_cells, hover_margins_cells
+from modquad_opt.inventory import Module, load_inventory
+from modquad_opt.module_model import random_inventory
+from modquad_opt.planner import PlannerSettings, PlanResult, plan
+from modquad_opt.polyomino import orbit_representatives
+from modquad_opt.structure import FlightStructure, random_layout
+
+from ..controller import Gains
+from ..runner import RunConfig, run
+from ..trajectories import SixDof
+from .flight_metrics import FlightFigures, FlightTraces, flight_figures, flight_traces
+
+IntArray = npt.NDArray[np.int64]
+
+#: The paper's fitness spread in Table I: G(10) -1332.9 over G(80) -987.8.
+PAPER_FITNESS_RATIO = 1332.9 / 987.8
+#: Generations of GA1 sampled for Table I (plus the last one), the paper's G(10..80) extended
+#: to earlier generations because modquad's GA1 converges by about generation 20.
+TABLE_GENERATIONS = (1, 3, 5, 10, 20, 40)
+#: lambda3 values (1/N^2) of the extra planned layouts (item 6). On case1 the hover energy is
+#: about 2.8e4 N^2 and varies by a few tens of N^2 between good layouts, the paper's terms by a
+#: few units to tens: 0.1 lets the term matter, 1.0 lets it dominate.
+LAMBDA3_VALUES = (0.1, 1.0)
+#: Random valid layouts are added at these multiples of the best sampled fitness when the GA
+#: run and the default layout do not span PAPER_FITNESS_RATIO; they must hover with this
+#: margin (N) so that regimes a-c compare tracking, not saturation.
+RANDOM_TARGET_RATIOS = (1.6, 2.2)
+RANDOM_MIN_MARGIN = 5.0
+#: Take-off transient: flights start level at rest on the ground 1 m below the reference's
+#: first point; samples before this time (s) are left out of the windowed figures.
+TAKEOFF = 5.0
+
+
+# ------------------------------------------------------------------------------------ Fig. 3
+
+
+@dataclass(frozen=True, eq=False)
+class RankedLayout:
+    """A layout (cells (n, 2)) with its fitness terms."""
+
+    cells: IntArray
+    fitness: float
+    condition: float
+    sigma_min: float
+
+
+def five_module_layouts(modules: Sequence[Module]) -> list[RankedLayout]:
+    """Every layout shape of the five (equal, xy-isotropic) ``modules``, one per rotation /
+    reflection class (the 12 free pentominoes: such moves keep the fitness of equal modules),
+    best first. The chain is under-actuated: fitness -inf."""
+    if len(modules) != 5:
+        raise ValueError(f"five modules expected, got {len(modules)}")
+    shapes, _ = orbit_representatives(5, 8)
+    model = FitnessModel.from_modules(modules)
+    batch = evaluate_cells(shapes, model)
+    order = np.argsort(-batch.fitness, kind="stable")
+    return [
+        RankedLayout(np.asarray(shapes[k]), float(batch.fitness[k]), float(batch.condition[k]),
+                     float(batch.sigma_min[k]))
+        for k in order
+    ]
+
+
+# ------------------------------------------------------------------------------------ Fig. 5
+
+
+@dataclass(frozen=True, eq=False)
+class ConvergenceRun:
+    """One planner run: best fitness per generation (entry 0 = initial population), its wall
+    time (s), and for the default optimizer its best fitness against elapsed time (s)."""
+
+    method: str
+    seed: int
+    history: tuple[float, ...]
+    wall_time: float
+    generations: int
+    result: PlanResult
+    timeline: tuple[tuple[float, float], ...] = ()
+
+
+def convergence(modules: Sequence[Module], seeds: Sequence[int]) -> dict[str, list[ConvergenceRun]]:
+    """GA1, GA2 and the default optimizer on ``modules``, one run per seed. The default runs
+    with the hover constraint off (GA1 / GA2 have none), so the three optimise one objective."""
+    runs: dict[str, list[ConvergenceRun]] = {"ga1": [], "ga2": [], "default": []}
+    for method in runs:
+        for seed in seeds:
+            timeline: list[tuple[float, float]] = []
+
+            def record(progress, timeline=timeline) -> None:
+                timeline.append((float(progress.elapsed), float(progress.best_fitness)))
+
+            settings = PlannerSettings(method=method, seed=int(seed), hover_constraint=False)
+            result = plan(modules, settings, progress=record if method == "default" else None)
+            runs[method].append(ConvergenceRun(
+                method, int(seed), result.best_fitness_history, result.wall_time, result.generations,
+                result, tuple(timeline) + ((result.wall_time, result.fitness),),
+            ))
+    return runs
+
+
+def padded_histories(runs: Sequence[ConvergenceRun]) -> npt.NDArray[np.float64]:
+    """(R, G) best fitness per generation of runs of different lengths; a run that stopped
+    (converged) keeps its last value."""
+    length = max(len(r.history) for r in runs)
+    out = np.empty((len(runs), length))
+    for k, r in enumerate(runs):
+        out[k, : len(r.history)] = r.history
+        out[k, len(r.history):] = r.history[-1]
+    return out
+
+
+# ------------------------------------------------------------------------------------ Table I
+
+
+@dataclass(frozen=True, eq=False)
+class SampledStructure:
+    """A structure of Table I with where it came from."""
+
+    label: str
+    source: str
+    structure: FlightStructure
+    fitness: float
+
+
+def _fitness_of(structure: FlightStructure) -> float:
+    model = FitnessModel.from_modules(structure.modules, structure.module_size)
+    return float(evaluate_cells(structure.cells, model).fitness[0])
+
+
+def sample_structures(
+    modules: Sequence[Module], ga_seed: int, layout_seed: int,
+    generations: Sequence[int] = TABLE_GENERATIONS, lambda3_values: Sequence[float] = LAMBDA3_VALUES,
+) -> tuple[list[SampledStructure], list[SampledStructure]]:
+    """Table I structures: GA1 (seed ``ga_seed``) at ``generations`` and its last, the default
+    optimizer's layout (hover constraint on, as shipped) and, if these do not span
+    :data:`PAPER_FITNESS_RATIO`, random valid layouts (``layout_seed``) at
+    :data:`RANDOM_TARGET_RATIOS` times the best. Returns (paper-fitness structures, layouts
+    planned with each lambda3 > 0 by the default optimizer)."""
+    ga = plan(modules, PlannerSettings(method="ga1", seed=int(ga_seed)))
+    last = len(ga.best_cells_history) - 1
+    picks = [g for g in generations if g < last and np.isfinite(ga.best_fitness_history[g])] + [last]
+    out: list[SampledStructure] = []
+    seen: set[bytes] = set()
+    for g in picks:
+        cells = np.asarray(ga.best_cells_history[g])
+        key = (cells - cells.min(axis=0)).tobytes()
+        if key in seen:  # GA1 repeats its best once converged: skip duplicates
+            continue
+        seen.add(key)
+        structure = FlightStructure(modules, cells, ga.structure.module_size)
+        out.append(SampledStructure(f"G({g})" + (" last" if g == last else ""), f"GA1 seed {ga_seed}",
+                                    structure, _fitness_of(structure)))
+    default = plan(modules, PlannerSettings(method="default", seed=int(ga_seed)))
+    out.append(SampledStructure("default", f"default seed {ga_seed}", default.structure, _fitness_of(default.structure)))
+    best = max(s.fitness for s in out)
+    worst = min(s.fitness for s in out)
+    if worst / best < PAPER_FITNESS_RATIO:
+        rng = np.random.default_rng(layout_seed)
+        model = FitnessModel.from_modules(modules)
+        n = len(modules)
+        pool = np.stack([random_layout(n, rng)[rng.permutation(n)] for _ in range(4000)])
+        fitness = evaluate_cells(pool, model).fitness
+        margin = hover_margins_cells(pool, model)
+        usable = np.isfinite(fitness) & (margin >= RANDOM_MIN_MARGIN)
+        for ratio in RANDOM_TARGET_RATIOS:
+            target = ratio * best
+            candidates = np.flatnonzero(usable)
+            k = candidates[np.argmin(np.abs(fitness[candidates] - target))]
+            usable[k] = False
+            structure = FlightStructure(modules, pool[k], model.module_size)
+            out.append(SampledStructure(f"random {ratio:g}x", f"random layout seed {layout_seed}",
+                                        structure, _fitness_of(structure)))
+    out.sort(key=lambda s: s.fitness)
+    planned = []
+    for lambda3 in lambda3_values:
+        result = plan(modules, PlannerSettings(method="default", seed=int(ga_seed), lambda3=float(lambda3)))
+        planned.append(SampledStructure(f"default l3={lambda3:g}", f"default seed {ga_seed}, lambda3 {lambda3:g}",
+                                        result.structure, _fitness_of(result.structure)))
+    return out, planned
+
+
+@dataclass(frozen=True)
+class Regime:
+    """A flight regime of Table I (fixed before the results; see ``docs/results.md``).
+
+    Attributes
+    ----------
+    key : "a", "b", ...
+    title : one line.
+    description : what it tests and why.
+    trajectory : SixDof reference.
+    gains : controller gains (frequencies, scaled by each structure's M and J_S unless the
+        settings of the control issue say otherwise).
+    run_options : extra keyword arguments of :class:`RunConfig` (allocation, gain mode, ...).
+    max_thrust_factor : max thrusts are multiplied by this (regime d).
+    """
+
+    key: str
+    title: str
+    description: str
+    trajectory: SixDof
+    gains: Gains = field(default_factory=Gains)
+    run_options: tuple[tuple[str, object], ...] = ()
+    max_thrust_factor: float = 1.0
+
+
+GENTLE = SixDof(center=(0.0, 0.0, 1.0))
+#: >= 20 degrees roll / pitch at 2-3 s periods (issue 10, regime b), 40 degrees yaw at 3 s.
+AGGRESSIVE = SixDof(
+    center=(0.0, 0.0, 1.0),
+    roll_amplitude=math.radians(20.0), pitch_amplitude=math.radians(20.0),
+    yaw_amplitude=math.radians(40.0), roll_period=2.0, pitch_period=2.5, yaw_period=3.0,
+)
+
+REGIMES: tuple[Regime, ...] = (
+    Regime(
+        "a", "min_norm allocation, gains scaled by each structure, gentle reference",
+        "The README's former Table I: SixDof with roll/pitch/yaw 5/5/10 deg at 4/5/6 s periods, "
+        "figure-eight of 12 s; gains scaled by M and J_S (every structure gets the same poles); "
+        "minimum-norm allocation, thrust clipped by the actuators only.",
+        GENTLE,
+    ),
+    Regime(
+        "b", "aggressive reference, gains scaled",
+        "As a, with roll/pitch/yaw 20/20/40 deg at 2/2.5/3 s periods: angular accelerations of "
+        "about 3-4 rad/s^2, where the torque part of the thrust (what the fitness models) is no "
+        "longer negligible.",
+        AGGRESSIVE,
+    ),
+)
+
+
+def with_max_thrust_factor(structure: FlightStructure, factor: float) -> FlightStructure:
+    """The same layout with every module's max thrust scaled by ``factor``."""
+    if factor == 1.0:
+        return structure
+    modules = tuple(
+        Module(m.id, m.mass, m.inertia, m.max_thrust * factor) for m in structure.modules
+    )
+    return FlightStructure(modules, structure.cells, structure.module_size)
+
+
+@dataclass(frozen=True, eq=False)
+class RegimeResult:
+    """figures[s][k]: structure s (in the order given) flown with noise seed seeds[k]."""
+
+    regime: Regime
+    seeds: tuple[int, ...]
+    figures: list[list[FlightFigures]]
+    traces: dict[int, FlightTraces]
+    wall_time: float
+
+
+def fly_regime(
+    regime: Regime, structures: Sequence[FlightStructure], seeds: Sequence[int], duration: float,
+    trace_indices: Sequence[int] = (), on_flight: Optional[Callable[[int, int], None]] = None,
+) -> RegimeResult:
+    """Fly every structure with every noise seed (paired: seed k is the same for all) in the
+    ROS-free closed loop, from the ground, for ``duration`` s; keep the Fig. 6 traces of the
+    structures in ``trace_indices`` for the first seed."""
+    config = RunConfig(duration=duration, start="ground", gains=regime.gains, **dict(regime.run_options))
+    start = time.perf_counter()
+    figures: list[list[FlightFigures]] = []
+    traces: dict[int, FlightTraces] = {}
+    for s, structure in enumerate(structures):
+        flown = with_max_thrust_factor(structure, regime.max_thrust_factor)
+        row = []
+        for k, seed in enumerate(seeds):
+            result = run(flown, regime.trajectory, config, np.random.default_rng(int(seed)))
+            row.append(flight_figures(result, flown, TAKEOFF))
+            if k == 0 and s in trace_indices:
+                traces[s] = flight_traces(result, flown, TAKEOFF)
+            if on_flight is not None:
+                on_flight(s, k)
+        figures.append(row)
+    return RegimeResult(regime, tuple(int(s) for s in seeds), figures, traces, time.perf_counter() - start)
+
+
+# ------------------------------------------------------------------------------------ Fig. 7
+
+
+@dataclass(frozen=True)
+class OptimalityRow:
+    """One (inventory, seed) pair at size n: wall time (s) and relative gap to the exhaustive
+    optimum (optimum - fitness) / |optimum| of each method."""
+
+    n: int
+    inventory_seed: int
+    seed: int
+    times: dict[str, float]
+    gaps: dict[str, float]
+
+
+@dataclass(frozen=True)
+class LargeRow:
+    """Time (s) and fitness of each method at a large n (one inventory)."""
+
+    n: int
+    inventory: str
+    times: dict[str, list[float]]
+    fitness: dict[str, list[float]]
+
+
+HEURISTICS = ("ga1", "ga2", "default")
+
+
+def optimality(
+    sizes: Sequence[int], inventories: Callable[[int], int], seeds_per_inventory: Callable[[int], int],
+    on_row: Optional[Callable[[OptimalityRow], None]] = None,
+) -> tuple[list[OptimalityRow], dict[int, list[float]]]:
+    """Per n: ``inventories(n)`` heterogeneous inventories (masses U(1, 5.5) kg, inventory seed
+    1000 n + i), one exhaustive run each (hover constraint off, like the GA), and GA1, GA2 and
+    the default optimizer with seeds 0 .. ``seeds_per_inventory(n)`` - 1. Returns the rows and
+    the exhaustive wall times per n."""
+    rows: list[OptimalityRow] = []
+    exhaustive_times: dict[int, list[float]] = {}
+    for n in sizes:
+        exhaustive_times[n] = []
+        for i in range(inventories(n)):
+            inventory_seed = 1000 * n + i
+            modules = random_inventory(n, np.random.default_rng(inventory_seed), module_size=0.4)
+            optimum = plan(modules, PlannerSettings(method="exhaustive", seed=0, hover_constraint=False))
+            if optimum.stopped_by != "complete":
+                raise RuntimeError(f"exhaustive n = {n} did not complete ({optimum.stopped_by})")
+            exhaustive_times[n].append(optimum.wall_time)
+            for seed in range(seeds_per_inventory(n)):
+                times, gaps = {"exhaustive": optimum.wall_time}, {}
+                for method in HEURISTICS:
+                    result = plan(modules, PlannerSettings(method=method, seed=seed, hover_constraint=False))
+                    times[method] = result.wall_time
+                    gaps[method] = (optimum.fitness - result.fitness) / abs(optimum.fitness)
+                row = OptimalityRow(n, inventory_seed, seed, times, gaps)
+                rows.append(row)
+                if on_row is not None:
+                    on_row(row)
+    return rows, exhaustive_times
+
+
+def large_n(entries: Sequence[tuple[int, str]], seeds: Sequence[int]) -> list[LargeRow]:
+    """GA1, GA2 and the default optimizer (hover constraint off) at large n: ``entries`` are
+    (n, inventory) with inventory a shipped name or "random:SEED" (masses U(1, 5.5) kg)."""
+    out = []
+    for n, name in entries:
+        if name.startswith("random:"):
+            modules = random_inventory(n, np.random.default_rng(int(name.split(":")[1])), module_size=0.4)
+        else:
+            modules = load_inventory(name)
+        if len(modules) != n:
+            raise ValueError(f"inventory {name} has {len(modules)} modules, not {n}")
+        times: dict[str, list[float]] = {m: [] for m in HEURISTICS}
+        fitness: dict[str, list[float]] = {m: [] for m in HEURISTICS}
+        for method in HEURISTICS:
+            for seed in seeds:
+                result = plan(modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False))
+                times[method].append(result.wall_time)
+                fitness[method].append(result.fitness)
+        out.append(LargeRow(n, name, times, fitness))
+    return out
