@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -256,6 +256,83 @@ REGIMES: tuple[Regime, ...] = (
         AGGRESSIVE,
     ),
 )
+
+
+def available_regimes() -> tuple[tuple[Regime, ...], Optional[str]]:
+    """The regimes this code base can fly, and why the others are left out (None if none is).
+
+    Regimes c and d need the control settings of the control issue (``gain_mode``,
+    ``nominal_inertia``, ``feedforward_model``, ``allocation``) in :class:`RunConfig`."""
+    names = set(RunConfig.__dataclass_fields__)
+    needed = {"gain_mode", "nominal_mass", "nominal_inertia", "feedforward_model", "allocation"}
+    if needed <= names:
+        # a and b are defined on min_norm allocation and scaled gains (not the new defaults).
+        pinned = (("allocation", "min_norm"), ("gain_mode", "scaled"))
+        return tuple(replace(r, run_options=pinned + r.run_options) for r in REGIMES) + CONTROL_REGIMES, None
+    return REGIMES, (
+        "regimes c (fixed gains from a nominal inertia, feed-forward true vs none) and d (lowered "
+        "max thrusts, min_norm with clipping vs thrust_limited) need the controller settings "
+        f"{', '.join(sorted(needed))} of the control issue (issue 9), which the closed-loop "
+        f"runner of this build does not have (missing: {', '.join(sorted(needed - names))})"
+    )
+
+
+#: Regime d: every module's max thrust is multiplied by this (60 N -> 42 N), so that the
+#: structures with the largest hover thrusts (about 36 N on case1) saturate on the aggressive
+#: reference.
+LOWERED_THRUST_FACTOR = 0.7
+
+
+def nominal_structure(modules: Sequence[Module]) -> FlightStructure:
+    """The nominal structure of regime c: the modules in inventory order row by row in a
+    near-square rectangle -- a layout none of the compared structures has."""
+    n = len(modules)
+    width = int(math.ceil(math.sqrt(n)))
+    cells = np.array([(k % width, k // width) for k in range(n)], dtype=np.int64)
+    return FlightStructure(tuple(modules), cells, 0.4)
+
+
+def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
+    """Regimes c and d (they need the control issue's settings, see :func:`available_regimes`).
+    Regime c's fixed gains come from the mass and principal inertia of
+    :func:`nominal_structure` of ``modules``."""
+    nominal = nominal_structure(modules)
+    inertia = tuple(float(v) for v in np.diag(nominal.inertia))
+    fixed = (("gain_mode", "fixed"), ("nominal_mass", float(nominal.total_mass)), ("nominal_inertia", inertia),
+             ("allocation", "min_norm"))
+    return (
+        Regime(
+            "c1", "fixed gains from a nominal inertia, feed-forward on the true model",
+            "Aggressive reference of b; the same gains for every structure, computed from the mass "
+            f"and principal inertia {tuple(round(v, 2) for v in inertia)} kg m^2 of a nominal "
+            "layout (the modules row by row in a rectangle, not one of the compared structures); "
+            "the feed-forward terms use each structure's true M and J_S.",
+            AGGRESSIVE, run_options=fixed + (("feedforward_model", "true"),),
+        ),
+        Regime(
+            "c2", "fixed gains from a nominal inertia, no feed-forward",
+            "As c1 without the model feed-forward (gyroscopic and reference angular acceleration "
+            "terms off): the structure's own inertia then acts on the tracking error directly.",
+            AGGRESSIVE, run_options=fixed + (("feedforward_model", "none"),),
+        ),
+        Regime(
+            "d1", "max thrusts lowered, min_norm allocation with clipping",
+            f"Aggressive reference of b, gains scaled; every module's max thrust x "
+            f"{LOWERED_THRUST_FACTOR:g} (60 -> {60 * LOWERED_THRUST_FACTOR:g} N); minimum-norm "
+            "allocation, thrusts clipped at the actuators.",
+            AGGRESSIVE, run_options=(("allocation", "min_norm"),), max_thrust_factor=LOWERED_THRUST_FACTOR,
+        ),
+        Regime(
+            "d2", "max thrusts lowered, thrust_limited allocation",
+            "As d1 with the thrust-limited allocation of the control issue (the wrench is "
+            "allocated within each module's max thrust).",
+            AGGRESSIVE, run_options=(("allocation", "thrust_limited"),), max_thrust_factor=LOWERED_THRUST_FACTOR,
+        ),
+    )
+
+
+#: Regimes c and d of the shipped case1 inventory (flown when the control settings exist).
+CONTROL_REGIMES: tuple[Regime, ...] = control_regimes(load_inventory("case1"))
 
 
 def with_max_thrust_factor(structure: FlightStructure, factor: float) -> FlightStructure:
