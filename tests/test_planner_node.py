@@ -34,6 +34,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from modquad_opt.conversions import modules_to_msgs, structure_from_msg  # noqa: E402
+from modquad_opt.fitness import structure_fitness  # noqa: E402
 from modquad_opt.inventory import MAX_MODULES, load_inventory  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.planner import PlannerSettings, plan  # noqa: E402
@@ -312,6 +313,34 @@ def test_parameter_out_of_range_is_rejected_with_a_reason(ros, planner, name, va
     assert not result.successful
     assert reason in result.reason
     assert get_parameters(ros, name) == before
+
+
+def test_lambda3_request_field_and_parameter(ros, planner):
+    """Issue 10: the hover-energy weight; a request's negative lambda3 (the message default)
+    means the node's parameter (0 = the paper's fitness), >= 0 overrides it."""
+    default = call_plan(ros, plan_request(method="default", seed=5))
+    assert default.success, default.message
+    assert PlanStructure.Request().lambda3 < 0
+    paper = plan(SIX, PlannerSettings(method="default", seed=5))
+    assert default.structure.fitness == pytest.approx(paper.fitness, rel=1e-12)
+    request = plan_request(method="default", seed=5)
+    request.lambda3 = 0.02
+    weighted = call_plan(ros, request)
+    assert weighted.success, weighted.message
+    core = plan(SIX, PlannerSettings(method="default", seed=5, lambda3=0.02))
+    assert weighted.structure.fitness == pytest.approx(core.fitness, rel=1e-12)
+    aim = np.asarray(weighted.structure.aim).reshape(6, 4)
+    structure = FlightStructure.from_aim(SIX, aim, 0.4)
+    hover = structure_fitness(structure).hover_thrusts
+    expected = structure_fitness(structure).fitness - 0.02 * float(hover @ hover)
+    assert weighted.structure.fitness == pytest.approx(expected, rel=1e-12)
+    assert set_parameter(ros, "lambda3", 0.02).successful
+    try:
+        by_parameter = call_plan(ros, plan_request(method="default", seed=5))
+        assert by_parameter.structure.fitness == pytest.approx(core.fitness, rel=1e-12)
+        assert not set_parameter(ros, "lambda3", -1.0).successful
+    finally:
+        assert set_parameter(ros, "lambda3", 0.0).successful
 
 
 def test_lambdas_cannot_both_be_zero(ros, planner):

@@ -15,7 +15,12 @@ from modquad_ctrl.evaluation.flight_metrics import (
     rms,
     saturated_samples,
 )
-from modquad_ctrl.evaluation.statistics import paired_neighbour_differences, ranks, spearman, spread
+from modquad_ctrl.evaluation.statistics import (
+    paired_neighbour_differences,
+    ranks,
+    spearman,
+    spread,
+)
 from modquad_ctrl.trajectories import euler_quaternion
 from modquad_opt.fitness import GRAVITY
 
@@ -45,7 +50,8 @@ def test_hover_energy_at_an_attitude_and_off_the_centroid():
     # minimum-norm force split is equal, so h = |M g|^2 / 4 at any attitude.
     q = euler_quaternion(0.3, -0.2, 1.0)[None]
     assert gravity_in_structure_frame(q)[0] == pytest.approx(
-        np.array([math.sin(0.2), math.sin(0.3) * math.cos(0.2), math.cos(0.3) * math.cos(0.2)]), abs=1e-12
+        np.array([math.sin(0.2), math.sin(0.3) * math.cos(0.2), math.cos(0.3) * math.cos(0.2)]),
+        abs=1e-12,
     )
     pinv = Allocator(SQUARE).pseudo_inverse
     assert hover_energy_per_sample(pinv, 4.0, q)[0] == pytest.approx(4 * GRAVITY**2, rel=1e-12)

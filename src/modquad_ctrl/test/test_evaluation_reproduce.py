@@ -46,8 +46,18 @@ def table_rows(text):
 def test_quick_reproduce_writes_a_complete_document(tmp_path):
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
     done = subprocess.run(
-        [sys.executable, "-m", "modquad_ctrl.evaluation.reproduce", "--quick", "--output-dir", str(tmp_path)],
-        env=env, capture_output=True, text=True, timeout=QUICK_TIMEOUT,
+        [
+            sys.executable,
+            "-m",
+            "modquad_ctrl.evaluation.reproduce",
+            "--quick",
+            "--output-dir",
+            str(tmp_path),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=QUICK_TIMEOUT,
     )
     assert done.returncode == 0, done.stderr[-3000:]
     text = (tmp_path / "results.md").read_text()

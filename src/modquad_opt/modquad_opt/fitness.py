@@ -14,8 +14,8 @@ Beyond the paper, an optional third term ``- lambda3 E_hover`` weighs the hover 
 E_hover = sum_i T_i^2 (N^2) of the minimum-norm allocation of the level hover wrench
 [0, 0, M g, 0, 0, 0]: the part of the flight energy that depends on the layout through the split
 of the weight and that the paper's two terms do not model. lambda3 (1/N^2) defaults to 0, which
-leaves the paper's fitness unchanged bit for bit. In closed form (see :func:`hover_energy_from_moments`)
-E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of [1; x; y] over the modules.
+leaves the paper's fitness unchanged bit for bit. In closed form (see
+:func:`hover_energy_from_moments`) E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of [1; x; y] over the modules.
 
 The vectorised form uses that every matrix involved is block diagonal for a planar layout:
 ``D_hat D_hat^T = sum_i [d_i]x [d_i]x^T`` and J_S both have an xy 2x2 block and a zz entry, so the
@@ -64,7 +64,8 @@ class FitnessModel:
     max_thrusts : float array (n,), N
     module_size : float, m
     lambda1, lambda2 : float, weights of cond(D_bar) and sigma_max(pinv(D_bar))^2
-    lambda3 : float, 1/N^2, weight of the minimum-norm hover thrust energy (0 = the paper's fitness)
+    lambda3 : float, 1/N^2, weight of the minimum-norm hover thrust energy (0 = the paper's
+        fitness)
     """
 
     masses: npt.NDArray[np.float64]
@@ -126,7 +127,9 @@ class FitnessBatch:
     sigma_min: npt.NDArray[np.float64]
 
 
-def hover_energy_from_moments(sx, sy, sxx, syy, sxy, n: int, total_mass: float, gravity: float = GRAVITY):
+def hover_energy_from_moments(
+    sx, sy, sxx, syy, sxy, n: int, total_mass: float, gravity: float = GRAVITY
+):
     """Minimum-norm level-hover thrust energy sum_i T_i^2, N^2, from moment sums (arrays (P,)).
 
     sx, sy (m) and sxx, syy, sxy (m^2) are unit-weight sums of x, y, x^2, y^2, xy about the mass

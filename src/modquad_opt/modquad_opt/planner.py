@@ -19,7 +19,12 @@ from threadpoolctl import threadpool_limits
 
 from .errors import SettingsError, UnknownMethodError
 from .fitness import (
-    DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness,
+    DEFAULT_LAMBDA1,
+    DEFAULT_LAMBDA2,
+    DEFAULT_LAMBDA3,
+    DEFAULT_MODULE_SIZE,
+    FitnessModel,
+    structure_fitness,
 )
 from .inventory import Module, validate_modules
 from .optimizer import Budget, OptimizerResult, ProgressCallback

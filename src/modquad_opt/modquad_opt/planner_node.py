@@ -11,8 +11,8 @@ Interfaces (default names, all remappable):
 * service ``~/publish_structure_file`` (std_srvs/srv/Trigger): re-read and publish the file named
   by the ``structure_file`` parameter.
 
-Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, time_limit,
-hover_constraint, structure_file, marker_frame (read-only). Changes are validated; a rejected
+Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, lambda3,
+time_limit, hover_constraint, structure_file, marker_frame (read-only). Changes are validated; a rejected
 change leaves the old value and returns the reason.
 
 One plan at a time: a plan request (service or action goal) that arrives while another plan
@@ -90,8 +90,8 @@ PARAMETERS = {
     "lambda2": (DEFAULT_LAMBDA2, _describe(
         "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)", float_range=(0.0, 1.0e6))),
     "lambda3": (DEFAULT_LAMBDA3, _describe(
-        "Fitness weight of the minimum-norm hover thrust energy, 1/N^2, >= 0; 0 = the paper's fitness "
-        "(used when a request's lambda3 is negative)", float_range=(0.0, 1.0e6))),
+        "Fitness weight of the minimum-norm hover thrust energy, 1/N^2, >= 0; 0 = the paper's "
+        "fitness (used when a request's lambda3 is negative)", float_range=(0.0, 1.0e6))),
     "time_limit": (0.0, _describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
         float_range=(0.0, 86400.0))),

@@ -79,9 +79,7 @@ def test_hover_energy_closed_form_on_a_hand_computed_layout():
     basis = np.stack([np.ones(4), x, y])
     coef = np.linalg.solve(basis @ basis.T, [4 * GRAVITY, 0.0, 0.0])
     forces = coef @ basis
-    energy = hover_energy_from_moments(
-        x.sum(), y.sum(), x @ x, y @ y, x @ y, 4, 4.0
-    )
+    energy = hover_energy_from_moments(x.sum(), y.sum(), x @ x, y @ y, x @ y, 4, 4.0)
     assert energy == pytest.approx(forces @ forces, rel=1e-12)
     structure = FlightStructure(modules, cells, 1.0)
     assert energy == pytest.approx(plain_hover_energy(structure.positions, 4.0), rel=1e-12)

@@ -53,7 +53,10 @@ def gravity_in_structure_frame(quaternions: npt.ArrayLike) -> FloatArray:
 
 
 def hover_energy_per_sample(
-    pseudo_inverse: npt.ArrayLike, mass: float, quaternions: npt.ArrayLike, gravity: float = GRAVITY
+    pseudo_inverse: npt.ArrayLike,
+    mass: float,
+    quaternions: npt.ArrayLike,
+    gravity: float = GRAVITY,
 ) -> FloatArray:
     """h_k (N,), N^2: minimum-norm energy of the gravity-compensating wrench [R_k^T M g z; 0].
 
@@ -101,13 +104,17 @@ class EnergySplit:
         return self.rest_sum / self.sample_rate
 
 
-def energy_split(thrusts: npt.ArrayLike, hover_energy: npt.ArrayLike, sample_rate: float) -> EnergySplit:
+def energy_split(
+    thrusts: npt.ArrayLike, hover_energy: npt.ArrayLike, sample_rate: float
+) -> EnergySplit:
     """Split sum_k sum_i T_i,k^2 of thrusts (N, n) (N) into sum_k h_k (hover_energy (N,)) and the
     rest, at ``sample_rate`` Hz."""
     t = np.asarray(thrusts, dtype=np.float64)
     h = np.asarray(hover_energy, dtype=np.float64)
     if t.ndim != 2 or h.shape != (t.shape[0],) or t.shape[0] == 0:
-        raise FlightMetricsError(f"thrusts (N, n) and hover_energy (N,) must match, got {t.shape}, {h.shape}")
+        raise FlightMetricsError(
+            f"thrusts (N, n) and hover_energy (N,) must match, got {t.shape}, {h.shape}"
+        )
     if not (np.isfinite(sample_rate) and sample_rate > 0):
         raise FlightMetricsError(f"sample_rate must be > 0 Hz, got {sample_rate}")
     total = float(np.sum(t * t))
@@ -116,13 +123,16 @@ def energy_split(thrusts: npt.ArrayLike, hover_energy: npt.ArrayLike, sample_rat
 
 
 def rms(errors: npt.ArrayLike, times: npt.ArrayLike, start: float = 0.0) -> float:
-    """sqrt(mean e^2) of errors (N,) or of their norms (N, d) over the samples with time >= start."""
+    """sqrt(mean e^2) of errors (N,) or of their norms (N, d) over the samples with
+    time >= start."""
     e = np.asarray(errors, dtype=np.float64)
     t = np.asarray(times, dtype=np.float64)
     if e.ndim == 2:
         e = np.linalg.norm(e, axis=1)
     if e.ndim != 1 or t.shape != e.shape:
-        raise FlightMetricsError(f"errors (N,) / (N, d) and times (N,) must match, got {e.shape}, {t.shape}")
+        raise FlightMetricsError(
+            f"errors (N,) / (N, d) and times (N,) must match, got {e.shape}, {t.shape}"
+        )
     window = t >= start - 1e-12
     if not np.any(window):
         raise FlightMetricsError(f"no sample at or after t = {start} s")
@@ -132,7 +142,9 @@ def rms(errors: npt.ArrayLike, times: npt.ArrayLike, start: float = 0.0) -> floa
 def saturated_samples(thrusts: npt.ArrayLike, max_thrusts: npt.ArrayLike) -> int:
     """Samples of thrusts (N, n) in which some module is at its max thrust (N,)."""
     t = np.asarray(thrusts, dtype=np.float64)
-    return int(np.count_nonzero(np.any(t >= SATURATION_FRACTION * np.asarray(max_thrusts)[None], axis=1)))
+    return int(
+        np.count_nonzero(np.any(t >= SATURATION_FRACTION * np.asarray(max_thrusts)[None], axis=1))
+    )
 
 
 @dataclass(frozen=True)
@@ -167,7 +179,9 @@ def flight_traces(result, structure: FlightStructure, takeoff: float) -> FlightT
     position_error = np.linalg.norm(result.states[:, 0:3] - result.reference_positions, axis=1)
     attitude_error = quaternion_angle(result.states[:, 6:10], result.reference_quaternions)
     hover = hover_energy_per_sample(
-        Allocator.from_structure(structure).pseudo_inverse, structure.total_mass, result.states[:, 6:10]
+        Allocator.from_structure(structure).pseudo_inverse,
+        structure.total_mass,
+        result.states[:, 6:10],
     )
     thrust = result.actuators[:, :, 2]
     dt = float(np.median(np.diff(times)))
@@ -184,7 +198,9 @@ def flight_figures(result, structure: FlightStructure, takeoff: float) -> Flight
         raise FlightMetricsError(f"the flight ends before the take-off window {takeoff} s")
     rate = 1.0 / float(np.median(np.diff(times)))
     hover = hover_energy_per_sample(
-        Allocator.from_structure(structure).pseudo_inverse, structure.total_mass, result.states[window, 6:10]
+        Allocator.from_structure(structure).pseudo_inverse,
+        structure.total_mass,
+        result.states[window, 6:10],
     )
     thrust = result.actuators[:, :, 2]
     position_error = result.states[:, 0:3] - result.reference_positions

@@ -117,32 +117,44 @@ def environment() -> dict:
         "numpy": np.__version__,
         "scipy": scipy.__version__,
         "matplotlib": matplotlib.__version__,
-        "machine": f"{platform.machine()}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}",
+        "machine": f"{platform.machine()}, {os.cpu_count()} logical CPUs, "
+        f"{platform.system()} {platform.release()}",
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
     }
 
 
-def run_all(plan: Plan) -> Results:
+def run_all(plan: Plan, jobs: int = 1) -> Results:
     results = Results(plan, environment=environment())
+    results.environment["jobs"] = jobs
     start = time.perf_counter()
     with _timed(results, "Fig. 3"):
         results.five = study.five_module_layouts(load_inventory("five_equal"))
     with _timed(results, "Fig. 5"):
-        results.convergence = {name: study.convergence(load_inventory(name), plan.convergence_seeds)
-                               for name in ("case1", "case2")}
+        results.convergence = {
+            name: study.convergence(load_inventory(name), plan.convergence_seeds)
+            for name in ("case1", "case2")
+        }
     with _timed(results, "Table I structures"):
         results.structures, results.planned = study.sample_structures(
-            load_inventory("case1"), plan.table_ga_seed, plan.random_layout_seed)
+            load_inventory("case1"), plan.table_ga_seed, plan.random_layout_seed
+        )
     flown = [s.structure for s in results.structures + results.planned]
     traced = report.fig6_indices(results.structures, plan.fig6_structures)
     regimes, missing = study.available_regimes()
     results.regimes_missing = missing
     for regime in regimes:
         with _timed(results, f"Table I regime {regime.key}"):
-            results.regimes.append(study.fly_regime(regime, flown, plan.noise_seeds, plan.flight_duration, traced))
+            results.regimes.append(
+                study.fly_regime(
+                    regime, flown, plan.noise_seeds, plan.flight_duration, traced, jobs
+                )
+            )
     with _timed(results, "Fig. 7 (n = 4..9)"):
         results.optimality_rows, results.exhaustive_times = study.optimality(
-            plan.optimality_sizes, plan.inventories_per_n.__getitem__, plan.seeds_per_inventory.__getitem__)
+            plan.optimality_sizes,
+            plan.inventories_per_n.__getitem__,
+            plan.seeds_per_inventory.__getitem__,
+        )
     with _timed(results, "Fig. 7 (large n)"):
         results.large = study.large_n(plan.large, plan.large_seeds)
     results.timings["total"] = time.perf_counter() - start
@@ -154,29 +166,56 @@ def write(results: Results, output_dir: Path) -> Path:
     figure_dir.mkdir(parents=True, exist_ok=True)
     paths = {
         "fig3": figures.fig3(results.five, figure_dir / "fig3_five_modules.png"),
-        "fig5": figures.fig5(results.convergence, results.plan.layout_generations, figure_dir / "fig5_convergence.png"),
-        "structures": figures.structures_overview(results.structures + results.planned, figure_dir / "table1_structures.png"),
-        "fig7": figures.fig7(results.optimality_rows, results.large, figure_dir / "fig7_time_optimality.png"),
+        "fig5": figures.fig5(
+            results.convergence,
+            results.plan.layout_generations,
+            figure_dir / "fig5_convergence.png",
+        ),
+        "structures": figures.structures_overview(
+            results.structures + results.planned, figure_dir / "table1_structures.png"
+        ),
+        "fig7": figures.fig7(
+            results.optimality_rows, results.large, figure_dir / "fig7_time_optimality.png"
+        ),
     }
     if results.regimes:
         paths["scatter"] = figures.fig_fitness_vs_energy(
-            results.regimes, results.structures + results.planned, figure_dir / "table1_fitness_vs_flight.png")
+            results.regimes,
+            results.structures + results.planned,
+            figure_dir / "table1_fitness_vs_flight.png",
+        )
         for regime in results.regimes:
             paths[f"fig6_{regime.regime.key}"] = figures.fig6(
-                regime, results.structures + results.planned, figure_dir / f"fig6_regime_{regime.regime.key}.png")
+                regime,
+                results.structures + results.planned,
+                figure_dir / f"fig6_regime_{regime.regime.key}.png",
+            )
     document = output_dir / "results.md"
-    document.write_text(report.markdown(results, {k: v.relative_to(output_dir) for k, v in paths.items()}))
+    document.write_text(
+        report.markdown(results, {k: v.relative_to(output_dir) for k, v in paths.items()})
+    )
     return document
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="reproduce", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="CI smoke test: fewer seeds, shorter flights, small n")
-    parser.add_argument("--output-dir", default="docs", help="where results.md and results/*.png go (default docs)")
+    parser = argparse.ArgumentParser(
+        prog="reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="CI smoke test: fewer seeds, shorter flights, small n"
+    )
+    parser.add_argument(
+        "--output-dir", default="docs", help="where results.md and results/*.png go (default docs)"
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=min(2, os.cpu_count() or 1),
+        help="processes for the flights (default: min(2, CPUs)); results do not depend on it",
+    )
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error("--jobs must be >= 1")
     plan = QUICK if args.quick else FULL
-    results = run_all(plan)
+    results = run_all(plan, args.jobs)
     document = write(results, Path(args.output_dir))
     _log(f"wrote {document} ({plan.mode} run, {results.timings['total']:.1f} s)")
     return 0

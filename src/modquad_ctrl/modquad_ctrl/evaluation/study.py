@@ -83,8 +83,12 @@ def five_module_layouts(modules: Sequence[Module]) -> list[RankedLayout]:
     batch = evaluate_cells(shapes, model)
     order = np.argsort(-batch.fitness, kind="stable")
     return [
-        RankedLayout(np.asarray(shapes[k]), float(batch.fitness[k]), float(batch.condition[k]),
-                     float(batch.sigma_min[k]))
+        RankedLayout(
+            np.asarray(shapes[k]),
+            float(batch.fitness[k]),
+            float(batch.condition[k]),
+            float(batch.sigma_min[k]),
+        )
         for k in order
     ]
 
@@ -106,7 +110,9 @@ class ConvergenceRun:
     timeline: tuple[tuple[float, float], ...] = ()
 
 
-def convergence(modules: Sequence[Module], seeds: Sequence[int]) -> dict[str, list[ConvergenceRun]]:
+def convergence(
+    modules: Sequence[Module], seeds: Sequence[int]
+) -> dict[str, list[ConvergenceRun]]:
     """GA1, GA2 and the default optimizer on ``modules``, one run per seed. The default runs
     with the hover constraint off (GA1 / GA2 have none), so the three optimise one objective."""
     runs: dict[str, list[ConvergenceRun]] = {"ga1": [], "ga2": [], "default": []}
@@ -119,10 +125,17 @@ def convergence(modules: Sequence[Module], seeds: Sequence[int]) -> dict[str, li
 
             settings = PlannerSettings(method=method, seed=int(seed), hover_constraint=False)
             result = plan(modules, settings, progress=record if method == "default" else None)
-            runs[method].append(ConvergenceRun(
-                method, int(seed), result.best_fitness_history, result.wall_time, result.generations,
-                result, tuple(timeline) + ((result.wall_time, result.fitness),),
-            ))
+            runs[method].append(
+                ConvergenceRun(
+                    method,
+                    int(seed),
+                    result.best_fitness_history,
+                    result.wall_time,
+                    result.generations,
+                    result,
+                    tuple(timeline) + ((result.wall_time, result.fitness),),
+                )
+            )
     return runs
 
 
@@ -133,7 +146,7 @@ def padded_histories(runs: Sequence[ConvergenceRun]) -> npt.NDArray[np.float64]:
     out = np.empty((len(runs), length))
     for k, r in enumerate(runs):
         out[k, : len(r.history)] = r.history
-        out[k, len(r.history):] = r.history[-1]
+        out[k, len(r.history) :] = r.history[-1]
     return out
 
 
@@ -156,8 +169,11 @@ def _fitness_of(structure: FlightStructure) -> float:
 
 
 def sample_structures(
-    modules: Sequence[Module], ga_seed: int, layout_seed: int,
-    generations: Sequence[int] = TABLE_GENERATIONS, lambda3_values: Sequence[float] = LAMBDA3_VALUES,
+    modules: Sequence[Module],
+    ga_seed: int,
+    layout_seed: int,
+    generations: Sequence[int] = TABLE_GENERATIONS,
+    lambda3_values: Sequence[float] = LAMBDA3_VALUES,
 ) -> tuple[list[SampledStructure], list[SampledStructure]]:
     """Table I structures: GA1 (seed ``ga_seed``) at ``generations`` and its last, the default
     optimizer's layout (hover constraint on, as shipped) and, if these do not span
@@ -166,7 +182,9 @@ def sample_structures(
     planned with each lambda3 > 0 by the default optimizer)."""
     ga = plan(modules, PlannerSettings(method="ga1", seed=int(ga_seed)))
     last = len(ga.best_cells_history) - 1
-    picks = [g for g in generations if g < last and np.isfinite(ga.best_fitness_history[g])] + [last]
+    picks = [g for g in generations if g < last and np.isfinite(ga.best_fitness_history[g])] + [
+        last
+    ]
     out: list[SampledStructure] = []
     seen: set[bytes] = set()
     for g in picks:
@@ -176,10 +194,20 @@ def sample_structures(
             continue
         seen.add(key)
         structure = FlightStructure(modules, cells, ga.structure.module_size)
-        out.append(SampledStructure(f"G({g})" + (" last" if g == last else ""), f"GA1 seed {ga_seed}",
-                                    structure, _fitness_of(structure)))
+        out.append(
+            SampledStructure(
+                f"G({g})" + (" last" if g == last else ""),
+                f"GA1 seed {ga_seed}",
+                structure,
+                _fitness_of(structure),
+            )
+        )
     default = plan(modules, PlannerSettings(method="default", seed=int(ga_seed)))
-    out.append(SampledStructure("default", f"default seed {ga_seed}", default.structure, _fitness_of(default.structure)))
+    out.append(
+        SampledStructure(
+            "default", f"default seed {ga_seed}", default.structure, _fitness_of(default.structure)
+        )
+    )
     best = max(s.fitness for s in out)
     worst = min(s.fitness for s in out)
     if worst / best < PAPER_FITNESS_RATIO:
@@ -196,14 +224,28 @@ def sample_structures(
             k = candidates[np.argmin(np.abs(fitness[candidates] - target))]
             usable[k] = False
             structure = FlightStructure(modules, pool[k], model.module_size)
-            out.append(SampledStructure(f"random {ratio:g}x", f"random layout seed {layout_seed}",
-                                        structure, _fitness_of(structure)))
+            out.append(
+                SampledStructure(
+                    f"random {ratio:g}x",
+                    f"random layout seed {layout_seed}",
+                    structure,
+                    _fitness_of(structure),
+                )
+            )
     out.sort(key=lambda s: s.fitness)
     planned = []
     for lambda3 in lambda3_values:
-        result = plan(modules, PlannerSettings(method="default", seed=int(ga_seed), lambda3=float(lambda3)))
-        planned.append(SampledStructure(f"default l3={lambda3:g}", f"default seed {ga_seed}, lambda3 {lambda3:g}",
-                                        result.structure, _fitness_of(result.structure)))
+        result = plan(
+            modules, PlannerSettings(method="default", seed=int(ga_seed), lambda3=float(lambda3))
+        )
+        planned.append(
+            SampledStructure(
+                f"default l3={lambda3:g}",
+                f"default seed {ga_seed}, lambda3 {lambda3:g}",
+                result.structure,
+                _fitness_of(result.structure),
+            )
+        )
     return out, planned
 
 
@@ -236,20 +278,26 @@ GENTLE = SixDof(center=(0.0, 0.0, 1.0))
 #: >= 20 degrees roll / pitch at 2-3 s periods (issue 10, regime b), 40 degrees yaw at 3 s.
 AGGRESSIVE = SixDof(
     center=(0.0, 0.0, 1.0),
-    roll_amplitude=math.radians(20.0), pitch_amplitude=math.radians(20.0),
-    yaw_amplitude=math.radians(40.0), roll_period=2.0, pitch_period=2.5, yaw_period=3.0,
+    roll_amplitude=math.radians(20.0),
+    pitch_amplitude=math.radians(20.0),
+    yaw_amplitude=math.radians(40.0),
+    roll_period=2.0,
+    pitch_period=2.5,
+    yaw_period=3.0,
 )
 
 REGIMES: tuple[Regime, ...] = (
     Regime(
-        "a", "min_norm allocation, gains scaled by each structure, gentle reference",
+        "a",
+        "min_norm allocation, gains scaled by each structure, gentle reference",
         "The README's former Table I: SixDof with roll/pitch/yaw 5/5/10 deg at 4/5/6 s periods, "
         "figure-eight of 12 s; gains scaled by M and J_S (every structure gets the same poles); "
         "minimum-norm allocation, thrust clipped by the actuators only.",
         GENTLE,
     ),
     Regime(
-        "b", "aggressive reference, gains scaled",
+        "b",
+        "aggressive reference, gains scaled",
         "As a, with roll/pitch/yaw 20/20/40 deg at 2/2.5/3 s periods: angular accelerations of "
         "about 3-4 rad/s^2, where the torque part of the thrust (what the fitness models) is no "
         "longer negligible.",
@@ -268,7 +316,9 @@ def available_regimes() -> tuple[tuple[Regime, ...], Optional[str]]:
     if needed <= names:
         # a and b are defined on min_norm allocation and scaled gains (not the new defaults).
         pinned = (("allocation", "min_norm"), ("gain_mode", "scaled"))
-        return tuple(replace(r, run_options=pinned + r.run_options) for r in REGIMES) + CONTROL_REGIMES, None
+        return tuple(
+            replace(r, run_options=pinned + r.run_options) for r in REGIMES
+        ) + CONTROL_REGIMES, None
     return REGIMES, (
         "regimes c (fixed gains from a nominal inertia, feed-forward true vs none) and d (lowered "
         "max thrusts, min_norm with clipping vs thrust_limited) need the controller settings "
@@ -298,35 +348,50 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
     :func:`nominal_structure` of ``modules``."""
     nominal = nominal_structure(modules)
     inertia = tuple(float(v) for v in np.diag(nominal.inertia))
-    fixed = (("gain_mode", "fixed"), ("nominal_mass", float(nominal.total_mass)), ("nominal_inertia", inertia),
-             ("allocation", "min_norm"))
+    fixed = (
+        ("gain_mode", "fixed"),
+        ("nominal_mass", float(nominal.total_mass)),
+        ("nominal_inertia", inertia),
+        ("allocation", "min_norm"),
+    )
     return (
         Regime(
-            "c1", "fixed gains from a nominal inertia, feed-forward on the true model",
-            "Aggressive reference of b; the same gains for every structure, computed from the mass "
+            "c1",
+            "fixed gains from a nominal inertia, feed-forward on the true model",
+            "Aggressive reference of b; the same gains for every structure, computed from the "
+            "mass "
             f"and principal inertia {tuple(round(v, 2) for v in inertia)} kg m^2 of a nominal "
             "layout (the modules row by row in a rectangle, not one of the compared structures); "
             "the feed-forward terms use each structure's true M and J_S.",
-            AGGRESSIVE, run_options=fixed + (("feedforward_model", "true"),),
+            AGGRESSIVE,
+            run_options=fixed + (("feedforward_model", "true"),),
         ),
         Regime(
-            "c2", "fixed gains from a nominal inertia, no feed-forward",
+            "c2",
+            "fixed gains from a nominal inertia, no feed-forward",
             "As c1 without the model feed-forward (gyroscopic and reference angular acceleration "
             "terms off): the structure's own inertia then acts on the tracking error directly.",
-            AGGRESSIVE, run_options=fixed + (("feedforward_model", "none"),),
+            AGGRESSIVE,
+            run_options=fixed + (("feedforward_model", "none"),),
         ),
         Regime(
-            "d1", "max thrusts lowered, min_norm allocation with clipping",
+            "d1",
+            "max thrusts lowered, min_norm allocation with clipping",
             f"Aggressive reference of b, gains scaled; every module's max thrust x "
             f"{LOWERED_THRUST_FACTOR:g} (60 -> {60 * LOWERED_THRUST_FACTOR:g} N); minimum-norm "
             "allocation, thrusts clipped at the actuators.",
-            AGGRESSIVE, run_options=(("allocation", "min_norm"),), max_thrust_factor=LOWERED_THRUST_FACTOR,
+            AGGRESSIVE,
+            run_options=(("allocation", "min_norm"),),
+            max_thrust_factor=LOWERED_THRUST_FACTOR,
         ),
         Regime(
-            "d2", "max thrusts lowered, thrust_limited allocation",
+            "d2",
+            "max thrusts lowered, thrust_limited allocation",
             "As d1 with the thrust-limited allocation of the control issue (the wrench is "
             "allocated within each module's max thrust).",
-            AGGRESSIVE, run_options=(("allocation", "thrust_limited"),), max_thrust_factor=LOWERED_THRUST_FACTOR,
+            AGGRESSIVE,
+            run_options=(("allocation", "thrust_limited"),),
+            max_thrust_factor=LOWERED_THRUST_FACTOR,
         ),
     )
 
@@ -356,29 +421,53 @@ class RegimeResult:
     wall_time: float
 
 
+def _fly_one(task) -> tuple[FlightFigures, Optional[FlightTraces]]:
+    """One flight (a top-level function so a process pool can run it)."""
+    structure, trajectory, config, seed, keep_traces = task
+    result = run(structure, trajectory, config, np.random.default_rng(int(seed)))
+    traces = flight_traces(result, structure, TAKEOFF) if keep_traces else None
+    return flight_figures(result, structure, TAKEOFF), traces
+
+
 def fly_regime(
-    regime: Regime, structures: Sequence[FlightStructure], seeds: Sequence[int], duration: float,
-    trace_indices: Sequence[int] = (), on_flight: Optional[Callable[[int, int], None]] = None,
+    regime: Regime,
+    structures: Sequence[FlightStructure],
+    seeds: Sequence[int],
+    duration: float,
+    trace_indices: Sequence[int] = (),
+    jobs: int = 1,
 ) -> RegimeResult:
     """Fly every structure with every noise seed (paired: seed k is the same for all) in the
     ROS-free closed loop, from the ground, for ``duration`` s; keep the Fig. 6 traces of the
-    structures in ``trace_indices`` for the first seed."""
-    config = RunConfig(duration=duration, start="ground", gains=regime.gains, **dict(regime.run_options))
+    structures in ``trace_indices`` for the first seed. ``jobs`` > 1 flies in that many
+    processes (every flight is deterministic for its seed, so the results do not change)."""
+    config = RunConfig(
+        duration=duration, start="ground", gains=regime.gains, **dict(regime.run_options)
+    )
     start = time.perf_counter()
+    tasks = [
+        (with_max_thrust_factor(structure, regime.max_thrust_factor), regime.trajectory, config,
+         seed, k == 0 and s in trace_indices)
+        for s, structure in enumerate(structures)
+        for k, seed in enumerate(seeds)
+    ]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            flown = list(pool.map(_fly_one, tasks, chunksize=max(1, len(tasks) // (4 * jobs))))
+    else:
+        flown = [_fly_one(task) for task in tasks]
     figures: list[list[FlightFigures]] = []
     traces: dict[int, FlightTraces] = {}
-    for s, structure in enumerate(structures):
-        flown = with_max_thrust_factor(structure, regime.max_thrust_factor)
-        row = []
-        for k, seed in enumerate(seeds):
-            result = run(flown, regime.trajectory, config, np.random.default_rng(int(seed)))
-            row.append(flight_figures(result, flown, TAKEOFF))
-            if k == 0 and s in trace_indices:
-                traces[s] = flight_traces(result, flown, TAKEOFF)
-            if on_flight is not None:
-                on_flight(s, k)
-        figures.append(row)
-    return RegimeResult(regime, tuple(int(s) for s in seeds), figures, traces, time.perf_counter() - start)
+    for s in range(len(structures)):
+        row = flown[s * len(seeds) : (s + 1) * len(seeds)]
+        figures.append([f for f, _ in row])
+        if row[0][1] is not None:
+            traces[s] = row[0][1]
+    return RegimeResult(
+        regime, tuple(int(s) for s in seeds), figures, traces, time.perf_counter() - start
+    )
 
 
 # ------------------------------------------------------------------------------------ Fig. 7
@@ -410,7 +499,9 @@ HEURISTICS = ("ga1", "ga2", "default")
 
 
 def optimality(
-    sizes: Sequence[int], inventories: Callable[[int], int], seeds_per_inventory: Callable[[int], int],
+    sizes: Sequence[int],
+    inventories: Callable[[int], int],
+    seeds_per_inventory: Callable[[int], int],
     on_row: Optional[Callable[[OptimalityRow], None]] = None,
 ) -> tuple[list[OptimalityRow], dict[int, list[float]]]:
     """Per n: ``inventories(n)`` heterogeneous inventories (masses U(1, 5.5) kg, inventory seed
@@ -424,14 +515,18 @@ def optimality(
         for i in range(inventories(n)):
             inventory_seed = 1000 * n + i
             modules = random_inventory(n, np.random.default_rng(inventory_seed), module_size=0.4)
-            optimum = plan(modules, PlannerSettings(method="exhaustive", seed=0, hover_constraint=False))
+            optimum = plan(
+                modules, PlannerSettings(method="exhaustive", seed=0, hover_constraint=False)
+            )
             if optimum.stopped_by != "complete":
                 raise RuntimeError(f"exhaustive n = {n} did not complete ({optimum.stopped_by})")
             exhaustive_times[n].append(optimum.wall_time)
             for seed in range(seeds_per_inventory(n)):
                 times, gaps = {"exhaustive": optimum.wall_time}, {}
                 for method in HEURISTICS:
-                    result = plan(modules, PlannerSettings(method=method, seed=seed, hover_constraint=False))
+                    result = plan(
+                        modules, PlannerSettings(method=method, seed=seed, hover_constraint=False)
+                    )
                     times[method] = result.wall_time
                     gaps[method] = (optimum.fitness - result.fitness) / abs(optimum.fitness)
                 row = OptimalityRow(n, inventory_seed, seed, times, gaps)
@@ -447,7 +542,9 @@ def large_n(entries: Sequence[tuple[int, str]], seeds: Sequence[int]) -> list[La
     out = []
     for n, name in entries:
         if name.startswith("random:"):
-            modules = random_inventory(n, np.random.default_rng(int(name.split(":")[1])), module_size=0.4)
+            modules = random_inventory(
+                n, np.random.default_rng(int(name.split(":")[1])), module_size=0.4
+            )
         else:
             modules = load_inventory(name)
         if len(modules) != n:
@@ -456,7 +553,9 @@ def large_n(entries: Sequence[tuple[int, str]], seeds: Sequence[int]) -> list[La
         fitness: dict[str, list[float]] = {m: [] for m in HEURISTICS}
         for method in HEURISTICS:
             for seed in seeds:
-                result = plan(modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False))
+                result = plan(
+                    modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False)
+                )
                 times[method].append(result.wall_time)
                 fitness[method].append(result.fitness)
         out.append(LargeRow(n, name, times, fitness))
