@@ -9,6 +9,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from modquad_opt.fitness import structure_fitness
+from modquad_opt.inventory import load_inventory
 
 from . import flight_metrics, study
 from .statistics import paired_neighbour_differences, spearman, spread
@@ -112,9 +113,10 @@ def _header(results) -> str:
             "which are marked as such.",
             "",
             f"- Seeds: {seeds}.",
-            f"- Wall time of the run: **{t['total']:.0f} s** ({sections}). The machine may have "
-            "been "
-            "shared with other jobs, so the planning times are indicative (medians are given).",
+            f"- Wall time of the run: **{t['total']:.0f} s** ({sections}). 1-min load average "
+            f"{env['load_start']:.1f} at the start and {env.get('load_end', float('nan')):.1f} at "
+            "the end: above the CPU count the machine was shared with other jobs, and every wall "
+            "time here (planning times included) is longer than on an idle machine.",
             '- Specification: Su et al., "Flight Structure Optimization of Modular Reconfigurable '
             'UAVs" (`../shared/paper/`); figure numbers follow its source.',
         ]
@@ -122,14 +124,13 @@ def _header(results) -> str:
 
 
 def _definitions(results) -> str:
-    regimes = "\n".join(f"- **{r.key}. {r.title}.** {r.description}" for r in study.REGIMES)
+    every = study.REGIMES + study.control_regimes(load_inventory("case1"))
+    regimes = "\n".join(f"- **{r.key}. {r.title}.** {r.description}" for r in every)
     missing = (
-        f"\n- **c, d: not run in this build.** {results.regimes_missing}. They are not replaced "
-        "by "
-        "anything else here."
+        f"\n\n**Regimes c1, c2, d1, d2 are not run in this build:** {results.regimes_missing}. "
+        "They are not replaced by anything else here."
         if results.regimes_missing
-        else "\n"
-        + "\n".join(f"- **{r.key}. {r.title}.** {r.description}" for r in study.CONTROL_REGIMES)
+        else ""
     )
     return "\n".join(
         [

@@ -120,6 +120,7 @@ def environment() -> dict:
         "machine": f"{platform.machine()}, {os.cpu_count()} logical CPUs, "
         f"{platform.system()} {platform.release()}",
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "load_start": os.getloadavg()[0],
     }
 
 
@@ -158,6 +159,7 @@ def run_all(plan: Plan, jobs: int = 1) -> Results:
     with _timed(results, "Fig. 7 (large n)"):
         results.large = study.large_n(plan.large, plan.large_seeds)
     results.timings["total"] = time.perf_counter() - start
+    results.environment["load_end"] = os.getloadavg()[0]
     return results
 
 

@@ -259,9 +259,9 @@ class Regime:
     title : one line.
     description : what it tests and why.
     trajectory : SixDof reference.
-    gains : controller gains (frequencies, scaled by each structure's M and J_S unless the
-        settings of the control issue say otherwise).
-    run_options : extra keyword arguments of :class:`RunConfig` (allocation, gain mode, ...).
+    gain_options : keyword arguments of :class:`Gains` beyond the default frequencies (the
+        control issue's gain_mode, nominal_mass, nominal_inertia, feedforward_model).
+    run_options : keyword arguments of :class:`RunConfig` (the control issue's allocation).
     max_thrust_factor : max thrusts are multiplied by this (regime d).
     """
 
@@ -269,7 +269,7 @@ class Regime:
     title: str
     description: str
     trajectory: SixDof
-    gains: Gains = field(default_factory=Gains)
+    gain_options: tuple[tuple[str, object], ...] = ()
     run_options: tuple[tuple[str, object], ...] = ()
     max_thrust_factor: float = 1.0
 
@@ -309,16 +309,19 @@ REGIMES: tuple[Regime, ...] = (
 def available_regimes() -> tuple[tuple[Regime, ...], Optional[str]]:
     """The regimes this code base can fly, and why the others are left out (None if none is).
 
-    Regimes c and d need the control settings of the control issue (``gain_mode``,
-    ``nominal_inertia``, ``feedforward_model``, ``allocation``) in :class:`RunConfig`."""
-    names = set(RunConfig.__dataclass_fields__)
+    Regimes c and d need the settings of the control issue: ``gain_mode``, ``nominal_mass``,
+    ``nominal_inertia``, ``feedforward_model`` of :class:`Gains` and ``allocation`` of
+    :class:`RunConfig`."""
+    names = set(Gains.__dataclass_fields__) | set(RunConfig.__dataclass_fields__)
     needed = {"gain_mode", "nominal_mass", "nominal_inertia", "feedforward_model", "allocation"}
     if needed <= names:
         # a and b are defined on min_norm allocation and scaled gains (not the new defaults).
-        pinned = (("allocation", "min_norm"), ("gain_mode", "scaled"))
-        return tuple(
-            replace(r, run_options=pinned + r.run_options) for r in REGIMES
-        ) + CONTROL_REGIMES, None
+        pinned = [
+            replace(r, gain_options=(("gain_mode", "scaled"),) + r.gain_options,
+                    run_options=(("allocation", "min_norm"),) + r.run_options)
+            for r in REGIMES
+        ]
+        return tuple(pinned) + control_regimes(load_inventory("case1")), None
     return REGIMES, (
         "regimes c (fixed gains from a nominal inertia, feed-forward true vs none) and d (lowered "
         "max thrusts, min_norm with clipping vs thrust_limited) need the controller settings "
@@ -352,8 +355,9 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
         ("gain_mode", "fixed"),
         ("nominal_mass", float(nominal.total_mass)),
         ("nominal_inertia", inertia),
-        ("allocation", "min_norm"),
     )
+    min_norm = (("allocation", "min_norm"),)
+    scaled = (("gain_mode", "scaled"), ("feedforward_model", "true"))
     return (
         Regime(
             "c1",
@@ -364,7 +368,8 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
             "layout (the modules row by row in a rectangle, not one of the compared structures); "
             "the feed-forward terms use each structure's true M and J_S.",
             AGGRESSIVE,
-            run_options=fixed + (("feedforward_model", "true"),),
+            gain_options=fixed + (("feedforward_model", "true"),),
+            run_options=min_norm,
         ),
         Regime(
             "c2",
@@ -372,7 +377,8 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
             "As c1 without the model feed-forward (gyroscopic and reference angular acceleration "
             "terms off): the structure's own inertia then acts on the tracking error directly.",
             AGGRESSIVE,
-            run_options=fixed + (("feedforward_model", "none"),),
+            gain_options=fixed + (("feedforward_model", "none"),),
+            run_options=min_norm,
         ),
         Regime(
             "d1",
@@ -381,7 +387,8 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
             f"{LOWERED_THRUST_FACTOR:g} (60 -> {60 * LOWERED_THRUST_FACTOR:g} N); minimum-norm "
             "allocation, thrusts clipped at the actuators.",
             AGGRESSIVE,
-            run_options=(("allocation", "min_norm"),),
+            gain_options=scaled,
+            run_options=min_norm,
             max_thrust_factor=LOWERED_THRUST_FACTOR,
         ),
         Regime(
@@ -390,14 +397,11 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
             "As d1 with the thrust-limited allocation of the control issue (the wrench is "
             "allocated within each module's max thrust).",
             AGGRESSIVE,
+            gain_options=scaled,
             run_options=(("allocation", "thrust_limited"),),
             max_thrust_factor=LOWERED_THRUST_FACTOR,
         ),
     )
-
-
-#: Regimes c and d of the shipped case1 inventory (flown when the control settings exist).
-CONTROL_REGIMES: tuple[Regime, ...] = control_regimes(load_inventory("case1"))
 
 
 def with_max_thrust_factor(structure: FlightStructure, factor: float) -> FlightStructure:
@@ -441,9 +445,8 @@ def fly_regime(
     ROS-free closed loop, from the ground, for ``duration`` s; keep the Fig. 6 traces of the
     structures in ``trace_indices`` for the first seed. ``jobs`` > 1 flies in that many
     processes (every flight is deterministic for its seed, so the results do not change)."""
-    config = RunConfig(
-        duration=duration, start="ground", gains=regime.gains, **dict(regime.run_options)
-    )
+    gains = Gains(**dict(regime.gain_options))
+    config = RunConfig(duration=duration, start="ground", gains=gains, **dict(regime.run_options))
     start = time.perf_counter()
     tasks = [
         (with_max_thrust_factor(structure, regime.max_thrust_factor), regime.trajectory, config,
