@@ -22,7 +22,7 @@ from modquad_ctrl.evaluation.statistics import (
     spread,
 )
 from modquad_ctrl.trajectories import euler_quaternion
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY
 
 SQUARE = np.array([[0.2, 0.2, 0.0], [-0.2, 0.2, 0.0], [-0.2, -0.2, 0.0], [0.2, -0.2, 0.0]])
 

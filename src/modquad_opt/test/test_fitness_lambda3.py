@@ -8,8 +8,8 @@ import pytest
 from modquad_opt.cli import build_parser
 from modquad_opt.errors import SettingsError
 from modquad_opt.exhaustive import shape_fitness
+from modquad_common.geometry import GRAVITY
 from modquad_opt.fitness import (
-    GRAVITY,
     FitnessModel,
     evaluate_cells,
     evaluate_positions,

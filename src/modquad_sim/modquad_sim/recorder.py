@@ -38,8 +38,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.node_main import spin_node
+from modquad_common.errors import ModquadError
+from modquad_common.ros.node_main import spin_node
 
 from .bag_io import BagError, MessageTypes
 
@@ -48,7 +48,7 @@ KNOWN_TYPES: dict[str, str] = {
     "/odom": "nav_msgs/msg/Odometry",
     "/ground_truth/odom": "nav_msgs/msg/Odometry",
     "/module_commands": "modquad_msgs/msg/ModuleCommandArray",
-    "/module_states": "modquad_msgs/msg/ModuleCommandArray",
+    "/module_states": "modquad_msgs/msg/ModuleStateArray",
     "/flight_structure": "modquad_msgs/msg/FlightStructure",
     "/reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
     "/wrench_cmd": "geometry_msgs/msg/WrenchStamped",

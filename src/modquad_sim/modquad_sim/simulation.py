@@ -15,17 +15,26 @@ raise :class:`CommandError` and leave it untouched), the command timeout (a step
 more than ``command_timeout`` of sim time after the command's stamp holds thrust command 0, so
 the thrust decays through its lag as on link loss; angles hold), reset to the initial pose at
 rest, and seeded noisy measurements. On divergence it keeps the last good state and raises.
+It also applies module faults (:mod:`.faults`): scripted ones of ``SimConfig.faults`` (times
+after the flight start, re-armed at every load/reset) and run-time ones of
+:meth:`Simulator.inject_fault`; a reset repairs every module. Each fault takes effect at the
+first physics step that starts at or after its time (the batch of steps is split there), and
+:attr:`Simulator.health` / :attr:`Simulator.available_max_thrusts` say what each module can
+give. The external disturbance of ``SimConfig.disturbances`` (:mod:`.disturbances`: wind, gust
+samples held over their period, the payload step) enters the body constants the same way: the
+batch of steps is split at each gust sample and at the payload time. The pure :func:`step`
+knows neither faults nor disturbances.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.fitness import GRAVITY
+from modquad_common.geometry import GRAVITY, module_forces, yaw_quaternion
 from modquad_opt.structure import FlightStructure
 
 from .actuators import THRUST, ActuatorParams, command_error, lag_response, saturate_command, wrap_angle
@@ -37,12 +46,12 @@ from .dynamics import (
     make_state,
     extended_wrenches,
     from_extended,
-    module_forces,
     rk4_body,
     to_extended,
-    yaw_quaternion,
 )
+from .disturbances import Disturbances, gust_next, gust_start
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
+from .faults import FaultError, Health, ModuleFault, available_max_thrusts
 from .sensors import NoiseParams, measure
 
 FloatArray = npt.NDArray[np.float64]
@@ -122,13 +131,16 @@ def _advance(
     command_extended: FloatArray,
     params: SimParams,
     steps: int,
+    constants: RigidBodyConstants | None = None,
 ) -> tuple[list[float], FloatArray, list[float], int, SimulationDivergedError | None]:
     """``steps`` steps with one command held, on the internal representation.
 
     ``body``: 13 floats; ``extended``: actuator state (5, n) in the extended layout of
     :func:`modquad_sim.dynamics.to_extended`, angles aligned with the command (see
     :func:`align_angles`) so the short-way-round error is a plain difference; ``wrench_start``:
-    the body wrench of that actuator state; ``command`` (n, 3) saturated and its extended form.
+    the body wrench of that actuator state; ``command`` (n, 3) saturated and its extended form;
+    ``constants`` those of the body with the external disturbance held over the steps (None =
+    ``params.constants``, no disturbance).
 
     With the command held the actuator trajectory is known in closed form, so the actuator
     states and body wrenches at every RK4 stage time of the whole batch (dt/2 and dt of each
@@ -138,6 +150,7 @@ def _advance(
     Returns the body, actuator state and wrench after the last good step, the number of steps
     done, and the divergence error that stopped the batch early (None when all were done).
     """
+    constants = params.constants if constants is None else constants
     done = 0
     while done < steps:
         batch = min(steps - done, _BATCH)
@@ -151,8 +164,8 @@ def _advance(
         wrenches = extended_wrenches(stages, params.body)
         for k in range(batch):
             end = wrenches[2 * k + 1]
-            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, params.dt, params.constants)
-            new_body = ground_contact(new_body, end, params.constants)
+            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, params.dt, constants)
+            new_body = ground_contact(new_body, end, constants)
             try:
                 _check_divergence(new_body, params)
             except SimulationDivergedError as error:
@@ -255,6 +268,13 @@ class SimConfig:
         Reset position of the mass centre, m, world (z >= 0).
     initial_yaw : float
         Reset yaw, rad (the reset attitude is level).
+    faults : tuple of ModuleFault
+        Scripted module faults, times in s after the flight start (load or reset); a fault for a
+        module id the flown structure lacks is skipped (listed in
+        :attr:`Simulator.unmatched_faults`).
+    disturbances : Disturbances
+        Wind, gusts and payload step (:mod:`.disturbances`); the gust sample period must be a
+        multiple of ``step_ns``.
     """
 
     step_ns: int = 1_000_000
@@ -267,6 +287,8 @@ class SimConfig:
     max_distance: float = DEFAULT_MAX_DISTANCE
     initial_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     initial_yaw: float = 0.0
+    faults: tuple[ModuleFault, ...] = ()
+    disturbances: Disturbances = field(default_factory=Disturbances)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.step_ns, (int, np.integer)) and self.step_ns > 0):
@@ -279,10 +301,28 @@ class SimConfig:
         if not math.isfinite(self.initial_yaw):
             raise SimSettingsError(f"initial_yaw must be finite, got {self.initial_yaw}")
         object.__setattr__(self, "initial_position", position)
+        faults = tuple(self.faults)
+        if not all(isinstance(fault, ModuleFault) for fault in faults):
+            raise SimSettingsError("faults must be ModuleFault instances (faults.parse_faults)")
+        object.__setattr__(self, "faults", faults)
+        if not isinstance(self.disturbances, Disturbances):
+            raise SimSettingsError("disturbances must be a Disturbances (.disturbances)")
+        gust = self.disturbances.gust
+        if gust.active and round(gust.sample_period * 1e9) % self.step_ns:
+            raise SimSettingsError(
+                f"gust sample_period {gust.sample_period} s must be a multiple of the physics "
+                f"step {self.step_ns} ns"
+            )
+
+    @property
+    def gust_period_ns(self) -> int:
+        """Gust sample period, ns."""
+        return round(self.disturbances.gust.sample_period * 1e9)
 
 
 class Simulator:
-    """A structure in flight with sim time, command handling and measurements (no ROS).
+    """A structure in flight with sim time, command handling, faults, disturbances and
+    measurements (no ROS).
 
     Parameters
     ----------
@@ -290,11 +330,21 @@ class Simulator:
     config : SimConfig
     rng : numpy Generator
         Source of the measurement noise.
+    gust_rng : numpy Generator or None
+        Source of the gust process; None = a child of ``rng`` (``rng.spawn(1)[0]``: determined
+        by ``rng``'s seed, and drawing from it leaves the noise stream unchanged).
     """
 
-    def __init__(self, structure: FlightStructure, config: SimConfig, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        structure: FlightStructure,
+        config: SimConfig,
+        rng: np.random.Generator,
+        gust_rng: np.random.Generator | None = None,
+    ) -> None:
         self.config = config
         self.rng = rng
+        self.gust_rng = rng.spawn(1)[0] if gust_rng is None else gust_rng
         self.time_ns = 0
         self.load(structure)
 
@@ -303,25 +353,109 @@ class Simulator:
         body = StructureBody.from_structure(structure)
         cfg = self.config
         self.structure = structure
-        self.params = SimParams(
+        self.module_index = {module.id: i for i, module in enumerate(structure.modules)}
+        self._structure_params = SimParams(
             body, cfg.step_ns * 1e-9, cfg.actuators, cfg.gravity, cfg.max_speed, cfg.max_rate, cfg.max_distance
         )
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial pose at rest: level at ``initial_yaw``, zero velocity and rates,
-        actuators and command at zero thrust, no command received."""
-        cfg = self.config
+        actuators and command at zero thrust, no command received, every module repaired, no
+        payload, the scripted faults and payload step re-armed from now (the flight start), the
+        gust process restarted from its stationary law."""
+        cfg, n = self.config, self.structure.n
+        self.flight_start_ns = self.time_ns
+        self.params = self._structure_params
+        disturbances = cfg.disturbances
+        payload, gusty = disturbances.payload, disturbances.gust.active
+        start = self.flight_start_ns
+        self._payload_ns = None if payload is None else start + round(payload.time * 1e9)
+        self._gust = gust_start(disturbances.gust, self.gust_rng) if gusty else np.zeros(6)
+        self._next_gust_ns = start + cfg.gust_period_ns if gusty else None
+        self._update_constants()
         self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
-        self._hold(np.zeros((self.structure.n, 3)))
-        self._extended = to_extended(np.zeros((self.structure.n, 3)))
+        self._health = np.full(n, Health.HEALTHY, dtype=np.uint8)
+        self._weak_factors = np.ones(n)
+        self._frozen = np.zeros((n, 3))
+        self._update_limits()
+        # (time ns, scheduling order, module index, fault), sorted
+        self._pending: list[tuple[int, int, int, ModuleFault]] = []
+        self._applied: list[ModuleFault] = []
+        self._scheduled_count = 0  # ties between faults at one time strike in scheduling order
+        self._raw_command = np.zeros((n, 3))
+        self._extended = to_extended(np.zeros((n, 3)))
+        self._hold()
         self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
         self.command_stamp_ns: int | None = None
+        unmatched = []
+        for fault in cfg.faults:
+            if fault.module_id in self.module_index:
+                self._schedule(fault)
+            else:
+                unmatched.append(fault)
+        self.unmatched_faults: tuple[ModuleFault, ...] = tuple(unmatched)
+        self._apply_due_events()
 
-    def _hold(self, saturated: FloatArray) -> None:
-        idle = saturated.copy()
+    def _update_constants(self) -> None:
+        """Body constants with the current external wrench (wind + gust) folded in."""
+        wrench = self.config.disturbances.wind + self._gust
+        constants = self.params.constants
+        if np.any(wrench != 0.0):
+            constants = replace(
+                constants,
+                external_acceleration=tuple((wrench[:3] / self.params.body.mass).tolist()),
+                external_torque=tuple(wrench[3:].tolist()),
+            )
+        self._constants = constants
+
+    def _apply_due_events(self) -> None:
+        """Apply the payload step, gust samples and faults whose time has come (time <= now)."""
+        if self._payload_ns is not None and self._payload_ns <= self.time_ns:
+            payload = self.config.disturbances.payload
+            body = self.params.body
+            mass, inertia = payload.added_to(body.mass, body.inertia)
+            # same positions and max thrusts: the module wrench map (and the held wrench) stay
+            loaded = StructureBody(mass, inertia, body.positions, body.max_thrusts)
+            self.params = replace(self.params, body=loaded)
+            self._payload_ns = None
+            self._update_constants()
+        if self._next_gust_ns is not None and self._next_gust_ns <= self.time_ns:
+            gust = self.config.disturbances.gust
+            while self._next_gust_ns <= self.time_ns:
+                self._gust = gust_next(self._gust, gust, self.gust_rng)
+                self._next_gust_ns += self.config.gust_period_ns
+            self._update_constants()
+        self._apply_due_faults()
+
+    def _next_event_ns(self) -> int | None:
+        """Sim time, ns, of the next scheduled event (fault, gust sample, payload), or None."""
+        following = None
+        next_fault = self._pending[0][0] if self._pending else None
+        for t in (next_fault, self._next_gust_ns, self._payload_ns):
+            if t is not None and (following is None or t < following):
+                following = t
+        return following
+
+    def _update_limits(self) -> None:
+        """Cache what each module can give and which are stuck (they change with faults only;
+        the held command is derived from them at every command)."""
+        self._available = available_max_thrusts(
+            self.params.body.max_thrusts, self._health, self._weak_factors, self._frozen[:, THRUST]
+        )
+        self._available.setflags(write=False)
+        stuck = np.flatnonzero(self._health == Health.STUCK)
+        self._stuck = stuck if stuck.size else None
+
+    def _hold(self) -> None:
+        """Derive the held command and its idle (timed-out) form from the last valid command and
+        the module health: thrust saturated to what each module can give, stuck modules frozen."""
+        command = saturate_command(self._raw_command, self._available)
+        idle = command.copy()
         idle[:, THRUST] = 0.0
-        self._command, self._command_extended = saturated, to_extended(saturated)
+        if self._stuck is not None:
+            command[self._stuck] = idle[self._stuck] = self._frozen[self._stuck]
+        self._command, self._command_extended = command, to_extended(command)
         self._idle, self._idle_extended = idle, to_extended(idle)
 
     @property
@@ -335,6 +469,11 @@ class Simulator:
         return self.time_ns * 1e-9
 
     @property
+    def flight_time(self) -> float:
+        """Sim time since the flight started (the last load or reset), s."""
+        return (self.time_ns - self.flight_start_ns) * 1e-9
+
+    @property
     def actuators(self) -> FloatArray:
         """Actuator state (n, 3) (tilt rad, twist rad, thrust N), angles wrapped to [-pi, pi)."""
         return wrapped(from_extended(self._extended))
@@ -346,15 +485,109 @@ class Simulator:
 
     @property
     def command(self) -> FloatArray:
-        """The last valid command, saturated (n, 3) (copy)."""
+        """The command the actuators track (n, 3) (copy): the last valid one, saturated to what
+        each module can give, stuck modules at their frozen state."""
         return self._command.copy()
+
+    @property
+    def mass(self) -> float:
+        """Mass of the flying body now (structure + payload once attached), kg."""
+        return self.params.body.mass
+
+    @property
+    def inertia(self) -> FloatArray:
+        """Inertia (3, 3) of the flying body now about its mass centre, structure frame, kg m^2."""
+        return self.params.body.inertia.copy()
+
+    @property
+    def external_wrench(self) -> FloatArray:
+        """External disturbance (6,) acting now: force N (world), torque N m (structure)."""
+        return self.config.disturbances.wind + self._gust
+
+    @property
+    def health(self) -> npt.NDArray[np.uint8]:
+        """Health code (n,) of each module (:class:`~modquad_sim.faults.Health` values) (copy)."""
+        return self._health.copy()
+
+    @property
+    def available_max_thrusts(self) -> FloatArray:
+        """Largest thrust (n,) N each module can give now: max_thrust healthy, factor * max_thrust
+        weak, 0 dead, the frozen thrust stuck."""
+        return self._available.copy()
+
+    @property
+    def pending_faults(self) -> tuple[ModuleFault, ...]:
+        """Faults scheduled and not applied yet, in the order they will strike."""
+        return tuple(entry[3] for entry in self._pending)
+
+    def pop_applied_faults(self) -> list[ModuleFault]:
+        """The faults applied since the last call, in the order they struck (for logging each
+        once)."""
+        applied, self._applied = self._applied, []
+        return applied
+
+    def inject_fault(self, fault: ModuleFault) -> None:
+        """Schedule ``fault`` (its time in s after the flight start); one that is due now is
+        applied at once. Raises :class:`~modquad_sim.faults.FaultError` for a module id not in
+        the structure, a time before now, or a module that is dead already."""
+        index = self.module_index.get(fault.module_id)
+        if index is None:
+            known = ", ".join(list(self.module_index)[:12])
+            raise FaultError(
+                f"no module {fault.module_id!r} in the flown structure (modules: {known})"
+            )
+        if self._fault_ns(fault) < self.time_ns - self.config.step_ns // 2:
+            raise FaultError(
+                f"fault time {fault.time:.6g} s after the flight start is in the past "
+                f"(now {self.flight_time:.6g} s)"
+            )
+        if self._health[index] == Health.DEAD:
+            raise FaultError(f"module {fault.module_id!r} is dead already")
+        self._schedule(fault)
+        self._apply_due_faults()
+
+    def _fault_ns(self, fault: ModuleFault) -> int:
+        return self.flight_start_ns + round(fault.time * 1e9)
+
+    def _schedule(self, fault: ModuleFault) -> None:
+        index = self.module_index[fault.module_id]
+        entry = (self._fault_ns(fault), self._scheduled_count, index, fault)
+        self._scheduled_count += 1
+        self._pending.append(entry)
+        self._pending.sort(key=lambda e: (e[0], e[1]))
+
+    def _apply_due_faults(self) -> None:
+        """Apply every scheduled fault whose time has come (time <= now)."""
+        changed = False
+        while self._pending and self._pending[0][0] <= self.time_ns:
+            _, _, index, fault = self._pending.pop(0)
+            if self._health[index] == Health.DEAD:
+                continue  # nothing revives (or changes) a dead module
+            state = from_extended(self._extended)
+            if fault.kind == "stuck":
+                self._frozen[index] = wrapped(state[index : index + 1])[0]
+                self._weak_factors[index] = 1.0
+            else:
+                self._weak_factors[index] = fault.factor if fault.kind == "weak" else 0.0
+                cap = fault.factor * self.params.body.max_thrusts[index]
+                state[index, THRUST] = min(state[index, THRUST], cap)
+            self._health[index] = fault.health
+            self._applied.append(fault)
+            self._extended = to_extended(state)
+            changed = True
+        if changed:
+            self._update_limits()
+            self._hold()
+            aligned = align_angles(from_extended(self._extended), self._command)
+            self._extended = to_extended(aligned)
+            self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
 
     def set_command(self, command: npt.ArrayLike, stamp_ns: int | None = None) -> None:
         """Hold ``command`` (n, 3) (tilt rad, twist rad, thrust N) from now on; ``stamp_ns`` is
         its stamp (sim time, ns; None = now). Raises :class:`CommandError` for a wrong shape or
         NaN/inf entries, and then keeps the previous command."""
-        array = validate_command(command, self.n)
-        self._hold(saturate_command(array, self.params.body.max_thrusts))
+        self._raw_command = validate_command(command, self.n)
+        self._hold()
         self.command_stamp_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
         # shifting angles by 2 pi leaves the wrench unchanged
         self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
@@ -368,13 +601,15 @@ class Simulator:
         return timeout is not None and self.time_ns - self.command_stamp_ns > round(timeout * 1e9)
 
     def advance(self, duration_ns: int) -> None:
-        """Integrate ``duration_ns`` (a multiple of the physics step) of sim time. Raises
-        :class:`SimulationDivergedError` (the state is then left at the last good step)."""
+        """Integrate ``duration_ns`` (a multiple of the physics step) of sim time, applying the
+        faults that come due on the way. Raises :class:`SimulationDivergedError` (the state is
+        then left at the last good step)."""
         steps, rest = divmod(int(duration_ns), self.config.step_ns)
         if rest or steps < 0:
             raise SimSettingsError(f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns")
         step_ns = self.config.step_ns
         while steps > 0:
+            self._apply_due_events()
             if self.command_timed_out():
                 command, extended_command, batch = self._idle, self._idle_extended, steps
             else:
@@ -383,13 +618,25 @@ class Simulator:
                     # steps that start no later than stamp + timeout still hold the command
                     deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
                     batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
+            next_event = self._next_event_ns()
+            if next_event is not None:
+                # the step that starts at or after the event time must see it
+                batch = min(batch, -(-(next_event - self.time_ns) // step_ns))
             self._body, self._extended, self._wrench, done, error = _advance(
-                self._body, self._extended, self._wrench, command, extended_command, self.params, batch
+                self._body,
+                self._extended,
+                self._wrench,
+                command,
+                extended_command,
+                self.params,
+                batch,
+                self._constants,
             )
             self.time_ns += done * step_ns
             if error is not None:
                 raise error
             steps -= done
+        self._apply_due_events()
 
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.errors import ModquadError
-from modquad_opt.fitness import GRAVITY
+from modquad_common.errors import ModquadError
+from modquad_common.geometry import GRAVITY
 from modquad_opt.structure import FlightStructure
 from modquad_sim.metrics import SATURATION_FRACTION, quaternion_angle
 
