@@ -106,14 +106,15 @@ def _header(results) -> str:
             f"(**{plan.mode} run**) on {env['date']}: {env['machine']}; Python {env['python']}, "
             "numpy "
             f"{env['numpy']}, scipy {env['scipy']}, matplotlib {env['matplotlib']}; flights in "
-            f"{env.get('jobs', 1)} process(es). Every number "
+            f"{env.get('jobs', 1)} process(es) (flights, Fig. 7 inventories). Every number "
             "and "
             "figure below comes from that run; nothing is copied in except the paper's own "
             "figures, "
             "which are marked as such.",
             "",
             f"- Seeds: {seeds}.",
-            f"- Wall time of the run: **{t['total']:.0f} s** ({sections}). 1-min load average "
+            f"- Wall time of the run: **{t['total']:.0f} s** ({sections}); CPU time of the run "
+            f"and its worker processes {results.timings_cpu:.0f} s. 1-min load average "
             f"{env['load_start']:.1f} at the start and {env.get('load_end', float('nan')):.1f} at "
             "the end: above the CPU count the machine was shared with other jobs, and every wall "
             "time here (planning times included) is longer than on an idle machine.",
@@ -387,7 +388,8 @@ def _regime_section(results, result: study.RegimeResult, paths) -> str:
     correlation = ["**Spearman vs fitness**", f"({count} structures)"]
     for _, _, getter in METRICS:
         medians = np.median(_matrix(result, getter, count), axis=1)
-        correlation.append(_g(spearman(fitness[:count], medians), 3))
+        rho = spearman(fitness[:count], medians)
+        correlation.append("n/a (all equal)" if math.isnan(rho) else _g(rho, 3))
     rows.append(correlation)
     pair_rows = []
     matrices = {name: _matrix(result, _metric(name), count) for name in KEY_METRICS}

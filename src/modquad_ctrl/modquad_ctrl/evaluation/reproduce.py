@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import sys
 import time
 from dataclasses import dataclass, field
@@ -88,6 +89,7 @@ class Results:
     exhaustive_times: dict = field(default_factory=dict)
     large: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    timings_cpu: float = 0.0
     environment: dict = field(default_factory=dict)
 
 
@@ -155,11 +157,15 @@ def run_all(plan: Plan, jobs: int = 1) -> Results:
             plan.optimality_sizes,
             plan.inventories_per_n.__getitem__,
             plan.seeds_per_inventory.__getitem__,
+            jobs,
         )
     with _timed(results, "Fig. 7 (large n)"):
-        results.large = study.large_n(plan.large, plan.large_seeds)
+        results.large = study.large_n(plan.large, plan.large_seeds, jobs)
     results.timings["total"] = time.perf_counter() - start
     results.environment["load_end"] = os.getloadavg()[0]
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    results.timings_cpu = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
     return results
 
 

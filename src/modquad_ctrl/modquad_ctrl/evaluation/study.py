@@ -501,45 +501,71 @@ class LargeRow:
 HEURISTICS = ("ga1", "ga2", "default")
 
 
+def parallel_map(function: Callable, tasks: Sequence, jobs: int) -> list:
+    """``[function(t) for t in tasks]``, in ``jobs`` processes when jobs > 1 (order kept)."""
+    if jobs <= 1 or len(tasks) <= 1:
+        return [function(task) for task in tasks]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(function, tasks))
+
+
+def _optimality_inventory(task) -> tuple[float, list[OptimalityRow]]:
+    """One inventory of Fig. 7: its exhaustive optimum and every (method, seed) run on it."""
+    n, inventory_seed, seeds = task
+    modules = random_inventory(n, np.random.default_rng(inventory_seed), module_size=0.4)
+    optimum = plan(modules, PlannerSettings(method="exhaustive", seed=0, hover_constraint=False))
+    if optimum.stopped_by != "complete":
+        raise RuntimeError(f"exhaustive n = {n} did not complete ({optimum.stopped_by})")
+    rows = []
+    for seed in range(seeds):
+        times, gaps = {"exhaustive": optimum.wall_time}, {}
+        for method in HEURISTICS:
+            settings = PlannerSettings(method=method, seed=seed, hover_constraint=False)
+            result = plan(modules, settings)
+            times[method] = result.wall_time
+            gaps[method] = (optimum.fitness - result.fitness) / abs(optimum.fitness)
+        rows.append(OptimalityRow(n, inventory_seed, seed, times, gaps))
+    return optimum.wall_time, rows
+
+
 def optimality(
     sizes: Sequence[int],
     inventories: Callable[[int], int],
     seeds_per_inventory: Callable[[int], int],
-    on_row: Optional[Callable[[OptimalityRow], None]] = None,
+    jobs: int = 1,
 ) -> tuple[list[OptimalityRow], dict[int, list[float]]]:
     """Per n: ``inventories(n)`` heterogeneous inventories (masses U(1, 5.5) kg, inventory seed
     1000 n + i), one exhaustive run each (hover constraint off, like the GA), and GA1, GA2 and
-    the default optimizer with seeds 0 .. ``seeds_per_inventory(n)`` - 1. Returns the rows and
-    the exhaustive wall times per n."""
+    the default optimizer with seeds 0 .. ``seeds_per_inventory(n)`` - 1, one inventory per
+    process when ``jobs`` > 1 (every planner is single-threaded). Returns the rows and the
+    exhaustive wall times per n."""
+    # Largest n first, so the longest exhaustive runs do not end up alone at the end of a pool.
+    tasks = [
+        (n, 1000 * n + i, seeds_per_inventory(n))
+        for n in sorted(sizes, reverse=True)
+        for i in range(inventories(n))
+    ]
     rows: list[OptimalityRow] = []
-    exhaustive_times: dict[int, list[float]] = {}
-    for n in sizes:
-        exhaustive_times[n] = []
-        for i in range(inventories(n)):
-            inventory_seed = 1000 * n + i
-            modules = random_inventory(n, np.random.default_rng(inventory_seed), module_size=0.4)
-            optimum = plan(
-                modules, PlannerSettings(method="exhaustive", seed=0, hover_constraint=False)
-            )
-            if optimum.stopped_by != "complete":
-                raise RuntimeError(f"exhaustive n = {n} did not complete ({optimum.stopped_by})")
-            exhaustive_times[n].append(optimum.wall_time)
-            for seed in range(seeds_per_inventory(n)):
-                times, gaps = {"exhaustive": optimum.wall_time}, {}
-                for method in HEURISTICS:
-                    result = plan(
-                        modules, PlannerSettings(method=method, seed=seed, hover_constraint=False)
-                    )
-                    times[method] = result.wall_time
-                    gaps[method] = (optimum.fitness - result.fitness) / abs(optimum.fitness)
-                row = OptimalityRow(n, inventory_seed, seed, times, gaps)
-                rows.append(row)
-                if on_row is not None:
-                    on_row(row)
+    exhaustive_times: dict[int, list[float]] = {n: [] for n in sizes}
+    for (n, _, _), (exhaustive_time, inventory_rows) in zip(
+        tasks, parallel_map(_optimality_inventory, tasks, jobs)
+    ):
+        exhaustive_times[n].append(exhaustive_time)
+        rows.extend(inventory_rows)
     return rows, exhaustive_times
 
 
-def large_n(entries: Sequence[tuple[int, str]], seeds: Sequence[int]) -> list[LargeRow]:
+def _large_run(task) -> tuple[float, float]:
+    modules, method, seed = task
+    result = plan(modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False))
+    return result.wall_time, result.fitness
+
+
+def large_n(
+    entries: Sequence[tuple[int, str]], seeds: Sequence[int], jobs: int = 1
+) -> list[LargeRow]:
     """GA1, GA2 and the default optimizer (hover constraint off) at large n: ``entries`` are
     (n, inventory) with inventory a shipped name or "random:SEED" (masses U(1, 5.5) kg)."""
     out = []
@@ -552,14 +578,14 @@ def large_n(entries: Sequence[tuple[int, str]], seeds: Sequence[int]) -> list[La
             modules = load_inventory(name)
         if len(modules) != n:
             raise ValueError(f"inventory {name} has {len(modules)} modules, not {n}")
+        tasks = [(modules, method, seed) for method in HEURISTICS for seed in seeds]
+        runs = iter(parallel_map(_large_run, tasks, jobs))
         times: dict[str, list[float]] = {m: [] for m in HEURISTICS}
         fitness: dict[str, list[float]] = {m: [] for m in HEURISTICS}
         for method in HEURISTICS:
-            for seed in seeds:
-                result = plan(
-                    modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False)
-                )
-                times[method].append(result.wall_time)
-                fitness[method].append(result.fitness)
+            for _ in seeds:
+                wall_time, value = next(runs)
+                times[method].append(wall_time)
+                fitness[method].append(value)
         out.append(LargeRow(n, name, times, fitness))
     return out
