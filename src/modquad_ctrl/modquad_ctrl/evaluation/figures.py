@@ -90,7 +90,9 @@ def fig5(
     names = list(cases)
     panels = len(layout_generations) + 1
     fig = plt.figure(figsize=(3.2 * panels, 7.0 * len(names)))
-    grid = fig.add_gridspec(2 * len(names), 2 * panels, height_ratios=[1.3, 1.0] * len(names))
+    grid = fig.add_gridspec(
+        2 * len(names), 2 * panels, height_ratios=[1.3, 1.0] * len(names), hspace=0.45, wspace=0.6
+    )
     cmap = plt.get_cmap("viridis")
     for c, name in enumerate(names):
         runs = cases[name]

@@ -480,6 +480,7 @@ def _fig7(results, paths) -> str:
         ]
         for method in study.HEURISTICS:
             gaps = np.array([r.gaps[method] for r in group])
+            gaps = np.where(np.abs(gaps) < 1e-12, 0.0, gaps)  # rounding of equal optima
             row += [
                 _g(float(np.median([r.times[method] for r in group])), 3),
                 f"{_g(100 * float(np.median(gaps)), 2)} / {_g(100 * float(gaps.max()), 2)}",
