@@ -10,8 +10,8 @@ import pytest
 
 from modquad_ctrl.evaluation import study
 
-#: Bound of the quick run (s): it takes 1-3 min on 2 shared cores.
-QUICK_TIMEOUT = 900
+#: Bound of the quick run (s): 1-3 min on 2 idle cores, several times that on a loaded machine.
+QUICK_TIMEOUT = 1800
 
 SECTIONS = (
     "## Design of the flight study",
