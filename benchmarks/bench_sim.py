@@ -32,11 +32,17 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "tests"):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from modquad_opt.inventory import Module, load_inventory  # noqa: E402
+from modquad_opt.inventory import load_inventory, Module  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
-from modquad_sim.dynamics import make_state  # noqa: E402
-from modquad_sim.simulation import SimConfig, SimParams, SimState, Simulator, hover_command, step  # noqa: E402
-from modquad_sim.dynamics import StructureBody  # noqa: E402
+from modquad_sim.dynamics import make_state, StructureBody  # noqa: E402
+from modquad_sim.simulation import (  # noqa: E402
+    hover_command,
+    SimConfig,
+    SimParams,
+    SimState,
+    Simulator,
+    step,
+)
 
 RUNS = 5
 
@@ -82,7 +88,7 @@ def core() -> None:
         30: block(case1, 6),
         100: block([Module(f"x{i}", m.mass, m.inertia, m.max_thrust) for i in range(4) for m in case1][:100], 10),
     }
-    print("core: Simulator.advance at 1 kHz physics, command every 10 ms (median of %d runs of 2 s sim)" % RUNS)
+    print(f"core: Simulator.advance at 1 kHz physics, command every 10 ms (median of {RUNS} runs of 2 s sim)")
     for n, structure in structures.items():
         ref = reference_op_us()
         runs = [simulator_rtf(structure) for _ in range(RUNS)]

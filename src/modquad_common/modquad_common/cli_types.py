@@ -6,12 +6,21 @@ import argparse
 import math
 
 
+#: Characters of an argument quoted in an argparse error (a longer one is cut).
+QUOTED_ARGUMENT_CHARS = 60
+
+
+def _quoted(text: str) -> str:
+    cut = text if len(text) <= QUOTED_ARGUMENT_CHARS else text[:QUOTED_ARGUMENT_CHARS] + "..."
+    return repr(cut)
+
+
 def finite_float(text: str) -> float:
-    """argparse type: a finite float."""
+    """argparse type: a finite float (the error quotes at most QUOTED_ARGUMENT_CHARS of it)."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {_quoted(text)}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+        raise argparse.ArgumentTypeError(f"must be finite: {_quoted(text)}")
     return value

@@ -43,6 +43,7 @@ def table_rows(text):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(QUICK_TIMEOUT + 60)  # the subprocess has its own bound below
 def test_quick_reproduce_writes_a_complete_document(tmp_path):
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
     done = subprocess.run(

@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 import os
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 from modquad_common.errors import ModquadError
 from .fitness import structure_fitness
 from .inventory import Module, validate_modules
+from .limits import quote
 from .planner import PlannerSettings, PlanResult
 
 #: Relative agreement required between the node's fitness and the one of the requested weights.
@@ -27,7 +28,7 @@ class PlanServiceError(ModquadError):
     """The planner service is unreachable, did not answer in time, or refused the request."""
 
 
-def _wait(executor, future, deadline: float) -> bool:
+def _wait(executor: Any, future: Any, deadline: float) -> bool:
     while not future.done():
         remaining = deadline - time.monotonic()
         if remaining <= 0:
@@ -59,6 +60,7 @@ def plan_via_service(
         from rclpy.signals import SignalHandlerOptions
 
         from .conversions import modules_to_msgs, plan_result_from_reply
+        from modquad_common.ros.qos import PLAN_SERVICE_QOS
     except ImportError as error:
         raise PlanServiceError(
             f"planning through the service needs ROS 2 (rclpy) and modquad_msgs: {error}; "
@@ -76,7 +78,13 @@ def plan_via_service(
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        client = node.create_client(PlanStructure, service_name)
+        try:
+            # The node's deep queue: every client receives every response of a burst.
+            client = node.create_client(PlanStructure, service_name, qos_profile=PLAN_SERVICE_QOS)
+        except Exception as error:  # rclpy's InvalidServiceNameException and kin
+            raise PlanServiceError(
+                f"invalid service name {quote(service_name)}: {type(error).__name__}"
+            ) from None
         if not client.wait_for_service(timeout_sec=timeout):
             raise PlanServiceError(
                 f"service {service_name} is not available after {timeout:g} s: is planner_node running "

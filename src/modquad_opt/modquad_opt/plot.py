@@ -6,7 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ModquadError
+from .files import display_path
 from .planner import PlanResult
+
+
+class PlotFileError(ModquadError):
+    """The figure cannot be written (missing directory, no permission, unknown format)."""
 
 
 def plot_result(result: PlanResult, path: str | Path) -> Path:
@@ -24,15 +30,15 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     fig, (ax_layout, ax_curve) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
     norm = Normalize(vmin=float(s.masses.min()), vmax=float(max(s.masses.max(), s.masses.min() + 1e-9)))
     cmap = plt.get_cmap("viridis")
-    l = s.module_size
-    for module, (x, y, _) in zip(s.modules, s.positions):
+    size = s.module_size
+    for module, (x, y, _) in zip(s.modules, s.positions, strict=True):
         ax_layout.add_patch(
-            Rectangle((x - l / 2, y - l / 2), l, l, facecolor=cmap(norm(module.mass)), edgecolor="black", linewidth=0.8)
+            Rectangle((x - size / 2, y - size / 2), size, size, facecolor=cmap(norm(module.mass)), edgecolor="black", linewidth=0.8)
         )
         colour = "white" if norm(module.mass) < 0.6 else "black"
         ax_layout.text(x, y, module.id, ha="center", va="center", fontsize=7, color=colour)
     ax_layout.plot(0, 0, marker="+", color="red", markersize=12, mew=2, label="mass centre")
-    span = np.abs(s.positions[:, :2]).max() + l
+    span = np.abs(s.positions[:, :2]).max() + size
     ax_layout.set_xlim(-span, span)
     ax_layout.set_ylim(-span, span)
     ax_layout.set_aspect("equal")
@@ -55,6 +61,13 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     ax_curve.grid(True, alpha=0.3)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=120)
+    except OSError as error:
+        reason = error.strerror or error
+        raise PlotFileError(f"cannot write {display_path(path)}: {reason}") from None
+    except ValueError as error:  # e.g. an extension matplotlib has no writer for
+        raise PlotFileError(f"cannot write {display_path(path)}: {str(error)[:200]}") from None
+    finally:
+        plt.close(fig)
     return path

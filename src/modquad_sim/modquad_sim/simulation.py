@@ -413,6 +413,7 @@ class Simulator:
         """Apply the payload step, gust samples and faults whose time has come (time <= now)."""
         if self._payload_ns is not None and self._payload_ns <= self.time_ns:
             payload = self.config.disturbances.payload
+            assert payload is not None  # _payload_ns is set only for a configured payload
             body = self.params.body
             mass, inertia = payload.added_to(body.mass, body.inertia)
             # same positions and max thrusts: the module wrench map (and the held wrench) stay
@@ -614,7 +615,7 @@ class Simulator:
                 command, extended_command, batch = self._idle, self._idle_extended, steps
             else:
                 command, extended_command, batch = self._command, self._command_extended, steps
-                if self.config.command_timeout is not None:
+                if self.config.command_timeout is not None and self.command_stamp_ns is not None:
                     # steps that start no later than stamp + timeout still hold the command
                     deadline = self.command_stamp_ns + round(self.config.command_timeout * 1e9)
                     batch = min(steps, (deadline - self.time_ns) // step_ns + 1)
@@ -637,6 +638,21 @@ class Simulator:
                 raise error
             steps -= done
         self._apply_due_events()
+
+    def place(self, body: npt.ArrayLike, actuators: npt.ArrayLike) -> None:
+        """Put the structure at ``body`` (13,) with actuator state ``actuators`` (n, 3) now,
+        holding that actuator state as the command (thrust capped to what each module can
+        give), stamped now. For runs that start trimmed on a reference (modquad_ctrl's ROS-free
+        runner); the flight start, faults and disturbances stay as the last load/reset set them."""
+        state = np.array(body, dtype=np.float64)
+        if state.shape != (13,) or not np.all(np.isfinite(state)):
+            raise SimSettingsError(
+                f"a body state must be 13 finite numbers, got shape {state.shape}"
+            )
+        self.set_command(actuators)
+        self._body = state.tolist()
+        self._extended = to_extended(self._command)
+        self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
 
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in
