@@ -1,5 +1,6 @@
 """The study's own functions (issue 10) on known answers: the energy split on a hand-computed
-hover, Spearman on known rankings, RMS without the take-off on a synthetic trace."""
+hover, Spearman on known rankings, RMS without the take-off on a synthetic trace.
+"""
 
 import math
 
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import spearmanr
 
+from modquad_common.geometry import GRAVITY
 from modquad_ctrl.allocation import Allocator
 from modquad_ctrl.evaluation.flight_metrics import (
     energy_split,
@@ -22,7 +24,6 @@ from modquad_ctrl.evaluation.statistics import (
     spread,
 )
 from modquad_ctrl.trajectories import euler_quaternion
-from modquad_common.geometry import GRAVITY
 
 SQUARE = np.array([[0.2, 0.2, 0.0], [-0.2, 0.2, 0.0], [-0.2, -0.2, 0.0], [0.2, -0.2, 0.0]])
 

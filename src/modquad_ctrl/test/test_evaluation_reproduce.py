@@ -1,5 +1,6 @@
 """The CI smoke test of the evaluation (issue 10): ``reproduce --quick`` writes docs/results.md
-with every section and complete tables, and its PNG figures."""
+with every section and complete tables, and its PNG figures.
+"""
 
 import os
 import re

@@ -133,8 +133,15 @@ class FitnessBatch:
 
 
 def hover_energy_from_moments(
-    sx, sy, sxx, syy, sxy, n: int, total_mass: float, gravity: float = GRAVITY
-):
+    sx: Moment,
+    sy: Moment,
+    sxx: Moment,
+    syy: Moment,
+    sxy: Moment,
+    n: int,
+    total_mass: float,
+    gravity: float = GRAVITY,
+) -> Moment:
     """Minimum-norm level-hover thrust energy sum_i T_i^2, N^2, from moment sums (arrays (P,)).
 
     sx, sy (m) and sxx, syy, sxy (m^2) are unit-weight sums of x, y, x^2, y^2, xy about the mass
@@ -305,9 +312,9 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     out = [np.empty(total) for _ in range(3)]
     for start in range(0, total, _CHUNK):
         chunk = cells[start : start + _CHUNK]
-        *moments, sx, sy = _centred_moments(chunk, model)
-        collinear = _collinear_from_moments(moments[0], moments[1], model.module_size)
-        batch = terms_from_moments(*moments, model, collinear, sx, sy)
+        sxx, syy, sxy, wxx, wyy, wxy, sx, sy = _centred_moments(chunk, model)
+        collinear = _collinear_from_moments(sxx, syy, model.module_size)
+        batch = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness, batch.condition, batch.sigma_min,

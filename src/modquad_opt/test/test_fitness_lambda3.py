@@ -1,26 +1,27 @@
 """The lambda3 hover-energy term (issue 10): vectorised closed form against a plain per-structure
 pinv(W) computation, lambda3 = 0 is the paper's fitness bit for bit, and every optimizer and
-entry point carries it."""
+entry point carries it.
+"""
 
 import numpy as np
 import pytest
 
+from modquad_common.geometry import GRAVITY
 from modquad_opt.cli import build_parser
 from modquad_opt.errors import SettingsError
 from modquad_opt.exhaustive import shape_fitness
-from modquad_common.geometry import GRAVITY
 from modquad_opt.fitness import (
-    FitnessModel,
     evaluate_cells,
     evaluate_positions,
+    FitnessModel,
     hover_energy_from_moments,
     structure_fitness,
 )
 from modquad_opt.inventory import Module
-from modquad_opt.planner import PlannerSettings, plan
+from modquad_opt.planner import plan, PlannerSettings
 from modquad_opt.structure import (
-    FlightStructure,
     allocation_matrix,
+    FlightStructure,
     is_collinear,
     positions_from_cells,
     random_layout,

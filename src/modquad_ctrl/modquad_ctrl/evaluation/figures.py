@@ -1,10 +1,12 @@
 """PNG figures of ``docs/results.md`` (matplotlib, Agg backend): every figure is drawn from the
-data of one reproduce run, never from stored numbers."""
+data of one reproduce run, never from stored numbers.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -14,10 +16,10 @@ from .study import (
     ConvergenceRun,
     LargeRow,
     OptimalityRow,
+    padded_histories,
     RankedLayout,
     RegimeResult,
     SampledStructure,
-    padded_histories,
 )
 
 
@@ -30,7 +32,9 @@ def _pyplot():
     return plt
 
 
-def draw_cells(ax, cells, masses=None, norm=None, cmap=None, size: float = 1.0) -> None:
+def draw_cells(
+    ax: Any, cells: Any, masses: Any = None, norm: Any = None, cmap: Any = None, size: float = 1.0
+) -> None:
     """Draw a layout (cells (n, 2)) as squares, coloured by mass when ``masses`` are given."""
     from matplotlib.patches import Rectangle
 
@@ -63,7 +67,7 @@ def fig3(layouts: Sequence[RankedLayout], path: Path) -> Path:
     fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 2.3 * rows))
     for ax in axes.ravel():
         ax.axis("off")
-    for rank, (ax, layout) in enumerate(zip(axes.ravel(), layouts), start=1):
+    for rank, (ax, layout) in enumerate(zip(axes.ravel(), layouts, strict=False), start=1):
         ax.axis("on")
         draw_cells(ax, layout.cells)
         value = "-inf (collinear)" if not np.isfinite(layout.fitness) else f"{layout.fitness:.3f}"
@@ -82,7 +86,8 @@ def fig5(
 ) -> Path:
     """Per case: GA1 / GA2 median and range per generation; the default optimizer's best
     fitness against wall time (with the GA finals at their wall times); GA1 (first seed)
-    layouts at ``layout_generations`` and the last."""
+    layouts at ``layout_generations`` and the last.
+    """
     plt = _pyplot()
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
@@ -193,7 +198,8 @@ def fig5(
 
 def fig6(result: RegimeResult, structures: Sequence[SampledStructure], path: Path) -> Path:
     """Position error, attitude error and cumulative energy above hover against time for the
-    traced structures of one regime (first seed)."""
+    traced structures of one regime (first seed).
+    """
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8.5), sharex=True)
     for s, traces in sorted(result.traces.items()):
@@ -225,7 +231,8 @@ def fig_fitness_vs_energy(
     results: Sequence[RegimeResult], structures: Sequence[SampledStructure], path: Path
 ) -> Path:
     """Per regime: median rest-of-energy and attitude RMS against fitness (one point per
-    structure)."""
+    structure).
+    """
     plt = _pyplot()
     fig, axes = plt.subplots(2, len(results), figsize=(3.6 * len(results), 6.4), squeeze=False)
     fitness = np.array([s.fitness for s in structures])
@@ -337,7 +344,7 @@ def structures_overview(structures: Sequence[SampledStructure], path: Path) -> P
     fig, axes = plt.subplots(rows, columns, figsize=(2.6 * columns, 2.8 * rows), squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
-    for ax, sampled in zip(axes.ravel(), structures):
+    for ax, sampled in zip(axes.ravel(), structures, strict=False):
         ax.axis("on")
         s: FlightStructure = sampled.structure
         draw_cells(ax, s.cells, s.masses, norm, cmap)

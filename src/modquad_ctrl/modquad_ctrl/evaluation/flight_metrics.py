@@ -23,6 +23,7 @@ world, thrusts (N, n) in N, times in s.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -30,7 +31,7 @@ import numpy.typing as npt
 from modquad_common.errors import ModquadError
 from modquad_common.geometry import GRAVITY
 from modquad_opt.structure import FlightStructure
-from modquad_sim.metrics import SATURATION_FRACTION, quaternion_angle
+from modquad_sim.metrics import quaternion_angle, SATURATION_FRACTION
 
 from ..allocation import Allocator
 
@@ -43,7 +44,8 @@ class FlightMetricsError(ModquadError):
 
 def gravity_in_structure_frame(quaternions: npt.ArrayLike) -> FloatArray:
     """R^T z (N, 3): world up expressed in the structure frame, for quaternions (N, 4) (w, x, y, z)
-    structure -> world (the third row of R)."""
+    structure -> world (the third row of R).
+    """
     q = np.asarray(quaternions, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 4:
         raise FlightMetricsError(f"quaternions must be (N, 4), got {q.shape}")
@@ -108,7 +110,8 @@ def energy_split(
     thrusts: npt.ArrayLike, hover_energy: npt.ArrayLike, sample_rate: float
 ) -> EnergySplit:
     """Split sum_k sum_i T_i,k^2 of thrusts (N, n) (N) into sum_k h_k (hover_energy (N,)) and the
-    rest, at ``sample_rate`` Hz."""
+    rest, at ``sample_rate`` Hz.
+    """
     t = np.asarray(thrusts, dtype=np.float64)
     h = np.asarray(hover_energy, dtype=np.float64)
     if t.ndim != 2 or h.shape != (t.shape[0],) or t.shape[0] == 0:
@@ -124,7 +127,8 @@ def energy_split(
 
 def rms(errors: npt.ArrayLike, times: npt.ArrayLike, start: float = 0.0) -> float:
     """sqrt(mean e^2) of errors (N,) or of their norms (N, d) over the samples with
-    time >= start."""
+    time >= start.
+    """
     e = np.asarray(errors, dtype=np.float64)
     t = np.asarray(times, dtype=np.float64)
     if e.ndim == 2:
@@ -165,7 +169,8 @@ class FlightFigures:
 @dataclass(frozen=True, eq=False)
 class FlightTraces:
     """Time series of one flight for Fig. 6 (all (N,)): t s, position error m, attitude error
-    rad, cumulative thrust energy above the hover part N^2 s (from t = takeoff on)."""
+    rad, cumulative thrust energy above the hover part N^2 s (from t = takeoff on).
+    """
 
     times: FloatArray
     position_error: FloatArray
@@ -173,7 +178,7 @@ class FlightTraces:
     energy_above_hover: FloatArray
 
 
-def flight_traces(result, structure: FlightStructure, takeoff: float) -> FlightTraces:
+def flight_traces(result: Any, structure: FlightStructure, takeoff: float) -> FlightTraces:
     """Fig. 6 traces of a :class:`modquad_ctrl.runner.RunResult` flown by ``structure``."""
     times = result.times
     position_error = np.linalg.norm(result.states[:, 0:3] - result.reference_positions, axis=1)
@@ -189,9 +194,10 @@ def flight_traces(result, structure: FlightStructure, takeoff: float) -> FlightT
     return FlightTraces(times, position_error, attitude_error, np.cumsum(above))
 
 
-def flight_figures(result, structure: FlightStructure, takeoff: float) -> FlightFigures:
+def flight_figures(result: Any, structure: FlightStructure, takeoff: float) -> FlightFigures:
     """Table I figures of a run (:class:`modquad_ctrl.runner.RunResult`) flown by ``structure``;
-    ``takeoff`` s is the end of the take-off transient (left out of the windowed figures)."""
+    ``takeoff`` s is the end of the take-off transient (left out of the windowed figures).
+    """
     times = result.times
     window = times >= takeoff - 1e-12
     if not np.any(window):

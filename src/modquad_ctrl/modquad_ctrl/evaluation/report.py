@@ -1,17 +1,19 @@
 """``docs/results.md`` from the data of one reproduce run: every number is formatted from the
-run's results; the fixed parts (regimes, metric definitions, the paper's own figures) are text."""
+run's results; the fixed parts (regimes, metric definitions, the paper's own figures) are text.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 import math
-from typing import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from modquad_opt.fitness import structure_fitness
 from modquad_opt.inventory import load_inventory
 
-from . import flight_metrics, study
+from . import study
 from .statistics import paired_neighbour_differences, spearman, spread
 
 #: The paper's Table I (Case 1): fitness, sum ||T||^2 (1e7), position RMS (m), attitude RMS (rad).
@@ -52,14 +54,14 @@ def _g(value: float, digits: int = 4) -> str:
     return f"{value:.{digits}g}"
 
 
-def _spread(values, digits: int = 4) -> str:
+def _spread(values: Any, digits: int = 4) -> str:
     s = spread(values)
     if s.low == s.high:
         return _g(s.median, digits)
     return f"{_g(s.median, digits)} [{_g(s.low, digits)}, {_g(s.high, digits)}]"
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+def _table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
@@ -74,7 +76,7 @@ def _metric(name: str) -> Callable:
     return next(getter for title, _, getter in METRICS if title == name)
 
 
-def _percent_spread(values) -> float:
+def _percent_spread(values: Any) -> float:
     values = np.asarray(values, dtype=float)
     return 100.0 * (values.max() - values.min()) / values.min()
 
@@ -82,7 +84,7 @@ def _percent_spread(values) -> float:
 # ----------------------------------------------------------------------------------- sections
 
 
-def _header(results) -> str:
+def _header(results: Any) -> str:
     plan, env, t = results.plan, results.environment, results.timings
     seeds = (
         f"GA convergence seeds {list(plan.convergence_seeds)}; Table I: GA1 seed "
@@ -124,7 +126,7 @@ def _header(results) -> str:
     )
 
 
-def _definitions(results) -> str:
+def _definitions(results: Any) -> str:
     every = study.REGIMES + study.control_regimes(load_inventory("case1"))
     regimes = "\n".join(f"- **{r.key}. {r.title}.** {r.description}" for r in every)
     missing = (
@@ -193,7 +195,7 @@ def _definitions(results) -> str:
     )
 
 
-def _fig3(results, paths) -> str:
+def _fig3(results: Any, paths: dict[str, Any]) -> str:
     layouts = results.five
     rows = [
         [k + 1, _g(layout.fitness, 6), _g(layout.condition, 4), _g(layout.sigma_min, 4)]
@@ -228,14 +230,14 @@ def _fig3(results, paths) -> str:
     )
 
 
-def _first_time_to(timeline, target: float) -> float:
+def _first_time_to(timeline: Sequence[tuple[float, float]], target: float) -> float:
     for elapsed, fitness in timeline:
         if fitness >= target:
             return elapsed
     return float("nan")
 
 
-def _fig5(results, paths) -> str:
+def _fig5(results: Any, paths: dict[str, Any]) -> str:
     rows, generation_rows = [], []
     for name, runs in results.convergence.items():
         ga1_final = float(np.median([r.result.fitness for r in runs["ga1"]]))
@@ -313,7 +315,7 @@ def _fig5(results, paths) -> str:
     )
 
 
-def _structures_section(results, paths) -> str:
+def _structures_section(results: Any, paths: dict[str, Any]) -> str:
     rows = []
     for sampled in results.structures + results.planned:
         s = sampled.structure
@@ -366,7 +368,7 @@ def _structures_section(results, paths) -> str:
     )
 
 
-def _regime_section(results, result: study.RegimeResult, paths) -> str:
+def _regime_section(results: Any, result: study.RegimeResult, paths: dict[str, Any]) -> str:
     count = len(results.structures)
     labels = [s.label for s in results.structures + results.planned]
     fitness = [s.fitness for s in results.structures + results.planned]
@@ -424,7 +426,7 @@ def _regime_section(results, result: study.RegimeResult, paths) -> str:
     )
 
 
-def _objectives(results) -> str:
+def _objectives(results: Any) -> str:
     every = results.structures + results.planned
     objectives = {
         "paper fitness (lambda3 = 0)": [structure_fitness(s.structure).fitness for s in every]
@@ -468,7 +470,7 @@ def _objectives(results) -> str:
     )
 
 
-def _fig7(results, paths) -> str:
+def _fig7(results: Any, paths: dict[str, Any]) -> str:
     rows = []
     for n in sorted({r.n for r in results.optimality_rows}):
         group = [r for r in results.optimality_rows if r.n == n]
@@ -522,7 +524,7 @@ def _fig7(results, paths) -> str:
     )
 
 
-def _honest(results) -> str:
+def _honest(results: Any) -> str:
     """How the results differ from the paper, with the measured decomposition."""
     count = len(results.structures)
     labels = [s.label for s in results.structures]
@@ -593,7 +595,7 @@ def _honest(results) -> str:
     return "\n".join(lines)
 
 
-def markdown(results, paths) -> str:
+def markdown(results: Any, paths: dict[str, Any]) -> str:
     parts = [
         _header(results),
         _definitions(results),

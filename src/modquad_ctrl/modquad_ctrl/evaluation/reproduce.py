@@ -10,14 +10,15 @@ Every number in the document is computed by this run; the seeds are printed in i
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import platform
 import resource
 import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ class Results:
     structures: list = field(default_factory=list)
     planned: list = field(default_factory=list)
     regimes: list = field(default_factory=list)
-    regimes_missing: Optional[str] = None
+    regimes_missing: str | None = None
     optimality_rows: list = field(default_factory=list)
     exhaustive_times: dict = field(default_factory=dict)
     large: list = field(default_factory=list)
@@ -97,7 +98,7 @@ def _log(message: str) -> None:
     print(f"[reproduce] {message}", file=sys.stderr, flush=True)
 
 
-def _timed(results: Results, name: str):
+def _timed(results: Results, name: str) -> Any:
     class _Timer:
         def __enter__(self):
             self.start = time.perf_counter()
@@ -205,7 +206,7 @@ def write(results: Results, output_dir: Path) -> Path:
     return document
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -216,7 +217,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         "--output-dir", default="docs", help="where results.md and results/*.png go (default docs)"
     )
     parser.add_argument(
-        "--jobs", type=int, default=min(2, os.cpu_count() or 1),
+        "--jobs",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
         help="processes for the flights (default: min(2, CPUs)); results do not depend on it",
     )
     args = parser.parse_args(argv)

@@ -29,7 +29,8 @@ def ranks(values: npt.ArrayLike) -> npt.NDArray[np.float64]:
 
 def spearman(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
     """Spearman rank correlation of two samples (N,) (Pearson of the tie-averaged ranks), in
-    [-1, 1]; nan when fewer than 3 values or one sample is constant."""
+    [-1, 1]; nan when fewer than 3 values or one sample is constant.
+    """
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if x.shape != y.shape or x.ndim != 1:
         raise ValueError(f"spearman needs two samples of one length, got {x.shape} and {y.shape}")

@@ -18,25 +18,26 @@ structure sampling are fixed here, before any result is generated, and printed v
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 import math
 import time
-from dataclasses import dataclass, field, replace
-from typing import Callable, Optional, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from modquad_opt.fitness import FitnessModel, evaluate_cells, hover_margins_cells
-from modquad_opt.inventory import Module, load_inventory
+from modquad_opt.fitness import evaluate_cells, FitnessModel, hover_margins_cells
+from modquad_opt.inventory import load_inventory, Module
 from modquad_opt.module_model import random_inventory
-from modquad_opt.planner import PlannerSettings, PlanResult, plan
+from modquad_opt.planner import plan, PlannerSettings, PlanResult
 from modquad_opt.polyomino import orbit_representatives
 from modquad_opt.structure import FlightStructure, random_layout
 
 from ..controller import Gains
-from ..runner import RunConfig, run
+from ..runner import run, RunConfig
 from ..trajectories import SixDof
-from .flight_metrics import FlightFigures, FlightTraces, flight_figures, flight_traces
+from .flight_metrics import flight_figures, flight_traces, FlightFigures, FlightTraces
 
 IntArray = npt.NDArray[np.int64]
 
@@ -75,7 +76,8 @@ class RankedLayout:
 def five_module_layouts(modules: Sequence[Module]) -> list[RankedLayout]:
     """Every layout shape of the five (equal, xy-isotropic) ``modules``, one per rotation /
     reflection class (the 12 free pentominoes: such moves keep the fitness of equal modules),
-    best first. The chain is under-actuated: fitness -inf."""
+    best first. The chain is under-actuated: fitness -inf.
+    """
     if len(modules) != 5:
         raise ValueError(f"five modules expected, got {len(modules)}")
     shapes, _ = orbit_representatives(5, 8)
@@ -99,7 +101,8 @@ def five_module_layouts(modules: Sequence[Module]) -> list[RankedLayout]:
 @dataclass(frozen=True, eq=False)
 class ConvergenceRun:
     """One planner run: best fitness per generation (entry 0 = initial population), its wall
-    time (s), and for the default optimizer its best fitness against elapsed time (s)."""
+    time (s), and for the default optimizer its best fitness against elapsed time (s).
+    """
 
     method: str
     seed: int
@@ -114,13 +117,14 @@ def convergence(
     modules: Sequence[Module], seeds: Sequence[int]
 ) -> dict[str, list[ConvergenceRun]]:
     """GA1, GA2 and the default optimizer on ``modules``, one run per seed. The default runs
-    with the hover constraint off (GA1 / GA2 have none), so the three optimise one objective."""
+    with the hover constraint off (GA1 / GA2 have none), so the three optimise one objective.
+    """
     runs: dict[str, list[ConvergenceRun]] = {"ga1": [], "ga2": [], "default": []}
     for method in runs:
         for seed in seeds:
             timeline: list[tuple[float, float]] = []
 
-            def record(progress, timeline=timeline) -> None:
+            def record(progress: Any, timeline: list[tuple[float, float]] = timeline) -> None:
                 timeline.append((float(progress.elapsed), float(progress.best_fitness)))
 
             settings = PlannerSettings(method=method, seed=int(seed), hover_constraint=False)
@@ -141,7 +145,8 @@ def convergence(
 
 def padded_histories(runs: Sequence[ConvergenceRun]) -> npt.NDArray[np.float64]:
     """(R, G) best fitness per generation of runs of different lengths; a run that stopped
-    (converged) keeps its last value."""
+    (converged) keeps its last value.
+    """
     length = max(len(r.history) for r in runs)
     out = np.empty((len(runs), length))
     for k, r in enumerate(runs):
@@ -179,7 +184,8 @@ def sample_structures(
     optimizer's layout (hover constraint on, as shipped) and, if these do not span
     :data:`PAPER_FITNESS_RATIO`, random valid layouts (``layout_seed``) at
     :data:`RANDOM_TARGET_RATIOS` times the best. Returns (paper-fitness structures, layouts
-    planned with each lambda3 > 0 by the default optimizer)."""
+    planned with each lambda3 > 0 by the default optimizer).
+    """
     ga = plan(modules, PlannerSettings(method="ga1", seed=int(ga_seed)))
     last = len(ga.best_cells_history) - 1
     picks = [g for g in generations if g < last and np.isfinite(ga.best_fitness_history[g])] + [
@@ -193,7 +199,7 @@ def sample_structures(
         if key in seen:  # GA1 repeats its best once converged: skip duplicates
             continue
         seen.add(key)
-        structure = FlightStructure(modules, cells, ga.structure.module_size)
+        structure = FlightStructure(tuple(modules), cells, ga.structure.module_size)
         out.append(
             SampledStructure(
                 f"G({g})" + (" last" if g == last else ""),
@@ -223,7 +229,7 @@ def sample_structures(
             candidates = np.flatnonzero(usable)
             k = candidates[np.argmin(np.abs(fitness[candidates] - target))]
             usable[k] = False
-            structure = FlightStructure(modules, pool[k], model.module_size)
+            structure = FlightStructure(tuple(modules), pool[k], model.module_size)
             out.append(
                 SampledStructure(
                     f"random {ratio:g}x",
@@ -306,19 +312,23 @@ REGIMES: tuple[Regime, ...] = (
 )
 
 
-def available_regimes() -> tuple[tuple[Regime, ...], Optional[str]]:
+def available_regimes() -> tuple[tuple[Regime, ...], str | None]:
     """The regimes this code base can fly, and why the others are left out (None if none is).
 
     Regimes c and d need the settings of the control issue: ``gain_mode``, ``nominal_mass``,
     ``nominal_inertia``, ``feedforward_model`` of :class:`Gains` and ``allocation`` of
-    :class:`RunConfig`."""
+    :class:`RunConfig`.
+    """
     names = set(Gains.__dataclass_fields__) | set(RunConfig.__dataclass_fields__)
     needed = {"gain_mode", "nominal_mass", "nominal_inertia", "feedforward_model", "allocation"}
     if needed <= names:
         # a and b are defined on min_norm allocation and scaled gains (not the new defaults).
         pinned = [
-            replace(r, gain_options=(("gain_mode", "scaled"),) + r.gain_options,
-                    run_options=(("allocation", "min_norm"),) + r.run_options)
+            replace(
+                r,
+                gain_options=(("gain_mode", "scaled"),) + r.gain_options,
+                run_options=(("allocation", "min_norm"),) + r.run_options,
+            )
             for r in REGIMES
         ]
         return tuple(pinned) + control_regimes(load_inventory("case1")), None
@@ -338,7 +348,8 @@ LOWERED_THRUST_FACTOR = 0.7
 
 def nominal_structure(modules: Sequence[Module]) -> FlightStructure:
     """The nominal structure of regime c: the modules in inventory order row by row in a
-    near-square rectangle -- a layout none of the compared structures has."""
+    near-square rectangle -- a layout none of the compared structures has.
+    """
     n = len(modules)
     width = int(math.ceil(math.sqrt(n)))
     cells = np.array([(k % width, k // width) for k in range(n)], dtype=np.int64)
@@ -348,7 +359,8 @@ def nominal_structure(modules: Sequence[Module]) -> FlightStructure:
 def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
     """Regimes c and d (they need the control issue's settings, see :func:`available_regimes`).
     Regime c's fixed gains come from the mass and principal inertia of
-    :func:`nominal_structure` of ``modules``."""
+    :func:`nominal_structure` of ``modules``.
+    """
     nominal = nominal_structure(modules)
     inertia = tuple(float(v) for v in np.diag(nominal.inertia))
     fixed = (
@@ -425,7 +437,7 @@ class RegimeResult:
     wall_time: float
 
 
-def _fly_one(task) -> tuple[FlightFigures, Optional[FlightTraces]]:
+def _fly_one(task: tuple[Any, ...]) -> tuple[FlightFigures, FlightTraces | None]:
     """One flight (a top-level function so a process pool can run it)."""
     structure, trajectory, config, seed, keep_traces = task
     result = run(structure, trajectory, config, np.random.default_rng(int(seed)))
@@ -444,13 +456,21 @@ def fly_regime(
     """Fly every structure with every noise seed (paired: seed k is the same for all) in the
     ROS-free closed loop, from the ground, for ``duration`` s; keep the Fig. 6 traces of the
     structures in ``trace_indices`` for the first seed. ``jobs`` > 1 flies in that many
-    processes (every flight is deterministic for its seed, so the results do not change)."""
-    gains = Gains(**dict(regime.gain_options))
-    config = RunConfig(duration=duration, start="ground", gains=gains, **dict(regime.run_options))
+    processes (every flight is deterministic for its seed, so the results do not change).
+    """
+    gain_options: dict[str, Any] = dict(regime.gain_options)
+    run_options: dict[str, Any] = dict(regime.run_options)
+    gains = Gains(**gain_options)
+    config = RunConfig(duration=duration, start="ground", gains=gains, **run_options)
     start = time.perf_counter()
     tasks = [
-        (with_max_thrust_factor(structure, regime.max_thrust_factor), regime.trajectory, config,
-         seed, k == 0 and s in trace_indices)
+        (
+            with_max_thrust_factor(structure, regime.max_thrust_factor),
+            regime.trajectory,
+            config,
+            seed,
+            k == 0 and s in trace_indices,
+        )
         for s, structure in enumerate(structures)
         for k, seed in enumerate(seeds)
     ]
@@ -479,7 +499,8 @@ def fly_regime(
 @dataclass(frozen=True)
 class OptimalityRow:
     """One (inventory, seed) pair at size n: wall time (s) and relative gap to the exhaustive
-    optimum (optimum - fitness) / |optimum| of each method."""
+    optimum (optimum - fitness) / |optimum| of each method.
+    """
 
     n: int
     inventory_seed: int
@@ -511,7 +532,7 @@ def parallel_map(function: Callable, tasks: Sequence, jobs: int) -> list:
         return list(pool.map(function, tasks))
 
 
-def _optimality_inventory(task) -> tuple[float, list[OptimalityRow]]:
+def _optimality_inventory(task: tuple[int, int, int]) -> tuple[float, list[OptimalityRow]]:
     """One inventory of Fig. 7: its exhaustive optimum and every (method, seed) run on it."""
     n, inventory_seed, seeds = task
     modules = random_inventory(n, np.random.default_rng(inventory_seed), module_size=0.4)
@@ -540,7 +561,8 @@ def optimality(
     1000 n + i), one exhaustive run each (hover constraint off, like the GA), and GA1, GA2 and
     the default optimizer with seeds 0 .. ``seeds_per_inventory(n)`` - 1, one inventory per
     process when ``jobs`` > 1 (every planner is single-threaded). Returns the rows and the
-    exhaustive wall times per n."""
+    exhaustive wall times per n.
+    """
     # Largest n first, so the longest exhaustive runs do not end up alone at the end of a pool.
     tasks = [
         (n, 1000 * n + i, seeds_per_inventory(n))
@@ -550,14 +572,14 @@ def optimality(
     rows: list[OptimalityRow] = []
     exhaustive_times: dict[int, list[float]] = {n: [] for n in sizes}
     for (n, _, _), (exhaustive_time, inventory_rows) in zip(
-        tasks, parallel_map(_optimality_inventory, tasks, jobs)
+        tasks, parallel_map(_optimality_inventory, tasks, jobs), strict=True
     ):
         exhaustive_times[n].append(exhaustive_time)
         rows.extend(inventory_rows)
     return rows, exhaustive_times
 
 
-def _large_run(task) -> tuple[float, float]:
+def _large_run(task: tuple[Any, str, int]) -> tuple[float, float]:
     modules, method, seed = task
     result = plan(modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False))
     return result.wall_time, result.fitness
@@ -567,7 +589,8 @@ def large_n(
     entries: Sequence[tuple[int, str]], seeds: Sequence[int], jobs: int = 1
 ) -> list[LargeRow]:
     """GA1, GA2 and the default optimizer (hover constraint off) at large n: ``entries`` are
-    (n, inventory) with inventory a shipped name or "random:SEED" (masses U(1, 5.5) kg)."""
+    (n, inventory) with inventory a shipped name or "random:SEED" (masses U(1, 5.5) kg).
+    """
     out = []
     for n, name in entries:
         if name.startswith("random:"):
