@@ -17,7 +17,7 @@ from modquad_ctrl.evaluation.flight_metrics import (
     rms,
     saturated_samples,
 )
-from modquad_ctrl.evaluation.statistics import (
+from modquad_ctrl.evaluation.rank_statistics import (
     paired_neighbour_differences,
     ranks,
     spearman,

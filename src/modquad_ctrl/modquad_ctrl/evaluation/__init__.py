@@ -5,7 +5,7 @@ Modules:
 * :mod:`.flight_metrics` -- per-flight figures of Table I: thrust energy as a per-sample sum and a
   time integral, its split into the hover part and the rest, RMS errors with and without the
   take-off transient, saturated samples.
-* :mod:`.statistics` -- Spearman rank correlation, medians with spread, paired differences of
+* :mod:`.rank_statistics` -- Spearman rank correlation, medians with spread, paired differences of
   neighbouring structures over noise seeds.
 * :mod:`.study` -- the studies (Fig. 3, Fig. 5, Table I / Fig. 6 regimes, Fig. 7) as functions of
   seeds and sizes, returning plain data.

@@ -14,7 +14,7 @@ from modquad_opt.fitness import structure_fitness
 from modquad_opt.inventory import load_inventory
 
 from . import study
-from .statistics import paired_neighbour_differences, spearman, spread
+from .rank_statistics import paired_neighbour_differences, spearman, spread
 
 #: The paper's Table I (Case 1): fitness, sum ||T||^2 (1e7), position RMS (m), attitude RMS (rad).
 PAPER_TABLE1 = (

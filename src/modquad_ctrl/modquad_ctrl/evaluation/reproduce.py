@@ -10,7 +10,8 @@ Every number in the document is computed by this run; the seeds are printed in i
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+import contextlib
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -18,7 +19,6 @@ import platform
 import resource
 import sys
 import time
-from typing import Any
 
 import numpy as np
 
@@ -98,17 +98,14 @@ def _log(message: str) -> None:
     print(f"[reproduce] {message}", file=sys.stderr, flush=True)
 
 
-def _timed(results: Results, name: str) -> Any:
-    class _Timer:
-        def __enter__(self):
-            self.start = time.perf_counter()
-            _log(f"{name} ...")
-
-        def __exit__(self, *exc):
-            results.timings[name] = time.perf_counter() - self.start
-            _log(f"{name}: {results.timings[name]:.1f} s")
-
-    return _Timer()
+@contextlib.contextmanager
+def _timed(results: Results, name: str) -> Iterator[None]:
+    """Log a section and record its wall time (s) in ``results.timings``."""
+    start = time.perf_counter()
+    _log(f"{name} ...")
+    yield
+    results.timings[name] = time.perf_counter() - start
+    _log(f"{name}: {results.timings[name]:.1f} s")
 
 
 def environment() -> dict:
