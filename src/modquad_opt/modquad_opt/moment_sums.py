@@ -58,7 +58,9 @@ def fitness_from_sums(
     wyy = (sums[:, MYY] - mass * my * my) * l2
     wxy = (sums[:, MXY] - mass * mx * my) * l2
     collinear = np.asarray(collinear) | ~np.isfinite(fitness_from_raw_sums(sums, model).fitness)
-    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+    sx = (sums[:, SX] - n * mx) * model.module_size  # first moments: the lambda3 term
+    sy = (sums[:, SY] - n * my) * model.module_size
+    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy).fitness
 
 
 def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel) -> np.ndarray:

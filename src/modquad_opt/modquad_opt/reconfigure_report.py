@@ -33,6 +33,7 @@ def plan_result(result: Reconfiguration, settings: PlannerSettings, seed: int) -
         module_size=current.module_size,
         lambda1=result.settings.lambda1,
         lambda2=result.settings.lambda2,
+        lambda3=0.0,  # the re-planner has no hover-energy term
     )
     return plan_result_for(
         structure,
