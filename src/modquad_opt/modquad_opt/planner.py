@@ -231,7 +231,8 @@ def plan_result_for(
 ) -> PlanResult:
     """A PlanResult for ``structure`` with every figure from the reference forms (SVD of D_bar
     with ``settings``' lambdas, pinv(W) hover; ``reference`` if already computed); the run's own
-    figures are passed through."""
+    figures are passed through.
+    """
     if reference is None:
         reference = structure_fitness(
             structure, settings.lambda1, settings.lambda2, settings.lambda3

@@ -588,7 +588,8 @@ def _start_layout(problem: _Problem) -> IntArray:
 
 def _scratch_layout(modules, current, settings, rng) -> tuple[IntArray, int]:
     """The default optimizer's layout for the new inventory (no knowledge of the current one)
-    and the fitness evaluations it made (as of its last progress report if it failed)."""
+    and the fitness evaluations it made (as of its last progress report if it failed).
+    """
     from .errors import InfeasibleHoverError
     from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
     from .optimizer import Budget

@@ -24,7 +24,8 @@ def _number(value: float) -> Any:
 
 def plan_result(result: Reconfiguration, settings: PlannerSettings, seed: int) -> PlanResult:
     """The chosen layout as a PlanResult, every figure from the reference forms (SVD, pinv);
-    ``evaluations`` is the number of layouts the re-planner scored."""
+    ``evaluations`` is the number of layouts the re-planner scored.
+    """
     current = result.current
     structure = FlightStructure(result.modules, result.chosen.cells, current.module_size)
     used = dataclasses.replace(

@@ -6,7 +6,8 @@ diagonal (or any other) line; every collinearity test must agree with the rank o
 
 import dataclasses
 
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 
@@ -14,8 +15,8 @@ from modquad_opt.docking import _Scorer
 from modquad_opt.fitness import (
     evaluate_cells,
     evaluate_positions,
-    FitnessModel,
     fitness_from_raw_sums,
+    FitnessModel,
     hover_margins_cells,
     raw_sums_cells,
 )

@@ -1,6 +1,7 @@
 """Re-planning report: the from-scratch reference keeps passive modules in place, the real
 evaluation count reaches the PlanResult, errors name what was asked for, defaults are built
-per call."""
+per call.
+"""
 
 from __future__ import annotations
 
@@ -75,7 +76,8 @@ def test_budget_error_names_over_actuated_when_hover_is_not_required():
     modules = random_inventory(len(arms), np.random.default_rng(3), L)
     current = FlightStructure(modules, np.array(arms), L)
     settings = ReconfigureSettings(max_moves=0, hover_constraint=False)
-    with pytest.raises(ReconfigurationError, match="over-actuated layout moves at most 0") as error:
+    expected = "over-actuated layout moves at most 0"
+    with pytest.raises(ReconfigurationError, match=expected) as error:
         reconfigure(current, modules[1:], settings)
     assert "hover-feasible" not in str(error.value)
     with pytest.raises(ReconfigurationError, match="hover-feasible layout moves at most 0"):
