@@ -50,7 +50,8 @@ import numpy as np
 import scipy.sparse as sp
 
 REPO = Path(__file__).resolve().parent.parent
-for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl"):
+# src/modquad_ctrl/test: the clarabel reference of the max-fraction problem (reference_socp)
+for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl", "src/modquad_ctrl/test"):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
@@ -61,6 +62,7 @@ from modquad_ctrl import limited  # noqa: E402
 from modquad_ctrl.allocation import Allocator  # noqa: E402
 from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
 from modquad_ctrl.limited import allocate_limited  # noqa: E402
+from reference_socp import max_fraction_socp  # noqa: E402
 
 
 def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, np.ndarray]:
@@ -324,47 +326,19 @@ def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     }
 
 
-def clarabel_fraction(matrix: np.ndarray, radii: np.ndarray, fixed, scaled) -> float:
-    """The max s s.t. W F = fixed + s scaled, |F_i| <= radii_i, s <= 1 (SOCP, clarabel)."""
-    import clarabel
-
-    cols = 3 * (matrix.shape[1] // 3) + 1
-    n = matrix.shape[1] // 3
-    equality = sp.hstack([sp.csc_matrix(matrix), sp.csc_matrix(-scaled[:, None])])
-    rows = np.arange(4 * n).reshape(n, 4)[:, 1:].ravel()
-    cone = sp.csc_matrix((-np.ones(3 * n), (rows, np.arange(3 * n))), shape=(4 * n, cols))
-    cap = sp.csc_matrix(([1.0], ([0], [cols - 1])), shape=(1, cols))
-    b = np.concatenate([fixed, np.zeros(4 * n), [1.0]])
-    b[6 : 6 + 4 * n : 4] = radii
-    q = np.zeros(cols)
-    q[-1] = -1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    cones = (
-        [clarabel.ZeroConeT(6)]
-        + [clarabel.SecondOrderConeT(4)] * n
-        + [clarabel.NonnegativeConeT(1)]
-    )
-    solver = clarabel.DefaultSolver(
-        sp.csc_matrix((cols, cols)), q, sp.vstack([equality, cone, cap]).tocsc(), b, cones,
-        settings,
-    )
-    return float(solver.solve().x[-1])
-
-
 def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result) -> float:
     """The largest fraction (clarabel) of the group ``result.status`` cut (1 when exact)."""
     if result.status.value == "exact":
         return 1.0
     fixed, scaled = _groups(u)[result.status.value]
-    return clarabel_fraction(allocator.matrix, limited._radii(limits), fixed, scaled)
+    return max_fraction_socp(allocator.matrix, limited._radii(limits), fixed, scaled)
 
 
 def _clarabel_search(problem, fixed, scaled, base):
     """The candidate "clarabel s* then the min-norm forces just inside it": the SOCP gives s*,
     a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached).
     """
-    top = clarabel_fraction(problem.matrix, problem.radii, fixed, scaled)
+    top = max_fraction_socp(problem.matrix, problem.radii, fixed, scaled)
     iterations = 0
     for back in (0.5, 2.0, 8.0):
         fraction = max(0.0, top - back * limited.FRACTION_TOLERANCE)

@@ -146,6 +146,7 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
             "factor": probe.inject(ids[2], "weak", factor=1.5),
             "past": probe.inject(ids[2], "dead", at_time=0.05),
             "nan": probe.inject(ids[2], "dead", at_time=float("nan")),
+            "huge": probe.inject(ids[2], "dead", at_time=1e300),
         }
         assert {name: r.success for name, r in refusals.items()} == dict.fromkeys(refusals, False)
         assert "no module 'nobody'" in refusals["unknown module"].message
@@ -153,6 +154,7 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         assert "[0, 1)" in refusals["factor"].message
         assert "in the past" in refusals["past"].message
         assert "finite" in refusals["nan"].message
+        assert "<= 1e+06 s" in refusals["huge"].message
 
         # a dead module now: /module_states says so at once (health DEAD, 0 N available, 0 N)
         answer = probe.inject(ids[2], "dead")
@@ -196,6 +198,7 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
     [
         ({"faults": ["m1:1.0:weak"]}, "needs a factor"),
         ({"faults": ["m1:soon:dead"]}, "must be numbers"),
+        ({"faults": ["m1:1e300:dead"]}, "MAX_FAULT_TIME"),
         ({"gust_force_std": [1.0, -1.0, 0.0]}, "gust_force_std must be >= 0"),
         ({"wind_force": [1.0, 2.0]}, "wind_force must be 3 finite numbers"),
         (

@@ -10,11 +10,12 @@ controller_node:
     # (subscribe /reference, trajectory_msgs/MultiDOFJointTrajectory). Read-only.
     trajectory: hover
     height: 1.0                 # m, world z of the built-in trajectories
-    # Gains as closed-loop frequencies, scaled by the structure's mass M and inertia J_S so any
-    # structure gets the same poles (dynamic: ros2 param set works in flight).
+    # Gains as closed-loop frequencies times the gain model's mass M_g and inertia J_g (below):
+    # the structure's M and J_S with gain_mode scaled (every structure gets the same poles),
+    # nominal_mass / nominal_inertia with fixed (dynamic: ros2 param set works in flight).
     position_frequency: 2.0     # rad/s
     position_damping: 1.0       # damping ratio
-    integral_ratio: 0.0         # Ki = M wp^3 * ratio; 0 = PD (< 2 position_damping)
+    integral_ratio: 0.0         # Ki = M_g wp^3 * ratio; 0 = PD (< 2 position_damping)
     integral_limit: 0.02        # m s, anti wind-up bound of the position-error integral
     attitude_frequency: 6.0     # rad/s (below the 10 rad/s module angle loop)
     attitude_damping: 1.0       # damping ratio
@@ -26,10 +27,12 @@ controller_node:
     # structure); fixed = the same Kp, Kd, K_R, K_w for every structure, from nominal_mass and
     # nominal_inertia. feedforward_model: M and J_S of the feed-forward and gyroscopic terms
     # (true = the structure's, nominal = the nominal ones, none = no a_ref / gyroscopic /
-    # angular feed-forward; the weight is then compensated with the gain model's mass).
+    # angular feed-forward; the weight is still compensated, with the structure's true mass).
     gain_mode: scaled
     nominal_mass: 1.0           # kg (0.01 .. 10000)
     nominal_inertia: [0.05, 0.05, 0.1]  # kg m^2, principal moments x, y, z (1e-6 .. 1e5)
     feedforward_model: "true"   # true | nominal | none (quoted: YAML would read a boolean)
+    odom_timeout: 0.5           # s of the node clock without /odom -> hover failsafe (0 = off)
+    future_stamp_tolerance: 0.05  # s (0 .. 10); an /odom stamped later than clock + this: rejected
     world_frame: world
     structure_frame: structure

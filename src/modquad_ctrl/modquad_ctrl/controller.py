@@ -21,7 +21,9 @@ diag(``nominal_inertia``)) -- the same K_p, K_d, K_R, K_w for every structure.
 ``feedforward_model`` picks the (M_f, J_f) of the feed-forward terms M_f (a_ref + g z),
 w x J_f w and J_f (...): ``true`` (the structure's), ``nominal`` (the nominal ones) or ``none``
 (no a_ref, gyroscopic or reference angular feed-forward; the weight is still compensated, with
-the gain model's mass M_g, since no hover exists without it).
+the structure's true mass M, since no hover exists without it: M g z is a measured trim, not a
+model term). With ``nominal`` the weight is M_nom g z, so without integral action a wrong
+nominal mass leaves a steady height error (M - M_nom) g / K_p.
 
 State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dynamics`.
 """
@@ -203,10 +205,10 @@ def compute_wrench(
         else (gains.nominal_mass, nominal_j)
     )
     feedforward = gains.feedforward_model != "none"
+    # "none" keeps only the weight, with the true M (the (M_f, J_f) of "none" serve nothing else)
     m_ff, j_ff = {
-        "true": (params.mass, params.inertia),
         "nominal": (gains.nominal_mass, nominal_j),
-    }.get(gains.feedforward_model, (m_gain, j_gain))
+    }.get(gains.feedforward_model, (params.mass, params.inertia))
     wp, zp = gains.position_frequency, gains.position_damping
     e_p = reference.position - s[0:3]
     e_v = reference.velocity - s[3:6]
@@ -306,8 +308,6 @@ class Controller:
         wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
         allocation = self.allocator.allocate(wrench, self.availability)
         command = inverse_kinematics(allocation.forces, self.last_command)
-        if allocation.status is FaultStatus.UNDER_ACTUATED:
-            command[allocation.usable, 2] = 0.0  # safe action: thrust cut, angles held
         if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
         self.last_command = command
@@ -328,8 +328,6 @@ class Controller:
         wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])
         allocation = self.allocator.allocate(wrench, self.availability)
         command = inverse_kinematics(allocation.forces, self.last_command)
-        if allocation.status is FaultStatus.UNDER_ACTUATED:
-            command[allocation.usable, 2] = 0.0
         self.last_command = command
         return ControlOutput(wrench, allocation.forces, command, allocation)
 

@@ -43,6 +43,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from geometry_msgs.msg import WrenchStamped
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
@@ -78,7 +80,7 @@ from .controller import (
     Gains,
     GainsError,
 )
-from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability
+from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability, updated_availability
 from .conversions import (
     reference_from_msg,
     reference_msg,
@@ -393,40 +395,36 @@ class ControllerNode(GuardedNode):
                 f"{[len(a) for a in arrays]}"
             )
             return
-        health = tuple(int(h) for h in msg.health)
+        current = flight.controller.availability
         try:
-            availability = ModuleAvailability.from_states(
-                list(msg.available_max_thrust),
-                health,
-                list(zip(msg.tilt, msg.twist, msg.thrust, strict=True)),
+            # the same object while nothing the allocation uses changed: no re-prepare per cycle
+            availability = updated_availability(
+                current,
+                np.asarray(msg.available_max_thrust, dtype=np.float64),
+                np.asarray(msg.health, dtype=np.int64),
+                np.column_stack((msg.tilt, msg.twist, msg.thrust)),
             )
         except ModquadError as error:
             self._warn(f"rejected /module_states: {error}")
             return
+        if availability is current:
+            return
         flight.controller.set_availability(availability)
+        health = tuple(availability.health.tolist())
         if health != flight.health:
             if flight.health is not None or any(health):
                 self.get_logger().warning(
                     f"module health of {flight.structure_id!r}: "
-                    f"{self._describe(flight, availability)}"
+                    f"{availability.describe(flight.module_ids)}"
                 )
             flight.health = health
-
-    def _describe(self, flight: Flight, availability: ModuleAvailability) -> str:
-        names = {1: "weak", 2: "stuck", 3: "dead"}
-        parts = []
-        for i, code in enumerate(availability.health.tolist()):
-            if code in names:
-                extra = f" ({availability.available_max_thrust[i]:.3g} N)" if code == 1 else ""
-                parts.append(f"module {flight.module_ids[i]} {names[code]}{extra}")
-        return ", ".join(parts) if parts else "healthy"
 
     def _set_status(self, flight: Flight, status: FaultStatus) -> None:
         controller = flight.controller
         availability = controller.availability or ModuleAvailability.healthy(
             controller.params.max_thrusts
         )
-        text = f"{status.value}; {self._describe(flight, availability)}"
+        text = f"{status.value}; {availability.describe(flight.module_ids)}"
         if status is FaultStatus.UNDER_ACTUATED:
             text += f"; {controller.allocator.under_actuated_reason}: thrust cut (safe action)"
         if self.failsafe:

@@ -28,18 +28,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import enum
 import math
+from typing import Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from modquad_common.geometry import module_forces
+from modquad_sim.faults import Health
 
 from .allocation import AllocationError, Allocator, UnderActuatedError
 from .limited import AllocationStatus, LimitedResult
 
 FloatArray = npt.NDArray[np.float64]
 
-HEALTHY, WEAK, STUCK, DEAD = 0, 1, 2, 3
 #: N; a module that can give no more than this is treated as dead.
 DEAD_THRUST = 1e-6
 ALLOCATION_MODES = ("min_norm", "thrust_limited")
@@ -78,7 +79,7 @@ class ModuleAvailability:
     Attributes
     ----------
     available_max_thrust : (n,) N (0 dead, factor * max weak).
-    health : (n,) int codes HEALTHY / WEAK / STUCK / DEAD.
+    health : (n,) int :class:`~modquad_sim.faults.Health` codes.
     stuck_forces : (n, 3) N, structure frame, frozen force of each STUCK module (others ignored).
     """
 
@@ -106,15 +107,15 @@ class ModuleAvailability:
             raise AllocationError(
                 "available max thrusts must be finite and >= 0 N, stuck forces finite"
             )
-        if np.any((health < HEALTHY) | (health > DEAD)):
+        if np.any((health < Health.HEALTHY) | (health > Health.DEAD)):
             raise AllocationError(f"health codes must be in 0..3, got {health.tolist()}")
-        usable = (health != DEAD) & (health != STUCK) & (limits > DEAD_THRUST)
+        usable = (health != Health.DEAD) & (health != Health.STUCK) & (limits > DEAD_THRUST)
         for name, value in (
             ("available_max_thrust", limits),
             ("health", health),
             ("stuck_forces", stuck),
             ("_usable", usable),
-            ("_stuck", health == STUCK),
+            ("_stuck", health == Health.STUCK),
         ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -157,16 +158,54 @@ class ModuleAvailability:
         """(n,) STUCK modules."""
         return self._stuck
 
-    def describe(self) -> str:
-        """``"healthy"`` or e.g. ``"module 3 dead, module 5 weak (2.1 N)"`` (1-based)."""
-        names = {WEAK: "weak", STUCK: "stuck", DEAD: "dead"}
+    def matches(
+        self, available_max_thrust: npt.ArrayLike, health: npt.ArrayLike, actuators: npt.ArrayLike
+    ) -> bool:
+        """Whether a /module_states sample (the arguments of :meth:`from_states`) gives this
+        availability again: same available thrusts, same health and, for a STUCK module only,
+        the same frozen force (a healthy module's actuator state does not matter)."""
+        limits = np.asarray(available_max_thrust, dtype=np.float64)
+        codes = np.asarray(health)
+        if not (
+            np.array_equal(limits, self.available_max_thrust)
+            and np.array_equal(codes, self.health)
+        ):
+            return False
+        if not self._stuck.any():
+            return True
+        states = np.asarray(actuators, dtype=np.float64)
+        if states.shape != (self.n, 3):
+            return False
+        stuck_forces = module_forces(states[self._stuck])
+        return bool(np.array_equal(stuck_forces, self.stuck_forces[self._stuck]))
+
+    def describe(self, module_ids: Sequence[str] | None = None) -> str:
+        """``"healthy"`` or e.g. ``"module m3 dead, module m5 weak (2.1 N)"``: modules named by
+        ``module_ids`` (n,), else by 1-based index."""
+        names = {Health.WEAK: "weak", Health.STUCK: "stuck", Health.DEAD: "dead"}
         parts = []
         for i, code in enumerate(self.health.tolist()):
-            if code == WEAK:
-                parts.append(f"module {i + 1} weak ({self.available_max_thrust[i]:.3g} N)")
+            name = module_ids[i] if module_ids is not None else str(i + 1)
+            if code == Health.WEAK:
+                parts.append(f"module {name} weak ({self.available_max_thrust[i]:.3g} N)")
             elif code in names:
-                parts.append(f"module {i + 1} {names[code]}")
+                parts.append(f"module {name} {names[code]}")
         return ", ".join(parts) if parts else "healthy"
+
+
+def updated_availability(
+    current: ModuleAvailability | None,
+    available_max_thrust: npt.ArrayLike,
+    health: npt.ArrayLike,
+    actuators: npt.ArrayLike,
+) -> ModuleAvailability:
+    """The availability of a /module_states sample: ``current`` itself when the sample
+    :meth:`~ModuleAvailability.matches` it (so the allocator's per-availability preparation is
+    not redone every cycle), else a new one (:meth:`ModuleAvailability.from_states`, which
+    raises AllocationError on a bad sample)."""
+    if current is not None and current.matches(available_max_thrust, health, actuators):
+        return current
+    return ModuleAvailability.from_states(available_max_thrust, health, actuators)
 
 
 @dataclass(frozen=True, eq=False)
@@ -362,14 +401,11 @@ def _check_finite(u: FloatArray) -> None:
 
 __all__ = [
     "ALLOCATION_MODES",
-    "DEAD",
     "DEAD_THRUST",
     "FaultAllocation",
     "FaultStatus",
     "FaultTolerantAllocator",
-    "HEALTHY",
     "ModuleAvailability",
-    "STUCK",
     "UnderActuatedFault",
-    "WEAK",
+    "updated_availability",
 ]

@@ -105,6 +105,7 @@ def test_faults_and_control_settings_on_the_command_line(structure_file, capsys)
     [
         (["--fault", "m2:0.5:broken"], "fault kind"),
         (["--fault", "m9:0.5:dead"], "m9"),
+        (["--fault", "m2:1e300:dead"], "MAX_FAULT_TIME"),
         (["--max-thrust-scale", "1.5"], "max-thrust-scale"),
         (["--nominal-mass", "-1", "--gain-mode", "fixed"], "nominal_mass"),
     ],

@@ -164,3 +164,63 @@ def test_a_fault_for_an_unknown_module_is_rejected(case1):
             RunConfig(duration=0.1, faults=(ModuleFault("m99", 0.0, "dead"),)),
             np.random.default_rng(0),
         )
+
+
+def test_an_unchanged_module_states_sample_does_not_re_prepare_the_allocation(
+    case1, monkeypatch
+):
+    """The node's per-message path (updated_availability): a /module_states sample that changes
+    nothing the allocation uses keeps the availability object, so the allocator's per-availability
+    preparation (sub-allocator, limits) is not redone each cycle; any relevant change is seen."""
+    from modquad_ctrl.controller import ControlParams, Controller
+    from modquad_ctrl.faults import FaultTolerantAllocator, updated_availability
+    from modquad_sim.dynamics import make_state
+
+    prepared = []
+    original = FaultTolerantAllocator._prepare
+    monkeypatch.setattr(
+        FaultTolerantAllocator,
+        "_prepare",
+        lambda self, availability: (prepared.append(availability), original(self, availability)),
+    )
+    rng = np.random.default_rng(3)
+    n = case1.n
+    available = case1.max_thrusts.copy()
+    health = np.zeros(n, dtype=np.int64)
+    health[1], available[1] = Health.WEAK, 0.5 * available[1]
+    health[2] = Health.STUCK
+    actuators = np.column_stack(
+        (rng.uniform(-0.1, 0.1, n), rng.uniform(-np.pi, np.pi, n), rng.uniform(1.0, 3.0, n))
+    )
+    controller = Controller(ControlParams.from_structure(case1), Gains())
+    reference = Hover((0.0, 0.0, 1.0)).sample(0.0)
+    state = make_state(reference.position, np.zeros(3), reference.quaternion, np.zeros(3))
+
+    def sample(actuator_states, limits=available, codes=health):
+        availability = updated_availability(
+            controller.availability, limits.copy(), codes.copy(), actuator_states
+        )
+        controller.set_availability(availability)
+        controller.step(state, reference, 0.01)
+        return availability
+
+    first = sample(actuators)
+    assert len(prepared) == 1
+    for _ in range(5):  # the healthy and weak modules' actuators move: nothing relevant changes
+        moved = actuators.copy()
+        moved[[0, 1, 3]] += rng.uniform(-0.05, 0.05, (3, 3))
+        assert sample(moved) is first
+    assert len(prepared) == 1
+    stuck_moved = actuators.copy()
+    stuck_moved[2, 2] += 0.1
+    weaker = available.copy()
+    weaker[1] *= 0.5
+    dead = health.copy()
+    dead[4] = Health.DEAD
+    changes = [
+        sample(stuck_moved),  # another frozen force
+        sample(stuck_moved, limits=weaker),
+        sample(stuck_moved, limits=weaker, codes=dead),
+    ]
+    assert all(a is not first for a in changes) and len(prepared) == 4
+    np.testing.assert_array_equal(changes[-1].health, dead)

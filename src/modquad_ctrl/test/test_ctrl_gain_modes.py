@@ -7,7 +7,7 @@ from modquad_opt.inventory import load_inventory
 from modquad_opt.structure import FlightStructure
 from modquad_ctrl.controller import ControlParams, Gains, GainsError, compute_wrench
 from modquad_ctrl.runner import NO_NOISE, RunConfig, run
-from modquad_ctrl.trajectories import SixDof
+from modquad_ctrl.trajectories import Hover, SixDof
 from modquad_sim.dynamics import make_state
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
@@ -71,7 +71,7 @@ def test_feedforward_none_drops_the_dynamic_terms(plus):
     on_reference = make_state(ref.position, ref.velocity, ref.quaternion, ref.angular_velocity)
     params = ControlParams.from_structure(plus)
     wrench = compute_wrench(on_reference, ref, params, Gains(feedforward_model="none"))
-    # no error, no feed-forward: only the weight (with the gain model's mass), no torque
+    # no error, no feed-forward: only the weight (with the true mass), no torque
     np.testing.assert_allclose(
         ref.rotation @ wrench[:3], [0, 0, plus.total_mass * 9.81], atol=1e-9
     )
@@ -119,3 +119,48 @@ def test_runner_flies_every_mode(plus):
         assert np.all(np.isfinite(result.commands))
     assert rms[("scaled", "true")] < rms[("fixed", "nominal")]
     assert rms[("scaled", "true")] < 0.05
+
+
+def _hover_height_error(structure, gains, duration=8.0):
+    """Reference minus true height, m, at the end of a noise-free hover (settled)."""
+    result = run(
+        structure,
+        Hover(),
+        RunConfig(duration=duration, noise=NO_NOISE, gains=gains),
+        np.random.default_rng(0),
+    )
+    return result.reference_positions[-1] - result.states[-1, 0:3]
+
+
+def test_fixed_gains_without_feedforward_still_hover_on_the_true_weight(plus):
+    """Regression: ``none`` compensated M_nom g (not M g), so fixed + none sank ~1 m."""
+    gains = Gains(gain_mode="fixed", nominal_mass=1.0, feedforward_model="none")
+    error = _hover_height_error(plus, gains)
+    np.testing.assert_allclose(error, 0.0, atol=1e-3)
+    params = ControlParams.from_structure(plus)
+    params_heavy = ControlParams(
+        2 * params.mass, params.inertia, params.allocator, params.max_thrusts
+    )
+    ref, _ = _off_reference()
+    on_ref = make_state(ref.position, ref.velocity, ref.quaternion, ref.angular_velocity)
+    weight = [0, 0, 2 * params.mass * params.gravity]
+    np.testing.assert_allclose(
+        ref.rotation @ compute_wrench(on_ref, ref, params_heavy, gains)[:3], weight, atol=1e-9
+    )
+
+
+@pytest.mark.parametrize("mass_ratio", [0.9, 1.2])
+def test_a_wrong_nominal_mass_sags_by_the_weight_error_over_kp(plus, mass_ratio):
+    """``nominal`` trims M_nom g: without integral action the hover settles (M - M_nom) g / K_p
+    below the reference, K_p = M_nom wp^2 of the fixed gains."""
+    params = ControlParams.from_structure(plus)
+    nominal_mass = mass_ratio * params.mass
+    gains = Gains(gain_mode="fixed", nominal_mass=nominal_mass, feedforward_model="nominal")
+    assert gains.integral_ratio == 0.0
+    sag = (params.mass - nominal_mass) * params.gravity / (
+        nominal_mass * gains.position_frequency**2
+    )
+    error = _hover_height_error(plus, gains)
+    assert abs(sag) > 0.1
+    assert error[2] == pytest.approx(sag, rel=1e-3)
+    np.testing.assert_allclose(error[:2], 0.0, atol=1e-6)

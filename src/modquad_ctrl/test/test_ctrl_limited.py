@@ -15,13 +15,11 @@ from modquad_common.geometry import module_forces as forward_kinematics
 from modquad_ctrl.allocation import Allocator, inverse_kinematics
 from modquad_sim.actuators import wrap_angle
 from modquad_ctrl.faults import (
-    DEAD,
-    STUCK,
-    WEAK,
     FaultStatus,
     FaultTolerantAllocator,
     ModuleAvailability,
 )
+from modquad_sim.faults import Health
 from modquad_ctrl.limited import (
     BISECTION_STEPS,
     FRACTION_TOLERANCE,
@@ -29,6 +27,8 @@ from modquad_ctrl.limited import (
     allocate_limited,
     solve_dual,
 )
+
+from reference_socp import max_fraction_socp
 
 T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])  # a T: module 4 off the line of 1-3
 
@@ -184,38 +184,6 @@ def test_unreachable_wrench_keeps_the_priority(n, seed, overload):
     assert not reachable_by_clarabel(allocator, limits, bigger)
 
 
-def max_fraction_by_clarabel(allocator: Allocator, limits, fixed, scaled) -> float:
-    """Independent: max s s.t. W F = fixed + s scaled, |F_i| <= T_i, s <= 1 (SOCP, clarabel)."""
-    n = allocator.n
-    cols = 3 * n + 1
-    equality = sp.hstack([sp.csc_matrix(allocator.matrix), sp.csc_matrix(-scaled[:, None])])
-    cone_rows = sp.lil_matrix((4 * n, cols))
-    for i in range(n):
-        for j in range(3):
-            cone_rows[4 * i + 1 + j, 3 * i + j] = -1.0
-    cap = sp.csc_matrix(([1.0], ([0], [cols - 1])), shape=(1, cols))
-    b = np.concatenate([fixed, np.zeros(4 * n), [1.0]])
-    b[6 : 6 + 4 * n : 4] = limits
-    q = np.zeros(cols)
-    q[-1] = -1.0
-    options = clarabel.DefaultSettings()
-    options.verbose = False
-    options.tol_gap_abs = options.tol_gap_rel = options.tol_feas = 1e-9
-    solution = clarabel.DefaultSolver(
-        sp.csc_matrix((cols, cols)),
-        q,
-        sp.vstack([equality, cone_rows.tocsc(), cap]).tocsc(),
-        b,
-        [clarabel.ZeroConeT(6)]
-        + [clarabel.SecondOrderConeT(4)] * n
-        + [clarabel.NonnegativeConeT(1)],
-        options,
-    ).solve()
-    # AlmostSolved: the same point at clarabel's reduced tolerances (seen with s* near 0.15)
-    assert solution.status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
-    return float(solution.x[-1])
-
-
 @settings(max_examples=15, deadline=None)
 @given(st.integers(4, 12), st.integers(0, 2**32 - 1), st.floats(1.2, 4.0))
 def test_kept_fraction_matches_the_socp_maximum(n, seed, overload):
@@ -236,7 +204,7 @@ def test_kept_fraction_matches_the_socp_maximum(n, seed, overload):
         AllocationStatus.VERTICAL_LIMITED: (torque, vertical),
         AllocationStatus.TORQUE_LIMITED: (np.zeros(6), torque),
     }[result.status]
-    top = max_fraction_by_clarabel(allocator, limits, fixed, scaled)
+    top = max_fraction_socp(allocator.matrix, limits, fixed, scaled, tolerance=1e-9)
     assert top - FRACTION_TOLERANCE - 1e-6 <= result.scale <= top + 1e-6
     np.testing.assert_allclose(
         result.wrench, fixed + result.scale * scaled, atol=1e-9 * max(1.0, np.linalg.norm(wrench))
@@ -323,7 +291,7 @@ def test_stuck_module_force_is_compensated_exactly():
     actuators[:, 2] = 1.0
     actuators[4] = [0.4, -0.3, 0.9 * structure.max_thrusts[4]]  # frozen tilted
     health = np.zeros(n, dtype=np.int64)
-    health[4] = STUCK
+    health[4] = Health.STUCK
     availability = ModuleAvailability.from_states(structure.max_thrusts, health, actuators)
     out = allocator.allocate(wrench, availability)
     assert out.status is FaultStatus.OK
@@ -342,8 +310,8 @@ def test_dead_and_weak_modules_get_what_they_can_give():
     wrench = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
     available = structure.max_thrusts.copy()
     health = np.zeros(n, dtype=np.int64)
-    health[0], available[0] = DEAD, 0.0
-    health[7], available[7] = WEAK, 0.1 * structure.max_thrusts[7]
+    health[0], available[0] = Health.DEAD, 0.0
+    health[7], available[7] = Health.WEAK, 0.1 * structure.max_thrusts[7]
     out = allocator.allocate(wrench, ModuleAvailability(available, health, np.zeros((n, 3))))
     assert out.status is FaultStatus.OK
     np.testing.assert_array_equal(out.forces[0], 0.0)
@@ -359,7 +327,7 @@ def test_weight_not_carried_keeps_attitude_and_cuts_vertical():
     wrench = np.array([0.3, 0.0, weight, 0.1, 0.0, 0.0])
     available = 0.8 * weight / n * np.ones(n)  # all weak: 80 % of the weight in total
     out = allocator.allocate(
-        wrench, ModuleAvailability(available, np.full(n, WEAK), np.zeros((n, 3)))
+        wrench, ModuleAvailability(available, np.full(n, Health.WEAK), np.zeros((n, 3)))
     )
     assert out.status is FaultStatus.WEIGHT_NOT_CARRIED
     np.testing.assert_allclose(out.wrench[3:], wrench[3:], atol=1e-9)
@@ -377,7 +345,7 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
     modules = load_inventory("five_equal")[:4]
     structure = FlightStructure(modules, T_CELLS, 0.4)
     allocator = FaultTolerantAllocator(structure.positions, structure.max_thrusts)
-    health = np.array([0, 0, 0, DEAD])
+    health = np.array([0, 0, 0, Health.DEAD])
     available = structure.max_thrusts.copy()
     available[3] = 0.0
     out = allocator.allocate(

@@ -34,6 +34,10 @@ FloatArray = npt.NDArray[np.float64]
 #: The fault kinds, as written in parameters and in the InjectFault service.
 FAULT_KINDS = ("dead", "weak", "stuck")
 
+#: Latest accepted fault time, s (after the flight start, or of sim time for ``at_time``):
+#: about 11.6 days of flight, far beyond any run, and its ns count fits an int64 with margin.
+MAX_FAULT_TIME = 1e6
+
 
 class FaultError(SimulationError):
     """A fault is unusable: unknown kind or module, factor out of range, bad time or syntax."""
@@ -82,8 +86,11 @@ class ModuleFault:
                 f"fault kind must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}"
             )
         time, factor = float(self.time), float(self.factor)
-        if not (math.isfinite(time) and time >= 0.0):
-            raise FaultError(f"fault time must be a finite sim time >= 0 s, got {self.time!r}")
+        if not (math.isfinite(time) and 0.0 <= time <= MAX_FAULT_TIME):
+            raise FaultError(
+                f"fault time must be a finite sim time >= 0 s and <= MAX_FAULT_TIME = "
+                f"{MAX_FAULT_TIME:g} s after the flight start, got {self.time!r}"
+            )
         if self.kind == "weak" and not (math.isfinite(factor) and 0.0 <= factor < 1.0):
             raise FaultError(f"a weak fault needs a factor in [0, 1), got {self.factor!r}")
         if self.kind != "weak" and factor != 0.0:

@@ -80,7 +80,7 @@ from .disturbances import (
 )
 from .dynamics import StructureBody
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
-from .faults import FAULT_KINDS, FaultError, ModuleFault, parse_faults
+from .faults import FAULT_KINDS, MAX_FAULT_TIME, FaultError, ModuleFault, parse_faults
 from .sensors import NoiseParams
 from .simulation import SimConfig, Simulator
 
@@ -489,10 +489,10 @@ class SimulatorNode(GuardedNode):
             if request.kind not in FAULT_KINDS:
                 kinds = ", ".join(FAULT_KINDS)
                 raise FaultError(f"kind must be one of {kinds}, got {request.kind!r}")
-            if not math.isfinite(request.at_time):
+            if not (math.isfinite(request.at_time) and request.at_time <= MAX_FAULT_TIME):
                 raise FaultError(
-                    "at_time must be a finite sim time in s (negative = now), "
-                    f"got {request.at_time}"
+                    f"at_time must be a finite sim time <= {MAX_FAULT_TIME:g} s "
+                    f"(negative = now), got {request.at_time}"
                 )
             if request.at_time < 0.0:
                 flight_time = sim.flight_time

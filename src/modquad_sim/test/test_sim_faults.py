@@ -11,6 +11,7 @@ from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import derivative
 from modquad_sim.faults import (
+    MAX_FAULT_TIME,
     FaultError,
     Health,
     ModuleFault,
@@ -217,6 +218,16 @@ def test_injected_faults_are_validated_against_the_structure_and_the_clock():
     assert sim.health[0] == Health.DEAD
 
 
+def test_a_fault_at_the_latest_time_bound_is_scheduled_not_an_overflow():
+    # the ns count of MAX_FAULT_TIME fits an int64; past it the fault is refused before rounding
+    sim = flying(faults=[ModuleFault("m2", MAX_FAULT_TIME, "dead")])
+    sim.inject_fault(ModuleFault("m1", MAX_FAULT_TIME, "weak", 0.5))
+    assert [f.module_id for f in sim.pending_faults] == ["m2", "m1"]
+    assert sim.health[0] == Health.HEALTHY and sim.health[1] == Health.HEALTHY
+    with pytest.raises(FaultError, match="MAX_FAULT_TIME"):
+        parse_fault("m1:1e300:dead")
+
+
 def test_scripted_faults_for_modules_the_structure_lacks_are_listed_not_applied():
     faults = (ModuleFault("m9", 0.1, "dead"), ModuleFault("m2", 0.1, "dead"))
     sim = Simulator(square(), SimConfig(faults=faults), np.random.default_rng(0))
@@ -230,6 +241,8 @@ def test_scripted_faults_for_modules_the_structure_lacks_are_listed_not_applied(
         (("m1", 1.0, "broken"), "one of dead, weak, stuck"),
         (("m1", -1.0, "dead"), ">= 0 s"),
         (("m1", math.nan, "dead"), ">= 0 s"),
+        (("m1", 1e300, "dead"), "MAX_FAULT_TIME"),
+        (("m1", MAX_FAULT_TIME * (1 + 1e-12), "dead"), "MAX_FAULT_TIME"),
         (("m1", 1.0, "weak", 1.0), r"\[0, 1\)"),
         (("m1", 1.0, "weak", -0.1), r"\[0, 1\)"),
         (("m1", 1.0, "weak", math.inf), r"\[0, 1\)"),
