@@ -18,7 +18,14 @@ import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
 from .errors import NoOverActuatedLayoutError, SettingsError, UnknownMethodError
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE, FitnessModel, structure_fitness
+from .fitness import (
+    DEFAULT_LAMBDA1,
+    DEFAULT_LAMBDA2,
+    DEFAULT_LAMBDA3,
+    DEFAULT_MODULE_SIZE,
+    FitnessModel,
+    structure_fitness,
+)
 from .inventory import Module, validate_modules
 from .limits import check_lambda, check_module_size, check_time_limit, quote
 from .optimizer import Budget, Optimizer, OptimizerResult, ProgressCallback, StopReason
@@ -59,6 +66,9 @@ class PlannerSettings:
         l, m.
     lambda1, lambda2 : float
         Fitness weights (eq. fitness), >= 0 and not both 0.
+    lambda3 : float
+        1/N^2, >= 0: weight of the minimum-norm hover thrust energy (beyond the paper; 0 = the
+        paper's fitness exactly).
     time_limit : float
         s; 0 = no limit. The optimizer returns its best so far when it runs out.
     hover_constraint : bool
@@ -72,6 +82,7 @@ class PlannerSettings:
     module_size: float = DEFAULT_MODULE_SIZE
     lambda1: float = DEFAULT_LAMBDA1
     lambda2: float = DEFAULT_LAMBDA2
+    lambda3: float = DEFAULT_LAMBDA3
     time_limit: float = 0.0
     hover_constraint: bool = True
 
@@ -86,6 +97,7 @@ class PlannerSettings:
         check_module_size(self.module_size, "module_size", SettingsError)
         check_lambda(self.lambda1, "lambda1", SettingsError)
         check_lambda(self.lambda2, "lambda2", SettingsError)
+        check_lambda(self.lambda3, "lambda3", SettingsError)
         if self.lambda1 == 0 and self.lambda2 == 0:
             raise SettingsError("lambda1 and lambda2 must not both be 0")
         check_time_limit(self.time_limit, "time_limit", SettingsError)
@@ -168,7 +180,9 @@ def plan(
     fresh = cast(int, np.random.SeedSequence().entropy)
     seed = int(settings.seed) if settings.seed is not None else fresh % SEED_BOUND
     rng = np.random.default_rng(seed)
-    model = FitnessModel.from_modules(modules, settings.module_size, settings.lambda1, settings.lambda2)
+    model = FitnessModel.from_modules(
+        modules, settings.module_size, settings.lambda1, settings.lambda2, settings.lambda3
+    )
     start = time.perf_counter()
     # The optimizers' matrix products are skinny ((5P, n) @ (n, 2)); a threaded BLAS makes them
     # up to 15x slower on a 2-core machine (measured: 11 ms vs 0.6 ms at n = 37), so plan on one.
@@ -176,7 +190,7 @@ def plan(
         result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop), progress)
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
-    reference = structure_fitness(structure, settings.lambda1, settings.lambda2)
+    reference = structure_fitness(structure, settings.lambda1, settings.lambda2, settings.lambda3)
     if not (structure.over_actuated and math.isfinite(reference.fitness)):
         # Never hand on a collinear (-inf) layout as a plan: e.g. a GA stopped before its first
         # generation still holds its initial population of serial chains.

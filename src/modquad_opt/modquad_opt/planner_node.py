@@ -11,8 +11,8 @@ Interfaces (default names, all remappable):
 * service ``~/publish_structure_file`` (std_srvs/srv/Trigger): re-read and publish the file named
   by the ``structure_file`` parameter.
 
-Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, time_limit,
-exhaustive_time_limit (the limit of an exhaustive plan that asks for none), hover_constraint,
+Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, lambda3,
+time_limit, exhaustive_time_limit (the limit of an exhaustive plan that asks for none), hover_constraint,
 structure_file (confined to structure_dirs, read-only), marker_frame (read-only). Changes are
 validated against the named ranges of :mod:`.limits`; a rejected change leaves the old value and
 returns the reason.
@@ -60,7 +60,7 @@ from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
 from . import conversions
 from .errors import NoOverActuatedLayoutError, SettingsError
 from .files import PACKAGE_PREFIX, allowed_directories, confine_path, display_path
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_MODULE_SIZE
+from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE
 from .inventory import shipped_inventory_dir
 from .limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE
 from .optimizer import Progress, StopReason
@@ -99,6 +99,9 @@ PARAMETERS = {
     "lambda2": (DEFAULT_LAMBDA2, describe(
         "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)",
         float_range=(0.0, MAX_LAMBDA))),
+    "lambda3": (DEFAULT_LAMBDA3, describe(
+        "Fitness weight of the minimum-norm hover thrust energy, 1/N^2, >= 0; 0 = the paper's "
+        "fitness (used when a request's lambda3 is negative)", float_range=(0.0, MAX_LAMBDA))),
     "time_limit": (0.0, describe(
         "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
         float_range=(0.0, MAX_TIME_LIMIT))),
@@ -225,6 +228,7 @@ class PlannerNode(GuardedNode):
             module_size=float(values["module_size"]),
             lambda1=float(values["lambda1"]),
             lambda2=float(values["lambda2"]),
+            lambda3=float(values["lambda3"]),
             time_limit=float(values["time_limit"]),
             hover_constraint=bool(values["hover_constraint"]),
         )
@@ -239,6 +243,8 @@ class PlannerNode(GuardedNode):
             settings = replace(settings, seed=int(request.seed))
         if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
             settings = replace(settings, time_limit=float(request.time_limit))
+        if not (request.lambda3 < 0):  # negative = the node's lambda3; NaN/inf rejected below
+            settings = replace(settings, lambda3=float(request.lambda3))
         settings = settings.validated()
         exhaustive_limit = float(self.get_parameter("exhaustive_time_limit").value)
         if settings.method == "exhaustive" and settings.time_limit == 0 and exhaustive_limit > 0:
@@ -272,6 +278,7 @@ class PlannerNode(GuardedNode):
             self._new_structure_id(),
             lambda1=float(document.get("lambda1", self.get_parameter("lambda1").value)),
             lambda2=float(document.get("lambda2", self.get_parameter("lambda2").value)),
+            lambda3=float(document.get("lambda3", self.get_parameter("lambda3").value)),
             method=method or "file",
             seed=seed,
         )

@@ -60,6 +60,7 @@ def result_document(result: PlanResult) -> dict[str, Any]:
         "total_mass": s.total_mass,
         "lambda1": result.settings.lambda1,
         "lambda2": result.settings.lambda2,
+        "lambda3": result.settings.lambda3,
         "module_size": s.module_size,
         "method": result.settings.method,
         "hover_constraint": result.settings.hover_constraint,
@@ -163,8 +164,9 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
         structure = FlightStructure.from_aim(modules, aim, module_size)
     except (ModquadError, TypeError, ValueError) as error:
         raise StructureFileError(f"{shown}: {error}") from None
-    for key in ("lambda1", "lambda2"):
-        check_lambda(document.get(key, 1.0), f"{shown}: {key}", StructureFileError)
+    for key in ("lambda1", "lambda2", "lambda3"):
+        default = 0.0 if key == "lambda3" else 1.0
+        check_lambda(document.get(key, default), f"{shown}: {key}", StructureFileError)
     if "positions" in document:
         try:
             positions = np.asarray(document["positions"], dtype=np.float64)
