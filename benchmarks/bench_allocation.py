@@ -39,12 +39,12 @@ within one run.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from pathlib import Path
 import statistics
 import sys
 import time
 import timeit
-from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,14 +55,15 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl", "src/mod
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from modquad_opt.fitness import GRAVITY  # noqa: E402
-from modquad_opt.module_model import random_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
+from reference_socp import max_fraction_socp  # noqa: E402
+
 from modquad_ctrl import limited  # noqa: E402
 from modquad_ctrl.allocation import Allocator  # noqa: E402
 from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
 from modquad_ctrl.limited import allocate_limited  # noqa: E402
-from reference_socp import max_fraction_socp  # noqa: E402
+from modquad_opt.fitness import GRAVITY  # noqa: E402
+from modquad_opt.module_model import random_inventory  # noqa: E402
+from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
 
 
 def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, np.ndarray]:
@@ -111,7 +112,8 @@ HULL_POINTS = 32
 
 def inner_polytope(limits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(C (m, 3n), d (m,)): C F <= d is the convex hull of HULL_POINTS Fibonacci points on each
-    sphere |F_i| = T_i (an inner approximation: every point of it is within the ball)."""
+    sphere |F_i| = T_i (an inner approximation: every point of it is within the ball).
+    """
     from scipy.spatial import ConvexHull
 
     k = np.arange(HULL_POINTS) + 0.5

@@ -38,16 +38,24 @@ def main() -> None:
     parser.add_argument("--min-n", type=int, default=4)
     parser.add_argument("--max-n", type=int, default=8, help="largest n (9 takes minutes)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per n for n <= 7")
-    parser.add_argument("--uncut-max-n", type=int, default=7, help="time the uncut reference up to this n")
+    parser.add_argument(
+        "--uncut-max-n", type=int, default=7, help="time the uncut reference up to this n"
+    )
     parser.add_argument("--seed", type=int, default=2024)
     args = parser.parse_args()
 
-    print(f"# exhaustive baseline, heterogeneous xy-isotropic inventories (masses U(1, 5.5) kg), "
-          f"seed {args.seed}; load average at start {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"{'n':>2} {'represented':>14} {'evaluated':>12} {'time_s':>9} {'Mlayouts/s':>10} "
-          f"{'best_fitness':>14} {'uncut_s':>8} {'speedup':>7}")
+    print(
+        f"# exhaustive baseline, heterogeneous xy-isotropic inventories (masses U(1, 5.5) kg), "
+        f"seed {args.seed}; load average at start {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
+    print(
+        f"{'n':>2} {'represented':>14} {'evaluated':>12} {'time_s':>9} {'Mlayouts/s':>10} "
+        f"{'best_fitness':>14} {'uncut_s':>8} {'speedup':>7}"
+    )
     for n in range(args.min_n, args.max_n + 1):
-        model = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(args.seed + n), 0.4))
+        model = FitnessModel.from_modules(
+            random_inventory(n, np.random.default_rng(args.seed + n), 0.4)
+        )
         repeats = args.repeats if n <= 7 else 1
         plan = plan_exhaustive(model)
         seconds, result = timed(model, ExhaustiveSettings(), repeats)
@@ -57,8 +65,11 @@ def main() -> None:
             uncut_s, reference = timed(model, ExhaustiveSettings(symmetry_cuts=False), repeats)
             assert abs(reference.fitness - result.fitness) <= 1e-12 * abs(result.fitness)
             uncut = f"{uncut_s:8.3f} {uncut_s / seconds:7.1f}"
-        print(f"{n:>2} {plan.layouts_represented:>14,} {result.evaluations:>12,} {seconds:9.3f} "
-              f"{result.evaluations / seconds / 1e6:10.2f} {result.fitness:14.6f} {uncut}", flush=True)
+        print(
+            f"{n:>2} {plan.layouts_represented:>14,} {result.evaluations:>12,} {seconds:9.3f} "
+            f"{result.evaluations / seconds / 1e6:10.2f} {result.fitness:14.6f} {uncut}",
+            flush=True,
+        )
     print(f"# load average at end {os.getloadavg()[0]:.2f}")
 
 

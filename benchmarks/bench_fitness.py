@@ -14,18 +14,24 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the issue asks
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "modquad_opt"))
 
-from modquad_opt.fitness import FitnessModel, evaluate_cells, evaluate_positions  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import aims_to_cells, canonical_aim, positions_from_cells, random_layout, total_inertia  # noqa: E402
 from modquad_common.geometry import skew  # noqa: E402
+from modquad_opt.fitness import evaluate_cells, evaluate_positions, FitnessModel  # noqa: E402
+from modquad_opt.inventory import load_inventory  # noqa: E402
+from modquad_opt.structure import (  # noqa: E402
+    aims_to_cells,
+    canonical_aim,
+    positions_from_cells,
+    random_layout,
+    total_inertia,
+)
 
 
 def svd_reference(positions, model):
@@ -47,7 +53,9 @@ def rate(function, count, repeats):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--population", type=int, default=200_000)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
@@ -57,27 +65,47 @@ def main():
     n = model.n
     base = np.stack([random_layout(n, rng) for _ in range(2000)])
     cells = base[rng.integers(0, len(base), args.population)]
-    cells = np.take_along_axis(cells, np.argsort(rng.random((args.population, n)), axis=1)[..., None], axis=1)
+    cells = np.take_along_axis(
+        cells, np.argsort(rng.random((args.population, n)), axis=1)[..., None], axis=1
+    )
     positions = positions_from_cells(cells, model.masses, model.module_size)[..., :2].copy()
     aims = np.stack([canonical_aim(c) for c in cells[:20_000]])
     reference_count = 20_000
     print(f"n = {n}, population {args.population}, median of {args.repeats} runs, one thread")
     rows = [
-        ("closed form from positions", lambda: evaluate_positions(positions, model), args.population),
+        (
+            "closed form from positions",
+            lambda: evaluate_positions(positions, model),
+            args.population,
+        ),
         ("closed form from cells", lambda: evaluate_cells(cells, model), args.population),
-        ("AIM decode + closed form", lambda: evaluate_cells(aims_to_cells(aims), model), len(aims)),
-        ("plain numpy batched SVD", lambda: svd_reference(positions[:reference_count], model), reference_count),
+        (
+            "AIM decode + closed form",
+            lambda: evaluate_cells(aims_to_cells(aims), model),
+            len(aims),
+        ),
+        (
+            "plain numpy batched SVD",
+            lambda: svd_reference(positions[:reference_count], model),
+            reference_count,
+        ),
     ]
     results = {}
     for name, function, count in rows:
         per_second, seconds = rate(function, count, args.repeats)
         results[name] = per_second
-        print(f"  {name:30s} {per_second:12.3e} evaluations/s  ({seconds * 1e3:8.1f} ms for {count})")
+        print(
+            f"  {name:30s} {per_second:12.3e} evaluations/s  ({seconds * 1e3:8.1f} ms for {count})"
+        )
     check = evaluate_positions(positions[:1000], model).fitness
     ref = svd_reference(np.concatenate([positions[:1000], np.zeros((1000, n, 1))], axis=2), model)
     finite = np.isfinite(ref)
-    print(f"  max relative difference closed form vs SVD: {np.max(np.abs(check[finite] / ref[finite] - 1)):.2e}")
-    print(f"  speed-up over batched SVD: {results['closed form from positions'] / results['plain numpy batched SVD']:.1f}x")
+    print(
+        f"  max relative difference closed form vs SVD: {np.max(np.abs(check[finite] / ref[finite] - 1)):.2e}"
+    )
+    print(
+        f"  speed-up over batched SVD: {results['closed form from positions'] / results['plain numpy batched SVD']:.1f}x"
+    )
 
 
 if __name__ == "__main__":

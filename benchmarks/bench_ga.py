@@ -23,11 +23,11 @@ import time
 import numpy as np
 
 from modquad_opt import ga as ga_module
-from modquad_opt.fitness import FitnessModel, evaluate_cells
+from modquad_opt import tree_ops
+from modquad_opt.fitness import evaluate_cells, FitnessModel
 from modquad_opt.ga import PRESETS, run_ga
 from modquad_opt.inventory import load_inventory
 from modquad_opt.structure import tree_to_aim
-from modquad_opt import tree_ops
 from modquad_opt.tree_ops import chain_population, crossover_children, crossover_reference
 
 
@@ -61,7 +61,18 @@ def bench_runs(model: FitnessModel, case: str, preset: str, seeds: int) -> None:
             wall, cpu = time.perf_counter(), time.process_time()
             result = run_ga(model, PRESETS[preset], np.random.default_rng(seed))
             wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-        rows.append((wall, cpu, result.fitness, result.generations, result.evaluations, cross.seconds, fit.seconds, result.stopped_by))
+        rows.append(
+            (
+                wall,
+                cpu,
+                result.fitness,
+                result.generations,
+                result.evaluations,
+                cross.seconds,
+                fit.seconds,
+                result.stopped_by,
+            )
+        )
     med = lambda k: statistics.median(r[k] for r in rows)  # noqa: E731
     stops = ",".join(sorted({r[7] for r in rows}))
     print(
@@ -80,7 +91,9 @@ def bench_crossover(model: FitnessModel, case: str, repeats: int = 3) -> None:
     for _ in range(20):
         fit = evaluate_cells(cells, model).fitness
         best = np.argsort(-fit, kind="stable")[:100]
-        kids, kid_parent = crossover_children(cells[best], parent[best], np.repeat(np.arange(100), 30), rng)
+        kids, kid_parent = crossover_children(
+            cells[best], parent[best], np.repeat(np.arange(100), 30), rng
+        )
         pool_fit = np.concatenate([fit, evaluate_cells(kids, model).fitness])
         keep = np.argsort(-pool_fit, kind="stable")[:1000]
         cells = np.concatenate([cells, kids])[keep]
@@ -102,7 +115,9 @@ def bench_crossover(model: FitnessModel, case: str, repeats: int = 3) -> None:
         reference.append((time.process_time() - start) / (3 * len(aims)) * 1e6)
     b, r = statistics.median(batched), statistics.median(reference)
     # Share of single attempts that are feasible (Alg. 3 retries the rest).
-    feasible, _, _ = tree_ops._attempt(tree_ops._Sources(cells[sources], parent[sources]), which, rng)
+    feasible, _, _ = tree_ops._attempt(
+        tree_ops._Sources(cells[sources], parent[sources]), which, rng
+    )
     print(
         f"{case:6s} crossover cpu per child (median of {repeats}): batched {b:7.2f} us "
         f"(100 sources x 30 children)  reference {r:8.1f} us  ratio {r / b:6.0f}x  "

@@ -10,9 +10,9 @@ Run: python benchmarks/bench_ga_optimality.py [--seeds 20] [--ga1]
 """
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -26,7 +26,9 @@ from modquad_opt.module_model import random_inventory  # noqa: E402
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--ga1", action="store_true", help="also run GA1 (3x slower)")
     parser.add_argument("--sizes", type=int, nargs="+", default=[5, 6, 7])
@@ -34,10 +36,16 @@ def main():
     methods = {"ga2": lambda m, rng: run_ga(m, PRESETS["ga2"], rng)}
     if args.ga1:
         methods["ga1"] = lambda m, rng: run_ga(m, PRESETS["ga1"], rng)
-    methods["default"] = lambda m, rng: run_iterated_local_search(m, LocalSearchSettings(hover_constraint=False), rng)
-    print(f"{'n':>2} {'method':8} {'hits':>7} {'median gap':>11} {'worst gap':>10} {'median s':>9}   exhaustive s")
+    methods["default"] = lambda m, rng: run_iterated_local_search(
+        m, LocalSearchSettings(hover_constraint=False), rng
+    )
+    print(
+        f"{'n':>2} {'method':8} {'hits':>7} {'median gap':>11} {'worst gap':>10} {'median s':>9}   exhaustive s"
+    )
     for n in args.sizes:
-        model = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(100 + n), module_size=0.4))
+        model = FitnessModel.from_modules(
+            random_inventory(n, np.random.default_rng(100 + n), module_size=0.4)
+        )
         start = time.perf_counter()
         optimum = run_exhaustive(model, ExhaustiveSettings())
         exhaustive_time = time.perf_counter() - start

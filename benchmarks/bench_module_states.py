@@ -14,10 +14,10 @@ a whole controller step.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -26,11 +26,11 @@ for extra in ("src/modquad_common", "src/modquad_opt", "src/modquad_sim", "src/m
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
-from modquad_ctrl.controller import ControlParams, Controller  # noqa: E402
+from modquad_ctrl.controller import Controller, ControlParams  # noqa: E402
 from modquad_ctrl.faults import ModuleAvailability, updated_availability  # noqa: E402
 from modquad_ctrl.trajectories import Hover  # noqa: E402
+from modquad_opt.inventory import load_inventory  # noqa: E402
+from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.dynamics import make_state  # noqa: E402
 
 
@@ -38,7 +38,8 @@ def cycle_time(
     structure: FlightStructure, kept: bool, cycles: int, seed: int, whole_step: bool
 ) -> float:
     """Median s of one /module_states cycle: + a controller step (``whole_step``) or + the
-    allocation of the hover wrench only."""
+    allocation of the hover wrench only.
+    """
     rng = np.random.default_rng(seed)
     n = structure.n
     controller = Controller(ControlParams.from_structure(structure))
@@ -55,9 +56,7 @@ def cycle_time(
         moved = actuators + rng.normal(0.0, 1e-3, actuators.shape)
         start = time.perf_counter()
         if kept:
-            availability = updated_availability(
-                controller.availability, available, health, moved
-            )
+            availability = updated_availability(controller.availability, available, health, moved)
         else:
             availability = ModuleAvailability.from_states(available, health, moved)
         controller.set_availability(availability)
@@ -89,6 +88,7 @@ def main() -> None:
             f"{label:24s} rebuilt per message {rebuilt * 1e6:7.1f} us, kept {kept * 1e6:7.1f} us,"
             f" ratio {rebuilt / kept:5.2f}"
         )
+
 
 if __name__ == "__main__":
     main()

@@ -26,19 +26,19 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import signal
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", "33")
 
-import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
@@ -111,7 +111,8 @@ class Recording:
 
     def publish_for(self, seconds: float, rate: float) -> None:
         """Publish numbered messages paced at ``rate`` Hz for ``seconds`` s: every message due
-        is sent, then the publisher sleeps until the next one is (no busy wait taking a core)."""
+        is sent, then the publisher sleeps until the next one is (no busy wait taking a core).
+        """
         start = time.perf_counter()
         first = len(self.sent_ns)
         for k in range(first, first + round(seconds * rate)):
@@ -169,8 +170,9 @@ def loss(node, work: Path, rate: float, seconds: float, run: int) -> tuple[float
 
 
 def writer_cost(work: Path, messages: int = 50_000) -> dict[str, float]:
-    """us per 724-byte message written (no DDS): rosbags' Writer vs DurableWriter with a
-    background sync every 500 messages (about 0.5 s at 1 kHz)."""
+    """Us per 724-byte message written (no DDS): rosbags' Writer vs DurableWriter with a
+    background sync every 500 messages (about 0.5 s at 1 kHz).
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from modquad_sim.bag_durability import DurableWriter

@@ -23,15 +23,15 @@ prints per-run counts and medians.
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 import json
 import os
+from pathlib import Path
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
@@ -39,7 +39,7 @@ import numpy as np
 def sweep(sizes: list[int], seeds: int) -> None:
     from modquad_opt.errors import InfeasibleHoverError
     from modquad_opt.module_model import random_inventory
-    from modquad_opt.planner import PlannerSettings, plan
+    from modquad_opt.planner import plan, PlannerSettings
 
     print(f"default optimizer, {seeds} seeds per n (random_inventory(n, default_rng(seed), 0.4))")
     for n in sizes:

@@ -17,13 +17,13 @@ operation measured in the same run, so runs on a loaded machine can be compared 
 
 from __future__ import annotations
 
-import statistics
 import os
+from pathlib import Path
+import statistics
 import sys
 import tempfile
 import time
 import timeit
-from pathlib import Path
 
 import numpy as np
 
@@ -60,8 +60,11 @@ def reference_op_us() -> float:
 
 def simulator_rtf(structure, sim_seconds=2.0) -> tuple[float, float]:
     """(wall-clock, CPU-time) real-time factors of 2 s of hover with 100 Hz commands. The CPU
-    time of this process excludes the time other processes held the cores."""
-    sim = Simulator(structure, SimConfig(initial_position=(0.0, 0.0, 50.0)), np.random.default_rng(0))
+    time of this process excludes the time other processes held the cores.
+    """
+    sim = Simulator(
+        structure, SimConfig(initial_position=(0.0, 0.0, 50.0)), np.random.default_rng(0)
+    )
     command = hover_command(structure)
     period = 10_000_000  # 100 Hz commands
     start, cpu = time.perf_counter(), time.process_time()
@@ -86,9 +89,16 @@ def core() -> None:
     structures = {
         5: block(load_inventory("five_equal"), 3),
         30: block(case1, 6),
-        100: block([Module(f"x{i}", m.mass, m.inertia, m.max_thrust) for i in range(4) for m in case1][:100], 10),
+        100: block(
+            [Module(f"x{i}", m.mass, m.inertia, m.max_thrust) for i in range(4) for m in case1][
+                :100
+            ],
+            10,
+        ),
     }
-    print(f"core: Simulator.advance at 1 kHz physics, command every 10 ms (median of {RUNS} runs of 2 s sim)")
+    print(
+        f"core: Simulator.advance at 1 kHz physics, command every 10 ms (median of {RUNS} runs of 2 s sim)"
+    )
     for n, structure in structures.items():
         ref = reference_op_us()
         runs = [simulator_rtf(structure) for _ in range(RUNS)]
@@ -100,7 +110,9 @@ def core() -> None:
         )
     structure = structures[30]
     rtfs = [step_api_rtf(structure) for _ in range(RUNS)]
-    print(f"  n =  30, pure step() one step per call: real-time factor {statistics.median(rtfs):6.1f}x")
+    print(
+        f"  n =  30, pure step() one step per call: real-time factor {statistics.median(rtfs):6.1f}x"
+    )
 
 
 def node() -> None:
@@ -109,25 +121,37 @@ def node() -> None:
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     try:
         import rclpy  # noqa: F401
-        from sim_helpers import NodeProcess, command_msg, share_file, spin_until, structure_msg
+        from sim_helpers import command_msg, NodeProcess, share_file, spin_until, structure_msg
     except ImportError as error:
         print(f"node: skipped ({error}); source ros2_ws/env.sh first")
         return
-    import yaml
-    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-    from modquad_msgs.msg import ModuleCommandArray
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    import yaml
+
+    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+    from modquad_msgs.msg import ModuleCommandArray
 
     structure = block(load_inventory("case1"), 6)
     command = hover_command(structure)
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
 
     def run(tmp: Path, name: str, overrides: dict, duration: float):
         override_file = tmp / f"{name}.yaml"
-        override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
-        args = ["--params-file", str(share_file("modquad_sim", "config/simulator.yaml")), "--params-file", str(override_file)]
+        override_file.write_text(
+            yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}})
+        )
+        args = [
+            "--params-file",
+            str(share_file("modquad_sim", "config/simulator.yaml")),
+            "--params-file",
+            str(override_file),
+        ]
         sim = NodeProcess("modquad_sim", "simulator_node", args, tmp / f"{name}.log")
         context = rclpy.Context()
         rclpy.init(context=context)
@@ -144,7 +168,9 @@ def node() -> None:
                 pub.publish(command_msg(command, "bench", msg.header.stamp))
 
         probe.create_subscription(Odometry, "odom", on_odom, 50)
-        probe.create_publisher(FlightStructureMsg, "flight_structure", latched).publish(structure_msg(structure, "bench"))
+        probe.create_publisher(FlightStructureMsg, "flight_structure", latched).publish(
+            structure_msg(structure, "bench")
+        )
         try:
             if not spin_until(executor, lambda: len(received) > 20, 30.0):
                 raise RuntimeError(f"no /odom from the simulator: {sim.log()}")
@@ -165,9 +191,22 @@ def node() -> None:
     print("node: installed simulator_node, n = 30, probe answers every /odom over DDS (localhost)")
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (50.0, 100.0, 200.0):
-            rates = [run(Path(tmp), f"rt{int(rate)}_{k}", {"control_rate": rate, "time_mode": "realtime"}, 4.0)[0] for k in range(3)]
-            print(f"  realtime, requested {rate:5.0f} Hz: achieved /odom {statistics.median(rates):6.1f} Hz (median of 3 runs of 4 s)")
-        results = [run(Path(tmp), f"ls_{k}", {"control_rate": 100.0, "time_mode": "lockstep"}, 4.0) for k in range(3)]
+            rates = [
+                run(
+                    Path(tmp),
+                    f"rt{int(rate)}_{k}",
+                    {"control_rate": rate, "time_mode": "realtime"},
+                    4.0,
+                )[0]
+                for k in range(3)
+            ]
+            print(
+                f"  realtime, requested {rate:5.0f} Hz: achieved /odom {statistics.median(rates):6.1f} Hz (median of 3 runs of 4 s)"
+            )
+        results = [
+            run(Path(tmp), f"ls_{k}", {"control_rate": 100.0, "time_mode": "lockstep"}, 4.0)
+            for k in range(3)
+        ]
         print(
             f"  lockstep, 100 Hz control: {statistics.median(r[0] for r in results):6.1f} steps/s = "
             f"{statistics.median(r[1] for r in results):.2f}x real time (median of 3 runs of 4 s)"

@@ -10,10 +10,10 @@ calm from the same run (the machine may be shared: compare the ratios, not the f
 
 from __future__ import annotations
 
+from pathlib import Path
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.disturbances import Disturbances, GustParams, Payload  # noqa: E402
 from modquad_sim.faults import ModuleFault  # noqa: E402
-from modquad_sim.simulation import SimConfig, Simulator, hover_command  # noqa: E402
+from modquad_sim.simulation import hover_command, SimConfig, Simulator  # noqa: E402
 
 RUNS = 7
 SIM_SECONDS = 2.0

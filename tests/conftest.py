@@ -8,15 +8,15 @@ that need no ROS still run where rclpy is missing.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 import os
+from pathlib import Path
 import signal
 import subprocess
 import time
-from pathlib import Path
-from typing import Callable, Optional, Sequence
 
-import pytest
 from process_helpers import find_executable
+import pytest
 
 #: Seconds a process gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT = 10.0
@@ -48,15 +48,19 @@ class NodeProcess:
         self.stdout_path = log_dir / f"{stem}.{time.monotonic_ns()}.out"
         self.stderr_path = log_dir / f"{stem}.{time.monotonic_ns()}.err"
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
-            self.popen = subprocess.Popen(self.command, env=env, stdout=out, stderr=err, start_new_session=True)
+            self.popen = subprocess.Popen(
+                self.command, env=env, stdout=out, stderr=err, start_new_session=True
+            )
 
     @property
     def pid(self) -> int:
         return self.popen.pid
 
     def output(self) -> str:
-        """stdout + stderr so far."""
-        return self.stdout_path.read_text(errors="replace") + self.stderr_path.read_text(errors="replace")
+        """Stdout + stderr so far."""
+        return self.stdout_path.read_text(errors="replace") + self.stderr_path.read_text(
+            errors="replace"
+        )
 
     def wait_for_output(self, text: str, timeout: float) -> bool:
         """True once ``text`` appears in the output; False on timeout or when the process exits."""
@@ -69,7 +73,7 @@ class NodeProcess:
             time.sleep(0.05)
         return False
 
-    def stop(self, timeout: float = STOP_TIMEOUT) -> Optional[int]:
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int | None:
         """SIGINT (like Ctrl-C), then SIGKILL after ``timeout`` s; returns the exit code."""
         if self.popen.poll() is None:
             try:
@@ -86,7 +90,9 @@ class NodeProcess:
 def _process_factory(env: dict[str, str], log_dir: Path):
     started: list[NodeProcess] = []
 
-    def start(package: str, executable: str, *args: str, extra_env: Optional[dict[str, str]] = None) -> NodeProcess:
+    def start(
+        package: str, executable: str, *args: str, extra_env: dict[str, str] | None = None
+    ) -> NodeProcess:
         command = [str(find_executable(package, executable)), *args]
         process = NodeProcess(command, {**env, **(extra_env or {})}, log_dir)
         started.append(process)
@@ -98,7 +104,8 @@ def _process_factory(env: dict[str, str], log_dir: Path):
 @pytest.fixture
 def start_executable(ros_env, tmp_path) -> Callable[..., NodeProcess]:
     """``start(package, executable, *args, extra_env=None) -> NodeProcess``; every process is
-    stopped (SIGINT, then SIGKILL) when the test ends."""
+    stopped (SIGINT, then SIGKILL) when the test ends.
+    """
     start, started = _process_factory(ros_env, tmp_path / "processes")
     yield start
     for process in started:
@@ -166,7 +173,11 @@ def rclpy_context(ros_env):
     from rclpy.signals import SignalHandlerOptions
 
     context = Context()
-    rclpy.init(context=context, domain_id=int(ros_env["ROS_DOMAIN_ID"]), signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        context=context,
+        domain_id=int(ros_env["ROS_DOMAIN_ID"]),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     yield context
     context.try_shutdown()
 

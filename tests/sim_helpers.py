@@ -6,18 +6,18 @@ Import only after ``pytest.importorskip("rclpy")``.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import time
-from pathlib import Path
 
-import rclpy
 from geometry_msgs.msg import Point
+import rclpy
+
+from modquad_common.ros.messages import module_command_array
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import Module as ModuleMsg
 from modquad_msgs.msg import ModuleCommandArray
-
-from modquad_common.ros.messages import module_command_array
 
 REPO = Path(__file__).resolve().parent.parent
 INSTALL = REPO / "ros2_ws" / "install"
@@ -25,12 +25,16 @@ INSTALL = REPO / "ros2_ws" / "install"
 
 def find_installed(package: str, executable: str) -> Path:
     """Path of an installed executable: ros2_ws/install first, then the AMENT_PREFIX_PATH prefixes."""
-    prefixes = [INSTALL / package] + [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes = [INSTALL / package] + [
+        Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p
+    ]
     for prefix in prefixes:
         candidate = prefix / "lib" / package / executable
         if candidate.is_file():
             return candidate
-    raise FileNotFoundError(f"{package}/{executable} is not installed (run bash ros2_ws/bootstrap.sh)")
+    raise FileNotFoundError(
+        f"{package}/{executable} is not installed (run bash ros2_ws/bootstrap.sh)"
+    )
 
 
 def share_file(package: str, relative: str) -> Path:
@@ -41,7 +45,8 @@ def share_file(package: str, relative: str) -> Path:
 
 def ros_env() -> dict[str, str]:
     """Environment for a node subprocess: localhost-only discovery, the test run's domain, and
-    unbuffered output so the log can be read while it runs."""
+    unbuffered output so the log can be read while it runs.
+    """
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -58,7 +63,11 @@ class NodeProcess:
         self._log = open(log_path, "w")
         command = [str(find_installed(package, executable)), "--ros-args", *ros_args]
         self.process = subprocess.Popen(
-            command, env=ros_env(), stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True
+            command,
+            env=ros_env(),
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
         )
 
     def log(self) -> str:
@@ -89,11 +98,14 @@ def spin_until(executor, predicate, timeout: float, step: float = 0.01) -> bool:
 
 def structure_msg(structure, structure_id: str) -> FlightStructureMsg:
     """A FlightStructure message of a modquad_opt FlightStructure (the fields the simulator reads
-    plus J_S)."""
+    plus J_S).
+    """
     msg = FlightStructureMsg(structure_id=structure_id, module_size=float(structure.module_size))
     msg.header.frame_id = "structure"
     for module in structure.modules:
-        entry = ModuleMsg(id=module.id, mass=float(module.mass), max_thrust=float(module.max_thrust))
+        entry = ModuleMsg(
+            id=module.id, mass=float(module.mass), max_thrust=float(module.max_thrust)
+        )
         entry.inertia.x, entry.inertia.y, entry.inertia.z = (float(j) for j in module.inertia)
         msg.modules.append(entry)
     msg.aim = [int(a) for a in structure.aim.ravel()]
@@ -105,8 +117,17 @@ def structure_msg(structure, structure_id: str) -> FlightStructureMsg:
 
 def command_msg(command, structure_id: str, stamp) -> ModuleCommandArray:
     """A ModuleCommandArray of an (n, 3) command (tilt, twist, thrust) answering ``stamp``, in
-    the structure frame."""
+    the structure frame.
+    """
     return module_command_array(command, structure_id, stamp, "structure")
 
 
-__all__ = ["NodeProcess", "command_msg", "find_installed", "rclpy", "share_file", "spin_until", "structure_msg"]
+__all__ = [
+    "NodeProcess",
+    "command_msg",
+    "find_installed",
+    "rclpy",
+    "share_file",
+    "spin_until",
+    "structure_msg",
+]

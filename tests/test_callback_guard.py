@@ -1,5 +1,6 @@
 """The callback guard of the nodes and the future-stamp check (issue 7: no callback raises out of
-the executor; a stamp cannot defeat a timeout)."""
+the executor; a stamp cannot defeat a timeout).
+"""
 
 from __future__ import annotations
 
@@ -11,13 +12,13 @@ from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from modquad_common.ros.callback_guard import (  # noqa: E402
-    MAX_REASON_CHARS,
-    GuardedNode,
     guard_callback,
+    GuardedNode,
+    MAX_REASON_CHARS,
     short_reason,
 )  # noqa: E402
 from modquad_common.ros.throttle import KeyedThrottle  # noqa: E402
-from modquad_common.stamps import NS_PER_S, FutureStampError, check_stamp_not_ahead  # noqa: E402
+from modquad_common.stamps import check_stamp_not_ahead, FutureStampError, NS_PER_S  # noqa: E402
 
 TIMEOUT = 15.0
 

@@ -19,19 +19,21 @@ rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
 from geometry_msgs.msg import Transform, WrenchStamped  # noqa: E402
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sim_helpers import share_file, structure_msg  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
 from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.metrics import tracking_metrics  # noqa: E402
-from sim_helpers import share_file, structure_msg  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 NS = 1_000_000_000
 START_TIMEOUT = 15.0  # s wall for the nodes to come up and the first answers to flow
 
@@ -52,9 +54,15 @@ class Listener:
         self.wrenches: list[WrenchStamped] = []
         self.subscriptions = [
             node.create_subscription(Odometry, "ground_truth/odom", self.truth.append, 500),
-            node.create_subscription(Odometry, "odom", lambda m: self.odom_stamps.append(ns(m.header.stamp)), 500),
-            node.create_subscription(ModuleCommandArray, "module_commands", self.commands.append, 500),
-            node.create_subscription(MultiDOFJointTrajectory, "reference", self.references.append, 500),
+            node.create_subscription(
+                Odometry, "odom", lambda m: self.odom_stamps.append(ns(m.header.stamp)), 500
+            ),
+            node.create_subscription(
+                ModuleCommandArray, "module_commands", self.commands.append, 500
+            ),
+            node.create_subscription(
+                MultiDOFJointTrajectory, "reference", self.references.append, 500
+            ),
             node.create_subscription(WrenchStamped, "wrench_cmd", self.wrenches.append, 500),
         ]
         self.structure_pub = node.create_publisher(FlightStructureMsg, "flight_structure", LATCHED)
@@ -75,8 +83,23 @@ class Listener:
     def truth_arrays(self, since: float):
         rows = [m for m in self.truth if ns(m.header.stamp) >= since * NS]
         stamps = np.array([ns(m.header.stamp) for m in rows], dtype=np.int64)
-        p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for m in rows])
-        q = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in rows])
+        p = np.array(
+            [
+                [m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                for m in rows
+            ]
+        )
+        q = np.array(
+            [
+                [
+                    m.pose.pose.orientation.x,
+                    m.pose.pose.orientation.y,
+                    m.pose.pose.orientation.z,
+                    m.pose.pose.orientation.w,
+                ]
+                for m in rows
+            ]
+        )
         return stamps, p, q
 
 
@@ -90,15 +113,26 @@ def _start_pair(start_executable, tmp_path, controller_values: dict):
     control = str(share_file("modquad_sim", "config/control.yaml"))
     sim_args = [
         "--ros-args",
-        "--params-file", control,
-        "--params-file", str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file", _params(tmp_path, "sim.yaml", "simulator_node", {"time_mode": "lockstep", "marker_rate": 0.0, "seed": 3}),
+        "--params-file",
+        control,
+        "--params-file",
+        str(share_file("modquad_sim", "config/simulator.yaml")),
+        "--params-file",
+        _params(
+            tmp_path,
+            "sim.yaml",
+            "simulator_node",
+            {"time_mode": "lockstep", "marker_rate": 0.0, "seed": 3},
+        ),
     ]
     ctrl_args = [
         "--ros-args",
-        "--params-file", control,
-        "--params-file", str(share_file("modquad_ctrl", "config/controller.yaml")),
-        "--params-file", _params(tmp_path, "ctrl.yaml", "controller_node", controller_values),
+        "--params-file",
+        control,
+        "--params-file",
+        str(share_file("modquad_ctrl", "config/controller.yaml")),
+        "--params-file",
+        _params(tmp_path, "ctrl.yaml", "controller_node", controller_values),
     ]
     sim = start_executable("modquad_sim", "simulator_node", *sim_args)
     ctrl = start_executable("modquad_ctrl", "controller_node", *ctrl_args)
@@ -132,6 +166,7 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         # lockstep: every command answers an /odom stamp, for the current structure
         assert {c.structure_id for c in listener.commands} == {"plus-hover"}
         command_stamps = {ns(c.header.stamp) for c in listener.commands}
+
         # /odom and /module_commands are separate streams (no order between them): wait until
         # the /odom of every answer seen so far has arrived too
         def answered() -> bool:
@@ -146,11 +181,17 @@ def test_takes_off_and_hovers_in_lockstep(ros, start_executable, tmp_path, plus)
         ref = listener.references[-1]
         assert ref.joint_names == ["structure"]
         np.testing.assert_allclose(
-            [ref.points[0].transforms[0].translation.x, ref.points[0].transforms[0].translation.y, ref.points[0].transforms[0].translation.z],
+            [
+                ref.points[0].transforms[0].translation.x,
+                ref.points[0].transforms[0].translation.y,
+                ref.points[0].transforms[0].translation.z,
+            ],
             [0.0, 0.0, 1.0],
         )
         assert listener.wrenches[-1].header.frame_id == "structure"
-        assert listener.wrenches[-1].wrench.force.z == pytest.approx(plus.total_mass * 9.81, rel=0.1)
+        assert listener.wrenches[-1].wrench.force.z == pytest.approx(
+            plus.total_mass * 9.81, rel=0.1
+        )
         # a bad /odom (NaN) gets a warning and the hover failsafe, not a crash; the flight goes on
         bad = Odometry()
         bad.header.stamp.sec = 999
@@ -199,7 +240,9 @@ def test_tracks_an_external_reference(ros, start_executable, tmp_path, plus):
 def test_tracks_the_circle(ros, start_executable, tmp_path, plus):
     listener = Listener(ros, "circle")
     try:
-        sim, ctrl = _start_pair(start_executable, tmp_path, {"trajectory": "circle", "height": 1.0})
+        sim, ctrl = _start_pair(
+            start_executable, tmp_path, {"trajectory": "circle", "height": 1.0}
+        )
         _fly(ros, listener, plus, "plus-circle", 9.0, (sim, ctrl))
         stamps, p, q = listener.truth_arrays(since=5.0)
         refs = [r for r in listener.references if ns(r.header.stamp) >= 5 * NS]
@@ -221,14 +264,22 @@ def test_tracks_the_circle(ros, start_executable, tmp_path, plus):
 def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
     values = {"trajectory": "loop"}
     ctrl = start_executable(
-        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", _params(tmp_path, "bad.yaml", "controller_node", values)
+        "modquad_ctrl",
+        "controller_node",
+        "--ros-args",
+        "--params-file",
+        _params(tmp_path, "bad.yaml", "controller_node", values),
     )
     ctrl.popen.wait(timeout=15.0)
     assert ctrl.popen.returncode == 2
     assert "trajectory must be one of" in ctrl.output()
     gains = {"integral_ratio": 3.0, "position_damping": 1.0}
     ctrl = start_executable(
-        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", _params(tmp_path, "bad2.yaml", "controller_node", gains)
+        "modquad_ctrl",
+        "controller_node",
+        "--ros-args",
+        "--params-file",
+        _params(tmp_path, "bad2.yaml", "controller_node", gains),
     )
     ctrl.popen.wait(timeout=15.0)
     assert ctrl.popen.returncode == 2
@@ -255,7 +306,8 @@ def test_a_new_structure_in_flight_waits_for_the_simulator_reset(
     ros, start_executable, tmp_path, plus
 ):
     """Re-planning in flight: the simulator keeps flying the old layout until `reset`, and so
-    must the controller, or every command would be rejected as a mismatch."""
+    must the controller, or every command would be rejected as a mismatch.
+    """
     from std_srvs.srv import Trigger
 
     listener = Listener(ros, "replan")
@@ -296,10 +348,12 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
     """simulator_node + controller_node in lockstep; module 2 of the plus dies through the
     simulator's ~/inject_fault mid-flight: from the first /module_states that shows it, the
     controller's commands drop the module within one control period (the stated latency), the
-    status says so, and the structure keeps hovering."""
+    status says so, and the structure keeps hovering.
+    """
+    from std_msgs.msg import String
+
     from modquad_msgs.msg import ModuleStateArray
     from modquad_msgs.srv import InjectFault
-    from std_msgs.msg import String
 
     listener = Listener(ros, "fault")
     states: list[ModuleStateArray] = []
@@ -358,7 +412,8 @@ def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
     """controller_node alone (no simulator): the test is its /odom source. While /odom flows the
     controller answers each one; when it stops for odom_timeout of the node's (wall) clock, the
     controller commands the hover wrench on its own timer and says so on ~/status; the next
-    /odom ends the failsafe."""
+    /odom ends the failsafe.
+    """
     from std_msgs.msg import String
 
     listener = Listener(ros, "stale")
@@ -369,8 +424,13 @@ def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
     control = str(share_file("modquad_sim", "config/control.yaml"))
     values = {"trajectory": "hover", "height": 1.0, "odom_timeout": 0.3}
     ctrl = start_executable(
-        "modquad_ctrl", "controller_node", "--ros-args", "--params-file", control,
-        "--params-file", _params(tmp_path, "ctrl.yaml", "controller_node", values),
+        "modquad_ctrl",
+        "controller_node",
+        "--ros-args",
+        "--params-file",
+        control,
+        "--params-file",
+        _params(tmp_path, "ctrl.yaml", "controller_node", values),
     )
     try:
         assert ctrl.wait_for_output("controller ready", START_TIMEOUT), ctrl.output()

@@ -22,15 +22,15 @@ rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
 from builtin_interfaces.msg import Time  # noqa: E402
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sim_helpers import command_msg, share_file, structure_msg  # noqa: E402
 
+from modquad_common.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE  # noqa: E402
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
-from modquad_common.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE  # noqa: E402
-from sim_helpers import command_msg, share_file, structure_msg  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LATCHED = QoSProfile(

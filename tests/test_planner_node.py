@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 import signal
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,30 +23,34 @@ rclpy = pytest.importorskip("rclpy")
 
 from action_msgs.msg import GoalStatus  # noqa: E402
 from geometry_msgs.msg import Vector3  # noqa: E402
-from modquad_msgs.action import PlanStructure as PlanStructureAction  # noqa: E402
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import Module as ModuleMsg  # noqa: E402
-from modquad_msgs.srv import PlanStructure  # noqa: E402
+from process_helpers import find_executable  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from modquad_common.ros.qos import LATCHED_QOS  # noqa: E402
+from modquad_msgs.action import PlanStructure as PlanStructureAction  # noqa: E402
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import Module as ModuleMsg  # noqa: E402
+from modquad_msgs.srv import PlanStructure  # noqa: E402
 from modquad_opt.conversions import modules_to_msgs, structure_from_msg  # noqa: E402
 from modquad_opt.fitness import structure_fitness  # noqa: E402
-from modquad_opt.inventory import MAX_MODULES, load_inventory  # noqa: E402
+from modquad_opt.inventory import load_inventory, MAX_MODULES  # noqa: E402
 from modquad_opt.limits import (  # noqa: E402
-    MAX_MAX_THRUST, MAX_MODULE_INERTIA, MAX_MODULE_MASS, MIN_MAX_THRUST, MIN_MODULE_INERTIA, MIN_MODULE_MASS,
+    MAX_MAX_THRUST,
+    MAX_MODULE_INERTIA,
+    MAX_MODULE_MASS,
+    MIN_MAX_THRUST,
+    MIN_MODULE_INERTIA,
+    MIN_MODULE_MASS,
 )
 from modquad_opt.module_model import random_inventory  # noqa: E402
-from modquad_opt.planner import PlannerSettings, plan  # noqa: E402
+from modquad_opt.planner import plan, PlannerSettings  # noqa: E402
 from modquad_opt.planner_node import PARAMETERS  # noqa: E402
-from modquad_common.ros.qos import LATCHED_QOS  # noqa: E402
-from modquad_opt.structure_file import load_structure_file, save_result  # noqa: E402
 from modquad_opt.structure import FlightStructure, is_collinear  # noqa: E402
-
-from process_helpers import find_executable  # noqa: E402
+from modquad_opt.structure_file import load_structure_file, save_result  # noqa: E402
 
 TIMEOUT = 20.0  # s, for any single answer that should come at once
 SIX = random_inventory(6, np.random.default_rng(11), 0.4)
@@ -56,7 +60,9 @@ LARGE = random_inventory(MAX_MODULES, np.random.default_rng(1), 0.4)
 
 def plan_request(modules=SIX, method="default", seed=5, time_limit=0.0):
     msgs = modules if modules and isinstance(modules[0], ModuleMsg) else modules_to_msgs(modules)
-    return PlanStructure.Request(modules=list(msgs), method=method, seed=seed, time_limit=time_limit)
+    return PlanStructure.Request(
+        modules=list(msgs), method=method, seed=seed, time_limit=time_limit
+    )
 
 
 def param_value(value) -> ParameterValue:
@@ -72,7 +78,13 @@ def param_value(value) -> ParameterValue:
 
 
 def installed_config():
-    path = find_executable("modquad_opt", "planner_node").parents[2] / "share" / "modquad_opt" / "config" / "planner.yaml"
+    path = (
+        find_executable("modquad_opt", "planner_node").parents[2]
+        / "share"
+        / "modquad_opt"
+        / "config"
+        / "planner.yaml"
+    )
     assert path.is_file(), f"{path} not installed"
     return path
 
@@ -81,8 +93,15 @@ def installed_config():
 # These start their own short-lived nodes under other names, before the shared node below starts.
 
 SIDE_NODE_ARGS = (
-    "--ros-args", "-r", "__node:=planner_side_check", "-r", "/plan_structure:=/plan_structure_side_check",
-    "-r", "/flight_structure:=/flight_structure_side_check", "-r", "/structure_markers:=/structure_markers_side_check",
+    "--ros-args",
+    "-r",
+    "__node:=planner_side_check",
+    "-r",
+    "/plan_structure:=/plan_structure_side_check",
+    "-r",
+    "/flight_structure:=/flight_structure_side_check",
+    "-r",
+    "/structure_markers:=/structure_markers_side_check",
 )
 
 
@@ -98,8 +117,12 @@ def test_ctrl_c_during_a_plan_answers_the_client_and_exits(start_executable, ros
     client = ros.node.create_client(PlanStructure, "/plan_structure_side_check")
     try:
         assert client.wait_for_service(timeout_sec=TIMEOUT), process.output()
-        future = client.call_async(plan_request(modules=LARGE, method="ga1", seed=2, time_limit=30.0))
-        assert ros.spin_until(lambda: f"planning {MAX_MODULES} modules" in process.output(), TIMEOUT), process.output()
+        future = client.call_async(
+            plan_request(modules=LARGE, method="ga1", seed=2, time_limit=30.0)
+        )
+        assert ros.spin_until(
+            lambda: f"planning {MAX_MODULES} modules" in process.output(), TIMEOUT
+        ), process.output()
         os.kill(process.pid, signal.SIGINT)
         response = ros.result(future, TIMEOUT)
         assert not response.success and "shutting down" in response.message
@@ -110,7 +133,9 @@ def test_ctrl_c_during_a_plan_answers_the_client_and_exits(start_executable, ros
 
 
 def test_bad_startup_parameter_exits_with_the_reason(start_executable):
-    process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", "method:=annealing")
+    process = start_executable(
+        "modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", "method:=annealing"
+    )
     assert process.popen.wait(timeout=TIMEOUT) == 2
     assert "unknown method 'annealing'" in process.output()
     assert "Traceback" not in process.output()
@@ -122,13 +147,24 @@ def test_config_file_matches_the_declared_defaults():
     assert values == {name: default for name, (default, _) in PARAMETERS.items()}
 
 
-def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start_executable, ros, tmp_path):
+def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(
+    start_executable, ros, tmp_path
+):
     saved = plan(load_inventory("five_equal"), PlannerSettings(method="default", seed=2))
     path = save_result(saved, tmp_path / "five.json")
-    process = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_dirs:=['{tmp_path}']",
-                               "-p", f"structure_file:={path}")
+    process = start_executable(
+        "modquad_opt",
+        "planner_node",
+        *SIDE_NODE_ARGS,
+        "-p",
+        f"structure_dirs:=['{tmp_path}']",
+        "-p",
+        f"structure_file:={path}",
+    )
     structures = []
-    sub = ros.node.create_subscription(FlightStructureMsg, "/flight_structure_side_check", structures.append, LATCHED_QOS)
+    sub = ros.node.create_subscription(
+        FlightStructureMsg, "/flight_structure_side_check", structures.append, LATCHED_QOS
+    )
     try:
         assert ros.spin_until(lambda: structures, TIMEOUT), process.output()
     finally:
@@ -138,8 +174,15 @@ def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start
     assert process.stop() == 0
     document = path.read_text().replace('"aim": [', '"aim": [[0, 0, 0, 0], ', 1)
     (tmp_path / "bad.json").write_text(document)
-    bad = start_executable("modquad_opt", "planner_node", *SIDE_NODE_ARGS, "-p", f"structure_dirs:=['{tmp_path}']",
-                           "-p", f"structure_file:={tmp_path / 'bad.json'}")
+    bad = start_executable(
+        "modquad_opt",
+        "planner_node",
+        *SIDE_NODE_ARGS,
+        "-p",
+        f"structure_dirs:=['{tmp_path}']",
+        "-p",
+        f"structure_file:={tmp_path / 'bad.json'}",
+    )
     assert bad.popen.wait(timeout=TIMEOUT) == 2
     assert "bad.json" in bad.output() and "Traceback" not in bad.output()
 
@@ -150,7 +193,7 @@ def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(start
 def test_structure_message_round_trip_and_inconsistent_messages():
     from builtin_interfaces.msg import Time
 
-    from modquad_opt.conversions import StructureMessageError, markers, structure_to_msg
+    from modquad_opt.conversions import markers, structure_to_msg, StructureMessageError
     from modquad_opt.errors import AsymmetricLinkError
 
     result = plan(SIX, PlannerSettings(method="default", seed=5))
@@ -158,7 +201,9 @@ def test_structure_message_round_trip_and_inconsistent_messages():
     back = structure_from_msg(msg)
     np.testing.assert_array_equal(back.cells, result.structure.cells)
     np.testing.assert_allclose(back.positions, result.structure.positions, atol=1e-15)
-    bare = structure_to_msg(result.structure, Time(sec=3), "id-2", lambda1=1.0, lambda2=1.0, method="file")
+    bare = structure_to_msg(
+        result.structure, Time(sec=3), "id-2", lambda1=1.0, lambda2=1.0, method="file"
+    )
     assert bare.fitness == pytest.approx(result.fitness, rel=1e-12) and bare.seed == -1
     msg.positions[2].x += 1e-4  # 0.1 mm off the AIM's layout
     with pytest.raises(StructureMessageError, match="disagree with the AIM"):
@@ -191,8 +236,15 @@ def structure_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def planner(start_executable_module, ros, structure_dir):
-    process = start_executable_module("modquad_opt", "planner_node", "--ros-args", "--params-file", str(installed_config()),
-                                      "-p", f"structure_dirs:=['{structure_dir}']")
+    process = start_executable_module(
+        "modquad_opt",
+        "planner_node",
+        "--ros-args",
+        "--params-file",
+        str(installed_config()),
+        "-p",
+        f"structure_dirs:=['{structure_dir}']",
+    )
     client = ros.node.create_client(PlanStructure, "/plan_structure")
     if not client.wait_for_service(timeout_sec=TIMEOUT):
         pytest.fail(f"/plan_structure did not appear within {TIMEOUT} s:\n{process.output()}")
@@ -238,7 +290,9 @@ def test_six_modules_plan_matches_the_core(ros, planner, method):
     assert msg.fitness == pytest.approx(core.fitness, rel=1e-12, abs=0.0)
     np.testing.assert_array_equal(aim, core.structure.aim)
     assert response.evaluations == core.evaluations
-    np.testing.assert_allclose(response.best_fitness_per_generation, core.best_fitness_history, rtol=1e-12)
+    np.testing.assert_allclose(
+        response.best_fitness_per_generation, core.best_fitness_history, rtol=1e-12
+    )
     assert msg.hover_thrust_margin == pytest.approx(core.hover_margin, rel=1e-9)
     assert msg.condition_number == pytest.approx(core.condition, rel=1e-9)
     assert response.stopped_by == core.stopped_by and response.generations == core.generations
@@ -280,8 +334,12 @@ def test_late_subscriber_receives_the_structure_and_markers(ros, planner):
     response = call_plan(ros, plan_request(seed=8))
     assert response.success, response.message
     structures, marker_arrays = [], []
-    sub_s = ros.node.create_subscription(FlightStructureMsg, "/flight_structure", structures.append, LATCHED_QOS)
-    sub_m = ros.node.create_subscription(MarkerArray, "/structure_markers", marker_arrays.append, LATCHED_QOS)
+    sub_s = ros.node.create_subscription(
+        FlightStructureMsg, "/flight_structure", structures.append, LATCHED_QOS
+    )
+    sub_m = ros.node.create_subscription(
+        MarkerArray, "/structure_markers", marker_arrays.append, LATCHED_QOS
+    )
     try:
         assert ros.spin_until(lambda: structures and marker_arrays, TIMEOUT), "nothing latched"
     finally:
@@ -295,9 +353,13 @@ def test_late_subscriber_receives_the_structure_and_markers(ros, planner):
     assert markers[0].action == Marker.DELETEALL
     cubes = [m for m in markers if m.type == Marker.CUBE]
     texts = [m for m in markers if m.type == Marker.TEXT_VIEW_FACING]
-    assert {m.ns for m in markers} == {"layout"} and {m.header.frame_id for m in markers} == {"world"}
+    assert {m.ns for m in markers} == {"layout"} and {m.header.frame_id for m in markers} == {
+        "world"
+    }
     assert [t.text for t in texts] == [m.id for m in SIX]
-    np.testing.assert_allclose([(c.pose.position.x, c.pose.position.y) for c in cubes], structure.positions[:, :2])
+    np.testing.assert_allclose(
+        [(c.pose.position.x, c.pose.position.y) for c in cubes], structure.positions[:, :2]
+    )
     # Coloured by mass: red grows and blue falls with mass, lightest bluest, heaviest reddest.
     order = np.argsort(structure.masses)
     reds = np.array([cubes[i].color.r for i in order])
@@ -306,23 +368,45 @@ def test_late_subscriber_receives_the_structure_and_markers(ros, planner):
 
 
 def _module(i, mass=2.0, inertia=(0.05, 0.05, 0.03), max_thrust=60.0, name=None):
-    return ModuleMsg(id=name or f"m{i}", mass=mass, inertia=Vector3(x=inertia[0], y=inertia[1], z=inertia[2]),
-                     max_thrust=max_thrust)
+    return ModuleMsg(
+        id=name or f"m{i}",
+        mass=mass,
+        inertia=Vector3(x=inertia[0], y=inertia[1], z=inertia[2]),
+        max_thrust=max_thrust,
+    )
 
 
 INVALID = {
     "empty": (plan_request(modules=[]), "empty"),
     "two modules": (plan_request(modules=[_module(1), _module(2)]), "fewer than 3"),
-    "NaN mass": (plan_request(modules=[_module(1), _module(2, mass=math.nan), _module(3)]), "'m2': mass must be finite"),
-    "inf inertia": (plan_request(modules=[_module(1), _module(2), _module(3, inertia=(0.05, math.inf, 0.03))]),
-                    "'m3': inertia[1] must be finite"),
-    "zero mass": (plan_request(modules=[_module(1, mass=0.0), _module(2), _module(3)]), f"'m1': mass must be in [{MIN_MODULE_MASS:g}, {MAX_MODULE_MASS:g}] kg"),
-    "negative inertia": (plan_request(modules=[_module(1), _module(2, inertia=(-0.05, 0.05, 0.03)), _module(3)]),
-                         f"'m2': inertia[0] must be in [{MIN_MODULE_INERTIA:g}, {MAX_MODULE_INERTIA:g}] kg m^2"),
-    "negative max thrust": (plan_request(modules=[_module(1), _module(2), _module(3, max_thrust=-1.0)]),
-                            f"'m3': max_thrust must be in [{MIN_MAX_THRUST:g}, {MAX_MAX_THRUST:g}] N"),
-    "duplicate ids": (plan_request(modules=[_module(1), _module(2), _module(3, name="m1")]), "duplicate module id 'm1'"),
-    "too many": (plan_request(modules=[_module(i) for i in range(MAX_MODULES + 1)]), f"at most {MAX_MODULES}"),
+    "NaN mass": (
+        plan_request(modules=[_module(1), _module(2, mass=math.nan), _module(3)]),
+        "'m2': mass must be finite",
+    ),
+    "inf inertia": (
+        plan_request(modules=[_module(1), _module(2), _module(3, inertia=(0.05, math.inf, 0.03))]),
+        "'m3': inertia[1] must be finite",
+    ),
+    "zero mass": (
+        plan_request(modules=[_module(1, mass=0.0), _module(2), _module(3)]),
+        f"'m1': mass must be in [{MIN_MODULE_MASS:g}, {MAX_MODULE_MASS:g}] kg",
+    ),
+    "negative inertia": (
+        plan_request(modules=[_module(1), _module(2, inertia=(-0.05, 0.05, 0.03)), _module(3)]),
+        f"'m2': inertia[0] must be in [{MIN_MODULE_INERTIA:g}, {MAX_MODULE_INERTIA:g}] kg m^2",
+    ),
+    "negative max thrust": (
+        plan_request(modules=[_module(1), _module(2), _module(3, max_thrust=-1.0)]),
+        f"'m3': max_thrust must be in [{MIN_MAX_THRUST:g}, {MAX_MAX_THRUST:g}] N",
+    ),
+    "duplicate ids": (
+        plan_request(modules=[_module(1), _module(2), _module(3, name="m1")]),
+        "duplicate module id 'm1'",
+    ),
+    "too many": (
+        plan_request(modules=[_module(i) for i in range(MAX_MODULES + 1)]),
+        f"at most {MAX_MODULES}",
+    ),
     "unknown method": (plan_request(method="annealing"), "unknown method 'annealing'"),
     "NaN time limit": (plan_request(time_limit=math.nan), "time_limit must be finite"),
 }
@@ -362,7 +446,8 @@ def test_parameter_out_of_range_is_rejected_with_a_reason(ros, planner, name, va
 
 def test_lambda3_request_field_and_parameter(ros, planner):
     """Issue 10: the hover-energy weight; a request's negative lambda3 (the message default)
-    means the node's parameter (0 = the paper's fitness), >= 0 overrides it."""
+    means the node's parameter (0 = the paper's fitness), >= 0 overrides it.
+    """
     default = call_plan(ros, plan_request(method="default", seed=5))
     assert default.success, default.message
     assert PlanStructure.Request().lambda3 < 0
@@ -401,11 +486,16 @@ def test_lambdas_cannot_both_be_zero(ros, planner):
 def test_parameters_answer_while_a_long_plan_runs_and_a_second_plan_is_refused(ros, planner):
     """Checked by order, not by wall time: the long plan (an action goal that only a cancel or
     its 30 s limit ends) has run a generation before the parameter request, and the refusal of
-    the second plan, sent after the parameters answered, is the node saying it still runs."""
+    the second plan, sent after the parameters answered, is the node saying it still runs.
+    """
     assert ros.action_client.wait_for_server(timeout_sec=TIMEOUT)
     feedback = []
-    goal = PlanStructureAction.Goal(modules=modules_to_msgs(LARGE), method="ga1", seed=2, time_limit=30.0)
-    handle = ros.result(ros.action_client.send_goal_async(goal, feedback_callback=feedback.append), TIMEOUT)
+    goal = PlanStructureAction.Goal(
+        modules=modules_to_msgs(LARGE), method="ga1", seed=2, time_limit=30.0
+    )
+    handle = ros.result(
+        ros.action_client.send_goal_async(goal, feedback_callback=feedback.append), TIMEOUT
+    )
     assert handle.accepted
     long_plan = handle.get_result_async()
     assert ros.spin_until(lambda: feedback, TIMEOUT), planner.output()
@@ -426,9 +516,15 @@ def test_parameters_answer_while_a_long_plan_runs_and_a_second_plan_is_refused(r
 def test_action_gives_feedback_and_the_result(ros, planner):
     assert ros.action_client.wait_for_server(timeout_sec=TIMEOUT)
     feedback = []
-    goal = PlanStructureAction.Goal(modules=modules_to_msgs(LARGE), method="ga1", seed=4, time_limit=1.5)
-    handle = ros.result(ros.action_client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback)),
-                        TIMEOUT)
+    goal = PlanStructureAction.Goal(
+        modules=modules_to_msgs(LARGE), method="ga1", seed=4, time_limit=1.5
+    )
+    handle = ros.result(
+        ros.action_client.send_goal_async(
+            goal, feedback_callback=lambda f: feedback.append(f.feedback)
+        ),
+        TIMEOUT,
+    )
     assert handle.accepted
     answer = ros.result(handle.get_result_async(), TIMEOUT)
     assert answer.status == GoalStatus.STATUS_SUCCEEDED
@@ -439,17 +535,25 @@ def test_action_gives_feedback_and_the_result(ros, planner):
     best = [f.best_fitness for f in feedback]
     evaluations = [f.evaluations for f in feedback]
     assert generations == sorted(generations) and evaluations == sorted(evaluations)
-    assert all(b2 >= b1 for b1, b2 in zip(best, best[1:], strict=False))  # elitist GA: the best never falls
-    assert best[-1] <= result.structure.fitness * (1 - 1e-9) or best[-1] == pytest.approx(result.structure.fitness)
+    assert all(
+        b2 >= b1 for b1, b2 in zip(best, best[1:], strict=False)
+    )  # elitist GA: the best never falls
+    assert best[-1] <= result.structure.fitness * (1 - 1e-9) or best[-1] == pytest.approx(
+        result.structure.fitness
+    )
     assert result.best_fitness_per_generation[generations[-1]] == pytest.approx(best[-1], rel=1e-9)
 
 
 def test_action_cancel_returns_the_best_so_far(ros, planner):
     assert ros.action_client.wait_for_server(timeout_sec=TIMEOUT)
     feedback = []
-    goal = PlanStructureAction.Goal(modules=modules_to_msgs(LARGE), method="ga1", seed=6, time_limit=30.0)
-    handle = ros.result(ros.action_client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f)),
-                        TIMEOUT)
+    goal = PlanStructureAction.Goal(
+        modules=modules_to_msgs(LARGE), method="ga1", seed=6, time_limit=30.0
+    )
+    handle = ros.result(
+        ros.action_client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f)),
+        TIMEOUT,
+    )
     assert ros.spin_until(lambda: feedback, TIMEOUT)
     ros.result(handle.cancel_goal_async(), TIMEOUT)
     answer = ros.result(handle.get_result_async(), TIMEOUT)
@@ -465,7 +569,9 @@ def test_structure_file_parameter_and_service_publish_a_saved_layout(ros, planne
     saved = plan(load_inventory("five_equal"), PlannerSettings(method="exhaustive", seed=0))
     path = save_result(saved, tmp_path / "five.yaml")
     structures = []
-    sub = ros.node.create_subscription(FlightStructureMsg, "/flight_structure", structures.append, LATCHED_QOS)
+    sub = ros.node.create_subscription(
+        FlightStructureMsg, "/flight_structure", structures.append, LATCHED_QOS
+    )
     try:
         assert ros.spin_until(lambda: structures, TIMEOUT)  # the current (latched) one
         previous_id = structures[-1].structure_id
@@ -474,7 +580,9 @@ def test_structure_file_parameter_and_service_publish_a_saved_layout(ros, planne
         msg = structures[-1]
         expected, _ = load_structure_file(path)
         assert structure_from_msg(msg).aim.tolist() == expected.aim.tolist()
-        assert msg.fitness == pytest.approx(saved.fitness, rel=1e-12) and msg.method == "exhaustive"
+        assert (
+            msg.fitness == pytest.approx(saved.fitness, rel=1e-12) and msg.method == "exhaustive"
+        )
         trigger = ros.node.create_client(Trigger, "/planner_node/publish_structure_file")
         answer = ros.call(trigger, Trigger.Request(), TIMEOUT)
         assert answer.success, answer.message
@@ -489,9 +597,18 @@ def test_structure_file_parameter_and_service_publish_a_saved_layout(ros, planne
 
 def test_modquad_plan_service_client(ros, planner, ros_env, tmp_path):
     output = tmp_path / "planned.json"
-    base = [str(find_executable("modquad_opt", "modquad-plan")), "--service", "five_equal", "--seed", "4", "--quiet"]
+    base = [
+        str(find_executable("modquad_opt", "modquad-plan")),
+        "--service",
+        "five_equal",
+        "--seed",
+        "4",
+        "--quiet",
+    ]
     command = base + ["--timeout", str(TIMEOUT), "--output", str(output)]
-    done = subprocess.run(command, env=ros_env, capture_output=True, text=True, timeout=2 * TIMEOUT)
+    done = subprocess.run(
+        command, env=ros_env, capture_output=True, text=True, timeout=2 * TIMEOUT
+    )
     assert done.returncode == 0, done.stderr
     core = plan(load_inventory("five_equal"), PlannerSettings(method="default", seed=4))
     structure, document = load_structure_file(output)
@@ -499,9 +616,17 @@ def test_modquad_plan_service_client(ros, planner, ros_env, tmp_path):
     assert structure.aim.tolist() == core.structure.aim.tolist()
     assert f"fitness {core.fitness:.6g}" in done.stdout
     # A service that does not exist: a clear error within the timeout, exit status 1.
-    missing = subprocess.run(base + ["--service-name", "/no_such_planner", "--timeout", "1.5"],
-                             env=ros_env, capture_output=True, text=True, timeout=TIMEOUT)
-    assert missing.returncode == 1 and "/no_such_planner is not available after 1.5 s" in missing.stderr
+    missing = subprocess.run(
+        base + ["--service-name", "/no_such_planner", "--timeout", "1.5"],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    assert (
+        missing.returncode == 1
+        and "/no_such_planner is not available after 1.5 s" in missing.stderr
+    )
 
 
 def _fill(message, fields):
@@ -511,7 +636,11 @@ def _fill(message, fields):
         if isinstance(value, dict):
             _fill(current, value)
         elif isinstance(value, list) and value and isinstance(value[0], dict):
-            item_type = type(message).SLOT_TYPES[list(message.get_fields_and_field_types()).index(name)].value_type
+            item_type = (
+                type(message)
+                .SLOT_TYPES[list(message.get_fields_and_field_types()).index(name)]
+                .value_type
+            )
             module = __import__(".".join(item_type.namespaces), fromlist=[item_type.name])
             items = []
             for entry in value:

@@ -21,11 +21,12 @@ pytest.importorskip("rclpy")
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
 from geometry_msgs.msg import Point, Transform, Twist  # noqa: E402
-from modquad_msgs.msg import FlightStructure, Module, ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
+
+from modquad_msgs.msg import FlightStructure, Module, ModuleStateArray  # noqa: E402
 
 SAMPLES = 40
 PERIOD_NS = 10_000_000  # 100 Hz stamps
@@ -59,15 +60,25 @@ def thrusts(k: int) -> list[float]:
 
 def all_acknowledged(publishers) -> bool:
     """Wait until the recorder's reliable readers hold every message published (it writes what
-    it holds before it closes the bag on a stop signal); False after READY_TIMEOUT s."""
+    it holds before it closes the bag on a stop signal); False after READY_TIMEOUT s.
+    """
     from rclpy.duration import Duration
 
     return all(p.wait_for_all_acked(Duration(seconds=READY_TIMEOUT)) for p in publishers)
 
 
 def make_messages():
-    structure = FlightStructure(structure_id="rec-test", module_size=0.4, fitness=-12.5, over_actuated=True, method="ga1", seed=7)
-    structure.modules = [Module(id=f"m{i}", mass=1.5, max_thrust=t) for i, t in enumerate(MAX_THRUST)]
+    structure = FlightStructure(
+        structure_id="rec-test",
+        module_size=0.4,
+        fitness=-12.5,
+        over_actuated=True,
+        method="ga1",
+        seed=7,
+    )
+    structure.modules = [
+        Module(id=f"m{i}", mass=1.5, max_thrust=t) for i, t in enumerate(MAX_THRUST)
+    ]
     structure.aim = [2, 0, 0, 0, 3, 0, 1, 0, 0, 0, 0, 2]
     structure.positions = [Point(x=-0.4), Point(), Point(y=0.4)]
     truth, reference, states = [], [], []
@@ -88,7 +99,11 @@ def make_messages():
         transform = Transform()
         transform.translation.x, transform.translation.y, transform.translation.z = setpoint
         yaw_quaternion(transform.rotation, yaw)
-        ref.points = [MultiDOFJointTrajectoryPoint(transforms=[transform], velocities=[Twist()], accelerations=[Twist()])]
+        ref.points = [
+            MultiDOFJointTrajectoryPoint(
+                transforms=[transform], velocities=[Twist()], accelerations=[Twist()]
+            )
+        ]
         reference.append(ref)
         state = ModuleStateArray(
             structure_id="rec-test", tilt=[0.0] * 3, twist=[0.0] * 3, thrust=thrusts(k)
@@ -103,7 +118,11 @@ def make_messages():
 def recorded(start_executable_module, ros, tmp_path_factory):
     """Publish the known messages through a running recorder; returns (bag path, messages, output)."""
     structure, truth, reference, states = make_messages()
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
     structure_pub = ros.node.create_publisher(FlightStructure, "/flight_structure", latched)
     structure_pub.publish(structure)  # before the recorder exists: only transient local gets it
     pubs = {
@@ -112,10 +131,14 @@ def recorded(start_executable_module, ros, tmp_path_factory):
         "/module_states": ros.node.create_publisher(ModuleStateArray, "/module_states", 100),
     }
     bag = tmp_path_factory.mktemp("bags") / "flight"
-    recorder = start_executable_module("modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}")
+    recorder = start_executable_module(
+        "modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}"
+    )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     all_pubs = [structure_pub, *pubs.values()]
-    assert ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in all_pubs), READY_TIMEOUT), recorder.output()
+    assert ros.spin_until(
+        lambda: all(p.get_subscription_count() >= 1 for p in all_pubs), READY_TIMEOUT
+    ), recorder.output()
     for odom, ref, state in zip(truth, reference, states, strict=True):
         pubs["/ground_truth/odom"].publish(odom)
         pubs["/reference"].publish(ref)
@@ -124,7 +147,12 @@ def recorded(start_executable_module, ros, tmp_path_factory):
     code = recorder.stop()
     for publisher in all_pubs:
         ros.node.destroy_publisher(publisher)
-    messages = {"/flight_structure": [structure], "/ground_truth/odom": truth, "/reference": reference, "/module_states": states}
+    messages = {
+        "/flight_structure": [structure],
+        "/ground_truth/odom": truth,
+        "/reference": reference,
+        "/module_states": states,
+    }
     return bag, messages, code, recorder.output()
 
 
@@ -153,12 +181,16 @@ def test_bag_holds_exactly_the_published_messages(recorded):
             assert len(raw) == len(published), topic
             # rclpy's own serialisation leaves CDR padding bytes uninitialised, so compare the
             # recorded bytes decoded by rclpy (exactly the bytes received) with what was sent
-            assert [deserialize_message(bytes(r), type(published[0])) for r in raw] == published, topic
+            assert [deserialize_message(bytes(r), type(published[0])) for r in raw] == published, (
+                topic
+            )
         # decoded through the definitions embedded in the bag (no rclpy involved)
         (connection,) = [c for c in reader.connections if c.topic == "/flight_structure"]
-        (_, _, raw), = reader.messages(connections=[connection])
+        ((_, _, raw),) = reader.messages(connections=[connection])
         decoded = reader.deserialize(raw, connection.msgtype)
-        assert decoded.structure_id == "rec-test" and [m.max_thrust for m in decoded.modules] == list(MAX_THRUST)
+        assert decoded.structure_id == "rec-test" and [
+            m.max_thrust for m in decoded.modules
+        ] == list(MAX_THRUST)
         assert connection.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
     metadata = (bag / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in metadata and "message_count: 121" in metadata
@@ -171,7 +203,12 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     counts = {t["name"]: t["count"] for t in report["bag"]["topics"]}
-    assert counts == {"/flight_structure": 1, "/ground_truth/odom": SAMPLES, "/reference": SAMPLES, "/module_states": SAMPLES}
+    assert counts == {
+        "/flight_structure": 1,
+        "/ground_truth/odom": SAMPLES,
+        "/reference": SAMPLES,
+        "/module_states": SAMPLES,
+    }
     # the stamp rate is the rate of the header stamps (100 Hz here), whatever the publishing pace
     topics = {t["name"]: t for t in report["bag"]["topics"]}
     for name in ("/ground_truth/odom", "/reference", "/module_states"):
@@ -182,7 +219,11 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
         assert topics[name]["receive_rate"] > 0.0
     assert topics["/flight_structure"]["stamp_rate"] == 0.0  # one message: no rate
     (structure,) = report["structures"]
-    assert (structure["structure_id"], structure["n"], structure["fitness"]) == ("rec-test", 3, -12.5)
+    assert (structure["structure_id"], structure["n"], structure["fitness"]) == (
+        "rec-test",
+        3,
+        -12.5,
+    )
     tracking = report["tracking"]
     assert tracking["position_rms"] == pytest.approx(math.hypot(*OFFSET), rel=1e-9)
     assert tracking["attitude_rms"] == pytest.approx(YAW_ERROR, rel=1e-9)
@@ -195,11 +236,17 @@ def test_inspect_reports_the_published_metrics(recorded, tmp_path):
     assert thrust["saturated_samples"] == SAMPLES - 35
     assert plot.is_file() and plot.stat().st_size > 1000
     text = run_inspect(str(bag))
-    assert text.returncode == 0 and "position RMS error" in text.stdout and "rec-test" in text.stdout
+    assert (
+        text.returncode == 0 and "position RMS error" in text.stdout and "rec-test" in text.stdout
+    )
     assert "stamp Hz" in text.stdout and "receive Hz" in text.stdout
     assert "(header stamps)" in text.stdout
     listing = run_inspect(str(bag), "--topic-list")
-    assert listing.returncode == 0 and "/module_states" in listing.stdout and "RMS" not in listing.stdout
+    assert (
+        listing.returncode == 0
+        and "/module_states" in listing.stdout
+        and "RMS" not in listing.stdout
+    )
 
 
 def test_inspect_without_reference_reports_state_only(recorded, tmp_path):
@@ -212,7 +259,9 @@ def test_inspect_without_reference_reports_state_only(recorded, tmp_path):
     types = MessageTypes()
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         msgdef, digest = types.definition("nav_msgs/msg/Odometry")
-        connection = writer.add_connection("/ground_truth/odom", "nav_msgs/msg/Odometry", msgdef=msgdef, rihs01=digest)
+        connection = writer.add_connection(
+            "/ground_truth/odom", "nav_msgs/msg/Odometry", msgdef=msgdef, rihs01=digest
+        )
         for k, odom in enumerate(messages["/ground_truth/odom"]):
             writer.write(connection, k * PERIOD_NS, serialize_message(odom))
     result = run_inspect(str(bag), "--json")
@@ -222,7 +271,9 @@ def test_inspect_without_reference_reports_state_only(recorded, tmp_path):
     assert any("no /reference" in note for note in report["notes"])
     x = [0.01 * k + OFFSET[0] for k in range(SAMPLES)]
     assert report["state_statistics"]["position_max"][0] == pytest.approx(max(x))
-    assert report["state_statistics"]["position_mean"][2] == pytest.approx(np.mean([1.0 + 0.02 * k for k in range(SAMPLES)]))
+    assert report["state_statistics"]["position_mean"][2] == pytest.approx(
+        np.mean([1.0 + 0.02 * k for k in range(SAMPLES)])
+    )
 
 
 @pytest.mark.parametrize("case", ["missing", "not_a_bag", "not_an_mcap", "bad_metadata"])
@@ -247,7 +298,8 @@ def test_inspect_error_paths_are_one_line(recorded, tmp_path, case):
 
 def test_inspect_reads_a_truncated_bag_and_says_what_it_recovered(recorded, tmp_path):
     """A bag cut in the middle of its MCAP (what a crash leaves): the complete chunks are read, the
-    report says how many messages survived, and the bag itself is only changed by --recover."""
+    report says how many messages survived, and the bag itself is only changed by --recover.
+    """
     from modquad_sim.bag_recovery import scan_mcap
 
     bag, messages, _, _ = recorded
@@ -277,7 +329,9 @@ def test_recorder_refuses_to_overwrite(start_executable, tmp_path):
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "keep.txt").write_text("precious")
-    recorder = start_executable("modquad_sim", "recorder", "--ros-args", "-p", f"output:={existing}")
+    recorder = start_executable(
+        "modquad_sim", "recorder", "--ros-args", "-p", f"output:={existing}"
+    )
     recorder.popen.wait(timeout=READY_TIMEOUT)
     assert recorder.popen.returncode == 2
     assert "already exists" in recorder.output() and "Traceback" not in recorder.output()
@@ -287,7 +341,14 @@ def test_recorder_refuses_to_overwrite(start_executable, tmp_path):
 def test_recorder_closes_the_bag_on_sigterm(start_executable, ros, tmp_path):
     bag = tmp_path / "term"
     recorder = start_executable(
-        "modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topics:=[/term_test]", "-p",
+        "modquad_sim",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=[/term_test]",
+        "-p",
         "types:=[/term_test=nav_msgs/msg/Odometry]",
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
@@ -309,10 +370,22 @@ def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable
     from std_msgs.msg import String
 
     bag = tmp_path / "graph"
-    recorder = start_executable("modquad_sim", "recorder", "--ros-args", "-p", f"output:={bag}", "-p", "topics:=[/graph_test]")
-    assert recorder.wait_for_output("type from the graph pending: /graph_test", READY_TIMEOUT), recorder.output()
+    recorder = start_executable(
+        "modquad_sim",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=[/graph_test]",
+    )
+    assert recorder.wait_for_output("type from the graph pending: /graph_test", READY_TIMEOUT), (
+        recorder.output()
+    )
     publisher = ros.node.create_publisher(String, "/graph_test", 10)
-    assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, READY_TIMEOUT), recorder.output()
+    assert ros.spin_until(lambda: publisher.get_subscription_count() >= 1, READY_TIMEOUT), (
+        recorder.output()
+    )
     sent = [String(data=f"hello {i}") for i in range(4)]
     for msg in sent:
         publisher.publish(msg)
@@ -323,7 +396,9 @@ def test_recorder_resolves_an_unknown_topic_type_from_the_graph(start_executable
     with rosbags_highlevel.AnyReader([bag]) as reader:
         (connection,) = reader.connections
         assert connection.msgtype == "std_msgs/msg/String"
-        assert [reader.deserialize(raw, connection.msgtype).data for _, _, raw in reader.messages()] == [m.data for m in sent]
+        assert [
+            reader.deserialize(raw, connection.msgtype).data for _, _, raw in reader.messages()
+        ] == [m.data for m in sent]
 
 
 def test_cdr_stamp_is_read_from_the_serialised_bytes_in_either_byte_order():

@@ -19,10 +19,10 @@ pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 pytest.importorskip("rclpy")
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
-from modquad_msgs.msg import ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from test_recorder import READY_TIMEOUT, run_inspect  # noqa: E402
 
+from modquad_msgs.msg import ModuleStateArray  # noqa: E402
 from modquad_sim.bag_recovery import mcap_is_closed  # noqa: E402
 from modquad_sim.recorder import DEFAULT_SYNC_PERIOD  # noqa: E402
 
@@ -61,7 +61,8 @@ def _numbered(k: int):
 @pytest.fixture
 def crashed(start_executable, ros, tmp_path):
     """(bag, its topics, publish wall times ns by sequence number, kill wall time ns, metadata
-    count at the kill)."""
+    count at the kill).
+    """
     bag = tmp_path / "crashed"
     run = f"/sigkill_{os.getpid()}_{time.monotonic_ns()}"
     topics = (f"{run}/ground_truth/odom", f"{run}/module_states")

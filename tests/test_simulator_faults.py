@@ -15,22 +15,22 @@ pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.srv")
 
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
-from modquad_msgs.srv import InjectFault  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 from sim_helpers import (  # noqa: E402
-    NodeProcess,
     command_msg,
+    NodeProcess,
     share_file,
     spin_until,
     structure_msg,
 )
+
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
+from modquad_msgs.srv import InjectFault  # noqa: E402
+from modquad_opt.inventory import load_inventory  # noqa: E402
+from modquad_opt.structure import FlightStructure  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LATCHED = QoSProfile(
@@ -45,7 +45,8 @@ def stamp_ns(stamp) -> int:
 
 def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
     """The installed simulator_node with the shipped YAMLs plus ``overrides`` (a node-named
-    params file loaded last: rcl drops ``-p`` overrides once a ``/**`` file is loaded)."""
+    params file loaded last: rcl drops ``-p`` overrides once a ``/**`` file is loaded).
+    """
     override_file = tmp_path / f"{name}_overrides.yaml"
     override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
     ros_args = [
@@ -91,9 +92,9 @@ class HoverProbe:
     def inject(
         self, module_id: str, kind: str, factor: float = 0.0, at_time: float = -1.0
     ) -> InjectFault.Response:
-        assert self.fault_client.wait_for_service(
-            timeout_sec=15.0
-        ), "inject_fault service not available"
+        assert self.fault_client.wait_for_service(timeout_sec=15.0), (
+            "inject_fault service not available"
+        )
         request = InjectFault.Request(
             module_id=module_id, kind=kind, factor=factor, at_time=at_time
         )
@@ -160,9 +161,9 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         answer = probe.inject(ids[2], "dead")
         assert answer.success and "struck at sim time" in answer.message, answer.message
         struck_ns = round(float(answer.message.split("sim time ")[1].split(" s")[0]) * 1e9)
-        assert probe.spin_until(
-            lambda: probe.latest().health[2] == ModuleStateArray.DEAD, 10.0
-        ), sim.log()
+        assert probe.spin_until(lambda: probe.latest().health[2] == ModuleStateArray.DEAD, 10.0), (
+            sim.log()
+        )
         dead = [s for s in probe.states if s.health[2] == ModuleStateArray.DEAD]
         # the state at the strike time was out already; the next one, a period later, shows it
         assert min(stamp_ns(s.header.stamp) for s in dead) == struck_ns + PERIOD_NS
@@ -180,9 +181,9 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         assert list(probe.latest().health) == [0, 1, 3, 2, 0]
 
         count = len(probe.odom_stamps)
-        assert probe.spin_until(
-            lambda: len(probe.odom_stamps) > count + 10, 10.0
-        ), "the node stopped stepping"
+        assert probe.spin_until(lambda: len(probe.odom_stamps) > count + 10, 10.0), (
+            "the node stopped stepping"
+        )
     finally:
         probe.close()
         code = sim.stop()
@@ -220,7 +221,8 @@ def test_invalid_fault_and_disturbance_parameters_stop_the_node_with_the_reason(
 
 def fly_disturbed(tmp_path, name: str, gust_seed: int, steps: int = 60) -> np.ndarray:
     """Ground truth (steps + 1, 6) of a lockstep hover under wind, gusts, a payload step and a
-    scripted fault, stamp-ordered."""
+    scripted fault, stamp-ordered.
+    """
     plus = FlightStructure(load_inventory("five_equal"), PLUS, 0.4)
     sim = start_simulator(
         tmp_path,

@@ -16,23 +16,25 @@ pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
+from sim_helpers import command_msg, NodeProcess, share_file, spin_until, structure_msg  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure  # noqa: E402
-from sim_helpers import NodeProcess, command_msg, share_file, spin_until, structure_msg  # noqa: E402
 
 CONTROL_RATE = 100.0  # Hz, from the shipped control.yaml
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 TEE = np.array([[0, 0], [1, 0], [2, 0], [1, 1], [1, 2]])
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 def stamp_ns(stamp) -> int:
@@ -82,7 +84,9 @@ class Probe:
         return spin_until(self.executor, predicate, timeout)
 
     def reset(self, timeout: float = 5.0) -> Trigger.Response:
-        assert self.reset_client.wait_for_service(timeout_sec=timeout), "reset service not available"
+        assert self.reset_client.wait_for_service(timeout_sec=timeout), (
+            "reset service not available"
+        )
         future = self.reset_client.call_async(Trigger.Request())
         assert self.spin_until(future.done, timeout), "reset service did not answer"
         return future.result()
@@ -96,13 +100,17 @@ class Probe:
 def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
     """The installed simulator_node with the shipped YAMLs plus ``overrides`` in a third params
     file (``-p`` overrides are dropped by rcl when a ``/**`` params file such as control.yaml is
-    loaded, so they go in a node-named file, loaded last)."""
+    loaded, so they go in a node-named file, loaded last).
+    """
     override_file = tmp_path / f"{name}_overrides.yaml"
     override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
     ros_args = [
-        "--params-file", str(share_file("modquad_sim", "config/control.yaml")),
-        "--params-file", str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file", str(override_file),
+        "--params-file",
+        str(share_file("modquad_sim", "config/control.yaml")),
+        "--params-file",
+        str(share_file("modquad_sim", "config/simulator.yaml")),
+        "--params-file",
+        str(override_file),
     ]
     return NodeProcess("modquad_sim", "simulator_node", ros_args, tmp_path / f"{name}.log")
 
@@ -122,14 +130,18 @@ def test_realtime_odom_at_control_rate_rejections_and_reset(tmp_path, five):
         bad = structure_msg(plus, "bad")
         bad.positions[0].x += 0.3
         probe.structure_pub.publish(bad)
-        assert probe.spin_until(lambda: "rejected /flight_structure 'bad'" in sim.log(), 20.0), sim.log()
+        assert probe.spin_until(lambda: "rejected /flight_structure 'bad'" in sim.log(), 20.0), (
+            sim.log()
+        )
         assert not probe.odom
         probe.structure_pub.publish(structure_msg(plus, "plus"))
         assert probe.spin_until(lambda: len(probe.odom) > 5, 10.0), sim.log()
 
         # Commands for another structure are rejected (warning), thrust stays at zero.
         probe.answer = lambda odom: command_msg(hover(plus), "other", odom.header.stamp)
-        assert probe.spin_until(lambda: "rejected /module_commands: command for structure 'other'" in sim.log(), 5.0), sim.log()
+        assert probe.spin_until(
+            lambda: "rejected /module_commands: command for structure 'other'" in sim.log(), 5.0
+        ), sim.log()
         assert all(max(s.thrust) == 0.0 for s in probe.states)
 
         # Hover commands answering each /odom: received at the control rate, thrust -> m g.
@@ -138,15 +150,26 @@ def test_realtime_odom_at_control_rate_rejections_and_reset(tmp_path, five):
         assert probe.spin_until(lambda: len(probe.odom) >= 150, 10.0)
         wall = np.array([t for t, _ in probe.odom])
         stamps = np.array([stamp_ns(m.header.stamp) for _, m in probe.odom])
-        assert np.all(np.diff(stamps) == round(1e9 / CONTROL_RATE))  # one message per control period
+        assert np.all(
+            np.diff(stamps) == round(1e9 / CONTROL_RATE)
+        )  # one message per control period
         achieved = (len(wall) - 1) / (wall[-1] - wall[0])
-        assert achieved > 0.5 * CONTROL_RATE, f"/odom at {achieved:.1f} Hz, requested {CONTROL_RATE} Hz"
+        assert achieved > 0.5 * CONTROL_RATE, (
+            f"/odom at {achieved:.1f} Hz, requested {CONTROL_RATE} Hz"
+        )
         np.testing.assert_allclose(probe.states[-1].thrust, hover(plus, 1.2)[:, 2], rtol=1e-3)
         assert probe.states[-1].structure_id == "plus"
-        assert probe.odom[-1][1].header.frame_id == "world" and probe.odom[-1][1].child_frame_id == "structure"
+        assert (
+            probe.odom[-1][1].header.frame_id == "world"
+            and probe.odom[-1][1].child_frame_id == "structure"
+        )
         assert probe.truth[-1].twist.twist.linear.z > 0.5  # 1.2 x hover climbs
-        assert min(m.pose.pose.position.z for m in probe.truth) > 0.0  # started at 2 m, never landed
-        assert set(stamps[:-5].tolist()) <= {stamp_ns(c.clock) for c in probe.clock}  # /clock = sim time
+        assert (
+            min(m.pose.pose.position.z for m in probe.truth) > 0.0
+        )  # started at 2 m, never landed
+        assert set(stamps[:-5].tolist()) <= {
+            stamp_ns(c.clock) for c in probe.clock
+        }  # /clock = sim time
         arrows = [m for m in probe.markers[-1].markers]
         assert len(arrows) == plus.n and {m.ns for m in arrows} == {"thrust"}
         assert {m.header.frame_id for m in arrows} == {"world"}
@@ -160,13 +183,19 @@ def test_realtime_odom_at_control_rate_rejections_and_reset(tmp_path, five):
         response = probe.reset()
         assert response.success and "tee" in response.message
         assert probe.spin_until(lambda: any(s.structure_id == "tee" for s in probe.states), 5.0)
-        reset_stamp = next(stamp_ns(s.header.stamp) for s in probe.states if s.structure_id == "tee")
-        assert probe.spin_until(lambda: any(stamp_ns(m.header.stamp) == reset_stamp for m in probe.truth[count:]), 5.0)
+        reset_stamp = next(
+            stamp_ns(s.header.stamp) for s in probe.states if s.structure_id == "tee"
+        )
+        assert probe.spin_until(
+            lambda: any(stamp_ns(m.header.stamp) == reset_stamp for m in probe.truth[count:]), 5.0
+        )
         first = next(m for m in probe.truth[count:] if stamp_ns(m.header.stamp) == reset_stamp)
         position, velocity = first.pose.pose.position, first.twist.twist.linear
         assert (position.x, position.y, position.z) == (0.0, 0.0, 2.0)
         assert (velocity.x, velocity.y, velocity.z) == (0.0, 0.0, 0.0)
-        assert len({stamp_ns(m.header.stamp) for m in probe.truth}) == len(probe.truth)  # stamps unique
+        assert len({stamp_ns(m.header.stamp) for m in probe.truth}) == len(
+            probe.truth
+        )  # stamps unique
     finally:
         probe.close()
         code = sim.stop()
@@ -175,8 +204,11 @@ def test_realtime_odom_at_control_rate_rejections_and_reset(tmp_path, five):
 
 def fly_lockstep(tmp_path, name: str, structure, steps: int, seed: int):
     """Drive a lockstep simulator for ``steps`` control periods; returns the (stamp-ordered)
-    measured and true states and the wall time the steps took."""
-    sim = start_simulator(tmp_path, name, time_mode="lockstep", seed=seed, initial_position=[0.0, 0.0, 1.0])
+    measured and true states and the wall time the steps took.
+    """
+    sim = start_simulator(
+        tmp_path, name, time_mode="lockstep", seed=seed, initial_position=[0.0, 0.0, 1.0]
+    )
     probe = Probe(f"sim_test_{name}")
     measured, truth = {}, {}
 
@@ -184,7 +216,12 @@ def fly_lockstep(tmp_path, name: str, structure, steps: int, seed: int):
         stamp = stamp_ns(odom.header.stamp)
         if stamp in measured:
             return None  # a re-send of a state already answered
-        p, q, v, w = odom.pose.pose.position, odom.pose.pose.orientation, odom.twist.twist.linear, odom.twist.twist.angular
+        p, q, v, w = (
+            odom.pose.pose.position,
+            odom.pose.pose.orientation,
+            odom.twist.twist.linear,
+            odom.twist.twist.angular,
+        )
         measured[stamp] = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z)
         # a reproducible, state-dependent command: climb and tilt depending on the measured height
         tilt = 0.05 * np.tanh(p.z - 1.0)
@@ -212,7 +249,9 @@ def fly_lockstep(tmp_path, name: str, structure, steps: int, seed: int):
         code = sim.stop()
     assert code == 0, sim.log()
     assert "rejected /module_commands (holding the last valid command)" in sim.log()
-    assert np.all(np.diff(keys) == round(1e9 / CONTROL_RATE)), "lockstep skipped or repeated a step"
+    assert np.all(np.diff(keys) == round(1e9 / CONTROL_RATE)), (
+        "lockstep skipped or repeated a step"
+    )
     return np.array([measured[k] for k in keys]), np.array([truth[k] for k in keys]), wall
 
 
@@ -224,14 +263,18 @@ def test_lockstep_is_bit_identical_for_one_seed(tmp_path, five):
     assert measured_a.shape == (steps + 1, 13) and truth_a.shape == (steps + 1, 6)
     np.testing.assert_array_equal(measured_a, measured_b)
     np.testing.assert_array_equal(truth_a, truth_b)
-    assert truth_a[-1, 5] > 0.5 and truth_a[-1, 0] != 0.0  # it really flew: climbing (1.3 x hover), tilted
+    assert (
+        truth_a[-1, 5] > 0.5 and truth_a[-1, 0] != 0.0
+    )  # it really flew: climbing (1.3 x hover), tilted
     assert np.any(measured_a[1:, 0:3] != truth_a[1:, 0:3])  # /odom carries noise
-    print(f"lockstep: {steps} steps of {1 / CONTROL_RATE:g} s in {wall_a:.2f} s / {wall_b:.2f} s wall")
+    print(
+        f"lockstep: {steps} steps of {1 / CONTROL_RATE:g} s in {wall_a:.2f} s / {wall_b:.2f} s wall"
+    )
 
 
 def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five):
     from modquad_common.ros.messages import time_msg
-    from modquad_opt.conversions import StructureMessageError, structure_from_msg
+    from modquad_opt.conversions import structure_from_msg, StructureMessageError
     from modquad_sim.conversions import (
         command_from_msg,
         CommandMismatchError,
@@ -241,12 +284,19 @@ def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five)
     from modquad_sim.dynamics import make_state
 
     yaw = np.pi / 2  # structure x axis = world y axis
-    state = make_state((1.0, 2.0, 3.0), (0.0, 1.0, 0.0), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)), (0.1, 0.2, 0.3))
+    state = make_state(
+        (1.0, 2.0, 3.0),
+        (0.0, 1.0, 0.0),
+        (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)),
+        (0.1, 0.2, 0.3),
+    )
     odom = odometry_msg(state, 1_500_000_000, "world", "structure")
     q = odom.pose.pose.orientation
     np.testing.assert_allclose([q.x, q.y, q.z, q.w], [0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
     v = odom.twist.twist.linear
-    np.testing.assert_allclose([v.x, v.y, v.z], [1.0, 0.0, 0.0], atol=1e-15)  # world +y = structure +x
+    np.testing.assert_allclose(
+        [v.x, v.y, v.z], [1.0, 0.0, 0.0], atol=1e-15
+    )  # world +y = structure +x
     assert (odom.header.stamp.sec, odom.header.stamp.nanosec) == (1, 500_000_000)
     tf = transform_msg(state, 7, "world", "structure")
     assert (tf.transform.rotation.w, tf.transform.translation.z) == (q.w, 3.0)
@@ -255,7 +305,9 @@ def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five)
     assert structure_from_msg(structure_msg(plus, "p")).aim.tolist() == plus.aim.tolist()
     bad = structure_msg(plus, "p")
     bad.aim = bad.aim[:-4]
-    with pytest.raises(StructureMessageError, match="the AIM has 16 entries; 5 modules need 4 n = 20"):
+    with pytest.raises(
+        StructureMessageError, match="the AIM has 16 entries; 5 modules need 4 n = 20"
+    ):
         structure_from_msg(bad)
     command = np.arange(15, dtype=float).reshape(5, 3)
     parsed, stamp = command_from_msg(command_msg(command, "p", time_msg(42)), "p", 5)
@@ -294,7 +346,9 @@ def test_runtime_parameter_changes_get_the_start_up_checks(tmp_path):
 
         def set_timeout(seconds):
             value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=seconds)
-            future = client.call_async(SetParameters.Request(parameters=[Parameter(name="command_timeout", value=value)]))
+            future = client.call_async(
+                SetParameters.Request(parameters=[Parameter(name="command_timeout", value=value)])
+            )
             assert probe.spin_until(future.done, 10.0)
             return future.result().results[0]
 

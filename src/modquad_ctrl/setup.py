@@ -1,45 +1,47 @@
 """Installation of the ament_python package modquad_ctrl (colcon / ament_python)."""
-import os
+
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
 
 def data(pattern):
     """Files matching pattern, sorted; skips the dangling links a colcon --symlink-install
-    build directory keeps for data files deleted since the last build."""
+    build directory keeps for data files deleted since the last build.
+    """
     return sorted(f for f in glob(pattern) if os.path.isfile(f))
 
 
-PACKAGE_NAME = 'modquad_ctrl'
+PACKAGE_NAME = "modquad_ctrl"
 # One version for the whole repository: VERSION at its root (package.xml repeats it for
 # catkin_pkg; test_packaging.py checks that they agree).
-REPO_ROOT = os.path.join(os.path.dirname(os.path.realpath(__file__)), '..', '..')
-with open(os.path.join(REPO_ROOT, 'VERSION'), encoding='utf-8') as version_file:
+REPO_ROOT = os.path.join(os.path.dirname(os.path.realpath(__file__)), "..", "..")
+with open(os.path.join(REPO_ROOT, "VERSION"), encoding="utf-8") as version_file:
     VERSION = version_file.read().strip()
 
 setup(
     name=PACKAGE_NAME,
     version=VERSION,
-    packages=find_packages(exclude=['test', 'test.*']),
+    packages=find_packages(exclude=["test", "test.*"]),
     data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
-        ('share/' + PACKAGE_NAME, ['package.xml']),
-        ('share/' + PACKAGE_NAME + '/config', data('config/*.yaml')),
-        ('share/' + PACKAGE_NAME + '/launch', data('launch/*.launch.py')),
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+        ("share/" + PACKAGE_NAME + "/config", data("config/*.yaml")),
+        ("share/" + PACKAGE_NAME + "/launch", data("launch/*.launch.py")),
     ],
-    install_requires=['setuptools'],
-    extras_require={'test': ['pytest']},
+    install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
-    maintainer='modquad maintainers',
-    maintainer_email='maintainers@modquad.dev',
-    description='Control of modular quadrotor structures.',
-    license='MIT',
-    python_requires='>=3.11',
+    maintainer="modquad maintainers",
+    maintainer_email="maintainers@modquad.dev",
+    description="Control of modular quadrotor structures.",
+    license="MIT",
+    python_requires=">=3.11",
     entry_points={
-        'console_scripts': [
-            'controller_node = modquad_ctrl.controller_node:main',
-            'modquad-fly = modquad_ctrl.runner_cli:main',
+        "console_scripts": [
+            "controller_node = modquad_ctrl.controller_node:main",
+            "modquad-fly = modquad_ctrl.runner_cli:main",
         ],
     },
 )

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import math
 
-
 #: Characters of an argument quoted in an argparse error (a longer one is cut).
 QUOTED_ARGUMENT_CHARS = 60
 
@@ -16,7 +15,7 @@ def _quoted(text: str) -> str:
 
 
 def finite_float(text: str) -> float:
-    """argparse type: a finite float (the error quotes at most QUOTED_ARGUMENT_CHARS of it)."""
+    """Argparse type: a finite float (the error quotes at most QUOTED_ARGUMENT_CHARS of it)."""
     try:
         value = float(text)
     except ValueError:

@@ -45,7 +45,8 @@ def yaw_quaternion(yaw: float) -> FloatArray:
 
 def quaternion_to_rotation(q: npt.ArrayLike) -> FloatArray:
     """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first):
-    structure -> world."""
+    structure -> world.
+    """
     w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
     return np.array(
         [

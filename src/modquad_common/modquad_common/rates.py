@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from .stamps import NS_PER_S
 
 
-def physics_substeps(control_rate: float, physics_rate: float) -> Optional[int]:
+def physics_substeps(control_rate: float, physics_rate: float) -> int | None:
     """Physics steps per control period, or None when the rates do not fit together.
 
     They fit when ``physics_rate`` (Hz) is an integer multiple of ``control_rate`` (Hz) whose

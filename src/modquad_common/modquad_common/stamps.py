@@ -43,7 +43,8 @@ class FutureStampError(ModquadError):
 
 def check_stamp_not_ahead(stamp_ns: int, now_ns: int, tolerance_ns: int, now_name: str) -> None:
     """Raise :class:`FutureStampError` when ``stamp_ns`` is more than ``tolerance_ns`` after
-    ``now_ns`` (integer ns; ``now_name`` says what ``now_ns`` is, e.g. "sim time")."""
+    ``now_ns`` (integer ns; ``now_name`` says what ``now_ns`` is, e.g. "sim time").
+    """
     lead = int(stamp_ns) - int(now_ns)
     if lead > tolerance_ns:
         raise FutureStampError(

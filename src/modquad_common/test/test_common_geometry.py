@@ -3,10 +3,10 @@
 import argparse
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 from modquad_common.cli_types import finite_float
 from modquad_common.geometry import (
@@ -18,7 +18,7 @@ from modquad_common.geometry import (
     yaw_quaternion,
 )
 from modquad_common.rates import physics_substeps
-from modquad_common.stamps import NS_PER_S, duration_ns, stamp_ns
+from modquad_common.stamps import duration_ns, NS_PER_S, stamp_ns
 
 finite = st.floats(-10.0, 10.0)
 
@@ -87,6 +87,7 @@ def test_physics_substeps():
 def test_stamps():
     class Stamp:
         sec, nanosec = 3, 250
+
     assert stamp_ns(Stamp) == 3 * NS_PER_S + 250
     assert duration_ns(Stamp) == 3_000_000_250
 

@@ -26,10 +26,10 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
-from modquad_opt.structure import FlightStructure, allocation_matrix
+from modquad_opt.structure import allocation_matrix, FlightStructure
 from modquad_sim.actuators import wrap_angle
 
-from .limited import LimitedResult, allocate_limited
+from .limited import allocate_limited, LimitedResult
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -64,8 +64,15 @@ class Allocator:
 
     def __post_init__(self) -> None:
         positions = np.array(self.positions, dtype=np.float64)
-        if positions.ndim != 2 or positions.shape[1] != 3 or positions.shape[0] < 1 or not np.all(np.isfinite(positions)):
-            raise AllocationError(f"positions must be a finite (n, 3) array, got shape {positions.shape}")
+        if (
+            positions.ndim != 2
+            or positions.shape[1] != 3
+            or positions.shape[0] < 1
+            or not np.all(np.isfinite(positions))
+        ):
+            raise AllocationError(
+                f"positions must be a finite (n, 3) array, got shape {positions.shape}"
+            )
         matrix = allocation_matrix(positions)
         sigma = np.linalg.svd(matrix, compute_uv=False)
         if sigma[-1] <= RANK_TOLERANCE * sigma[0]:
@@ -74,12 +81,17 @@ class Allocator:
                 f"the allocation matrix has rank {rank} < 6: the {positions.shape[0]} modules are collinear, "
                 "so the structure cannot produce a torque about their line"
             )
-        for name, value in (("positions", positions), ("matrix", matrix), ("pseudo_inverse", np.linalg.pinv(matrix)), ("singular_values", sigma)):
+        for name, value in (
+            ("positions", positions),
+            ("matrix", matrix),
+            ("pseudo_inverse", np.linalg.pinv(matrix)),
+            ("singular_values", sigma),
+        ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_structure(cls, structure: FlightStructure) -> "Allocator":
+    def from_structure(cls, structure: FlightStructure) -> Allocator:
         """The allocator of a structure's module positions."""
         return cls(structure.positions)
 
@@ -102,7 +114,8 @@ class Allocator:
         self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
     ) -> LimitedResult:
         """Module forces of minimum sum |F_i|^2 with W F = wrench and |F_i| <= limits_i (n,) N, or
-        the prioritised closest reachable wrench (:func:`.limited.allocate_limited`)."""
+        the prioritised closest reachable wrench (:func:`.limited.allocate_limited`).
+        """
         u = np.asarray(wrench, dtype=np.float64)
         if u.shape != (6,) or not np.all(np.isfinite(u)):
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")

@@ -30,8 +30,8 @@ State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dy
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -150,9 +150,7 @@ class ControlParams:
     gravity: float = GRAVITY
 
     @classmethod
-    def from_structure(
-        cls, structure: FlightStructure, gravity: float = GRAVITY
-    ) -> "ControlParams":
+    def from_structure(cls, structure: FlightStructure, gravity: float = GRAVITY) -> ControlParams:
         """Parameters of a :class:`FlightStructure` (its M, J_S, positions, max thrusts)."""
         return cls(
             structure.total_mass,
@@ -232,8 +230,9 @@ def compute_wrench(
 def integrate_error(
     integral: npt.ArrayLike, state: npt.ArrayLike, reference: Reference, dt: float, gains: Gains
 ) -> FloatArray:
-    """int e_p after one more period ``dt`` s (world frame, m s), each component clipped to
-    +-``gains.integral_limit`` (anti wind-up)."""
+    """Int e_p after one more period ``dt`` s (world frame, m s), each component clipped to
+    +-``gains.integral_limit`` (anti wind-up).
+    """
     e_p = reference.position - np.asarray(state, dtype=np.float64)[0:3]
     limit = gains.integral_limit
     return np.clip(np.asarray(integral, dtype=np.float64) + dt * e_p, -limit, limit)
@@ -302,7 +301,8 @@ class Controller:
 
     def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
         """The command for ``state`` (13,) against ``reference``; then integrate e_p over ``dt`` s
-        (the time until the next call). A non-finite state gets :meth:`hover` (failsafe)."""
+        (the time until the next call). A non-finite state gets :meth:`hover` (failsafe).
+        """
         if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
             return self.hover()
         wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
@@ -317,7 +317,8 @@ class Controller:
     def hover(self) -> ControlOutput:
         """Failsafe command (stale or non-finite state): the hover wrench of the last good
         attitude, [R^T (0, 0, M g); 0] (level when no state was good yet), allocated as usual.
-        The integral and the last good state are left as they are."""
+        The integral and the last good state are left as they are.
+        """
         quaternion = (
             np.array([1.0, 0.0, 0.0, 0.0])
             if self.last_good_state is None

@@ -43,51 +43,50 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from geometry_msgs.msg import WrenchStamped
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
-from std_msgs.msg import String
 from nav_msgs.msg import Odometry
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
+from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from modquad_opt.conversions import structure_from_msg
 from modquad_common.errors import ModquadError
-from modquad_common.ros.messages import module_command_array
 from modquad_common.ros.callback_guard import GuardedNode
+from modquad_common.ros.messages import module_command_array
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
 from modquad_common.ros.throttle import WARN_PERIOD
 from modquad_common.stamps import (
+    check_stamp_not_ahead,
     DEFAULT_FUTURE_STAMP_TOLERANCE,
     FUTURE_STAMP_TOLERANCE_RANGE,
     FutureStampError,
-    check_stamp_not_ahead,
     stamp_ns,
 )
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+from modquad_opt.conversions import structure_from_msg
 from modquad_sim.dynamics import StructureBody
 
 from .allocation import UnderActuatedError
 from .controller import (
+    Controller,
+    ControlParams,
     FEEDFORWARD_MODELS,
     GAIN_MODES,
-    ControlParams,
-    Controller,
     Gains,
     GainsError,
 )
-from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability, updated_availability
 from .conversions import (
     reference_from_msg,
     reference_msg,
     state_from_odometry,
     wrench_msg,
 )
-from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
+from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability, updated_availability
+from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
 GAIN_NAMES = (
@@ -211,7 +210,9 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         DEFAULT_FUTURE_STAMP_TOLERANCE,
         float_descriptor(
             "s; an /odom stamped later than the node clock (/clock under use_sim_time) + this "
-            "is rejected", *FUTURE_STAMP_TOLERANCE_RANGE, False,
+            "is rejected",
+            *FUTURE_STAMP_TOLERANCE_RANGE,
+            False,
         ),
     ),
 }

@@ -16,11 +16,11 @@ Quaternions: (w, x, y, z) in the core, (x, y, z, w) in geometry_msgs.
 
 from __future__ import annotations
 
-import numpy as np
-import numpy.typing as npt
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
+import numpy as np
+import numpy.typing as npt
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from modquad_common.errors import ModquadError
@@ -58,8 +58,12 @@ def state_from_odometry(msg: Odometry) -> FloatArray:
     position = _finite([pose.position.x, pose.position.y, pose.position.z], "odometry position")
     quaternion = _quaternion(pose.orientation, "odometry orientation")
     v_body = _finite([twist.linear.x, twist.linear.y, twist.linear.z], "odometry linear velocity")
-    rates = _finite([twist.angular.x, twist.angular.y, twist.angular.z], "odometry angular velocity")
-    return np.concatenate([position, quaternion_to_rotation(quaternion) @ v_body, quaternion, rates])
+    rates = _finite(
+        [twist.angular.x, twist.angular.y, twist.angular.z], "odometry angular velocity"
+    )
+    return np.concatenate(
+        [position, quaternion_to_rotation(quaternion) @ v_body, quaternion, rates]
+    )
 
 
 def _xyz(v) -> list[float]:
@@ -81,8 +85,12 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
         angular_velocity = _finite(_xyz(point.velocities[0].angular), "reference angular velocity")
     if point.accelerations:
         acceleration = _finite(_xyz(point.accelerations[0].linear), "reference acceleration")
-        angular_acceleration = _finite(_xyz(point.accelerations[0].angular), "reference angular acceleration")
-    return Reference(position, velocity, acceleration, quaternion, angular_velocity, angular_acceleration)
+        angular_acceleration = _finite(
+            _xyz(point.accelerations[0].angular), "reference angular acceleration"
+        )
+    return Reference(
+        position, velocity, acceleration, quaternion, angular_velocity, angular_acceleration
+    )
 
 
 def _twist(linear: FloatArray, angular: FloatArray) -> Twist:
@@ -95,14 +103,22 @@ def _twist(linear: FloatArray, angular: FloatArray) -> Twist:
 def reference_msg(reference: Reference, stamp: Time, frame: str) -> MultiDOFJointTrajectory:
     """A /reference message of the setpoint for time ``stamp``: one point with time_from_start 0
     (a trajectory message's point is due at header.stamp + time_from_start, which is how the bag
-    inspector aligns it with the state)."""
+    inspector aligns it with the state).
+    """
     msg = MultiDOFJointTrajectory(joint_names=[REFERENCE_JOINT])
     msg.header.stamp = stamp
     msg.header.frame_id = frame
     transform = Transform()
-    transform.translation.x, transform.translation.y, transform.translation.z = (float(v) for v in reference.position)
+    transform.translation.x, transform.translation.y, transform.translation.z = (
+        float(v) for v in reference.position
+    )
     w, x, y, z = (float(v) for v in reference.quaternion)
-    transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w = x, y, z, w
+    transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w = (
+        x,
+        y,
+        z,
+        w,
+    )
     point = MultiDOFJointTrajectoryPoint(
         transforms=[transform],
         velocities=[_twist(reference.velocity, reference.angular_velocity)],

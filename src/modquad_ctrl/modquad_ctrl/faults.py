@@ -25,10 +25,10 @@ Failure ends (:class:`FaultStatus`):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 import enum
 import math
-from typing import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -122,7 +122,7 @@ class ModuleAvailability:
         object.__setattr__(self, "all_usable", bool(np.all(usable)))
 
     @classmethod
-    def healthy(cls, max_thrusts: npt.ArrayLike) -> "ModuleAvailability":
+    def healthy(cls, max_thrusts: npt.ArrayLike) -> ModuleAvailability:
         """Every module healthy at its max thrust (n,) N."""
         limits = np.asarray(max_thrusts, dtype=np.float64)
         return cls(
@@ -132,7 +132,7 @@ class ModuleAvailability:
     @classmethod
     def from_states(
         cls, available_max_thrust: npt.ArrayLike, health: npt.ArrayLike, actuators: npt.ArrayLike
-    ) -> "ModuleAvailability":
+    ) -> ModuleAvailability:
         """From a /module_states sample: available thrusts (n,), health (n,), applied actuator
         states (n, 3) (tilt rad, twist rad, thrust N) -- a stuck module's frozen force is their
         forward kinematics.
@@ -163,7 +163,8 @@ class ModuleAvailability:
     ) -> bool:
         """Whether a /module_states sample (the arguments of :meth:`from_states`) gives this
         availability again: same available thrusts, same health and, for a STUCK module only,
-        the same frozen force (a healthy module's actuator state does not matter)."""
+        the same frozen force (a healthy module's actuator state does not matter).
+        """
         limits = np.asarray(available_max_thrust, dtype=np.float64)
         codes = np.asarray(health)
         if not (
@@ -181,7 +182,8 @@ class ModuleAvailability:
 
     def describe(self, module_ids: Sequence[str] | None = None) -> str:
         """``"healthy"`` or e.g. ``"module m3 dead, module m5 weak (2.1 N)"``: modules named by
-        ``module_ids`` (n,), else by 1-based index."""
+        ``module_ids`` (n,), else by 1-based index.
+        """
         names = {Health.WEAK: "weak", Health.STUCK: "stuck", Health.DEAD: "dead"}
         parts = []
         for i, code in enumerate(self.health.tolist()):
@@ -202,7 +204,8 @@ def updated_availability(
     """The availability of a /module_states sample: ``current`` itself when the sample
     :meth:`~ModuleAvailability.matches` it (so the allocator's per-availability preparation is
     not redone every cycle), else a new one (:meth:`ModuleAvailability.from_states`, which
-    raises AllocationError on a bad sample)."""
+    raises AllocationError on a bad sample).
+    """
     if current is not None and current.matches(available_max_thrust, health, actuators):
         return current
     return ModuleAvailability.from_states(available_max_thrust, health, actuators)

@@ -20,8 +20,8 @@ true state at the control samples from ``metrics_start`` on.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -33,12 +33,12 @@ from modquad_sim.actuators import ActuatorParams
 from modquad_sim.disturbances import Disturbances
 from modquad_sim.dynamics import make_state
 from modquad_sim.faults import Health, ModuleFault
-from modquad_sim.metrics import ThrustMetrics, TrackingMetrics, thrust_metrics, tracking_metrics
+from modquad_sim.metrics import thrust_metrics, ThrustMetrics, tracking_metrics, TrackingMetrics
 from modquad_sim.sensors import NoiseParams
 from modquad_sim.simulation import SimConfig, SimState, Simulator
 
 from .allocation import inverse_kinematics
-from .controller import ControlParams, Controller, Gains, compute_wrench
+from .controller import compute_wrench, Controller, ControlParams, Gains
 from .faults import ALLOCATION_MODES, FaultTolerantAllocator, ModuleAvailability
 from .trajectories import Trajectory
 

@@ -23,33 +23,32 @@ Ctrl-C.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import dataclasses
 import math
-import sys
 from pathlib import Path
-from typing import Optional, Sequence
+import sys
 
 import numpy as np
 
 from modquad_common.cli_types import finite_float
 from modquad_common.errors import ModquadError
 from modquad_opt.inventory import load_inventory
-from modquad_opt.planner import PlannerSettings, plan
-from modquad_opt.structure_file import is_structure_file, load_structure_file
+from modquad_opt.planner import plan, PlannerSettings
 from modquad_opt.structure import FlightStructure
-
+from modquad_opt.structure_file import is_structure_file, load_structure_file
 from modquad_sim.faults import parse_faults
 
 from .controller import FEEDFORWARD_MODELS, GAIN_MODES, Gains
 from .faults import ALLOCATION_MODES
-from .runner import NO_NOISE, START_MODES, RunConfig, RunResult, run
-from .trajectories import TRAJECTORY_NAMES, make_trajectory
+from .runner import NO_NOISE, run, RunConfig, RunResult, START_MODES
+from .trajectories import make_trajectory, TRAJECTORY_NAMES
 
 PROG = "modquad-fly"
 
 
 def seed_value(text: str) -> int:
-    """argparse type: a seed, an integer >= 0."""
+    """Argparse type: a seed, an integer >= 0."""
     try:
         value = int(text)
     except ValueError:
@@ -60,16 +59,45 @@ def seed_value(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop.")
-    parser.add_argument("structure", help="structure file (modquad-plan --output) or inventory name / YAML path")
-    parser.add_argument("--trajectory", choices=TRAJECTORY_NAMES, default="hover", help="reference (default: hover)")
-    parser.add_argument("--duration", type=finite_float, default=10.0, help="s of sim time (default 10)")
-    parser.add_argument("--seed", type=seed_value, default=0, help="seed of the noise (and of the planner for an inventory)")
-    parser.add_argument("--height", type=finite_float, default=1.0, help="m, height of the reference (default 1)")
-    parser.add_argument("--start", choices=START_MODES, default="reference", help="trimmed on the reference, or on the ground")
-    parser.add_argument("--no-noise", action="store_true", help="exact state feedback (no measurement noise)")
-    parser.add_argument("--metrics-start", type=finite_float, default=0.0, help="s; earlier samples are not scored")
-    parser.add_argument("--plot", type=Path, default=None, help="write a PNG of position and attitude tracking")
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop."
+    )
+    parser.add_argument(
+        "structure", help="structure file (modquad-plan --output) or inventory name / YAML path"
+    )
+    parser.add_argument(
+        "--trajectory",
+        choices=TRAJECTORY_NAMES,
+        default="hover",
+        help="reference (default: hover)",
+    )
+    parser.add_argument(
+        "--duration", type=finite_float, default=10.0, help="s of sim time (default 10)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=seed_value,
+        default=0,
+        help="seed of the noise (and of the planner for an inventory)",
+    )
+    parser.add_argument(
+        "--height", type=finite_float, default=1.0, help="m, height of the reference (default 1)"
+    )
+    parser.add_argument(
+        "--start",
+        choices=START_MODES,
+        default="reference",
+        help="trimmed on the reference, or on the ground",
+    )
+    parser.add_argument(
+        "--no-noise", action="store_true", help="exact state feedback (no measurement noise)"
+    )
+    parser.add_argument(
+        "--metrics-start", type=finite_float, default=0.0, help="s; earlier samples are not scored"
+    )
+    parser.add_argument(
+        "--plot", type=Path, default=None, help="write a PNG of position and attitude tracking"
+    )
     defaults = Gains()
     parser.add_argument(
         "--allocation",
@@ -166,7 +194,8 @@ def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
 
 def faults_seen(result: RunResult, module_ids: Sequence[str]) -> str:
     """``none`` or e.g. ``m2 dead from 5.000 s``: each module's health changes as the
-    controller saw them."""
+    controller saw them.
+    """
     names = {1: "weak", 2: "stuck", 3: "dead"}
     parts = []
     for i, module_id in enumerate(module_ids):
@@ -182,7 +211,8 @@ def faults_seen(result: RunResult, module_ids: Sequence[str]) -> str:
 
 def statuses(result: RunResult) -> str:
     """Samples per status: ``ok 1000`` or e.g.
-    ``ok 500, weight_not_carried 501 (from 5.000 s)``."""
+    ``ok 500, weight_not_carried 501 (from 5.000 s)``.
+    """
     parts = []
     times = result.times
     for status in dict.fromkeys(result.statuses):
@@ -219,7 +249,7 @@ def plot(result: RunResult, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         structure, label = load_structure(args.structure, args.seed)

@@ -17,8 +17,8 @@ Quaternions are (w, x, y, z), structure -> world, like the simulator core.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Protocol
 
 import numpy as np
@@ -80,7 +80,9 @@ def euler_quaternion(roll: float, pitch: float, yaw: float) -> FloatArray:
     )
 
 
-def euler_rates(angles: FloatArray, rates: FloatArray, accelerations: FloatArray) -> tuple[FloatArray, FloatArray]:
+def euler_rates(
+    angles: FloatArray, rates: FloatArray, accelerations: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """Body angular velocity and acceleration (3,) of ZYX Euler angles.
 
     Parameters
@@ -96,14 +98,18 @@ def euler_rates(angles: FloatArray, rates: FloatArray, accelerations: FloatArray
     dph, dth, dps = rates
     aph, ath, aps = accelerations
     sph, cph, sth, cth = math.sin(ph), math.cos(ph), math.sin(th), math.cos(th)
-    omega = np.array(
-        [dph - sth * dps, cph * dth + sph * cth * dps, -sph * dth + cph * cth * dps]
-    )
+    omega = np.array([dph - sth * dps, cph * dth + sph * cth * dps, -sph * dth + cph * cth * dps])
     omega_dot = np.array(
         [
             aph - cth * dth * dps - sth * aps,
-            -sph * dph * dth + cph * ath + (cph * dph * cth - sph * sth * dth) * dps + sph * cth * aps,
-            -cph * dph * dth - sph * ath + (-sph * dph * cth - cph * sth * dth) * dps + cph * cth * aps,
+            -sph * dph * dth
+            + cph * ath
+            + (cph * dph * cth - sph * sth * dth) * dps
+            + sph * cth * aps,
+            -cph * dph * dth
+            - sph * ath
+            + (-sph * dph * cth - cph * sth * dth) * dps
+            + cph * cth * aps,
         ]
     )
     return omega, omega_dot
@@ -126,7 +132,9 @@ def _check_finite(owner: object, *names: str) -> None:
 def _vector3(owner: object, name: str) -> None:
     value = tuple(float(v) for v in np.asarray(getattr(owner, name), dtype=np.float64).ravel())
     if len(value) != 3:
-        raise TrajectoryError(f"{type(owner).__name__}.{name} must be 3 numbers (m), got {getattr(owner, name)!r}")
+        raise TrajectoryError(
+            f"{type(owner).__name__}.{name} must be 3 numbers (m), got {getattr(owner, name)!r}"
+        )
     object.__setattr__(owner, name, value)
 
 
@@ -138,7 +146,9 @@ def _reference(
     rates: npt.ArrayLike,
     accelerations: npt.ArrayLike,
 ) -> Reference:
-    omega, omega_dot = euler_rates(np.asarray(angles), np.asarray(rates), np.asarray(accelerations))
+    omega, omega_dot = euler_rates(
+        np.asarray(angles), np.asarray(rates), np.asarray(accelerations)
+    )
     return Reference(
         np.asarray(position, dtype=np.float64),
         np.asarray(velocity, dtype=np.float64),
@@ -168,7 +178,8 @@ class Hover:
 @dataclass(frozen=True)
 class Circle:
     """A horizontal circle of ``radius`` m about (center_x, center_y) at ``height`` m, one lap per
-    ``period`` s counter-clockwise, level at constant ``yaw`` rad; at t = 0 at angle 0 (+x side)."""
+    ``period`` s counter-clockwise, level at constant ``yaw`` rad; at t = 0 at angle 0 (+x side).
+    """
 
     radius: float = 1.0
     period: float = 10.0
@@ -183,7 +194,9 @@ class Circle:
         object.__setattr__(self, "center", center)
         _check_finite(self, "radius", "period", "height", "center", "yaw")
         if self.radius < 0 or self.period <= 0:
-            raise TrajectoryError(f"Circle needs radius >= 0 m and period > 0 s, got {self.radius}, {self.period}")
+            raise TrajectoryError(
+                f"Circle needs radius >= 0 m and period > 0 s, got {self.radius}, {self.period}"
+            )
 
     def sample(self, t: float) -> Reference:
         w = 2.0 * math.pi / self.period
@@ -231,7 +244,15 @@ class SixDof:
     def __post_init__(self) -> None:
         _vector3(self, "center")
         _vector3(self, "size")
-        names = ("period", "roll_amplitude", "pitch_amplitude", "yaw_amplitude", "roll_period", "pitch_period", "yaw_period")
+        names = (
+            "period",
+            "roll_amplitude",
+            "pitch_amplitude",
+            "yaw_amplitude",
+            "roll_period",
+            "pitch_period",
+            "yaw_period",
+        )
         _check_finite(self, "center", "size", *names)
         periods = (self.period, self.roll_period, self.pitch_period, self.yaw_period)
         if min(periods) <= 0:
@@ -243,7 +264,11 @@ class SixDof:
     def sample(self, t: float) -> Reference:
         w, wr, wp, wy = self._omegas
         a, b, c = self.size
-        x, y, z = sinusoid(a, w, 0.0, t), sinusoid(0.5 * b, 2.0 * w, 0.0, t), sinusoid(c, w, 0.0, t)
+        x, y, z = (
+            sinusoid(a, w, 0.0, t),
+            sinusoid(0.5 * b, 2.0 * w, 0.0, t),
+            sinusoid(c, w, 0.0, t),
+        )
         roll = sinusoid(self.roll_amplitude, wr, 0.0, t)
         pitch = sinusoid(self.pitch_amplitude, wp, 0.0, t)
         yaw = sinusoid(self.yaw_amplitude, wy, 0.0, t)
@@ -270,7 +295,9 @@ def make_trajectory(name: str, height: float = 1.0) -> Trajectory:
         return Circle(height=height)
     if name == "six_dof":
         return SixDof(center=(0.0, 0.0, height))
-    raise TrajectoryError(f"unknown trajectory {name!r}; choose one of {', '.join(TRAJECTORY_NAMES)}")
+    raise TrajectoryError(
+        f"unknown trajectory {name!r}; choose one of {', '.join(TRAJECTORY_NAMES)}"
+    )
 
 
 __all__ = [

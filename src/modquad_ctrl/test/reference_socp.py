@@ -63,7 +63,11 @@ def max_fraction_socp(
         + [clarabel.NonnegativeConeT(1)]
     )
     solution = clarabel.DefaultSolver(
-        sp.csc_matrix((cols, cols)), q, sp.vstack([equality, cone, cap]).tocsc(), b, cones,
+        sp.csc_matrix((cols, cols)),
+        q,
+        sp.vstack([equality, cone, cap]).tocsc(),
+        b,
+        cones,
         settings,
     ).solve()
     if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):

@@ -1,20 +1,20 @@
 """Allocation (minimum-norm force decomposition) and module inverse kinematics."""
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 from modquad_common.geometry import GRAVITY, module_forces
-from modquad_opt.inventory import load_inventory
-from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
 from modquad_ctrl.allocation import (
     AllocationError,
     Allocator,
-    UnderActuatedError,
     inverse_kinematics,
+    UnderActuatedError,
 )
+from modquad_opt.inventory import load_inventory
+from modquad_opt.module_model import random_inventory
+from modquad_opt.structure import FlightStructure, random_layout
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LINE = np.array([[0, 0], [1, 0], [2, 0], [3, 0], [4, 0]])
@@ -68,21 +68,22 @@ def test_bad_wrench_raises():
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(0.01, 100.0)
-)
+@given(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(0.01, 100.0))
 def test_inverse_kinematics_round_trip(tilt, twist, thrust):
     force = module_forces([tilt, twist, thrust])
-    expected = np.array(
-        [np.sin(twist), -np.sin(tilt) * np.cos(twist), np.cos(tilt) * np.cos(twist)]
-    ) * thrust
+    expected = (
+        np.array([np.sin(twist), -np.sin(tilt) * np.cos(twist), np.cos(tilt) * np.cos(twist)])
+        * thrust
+    )
     np.testing.assert_allclose(force, expected, atol=1e-12)
     command = inverse_kinematics(force[None])[0]
     np.testing.assert_allclose(command, [tilt, twist, thrust], rtol=1e-7, atol=1e-7)
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(-50, 50), min_size=3, max_size=3).filter(lambda f: np.linalg.norm(f) > 1e-3))
+@given(
+    st.lists(st.floats(-50, 50), min_size=3, max_size=3).filter(lambda f: np.linalg.norm(f) > 1e-3)
+)
 def test_forward_of_inverse_is_identity(force):
     force = np.array([force])
     np.testing.assert_allclose(module_forces(inverse_kinematics(force)), force, atol=1e-9)

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from modquad_ctrl.runner_cli import main
 from modquad_opt.inventory import load_inventory, module_to_dict
 from modquad_opt.structure import FlightStructure
-from modquad_ctrl.runner_cli import main
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 
@@ -32,7 +32,9 @@ def _figure(output: str, label: str) -> float:
 
 
 def test_flies_a_structure_file(structure_file, capsys):
-    assert main([str(structure_file), "--trajectory", "circle", "--duration", "5", "--no-noise"]) == 0
+    assert (
+        main([str(structure_file), "--trajectory", "circle", "--duration", "5", "--no-noise"]) == 0
+    )
     out = capsys.readouterr().out
     assert "5 modules, 10.000 kg" in out
     assert 0 < _figure(out, "position RMS") < 0.01

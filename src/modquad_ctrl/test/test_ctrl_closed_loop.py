@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from modquad_ctrl.controller import compute_wrench, ControlParams, Gains, GainsError
+from modquad_ctrl.runner import NO_NOISE, run, RunConfig, RunSettingsError
+from modquad_ctrl.trajectories import Circle, euler_quaternion, Hover, SixDof
 from modquad_opt.fitness import structure_fitness
 from modquad_opt.inventory import load_inventory
 from modquad_opt.structure import FlightStructure
-from modquad_ctrl.controller import ControlParams, Gains, GainsError, compute_wrench
-from modquad_ctrl.runner import NO_NOISE, RunConfig, RunSettingsError, run
-from modquad_ctrl.trajectories import Circle, Hover, SixDof, euler_quaternion
 from modquad_sim.dynamics import make_state
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
@@ -38,7 +38,9 @@ def test_wrench_at_the_reference_is_the_feed_forward(plus):
     np.testing.assert_allclose(ref.rotation @ wrench[:3], force_world, atol=1e-9)
     w = ref.angular_velocity
     j = plus.inertia
-    np.testing.assert_allclose(wrench[3:], j @ ref.angular_acceleration + np.cross(w, j @ w), atol=1e-9)
+    np.testing.assert_allclose(
+        wrench[3:], j @ ref.angular_acceleration + np.cross(w, j @ w), atol=1e-9
+    )
 
 
 def test_attitude_error_torque_restores(plus):
@@ -51,7 +53,12 @@ def test_attitude_error_torque_restores(plus):
 
 
 def test_hover_holds_within_millimetres(plus):
-    result = run(plus, Hover((0.0, 0.0, 1.0)), RunConfig(duration=10.0, noise=NO_NOISE), np.random.default_rng(0))
+    result = run(
+        plus,
+        Hover((0.0, 0.0, 1.0)),
+        RunConfig(duration=10.0, noise=NO_NOISE),
+        np.random.default_rng(0),
+    )
     assert result.tracking.position_max < 1e-3
     assert result.tracking.attitude_max < 1e-3
     assert result.commands[-1, :, 2].sum() == pytest.approx(plus.total_mass * 9.81, rel=1e-6)
@@ -83,14 +90,34 @@ def test_takeoff_from_the_ground(plus):
 
 
 def test_circle_is_tracked(plus):
-    result = run(plus, Circle(radius=1.0, period=10.0, height=1.0), RunConfig(duration=10.0, noise=NO_NOISE), np.random.default_rng(0))
+    result = run(
+        plus,
+        Circle(radius=1.0, period=10.0, height=1.0),
+        RunConfig(duration=10.0, noise=NO_NOISE),
+        np.random.default_rng(0),
+    )
     assert result.tracking.position_rms < 0.01  # 0.63 m/s around a 1 m circle
     assert result.tracking.attitude_rms < 1e-3
 
 
 def test_six_dof_tracks_attitude_independently_of_position(plus):
-    result = run(plus, SixDof(), RunConfig(duration=12.0, noise=NO_NOISE), np.random.default_rng(0))
-    reference_tilt = np.degrees(np.arccos(np.clip(1 - 2 * (result.reference_quaternions[:, 1] ** 2 + result.reference_quaternions[:, 2] ** 2), -1, 1)))
+    result = run(
+        plus, SixDof(), RunConfig(duration=12.0, noise=NO_NOISE), np.random.default_rng(0)
+    )
+    reference_tilt = np.degrees(
+        np.arccos(
+            np.clip(
+                1
+                - 2
+                * (
+                    result.reference_quaternions[:, 1] ** 2
+                    + result.reference_quaternions[:, 2] ** 2
+                ),
+                -1,
+                1,
+            )
+        )
+    )
     assert reference_tilt.max() > 3.0  # the reference does tilt by degrees ...
     assert result.tracking.attitude_rms < math.radians(0.1)  # ... and it is followed to < 0.1 deg
     assert result.tracking.position_rms < 0.05
@@ -98,7 +125,8 @@ def test_six_dof_tracks_attitude_independently_of_position(plus):
 
 def test_figure_eight_flies_level(plus):
     """Translation without any tilt of the structure: a quadrotor would have to tilt by
-    atan(a / g) to accelerate sideways; the over-actuated plus tilts its modules instead."""
+    atan(a / g) to accelerate sideways; the over-actuated plus tilts its modules instead.
+    """
     level = SixDof(roll_amplitude=0.0, pitch_amplitude=0.0, yaw_amplitude=0.0)
     result = run(plus, level, RunConfig(duration=12.0, noise=NO_NOISE), np.random.default_rng(0))
     lateral = max(np.linalg.norm(level.sample(t).acceleration[:2]) for t in result.times)
@@ -114,7 +142,8 @@ def test_fitter_structure_needs_less_thrust_energy(plus, ell):
 
     Measured: the plus needs less thrust energy above hover (the torque share of the minimum-norm
     forces is smaller for the better-conditioned layout); the attitude error is NOT smaller --
-    the gains are scaled by J_S, so both have the same attitude dynamics (see the report)."""
+    the gains are scaled by J_S, so both have the same attitude dynamics (see the report).
+    """
     assert structure_fitness(plus).fitness > structure_fitness(ell).fitness
     config = RunConfig(duration=12.0, noise=NO_NOISE)
     excess = {}

@@ -12,7 +12,12 @@ pytest.importorskip("trajectory_msgs.msg")
 # after importorskip: flake8-import-order orders across statements, ruff (the contract) does not
 from builtin_interfaces.msg import Time  # noqa: E402, I100
 
-from modquad_ctrl.conversions import MessageError, reference_from_msg, reference_msg, state_from_odometry  # noqa: E402
+from modquad_ctrl.conversions import (  # noqa: E402
+    MessageError,
+    reference_from_msg,
+    reference_msg,
+    state_from_odometry,
+)
 from modquad_ctrl.trajectories import SixDof  # noqa: E402
 from modquad_sim.conversions import odometry_msg  # noqa: E402
 from modquad_sim.dynamics import make_state  # noqa: E402
@@ -43,8 +48,17 @@ def test_reference_round_trip():
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 700_000_000)
     assert (msg.points[0].time_from_start.sec, msg.points[0].time_from_start.nanosec) == (0, 0)
     back = reference_from_msg(msg)
-    for name in ("position", "velocity", "acceleration", "quaternion", "angular_velocity", "angular_acceleration"):
-        np.testing.assert_allclose(getattr(back, name), getattr(ref, name), atol=1e-12, err_msg=name)
+    for name in (
+        "position",
+        "velocity",
+        "acceleration",
+        "quaternion",
+        "angular_velocity",
+        "angular_acceleration",
+    ):
+        np.testing.assert_allclose(
+            getattr(back, name), getattr(ref, name), atol=1e-12, err_msg=name
+        )
 
 
 def test_empty_reference_raises():

@@ -9,11 +9,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from modquad_ctrl.controller import Gains
+from modquad_ctrl.runner import NO_NOISE, run, RunConfig, RunSettingsError
+from modquad_ctrl.trajectories import Hover, SixDof
 from modquad_opt.inventory import load_inventory
 from modquad_opt.structure import FlightStructure
-from modquad_ctrl.controller import Gains
-from modquad_ctrl.runner import NO_NOISE, RunConfig, RunSettingsError, run
-from modquad_ctrl.trajectories import Hover, SixDof
 from modquad_sim.disturbances import Disturbances, Payload
 from modquad_sim.faults import Health, ModuleFault
 from modquad_sim.metrics import quaternion_angle
@@ -166,13 +166,12 @@ def test_a_fault_for_an_unknown_module_is_rejected(case1):
         )
 
 
-def test_an_unchanged_module_states_sample_does_not_re_prepare_the_allocation(
-    case1, monkeypatch
-):
+def test_an_unchanged_module_states_sample_does_not_re_prepare_the_allocation(case1, monkeypatch):
     """The node's per-message path (updated_availability): a /module_states sample that changes
     nothing the allocation uses keeps the availability object, so the allocator's per-availability
-    preparation (sub-allocator, limits) is not redone each cycle; any relevant change is seen."""
-    from modquad_ctrl.controller import ControlParams, Controller
+    preparation (sub-allocator, limits) is not redone each cycle; any relevant change is seen.
+    """
+    from modquad_ctrl.controller import Controller, ControlParams
     from modquad_ctrl.faults import FaultTolerantAllocator, updated_availability
     from modquad_sim.dynamics import make_state
 

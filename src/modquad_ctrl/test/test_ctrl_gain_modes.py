@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from modquad_ctrl.controller import compute_wrench, ControlParams, Gains, GainsError
+from modquad_ctrl.runner import NO_NOISE, run, RunConfig
+from modquad_ctrl.trajectories import Hover, SixDof
 from modquad_opt.inventory import load_inventory
 from modquad_opt.structure import FlightStructure
-from modquad_ctrl.controller import ControlParams, Gains, GainsError, compute_wrench
-from modquad_ctrl.runner import NO_NOISE, RunConfig, run
-from modquad_ctrl.trajectories import Hover, SixDof
 from modquad_sim.dynamics import make_state
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
@@ -152,13 +152,16 @@ def test_fixed_gains_without_feedforward_still_hover_on_the_true_weight(plus):
 @pytest.mark.parametrize("mass_ratio", [0.9, 1.2])
 def test_a_wrong_nominal_mass_sags_by_the_weight_error_over_kp(plus, mass_ratio):
     """``nominal`` trims M_nom g: without integral action the hover settles (M - M_nom) g / K_p
-    below the reference, K_p = M_nom wp^2 of the fixed gains."""
+    below the reference, K_p = M_nom wp^2 of the fixed gains.
+    """
     params = ControlParams.from_structure(plus)
     nominal_mass = mass_ratio * params.mass
     gains = Gains(gain_mode="fixed", nominal_mass=nominal_mass, feedforward_model="nominal")
     assert gains.integral_ratio == 0.0
-    sag = (params.mass - nominal_mass) * params.gravity / (
-        nominal_mass * gains.position_frequency**2
+    sag = (
+        (params.mass - nominal_mass)
+        * params.gravity
+        / (nominal_mass * gains.position_frequency**2)
     )
     error = _hover_height_error(plus, gains)
     assert abs(sag) > 0.1

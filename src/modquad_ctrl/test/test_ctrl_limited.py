@@ -1,34 +1,33 @@
 """Thrust-limited and fault-tolerant allocation, and gimbal-continuous inverse kinematics."""
 
 import clarabel
-import numpy as np
-import pytest
-import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
+from reference_socp import max_fraction_socp
+import scipy.sparse as sp
 
-from modquad_opt.fitness import GRAVITY
-from modquad_opt.inventory import load_inventory
-from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
 from modquad_common.geometry import module_forces as forward_kinematics
 from modquad_ctrl.allocation import Allocator, inverse_kinematics
-from modquad_sim.actuators import wrap_angle
 from modquad_ctrl.faults import (
     FaultStatus,
     FaultTolerantAllocator,
     ModuleAvailability,
 )
-from modquad_sim.faults import Health
 from modquad_ctrl.limited import (
+    allocate_limited,
+    AllocationStatus,
     BISECTION_STEPS,
     FRACTION_TOLERANCE,
-    AllocationStatus,
-    allocate_limited,
     solve_dual,
 )
-
-from reference_socp import max_fraction_socp
+from modquad_opt.fitness import GRAVITY
+from modquad_opt.inventory import load_inventory
+from modquad_opt.module_model import random_inventory
+from modquad_opt.structure import FlightStructure, random_layout
+from modquad_sim.actuators import wrap_angle
+from modquad_sim.faults import Health
 
 T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])  # a T: module 4 off the line of 1-3
 
@@ -358,10 +357,10 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
 
 
 def test_non_finite_state_gets_the_hover_wrench_of_the_last_good_attitude():
-    from modquad_ctrl.controller import ControlParams, Controller
-    from modquad_ctrl.trajectories import Hover, euler_quaternion
-    from modquad_sim.dynamics import make_state
     from modquad_common.geometry import quaternion_to_rotation
+    from modquad_ctrl.controller import Controller, ControlParams
+    from modquad_ctrl.trajectories import euler_quaternion, Hover
+    from modquad_sim.dynamics import make_state
 
     structure = _case1()
     controller = Controller(ControlParams.from_structure(structure))

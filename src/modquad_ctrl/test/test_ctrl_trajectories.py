@@ -2,20 +2,20 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
 
+from modquad_common.geometry import quaternion_to_rotation
 from modquad_ctrl.trajectories import (
     Circle,
+    euler_quaternion,
     Hover,
+    make_trajectory,
     SixDof,
     TrajectoryError,
-    euler_quaternion,
-    make_trajectory,
 )
-from modquad_common.geometry import quaternion_to_rotation
 
 TRAJECTORIES = [Hover((0.5, -1.0, 2.0), 0.3), Circle(1.5, 7.0, 1.2, (0.3, -0.2), 0.4), SixDof()]
 H = 1e-5
@@ -35,18 +35,20 @@ def test_derivatives_match_finite_differences(traj, t):
     ref = traj.sample(t)
     plus, minus = traj.sample(t + H), traj.sample(t - H)
     np.testing.assert_allclose((plus.position - minus.position) / (2 * H), ref.velocity, atol=1e-7)
-    np.testing.assert_allclose((plus.velocity - minus.velocity) / (2 * H), ref.acceleration, atol=1e-7)
+    np.testing.assert_allclose(
+        (plus.velocity - minus.velocity) / (2 * H), ref.acceleration, atol=1e-7
+    )
     np.testing.assert_allclose(_rotation_rate(traj, t), ref.angular_velocity, atol=1e-7)
     np.testing.assert_allclose(
-        (plus.angular_velocity - minus.angular_velocity) / (2 * H), ref.angular_acceleration, atol=1e-7
+        (plus.angular_velocity - minus.angular_velocity) / (2 * H),
+        ref.angular_acceleration,
+        atol=1e-7,
     )
     assert np.linalg.norm(ref.quaternion) == pytest.approx(1.0)
 
 
 @settings(max_examples=50, deadline=None)
-@given(
-    st.floats(-1.4, 1.4), st.floats(-1.4, 1.4), st.floats(-3.1, 3.1)
-)
+@given(st.floats(-1.4, 1.4), st.floats(-1.4, 1.4), st.floats(-3.1, 3.1))
 def test_euler_quaternion_is_zyx(roll, pitch, yaw):
     def rx(a):
         return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
@@ -57,7 +59,11 @@ def test_euler_quaternion_is_zyx(roll, pitch, yaw):
     def rz(a):
         return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
 
-    np.testing.assert_allclose(quaternion_to_rotation(euler_quaternion(roll, pitch, yaw)), rz(yaw) @ ry(pitch) @ rx(roll), atol=1e-12)
+    np.testing.assert_allclose(
+        quaternion_to_rotation(euler_quaternion(roll, pitch, yaw)),
+        rz(yaw) @ ry(pitch) @ rx(roll),
+        atol=1e-12,
+    )
 
 
 def test_circle_geometry():

@@ -18,10 +18,10 @@ input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import os
 import sys
 import time
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -32,13 +32,13 @@ from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_
 from .inventory import load_inventory, shipped_inventory_names
 from .limits import MAX_TIME_LIMIT, quote
 from .optimizer import Progress, StopReason
-from .planner import METHODS, PlannerSettings, PlanResult, plan
+from .planner import METHODS, plan, PlannerSettings, PlanResult
 
 PROG = "modquad-plan"
 
 
 def seed_int(text: str) -> int:
-    """argparse type: a seed, an integer in [0, 2^63) (the message quotes a bounded part)."""
+    """Argparse type: a seed, an integer in [0, 2^63) (the message quotes a bounded part)."""
     try:
         value = int(text) if len(text) <= 20 else -1
     except ValueError:
@@ -49,7 +49,7 @@ def seed_int(text: str) -> int:
 
 
 def timeout_seconds(text: str) -> float:
-    """argparse type: a service timeout in (0, MAX_TIME_LIMIT] s."""
+    """Argparse type: a service timeout in (0, MAX_TIME_LIMIT] s."""
     value = finite_float(text)
     if not 0 < value <= MAX_TIME_LIMIT:
         raise argparse.ArgumentTypeError(
@@ -64,19 +64,36 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan the docking layout of heterogeneous modular quadcopters (modquad).",
         epilog=f"shipped inventories: {', '.join(shipped_inventory_names()) or 'none found'}",
     )
-    parser.add_argument("inventory", help="shipped inventory name or path to an inventory YAML file")
-    parser.add_argument("--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)")
+    parser.add_argument(
+        "inventory", help="shipped inventory name or path to an inventory YAML file"
+    )
+    parser.add_argument(
+        "--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)"
+    )
     parser.add_argument(
         "--seed", type=seed_int, default=None, help="RNG seed (default: fresh, reported)"
     )
-    parser.add_argument("--lambda1", type=finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)")
-    parser.add_argument("--lambda2", type=finite_float, default=DEFAULT_LAMBDA2, help="weight of 1/sigma_min(D_bar)^2")
     parser.add_argument(
-        "--lambda3", type=finite_float, default=DEFAULT_LAMBDA3,
+        "--lambda1", type=finite_float, default=DEFAULT_LAMBDA1, help="weight of cond(D_bar)"
+    )
+    parser.add_argument(
+        "--lambda2",
+        type=finite_float,
+        default=DEFAULT_LAMBDA2,
+        help="weight of 1/sigma_min(D_bar)^2",
+    )
+    parser.add_argument(
+        "--lambda3",
+        type=finite_float,
+        default=DEFAULT_LAMBDA3,
         help="weight (1/N^2) of the minimum-norm hover thrust energy; 0 = the paper's fitness",
     )
-    parser.add_argument("--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m")
-    parser.add_argument("--time-limit", type=finite_float, default=0.0, help="s, 0 = none (best so far on expiry)")
+    parser.add_argument(
+        "--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m"
+    )
+    parser.add_argument(
+        "--time-limit", type=finite_float, default=0.0, help="s, 0 = none (best so far on expiry)"
+    )
     parser.add_argument(
         "--no-hover-constraint",
         action="store_true",
@@ -85,17 +102,26 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--output", help="write the result to FILE.json or FILE.yaml")
     parser.add_argument("--plot", help="draw the layout and convergence curve to FILE.png")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    parser.add_argument("--service", action="store_true", help="plan through a running planner_node (ROS 2)")
-    parser.add_argument("--service-name", default="/plan_structure", help="service to call with --service")
+    parser.add_argument(
+        "--service", action="store_true", help="plan through a running planner_node (ROS 2)"
+    )
+    parser.add_argument(
+        "--service-name", default="/plan_structure", help="service to call with --service"
+    )
     parser.add_argument(
         "--timeout", type=timeout_seconds, default=120.0, help="s to wait for the service answer"
     )
     parser.add_argument(
-        "--from", dest="from_plan", metavar="CURRENT_PLAN",
+        "--from",
+        dest="from_plan",
+        metavar="CURRENT_PLAN",
         help="re-plan from this structure file (.json/.yaml) of the flying layout",
     )
     parser.add_argument(
-        "--max-moves", type=int, default=None, metavar="K",
+        "--max-moves",
+        type=int,
+        default=None,
+        metavar="K",
         help="with --from: move at most K modules (default: unlimited; negative = unlimited)",
     )
     parser.add_argument(
@@ -129,7 +155,7 @@ def layout_ascii(cells: np.ndarray) -> str:
     cells = np.asarray(cells)
     (x0, y0), (x1, y1) = cells.min(axis=0), cells.max(axis=0)
     width = len(str(cells.shape[0]))
-    grid = [["." .rjust(width) for _ in range(x1 - x0 + 1)] for _ in range(y1 - y0 + 1)]
+    grid = [[".".rjust(width) for _ in range(x1 - x0 + 1)] for _ in range(y1 - y0 + 1)]
     for index, (x, y) in enumerate(cells):
         grid[y1 - y][x - x0] = str(index + 1).rjust(width)
     return "\n".join(" ".join(row) for row in grid)
@@ -147,7 +173,9 @@ def summary(result: PlanResult) -> str:
         layout_ascii(s.cells),
     ]
     if result.settings.method == "exhaustive" and result.stopped_by != StopReason.COMPLETE:
-        lines.insert(4, "not every layout was evaluated: this is the best found, not the proven optimum")
+        lines.insert(
+            4, "not every layout was evaluated: this is the best found, not the proven optimum"
+        )
     return "\n".join(lines)
 
 
@@ -159,7 +187,7 @@ def _strip_path(plot_path: str) -> str:
 
 def _replan(args, modules, settings: PlannerSettings):
     """Re-plan in-process from the structure file ``args.from_plan`` (``--from``)."""
-    from .reconfigure import ReconfigureSettings, reconfigure
+    from .reconfigure import reconfigure, ReconfigureSettings
     from .reconfigure_report import plan_result
     from .structure_file import load_structure_file
 
@@ -190,7 +218,7 @@ def _replan(args, modules, settings: PlannerSettings):
     return replan, plan_result(replan, settings, seed)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -8,20 +8,21 @@ core conversion validates and raises a named :class:`~modquad_opt.errors.Modquad
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
-from typing import Optional, Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.msg import Module as ModuleMsg
+import numpy as np
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import Module as ModuleMsg
+
 from .errors import InvalidModuleError, StructureError
 from .fitness import structure_fitness
-from .inventory import Module, check_module_count, make_module, validate_modules
+from .inventory import check_module_count, make_module, Module, validate_modules
 from .optimizer import StopReason
 from .planner import PlannerSettings, PlanResult
 from .structure import FlightStructure
@@ -48,7 +49,10 @@ def module_to_msg(module: Module) -> ModuleMsg:
     """modquad_msgs/Module of a core module (kg, kg m^2, N)."""
     jx, jy, jz = (float(j) for j in module.inertia)
     return ModuleMsg(
-        id=module.id, mass=float(module.mass), inertia=Vector3(x=jx, y=jy, z=jz), max_thrust=float(module.max_thrust)
+        id=module.id,
+        mass=float(module.mass),
+        inertia=Vector3(x=jx, y=jy, z=jz),
+        max_thrust=float(module.max_thrust),
     )
 
 
@@ -82,8 +86,8 @@ def structure_to_msg(
     stamp: Time,
     structure_id: str,
     *,
-    lambda1: Optional[float] = None,
-    lambda2: Optional[float] = None,
+    lambda1: float | None = None,
+    lambda2: float | None = None,
     lambda3: float = 0.0,
     method: str = "",
     seed: int = -1,
@@ -100,7 +104,12 @@ def structure_to_msg(
         if lambda1 is not None or lambda2 is not None or method or seed != -1:
             raise TypeError("a PlanResult carries its own weights, method and seed")
         structure = source.structure
-        fitness, condition, sigma_min, margin = source.fitness, source.condition, source.sigma_min, source.hover_margin
+        fitness, condition, sigma_min, margin = (
+            source.fitness,
+            source.condition,
+            source.sigma_min,
+            source.hover_margin,
+        )
         method, seed = source.settings.method, int(source.seed)
     else:
         if lambda1 is None or lambda2 is None:
@@ -108,7 +117,10 @@ def structure_to_msg(
         structure = source
         reference = structure_fitness(structure, lambda1, lambda2, lambda3)
         fitness, condition, sigma_min, margin = (
-            reference.fitness, reference.condition, reference.sigma_min, reference.hover_margin
+            reference.fitness,
+            reference.condition,
+            reference.sigma_min,
+            reference.hover_margin,
         )
     msg = FlightStructureMsg()
     msg.header.stamp = stamp
@@ -140,9 +152,13 @@ def structure_from_msg(msg: FlightStructureMsg) -> FlightStructure:
     n = len(modules)
     aim = np.asarray(msg.aim, dtype=np.int64)
     if aim.size != 4 * n:
-        raise StructureMessageError(f"the AIM has {aim.size} entries; {n} modules need 4 n = {4 * n}")
+        raise StructureMessageError(
+            f"the AIM has {aim.size} entries; {n} modules need 4 n = {4 * n}"
+        )
     if not (math.isfinite(msg.module_size) and msg.module_size > 0):
-        raise StructureMessageError(f"module_size must be a finite length > 0 m, got {msg.module_size}")
+        raise StructureMessageError(
+            f"module_size must be a finite length > 0 m, got {msg.module_size}"
+        )
     structure = FlightStructure.from_aim(modules, aim.reshape(n, 4), float(msg.module_size))
     if len(msg.positions) != n:
         raise StructureMessageError(f"{len(msg.positions)} positions for {n} modules")
@@ -215,7 +231,12 @@ def plan_result_from_reply(reply, settings: PlannerSettings) -> PlanResult:
 def _mass_colour(mass: float, lightest: float, heaviest: float) -> ColorRGBA:
     """Blue (lightest) to red (heaviest), linear in mass; grey-blue when all masses are equal."""
     t = 0.0 if heaviest - lightest <= 1e-12 else (mass - lightest) / (heaviest - lightest)
-    return ColorRGBA(r=float(0.15 + 0.8 * t), g=float(0.35 * (1.0 - abs(2.0 * t - 1.0)) + 0.2), b=float(0.95 - 0.8 * t), a=0.9)
+    return ColorRGBA(
+        r=float(0.15 + 0.8 * t),
+        g=float(0.35 * (1.0 - abs(2.0 * t - 1.0)) + 0.2),
+        b=float(0.95 - 0.8 * t),
+        a=0.9,
+    )
 
 
 def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAME) -> MarkerArray:
@@ -234,7 +255,9 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
     clear.header.stamp = stamp
     array.markers.append(clear)
     n = structure.n
-    for i, (module, (x, y, z)) in enumerate(zip(structure.modules, structure.positions, strict=True)):
+    for i, (module, (x, y, z)) in enumerate(
+        zip(structure.modules, structure.positions, strict=True)
+    ):
         cube = Marker(ns=MARKER_NAMESPACE, id=i, type=Marker.CUBE, action=Marker.ADD)
         cube.header.frame_id = frame_id
         cube.header.stamp = stamp
@@ -242,10 +265,14 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
         cube.pose.orientation.w = 1.0
         cube.scale = Vector3(x=0.95 * size, y=0.95 * size, z=_CUBE_HEIGHT_FRACTION * size)
         cube.color = _mass_colour(float(module.mass), lightest, heaviest)
-        text = Marker(ns=MARKER_NAMESPACE, id=n + i, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
+        text = Marker(
+            ns=MARKER_NAMESPACE, id=n + i, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD
+        )
         text.header.frame_id = frame_id
         text.header.stamp = stamp
-        text.pose.position = Point(x=float(x), y=float(y), z=float(z) + _CUBE_HEIGHT_FRACTION * size)
+        text.pose.position = Point(
+            x=float(x), y=float(y), z=float(z) + _CUBE_HEIGHT_FRACTION * size
+        )
         text.pose.orientation.w = 1.0
         text.scale.z = 0.3 * size  # text height, m
         text.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
@@ -260,7 +287,8 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
 def fill_replan_reply(reply, replan) -> None:
     """Add a re-plan's Pareto front, docking sequence and moves to a PlanStructure response or
     action result (``replan`` is a :class:`~modquad_opt.reconfigure.Reconfiguration`); the
-    structure fields are filled by :func:`fill_plan_reply` from its chosen layout."""
+    structure fields are filled by :func:`fill_plan_reply` from its chosen layout.
+    """
     from modquad_msgs.msg import DockingStep as DockingStepMsg
     from modquad_msgs.msg import ParetoPoint as ParetoPointMsg
 

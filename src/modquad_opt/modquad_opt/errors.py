@@ -66,7 +66,8 @@ class ExhaustiveTooLargeError(ModquadError):
 class NoOverActuatedLayoutError(ModquadError):
     """The optimizer found no over-actuated (non-collinear, finite-fitness) layout within its
     budget. ``stopped_by`` (a ``StopReason``) says why it stopped, e.g. the time limit before one
-    GA generation."""
+    GA generation.
+    """
 
     def __init__(self, message: str, stopped_by: str) -> None:
         super().__init__(message)
@@ -76,7 +77,8 @@ class NoOverActuatedLayoutError(ModquadError):
 class InfeasibleHoverError(ModquadError):
     """No layout was found whose minimum-norm hover allocation stays within every module's
     max thrust. ``best_cells`` holds the layout of largest (negative) margin ``best_margin``
-    (N)."""
+    (N).
+    """
 
     def __init__(
         self, message: str, best_cells: npt.NDArray[np.int64], best_margin: float

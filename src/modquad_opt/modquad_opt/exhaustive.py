@@ -35,20 +35,19 @@ the closed form of :func:`fitness.terms_from_moments` in bulk.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import itertools
 import math
-from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import numpy.typing as npt
 
-from . import polyomino
 from modquad_common.geometry import GRAVITY
 
+from . import polyomino
 from .errors import ExhaustiveTooLargeError, SettingsError
-from .fitness import FitnessBatch, FitnessModel, Moments, terms_from_moments, evaluate_cells
-from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
+from .fitness import evaluate_cells, FitnessBatch, FitnessModel, Moments, terms_from_moments
+from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback, StopReason, UNLIMITED
 from .structure import is_collinear, normalize_cells
 
 IntArray = npt.NDArray[np.int64]
@@ -112,7 +111,8 @@ def count_layouts(n: int) -> int:
 
 def xy_isotropic(model: FitnessModel) -> bool:
     """True when 90 degree rotations leave the fitness unchanged: sum Jx == sum Jy (as summed by
-    the fitness)."""
+    the fitness).
+    """
     own = model.inertias.sum(axis=0)
     return bool(own[0] == own[1])
 
@@ -175,7 +175,7 @@ class _ShapeGeometry:
     suv: float
 
     @classmethod
-    def of(cls, shape: npt.ArrayLike, module_size: float) -> "_ShapeGeometry":
+    def of(cls, shape: npt.ArrayLike, module_size: float) -> _ShapeGeometry:
         c = np.asarray(shape, dtype=np.float64) * module_size
         u = c[:, 0] - c[:, 0].mean()
         v = c[:, 1] - c[:, 1].mean()
@@ -188,7 +188,8 @@ def _moments(
 ) -> tuple[Moments, FloatArray, FloatArray]:
     """Moment sums about each assignment's mass centre (m^2 and kg m^2) and the offset (du, dv)
     of the mass centre from the geometric centre (m). ``masses_t`` (n, A): mass at cell k in
-    assignment r is ``masses_t[k, r]`` (cells-major keeps every row below contiguous)."""
+    assignment r is ``masses_t[k, r]`` (cells-major keeps every row below contiguous).
+    """
     n = masses_t.shape[0]
     total = model.total_mass
     w = geom.features @ masses_t  # (5, A)
@@ -208,7 +209,9 @@ def _moments(
     return (sxx, syy, sxy, wxx, wyy, wxy), du, dv
 
 
-def shape_fitness(shape: npt.ArrayLike, mass_matrix: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
+def shape_fitness(
+    shape: npt.ArrayLike, mass_matrix: npt.ArrayLike, model: FitnessModel
+) -> FitnessBatch:
     """Fitness of one shape under many assignments, vectorised (the inner loop of the search).
 
     Parameters
@@ -233,7 +236,10 @@ def shape_fitness(shape: npt.ArrayLike, mass_matrix: npt.ArrayLike, model: Fitne
 
 
 def shape_hover_margins(
-    shape: npt.ArrayLike, mass_matrix: npt.ArrayLike, thrust_matrix: npt.ArrayLike, model: FitnessModel
+    shape: npt.ArrayLike,
+    mass_matrix: npt.ArrayLike,
+    thrust_matrix: npt.ArrayLike,
+    model: FitnessModel,
 ) -> npt.NDArray[np.float64]:
     """Hover thrust margins (A,), N, of one non-collinear shape under many assignments.
 
@@ -313,10 +319,11 @@ def estimate_evaluations(model: FitnessModel, settings: ExhaustiveSettings) -> i
 
 
 def plan_exhaustive(
-    model: FitnessModel, settings: Optional[ExhaustiveSettings] = None
+    model: FitnessModel, settings: ExhaustiveSettings | None = None
 ) -> ExhaustivePlan:
     """Enumerate the shapes and assignments of a run; raises ExhaustiveTooLargeError if n is
-    above ``settings.max_modules`` (None: the default ExhaustiveSettings)."""
+    above ``settings.max_modules`` (None: the default ExhaustiveSettings).
+    """
     settings = ExhaustiveSettings() if settings is None else settings
     n = model.n
     if n > settings.max_modules:
@@ -352,10 +359,10 @@ def _duration(seconds: float) -> str:
 
 def run_exhaustive(
     model: FitnessModel,
-    settings: Optional[ExhaustiveSettings] = None,
-    rng: Optional[np.random.Generator] = None,
+    settings: ExhaustiveSettings | None = None,
+    rng: np.random.Generator | None = None,
     budget: Budget = UNLIMITED,
-    progress: Optional[ProgressCallback] = None,
+    progress: ProgressCallback | None = None,
 ) -> OptimizerResult:
     """Global optimum of the fitness over all planar layouts (see the module docstring).
 
@@ -398,7 +405,9 @@ def run_exhaustive(
     precompute = count * n <= _MASS_MATRIX_ENTRIES
     # Cells-major (n, A) matrices: mass / max thrust of the module at cell k in assignment r.
     masses = model.masses[assignments.T] if precompute else None
-    thrusts = model.max_thrusts[assignments.T] if (precompute and settings.hover_constraint) else None
+    thrusts = (
+        model.max_thrusts[assignments.T] if (precompute and settings.hover_constraint) else None
+    )
 
     best_fitness = -np.inf
     best_cells = layout_cells(plan.shapes[0], assignments[:1])[0]
@@ -413,14 +422,18 @@ def run_exhaustive(
         for start in range(0, count, _BLOCK):
             stop = min(start + _BLOCK, count)
             block = slice(start, stop)
-            mass_block = masses[:, block] if masses is not None else model.masses[assignments[block].T]
+            mass_block = (
+                masses[:, block] if masses is not None else model.masses[assignments[block].T]
+            )
             moments, du, dv = _moments(geom, mass_block, model)
             values = terms_from_moments(
                 *moments, model, no_collinear[: stop - start], -model.n * du, -model.n * dv
             ).fitness
             if settings.hover_constraint:
                 thrust_block = (
-                    thrusts[:, block] if thrusts is not None else model.max_thrusts[assignments[block].T]
+                    thrusts[:, block]
+                    if thrusts is not None
+                    else model.max_thrusts[assignments[block].T]
                 )
                 feasible = _hover_margins(geom, mass_block, thrust_block, model) >= 0.0
                 values = np.where(feasible, values, -np.inf)

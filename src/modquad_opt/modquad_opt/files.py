@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import json
 import os
-import stat
 from pathlib import Path
+import stat
 from typing import Any
 
 import numpy as np
@@ -60,7 +60,8 @@ MAX_DOCUMENT_NODES = 2_000_000
 def allowed_directories(entries: list[str], share_dir: Path) -> list[Path]:
     """Directories of a ``structure_dirs``-style list: ``package://modquad_opt`` is the package's
     share directory ``share_dir``; any other entry is a path (relative ones from the working
-    directory, e.g. ``.``)."""
+    directory, e.g. ``.``).
+    """
     directories = []
     for entry in entries:
         if entry.startswith(PACKAGE_PREFIX):
@@ -112,7 +113,8 @@ def read_text(path: Path, error: type[ModquadError], max_bytes: int) -> str:
 
 class _BoundedComposer(Composer):
     """PyYAML's composer with bounds on nesting depth and alias count, and (after composing) on
-    the alias-expanded size of the document."""
+    the alias-expanded size of the document.
+    """
 
     def __init__(self) -> None:
         super().__init__()
@@ -153,7 +155,8 @@ def _children(node) -> list:
 def _check_expanded_size(root) -> None:
     """Refuse a node graph whose alias-expanded tree is larger than MAX_DOCUMENT_NODES nodes,
     deeper than MAX_NESTING_DEPTH, or recursive (an alias inside its own anchor). Iterative and
-    memoised by node identity: linear in the composed (not the expanded) size."""
+    memoised by node identity: linear in the composed (not the expanded) size.
+    """
     size: dict[int, int] = {}
     depth: dict[int, int] = {}
     on_path: set[int] = set()
@@ -199,7 +202,8 @@ class BoundedSafeLoader(_BoundedComposer, _EventParser, SafeConstructor, Resolve
 
 def load_yaml(text: str, what: str, error: type[ModquadError]) -> Any:
     """Parse one YAML document with :class:`BoundedSafeLoader`; raises ``error`` naming
-    ``what`` (e.g. the path) for invalid YAML or a document over a bound."""
+    ``what`` (e.g. the path) for invalid YAML or a document over a bound.
+    """
     loader = BoundedSafeLoader(text)
     try:
         return loader.get_single_data()

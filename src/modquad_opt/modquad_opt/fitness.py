@@ -31,8 +31,8 @@ allocation spreads M g over the actuated modules only (the margin is their minim
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -40,7 +40,7 @@ import numpy.typing as npt
 from modquad_common.geometry import GRAVITY, skew
 
 from .inventory import Module
-from .structure import FlightStructure, allocation_matrix, is_collinear, total_inertia
+from .structure import allocation_matrix, FlightStructure, is_collinear, total_inertia
 
 #: A batch of moment sums (P,): m^2 (unit weights) or kg m^2 (mass weights).
 Moment = npt.NDArray[np.float64]
@@ -106,7 +106,7 @@ class FitnessModel:
         lambda1: float = DEFAULT_LAMBDA1,
         lambda2: float = DEFAULT_LAMBDA2,
         lambda3: float = DEFAULT_LAMBDA3,
-    ) -> "FitnessModel":
+    ) -> FitnessModel:
         return cls(
             masses=np.array([m.mass for m in modules]),
             inertias=np.array([m.inertia for m in modules]),
@@ -242,6 +242,7 @@ def _collinear_from_integer_moments(
     int64 and the determinant taken there (|a c| <= (n^2 spread^2)^2, far below 2^63 for
     n <= 200 modules spanning <= 200 cells).
     """
+
     def exact(value: Moment) -> npt.NDArray[np.int64]:
         return np.rint(np.asarray(value, dtype=np.float64)).astype(np.int64)
 
@@ -290,7 +291,9 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
-            batch.fitness, batch.condition, batch.sigma_min,
+            batch.fitness,
+            batch.condition,
+            batch.sigma_min,
         )
     return FitnessBatch(*out)
 
@@ -348,7 +351,8 @@ def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBa
     """Fitness terms of layouts given their raw sums (P, 10) (see :func:`raw_sums_cells`).
 
     Collinearity of the actuated modules is decided exactly from the integer unit-weight moments
-    (the centred second-moment matrix is singular), as :func:`evaluate_cells` does on cells."""
+    (the centred second-moment matrix is singular), as :func:`evaluate_cells` does on cells.
+    """
     sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
     count = float(model.n_actuated)
     mass = model.total_mass
@@ -387,7 +391,9 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
         batch = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
-            batch.fitness, batch.condition, batch.sigma_min,
+            batch.fitness,
+            batch.condition,
+            batch.sigma_min,
         )
     return FitnessBatch(*out)
 
@@ -427,7 +433,8 @@ def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArra
 
 def hover_margins_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
     """Hover thrust margin, N, (P,): min over actuated modules of max_thrust_i - hover thrust_i.
-    Negative when some module would have to exceed its max thrust to hover."""
+    Negative when some module would have to exceed its max thrust to hover.
+    """
     slack = model.max_thrusts - hover_thrusts_cells(cells, model)
     return np.min(slack[..., model.actuated], axis=-1)
 
@@ -444,7 +451,8 @@ def d_bar(
 ) -> np.ndarray:
     """D_bar = J_S^-1 [[d_i]x for actuated i], (3, 3 n_actuated), 1/(kg m).
 
-    J_S holds every module; ``actuated`` (n,) bool selects the columns (None = all modules)."""
+    J_S holds every module; ``actuated`` (n,) bool selects the columns (None = all modules).
+    """
     d = np.asarray(positions, dtype=np.float64)
     if d.shape[-1] == 2:
         d = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
@@ -471,7 +479,8 @@ def structure_fitness(
     lambda3: float = DEFAULT_LAMBDA3,
 ) -> StructureFitness:
     """Fitness by an SVD of D_bar and hover thrusts by pinv(W) — the plain reference forms
-    (the lambda3 term is sum_i T_i^2 of those pinv(W) hover thrusts)."""
+    (the lambda3 term is sum_i T_i^2 of those pinv(W) hover thrusts).
+    """
     actuated = structure.max_thrusts > 0.0
     matrix = d_bar(structure.positions, structure.masses, structure.inertias, actuated)
     sigma = np.linalg.svd(matrix, compute_uv=False)
@@ -490,7 +499,8 @@ def hover_thrusts_pinv(
     positions: npt.ArrayLike, total_mass: float, actuated: npt.ArrayLike | None = None
 ) -> npt.NDArray[np.float64]:
     """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3 n_actuated) allocation
-    matrix of the actuated modules (``actuated`` (n,) bool, None = all); passive modules get 0."""
+    matrix of the actuated modules (``actuated`` (n,) bool, None = all); passive modules get 0.
+    """
     d = np.asarray(positions, dtype=np.float64)
     mask = np.ones(d.shape[0], dtype=bool)
     if actuated is not None:

@@ -25,8 +25,8 @@ from numbers import Integral, Real
 import numpy as np
 
 from .errors import SettingsError
-from .fitness import FitnessModel, evaluate_cells
-from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
+from .fitness import evaluate_cells, FitnessModel
+from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback, StopReason, UNLIMITED
 from .tree_ops import chain_population, crossover_children
 
 
@@ -64,18 +64,35 @@ class GASettings:
                 raise SettingsError(f"GA setting {name} must be an integer >= 1, got {value!r}")
         p = self.crossover_probability
         if isinstance(p, bool) or not isinstance(p, Real) or not 0.0 <= float(p) <= 1.0:
-            raise SettingsError(f"GA setting crossover_probability must be a number in [0, 1], got {p!r}")
+            raise SettingsError(
+                f"GA setting crossover_probability must be a number in [0, 1], got {p!r}"
+            )
 
 
 #: Table II of the paper.
-GA1 = GASettings(pop_size=3000, generations=100, tournament_size=100, children=30, crossover_probability=0.95, patience=10)
-GA2 = GASettings(pop_size=1000, generations=100, tournament_size=100, children=30, crossover_probability=0.95, patience=10)
+GA1 = GASettings(
+    pop_size=3000,
+    generations=100,
+    tournament_size=100,
+    children=30,
+    crossover_probability=0.95,
+    patience=10,
+)
+GA2 = GASettings(
+    pop_size=1000,
+    generations=100,
+    tournament_size=100,
+    children=30,
+    crossover_probability=0.95,
+    patience=10,
+)
 PRESETS: dict[str, GASettings] = {"ga1": GA1, "ga2": GA2}
 
 
 def tournament(fitness: np.ndarray, count: int, size: int, rng: np.random.Generator) -> np.ndarray:
     """Indices of ``count`` tournament winners; each tournament draws ``size`` members
-    uniformly with replacement and takes the fittest, ties broken uniformly at random."""
+    uniformly with replacement and takes the fittest, ties broken uniformly at random.
+    """
     entrants = rng.integers(0, fitness.shape[0], size=(count, size))
     scores = fitness[entrants]
     best = scores == scores.max(axis=1, keepdims=True)  # -inf ties with -inf
@@ -124,7 +141,9 @@ def run_ga(
             stopped_by = reason
             break
         generation += 1
-        winners = tournament(pool_fit[:pop], settings.tournament_size, settings.tournament_size, rng)
+        winners = tournament(
+            pool_fit[:pop], settings.tournament_size, settings.tournament_size, rng
+        )
         crossed = np.flatnonzero(rng.random(n_children) < settings.crossover_probability)
         # Copies first (they keep the parent's cached fitness), then the crossover children.
         parents_of = winners[source]
@@ -132,7 +151,9 @@ def run_ga(
         pool_parent[pop:] = pool_parent[parents_of]
         pool_fit[pop:] = pool_fit[parents_of]
         if crossed.size:
-            new_cells, new_parent = crossover_children(pool_cells[winners], pool_parent[winners], source[crossed], rng)
+            new_cells, new_parent = crossover_children(
+                pool_cells[winners], pool_parent[winners], source[crossed], rng
+            )
             pool_cells[pop + crossed] = new_cells
             pool_parent[pop + crossed] = new_parent
             pool_fit[pop + crossed] = evaluate_cells(new_cells, model).fitness

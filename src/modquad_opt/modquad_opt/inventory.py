@@ -14,10 +14,10 @@ Inventory YAML schema (see ``share/modquad_opt/inventories/*.yaml``)::
 
 from __future__ import annotations
 
-import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+import os
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -29,8 +29,8 @@ from .errors import (
     TooFewModulesError,
     TooManyModulesError,
 )
-from .files import MAX_INVENTORY_FILE_BYTES, display_path, load_yaml, read_text
-from .limits import MAX_MODULE_ID_LENGTH, check_inertia, check_mass, check_max_thrust, quote
+from .files import display_path, load_yaml, MAX_INVENTORY_FILE_BYTES, read_text
+from .limits import check_inertia, check_mass, check_max_thrust, MAX_MODULE_ID_LENGTH, quote
 
 #: Fewer than three modules are always collinear, hence under-actuated in roll/pitch/yaw.
 MIN_MODULES = 3
@@ -74,7 +74,8 @@ class Module:
 
 def check_module_count(count: int) -> None:
     """Refuse an inventory of fewer than MIN_MODULES or more than MAX_MODULES modules (checked
-    before any module is looked at, so a huge list costs nothing)."""
+    before any module is looked at, so a huge list costs nothing).
+    """
     if count == 0:
         raise TooFewModulesError("the inventory is empty: at least 3 modules are needed")
     if count < MIN_MODULES:
@@ -101,7 +102,8 @@ def check_module_id(module_id: object) -> str:
 
 def make_module(module_id: object, mass: object, inertia: object, max_thrust: object) -> Module:
     """Build a validated :class:`Module`; raises :class:`InvalidModuleError` naming the module
-    and field. Mass, inertia and max thrust must lie in the ranges of :mod:`.limits`."""
+    and field. Mass, inertia and max thrust must lie in the ranges of :mod:`.limits`.
+    """
     name = f"module {quote(check_module_id(module_id))}"
     if not isinstance(inertia, (list, tuple, np.ndarray)):
         raise InvalidModuleError(
@@ -125,7 +127,8 @@ def make_module(module_id: object, mass: object, inertia: object, max_thrust: ob
 
 def validate_modules(modules: Sequence[Module]) -> tuple[Module, ...]:
     """Check an inventory as a whole: size within [MIN_MODULES, MAX_MODULES] (first), unique ids,
-    each module valid. Returns the modules as a tuple (the structure order)."""
+    each module valid. Returns the modules as a tuple (the structure order).
+    """
     modules = tuple(modules)
     check_module_count(len(modules))
     actuated = sum(1 for module in modules if float(module.max_thrust) > 0.0)
@@ -150,14 +153,18 @@ def modules_from_dicts(entries: Iterable[object]) -> tuple[Module, ...]:
     modules = []
     for index, entry in enumerate(entries):
         if not isinstance(entry, dict):
-            raise InventoryFileError(f"modules[{index}] must be a mapping, got {type(entry).__name__}")
+            raise InventoryFileError(
+                f"modules[{index}] must be a mapping, got {type(entry).__name__}"
+            )
         missing = [key for key in ("id", "mass", "inertia", "max_thrust") if key not in entry]
         if missing:
             raise InventoryFileError(f"modules[{index}] lacks {', '.join(missing)}")
         module_id = entry["id"]
         if isinstance(module_id, int) and not isinstance(module_id, bool):
             module_id = str(module_id)
-        modules.append(make_module(module_id, entry["mass"], entry["inertia"], entry["max_thrust"]))
+        modules.append(
+            make_module(module_id, entry["mass"], entry["inertia"], entry["max_thrust"])
+        )
     return validate_modules(modules)
 
 
@@ -173,7 +180,8 @@ def module_to_dict(module: Module) -> dict:
 
 def shipped_inventory_dir() -> Path:
     """Directory of the shipped inventories: the installed ``share/modquad_opt/inventories`` when
-    the package is installed (ament index), else the source tree's ``inventories/``."""
+    the package is installed (ament index), else the source tree's ``inventories/``.
+    """
     source_dir = Path(__file__).resolve().parent.parent / "inventories"
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         candidate = Path(prefix) / "share" / "modquad_opt" / "inventories"

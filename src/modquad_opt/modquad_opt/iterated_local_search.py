@@ -40,17 +40,16 @@ found :class:`InfeasibleHoverError` is raised.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import numpy.typing as npt
 
 from .compact_layouts import compact_layout, random_compact_layout
 from .errors import InfeasibleHoverError, SettingsError
-from .fitness import FitnessModel, evaluate_cells, hover_margins_cells
+from .fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from .layout_neighbourhoods import LayoutState
 from .moment_sums import fitness_from_sums, margins_from_sums
-from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
+from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback, StopReason, UNLIMITED
 
 IntArray = npt.NDArray[np.int64]
 
@@ -84,22 +83,38 @@ class LocalSearchSettings:
     kick_size: int = 3
     max_rounds: int = 100_000
     hover_constraint: bool = True
-    target_fitness: Optional[float] = None
+    target_fitness: float | None = None
 
     def __post_init__(self) -> None:
         p = self.restart_probability
-        if isinstance(p, bool) or not isinstance(p, (int, float, np.floating, np.integer)) or not 0.0 <= p <= 1.0:
-            raise SettingsError(f"LocalSearchSettings.restart_probability must be in [0, 1], got {p!r}")
+        if (
+            isinstance(p, bool)
+            or not isinstance(p, (int, float, np.floating, np.integer))
+            or not 0.0 <= p <= 1.0
+        ):
+            raise SettingsError(
+                f"LocalSearchSettings.restart_probability must be in [0, 1], got {p!r}"
+            )
         for name, low in (("max_stall_descents", 0), ("kick_size", 1), ("max_rounds", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise SettingsError(f"LocalSearchSettings.{name} must be an integer >= {low}, got {value!r}")
+                raise SettingsError(
+                    f"LocalSearchSettings.{name} must be an integer >= {low}, got {value!r}"
+                )
         if not isinstance(self.hover_constraint, (bool, np.bool_)):
-            raise SettingsError(f"LocalSearchSettings.hover_constraint must be a bool, got {self.hover_constraint!r}")
+            raise SettingsError(
+                f"LocalSearchSettings.hover_constraint must be a bool, got {self.hover_constraint!r}"
+            )
         if self.target_fitness is not None:
             target = self.target_fitness
-            if isinstance(target, bool) or not isinstance(target, (int, float, np.floating, np.integer)) or np.isnan(target):
-                raise SettingsError(f"LocalSearchSettings.target_fitness must be a number or None, got {target!r}")
+            if (
+                isinstance(target, bool)
+                or not isinstance(target, (int, float, np.floating, np.integer))
+                or np.isnan(target)
+            ):
+                raise SettingsError(
+                    f"LocalSearchSettings.target_fitness must be a number or None, got {target!r}"
+                )
 
 
 # Relative improvement below which a step is treated as float noise (prevents cycling).
@@ -116,7 +131,9 @@ _BATCH_DIVISOR = 10
 class _Search:
     """Steepest ascent and kicks on one :class:`LayoutState` (internal to :func:`run_iterated_local_search`)."""
 
-    def __init__(self, model: FitnessModel, settings: LocalSearchSettings, rng: np.random.Generator) -> None:
+    def __init__(
+        self, model: FitnessModel, settings: LocalSearchSettings, rng: np.random.Generator
+    ) -> None:
         self.model = model
         self.constrained = bool(settings.hover_constraint)
         self.rng = rng
@@ -131,7 +148,9 @@ class _Search:
     def score(self, cells: IntArray) -> tuple[float, float]:
         """(fitness, hover margin N) of one layout by the reference vectorised functions."""
         fit = float(evaluate_cells(cells[None], self.model).fitness[0])
-        margin = float(hover_margins_cells(cells[None], self.model)[0]) if self.constrained else 0.0
+        margin = (
+            float(hover_margins_cells(cells[None], self.model)[0]) if self.constrained else 0.0
+        )
         return fit, margin
 
     def better(self, fit: float, margin: float, ref_fit: float, ref_margin: float) -> bool:
@@ -144,7 +163,7 @@ class _Search:
                 return margin > ref_margin + _REL_EPS * max(1.0, abs(ref_margin))
         return fit > ref_fit + _REL_EPS * max(1.0, abs(ref_fit))
 
-    def step(self, layout: LayoutState, fit: float, margin: float) -> Optional[IntArray]:
+    def step(self, layout: LayoutState, fit: float, margin: float) -> IntArray | None:
         """One steepest-ascent step: the best improving neighbour's cells, or None at a local optimum."""
         cells = layout.cells
         collinear_now = bool(np.ptp(cells[:, 0]) == 0 or np.ptp(cells[:, 1]) == 0)
@@ -158,7 +177,11 @@ class _Search:
         feasible_now = margin >= 0.0 or not self.constrained
         threshold = fit + _REL_EPS * max(1.0, abs(fit)) if np.isfinite(fit) else -np.inf
         if feasible_now:
-            pick = np.flatnonzero(cand_fit > threshold) if np.isfinite(threshold) else np.flatnonzero(np.isfinite(cand_fit))
+            pick = (
+                np.flatnonzero(cand_fit > threshold)
+                if np.isfinite(threshold)
+                else np.flatnonzero(np.isfinite(cand_fit))
+            )
             if pick.size == 0:
                 return None
             pick = pick[np.argsort(-cand_fit[pick], kind="stable")]
@@ -189,7 +212,8 @@ class _Search:
 
         Swaps keep the cell set, so the layout stays connected; the first descents from a compact
         start then take a fraction of the rounds. Below ``_BATCH_MIN_N`` modules one step per
-        round is kept (the search is fast there and its published figures unchanged)."""
+        round is kept (the search is fast there and its published figures unchanged).
+        """
         limit = self.model.n // _BATCH_DIVISOR
         if self.model.n < _BATCH_MIN_N or limit < 2:
             return best
@@ -296,7 +320,9 @@ def run_iterated_local_search(
         With ``hover_constraint`` on, when no layout found can hover within the modules' max thrust.
     """
     if not isinstance(settings, LocalSearchSettings):
-        raise SettingsError(f"run_iterated_local_search needs LocalSearchSettings, got {type(settings).__name__}")
+        raise SettingsError(
+            f"run_iterated_local_search needs LocalSearchSettings, got {type(settings).__name__}"
+        )
     timer = budget.start()
     search = _Search(model, settings, rng)
     starts = [compact_layout(model.masses, c) for c in _START_CENTRES]

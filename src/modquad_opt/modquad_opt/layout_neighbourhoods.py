@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .fitness import FitnessModel
-from .moment_sums import MX, MXX, MXY, MY, MYY, SX, SXX, SXY, SY, SYY, raw_sums
+from .moment_sums import MX, MXX, MXY, MY, MYY, raw_sums, SX, SXX, SXY, SY, SYY
 from .removability import removable_modules
 
 IntArray = npt.NDArray[np.int64]
@@ -72,7 +72,9 @@ class LayoutState:
         # Free cells touching the layout, with how many modules they touch.
         g = self.grid
         count_grid = np.zeros(g.shape, dtype=np.int64)
-        count_grid[1:-1, 1:-1] = g[2:, 1:-1].astype(np.int64) + g[:-2, 1:-1] + g[1:-1, 2:] + g[1:-1, :-2]
+        count_grid[1:-1, 1:-1] = (
+            g[2:, 1:-1].astype(np.int64) + g[:-2, 1:-1] + g[1:-1, 2:] + g[1:-1, :-2]
+        )
         count_grid[g] = 0
         fx, fy = np.nonzero(count_grid)
         count = count_grid[fx, fy]
@@ -88,13 +90,19 @@ class LayoutState:
         x1 = target[:, 0].astype(np.float64)
         y1 = target[:, 1].astype(np.float64)
         m = self.model.masses[module]
-        delta = np.stack([x1 - x0, y1 - y0, x1 * x1 - x0 * x0, y1 * y1 - y0 * y0, x1 * y1 - x0 * y0], axis=1)
+        delta = np.stack(
+            [x1 - x0, y1 - y0, x1 * x1 - x0 * x0, y1 * y1 - y0 * y0, x1 * y1 - x0 * y0], axis=1
+        )
         unit = self.model.actuated[module].astype(np.float64)[:, None]
         sums = self.sums[None] + np.concatenate([delta * unit, delta * m[:, None]], axis=1)
         # Collinear after the move iff the other n-1 modules share the target's row or column.
         low = cells.min(axis=0) - 1  # targets lie within one cell of the bounding box
-        col_x = np.bincount(cells[:, 0] - low[0], minlength=n + 3)[target[:, 0] - low[0]] - (x0 == x1)
-        col_y = np.bincount(cells[:, 1] - low[1], minlength=n + 3)[target[:, 1] - low[1]] - (y0 == y1)
+        col_x = np.bincount(cells[:, 0] - low[0], minlength=n + 3)[target[:, 0] - low[0]] - (
+            x0 == x1
+        )
+        col_y = np.bincount(cells[:, 1] - low[1], minlength=n + 3)[target[:, 1] - low[1]] - (
+            y0 == y1
+        )
         collinear = (col_x == n - 1) | (col_y == n - 1)
         return module, target, sums, collinear
 

@@ -56,7 +56,8 @@ class RangeError(ModquadError):
 def quote(value: object) -> str:
     """A bounded repr of a user-supplied value for an error message (at most a few times
     :data:`MAX_QUOTED_CHARS` characters, nested containers cut at depth 2, never expanded in
-    full -- a YAML alias bomb or a 10^6-digit integer costs nothing here)."""
+    full -- a YAML alias bomb or a 10^6-digit integer costs nothing here).
+    """
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
         return f"<an integer of {value.bit_length()} bits>"
     if isinstance(value, (bytes, bytearray)) and len(value) > MAX_QUOTED_CHARS:
@@ -91,7 +92,8 @@ def check_range(
     unit: str = "",
 ) -> float:
     """``value`` as a float in [low, high]; raises ``error`` naming ``what``, the range and the
-    unit (e.g. "module 'm1': mass must be in [0.001, 1000] kg, got 0")."""
+    unit (e.g. "module 'm1': mass must be in [0.001, 1000] kg, got 0").
+    """
     number = as_number(value, what, error)
     if not low <= number <= high:
         suffix = f" {unit}" if unit else ""
@@ -111,7 +113,8 @@ def check_inertia(value: object, what: str, error: type[ModquadError] = RangeErr
 
 def check_max_thrust(value: object, what: str, error: type[ModquadError] = RangeError) -> float:
     """A module's max thrust: exactly 0 (a *passive* module: a dead one carried as payload,
-    issue 11; see ``fitness``) or in [MIN_MAX_THRUST, MAX_MAX_THRUST] N."""
+    issue 11; see ``fitness``) or in [MIN_MAX_THRUST, MAX_MAX_THRUST] N.
+    """
     if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
         return 0.0
     return check_range(value, what, MIN_MAX_THRUST, MAX_MAX_THRUST, error, unit="N")

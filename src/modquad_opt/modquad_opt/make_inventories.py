@@ -7,8 +7,8 @@ Usage: ``python -m modquad_opt.make_inventories [OUTPUT_DIR]`` (default: the sou
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+import sys
 
 import numpy as np
 import yaml
@@ -18,10 +18,10 @@ from .inventory import Module, module_to_dict
 from .module_model import (
     FRAME_MASS,
     MAX_THRUST,
-    SHIPPED,
     module_inertia,
     random_inventory,
     rounded_inertia,
+    SHIPPED,
 )
 
 
@@ -49,7 +49,11 @@ def main(argv: list[str] | None = None) -> int:
             "# equipment as a plate under the frame. Units: mass kg, inertia kg m^2 (principal moments\n"
             "# about the module centre), max_thrust N.\n"
         )
-        body = {"name": name, "description": description, "modules": [module_to_dict(m) for m in modules]}
+        body = {
+            "name": name,
+            "description": description,
+            "modules": [module_to_dict(m) for m in modules],
+        }
         text = yaml.safe_dump(body, sort_keys=False, default_flow_style=None, width=120)
         (out / f"{name}.yaml").write_text(header + text, encoding="utf-8")
         print(f"wrote {out / (name + '.yaml')} ({n} modules)")

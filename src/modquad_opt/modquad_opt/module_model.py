@@ -30,7 +30,8 @@ MASS_RANGE = (1.0, 5.5)
 
 def module_inertia(mass: float, module_size: float) -> tuple[float, float, float]:
     """Principal moments (Jx, Jy, Jz), kg m^2, of a module of total ``mass`` kg (>= FRAME_MASS)
-    with a docking frame of side ``module_size`` m."""
+    with a docking frame of side ``module_size`` m.
+    """
     if mass < FRAME_MASS:
         raise ValueError(f"a module weighs at least the frame's {FRAME_MASS} kg, got {mass}")
     equipment = mass - FRAME_MASS
@@ -55,7 +56,7 @@ def random_inventory(
     max_thrust: float = MAX_THRUST,
     prefix: str = "m",
 ) -> tuple[Module, ...]:
-    """n modules with masses drawn U(mass_range) kg from ``rng`` and inertias from the model."""
+    """N modules with masses drawn U(mass_range) kg from ``rng`` and inertias from the model."""
     masses = rng.uniform(mass_range[0], mass_range[1], size=n)
     width = len(str(n))
     return tuple(

@@ -10,10 +10,11 @@ its progress times from the one :class:`BudgetTimer` that returns.
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Callable, Optional, Protocol, TypeVar
+import time
+from typing import Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -23,7 +24,8 @@ from .fitness import FitnessModel
 
 class StopReason(StrEnum):
     """Why an optimizer stopped; the values are the strings the service reports in
-    ``stopped_by`` (a StrEnum compares equal to, and formats as, its value)."""
+    ``stopped_by`` (a StrEnum compares equal to, and formats as, its value).
+    """
 
     #: The best fitness repeated K generations (GA) / K descents without improvement (default).
     CONVERGED = "converged"
@@ -71,8 +73,8 @@ class Budget:
     """
 
     time_limit: float = 0.0
-    should_stop: Optional[Callable[[], bool]] = None
-    clock: Optional[Clock] = None
+    should_stop: Callable[[], bool] | None = None
+    clock: Clock | None = None
 
     def start(self) -> BudgetTimer:
         """The running budget of one optimizer call, timed from now."""
@@ -89,10 +91,10 @@ class BudgetTimer:
     started: float
 
     def elapsed(self) -> float:
-        """s since the optimizer started."""
+        """S since the optimizer started."""
         return self.clock() - self.started
 
-    def exhausted(self) -> Optional[StopReason]:
+    def exhausted(self) -> StopReason | None:
         """The reason to stop now, or None."""
         if self.budget.should_stop is not None and self.budget.should_stop():
             return StopReason.CANCELLED
@@ -156,5 +158,5 @@ class Optimizer(Protocol[SettingsT]):
         settings: SettingsT,
         rng: np.random.Generator,
         budget: Budget = UNLIMITED,
-        progress: Optional[ProgressCallback] = None,
+        progress: ProgressCallback | None = None,
     ) -> OptimizerResult: ...

@@ -9,12 +9,14 @@ different result (hover_constraint cannot be checked from the answer).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 import os
 import time
-from typing import Any, Sequence
+from typing import Any
 
 from modquad_common.errors import ModquadError
+
 from .fitness import structure_fitness
 from .inventory import Module, validate_modules
 from .limits import quote
@@ -53,14 +55,15 @@ def plan_via_service(
     """
     try:
         import rclpy
-        from modquad_msgs.srv import PlanStructure
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
 
-        from .conversions import modules_to_msgs, plan_result_from_reply
         from modquad_common.ros.qos import PLAN_SERVICE_QOS
+        from modquad_msgs.srv import PlanStructure
+
+        from .conversions import modules_to_msgs, plan_result_from_reply
     except ImportError as error:
         raise PlanServiceError(
             f"planning through the service needs ROS 2 (rclpy) and modquad_msgs: {error}; "
@@ -117,7 +120,9 @@ def plan_via_service(
     expected = structure_fitness(
         result.structure, settings.lambda1, settings.lambda2, settings.lambda3
     ).fitness
-    if not (expected == result.fitness or math.isclose(expected, result.fitness, rel_tol=FITNESS_RTOL)):
+    if not (
+        expected == result.fitness or math.isclose(expected, result.fitness, rel_tol=FITNESS_RTOL)
+    ):
         raise PlanServiceError(
             f"the node's fitness {result.fitness:.9g} is not that of lambda1={settings.lambda1}, "
             f"lambda2={settings.lambda2} ({expected:.9g}): the node uses other weights; set its lambda1/"

@@ -8,10 +8,11 @@ computation, not the optimizer's vectorised shortcut. Used by the CLI and the pl
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 import math
 import time
-from dataclasses import dataclass
-from typing import Callable, Optional, Sequence, cast
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -79,7 +80,7 @@ class PlannerSettings:
     """
 
     method: str = "default"
-    seed: Optional[int] = None
+    seed: int | None = None
     module_size: float = DEFAULT_MODULE_SIZE
     lambda1: float = DEFAULT_LAMBDA1
     lambda2: float = DEFAULT_LAMBDA2
@@ -87,11 +88,12 @@ class PlannerSettings:
     time_limit: float = 0.0
     hover_constraint: bool = True
 
-    def validated(self) -> "PlannerSettings":
+    def validated(self) -> PlannerSettings:
         """Return self after checking every field (raises UnknownMethodError / SettingsError)."""
         check_method(self.method)
         if self.seed is not None and (
-            isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, (int, np.integer))
             or not 0 <= int(self.seed) < 2**63
         ):
             raise SettingsError(f"seed must be an integer in [0, 2^63), got {quote(self.seed)}")
@@ -140,7 +142,7 @@ def _run_optimizer(
     settings: PlannerSettings,
     rng: np.random.Generator,
     budget: Budget,
-    progress: Optional[ProgressCallback],
+    progress: ProgressCallback | None,
 ) -> OptimizerResult:
     # Imported here so a broken optional optimizer cannot stop the others from loading.
     optimizer: Optimizer
@@ -164,9 +166,9 @@ def _run_optimizer(
 
 def plan(
     modules: Sequence[Module],
-    settings: Optional[PlannerSettings] = None,
-    progress: Optional[ProgressCallback] = None,
-    should_stop: Optional[Callable[[], bool]] = None,
+    settings: PlannerSettings | None = None,
+    progress: ProgressCallback | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> PlanResult:
     """Plan a flight structure for ``modules`` (validated) with ``settings`` (validated; None =
     the defaults).
@@ -188,7 +190,9 @@ def plan(
     # The optimizers' matrix products are skinny ((5P, n) @ (n, 2)); a threaded BLAS makes them
     # up to 15x slower on a 2-core machine (measured: 11 ms vs 0.6 ms at n = 37), so plan on one.
     with threadpool_limits(limits=1, user_api="blas"):
-        result = _run_optimizer(model, settings, rng, Budget(settings.time_limit, should_stop), progress)
+        result = _run_optimizer(
+            model, settings, rng, Budget(settings.time_limit, should_stop), progress
+        )
     wall_time = time.perf_counter() - start
     structure = FlightStructure(modules, result.cells, settings.module_size)
     reference = structure_fitness(structure, settings.lambda1, settings.lambda2, settings.lambda3)

@@ -34,20 +34,17 @@ not a cancel).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import replace
 import sys
 import threading
 import time
 import uuid
-from dataclasses import replace
-from typing import Callable, Optional
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from modquad_msgs.action import PlanStructure as PlanStructureAction
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.srv import PlanStructure
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -56,19 +53,22 @@ from modquad_common.ros.callback_guard import GuardedNode, short_reason
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
+from modquad_msgs.action import PlanStructure as PlanStructureAction
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.srv import PlanStructure
 
 from . import conversions
 from .errors import NoOverActuatedLayoutError, SettingsError
-from .files import PACKAGE_PREFIX, allowed_directories, confine_path, display_path
+from .files import allowed_directories, confine_path, display_path, PACKAGE_PREFIX
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE
 from .inventory import shipped_inventory_dir
 from .limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE
 from .optimizer import Progress, StopReason
-from .planner import METHODS, SEED_BOUND, PlannerSettings, check_method, plan
-from .structure_file import StructureFileError, load_structure_file
-from .reconfigure import ReconfigureSettings, reconfigure
+from .planner import check_method, METHODS, plan, PlannerSettings, SEED_BOUND
+from .reconfigure import reconfigure, ReconfigureSettings
 from .reconfigure_report import plan_result
 from .structure import FlightStructure
+from .structure_file import load_structure_file, StructureFileError
 
 NODE_NAME = "planner_node"
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
@@ -85,43 +85,92 @@ BUSY_LOG_PERIOD = 1.0
 
 #: name -> (default, descriptor). Defaults equal config/planner.yaml.
 PARAMETERS = {
-    "method": ("default", describe(
-        "Optimizer used when a request leaves method empty", constraints="one of " + ", ".join(METHODS))),
-    "seed": (-1, describe(
-        "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan (reported)",
-        int_range=(-1, SEED_BOUND))),
-    "module_size": (DEFAULT_MODULE_SIZE, describe(
-        "Side l of a module's square docking frame (distance between docked centres), m",
-        float_range=(MIN_MODULE_SIZE, MAX_MODULE_SIZE))),
-    "lambda1": (DEFAULT_LAMBDA1, describe(
-        "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)",
-        float_range=(0.0, MAX_LAMBDA))),
-    "lambda2": (DEFAULT_LAMBDA2, describe(
-        "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)",
-        float_range=(0.0, MAX_LAMBDA))),
-    "lambda3": (DEFAULT_LAMBDA3, describe(
-        "Fitness weight of the minimum-norm hover thrust energy, 1/N^2, >= 0; 0 = the paper's "
-        "fitness (used when a request's lambda3 is negative)", float_range=(0.0, MAX_LAMBDA))),
-    "time_limit": (0.0, describe(
-        "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
-        float_range=(0.0, MAX_TIME_LIMIT))),
-    "exhaustive_time_limit": (EXHAUSTIVE_TIME_LIMIT, describe(
-        "Wall-time limit of an exhaustive plan whose time limit (request or time_limit parameter) "
-        "is 0 = none, s; 0 = exhaustive plans may run unbounded",
-        float_range=(0.0, MAX_TIME_LIMIT))),
-    "hover_constraint": (True, describe(
-        "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
-        "every module's max_thrust")),
-    "structure_file": ("", describe(
-        "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
-        "'' = none. It must lie inside one of structure_dirs; a file that cannot be loaded is "
-        "rejected with the reason")),
-    "structure_dirs": (list(DEFAULT_STRUCTURE_DIRS), describe(
-        "Directories structure_file may point into (read-only: set at start). "
-        f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are paths, "
-        "relative ones from the node's working directory ('.')", read_only=True)),
-    "marker_frame": (conversions.MARKER_FRAME, describe(
-        "Frame of the /structure_markers markers", read_only=True)),
+    "method": (
+        "default",
+        describe(
+            "Optimizer used when a request leaves method empty",
+            constraints="one of " + ", ".join(METHODS),
+        ),
+    ),
+    "seed": (
+        -1,
+        describe(
+            "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan (reported)",
+            int_range=(-1, SEED_BOUND),
+        ),
+    ),
+    "module_size": (
+        DEFAULT_MODULE_SIZE,
+        describe(
+            "Side l of a module's square docking frame (distance between docked centres), m",
+            float_range=(MIN_MODULE_SIZE, MAX_MODULE_SIZE),
+        ),
+    ),
+    "lambda1": (
+        DEFAULT_LAMBDA1,
+        describe(
+            "Fitness weight of cond(D_bar), dimensionless, >= 0 (not both lambdas 0)",
+            float_range=(0.0, MAX_LAMBDA),
+        ),
+    ),
+    "lambda2": (
+        DEFAULT_LAMBDA2,
+        describe(
+            "Fitness weight of 1/sigma_min(D_bar)^2, dimensionless, >= 0 (not both lambdas 0)",
+            float_range=(0.0, MAX_LAMBDA),
+        ),
+    ),
+    "lambda3": (
+        DEFAULT_LAMBDA3,
+        describe(
+            "Fitness weight of the minimum-norm hover thrust energy, 1/N^2, >= 0; 0 = the paper's "
+            "fitness (used when a request's lambda3 is negative)",
+            float_range=(0.0, MAX_LAMBDA),
+        ),
+    ),
+    "time_limit": (
+        0.0,
+        describe(
+            "Wall-time budget of a plan when a request's time_limit is negative, s; 0 = none",
+            float_range=(0.0, MAX_TIME_LIMIT),
+        ),
+    ),
+    "exhaustive_time_limit": (
+        EXHAUSTIVE_TIME_LIMIT,
+        describe(
+            "Wall-time limit of an exhaustive plan whose time limit (request or time_limit parameter) "
+            "is 0 = none, s; 0 = exhaustive plans may run unbounded",
+            float_range=(0.0, MAX_TIME_LIMIT),
+        ),
+    ),
+    "hover_constraint": (
+        True,
+        describe(
+            "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
+            "every module's max_thrust"
+        ),
+    ),
+    "structure_file": (
+        "",
+        describe(
+            "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
+            "'' = none. It must lie inside one of structure_dirs; a file that cannot be loaded is "
+            "rejected with the reason"
+        ),
+    ),
+    "structure_dirs": (
+        list(DEFAULT_STRUCTURE_DIRS),
+        describe(
+            "Directories structure_file may point into (read-only: set at start). "
+            f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are paths, "
+            "relative ones from the node's working directory ('.')",
+            read_only=True,
+        ),
+    ),
+    "marker_frame": (
+        conversions.MARKER_FRAME,
+        describe("Frame of the /structure_markers markers", read_only=True),
+    ),
 }
 
 
@@ -137,23 +186,32 @@ class PlannerNode(GuardedNode):
             list(self.get_parameter("structure_dirs").value), shipped_inventory_dir().parent
         )
         # Initial values (from a params file) get the same checks as later changes.
-        initial = self._validate({name: self.get_parameter(name).value for name in PARAMETERS}, load_file=True)
+        initial = self._validate(
+            {name: self.get_parameter(name).value for name in PARAMETERS}, load_file=True
+        )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
 
         self._plan_lock = threading.Lock()  # held while a plan runs
         self._publish_lock = threading.Lock()
         self._shutting_down = threading.Event()
-        self._pending_file: Optional[tuple[FlightStructure, dict]] = None
-        self._last_published: Optional[FlightStructure] = None  # SOURCE_LAST_PUBLISHED re-plans
+        self._pending_file: tuple[FlightStructure, dict] | None = None
+        self._last_published: FlightStructure | None = None  # SOURCE_LAST_PUBLISHED re-plans
         self._layouts = 0
 
-        self._structure_pub = self.create_publisher(FlightStructureMsg, "flight_structure", LATCHED_QOS)
+        self._structure_pub = self.create_publisher(
+            FlightStructureMsg, "flight_structure", LATCHED_QOS
+        )
         self._marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
-        planning = ReentrantCallbackGroup()  # several callbacks may enter; the lock admits one plan
+        planning = (
+            ReentrantCallbackGroup()
+        )  # several callbacks may enter; the lock admits one plan
         other = MutuallyExclusiveCallbackGroup()
         self.create_service(
-            PlanStructure, "plan_structure", self._on_plan_service, qos_profile=PLAN_SERVICE_QOS,
+            PlanStructure,
+            "plan_structure",
+            self._on_plan_service,
+            qos_profile=PLAN_SERVICE_QOS,
             callback_group=planning,
         )
         self._action_server = ActionServer(
@@ -168,7 +226,9 @@ class PlannerNode(GuardedNode):
             result_service_qos_profile=PLAN_SERVICE_QOS,
             cancel_service_qos_profile=PLAN_SERVICE_QOS,
         )
-        self.create_service(Trigger, "~/publish_structure_file", self._on_publish_file, callback_group=other)
+        self.create_service(
+            Trigger, "~/publish_structure_file", self._on_publish_file, callback_group=other
+        )
 
         if initial["structure_file"]:
             self._publish_file(*initial["structure_file_loaded"])
@@ -181,7 +241,8 @@ class PlannerNode(GuardedNode):
 
     def _validate(self, values: dict, load_file: bool) -> dict:
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
-        loads a non-empty structure_file (into ``structure_file_loaded``)."""
+        loads a non-empty structure_file (into ``structure_file_loaded``).
+        """
         check_method(values["method"])
         self._settings_of(values).validated()  # the named ranges of .limits, NaN included
         checked = dict(values)
@@ -258,7 +319,9 @@ class PlannerNode(GuardedNode):
             self._last_published = structure
             self._structure_pub.publish(structure_msg)
             frame = self.get_parameter("marker_frame").value
-            self._marker_pub.publish(conversions.markers(structure, structure_msg.header.stamp, frame))
+            self._marker_pub.publish(
+                conversions.markers(structure, structure_msg.header.stamp, frame)
+            )
 
     def _new_structure_id(self) -> str:
         with self._publish_lock:
@@ -311,7 +374,7 @@ class PlannerNode(GuardedNode):
         self,
         request,
         reply,
-        progress: Optional[Callable[[Progress], None]] = None,
+        progress: Callable[[Progress], None] | None = None,
         cancelled: Callable[[], bool] = lambda: False,
     ):
         """Plan for a service request or action goal and fill ``reply`` (same fields)."""
@@ -356,7 +419,9 @@ class PlannerNode(GuardedNode):
                 return reply, None
         finally:
             self._plan_lock.release()
-        conversions.fill_plan_reply(reply, result, self.get_clock().now().to_msg(), self._new_structure_id())
+        conversions.fill_plan_reply(
+            reply, result, self.get_clock().now().to_msg(), self._new_structure_id()
+        )
         if replan is not None:
             conversions.fill_replan_reply(reply, replan)
         else:
@@ -424,7 +489,9 @@ class PlannerNode(GuardedNode):
                 return
             last[0] = now
             feedback = PlanStructureAction.Feedback(
-                generation=int(p.generation), best_fitness=float(p.best_fitness), evaluations=int(p.evaluations)
+                generation=int(p.generation),
+                best_fitness=float(p.best_fitness),
+                evaluations=int(p.evaluations),
             )
             goal_handle.publish_feedback(feedback)
 
@@ -444,7 +511,8 @@ class PlannerNode(GuardedNode):
 
     def shutdown(self, timeout: float = 10.0) -> bool:
         """Stop a running plan (it ends at its next generation and its client gets success =
-        false) and wait up to ``timeout`` s for it; True when no plan runs any more."""
+        false) and wait up to ``timeout`` s for it; True when no plan runs any more.
+        """
         self._shutting_down.set()
         if self._plan_lock.acquire(blocking=False):
             self._plan_lock.release()
@@ -458,7 +526,7 @@ class PlannerNode(GuardedNode):
         return True
 
 
-def _stop_planning(node: "PlannerNode") -> int:
+def _stop_planning(node: PlannerNode) -> int:
     node.get_logger().info("shutting down")
     if not node.shutdown():  # a running plan is stopped and its client answered first
         print(f"{NODE_NAME}: a plan did not stop within 10 s", file=sys.stderr)
@@ -467,7 +535,8 @@ def _stop_planning(node: "PlannerNode") -> int:
 
 def main(args=None) -> int:
     """Spin the node until SIGINT (Ctrl-C) or SIGTERM (exit 0), or exit 2 with the reason when a
-    start-up parameter is invalid. Plans run on one of the executor's threads, the rest on others."""
+    start-up parameter is invalid. Plans run on one of the executor's threads, the rest on others.
+    """
     return spin_node(PlannerNode, NODE_NAME, args, threads=4, on_stop=_stop_planning)
 
 

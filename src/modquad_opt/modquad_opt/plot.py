@@ -17,23 +17,35 @@ class PlotFileError(ModquadError):
 
 def plot_result(result: PlanResult, path: str | Path) -> Path:
     """Draw the layout (a square per module, coloured by mass with a colour bar, ids written in)
-    and the best fitness per generation into ``path`` (any format matplotlib writes, e.g. PNG)."""
+    and the best fitness per generation into ``path`` (any format matplotlib writes, e.g. PNG).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
     from matplotlib.patches import Rectangle
+    import matplotlib.pyplot as plt
 
     s = result.structure
-    fig, (ax_layout, ax_curve) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
-    norm = Normalize(vmin=float(s.masses.min()), vmax=float(max(s.masses.max(), s.masses.min() + 1e-9)))
+    fig, (ax_layout, ax_curve) = plt.subplots(
+        1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]}
+    )
+    norm = Normalize(
+        vmin=float(s.masses.min()), vmax=float(max(s.masses.max(), s.masses.min() + 1e-9))
+    )
     cmap = plt.get_cmap("viridis")
     size = s.module_size
     for module, (x, y, _) in zip(s.modules, s.positions, strict=True):
         ax_layout.add_patch(
-            Rectangle((x - size / 2, y - size / 2), size, size, facecolor=cmap(norm(module.mass)), edgecolor="black", linewidth=0.8)
+            Rectangle(
+                (x - size / 2, y - size / 2),
+                size,
+                size,
+                facecolor=cmap(norm(module.mass)),
+                edgecolor="black",
+                linewidth=0.8,
+            )
         )
         colour = "white" if norm(module.mass) < 0.6 else "black"
         ax_layout.text(x, y, module.id, ha="center", va="center", fontsize=7, color=colour)
@@ -54,7 +66,9 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     generations = np.arange(history.size)
     ax_curve.plot(generations[finite], history[finite], marker="o", markersize=3)
     if not finite.all():
-        ax_curve.annotate("earlier: -inf (collinear)", xy=(0.02, 0.02), xycoords="axes fraction", fontsize=8)
+        ax_curve.annotate(
+            "earlier: -inf (collinear)", xy=(0.02, 0.02), xycoords="axes fraction", fontsize=8
+        )
     ax_curve.set_xlabel("generation")
     ax_curve.set_ylabel("best fitness")
     ax_curve.set_title("convergence")
@@ -82,13 +96,14 @@ def plot_sequence(result, path: str | Path) -> Path:
 
     ``result`` is a :class:`~modquad_opt.reconfigure.Reconfiguration`. Panel 0 is the current
     layout, panel k the structure after step k (the module of the step outlined in red, passive
-    modules grey, the rest coloured by mass), titled with the step and its hover margin (N)."""
+    modules grey, the rest coloured by mass), titled with the step and its hover margin (N).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
     from matplotlib.patches import Rectangle
+    import matplotlib.pyplot as plt
 
     specs = {m.id: m for m in result.current.modules} | {m.id: m for m in result.modules}
     current = result.current

@@ -16,8 +16,8 @@ normalised: minimum x and minimum y are 0 and cells are sorted lexicographically
 
 from __future__ import annotations
 
+from functools import cache
 import math
-from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -26,13 +26,49 @@ IntArray = npt.NDArray[np.int64]
 
 #: OEIS A001168, fixed polyominoes with n cells, n = 1..20 (used for counts and time estimates).
 FIXED_COUNTS = (
-    1, 2, 6, 19, 63, 216, 760, 2725, 9910, 36446, 135268, 505861, 1903890, 7204874,
-    27394666, 104592937, 400795844, 1540820542, 5940738676, 22964779660,
+    1,
+    2,
+    6,
+    19,
+    63,
+    216,
+    760,
+    2725,
+    9910,
+    36446,
+    135268,
+    505861,
+    1903890,
+    7204874,
+    27394666,
+    104592937,
+    400795844,
+    1540820542,
+    5940738676,
+    22964779660,
 )
 #: OEIS A000105, free polyominoes (orbits of the dihedral group) with n cells, n = 1..20.
 FREE_COUNTS = (
-    1, 1, 2, 5, 12, 35, 108, 369, 1285, 4655, 17073, 63600, 238591, 901971, 3426576,
-    13079255, 50107909, 192622052, 742624232, 2870671950,
+    1,
+    1,
+    2,
+    5,
+    12,
+    35,
+    108,
+    369,
+    1285,
+    4655,
+    17073,
+    63600,
+    238591,
+    901971,
+    3426576,
+    13079255,
+    50107909,
+    192622052,
+    742624232,
+    2870671950,
 )
 #: Growth constant of the fixed-polyomino counts (Klarner's constant, ~4.0626), to extrapolate
 #: :func:`fixed_count` beyond the table.
@@ -69,7 +105,8 @@ def fixed_count(n: int) -> int:
 def orbit_count_estimate(n: int, group_order: int) -> int:
     """Number of orbits of n-cell fixed polyominoes under a group of order 4 or 8 (exact for 8 and
     n <= 20; otherwise fixed / order, which is a close lower bound since most shapes are
-    asymmetric)."""
+    asymmetric).
+    """
     if group_order == 8 and n <= len(FREE_COUNTS):
         return FREE_COUNTS[n - 1]
     return max(1, math.ceil(fixed_count(n) / group_order))
@@ -80,7 +117,7 @@ def _check_n(n: int) -> None:
         raise ValueError(f"polyomino size must be an integer in 1..{MAX_CELLS}, got {n!r}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _fixed(n: int) -> IntArray:
     # Redelmeier: grow from the origin, adding only cells of the half plane y > 0 or
     # (y == 0, x >= 0), so that the origin is the lowest-then-leftmost cell of every polyomino.
@@ -127,7 +164,8 @@ def _normalise(shapes: IntArray) -> IntArray:
 
 def fixed_polyominoes(n: int) -> IntArray:
     """All fixed polyominoes with n cells (1 <= n <= ``MAX_CELLS``), int array (A001168(n), n, 2),
-    each normalised (min x = min y = 0, cells sorted by (x, y)). Read-only, cached."""
+    each normalised (min x = min y = 0, cells sorted by (x, y)). Read-only, cached.
+    """
     _check_n(n)
     return _fixed(int(n))
 
@@ -152,14 +190,15 @@ def _lex_min(keys: list[IntArray]) -> IntArray:
 
 def transform(shapes: npt.ArrayLike, g: npt.ArrayLike) -> IntArray:
     """Apply the linear map ``g`` (2x2 integer matrix, row-vector convention) to shapes
-    (..., n, 2) and normalise them."""
+    (..., n, 2) and normalise them.
+    """
     shapes = np.asarray(shapes, dtype=np.int64)
     single = shapes.ndim == 2
     out = _normalise(np.atleast_3d(shapes).reshape(-1, *shapes.shape[-2:]) @ np.asarray(g))
     return out[0] if single else out
 
 
-@lru_cache(maxsize=None)
+@cache
 def _orbits(n: int, group_order: int) -> tuple[IntArray, npt.NDArray[np.int64]]:
     shapes = fixed_polyominoes(n)
     canonical = _lex_min([_codes(transform(shapes, g)) for g in GROUPS[group_order]])

@@ -18,7 +18,8 @@ _RING = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
 def _locally_removable_table() -> np.ndarray:
     """For each 8-bit ring occupancy code: are the occupied edge neighbours (even bits) one
     group when joined through occupied corners (odd bits)? Then removing the centre cannot
-    disconnect the layout. Codes with no edge neighbour cannot occur in a connected layout."""
+    disconnect the layout. Codes with no edge neighbour cannot occur in a connected layout.
+    """
     table = np.zeros(256, dtype=bool)
     for code in range(256):
         bits = [(code >> k) & 1 for k in range(8)]

@@ -16,8 +16,8 @@ Conventions (``DESIGN.md``):
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -139,7 +139,9 @@ def tree_to_aim(cells: npt.ArrayLike, parent: npt.ArrayLike) -> IntArray:
         step = cells[child] - cells[par]
         matches = np.flatnonzero(np.all(FACE_STEPS == step, axis=1))
         if matches.size != 1:
-            raise StructureError(f"modules {par + 1} and {child + 1} are linked but not neighbours")
+            raise StructureError(
+                f"modules {par + 1} and {child + 1} are linked but not neighbours"
+            )
         p = int(matches[0])
         aim[par, p] = child + 1
         aim[child, OPPOSITE_FACE[p]] = par + 1
@@ -148,7 +150,8 @@ def tree_to_aim(cells: npt.ArrayLike, parent: npt.ArrayLike) -> IntArray:
 
 def canonical_tree(cells: npt.ArrayLike) -> IntArray:
     """Parent array of the canonical spanning tree of a layout: breadth-first from module 1,
-    faces tried in the order f1..f4. Raises if cells overlap or are not edge-connected."""
+    faces tried in the order f1..f4. Raises if cells overlap or are not edge-connected.
+    """
     cells = np.asarray(cells, dtype=np.int64)
     if cells.ndim != 2 or cells.shape[1] != 2 or cells.shape[0] == 0:
         raise StructureError(f"cells must be an (n, 2) integer array, got shape {cells.shape}")
@@ -169,7 +172,9 @@ def canonical_tree(cells: npt.ArrayLike) -> IntArray:
                 queue.append(j)
     if not seen.all():
         missing = ", ".join(str(k + 1) for k in np.flatnonzero(~seen)[:5])
-        raise DisconnectedStructureError(f"module(s) {missing} do not touch the rest of the layout")
+        raise DisconnectedStructureError(
+            f"module(s) {missing} do not touch the rest of the layout"
+        )
     return parent
 
 
@@ -204,9 +209,12 @@ def is_collinear(cells: npt.ArrayLike) -> npt.NDArray[np.bool_] | bool:
     return bool(result) if result.ndim == 0 else result
 
 
-def positions_from_cells(cells: npt.ArrayLike, masses: npt.ArrayLike, module_size: float) -> FloatArray:
+def positions_from_cells(
+    cells: npt.ArrayLike, masses: npt.ArrayLike, module_size: float
+) -> FloatArray:
     """Module positions d_i (m, structure frame): ``l * cells`` shifted so the mass-weighted
-    centre is the origin. ``cells`` (n, 2) or (P, n, 2); returns (..., n, 3) with z = 0."""
+    centre is the origin. ``cells`` (n, 2) or (P, n, 2); returns (..., n, 3) with z = 0.
+    """
     cells = np.asarray(cells, dtype=np.float64)
     masses = np.asarray(masses, dtype=np.float64)
     xy = module_size * cells
@@ -215,7 +223,9 @@ def positions_from_cells(cells: npt.ArrayLike, masses: npt.ArrayLike, module_siz
     return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], axis=-1)
 
 
-def total_inertia(positions: npt.ArrayLike, masses: npt.ArrayLike, inertias: npt.ArrayLike) -> FloatArray:
+def total_inertia(
+    positions: npt.ArrayLike, masses: npt.ArrayLike, inertias: npt.ArrayLike
+) -> FloatArray:
     """Total inertia J_S about the mass centre (paper eq. Js), kg m^2, (3, 3) or (P, 3, 3).
 
     ``positions`` (..., n, 3) in m relative to the mass centre, ``masses`` (n,) kg, ``inertias``
@@ -232,7 +242,8 @@ def total_inertia(positions: npt.ArrayLike, masses: npt.ArrayLike, inertias: npt
 
 def allocation_matrix(positions: npt.ArrayLike) -> FloatArray:
     """W = [I3 ... I3; [d_1]x ... [d_n]x], (6, 3n): maps stacked module forces F (structure
-    frame, N) to the body wrench [force (N); torque about the mass centre (N m)]."""
+    frame, N) to the body wrench [force (N); torque about the mass centre (N m)].
+    """
     d = np.asarray(positions, dtype=np.float64)
     n = d.shape[0]
     top = np.tile(np.eye(3), (1, n))
@@ -266,10 +277,14 @@ class FlightStructure:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.module_size) and self.module_size > 0):
-            raise StructureError(f"module_size must be a finite length > 0 m, got {self.module_size}")
+            raise StructureError(
+                f"module_size must be a finite length > 0 m, got {self.module_size}"
+            )
         cells = np.asarray(self.cells)
         if cells.shape != (len(self.modules), 2):
-            raise StructureError(f"{len(self.modules)} modules need (n, 2) cells, got shape {cells.shape}")
+            raise StructureError(
+                f"{len(self.modules)} modules need (n, 2) cells, got shape {cells.shape}"
+            )
         cells = normalize_cells(cells)
         aim = canonical_aim(cells)
         masses = np.array([m.mass for m in self.modules], dtype=np.float64)
@@ -289,7 +304,9 @@ class FlightStructure:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_aim(cls, modules: Sequence[Module], aim: npt.ArrayLike, module_size: float) -> "FlightStructure":
+    def from_aim(
+        cls, modules: Sequence[Module], aim: npt.ArrayLike, module_size: float
+    ) -> FlightStructure:
         """Decode an AIM (any spanning tree of the layout) into a structure."""
         aim = _as_aim(aim)
         if aim.shape[0] != len(modules):
@@ -316,7 +333,8 @@ class FlightStructure:
 def random_layout(n: int, rng: np.random.Generator) -> IntArray:
     """A random connected layout of n modules (cells (n, 2)): each module is placed on a random
     free cell beside the modules placed before it (random polyomino growth). For tests and
-    benchmarks; not uniform over polyominoes."""
+    benchmarks; not uniform over polyominoes.
+    """
     cells = [(0, 0)]
     occupied = {(0, 0)}
     while len(cells) < n:

@@ -27,7 +27,7 @@ import yaml
 from modquad_common.errors import ModquadError
 
 from .errors import StructureError
-from .files import MAX_STRUCTURE_FILE_BYTES, display_path, load_json, load_yaml, read_text
+from .files import display_path, load_json, load_yaml, MAX_STRUCTURE_FILE_BYTES, read_text
 from .inventory import module_to_dict, modules_from_dicts
 from .limits import check_lambda, check_module_size
 from .planner import PlanResult
@@ -76,7 +76,8 @@ def result_document(result: PlanResult) -> dict[str, Any]:
 
 def is_structure_file(path: Path) -> bool:
     """True when ``path`` is a readable JSON/YAML mapping with an ``aim`` (a structure file, not
-    an inventory); anything else (missing, unreadable, not YAML) is False, never an error."""
+    an inventory); anything else (missing, unreadable, not YAML) is False, never an error.
+    """
     if not path.is_file():
         return False
     try:
@@ -92,14 +93,13 @@ def _format(path: Path) -> str:
         return "json"
     if suffix in (".yaml", ".yml"):
         return "yaml"
-    raise StructureFileError(
-        f"{display_path(path)}: structure files end in .json, .yaml or .yml"
-    )
+    raise StructureFileError(f"{display_path(path)}: structure files end in .json, .yaml or .yml")
 
 
 def save_result(result: PlanResult, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
     """Write ``result`` to ``path`` (.json / .yaml), with the sections of ``extra`` (e.g. the
-    ``reconfiguration`` of a re-plan) appended; returns the path."""
+    ``reconfiguration`` of a re-plan) appended; returns the path.
+    """
     path = Path(path)
     document = result_document(result)
     document.update(extra or {})
@@ -125,9 +125,12 @@ POSITION_TOLERANCE = 1e-6
 
 def _aim_array(aim: Any, n: int) -> np.ndarray:
     """The AIM of a file as an int array, after checking its size (n x 4 entries) so a huge or
-    ragged list is refused before numpy copies it."""
-    if not isinstance(aim, list) or len(aim) != n or not all(
-        isinstance(row, list) and len(row) == 4 for row in aim
+    ragged list is refused before numpy copies it.
+    """
+    if (
+        not isinstance(aim, list)
+        or len(aim) != n
+        or not all(isinstance(row, list) and len(row) == 4 for row in aim)
     ):
         raise StructureFileError(
             f"aim must be an n x 4 list of module numbers for the {n} modules"
@@ -143,7 +146,8 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
     The AIM is decoded and, when the file has ``positions``, they must agree with it to
     :data:`POSITION_TOLERANCE` m. The file is read within the bounds of :mod:`.files`
     (:data:`~.files.MAX_STRUCTURE_FILE_BYTES`, nesting, aliases). Returns the structure and the
-    whole document."""
+    whole document.
+    """
     path = Path(path)
     kind = _format(path)
     shown = display_path(path)
@@ -179,4 +183,3 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
         ):
             raise StructureFileError(f"{shown}: positions do not match the AIM")
     return structure, document
-

@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import StructureError
-from .structure import FACE_STEPS, OPPOSITE_FACE, aim_to_tree
+from .structure import aim_to_tree, FACE_STEPS, OPPOSITE_FACE
 
 IntArray = npt.NDArray[np.int64]
 
@@ -107,10 +107,13 @@ def _ancestors(parent: IntArray) -> npt.NDArray[np.bool_]:
 
     Pointer doubling: with ``anc`` holding the ancestors closer than 2^k and ``jump`` the
     2^k-th ancestor, ``anc(i) | anc(jump(i))`` holds those closer than 2^(k+1); log2(n) rounds.
-    Row P * n is a sentinel above every root (no ancestors, its own parent)."""
+    Row P * n is a sentinel above every root (no ancestors, its own parent).
+    """
     size, n = parent.shape
     total = size * n
-    jump = np.append(np.where(parent < 0, total, parent + (np.arange(size) * n)[:, None]).ravel(), total)
+    jump = np.append(
+        np.where(parent < 0, total, parent + (np.arange(size) * n)[:, None]).ravel(), total
+    )
     anc = np.zeros((total + 1, n), dtype=bool)
     anc[np.arange(total), np.tile(np.arange(n), size)] = True
     span = 1
@@ -128,7 +131,8 @@ class _Sources:
     The modules of each source are put in depth-first order (``pos``), where every subtree is a
     contiguous block; the AIM-free (module, face) pairs are listed in that order (``faces``), so
     the free faces of the right tree of any cut r are one contiguous run and those of the left
-    tree the rest: drawing L and R uniformly is a few lookups per child."""
+    tree the rest: drawing L and R uniformly is a few lookups per child.
+    """
 
     def __init__(self, cells: IntArray, parent: IntArray) -> None:
         size, n = parent.shape
@@ -141,15 +145,23 @@ class _Sources:
         # of one parent sit on distinct faces, so a sum of their bits is a bitwise or.
         used = np.where(nonroot, 1 << OPPOSITE_FACE[face], 0)
         parent_flat = (parent + (np.arange(size) * n)[:, None])[nonroot]
-        used += np.bincount(parent_flat, weights=(1 << face[nonroot]), minlength=size * n).astype(np.int64).reshape(size, n)
+        used += (
+            np.bincount(parent_flat, weights=(1 << face[nonroot]), minlength=size * n)
+            .astype(np.int64)
+            .reshape(size, n)
+        )
         free = 15 & ~used  # (S, n) 4-bit masks, full tree
         anc = _ancestors(parent)
         self.anc = anc.reshape(size * n, n)  # row s * n + i: i and its ancestors
-        desc = np.ascontiguousarray(anc.transpose(0, 2, 1))  # desc[s, r, i]: i is in the right tree of cut r
+        desc = np.ascontiguousarray(
+            anc.transpose(0, 2, 1)
+        )  # desc[s, r, i]: i is in the right tree of cut r
         self.desc = desc.reshape(size * n, n)
         # Depth-first positions: pos(i) = pos(parent) + 1 + sizes of the earlier siblings.
         subtree = desc.sum(axis=2)  # (S, n)
-        sibling = (parent[:, None, :] == parent[:, :, None]) & (np.arange(n)[None, :] < np.arange(n)[:, None])
+        sibling = (parent[:, None, :] == parent[:, :, None]) & (
+            np.arange(n)[None, :] < np.arange(n)[:, None]
+        )
         earlier = np.einsum("sij,sj->si", sibling.astype(np.float64), subtree.astype(np.float64))
         step = np.where(nonroot, 1.0 + earlier, 0.0)
         pos = np.rint(np.einsum("sj,sji->si", step, desc.astype(np.float64))).astype(np.int64)
@@ -161,11 +173,15 @@ class _Sources:
         # free pairs before each position (before[s, p], p = 0..n).
         free_ord = free[np.arange(size)[:, None], order]
         count = _POPCOUNT[free_ord].astype(np.int64)
-        self.before = np.concatenate([np.zeros((size, 1), dtype=np.int64), np.cumsum(count, axis=1)], axis=1)
+        self.before = np.concatenate(
+            [np.zeros((size, 1), dtype=np.int64), np.cumsum(count, axis=1)], axis=1
+        )
         s_idx, slot = np.nonzero(_FACE_BITS[free_ord].reshape(size, 4 * n))
         faces = np.zeros((size, 4 * n), dtype=np.int64)
         start = np.cumsum(self.before[:, n]) - self.before[:, n]
-        faces[s_idx, np.arange(s_idx.size) - start[s_idx]] = order[s_idx, slot >> 2] * 4 + (slot & 3)
+        faces[s_idx, np.arange(s_idx.size) - start[s_idx]] = order[s_idx, slot >> 2] * 4 + (
+            slot & 3
+        )
         self.faces = faces.reshape(-1)
         # Cells packed as one int32 key x * W + y (W > the span of any layout, offset so keys
         # stay positive), and after k quarter turns about the origin (rows s * 4 + k).
@@ -187,7 +203,8 @@ class _Sources:
         self, which: IntArray, row: IntArray, rng: np.random.Generator
     ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
         """Uniform L in LF and R in RF for cut r of source ``which`` (``row = which * n + r``):
-        (lm, lf, rm, rf). Flat indices throughout: 1-D takes beat 2-D fancy indexing."""
+        (lm, lf, rm, rf). Flat indices throughout: 1-D takes beat 2-D fancy indexing.
+        """
         n = self.n
         r = row - which * n
         first = which * (n + 1)
@@ -217,7 +234,8 @@ def _attempt(
     """One crossover attempt for each row; row c comes from source ``which[c]``.
 
     Returns (feasible (B,) bool, packed cell keys (F, n), parent (F, n)) of the F feasible
-    children in row order."""
+    children in row order.
+    """
     size = which.shape[0]
     n = src.n
     rows = np.arange(size)
@@ -231,7 +249,12 @@ def _attempt(
     key = src.key[which]
     moved = src.rot_key[which * 4 + k]
     flat_lm = rows * n + lm
-    offset = key.ravel()[flat_lm] + _STEP_KEY[lf] * src.width + _STEP_KEY[lf + 4] - moved.ravel()[rows * n + rm]
+    offset = (
+        key.ravel()[flat_lm]
+        + _STEP_KEY[lf] * src.width
+        + _STEP_KEY[lf + 4]
+        - moved.ravel()[rows * n + rm]
+    )
     moved += offset.astype(np.int32)[:, None]
     moved -= key
     moved *= right  # arithmetic blend: np.where with an irregular mask is ~5x slower here
@@ -287,7 +310,9 @@ def crossover_children(
     parent = np.asarray(parent, dtype=np.int64)
     which = np.asarray(which, dtype=np.int64).reshape(-1)
     if cells.ndim != 3 or cells.shape[2] != 2 or parent.shape != cells.shape[:2]:
-        raise StructureError(f"need cells (S, n, 2) and parent (S, n), got {cells.shape} and {parent.shape}")
+        raise StructureError(
+            f"need cells (S, n, 2) and parent (S, n), got {cells.shape} and {parent.shape}"
+        )
     size, n = parent.shape
     if n < 2:
         raise StructureError(f"crossover needs at least 2 modules, got {n}")
@@ -320,7 +345,9 @@ def crossover_children(
     raise StructureError(f"crossover found no feasible child in {MAX_ROUNDS} rounds")
 
 
-def crossover_batch(cells: npt.ArrayLike, parent: npt.ArrayLike, rng: np.random.Generator) -> tuple[IntArray, IntArray]:
+def crossover_batch(
+    cells: npt.ArrayLike, parent: npt.ArrayLike, rng: np.random.Generator
+) -> tuple[IntArray, IntArray]:
     """One crossover child of every chromosome of a batch (cells (B, n, 2), parent (B, n))."""
     parent = np.asarray(parent)
     return crossover_children(cells, parent, np.arange(parent.shape[0]), rng)
@@ -367,7 +394,10 @@ def dfs_tree_search(
             if j >= 0 and j != pr and j not in right:
                 right.add(j)
                 stack.append(j)
-    df = [(pr, int(np.flatnonzero(aim[pr] == r + 1)[0])), (r, int(np.flatnonzero(aim[r] == pr + 1)[0]))]
+    df = [
+        (pr, int(np.flatnonzero(aim[pr] == r + 1)[0])),
+        (r, int(np.flatnonzero(aim[r] == pr + 1)[0])),
+    ]
     cut = set(df)
     n = aim.shape[0]
     lf: list[tuple[int, int]] = []

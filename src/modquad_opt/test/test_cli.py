@@ -8,14 +8,15 @@ import pytest
 import yaml
 
 from modquad_opt.cli import main
-from modquad_opt.fitness import FitnessModel, evaluate_cells
-from modquad_opt.inventory import MAX_MODULES, load_inventory
-from modquad_opt.structure_file import StructureFileError, load_structure_file
+from modquad_opt.fitness import evaluate_cells, FitnessModel
+from modquad_opt.inventory import load_inventory, MAX_MODULES
+from modquad_opt.structure_file import load_structure_file, StructureFileError
 
 
 def write_inventory(path, masses, **overrides):
     modules = [
-        {"id": f"m{k}", "mass": m, "inertia": [0.05, 0.05, 0.03], "max_thrust": 60.0} for k, m in enumerate(masses)
+        {"id": f"m{k}", "mass": m, "inertia": [0.05, 0.05, 0.03], "max_thrust": 60.0}
+        for k, m in enumerate(masses)
     ]
     for key, value in overrides.items():
         modules[-1][key] = value
@@ -25,21 +26,67 @@ def write_inventory(path, masses, **overrides):
 
 def test_exhaustive_five_equal_writes_json_and_yaml(tmp_path, capsys):
     out_json = tmp_path / "plan.json"
-    assert main(["five_equal", "--method", "exhaustive", "--seed", "1", "--output", str(out_json), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "five_equal",
+                "--method",
+                "exhaustive",
+                "--seed",
+                "1",
+                "--output",
+                str(out_json),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     document = json.loads(out_json.read_text())
-    for key in ("modules", "aim", "cells", "positions", "fitness", "condition_number", "smallest_singular_value",
-                "total_inertia", "lambda1", "lambda2", "module_size", "method", "seed", "evaluations", "wall_time",
-                "best_fitness_per_generation", "hover_thrust_margin"):
+    for key in (
+        "modules",
+        "aim",
+        "cells",
+        "positions",
+        "fitness",
+        "condition_number",
+        "smallest_singular_value",
+        "total_inertia",
+        "lambda1",
+        "lambda2",
+        "module_size",
+        "method",
+        "seed",
+        "evaluations",
+        "wall_time",
+        "best_fitness_per_generation",
+        "hover_thrust_margin",
+    ):
         assert key in document
     assert document["method"] == "exhaustive" and document["seed"] == 1
     structure, _ = load_structure_file(out_json)
     # the plus shape: one module with four neighbours
     assert sorted(int(np.count_nonzero(row)) for row in structure.aim) == [1, 1, 1, 1, 4]
     model = FitnessModel.from_modules(load_inventory("five_equal"))
-    assert document["fitness"] == pytest.approx(evaluate_cells(structure.cells, model).fitness[0], rel=1e-12)
+    assert document["fitness"] == pytest.approx(
+        evaluate_cells(structure.cells, model).fitness[0], rel=1e-12
+    )
     assert "layout" in capsys.readouterr().out
     out_yaml = tmp_path / "plan.yaml"
-    assert main(["five_equal", "--method", "exhaustive", "--seed", "1", "--output", str(out_yaml), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "five_equal",
+                "--method",
+                "exhaustive",
+                "--seed",
+                "1",
+                "--output",
+                str(out_yaml),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     again, doc_yaml = load_structure_file(out_yaml)
     np.testing.assert_array_equal(again.aim, structure.aim)
     assert math.isclose(doc_yaml["fitness"], document["fitness"])
@@ -59,14 +106,22 @@ def test_plot_is_written(tmp_path):
         ([2.0, 2.0], {}, "cannot be over-actuated|can be over-actuated"),
         ([2.0, 2.0, math.nan], {}, "mass must be finite"),
         ([2.0, 2.0, -3.0], {}, r"mass must be in \[0.001, 1000\] kg"),
-        ([2.0, 2.0, 2.0], {"inertia": [0.1, -0.1, 0.1]}, r"inertia\[1\] must be in \[1e-09, 10000\] kg m\^2"),
+        (
+            [2.0, 2.0, 2.0],
+            {"inertia": [0.1, -0.1, 0.1]},
+            r"inertia\[1\] must be in \[1e-09, 10000\] kg m\^2",
+        ),
         ([2.0, 2.0, 2.0], {"max_thrust": math.inf}, "max_thrust must be finite"),
         ([2.0, 2.0, 2.0], {"id": "m0"}, "duplicate module id"),
         ([2.0] * (MAX_MODULES + 1), {}, f"at most {MAX_MODULES}"),
     ],
 )
 def test_bad_inventory_gives_one_line_error(tmp_path, capsys, masses, overrides, message):
-    path = write_inventory(tmp_path / "inv.yaml", masses, **overrides) if masses else tmp_path / "inv.yaml"
+    path = (
+        write_inventory(tmp_path / "inv.yaml", masses, **overrides)
+        if masses
+        else tmp_path / "inv.yaml"
+    )
     if not masses:
         path.write_text("modules: []\n")
     assert main([str(path), "--quiet"]) == 1
@@ -117,13 +172,29 @@ def test_non_text_and_bad_weights_are_named_errors(tmp_path, capsys):
     for bad in ("abc", None, -1.0, float("nan")):
         document["lambda1"] = bad
         out.write_text(yaml.safe_dump(document))
-        with pytest.raises(StructureFileError, match=r"lambda1 must be (a number|a finite number|finite|in \[0, 1e\+06\])"):
+        with pytest.raises(
+            StructureFileError,
+            match=r"lambda1 must be (a number|a finite number|finite|in \[0, 1e\+06\])",
+        ):
             load_structure_file(out)
 
 
 def test_exhaustive_cut_short_says_it_is_not_the_optimum(tmp_path, capsys):
     masses = [1.0 + 0.37 * k for k in range(10)]
     path = write_inventory(tmp_path / "ten.yaml", masses)
-    assert main([str(path), "--method", "exhaustive", "--time-limit", "0.5", "--quiet", "--no-hover-constraint"]) == 0
+    assert (
+        main(
+            [
+                str(path),
+                "--method",
+                "exhaustive",
+                "--time-limit",
+                "0.5",
+                "--quiet",
+                "--no-hover-constraint",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "stopped by time_limit" in out and "not the proven optimum" in out

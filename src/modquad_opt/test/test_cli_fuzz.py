@@ -9,18 +9,18 @@ executable, checked at the process level.
 
 from __future__ import annotations
 
+from contextlib import redirect_stderr, redirect_stdout
 import io
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import tempfile
-from contextlib import redirect_stderr, redirect_stdout
-from pathlib import Path
 
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from modquad_opt import limits
 from modquad_opt.cli import main

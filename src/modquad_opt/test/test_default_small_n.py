@@ -1,6 +1,7 @@
 """The default optimizer on the small inventories real labs fly (issue 7 item 2: n = 3 failed
 11 % of seeds with LinAlgError / DisconnectedStructureError / IndexError from disconnected
-restart layouts). benchmarks/bench_robustness_planner.py sweep runs all 1,000 seeds per n."""
+restart layouts). benchmarks/bench_robustness_planner.py sweep runs all 1,000 seeds per n.
+"""
 
 from __future__ import annotations
 
@@ -10,9 +11,9 @@ import pytest
 from modquad_opt.compact_layouts import grow_edge_connected, random_compact_layout
 from modquad_opt.errors import InfeasibleHoverError
 from modquad_opt.inventory import load_inventory
-from modquad_opt.module_model import random_inventory
-from modquad_opt.planner import PlannerSettings, plan
 from modquad_opt.layout_graph import as_cells, is_connected
+from modquad_opt.module_model import random_inventory
+from modquad_opt.planner import plan, PlannerSettings
 
 #: Seeds per n here (a few hundred); the benchmark sweep runs 1,000.
 SEEDS = 200

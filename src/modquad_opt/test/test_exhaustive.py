@@ -1,6 +1,7 @@
 """Exact enumeration baseline: polyomino counts (OEIS), symmetry cuts against an uncut brute force
 over all fixed polyominoes x all n! assignments, the bulk per-shape form against evaluate_cells,
-the hover constraint, errors and early stops."""
+the hover constraint, errors and early stops.
+"""
 
 import itertools
 import math
@@ -11,10 +12,10 @@ import pytest
 from modquad_opt import polyomino
 from modquad_opt.errors import ExhaustiveTooLargeError, SettingsError
 from modquad_opt.exhaustive import (
-    ExhaustiveSettings,
     count_layouts,
     distinct_assignments,
     estimate_evaluations,
+    ExhaustiveSettings,
     layout_cells,
     plan_exhaustive,
     run_exhaustive,
@@ -22,8 +23,8 @@ from modquad_opt.exhaustive import (
     shape_hover_margins,
     xy_isotropic,
 )
-from modquad_opt.fitness import FitnessModel, evaluate_cells, hover_margins_cells
-from modquad_opt.inventory import Module, load_inventory
+from modquad_opt.fitness import evaluate_cells, FitnessModel, hover_margins_cells
+from modquad_opt.inventory import load_inventory, Module
 from modquad_opt.module_model import module_inertia, random_inventory
 from modquad_opt.optimizer import Budget
 
@@ -48,7 +49,11 @@ def non_isotropic(n, rng):
     for k in range(n):
         mass = float(rng.uniform(1.0, 5.5))
         jx, jy, jz = module_inertia(mass, 0.4)
-        mods.append(Module(f"m{k}", mass, (jx * rng.uniform(0.3, 0.6), jy * rng.uniform(2.0, 4.0), jz), 60.0))
+        mods.append(
+            Module(
+                f"m{k}", mass, (jx * rng.uniform(0.3, 0.6), jy * rng.uniform(2.0, 4.0), jz), 60.0
+            )
+        )
     return tuple(mods)
 
 
@@ -147,8 +152,12 @@ def test_shape_fitness_and_margins_match_evaluate_cells():
             np.testing.assert_allclose(got.fitness, expected.fitness, rtol=1e-12)
             np.testing.assert_allclose(got.condition, expected.condition, rtol=1e-12)
             np.testing.assert_allclose(got.sigma_min, expected.sigma_min, rtol=1e-12)
-            margins = shape_hover_margins(shape, model.masses[assign], model.max_thrusts[assign], model)
-            np.testing.assert_allclose(margins, hover_margins_cells(cells, model), rtol=1e-12, atol=1e-9)
+            margins = shape_hover_margins(
+                shape, model.masses[assign], model.max_thrusts[assign], model
+            )
+            np.testing.assert_allclose(
+                margins, hover_margins_cells(cells, model), rtol=1e-12, atol=1e-9
+            )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -163,7 +172,9 @@ def test_five_equal_plus_is_optimal_and_chain_is_minus_inf():
     result = run_exhaustive(model)
     assert result.stopped_by == "complete"
     assert result.evaluations == 12 - 1  # equal modules: one assignment per free pentomino
-    centre = result.cells[np.argsort(np.abs(result.cells - result.cells.mean(axis=0)).sum(axis=1))[0]]
+    centre = result.cells[
+        np.argsort(np.abs(result.cells - result.cells.mean(axis=0)).sum(axis=1))[0]
+    ]
     assert {tuple(c) for c in result.cells - centre} == plus
     # The plus is the unique best shape of all 63 fixed pentominoes.
     values = evaluate_cells(polyomino.fixed_polyominoes(5), model).fitness
@@ -205,7 +216,13 @@ def test_cut_optimum_equals_brute_force_non_isotropic(n, seed):
 def test_rotation_cut_when_only_the_sums_are_isotropic():
     # Dyadic moments: the sums are exact, sum Jx == sum Jy although four modules have Jx != Jy.
     inertias = np.array(
-        [[0.125, 0.375, 0.2], [0.375, 0.125, 0.2], [0.25, 0.5, 0.3], [0.5, 0.25, 0.3], [0.25, 0.25, 0.1]]
+        [
+            [0.125, 0.375, 0.2],
+            [0.375, 0.125, 0.2],
+            [0.25, 0.5, 0.3],
+            [0.5, 0.25, 0.3],
+            [0.25, 0.25, 0.1],
+        ]
     )
     model = FitnessModel(np.array([1.3, 4.1, 2.2, 5.0, 3.7]), inertias, np.full(5, 60.0))
     assert xy_isotropic(model) and np.sum(inertias[:, 0] != inertias[:, 1]) == 4
@@ -232,7 +249,10 @@ def hover_inventory():
     masses[3] = masses[1]
     thrusts = [42.0, 50.0, 42.0, 42.0, 50.0]
     return FitnessModel.from_modules(
-        [Module(f"m{k}", float(m), module_inertia(float(m), 0.4), t) for k, (m, t) in enumerate(zip(masses, thrusts, strict=True))]
+        [
+            Module(f"m{k}", float(m), module_inertia(float(m), 0.4), t)
+            for k, (m, t) in enumerate(zip(masses, thrusts, strict=True))
+        ]
     )
 
 
@@ -263,7 +283,10 @@ def test_too_large_raises_with_estimate():
     with pytest.raises(ExhaustiveTooLargeError, match=r"n = 11 .*max_modules = 10.*layouts"):
         run_exhaustive(model)
     with pytest.raises(ExhaustiveTooLargeError, match="max_modules = 4"):
-        run_exhaustive(FitnessModel.from_modules(load_inventory("five_equal")), ExhaustiveSettings(max_modules=4))
+        run_exhaustive(
+            FitnessModel.from_modules(load_inventory("five_equal")),
+            ExhaustiveSettings(max_modules=4),
+        )
 
 
 @pytest.mark.parametrize("bad", [0, 13, 2.5, True])
@@ -289,7 +312,9 @@ def test_cancel_returns_best_so_far():
     assert result.evaluations == 3 * 720 < full.evaluations
     assert result.generations == 3 and len(result.best_fitness_history) == 3
     assert result.fitness <= full.fitness
-    assert result.fitness == pytest.approx(evaluate_cells(result.cells, model).fitness[0], rel=1e-12)
+    assert result.fitness == pytest.approx(
+        evaluate_cells(result.cells, model).fitness[0], rel=1e-12
+    )
     assert [p.generation for p in seen] == [1, 2, 3]
     timed = run_exhaustive(model, budget=Budget(time_limit=1e-9))
     assert timed.stopped_by == "time_limit" and timed.evaluations == 720

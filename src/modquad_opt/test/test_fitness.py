@@ -5,16 +5,21 @@ import pytest
 
 from modquad_common.geometry import GRAVITY, skew
 from modquad_opt.fitness import (
-    FitnessModel,
     evaluate_cells,
     evaluate_positions,
+    FitnessModel,
     hover_margins_cells,
     hover_thrusts_cells,
     hover_thrusts_pinv,
     structure_fitness,
 )
-from modquad_opt.inventory import Module, load_inventory
-from modquad_opt.structure import FlightStructure, is_collinear, positions_from_cells, random_layout
+from modquad_opt.inventory import load_inventory, Module
+from modquad_opt.structure import (
+    FlightStructure,
+    is_collinear,
+    positions_from_cells,
+    random_layout,
+)
 
 
 def heterogeneous(n, rng, isotropic=False):
@@ -34,7 +39,11 @@ def svd_fitness(positions, masses, inertias, lambda1, lambda2):
         j_s += m * np.array([[y * y, -x * y, 0], [-x * y, x * x, 0], [0, 0, x * x + y * y]])
     d_hat = np.hstack([skew(d) for d in positions])
     sigma = np.linalg.svd(np.linalg.inv(j_s) @ d_hat, compute_uv=False)
-    return -lambda1 * sigma[0] / sigma[-1] - lambda2 * (1 / sigma[-1]) ** 2, sigma[0] / sigma[-1], sigma[-1]
+    return (
+        -lambda1 * sigma[0] / sigma[-1] - lambda2 * (1 / sigma[-1]) ** 2,
+        sigma[0] / sigma[-1],
+        sigma[-1],
+    )
 
 
 @pytest.mark.parametrize("n", [3, 4, 7, 12, 30, 37])
@@ -44,7 +53,9 @@ def test_vectorised_fitness_equals_svd(n):
     model = FitnessModel.from_modules(mods, module_size=0.37, lambda1=0.7, lambda2=1.3)
     pop = np.stack([random_layout(n, rng)[rng.permutation(n)] for _ in range(200)])
     batch = evaluate_cells(pop, model)
-    from_positions = evaluate_positions(positions_from_cells(pop, model.masses, model.module_size), model)
+    from_positions = evaluate_positions(
+        positions_from_cells(pop, model.masses, model.module_size), model
+    )
     finite = 0
     for k, cells in enumerate(pop):
         if is_collinear(cells):

@@ -1,5 +1,6 @@
 """Tests of the paper's GA (Alg. 1): presets, settings validation, determinism, elitism, the K
-stopping rule, evaluation accounting, the budget, and the five-module optimum (Fig. 3f)."""
+stopping rule, evaluation accounting, the budget, and the five-module optimum (Fig. 3f).
+"""
 
 from __future__ import annotations
 
@@ -10,14 +11,21 @@ import numpy as np
 import pytest
 
 from modquad_opt.errors import SettingsError
-from modquad_opt.fitness import FitnessModel, evaluate_cells
-from modquad_opt.ga import GA1, GA2, PRESETS, GASettings, run_ga, tournament
+from modquad_opt.fitness import evaluate_cells, FitnessModel
+from modquad_opt.ga import GA1, GA2, GASettings, PRESETS, run_ga, tournament
 from modquad_opt.inventory import load_inventory
 from modquad_opt.module_model import random_inventory
 from modquad_opt.optimizer import Budget
 from modquad_opt.tree_ops import chain_population, crossover_batch
 
-SMALL = GASettings(pop_size=60, generations=40, tournament_size=10, children=6, crossover_probability=0.9, patience=5)
+SMALL = GASettings(
+    pop_size=60,
+    generations=40,
+    tournament_size=10,
+    children=6,
+    crossover_probability=0.9,
+    patience=5,
+)
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +98,9 @@ def test_history_is_elitist_and_stops_by_the_k_rule(model):
         assert history[0] == -np.inf  # serial chains
         assert np.all(np.diff(history[1:]) >= 0) and history[1] >= history[0]
         # Every recorded layout has the recorded fitness, and the result is the last one.
-        np.testing.assert_array_equal(evaluate_cells(np.stack(result.best_cells_history), model).fitness, history)
+        np.testing.assert_array_equal(
+            evaluate_cells(np.stack(result.best_cells_history), model).fitness, history
+        )
         np.testing.assert_array_equal(result.cells, result.best_cells_history[-1])
         assert result.fitness == history[-1]
         # stall[g]: generations since the best last changed, as of generation g.
@@ -116,7 +126,9 @@ def test_evaluations_count_only_crossover_children(model):
     settings = dataclasses.replace(SMALL, crossover_probability=1.0, patience=1000, generations=7)
     result = run_ga(model, settings, np.random.default_rng(1))
     assert result.stopped_by == "max_generations" and result.generations == 7
-    assert result.evaluations == settings.pop_size + 7 * settings.tournament_size * settings.children
+    assert (
+        result.evaluations == settings.pop_size + 7 * settings.tournament_size * settings.children
+    )
 
 
 def test_progress_is_reported_every_generation(model):
@@ -131,7 +143,13 @@ def test_progress_is_reported_every_generation(model):
 def test_budget_cancel_and_time_limit(model):
     reports = []
     budget = Budget(should_stop=lambda: len(reports) >= 3)
-    result = run_ga(model, dataclasses.replace(SMALL, patience=1000), np.random.default_rng(0), budget, reports.append)
+    result = run_ga(
+        model,
+        dataclasses.replace(SMALL, patience=1000),
+        np.random.default_rng(0),
+        budget,
+        reports.append,
+    )
     assert result.stopped_by == "cancelled" and result.generations == 3
     assert len(result.best_fitness_history) == 4
     result = run_ga(model, GA2, np.random.default_rng(0), Budget(time_limit=1e-9))

@@ -38,7 +38,9 @@ def test_default_optimizer_finds_the_exhaustive_optimum(n):
     model, optimum = small_case(n)
     hits = 0
     for seed in range(SEEDS):
-        result = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False), np.random.default_rng(seed))
+        result = run_iterated_local_search(
+            model, LocalSearchSettings(hover_constraint=False), np.random.default_rng(seed)
+        )
         gap = relative_gap(result.fitness, optimum)
         assert gap >= -1e-12  # nothing beats the global optimum
         hits += gap <= 1e-9
@@ -48,7 +50,12 @@ def test_default_optimizer_finds_the_exhaustive_optimum(n):
 @pytest.mark.parametrize("n", [5, 6, 7])
 def test_ga2_stays_below_and_near_the_optimum(n):
     model, optimum = small_case(n)
-    gaps = np.array([relative_gap(run_ga(model, PRESETS["ga2"], np.random.default_rng(s)).fitness, optimum) for s in range(SEEDS)])
+    gaps = np.array(
+        [
+            relative_gap(run_ga(model, PRESETS["ga2"], np.random.default_rng(s)).fitness, optimum)
+            for s in range(SEEDS)
+        ]
+    )
     assert gaps.min() >= -1e-12
     assert gaps.max() <= 0.08, f"GA2 worst gap {gaps.max():.3g} (measured 4.2e-2 at n = 7)"
     if n <= 6:  # measured 15/20; at n = 7 it is 1/20, too rare to pin
@@ -58,6 +65,8 @@ def test_ga2_stays_below_and_near_the_optimum(n):
 def test_ga1_finds_the_optimum_at_n5():
     model, optimum = small_case(5)
     hits = sum(
-        relative_gap(run_ga(model, PRESETS["ga1"], np.random.default_rng(s)).fitness, optimum) <= 1e-9 for s in range(SEEDS)
+        relative_gap(run_ga(model, PRESETS["ga1"], np.random.default_rng(s)).fitness, optimum)
+        <= 1e-9
+        for s in range(SEEDS)
     )
     assert hits >= 18, f"GA1 reached the optimum in {hits} of {SEEDS} seeds"

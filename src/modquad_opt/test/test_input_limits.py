@@ -1,20 +1,21 @@
 """Regression tests of issue 7 (planner side, no ROS): plausible ranges at every entry, bounded
 file parsing, bounded messages, structure_file confinement, and no -inf layout returned as a
-plan. Limits are referenced by their named constants."""
+plan. Limits are referenced by their named constants.
+"""
 
 from __future__ import annotations
 
 import json
 import math
 import os
-import re
 from pathlib import Path
+import re
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from modquad_opt import files, limits
 from modquad_opt.cli import main
@@ -27,25 +28,25 @@ from modquad_opt.errors import (
     TooManyModulesError,
 )
 from modquad_opt.files import (
+    allowed_directories,
+    confine_path,
+    json_nesting_depth,
     MAX_DOCUMENT_NODES,
     MAX_INVENTORY_FILE_BYTES,
     MAX_NESTING_DEPTH,
     MAX_STRUCTURE_FILE_BYTES,
     MAX_YAML_ALIASES,
-    allowed_directories,
-    confine_path,
-    json_nesting_depth,
 )
 from modquad_opt.inventory import (
-    MAX_MODULES,
-    Module,
     load_inventory,
     make_module,
+    MAX_MODULES,
+    Module,
     modules_from_dicts,
 )
 from modquad_opt.limits import quote
-from modquad_opt.planner import PlannerSettings, plan
-from modquad_opt.structure_file import StructureFileError, load_structure_file, save_result
+from modquad_opt.planner import plan, PlannerSettings
+from modquad_opt.structure_file import load_structure_file, save_result, StructureFileError
 
 GOOD = {"mass": 2.0, "inertia": [0.05, 0.05, 0.03], "max_thrust": 60.0}
 

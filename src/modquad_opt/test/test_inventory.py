@@ -11,7 +11,13 @@ from modquad_opt.errors import (
     TooFewModulesError,
     TooManyModulesError,
 )
-from modquad_opt.inventory import MAX_MODULES, Module, load_inventory, modules_from_dicts, shipped_inventory_names
+from modquad_opt.inventory import (
+    load_inventory,
+    MAX_MODULES,
+    Module,
+    modules_from_dicts,
+    shipped_inventory_names,
+)
 from modquad_opt.module_model import FRAME_MASS, module_inertia
 
 
@@ -42,19 +48,55 @@ def test_module_model_inertia():
         ([], TooFewModulesError, "empty"),
         ([entry(0), entry(1)], TooFewModulesError, "over-actuated"),
         ([entry(0), entry(1), entry(1)], DuplicateModuleIdError, "duplicate module id 'm1'"),
-        ([entry(0), entry(1), entry(2, mass=0.0)], InvalidModuleError, r"mass must be in \[0.001, 1000\] kg"),
-        ([entry(0), entry(1), entry(2, mass=-1)], InvalidModuleError, r"mass must be in \[0.001, 1000\] kg"),
+        (
+            [entry(0), entry(1), entry(2, mass=0.0)],
+            InvalidModuleError,
+            r"mass must be in \[0.001, 1000\] kg",
+        ),
+        (
+            [entry(0), entry(1), entry(2, mass=-1)],
+            InvalidModuleError,
+            r"mass must be in \[0.001, 1000\] kg",
+        ),
         ([entry(0), entry(1), entry(2, mass=math.nan)], InvalidModuleError, "mass must be finite"),
         ([entry(0), entry(1), entry(2, mass=math.inf)], InvalidModuleError, "mass must be finite"),
-        ([entry(0), entry(1), entry(2, inertia=(0.1, 0.0, 0.1))], InvalidModuleError, r"inertia\[1\] must be in \[1e-09, 10000\] kg m\^2"),
-        ([entry(0), entry(1), entry(2, inertia=(0.1, 0.1, math.nan))], InvalidModuleError, r"inertia\[2\] must be finite"),
-        ([entry(0), entry(1), entry(2, inertia=(0.1, 0.1))], InvalidModuleError, "3 principal moments"),
-        ([entry(0), entry(1), entry(2, max_thrust=-1.0)], InvalidModuleError, r"max_thrust must be in \[0.001, 100000\] N"),
+        (
+            [entry(0), entry(1), entry(2, inertia=(0.1, 0.0, 0.1))],
+            InvalidModuleError,
+            r"inertia\[1\] must be in \[1e-09, 10000\] kg m\^2",
+        ),
+        (
+            [entry(0), entry(1), entry(2, inertia=(0.1, 0.1, math.nan))],
+            InvalidModuleError,
+            r"inertia\[2\] must be finite",
+        ),
+        (
+            [entry(0), entry(1), entry(2, inertia=(0.1, 0.1))],
+            InvalidModuleError,
+            "3 principal moments",
+        ),
+        (
+            [entry(0), entry(1), entry(2, max_thrust=-1.0)],
+            InvalidModuleError,
+            r"max_thrust must be in \[0.001, 100000\] N",
+        ),
         ([entry(1), entry(2), entry(3, max_thrust=0.0)], TooFewModulesError, "2 actuated"),
-        ([entry(0), entry(1), entry(2, max_thrust=math.inf)], InvalidModuleError, "max_thrust must be finite"),
+        (
+            [entry(0), entry(1), entry(2, max_thrust=math.inf)],
+            InvalidModuleError,
+            "max_thrust must be finite",
+        ),
         ([entry(0), entry(1), entry(2, mass="heavy")], InvalidModuleError, "must be a number"),
-        ([entry(k) for k in range(MAX_MODULES + 1)], TooManyModulesError, f"at most {MAX_MODULES}"),
-        ([entry(0), entry(1), {"id": "x", "mass": 1.0}], InventoryFileError, "lacks inertia, max_thrust"),
+        (
+            [entry(k) for k in range(MAX_MODULES + 1)],
+            TooManyModulesError,
+            f"at most {MAX_MODULES}",
+        ),
+        (
+            [entry(0), entry(1), {"id": "x", "mass": 1.0}],
+            InventoryFileError,
+            "lacks inertia, max_thrust",
+        ),
     ],
 )
 def test_bad_inventories_are_named(entries, error, match):
@@ -81,5 +123,7 @@ def test_file_errors(tmp_path):
 
 def test_valid_module_values():
     (m,) = [Module("a", 2.0, (0.1, 0.1, 0.2), 50.0)]
-    ok = modules_from_dicts([{"id": 7, "mass": 2, "inertia": [0.1, 0.1, 0.2], "max_thrust": 50}] + [entry(1), entry(2)])
+    ok = modules_from_dicts(
+        [{"id": 7, "mass": 2, "inertia": [0.1, 0.1, 0.2], "max_thrust": 50}] + [entry(1), entry(2)]
+    )
     assert ok[0].id == "7" and ok[0].mass == 2.0 and m.inertia == (0.1, 0.1, 0.2)

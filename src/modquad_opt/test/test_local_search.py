@@ -9,22 +9,26 @@ import numpy as np
 import pytest
 
 from modquad_common.errors import ModquadError
-from modquad_opt.errors import SettingsError
-from modquad_opt.fitness import FitnessModel, evaluate_cells, hover_margins_cells, hover_thrusts_cells
-from modquad_opt.inventory import load_inventory
 from modquad_opt.compact_layouts import compact_layout
-from modquad_opt.errors import InfeasibleHoverError
+from modquad_opt.errors import InfeasibleHoverError, SettingsError
+from modquad_opt.fitness import (
+    evaluate_cells,
+    FitnessModel,
+    hover_margins_cells,
+    hover_thrusts_cells,
+)
+from modquad_opt.inventory import load_inventory
 from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.layout_neighbourhoods import LayoutState
-from modquad_opt.moment_sums import fitness_from_sums, margins_from_sums
 from modquad_opt.module_model import random_inventory
+from modquad_opt.moment_sums import fitness_from_sums, margins_from_sums
 from modquad_opt.optimizer import Budget
 from modquad_opt.structure import canonical_aim, check_no_overlap
 
 OFF = LocalSearchSettings(hover_constraint=False)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def fixed_polyominoes(n: int) -> list[np.ndarray]:
     """Every edge-connected set of n grid cells up to translation (independent enumerator)."""
     shapes = {((0, 0),)}
@@ -62,11 +66,15 @@ def test_polyomino_enumerator_counts():
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_result_is_valid_layout_with_consistent_fitness(case):
     model = FitnessModel.from_modules(load_inventory(case))
-    result = run_iterated_local_search(model, LocalSearchSettings(max_stall_descents=3), np.random.default_rng(1))
+    result = run_iterated_local_search(
+        model, LocalSearchSettings(max_stall_descents=3), np.random.default_rng(1)
+    )
     check_no_overlap(result.cells)
     canonical_aim(result.cells)  # raises if not edge-connected
     assert result.cells.shape == (model.n, 2)
-    assert result.fitness == pytest.approx(evaluate_cells(result.cells, model).fitness[0], rel=1e-12)
+    assert result.fitness == pytest.approx(
+        evaluate_cells(result.cells, model).fitness[0], rel=1e-12
+    )
     assert np.isfinite(result.fitness)
     assert len(result.best_fitness_history) == result.generations + 1
     assert len(result.best_cells_history) == len(result.best_fitness_history)
@@ -121,7 +129,8 @@ def test_matches_exhaustive_baseline(n, hover):
 
     With max thrusts only 15 % above the mean hover load the feasible layouts form islands; on
     this setting the default settings miss the constrained optimum now and then (figures:
-    ``benchmarks/bench_default.py --small-n``), so the constrained check uses n = 6."""
+    ``benchmarks/bench_default.py --small-n``), so the constrained check uses n = 6.
+    """
     from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
 
     for seed in range(3):
@@ -129,8 +138,12 @@ def test_matches_exhaustive_baseline(n, hover):
         # Max thrusts near the hover load so that the constraint binds for some layouts.
         limits = np.full(n, 1.15 * base.total_mass * 9.81 / n)
         model = FitnessModel(base.masses, base.inertias, limits, base.module_size)
-        exact = run_exhaustive(model, ExhaustiveSettings(hover_constraint=hover), np.random.default_rng(0))
-        ours = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(seed))
+        exact = run_exhaustive(
+            model, ExhaustiveSettings(hover_constraint=hover), np.random.default_rng(0)
+        )
+        ours = run_iterated_local_search(
+            model, LocalSearchSettings(hover_constraint=hover), np.random.default_rng(seed)
+        )
         assert ours.fitness == pytest.approx(exact.fitness, rel=1e-9)
         if hover:
             assert hover_margins_cells(ours.cells, model)[0] >= 0
@@ -138,7 +151,8 @@ def test_matches_exhaustive_baseline(n, hover):
 
 def test_hover_constraint_changes_the_answer():
     """A weak module: the unconstrained optimum overloads it; the constrained run must find the
-    brute-force best of the layouts that can hover."""
+    brute-force best of the layouts that can hover.
+    """
     n = 5
     layouts = all_layouts(n)
     base = small_model(n, 11)
@@ -167,14 +181,20 @@ def test_hover_constraint_respected_on_case_inventory_with_weak_modules():
     modules = load_inventory("case1")
     model = FitnessModel.from_modules(modules)
     # Weaken the four heaviest modules below what they carry in the unconstrained result.
-    free = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_stall_descents=2), np.random.default_rng(0))
+    free = run_iterated_local_search(
+        model,
+        LocalSearchSettings(hover_constraint=False, max_stall_descents=2),
+        np.random.default_rng(0),
+    )
     thrusts = hover_thrusts_cells(free.cells, model)[0]
     limits = model.max_thrusts.copy()
     heavy = np.argsort(-model.masses)[:4]
     limits[heavy] = thrusts[heavy] * 0.97
     weak = FitnessModel(model.masses, model.inertias, limits, model.module_size)
     assert hover_margins_cells(free.cells, weak)[0] < 0
-    result = run_iterated_local_search(weak, LocalSearchSettings(max_stall_descents=2), np.random.default_rng(0))
+    result = run_iterated_local_search(
+        weak, LocalSearchSettings(max_stall_descents=2), np.random.default_rng(0)
+    )
     assert hover_margins_cells(result.cells, weak)[0] >= 0
     canonical_aim(result.cells)
 
@@ -183,7 +203,9 @@ def test_infeasible_hover_raises_named_error():
     base = small_model(6, 3)
     weak = FitnessModel(base.masses, base.inertias, np.full(6, 5.0), base.module_size)  # 5 N each
     with pytest.raises(InfeasibleHoverError, match="hover") as info:
-        run_iterated_local_search(weak, LocalSearchSettings(max_stall_descents=2), np.random.default_rng(0))
+        run_iterated_local_search(
+            weak, LocalSearchSettings(max_stall_descents=2), np.random.default_rng(0)
+        )
     assert isinstance(info.value, ModquadError)
     assert info.value.best_margin < 0
     assert info.value.best_cells.shape == (6, 2)
@@ -196,21 +218,35 @@ def test_target_fitness_stops_early():
     full = run_iterated_local_search(model, OFF, np.random.default_rng(0))
     start = full.best_fitness_history[0]
     target = 0.5 * (start + full.fitness)  # halfway between start and final: reached mid-run
-    result = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, target_fitness=target), np.random.default_rng(0))
+    result = run_iterated_local_search(
+        model,
+        LocalSearchSettings(hover_constraint=False, target_fitness=target),
+        np.random.default_rng(0),
+    )
     assert result.stopped_by == "target"
     assert result.fitness >= target
     assert result.generations < full.generations
-    assert result.best_fitness_history[-2] < target  # it stopped at the first round that reached it
+    assert (
+        result.best_fitness_history[-2] < target
+    )  # it stopped at the first round that reached it
 
 
 def test_budget_cancel_and_progress():
     model = FitnessModel.from_modules(load_inventory("case1"))
     reports = []
-    result = run_iterated_local_search(model, OFF, np.random.default_rng(0), Budget(should_stop=lambda: len(reports) >= 3), reports.append)
+    result = run_iterated_local_search(
+        model,
+        OFF,
+        np.random.default_rng(0),
+        Budget(should_stop=lambda: len(reports) >= 3),
+        reports.append,
+    )
     assert result.stopped_by == "cancelled"
     assert [p.generation for p in reports] == [1, 2, 3]
     assert all(p.evaluations > 0 for p in reports)
-    capped = run_iterated_local_search(model, LocalSearchSettings(hover_constraint=False, max_rounds=2), np.random.default_rng(0))
+    capped = run_iterated_local_search(
+        model, LocalSearchSettings(hover_constraint=False, max_rounds=2), np.random.default_rng(0)
+    )
     assert capped.stopped_by == "max_generations" and capped.generations == 2
 
 
@@ -225,15 +261,25 @@ def test_move_neighbourhood_and_hover_margins_match_reference():
         cells[np.arange(module.size), module] = target
         for c in cells[::7]:
             canonical_aim(c)  # moves keep the layout connected and overlap-free
-        np.testing.assert_allclose(fitness_from_sums(sums, model, collinear), evaluate_cells(cells, model).fitness, rtol=1e-9)
+        np.testing.assert_allclose(
+            fitness_from_sums(sums, model, collinear),
+            evaluate_cells(cells, model).fitness,
+            rtol=1e-9,
+        )
         x, y = layout.coords_after_moves(module, target)
-        np.testing.assert_allclose(margins_from_sums(sums, x, y, model), hover_margins_cells(cells, model), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            margins_from_sums(sums, x, y, model),
+            hover_margins_cells(cells, model),
+            rtol=1e-9,
+            atol=1e-9,
+        )
         layout.set(cells[rng.integers(module.size)])
 
 
 def test_movable_modules_match_removal_check():
     """Modules the move neighbourhood may lift are exactly those whose removal keeps the layout
-    connected (shapes with holes and necks included: all 8-cell polyominoes, random masses)."""
+    connected (shapes with holes and necks included: all 8-cell polyominoes, random masses).
+    """
     rng = np.random.default_rng(2)
     shapes = fixed_polyominoes(8)
     model = small_model(8, 1)

@@ -17,10 +17,14 @@ from modquad_opt.fitness import FitnessModel
 from modquad_opt.ga import GASettings, run_ga
 from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.module_model import random_inventory
-from modquad_opt.optimizer import UNLIMITED, Budget, StopReason
+from modquad_opt.optimizer import Budget, StopReason, UNLIMITED
 
 GA_SMALL = GASettings(
-    pop_size=40, generations=30, tournament_size=8, children=4, crossover_probability=0.9,
+    pop_size=40,
+    generations=30,
+    tournament_size=8,
+    children=4,
+    crossover_probability=0.9,
     patience=1000,
 )
 SEARCH = LocalSearchSettings(hover_constraint=False, max_stall_descents=3)
@@ -64,7 +68,12 @@ def test_every_optimizer_has_the_protocol_signature():
 
 def test_stop_reasons_are_the_service_strings():
     assert [reason.value for reason in StopReason] == [
-        "converged", "max_generations", "time_limit", "cancelled", "target", "complete",
+        "converged",
+        "max_generations",
+        "time_limit",
+        "cancelled",
+        "target",
+        "complete",
     ]
     assert StopReason.TIME_LIMIT == "time_limit" and f"{StopReason.COMPLETE}" == "complete"
     assert str(StopReason.CANCELLED) == "cancelled"
@@ -74,7 +83,8 @@ def test_stop_reasons_are_the_service_strings():
 def test_default_budget_is_timed_from_the_call_not_from_import(name, model, monkeypatch):
     """B008: a ``Budget()`` default argument took its start time at import, so a direct
     caller's elapsed times counted from import. Frozen long after import, the clock must give
-    elapsed == 0 for every progress report of a call."""
+    elapsed == 0 for every progress report of a call.
+    """
     run, settings = OPTIMIZERS[name]
     clock = FakeClock(time.perf_counter() + 1000.0)  # a call 1000 s after import
     monkeypatch.setattr(time, "perf_counter", clock)
@@ -103,8 +113,9 @@ def test_a_budget_built_early_starts_at_the_call(name, model):
 def test_time_limit_counts_on_the_injected_clock(model):
     clock = FakeClock(0.0, step=1.0)  # every reading is one second later
     reports = []
-    result = run_ga(model, GA_SMALL, np.random.default_rng(0), Budget(3.0, clock=clock),
-                    reports.append)
+    result = run_ga(
+        model, GA_SMALL, np.random.default_rng(0), Budget(3.0, clock=clock), reports.append
+    )
     assert result.stopped_by == StopReason.TIME_LIMIT
     assert 0 < result.generations < GA_SMALL.generations
     elapsed = [report.elapsed for report in reports]

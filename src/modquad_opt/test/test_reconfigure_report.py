@@ -33,8 +33,10 @@ def make_case(seed: int, n_current: int, removed: int = 0, passive: int = 0):
 
 
 def passive_rows_in_place(result) -> bool:
-    where = {m.id: tuple(c) for m, c in zip(result.current.modules, result.current.cells.tolist(),
-                                            strict=True)}
+    where = {
+        m.id: tuple(c)
+        for m, c in zip(result.current.modules, result.current.cells.tolist(), strict=True)
+    }
     return all(
         where[m.id] == tuple(c)
         for m, c in zip(result.modules, result.scratch.cells.tolist(), strict=True)

@@ -1,18 +1,24 @@
 """Structure model: AIM <-> cells <-> positions, validity errors, mass properties."""
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 
-from modquad_opt.errors import AsymmetricLinkError, DisconnectedStructureError, OverlapError, StructureError
+from modquad_opt.errors import (
+    AsymmetricLinkError,
+    DisconnectedStructureError,
+    OverlapError,
+    StructureError,
+)
 from modquad_opt.inventory import Module
 from modquad_opt.structure import (
-    FlightStructure,
     aim_to_cells,
     aim_to_tree,
     allocation_matrix,
     canonical_aim,
     canonical_tree,
+    FlightStructure,
     is_collinear,
     positions_from_cells,
     random_layout,
@@ -27,7 +33,8 @@ PLUS_AIM = np.array([[2, 3, 4, 5], [0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0,
 def modules(n, rng=None):
     rng = rng or np.random.default_rng(0)
     return tuple(
-        Module(f"m{k}", float(rng.uniform(1, 5.5)), tuple(rng.uniform(0.02, 0.3, 3)), 60.0) for k in range(n)
+        Module(f"m{k}", float(rng.uniform(1, 5.5)), tuple(rng.uniform(0.02, 0.3, 3)), 60.0)
+        for k in range(n)
     )
 
 

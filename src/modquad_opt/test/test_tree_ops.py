@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from collections import Counter
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 from scipy import stats
 
 from modquad_opt.errors import StructureError
@@ -115,7 +116,9 @@ def test_crossover_given_rejects_overlap():
     # Path 1(0,0) - 2(1,0) - 3(1,1) - 4(0,1) - 5(-1,1). Cutting r = 5 and docking it on f2 of
     # module 1 would put it on (0, 1), where module 4 is: a free AIM face next to a non-tree
     # neighbour, infeasible.
-    aim = tree_to_aim(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [-1, 1]]), np.array([-1, 0, 1, 2, 3]))
+    aim = tree_to_aim(
+        np.array([[0, 0], [1, 0], [1, 1], [0, 1], [-1, 1]]), np.array([-1, 0, 1, 2, 3])
+    )
     lf, _, _, _ = dfs_tree_search(aim, 4)
     assert (0, 1) in lf  # AIM-free although module 4 touches it
     assert crossover_given(aim, 4, (0, 1), (4, 3)) is None
@@ -190,7 +193,8 @@ def test_crossover_input_errors():
 
 def _exact_child_distribution(aim: np.ndarray, retry_whole: bool = True) -> dict[bytes, float]:
     """Exact law of an accepted child. ``retry_whole`` is Alg. 3 (new r, L, R on rejection);
-    False is the wrong variant that keeps r and redraws only L and R."""
+    False is the wrong variant that keeps r and redraws only L and R.
+    """
     n = aim.shape[0]
     per_r = []
     for r in range(1, n):
@@ -238,7 +242,9 @@ def test_batched_and_reference_crossover_follow_the_exact_law_of_alg3():
 
     rng = np.random.default_rng(20261213)
     count = 40_000
-    kids, kid_parent = crossover_children(_BLOCK[None], parent[None], np.zeros(count, dtype=np.int64), rng)
+    kids, kid_parent = crossover_children(
+        _BLOCK[None], parent[None], np.zeros(count, dtype=np.int64), rng
+    )
     # Key children by their AIM; decode each possible child once rather than encode 40k.
     by_tree = {}
     for key in law:

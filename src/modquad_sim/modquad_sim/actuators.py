@@ -22,8 +22,8 @@ Arrays: actuator states and commands are float arrays (n, 3) with columns
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -79,7 +79,9 @@ class ActuatorParams:
         for name in ("thrust_rate_limit", "angle_rate_limit"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0.0):
-                raise SimSettingsError(f"{name} must be None (no limit) or a finite rate > 0, got {value}")
+                raise SimSettingsError(
+                    f"{name} must be None (no limit) or a finite rate > 0, got {value}"
+                )
 
     @property
     def time_constants(self) -> FloatArray:
@@ -109,7 +111,7 @@ def saturate_command(command: FloatArray, max_thrusts: FloatArray) -> FloatArray
 
 
 def command_error(state: FloatArray, command: FloatArray) -> FloatArray:
-    """c - u per module (n, 3), the angle columns wrapped to [-pi, pi) (the short way round)."""
+    """C - u per module (n, 3), the angle columns wrapped to [-pi, pi) (the short way round)."""
     error = command - state
     error[:, :THRUST] = wrap_angle(error[:, :THRUST])
     return error

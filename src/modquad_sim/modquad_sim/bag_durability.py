@@ -24,15 +24,15 @@ without footer, and loses the whole pending chunk (all of a recording shorter th
 from __future__ import annotations
 
 import os
-import threading
 from pathlib import Path
-from typing import Literal, cast
+import threading
+from typing import cast, Literal
 
-import yaml
 from rosbags.interfaces import Connection, ConnectionExtRosbag2
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapWriter
+import yaml
 
 #: Bytes of serialised records after which a chunk is written out (rosbags' own is 1 MiB).
 DEFAULT_CHUNK_BYTES = 256 * 1024
@@ -64,7 +64,8 @@ class BoundedChunkMcapWriter(McapWriter):
 
 def write_metadata(bag: Path, document: dict) -> None:
     """Replace ``bag/metadata.yaml`` by ``document`` atomically and durably: a crash at any
-    point leaves the previous or the new file, never a torn one."""
+    point leaves the previous or the new file, never a torn one.
+    """
     target = bag / METADATA_NAME
     temporary = target.with_suffix(".yaml.tmp")
     with open(temporary, "w", encoding="utf-8") as stream:
@@ -185,7 +186,8 @@ class DurableWriter(Writer):
     def sync(self, wait: bool = True) -> None:
         """Flush every message written so far to the kernel, then fsync the file and rewrite
         metadata.yaml: here (``wait``), or in a worker thread, skipped while the previous one
-        still runs (the next sync catches up). Raises OSError (also one of the last worker)."""
+        still runs (the next sync catches up). Raises OSError (also one of the last worker).
+        """
         if not self.storage:
             raise WriterError("Bag was not opened.")
         error, self._worker_error = self._worker_error, None

@@ -15,21 +15,21 @@ Quaternions in the arrays keep the geometry_msgs order (x, y, z, w).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+import os
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.base import Nodetype
 
 from modquad_common.errors import ModquadError
-from modquad_common.stamps import NS_PER_S, duration_ns, stamp_ns
+from modquad_common.stamps import duration_ns, NS_PER_S, stamp_ns
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -39,13 +39,15 @@ DecodedMessage = Any
 
 class BagError(ModquadError):
     """A bag cannot be written or read: missing path, not a rosbag2 bag, corrupt content,
-    unknown message type."""
+    unknown message type.
+    """
 
 
 # ---------------------------------------------------------------------------------- writing
 def find_msg_file(typename: str, prefixes: Sequence[str] | None = None) -> Path | None:
     """The ``.msg`` file of ``pkg/msg/Name`` under ``<prefix>/share/<pkg>/msg/`` for the
-    prefixes (default: AMENT_PREFIX_PATH), or None."""
+    prefixes (default: AMENT_PREFIX_PATH), or None.
+    """
     parts = typename.split("/")
     if len(parts) != 3 or parts[1] != "msg":
         return None
@@ -90,7 +92,9 @@ class MessageTypes:
                 continue
             path = self._find(name)
             if path is None:
-                raise BagError(f"no message definition for {name!r} (not a ROS 2 Jazzy type, no installed share/*/msg file)")
+                raise BagError(
+                    f"no message definition for {name!r} (not a ROS 2 Jazzy type, no installed share/*/msg file)"
+                )
             try:
                 types = get_types_from_msg(path.read_text(), name)
             except Exception as error:  # the parser's errors are of several kinds
@@ -159,7 +163,8 @@ class BagSummary:
 @contextmanager
 def open_bag(path: str | os.PathLike) -> Iterator[AnyReader]:
     """An open rosbags AnyReader of the rosbag2 bag at ``path`` (a bag directory or one .mcap /
-    .db3 file); raises :class:`BagError` when it is missing or not a readable bag."""
+    .db3 file); raises :class:`BagError` when it is missing or not a readable bag.
+    """
     bag = Path(path)
     if not bag.exists():
         raise BagError(f"{bag}: no such file or directory")
@@ -203,7 +208,8 @@ def _is_stamped(reader: AnyReader, msgtype: str) -> bool:
 
 def cdr_stamp_ns(raw: bytes) -> int:
     """The leading stamp of a serialised stamped message, ns: after the 4-byte encapsulation
-    header (byte 1: 1 little-endian, 0 big-endian) come int32 sec and uint32 nanosec."""
+    header (byte 1: 1 little-endian, 0 big-endian) come int32 sec and uint32 nanosec.
+    """
     order: Literal["little", "big"] = "little" if raw[1] == 1 else "big"
     sec = int.from_bytes(raw[4:8], order, signed=True)
     return sec * NS_PER_S + int.from_bytes(raw[8:12], order)
@@ -211,7 +217,8 @@ def cdr_stamp_ns(raw: bytes) -> int:
 
 def bag_summary(reader: AnyReader, path: str | os.PathLike) -> BagSummary:
     """Per-topic counts, receive and stamp rates and time spans (one pass over the raw
-    messages; stamps read from the CDR bytes, nothing else decoded)."""
+    messages; stamps read from the CDR bytes, nothing else decoded).
+    """
     first: dict[str, int] = {}
     last: dict[str, int] = {}
     counts: dict[str, int] = {}
@@ -253,7 +260,15 @@ def bag_summary(reader: AnyReader, path: str | os.PathLike) -> BagSummary:
         )
     start = min(first.values(), default=0)
     end = max(last.values(), default=0)
-    return BagSummary(Path(path), _storage(path), start, end, (end - start) / NS_PER_S, sum(counts.values()), tuple(topics))
+    return BagSummary(
+        Path(path),
+        _storage(path),
+        start,
+        end,
+        (end - start) / NS_PER_S,
+        sum(counts.values()),
+        tuple(topics),
+    )
 
 
 def _storage(path: str | os.PathLike) -> str:
@@ -265,12 +280,16 @@ def _storage(path: str | os.PathLike) -> str:
 
 def read_topic(reader: AnyReader, topic: str) -> list[tuple[int, DecodedMessage]]:
     """(receive time ns, decoded message) of every message on ``topic``, in receive order
-    (empty when the bag has no such topic)."""
+    (empty when the bag has no such topic).
+    """
     connections = [c for c in reader.connections if c.topic == topic]
     if not connections:
         return []
     try:
-        return [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages(connections=connections)]
+        return [
+            (t, reader.deserialize(raw, c.msgtype))
+            for c, t, raw in reader.messages(connections=connections)
+        ]
     except Exception as error:
         raise BagError(f"corrupt messages on {topic}: {_describe(error)}") from None
 
@@ -280,7 +299,8 @@ def read_topic(reader: AnyReader, topic: str) -> list[tuple[int, DecodedMessage]
 class PoseSeries:
     """Poses sorted by stamp: stamps (N,) int ns; positions (N, 3) m, world; quaternions (N, 4)
     (x, y, z, w) body -> world; velocities (N, 3) m/s (Odometry: in the child frame;
-    reference: world)."""
+    reference: world).
+    """
 
     stamps: IntArray
     positions: FloatArray
@@ -326,7 +346,18 @@ def reference_series(messages: Sequence[tuple[int, DecodedMessage]]) -> tuple[Po
         t, r = point.transforms[0].translation, point.transforms[0].rotation
         v = point.velocities[0].linear if point.velocities else None
         stamps.append(stamp_ns(msg.header.stamp) + duration_ns(point.time_from_start))
-        rows.append([t.x, t.y, t.z, r.x, r.y, r.z, r.w, *((v.x, v.y, v.z) if v is not None else (0.0, 0.0, 0.0))])
+        rows.append(
+            [
+                t.x,
+                t.y,
+                t.z,
+                r.x,
+                r.y,
+                r.z,
+                r.w,
+                *((v.x, v.y, v.z) if v is not None else (0.0, 0.0, 0.0)),
+            ]
+        )
     return _pose_series(stamps, rows), skipped
 
 
@@ -334,7 +365,8 @@ def reference_series(messages: Sequence[tuple[int, DecodedMessage]]) -> tuple[Po
 class ActuatorSegment:
     """Consecutive /module_states samples (modquad_msgs/ModuleStateArray, or the
     ModuleCommandArray of older bags) of one structure, sorted by stamp:
-    stamps (N,) int ns; tilt, twist (N, n) rad; thrust (N, n) N."""
+    stamps (N,) int ns; tilt, twist (N, n) rad; thrust (N, n) N.
+    """
 
     structure_id: str
     stamps: IntArray
@@ -346,7 +378,8 @@ class ActuatorSegment:
 def actuator_segments(messages: Sequence[tuple[int, DecodedMessage]]) -> list[ActuatorSegment]:
     """ModuleStateArray (or ModuleCommandArray) messages split into runs of one structure_id and
     module count (a
-    structure change starts a new segment); messages with unequal array lengths are skipped."""
+    structure change starts a new segment); messages with unequal array lengths are skipped.
+    """
     segments: list[ActuatorSegment] = []
     current: tuple[str, int] | None = None
     stamps: list[int] = []

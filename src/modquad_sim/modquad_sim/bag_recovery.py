@@ -13,18 +13,18 @@ metadata.yaml. In place (``output=None``) or into a copy (the bag is then left u
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import shutil
 import struct
-from dataclasses import dataclass, field
-from pathlib import Path
 
-import yaml
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.storage_mcap import decompress
+import yaml
 
-from .bag_durability import METADATA_NAME, metadata_document, write_metadata
+from .bag_durability import metadata_document, METADATA_NAME, write_metadata
 from .bag_io import BagError
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -186,7 +186,8 @@ def scan_mcap(path: str | os.PathLike) -> McapScan:
 
 def close_mcap(source: Path, scan: McapScan, target: Path | None = None) -> None:
     """Make an unclosed MCAP valid: its first ``scan.data_end`` bytes, then DataEnd, a footer
-    without summary section and the end magic; written to ``target`` (a copy), else in place."""
+    without summary section and the end magic; written to ``target`` (a copy), else in place.
+    """
     ending = bytes([OP_DATA_END]) + _U64.pack(4) + _U32.pack(0)
     ending += (
         bytes([OP_FOOTER]) + _U64.pack(20) + _U64.pack(0) + _U64.pack(0) + _U32.pack(0) + MAGIC
@@ -280,7 +281,8 @@ def _mcap_file(bag: Path, old: dict | None) -> Path:
 
 def needs_recovery(bag: str | os.PathLike) -> bool:
     """True when a bag directory (or .mcap file) has an unclosed MCAP file, or an MCAP file
-    but no metadata.yaml."""
+    but no metadata.yaml.
+    """
     bag = Path(bag)
     if bag.is_file():
         return bag.suffix == ".mcap" and not mcap_is_closed(bag)

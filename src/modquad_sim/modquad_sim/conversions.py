@@ -6,22 +6,23 @@ sim time in integer nanoseconds; messages carry builtin_interfaces/Time (sec, na
 
 from __future__ import annotations
 
+from geometry_msgs.msg import Point, TransformStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import numpy.typing as npt
-from geometry_msgs.msg import Point, TransformStamped
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
 from modquad_common.geometry import quaternion_to_rotation
 from modquad_common.ros.messages import time_msg
 from modquad_common.stamps import stamp_ns
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 
 from .errors import CommandError
 from .sensors import NoiseParams
 
 FloatArray = npt.NDArray[np.float64]
+
 
 class CommandMismatchError(CommandError):
     """A ModuleCommandArray is for another structure (structure_id or array length)."""
@@ -39,11 +40,17 @@ def command_from_msg(msg: ModuleCommandArray, structure_id: str, n: int) -> tupl
     not n long. NaN/inf entries are left for the core to reject.
     """
     if msg.structure_id != structure_id:
-        raise CommandMismatchError(f"command for structure {msg.structure_id!r}, flying {structure_id!r}")
+        raise CommandMismatchError(
+            f"command for structure {msg.structure_id!r}, flying {structure_id!r}"
+        )
     lengths = (len(msg.tilt), len(msg.twist), len(msg.thrust))
     if lengths != (n, n, n):
-        raise CommandMismatchError(f"command arrays have lengths {lengths}, the structure has {n} modules")
-    command = np.column_stack([np.asarray(msg.tilt, float), np.asarray(msg.twist, float), np.asarray(msg.thrust, float)])
+        raise CommandMismatchError(
+            f"command arrays have lengths {lengths}, the structure has {n} modules"
+        )
+    command = np.column_stack(
+        [np.asarray(msg.tilt, float), np.asarray(msg.twist, float), np.asarray(msg.thrust, float)]
+    )
     return command, stamp_ns(msg.header.stamp)
 
 
@@ -56,7 +63,8 @@ def module_states_msg(
     frame: str,
 ) -> ModuleStateArray:
     """/module_states message at sim time ns: actuator states (n, 3) (tilt rad, twist rad,
-    thrust N), available max thrusts (n,) N and health codes (n,) (modquad_sim.faults.Health)."""
+    thrust N), available max thrusts (n,) N and health codes (n,) (modquad_sim.faults.Health).
+    """
     msg = ModuleStateArray(structure_id=structure_id)
     msg.header.stamp = time_msg(ns)
     msg.header.frame_id = frame
@@ -69,7 +77,11 @@ def module_states_msg(
 
 
 def odometry_msg(
-    state: FloatArray, ns: int, world_frame: str, structure_frame: str, noise: NoiseParams | None = None
+    state: FloatArray,
+    ns: int,
+    world_frame: str,
+    structure_frame: str,
+    noise: NoiseParams | None = None,
 ) -> Odometry:
     """nav_msgs/Odometry of a body state (13,) (core layout, quaternion (w, x, y, z)).
 
@@ -97,7 +109,9 @@ def odometry_msg(
     return msg
 
 
-def transform_msg(state: FloatArray, ns: int, world_frame: str, structure_frame: str) -> TransformStamped:
+def transform_msg(
+    state: FloatArray, ns: int, world_frame: str, structure_frame: str
+) -> TransformStamped:
     """TF transform world -> structure of a body state (13,) at sim time ns."""
     msg = TransformStamped()
     msg.header.stamp = time_msg(ns)
@@ -121,20 +135,35 @@ def thrust_markers_msg(
 ) -> MarkerArray:
     """Arrows (namespace ``thrust``, one per module, id = module index) from each module centre
     along its force, ``scale`` m per N, in the world frame; colour from green (idle) to red (max
-    thrust)."""
+    thrust).
+    """
     rotation = quaternion_to_rotation(state[6:10])
     centres = state[0:3] + positions @ rotation.T
     tips = centres + scale * forces @ rotation.T
     fraction = np.clip(np.linalg.norm(forces, axis=1) / max_thrusts, 0.0, 1.0)
     stamp = time_msg(ns)
     array = MarkerArray()
-    for i, (start, end, level) in enumerate(zip(centres.tolist(), tips.tolist(), fraction.tolist(), strict=True)):
+    for i, (start, end, level) in enumerate(
+        zip(centres.tolist(), tips.tolist(), fraction.tolist(), strict=True)
+    ):
         marker = Marker(ns="thrust", id=i, type=Marker.ARROW, action=Marker.ADD)
         marker.header.stamp = stamp
         marker.header.frame_id = world_frame
-        marker.points = [Point(x=start[0], y=start[1], z=start[2]), Point(x=end[0], y=end[1], z=end[2])]
-        marker.scale.x, marker.scale.y, marker.scale.z = 0.02, 0.04, 0.05  # shaft, head diameter, head length
-        marker.color.r, marker.color.g, marker.color.b, marker.color.a = level, 1.0 - level, 0.1, 1.0
+        marker.points = [
+            Point(x=start[0], y=start[1], z=start[2]),
+            Point(x=end[0], y=end[1], z=end[2]),
+        ]
+        marker.scale.x, marker.scale.y, marker.scale.z = (
+            0.02,
+            0.04,
+            0.05,
+        )  # shaft, head diameter, head length
+        marker.color.r, marker.color.g, marker.color.b, marker.color.a = (
+            level,
+            1.0 - level,
+            0.1,
+            1.0,
+        )
         marker.pose.orientation.w = 1.0
         array.markers.append(marker)
     return array

@@ -31,8 +31,8 @@ it moves with the structure's velocity when it is attached.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Any
 
 import numpy as np
@@ -108,7 +108,7 @@ class GustParams:
 
     @property
     def correlation(self) -> float:
-        """phi = exp(-h / tau_g): correlation of consecutive samples."""
+        """Phi = exp(-h / tau_g): correlation of consecutive samples."""
         return math.exp(-self.sample_period / self.time_constant)
 
 
@@ -199,7 +199,8 @@ def gust_next(sample: npt.ArrayLike, gust: GustParams, rng: np.random.Generator)
 
 def gust_series(gust: GustParams, count: int, rng: np.random.Generator) -> FloatArray:
     """``count`` consecutive gust samples (count, 6), one per sample period, as the simulator
-    draws them (first :func:`gust_start`, then :func:`gust_next`)."""
+    draws them (first :func:`gust_start`, then :func:`gust_next`).
+    """
     samples = np.empty((count, 6))
     if count == 0:
         return samples

@@ -34,15 +34,15 @@ the per-call overhead of numpy would dominate; everything per module is vectoris
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
+import math
 
 import numpy as np
 import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY, module_forces
-from modquad_opt.structure import FlightStructure, allocation_matrix
+from modquad_opt.structure import allocation_matrix, FlightStructure
 
 from .errors import SimSettingsError
 
@@ -62,12 +62,22 @@ def make_state(
     rates: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
 ) -> FloatArray:
     """A body state (13,): position m (world), velocity m/s (world), quaternion (w, x, y, z)
-    structure -> world (normalised here), body rates rad/s (structure frame)."""
+    structure -> world (normalised here), body rates rad/s (structure frame).
+    """
     q = np.asarray(quaternion, dtype=np.float64)
     norm = float(np.linalg.norm(q))
     if q.shape != (4,) or not (math.isfinite(norm) and norm > 0.0):
-        raise SimSettingsError(f"quaternion must be 4 finite numbers, not all zero, got {quaternion}")
-    state = np.concatenate([np.asarray(position, float), np.asarray(velocity, float), q / norm, np.asarray(rates, float)])
+        raise SimSettingsError(
+            f"quaternion must be 4 finite numbers, not all zero, got {quaternion}"
+        )
+    state = np.concatenate(
+        [
+            np.asarray(position, float),
+            np.asarray(velocity, float),
+            q / norm,
+            np.asarray(rates, float),
+        ]
+    )
     if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
         raise SimSettingsError("position, velocity and rates must be 3 finite numbers each")
     return state
@@ -111,16 +121,26 @@ class StructureBody:
         max_thrusts = np.array(self.max_thrusts, dtype=np.float64)
         if not (math.isfinite(self.mass) and self.mass > 0):
             raise SimSettingsError(f"mass must be finite and > 0 kg, got {self.mass}")
-        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)) or not np.allclose(inertia, inertia.T):
+        if (
+            inertia.shape != (3, 3)
+            or not np.all(np.isfinite(inertia))
+            or not np.allclose(inertia, inertia.T)
+        ):
             raise SimSettingsError("inertia must be a finite symmetric 3 x 3 matrix")
         if np.linalg.eigvalsh(inertia).min() <= 0:
             raise SimSettingsError("inertia must be positive definite")
-        if positions.ndim != 2 or positions.shape[1] != 3 or max_thrusts.shape != (positions.shape[0],):
+        if (
+            positions.ndim != 2
+            or positions.shape[1] != 3
+            or max_thrusts.shape != (positions.shape[0],)
+        ):
             raise SimSettingsError("positions must be (n, 3) and max_thrusts (n,)")
         wrench_map = allocation_matrix(positions).T
         # Component-major rows (all F_x, all -F_y, all F_z) for the extended layout of the
         # fast path, which builds -F_y = sin a cos b T (the sign is folded in here).
-        signed = (wrench_map.reshape(-1, 3, 6) * np.array([1.0, -1.0, 1.0])[:, None]).transpose(1, 0, 2)
+        signed = (wrench_map.reshape(-1, 3, 6) * np.array([1.0, -1.0, 1.0])[:, None]).transpose(
+            1, 0, 2
+        )
         values = {
             "inertia": inertia,
             "positions": positions,
@@ -135,9 +155,11 @@ class StructureBody:
         object.__setattr__(self, "mass", float(self.mass))
 
     @classmethod
-    def from_structure(cls, structure: FlightStructure) -> "StructureBody":
+    def from_structure(cls, structure: FlightStructure) -> StructureBody:
         """The body of a :class:`FlightStructure` (reuses its positions, J_S and masses)."""
-        return cls(structure.total_mass, structure.inertia, structure.positions, structure.max_thrusts)
+        return cls(
+            structure.total_mass, structure.inertia, structure.positions, structure.max_thrusts
+        )
 
     @property
     def n(self) -> int:
@@ -167,7 +189,8 @@ def extended_wrenches(stages: FloatArray, body: StructureBody) -> list[list[floa
     """Body wrenches (k lists of 6 floats: force N, torque N m, structure frame) of actuator
     states in the extended layout ``stages`` (k, 5, n) (see :data:`EXTENDED_OFFSETS`); angles
     may be unwrapped. The same as :func:`body_wrench` with a handful of contiguous numpy calls
-    (the per-step hot path)."""
+    (the per-step hot path).
+    """
     k, _, n = stages.shape
     sines = np.sin(stages[:, :4])
     thrust = stages[:, 4]
@@ -181,7 +204,8 @@ def extended_wrenches(stages: FloatArray, body: StructureBody) -> list[list[floa
 
 def body_wrench(actuators: npt.ArrayLike, body: StructureBody) -> FloatArray:
     """Body wrench (..., 6) = [sum F_i (N); sum d_i x F_i (N m)], structure frame, about the mass
-    centre, from actuator states (..., n, 3)."""
+    centre, from actuator states (..., n, 3).
+    """
     forces = module_forces(actuators)
     return forces.reshape(forces.shape[:-2] + (3 * body.n,)) @ body.wrench_map
 
@@ -211,19 +235,30 @@ class RigidBodyConstants:
         object.__setattr__(self, "applied", applied)
 
     @classmethod
-    def from_body(cls, body: StructureBody, gravity: float = GRAVITY) -> "RigidBodyConstants":
+    def from_body(cls, body: StructureBody, gravity: float = GRAVITY) -> RigidBodyConstants:
         """Constants of ``body`` under gravity of magnitude ``gravity`` m/s^2 along -z (world)."""
         return cls(
-            1.0 / body.mass, float(gravity), tuple(body.inertia.ravel().tolist()), tuple(body.inertia_inv.ravel().tolist())
+            1.0 / body.mass,
+            float(gravity),
+            tuple(body.inertia.ravel().tolist()),
+            tuple(body.inertia_inv.ravel().tolist()),
         )
 
 
 def _rates(
-    qw: float, qx: float, qy: float, qz: float, wx: float, wy: float, wz: float,
-    wrench: Sequence[float], c: RigidBodyConstants,
+    qw: float,
+    qx: float,
+    qy: float,
+    qz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    wrench: Sequence[float],
+    c: RigidBodyConstants,
 ) -> tuple[float, ...]:
     """(a (3), dq/dt (4), dw/dt (3)) on Python floats: acceleration m/s^2 (world), quaternion
-    rate, angular acceleration rad/s^2 (structure), for attitude q, rates w and a body wrench."""
+    rate, angular acceleration rad/s^2 (structure), for attitude q, rates w and a body wrench.
+    """
     fx, fy, fz, tx, ty, tz = wrench
     # R(q) f for a not necessarily unit q (RK4 stages drift off the unit sphere by O(dt^2); the
     # 1/|q|^2 keeps the rotation exact so the scheme stays 4th order).
@@ -256,9 +291,12 @@ def _rates(
     )
 
 
-def derivative(state: npt.ArrayLike, wrench: npt.ArrayLike, constants: RigidBodyConstants) -> FloatArray:
+def derivative(
+    state: npt.ArrayLike, wrench: npt.ArrayLike, constants: RigidBodyConstants
+) -> FloatArray:
     """Time derivative (13,) of a body state (13,) under a body wrench (6,) [force N; torque N m]
-    in the structure frame (see the module docstring for the layout)."""
+    in the structure frame (see the module docstring for the layout).
+    """
     s = np.asarray(state, dtype=np.float64).tolist()
     qw, qx, qy, qz, wx, wy, wz = s[6:13]
     wrench_list = np.asarray(wrench, dtype=np.float64).tolist()
@@ -284,15 +322,41 @@ def rk4_body(
     """
     px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = state
     h, c = 0.5 * dt, constants
-    a1x, a1y, a1z, d1w, d1x, d1y, d1z, e1x, e1y, e1z = _rates(qw, qx, qy, qz, wx, wy, wz, wrench_start, c)
+    a1x, a1y, a1z, d1w, d1x, d1y, d1z, e1x, e1y, e1z = _rates(
+        qw, qx, qy, qz, wx, wy, wz, wrench_start, c
+    )
     a2x, a2y, a2z, d2w, d2x, d2y, d2z, e2x, e2y, e2z = _rates(
-        qw + h * d1w, qx + h * d1x, qy + h * d1y, qz + h * d1z, wx + h * e1x, wy + h * e1y, wz + h * e1z, wrench_mid, c
+        qw + h * d1w,
+        qx + h * d1x,
+        qy + h * d1y,
+        qz + h * d1z,
+        wx + h * e1x,
+        wy + h * e1y,
+        wz + h * e1z,
+        wrench_mid,
+        c,
     )
     a3x, a3y, a3z, d3w, d3x, d3y, d3z, e3x, e3y, e3z = _rates(
-        qw + h * d2w, qx + h * d2x, qy + h * d2y, qz + h * d2z, wx + h * e2x, wy + h * e2y, wz + h * e2z, wrench_mid, c
+        qw + h * d2w,
+        qx + h * d2x,
+        qy + h * d2y,
+        qz + h * d2z,
+        wx + h * e2x,
+        wy + h * e2y,
+        wz + h * e2z,
+        wrench_mid,
+        c,
     )
     a4x, a4y, a4z, d4w, d4x, d4y, d4z, e4x, e4y, e4z = _rates(
-        qw + dt * d3w, qx + dt * d3x, qy + dt * d3y, qz + dt * d3z, wx + dt * e3x, wy + dt * e3y, wz + dt * e3z, wrench_end, c
+        qw + dt * d3w,
+        qx + dt * d3x,
+        qy + dt * d3y,
+        qz + dt * d3z,
+        wx + dt * e3x,
+        wy + dt * e3y,
+        wz + dt * e3z,
+        wrench_end,
+        c,
     )
     s6, p6 = dt / 6.0, dt * dt / 6.0
     qw += s6 * (d1w + 2.0 * (d2w + d3w) + d4w)
@@ -317,7 +381,9 @@ def rk4_body(
     ]
 
 
-def ground_contact(state: list[float], wrench: Sequence[float], constants: RigidBodyConstants) -> list[float]:
+def ground_contact(
+    state: list[float], wrench: Sequence[float], constants: RigidBodyConstants
+) -> list[float]:
     """Keep the mass centre on or above z = 0 (edited in place and returned).
 
     The structure is a flat plate: contact is at the mass centre's height. Below the ground it
@@ -332,7 +398,11 @@ def ground_contact(state: list[float], wrench: Sequence[float], constants: Rigid
     _, _, _, _, _, _, qw, qx, qy, qz, _, _, _ = state
     fx, fy, fz = wrench[0], wrench[1], wrench[2]
     # world z component of R f
-    lift = 2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz
+    lift = (
+        2.0 * (qx * qz - qw * qy) * fx
+        + 2.0 * (qy * qz + qw * qx) * fy
+        + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz
+    )
     state[2] = 0.0
     if lift * constants.mass_inv + constants.applied[2] <= 0.0:
         state[3:6] = [0.0, 0.0, 0.0]

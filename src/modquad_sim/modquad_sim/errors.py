@@ -17,4 +17,5 @@ class CommandError(SimulationError):
 
 class SimulationDivergedError(SimulationError):
     """The integrated state left the physical range (NaN, inf or absurd speed / rate / distance):
-    the simulation stops instead of publishing garbage."""
+    the simulation stops instead of publishing garbage.
+    """

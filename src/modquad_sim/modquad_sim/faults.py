@@ -19,10 +19,10 @@ Health codes (:class:`Health`) equal the constants of ``modquad_msgs/msg/ModuleS
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Sequence
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -112,7 +112,8 @@ class ModuleFault:
 def parse_fault(text: str) -> ModuleFault:
     """A fault of the parameter syntax ``"id:time:kind[:factor]"`` (time s after the flight
     start), e.g. ``"m03:5.0:dead"`` or ``"m07:2.5:weak:0.4"``. Raises :class:`FaultError` with
-    the reason."""
+    the reason.
+    """
     parts = [part.strip() for part in str(text).split(":")]
     if len(parts) not in (3, 4):
         raise FaultError(
@@ -138,7 +139,8 @@ def parse_fault(text: str) -> ModuleFault:
 
 def parse_faults(texts: Sequence[str]) -> tuple[ModuleFault, ...]:
     """Faults of a list of ``"id:time:kind[:factor]"`` strings (see :func:`parse_fault`); blank
-    entries are skipped (a ROS string-array parameter cannot be empty)."""
+    entries are skipped (a ROS string-array parameter cannot be empty).
+    """
     return tuple(parse_fault(text) for text in texts if str(text).strip())
 
 

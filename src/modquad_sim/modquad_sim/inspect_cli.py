@@ -21,13 +21,13 @@ messages were recovered and how many bytes of torn tail were dropped.
 from __future__ import annotations
 
 import argparse
+from dataclasses import asdict
 import json
 import math
 import os
+from pathlib import Path
 import sys
 import tempfile
-from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -36,49 +36,77 @@ from modquad_common.cli_types import finite_float
 from modquad_common.errors import ModquadError
 
 from .bag_io import (
-    BagError,
-    BagSummary,
-    PoseSeries,
     actuator_segments,
     bag_summary,
+    BagError,
+    BagSummary,
     odometry_series,
     open_bag,
+    PoseSeries,
     read_topic,
     reference_series,
     structures,
 )
-from .bag_recovery import Recovery, needs_recovery, recover_bag
+from .bag_recovery import needs_recovery, recover_bag, Recovery
 from .metrics import MetricsError, thrust_metrics, time_base, tracking_errors, tracking_metrics
 
 PROG = "modquad-inspect"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROG, description="Inspect a rosbag2 bag of a modquad flight (topics, structure, tracking).")
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Inspect a rosbag2 bag of a modquad flight (topics, structure, tracking).",
+    )
     parser.add_argument("bag", help="bag directory (or one .mcap / .db3 file)")
-    parser.add_argument("--topic-list", action="store_true", help="only list the topics (name, type, count)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    parser.add_argument("--plot", metavar="FILE.png", help="also save a figure: position vs reference, errors, thrust")
-    parser.add_argument("--pose-topic", default="/ground_truth/odom", help="state (default /ground_truth/odom; /odom when absent)")
-    parser.add_argument("--reference-topic", default="/reference", help="setpoints (trajectory_msgs/MultiDOFJointTrajectory)")
+    parser.add_argument(
+        "--topic-list", action="store_true", help="only list the topics (name, type, count)"
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of text"
+    )
+    parser.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="also save a figure: position vs reference, errors, thrust",
+    )
+    parser.add_argument(
+        "--pose-topic",
+        default="/ground_truth/odom",
+        help="state (default /ground_truth/odom; /odom when absent)",
+    )
+    parser.add_argument(
+        "--reference-topic",
+        default="/reference",
+        help="setpoints (trajectory_msgs/MultiDOFJointTrajectory)",
+    )
     parser.add_argument(
         "--states-topic",
         default="/module_states",
         help="applied actuator states (modquad_msgs/ModuleStateArray)",
     )
-    parser.add_argument("--structure-topic", default="/flight_structure", help="modquad_msgs/FlightStructure")
     parser.add_argument(
-        "--recover", action="store_true",
+        "--structure-topic", default="/flight_structure", help="modquad_msgs/FlightStructure"
+    )
+    parser.add_argument(
+        "--recover",
+        action="store_true",
         help="repair a killed recorder's bag in place (close its MCAP, rebuild metadata.yaml)",
     )
-    parser.add_argument("--max-age", type=finite_float, default=0.5, help="s; a setpoint older than this at a state stamp is not compared")
+    parser.add_argument(
+        "--max-age",
+        type=finite_float,
+        default=0.5,
+        help="s; a setpoint older than this at a state stamp is not compared",
+    )
     return parser
 
 
 # ---------------------------------------------------------------------------------- analysis
 def state_statistics(pose: PoseSeries) -> dict:
     """Time base, position mean/min/max per axis (m), max speed (m/s), max tilt (rad: angle of
-    the body z axis from world z) of a pose series."""
+    the body z axis from world z) of a pose series.
+    """
     x, y = pose.quaternions[:, 0], pose.quaternions[:, 1]
     norm2 = np.sum(pose.quaternions**2, axis=1)
     tilt = np.arccos(np.clip(1.0 - 2.0 * (x**2 + y**2) / norm2, -1.0, 1.0))
@@ -99,9 +127,14 @@ def analyse(reader: AnyReader, path: str, args: argparse.Namespace) -> tuple[dic
     arrays: dict = {}
     notes = report["notes"]
 
-    infos = structures(read_topic(reader, args.structure_topic)) if summary.topic(args.structure_topic) else []
+    infos = (
+        structures(read_topic(reader, args.structure_topic))
+        if summary.topic(args.structure_topic)
+        else []
+    )
     report["structures"] = [
-        {k: v for k, v in asdict(s).items() if k not in ("max_thrusts", "module_ids")} | {"max_thrust_total": float(s.max_thrusts.sum())}
+        {k: v for k, v in asdict(s).items() if k not in ("max_thrusts", "module_ids")}
+        | {"max_thrust_total": float(s.max_thrusts.sum())}
         for s in infos
     ]
     if not infos:
@@ -110,7 +143,11 @@ def analyse(reader: AnyReader, path: str, args: argparse.Namespace) -> tuple[dic
     pose_topic = args.pose_topic
     if not (pose_summary := summary.topic(pose_topic)) or pose_summary.count == 0:
         fallback = "/odom"
-        if pose_topic == "/ground_truth/odom" and (odom_summary := summary.topic(fallback)) and odom_summary.count:
+        if (
+            pose_topic == "/ground_truth/odom"
+            and (odom_summary := summary.topic(fallback))
+            and odom_summary.count
+        ):
             notes.append("no /ground_truth/odom: using /odom (measured, with noise)")
             pose_topic = fallback
         else:
@@ -124,41 +161,71 @@ def analyse(reader: AnyReader, path: str, args: argparse.Namespace) -> tuple[dic
         arrays["pose"] = pose
         report["state_statistics"] = state_statistics(pose)
         ref_topic = summary.topic(args.reference_topic)
-        reference, skipped = (reference_series(read_topic(reader, args.reference_topic)) if ref_topic else (None, 0))
+        reference, skipped = (
+            reference_series(read_topic(reader, args.reference_topic)) if ref_topic else (None, 0)
+        )
         if skipped:
-            notes.append(f"{skipped} {args.reference_topic} messages without a point/transform skipped")
+            notes.append(
+                f"{skipped} {args.reference_topic} messages without a point/transform skipped"
+            )
         if reference is None or reference.size == 0:
             notes.append(f"no {args.reference_topic}: state statistics only, no tracking errors")
         else:
             arrays["reference"] = reference
             try:
                 tracking = tracking_metrics(
-                    pose.stamps, pose.positions, pose.quaternions,
-                    reference.stamps, reference.positions, reference.quaternions, args.max_age,
+                    pose.stamps,
+                    pose.positions,
+                    pose.quaternions,
+                    reference.stamps,
+                    reference.positions,
+                    reference.quaternions,
+                    args.max_age,
                 )
-                report["tracking"] = asdict(tracking) | {"reference_topic": args.reference_topic, "max_age": args.max_age}
+                report["tracking"] = asdict(tracking) | {
+                    "reference_topic": args.reference_topic,
+                    "max_age": args.max_age,
+                }
                 arrays["errors"] = tracking_errors(
-                    pose.stamps, pose.positions, pose.quaternions,
-                    reference.stamps, reference.positions, reference.quaternions, args.max_age,
+                    pose.stamps,
+                    pose.positions,
+                    pose.quaternions,
+                    reference.stamps,
+                    reference.positions,
+                    reference.quaternions,
+                    args.max_age,
                 )
             except MetricsError as error:
                 notes.append(f"no tracking errors: {error}")
 
     report["thrust"] = []
-    segments = actuator_segments(read_topic(reader, args.states_topic)) if summary.topic(args.states_topic) else []
+    segments = (
+        actuator_segments(read_topic(reader, args.states_topic))
+        if summary.topic(args.states_topic)
+        else []
+    )
     if not segments:
         notes.append(f"no {args.states_topic}: no thrust figures")
     by_id = {s.structure_id: s for s in infos}
     for segment in segments:
         info = by_id.get(segment.structure_id)
-        limits = info.max_thrusts if info is not None and info.n == segment.thrust.shape[1] else None
+        limits = (
+            info.max_thrusts if info is not None and info.n == segment.thrust.shape[1] else None
+        )
         if limits is None and infos:
-            notes.append(f"structure {segment.structure_id!r} of {args.states_topic} not on {args.structure_topic}: no saturation figures")
+            notes.append(
+                f"structure {segment.structure_id!r} of {args.states_topic} not on {args.structure_topic}: no saturation figures"
+            )
         metrics = thrust_metrics(segment.stamps, segment.thrust, limits)
-        report["thrust"].append({"structure_id": segment.structure_id, "n": int(segment.thrust.shape[1])} | asdict(metrics))
+        report["thrust"].append(
+            {"structure_id": segment.structure_id, "n": int(segment.thrust.shape[1])}
+            | asdict(metrics)
+        )
     arrays["segments"] = segments
     if segments:
-        report["thrust_energy_index_total"] = float(sum(t["energy_index"] for t in report["thrust"]))
+        report["thrust_energy_index_total"] = float(
+            sum(t["energy_index"] for t in report["thrust"])
+        )
     return report, arrays
 
 
@@ -266,30 +333,56 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
     pose = arrays.get("pose")
     if pose is None and not arrays.get("segments"):
         raise BagError("nothing to plot: no pose and no module states in the bag")
-    firsts = [int(s.stamps[0]) for s in arrays.get("segments", [])] + ([int(pose.stamps[0])] if pose is not None else [])
+    firsts = [int(s.stamps[0]) for s in arrays.get("segments", [])] + (
+        [int(pose.stamps[0])] if pose is not None else []
+    )
     t0 = min(firsts)
     seconds = lambda t: (t - t0) * 1e-9  # noqa: E731
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
     if pose is not None:
         ref = arrays.get("reference")
-        for k, (axis, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
+        for k, (axis, colour) in enumerate(
+            zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)
+        ):
             axes[0].plot(seconds(pose.stamps), pose.positions[:, k], color=colour, label=f"{axis}")
             if ref is not None:
-                axes[0].step(seconds(ref.stamps), ref.positions[:, k], where="post", color=colour, linestyle="--", label=f"{axis} ref")
+                axes[0].step(
+                    seconds(ref.stamps),
+                    ref.positions[:, k],
+                    where="post",
+                    color=colour,
+                    linestyle="--",
+                    label=f"{axis} ref",
+                )
         axes[0].set_ylabel("position, m")
         axes[0].legend(ncol=6, fontsize="small")
     if "errors" in arrays and pose is not None:
         matched, pos_err, att_err = arrays["errors"]
-        axes[1].plot(seconds(pose.stamps[matched]), pos_err, color="tab:purple", label="position error, m")
+        axes[1].plot(
+            seconds(pose.stamps[matched]), pos_err, color="tab:purple", label="position error, m"
+        )
         twin = axes[1].twinx()
-        twin.plot(seconds(pose.stamps[matched]), att_err, color="tab:orange", label="attitude error, rad")
+        twin.plot(
+            seconds(pose.stamps[matched]), att_err, color="tab:orange", label="attitude error, rad"
+        )
         axes[1].set_ylabel("position error, m")
         twin.set_ylabel("attitude error, rad")
         axes[1].legend(handles=axes[1].get_lines() + twin.get_lines(), fontsize="small")
     else:
-        axes[1].text(0.5, 0.5, "no reference: no tracking errors", ha="center", va="center", transform=axes[1].transAxes)
+        axes[1].text(
+            0.5,
+            0.5,
+            "no reference: no tracking errors",
+            ha="center",
+            va="center",
+            transform=axes[1].transAxes,
+        )
     for segment in arrays.get("segments", []):
-        axes[2].plot(seconds(segment.stamps), np.sum(segment.thrust**2, axis=1), label=f"{segment.structure_id}")
+        axes[2].plot(
+            seconds(segment.stamps),
+            np.sum(segment.thrust**2, axis=1),
+            label=f"{segment.structure_id}",
+        )
     axes[2].set_ylabel("||T||^2, N^2")
     axes[2].set_xlabel("time, s (stamps)")
     fig.suptitle(Path(report["bag"]["path"]).name)
@@ -305,8 +398,10 @@ def save_plot(path: str, arrays: dict, report: dict) -> None:
 def recovery_dict(recovery: Recovery, in_place: bool) -> dict:
     """The ``recovery`` entry of the report."""
     return {
-        "description": recovery.describe() + (
-            "" if in_place or not recovery.repaired
+        "description": recovery.describe()
+        + (
+            ""
+            if in_place or not recovery.repaired
             else "; the bag itself is unchanged (--recover repairs it)"
         ),
         "repaired_files": list(recovery.repaired),

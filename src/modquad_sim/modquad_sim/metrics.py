@@ -96,7 +96,9 @@ class ThrustMetrics:
 def _stamps(stamps: npt.ArrayLike, name: str) -> IntArray:
     t = np.asarray(stamps)
     if t.ndim != 1 or t.size == 0:
-        raise MetricsError(f"{name} must be a non-empty 1-D array of ns stamps, got shape {t.shape}")
+        raise MetricsError(
+            f"{name} must be a non-empty 1-D array of ns stamps, got shape {t.shape}"
+        )
     if not np.issubdtype(t.dtype, np.integer):
         raise MetricsError(f"{name} must hold integer ns stamps, got dtype {t.dtype}")
     t = t.astype(np.int64)
@@ -142,7 +144,9 @@ def quaternion_angle(q: npt.ArrayLike, q_ref: npt.ArrayLike) -> FloatArray:
         raise MetricsError(f"quaternions must have a last axis of 4, got {a.shape} and {b.shape}")
     na = np.linalg.norm(a, axis=-1, keepdims=True)
     nb = np.linalg.norm(b, axis=-1, keepdims=True)
-    if not (np.all(np.isfinite(na)) and np.all(np.isfinite(nb)) and np.all(na > 0) and np.all(nb > 0)):
+    if not (
+        np.all(np.isfinite(na)) and np.all(np.isfinite(nb)) and np.all(na > 0) and np.all(nb > 0)
+    ):
         raise MetricsError("quaternions must be finite and non-zero")
     a, b = a / na, b / nb
     sign = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0.0, -1.0, 1.0)
@@ -150,7 +154,9 @@ def quaternion_angle(q: npt.ArrayLike, q_ref: npt.ArrayLike) -> FloatArray:
     return 4.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
 
 
-def align_hold(stamps: npt.ArrayLike, reference_stamps: npt.ArrayLike, max_age: float | None = None) -> IntArray:
+def align_hold(
+    stamps: npt.ArrayLike, reference_stamps: npt.ArrayLike, max_age: float | None = None
+) -> IntArray:
     """Index of the reference current at each stamp (zero-order hold), -1 where there is none.
 
     Parameters
@@ -225,13 +231,22 @@ def tracking_metrics(
 ) -> TrackingMetrics:
     """RMS and max pose errors of a state series against a reference (arguments as
     :func:`tracking_errors`). Raises :class:`MetricsError` when no state sample has a current
-    reference."""
+    reference.
+    """
     t = _stamps(stamps, "stamps")
     matched, position_error, attitude_error = tracking_errors(
-        t, positions, quaternions, reference_stamps, reference_positions, reference_quaternions, max_age
+        t,
+        positions,
+        quaternions,
+        reference_stamps,
+        reference_positions,
+        reference_quaternions,
+        max_age,
     )
     if matched.size == 0:
-        raise MetricsError("no state sample has a current reference (the streams do not overlap in time)")
+        raise MetricsError(
+            "no state sample has a current reference (the streams do not overlap in time)"
+        )
     return TrackingMetrics(
         time=time_base(t[matched]),
         position_rms=float(np.sqrt(np.mean(position_error**2))),
@@ -242,7 +257,9 @@ def tracking_metrics(
     )
 
 
-def thrust_metrics(stamps: npt.ArrayLike, thrusts: npt.ArrayLike, max_thrusts: npt.ArrayLike | None = None) -> ThrustMetrics:
+def thrust_metrics(
+    stamps: npt.ArrayLike, thrusts: npt.ArrayLike, max_thrusts: npt.ArrayLike | None = None
+) -> ThrustMetrics:
     """Thrust energy index and saturation of samples of the module thrusts.
 
     Parameters
@@ -257,8 +274,14 @@ def thrust_metrics(stamps: npt.ArrayLike, thrusts: npt.ArrayLike, max_thrusts: n
         max_fraction, saturated = float("nan"), 0
     else:
         limit = np.asarray(max_thrusts, dtype=np.float64)
-        if limit.shape != (thrust.shape[1],) or not np.all(np.isfinite(limit)) or not np.all(limit > 0):
-            raise MetricsError(f"max_thrusts must be {thrust.shape[1]} finite values > 0 N, got {limit.shape}")
+        if (
+            limit.shape != (thrust.shape[1],)
+            or not np.all(np.isfinite(limit))
+            or not np.all(limit > 0)
+        ):
+            raise MetricsError(
+                f"max_thrusts must be {thrust.shape[1]} finite values > 0 N, got {limit.shape}"
+            )
         fraction = thrust / limit
         max_fraction = float(fraction.max()) if fraction.size else 0.0
         saturated = int(np.count_nonzero(np.any(fraction >= SATURATION_FRACTION, axis=1)))

@@ -8,7 +8,6 @@ the installed ``share/<pkg>/msg`` files) and each topic's offered QoS, so ``ros2
 re-publishes /flight_structure latched.
 
 Parameters:
-
 * ``topics`` (string[]): topics to record (default: the modquad graph of DESIGN.md).
 * ``types`` (string[]): ``"topic=pkg/msg/Type"`` entries fixing a topic's type. Otherwise the
   type is the DESIGN.md one for the default topic names, else resolved from the ROS graph once
@@ -29,18 +28,25 @@ metadata.yaml exists from the start and lists what was synced so far.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import importlib
+from pathlib import Path
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import WriterError
 
 from modquad_common.errors import ModquadError
@@ -94,13 +100,16 @@ def default_output(now: float | None = None) -> str:
 
 def parse_type_entries(entries: list[str], resolve) -> dict[str, str]:
     """``{"/topic": "pkg/msg/Type"}`` of ``"topic=pkg/msg/Type"`` entries (topic names passed
-    through ``resolve``)."""
+    through ``resolve``).
+    """
     types = {}
     for entry in entries:
         topic, sep, typename = entry.partition("=")
         parts = typename.strip().split("/")
         if not sep or not topic.strip() or len(parts) != 3 or parts[1] != "msg" or not all(parts):
-            raise RecorderSettingsError(f"types entry {entry!r} must look like 'topic=pkg/msg/Type'")
+            raise RecorderSettingsError(
+                f"types entry {entry!r} must look like 'topic=pkg/msg/Type'"
+            )
         types[resolve(topic.strip())] = typename.strip()
     return types
 
@@ -111,7 +120,9 @@ def message_class(typename: str):
     try:
         return getattr(importlib.import_module(f"{package}.msg"), name)
     except (ImportError, AttributeError):
-        raise RecorderSettingsError(f"message type {typename!r} is not importable (package not built / sourced?)") from None
+        raise RecorderSettingsError(
+            f"message type {typename!r} is not importable (package not built / sourced?)"
+        ) from None
 
 
 def _qos_time(duration) -> QosTime:
@@ -120,7 +131,7 @@ def _qos_time(duration) -> QosTime:
 
 
 def bag_qos(profile: QoSProfile) -> Qos:
-    """rosbags Qos of an rclpy QoSProfile (the enums share the rmw numbering)."""
+    """Rosbags Qos of an rclpy QoSProfile (the enums share the rmw numbering)."""
     return Qos(
         history=QosHistory(int(profile.history)),
         depth=int(profile.depth),
@@ -144,9 +155,19 @@ class RecorderNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("recorder")
         self.declare_parameter("topics", DEFAULT_TOPICS, _string_array("topics to record"))
-        self.declare_parameter("types", Parameter.Type.STRING_ARRAY, _string_array("'topic=pkg/msg/Type' entries (optional)"))
-        self.declare_parameter("latched_topics", ["/flight_structure", "/structure_markers"], _string_array("topics subscribed reliable + transient local"))
-        self.declare_parameter("output", "", _string_array("bag directory; '' = modquad_<date>-<time>"))
+        self.declare_parameter(
+            "types",
+            Parameter.Type.STRING_ARRAY,
+            _string_array("'topic=pkg/msg/Type' entries (optional)"),
+        )
+        self.declare_parameter(
+            "latched_topics",
+            ["/flight_structure", "/structure_markers"],
+            _string_array("topics subscribed reliable + transient local"),
+        )
+        self.declare_parameter(
+            "output", "", _string_array("bag directory; '' = modquad_<date>-<time>")
+        )
         self.declare_parameter(
             "queue_depth",
             100,
@@ -212,7 +233,9 @@ class RecorderNode(GuardedNode):
 
     def _settings(self) -> RecorderSettings:
         value = self.get_parameter
-        topics = tuple(dict.fromkeys(self.resolve_topic_name(t) for t in value("topics").value if t.strip()))
+        topics = tuple(
+            dict.fromkeys(self.resolve_topic_name(t) for t in value("topics").value if t.strip())
+        )
         if not topics:
             raise RecorderSettingsError("topics is empty: nothing to record")
         try:
@@ -223,15 +246,28 @@ class RecorderNode(GuardedNode):
         types.update(parse_type_entries(entries, self.resolve_topic_name))
         output = Path(value("output").value or default_output()).expanduser()
         if output.exists():
-            raise RecorderSettingsError(f"output {str(output)!r} already exists: not overwriting it (choose another 'output')")
-        latched = frozenset(self.resolve_topic_name(t) for t in value("latched_topics").value if t.strip())
+            raise RecorderSettingsError(
+                f"output {str(output)!r} already exists: not overwriting it (choose another 'output')"
+            )
+        latched = frozenset(
+            self.resolve_topic_name(t) for t in value("latched_topics").value if t.strip()
+        )
         return RecorderSettings(
-            topics, types, latched, output, int(value("queue_depth").value),
-            float(value("sync_period").value), int(value("chunk_bytes").value),
+            topics,
+            types,
+            latched,
+            output,
+            int(value("queue_depth").value),
+            float(value("sync_period").value),
+            int(value("chunk_bytes").value),
         )
 
     def _qos(self, topic: str) -> QoSProfile:
-        durability = DurabilityPolicy.TRANSIENT_LOCAL if topic in self.settings.latched else DurabilityPolicy.VOLATILE
+        durability = (
+            DurabilityPolicy.TRANSIENT_LOCAL
+            if topic in self.settings.latched
+            else DurabilityPolicy.VOLATILE
+        )
         return QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self.settings.queue_depth,
@@ -241,13 +277,18 @@ class RecorderNode(GuardedNode):
 
     def _subscribe(self, topic: str, typename: str) -> None:
         self.create_subscription(
-            message_class(typename), topic, lambda data, topic=topic: self._on_message(topic, data), self._qos(topic), raw=True
+            message_class(typename),
+            topic,
+            lambda data, topic=topic: self._on_message(topic, data),
+            self._qos(topic),
+            raw=True,
         )
         self.subscribed[topic] = typename
 
     def _resolve(self) -> None:
         """Subscribe to the topics whose type has appeared in the graph; warn once about topics
-        whose publishers use another type than the one recorded."""
+        whose publishers use another type than the one recorded.
+        """
         graph = dict(self.get_topic_names_and_types())
         for topic in self.settings.topics:
             offered = graph.get(topic, [])
@@ -256,13 +297,21 @@ class RecorderNode(GuardedNode):
                     try:
                         self.types.definition(offered[0])
                         self._subscribe(topic, offered[0])
-                        self.get_logger().info(f"recording {topic} as {offered[0]} (from the graph)")
+                        self.get_logger().info(
+                            f"recording {topic} as {offered[0]} (from the graph)"
+                        )
                     except ModquadError as error:
                         self._warn_once(topic, f"cannot record {topic}: {error}")
                 elif len(offered) > 1:
-                    self._warn_once(topic, f"{topic} has several types {offered}: set one in the 'types' parameter")
+                    self._warn_once(
+                        topic,
+                        f"{topic} has several types {offered}: set one in the 'types' parameter",
+                    )
             elif offered and self.subscribed[topic] not in offered:
-                self._warn_once(topic, f"{topic} is published as {offered}, recording it as {self.subscribed[topic]}")
+                self._warn_once(
+                    topic,
+                    f"{topic} is published as {offered}, recording it as {self.subscribed[topic]}",
+                )
         if all(t in self.subscribed for t in self.settings.topics):
             self.resolve_timer.cancel()
 
@@ -276,7 +325,11 @@ class RecorderNode(GuardedNode):
         msgdef, rihs01 = self.types.definition(typename)
         offered = [bag_qos(info.qos_profile) for info in self.get_publishers_info_by_topic(topic)]
         return self.writer.add_connection(
-            topic, typename, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=offered or [bag_qos(self._qos(topic))]
+            topic,
+            typename,
+            msgdef=msgdef,
+            rihs01=rihs01,
+            offered_qos_profiles=offered or [bag_qos(self._qos(topic))],
         )
 
     def _on_message(self, topic: str, data: bytes) -> None:
@@ -295,7 +348,8 @@ class RecorderNode(GuardedNode):
 
     def _sync(self) -> None:
         """Make what was received durable; a failing disk is reported, recording goes on (the
-        next sync retries)."""
+        next sync retries).
+        """
         try:
             self.writer.sync(wait=False)  # fsync + metadata off the executor thread
         except OSError as error:
@@ -305,7 +359,8 @@ class RecorderNode(GuardedNode):
 
     def drain(self) -> None:
         """Write the messages the subscriptions hold but have not delivered yet: a stop signal
-        ends the spin between two callbacks, so without this a Ctrl-C drops what is queued."""
+        ends the spin between two callbacks, so without this a Ctrl-C drops what is queued.
+        """
         for subscription in self.subscriptions:
             with subscription.handle:
                 take = subscription.handle.take_message
@@ -314,7 +369,8 @@ class RecorderNode(GuardedNode):
 
     def close(self) -> None:
         """Write what is queued, close the bag (summary, footer, metadata.yaml), log what was
-        recorded."""
+        recorded.
+        """
         self.sync_timer.cancel()
         self.drain()
         self.writer.close()
@@ -325,7 +381,7 @@ class RecorderNode(GuardedNode):
         )
 
 
-def _close_bag(node: "RecorderNode") -> int:
+def _close_bag(node: RecorderNode) -> int:
     try:
         node.close()
     except (WriterError, BagError, OSError) as error:
@@ -336,7 +392,9 @@ def _close_bag(node: "RecorderNode") -> int:
 
 def main(args: list[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM / shutdown, then close the bag; exit 0 (2 on bad settings)."""
-    return spin_node(RecorderNode, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag)
+    return spin_node(
+        RecorderNode, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag
+    )
 
 
 if __name__ == "__main__":

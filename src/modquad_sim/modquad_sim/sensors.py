@@ -8,8 +8,8 @@ seeded run is reproducible.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 import numpy.typing as npt

@@ -28,8 +28,8 @@ knows neither faults nor disturbances.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -37,22 +37,29 @@ import numpy.typing as npt
 from modquad_common.geometry import GRAVITY, module_forces, yaw_quaternion
 from modquad_opt.structure import FlightStructure
 
-from .actuators import THRUST, ActuatorParams, command_error, lag_response, saturate_command, wrap_angle
-from .dynamics import (
-    STATE_SIZE,
-    RigidBodyConstants,
-    StructureBody,
-    ground_contact,
-    make_state,
-    extended_wrenches,
-    from_extended,
-    rk4_body,
-    to_extended,
+from .actuators import (
+    ActuatorParams,
+    command_error,
+    lag_response,
+    saturate_command,
+    THRUST,
+    wrap_angle,
 )
 from .disturbances import Disturbances, gust_next, gust_start
+from .dynamics import (
+    extended_wrenches,
+    from_extended,
+    ground_contact,
+    make_state,
+    RigidBodyConstants,
+    rk4_body,
+    STATE_SIZE,
+    StructureBody,
+    to_extended,
+)
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
-from .faults import FaultError, Health, ModuleFault, available_max_thrusts
-from .sensors import NoiseParams, measure
+from .faults import available_max_thrusts, FaultError, Health, ModuleFault
+from .sensors import measure, NoiseParams
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -102,8 +109,12 @@ class SimParams:
         for name in ("max_speed", "max_rate", "max_distance"):
             if not getattr(self, name) > 0.0:
                 raise SimSettingsError(f"{name} must be > 0, got {getattr(self, name)}")
-        object.__setattr__(self, "constants", RigidBodyConstants.from_body(self.body, self.gravity))
-        object.__setattr__(self, "limits_squared", (self.max_speed**2, self.max_rate**2, self.max_distance**2))
+        object.__setattr__(
+            self, "constants", RigidBodyConstants.from_body(self.body, self.gravity)
+        )
+        object.__setattr__(
+            self, "limits_squared", (self.max_speed**2, self.max_rate**2, self.max_distance**2)
+        )
         # time constant per row of the extended actuator layout (a, b, a + pi/2, b + pi/2, T)
         tau = self.actuators.time_constants[[0, 1, 0, 1, 2]][:, None]
         tau.setflags(write=False)
@@ -113,7 +124,8 @@ class SimParams:
 @dataclass(frozen=True, eq=False)
 class SimState:
     """Body state (13,) (layout of :mod:`.dynamics`) and actuator state (n, 3) (tilt rad, twist
-    rad, thrust N) of :mod:`.actuators`."""
+    rad, thrust N) of :mod:`.actuators`.
+    """
 
     body: FloatArray
     actuators: FloatArray
@@ -180,7 +192,8 @@ def _advance(
 def align_angles(actuators: FloatArray, command: FloatArray) -> FloatArray:
     """Actuator states (n, 3) with the angle columns shifted by multiples of 2 pi so that
     ``command - state`` is the wrapped (short way round) error; thrust unchanged. The lag then
-    keeps |error| non-increasing, so one alignment per command suffices."""
+    keeps |error| non-increasing, so one alignment per command suffices.
+    """
     return command - command_error(actuators, command)
 
 
@@ -204,23 +217,32 @@ def _check_divergence(body: list[float], params: SimParams) -> None:
     if not all(math.isfinite(v) for v in body):
         raise SimulationDivergedError(f"the state is no longer finite: {body}")
     if speed2 > max_speed2:
-        raise SimulationDivergedError(f"speed {math.sqrt(speed2):.3g} m/s exceeds the limit {params.max_speed} m/s")
+        raise SimulationDivergedError(
+            f"speed {math.sqrt(speed2):.3g} m/s exceeds the limit {params.max_speed} m/s"
+        )
     if rate2 > max_rate2:
-        raise SimulationDivergedError(f"body rate {math.sqrt(rate2):.3g} rad/s exceeds the limit {params.max_rate} rad/s")
-    raise SimulationDivergedError(f"distance {math.sqrt(dist2):.3g} m exceeds the limit {params.max_distance} m")
+        raise SimulationDivergedError(
+            f"body rate {math.sqrt(rate2):.3g} rad/s exceeds the limit {params.max_rate} rad/s"
+        )
+    raise SimulationDivergedError(
+        f"distance {math.sqrt(dist2):.3g} m exceeds the limit {params.max_distance} m"
+    )
 
 
 def step(state: SimState, command: npt.ArrayLike, params: SimParams, steps: int = 1) -> SimState:
     """Advance ``state`` by ``steps`` physics steps of ``params.dt`` with ``command`` (n, 3)
     (tilt rad, twist rad, thrust N) held; the thrust command is saturated to [0, max_thrust_i].
-    Raises :class:`SimulationDivergedError` when a new state is not physical."""
+    Raises :class:`SimulationDivergedError` when a new state is not physical.
+    """
     command = validate_command(command, params.body.n)
     saturated = saturate_command(command, params.body.max_thrusts)
     command_extended = to_extended(saturated)
     extended = to_extended(align_angles(np.asarray(state.actuators, dtype=np.float64), saturated))
     wrench = extended_wrenches(extended[None], params.body)[0]
     body = np.asarray(state.body, dtype=np.float64).tolist()
-    body, extended, wrench, _, error = _advance(body, extended, wrench, saturated, command_extended, params, steps)
+    body, extended, wrench, _, error = _advance(
+        body, extended, wrench, saturated, command_extended, params, steps
+    )
     if error is not None:
         raise error
     return SimState(np.array(body), wrapped(from_extended(extended)))
@@ -231,9 +253,13 @@ def validate_command(command: npt.ArrayLike, n: int) -> FloatArray:
     try:
         array = np.array(command, dtype=np.float64)
     except (TypeError, ValueError):
-        raise CommandError("a command must be numbers (n, 3): tilt rad, twist rad, thrust N") from None
+        raise CommandError(
+            "a command must be numbers (n, 3): tilt rad, twist rad, thrust N"
+        ) from None
     if array.shape != (n, 3):
-        raise CommandError(f"a command for {n} modules must have shape ({n}, 3), got {array.shape}")
+        raise CommandError(
+            f"a command for {n} modules must have shape ({n}, 3), got {array.shape}"
+        )
     if not np.all(np.isfinite(array)):
         bad = sorted({int(i) + 1 for i in np.flatnonzero(~np.all(np.isfinite(array), axis=1))})
         raise CommandError(f"command has NaN/inf entries for module(s) {bad[:8]}")
@@ -244,7 +270,8 @@ def hover_command(structure: FlightStructure, gravity: float = GRAVITY) -> Float
     """Command (n, 3) that holds the structure level and still: angles 0, T_i = m_i g.
 
     sum T_i = M g, and the torque sum d_i x (0, 0, m_i g) = g (sum m_i d_i) x z = 0 because the
-    d_i are relative to the mass centre."""
+    d_i are relative to the mass centre.
+    """
     command = np.zeros((structure.n, 3))
     command[:, THRUST] = structure.masses * gravity
     return command
@@ -293,11 +320,17 @@ class SimConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.step_ns, (int, np.integer)) and self.step_ns > 0):
             raise SimSettingsError(f"step_ns must be a positive integer, got {self.step_ns!r}")
-        if self.command_timeout is not None and not (math.isfinite(self.command_timeout) and self.command_timeout > 0):
-            raise SimSettingsError(f"command_timeout must be None or a time > 0 s, got {self.command_timeout}")
+        if self.command_timeout is not None and not (
+            math.isfinite(self.command_timeout) and self.command_timeout > 0
+        ):
+            raise SimSettingsError(
+                f"command_timeout must be None or a time > 0 s, got {self.command_timeout}"
+            )
         position = tuple(float(x) for x in self.initial_position)
         if len(position) != 3 or not all(math.isfinite(x) for x in position) or position[2] < 0.0:
-            raise SimSettingsError(f"initial_position must be 3 finite numbers with z >= 0 m, got {self.initial_position}")
+            raise SimSettingsError(
+                f"initial_position must be 3 finite numbers with z >= 0 m, got {self.initial_position}"
+            )
         if not math.isfinite(self.initial_yaw):
             raise SimSettingsError(f"initial_yaw must be finite, got {self.initial_yaw}")
         object.__setattr__(self, "initial_position", position)
@@ -355,7 +388,13 @@ class Simulator:
         self.structure = structure
         self.module_index = {module.id: i for i, module in enumerate(structure.modules)}
         self._structure_params = SimParams(
-            body, cfg.step_ns * 1e-9, cfg.actuators, cfg.gravity, cfg.max_speed, cfg.max_rate, cfg.max_distance
+            body,
+            cfg.step_ns * 1e-9,
+            cfg.actuators,
+            cfg.gravity,
+            cfg.max_speed,
+            cfg.max_rate,
+            cfg.max_distance,
         )
         self.reset()
 
@@ -363,7 +402,8 @@ class Simulator:
         """Back to the initial pose at rest: level at ``initial_yaw``, zero velocity and rates,
         actuators and command at zero thrust, no command received, every module repaired, no
         payload, the scripted faults and payload step re-armed from now (the flight start), the
-        gust process restarted from its stationary law."""
+        gust process restarted from its stationary law.
+        """
         cfg, n = self.config, self.structure.n
         self.flight_start_ns = self.time_ns
         self.params = self._structure_params
@@ -374,7 +414,9 @@ class Simulator:
         self._gust = gust_start(disturbances.gust, self.gust_rng) if gusty else np.zeros(6)
         self._next_gust_ns = start + cfg.gust_period_ns if gusty else None
         self._update_constants()
-        self._body = make_state(cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)).tolist()
+        self._body = make_state(
+            cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)
+        ).tolist()
         self._health = np.full(n, Health.HEALTHY, dtype=np.uint8)
         self._weak_factors = np.ones(n)
         self._frozen = np.zeros((n, 3))
@@ -440,7 +482,8 @@ class Simulator:
 
     def _update_limits(self) -> None:
         """Cache what each module can give and which are stuck (they change with faults only;
-        the held command is derived from them at every command)."""
+        the held command is derived from them at every command).
+        """
         self._available = available_max_thrusts(
             self.params.body.max_thrusts, self._health, self._weak_factors, self._frozen[:, THRUST]
         )
@@ -450,7 +493,8 @@ class Simulator:
 
     def _hold(self) -> None:
         """Derive the held command and its idle (timed-out) form from the last valid command and
-        the module health: thrust saturated to what each module can give, stuck modules frozen."""
+        the module health: thrust saturated to what each module can give, stuck modules frozen.
+        """
         command = saturate_command(self._raw_command, self._available)
         idle = command.copy()
         idle[:, THRUST] = 0.0
@@ -487,7 +531,8 @@ class Simulator:
     @property
     def command(self) -> FloatArray:
         """The command the actuators track (n, 3) (copy): the last valid one, saturated to what
-        each module can give, stuck modules at their frozen state."""
+        each module can give, stuck modules at their frozen state.
+        """
         return self._command.copy()
 
     @property
@@ -513,7 +558,8 @@ class Simulator:
     @property
     def available_max_thrusts(self) -> FloatArray:
         """Largest thrust (n,) N each module can give now: max_thrust healthy, factor * max_thrust
-        weak, 0 dead, the frozen thrust stuck."""
+        weak, 0 dead, the frozen thrust stuck.
+        """
         return self._available.copy()
 
     @property
@@ -523,14 +569,16 @@ class Simulator:
 
     def pop_applied_faults(self) -> list[ModuleFault]:
         """The faults applied since the last call, in the order they struck (for logging each
-        once)."""
+        once).
+        """
         applied, self._applied = self._applied, []
         return applied
 
     def inject_fault(self, fault: ModuleFault) -> None:
         """Schedule ``fault`` (its time in s after the flight start); one that is due now is
         applied at once. Raises :class:`~modquad_sim.faults.FaultError` for a module id not in
-        the structure, a time before now, or a module that is dead already."""
+        the structure, a time before now, or a module that is dead already.
+        """
         index = self.module_index.get(fault.module_id)
         if index is None:
             known = ", ".join(list(self.module_index)[:12])
@@ -586,7 +634,8 @@ class Simulator:
     def set_command(self, command: npt.ArrayLike, stamp_ns: int | None = None) -> None:
         """Hold ``command`` (n, 3) (tilt rad, twist rad, thrust N) from now on; ``stamp_ns`` is
         its stamp (sim time, ns; None = now). Raises :class:`CommandError` for a wrong shape or
-        NaN/inf entries, and then keeps the previous command."""
+        NaN/inf entries, and then keeps the previous command.
+        """
         self._raw_command = validate_command(command, self.n)
         self._hold()
         self.command_stamp_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
@@ -604,10 +653,13 @@ class Simulator:
     def advance(self, duration_ns: int) -> None:
         """Integrate ``duration_ns`` (a multiple of the physics step) of sim time, applying the
         faults that come due on the way. Raises :class:`SimulationDivergedError` (the state is
-        then left at the last good step)."""
+        then left at the last good step).
+        """
         steps, rest = divmod(int(duration_ns), self.config.step_ns)
         if rest or steps < 0:
-            raise SimSettingsError(f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns")
+            raise SimSettingsError(
+                f"duration {duration_ns} ns is not a multiple of the step {self.config.step_ns} ns"
+            )
         step_ns = self.config.step_ns
         while steps > 0:
             self._apply_due_events()
@@ -643,7 +695,8 @@ class Simulator:
         """Put the structure at ``body`` (13,) with actuator state ``actuators`` (n, 3) now,
         holding that actuator state as the command (thrust capped to what each module can
         give), stamped now. For runs that start trimmed on a reference (modquad_ctrl's ROS-free
-        runner); the flight start, faults and disturbances stay as the last load/reset set them."""
+        runner); the flight start, faults and disturbances stay as the last load/reset set them.
+        """
         state = np.array(body, dtype=np.float64)
         if state.shape != (13,) or not np.all(np.isfinite(state)):
             raise SimSettingsError(
@@ -656,7 +709,8 @@ class Simulator:
 
     def idle(self, duration_ns: int) -> None:
         """Let sim time pass without physics (the state is frozen): used after a reset in
-        lockstep so that the next /odom has a new stamp and no answer to an old one applies."""
+        lockstep so that the next /odom has a new stamp and no answer to an old one applies.
+        """
         if duration_ns < 0:
             raise SimSettingsError(f"duration must be >= 0 ns, got {duration_ns}")
         self.time_ns += int(duration_ns)

@@ -29,16 +29,13 @@ All physics, faults and noise are in the core (:mod:`.simulation`); messages are
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
 import importlib.util
 import math
 import time
-from dataclasses import dataclass, replace
 
-import numpy as np
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
-from modquad_msgs.srv import InjectFault
 from nav_msgs.msg import Odometry
+import numpy as np
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -51,21 +48,24 @@ from modquad_common.ros.callback_guard import GuardedNode
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
-from modquad_common.ros.throttle import WARN_PERIOD, KeyedThrottle
+from modquad_common.ros.throttle import KeyedThrottle, WARN_PERIOD
 from modquad_common.stamps import (
+    check_stamp_not_ahead,
     DEFAULT_FUTURE_STAMP_TOLERANCE,
     FUTURE_STAMP_TOLERANCE_RANGE,
     FutureStampError,
-    check_stamp_not_ahead,
 )
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+from modquad_msgs.srv import InjectFault
 from modquad_opt.conversions import structure_from_msg
 
 from .actuators import ActuatorParams
 from .conversions import (
-    CommandMismatchError,
     clear_markers_msg,
     clock_msg,
     command_from_msg,
+    CommandMismatchError,
     module_states_msg,
     odometry_msg,
     thrust_markers_msg,
@@ -80,7 +80,7 @@ from .disturbances import (
 )
 from .dynamics import StructureBody
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
-from .faults import FAULT_KINDS, MAX_FAULT_TIME, FaultError, ModuleFault, parse_faults
+from .faults import FAULT_KINDS, FaultError, MAX_FAULT_TIME, ModuleFault, parse_faults
 from .sensors import NoiseParams
 from .simulation import SimConfig, Simulator
 
@@ -99,8 +99,18 @@ def _read_only(description: str) -> ParameterDescriptor:
 
 #: name -> (default, descriptor). Dynamic (read_only=False): the noise stds and command_timeout.
 PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
-    "control_rate": (100.0, float_descriptor("Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0)),
-    "physics_rate": (1000.0, float_descriptor("Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0)),
+    "control_rate": (
+        100.0,
+        float_descriptor(
+            "Hz, rate of /odom and /module_commands (shared control.yaml)", 1.0, 1000.0
+        ),
+    ),
+    "physics_rate": (
+        1000.0,
+        float_descriptor(
+            "Hz, RK4 steps per second of sim time; a multiple of control_rate", 1.0, 100000.0
+        ),
+    ),
     "time_mode": (
         "realtime",
         ParameterDescriptor(
@@ -117,34 +127,87 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
         ),
     ),
-    "thrust_time_constant": (0.04, float_descriptor("s, first-order lag of module thrust", 1e-4, 10.0)),
-    "angle_time_constant": (0.1, float_descriptor("s, first-order lag of module tilt and twist", 1e-4, 10.0)),
-    "thrust_rate_limit": (0.0, float_descriptor("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6)),
-    "angle_rate_limit": (0.0, float_descriptor("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4)),
-    "position_noise_std": (0.005, float_descriptor("m, std of /odom position noise per axis", 0.0, 10.0, False)),
-    "velocity_noise_std": (0.02, float_descriptor("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False)),
-    "attitude_noise_std": (0.005, float_descriptor("rad, std of /odom attitude noise per axis", 0.0, 1.0, False)),
-    "rate_noise_std": (0.01, float_descriptor("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False)),
-    "command_timeout": (0.5, float_descriptor("s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False)),
+    "thrust_time_constant": (
+        0.04,
+        float_descriptor("s, first-order lag of module thrust", 1e-4, 10.0),
+    ),
+    "angle_time_constant": (
+        0.1,
+        float_descriptor("s, first-order lag of module tilt and twist", 1e-4, 10.0),
+    ),
+    "thrust_rate_limit": (
+        0.0,
+        float_descriptor("N/s, largest thrust rate; 0 = no limit", 0.0, 1e6),
+    ),
+    "angle_rate_limit": (
+        0.0,
+        float_descriptor("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4),
+    ),
+    "position_noise_std": (
+        0.005,
+        float_descriptor("m, std of /odom position noise per axis", 0.0, 10.0, False),
+    ),
+    "velocity_noise_std": (
+        0.02,
+        float_descriptor("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False),
+    ),
+    "attitude_noise_std": (
+        0.005,
+        float_descriptor("rad, std of /odom attitude noise per axis", 0.0, 1.0, False),
+    ),
+    "rate_noise_std": (
+        0.01,
+        float_descriptor("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False),
+    ),
+    "command_timeout": (
+        0.5,
+        float_descriptor(
+            "s of sim time; an older command's thrust decays to zero", 1e-3, 3600.0, False
+        ),
+    ),
     "future_stamp_tolerance": (
         DEFAULT_FUTURE_STAMP_TOLERANCE,
         float_descriptor(
             "s; a /module_commands stamped later than sim time + this is rejected",
-            *FUTURE_STAMP_TOLERANCE_RANGE, False,
+            *FUTURE_STAMP_TOLERANCE_RANGE,
+            False,
         ),
     ),
-    "max_speed": (200.0, float_descriptor("m/s; a faster state stops the run as diverged", 1.0, 1e5)),
-    "max_rate": (200.0, float_descriptor("rad/s; faster body rates stop the run as diverged", 1.0, 1e5)),
+    "max_speed": (
+        200.0,
+        float_descriptor("m/s; a faster state stops the run as diverged", 1.0, 1e5),
+    ),
+    "max_rate": (
+        200.0,
+        float_descriptor("rad/s; faster body rates stop the run as diverged", 1.0, 1e5),
+    ),
     "initial_position": (
         [0.0, 0.0, 0.0],
-        ParameterDescriptor(description="m, world [x, y, z >= 0]: start and reset position, at rest, level", read_only=True),
+        ParameterDescriptor(
+            description="m, world [x, y, z >= 0]: start and reset position, at rest, level",
+            read_only=True,
+        ),
     ),
     "initial_yaw": (0.0, float_descriptor("rad, start and reset yaw", -math.pi, math.pi)),
-    "marker_rate": (10.0, float_descriptor("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0)),
+    "marker_rate": (
+        10.0,
+        float_descriptor("Hz of sim time for /structure_markers; 0 = off", 0.0, 1000.0),
+    ),
     "marker_scale": (0.01, float_descriptor("m of thrust arrow per N", 0.0, 1.0)),
-    "lockstep_resend_period": (0.5, float_descriptor("s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0)),
-    "world_frame": ("world", ParameterDescriptor(description="frame of poses and markers", read_only=True)),
-    "structure_frame": ("structure", ParameterDescriptor(description="child frame of /odom (twist frame)", read_only=True)),
+    "lockstep_resend_period": (
+        0.5,
+        float_descriptor(
+            "s (wall) between re-sends of /odom t_k awaiting its command", 0.01, 60.0
+        ),
+    ),
+    "world_frame": (
+        "world",
+        ParameterDescriptor(description="frame of poses and markers", read_only=True),
+    ),
+    "structure_frame": (
+        "structure",
+        ParameterDescriptor(description="child frame of /odom (twist frame)", read_only=True),
+    ),
     # Faults and disturbances (scripted runs; run-time faults: the ~/inject_fault service)
     "faults": (
         [""],
@@ -212,12 +275,17 @@ VECTOR_PARAMETERS = {
 
 def check_parameter(name: str, value: object) -> str | None:
     """Why ``value`` is not acceptable for parameter ``name`` (None when it is). Ranges are also
-    enforced by the descriptors; this adds what they cannot say."""
+    enforced by the descriptors; this adds what they cannot say.
+    """
     if name == "time_mode" and value not in TIME_MODES:
         return f"time_mode must be one of {', '.join(TIME_MODES)}, got {value!r}"
     if name == "initial_position":
         values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else []
-        if len(values) != 3 or not all(math.isfinite(float(v)) for v in values) or float(values[2]) < 0.0:
+        if (
+            len(values) != 3
+            or not all(math.isfinite(float(v)) for v in values)
+            or float(values[2]) < 0.0
+        ):
             return f"initial_position must be [x, y, z] finite with z >= 0 m, got {value!r}"
     if name in ("world_frame", "structure_frame") and not str(value).strip():
         return f"{name} must not be empty"
@@ -277,7 +345,7 @@ class NodeSettings:
     structure_frame: str
 
     @classmethod
-    def from_values(cls, p: dict[str, object]) -> "NodeSettings":
+    def from_values(cls, p: dict[str, object]) -> NodeSettings:
         control_rate, physics_rate = float(p["control_rate"]), float(p["physics_rate"])
         substeps = physics_substeps(control_rate, physics_rate)
         period_ns = round(1e9 / control_rate)
@@ -304,7 +372,9 @@ class NodeSettings:
             disturbances=disturbances_from(p),
         )
         if config.command_timeout is not None and config.command_timeout * 1e9 <= period_ns:
-            raise SimSettingsError(f"command_timeout {config.command_timeout} s must exceed the control period")
+            raise SimSettingsError(
+                f"command_timeout {config.command_timeout} s must exceed the control period"
+            )
         marker_rate = float(p["marker_rate"])
         return cls(
             time_mode=str(p["time_mode"]),
@@ -324,7 +394,10 @@ class NodeSettings:
 def noise_from(p: dict[str, object]) -> NoiseParams:
     """NoiseParams of the parameter values."""
     return NoiseParams(
-        float(p["position_noise_std"]), float(p["velocity_noise_std"]), float(p["attitude_noise_std"]), float(p["rate_noise_std"])
+        float(p["position_noise_std"]),
+        float(p["velocity_noise_std"]),
+        float(p["attitude_noise_std"]),
+        float(p["rate_noise_std"]),
     )
 
 
@@ -342,7 +415,9 @@ class SimulatorNode(GuardedNode):
         self.gust_rng = np.random.default_rng(self.settings.gust_seed)
         self.sim: Simulator | None = None
         self.structure_id = ""
-        self.pending: tuple[str, object] | None = None  # (structure_id, FlightStructure) awaiting reset
+        self.pending: tuple[str, object] | None = (
+            None  # (structure_id, FlightStructure) awaiting reset
+        )
         self.commanded = False  # a command was applied since the last load/reset
         self.diverged = False
         self.last_odom: Odometry | None = None
@@ -358,7 +433,9 @@ class SimulatorNode(GuardedNode):
         self.marker_pub = self.create_publisher(MarkerArray, "structure_markers", LATCHED_QOS)
         self.clock_pub = self.create_publisher(Clock, "clock", 10)
         self.tf_pub = self.create_publisher(TFMessage, "/tf", 100) if TF_AVAILABLE else None
-        self.create_subscription(FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS)
+        self.create_subscription(
+            FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS
+        )
         self.create_subscription(ModuleCommandArray, "module_commands", self._on_command, 10)
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(InjectFault, "~/inject_fault", self._on_inject_fault)
@@ -392,7 +469,11 @@ class SimulatorNode(GuardedNode):
 
     def _after_set_parameters(self, parameters: list[Parameter]) -> None:
         values = self._values()
-        config = replace(self.settings.config, noise=noise_from(values), command_timeout=float(values["command_timeout"]))
+        config = replace(
+            self.settings.config,
+            noise=noise_from(values),
+            command_timeout=float(values["command_timeout"]),
+        )
         tolerance_ns = round(float(values["future_stamp_tolerance"]) * 1e9)
         self.settings = replace(
             self.settings, config=config, future_stamp_tolerance_ns=tolerance_ns
@@ -402,7 +483,9 @@ class SimulatorNode(GuardedNode):
 
     # ------------------------------------------------------------------ callbacks
     def _on_structure(self, msg: FlightStructureMsg) -> None:
-        if msg.structure_id == self.structure_id or (self.pending and msg.structure_id == self.pending[0]):
+        if msg.structure_id == self.structure_id or (
+            self.pending and msg.structure_id == self.pending[0]
+        ):
             return  # latched re-delivery of a structure we already have
         try:
             structure = structure_from_msg(msg)
@@ -416,7 +499,9 @@ class SimulatorNode(GuardedNode):
             return
         if self.sim is not None and self.commanded:
             self.pending = (msg.structure_id, structure)
-            self.get_logger().info(f"structure {msg.structure_id!r} ({structure.n} modules) takes effect on reset")
+            self.get_logger().info(
+                f"structure {msg.structure_id!r} ({structure.n} modules) takes effect on reset"
+            )
             return
         try:
             self._load(msg.structure_id, structure)
@@ -435,7 +520,9 @@ class SimulatorNode(GuardedNode):
             tolerance_ns = self.settings.future_stamp_tolerance_ns
             check_stamp_not_ahead(stamp, sim.time_ns, tolerance_ns, "sim time")
         except (CommandMismatchError, FutureStampError) as error:
-            self.get_logger().warning(f"rejected /module_commands: {error}", throttle_duration_sec=WARN_PERIOD)
+            self.get_logger().warning(
+                f"rejected /module_commands: {error}", throttle_duration_sec=WARN_PERIOD
+            )
             return
         lockstep = self.settings.time_mode == "lockstep"
         if lockstep and stamp != sim.time_ns:
@@ -446,7 +533,10 @@ class SimulatorNode(GuardedNode):
         except CommandError as error:
             # NaN/inf: keep flying the last valid command (in lockstep the step still goes on,
             # so a bad answer cannot stall the run)
-            self.get_logger().warning(f"rejected /module_commands (holding the last valid command): {error}", throttle_duration_sec=WARN_PERIOD)
+            self.get_logger().warning(
+                f"rejected /module_commands (holding the last valid command): {error}",
+                throttle_duration_sec=WARN_PERIOD,
+            )
         if lockstep:
             self._step_and_publish()
 
@@ -455,15 +545,24 @@ class SimulatorNode(GuardedNode):
             self._step_and_publish()
 
     def _on_resend_check(self) -> None:
-        if self.last_odom is not None and not self.diverged and time.monotonic() - self.waiting_since >= self.settings.resend_period:
+        if (
+            self.last_odom is not None
+            and not self.diverged
+            and time.monotonic() - self.waiting_since >= self.settings.resend_period
+        ):
             self.odom_pub.publish(self.last_odom)
             self.waiting_since = time.monotonic()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.sim is None:
-            response.success, response.message = False, "no structure received yet on /flight_structure"
+            response.success, response.message = (
+                False,
+                "no structure received yet on /flight_structure",
+            )
             return response
-        structure_id, structure = self.pending if self.pending else (self.structure_id, self.sim.structure)
+        structure_id, structure = (
+            self.pending if self.pending else (self.structure_id, self.sim.structure)
+        )
         # One period without physics: the reset state gets a stamp of its own, and no answer to
         # an /odom of the old flight can apply to it.
         self.sim.idle(self.settings.period_ns)
@@ -546,7 +645,9 @@ class SimulatorNode(GuardedNode):
         self.structure_id, self.pending = structure_id, None
         self.commanded = self.diverged = False
         self.marker_pub.publish(clear_markers_msg(self.settings.world_frame))
-        self.get_logger().info(f"flying structure {structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)")
+        self.get_logger().info(
+            f"flying structure {structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)"
+        )
         self._publish()
 
     def _step_and_publish(self) -> None:
@@ -555,7 +656,9 @@ class SimulatorNode(GuardedNode):
             sim.advance(self.settings.period_ns)
         except SimulationDivergedError as error:
             self.diverged = True
-            self.get_logger().error(f"simulation stopped at t = {sim.time:.3f} s: {error}; call the reset service")
+            self.get_logger().error(
+                f"simulation stopped at t = {sim.time:.3f} s: {error}; call the reset service"
+            )
             return
         self._publish()
 
@@ -564,12 +667,18 @@ class SimulatorNode(GuardedNode):
         ns = sim.time_ns
         truth = sim.state
         self.clock_pub.publish(clock_msg(ns))
-        self.last_odom = odometry_msg(sim.measure(), ns, s.world_frame, s.structure_frame, s.config.noise)
+        self.last_odom = odometry_msg(
+            sim.measure(), ns, s.world_frame, s.structure_frame, s.config.noise
+        )
         self.odom_pub.publish(self.last_odom)
         self.waiting_since = time.monotonic()
         self.truth_pub.publish(odometry_msg(truth.body, ns, s.world_frame, s.structure_frame))
         if self.tf_pub is not None:
-            self.tf_pub.publish(TFMessage(transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]))
+            self.tf_pub.publish(
+                TFMessage(
+                    transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]
+                )
+            )
         self._log_faults()
         self.states_pub.publish(
             module_states_msg(
@@ -584,7 +693,15 @@ class SimulatorNode(GuardedNode):
         if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
             body = sim.params.body
             self.marker_pub.publish(
-                thrust_markers_msg(truth.body, body.positions, sim.module_forces(), body.max_thrusts, ns, s.world_frame, s.marker_scale)
+                thrust_markers_msg(
+                    truth.body,
+                    body.positions,
+                    sim.module_forces(),
+                    body.max_thrusts,
+                    ns,
+                    s.world_frame,
+                    s.marker_scale,
+                )
             )
 
 

@@ -1,5 +1,5 @@
-import sys
 from pathlib import Path
+import sys
 
 # The tests import the shared structures helper next to them.
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -5,17 +5,20 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from sim_structures import square
 
 from modquad_sim.actuators import ActuatorParams, lag_response, saturate_command, wrap_angle
-from modquad_sim.dynamics import StructureBody, make_state
+from modquad_sim.dynamics import make_state, StructureBody
 from modquad_sim.errors import SimSettingsError
 from modquad_sim.simulation import SimParams, SimState, step
 
-from sim_structures import square
-
 
 def params_with(dt, **actuator_settings):
-    return SimParams(StructureBody.from_structure(square()), dt=dt, actuators=ActuatorParams(**actuator_settings))
+    return SimParams(
+        StructureBody.from_structure(square()),
+        dt=dt,
+        actuators=ActuatorParams(**actuator_settings),
+    )
 
 
 def test_thrust_and_angle_lags_reach_63_percent_at_one_time_constant():
@@ -27,7 +30,9 @@ def test_thrust_and_angle_lags_reach_63_percent_at_one_time_constant():
     assert at_tau_t.actuators[0, 2] == pytest.approx(30.0 * (1 - math.exp(-1)), rel=1e-12)
     assert at_tau_t.actuators[0, 2] / 30.0 == pytest.approx(0.632, abs=1e-3)
     at_tau_a = step(state, command, params, steps=100)
-    np.testing.assert_allclose(at_tau_a.actuators[:, :2], np.array([[0.2, -0.3]] * 4) * (1 - math.exp(-1)), rtol=1e-12)
+    np.testing.assert_allclose(
+        at_tau_a.actuators[:, :2], np.array([[0.2, -0.3]] * 4) * (1 - math.exp(-1)), rtol=1e-12
+    )
 
 
 def test_angle_lag_turns_the_short_way_round():
@@ -44,7 +49,12 @@ def test_angle_lag_turns_the_short_way_round():
 
 
 def test_rate_limited_lag_matches_numerical_integration():
-    settings = ActuatorParams(thrust_time_constant=0.04, angle_time_constant=0.1, thrust_rate_limit=100.0, angle_rate_limit=2.0)
+    settings = ActuatorParams(
+        thrust_time_constant=0.04,
+        angle_time_constant=0.1,
+        thrust_rate_limit=100.0,
+        angle_rate_limit=2.0,
+    )
     start = np.array([[0.0, 0.5, 0.0], [0.1, 0.0, 50.0]])
     command = np.array([[1.0, 0.45, 50.0], [-0.2, 0.0, 10.0]])
     times = np.linspace(0.0, 1.0, 41)
@@ -53,9 +63,13 @@ def test_rate_limited_lag_matches_numerical_integration():
     limit = settings.rate_limits
 
     def rhs(_, u):
-        return np.clip((command.ravel() - u) / np.tile(tau, 2), -np.tile(limit, 2), np.tile(limit, 2))
+        return np.clip(
+            (command.ravel() - u) / np.tile(tau, 2), -np.tile(limit, 2), np.tile(limit, 2)
+        )
 
-    numeric = solve_ivp(rhs, (0, 1), start.ravel(), t_eval=times, rtol=1e-10, atol=1e-10, max_step=1e-3).y.T
+    numeric = solve_ivp(
+        rhs, (0, 1), start.ravel(), t_eval=times, rtol=1e-10, atol=1e-10, max_step=1e-3
+    ).y.T
     np.testing.assert_allclose(closed.reshape(len(times), -1), numeric, atol=1e-6)
     # the limited phase is linear: thrust 0 -> 50 at 100 N/s is 20 N at 0.2 s
     assert closed[8, 0, 2] == pytest.approx(20.0, abs=1e-12)
@@ -65,7 +79,9 @@ def test_thrust_saturates_to_zero_and_max_thrust():
     structure = square()
     params = SimParams(StructureBody.from_structure(structure))
     command = np.array([[0.0, 0.0, 2 * 60.0], [0.0, 0.0, -5.0], [0.0, 0.0, 1e6], [0.0, 0.0, 30.0]])
-    np.testing.assert_allclose(saturate_command(command, structure.max_thrusts)[:, 2], [60.0, 0.0, 60.0, 30.0])
+    np.testing.assert_allclose(
+        saturate_command(command, structure.max_thrusts)[:, 2], [60.0, 0.0, 60.0, 30.0]
+    )
     state = SimState(make_state((0, 0, 1.0)), np.zeros((4, 3)))
     peak = np.zeros(4)
     for _ in range(40):
@@ -95,6 +111,10 @@ def test_batched_steps_with_rate_limits_follow_the_closed_form():
     start = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 30.0], [0.1, -0.1, 20.0], [0.0, 0.0, 60.0]])
     state = SimState(make_state((0, 0, 50.0)), start)
     after = step(state, command, params, steps=300)
-    expected = lag_response(start, saturate_command(command, params.body.max_thrusts), np.array([0.3]), settings)[0]
+    expected = lag_response(
+        start, saturate_command(command, params.body.max_thrusts), np.array([0.3]), settings
+    )[0]
     np.testing.assert_allclose(after.actuators, expected, atol=1e-9)
-    assert after.actuators[0, 2] == pytest.approx(0.3 * 80.0, abs=1e-9)  # still in the linear phase
+    assert after.actuators[0, 2] == pytest.approx(
+        0.3 * 80.0, abs=1e-9
+    )  # still in the linear phase

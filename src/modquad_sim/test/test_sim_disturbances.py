@@ -1,16 +1,16 @@
 """External disturbances in the simulator core: wind force and torque, the gust process, the
-payload mass step, validation and determinism."""
+payload mass step, validation and determinism.
+"""
 
 import math
 
 import numpy as np
 import pytest
-
-from modquad_sim.disturbances import Disturbances, GustParams, Payload, gust_series
-from modquad_sim.errors import SimSettingsError
-from modquad_sim.simulation import SimConfig, Simulator, hover_command
-
 from sim_structures import lopsided, square
+
+from modquad_sim.disturbances import Disturbances, gust_series, GustParams, Payload
+from modquad_sim.errors import SimSettingsError
+from modquad_sim.simulation import hover_command, SimConfig, Simulator
 
 MS = 1_000_000
 

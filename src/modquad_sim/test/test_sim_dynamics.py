@@ -4,21 +4,20 @@ import math
 
 import numpy as np
 import pytest
+from sim_structures import lopsided, square
 
 from modquad_common.geometry import GRAVITY, module_forces, quaternion_to_rotation
 from modquad_sim.dynamics import (
-    RigidBodyConstants,
-    StructureBody,
     body_wrench,
     derivative,
-    make_state,
     extended_wrenches,
     from_extended,
+    make_state,
+    RigidBodyConstants,
+    StructureBody,
     to_extended,
 )
-from modquad_sim.simulation import SimParams, SimState, hover_command, step
-
-from sim_structures import lopsided, square
+from modquad_sim.simulation import hover_command, SimParams, SimState, step
 
 
 def rot_x(a):
@@ -48,10 +47,14 @@ def test_body_wrench_matches_independent_sum_and_fast_path():
     rng = np.random.default_rng(2)
     u = np.column_stack([rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(0, 40, 5)])
     forces = module_forces(u)
-    expected = np.concatenate([forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)])
+    expected = np.concatenate(
+        [forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)]
+    )
     np.testing.assert_allclose(body_wrench(u, body), expected, atol=1e-12)
     shifted = u + np.array([2 * np.pi, -2 * np.pi, 0.0])  # the fast path may see unwrapped angles
-    np.testing.assert_allclose(extended_wrenches(to_extended(shifted[None]), body)[0], expected, atol=1e-10)
+    np.testing.assert_allclose(
+        extended_wrenches(to_extended(shifted[None]), body)[0], expected, atol=1e-10
+    )
     np.testing.assert_array_equal(from_extended(to_extended(u)), u)
 
 
@@ -77,7 +80,9 @@ def test_zero_thrust_is_free_fall():
     state = SimState(make_state((0.0, 0.0, 100.0), velocity=(0.5, 0.0, 0.0)), zero)
     t = 2.0
     final = run(state, zero, params, t)
-    np.testing.assert_allclose(final.body[:3], [0.5 * t, 0.0, 100.0 - 0.5 * GRAVITY * t * t], atol=1e-9)
+    np.testing.assert_allclose(
+        final.body[:3], [0.5 * t, 0.0, 100.0 - 0.5 * GRAVITY * t * t], atol=1e-9
+    )
     np.testing.assert_allclose(final.body[3:6], [0.5, 0.0, -GRAVITY * t], atol=1e-9)
     after = step(final, zero, params)
     assert (after.body[5] - final.body[5]) / params.dt == pytest.approx(-9.81, abs=1e-9)
@@ -88,14 +93,20 @@ def test_angular_acceleration_from_rest_is_inverse_inertia_times_torque():
     body = StructureBody.from_structure(structure)
     constants = RigidBodyConstants.from_body(body)
     rng = np.random.default_rng(3)
-    u = np.column_stack([rng.uniform(-0.5, 0.5, 5), rng.uniform(-0.5, 0.5, 5), rng.uniform(5, 40, 5)])
+    u = np.column_stack(
+        [rng.uniform(-0.5, 0.5, 5), rng.uniform(-0.5, 0.5, 5), rng.uniform(5, 40, 5)]
+    )
     forces = module_forces(u)
     torque = np.cross(structure.positions, forces).sum(axis=0)
     quaternion = np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2])
     state = make_state(quaternion=quaternion)
     rates = derivative(state, body_wrench(u, body), constants)
-    np.testing.assert_allclose(rates[10:], np.linalg.solve(structure.inertia, torque), rtol=1e-12, atol=1e-12)
-    expected_acc = quaternion_to_rotation(quaternion) @ forces.sum(axis=0) / structure.total_mass - [0, 0, GRAVITY]
+    np.testing.assert_allclose(
+        rates[10:], np.linalg.solve(structure.inertia, torque), rtol=1e-12, atol=1e-12
+    )
+    expected_acc = quaternion_to_rotation(quaternion) @ forces.sum(
+        axis=0
+    ) / structure.total_mass - [0, 0, GRAVITY]
     np.testing.assert_allclose(rates[3:6], expected_acc, atol=1e-12)
 
 
@@ -123,7 +134,9 @@ def test_pure_yaw_torque_spins_up_as_tau_over_jzz():
     alpha = tau / structure.inertia[2, 2]
     np.testing.assert_allclose(final.body[10:], [0, 0, alpha * t], atol=1e-10)
     yaw = 0.5 * alpha * t * t
-    np.testing.assert_allclose(final.body[6:10], [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)], atol=1e-10)
+    np.testing.assert_allclose(
+        final.body[6:10], [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)], atol=1e-10
+    )
     np.testing.assert_allclose(final.body[:6], [0, 0, 10.0, 0, 0, 0], atol=1e-10)
 
 

@@ -2,26 +2,25 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
+from sim_structures import lopsided, square
 
 from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import derivative
 from modquad_sim.faults import (
-    MAX_FAULT_TIME,
+    available_max_thrusts,
     FaultError,
     Health,
+    MAX_FAULT_TIME,
     ModuleFault,
-    available_max_thrusts,
     parse_fault,
     parse_faults,
 )
-from modquad_sim.simulation import SimConfig, Simulator, hover_command
-
-from sim_structures import lopsided, square
+from modquad_sim.simulation import hover_command, SimConfig, Simulator
 
 MS = 1_000_000
 G = 9.81
@@ -290,7 +289,8 @@ def test_available_max_thrusts_of_each_health():
 def test_no_module_ever_exceeds_what_its_health_allows(seed, n):
     """Random structures, random fault sequences and random commands (some above max thrust):
     at every control period no thrust exceeds the available max thrust, dead modules give no
-    force, stuck ones keep their frozen state, and the health codes follow the last fault."""
+    force, stuck ones keep their frozen state, and the health codes follow the last fault.
+    """
     rng = np.random.default_rng(seed)
     structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
     config = SimConfig(initial_position=(0.0, 0.0, 1e3), command_timeout=None, max_speed=1e5)

@@ -1,16 +1,17 @@
 """Tracking metrics against closed forms: constant offsets, known rotations, thrust sums by hand,
-and the zero-order-hold time alignment."""
+and the zero-order-hold time alignment.
+"""
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
 
 from modquad_sim.metrics import (
-    MetricsError,
     align_hold,
+    MetricsError,
     quaternion_angle,
     thrust_metrics,
     time_base,
@@ -69,15 +70,19 @@ def test_known_rotation_angle(axis, angle):
     # q = delta (x) base in (x, y, z, w): the rotation between q and base is `angle`
     x1, y1, z1, w1 = delta
     x2, y2, z2, w2 = base
-    q = np.array([
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-    ])
+    q = np.array(
+        [
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        ]
+    )
     assert quaternion_angle(q, base) == pytest.approx(angle, rel=1e-6, abs=1e-12)
     assert quaternion_angle(-q, base) == pytest.approx(angle, rel=1e-6, abs=1e-12)  # double cover
-    assert quaternion_angle(3.0 * q, base) == pytest.approx(angle, rel=1e-6, abs=1e-12)  # not normalised
+    assert quaternion_angle(3.0 * q, base) == pytest.approx(
+        angle, rel=1e-6, abs=1e-12
+    )  # not normalised
 
 
 def test_component_order_does_not_matter():
@@ -105,7 +110,9 @@ def test_attitude_rms_matches_independent_sum(angles):
     ref = np.tile([0.0, 0.0, 0.0, 1.0], (len(angles), 1))
     t = np.arange(len(angles)) * MS
     m = tracking_metrics(t, np.zeros((len(angles), 3)), q, t, np.zeros((len(angles), 3)), ref)
-    assert m.attitude_rms == pytest.approx(math.sqrt(sum(a * a for a in angles) / len(angles)), rel=1e-9, abs=1e-9)
+    assert m.attitude_rms == pytest.approx(
+        math.sqrt(sum(a * a for a in angles) / len(angles)), rel=1e-9, abs=1e-9
+    )
 
 
 def test_thrust_energy_by_hand():
@@ -160,15 +167,23 @@ def test_state_before_the_first_reference_is_left_out():
 def test_errors_are_named():
     q = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
     with pytest.raises(MetricsError, match="sorted"):
-        tracking_metrics(np.array([10, 0]), np.zeros((2, 3)), q, np.array([0, 1]), np.zeros((2, 3)), q)
+        tracking_metrics(
+            np.array([10, 0]), np.zeros((2, 3)), q, np.array([0, 1]), np.zeros((2, 3)), q
+        )
     with pytest.raises(MetricsError, match="shape"):
-        tracking_metrics(np.array([0, 1]), np.zeros((3, 3)), q, np.array([0, 1]), np.zeros((2, 3)), q)
+        tracking_metrics(
+            np.array([0, 1]), np.zeros((3, 3)), q, np.array([0, 1]), np.zeros((2, 3)), q
+        )
     with pytest.raises(MetricsError, match="NaN"):
-        tracking_metrics(np.array([0, 1]), np.full((2, 3), np.nan), q, np.array([0, 1]), np.zeros((2, 3)), q)
+        tracking_metrics(
+            np.array([0, 1]), np.full((2, 3), np.nan), q, np.array([0, 1]), np.zeros((2, 3)), q
+        )
     with pytest.raises(MetricsError, match="integer"):
         time_base(np.array([0.0, 1.0]))
     with pytest.raises(MetricsError, match="no state sample"):
-        tracking_metrics(np.array([0, 1]), np.zeros((2, 3)), q, np.array([5, 6]), np.zeros((2, 3)), q)
+        tracking_metrics(
+            np.array([0, 1]), np.zeros((2, 3)), q, np.array([5, 6]), np.zeros((2, 3)), q
+        )
     with pytest.raises(MetricsError, match="non-zero"):
         quaternion_angle([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
     with pytest.raises(MetricsError, match="max_thrusts"):

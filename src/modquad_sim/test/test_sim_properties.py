@@ -1,13 +1,13 @@
 """Property tests over random structures and actuator states (hypothesis)."""
 
-import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
 
 from modquad_common.geometry import GRAVITY, module_forces
 from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
-from modquad_sim.dynamics import StructureBody, body_wrench, extended_wrenches, to_extended
+from modquad_sim.dynamics import body_wrench, extended_wrenches, StructureBody, to_extended
 from modquad_sim.simulation import hover_command
 
 
@@ -26,10 +26,14 @@ def test_fast_wrench_equals_the_independent_sum(seed, n):
     rng = np.random.default_rng(seed + 1)
     u = np.column_stack([rng.uniform(-7, 7, n), rng.uniform(-7, 7, n), rng.uniform(0, 60, n)])
     forces = module_forces(u)
-    expected = np.concatenate([forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)])
+    expected = np.concatenate(
+        [forces.sum(axis=0), np.cross(structure.positions, forces).sum(axis=0)]
+    )
     scale = max(1.0, np.abs(expected).max())
     np.testing.assert_allclose(body_wrench(u, body), expected, atol=1e-11 * scale)
-    np.testing.assert_allclose(extended_wrenches(to_extended(u)[None], body)[0], expected, atol=1e-11 * scale)
+    np.testing.assert_allclose(
+        extended_wrenches(to_extended(u)[None], body)[0], expected, atol=1e-11 * scale
+    )
 
 
 @settings(max_examples=25, deadline=None)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from modquad_common.geometry import quaternion_multiply
 from modquad_sim.dynamics import make_state
 from modquad_sim.errors import SimSettingsError
-from modquad_common.geometry import quaternion_multiply
-from modquad_sim.sensors import NoiseParams, measure
+from modquad_sim.sensors import measure, NoiseParams
 
 
 def test_noise_has_the_configured_standard_deviations_and_keeps_the_quaternion_unit():
@@ -28,7 +28,9 @@ def test_noise_has_the_configured_standard_deviations_and_keeps_the_quaternion_u
 
 def test_zero_noise_is_exact_and_seeds_reproduce():
     truth = make_state((1, 2, 3))
-    np.testing.assert_array_equal(measure(truth, NoiseParams(0, 0, 0, 0), np.random.default_rng(0)), truth)
+    np.testing.assert_array_equal(
+        measure(truth, NoiseParams(0, 0, 0, 0), np.random.default_rng(0)), truth
+    )
     a = measure(truth, NoiseParams(), np.random.default_rng(3))
     b = measure(truth, NoiseParams(), np.random.default_rng(3))
     np.testing.assert_array_equal(a, b)

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from sim_structures import lopsided, square
 
 from modquad_sim.errors import CommandError, SimSettingsError, SimulationDivergedError
-from modquad_sim.simulation import SimConfig, Simulator, hover_command
-
-from sim_structures import lopsided, square
+from modquad_sim.simulation import hover_command, SimConfig, Simulator
 
 MS = 1_000_000
 
@@ -104,7 +103,7 @@ def test_same_seed_same_run():
 
 
 def test_non_finite_state_is_divergence():
-    from modquad_sim.dynamics import StructureBody, make_state
+    from modquad_sim.dynamics import make_state, StructureBody
     from modquad_sim.simulation import SimParams, SimState, step
 
     structure = square()

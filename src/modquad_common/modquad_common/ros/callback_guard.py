@@ -12,9 +12,9 @@ the callbacks themselves; the guard is the last line of defence, not the validat
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import functools
 import inspect
-from collections.abc import Callable
 
 from rclpy.node import Node
 
@@ -37,7 +37,8 @@ def guard_callback(
     """``callback`` that logs (through ``throttle``, keyed by ``label``) any exception it raises
     instead of letting it reach the executor. A ``service`` callback, called with (request,
     response), then returns the response with ``success=False`` and the reason when it has those
-    fields (rclpy inspects the callback's signature: ``functools.wraps`` keeps it visible)."""
+    fields (rclpy inspects the callback's signature: ``functools.wraps`` keeps it visible).
+    """
 
     def refused(error: Exception, args: tuple):
         reason = short_reason(error)
@@ -74,12 +75,14 @@ def guard_callback(
 
 class GuardedNode(Node):
     """A Node every subscription, service and timer callback of which is wrapped by
-    :func:`guard_callback` (one :class:`KeyedThrottle` per node, keyed by callback)."""
+    :func:`guard_callback` (one :class:`KeyedThrottle` per node, keyed by callback).
+    """
 
     @property
     def callback_throttle(self) -> KeyedThrottle:
         """The node's throttle of unhandled-error lines (created at first use: rclpy's Node
-        creates its parameter services during ``__init__``)."""
+        creates its parameter services during ``__init__``).
+        """
         throttle = self.__dict__.get("_callback_throttle")
         if throttle is None:
             throttle = self.__dict__["_callback_throttle"] = KeyedThrottle(self.get_logger().error)

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from builtin_interfaces.msg import Time
 import numpy as np
 import numpy.typing as npt
-from builtin_interfaces.msg import Time
-from modquad_msgs.msg import ModuleCommandArray
 
 from modquad_common.stamps import NS_PER_S
+from modquad_msgs.msg import ModuleCommandArray
 
 
 def time_msg(ns: int) -> Time:

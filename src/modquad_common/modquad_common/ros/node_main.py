@@ -14,14 +14,18 @@ no input stops a node.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import signal
 import sys
 import threading
-from typing import Callable, Optional
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from threadpoolctl import threadpool_limits
@@ -39,11 +43,11 @@ EXIT_BAD_CONFIGURATION = 2
 def spin_node(
     make_node: Callable[[], Node],
     name: str,
-    args: Optional[list[str]] = None,
+    args: list[str] | None = None,
     *,
     threads: int = 1,
     startup_errors: tuple[type[BaseException], ...] = (),
-    on_stop: Optional[Callable[[Node], Optional[int]]] = None,
+    on_stop: Callable[[Node], int | None] | None = None,
 ) -> int:
     """Create the node, spin it until a stop signal or shutdown, clean up; return the exit status.
 
@@ -64,8 +68,12 @@ def spin_node(
     threadpool_limits(limits=1, user_api="blas")
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    executor = SingleThreadedExecutor() if threads <= 1 else MultiThreadedExecutor(num_threads=threads)
+    previous = {
+        s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)
+    }
+    executor = (
+        SingleThreadedExecutor() if threads <= 1 else MultiThreadedExecutor(num_threads=threads)
+    )
     node = None
     code = 0
     try:

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 
 def describe(
     description: str,
     *,
-    float_range: Optional[tuple[float, float]] = None,
-    int_range: Optional[tuple[int, int]] = None,
+    float_range: tuple[float, float] | None = None,
+    int_range: tuple[int, int] | None = None,
     read_only: bool = False,
     constraints: str = "",
 ) -> ParameterDescriptor:

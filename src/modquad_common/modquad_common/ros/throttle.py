@@ -8,9 +8,9 @@ callbacks), :class:`KeyedThrottle` throttles per key instead.
 
 from __future__ import annotations
 
-import time
 from collections import OrderedDict
 from collections.abc import Callable
+import time
 
 #: s between repeats of one throttled warning.
 WARN_PERIOD = 2.0
@@ -31,7 +31,10 @@ class KeyedThrottle:
     """
 
     def __init__(
-        self, log: Callable[[str], object], period: float = WARN_PERIOD, keys: int = THROTTLE_KEYS,
+        self,
+        log: Callable[[str], object],
+        period: float = WARN_PERIOD,
+        keys: int = THROTTLE_KEYS,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self._log, self._period, self._keys, self._clock = log, period, keys, clock
