@@ -182,7 +182,7 @@ def terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
-def _collinear_from_moments(
+def collinear_from_moments(
     sxx: Moment, syy: Moment, module_size: float
 ) -> npt.NDArray[np.bool_]:
     """Exact collinearity test for layouts on a grid of pitch l from centred unit-weight moments.
@@ -224,7 +224,7 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         sxx, syy, sxy = sums[0, :, 0], sums[1, :, 0], sums[2, :, 0]
         batch = terms_from_moments(
             sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
-            model, _collinear_from_moments(sxx, syy, model.module_size),
+            model, collinear_from_moments(sxx, syy, model.module_size),
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
@@ -301,7 +301,7 @@ def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBa
     ay = sums[:, 1] / count
     spread_x = (sums[:, 2] - count * ax * ax) * l2
     spread_y = (sums[:, 3] - count * ay * ay) * l2
-    collinear = _collinear_from_moments(spread_x, spread_y, model.module_size)
+    collinear = collinear_from_moments(spread_x, spread_y, model.module_size)
     return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear)
 
 
@@ -318,7 +318,7 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     for start in range(0, total, _CHUNK):
         chunk = cells[start : start + _CHUNK]
         moments = _centred_moments(chunk, model)
-        collinear = _collinear_from_moments(moments[0], moments[1], model.module_size)
+        collinear = collinear_from_moments(moments[0], moments[1], model.module_size)
         batch = terms_from_moments(*moments, model, collinear)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (

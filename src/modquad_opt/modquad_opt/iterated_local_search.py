@@ -111,6 +111,11 @@ _KICK_SWAP_P = 0.5
 _BATCH_MIN_N = 50
 # At most n / _BATCH_DIVISOR swaps per batch.
 _BATCH_DIVISOR = 10
+# Sorted re-assignment (``_Search.reassign``) from this many modules on.
+_REASSIGN_MIN_N = 8
+# Mass-weighted sums (moment_sums columns) and the relative step of their central differences.
+_MASS_COLUMNS = np.arange(5, 10)
+_GRADIENT_STEP = 1e-6
 
 
 class _Search:
@@ -126,6 +131,8 @@ class _Search:
         # Swapping two modules of equal mass and actuation changes nothing.
         keep = (masses[i] != masses[j]) | (actuated[i] != actuated[j])
         self.pair_i, self.pair_j = i[keep], j[keep]
+        self.actuated_index = np.flatnonzero(actuated)
+        self.use_reassign = model.n >= _REASSIGN_MIN_N
         self.evaluations = 0
 
     def score(self, cells: IntArray) -> tuple[float, float]:
@@ -144,8 +151,55 @@ class _Search:
                 return margin > ref_margin + _REL_EPS * max(1.0, abs(ref_margin))
         return fit > ref_fit + _REL_EPS * max(1.0, abs(ref_fit))
 
+    def reassign(self, layout: LayoutState, fit: float, margin: float) -> Optional[IntArray]:
+        """The layout's cells with the actuated modules re-assigned by mass along the fitness
+        gradient (heaviest to the cell of largest gain), if that is exactly better, else None.
+
+        With the cell set fixed the fitness depends on the five mass-weighted sums; to first
+        order a swap of i and j changes it by (m_i - m_j) (h_j - h_i), h = phi(cell) . grad
+        with phi = (x, y, x^2, y^2, xy), so the best assignment of the linearised problem sorts
+        masses by h (rearrangement inequality). One sort replaces the many single swaps a
+        steepest ascent needs from a fresh start; the exact re-score keeps it a descent.
+        Passive modules keep their cells (a swap with one would change the unit sums).
+        """
+        actuated = self.actuated_index
+        if actuated.size < 2:
+            return None
+        base = layout.sums
+        probes = np.repeat(base[None], 2 * _MASS_COLUMNS.size, axis=0)
+        steps = _GRADIENT_STEP * np.maximum(1.0, np.abs(base[_MASS_COLUMNS]))
+        rows = np.arange(_MASS_COLUMNS.size)
+        probes[2 * rows, _MASS_COLUMNS] += steps
+        probes[2 * rows + 1, _MASS_COLUMNS] -= steps
+        collinear = np.zeros(probes.shape[0], dtype=bool)
+        values = fitness_from_sums(probes, self.model, collinear)
+        self.evaluations += probes.shape[0]
+        if not np.all(np.isfinite(values)):
+            return None
+        gradient = (values[0::2] - values[1::2]) / (2.0 * steps)
+        cells = layout.cells
+        x = cells[actuated, 0].astype(np.float64)
+        y = cells[actuated, 1].astype(np.float64)
+        gain = np.stack([x, y, x * x, y * y, x * y], axis=1) @ gradient
+        # Ties (equal gain or mass) broken by index, so the result is deterministic.
+        by_gain = actuated[np.lexsort((actuated, -gain))]
+        by_mass = actuated[np.lexsort((actuated, -self.model.masses[actuated]))]
+        new_cells = cells.copy()
+        new_cells[by_mass] = cells[by_gain]
+        if np.array_equal(new_cells, cells):
+            return None
+        new_fit, new_margin = self.score(new_cells)
+        self.evaluations += 1
+        if self.better(new_fit, new_margin, fit, margin):
+            return new_cells
+        return None
+
     def step(self, layout: LayoutState, fit: float, margin: float) -> Optional[IntArray]:
         """One steepest-ascent step: the best improving neighbour's cells, or None at a local optimum."""
+        if self.use_reassign:
+            sorted_cells = self.reassign(layout, fit, margin)
+            if sorted_cells is not None:
+                return sorted_cells
         cells = layout.cells
         collinear_now = bool(np.ptp(cells[:, 0]) == 0 or np.ptp(cells[:, 1]) == 0)
         swap_sums = layout.swaps(self.pair_i, self.pair_j)

@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 
-from .fitness import FitnessModel, fitness_from_raw_sums, terms_from_moments
+from .fitness import FitnessModel, collinear_from_moments, terms_from_moments
 
 IntArray = npt.NDArray[np.int64]
 
@@ -57,8 +57,13 @@ def fitness_from_sums(
     wxx = (sums[:, MXX] - mass * mx * mx) * l2
     wyy = (sums[:, MYY] - mass * my * my) * l2
     wxy = (sums[:, MXY] - mass * mx * my) * l2
-    collinear = np.asarray(collinear) | ~np.isfinite(fitness_from_raw_sums(sums, model).fitness)
-    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+    # The exact collinearity test of ``fitness.fitness_from_raw_sums`` (spread of the actuated
+    # modules about their own centroid), without scoring the batch twice.
+    spread_x = (sums[:, SXX] - sums[:, SX] ** 2 / n) * l2
+    spread_y = (sums[:, SYY] - sums[:, SY] ** 2 / n) * l2
+    collinear = np.asarray(collinear) | collinear_from_moments(spread_x, spread_y, model.module_size)
+    fitness = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+    return np.where(np.isfinite(fitness), fitness, -np.inf)
 
 
 def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel) -> np.ndarray:
