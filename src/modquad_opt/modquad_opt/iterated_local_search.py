@@ -18,7 +18,13 @@ changes a few terms of these sums, so a whole neighbourhood is scored in one vec
   module must not be an articulation point of the cell graph and the new cell must touch another
   module.
 
-Steepest ascent over both neighbourhoods runs first from the best of a few compact starts (the
+Each round first tries a **sorted re-assignment** (n >= 8): with the cell set fixed, to first
+order a swap of modules i and j changes the fitness by (m_i - m_j) (h_j - h_i), h the gradient
+of the fitness in the five mass-weighted sums dotted with the cell's (x, y, x^2, y^2, xy), so the
+linearised best assignment puts the masses in the order of h; it is kept when it is exactly
+better. One sort replaces the dozens of single swaps a fresh start needs, so a descent takes a
+few milliseconds at n = 100 and many more restarts fit in a second; only when it does not
+improve is the neighbourhood scanned. Steepest ascent over both neighbourhoods runs first from the best of a few compact starts (the
 n grid cells nearest to a centre, heaviest modules innermost: the fitness rewards a small
 mass-weighted spread relative to the unit-weighted one). Every further descent starts, with
 probability ``restart_probability``, from a randomised compact layout (random centre, aspect
@@ -340,7 +346,9 @@ def run_iterated_local_search(
     Returns
     -------
     OptimizerResult
-        ``generations`` counts improvement rounds (one neighbourhood scan each);
+        ``generations`` counts improvement rounds (one sorted re-assignment or one
+        neighbourhood scan each); entries of ``best_cells_history`` are shared between rounds
+        where the best layout did not change (read them, do not write them);
         ``best_fitness_history[0]`` is the start layout's fitness, then one entry per round
         (-inf while no hover-feasible layout is known under the constraint).
 
@@ -404,7 +412,7 @@ def run_iterated_local_search(
             if stall >= settings.max_stall_descents:
                 stopped_by = StopReason.CONVERGED
                 history.append(reported(best_fit, best_margin))
-                cells_history.append(best_cells.copy())
+                cells_history.append(best_cells)
                 break
             stall += 1
             if rng.random() < settings.restart_probability:
@@ -414,7 +422,7 @@ def run_iterated_local_search(
                 search.kick(layout, settings.kick_size)
             cur_fit, cur_margin = search.score(layout.cells)
         history.append(reported(best_fit, best_margin))
-        cells_history.append(best_cells.copy())
+        cells_history.append(best_cells)
         if progress is not None:
             progress(Progress(rounds, history[-1], search.evaluations, timer.elapsed()))
 
@@ -427,7 +435,7 @@ def run_iterated_local_search(
             best_margin,
         )
     return OptimizerResult(
-        cells=best_cells,
+        cells=best_cells.copy(),
         fitness=best_fit,
         evaluations=search.evaluations,
         generations=rounds,

@@ -62,7 +62,9 @@ def fitness_from_sums(
     spread_x = (sums[:, SXX] - sums[:, SX] ** 2 / n) * l2
     spread_y = (sums[:, SYY] - sums[:, SY] ** 2 / n) * l2
     collinear = np.asarray(collinear) | collinear_from_moments(spread_x, spread_y, model.module_size)
-    fitness = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear).fitness
+    sx = (sums[:, SX] - n * mx) * model.module_size  # first moments: the lambda3 term
+    sy = (sums[:, SY] - n * my) * model.module_size
+    fitness = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy).fitness
     return np.where(np.isfinite(fitness), fitness, -np.inf)
 
 
