@@ -308,7 +308,9 @@ class _Search:
         """``size`` random swaps / connectivity-preserving moves (each kind with probability 1/2)."""
         for _ in range(size):
             cells = layout.cells.copy()
-            if self.pair_i.size and self.rng.random() < _KICK_SWAP_P:
+            # With the sorted re-assignment a random swap is undone at once: kick the shape.
+            swap_p = 0.0 if self.use_reassign else _KICK_SWAP_P
+            if self.pair_i.size and self.rng.random() < swap_p:
                 k = int(self.rng.integers(self.pair_i.size))
                 i, j = self.pair_i[k], self.pair_j[k]
                 cells[[i, j]] = cells[[j, i]]
