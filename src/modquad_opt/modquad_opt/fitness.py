@@ -15,7 +15,8 @@ E_hover = sum_i T_i^2 (N^2) of the minimum-norm allocation of the level hover wr
 [0, 0, M g, 0, 0, 0]: the part of the flight energy that depends on the layout through the split
 of the weight and that the paper's two terms do not model. lambda3 (1/N^2) defaults to 0, which
 leaves the paper's fitness unchanged bit for bit. In closed form (see
-:func:`hover_energy_from_moments`) E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of [1; x; y] over the modules.
+:func:`hover_energy_from_moments`) E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of
+[1; x; y] over the modules.
 
 The vectorised form uses that every matrix involved is block diagonal for a planar layout:
 ``D_hat D_hat^T = sum_i [d_i]x [d_i]x^T`` and J_S both have an xy 2x2 block and a zz entry, so the
@@ -31,8 +32,8 @@ allocation spreads M g over the actuated modules only (the margin is their minim
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -40,7 +41,7 @@ import numpy.typing as npt
 from modquad_common.geometry import GRAVITY, skew
 
 from .inventory import Module
-from .structure import FlightStructure, allocation_matrix, is_collinear, total_inertia
+from .structure import allocation_matrix, FlightStructure, is_collinear, total_inertia
 
 #: A batch of moment sums (P,): m^2 (unit weights) or kg m^2 (mass weights).
 Moment = npt.NDArray[np.float64]
@@ -106,7 +107,7 @@ class FitnessModel:
         lambda1: float = DEFAULT_LAMBDA1,
         lambda2: float = DEFAULT_LAMBDA2,
         lambda3: float = DEFAULT_LAMBDA3,
-    ) -> "FitnessModel":
+    ) -> FitnessModel:
         return cls(
             masses=np.array([m.mass for m in modules]),
             inertias=np.array([m.inertia for m in modules]),
@@ -231,9 +232,7 @@ def terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
-def collinear_from_moments(
-    sxx: Moment, syy: Moment, module_size: float
-) -> npt.NDArray[np.bool_]:
+def collinear_from_moments(sxx: Moment, syy: Moment, module_size: float) -> npt.NDArray[np.bool_]:
     """Exact collinearity test for layouts on a grid of pitch l from centred unit-weight moments.
 
     A layout is collinear iff all its y (or x) are equal, i.e. sum (y_i - c)^2 = 0 about any c.
@@ -275,12 +274,21 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         unit = model._weights[:, 0]
         first = (x @ unit, y @ unit) if model.lambda3 != 0.0 else (None, None)
         batch = terms_from_moments(
-            sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1],
-            model, collinear_from_moments(sxx, syy, model.module_size), *first,
+            sxx,
+            syy,
+            sxy,
+            sums[0, :, 1],
+            sums[1, :, 1],
+            sums[2, :, 1],
+            model,
+            collinear_from_moments(sxx, syy, model.module_size),
+            *first,
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
-            batch.fitness, batch.condition, batch.sigma_min,
+            batch.fitness,
+            batch.condition,
+            batch.sigma_min,
         )
     return FitnessBatch(*out)
 
@@ -338,7 +346,8 @@ def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBa
     """Fitness terms of layouts given their raw sums (P, 10) (see :func:`raw_sums_cells`).
 
     Collinearity of the actuated modules is decided exactly from the unit-weight moments
-    (threshold l^2 / 4, as in :func:`evaluate_cells`)."""
+    (threshold l^2 / 4, as in :func:`evaluate_cells`).
+    """
     sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
     count = float(model.n_actuated)
     mass = model.total_mass
@@ -379,7 +388,9 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
         batch = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)
         stop = start + chunk.shape[0]
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
-            batch.fitness, batch.condition, batch.sigma_min,
+            batch.fitness,
+            batch.condition,
+            batch.sigma_min,
         )
     return FitnessBatch(*out)
 
@@ -419,7 +430,8 @@ def hover_thrusts_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArra
 
 def hover_margins_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
     """Hover thrust margin, N, (P,): min over actuated modules of max_thrust_i - hover thrust_i.
-    Negative when some module would have to exceed its max thrust to hover."""
+    Negative when some module would have to exceed its max thrust to hover.
+    """
     slack = model.max_thrusts - hover_thrusts_cells(cells, model)
     return np.min(slack[..., model.actuated], axis=-1)
 
@@ -436,7 +448,8 @@ def d_bar(
 ) -> np.ndarray:
     """D_bar = J_S^-1 [[d_i]x for actuated i], (3, 3 n_actuated), 1/(kg m).
 
-    J_S holds every module; ``actuated`` (n,) bool selects the columns (None = all modules)."""
+    J_S holds every module; ``actuated`` (n,) bool selects the columns (None = all modules).
+    """
     d = np.asarray(positions, dtype=np.float64)
     if d.shape[-1] == 2:
         d = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
@@ -463,7 +476,8 @@ def structure_fitness(
     lambda3: float = DEFAULT_LAMBDA3,
 ) -> StructureFitness:
     """Fitness by an SVD of D_bar and hover thrusts by pinv(W) — the plain reference forms
-    (the lambda3 term is sum_i T_i^2 of those pinv(W) hover thrusts)."""
+    (the lambda3 term is sum_i T_i^2 of those pinv(W) hover thrusts).
+    """
     actuated = structure.max_thrusts > 0.0
     matrix = d_bar(structure.positions, structure.masses, structure.inertias, actuated)
     sigma = np.linalg.svd(matrix, compute_uv=False)
@@ -482,7 +496,8 @@ def hover_thrusts_pinv(
     positions: npt.ArrayLike, total_mass: float, actuated: npt.ArrayLike | None = None
 ) -> npt.NDArray[np.float64]:
     """Minimum-norm hover thrust per module (N) from pinv(W) of the (6, 3 n_actuated) allocation
-    matrix of the actuated modules (``actuated`` (n,) bool, None = all); passive modules get 0."""
+    matrix of the actuated modules (``actuated`` (n,) bool, None = all); passive modules get 0.
+    """
     d = np.asarray(positions, dtype=np.float64)
     mask = np.ones(d.shape[0], dtype=bool)
     if actuated is not None:

@@ -24,7 +24,9 @@ of the fitness in the five mass-weighted sums dotted with the cell's (x, y, x^2,
 linearised best assignment puts the masses in the order of h; it is kept when it is exactly
 better. One sort replaces the dozens of single swaps a fresh start needs, so a descent takes a
 few milliseconds at n = 100 and many more restarts fit in a second; only when it does not
-improve is the neighbourhood scanned. Steepest ascent over both neighbourhoods runs first from the best of a few compact starts (the
+improve is the neighbourhood scanned.
+
+Steepest ascent over both neighbourhoods runs first from the best of a few compact starts (the
 n grid cells nearest to a centre, heaviest modules innermost: the fitness rewards a small
 mass-weighted spread relative to the unit-weighted one). Every further descent starts, with
 probability ``restart_probability``, from a randomised compact layout (random centre, aspect
@@ -46,17 +48,16 @@ found :class:`InfeasibleHoverError` is raised.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import numpy.typing as npt
 
 from .compact_layouts import compact_layout, random_compact_layout
 from .errors import InfeasibleHoverError, SettingsError
-from .fitness import FitnessModel, evaluate_cells, hover_margins_cells
+from .fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from .layout_neighbourhoods import LayoutState
 from .moment_sums import fitness_from_sums, margins_from_sums
-from .optimizer import UNLIMITED, Budget, OptimizerResult, Progress, ProgressCallback, StopReason
+from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback, StopReason, UNLIMITED
 
 IntArray = npt.NDArray[np.int64]
 
@@ -90,22 +91,39 @@ class LocalSearchSettings:
     kick_size: int = 3
     max_rounds: int = 100_000
     hover_constraint: bool = True
-    target_fitness: Optional[float] = None
+    target_fitness: float | None = None
 
     def __post_init__(self) -> None:
         p = self.restart_probability
-        if isinstance(p, bool) or not isinstance(p, (int, float, np.floating, np.integer)) or not 0.0 <= p <= 1.0:
-            raise SettingsError(f"LocalSearchSettings.restart_probability must be in [0, 1], got {p!r}")
+        if (
+            isinstance(p, bool)
+            or not isinstance(p, (int, float, np.floating, np.integer))
+            or not 0.0 <= p <= 1.0
+        ):
+            raise SettingsError(
+                f"LocalSearchSettings.restart_probability must be in [0, 1], got {p!r}"
+            )
         for name, low in (("max_stall_descents", 0), ("kick_size", 1), ("max_rounds", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise SettingsError(f"LocalSearchSettings.{name} must be an integer >= {low}, got {value!r}")
+                raise SettingsError(
+                    f"LocalSearchSettings.{name} must be an integer >= {low}, got {value!r}"
+                )
         if not isinstance(self.hover_constraint, (bool, np.bool_)):
-            raise SettingsError(f"LocalSearchSettings.hover_constraint must be a bool, got {self.hover_constraint!r}")
+            raise SettingsError(
+                "LocalSearchSettings.hover_constraint must be a bool, "
+                f"got {self.hover_constraint!r}"
+            )
         if self.target_fitness is not None:
             target = self.target_fitness
-            if isinstance(target, bool) or not isinstance(target, (int, float, np.floating, np.integer)) or np.isnan(target):
-                raise SettingsError(f"LocalSearchSettings.target_fitness must be a number or None, got {target!r}")
+            if (
+                isinstance(target, bool)
+                or not isinstance(target, (int, float, np.floating, np.integer))
+                or np.isnan(target)
+            ):
+                raise SettingsError(
+                    f"LocalSearchSettings.target_fitness must be a number or None, got {target!r}"
+                )
 
 
 # Relative improvement below which a step is treated as float noise (prevents cycling).
@@ -125,9 +143,14 @@ _GRADIENT_STEP = 1e-6
 
 
 class _Search:
-    """Steepest ascent and kicks on one :class:`LayoutState` (internal to :func:`run_iterated_local_search`)."""
+    """Steepest ascent and kicks on one :class:`LayoutState`.
 
-    def __init__(self, model: FitnessModel, settings: LocalSearchSettings, rng: np.random.Generator) -> None:
+    Internal to :func:`run_iterated_local_search`.
+    """
+
+    def __init__(
+        self, model: FitnessModel, settings: LocalSearchSettings, rng: np.random.Generator
+    ) -> None:
         self.model = model
         self.constrained = bool(settings.hover_constraint)
         self.rng = rng
@@ -144,11 +167,13 @@ class _Search:
     def score(self, cells: IntArray) -> tuple[float, float]:
         """(fitness, hover margin N) of one layout by the reference vectorised functions."""
         fit = float(evaluate_cells(cells[None], self.model).fitness[0])
-        margin = float(hover_margins_cells(cells[None], self.model)[0]) if self.constrained else 0.0
+        margin = (
+            float(hover_margins_cells(cells[None], self.model)[0]) if self.constrained else 0.0
+        )
         return fit, margin
 
     def better(self, fit: float, margin: float, ref_fit: float, ref_margin: float) -> bool:
-        """Lexicographic order: feasible beats infeasible; then fitness (or margin if infeasible)."""
+        """Lexicographic order: feasible beats infeasible; then fitness (margin if infeasible)."""
         if self.constrained:
             feasible, ref_feasible = margin >= 0.0, ref_margin >= 0.0
             if feasible != ref_feasible:
@@ -157,7 +182,7 @@ class _Search:
                 return margin > ref_margin + _REL_EPS * max(1.0, abs(ref_margin))
         return fit > ref_fit + _REL_EPS * max(1.0, abs(ref_fit))
 
-    def reassign(self, layout: LayoutState, fit: float, margin: float) -> Optional[IntArray]:
+    def reassign(self, layout: LayoutState, fit: float, margin: float) -> IntArray | None:
         """The layout's cells with the actuated modules re-assigned by mass along the fitness
         gradient (heaviest to the cell of largest gain), if that is exactly better, else None.
 
@@ -200,8 +225,10 @@ class _Search:
             return new_cells
         return None
 
-    def step(self, layout: LayoutState, fit: float, margin: float) -> Optional[IntArray]:
-        """One steepest-ascent step: the best improving neighbour's cells, or None at a local optimum."""
+    def step(self, layout: LayoutState, fit: float, margin: float) -> IntArray | None:
+        """One steepest-ascent step: the best improving neighbour's cells, or None at a local
+        optimum (a sorted re-assignment first, when it improves).
+        """
         if self.use_reassign:
             sorted_cells = self.reassign(layout, fit, margin)
             if sorted_cells is not None:
@@ -218,7 +245,11 @@ class _Search:
         feasible_now = margin >= 0.0 or not self.constrained
         threshold = fit + _REL_EPS * max(1.0, abs(fit)) if np.isfinite(fit) else -np.inf
         if feasible_now:
-            pick = np.flatnonzero(cand_fit > threshold) if np.isfinite(threshold) else np.flatnonzero(np.isfinite(cand_fit))
+            pick = (
+                np.flatnonzero(cand_fit > threshold)
+                if np.isfinite(threshold)
+                else np.flatnonzero(np.isfinite(cand_fit))
+            )
             if pick.size == 0:
                 return None
             pick = pick[np.argsort(-cand_fit[pick], kind="stable")]
@@ -249,7 +280,8 @@ class _Search:
 
         Swaps keep the cell set, so the layout stays connected; the first descents from a compact
         start then take a fraction of the rounds. Below ``_BATCH_MIN_N`` modules one step per
-        round is kept (the search is fast there and its published figures unchanged)."""
+        round is kept (the search is fast there and its published figures unchanged).
+        """
         limit = self.model.n // _BATCH_DIVISOR
         if self.model.n < _BATCH_MIN_N or limit < 2:
             return best
@@ -305,7 +337,9 @@ class _Search:
         return cells
 
     def kick(self, layout: LayoutState, size: int) -> IntArray:
-        """``size`` random swaps / connectivity-preserving moves (each kind with probability 1/2)."""
+        """``size`` random swaps / connectivity-preserving moves (each kind with probability
+        1/2; moves only when the sorted re-assignment is on).
+        """
         for _ in range(size):
             cells = layout.cells.copy()
             # With the sorted re-assignment a random swap is undone at once: kick the shape.
@@ -357,10 +391,13 @@ def run_iterated_local_search(
     Raises
     ------
     InfeasibleHoverError
-        With ``hover_constraint`` on, when no layout found can hover within the modules' max thrust.
+        With ``hover_constraint`` on, when no layout found can hover within the modules' max
+        thrust.
     """
     if not isinstance(settings, LocalSearchSettings):
-        raise SettingsError(f"run_iterated_local_search needs LocalSearchSettings, got {type(settings).__name__}")
+        raise SettingsError(
+            f"run_iterated_local_search needs LocalSearchSettings, got {type(settings).__name__}"
+        )
     timer = budget.start()
     search = _Search(model, settings, rng)
     starts = [compact_layout(model.masses, c) for c in _START_CENTRES]
@@ -430,7 +467,8 @@ def run_iterated_local_search(
 
     if search.constrained and best_margin < 0.0:
         raise InfeasibleHoverError(
-            f"no layout found whose minimum-norm hover thrusts stay within the modules' max thrust "
+            "no layout found whose minimum-norm hover thrusts stay within the modules' "
+            "max thrust "
             f"(best margin {best_margin:.3g} N); add thrust, remove heavy modules, or set "
             f"hover_constraint=False",
             best_cells,

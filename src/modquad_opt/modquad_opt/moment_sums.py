@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 
-from .fitness import FitnessModel, collinear_from_moments, terms_from_moments
+from .fitness import collinear_from_moments, FitnessModel, terms_from_moments
 
 IntArray = npt.NDArray[np.int64]
 
@@ -29,7 +29,8 @@ def raw_sums(
 ) -> np.ndarray:
     """The ten raw sums (10,) of a layout's cells (n, 2) with module masses (n,) kg, in the
     column order above. The unit-weight sums count only ``actuated`` modules ((n,) bool, None =
-    all): passive ones (max_thrust 0) have no column in D_hat (``fitness``)."""
+    all): passive ones (max_thrust 0) have no column in D_hat (``fitness``).
+    """
     x = cells[:, 0].astype(np.float64)
     y = cells[:, 1].astype(np.float64)
     feats = np.stack([x, y, x * x, y * y, x * y])  # (5, n)
@@ -45,7 +46,8 @@ def fitness_from_sums(
 
     ``collinear`` (P,) flags candidates known to be collinear; the exact moment test of the
     actuated modules (``fitness.fitness_from_raw_sums``) is applied on top, so a layout whose
-    actuated modules are collinear is caught even when a passive one is off their line."""
+    actuated modules are collinear is caught even when a passive one is off their line.
+    """
     n = float(model.n_actuated)
     mass = model.total_mass
     l2 = model.module_size**2
@@ -61,14 +63,18 @@ def fitness_from_sums(
     # modules about their own centroid), without scoring the batch twice.
     spread_x = (sums[:, SXX] - sums[:, SX] ** 2 / n) * l2
     spread_y = (sums[:, SYY] - sums[:, SY] ** 2 / n) * l2
-    collinear = np.asarray(collinear) | collinear_from_moments(spread_x, spread_y, model.module_size)
+    collinear = np.asarray(collinear) | collinear_from_moments(
+        spread_x, spread_y, model.module_size
+    )
     sx = (sums[:, SX] - n * mx) * model.module_size  # first moments: the lambda3 term
     sy = (sums[:, SY] - n * my) * model.module_size
     fitness = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy).fitness
     return np.where(np.isfinite(fitness), fitness, -np.inf)
 
 
-def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel) -> np.ndarray:
+def margins_from_sums(
+    sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: FitnessModel
+) -> np.ndarray:
     """Hover margins (P,) N of candidates with raw sums (P, 10) and cell coordinates x, y (P, n).
 
     f = a + b x + c y with G [a, b, c] = M g [1, mx, my], G the unit-weight Gram matrix of
@@ -84,7 +90,11 @@ def margins_from_sums(sums: np.ndarray, x: np.ndarray, y: np.ndarray, model: Fit
     gram[:, 1, 1] = sums[:, SXX]
     gram[:, 1, 2] = gram[:, 2, 1] = sums[:, SXY]
     gram[:, 2, 2] = sums[:, SYY]
-    rhs = mass * GRAVITY * np.stack([np.ones(sums.shape[0]), sums[:, MX] / mass, sums[:, MY] / mass], axis=1)
+    rhs = (
+        mass
+        * GRAVITY
+        * np.stack([np.ones(sums.shape[0]), sums[:, MX] / mass, sums[:, MY] / mass], axis=1)
+    )
     margin = np.full(sums.shape[0], -np.inf)
     ok = np.abs(np.linalg.det(gram)) > 1e-9
     if np.any(ok):
