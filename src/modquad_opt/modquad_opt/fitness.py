@@ -231,7 +231,7 @@ def terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
-def _collinear_from_integer_moments(
+def collinear_from_integer_moments(
     count: Moment, sx: Moment, sy: Moment, sxx: Moment, syy: Moment, sxy: Moment
 ) -> npt.NDArray[np.bool_]:
     """Exact collinearity test from raw unit-weight moment sums of integer cells (arrays (P,)).
@@ -366,7 +366,7 @@ def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBa
     wyy = (sums[:, 8] - mass * my * my) * l2
     wxy = (sums[:, 9] - mass * mx * my) * l2
     # The raw unit-weight (actuated) sums are integers: collinearity is decided exactly.
-    collinear = _collinear_from_integer_moments(
+    collinear = collinear_from_integer_moments(
         np.full(sums.shape[0], count), sums[:, 0], sums[:, 1], sums[:, 2], sums[:, 3], sums[:, 4]
     )
     sx = (sums[:, 0] - count * mx) * model.module_size  # first moments: the lambda3 term

@@ -18,6 +18,14 @@ changes a few terms of these sums, so a whole neighbourhood is scored in one vec
   module must not be an articulation point of the cell graph and the new cell must touch another
   module.
 
+Each round first tries a **sorted re-assignment** (n >= 8): with the cell set fixed, to first
+order a swap of modules i and j changes the fitness by (m_i - m_j) (h_j - h_i), h the gradient
+of the fitness in the five mass-weighted sums dotted with the cell's (x, y, x^2, y^2, xy), so the
+linearised best assignment puts the masses in the order of h; it is kept when it is exactly
+better. One sort replaces the dozens of single swaps a fresh start needs, so a descent takes a
+few milliseconds at n = 100 and many more restarts fit in a second; only when it does not
+improve is the neighbourhood scanned.
+
 Steepest ascent over both neighbourhoods runs first from the best of a few compact starts (the
 n grid cells nearest to a centre, heaviest modules innermost: the fitness rewards a small
 mass-weighted spread relative to the unit-weighted one). Every further descent starts, with
@@ -103,7 +111,8 @@ class LocalSearchSettings:
                 )
         if not isinstance(self.hover_constraint, (bool, np.bool_)):
             raise SettingsError(
-                f"LocalSearchSettings.hover_constraint must be a bool, got {self.hover_constraint!r}"
+                "LocalSearchSettings.hover_constraint must be a bool, "
+                f"got {self.hover_constraint!r}"
             )
         if self.target_fitness is not None:
             target = self.target_fitness
@@ -126,10 +135,18 @@ _KICK_SWAP_P = 0.5
 _BATCH_MIN_N = 50
 # At most n / _BATCH_DIVISOR swaps per batch.
 _BATCH_DIVISOR = 10
+# Sorted re-assignment (``_Search.reassign``) from this many modules on.
+_REASSIGN_MIN_N = 8
+# Mass-weighted sums (moment_sums columns) and the relative step of their central differences.
+_MASS_COLUMNS = np.arange(5, 10)
+_GRADIENT_STEP = 1e-6
 
 
 class _Search:
-    """Steepest ascent and kicks on one :class:`LayoutState` (internal to :func:`run_iterated_local_search`)."""
+    """Steepest ascent and kicks on one :class:`LayoutState`.
+
+    Internal to :func:`run_iterated_local_search`.
+    """
 
     def __init__(
         self, model: FitnessModel, settings: LocalSearchSettings, rng: np.random.Generator
@@ -143,6 +160,8 @@ class _Search:
         # Swapping two modules of equal mass and actuation changes nothing.
         keep = (masses[i] != masses[j]) | (actuated[i] != actuated[j])
         self.pair_i, self.pair_j = i[keep], j[keep]
+        self.actuated_index = np.flatnonzero(actuated)
+        self.use_reassign = model.n >= _REASSIGN_MIN_N
         self.evaluations = 0
 
     def score(self, cells: IntArray) -> tuple[float, float]:
@@ -154,7 +173,7 @@ class _Search:
         return fit, margin
 
     def better(self, fit: float, margin: float, ref_fit: float, ref_margin: float) -> bool:
-        """Lexicographic order: feasible beats infeasible; then fitness (or margin if infeasible)."""
+        """Lexicographic order: feasible beats infeasible; then fitness (margin if infeasible)."""
         if self.constrained:
             feasible, ref_feasible = margin >= 0.0, ref_margin >= 0.0
             if feasible != ref_feasible:
@@ -163,8 +182,57 @@ class _Search:
                 return margin > ref_margin + _REL_EPS * max(1.0, abs(ref_margin))
         return fit > ref_fit + _REL_EPS * max(1.0, abs(ref_fit))
 
+    def reassign(self, layout: LayoutState, fit: float, margin: float) -> IntArray | None:
+        """The layout's cells with the actuated modules re-assigned by mass along the fitness
+        gradient (heaviest to the cell of largest gain), if that is exactly better, else None.
+
+        With the cell set fixed the fitness depends on the five mass-weighted sums; to first
+        order a swap of i and j changes it by (m_i - m_j) (h_j - h_i), h = phi(cell) . grad
+        with phi = (x, y, x^2, y^2, xy), so the best assignment of the linearised problem sorts
+        masses by h (rearrangement inequality). One sort replaces the many single swaps a
+        steepest ascent needs from a fresh start; the exact re-score keeps it a descent.
+        Passive modules keep their cells (a swap with one would change the unit sums).
+        """
+        actuated = self.actuated_index
+        if actuated.size < 2:
+            return None
+        base = layout.sums
+        probes = np.repeat(base[None], 2 * _MASS_COLUMNS.size, axis=0)
+        steps = _GRADIENT_STEP * np.maximum(1.0, np.abs(base[_MASS_COLUMNS]))
+        rows = np.arange(_MASS_COLUMNS.size)
+        probes[2 * rows, _MASS_COLUMNS] += steps
+        probes[2 * rows + 1, _MASS_COLUMNS] -= steps
+        collinear = np.zeros(probes.shape[0], dtype=bool)
+        values = fitness_from_sums(probes, self.model, collinear)
+        self.evaluations += probes.shape[0]
+        if not np.all(np.isfinite(values)):
+            return None
+        gradient = (values[0::2] - values[1::2]) / (2.0 * steps)
+        cells = layout.cells
+        x = cells[actuated, 0].astype(np.float64)
+        y = cells[actuated, 1].astype(np.float64)
+        gain = np.stack([x, y, x * x, y * y, x * y], axis=1) @ gradient
+        # Ties (equal gain or mass) broken by index, so the result is deterministic.
+        by_gain = actuated[np.lexsort((actuated, -gain))]
+        by_mass = actuated[np.lexsort((actuated, -self.model.masses[actuated]))]
+        new_cells = cells.copy()
+        new_cells[by_mass] = cells[by_gain]
+        if np.array_equal(new_cells, cells):
+            return None
+        new_fit, new_margin = self.score(new_cells)
+        self.evaluations += 1
+        if self.better(new_fit, new_margin, fit, margin):
+            return new_cells
+        return None
+
     def step(self, layout: LayoutState, fit: float, margin: float) -> IntArray | None:
-        """One steepest-ascent step: the best improving neighbour's cells, or None at a local optimum."""
+        """One steepest-ascent step: the best improving neighbour's cells, or None at a local
+        optimum (a sorted re-assignment first, when it improves).
+        """
+        if self.use_reassign:
+            sorted_cells = self.reassign(layout, fit, margin)
+            if sorted_cells is not None:
+                return sorted_cells
         cells = layout.cells
         collinear_now = bool(np.ptp(cells[:, 0]) == 0 or np.ptp(cells[:, 1]) == 0)
         swap_sums = layout.swaps(self.pair_i, self.pair_j)
@@ -269,10 +337,14 @@ class _Search:
         return cells
 
     def kick(self, layout: LayoutState, size: int) -> IntArray:
-        """``size`` random swaps / connectivity-preserving moves (each kind with probability 1/2)."""
+        """``size`` random swaps / connectivity-preserving moves (each kind with probability
+        1/2; moves only when the sorted re-assignment is on).
+        """
         for _ in range(size):
             cells = layout.cells.copy()
-            if self.pair_i.size and self.rng.random() < _KICK_SWAP_P:
+            # With the sorted re-assignment a random swap is undone at once: kick the shape.
+            swap_p = 0.0 if self.use_reassign else _KICK_SWAP_P
+            if self.pair_i.size and self.rng.random() < swap_p:
                 k = int(self.rng.integers(self.pair_i.size))
                 i, j = self.pair_i[k], self.pair_j[k]
                 cells[[i, j]] = cells[[j, i]]
@@ -310,14 +382,17 @@ def run_iterated_local_search(
     Returns
     -------
     OptimizerResult
-        ``generations`` counts improvement rounds (one neighbourhood scan each);
+        ``generations`` counts improvement rounds (one sorted re-assignment or one
+        neighbourhood scan each); entries of ``best_cells_history`` are shared between rounds
+        where the best layout did not change (read them, do not write them);
         ``best_fitness_history[0]`` is the start layout's fitness, then one entry per round
         (-inf while no hover-feasible layout is known under the constraint).
 
     Raises
     ------
     InfeasibleHoverError
-        With ``hover_constraint`` on, when no layout found can hover within the modules' max thrust.
+        With ``hover_constraint`` on, when no layout found can hover within the modules' max
+        thrust.
     """
     if not isinstance(settings, LocalSearchSettings):
         raise SettingsError(
@@ -376,7 +451,7 @@ def run_iterated_local_search(
             if stall >= settings.max_stall_descents:
                 stopped_by = StopReason.CONVERGED
                 history.append(reported(best_fit, best_margin))
-                cells_history.append(best_cells.copy())
+                cells_history.append(best_cells)
                 break
             stall += 1
             if rng.random() < settings.restart_probability:
@@ -386,20 +461,21 @@ def run_iterated_local_search(
                 search.kick(layout, settings.kick_size)
             cur_fit, cur_margin = search.score(layout.cells)
         history.append(reported(best_fit, best_margin))
-        cells_history.append(best_cells.copy())
+        cells_history.append(best_cells)
         if progress is not None:
             progress(Progress(rounds, history[-1], search.evaluations, timer.elapsed()))
 
     if search.constrained and best_margin < 0.0:
         raise InfeasibleHoverError(
-            f"no layout found whose minimum-norm hover thrusts stay within the modules' max thrust "
+            "no layout found whose minimum-norm hover thrusts stay within the modules' "
+            "max thrust "
             f"(best margin {best_margin:.3g} N); add thrust, remove heavy modules, or set "
             f"hover_constraint=False",
             best_cells,
             best_margin,
         )
     return OptimizerResult(
-        cells=best_cells,
+        cells=best_cells.copy(),
         fitness=best_fit,
         evaluations=search.evaluations,
         generations=rounds,
