@@ -59,7 +59,8 @@ def small_n_exactness(seeds: range) -> None:
 
     print("small n: runs that reach the exhaustive optimum (10 random inventories x seeds)")
     print(
-        f"{'n':>2} | {'free':>7} | {'thrust 1.15 Mg/n':>16} | {'thrust 1.05 Mg/n':>16} | {'s/run':>6}"
+        f"{'n':>2} | {'free':>7} | {'thrust 1.15 Mg/n':>16} | "
+        f"{'thrust 1.05 Mg/n':>16} | {'s/run':>6}"
     )
     for n in range(4, 9):
         hits = {None: 0, 1.15: 0, 1.05: 0}
@@ -94,7 +95,8 @@ def small_n_exactness(seeds: range) -> None:
                     hits[factor] += got >= exact - 1e-9 * abs(exact)
         runs = 10 * len(seeds)
         print(
-            f"{n:2d} | {hits[None]:3d}/{runs:<3d} | {hits[1.15]:12d}/{runs:<3d} | {hits[1.05]:12d}/{runs:<3d} | {spent / total:6.3f}"
+            f"{n:2d} | {hits[None]:3d}/{runs:<3d} | {hits[1.15]:12d}/{runs:<3d} | "
+            f"{hits[1.05]:12d}/{runs:<3d} | {spent / total:6.3f}"
         )
 
 
@@ -202,8 +204,8 @@ def main() -> None:
         near_hit = sum(r.stopped_by == "target" for r, _ in nears)
         t_near = float(np.median([t if r.stopped_by == "target" else np.inf for r, t in nears]))
         print(
-            f"{case}: long run {long_run.fitness:.4f} in {long_time:.1f} s; time to within 0.01 %: "
-            + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in nears),
+            f"{case}: long run {long_run.fitness:.4f} in {long_time:.1f} s; "
+            "time to within 0.01 %: " + " ".join(f"{t:.3f}({r.stopped_by})" for r, t in nears),
             flush=True,
         )
 
@@ -251,8 +253,10 @@ def main() -> None:
     print()
     print(f"medians over {args.seeds} seeds; wall times on a shared machine (compare ratios)")
     header = (
-        f"{'case':6} {'n':>3} | {'GA1 fit':>10} {'GA1 s':>7} | {'reach s':>8} {'hit':>4} {'GA1/reach':>9} | "
-        f"{'fit (off)':>10} {'s':>6} | {'fit (on)':>10} {'s':>6} {'margin N':>8} | {'long fit':>10} {'0.01% s':>8} {'hit':>4}"
+        f"{'case':6} {'n':>3} | {'GA1 fit':>10} {'GA1 s':>7} | "
+        f"{'reach s':>8} {'hit':>4} {'GA1/reach':>9} | "
+        f"{'fit (off)':>10} {'s':>6} | {'fit (on)':>10} {'s':>6} {'margin N':>8} | "
+        f"{'long fit':>10} {'0.01% s':>8} {'hit':>4}"
     )
     print(header)
     print("-" * len(header))
@@ -260,13 +264,15 @@ def main() -> None:
         ratio = ga_time / t_reach if np.isfinite(t_reach) and t_reach > 0 else float("nan")
         off, on = own[False], own[True]
         print(
-            f"{case:6} {n:3d} | {ga_fit:10.4f} {ga_time:7.2f} | {t_reach:8.3f} {hit:>2}/{args.seeds} {ratio:9.0f} | "
+            f"{case:6} {n:3d} | {ga_fit:10.4f} {ga_time:7.2f} | "
+            f"{t_reach:8.3f} {hit:>2}/{args.seeds} {ratio:9.0f} | "
             f"{off[0]:10.4f} {off[1]:6.3f} | {on[0]:10.4f} {on[1]:6.3f} {on[2]:8.2f} | "
             f"{long_fit:10.4f} {t_near:8.3f} {near_hit:>2}/{args.seeds}"
         )
     print(
         "reach s: time for the default optimizer (hover off) to reach GA1's median final fitness; "
-        "0.01% s: to get within 0.01 % of the long run's fitness; margin N: smallest hover margin, constraint on."
+        "0.01% s: to get within 0.01 % of the long run's fitness; "
+        "margin N: smallest hover margin, constraint on."
     )
 
 

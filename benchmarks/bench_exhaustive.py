@@ -46,7 +46,8 @@ def main() -> None:
 
     print(
         f"# exhaustive baseline, heterogeneous xy-isotropic inventories (masses U(1, 5.5) kg), "
-        f"seed {args.seed}; load average at start {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+        f"seed {args.seed}; load average at start {os.getloadavg()[0]:.2f} "
+        f"on {os.cpu_count()} cores"
     )
     print(
         f"{'n':>2} {'represented':>14} {'evaluated':>12} {'time_s':>9} {'Mlayouts/s':>10} "

@@ -141,7 +141,8 @@ def weight_not_carried() -> None:
     touchdown = t[~airborne & (t > 2.0)][0] if np.any(~airborne & (t > 2.0)) else float("nan")
     before = (t >= 2.0) & airborne
     print(
-        f"   statuses after 2 s {sorted(set(s for s, k in zip(result.statuses, t, strict=True) if k >= 2.0))}; "
+        "   statuses after 2 s "
+        f"{sorted(set(s for s, k in zip(result.statuses, t, strict=True) if k >= 2.0))}; "
         "attitude error max "
         f"{math.degrees(a[after & airborne].max()):.3f} deg in the air after 2.5 s; vertical "
         "acceleration "
@@ -161,7 +162,8 @@ def collinear() -> None:
     _, a = errors(result)
     after = result.times >= 2.0
     print(
-        f"   statuses after 2 s {sorted(set(s for s, k in zip(result.statuses, after, strict=True) if k))}; "
+        "   statuses after 2 s "
+        f"{sorted(set(s for s, k in zip(result.statuses, after, strict=True) if k))}; "
         "commands finite "
         f"{bool(np.all(np.isfinite(result.commands)))}; max commanded thrust after 2.01 s "
         f"{result.commands[result.times >= 2.01, :, 2].max():.3g} N; attitude error max "

@@ -101,10 +101,12 @@ def main():
     ref = svd_reference(np.concatenate([positions[:1000], np.zeros((1000, n, 1))], axis=2), model)
     finite = np.isfinite(ref)
     print(
-        f"  max relative difference closed form vs SVD: {np.max(np.abs(check[finite] / ref[finite] - 1)):.2e}"
+        "  max relative difference closed form vs SVD: "
+        f"{np.max(np.abs(check[finite] / ref[finite] - 1)):.2e}"
     )
     print(
-        f"  speed-up over batched SVD: {results['closed form from positions'] / results['plain numpy batched SVD']:.1f}x"
+        "  speed-up over batched SVD: "
+        f"{results['closed form from positions'] / results['plain numpy batched SVD']:.1f}x"
     )
 
 

@@ -76,9 +76,11 @@ def bench_runs(model: FitnessModel, case: str, preset: str, seeds: int) -> None:
     med = lambda k: statistics.median(r[k] for r in rows)  # noqa: E731
     stops = ",".join(sorted({r[7] for r in rows}))
     print(
-        f"{case:6s} {preset:4s} n={model.n:3d} seeds={seeds}  wall {med(0):6.2f} s  cpu {med(1):6.2f} s  "
+        f"{case:6s} {preset:4s} n={model.n:3d} seeds={seeds}  "
+        f"wall {med(0):6.2f} s  cpu {med(1):6.2f} s  "
         f"fitness {med(2):10.3f}  generations {med(3):5.0f}  evaluations {med(4):8.0f}  "
-        f"cpu split: crossover {med(5):5.2f} s, fitness {med(6):5.2f} s, rest {med(1) - med(5) - med(6):5.2f} s  "
+        f"cpu split: crossover {med(5):5.2f} s, fitness {med(6):5.2f} s, "
+        f"rest {med(1) - med(5) - med(6):5.2f} s  "
         f"[{stops}]"
     )
     print(f"{'':12s} per seed: " + "; ".join(f"{r[0]:.2f} s {r[2]:.3f} g{r[3]}" for r in rows))

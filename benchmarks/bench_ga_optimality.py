@@ -40,7 +40,8 @@ def main():
         m, LocalSearchSettings(hover_constraint=False), rng
     )
     print(
-        f"{'n':>2} {'method':8} {'hits':>7} {'median gap':>11} {'worst gap':>10} {'median s':>9}   exhaustive s"
+        f"{'n':>2} {'method':8} {'hits':>7} {'median gap':>11} {'worst gap':>10} "
+        f"{'median s':>9}   exhaustive s"
     )
     for n in args.sizes:
         model = FitnessModel.from_modules(
@@ -59,7 +60,8 @@ def main():
             gaps = np.array(gaps)
             hits = int(np.sum(gaps <= 1e-9))
             print(
-                f"{n:2d} {name:8} {hits:3d}/{args.seeds:<3d} {np.median(gaps):11.2e} {gaps.max():10.2e} "
+                f"{n:2d} {name:8} {hits:3d}/{args.seeds:<3d} "
+                f"{np.median(gaps):11.2e} {gaps.max():10.2e} "
                 f"{np.median(times):9.3f}   {exhaustive_time:.3f}",
                 flush=True,
             )

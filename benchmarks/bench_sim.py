@@ -97,7 +97,8 @@ def core() -> None:
         ),
     }
     print(
-        f"core: Simulator.advance at 1 kHz physics, command every 10 ms (median of {RUNS} runs of 2 s sim)"
+        "core: Simulator.advance at 1 kHz physics, command every 10 ms "
+        f"(median of {RUNS} runs of 2 s sim)"
     )
     for n, structure in structures.items():
         ref = reference_op_us()
@@ -106,12 +107,14 @@ def core() -> None:
         rtf, cpu_rtf = statistics.median(rtfs), statistics.median(c for _, c in runs)
         print(
             f"  n = {n:3d}: real-time factor {rtf:6.1f}x wall ({1e3 / rtf:6.1f} us/step; runs "
-            f"{min(rtfs):.1f}-{max(rtfs):.1f}x), {cpu_rtf:6.1f}x per CPU second; reference numpy op {ref:.2f} us"
+            f"{min(rtfs):.1f}-{max(rtfs):.1f}x), {cpu_rtf:6.1f}x per CPU second; "
+            f"reference numpy op {ref:.2f} us"
         )
     structure = structures[30]
     rtfs = [step_api_rtf(structure) for _ in range(RUNS)]
     print(
-        f"  n =  30, pure step() one step per call: real-time factor {statistics.median(rtfs):6.1f}x"
+        "  n =  30, pure step() one step per call: "
+        f"real-time factor {statistics.median(rtfs):6.1f}x"
     )
 
 
@@ -201,14 +204,16 @@ def node() -> None:
                 for k in range(3)
             ]
             print(
-                f"  realtime, requested {rate:5.0f} Hz: achieved /odom {statistics.median(rates):6.1f} Hz (median of 3 runs of 4 s)"
+                f"  realtime, requested {rate:5.0f} Hz: "
+                f"achieved /odom {statistics.median(rates):6.1f} Hz (median of 3 runs of 4 s)"
             )
         results = [
             run(Path(tmp), f"ls_{k}", {"control_rate": 100.0, "time_mode": "lockstep"}, 4.0)
             for k in range(3)
         ]
         print(
-            f"  lockstep, 100 Hz control: {statistics.median(r[0] for r in results):6.1f} steps/s = "
+            "  lockstep, 100 Hz control: "
+            f"{statistics.median(r[0] for r in results):6.1f} steps/s = "
             f"{statistics.median(r[1] for r in results):.2f}x real time (median of 3 runs of 4 s)"
         )
 

@@ -60,11 +60,13 @@ def main():
     trajectory = SixDof(center=(0.0, 0.0, 1.0))
     config = RunConfig(duration=args.duration)
     print(
-        f"{args.inventory}: GA1 seed {args.seed} ({last} generations), SixDof for {args.duration} s, "
+        f"{args.inventory}: GA1 seed {args.seed} ({last} generations), "
+        f"SixDof for {args.duration} s, "
         f"medians over {args.flights} noise seeds"
     )
     print(
-        f"{'structure':18} {'fitness':>10} {'sum ||T||^2 (1e6 N^2)':>22} {'pos RMS (m)':>12} {'att RMS (rad)':>14}"
+        f"{'structure':18} {'fitness':>10} {'sum ||T||^2 (1e6 N^2)':>22} "
+        f"{'pos RMS (m)':>12} {'att RMS (rad)':>14}"
     )
     for name, fitness, structure in rows:
         results = [

@@ -19,5 +19,6 @@ def find_executable(package: str, name: str) -> Path:
         if prefix and candidate.is_file() and os.access(candidate, os.X_OK):
             return candidate
     pytest.skip(
-        f"{package}/{name} is not installed: run bash ros2_ws/bootstrap.sh and source ros2_ws/env.sh"
+        f"{package}/{name} is not installed: "
+        "run bash ros2_ws/bootstrap.sh and source ros2_ws/env.sh"
     )

@@ -24,7 +24,10 @@ INSTALL = REPO / "ros2_ws" / "install"
 
 
 def find_installed(package: str, executable: str) -> Path:
-    """Path of an installed executable: ros2_ws/install first, then the AMENT_PREFIX_PATH prefixes."""
+    """Path of an installed executable.
+
+    ros2_ws/install first, then the AMENT_PREFIX_PATH prefixes.
+    """
     prefixes = [INSTALL / package] + [
         Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p
     ]
@@ -56,7 +59,10 @@ def ros_env() -> dict[str, str]:
 
 
 class NodeProcess:
-    """An installed node run as a subprocess; output in ``log_path``; always stopped by ``stop``."""
+    """An installed node run as a subprocess.
+
+    Output in ``log_path``; always stopped by ``stop``.
+    """
 
     def __init__(self, package: str, executable: str, ros_args: list[str], log_path: Path) -> None:
         self.log_path = log_path

@@ -315,7 +315,7 @@ def test_replan_from_the_given_and_the_last_published_structure(ros, planner):
     assert 0 <= last.moves <= 2 and len(last.structure.modules) == 11
     front = [(p.moves, p.fitness) for p in last.pareto_front]
     assert [m for m, _ in front] == sorted({m for m, _ in front})
-    assert all(b[1] > a[1] for a, b in zip(front, front[1:]))
+    assert all(b[1] > a[1] for a, b in zip(front, front[1:], strict=False))
     drops = [s.module_id for s in last.docking_sequence if s.kind == "drop"]
     assert drops == [twelve[5].id]
     assert sum(s.kind == "move" for s in last.docking_sequence) >= last.moves

@@ -2,7 +2,8 @@
 
 Known messages are published with rclpy, the recorder is stopped with SIGINT (and SIGTERM), and
 the bag is read back with rosbags: metadata.yaml present, counts equal and the recorded CDR bytes
-decoding to exactly the published messages, then modquad-inspect's metrics against the published closed forms.
+decoding to exactly the published messages, then modquad-inspect's metrics against the published
+closed forms.
 """
 
 import json
@@ -116,7 +117,10 @@ def make_messages():
 
 @pytest.fixture(scope="module")
 def recorded(start_executable_module, ros, tmp_path_factory):
-    """Publish the known messages through a running recorder; returns (bag path, messages, output)."""
+    """Publish the known messages through a running recorder.
+
+    Returns (bag path, messages, output).
+    """
     structure, truth, reference, states = make_messages()
     latched = QoSProfile(
         depth=1,

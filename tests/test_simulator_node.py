@@ -268,7 +268,8 @@ def test_lockstep_is_bit_identical_for_one_seed(tmp_path, five):
     )  # it really flew: climbing (1.3 x hover), tilted
     assert np.any(measured_a[1:, 0:3] != truth_a[1:, 0:3])  # /odom carries noise
     print(
-        f"lockstep: {steps} steps of {1 / CONTROL_RATE:g} s in {wall_a:.2f} s / {wall_b:.2f} s wall"
+        f"lockstep: {steps} steps of {1 / CONTROL_RATE:g} s "
+        f"in {wall_a:.2f} s / {wall_b:.2f} s wall"
     )
 
 
