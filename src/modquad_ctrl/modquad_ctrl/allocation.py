@@ -3,7 +3,8 @@
 The body wrench u = [force; torque] (structure frame, N and N m about the mass centre) is linear
 in the stacked module forces F = (F_1, ..., F_n) (structure frame, N):
 
-    u = W F,   W = [I ... I; [d_1]x ... [d_n]x]   (6 x 3n, :func:`modquad_opt.structure.allocation_matrix`)
+    u = W F,   W = [I ... I; [d_1]x ... [d_n]x]
+    (6 x 3n, :func:`modquad_opt.structure.allocation_matrix`)
 
 so any wrench of a full-rank structure is produced by the minimum-norm forces F = pinv(W) u
 (minimum sum |F_i|^2, the thrust-energy measure of the paper). W has rank 6 exactly when the
@@ -78,7 +79,8 @@ class Allocator:
         if sigma[-1] <= RANK_TOLERANCE * sigma[0]:
             rank = int(np.count_nonzero(sigma > RANK_TOLERANCE * sigma[0]))
             raise UnderActuatedError(
-                f"the allocation matrix has rank {rank} < 6: the {positions.shape[0]} modules are collinear, "
+                f"the allocation matrix has rank {rank} < 6: "
+                f"the {positions.shape[0]} modules are collinear, "
                 "so the structure cannot produce a torque about their line"
             )
         for name, value in (
@@ -131,7 +133,9 @@ def inverse_kinematics(
     zero_thrust: float = 1e-9,
     singular_cos: float = 1e-6,
 ) -> FloatArray:
-    """Actuator commands (n, 3) (tilt alpha rad, twist beta rad, thrust T N) realising module forces.
+    """Actuator commands (n, 3) realising module forces.
+
+    Columns: tilt alpha rad, twist beta rad, thrust T N.
 
     F_i = [sin b, -sin a cos b, cos a cos b] T has two solutions for T = |F_i| > 0: (a, b) with
     b = atan2(F_x, hypot(F_y, F_z)) in [-pi/2, pi/2], a = atan2(-F_y, F_z), and (a + pi, pi - b)

@@ -122,7 +122,8 @@ class Gains:
             and 0 <= self.integral_ratio < 2 * self.position_damping
         ):
             raise GainsError(
-                f"integral_ratio must be in [0, 2 position_damping) = [0, {2 * self.position_damping:g}), got {self.integral_ratio}"
+                "integral_ratio must be in [0, 2 position_damping) = "
+                f"[0, {2 * self.position_damping:g}), got {self.integral_ratio}"
             )
         if not (math.isfinite(self.integral_limit) and self.integral_limit >= 0):
             raise GainsError(
@@ -169,7 +170,10 @@ class ControlParams:
 def attitude_errors(
     rotation: FloatArray, rates: FloatArray, reference: Reference
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(e_R, e_w, w_d in the body frame) of :func:`compute_wrench` (structure frame, rad, rad/s)."""
+    """(e_R, e_w, w_d in the body frame) of :func:`compute_wrench`.
+
+    Structure frame, rad, rad/s.
+    """
     relative = rotation.T @ reference.rotation  # R^T R_d
     e_r = 0.5 * vee(relative.T - relative)
     w_d = relative @ reference.angular_velocity

@@ -13,9 +13,9 @@ otherwise it is held pending and taken when the simulator flies it (its ``/modul
 the new structure_id: the simulator switches only at a ``reset``), so controller and simulator
 never fly different layouts. The reference time is the /odom stamp minus the stamp of the first
 /odom of the structure; taking a structure restarts it and clears the controller's memory. (A
-``reset`` that keeps the same structure is not visible here: the reference time runs on.) With ``trajectory:=external`` the
-last /reference received is held; until one arrives the node holds the position of the first
-/odom, level.
+``reset`` that keeps the same structure is not visible here: the reference time runs on.) With
+``trajectory:=external`` the last /reference received is held; until one arrives the node holds
+the position of the first /odom, level.
 
 Control law, allocation and kinematics are in the core (:mod:`.controller`, :mod:`.allocation`);
 message conversion in :mod:`.conversions`.
@@ -26,7 +26,8 @@ actuator state); the command answering an /odom uses the newest one received bef
 simulator publishes /module_states t_k right after /odom t_k, so a fault that strikes in the
 period before t_k is allocated around from the answer to /odom t_k or t_k+1: a detection latency
 of at most 1 control period (the /module_states subscription is created first, so the executor
-takes a waiting /module_states t_k before /odom t_k+1). Each change of the module health is logged once.
+takes a waiting /module_states t_k before /odom t_k+1). Each change of the module health is
+logged once.
 
 Status: ``~/status`` (std_msgs/String, latched) is re-published when it changes:
 ``"<allocation status>; <modules>[; failsafe: <reason>]"``, e.g.
@@ -118,7 +119,9 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "trajectory": (
         "hover",
         ParameterDescriptor(
-            description="reference: hover, circle, six_dof (built in) or external (subscribe /reference)",
+            description=(
+                "reference: hover, circle, six_dof (built in) or external (subscribe /reference)"
+            ),
             additional_constraints="one of: " + ", ".join(TRAJECTORY_CHOICES),
             read_only=True,
         ),
@@ -237,7 +240,10 @@ def gains_from(values: dict[str, object]) -> Gains:
 def check_parameters(values: dict[str, object]) -> str | None:
     """Why the parameter values are not acceptable together (None when they are)."""
     if values["trajectory"] not in TRAJECTORY_CHOICES:
-        return f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, got {values['trajectory']!r}"
+        return (
+            f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, "
+            f"got {values['trajectory']!r}"
+        )
     if values["allocation"] not in ALLOCATION_MODES:
         choices = ", ".join(ALLOCATION_MODES)
         return f"allocation must be one of {choices}, got {values['allocation']!r}"
@@ -368,7 +374,10 @@ class ControllerNode(GuardedNode):
             Controller(params, self.gains, allocation=self.allocation),
             module_ids=tuple(m.id for m in structure.modules),
         )
-        summary = f"structure {msg.structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)"
+        summary = (
+            f"structure {msg.structure_id!r} "
+            f"({structure.n} modules, {structure.total_mass:.2f} kg)"
+        )
         if self.flight is None or self.flight.start_ns is None:
             self.flight, self.pending = flight, None
             self.get_logger().info(f"controlling {summary}")

@@ -69,7 +69,8 @@ class RunConfig:
         ``initial_offset``), actuators at the controller's command there; "ground" -- level at
         rest at the origin with zero thrust, as the simulator node starts.
     initial_offset : (3,) m added to the initial position (a position step for start="reference").
-    metrics_start : s; samples before it are left out of the metrics (a take-off or step transient).
+    metrics_start : s; samples before it are left out of the metrics (a take-off or step
+        transient).
     allocation : "thrust_limited" (default) | "min_norm" (then the simulator clips the thrust).
     faults : module faults, times in s after the start (module docstring).
     disturbances : wind, gusts and payload step of the simulator core.
@@ -105,7 +106,8 @@ class RunConfig:
             raise RunSettingsError(f"control_rate must be > 0 Hz, got {self.control_rate}")
         if physics_substeps(self.control_rate, self.physics_rate) is None:
             raise RunSettingsError(
-                f"physics_rate {self.physics_rate} Hz must be an integer multiple of control_rate {self.control_rate} Hz"
+                f"physics_rate {self.physics_rate} Hz must be an integer multiple of "
+                f"control_rate {self.control_rate} Hz"
             )
         if self.start not in START_MODES:
             raise RunSettingsError(

@@ -162,7 +162,10 @@ def scaled_max_thrusts(structure: FlightStructure, scale: float) -> FlightStruct
 
 
 def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
-    """The structure of a structure file, or the planned structure of an inventory; with a label."""
+    """The structure of a structure file, or the planned structure of an inventory.
+
+    Returned with a label.
+    """
     path = Path(name)
     if is_structure_file(path):
         return load_structure_file(path)[0], f"structure file {path}"
@@ -179,11 +182,15 @@ def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
     t, e = result.tracking, result.thrust
     return "\n".join(
         [
-            f"samples          {t.time.samples} at {t.time.sample_rate:.4g} Hz over {t.time.duration:.3f} s",
+            f"samples          {t.time.samples} at {t.time.sample_rate:.4g} Hz "
+            f"over {t.time.duration:.3f} s",
             f"position RMS     {t.position_rms:.4g} m (max {t.position_max:.4g} m)",
-            f"attitude RMS     {t.attitude_rms:.4g} rad = {math.degrees(t.attitude_rms):.4g} deg (max {math.degrees(t.attitude_max):.4g} deg)",
-            f"thrust energy    {e.energy_index:.6g} N^2 (sum over samples of |T|^2; mean {e.mean_squared_thrust:.4g} N^2)",
-            f"max thrust       {e.max_fraction:.3f} of max_thrust; saturated samples {e.saturated_samples}",
+            f"attitude RMS     {t.attitude_rms:.4g} rad = {math.degrees(t.attitude_rms):.4g} deg "
+            f"(max {math.degrees(t.attitude_max):.4g} deg)",
+            f"thrust energy    {e.energy_index:.6g} N^2 "
+            f"(sum over samples of |T|^2; mean {e.mean_squared_thrust:.4g} N^2)",
+            f"max thrust       {e.max_fraction:.3f} of max_thrust; "
+            f"saturated samples {e.saturated_samples}",
             f"over limit       {result.over_limit_samples} samples with a commanded thrust above "
             "the module's limit",
             f"allocation       {statuses(result)}",

@@ -102,7 +102,8 @@ class ActuatorParams:
 def saturate_command(command: FloatArray, max_thrusts: FloatArray) -> FloatArray:
     """The command the lags track: thrust clipped to [0, max_thrust_i], angles wrapped.
 
-    ``command`` (n, 3) (tilt rad, twist rad, thrust N); ``max_thrusts`` (n,) N. Returns a new array.
+    ``command`` (n, 3) (tilt rad, twist rad, thrust N); ``max_thrusts`` (n,) N. Returns a new
+    array.
     """
     out = np.array(command, dtype=np.float64)
     out[:, :THRUST] = wrap_angle(out[:, :THRUST])

@@ -93,7 +93,8 @@ class MessageTypes:
             path = self._find(name)
             if path is None:
                 raise BagError(
-                    f"no message definition for {name!r} (not a ROS 2 Jazzy type, no installed share/*/msg file)"
+                    f"no message definition for {name!r} "
+                    "(not a ROS 2 Jazzy type, no installed share/*/msg file)"
                 )
             try:
                 types = get_types_from_msg(path.read_text(), name)

@@ -214,7 +214,8 @@ def analyse(reader: AnyReader, path: str, args: argparse.Namespace) -> tuple[dic
         )
         if limits is None and infos:
             notes.append(
-                f"structure {segment.structure_id!r} of {args.states_topic} not on {args.structure_topic}: no saturation figures"
+                f"structure {segment.structure_id!r} of {args.states_topic} "
+                f"not on {args.structure_topic}: no saturation figures"
             )
         metrics = thrust_metrics(segment.stamps, segment.thrust, limits)
         report["thrust"].append(
@@ -278,43 +279,55 @@ def topic_table(topics: list[dict]) -> list[str]:
 def text_report(report: dict) -> str:
     bag = report["bag"]
     lines = [
-        f"bag: {bag['path']} ({bag['storage']}), {bag['message_count']} messages over {bag['duration']:.3f} s",
+        f"bag: {bag['path']} ({bag['storage']}), "
+        f"{bag['message_count']} messages over {bag['duration']:.3f} s",
         *topic_table(bag["topics"]),
     ]
     for s in report["structures"]:
         lines.append(
             f"structure {s['structure_id']!r}: n = {s['n']}, fitness {s['fitness']:.6g}, "
-            f"{'over-actuated' if s['over_actuated'] else 'UNDER-actuated'}, mass {s['total_mass']:.3f} kg, "
-            f"hover margin {s['hover_thrust_margin']:.3f} N, method {s['method'] or '-'}, seed {s['seed']}"
+            f"{'over-actuated' if s['over_actuated'] else 'UNDER-actuated'}, "
+            f"mass {s['total_mass']:.3f} kg, "
+            f"hover margin {s['hover_thrust_margin']:.3f} N, "
+            f"method {s['method'] or '-'}, seed {s['seed']}"
         )
     tracking = report["tracking"]
     if tracking:
         t = tracking["time"]
         lines += [
-            f"tracking ({report['pose_topic']} vs {tracking['reference_topic']}, {t['samples']} samples over "
-            f"{t['duration']:.3f} s at {t['sample_rate']:.2f} Hz, {tracking['unmatched']} without a current setpoint):",
-            f"  position RMS error  {tracking['position_rms']:.6g} m   (max {tracking['position_max']:.6g} m)",
-            f"  attitude RMS error  {tracking['attitude_rms']:.6g} rad (max {tracking['attitude_max']:.6g} rad)",
+            f"tracking ({report['pose_topic']} vs {tracking['reference_topic']}, "
+            f"{t['samples']} samples over "
+            f"{t['duration']:.3f} s at {t['sample_rate']:.2f} Hz, "
+            f"{tracking['unmatched']} without a current setpoint):",
+            f"  position RMS error  {tracking['position_rms']:.6g} m   "
+            f"(max {tracking['position_max']:.6g} m)",
+            f"  attitude RMS error  {tracking['attitude_rms']:.6g} rad "
+            f"(max {tracking['attitude_max']:.6g} rad)",
         ]
     stats = report["state_statistics"]
     if stats:
         t = stats["time"]
         fmt = lambda v: "(" + ", ".join(f"{x:.4g}" for x in v) + ")"  # noqa: E731
         lines += [
-            f"state ({report['pose_topic']}, {t['samples']} samples over {t['duration']:.3f} s at {t['sample_rate']:.2f} Hz):",
-            f"  position mean {fmt(stats['position_mean'])} m, min {fmt(stats['position_min'])} m, max {fmt(stats['position_max'])} m",
+            f"state ({report['pose_topic']}, {t['samples']} samples over "
+            f"{t['duration']:.3f} s at {t['sample_rate']:.2f} Hz):",
+            f"  position mean {fmt(stats['position_mean'])} m, "
+            f"min {fmt(stats['position_min'])} m, max {fmt(stats['position_max'])} m",
             f"  max speed {stats['max_speed']:.4g} m/s, max tilt {stats['max_tilt']:.4g} rad",
         ]
     for th in report["thrust"]:
         t = th["time"]
         saturation = (
-            f"max thrust fraction {th['max_fraction']:.4g}, saturated in {th['saturated_samples']} of {t['samples']} samples"
+            f"max thrust fraction {th['max_fraction']:.4g}, "
+            f"saturated in {th['saturated_samples']} of {t['samples']} samples"
             if th["max_fraction"] is not None and math.isfinite(th["max_fraction"])
             else "max thrust unknown"
         )
         lines += [
-            f"thrust (structure {th['structure_id']!r}, n = {th['n']}, {t['samples']} samples over {t['duration']:.3f} s at {t['sample_rate']:.2f} Hz):",
-            f"  energy index sum ||T||^2 {th['energy_index']:.6g} N^2 (mean {th['mean_squared_thrust']:.6g} N^2 per sample)",
+            f"thrust (structure {th['structure_id']!r}, n = {th['n']}, "
+            f"{t['samples']} samples over {t['duration']:.3f} s at {t['sample_rate']:.2f} Hz):",
+            f"  energy index sum ||T||^2 {th['energy_index']:.6g} N^2 "
+            f"(mean {th['mean_squared_thrust']:.6g} N^2 per sample)",
             f"  {saturation}",
         ]
     lines += [f"note: {n}" for n in report["notes"]]
@@ -324,7 +337,10 @@ def text_report(report: dict) -> str:
 
 
 def save_plot(path: str, arrays: dict, report: dict) -> None:
-    """Figure: position and setpoint per axis; position and attitude errors; sum ||T||^2 per sample."""
+    """Figure: position and setpoint per axis; position and attitude errors.
+
+    Also sum ||T||^2 per sample.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -32,7 +32,10 @@ SATURATION_FRACTION = 1.0 - 1e-9
 
 
 class MetricsError(ModquadError):
-    """Inputs of a metric are unusable: wrong shapes, non-finite values, unsorted stamps, no samples."""
+    """Inputs of a metric are unusable.
+
+    Wrong shapes, non-finite values, unsorted stamps, no samples.
+    """
 
 
 @dataclass(frozen=True)

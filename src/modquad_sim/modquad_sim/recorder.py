@@ -247,7 +247,8 @@ class RecorderNode(GuardedNode):
         output = Path(value("output").value or default_output()).expanduser()
         if output.exists():
             raise RecorderSettingsError(
-                f"output {str(output)!r} already exists: not overwriting it (choose another 'output')"
+                f"output {str(output)!r} already exists: "
+                "not overwriting it (choose another 'output')"
             )
         latched = frozenset(
             self.resolve_topic_name(t) for t in value("latched_topics").value if t.strip()

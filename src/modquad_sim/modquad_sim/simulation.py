@@ -329,7 +329,8 @@ class SimConfig:
         position = tuple(float(x) for x in self.initial_position)
         if len(position) != 3 or not all(math.isfinite(x) for x in position) or position[2] < 0.0:
             raise SimSettingsError(
-                f"initial_position must be 3 finite numbers with z >= 0 m, got {self.initial_position}"
+                "initial_position must be 3 finite numbers with z >= 0 m, "
+                f"got {self.initial_position}"
             )
         if not math.isfinite(self.initial_yaw):
             raise SimSettingsError(f"initial_yaw must be finite, got {self.initial_yaw}")

@@ -114,7 +114,9 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "time_mode": (
         "realtime",
         ParameterDescriptor(
-            description="realtime (wall-clock paced) or lockstep (waits for each command, DESIGN.md)",
+            description=(
+                "realtime (wall-clock paced) or lockstep (waits for each command, DESIGN.md)"
+            ),
             additional_constraints="one of: realtime, lockstep",
             read_only=True,
         ),
@@ -351,7 +353,8 @@ class NodeSettings:
         period_ns = round(1e9 / control_rate)
         if substeps is None:
             raise SimSettingsError(
-                f"physics_rate {physics_rate} Hz must be an integer multiple of control_rate {control_rate} Hz "
+                f"physics_rate {physics_rate} Hz must be an integer multiple of "
+                f"control_rate {control_rate} Hz "
                 "that divides the control period in whole nanoseconds"
             )
         config = SimConfig(
@@ -458,7 +461,8 @@ class SimulatorNode(GuardedNode):
             reason = check_parameter(parameter.name, parameter.value)
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
-        # Checks across parameters (e.g. command_timeout must exceed the control period), as at start.
+        # Checks across parameters (e.g. command_timeout must exceed the control period), as at
+        # start.
         if all(self.has_parameter(name) for name in PARAMETERS):  # not while declaring
             values = {**self._values(), **{p.name: p.value for p in parameters}}
             try:
@@ -574,7 +578,10 @@ class SimulatorNode(GuardedNode):
             response.message = f"cannot fly structure {structure_id!r}: {error}"
             return response
         response.success = True
-        response.message = f"reset to the initial pose with structure {structure_id!r} at t = {self.sim.time:.3f} s"
+        response.message = (
+            f"reset to the initial pose with structure {structure_id!r} "
+            f"at t = {self.sim.time:.3f} s"
+        )
         return response
 
     def _on_inject_fault(
@@ -646,7 +653,8 @@ class SimulatorNode(GuardedNode):
         self.commanded = self.diverged = False
         self.marker_pub.publish(clear_markers_msg(self.settings.world_frame))
         self.get_logger().info(
-            f"flying structure {structure_id!r} ({structure.n} modules, {structure.total_mass:.2f} kg)"
+            f"flying structure {structure_id!r} "
+            f"({structure.n} modules, {structure.total_mass:.2f} kg)"
         )
         self._publish()
 

@@ -55,7 +55,8 @@ def spin_node(
     ----------
     make_node : callable
         Builds the node (after ``rclpy.init``). A ModquadError, ParameterException or one of
-        ``startup_errors`` raised here is printed as ``<name>: error: ...`` and gives exit status 2.
+        ``startup_errors`` raised here is printed as ``<name>: error: ...`` and gives exit
+        status 2.
     threads : int
         1: a single-threaded executor; more: a multi-threaded one with that many threads.
     on_stop : callable or None
