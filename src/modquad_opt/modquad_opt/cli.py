@@ -22,6 +22,7 @@ from collections.abc import Sequence
 import os
 import sys
 import time
+from typing import cast, TYPE_CHECKING
 
 import numpy as np
 
@@ -29,10 +30,13 @@ from modquad_common.cli_types import finite_float
 from modquad_common.errors import ModquadError
 
 from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE
-from .inventory import load_inventory, shipped_inventory_names
+from .inventory import load_inventory, Module, shipped_inventory_names
 from .limits import MAX_TIME_LIMIT, quote
 from .optimizer import Progress, StopReason
 from .planner import METHODS, plan, PlannerSettings, PlanResult
+
+if TYPE_CHECKING:
+    from .reconfigure import Reconfiguration
 
 PROG = "modquad-plan"
 
@@ -97,7 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--no-hover-constraint",
         action="store_true",
-        help="default/exhaustive methods: allow layouts that cannot hover within every module's max_thrust",
+        help="default/exhaustive methods: allow layouts that cannot hover within every module's "
+        "max_thrust",
     )
     parser.add_argument("--output", help="write the result to FILE.json or FILE.yaml")
     parser.add_argument("--plot", help="draw the layout and convergence curve to FILE.png")
@@ -143,7 +148,8 @@ class _ProgressPrinter:
             return
         self.last = now
         print(
-            f"[{PROG}] generation {progress.generation:4d}  best fitness {progress.best_fitness:.6g}  "
+            f"[{PROG}] generation {progress.generation:4d}  best fitness "
+            f"{progress.best_fitness:.6g}  "
             f"evaluations {progress.evaluations}  {progress.elapsed:.2f} s",
             file=sys.stderr,
             flush=True,
@@ -164,10 +170,14 @@ def layout_ascii(cells: np.ndarray) -> str:
 def summary(result: PlanResult) -> str:
     s = result.structure
     lines = [
-        f"method {result.settings.method}, seed {result.seed}, {s.n} modules, total mass {s.total_mass:.3f} kg",
-        f"fitness {result.fitness:.6g}  cond(D_bar) {result.condition:.6g}  sigma_min {result.sigma_min:.6g}",
-        f"hover thrust margin {result.hover_margin:.3f} N (max hover thrust {result.hover_thrusts.max():.2f} N)",
-        f"{result.evaluations} evaluations, {result.generations} generations, {result.wall_time:.3f} s, "
+        f"method {result.settings.method}, seed {result.seed}, {s.n} modules, total mass "
+        f"{s.total_mass:.3f} kg",
+        f"fitness {result.fitness:.6g}  cond(D_bar) {result.condition:.6g}  sigma_min "
+        f"{result.sigma_min:.6g}",
+        f"hover thrust margin {result.hover_margin:.3f} N (max hover thrust "
+        f"{result.hover_thrusts.max():.2f} N)",
+        f"{result.evaluations} evaluations, {result.generations} generations, "
+        f"{result.wall_time:.3f} s, "
         f"stopped by {result.stopped_by}",
         "layout (module numbers, y up):",
         layout_ascii(s.cells),
@@ -185,7 +195,9 @@ def _strip_path(plot_path: str) -> str:
     return f"{root}_sequence{ext or '.png'}"
 
 
-def _replan(args, modules, settings: PlannerSettings):
+def _replan(
+    args: argparse.Namespace, modules: Sequence[Module], settings: PlannerSettings
+) -> tuple[Reconfiguration, PlanResult]:
     """Re-plan in-process from the structure file ``args.from_plan`` (``--from``)."""
     from .reconfigure import reconfigure, ReconfigureSettings
     from .reconfigure_report import plan_result
@@ -199,7 +211,8 @@ def _replan(args, modules, settings: PlannerSettings):
     limit = None if args.max_moves is None or args.max_moves < 0 else args.max_moves
     seed = settings.seed
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy % 2**62)
+        # a SeedSequence made without arguments draws its entropy as one int
+        seed = cast(int, np.random.SeedSequence().entropy) % 2**62
     replan_settings = ReconfigureSettings(
         max_moves=limit,
         pareto=not args.no_pareto,

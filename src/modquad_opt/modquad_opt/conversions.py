@@ -39,7 +39,9 @@ _CUBE_HEIGHT_FRACTION = 0.25
 
 
 class StructureMessageError(StructureError):
-    """A FlightStructure message is inconsistent (AIM length, positions that disagree with the AIM)."""
+    """A FlightStructure message is inconsistent (AIM length, positions that disagree with the
+    AIM).
+    """
 
 
 # ------------------------------------------------------------------ modules
@@ -66,7 +68,8 @@ def modules_from_msgs(msgs: Sequence[ModuleMsg]) -> tuple[Module, ...]:
 
     Raises :class:`~modquad_opt.errors.InvalidModuleError` naming the module and field for an
     empty id or a NaN/inf/non-positive mass, inertia or max_thrust, and the inventory errors of
-    :func:`~modquad_opt.inventory.validate_modules` (empty, n < 3, n over the limit, duplicate ids).
+    :func:`~modquad_opt.inventory.validate_modules` (empty, n < 3, n over the limit, duplicate
+    ids).
     """
     check_module_count(len(msgs))  # before any module: a huge request costs nothing more
     modules = []
@@ -166,7 +169,8 @@ def structure_from_msg(msg: FlightStructureMsg) -> FlightStructure:
     error = float(np.max(np.abs(positions - structure.positions)))
     if not error <= POSITION_TOLERANCE:
         raise StructureMessageError(
-            f"the positions disagree with the AIM by up to {error:.3g} m (tolerance {POSITION_TOLERANCE} m)"
+            f"the positions disagree with the AIM by up to {error:.3g} m (tolerance "
+            f"{POSITION_TOLERANCE} m)"
         )
     return structure
 
@@ -243,8 +247,9 @@ def markers(structure: FlightStructure, stamp: Time, frame_id: str = MARKER_FRAM
     """The layout as a MarkerArray in ``frame_id`` (namespace ``layout``), centred at the origin.
 
     First a DELETEALL (so a smaller new layout leaves no stale cubes), then per module i a CUBE
-    (id i, side 0.95 ``module_size`` so docked neighbours stay apart, coloured by mass from blue = lightest to red = heaviest) at d_i,
-    and its id as TEXT_VIEW_FACING above it (id n + i).
+    (id i, side 0.95 ``module_size`` so docked neighbours stay apart, coloured by mass from
+    blue = lightest to red = heaviest) at d_i, and its id as TEXT_VIEW_FACING above it
+    (id n + i).
     """
     size = float(structure.module_size)  # m
     masses = structure.masses

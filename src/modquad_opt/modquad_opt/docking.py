@@ -140,6 +140,7 @@ def _possible(task: _Task, placed: dict[str, Cell]) -> bool:
     if task.kind == "drop":
         rest = [c for i, c in placed.items() if i != task.module_id]
         return bool(rest) and is_connected(rest)
+    assert task.target is not None  # only a drop has no target
     occupied = {c for i, c in placed.items() if i != task.module_id}
     if task.target in occupied:
         return False
@@ -153,13 +154,18 @@ def _apply(task: _Task, placed: dict[str, Cell]) -> dict[str, Cell]:
     if task.kind == "drop":
         del out[task.module_id]
     else:
+        assert task.target is not None  # only a drop has no target
         out[task.module_id] = task.target
     return out
 
 
 def _step_record(
-    task: _Task, before: dict[str, Cell], after: dict[str, Cell], scorer, parking=False
-):
+    task: _Task,
+    before: dict[str, Cell],
+    after: dict[str, Cell],
+    scorer: _Scorer,
+    parking: bool = False,
+) -> DockingStep:
     fit, margin, over = scorer(after)
     return DockingStep(
         kind=task.kind,
@@ -173,7 +179,7 @@ def _step_record(
     )
 
 
-def _exact_order(tasks: list[_Task], placed: dict[str, Cell], scorer) -> list[int] | None:
+def _exact_order(tasks: list[_Task], placed: dict[str, Cell], scorer: _Scorer) -> list[int] | None:
     """Best worst-margin order of direct steps by a programme over subsets, or None."""
     m = len(tasks)
     full = (1 << m) - 1
@@ -211,14 +217,18 @@ def _exact_order(tasks: list[_Task], placed: dict[str, Cell], scorer) -> list[in
 
 
 def _greedy(
-    tasks: list[_Task], placed: dict[str, Cell], scorer, targets: dict[str, Cell], passive
-):
+    tasks: list[_Task],
+    placed: dict[str, Cell],
+    scorer: _Scorer,
+    targets: dict[str, Cell],
+    passive: frozenset[str],
+) -> tuple[list[DockingStep], dict[str, Cell]]:
     """Direct step of best margin first; park a module when no direct step is possible.
 
     A parked module may not return before some other step was made (no undoing a parking).
     """
     pending = list(tasks)
-    steps = []
+    steps: list[DockingStep] = []
     limit = 3 * len(tasks) + 10
     tabu: set[str] = set()
     while pending:
@@ -300,7 +310,9 @@ def _shortest(placed, targets, scorer, passive, max_expansions):
 
     counter = 0
     start = dict(placed)
-    queue = [(h(start), np.inf, counter, 0, start, [])]
+    queue: list[tuple[float, float, int, int, dict[str, Cell], list[tuple[_Task, bool]]]] = [
+        (h(start), np.inf, counter, 0, start, [])
+    ]
     done: set[frozenset] = set()
     while queue and len(done) < max_expansions:
         _, neg_parent, _, g, state, path = heapq.heappop(queue)

@@ -100,7 +100,8 @@ class ExhaustiveSettings:
             or not 1 <= self.max_modules <= polyomino.MAX_CELLS
         ):
             raise SettingsError(
-                f"max_modules must be an integer in 1..{polyomino.MAX_CELLS}, got {self.max_modules!r}"
+                f"max_modules must be an integer in 1..{polyomino.MAX_CELLS}, got "
+                f"{self.max_modules!r}"
             )
 
 
@@ -195,7 +196,8 @@ def _moments(
     w = geom.features @ masses_t  # (5, A)
     du = w[0] / total
     dv = w[1] / total
-    # Parallel axis: sum (u - du)^2 = suu + n du^2 (sum u = 0); sum m (u - du)^2 = sum m u^2 - M du^2.
+    # Parallel axis: sum (u - du)^2 = suu + n du^2 (sum u = 0);
+    # sum m (u - du)^2 = sum m u^2 - M du^2.
     ndu = n * du
     ndv = n * dv
     mdu = total * du
@@ -244,10 +246,10 @@ def shape_hover_margins(
     """Hover thrust margins (A,), N, of one non-collinear shape under many assignments.
 
     The minimum-norm hover forces are vertical, f_k = a + b u_k + c v_k (u, v about the geometric
-    centre); sum f = M g gives a = M g / n and the zero-torque conditions about the mass centre give
-    [[suu, suv], [suv, svv]] [b, c] = M g (du, dv), with (du, dv) the mass centre offset: the same
-    allocation as :func:`fitness.hover_thrusts_cells`. ``thrust_matrix[r, k]`` is the max thrust (N)
-    of the module at cell k; the margin is min_k (max thrust - |f_k|).
+    centre); sum f = M g gives a = M g / n and the zero-torque conditions about the mass centre
+    give [[suu, suv], [suv, svv]] [b, c] = M g (du, dv), with (du, dv) the mass centre offset: the
+    same allocation as :func:`fitness.hover_thrusts_cells`. ``thrust_matrix[r, k]`` is the max
+    thrust (N) of the module at cell k; the margin is min_k (max thrust - |f_k|).
     """
     shape = np.asarray(shape)
     if is_collinear(shape):
@@ -329,9 +331,12 @@ def plan_exhaustive(
     if n > settings.max_modules:
         layouts = estimate_evaluations(model, settings)
         raise ExhaustiveTooLargeError(
-            f"exhaustive search over n = {n} modules exceeds max_modules = {settings.max_modules}: "
-            f"{count_layouts(n):.3g} layouts, about {layouts:.3g} to evaluate after the exact cuts, "
-            f"roughly {_duration(layouts / LAYOUTS_PER_SECOND)} at {LAYOUTS_PER_SECOND:.0e} layouts/s"
+            f"exhaustive search over n = {n} modules exceeds max_modules = "
+            f"{settings.max_modules}: "
+            f"{count_layouts(n):.3g} layouts, about {layouts:.3g} to evaluate after the exact "
+            "cuts, "
+            f"roughly {_duration(layouts / LAYOUTS_PER_SECOND)} at {LAYOUTS_PER_SECOND:.0e} "
+            "layouts/s"
         )
     order = _group_order(model, settings)
     if order == 1:
@@ -381,8 +386,8 @@ def run_exhaustive(
     Returns
     -------
     OptimizerResult
-        ``cells`` (n, 2), module 1 at (0, 0), and ``fitness`` (by :func:`fitness.evaluate_cells`) of
-        the best layout; ``evaluations`` = layouts evaluated (see :func:`count_layouts` for the
+        ``cells`` (n, 2), module 1 at (0, 0), and ``fitness`` (by :func:`fitness.evaluate_cells`)
+        of the best layout; ``evaluations`` = layouts evaluated (see :func:`count_layouts` for the
         number represented); ``generations`` = shapes completed; ``best_fitness_history[k]`` /
         ``best_cells_history[k]`` = best after shape k + 1. ``stopped_by`` is "complete" when
         every shape was evaluated (the result is the exact global optimum, the first maximiser in

@@ -20,10 +20,14 @@ from collections.abc import Sequence
 import os
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ModquadError
+
+if TYPE_CHECKING:
+    from .structure import FlightStructure
 
 PROG = "modquad-replan-fault"
 
@@ -53,7 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def wait_for_dead_module(structure_topic: str, states_topic: str, timeout: float):
+def wait_for_dead_module(
+    structure_topic: str, states_topic: str, timeout: float
+) -> tuple[FlightStructure, tuple[str, ...]]:
     """(flying FlightStructure, dead ids) from the topics, or raise ModquadError on timeout."""
     import rclpy
     from rclpy.context import Context
@@ -75,10 +81,10 @@ def wait_for_dead_module(structure_topic: str, states_topic: str, timeout: float
     executor.add_node(node)
     seen: dict = {}
 
-    def on_structure(msg) -> None:
+    def on_structure(msg: FlightStructureMsg) -> None:
         seen["structure"] = (msg.structure_id, msg)
 
-    def on_states(msg) -> None:
+    def on_states(msg: ModuleStateArray) -> None:
         current = seen.get("structure")
         if current is None or msg.structure_id != current[0]:
             return

@@ -12,6 +12,7 @@ libyaml's event parser under a Python composer (~5 s per MB), and the small byte
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import json
 import os
 from pathlib import Path
@@ -22,7 +23,7 @@ import numpy as np
 import yaml
 from yaml.composer import Composer
 from yaml.constructor import SafeConstructor
-from yaml.nodes import CollectionNode, MappingNode, SequenceNode
+from yaml.nodes import CollectionNode, MappingNode, Node, SequenceNode
 from yaml.resolver import Resolver
 
 from .errors import ModquadError
@@ -38,7 +39,7 @@ except ImportError:  # pragma: no cover - a PyYAML built without libyaml
     class _EventParser(Reader, Scanner, Parser):  # type: ignore[no-redef]
         """The pure-Python reader + scanner + parser (events only)."""
 
-        def __init__(self, stream) -> None:
+        def __init__(self, stream: str | bytes) -> None:
             Reader.__init__(self, stream)
             Scanner.__init__(self)
             Parser.__init__(self)
@@ -116,12 +117,16 @@ class _BoundedComposer(Composer):
     the alias-expanded size of the document.
     """
 
+    #: Provided by the event parser this composer is mixed with (see BoundedSafeLoader).
+    check_event: Callable[..., bool]
+
     def __init__(self) -> None:
         super().__init__()
         self._depth = 0
         self._aliases = 0
 
-    def compose_node(self, parent, index):
+    # ``index`` is the position in a sequence or the key node in a mapping
+    def compose_node(self, parent: Node | None, index: Any) -> Node | None:
         if self.check_event(yaml.AliasEvent):
             self._aliases += 1
             if self._aliases > MAX_YAML_ALIASES:
@@ -134,7 +139,7 @@ class _BoundedComposer(Composer):
         finally:
             self._depth -= 1
 
-    def compose_document(self):
+    def compose_document(self) -> Node | None:
         node = super().compose_document()
         _check_expanded_size(node)
         return node
@@ -144,7 +149,7 @@ class _LimitExceeded(Exception):
     """A bound of the YAML loader was hit (turned into the caller's named error)."""
 
 
-def _children(node) -> list:
+def _children(node: Node | None) -> list[Node]:
     if isinstance(node, SequenceNode):
         return list(node.value)
     if isinstance(node, MappingNode):
@@ -152,7 +157,7 @@ def _children(node) -> list:
     return []
 
 
-def _check_expanded_size(root) -> None:
+def _check_expanded_size(root: Node | None) -> None:
     """Refuse a node graph whose alias-expanded tree is larger than MAX_DOCUMENT_NODES nodes,
     deeper than MAX_NESTING_DEPTH, or recursive (an alias inside its own anchor). Iterative and
     memoised by node identity: linear in the composed (not the expanded) size.
@@ -160,7 +165,7 @@ def _check_expanded_size(root) -> None:
     size: dict[int, int] = {}
     depth: dict[int, int] = {}
     on_path: set[int] = set()
-    stack = [(root, False)]
+    stack: list[tuple[Node | None, bool]] = [(root, False)]
     while stack:
         node, children_done = stack.pop()
         key = id(node)
@@ -193,7 +198,7 @@ def _check_expanded_size(root) -> None:
 class BoundedSafeLoader(_BoundedComposer, _EventParser, SafeConstructor, Resolver):
     """A safe YAML loader (plain data only) with the bounds of :class:`_BoundedComposer`."""
 
-    def __init__(self, stream) -> None:
+    def __init__(self, stream: str | bytes) -> None:
         _EventParser.__init__(self, stream)
         _BoundedComposer.__init__(self)
         SafeConstructor.__init__(self)

@@ -115,7 +115,7 @@ def make_module(module_id: object, mass: object, inertia: object, max_thrust: ob
         )
     moments = tuple(
         check_inertia(j, f"{name}: inertia[{k}]", InvalidModuleError)
-        for k, j in enumerate(inertia)  # type: ignore[call-overload]
+        for k, j in enumerate(inertia)
     )
     return Module(
         id=module_id,  # type: ignore[arg-type]

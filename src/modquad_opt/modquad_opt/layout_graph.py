@@ -7,7 +7,7 @@ layouts here have at most a few hundred cells and these tests run once per searc
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import numpy.typing as npt
@@ -73,7 +73,7 @@ def articulation_points(occupied: Iterable[Cell]) -> set[Cell]:
     cut: set[Cell] = set()
     root_children = 0
     # Stack of (cell, parent, iterator over neighbours).
-    stack = [(root, None, iter(neighbours(root)))]
+    stack: list[tuple[Cell, Cell | None, Iterator[Cell]]] = [(root, None, iter(neighbours(root)))]
     while stack:
         cell, parent, todo = stack[-1]
         advanced = False

@@ -21,8 +21,9 @@ from .inventory import Module
 
 #: Quadcopter + docking frame, kg (the paper's lightest module is 1 kg: no equipment).
 FRAME_MASS = 1.0
-#: Max thrust of a module's quadcopter, N: 4 motors of 15 N with 10-inch propellers. A 5.5 kg module
-#: alone hovers at 54 N (90 %); in a structure the load is shared (about M g / n per module).
+#: Max thrust of a module's quadcopter, N: 4 motors of 15 N with 10-inch propellers. A 5.5 kg
+#: module alone hovers at 54 N (90 %); in a structure the load is shared (about M g / n per
+#: module).
 MAX_THRUST = 60.0
 #: Paper Sec. V-B: module masses drawn from U(1, 5.5) kg.
 MASS_RANGE = (1.0, 5.5)

@@ -1,4 +1,5 @@
-"""Plan through a running planner_node over ROS 2 (``modquad-plan --service``), without the ros2 CLI.
+"""Plan through a running planner_node over ROS 2 (``modquad-plan --service``), without the
+ros2 CLI.
 
 The request carries the modules and the method, seed and time limit of the settings (seed None
 -> -1 = the node's seed parameter; time_limit 0 = no limit). The node plans with its own
@@ -90,9 +91,11 @@ def plan_via_service(
             ) from None
         if not client.wait_for_service(timeout_sec=timeout):
             raise PlanServiceError(
-                f"service {service_name} is not available after {timeout:g} s: is planner_node running "
+                f"service {service_name} is not available after {timeout:g} s: is planner_node "
+                "running "
                 f"(same ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
-                f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'unset')})?"
+                "ROS_AUTOMATIC_DISCOVERY_RANGE="
+                f"{os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'unset')})?"
             )
         request = PlanStructure.Request(
             modules=modules_to_msgs(modules),
@@ -114,7 +117,8 @@ def plan_via_service(
     result = plan_result_from_reply(response, settings)
     if not math.isclose(result.structure.module_size, settings.module_size, rel_tol=1e-12):
         raise PlanServiceError(
-            f"the node planned with module_size {result.structure.module_size} m, not the requested "
+            f"the node planned with module_size {result.structure.module_size} m, not the "
+            "requested "
             f"{settings.module_size} m: set its module_size parameter, or plan without --service"
         )
     expected = structure_fitness(
@@ -125,7 +129,8 @@ def plan_via_service(
     ):
         raise PlanServiceError(
             f"the node's fitness {result.fitness:.9g} is not that of lambda1={settings.lambda1}, "
-            f"lambda2={settings.lambda2} ({expected:.9g}): the node uses other weights; set its lambda1/"
+            f"lambda2={settings.lambda2} ({expected:.9g}): the node uses other weights; set its "
+            "lambda1/"
             "lambda2 parameters, or plan without --service"
         )
     return result

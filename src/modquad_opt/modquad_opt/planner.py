@@ -1,9 +1,10 @@
 """The planning front door: modules + settings -> the best flight structure and its statistics.
 
-Dispatches to the optimizers (:class:`~.optimizer.Optimizer`: ``default`` = the iterated local search, the paper's GA presets ``ga1``/``ga2``,
-the ``exhaustive`` baseline), then re-evaluates the winner with the plain per-structure forms
-(SVD of D_bar, pinv hover allocation) so every reported figure comes from the reference
-computation, not the optimizer's vectorised shortcut. Used by the CLI and the planner node.
+Dispatches to the optimizers (:class:`~.optimizer.Optimizer`: ``default`` = the iterated local
+search, the paper's GA presets ``ga1``/``ga2``, the ``exhaustive`` baseline), then re-evaluates
+the winner with the plain per-structure forms (SVD of D_bar, pinv hover allocation) so every
+reported figure comes from the reference computation, not the optimizer's vectorised shortcut.
+Used by the CLI and the planner node.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ from .optimizer import Budget, Optimizer, OptimizerResult, ProgressCallback, Sto
 from .structure import FlightStructure
 
 METHODS = ("default", "ga1", "ga2", "exhaustive")
-#: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message field;
-#: the planner node's ``seed`` parameter has the same upper bound.
+#: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message
+#: field; the planner node's ``seed`` parameter has the same upper bound.
 SEED_BOUND = 2**62
 
 
@@ -117,8 +118,8 @@ class PlanResult:
 
     ``fitness``, ``condition`` and ``sigma_min`` come from an SVD of D_bar of the returned
     structure; ``hover_thrusts`` (N, per module) and ``hover_margin`` (N, min of max_thrust -
-    hover thrust) from pinv(W). ``best_fitness_history[k]`` / ``best_cells_history[k]`` are the best
-    after generation k (0 = initial population). ``wall_time`` is the optimizer's time in s.
+    hover thrust) from pinv(W). ``best_fitness_history[k]`` / ``best_cells_history[k]`` are the
+    best after generation k (0 = initial population). ``wall_time`` is the optimizer's time in s.
     """
 
     structure: FlightStructure
@@ -253,7 +254,7 @@ def plan_result_for(
         evaluations=int(evaluations),
         generations=int(generations),
         wall_time=wall_time,
-        stopped_by=stopped_by,
+        stopped_by=StopReason(stopped_by),
         best_fitness_history=best_fitness_history,
         best_cells_history=best_cells_history,
     )

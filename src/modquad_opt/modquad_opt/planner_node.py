@@ -12,10 +12,10 @@ Interfaces (default names, all remappable):
   by the ``structure_file`` parameter.
 
 Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, lambda3,
-time_limit, exhaustive_time_limit (the limit of an exhaustive plan that asks for none), hover_constraint,
-structure_file (confined to structure_dirs, read-only), marker_frame (read-only). Changes are
-validated against the named ranges of :mod:`.limits`; a rejected change leaves the old value and
-returns the reason.
+time_limit, exhaustive_time_limit (the limit of an exhaustive plan that asks for none),
+hover_constraint, structure_file (confined to structure_dirs, read-only), marker_frame
+(read-only). Changes are validated against the named ranges of :mod:`.limits`; a rejected change
+leaves the old value and returns the reason.
 
 The services use ``PLAN_SERVICE_QOS`` (depth 256): a burst of clients is queued, not dropped,
 and every request is then planned or refused as busy within milliseconds. A plan that finds no
@@ -95,7 +95,8 @@ PARAMETERS = {
     "seed": (
         -1,
         describe(
-            "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan (reported)",
+            "RNG seed used when a request's seed is negative; -1 = a fresh seed per plan "
+            "(reported)",
             int_range=(-1, SEED_BOUND),
         ),
     ),
@@ -138,7 +139,8 @@ PARAMETERS = {
     "exhaustive_time_limit": (
         EXHAUSTIVE_TIME_LIMIT,
         describe(
-            "Wall-time limit of an exhaustive plan whose time limit (request or time_limit parameter) "
+            "Wall-time limit of an exhaustive plan whose time limit (request or time_limit "
+            "parameter) "
             "is 0 = none, s; 0 = exhaustive plans may run unbounded",
             float_range=(0.0, MAX_TIME_LIMIT),
         ),
@@ -146,14 +148,16 @@ PARAMETERS = {
     "hover_constraint": (
         True,
         describe(
-            "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts stay within "
+            "default/exhaustive methods: accept only layouts whose minimum-norm hover thrusts "
+            "stay within "
             "every module's max_thrust"
         ),
     ),
     "structure_file": (
         "",
         describe(
-            "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or when set; "
+            "Saved structure file (.json/.yaml from modquad-plan --output) to publish at start or "
+            "when set; "
             "'' = none. It must lie inside one of structure_dirs; a file that cannot be loaded is "
             "rejected with the reason"
         ),
@@ -162,7 +166,8 @@ PARAMETERS = {
         list(DEFAULT_STRUCTURE_DIRS),
         describe(
             "Directories structure_file may point into (read-only: set at start). "
-            f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are paths, "
+            f"'{PACKAGE_PREFIX}modquad_opt' = the package's share directory; other entries are "
+            "paths, "
             "relative ones from the node's working directory ('.')",
             read_only=True,
         ),
@@ -389,7 +394,8 @@ class PlannerNode(GuardedNode):
                 modules = conversions.modules_from_msgs(request.modules)
                 settings = self._request_settings(request)
                 self.get_logger().info(
-                    f"planning {len(modules)} modules with {settings.method} (seed {settings.seed}, "
+                    f"planning {len(modules)} modules with {settings.method} (seed "
+                    f"{settings.seed}, "
                     f"time limit {settings.time_limit} s)"
                 )
                 replan = None
@@ -432,13 +438,15 @@ class PlannerNode(GuardedNode):
         if result.stopped_by == StopReason.CANCELLED:
             reply.success = False
             reply.message = (
-                f"cancelled after {result.generations} generations; the structure is the best so far "
+                f"cancelled after {result.generations} generations; the structure is the best so "
+                "far "
                 "(not published)"
             )
             return reply, result
         self._publish(reply.structure, result.structure)
         self.get_logger().info(
-            f"planned {result.structure.n} modules: fitness {result.fitness:.6g}, {result.evaluations} "
+            f"planned {result.structure.n} modules: fitness {result.fitness:.6g}, "
+            f"{result.evaluations} "
             f"evaluations, {result.wall_time:.3f} s, stopped by {result.stopped_by}; structure_id "
             f"{reply.structure.structure_id}"
         )

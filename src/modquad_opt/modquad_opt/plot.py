@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ModquadError
 from .files import display_path
 from .planner import PlanResult
+
+if TYPE_CHECKING:
+    from .reconfigure import Reconfiguration
 
 
 class PlotFileError(ModquadError):
@@ -58,7 +62,8 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
     ax_layout.set_ylabel("y (m)")
     ax_layout.legend(loc="upper right", fontsize=8)
     ax_layout.set_title(
-        f"{s.n} modules, {result.settings.method}: fitness {result.fitness:.4g}, cond {result.condition:.3g}"
+        f"{s.n} modules, {result.settings.method}: fitness {result.fitness:.4g}, cond "
+        f"{result.condition:.3g}"
     )
     fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax_layout, label="module mass (kg)")
     history = np.asarray(result.best_fitness_history, dtype=float)
@@ -91,7 +96,7 @@ def plot_result(result: PlanResult, path: str | Path) -> Path:
 STRIP_MAX_PANELS = 16
 
 
-def plot_sequence(result, path: str | Path) -> Path:
+def plot_sequence(result: Reconfiguration, path: str | Path) -> Path:
     """Draw a re-plan's docking sequence as a strip of small layouts into ``path``.
 
     ``result`` is a :class:`~modquad_opt.reconfigure.Reconfiguration`. Panel 0 is the current
@@ -107,12 +112,17 @@ def plot_sequence(result, path: str | Path) -> Path:
 
     specs = {m.id: m for m in result.current.modules} | {m.id: m for m in result.modules}
     current = result.current
-    placed = {m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist())}
-    frames = [(dict(placed), None, "current")]
+    placed: dict[str, tuple[int, ...]] = {
+        m.id: tuple(c) for m, c in zip(current.modules, current.cells.tolist(), strict=True)
+    }
+    frames: list[tuple[dict[str, tuple[int, ...]], str | None, str]] = [
+        (dict(placed), None, "current")
+    ]
     for k, step in enumerate(result.sequence.steps, start=1):
         if step.kind == "drop":
             placed.pop(step.module_id)
         else:
+            assert step.to_cell is not None  # only a drop has no target cell
             placed[step.module_id] = step.to_cell
         title = f"{k}: {step.kind} {step.module_id}\n{step.hover_margin:.1f} N"
         frames.append((dict(placed), step.module_id, title))
@@ -125,7 +135,7 @@ def plot_sequence(result, path: str | Path) -> Path:
     norm = Normalize(vmin=min(masses), vmax=max(max(masses), min(masses) + 1e-9))
     cmap = plt.get_cmap("viridis")
     fig, axes = plt.subplots(1, len(frames), figsize=(1.8 * len(frames), 2.4), squeeze=False)
-    for ax, (layout, mover, title) in zip(axes[0], frames):
+    for ax, (layout, mover, title) in zip(axes[0], frames, strict=True):
         for module_id, (x, y) in layout.items():
             spec = specs[module_id]
             face = "lightgrey" if spec.max_thrust == 0.0 else cmap(norm(spec.mass))

@@ -10,8 +10,8 @@ without a duplicate check, and then keeps one representative per orbit of a symm
 * ``DIHEDRAL`` (order 8): ``KLEIN`` plus the 90/270 degree rotations and the two diagonal
   reflections. Its orbits are the free polyominoes (OEIS A000105).
 
-Cells are integer (x, y) grid coordinates (units of the module size l). Every shape returned here is
-normalised: minimum x and minimum y are 0 and cells are sorted lexicographically by (x, y).
+Cells are integer (x, y) grid coordinates (units of the module size l). Every shape returned here
+is normalised: minimum x and minimum y are 0 and cells are sorted lexicographically by (x, y).
 """
 
 from __future__ import annotations
@@ -219,7 +219,8 @@ def orbit_representatives(n: int, group_order: int) -> tuple[IntArray, npt.NDArr
     shapes : int array (S, n, 2)
         The lexicographically smallest normalised member of each orbit (sorted by that key).
     sizes : int array (S,)
-        Number of fixed polyominoes in each orbit (divides the group order); they sum to A001168(n).
+        Number of fixed polyominoes in each orbit (divides the group order); they sum to
+        A001168(n).
     """
     _check_n(n)
     if group_order not in GROUPS:

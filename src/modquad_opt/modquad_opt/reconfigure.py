@@ -34,6 +34,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -53,6 +54,9 @@ from .inventory import Module, validate_modules
 from .layout_graph import articulation_points, as_cells, Cell, components, free_border, neighbours
 from .replan_exact import exact_front, EXACT_MAX_MODULES
 from .structure import FlightStructure
+
+if TYPE_CHECKING:
+    from .optimizer import Progress
 
 IntArray = npt.NDArray[np.int64]
 
@@ -239,6 +243,7 @@ class _Problem:
             return int(self.moves(cells)), cells
         for sx, sy in _MIRRORS if mirrors else _MIRRORS[:1]:
             image = cells * np.array([sx, sy], dtype=np.int64)
+            shifts: list[IntArray] | IntArray
             if not np.any(self.common):
                 shifts = [image.min(axis=0) * 0]
             else:
@@ -252,7 +257,9 @@ class _Problem:
         return best
 
 
-def _build_problem(current: FlightStructure, modules: tuple[Module, ...], settings) -> tuple:
+def _build_problem(
+    current: FlightStructure, modules: tuple[Module, ...], settings: ReconfigureSettings
+) -> tuple:
     where = {m.id: k for k, m in enumerate(current.modules)}
     new_ids = tuple(m.id for m in modules if m.id not in where)
     passive_new = [m.id for m in modules if m.id not in where and m.passive]
@@ -578,7 +585,7 @@ def _start_layout(problem: _Problem) -> IntArray:
             k = int(np.argmax(key)) if np.any(np.isfinite(key)) else 0
         else:
             k = 0
-        placed[i] = tuple(int(v) for v in border[k])
+        placed[i] = (int(border[k][0]), int(border[k][1]))
     return np.array([placed[i] for i in range(n)], dtype=np.int64)
 
 
@@ -586,7 +593,12 @@ def _start_layout(problem: _Problem) -> IntArray:
 # Front door.
 
 
-def _scratch_layout(modules, current, settings, rng) -> tuple[IntArray, int]:
+def _scratch_layout(
+    modules: Sequence[Module],
+    current: FlightStructure,
+    settings: ReconfigureSettings,
+    rng: np.random.Generator,
+) -> tuple[IntArray, int]:
     """The default optimizer's layout for the new inventory (no knowledge of the current one)
     and the fitness evaluations it made (as of its last progress report if it failed).
     """
@@ -600,7 +612,7 @@ def _scratch_layout(modules, current, settings, rng) -> tuple[IntArray, int]:
     search = LocalSearchSettings(hover_constraint=settings.hover_constraint)
     reported = [0]
 
-    def track(progress) -> None:
+    def track(progress: Progress) -> None:
         reported[0] = int(progress.evaluations)
 
     try:

@@ -25,7 +25,9 @@ EXACT_MAX_MODULES = 7
 IntArray = npt.NDArray[np.int64]
 
 
-def _fewest_moves(cells: IntArray, anchor: IntArray, fixed: npt.NDArray[np.bool_]):
+def _fewest_moves(
+    cells: IntArray, anchor: IntArray, fixed: npt.NDArray[np.bool_]
+) -> tuple[IntArray, IntArray]:
     """Moves (P,) and the translation (P, 2) achieving them for layouts of the common modules.
 
     A translation t leaves module j in place iff t = anchor_j - cell_j = d_j, so the best one is

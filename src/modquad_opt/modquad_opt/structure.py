@@ -80,7 +80,8 @@ def aim_to_tree(aim: npt.ArrayLike) -> tuple[IntArray, IntArray]:
             if aim[j, q] != i + 1:
                 raise AsymmetricLinkError(
                     f"face f{p + 1} of module {i + 1} docks module {j + 1}, but face f{q + 1} of "
-                    f"module {j + 1} holds {aim[j, q] or 'nothing'} (links must be mirrored on opposite faces)"
+                    f"module {j + 1} holds {aim[j, q] or 'nothing'} (links must be mirrored on "
+                    "opposite faces)"
                 )
     links = int(np.count_nonzero(aim)) // 2
     if links != n - 1:

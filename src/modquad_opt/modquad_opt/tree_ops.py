@@ -412,7 +412,9 @@ def dfs_tree_search(
 def crossover_given(
     aim: npt.ArrayLike, r: int, left: tuple[int, int], right_face: tuple[int, int]
 ) -> IntArray | None:
-    """The child of one attempt with cut module r and faces L, R (0-based), or None if infeasible."""
+    """The child of one attempt with cut module r and faces L, R (0-based), or None if
+    infeasible.
+    """
     chr_ = np.array(aim, dtype=np.int64)
     _, _, df, right = dfs_tree_search(chr_, r)
     for i, p in df:  # delete the current docking connection

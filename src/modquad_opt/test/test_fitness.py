@@ -120,7 +120,8 @@ def test_hover_allocation_min_norm_balances_weight_and_torque():
     f[:, 2] = thrust
     assert f[:, 2].sum() == pytest.approx(s.total_mass * GRAVITY)
     np.testing.assert_allclose(np.cross(s.positions, f).sum(axis=0), 0.0, atol=1e-9)
-    # not proportional to mass when masses differ, yet no more energy than the mass-proportional one
+    # not proportional to mass when masses differ, yet no more energy than the mass-proportional
+    # one
     proportional = s.masses * GRAVITY
     assert not np.allclose(thrust, proportional)
     assert thrust @ thrust <= proportional @ proportional + 1e-9
