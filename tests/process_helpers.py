@@ -22,3 +22,11 @@ def find_executable(package: str, name: str) -> Path:
         f"{package}/{name} is not installed: "
         "run bash ros2_ws/bootstrap.sh and source ros2_ws/env.sh"
     )
+
+
+def ros_parameter_args(**values: object) -> list[str]:
+    """``--ros-args -p name:=value ...`` for a node's command line (values formatted as is)."""
+    args = ["--ros-args"]
+    for name, value in values.items():
+        args += ["-p", f"{name}:={value}"]
+    return args

@@ -13,6 +13,7 @@ import time
 
 from geometry_msgs.msg import Point
 import rclpy
+import yaml
 
 from modquad_common.ros.messages import module_command_array
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
@@ -134,6 +135,25 @@ __all__ = [
     "find_installed",
     "rclpy",
     "share_file",
+    "start_simulator",
     "spin_until",
     "structure_msg",
 ]
+
+
+def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
+    """The installed simulator_node with the shipped YAMLs plus ``overrides`` in a third params
+    file (``-p`` overrides are dropped by rcl when a ``/**`` params file such as control.yaml is
+    loaded, so they go in a node-named file, loaded last).
+    """
+    override_file = tmp_path / f"{name}_overrides.yaml"
+    override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
+    ros_args = [
+        "--params-file",
+        str(share_file("modquad_sim", "config/control.yaml")),
+        "--params-file",
+        str(share_file("modquad_sim", "config/simulator.yaml")),
+        "--params-file",
+        str(override_file),
+    ]
+    return NodeProcess("modquad_sim", "simulator_node", ros_args, tmp_path / f"{name}.log")

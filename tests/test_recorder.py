@@ -15,6 +15,7 @@ import subprocess
 import sys
 
 import numpy as np
+from process_helpers import ros_parameter_args
 import pytest
 
 pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
@@ -347,13 +348,9 @@ def test_recorder_closes_the_bag_on_sigterm(start_executable, ros, tmp_path):
     recorder = start_executable(
         "modquad_sim",
         "recorder",
-        "--ros-args",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=[/term_test]",
-        "-p",
-        "types:=[/term_test=nav_msgs/msg/Odometry]",
+        *ros_parameter_args(
+            output=bag, topics="[/term_test]", types="[/term_test=nav_msgs/msg/Odometry]"
+        ),
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     publisher = ros.node.create_publisher(Odometry, "/term_test", 10)

@@ -12,6 +12,7 @@ import os
 import signal
 import time
 
+from process_helpers import ros_parameter_args
 import pytest
 import yaml
 
@@ -70,15 +71,12 @@ def crashed(start_executable, ros, tmp_path):
     recorder = start_executable(
         "modquad_sim",
         "recorder",
-        "--ros-args",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        f"topics:=[{','.join(topics)}]",
-        "-p",
-        f"types:=[{types}]",
-        "-p",
-        f"queue_depth:={HISTORY_DEPTH}",
+        *ros_parameter_args(
+            output=bag,
+            topics=f"[{','.join(topics)}]",
+            types=f"[{types}]",
+            queue_depth=HISTORY_DEPTH,
+        ),
     )
     assert recorder.wait_for_output("recording", READY_TIMEOUT), recorder.output()
     odom_pub = ros.node.create_publisher(Odometry, topics[0], HISTORY_DEPTH)

@@ -17,8 +17,11 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.msg")
 
-from sim_helpers import ros_env  # noqa: E402
-from test_simulator_faults import HoverProbe, start_simulator  # noqa: E402
+from sim_helpers import (
+    ros_env,  # noqa: E402
+    start_simulator,  # noqa: E402
+)
+from test_simulator_faults import HoverProbe  # noqa: E402
 
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.planner import plan, PlannerSettings  # noqa: E402

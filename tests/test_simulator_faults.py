@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
 pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
@@ -20,9 +19,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sim_helpers import (  # noqa: E402
     command_msg,
-    NodeProcess,
-    share_file,
     spin_until,
+    start_simulator,
     structure_msg,
 )
 
@@ -41,23 +39,6 @@ PERIOD_NS = 10_000_000  # control period of the shipped control.yaml (100 Hz)
 
 def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
-    """The installed simulator_node with the shipped YAMLs plus ``overrides`` (a node-named
-    params file loaded last: rcl drops ``-p`` overrides once a ``/**`` file is loaded).
-    """
-    override_file = tmp_path / f"{name}_overrides.yaml"
-    override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
-    ros_args = [
-        "--params-file",
-        str(share_file("modquad_sim", "config/control.yaml")),
-        "--params-file",
-        str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file",
-        str(override_file),
-    ]
-    return NodeProcess("modquad_sim", "simulator_node", ros_args, tmp_path / f"{name}.log")
 
 
 class HoverProbe:

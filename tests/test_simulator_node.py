@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 
 pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
@@ -20,7 +19,12 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from sim_helpers import command_msg, NodeProcess, share_file, spin_until, structure_msg  # noqa: E402
+from sim_helpers import (  # noqa: E402
+    command_msg,
+    spin_until,
+    start_simulator,
+    structure_msg,
+)
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -95,24 +99,6 @@ class Probe:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
-
-
-def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
-    """The installed simulator_node with the shipped YAMLs plus ``overrides`` in a third params
-    file (``-p`` overrides are dropped by rcl when a ``/**`` params file such as control.yaml is
-    loaded, so they go in a node-named file, loaded last).
-    """
-    override_file = tmp_path / f"{name}_overrides.yaml"
-    override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
-    ros_args = [
-        "--params-file",
-        str(share_file("modquad_sim", "config/control.yaml")),
-        "--params-file",
-        str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file",
-        str(override_file),
-    ]
-    return NodeProcess("modquad_sim", "simulator_node", ros_args, tmp_path / f"{name}.log")
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import os
 import sys
 import time
@@ -231,10 +231,29 @@ def _replan(
     return replan, plan_result(replan, settings, seed)
 
 
+def run_reporting_errors(prog: str, body: Callable[[], int]) -> int:
+    """Run a command's ``body`` under the CLIs' error contract: a named error is one line
+    ``PROG: error: ...`` and exit 1, Ctrl-C exit 130, a closed stdout exit 1 quietly.
+    """
+    try:
+        return body()
+    except ModquadError as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # stdout closed early (e.g. piped into head): stop quietly, as coreutils do.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
+
+    def body() -> int:
         modules = load_inventory(args.inventory)
         settings = PlannerSettings(
             method=args.method,
@@ -275,17 +294,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             if replan is not None:
                 strip = _strip_path(args.plot)
                 print(f"wrote {plot_sequence(replan, strip)}")
-    except ModquadError as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # stdout closed early (e.g. piped into head): stop quietly, as coreutils do.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
-    return 0
+        return 0
+
+    return run_reporting_errors(PROG, body)
 
 
 if __name__ == "__main__":

@@ -18,12 +18,12 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import os
-import sys
 import time
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .cli import run_reporting_errors
 from .errors import ModquadError
 
 if TYPE_CHECKING:
@@ -113,7 +113,8 @@ def wait_for_dead_module(
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
+
+    def body() -> int:
         from .fault_replan import passive_inventories
         from .planner import PlannerSettings
         from .reconfigure import reconfigure, ReconfigureSettings
@@ -153,13 +154,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             root, ext = os.path.splitext(args.plot)
             strip = root + "_sequence" + (ext or ".png")
             print(f"wrote {plot_sequence(replan, strip)}")
-    except ModquadError as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    return 0
+        return 0
+
+    return run_reporting_errors(PROG, body)
 
 
 if __name__ == "__main__":

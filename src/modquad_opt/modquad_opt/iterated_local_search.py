@@ -266,14 +266,21 @@ class _Search:
         margins = self._margins(layout, everyone, n_swap, sums, module, target)
         feasible = np.flatnonzero(margins >= 0.0)
         if feasible.size:
-            best = int(feasible[np.argmax(cand_fit[feasible])])
+            chosen = int(feasible[np.argmax(cand_fit[feasible])])
         else:
-            best = int(np.argmax(margins))
-            if not margins[best] > margin + _REL_EPS * max(1.0, abs(margin)):
+            chosen = int(np.argmax(margins))
+            if not margins[chosen] > margin + _REL_EPS * max(1.0, abs(margin)):
                 return None
-        return self._cells_of(layout, best, n_swap, module, target)
+        return self._cells_of(layout, chosen, n_swap, module, target)
 
-    def _batched(self, layout, pick, n_swap, best: IntArray, best_fit: float) -> IntArray:
+    def _batched(
+        self,
+        layout: LayoutState,
+        pick: IntArray,
+        n_swap: int,
+        best: IntArray,
+        best_fit: float,
+    ) -> IntArray:
         """Large layouts: apply the best improving swaps of disjoint modules at once (up to
         n / _BATCH_DIVISOR of them) when that beats the single best step (checked exactly, hover
         included).

@@ -51,7 +51,7 @@ class LayoutState:
         unit = self.model.actuated.astype(np.float64)
         du = unit[pair_i] - unit[pair_j]
         changes = (xj - xi, yj - yi, xj * xj - xi * xi, yj * yj - yi * yi, xj * yj - xi * yi)
-        for column, change in zip((SX, SY, SXX, SYY, SXY), changes):
+        for column, change in zip((SX, SY, SXX, SYY, SXY), changes, strict=True):
             sums[:, column] += du * change
         # Module i moves to j's cell and vice versa: unit sums unchanged, mass sums shift by dm.
         sums[:, MX] += dm * (xj - xi)

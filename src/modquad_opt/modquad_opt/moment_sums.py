@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 
-from .fitness import FitnessModel, collinear_from_integer_moments, terms_from_moments
+from .fitness import collinear_from_integer_moments, FitnessModel, terms_from_moments
 
 IntArray = npt.NDArray[np.int64]
 
@@ -44,9 +44,10 @@ def fitness_from_sums(
 ) -> np.ndarray:
     """Fitness of candidates given raw sums (P, 10) in cells (see module docstring).
 
-    ``collinear`` (P,) flags candidates known to be collinear; the exact integer moment test of
-    the actuated modules (``fitness.collinear_from_integer_moments``) is applied on top, so a layout whose
-    actuated modules are collinear is caught even when a passive one is off their line.
+    ``collinear`` (P,) flags candidates known to be collinear; the exact integer moment test
+    of the actuated modules (``fitness.collinear_from_integer_moments``) is applied on top, so
+    a layout whose actuated modules are collinear is caught even when a passive one is off
+    their line.
     """
     n = float(model.n_actuated)
     mass = model.total_mass

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import functools
 import itertools
 
 import numpy as np
+from polyomino_reference import fixed_polyominoes
 import pytest
 
 from modquad_common.errors import ModquadError
@@ -26,25 +26,6 @@ from modquad_opt.optimizer import Budget
 from modquad_opt.structure import canonical_aim, check_no_overlap
 
 OFF = LocalSearchSettings(hover_constraint=False)
-
-
-@functools.cache
-def fixed_polyominoes(n: int) -> list[np.ndarray]:
-    """Every edge-connected set of n grid cells up to translation (independent enumerator)."""
-    shapes = {((0, 0),)}
-    for _ in range(n - 1):
-        grown = set()
-        for shape in shapes:
-            occupied = set(shape)
-            for x, y in shape:
-                for c in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)):
-                    if c not in occupied:
-                        cells = sorted(occupied | {c})
-                        mx = min(p[0] for p in cells)
-                        my = min(p[1] for p in cells)
-                        grown.add(tuple((p[0] - mx, p[1] - my) for p in cells))
-        shapes = grown
-    return [np.array(s, dtype=np.int64) for s in sorted(shapes)]
 
 
 def all_layouts(n: int) -> np.ndarray:

@@ -5,10 +5,10 @@ sequence; checked against an independent brute force over every layout for n <= 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import itertools
 
 import numpy as np
+from polyomino_reference import fixed_polyominoes
 import pytest
 
 from modquad_common.geometry import GRAVITY
@@ -27,25 +27,6 @@ from modquad_opt.reconfigure import ReconfigurationError, reconfigure, Reconfigu
 from modquad_opt.structure import FlightStructure, random_layout
 
 L = 0.4
-
-
-@functools.cache
-def fixed_polyominoes(n: int) -> np.ndarray:
-    """Every edge-connected set of n cells up to translation, (S, n, 2) (own enumerator)."""
-    shapes = {((0, 0),)}
-    for _ in range(n - 1):
-        grown = set()
-        for shape in shapes:
-            occupied = set(shape)
-            for x, y in shape:
-                for c in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)):
-                    if c not in occupied:
-                        cells = occupied | {c}
-                        mx = min(p[0] for p in cells)
-                        my = min(p[1] for p in cells)
-                        grown.add(tuple(sorted((p[0] - mx, p[1] - my) for p in cells)))
-        shapes = grown
-    return np.array(sorted(shapes), dtype=np.int64)
 
 
 def brute_force_front(current: FlightStructure, modules, hover=True) -> dict[int, float]:
