@@ -82,7 +82,7 @@ def test_every_package_xml_carries_the_single_version():
 def test_setup_py_files_read_the_version_file():
     for package in PYTHON_PACKAGES:
         source = (package / "setup.py").read_text()
-        assert "'VERSION'" in source and "version=VERSION" in source, package.name
+        assert '"VERSION"' in source and "version=VERSION" in source, package.name
         assert not re.search(r"version\s*=\s*['\"]\d", source), package.name
 
 
