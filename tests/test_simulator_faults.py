@@ -15,22 +15,22 @@ pytestmark = pytest.mark.ros  # every test here talks DDS to installed nodes
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("modquad_msgs.srv")
 
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
-from modquad_msgs.srv import InjectFault  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 from sim_helpers import (  # noqa: E402
-    NodeProcess,
     command_msg,
+    NodeProcess,
     share_file,
     spin_until,
     structure_msg,
 )
+
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
+from modquad_msgs.srv import InjectFault  # noqa: E402
+from modquad_opt.inventory import load_inventory  # noqa: E402
+from modquad_opt.structure import FlightStructure  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LATCHED = QoSProfile(
@@ -45,7 +45,8 @@ def stamp_ns(stamp) -> int:
 
 def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
     """The installed simulator_node with the shipped YAMLs plus ``overrides`` (a node-named
-    params file loaded last: rcl drops ``-p`` overrides once a ``/**`` file is loaded)."""
+    params file loaded last: rcl drops ``-p`` overrides once a ``/**`` file is loaded).
+    """
     override_file = tmp_path / f"{name}_overrides.yaml"
     override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
     ros_args = [
@@ -91,9 +92,9 @@ class HoverProbe:
     def inject(
         self, module_id: str, kind: str, factor: float = 0.0, at_time: float = -1.0
     ) -> InjectFault.Response:
-        assert self.fault_client.wait_for_service(
-            timeout_sec=15.0
-        ), "inject_fault service not available"
+        assert self.fault_client.wait_for_service(timeout_sec=15.0), (
+            "inject_fault service not available"
+        )
         request = InjectFault.Request(
             module_id=module_id, kind=kind, factor=factor, at_time=at_time
         )
@@ -146,6 +147,7 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
             "factor": probe.inject(ids[2], "weak", factor=1.5),
             "past": probe.inject(ids[2], "dead", at_time=0.05),
             "nan": probe.inject(ids[2], "dead", at_time=float("nan")),
+            "huge": probe.inject(ids[2], "dead", at_time=1e300),
         }
         assert {name: r.success for name, r in refusals.items()} == dict.fromkeys(refusals, False)
         assert "no module 'nobody'" in refusals["unknown module"].message
@@ -153,14 +155,15 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         assert "[0, 1)" in refusals["factor"].message
         assert "in the past" in refusals["past"].message
         assert "finite" in refusals["nan"].message
+        assert "<= 1e+06 s" in refusals["huge"].message
 
         # a dead module now: /module_states says so at once (health DEAD, 0 N available, 0 N)
         answer = probe.inject(ids[2], "dead")
         assert answer.success and "struck at sim time" in answer.message, answer.message
         struck_ns = round(float(answer.message.split("sim time ")[1].split(" s")[0]) * 1e9)
-        assert probe.spin_until(
-            lambda: probe.latest().health[2] == ModuleStateArray.DEAD, 10.0
-        ), sim.log()
+        assert probe.spin_until(lambda: probe.latest().health[2] == ModuleStateArray.DEAD, 10.0), (
+            sim.log()
+        )
         dead = [s for s in probe.states if s.health[2] == ModuleStateArray.DEAD]
         # the state at the strike time was out already; the next one, a period later, shows it
         assert min(stamp_ns(s.header.stamp) for s in dead) == struck_ns + PERIOD_NS
@@ -178,9 +181,9 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
         assert list(probe.latest().health) == [0, 1, 3, 2, 0]
 
         count = len(probe.odom_stamps)
-        assert probe.spin_until(
-            lambda: len(probe.odom_stamps) > count + 10, 10.0
-        ), "the node stopped stepping"
+        assert probe.spin_until(lambda: len(probe.odom_stamps) > count + 10, 10.0), (
+            "the node stopped stepping"
+        )
     finally:
         probe.close()
         code = sim.stop()
@@ -196,6 +199,7 @@ def test_scripted_and_injected_faults_show_in_module_states_and_bad_requests_are
     [
         ({"faults": ["m1:1.0:weak"]}, "needs a factor"),
         ({"faults": ["m1:soon:dead"]}, "must be numbers"),
+        ({"faults": ["m1:1e300:dead"]}, "MAX_FAULT_TIME"),
         ({"gust_force_std": [1.0, -1.0, 0.0]}, "gust_force_std must be >= 0"),
         ({"wind_force": [1.0, 2.0]}, "wind_force must be 3 finite numbers"),
         (
@@ -217,7 +221,8 @@ def test_invalid_fault_and_disturbance_parameters_stop_the_node_with_the_reason(
 
 def fly_disturbed(tmp_path, name: str, gust_seed: int, steps: int = 60) -> np.ndarray:
     """Ground truth (steps + 1, 6) of a lockstep hover under wind, gusts, a payload step and a
-    scripted fault, stamp-ordered."""
+    scripted fault, stamp-ordered.
+    """
     plus = FlightStructure(load_inventory("five_equal"), PLUS, 0.4)
     sim = start_simulator(
         tmp_path,

@@ -21,15 +21,17 @@ diag(``nominal_inertia``)) -- the same K_p, K_d, K_R, K_w for every structure.
 ``feedforward_model`` picks the (M_f, J_f) of the feed-forward terms M_f (a_ref + g z),
 w x J_f w and J_f (...): ``true`` (the structure's), ``nominal`` (the nominal ones) or ``none``
 (no a_ref, gyroscopic or reference angular feed-forward; the weight is still compensated, with
-the gain model's mass M_g, since no hover exists without it).
+the structure's true mass M, since no hover exists without it: M g z is a measured trim, not a
+model term). With ``nominal`` the weight is M_nom g z, so without integral action a wrong
+nominal mass leaves a steady height error (M - M_nom) g / K_p.
 
 State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dynamics`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -148,9 +150,7 @@ class ControlParams:
     gravity: float = GRAVITY
 
     @classmethod
-    def from_structure(
-        cls, structure: FlightStructure, gravity: float = GRAVITY
-    ) -> "ControlParams":
+    def from_structure(cls, structure: FlightStructure, gravity: float = GRAVITY) -> ControlParams:
         """Parameters of a :class:`FlightStructure` (its M, J_S, positions, max thrusts)."""
         return cls(
             structure.total_mass,
@@ -203,10 +203,10 @@ def compute_wrench(
         else (gains.nominal_mass, nominal_j)
     )
     feedforward = gains.feedforward_model != "none"
+    # "none" keeps only the weight, with the true M (the (M_f, J_f) of "none" serve nothing else)
     m_ff, j_ff = {
-        "true": (params.mass, params.inertia),
         "nominal": (gains.nominal_mass, nominal_j),
-    }.get(gains.feedforward_model, (m_gain, j_gain))
+    }.get(gains.feedforward_model, (params.mass, params.inertia))
     wp, zp = gains.position_frequency, gains.position_damping
     e_p = reference.position - s[0:3]
     e_v = reference.velocity - s[3:6]
@@ -230,8 +230,9 @@ def compute_wrench(
 def integrate_error(
     integral: npt.ArrayLike, state: npt.ArrayLike, reference: Reference, dt: float, gains: Gains
 ) -> FloatArray:
-    """int e_p after one more period ``dt`` s (world frame, m s), each component clipped to
-    +-``gains.integral_limit`` (anti wind-up)."""
+    """Int e_p after one more period ``dt`` s (world frame, m s), each component clipped to
+    +-``gains.integral_limit`` (anti wind-up).
+    """
     e_p = reference.position - np.asarray(state, dtype=np.float64)[0:3]
     limit = gains.integral_limit
     return np.clip(np.asarray(integral, dtype=np.float64) + dt * e_p, -limit, limit)
@@ -300,14 +301,13 @@ class Controller:
 
     def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
         """The command for ``state`` (13,) against ``reference``; then integrate e_p over ``dt`` s
-        (the time until the next call). A non-finite state gets :meth:`hover` (failsafe)."""
+        (the time until the next call). A non-finite state gets :meth:`hover` (failsafe).
+        """
         if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
             return self.hover()
         wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
         allocation = self.allocator.allocate(wrench, self.availability)
         command = inverse_kinematics(allocation.forces, self.last_command)
-        if allocation.status is FaultStatus.UNDER_ACTUATED:
-            command[allocation.usable, 2] = 0.0  # safe action: thrust cut, angles held
         if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
         self.last_command = command
@@ -317,7 +317,8 @@ class Controller:
     def hover(self) -> ControlOutput:
         """Failsafe command (stale or non-finite state): the hover wrench of the last good
         attitude, [R^T (0, 0, M g); 0] (level when no state was good yet), allocated as usual.
-        The integral and the last good state are left as they are."""
+        The integral and the last good state are left as they are.
+        """
         quaternion = (
             np.array([1.0, 0.0, 0.0, 0.0])
             if self.last_good_state is None
@@ -328,8 +329,6 @@ class Controller:
         wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])
         allocation = self.allocator.allocate(wrench, self.availability)
         command = inverse_kinematics(allocation.forces, self.last_command)
-        if allocation.status is FaultStatus.UNDER_ACTUATED:
-            command[allocation.usable, 2] = 0.0
         self.last_command = command
         return ControlOutput(wrench, allocation.forces, command, allocation)
 

@@ -44,48 +44,49 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from geometry_msgs.msg import WrenchStamped
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg
-from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
-from std_msgs.msg import String
 from nav_msgs.msg import Odometry
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
+from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from modquad_opt.conversions import structure_from_msg
 from modquad_common.errors import ModquadError
-from modquad_common.ros.messages import module_command_array
 from modquad_common.ros.callback_guard import GuardedNode
+from modquad_common.ros.messages import module_command_array
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
 from modquad_common.ros.throttle import WARN_PERIOD
 from modquad_common.stamps import (
+    check_stamp_not_ahead,
     DEFAULT_FUTURE_STAMP_TOLERANCE,
     FUTURE_STAMP_TOLERANCE_RANGE,
     FutureStampError,
-    check_stamp_not_ahead,
     stamp_ns,
 )
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+from modquad_opt.conversions import structure_from_msg
 from modquad_sim.dynamics import StructureBody
 
 from .allocation import UnderActuatedError
 from .controller import (
+    Controller,
+    ControlParams,
     FEEDFORWARD_MODELS,
     GAIN_MODES,
-    ControlParams,
-    Controller,
     Gains,
     GainsError,
 )
-from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability
 from .conversions import (
     reference_from_msg,
     reference_msg,
     state_from_odometry,
     wrench_msg,
 )
-from .trajectories import TRAJECTORY_NAMES, Hover, Reference, make_trajectory
+from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability, updated_availability
+from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
 GAIN_NAMES = (
@@ -209,7 +210,9 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         DEFAULT_FUTURE_STAMP_TOLERANCE,
         float_descriptor(
             "s; an /odom stamped later than the node clock (/clock under use_sim_time) + this "
-            "is rejected", *FUTURE_STAMP_TOLERANCE_RANGE, False,
+            "is rejected",
+            *FUTURE_STAMP_TOLERANCE_RANGE,
+            False,
         ),
     ),
 }
@@ -393,40 +396,36 @@ class ControllerNode(GuardedNode):
                 f"{[len(a) for a in arrays]}"
             )
             return
-        health = tuple(int(h) for h in msg.health)
+        current = flight.controller.availability
         try:
-            availability = ModuleAvailability.from_states(
-                list(msg.available_max_thrust),
-                health,
-                list(zip(msg.tilt, msg.twist, msg.thrust, strict=True)),
+            # the same object while nothing the allocation uses changed: no re-prepare per cycle
+            availability = updated_availability(
+                current,
+                np.asarray(msg.available_max_thrust, dtype=np.float64),
+                np.asarray(msg.health, dtype=np.int64),
+                np.column_stack((msg.tilt, msg.twist, msg.thrust)),
             )
         except ModquadError as error:
             self._warn(f"rejected /module_states: {error}")
             return
+        if availability is current:
+            return
         flight.controller.set_availability(availability)
+        health = tuple(availability.health.tolist())
         if health != flight.health:
             if flight.health is not None or any(health):
                 self.get_logger().warning(
                     f"module health of {flight.structure_id!r}: "
-                    f"{self._describe(flight, availability)}"
+                    f"{availability.describe(flight.module_ids)}"
                 )
             flight.health = health
-
-    def _describe(self, flight: Flight, availability: ModuleAvailability) -> str:
-        names = {1: "weak", 2: "stuck", 3: "dead"}
-        parts = []
-        for i, code in enumerate(availability.health.tolist()):
-            if code in names:
-                extra = f" ({availability.available_max_thrust[i]:.3g} N)" if code == 1 else ""
-                parts.append(f"module {flight.module_ids[i]} {names[code]}{extra}")
-        return ", ".join(parts) if parts else "healthy"
 
     def _set_status(self, flight: Flight, status: FaultStatus) -> None:
         controller = flight.controller
         availability = controller.availability or ModuleAvailability.healthy(
             controller.params.max_thrusts
         )
-        text = f"{status.value}; {self._describe(flight, availability)}"
+        text = f"{status.value}; {availability.describe(flight.module_ids)}"
         if status is FaultStatus.UNDER_ACTUATED:
             text += f"; {controller.allocator.under_actuated_reason}: thrust cut (safe action)"
         if self.failsafe:

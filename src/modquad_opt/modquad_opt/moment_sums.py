@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 
-from .fitness import collinear_from_moments, FitnessModel, terms_from_moments
+from .fitness import collinear_from_raw_sums, FitnessModel, terms_from_moments
 
 IntArray = npt.NDArray[np.int64]
 
@@ -59,13 +59,8 @@ def fitness_from_sums(
     wxx = (sums[:, MXX] - mass * mx * mx) * l2
     wyy = (sums[:, MYY] - mass * my * my) * l2
     wxy = (sums[:, MXY] - mass * mx * my) * l2
-    # The exact collinearity test of ``fitness.fitness_from_raw_sums`` (spread of the actuated
-    # modules about their own centroid), without scoring the batch twice.
-    spread_x = (sums[:, SXX] - sums[:, SX] ** 2 / n) * l2
-    spread_y = (sums[:, SYY] - sums[:, SY] ** 2 / n) * l2
-    collinear = np.asarray(collinear) | collinear_from_moments(
-        spread_x, spread_y, model.module_size
-    )
+    # The exact test of ``fitness.fitness_from_raw_sums``, without scoring the batch twice.
+    collinear = np.asarray(collinear) | collinear_from_raw_sums(sums, model)
     sx = (sums[:, SX] - n * mx) * model.module_size  # first moments: the lambda3 term
     sy = (sums[:, SY] - n * my) * model.module_size
     fitness = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy).fitness

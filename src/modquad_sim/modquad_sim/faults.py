@@ -19,10 +19,10 @@ Health codes (:class:`Health`) equal the constants of ``modquad_msgs/msg/ModuleS
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Sequence
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,10 @@ FloatArray = npt.NDArray[np.float64]
 
 #: The fault kinds, as written in parameters and in the InjectFault service.
 FAULT_KINDS = ("dead", "weak", "stuck")
+
+#: Latest accepted fault time, s (after the flight start, or of sim time for ``at_time``):
+#: about 11.6 days of flight, far beyond any run, and its ns count fits an int64 with margin.
+MAX_FAULT_TIME = 1e6
 
 
 class FaultError(SimulationError):
@@ -82,8 +86,11 @@ class ModuleFault:
                 f"fault kind must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}"
             )
         time, factor = float(self.time), float(self.factor)
-        if not (math.isfinite(time) and time >= 0.0):
-            raise FaultError(f"fault time must be a finite sim time >= 0 s, got {self.time!r}")
+        if not (math.isfinite(time) and 0.0 <= time <= MAX_FAULT_TIME):
+            raise FaultError(
+                f"fault time must be a finite sim time >= 0 s and <= MAX_FAULT_TIME = "
+                f"{MAX_FAULT_TIME:g} s after the flight start, got {self.time!r}"
+            )
         if self.kind == "weak" and not (math.isfinite(factor) and 0.0 <= factor < 1.0):
             raise FaultError(f"a weak fault needs a factor in [0, 1), got {self.factor!r}")
         if self.kind != "weak" and factor != 0.0:
@@ -105,7 +112,8 @@ class ModuleFault:
 def parse_fault(text: str) -> ModuleFault:
     """A fault of the parameter syntax ``"id:time:kind[:factor]"`` (time s after the flight
     start), e.g. ``"m03:5.0:dead"`` or ``"m07:2.5:weak:0.4"``. Raises :class:`FaultError` with
-    the reason."""
+    the reason.
+    """
     parts = [part.strip() for part in str(text).split(":")]
     if len(parts) not in (3, 4):
         raise FaultError(
@@ -131,7 +139,8 @@ def parse_fault(text: str) -> ModuleFault:
 
 def parse_faults(texts: Sequence[str]) -> tuple[ModuleFault, ...]:
     """Faults of a list of ``"id:time:kind[:factor]"`` strings (see :func:`parse_fault`); blank
-    entries are skipped (a ROS string-array parameter cannot be empty)."""
+    entries are skipped (a ROS string-array parameter cannot be empty).
+    """
     return tuple(parse_fault(text) for text in texts if str(text).strip())
 
 

@@ -2,25 +2,25 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
+from sim_structures import lopsided, square
 
 from modquad_opt.module_model import random_inventory
 from modquad_opt.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import derivative
 from modquad_sim.faults import (
+    available_max_thrusts,
     FaultError,
     Health,
+    MAX_FAULT_TIME,
     ModuleFault,
-    available_max_thrusts,
     parse_fault,
     parse_faults,
 )
-from modquad_sim.simulation import SimConfig, Simulator, hover_command
-
-from sim_structures import lopsided, square
+from modquad_sim.simulation import hover_command, SimConfig, Simulator
 
 MS = 1_000_000
 G = 9.81
@@ -217,6 +217,16 @@ def test_injected_faults_are_validated_against_the_structure_and_the_clock():
     assert sim.health[0] == Health.DEAD
 
 
+def test_a_fault_at_the_latest_time_bound_is_scheduled_not_an_overflow():
+    # the ns count of MAX_FAULT_TIME fits an int64; past it the fault is refused before rounding
+    sim = flying(faults=[ModuleFault("m2", MAX_FAULT_TIME, "dead")])
+    sim.inject_fault(ModuleFault("m1", MAX_FAULT_TIME, "weak", 0.5))
+    assert [f.module_id for f in sim.pending_faults] == ["m2", "m1"]
+    assert sim.health[0] == Health.HEALTHY and sim.health[1] == Health.HEALTHY
+    with pytest.raises(FaultError, match="MAX_FAULT_TIME"):
+        parse_fault("m1:1e300:dead")
+
+
 def test_scripted_faults_for_modules_the_structure_lacks_are_listed_not_applied():
     faults = (ModuleFault("m9", 0.1, "dead"), ModuleFault("m2", 0.1, "dead"))
     sim = Simulator(square(), SimConfig(faults=faults), np.random.default_rng(0))
@@ -230,6 +240,8 @@ def test_scripted_faults_for_modules_the_structure_lacks_are_listed_not_applied(
         (("m1", 1.0, "broken"), "one of dead, weak, stuck"),
         (("m1", -1.0, "dead"), ">= 0 s"),
         (("m1", math.nan, "dead"), ">= 0 s"),
+        (("m1", 1e300, "dead"), "MAX_FAULT_TIME"),
+        (("m1", MAX_FAULT_TIME * (1 + 1e-12), "dead"), "MAX_FAULT_TIME"),
         (("m1", 1.0, "weak", 1.0), r"\[0, 1\)"),
         (("m1", 1.0, "weak", -0.1), r"\[0, 1\)"),
         (("m1", 1.0, "weak", math.inf), r"\[0, 1\)"),
@@ -277,7 +289,8 @@ def test_available_max_thrusts_of_each_health():
 def test_no_module_ever_exceeds_what_its_health_allows(seed, n):
     """Random structures, random fault sequences and random commands (some above max thrust):
     at every control period no thrust exceeds the available max thrust, dead modules give no
-    force, stuck ones keep their frozen state, and the health codes follow the last fault."""
+    force, stuck ones keep their frozen state, and the health codes follow the last fault.
+    """
     rng = np.random.default_rng(seed)
     structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
     config = SimConfig(initial_position=(0.0, 0.0, 1e3), command_timeout=None, max_speed=1e5)
