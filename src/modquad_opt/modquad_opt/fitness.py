@@ -15,7 +15,8 @@ E_hover = sum_i T_i^2 (N^2) of the minimum-norm allocation of the level hover wr
 [0, 0, M g, 0, 0, 0]: the part of the flight energy that depends on the layout through the split
 of the weight and that the paper's two terms do not model. lambda3 (1/N^2) defaults to 0, which
 leaves the paper's fitness unchanged bit for bit. In closed form (see
-:func:`hover_energy_from_moments`) E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of [1; x; y] over the modules.
+:func:`hover_energy_from_moments`) E_hover = (M g)^2 [G^-1]_00 with G the 3x3 Gram matrix of
+[1; x; y] over the modules.
 
 The vectorised form uses that every matrix involved is block diagonal for a planar layout:
 ``D_hat D_hat^T = sum_i [d_i]x [d_i]x^T`` and J_S both have an xy 2x2 block and a zz entry, so the
