@@ -232,7 +232,7 @@ def terms_from_moments(
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
 
 
-def _collinear_from_integer_moments(
+def collinear_from_integer_moments(
     count: Moment, sx: Moment, sy: Moment, sxx: Moment, syy: Moment, sxy: Moment
 ) -> npt.NDArray[np.bool_]:
     """Exact collinearity test from raw unit-weight moment sums of integer cells (arrays (P,)).
@@ -348,21 +348,6 @@ def raw_sums_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.
     return np.concatenate([unit, mass], axis=-1)
 
 
-def collinear_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.bool_]:
-    """Exact collinearity of the actuated modules of layouts given their raw sums (P, 10)
-    (see :func:`raw_sums_cells`): the raw unit-weight (actuated) sums are integers.
-    """
-    sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
-    return _collinear_from_integer_moments(
-        np.full(sums.shape[0], float(model.n_actuated)),
-        sums[:, 0],
-        sums[:, 1],
-        sums[:, 2],
-        sums[:, 3],
-        sums[:, 4],
-    )
-
-
 def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     """Fitness terms of layouts given their raw sums (P, 10) (see :func:`raw_sums_cells`).
 
@@ -381,7 +366,10 @@ def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBa
     wxx = (sums[:, 7] - mass * mx * mx) * l2
     wyy = (sums[:, 8] - mass * my * my) * l2
     wxy = (sums[:, 9] - mass * mx * my) * l2
-    collinear = collinear_from_raw_sums(sums, model)
+    # The raw unit-weight (actuated) sums are integers: collinearity is decided exactly.
+    collinear = collinear_from_integer_moments(
+        np.full(sums.shape[0], count), sums[:, 0], sums[:, 1], sums[:, 2], sums[:, 3], sums[:, 4]
+    )
     sx = (sums[:, 0] - count * mx) * model.module_size  # first moments: the lambda3 term
     sy = (sums[:, 1] - count * my) * model.module_size
     return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)

@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 
-from .fitness import collinear_from_raw_sums, FitnessModel, terms_from_moments
+from .fitness import FitnessModel, collinear_from_integer_moments, terms_from_moments
 
 IntArray = npt.NDArray[np.int64]
 
@@ -44,8 +44,8 @@ def fitness_from_sums(
 ) -> np.ndarray:
     """Fitness of candidates given raw sums (P, 10) in cells (see module docstring).
 
-    ``collinear`` (P,) flags candidates known to be collinear; the exact moment test of the
-    actuated modules (``fitness.fitness_from_raw_sums``) is applied on top, so a layout whose
+    ``collinear`` (P,) flags candidates known to be collinear; the exact integer moment test of
+    the actuated modules (``fitness.collinear_from_integer_moments``) is applied on top, so a layout whose
     actuated modules are collinear is caught even when a passive one is off their line.
     """
     n = float(model.n_actuated)
@@ -59,8 +59,16 @@ def fitness_from_sums(
     wxx = (sums[:, MXX] - mass * mx * mx) * l2
     wyy = (sums[:, MYY] - mass * my * my) * l2
     wxy = (sums[:, MXY] - mass * mx * my) * l2
-    # The exact test of ``fitness.fitness_from_raw_sums``, without scoring the batch twice.
-    collinear = np.asarray(collinear) | collinear_from_raw_sums(sums, model)
+    # The exact integer collinearity test of ``fitness.fitness_from_raw_sums`` (the actuated
+    # modules' cells), without scoring the batch twice.
+    collinear = np.asarray(collinear) | collinear_from_integer_moments(
+        np.full(sums.shape[0], n),
+        sums[:, SX],
+        sums[:, SY],
+        sums[:, SXX],
+        sums[:, SYY],
+        sums[:, SXY],
+    )
     sx = (sums[:, SX] - n * mx) * model.module_size  # first moments: the lambda3 term
     sy = (sums[:, SY] - n * my) * model.module_size
     fitness = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy).fitness
