@@ -369,7 +369,10 @@ class NodeSettings:
             command_timeout=float(p["command_timeout"]),
             max_speed=float(p["max_speed"]),
             max_rate=float(p["max_rate"]),
-            initial_position=tuple(float(v) for v in p["initial_position"]),  # type: ignore[union-attr]
+            initial_position=tuple(
+                float(v)
+                for v in p["initial_position"]  # type: ignore[union-attr]
+            ),
             initial_yaw=float(p["initial_yaw"]),
             faults=parse_faults(p["faults"]),  # type: ignore[arg-type]
             disturbances=disturbances_from(p),

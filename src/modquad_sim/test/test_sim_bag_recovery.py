@@ -7,12 +7,12 @@ synced (numbered messages), cuts are made at known record boundaries.
 
 import numpy as np
 import pytest
-import yaml
 
 pytest.importorskip("rosbags")
 
 from rosbags.highlevel import AnyReader, AnyReaderError  # noqa: E402
 from rosbags.rosbag2 import WriterError  # noqa: E402
+import yaml  # noqa: E402
 
 from modquad_sim.bag_durability import CHUNK_BYTES_RANGE, DurableWriter  # noqa: E402
 from modquad_sim.bag_io import BagError, MessageTypes  # noqa: E402

@@ -30,10 +30,9 @@ import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
 from modquad_common.geometry import GRAVITY
+from modquad_ctrl.allocation import Allocator
 from modquad_opt.structure import FlightStructure
 from modquad_sim.metrics import quaternion_angle, SATURATION_FRACTION
-
-from ..allocation import Allocator
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -27,6 +27,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from modquad_ctrl.controller import Gains
+from modquad_ctrl.runner import run, RunConfig
+from modquad_ctrl.trajectories import SixDof
 from modquad_opt.fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from modquad_opt.inventory import load_inventory, Module
 from modquad_opt.module_model import random_inventory
@@ -34,9 +37,6 @@ from modquad_opt.planner import plan, PlannerSettings, PlanResult
 from modquad_opt.polyomino import orbit_representatives
 from modquad_opt.structure import FlightStructure, random_layout
 
-from ..controller import Gains
-from ..runner import run, RunConfig
-from ..trajectories import SixDof
 from .flight_metrics import flight_figures, flight_traces, FlightFigures, FlightTraces
 
 IntArray = npt.NDArray[np.int64]
