@@ -41,6 +41,15 @@ def over_actuated(n: int, rng: np.random.Generator) -> FlightStructure:
 
 def reachable_by_clarabel(allocator: Allocator, limits: np.ndarray, wrench: np.ndarray) -> bool:
     """Independent feasibility check: W F = wrench with |F_i| <= T_i (SOCP, clarabel)."""
+    return solve_with_clarabel(
+        allocator, limits, wrench, sp.csc_matrix((3 * allocator.n,) * 2)
+    ).status == (clarabel.SolverStatus.Solved)
+
+
+def solve_with_clarabel(
+    allocator: Allocator, limits: np.ndarray, wrench: np.ndarray, quadratic: sp.csc_matrix
+):
+    """Min 1/2 F^T quadratic F s.t. W F = wrench, |F_i| <= T_i (one SOCP per module, clarabel)."""
     n = allocator.n
     cone_rows = sp.lil_matrix((4 * n, 3 * n))
     for i in range(n):
@@ -51,15 +60,14 @@ def reachable_by_clarabel(allocator: Allocator, limits: np.ndarray, wrench: np.n
     b[6::4] = limits
     options = clarabel.DefaultSettings()
     options.verbose = False
-    solver = clarabel.DefaultSolver(
-        sp.csc_matrix((3 * n, 3 * n)),
+    return clarabel.DefaultSolver(
+        quadratic,
         np.zeros(3 * n),
         a,
         b,
         [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n,
         options,
-    )
-    return solver.solve().status == clarabel.SolverStatus.Solved
+    ).solve()
 
 
 def demand(structure: FlightStructure, rng: np.random.Generator, scale: float) -> np.ndarray:
@@ -126,24 +134,9 @@ def test_limited_optimum_matches_the_socp_solver():
     assert reachable_by_clarabel(allocator, limits, wrench)
     result = allocator.limited(wrench, limits)
     assert result.status is AllocationStatus.EXACT and result.iterations > 0
-    n = allocator.n
-    cone_rows = sp.lil_matrix((4 * n, 3 * n))
-    for i in range(n):
-        for j in range(3):
-            cone_rows[4 * i + 1 + j, 3 * i + j] = -1.0
-    a = sp.vstack([sp.csc_matrix(allocator.matrix), cone_rows.tocsc()]).tocsc()
-    b = np.concatenate([wrench, np.zeros(4 * n)])
-    b[6::4] = limits
-    options = clarabel.DefaultSettings()
-    options.verbose = False
-    solution = clarabel.DefaultSolver(
-        sp.identity(3 * n, format="csc"),
-        np.zeros(3 * n),
-        a,
-        b,
-        [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(4)] * n,
-        options,
-    ).solve()
+    solution = solve_with_clarabel(
+        allocator, limits, wrench, sp.identity(3 * allocator.n, format="csc")
+    )
     np.testing.assert_allclose(result.forces.ravel(), np.array(solution.x), atol=1e-5 * peak.max())
 
 
