@@ -16,7 +16,8 @@ F_i = [sin b, -sin a cos b, cos a cos b] T, inverted by :func:`inverse_kinematic
 
 :meth:`Allocator.forces` applies no thrust bounds (``allocation: min_norm``; the simulator then
 saturates T at the module). :meth:`Allocator.limited` solves the thrust-limited problem (one
-second-order cone |F_i| <= T_max,i per module, :mod:`.limited`; ``allocation: thrust_limited``).
+second-order cone |F_i| <= T_max,i per module, :mod:`.limited`, with the lexicographic priority of
+:mod:`.priority` when the wrench is out of reach; ``allocation: thrust_limited``).
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ from modquad_common.errors import ModquadError
 from modquad_opt.structure import allocation_matrix, FlightStructure
 from modquad_sim.actuators import wrap_angle
 
-from .limited import allocate_limited, LimitedResult
+from .limited import LimitedResult
+from .priority import allocate_limited, DEFAULT_ORDER, PRIORITY_MARGIN
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -113,10 +115,19 @@ class Allocator:
         return (self.pseudo_inverse @ u).reshape(self.n, 3)
 
     def limited(
-        self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
+        self,
+        wrench: npt.ArrayLike,
+        limits: npt.ArrayLike,
+        warm_start: FloatArray | None = None,
+        up: npt.ArrayLike | None = None,
+        order: str = DEFAULT_ORDER,
+        margin: float = PRIORITY_MARGIN,
+        previous: LimitedResult | None = None,
     ) -> LimitedResult:
         """Module forces of minimum sum |F_i|^2 with W F = wrench and |F_i| <= limits_i (n,) N, or
-        the prioritised closest reachable wrench (:func:`.limited.allocate_limited`).
+        the lexicographic reachable wrench of ``order`` (:func:`.priority.allocate_limited`;
+        ``up`` (3,) the world vertical in the structure frame, None = structure z; ``previous``
+        the last lexicographic result, whose stages warm-start these).
         """
         u = np.asarray(wrench, dtype=np.float64)
         if u.shape != (6,) or not np.all(np.isfinite(u)):
@@ -124,7 +135,9 @@ class Allocator:
         t = np.asarray(limits, dtype=np.float64)
         if t.shape != (self.n,) or not np.all(np.isfinite(t)) or np.any(t < 0):
             raise AllocationError(f"limits must be {self.n} finite thrusts >= 0 N, got {t!r}")
-        return allocate_limited(self.matrix, self.pseudo_inverse, t, u, warm_start)
+        return allocate_limited(
+            self.matrix, self.pseudo_inverse, t, u, warm_start, up, order, margin, previous
+        )
 
 
 def inverse_kinematics(

@@ -42,6 +42,7 @@ from modquad_opt.structure import FlightStructure
 
 from .allocation import AllocationError, Allocator, inverse_kinematics
 from .faults import FaultAllocation, FaultStatus, FaultTolerantAllocator, ModuleAvailability
+from .priority import DEFAULT_ORDER, PRIORITY_MARGIN
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -271,8 +272,11 @@ class Controller:
     angles a zero-thrust module keeps), the module availability and the allocator (with its
     warm start). ``step`` is the per-period entry point.
 
-    ``allocation``: "thrust_limited" (default) or "min_norm" (:mod:`.faults`). The integral is
-    not advanced while the allocation could not give the demanded wrench (anti wind-up).
+    ``allocation``: "thrust_limited" (default) or "min_norm" (:mod:`.faults`); ``priority``:
+    the order of :mod:`.priority` for a demand out of reach (weight support along world z --
+    the allocator is given R^T e_z each step -- and torque) and ``priority_margin`` its margin.
+    The integral is not advanced
+    while the allocation could not give the demanded wrench (anti wind-up).
     """
 
     params: ControlParams
@@ -282,11 +286,17 @@ class Controller:
     allocation: str = "thrust_limited"
     availability: ModuleAvailability | None = None
     last_good_state: FloatArray | None = None
+    priority: str = DEFAULT_ORDER
+    priority_margin: float = PRIORITY_MARGIN
     allocator: FaultTolerantAllocator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.allocator = FaultTolerantAllocator(
-            self.params.allocator.positions, self.params.max_thrusts, self.allocation
+            self.params.allocator.positions,
+            self.params.max_thrusts,
+            self.allocation,
+            self.priority,
+            self.priority_margin,
         )
 
     def reset(self) -> None:
@@ -310,7 +320,8 @@ class Controller:
         if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
             return self.hover()
         wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
-        allocation = self.allocator.allocate(wrench, self.availability)
+        up = quaternion_to_rotation(np.asarray(state, dtype=np.float64)[6:10])[2]  # R^T e_z
+        allocation = self.allocator.allocate(wrench, self.availability, up)
         command = inverse_kinematics(allocation.forces, self.last_command)
         if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
@@ -331,7 +342,7 @@ class Controller:
         rotation = quaternion_to_rotation(quaternion)
         weight = np.array([0.0, 0.0, self.params.mass * self.params.gravity])
         wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])
-        allocation = self.allocator.allocate(wrench, self.availability)
+        allocation = self.allocator.allocate(wrench, self.availability, rotation[2])
         command = inverse_kinematics(allocation.forces, self.last_command)
         self.last_command = command
         return ControlOutput(wrench, allocation.forces, command, allocation)

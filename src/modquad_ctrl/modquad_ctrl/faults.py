@@ -13,9 +13,9 @@ The sub-allocator (W, pinv(W) of the usable modules) is rebuilt only when the us
 Failure ends (:class:`FaultStatus`):
 
 * the usable modules are over-actuated but cannot produce the wrench (e.g. the weight) within their
-  limits: the prioritised closest reachable wrench of :mod:`.limited` -- torque, then vertical
-  force, then lateral force -- so the attitude is kept and the structure descends level
-  (``weight_not_carried`` when the vertical force had to be cut);
+  limits: the lexicographic reachable wrench of :mod:`.priority` -- weight support along world
+  z, the torque and the horizontal force in ``priority_order`` -- with the status of the first
+  level that was cut (``weight_not_carried``, ``torque_limited``, ``lateral_limited``);
 * the usable modules are collinear (rank W < 6, :class:`UnderActuatedFault`): no torque about
   their line exists, and with the mass centre off that line any thrust rolls the structure (no
   level hover exists). The safe action is a thrust cut on the usable modules (angles held): the
@@ -38,6 +38,8 @@ from modquad_sim.faults import Health
 
 from .allocation import AllocationError, Allocator, UnderActuatedError
 from .limited import AllocationStatus, LimitedResult
+from .priority import check_priority, DEFAULT_ORDER, PRIORITY_MARGIN, PriorityError
+from .reachability import largest_reachable_fraction, ReachableFraction
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -55,7 +57,11 @@ class UnderActuatedFault(UnderActuatedError):
 
 
 class FaultStatus(enum.Enum):
-    """What the user reads on the controller's status."""
+    """What the user reads on the controller's status: ``ok`` (the wrench exactly), the first
+    level of the priority order (:mod:`.priority`) that had to be cut -- ``weight_not_carried``
+    (the force along world z), ``torque_limited`` (the torque), ``lateral_limited`` (the
+    horizontal force; weight support and torque exact) -- or ``under_actuated``.
+    """
 
     OK = "ok"
     LATERAL_LIMITED = "lateral_limited"
@@ -67,7 +73,7 @@ class FaultStatus(enum.Enum):
 _STATUS_OF = {
     AllocationStatus.EXACT: FaultStatus.OK,
     AllocationStatus.LATERAL_LIMITED: FaultStatus.LATERAL_LIMITED,
-    AllocationStatus.VERTICAL_LIMITED: FaultStatus.WEIGHT_NOT_CARRIED,
+    AllocationStatus.WEIGHT_LIMITED: FaultStatus.WEIGHT_NOT_CARRIED,
     AllocationStatus.TORQUE_LIMITED: FaultStatus.TORQUE_LIMITED,
 }
 
@@ -263,22 +269,31 @@ class FaultTolerantAllocator:
     sub-allocator of the current usable set and the warm start of the thrust-limited solver.
 
     ``positions`` (n, 3) m, structure frame; ``max_thrusts`` (n,) N; ``mode`` one of
-    :data:`ALLOCATION_MODES`.
+    :data:`ALLOCATION_MODES`; ``priority_order`` one of
+    :data:`~modquad_ctrl.priority.PRIORITY_ORDERS` and ``priority_margin`` in [0, 1), the
+    lexicographic priority of an unreachable demand (thrust_limited only).
     """
 
     positions: FloatArray
     max_thrusts: FloatArray
     mode: str = "thrust_limited"
+    priority_order: str = DEFAULT_ORDER
+    priority_margin: float = PRIORITY_MARGIN
     _usable_key: bytes | None = field(default=None, init=False, repr=False)
     _sub: Allocator | None = field(default=None, init=False, repr=False)
     _under_actuated: str | None = field(default=None, init=False, repr=False)
     _warm: FloatArray | None = field(default=None, init=False, repr=False)
+    _warm_levels: LimitedResult | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.mode not in ALLOCATION_MODES:
             raise AllocationError(
                 f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.mode!r}"
             )
+        try:
+            check_priority(self.priority_order, self.priority_margin)
+        except PriorityError as error:
+            raise AllocationError(str(error)) from error
         self.positions = np.asarray(self.positions, dtype=np.float64)
         self.max_thrusts = np.asarray(self.max_thrusts, dtype=np.float64)
         self._matrix_full = Allocator(self.positions).matrix  # raises for a collinear structure
@@ -310,6 +325,7 @@ class FaultTolerantAllocator:
         if key == self._usable_key:
             return
         self._usable_key, self._warm, self._sub, self._under_actuated = key, None, None, None
+        self._warm_levels = None
         try:
             if not np.any(usable):
                 raise UnderActuatedFault("no usable module is left")
@@ -334,9 +350,15 @@ class FaultTolerantAllocator:
         self._prepared_for = availability
 
     def allocate(
-        self, wrench: npt.ArrayLike, availability: ModuleAvailability | None = None
+        self,
+        wrench: npt.ArrayLike,
+        availability: ModuleAvailability | None = None,
+        up: npt.ArrayLike | None = None,
     ) -> FaultAllocation:
-        """Forces of every module for ``wrench`` (6,) [N; N m], structure frame."""
+        """Forces of every module for ``wrench`` (6,) [N; N m], structure frame; ``up`` (3,)
+        the world vertical in the structure frame, R^T e_z, which the priority of an
+        unreachable demand ranks the weight support along (None: structure z).
+        """
         u = np.asarray(wrench, dtype=np.float64)
         if u.shape != (6,):
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
@@ -359,7 +381,7 @@ class FaultTolerantAllocator:
                 return FaultAllocation._of(forces, u, _ZERO_WRENCH, FaultStatus.OK, self._usable)
         _check_finite(u)
         if pseudo_inverse is not None:
-            return self._allocate_all(u, availability)
+            return self._allocate_all(u, availability, up)
         usable, stuck = availability.usable, availability.stuck
         forces = np.zeros((self.n, 3))
         forces[stuck] = availability.stuck_forces[stuck]
@@ -372,9 +394,7 @@ class FaultTolerantAllocator:
             forces[usable] = self._sub.forces(target)
             status = FaultStatus.OK
         else:
-            limited = self._sub.limited(target, self._limits[usable], self._warm)
-            if limited.iterations:
-                self._warm = limited.multiplier
+            limited = self._limited(target, self._limits[usable], up)
             forces[usable] = limited.forces
             status = _STATUS_OF[limited.status]
         allocated = self._matrix_full @ forces.ravel()
@@ -385,12 +405,61 @@ class FaultTolerantAllocator:
         assert self._prepared_for is not None
         return self._prepared_for.usable
 
-    def _allocate_all(self, u: FloatArray, availability: ModuleAvailability) -> FaultAllocation:
-        """Every module usable and some limit binding: the thrust-limited solve."""
+    def _limited(
+        self, target: FloatArray, limits: FloatArray, up: npt.ArrayLike | None
+    ) -> LimitedResult:
+        """The thrust-limited solve over the usable modules, warm-started by the last ones: the
+        last exact dual multiplier, and the last lexicographic result's stage multipliers.
+        """
         assert self._sub is not None
-        limited = self._sub.limited(u, self._limits, self._warm)
-        if limited.iterations:
+        limited = self._sub.limited(
+            target,
+            limits,
+            self._warm,
+            up,
+            self.priority_order,
+            self.priority_margin,
+            self._warm_levels,
+        )
+        if limited.levels:
+            self._warm_levels = limited
+        elif limited.iterations:
             self._warm = limited.multiplier
+        return limited
+
+    def reachable_fraction(
+        self,
+        fixed: npt.ArrayLike,
+        scaled: npt.ArrayLike,
+        availability: ModuleAvailability | None = None,
+    ) -> ReachableFraction:
+        """The reachability certificate of the line fixed + s scaled (s in [0, 1], wrenches
+        (6,) [N; N m], structure frame) for the current availability: the largest reachable s,
+        bracketed (lower end solved, upper end certified by the support function;
+        :func:`.reachability.largest_reachable_fraction`). Stuck modules' frozen wrench is
+        part of what the others need not give. Raises :class:`UnderActuatedFault` when the
+        usable modules are collinear.
+        """
+        if availability is None:
+            availability = self._healthy
+        if availability is not self._prepared_for:
+            self._prepare(availability)
+        if self._sub is None:
+            raise UnderActuatedFault(self._under_actuated or "no usable module")
+        base = np.asarray(fixed, dtype=np.float64)
+        if availability.stuck.any():
+            forces = np.zeros((self.n, 3))
+            forces[availability.stuck] = availability.stuck_forces[availability.stuck]
+            base = base - self._matrix_full @ forces.ravel()
+        return largest_reachable_fraction(
+            self._sub.matrix, self._limits[availability.usable], base, scaled
+        )
+
+    def _allocate_all(
+        self, u: FloatArray, availability: ModuleAvailability, up: npt.ArrayLike | None
+    ) -> FaultAllocation:
+        """Every module usable and some limit binding: the thrust-limited solve."""
+        limited = self._limited(u, self._limits, up)
         status = _STATUS_OF[limited.status]
         return FaultAllocation(
             limited.forces, limited.wrench, limited.error, status, availability.usable, limited

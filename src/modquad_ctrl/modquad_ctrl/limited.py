@@ -17,23 +17,9 @@ flight). When the fast path pinv(W) u already respects every limit, that is retu
 
 Reachability certificate: the reachable wrench set R = {W F : |F_i| <= T_i} is convex with support
 function s_R(d) = sum T_i |W_i^T d|. Any lambda with u^T lambda > s_R(lambda) proves u is not in R
-(the dual is unbounded along it); the iteration checks it every step.
-
-Priority when u is not reachable (documented in the README): the result is the reachable wrench
-that keeps, in this order, (1) the torque, (2) the vertical force (structure z), (3) the lateral
-force (structure x, y) -- each as the largest reachable fraction of its demand (to
-:data:`FRACTION_TOLERANCE` below it, certified), found by :func:`_largest_fraction`:
-
-* u(s) = (s f_xy, f_z, tau): if u(0) is reachable, the largest s in [0, 1] (lateral_limited);
-* else (0, 0, k f_z, tau): the largest k in [0, 1] -- the weight is not carried, the attitude is
-  kept and the structure descends level (vertical_limited);
-* else (0, 0, 0, r tau): the largest r in [0, 1] (torque_limited).
-
-The wrench error u - W F is reported with the status. The fraction search brackets s* between
-a trial that solved (the min-norm forces there, W F exact, limits kept) and the support function
-at the multipliers met, U(lambda) = (s_R(lambda) - lambda.fixed) / (lambda.scaled) >= s* (the
-certificate above): 2-3 times fewer Newton iterations than the bisection it replaced (kept as
-``fraction_method="bisection"`` and as the fallback), compared in ``bench_allocation.py``.
+(the dual is unbounded along it); the iteration checks it every step. :mod:`.reachability`
+brackets the largest reachable fraction of a line of wrenches with it, and :mod:`.priority`
+decides what an unreachable demand keeps (and is the entry point, ``allocate_limited``).
 """
 
 from __future__ import annotations
@@ -51,35 +37,49 @@ FloatArray = npt.NDArray[np.float64]
 RESIDUAL_TOLERANCE = 1e-12
 #: Newton iterations before a wrench is declared (numerically) unreachable.
 MAX_ITERATIONS = 60
-#: Bisection steps of the priority scaling (fraction resolved to 2^-14 ~ 6e-5).
-BISECTION_STEPS = 14
-#: Newton iterations of one bisection trial (an unconverged trial counts as unreachable, which
-#: only makes the kept fraction smaller, never a limit exceeded).
-BISECTION_ITERATIONS = 15
 #: Radii shrink by this relative margin so rounding never puts |F_i| above T_i.
 RADIUS_MARGIN = 4e-16
-#: The kept fraction is certified to be at most this far below the largest reachable one.
-FRACTION_TOLERANCE = 3e-5
-#: Trials of :func:`_largest_fraction` before it falls back to bisection.
-FRACTION_TRIALS = 40
-#: How the largest fraction is found: a bracket certified by the support function (default) or
-#: plain bisection (the reference of the benchmark).
-FRACTION_METHODS = ("bracket", "bisection")
-
-
-_ZERO_WRENCH = np.zeros(6)
-_ZERO_WRENCH.setflags(write=False)
-_NO_MULTIPLIER = np.full(6, np.nan)  # fast path: no dual solve, no warm start to give
-_NO_MULTIPLIER.setflags(write=False)
 
 
 class AllocationStatus(enum.Enum):
     """How the allocated wrench relates to the demanded one."""
 
     EXACT = "exact"  # W F = u (limits respected)
-    LATERAL_LIMITED = "lateral_limited"  # torque and vertical exact, lateral force scaled down
-    VERTICAL_LIMITED = "vertical_limited"  # torque exact, weight not carried, no lateral force
-    TORQUE_LIMITED = "torque_limited"  # even the torque alone is out of reach (scaled down)
+    # the first level of the priority order (:mod:`.priority`) that was cut:
+    WEIGHT_LIMITED = "weight_limited"  # the force along world z (weight support)
+    TORQUE_LIMITED = "torque_limited"  # the torque
+    LATERAL_LIMITED = "lateral_limited"  # the horizontal force (weight and torque exact)
+
+
+@dataclass(frozen=True, eq=False)
+class LevelResult:
+    """What one priority level of :mod:`.priority` kept of an unreachable demand.
+
+    Attributes
+    ----------
+    name : "weight" | "torque" | "lateral".
+    basis : (6, m) orthonormal basis Q_k of the level in the wrench space (structure frame).
+    demand : (m,) d_k = Q_k^T u [N or N m].
+    anchor : (m,) a_k, where the level's segment starts (0 unless ``anchor_zero`` is False).
+    anchor_zero : whether the levels above allowed this level's component 0 (then ``kept`` is
+        the fraction of the demand kept, in its direction).
+    kept : s_k, the fraction of the segment a_k -> d_k kept at the level's own stage.
+    bound : certified upper bound of s_k*, the largest reachable fraction given the levels above
+        (1 when the level was reachable in full).
+    fraction : f_k = s_k + r (1 - s_k), the fraction after the refill r.
+    multiplier : the stage's max-fraction multiplier (warm start of the next cycle's stage;
+        None when the stage solved none).
+    """
+
+    name: str
+    basis: FloatArray
+    demand: FloatArray
+    anchor: FloatArray
+    anchor_zero: bool
+    kept: float
+    bound: float
+    fraction: float
+    multiplier: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,9 +92,13 @@ class LimitedResult:
     wrench : (6,) W F, the allocated wrench [N; N m].
     error : (6,) demanded minus allocated wrench.
     status : :class:`AllocationStatus`.
-    scale : the fraction of the limited group that was kept (1 when exact).
+    scale : the final fraction of the level ``status`` names (1 when exact).
     iterations : Newton iterations spent (0: fast path).
     multiplier : (6,) dual lambda of the last solve (warm start of the next cycle).
+    levels : the priority levels in order (empty when the demand was reachable).
+    refill : r, the fraction of the way from the levels' kept point to u given back at the end
+        (1 when exact).
+    refill_multiplier : the refill's max-fraction multiplier (warm start), or None.
     """
 
     forces: FloatArray
@@ -104,6 +108,9 @@ class LimitedResult:
     scale: float
     iterations: int
     multiplier: FloatArray
+    levels: tuple[LevelResult, ...] = ()
+    refill: float = 1.0
+    refill_multiplier: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -144,9 +151,31 @@ class _DualProblem:
         v = (direction @ self.matrix).reshape(self.n, 3)
         return float(self.radii @ np.sqrt(np.einsum("ij,ij->i", v, v)))
 
-    def _evaluate(
+    def hessian(
+        self, v: FloatArray, norms: FloatArray, active: npt.NDArray[np.bool_]
+    ) -> FloatArray:
+        """Generalised Hessian (m, m) of the dual at W_i^T lambda = ``v`` (n, 3) (``norms`` (n,),
+        ``active`` (n,) |v_i| > T_i): sum W_i J_i W_i^T, J_i = I inside and c (I - e e^T),
+        c = T_i/|v_i|, on the ball (:meth:`curvature`).
+        """
+        if not active.any():
+            return self.gram.sum(axis=0).reshape(self.m, self.m)
+        ratio = np.where(active, self.radii / np.where(active, norms, 1.0), 1.0)
+        return self.curvature(
+            ratio, v / np.maximum(norms, 1e-300)[:, None], np.where(active, ratio, 0.0)
+        )
+
+    def curvature(self, weights: FloatArray, unit: FloatArray, rank_one: FloatArray) -> FloatArray:
+        """sum_i w_i W_i W_i^T - sum_i c_i (W_i e_i)(W_i e_i)^T (m, m) for ``weights`` w (n,),
+        unit vectors e (n, 3) and ``rank_one`` c (n,) (0 where a module has no rank-one term).
+        """
+        m = self.m
+        pushed = np.einsum("kni,ni->nk", self.blocks, unit)
+        return (weights @ self.gram).reshape(m, m) - (pushed.T * rank_one) @ pushed
+
+    def evaluate(
         self, lam: FloatArray, wrench: FloatArray
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.bool_], FloatArray, float]:
         """(W_i^T lambda (n, 3), forces (n, 3), norms (n,), active (n,), residual (m,), g)."""
         radii = self.radii
         v = (lam @ self.matrix).reshape(self.n, 3)
@@ -176,24 +205,14 @@ class _DualProblem:
             lam = np.linalg.solve(matrix @ matrix.T, wrench)
         scale_u = max(1.0, math.sqrt(float(wrench @ wrench)))
         tolerance = RESIDUAL_TOLERANCE * scale_u
-        v, forces, norms, active, residual, value = self._evaluate(lam, wrench)
+        v, forces, norms, active, residual, value = self.evaluate(lam, wrench)
         residual_norm = math.sqrt(float(residual @ residual))
         for iteration in range(1, max_iterations + 1):
             if residual_norm <= tolerance:
                 return _Solve(forces, lam, True, iteration - 1)
             if float(wrench @ lam) > float(radii @ norms) * (1.0 + 1e-12):
                 return _Solve(forces, lam, False, iteration - 1)  # u outside R: certificate
-            # generalised Hessian H = sum W_i J_i W_i^T, J_i = I inside and
-            # c (I - e e^T), c = T_i/|v_i|, on the ball: sum w_i W_i W_i^T - sum c (W_i e)(W_i e)^T
-            if active.any():
-                ratio = radii[active] / norms[active]
-                weights = np.ones(self.n)
-                weights[active] = ratio
-                unit = v[active] / norms[active, None]
-                pushed = np.einsum("kni,ni->nk", self.blocks[:, active], unit)
-                hessian = (weights @ self.gram).reshape(m, m) - (pushed.T * ratio) @ pushed
-            else:
-                hessian = self.gram.sum(axis=0).reshape(m, m)
+            hessian = self.hessian(v, norms, active)
             hessian.flat[:: m + 1] += 1e-14 * float(hessian.trace()) + 1e-300
             try:
                 direction = np.linalg.solve(hessian, residual)
@@ -203,7 +222,7 @@ class _DualProblem:
             while True:  # backtracking: Armijo on the concave dual, or a smaller residual (near
                 # the optimum g is flat to rounding and only the residual still tells progress)
                 trial = lam + step * direction
-                evaluated = self._evaluate(trial, wrench)
+                evaluated = self.evaluate(trial, wrench)
                 t_residual, t_value = evaluated[4], evaluated[5]
                 t_norm = math.sqrt(float(t_residual @ t_residual))
                 if (
@@ -239,133 +258,8 @@ def solve_dual(
     return _DualProblem(matrix, radii).solve(wrench, start, max_iterations)
 
 
-def _largest_fraction(
-    problem: _DualProblem, fixed: FloatArray, scaled: FloatArray, base: _Solve
-) -> tuple[_Solve, float, int] | None:
-    """(min-norm solve at s, s, iterations) with s within :data:`FRACTION_TOLERANCE` below the
-    largest s* such that fixed + s scaled is reachable (``fixed`` must be; ``base`` its solve);
-    None if the search ran out of trials.
-
-    A bracket lo <= s* <= up, tightened from both sides: lo by a trial that solved (exact W F,
-    limits kept), up by the support function at every multiplier lambda met, s* <= U(lambda) =
-    (s_R(lambda) - lambda.fixed) / (lambda.scaled) when lambda.scaled > 0 (any reachable
-    fixed + s scaled has lambda.(fixed + s scaled) <= s_R(lambda)). Near s* the multiplier turns
-    to the boundary normal and U to s*, so trials are placed near up, backing off after a miss.
-    """
-    low, best, iterations = 0.0, base, 0
-
-    def bound(multiplier: FloatArray) -> float:
-        along = float(multiplier @ scaled)
-        if along <= 0.0:
-            return 1.0
-        return (problem.support(multiplier) - float(multiplier @ fixed)) / along
-
-    high = min(1.0, bound(base.multiplier))
-    reach = 0.9  # where in [low, high] the next trial goes: nearer high after a hit
-    for _ in range(FRACTION_TRIALS):
-        if high - low <= FRACTION_TOLERANCE:
-            return best, low, iterations
-        trial_fraction = min(
-            max(low + reach * (high - low), low + 0.5 * FRACTION_TOLERANCE),
-            high - 0.25 * FRACTION_TOLERANCE,
-        )
-        trial = problem.solve(
-            fixed + trial_fraction * scaled, best.multiplier, BISECTION_ITERATIONS
-        )
-        iterations += trial.iterations
-        if trial.reachable:
-            low, best = trial_fraction, trial
-            reach = 0.5 * (1.0 + reach)
-        else:
-            high = trial_fraction
-            reach *= 0.5
-        high = min(high, max(low, bound(trial.multiplier)))
-    return None
-
-
-def _bisect_fraction(
-    problem: _DualProblem, fixed: FloatArray, scaled: FloatArray, base: _Solve
-) -> tuple[_Solve, float, int]:
-    """The same by bisection on s (2^-BISECTION_STEPS; the fallback of
-    :func:`_largest_fraction`, and what the benchmark compares it with).
-    """
-    low, best, high, iterations = 0.0, base, 1.0, 0
-    for _ in range(BISECTION_STEPS):
-        mid = 0.5 * (low + high)
-        trial = problem.solve(fixed + mid * scaled, best.multiplier, BISECTION_ITERATIONS)
-        iterations += trial.iterations
-        if trial.reachable:
-            low, best = mid, trial
-        else:
-            high = mid
-    return best, low, iterations
-
-
 def _radii(limits: FloatArray) -> FloatArray:
     return np.maximum(np.asarray(limits, dtype=np.float64) * (1.0 - RADIUS_MARGIN), 0.0)
-
-
-def allocate_limited(
-    matrix: FloatArray,
-    pseudo_inverse: FloatArray,
-    limits: npt.ArrayLike,
-    wrench: npt.ArrayLike,
-    warm_start: FloatArray | None = None,
-    fraction_method: str = "bracket",
-) -> LimitedResult:
-    """Thrust-limited allocation of ``wrench`` (6,) with W = ``matrix`` (6, 3n), pinv(W), and
-    limits T_i (n,) N; see the module docstring for the priority when it is not reachable.
-    ``fraction_method``: one of :data:`FRACTION_METHODS` (bisection is kept for comparison).
-    """
-    if fraction_method not in FRACTION_METHODS:
-        raise ValueError(f"fraction_method must be one of {FRACTION_METHODS}")
-    u = np.asarray(wrench, dtype=np.float64)
-    n = matrix.shape[1] // 3
-    limits = np.asarray(limits, dtype=np.float64)
-    fast = (pseudo_inverse @ u).reshape(n, 3)
-    if np.all(np.einsum("ij,ij->i", fast, fast) <= limits**2):
-        status = AllocationStatus.EXACT
-        return LimitedResult(fast, u.copy(), _ZERO_WRENCH, status, 1.0, 0, _NO_MULTIPLIER)
-    radii = _radii(limits)
-    problem = _DualProblem(matrix, radii)
-    solve = problem.solve(u, warm_start)
-    iterations = solve.iterations
-    if solve.reachable:
-        return _result(matrix, solve, u, AllocationStatus.EXACT, 1.0, iterations)
-    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
-    lateral[0:2], vertical[2], torque[3:6] = u[0:2], u[2], u[3:6]
-    for status, fixed, scaled in (
-        (AllocationStatus.LATERAL_LIMITED, vertical + torque, lateral),
-        (AllocationStatus.VERTICAL_LIMITED, torque, vertical),
-        (AllocationStatus.TORQUE_LIMITED, np.zeros(6), torque),
-    ):
-        base = problem.solve(fixed)  # cold: an unreachable solve's lambda diverged
-        iterations += base.iterations
-        if not base.reachable:
-            continue
-        found = None
-        if fraction_method == "bracket":
-            found = _largest_fraction(problem, fixed, scaled, base)
-        if found is None:
-            found = _bisect_fraction(problem, fixed, scaled, base)
-        best, fraction, spent = found
-        return _result(matrix, best, u, status, fraction, iterations + spent)
-    zero = _Solve(np.zeros((n, 3)), np.zeros(6), True, 0)  # unreachable only for a zero limit set
-    return _result(matrix, zero, u, AllocationStatus.TORQUE_LIMITED, 0.0, iterations)
-
-
-def _result(
-    matrix: FloatArray,
-    solve: _Solve,
-    u: FloatArray,
-    status: AllocationStatus,
-    scale: float,
-    iterations: int,
-) -> LimitedResult:
-    allocated = matrix @ solve.forces.ravel()
-    return LimitedResult(
-        solve.forces, allocated, u - allocated, status, scale, iterations, solve.multiplier
-    )
 
 
 def reachable_support(
@@ -379,11 +273,10 @@ def reachable_support(
 
 __all__ = [
     "AllocationStatus",
-    "BISECTION_STEPS",
+    "LevelResult",
     "LimitedResult",
     "MAX_ITERATIONS",
     "RESIDUAL_TOLERANCE",
-    "allocate_limited",
     "project_to_balls",
     "reachable_support",
     "solve_dual",

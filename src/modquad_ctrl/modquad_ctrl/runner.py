@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
+from modquad_common.geometry import quaternion_to_rotation
 from modquad_common.rates import physics_substeps
 from modquad_opt.structure import FlightStructure
 from modquad_sim.actuators import ActuatorParams
@@ -40,6 +41,7 @@ from modquad_sim.simulation import SimConfig, SimState, Simulator
 from .allocation import inverse_kinematics
 from .controller import compute_wrench, Controller, ControlParams, Gains
 from .faults import ALLOCATION_MODES, FaultTolerantAllocator, ModuleAvailability
+from .priority import DEFAULT_ORDER, PRIORITY_MARGIN, PRIORITY_ORDERS
 from .trajectories import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
@@ -72,6 +74,9 @@ class RunConfig:
     metrics_start : s; samples before it are left out of the metrics (a take-off or step
         transient).
     allocation : "thrust_limited" (default) | "min_norm" (then the simulator clips the thrust).
+    priority : the lexicographic order of an unreachable demand
+        (:data:`~modquad_ctrl.priority.PRIORITY_ORDERS`).
+    priority_margin : its margin, in [0, 1) (:data:`~modquad_ctrl.priority.PRIORITY_MARGIN`).
     faults : module faults, times in s after the start (module docstring).
     disturbances : wind, gusts and payload step of the simulator core.
     """
@@ -88,11 +93,21 @@ class RunConfig:
     allocation: str = "thrust_limited"
     faults: tuple[ModuleFault, ...] = ()
     disturbances: Disturbances = field(default_factory=Disturbances)
+    priority: str = DEFAULT_ORDER
+    priority_margin: float = PRIORITY_MARGIN
 
     def __post_init__(self) -> None:
         if self.allocation not in ALLOCATION_MODES:
             raise RunSettingsError(
                 f"allocation must be one of {', '.join(ALLOCATION_MODES)}, got {self.allocation!r}"
+            )
+        if self.priority not in PRIORITY_ORDERS:
+            raise RunSettingsError(
+                f"priority must be one of {', '.join(PRIORITY_ORDERS)}, got {self.priority!r}"
+            )
+        if not (math.isfinite(self.priority_margin) and 0.0 <= self.priority_margin < 1.0):
+            raise RunSettingsError(
+                f"priority_margin must be in [0, 1), got {self.priority_margin!r}"
             )
         faults = tuple(self.faults)
         if not all(isinstance(fault, ModuleFault) for fault in faults):
@@ -194,9 +209,14 @@ def _initial_state(
     )
     wrench = compute_wrench(body, ref, controller.params, config.gains)
     trim = FaultTolerantAllocator(
-        controller.params.allocator.positions, structure.max_thrusts, config.allocation
+        controller.params.allocator.positions,
+        structure.max_thrusts,
+        config.allocation,
+        config.priority,
+        config.priority_margin,
     )
-    actuators = inverse_kinematics(trim.allocate(wrench).forces)
+    up = quaternion_to_rotation(ref.quaternion)[2]  # R^T e_z
+    actuators = inverse_kinematics(trim.allocate(wrench, None, up).forces)
     actuators[:, 2] = np.clip(actuators[:, 2], 0.0, structure.max_thrusts)
     return SimState(body, actuators)
 
@@ -212,7 +232,13 @@ def run(
     :class:`RunSettingsError` for a fault naming a module the structure lacks.
     """
     control = ControlParams.from_structure(structure)
-    controller = Controller(control, config.gains, allocation=config.allocation)
+    controller = Controller(
+        control,
+        config.gains,
+        allocation=config.allocation,
+        priority=config.priority,
+        priority_margin=config.priority_margin,
+    )
     known = {module.id for module in structure.modules}
     unknown = [fault.module_id for fault in config.faults if fault.module_id not in known]
     if unknown:

@@ -94,13 +94,17 @@ def test_rim_module_fault_keeps_tracking(case1, baseline, fault):
         assert np.all(result.commands[after, 0, 2] == 0.0)  # nothing is asked of a dead module
 
 
-def test_weight_not_carried_descends_level(case1):
-    # all weak at 50 %: 900 N of the 990 N weight (case1 hovers at 55 % of its max thrust)
+@pytest.mark.parametrize("priority", ["torque_first", "weight_first"])
+def test_weight_not_carried_descends_level(case1, priority):
+    # all weak at 50 %: 900 N of the 990 N weight (case1 hovers at 55 % of its max thrust).
+    # torque_first keeps the attitude exactly; weight_first keeps the most weight support and
+    # spends its margin (5 %) on the torque: level to 2 deg (1.9 measured,
+    # benchmarks/bench_priority_order.py, flight F1) and a descent no faster
     faults = tuple(ModuleFault(m.id, 1.0, "weak", 0.5) for m in case1.modules)
     result = run(
         case1,
         Hover((0.0, 0.0, 5.0)),
-        RunConfig(duration=3.0, noise=NO_NOISE, faults=faults),
+        RunConfig(duration=3.0, noise=NO_NOISE, faults=faults, priority=priority),
         np.random.default_rng(0),
     )
     t = result.times
@@ -108,7 +112,8 @@ def test_weight_not_carried_descends_level(case1):
     assert set(np.array(result.statuses)[after]) == {"weight_not_carried"}
     assert set(np.array(result.statuses)[~after]) == {"ok"}
     _, attitude = _errors(result)
-    assert np.degrees(attitude[t >= 1.5].max()) < 0.1  # level
+    level = 0.1 if priority == "torque_first" else 2.0
+    assert np.degrees(attitude[t >= 1.5].max()) < level  # level
     vz = result.states[:, 5]
     assert vz[-1] < -1.0 and result.states[-1, 2] < 4.0  # descending
     assert result.over_limit_samples == 0

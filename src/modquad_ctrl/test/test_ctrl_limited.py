@@ -5,7 +5,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from reference_socp import max_fraction_socp
 import scipy.sparse as sp
 
 from modquad_common.geometry import module_forces as forward_kinematics
@@ -15,13 +14,7 @@ from modquad_ctrl.faults import (
     FaultTolerantAllocator,
     ModuleAvailability,
 )
-from modquad_ctrl.limited import (
-    allocate_limited,
-    AllocationStatus,
-    BISECTION_STEPS,
-    FRACTION_TOLERANCE,
-    solve_dual,
-)
+from modquad_ctrl.limited import AllocationStatus, solve_dual
 from modquad_opt.fitness import GRAVITY
 from modquad_opt.inventory import load_inventory
 from modquad_opt.module_model import random_inventory
@@ -140,84 +133,6 @@ def test_limited_optimum_matches_the_socp_solver():
     np.testing.assert_allclose(result.forces.ravel(), np.array(solution.x), atol=1e-5 * peak.max())
 
 
-@settings(max_examples=20, deadline=None)
-@given(st.integers(4, 10), st.integers(0, 2**32 - 1), st.floats(1.2, 4.0))
-def test_unreachable_wrench_keeps_the_priority(n, seed, overload):
-    rng = np.random.default_rng(seed)
-    structure = over_actuated(n, rng)
-    allocator = Allocator.from_structure(structure)
-    wrench = demand(structure, rng, overload)
-    limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
-    result = allocator.limited(wrench, limits)
-    assert np.all(np.isfinite(result.forces)) and np.all(
-        np.linalg.norm(result.forces, axis=1) <= limits
-    )
-    np.testing.assert_allclose(result.error, wrench - allocator.matrix @ result.forces.ravel())
-    tol = 1e-9 * max(1.0, np.linalg.norm(wrench))
-    step = 2.0**-BISECTION_STEPS * 2
-    if result.status is AllocationStatus.EXACT:
-        return
-    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
-    lateral[:2], vertical[2], torque[3:] = wrench[:2], wrench[2], wrench[3:]
-    if result.status is AllocationStatus.LATERAL_LIMITED:
-        np.testing.assert_allclose(result.wrench[2:], wrench[2:], atol=tol)
-        np.testing.assert_allclose(result.wrench[:2], result.scale * wrench[:2], atol=tol)
-        bigger = vertical + torque + min(1.0, result.scale + step) * lateral
-    elif result.status is AllocationStatus.VERTICAL_LIMITED:
-        assert reachable_by_clarabel(allocator, limits, torque)
-        assert not reachable_by_clarabel(allocator, limits, vertical + torque)
-        np.testing.assert_allclose(result.wrench, torque + result.scale * vertical, atol=tol)
-        bigger = torque + min(1.0, result.scale + step) * vertical
-    else:
-        assert not reachable_by_clarabel(allocator, limits, torque)
-        np.testing.assert_allclose(result.wrench, result.scale * torque, atol=tol)
-        bigger = min(1.0, result.scale + step) * torque
-    # minimal in the priority: a slightly larger kept fraction is out of reach
-    assert not reachable_by_clarabel(allocator, limits, bigger)
-
-
-@settings(max_examples=15, deadline=None)
-@given(st.integers(4, 12), st.integers(0, 2**32 - 1), st.floats(1.2, 4.0))
-def test_kept_fraction_matches_the_socp_maximum(n, seed, overload):
-    # the kept fraction is at most FRACTION_TOLERANCE below clarabel's max and never above it
-    # (1e-6: clarabel's own accuracy)
-    rng = np.random.default_rng(seed)
-    structure = over_actuated(n, rng)
-    allocator = Allocator.from_structure(structure)
-    wrench = demand(structure, rng, overload)
-    limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
-    result = allocator.limited(wrench, limits)
-    if result.status is AllocationStatus.EXACT:
-        return
-    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
-    lateral[:2], vertical[2], torque[3:] = wrench[:2], wrench[2], wrench[3:]
-    fixed, scaled = {
-        AllocationStatus.LATERAL_LIMITED: (vertical + torque, lateral),
-        AllocationStatus.VERTICAL_LIMITED: (torque, vertical),
-        AllocationStatus.TORQUE_LIMITED: (np.zeros(6), torque),
-    }[result.status]
-    top = max_fraction_socp(allocator.matrix, limits, fixed, scaled, tolerance=1e-9)
-    assert top - FRACTION_TOLERANCE - 1e-6 <= result.scale <= top + 1e-6
-    np.testing.assert_allclose(
-        result.wrench, fixed + result.scale * scaled, atol=1e-9 * max(1.0, np.linalg.norm(wrench))
-    )
-
-
-def test_bracket_and_bisection_keep_the_same_fraction():
-    rng = np.random.default_rng(11)
-    structure = over_actuated(30, rng)
-    allocator = Allocator.from_structure(structure)
-    wrench = demand(structure, rng, 2.0)
-    limits = structure.max_thrusts * 0.2
-    args = (allocator.matrix, allocator.pseudo_inverse, limits, wrench)
-    bracket = allocate_limited(*args, fraction_method="bracket")
-    bisection = allocate_limited(*args, fraction_method="bisection")
-    assert bracket.status is bisection.status is not AllocationStatus.EXACT
-    assert abs(bracket.scale - bisection.scale) <= FRACTION_TOLERANCE + 2.0**-BISECTION_STEPS
-    with pytest.raises(ValueError, match="fraction_method"):
-        allocate_limited(*args, fraction_method="secant")
-
-
 def test_warm_start_gives_the_same_answer():
     rng = np.random.default_rng(7)
     structure = over_actuated(30, rng)
@@ -312,9 +227,13 @@ def test_dead_and_weak_modules_get_what_they_can_give():
 
 
 def test_weight_not_carried_keeps_attitude_and_cuts_vertical():
+    # torque first: the attitude is kept exactly, the weight support cut to the most the limits
+    # allow with it (modquad_ctrl.priority; weight_first is tested in test_ctrl_priority)
     structure = _case1()
     n = structure.n
-    allocator = FaultTolerantAllocator(structure.positions, structure.max_thrusts)
+    allocator = FaultTolerantAllocator(
+        structure.positions, structure.max_thrusts, priority_order="torque_first"
+    )
     weight = structure.total_mass * GRAVITY
     wrench = np.array([0.3, 0.0, weight, 0.1, 0.0, 0.0])
     available = 0.8 * weight / n * np.ones(n)  # all weak: 80 % of the weight in total
@@ -323,7 +242,8 @@ def test_weight_not_carried_keeps_attitude_and_cuts_vertical():
     )
     assert out.status is FaultStatus.WEIGHT_NOT_CARRIED
     np.testing.assert_allclose(out.wrench[3:], wrench[3:], atol=1e-9)
-    np.testing.assert_allclose(out.wrench[:2], 0.0, atol=1e-9)
+    # the lateral force is no longer dropped: it is kept, the lowest level, in full here
+    np.testing.assert_allclose(out.wrench[:2], wrench[:2], atol=1e-9)
     # the largest vertical force with that torque (the mass centre is off the layout's centre,
     # so less than the 80 % total): a little more is out of reach
     assert 0.5 * weight < out.wrench[2] < 0.8 * weight
