@@ -1,7 +1,8 @@
 """Allocation benchmark: thrust-limited solvers side by side on the controller's own problem.
 
     source ros2_ws/env.sh && python benchmarks/bench_allocation.py [--cycles 200] [--runs 5]
-        [--sections solvers unconstrained unreachable]
+        [--sections solvers unconstrained unreachable period] [--sizes 5 30 100]
+        [--baseline DIR]
 
 Problem (what ``allocation: thrust_limited`` solves every control period):
 min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i. For n = 5, 30, 100 a random over-actuated layout
@@ -28,11 +29,20 @@ Printed per solver and n: median cycle time (ms; median over the cycles, then me
 optimality; the polyhedral forms pay for their smaller feasible set), and the cycles a solver
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
 radius). Then the cost of a whole unconstrained allocation call of the controller (today's
-``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of demands
-out of reach (vertical force doubled, lateral force x 8: the prioritised closest reachable
-wrench) for each search of the largest kept fraction -- ``bracket`` (kept), ``bisection`` (the
-one before) and clarabel's max-fraction SOCP followed by a dual solve just inside it -- with the
-median kept fraction minus clarabel's (tight) maximum. The machine is shared: compare ratios
+``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the lexicographic path
+of demands out of reach (modquad_ctrl.priority: vertical force doubled, lateral force x 8,
+torque x 4, both priority orders, 20 cycles through the controller's allocator so the stages
+are warm-started as in flight) with the worst kept fraction of any level over clarabel's
+per-level maximum (test helper ``level_reference``).
+
+Section ``period`` is the controller's whole allocation call per control period,
+``FaultTolerantAllocator.allocate`` (the one API every version has), on the same 200-cycle
+sequence in three regimes -- no limit binding (limits x 100: the fast path), limits binding
+(the sequence above), out of reach (vertical force doubled) -- with the median and the 99th
+percentile of the wall time and of the thread CPU time per call. ``--baseline DIR`` (a checkout
+of another commit, e.g. ``git worktree add /tmp/before main``) runs that section with DIR's
+modquad packages too, alternating the two trees run by run in child processes, so before and
+after are measured in one run under the same load. The machine is shared: compare ratios
 within one run.
 """
 
@@ -40,8 +50,11 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+import json
+import os
 from pathlib import Path
 import statistics
+import subprocess
 import sys
 import time
 import timeit
@@ -55,12 +68,10 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl", "src/mod
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from reference_socp import max_fraction_socp  # noqa: E402
-
-from modquad_ctrl import limited  # noqa: E402
+# only what every version of modquad_ctrl has at module level: ``--baseline`` runs this file with
+# an older tree's packages; the sections that need today's modules import them where they run
 from modquad_ctrl.allocation import Allocator  # noqa: E402
 from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
-from modquad_ctrl.limited import allocate_limited  # noqa: E402
 from modquad_opt.fitness import GRAVITY  # noqa: E402
 from modquad_opt.module_model import random_inventory  # noqa: E402
 from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
@@ -94,11 +105,7 @@ def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, 
     limits = top * structure.max_thrusts
     for factor in np.arange(1.0, 0.2, -0.02):
         trial = factor * top * structure.max_thrusts
-        if not all(
-            allocate_limited(allocator.matrix, allocator.pseudo_inverse, trial, u).status.value
-            == "exact"
-            for u in wrenches
-        ):
+        if not all(allocator.limited(u, trial).status.value == "exact" for u in wrenches):
             break
         limits = trial
     return allocator, limits * 1.02, wrenches
@@ -136,13 +143,7 @@ def make_dual(allocator: Allocator, limits: np.ndarray, warm: bool) -> Solver:
     state = {"lambda": None}
 
     def solve(u: np.ndarray) -> np.ndarray:
-        result = allocate_limited(
-            allocator.matrix,
-            allocator.pseudo_inverse,
-            limits,
-            u,
-            state["lambda"] if warm else None,
-        )
+        result = allocator.limited(u, limits, state["lambda"] if warm else None)
         if result.iterations:
             state["lambda"] = result.multiplier
         return result.forces.ravel()
@@ -317,61 +318,6 @@ def time_solver(maker, allocator, limits, wrenches, runs: int) -> tuple[float, n
     return statistics.median(medians), np.array(out)
 
 
-def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(fixed, scaled) of each priority status (modquad_ctrl.limited's docstring)."""
-    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
-    lateral[0:2], vertical[2], torque[3:6] = u[0:2], u[2], u[3:6]
-    return {
-        "lateral_limited": (vertical + torque, lateral),
-        "vertical_limited": (torque, vertical),
-        "torque_limited": (np.zeros(6), torque),
-    }
-
-
-def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result) -> float:
-    """The largest fraction (clarabel) of the group ``result.status`` cut (1 when exact)."""
-    if result.status.value == "exact":
-        return 1.0
-    fixed, scaled = _groups(u)[result.status.value]
-    return max_fraction_socp(allocator.matrix, limited._radii(limits), fixed, scaled)
-
-
-def _clarabel_search(problem, fixed, scaled, base):
-    """The candidate "clarabel s* then the min-norm forces just inside it": the SOCP gives s*,
-    a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached).
-    """
-    top = max_fraction_socp(problem.matrix, problem.radii, fixed, scaled)
-    iterations = 0
-    for back in (0.5, 2.0, 8.0):
-        fraction = max(0.0, top - back * limited.FRACTION_TOLERANCE)
-        trial = problem.solve(fixed + fraction * scaled, base.multiplier)
-        iterations += trial.iterations
-        if trial.reachable:
-            return trial, fraction, iterations
-    return None
-
-
-def _with_clarabel(allocator: Allocator, limits: np.ndarray, u: np.ndarray):
-    kept = limited._largest_fraction
-    limited._largest_fraction = _clarabel_search  # the candidate in place of the bracket
-    try:
-        return allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
-    finally:
-        limited._largest_fraction = kept
-
-
-#: The largest-fraction searches compared on the unreachable demands.
-FRACTION_SOLVERS = {
-    "dual_newton_bracket": lambda a, t, u: allocate_limited(
-        a.matrix, a.pseudo_inverse, t, u, fraction_method="bracket"
-    ),
-    "dual_newton_bisection": lambda a, t, u: allocate_limited(
-        a.matrix, a.pseudo_inverse, t, u, fraction_method="bisection"
-    ),
-    "clarabel_max_fraction": _with_clarabel,
-}
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cycles", type=int, default=200)
@@ -384,17 +330,29 @@ def main(argv: list[str] | None = None) -> int:
         default=list(SECTIONS),
         help="which tables to print (default all)",
     )
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="a checkout of another commit: the period section runs its packages too",
+    )
+    parser.add_argument("--period-json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.period_json:  # one run of the period section, for the parent (--baseline)
+        print(json.dumps(period_times(args.sizes, args.cycles)))
+        return 0
     if "solvers" in args.sections:
         solver_table(args)
     if "unconstrained" in args.sections:
         unconstrained_table(args)
     if "unreachable" in args.sections:
         unreachable_table(args)
+    if "period" in args.sections:
+        period_table(args)
     return 0
 
 
-SECTIONS = ("solvers", "unconstrained", "unreachable")
+SECTIONS = ("solvers", "unconstrained", "unreachable", "period")
 
 
 def solver_table(args: argparse.Namespace) -> None:
@@ -472,35 +430,142 @@ def unconstrained_table(args: argparse.Namespace) -> None:
         print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")
 
 
+#: Demands out of reach of the unreachable table: factors on (f_x, f_y, f_z, tau_x, tau_y, tau_z).
+OUT_OF_REACH = {
+    "vertical x 2": np.array([1, 1, 2, 1, 1, 1]),
+    "lateral x 8": np.array([8, 8, 1, 1, 1, 1]),
+    "torque x 4": np.array([1, 1, 1, 4, 4, 4]),
+}
+
+
 def unreachable_table(args: argparse.Namespace) -> None:
-    """The priority path of each largest-fraction search on demands out of reach."""
+    """The lexicographic path on demands out of reach, through the controller's allocator."""
+    from level_reference import level_reference  # the test helper (src/modquad_ctrl/test)
+
+    from modquad_ctrl.priority import PRIORITY_MARGIN, PRIORITY_ORDERS
+    from modquad_ctrl.reachability import SEARCH_TOLERANCE
+
     print(
-        "\nunreachable demand (the priority path), 20 cycles; fraction: median kept fraction "
-        "minus clarabel's max"
+        "\nunreachable demand (lexicographic path, modquad_ctrl.priority), 20 cycles through the "
+        "controller's allocator (warm-started stages); ms per call: wall median / p99, thread CPU "
+        "median / p99; kept/s*: the least kept fraction of any level over clarabel's maximum"
     )
-    print("solver                 case            n  cycle ms  fraction-s*  statuses")
+    print("order          case            n  wall med   p99  cpu med   p99  kept/s*  statuses")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
-        for label, factor in (
-            ("vertical x 2", np.array([1, 1, 2, 1, 1, 1])),
-            ("lateral x 8", np.array([8, 8, 1, 1, 1, 1])),
-        ):
+        for label, factor in OUT_OF_REACH.items():
             cases = wrenches[:20] * factor
-            for name, run in FRACTION_SOLVERS.items():
-                times, seen, offsets = [], set(), []
+            for order in PRIORITY_ORDERS:
+                walls, cpus, seen = [], [], set()
                 for _ in range(args.runs):
-                    for u in cases:
-                        start = time.perf_counter()
-                        result = run(allocator, limits, u)
-                        times.append(time.perf_counter() - start)
-                        seen.add(result.status.value)
+                    calls = FaultTolerantAllocator(
+                        allocator.positions, limits, priority_order=order
+                    )
+                    wall, cpu = _timed(calls, cases)
+                    walls += wall
+                    cpus += cpu
+                worst = np.inf
                 for u in cases:
-                    result = run(allocator, limits, u)
-                    offsets.append(result.scale - max_fraction(allocator, limits, u, result))
+                    result = allocator.limited(u, limits, order=order)
+                    seen.add(result.status.value)
+                    if not result.levels:
+                        continue
+                    reference = level_reference(
+                        allocator.matrix,
+                        limits,
+                        u,
+                        result,
+                        max(PRIORITY_MARGIN, SEARCH_TOLERANCE),
+                    )
+                    for level in reference.levels:
+                        if level.best > 1e-9:
+                            worst = min(worst, level.kept / level.best)
                 print(
-                    f"{name:22s} {label:13s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
-                    f"{statistics.median(offsets):11.2e}  {', '.join(sorted(seen))}"
+                    f"{order:13s}  {label:13s} {n:4d}  {_ms(walls)}  {_ms(cpus)}  "
+                    f"{worst:7.4f}  {', '.join(sorted(seen))}"
                 )
+
+
+def _ms(times: list[float]) -> str:
+    """'median  p99' in ms."""
+    return f"{np.median(times) * 1e3:7.3f} {np.percentile(times, 99) * 1e3:5.2f}"
+
+
+def _timed(allocator: FaultTolerantAllocator, wrenches: np.ndarray) -> tuple[list, list]:
+    """(wall s, thread CPU s) of ``allocator.allocate`` per wrench, in sequence (warm starts)."""
+    walls, cpus = [], []
+    for u in wrenches:
+        cpu0, wall0 = time.thread_time_ns(), time.perf_counter_ns()
+        allocator.allocate(u)
+        walls.append((time.perf_counter_ns() - wall0) * 1e-9)
+        cpus.append((time.thread_time_ns() - cpu0) * 1e-9)
+    return walls, cpus
+
+
+#: The period regimes: limit factor on the benchmark limits, demand factor.
+PERIOD_REGIMES = {
+    "no limit binding": (100.0, np.ones(6)),
+    "limits binding": (1.0, np.ones(6)),
+    "out of reach": (1.0, OUT_OF_REACH["vertical x 2"]),
+}
+
+
+def period_times(sizes: list[int], cycles: int) -> dict[str, dict[str, list[float]]]:
+    """One run of the period section: {"n regime": {"wall": [...], "cpu": [...]}} (s per call)."""
+    out = {}
+    for n in sizes:
+        allocator, limits, wrenches = problem(n, cycles)
+        for regime, (scale, factor) in PERIOD_REGIMES.items():
+            calls = FaultTolerantAllocator(allocator.positions, scale * limits)
+            wall, cpu = _timed(calls, wrenches * factor)
+            out[f"{n} {regime}"] = {"wall": wall, "cpu": cpu}
+    return out
+
+
+def _child(tree: Path, args: argparse.Namespace) -> dict[str, dict[str, list[float]]]:
+    """:func:`period_times` in a child process with ``tree``'s modquad packages first."""
+    paths = [
+        str(tree / "src" / name)
+        for name in ("modquad_common", "modquad_opt", "modquad_sim", "modquad_ctrl")
+    ]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(paths + [env.get("PYTHONPATH", "")])
+    command = [
+        sys.executable,
+        __file__,
+        "--period-json",
+        "--cycles",
+        str(args.cycles),
+        "--sizes",
+        *map(str, args.sizes),
+    ]
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def period_table(args: argparse.Namespace) -> None:
+    """The controller's allocation call per period, this tree (and ``--baseline``) alternating."""
+    trees = {"this tree": REPO}
+    if args.baseline is not None:
+        trees = {"baseline": args.baseline.resolve(), "this tree": REPO}
+    print(
+        f"\nper control period, FaultTolerantAllocator.allocate over {args.cycles} cycles, "
+        f"{args.runs} runs per tree alternating ({', '.join(f'{k}: {v}' for k, v in trees.items())}"
+        "); ms per call, median / p99 over all calls of all runs"
+    )
+    pooled: dict[str, dict[str, dict[str, list[float]]]] = {name: {} for name in trees}
+    for _ in range(args.runs):
+        for name, tree in trees.items():
+            for key, times in _child(tree, args).items():
+                slot = pooled[name].setdefault(key, {"wall": [], "cpu": []})
+                slot["wall"] += times["wall"]
+                slot["cpu"] += times["cpu"]
+    print("tree        n  regime              wall med   p99  cpu med   p99")
+    for key in pooled["this tree"]:
+        n, regime = key.split(" ", 1)
+        for name in trees:
+            times = pooled[name][key]
+            print(f"{name:10s} {n:>3s}  {regime:18s} {_ms(times['wall'])}  {_ms(times['cpu'])}")
 
 
 if __name__ == "__main__":

@@ -69,6 +69,8 @@ class LevelResult:
     fraction : f_k = s_k + r (1 - s_k), the fraction after the refill r.
     multiplier : the stage's max-fraction multiplier (warm start of the next cycle's stage;
         None when the stage solved none).
+    exact_multiplier : the dual multiplier of the stage's exact solve at its kept point (warm
+        start of the next cycle's; None when it had none).
     """
 
     name: str
@@ -80,6 +82,7 @@ class LevelResult:
     bound: float
     fraction: float
     multiplier: FloatArray | None = None
+    exact_multiplier: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)

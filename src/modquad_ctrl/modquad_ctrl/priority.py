@@ -143,7 +143,8 @@ def check_priority(order: str, margin: float) -> None:
 class _Stage:
     """One level's stage once solved: ``component`` (m,) the kept level coordinates, ``forces``
     (n, 3) exact forces of this stage's problem at the kept point, ``multiplier`` the
-    max-fraction multiplier (the next cycle's warm start; None if none was solved).
+    max-fraction multiplier and ``exact_multiplier`` that of the exact solve (the next cycle's
+    warm starts; None if none was solved).
     """
 
     name: str
@@ -156,6 +157,11 @@ class _Stage:
     component: FloatArray
     forces: FloatArray
     multiplier: FloatArray | None
+    exact_multiplier: FloatArray | None
+
+
+#: Warm starts of one stage: (max-fraction mu, exact-solve lambda).
+_Starts = tuple[FloatArray | None, FloatArray | None]
 
 
 def allocate_limited(
@@ -204,11 +210,10 @@ def allocate_limited(
         )
     bases = level_bases(STRUCTURE_UP if up is None else up)
     names = PRIORITY_ORDERS[order]
-    starts: tuple[FloatArray | None, ...] = (None,) * (len(names) + 1)
+    starts: tuple[_Starts, ...] = ((None, None),) * (len(names) + 1)
     if previous is not None and tuple(level.name for level in previous.levels) == names:
-        starts = tuple(level.multiplier for level in previous.levels) + (
-            previous.refill_multiplier,
-        )
+        starts = tuple((level.multiplier, level.exact_multiplier) for level in previous.levels)
+        starts += ((previous.refill_multiplier, None),)
     return _lexicographic(matrix, full, u, bases, names, margin, solve, starts)
 
 
@@ -220,7 +225,7 @@ def _lexicographic(
     names: tuple[str, ...],
     margin: float,
     first: _Solve,
-    starts: tuple[FloatArray | None, ...],
+    starts: tuple[_Starts, ...],
 ) -> LimitedResult:
     """The stages and the refill of the module docstring (``first``: the failed full solve,
     ``starts`` the max-fraction warm starts of the stages and the refill).
@@ -256,7 +261,7 @@ def _lexicographic(
     refill, forces, refill_multiplier = 0.0, stages[-1].forces, None
     if stages[-1].kept == 1.0:
         kept_point = rotation @ _stacked(stages)
-        end = furthest(full, kept_point, u - kept_point, 0.0, (starts[-1],))
+        end = furthest(full, kept_point, u - kept_point, 0.0, (starts[-1][0],))
         iterations += end.iterations
         refill_multiplier = end.multiplier
         if end.forces is not None:
@@ -278,6 +283,7 @@ def _lexicographic(
             stage.bound,
             fraction,
             stage.multiplier,
+            stage.exact_multiplier,
         )
         for stage, fraction in zip(stages, fractions, strict=True)
     )
@@ -308,13 +314,13 @@ def _solve_stage(
     above: list[_Stage],
     level_rows: FloatArray,
     backoff: float,
-    start: FloatArray | None,
+    start: _Starts,
 ) -> tuple[_Stage, int]:
     """Stage k of the module docstring. Anchor 0 first (the fraction of the demand, kept in its
     direction) if its kept point is reachable; else the fallback anchor, the level component of
     the stage above's forces (reachable by construction). ``to_target`` maps the stacked level
     coordinates to the problem's target (None: they are the target); ``level_rows`` (m, 3n) is
-    Q_k^T W.
+    Q_k^T W; ``start`` the last cycle's (mu, lambda) of this stage.
     """
     fixed_above = _stacked(above)
     m = demand.shape[0]
@@ -334,17 +340,31 @@ def _solve_stage(
         from_previous = not above or not anchor_zero  # ``previous`` produces ``fixed``
         if float(shortfall @ shortfall) <= tiny:  # the anchor is the demand
             forces: FloatArray | None = previous
+            exact = None
             if not from_previous:
-                solve = problem.solve(fixed, None, MAX_ITERATIONS)
+                solve = problem.solve(fixed, start[1], MAX_ITERATIONS)
                 iterations += solve.iterations
                 forces = solve.forces if solve.reachable else None
+                exact = solve.multiplier
             if forces is not None:
                 stage = _Stage(
-                    name, basis, demand, anchor, anchor_zero, 1.0, 1.0, demand, forces, None
+                    name,
+                    basis,
+                    demand,
+                    anchor,
+                    anchor_zero,
+                    1.0,
+                    1.0,
+                    demand,
+                    forces,
+                    None,
+                    exact,
                 )
                 return stage, iterations
             continue
-        end = furthest(problem, fixed, target(shortfall, above_too=False), backoff, (start,))
+        end = furthest(
+            problem, fixed, target(shortfall, above_too=False), backoff, (start[0],), start[1]
+        )
         iterations += end.iterations
         kept, forces = end.fraction, end.forces
         if forces is None and from_previous:
@@ -362,6 +382,7 @@ def _solve_stage(
                 component,
                 forces,
                 end.multiplier,
+                end.exact_multiplier,
             )
             return stage, iterations
     raise AssertionError("the fallback anchor is always reachable")  # pragma: no cover

@@ -38,7 +38,7 @@ from .limited import _DualProblem, _radii, MAX_ITERATIONS
 FloatArray = npt.NDArray[np.float64]
 
 #: Relative distance below the (certified) upper end at which the lower end is solved.
-SEARCH_TOLERANCE = 3e-5
+SEARCH_TOLERANCE = 1e-4
 #: Bound on s* - s_delta of the first round of :func:`max_fraction` (delta sum r_i^2 / 2).
 FRACTION_GAP = 0.01
 #: Newton steps of :func:`max_fraction` (all rounds).
@@ -348,6 +348,7 @@ class Furthest:
     forces : (n, 3) exact forces at fixed + s scaled, None when nothing above s = 0 solved.
     multiplier : the max-fraction mu (a warm start), None when the whole line solved at once.
     certificate : the multiplier of ``bound`` (None when the bound is the cap 1).
+    exact_multiplier : lambda of the exact dual solve that gave ``forces`` (None otherwise).
     iterations : Newton steps spent.
     """
 
@@ -356,6 +357,7 @@ class Furthest:
     forces: FloatArray | None
     multiplier: FloatArray | None
     certificate: FloatArray | None
+    exact_multiplier: FloatArray | None
     iterations: int
 
 
@@ -365,47 +367,59 @@ def furthest(
     scaled: FloatArray,
     backoff: float,
     starts: tuple[FloatArray | None, ...] = (),
+    exact_start: FloatArray | None = None,
 ) -> Furthest:
     """The kept point of a line fixed + s ``scaled``, s in [0, 1]: s = 1 when that end is
     reachable (one exact dual solve first); else s = (1 - ``backoff``) s_delta of
     :func:`max_fraction` with the exact forces there -- the regularised optimum's own when
     ``backoff`` is 0 (within the limits, on the line to 1e-9), else the min-norm forces of an
     exact dual solve, halved towards 0 while that fails (an optimum short of convergence).
-    ``starts``: warm starts of :func:`max_fraction`.
+    ``starts``: warm starts of :func:`max_fraction`; ``exact_start``: of the exact dual solves
+    (e.g. the last cycle's :attr:`Furthest.exact_multiplier`).
     """
     if float(scaled @ scaled) == 0.0:
-        solve = problem.solve(fixed, None, MAX_ITERATIONS)
+        solve = problem.solve(fixed, exact_start, MAX_ITERATIONS)
         forces = solve.forces if solve.reachable else None
-        return Furthest(1.0, 1.0, forces, None, None, solve.iterations)
-    solve = problem.solve(fixed + scaled, None, TRIAL_ITERATIONS)  # the whole line first
+        return Furthest(1.0, 1.0, forces, None, None, solve.multiplier, solve.iterations)
+    solve = problem.solve(fixed + scaled, exact_start, TRIAL_ITERATIONS)  # the whole line first
     iterations = solve.iterations
     if solve.reachable:
-        return Furthest(1.0, 1.0, solve.forces, None, None, iterations)
+        return Furthest(1.0, 1.0, solve.forces, None, None, solve.multiplier, iterations)
     top = max_fraction(problem, fixed, scaled, (*starts, solve.multiplier))
     iterations += top.iterations
     if top.value > 1.0:
         solve = problem.solve(fixed + scaled, solve.multiplier, MAX_ITERATIONS)
         iterations += solve.iterations
         if solve.reachable:
-            return Furthest(1.0, 1.0, solve.forces, top.multiplier, None, iterations)
+            return Furthest(
+                1.0, 1.0, solve.forces, top.multiplier, None, solve.multiplier, iterations
+            )
     bound = min(top.value, 1.0)
     certificate = top.certificate if top.value <= 1.0 else None
     fraction = (1.0 - backoff) * min(top.reached, bound)
     scale = math.sqrt(float(fixed @ fixed)) + math.sqrt(float(scaled @ scaled))
     if backoff == 0.0 and top.gap <= 1e-9 * scale and fraction >= 0.0:
         # the regularised optimum's forces: within the limits, on the line to ``gap``
-        return Furthest(fraction, bound, top.forces, top.multiplier, certificate, iterations)
+        return Furthest(fraction, bound, top.forces, top.multiplier, certificate, None, iterations)
     if backoff == 0.0:
         fraction *= 1.0 - SEARCH_TOLERANCE
     for _ in range(KEPT_RETRIES):
         if not fraction > FRACTION_FLOOR:
             break
-        solve = problem.solve(fixed + fraction * scaled, None, MAX_ITERATIONS)
+        solve = problem.solve(fixed + fraction * scaled, exact_start, MAX_ITERATIONS)
         iterations += solve.iterations
         if solve.reachable:
-            return Furthest(fraction, bound, solve.forces, top.multiplier, certificate, iterations)
+            return Furthest(
+                fraction,
+                bound,
+                solve.forces,
+                top.multiplier,
+                certificate,
+                solve.multiplier,
+                iterations,
+            )
         fraction *= 0.5
-    return Furthest(0.0, bound, None, top.multiplier, certificate, iterations)
+    return Furthest(0.0, bound, None, top.multiplier, certificate, None, iterations)
 
 
 __all__ = [
