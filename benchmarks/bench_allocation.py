@@ -5,13 +5,13 @@
 
 Problem (what ``allocation: thrust_limited`` solves every control period):
 min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i. For n = 5, 30, 100 a random over-actuated layout
-(modquad_opt.structure.random_layout, random inventory, seed 0) flies a smooth sequence of
+(modquad_common.structure.random_layout, random inventory, seed 0) flies a smooth sequence of
 wrenches u_k (hover plus a slow 6-DoF sinusoid, ``--cycles`` of them, 100 Hz); the limits are set
 to the modules' max thrusts scaled to 2 % above the tightest level at which every u_k stays
 reachable, so limits bind in most cycles (the last column says in how many). Solvers:
 
 * ``min_norm``: F = pinv(W) u (today's; the fast path of the others);
-* ``dual_newton``: modquad_ctrl.limited (exact, warm-started from the previous cycle);
+* ``dual_newton``: modquad_ctrl.thrust_limited (exact, warm-started from the previous cycle);
 * ``dual_newton_cold``: the same without warm start;
 * ``fast_path``: dual_newton with limits 100 times higher (none binds): pinv(W) u and the limit
   check, what an unconstrained cycle costs with ``thrust_limited``;
@@ -28,7 +28,8 @@ Printed per solver and n: median cycle time (ms; median over the cycles, then me
 optimality; the polyhedral forms pay for their smaller feasible set), and the cycles a solver
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
 radius). Then the cost of a whole unconstrained allocation call of the controller (today's
-``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of demands
+``MinNormAllocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of
+demands
 out of reach (vertical force doubled, lateral force x 8: the prioritised closest reachable
 wrench) for each search of the largest kept fraction -- ``bracket`` (kept), ``bisection`` (the
 one before) and clarabel's max-fraction SOCP followed by a dual solve just inside it -- with the
@@ -57,23 +58,23 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl", "src/mod
 
 from reference_socp import max_fraction_socp  # noqa: E402
 
-from modquad_ctrl import limited  # noqa: E402
-from modquad_ctrl.allocation import Allocator  # noqa: E402
-from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
-from modquad_ctrl.limited import allocate_limited  # noqa: E402
-from modquad_opt.fitness import GRAVITY  # noqa: E402
-from modquad_opt.module_model import random_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
+from modquad_common.geometry import GRAVITY  # noqa: E402
+from modquad_common.module_model import random_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure, random_layout  # noqa: E402
+from modquad_ctrl import thrust_limited  # noqa: E402
+from modquad_ctrl.allocation import MinNormAllocator  # noqa: E402
+from modquad_ctrl.fault_tolerant import FaultTolerantAllocator  # noqa: E402
+from modquad_ctrl.thrust_limited import allocate_limited  # noqa: E402
 
 
-def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, np.ndarray]:
+def problem(n: int, cycles: int, seed: int = 0) -> tuple[MinNormAllocator, np.ndarray, np.ndarray]:
     """(allocator, limits (n,), wrenches (cycles, 6)) of one benchmark case."""
     rng = np.random.default_rng(seed)
     while True:
         structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
         if structure.over_actuated:
             break
-    allocator = Allocator.from_structure(structure)
+    allocator = MinNormAllocator.from_structure(structure)
     weight = structure.total_mass * GRAVITY
     t = np.arange(cycles) * 0.01
     span = float(np.ptp(structure.positions[:, :2], axis=0).max()) + 0.4
@@ -132,7 +133,7 @@ def inner_polytope(limits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack(rows), np.concatenate([offsets * limits[i] for i in range(n)])
 
 
-def make_dual(allocator: Allocator, limits: np.ndarray, warm: bool) -> Solver:
+def make_dual(allocator: MinNormAllocator, limits: np.ndarray, warm: bool) -> Solver:
     state = {"lambda": None}
 
     def solve(u: np.ndarray) -> np.ndarray:
@@ -150,11 +151,11 @@ def make_dual(allocator: Allocator, limits: np.ndarray, warm: bool) -> Solver:
     return solve
 
 
-def make_min_norm(allocator: Allocator, limits: np.ndarray) -> Solver:
+def make_min_norm(allocator: MinNormAllocator, limits: np.ndarray) -> Solver:
     return lambda u: allocator.pseudo_inverse @ u
 
 
-def make_clarabel(allocator: Allocator, limits: np.ndarray, tight: bool = False) -> Solver:
+def make_clarabel(allocator: MinNormAllocator, limits: np.ndarray, tight: bool = False) -> Solver:
     import clarabel
 
     n = allocator.n
@@ -185,7 +186,7 @@ def make_clarabel(allocator: Allocator, limits: np.ndarray, tight: bool = False)
 
 
 def _qp_constraints(
-    allocator: Allocator, limits: np.ndarray, form: str
+    allocator: MinNormAllocator, limits: np.ndarray, form: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C, lower, upper) of the inequality part of a QP form: "box" or "hull"."""
     cols = 3 * allocator.n
@@ -196,7 +197,7 @@ def _qp_constraints(
     return c, np.full(len(d), -1e30), d
 
 
-def make_osqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_osqp(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import osqp
 
     n = allocator.n
@@ -229,7 +230,7 @@ def make_osqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> So
     return solve
 
 
-def make_daqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_daqp(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import daqp
 
     n = allocator.n
@@ -251,7 +252,7 @@ def make_daqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> So
     return solve
 
 
-def make_proxsuite(allocator: Allocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_proxsuite(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import proxsuite
 
     n = allocator.n
@@ -282,7 +283,7 @@ def make_proxsuite(allocator: Allocator, limits: np.ndarray, form: str = "box") 
     return solve
 
 
-MAKERS: dict[str, Callable[[Allocator, np.ndarray], Solver]] = {
+MAKERS: dict[str, Callable[[MinNormAllocator, np.ndarray], Solver]] = {
     "min_norm": make_min_norm,
     "dual_newton": lambda a, t: make_dual(a, t, True),
     "dual_newton_cold": lambda a, t: make_dual(a, t, False),
@@ -318,7 +319,7 @@ def time_solver(maker, allocator, limits, wrenches, runs: int) -> tuple[float, n
 
 
 def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(fixed, scaled) of each priority status (modquad_ctrl.limited's docstring)."""
+    """(fixed, scaled) of each priority status (modquad_ctrl.thrust_limited's docstring)."""
     lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
     lateral[0:2], vertical[2], torque[3:6] = u[0:2], u[2], u[3:6]
     return {
@@ -328,12 +329,12 @@ def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     }
 
 
-def max_fraction(allocator: Allocator, limits: np.ndarray, u: np.ndarray, result) -> float:
+def max_fraction(allocator: MinNormAllocator, limits: np.ndarray, u: np.ndarray, result) -> float:
     """The largest fraction (clarabel) of the group ``result.status`` cut (1 when exact)."""
     if result.status.value == "exact":
         return 1.0
     fixed, scaled = _groups(u)[result.status.value]
-    return max_fraction_socp(allocator.matrix, limited._radii(limits), fixed, scaled)
+    return max_fraction_socp(allocator.matrix, thrust_limited._radii(limits), fixed, scaled)
 
 
 def _clarabel_search(problem, fixed, scaled, base):
@@ -343,7 +344,7 @@ def _clarabel_search(problem, fixed, scaled, base):
     top = max_fraction_socp(problem.matrix, problem.radii, fixed, scaled)
     iterations = 0
     for back in (0.5, 2.0, 8.0):
-        fraction = max(0.0, top - back * limited.FRACTION_TOLERANCE)
+        fraction = max(0.0, top - back * thrust_limited.FRACTION_TOLERANCE)
         trial = problem.solve(fixed + fraction * scaled, base.multiplier)
         iterations += trial.iterations
         if trial.reachable:
@@ -351,13 +352,13 @@ def _clarabel_search(problem, fixed, scaled, base):
     return None
 
 
-def _with_clarabel(allocator: Allocator, limits: np.ndarray, u: np.ndarray):
-    kept = limited._largest_fraction
-    limited._largest_fraction = _clarabel_search  # the candidate in place of the bracket
+def _with_clarabel(allocator: MinNormAllocator, limits: np.ndarray, u: np.ndarray):
+    kept = thrust_limited._largest_fraction
+    thrust_limited._largest_fraction = _clarabel_search  # the candidate in place of the bracket
     try:
         return allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
     finally:
-        limited._largest_fraction = kept
+        thrust_limited._largest_fraction = kept
 
 
 #: The largest-fraction searches compared on the unreachable demands.
@@ -457,7 +458,7 @@ def solver_table(args: argparse.Namespace) -> None:
 def unconstrained_table(args: argparse.Namespace) -> None:
     """The controller's whole allocation call when no limit binds."""
     print("\nunconstrained cycle, the controller's whole allocation call (us, best of 5 x 2000):")
-    print("n     Allocator.forces (today)  FaultTolerant min_norm  FaultTolerant thrust_limited")
+    print("n     MinNormAllocator.forces  FaultTolerant min_norm  FaultTolerant thrust_limited")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
         u, free = wrenches[0], 100.0 * limits  # no limit binds

@@ -28,11 +28,11 @@ import time
 
 import numpy as np
 
-from modquad_opt import ga
-from modquad_opt.fitness import FitnessModel, hover_margins_cells
-from modquad_opt.inventory import load_inventory
-from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
-from modquad_opt.optimizer import Budget
+from modquad_common.inventory import load_inventory
+from modquad_opt.model.fitness import FitnessModel, hover_margins_cells
+from modquad_opt.search import ga
+from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
+from modquad_opt.search.optimizer import Budget
 
 
 def timed(fn):
@@ -53,9 +53,9 @@ def parse_targets(text: str | None) -> dict[str, float]:
 
 def small_n_exactness(seeds: range) -> None:
     """How often the default settings reach the exact optimum (exhaustive.py) for n = 4..8."""
+    from modquad_common.module_model import random_inventory
     from modquad_opt.errors import InfeasibleHoverError
-    from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
-    from modquad_opt.module_model import random_inventory
+    from modquad_opt.search.exhaustive import ExhaustiveSettings, run_exhaustive
 
     print("small n: runs that reach the exhaustive optimum (10 random inventories x seeds)")
     print(

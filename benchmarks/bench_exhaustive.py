@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from modquad_opt.exhaustive import ExhaustiveSettings, plan_exhaustive, run_exhaustive
-from modquad_opt.fitness import FitnessModel
-from modquad_opt.module_model import random_inventory
+from modquad_common.module_model import random_inventory
+from modquad_opt.model.fitness import FitnessModel
+from modquad_opt.search.exhaustive import ExhaustiveSettings, plan_exhaustive, run_exhaustive
 
 
 def timed(model: FitnessModel, settings: ExhaustiveSettings, repeats: int):

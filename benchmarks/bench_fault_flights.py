@@ -37,11 +37,11 @@ for extra in ("src/modquad_common", "src/modquad_opt", "src/modquad_sim", "src/m
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
+from modquad_bringup.runner import NO_NOISE, run, RunConfig, RunResult  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_ctrl.controller import Gains  # noqa: E402
-from modquad_ctrl.runner import NO_NOISE, run, RunConfig, RunResult  # noqa: E402
 from modquad_ctrl.trajectories import Hover, SixDof  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.disturbances import Disturbances, Payload  # noqa: E402
 from modquad_sim.faults import ModuleFault  # noqa: E402
 from modquad_sim.metrics import quaternion_angle  # noqa: E402

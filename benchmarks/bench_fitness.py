@@ -23,14 +23,18 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "modquad_opt"))
 
 from modquad_common.geometry import skew  # noqa: E402
-from modquad_opt.fitness import evaluate_cells, evaluate_positions, FitnessModel  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import (  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import (  # noqa: E402
     aims_to_cells,
     canonical_aim,
     positions_from_cells,
     random_layout,
     total_inertia,
+)
+from modquad_opt.model.fitness import (  # noqa: E402
+    evaluate_cells,
+    evaluate_positions,
+    FitnessModel,
 )
 
 

@@ -22,13 +22,13 @@ import time
 
 import numpy as np
 
-from modquad_opt import ga as ga_module
-from modquad_opt import tree_ops
-from modquad_opt.fitness import evaluate_cells, FitnessModel
-from modquad_opt.ga import PRESETS, run_ga
-from modquad_opt.inventory import load_inventory
-from modquad_opt.structure import tree_to_aim
-from modquad_opt.tree_ops import chain_population, crossover_children, crossover_reference
+from modquad_common.inventory import load_inventory
+from modquad_common.structure import tree_to_aim
+from modquad_opt.model.fitness import evaluate_cells, FitnessModel
+from modquad_opt.search import ga as ga_module
+from modquad_opt.search import tree_ops
+from modquad_opt.search.ga import PRESETS, run_ga
+from modquad_opt.search.tree_ops import chain_population, crossover_children, crossover_reference
 
 
 class _Timed:

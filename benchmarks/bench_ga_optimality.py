@@ -18,11 +18,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "modquad_opt"))
 
-from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive  # noqa: E402
-from modquad_opt.fitness import FitnessModel  # noqa: E402
-from modquad_opt.ga import PRESETS, run_ga  # noqa: E402
-from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search  # noqa: E402
-from modquad_opt.module_model import random_inventory  # noqa: E402
+from modquad_common.module_model import random_inventory  # noqa: E402
+from modquad_opt.model.fitness import FitnessModel  # noqa: E402
+from modquad_opt.search.exhaustive import ExhaustiveSettings, run_exhaustive  # noqa: E402
+from modquad_opt.search.ga import PRESETS, run_ga  # noqa: E402
+from modquad_opt.search.iterated_local_search import (  # noqa: E402
+    LocalSearchSettings,
+    run_iterated_local_search,
+)
 
 
 def main():

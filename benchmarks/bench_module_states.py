@@ -26,12 +26,12 @@ for extra in ("src/modquad_common", "src/modquad_opt", "src/modquad_sim", "src/m
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
+from modquad_common.body_state import make_state  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_ctrl.controller import Controller, ControlParams  # noqa: E402
-from modquad_ctrl.faults import ModuleAvailability, updated_availability  # noqa: E402
+from modquad_ctrl.fault_tolerant import ModuleAvailability, updated_availability  # noqa: E402
 from modquad_ctrl.trajectories import Hover  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
-from modquad_sim.dynamics import make_state  # noqa: E402
 
 
 def cycle_time(

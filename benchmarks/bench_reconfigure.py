@@ -39,13 +39,13 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from modquad_opt.fitness import FitnessModel
-from modquad_opt.inventory import load_inventory
-from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
-from modquad_opt.module_model import random_inventory
-from modquad_opt.optimizer import Budget
+from modquad_common.inventory import load_inventory
+from modquad_common.module_model import random_inventory
+from modquad_opt.model.fitness import FitnessModel
 from modquad_opt.planner import plan, PlannerSettings
-from modquad_opt.reconfigure import reconfigure, ReconfigureSettings
+from modquad_opt.reconfigure.replan import reconfigure, ReconfigureSettings
+from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
+from modquad_opt.search.optimizer import Budget
 
 L = 0.4
 

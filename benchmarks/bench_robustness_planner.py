@@ -37,8 +37,8 @@ import numpy as np
 
 
 def sweep(sizes: list[int], seeds: int) -> None:
+    from modquad_common.module_model import random_inventory
     from modquad_opt.errors import InfeasibleHoverError
-    from modquad_opt.module_model import random_inventory
     from modquad_opt.planner import plan, PlannerSettings
 
     print(f"default optimizer, {seeds} seeds per n (random_inventory(n, default_rng(seed), 0.4))")
@@ -92,10 +92,10 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
     from rclpy.node import Node
     from rclpy.qos import qos_profile_services_default
 
+    from modquad_common.inventory import load_inventory
     from modquad_common.ros.qos import PLAN_SERVICE_QOS
+    from modquad_common.ros.structure_msgs import modules_to_msgs
     from modquad_msgs.srv import PlanStructure
-    from modquad_opt.conversions import modules_to_msgs
-    from modquad_opt.inventory import load_inventory
 
     rclpy.init()
     node = Node(f"burst_client_{os.getpid()}")

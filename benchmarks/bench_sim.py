@@ -32,9 +32,10 @@ for extra in ("src/modquad_opt", "src/modquad_sim", "tests"):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from modquad_opt.inventory import load_inventory, Module  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
-from modquad_sim.dynamics import make_state, StructureBody  # noqa: E402
+from modquad_common.body_state import make_state  # noqa: E402
+from modquad_common.inventory import load_inventory, Module  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
+from modquad_sim.dynamics import StructureBody  # noqa: E402
 from modquad_sim.simulation import (  # noqa: E402
     hover_command,
     SimConfig,

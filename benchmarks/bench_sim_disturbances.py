@@ -22,8 +22,8 @@ for extra in ("src/modquad_common", "src/modquad_opt", "src/modquad_sim"):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_sim.disturbances import Disturbances, GustParams, Payload  # noqa: E402
 from modquad_sim.faults import ModuleFault  # noqa: E402
 from modquad_sim.simulation import hover_command, SimConfig, Simulator  # noqa: E402

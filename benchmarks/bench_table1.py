@@ -2,8 +2,8 @@
 
 Plans case1 with GA1 (seed --seed), takes its best layout after generations 10, 20, 40 and the
 last (the paper's G(10), G(20), G(40), G(80)), plus the default optimizer's result, and flies each
-in the ROS-free closed loop (modquad_ctrl.runner: simulator core + hierarchical controller, noise
-on, seeds 0..--flights-1) on the SixDof trajectory, starting trimmed on the reference. Prints
+in the ROS-free closed loop (modquad_bringup.runner: simulator core + hierarchical controller,
+noise on, seeds 0..--flights-1) on the SixDof trajectory, starting trimmed on the reference. Prints
 fitness, the thrust energy index sum ||T||^2 over the flight (N^2), and position / attitude RMS
 errors (medians over the flights).
 
@@ -23,11 +23,11 @@ ROOT = Path(__file__).resolve().parents[1]
 for package in ("modquad_opt", "modquad_sim", "modquad_ctrl"):
     sys.path.insert(0, str(ROOT / "src" / package))
 
-from modquad_ctrl.runner import run, RunConfig  # noqa: E402
+from modquad_bringup.runner import run, RunConfig  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_ctrl.trajectories import SixDof  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
 from modquad_opt.planner import plan, PlannerSettings  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 
 
 def main():

@@ -31,8 +31,8 @@ RUN . /opt/ros/jazzy/setup.sh && colcon build
 # quotes are meant: $PATH is expanded when a shell starts, not when the image is built.
 # hadolint ignore=SC2016
 RUN printf '%s\n' '. /opt/ros/jazzy/setup.bash' '. /modquad_ws/install/setup.bash' \
-        'export PATH="/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:$PATH"' \
+        'export PATH="/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:/modquad_ws/install/modquad_bringup/lib/modquad_bringup:$PATH"' \
         >> /etc/bash.bashrc
 SHELL ["/bin/bash", "-c"]
-ENTRYPOINT ["/bin/bash", "-c", "source /opt/ros/jazzy/setup.bash && source /modquad_ws/install/setup.bash && export PATH=/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:$PATH && exec \"$@\"", "--"]
+ENTRYPOINT ["/bin/bash", "-c", "source /opt/ros/jazzy/setup.bash && source /modquad_ws/install/setup.bash && export PATH=/modquad_ws/install/modquad_opt/lib/modquad_opt:/modquad_ws/install/modquad_sim/lib/modquad_sim:/modquad_ws/install/modquad_ctrl/lib/modquad_ctrl:/modquad_ws/install/modquad_bringup/lib/modquad_bringup:$PATH && exec \"$@\"", "--"]
 CMD ["bash"]

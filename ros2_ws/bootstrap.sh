@@ -187,6 +187,11 @@ run_colcon_build() {
     # Links to source files deleted since the last --symlink-install build would otherwise
     # be installed again (or fail the data-file copy): drop dangling links first.
     find "$WS/build" "$WS/install" -xtype l -delete 2>/dev/null || true
+    # A command that moved to another package (modquad-fly: modquad_ctrl -> modquad_bringup)
+    # would stay behind in the old package's lib/ and shadow the new one: the build writes every
+    # console script again, so drop the old ones first.
+    find "$WS/install" -mindepth 4 -maxdepth 4 -path '*/lib/*' -type f -name 'modquad-*' -delete \
+        2>/dev/null || true
     log "colcon build of $REPO/src ..."
     (
         cd "$WS"

@@ -3,7 +3,7 @@
 #
 #   bash ros2_ws/bootstrap.sh && bash ros2_ws/reproduce.sh [--quick] [--output-dir DIR]
 #
-# Runs python -m modquad_ctrl.evaluation.reproduce in the bootstrapped workspace (no ROS graph:
+# Runs python -m modquad_bringup.evaluation.reproduce in the bootstrapped workspace (no ROS graph:
 # the flights use the ROS-free closed loop). Full run: about 10-20 min on 2 cores; --quick (the
 # CI smoke test: fewer seeds, shorter flights, smaller n) about 1-3 min. One BLAS thread: the
 # planners' products are skinny and a threaded BLAS only contends on 2 cores.
@@ -20,5 +20,5 @@ source "$WS/env.sh"
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 MPLBACKEND=Agg
 cd "$REPO"
 start=$(date +%s)
-python -m modquad_ctrl.evaluation.reproduce "$@"
+python -m modquad_bringup.evaluation.reproduce "$@"
 echo "reproduce.sh: done in $(( $(date +%s) - start )) s"

@@ -55,10 +55,10 @@ echo "run_flight.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $OUT"
 start recorder "$(exe modquad_sim recorder)" --ros-args -p "output:=$BAG"
 start planner_node "$(exe modquad_opt planner_node)" --ros-args --params-file "$(share modquad_opt planner.yaml)"
 start simulator_node "$(exe modquad_sim simulator_node)" --ros-args \
-    --params-file "$(share modquad_sim control.yaml)" --params-file "$(share modquad_sim simulator.yaml)" \
+    --params-file "$(share modquad_bringup control.yaml)" --params-file "$(share modquad_sim simulator.yaml)" \
     --params-file "$OUT/overrides.yaml"
 start controller_node "$(exe modquad_ctrl controller_node)" --ros-args \
-    --params-file "$(share modquad_sim control.yaml)" --params-file "$(share modquad_ctrl controller.yaml)" \
+    --params-file "$(share modquad_bringup control.yaml)" --params-file "$(share modquad_ctrl controller.yaml)" \
     --params-file "$OUT/overrides.yaml"
 
 modquad-plan --service "$INVENTORY" --quiet --output "$OUT/plan.json"

@@ -25,7 +25,7 @@ paths=()
 if [ -n "${MODQUAD_TEST_PATHS:-}" ]; then
     read -r -a paths <<< "$MODQUAD_TEST_PATHS"
 else
-    for d in src/modquad_common/test src/modquad_opt/test src/modquad_sim/test src/modquad_ctrl/test tests; do
+    for d in src/modquad_common/test src/modquad_opt/test src/modquad_sim/test src/modquad_ctrl/test src/modquad_bringup/test tests; do
         [ -d "$d" ] && paths+=("$d")
     done
 fi

@@ -150,7 +150,7 @@ def start_simulator(tmp_path, name: str, **overrides) -> NodeProcess:
     override_file.write_text(yaml.safe_dump({"simulator_node": {"ros__parameters": overrides}}))
     ros_args = [
         "--params-file",
-        str(share_file("modquad_sim", "config/control.yaml")),
+        str(share_file("modquad_bringup", "config/control.yaml")),
         "--params-file",
         str(share_file("modquad_sim", "config/simulator.yaml")),
         "--params-file",

@@ -16,7 +16,7 @@ from modquad_common.ros.callback_guard import (  # noqa: E402
     GuardedNode,
     MAX_REASON_CHARS,
     short_reason,
-)  # noqa: E402
+)
 from modquad_common.ros.throttle import KeyedThrottle  # noqa: E402
 from modquad_common.stamps import check_stamp_not_ahead, FutureStampError, NS_PER_S  # noqa: E402
 

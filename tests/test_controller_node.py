@@ -24,10 +24,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from sim_helpers import share_file, structure_msg  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
 from modquad_msgs.msg import ModuleCommandArray  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.metrics import tracking_metrics  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
@@ -110,7 +110,7 @@ def _params(tmp_path, name: str, node: str, values: dict) -> str:
 
 
 def _start_pair(start_executable, tmp_path, controller_values: dict):
-    control = str(share_file("modquad_sim", "config/control.yaml"))
+    control = str(share_file("modquad_bringup", "config/control.yaml"))
     sim_args = [
         "--ros-args",
         "--params-file",
@@ -421,7 +421,7 @@ def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
     status_sub = ros.node.create_subscription(
         String, "controller_node/status", lambda m: statuses.append(m.data), LATCHED
     )
-    control = str(share_file("modquad_sim", "config/control.yaml"))
+    control = str(share_file("modquad_bringup", "config/control.yaml"))
     values = {"trajectory": "hover", "height": 1.0, "odom_timeout": 0.3}
     ctrl = start_executable(
         "modquad_ctrl",

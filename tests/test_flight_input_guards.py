@@ -26,11 +26,11 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sim_helpers import command_msg, share_file, structure_msg  # noqa: E402
 
+from modquad_common.inventory import load_inventory  # noqa: E402
 from modquad_common.stamps import DEFAULT_FUTURE_STAMP_TOLERANCE  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LATCHED = QoSProfile(
@@ -78,7 +78,7 @@ def start_simulator(start_executable, tmp_path, **values):
     args = [
         "--ros-args",
         "--params-file",
-        str(share_file("modquad_sim", "config/control.yaml")),
+        str(share_file("modquad_bringup", "config/control.yaml")),
         "--params-file",
         str(share_file("modquad_sim", "config/simulator.yaml")),
         "--params-file",
@@ -190,7 +190,7 @@ def test_the_controller_refuses_an_odom_stamped_in_the_future(
     args = [
         "--ros-args",
         "--params-file",
-        str(share_file("modquad_sim", "config/control.yaml")),
+        str(share_file("modquad_bringup", "config/control.yaml")),
         "--params-file",
         str(share_file("modquad_ctrl", "config/controller.yaml")),
     ]

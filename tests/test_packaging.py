@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parent.parent
 VERSION = (REPO / "VERSION").read_text().strip()
 PACKAGE_XMLS = sorted(REPO.glob("src/*/package.xml"))
 PYTHON_PACKAGES = [p.parent for p in PACKAGE_XMLS if (p.parent / "setup.py").is_file()]
-LAUNCH_FILE = REPO / "src" / "modquad_ctrl" / "launch" / "flight.launch.py"
+LAUNCH_FILE = REPO / "src" / "modquad_bringup" / "launch" / "flight.launch.py"
 
 #: rosdep keys of the third-party Python modules the packages import at run time.
 ROSDEP_KEYS = {
@@ -185,8 +185,8 @@ def test_launch_file_starts_the_nodes_of_run_flight_with_its_params_files():
 
 
 def test_launch_file_names_what_is_installed():
-    prefix = install_prefix("modquad_ctrl")
-    installed = prefix / "share" / "modquad_ctrl" / "launch" / LAUNCH_FILE.name
+    prefix = install_prefix("modquad_bringup")
+    installed = prefix / "share" / "modquad_bringup" / "launch" / LAUNCH_FILE.name
     assert installed.is_file(), f"{installed} is not installed (setup.py data_files)"
     for node in launch_nodes():
         package_prefix = install_prefix(node["package"])

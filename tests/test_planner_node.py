@@ -30,15 +30,8 @@ from rclpy.action import ActionClient  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from modquad_common.ros.qos import LATCHED_QOS  # noqa: E402
-from modquad_msgs.action import PlanStructure as PlanStructureAction  # noqa: E402
-from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
-from modquad_msgs.msg import Module as ModuleMsg  # noqa: E402
-from modquad_msgs.srv import PlanStructure  # noqa: E402
-from modquad_opt.conversions import modules_to_msgs, structure_from_msg  # noqa: E402
-from modquad_opt.fitness import structure_fitness  # noqa: E402
-from modquad_opt.inventory import load_inventory, MAX_MODULES  # noqa: E402
-from modquad_opt.limits import (  # noqa: E402
+from modquad_common.inventory import load_inventory, MAX_MODULES  # noqa: E402
+from modquad_common.limits import (  # noqa: E402
     MAX_MAX_THRUST,
     MAX_MODULE_INERTIA,
     MAX_MODULE_MASS,
@@ -46,10 +39,17 @@ from modquad_opt.limits import (  # noqa: E402
     MIN_MODULE_INERTIA,
     MIN_MODULE_MASS,
 )
-from modquad_opt.module_model import random_inventory  # noqa: E402
+from modquad_common.module_model import random_inventory  # noqa: E402
+from modquad_common.ros.qos import LATCHED_QOS  # noqa: E402
+from modquad_common.ros.structure_msgs import modules_to_msgs, structure_from_msg  # noqa: E402
+from modquad_common.structure import FlightStructure, is_collinear  # noqa: E402
+from modquad_msgs.action import PlanStructure as PlanStructureAction  # noqa: E402
+from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
+from modquad_msgs.msg import Module as ModuleMsg  # noqa: E402
+from modquad_msgs.srv import PlanStructure  # noqa: E402
+from modquad_opt.model.fitness import structure_fitness  # noqa: E402
 from modquad_opt.planner import plan, PlannerSettings  # noqa: E402
-from modquad_opt.planner_node import PARAMETERS  # noqa: E402
-from modquad_opt.structure import FlightStructure, is_collinear  # noqa: E402
+from modquad_opt.ros.planner_node import PARAMETERS  # noqa: E402
 from modquad_opt.structure_file import load_structure_file, save_result  # noqa: E402
 
 TIMEOUT = 20.0  # s, for any single answer that should come at once
@@ -193,8 +193,9 @@ def test_structure_file_at_start_is_published_and_a_bad_one_stops_the_node(
 def test_structure_message_round_trip_and_inconsistent_messages():
     from builtin_interfaces.msg import Time
 
-    from modquad_opt.conversions import markers, structure_to_msg, StructureMessageError
-    from modquad_opt.errors import AsymmetricLinkError
+    from modquad_common.errors import AsymmetricLinkError
+    from modquad_common.ros.structure_msgs import StructureMessageError
+    from modquad_opt.ros.conversions import markers, structure_to_msg
 
     result = plan(SIX, PlannerSettings(method="default", seed=5))
     msg = structure_to_msg(result, Time(sec=3), "id-1")

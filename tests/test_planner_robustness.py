@@ -24,15 +24,15 @@ from geometry_msgs.msg import Vector3  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 
+from modquad_common import limits  # noqa: E402
+from modquad_common.bounded_reader import MAX_DOCUMENT_NODES  # noqa: E402
+from modquad_common.inventory import load_inventory, MAX_MODULES  # noqa: E402
+from modquad_common.module_model import random_inventory  # noqa: E402
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS  # noqa: E402
+from modquad_common.ros.structure_msgs import modules_to_msgs  # noqa: E402
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
 from modquad_msgs.msg import Module as ModuleMsg  # noqa: E402
 from modquad_msgs.srv import PlanStructure  # noqa: E402
-from modquad_opt import limits  # noqa: E402
-from modquad_opt.conversions import modules_to_msgs  # noqa: E402
-from modquad_opt.files import MAX_DOCUMENT_NODES  # noqa: E402
-from modquad_opt.inventory import load_inventory, MAX_MODULES  # noqa: E402
-from modquad_opt.module_model import random_inventory  # noqa: E402
 
 TIMEOUT = 20.0  # s, for any single answer that should come at once
 #: Requests sent by the service fuzz per run (the CLI fuzz adds its own).

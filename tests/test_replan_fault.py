@@ -23,7 +23,7 @@ from sim_helpers import (
 )
 from test_simulator_faults import HoverProbe  # noqa: E402
 
-from modquad_opt.module_model import random_inventory  # noqa: E402
+from modquad_common.module_model import random_inventory  # noqa: E402
 from modquad_opt.planner import plan, PlannerSettings  # noqa: E402
 
 

@@ -24,11 +24,11 @@ from sim_helpers import (  # noqa: E402
     structure_msg,
 )
 
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
 from modquad_msgs.srv import InjectFault  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LATCHED = QoSProfile(

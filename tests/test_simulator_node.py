@@ -28,10 +28,10 @@ from sim_helpers import (  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg  # noqa: E402
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 
 CONTROL_RATE = 100.0  # Hz, from the shipped control.yaml
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
@@ -260,15 +260,15 @@ def test_lockstep_is_bit_identical_for_one_seed(tmp_path, five):
 
 
 def test_conversions_quaternion_order_twist_frame_and_structure_round_trip(five):
+    from modquad_common.body_state import make_state
     from modquad_common.ros.messages import time_msg
-    from modquad_opt.conversions import structure_from_msg, StructureMessageError
+    from modquad_common.ros.structure_msgs import structure_from_msg, StructureMessageError
     from modquad_sim.conversions import (
         command_from_msg,
         CommandMismatchError,
         odometry_msg,
         transform_msg,
     )
-    from modquad_sim.dynamics import make_state
 
     yaw = np.pi / 2  # structure x axis = world y axis
     state = make_state(

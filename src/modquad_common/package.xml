@@ -4,10 +4,13 @@
   <name>modquad_common</name>
   <version>0.1.0</version>
   <description>
-    The root of the modquad dependency chain: geometry and physics constants (gravity, skew/vee,
-    quaternions, the module force model), the base error and small CLI helpers (pure, no rclpy),
-    and the ROS boundary every node shares (spin/main with signal handling, QoS profiles,
-    parameter descriptors, throttled warnings, stamp conversions, shared message builders).
+    The root of the modquad dependency chain msgs &lt;- common &lt;- {opt, sim, ctrl} &lt;- bringup:
+    the shared vehicle model (modules and their mass model, the shipped inventories, flight
+    structures: AIM, cells, positions, J_S, the allocation matrix W; module health; the body
+    state), geometry and physics constants, the model's errors, plausible ranges and the bounded
+    file reader (pure, no rclpy), and the ROS boundary every node shares (spin/main with signal
+    handling, QoS profiles, parameter descriptors, throttled warnings, stamp conversions, the
+    structure message conversion, shared message builders).
   </description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>
@@ -16,8 +19,11 @@
   <depend>modquad_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
+  <depend>geometry_msgs</depend>
 
   <exec_depend>python3-numpy</exec_depend>
+  <!-- the bounded reader of inventory and structure files -->
+  <exec_depend>python3-yaml</exec_depend>
   <!-- one BLAS thread per node process -->
   <exec_depend>python3-threadpoolctl</exec_depend>
 

@@ -1,8 +1,17 @@
 """Installation of the ament_python package modquad_common (colcon / ament_python)."""
 
+from glob import glob
 import os
 
 from setuptools import find_packages, setup
+
+
+def data(pattern):
+    """Files matching pattern, sorted; skips the dangling links a colcon --symlink-install
+    build directory keeps for data files deleted since the last build.
+    """
+    return sorted(f for f in glob(pattern) if os.path.isfile(f))
+
 
 PACKAGE_NAME = "modquad_common"
 # One version for the whole repository: VERSION at its root (package.xml repeats it for
@@ -18,13 +27,15 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
         ("share/" + PACKAGE_NAME, ["package.xml"]),
+        ("share/" + PACKAGE_NAME + "/inventories", data("inventories/*.yaml")),
     ],
     install_requires=["setuptools"],
     extras_require={"test": ["pytest"]},
     zip_safe=True,
     maintainer="modquad maintainers",
     maintainer_email="maintainers@modquad.dev",
-    description="Geometry, physics constants and the ROS boundary shared by modquad packages.",
+    description="The shared vehicle model (modules, inventories, flight structures, W, health, "
+    "body state), geometry and the ROS boundary of the modquad packages.",
     license="MIT",
     python_requires=">=3.11",
 )

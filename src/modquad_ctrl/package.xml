@@ -3,15 +3,13 @@
 <package format="3">
   <name>modquad_ctrl</name>
   <version>0.1.0</version>
-  <description>Control of modular quadrotor structures: reference trajectories, hierarchical controller, force-decomposition allocation, inverse kinematics, the controller node and a ROS-free closed-loop runner.</description>
+  <description>Control of modular quadrotor structures: reference trajectories, hierarchical controller, force-decomposition allocation (the Allocator contract: min-norm, thrust-limited, fault-tolerant), inverse kinematics and the controller node.</description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>
 
   <depend>rclpy</depend>
   <depend>modquad_msgs</depend>
   <depend>modquad_common</depend>
-  <depend>modquad_opt</depend>
-  <depend>modquad_sim</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
@@ -23,13 +21,6 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- the plots of modquad-fly -->
-  <exec_depend>python3-matplotlib</exec_depend>
-
-  <!-- launch/flight.launch.py -->
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -28,7 +28,6 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
         ("share/" + PACKAGE_NAME, ["package.xml"]),
         ("share/" + PACKAGE_NAME + "/config", data("config/*.yaml")),
-        ("share/" + PACKAGE_NAME + "/launch", data("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     extras_require={"test": ["pytest"]},
@@ -41,7 +40,6 @@ setup(
     entry_points={
         "console_scripts": [
             "controller_node = modquad_ctrl.controller_node:main",
-            "modquad-fly = modquad_ctrl.runner_cli:main",
         ],
     },
 )

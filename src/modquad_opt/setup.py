@@ -28,7 +28,6 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
         ("share/" + PACKAGE_NAME, ["package.xml"]),
         ("share/" + PACKAGE_NAME + "/config", data("config/*.yaml")),
-        ("share/" + PACKAGE_NAME + "/inventories", data("inventories/*.yaml")),
     ],
     install_requires=["setuptools"],
     extras_require={"test": ["pytest"]},
@@ -40,7 +39,7 @@ setup(
     python_requires=">=3.11",
     entry_points={
         "console_scripts": [
-            "planner_node = modquad_opt.planner_node:main",
+            "planner_node = modquad_opt.ros.planner_node:main",
             "modquad-plan = modquad_opt.cli:main",
             "modquad-replan-fault = modquad_opt.fault_replan_cli:main",
         ],

@@ -10,7 +10,6 @@
   <depend>rclpy</depend>
   <depend>modquad_msgs</depend>
   <depend>modquad_common</depend>
-  <depend>modquad_opt</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>

@@ -33,6 +33,11 @@ def skew(vector: npt.ArrayLike) -> FloatArray:
     )
 
 
+def wrap_angle(angle: npt.ArrayLike) -> FloatArray:
+    """Wrap angles (rad) to [-pi, pi)."""
+    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+
+
 def vee(matrix: FloatArray) -> FloatArray:
     """The vector (3,) of a skew-symmetric matrix (3, 3): the inverse of :func:`skew`."""
     return np.array([matrix[2, 1], matrix[0, 2], matrix[1, 0]])

@@ -1,7 +1,7 @@
 # Parameters of modquad_ctrl's controller_node (declared with descriptors and ranges in
 # controller_node.py). The control rate comes from control.yaml, shared with the simulator:
 #   ros2 run modquad_ctrl controller_node --ros-args \
-#     --params-file share/modquad_sim/config/control.yaml \
+#     --params-file share/modquad_bringup/config/control.yaml \
 #     --params-file share/modquad_ctrl/config/controller.yaml
 controller_node:
   ros__parameters:

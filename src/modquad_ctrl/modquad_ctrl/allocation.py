@@ -4,7 +4,7 @@ The body wrench u = [force; torque] (structure frame, N and N m about the mass c
 in the stacked module forces F = (F_1, ..., F_n) (structure frame, N):
 
     u = W F,   W = [I ... I; [d_1]x ... [d_n]x]
-    (6 x 3n, :func:`modquad_opt.structure.allocation_matrix`)
+    (6 x 3n, :func:`modquad_common.structure.allocation_matrix`)
 
 so any wrench of a full-rank structure is produced by the minimum-norm forces F = pinv(W) u
 (minimum sum |F_i|^2, the thrust-energy measure of the paper). W has rank 6 exactly when the
@@ -14,23 +14,28 @@ raises :class:`UnderActuatedError`.
 Each module then realises its force with tilt alpha, twist beta and thrust T >= 0 (DESIGN.md):
 F_i = [sin b, -sin a cos b, cos a cos b] T, inverted by :func:`inverse_kinematics`.
 
-:meth:`Allocator.forces` applies no thrust bounds (``allocation: min_norm``; the simulator then
-saturates T at the module). :meth:`Allocator.limited` solves the thrust-limited problem (one
-second-order cone |F_i| <= T_max,i per module, :mod:`.limited`; ``allocation: thrust_limited``).
+The allocation methods share one contract, :class:`Allocator`: built from the module positions
+of a full-rank set of modules, ``allocate(wrench, limits, warm_start)`` returns an
+:class:`AllocationResult`. :class:`MinNormAllocator` (``allocation: min_norm``) applies no
+thrust bound (the simulator then saturates T at the module);
+:class:`~.thrust_limited.ThrustLimitedAllocator` (``allocation: thrust_limited``) solves the
+thrust-limited problem (one second-order cone |F_i| <= T_max,i per module). The methods are
+chosen by name from the one table of :mod:`.allocators`; the fault-tolerant wrapper
+(:mod:`.fault_tolerant`) runs the chosen one over the modules that are still usable.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import enum
+from typing import ClassVar, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
-from modquad_opt.structure import allocation_matrix, FlightStructure
-from modquad_sim.actuators import wrap_angle
-
-from .limited import allocate_limited, LimitedResult
+from modquad_common.geometry import wrap_angle
+from modquad_common.structure import allocation_matrix, FlightStructure
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -46,9 +51,98 @@ class UnderActuatedError(AllocationError):
     """The allocation matrix W has rank < 6 (collinear modules): not every wrench is reachable."""
 
 
+class AllocationStatus(enum.Enum):
+    """How the allocated wrench relates to the demanded one."""
+
+    EXACT = "exact"  # W F = u (limits respected)
+    LATERAL_LIMITED = "lateral_limited"  # torque and vertical exact, lateral force scaled down
+    VERTICAL_LIMITED = "vertical_limited"  # torque exact, weight not carried, no lateral force
+    TORQUE_LIMITED = "torque_limited"  # even the torque alone is out of reach (scaled down)
+
+
 @dataclass(frozen=True, eq=False)
-class Allocator:
-    """Minimum-norm allocation of a structure's wrench to its module forces.
+class AllocationResult:
+    """One allocation by an :class:`Allocator`.
+
+    Attributes
+    ----------
+    forces : (n, 3) N, structure frame (|F_i| <= T_i for a bounded method).
+    wrench : (6,) W F, the allocated wrench [N; N m].
+    error : (6,) demanded minus allocated wrench.
+    status : :class:`AllocationStatus`.
+    scale : the fraction of the limited group that was kept (1 when exact).
+    iterations : solver iterations spent (0: closed form / fast path).
+    multiplier : (6,) dual lambda of the last solve (warm start of the next cycle; NaN when no
+        solve ran).
+    """
+
+    forces: FloatArray
+    wrench: FloatArray
+    error: FloatArray
+    status: AllocationStatus
+    scale: float
+    iterations: int
+    multiplier: FloatArray
+
+
+class Allocator(Protocol):
+    """The contract of an allocation method over a full-rank set of modules.
+
+    An implementation is a class built from the module positions (n, 3) m (structure frame,
+    mass-centre origin), raising :class:`UnderActuatedError` when W has rank < 6; it is
+    registered by name in :data:`modquad_ctrl.allocators.ALLOCATORS`.
+
+    Attributes
+    ----------
+    method : the registry name (the ``allocation`` parameter value).
+    bounded : True when ``allocate`` keeps every |F_i| <= limits_i; False when it ignores the
+        limits (the simulator then saturates the thrust).
+    positions, matrix, pseudo_inverse : d_i (n, 3) m; W (6, 3n); pinv(W) (3n, 6).
+    """
+
+    method: ClassVar[str]
+    bounded: ClassVar[bool]
+
+    @property
+    def positions(self) -> FloatArray:
+        """(n, 3) d_i, m."""
+        ...
+
+    @property
+    def matrix(self) -> FloatArray:
+        """(6, 3n) W."""
+        ...
+
+    @property
+    def pseudo_inverse(self) -> FloatArray:
+        """(3n, 6) pinv(W)."""
+        ...
+
+    @property
+    def n(self) -> int:
+        """Number of modules."""
+        ...
+
+    def allocate(
+        self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
+    ) -> AllocationResult:
+        """Module forces for ``wrench`` (6,) [force N; torque N m] (structure frame, about the
+        mass centre) with the per-module limits (n,) N; ``warm_start`` is the ``multiplier`` of
+        the previous result (or None).
+        """
+        ...
+
+
+ZERO_WRENCH = np.zeros(6)
+ZERO_WRENCH.setflags(write=False)
+#: The multiplier of a result without a dual solve (no warm start to give).
+NO_MULTIPLIER = np.full(6, np.nan)
+NO_MULTIPLIER.setflags(write=False)
+
+
+@dataclass(frozen=True, eq=False)
+class MinNormAllocator:
+    """Minimum-norm allocation of a structure's wrench to its module forces (``min_norm``).
 
     Attributes
     ----------
@@ -57,6 +151,9 @@ class Allocator:
     pseudo_inverse : (3n, 6) pinv(W) (derived).
     singular_values : (6,) of W, descending (derived).
     """
+
+    method: ClassVar[str] = "min_norm"
+    bounded: ClassVar[bool] = False
 
     positions: FloatArray
     matrix: FloatArray = field(init=False, repr=False)
@@ -93,7 +190,7 @@ class Allocator:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_structure(cls, structure: FlightStructure) -> Allocator:
+    def from_structure(cls, structure: FlightStructure) -> MinNormAllocator:
         """The allocator of a structure's module positions."""
         return cls(structure.positions)
 
@@ -107,24 +204,25 @@ class Allocator:
 
         ``wrench``: (6,) [force N; torque N m], structure frame, about the mass centre.
         """
-        u = np.asarray(wrench, dtype=np.float64)
-        if u.shape != (6,) or not np.all(np.isfinite(u)):
-            raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
-        return (self.pseudo_inverse @ u).reshape(self.n, 3)
+        return (self.pseudo_inverse @ check_wrench(wrench)).reshape(self.n, 3)
 
-    def limited(
+    def allocate(
         self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
-    ) -> LimitedResult:
-        """Module forces of minimum sum |F_i|^2 with W F = wrench and |F_i| <= limits_i (n,) N, or
-        the prioritised closest reachable wrench (:func:`.limited.allocate_limited`).
-        """
-        u = np.asarray(wrench, dtype=np.float64)
-        if u.shape != (6,) or not np.all(np.isfinite(u)):
-            raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
-        t = np.asarray(limits, dtype=np.float64)
-        if t.shape != (self.n,) or not np.all(np.isfinite(t)) or np.any(t < 0):
-            raise AllocationError(f"limits must be {self.n} finite thrusts >= 0 N, got {t!r}")
-        return allocate_limited(self.matrix, self.pseudo_inverse, t, u, warm_start)
+    ) -> AllocationResult:
+        """The minimum-norm forces of :meth:`forces` whatever the ``limits`` (exact: W F = u)."""
+        u = check_wrench(wrench)
+        forces = (self.pseudo_inverse @ u).reshape(self.n, 3)
+        return AllocationResult(
+            forces, u.copy(), ZERO_WRENCH, AllocationStatus.EXACT, 1.0, 0, NO_MULTIPLIER
+        )
+
+
+def check_wrench(wrench: npt.ArrayLike) -> FloatArray:
+    """``wrench`` as a (6,) float array; raises AllocationError unless 6 finite numbers."""
+    u = np.asarray(wrench, dtype=np.float64)
+    if u.shape != (6,) or not np.all(np.isfinite(u)):
+        raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
+    return u
 
 
 def inverse_kinematics(
@@ -203,9 +301,15 @@ def inverse_kinematics(
 
 
 __all__ = [
+    "NO_MULTIPLIER",
+    "ZERO_WRENCH",
     "AllocationError",
+    "AllocationResult",
+    "AllocationStatus",
     "Allocator",
+    "MinNormAllocator",
     "RANK_TOLERANCE",
     "UnderActuatedError",
+    "check_wrench",
     "inverse_kinematics",
 ]

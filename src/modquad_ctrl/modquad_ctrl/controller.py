@@ -25,7 +25,7 @@ the structure's true mass M, since no hover exists without it: M g z is a measur
 model term). With ``nominal`` the weight is M_nom g z, so without integral action a wrong
 nominal mass leaves a steady height error (M - M_nom) g / K_p.
 
-State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dynamics`.
+State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_common.body_state`.
 """
 
 from __future__ import annotations
@@ -38,10 +38,16 @@ import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
 from modquad_common.geometry import GRAVITY, quaternion_to_rotation, vee
-from modquad_opt.structure import FlightStructure
+from modquad_common.structure import FlightStructure
 
-from .allocation import AllocationError, Allocator, inverse_kinematics
-from .faults import FaultAllocation, FaultStatus, FaultTolerantAllocator, ModuleAvailability
+from .allocation import AllocationError, inverse_kinematics, MinNormAllocator
+from .allocators import DEFAULT_ALLOCATION
+from .fault_tolerant import (
+    FaultAllocation,
+    FaultStatus,
+    FaultTolerantAllocator,
+    ModuleAvailability,
+)
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -71,7 +77,7 @@ class Gains:
         (e.g. 0.5) against a mass mismatch or a steady disturbance.
     integral_limit : m s, bound of each component of int e_p (anti wind-up, default 0.02).
     attitude_frequency : rad/s, wa (default 6: below the 10 rad/s module angle loop of
-        :mod:`modquad_sim.actuators`, which sets the yaw and lateral forces).
+        the modules' actuators, which sets the yaw and lateral forces).
     attitude_damping : zeta_a (default 1).
     gain_mode : "scaled" (per-structure M, J_S) | "fixed" (nominal_mass, nominal_inertia).
     nominal_mass : kg, M of the fixed gains and of feedforward_model "nominal".
@@ -139,14 +145,15 @@ class ControlParams:
     ----------
     mass : M, kg.
     inertia : (3, 3) J_S, kg m^2, structure frame.
-    allocator : :class:`Allocator` of the module positions (raises for collinear structures).
+    allocator : :class:`MinNormAllocator` of the module positions (raises for collinear
+        structures).
     max_thrusts : (n,) N.
     gravity : m/s^2 along world -z.
     """
 
     mass: float
     inertia: FloatArray
-    allocator: Allocator
+    allocator: MinNormAllocator
     max_thrusts: FloatArray
     gravity: float = GRAVITY
 
@@ -156,7 +163,7 @@ class ControlParams:
         return cls(
             structure.total_mass,
             structure.inertia,
-            Allocator.from_structure(structure),
+            MinNormAllocator.from_structure(structure),
             structure.max_thrusts,
             gravity,
         )
@@ -271,7 +278,8 @@ class Controller:
     angles a zero-thrust module keeps), the module availability and the allocator (with its
     warm start). ``step`` is the per-period entry point.
 
-    ``allocation``: "thrust_limited" (default) or "min_norm" (:mod:`.faults`). The integral is
+    ``allocation``: a method of :data:`.allocators.ALLOCATORS`, "thrust_limited" (default) or
+    "min_norm", run by the fault-tolerant wrapper (:mod:`.fault_tolerant`). The integral is
     not advanced while the allocation could not give the demanded wrench (anti wind-up).
     """
 
@@ -279,7 +287,7 @@ class Controller:
     gains: Gains = field(default_factory=Gains)
     integral: FloatArray = field(default_factory=lambda: np.zeros(3))
     last_command: FloatArray | None = None
-    allocation: str = "thrust_limited"
+    allocation: str = DEFAULT_ALLOCATION
     availability: ModuleAvailability | None = None
     last_good_state: FloatArray | None = None
     allocator: FaultTolerantAllocator = field(init=False, repr=False)

@@ -58,6 +58,7 @@ from modquad_common.ros.messages import module_command_array
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
+from modquad_common.ros.structure_msgs import structure_from_msg
 from modquad_common.ros.throttle import WARN_PERIOD
 from modquad_common.stamps import (
     check_stamp_not_ahead,
@@ -66,12 +67,12 @@ from modquad_common.stamps import (
     FutureStampError,
     stamp_ns,
 )
+from modquad_common.structure import check_mass_properties
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
-from modquad_opt.conversions import structure_from_msg
-from modquad_sim.dynamics import StructureBody
 
 from .allocation import UnderActuatedError
+from .allocators import ALLOCATION_METHODS, DEFAULT_ALLOCATION
 from .controller import (
     Controller,
     ControlParams,
@@ -80,13 +81,8 @@ from .controller import (
     Gains,
     GainsError,
 )
-from .conversions import (
-    reference_from_msg,
-    reference_msg,
-    state_from_odometry,
-    wrench_msg,
-)
-from .faults import ALLOCATION_MODES, FaultStatus, ModuleAvailability, updated_availability
+from .conversions import reference_from_msg, reference_msg, state_from_odometry, wrench_msg
+from .fault_tolerant import FaultStatus, ModuleAvailability, updated_availability
 from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
@@ -154,10 +150,10 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         float_descriptor("attitude loop damping ratio", 0.05, 10.0, False),
     ),
     "allocation": (
-        "thrust_limited",
+        DEFAULT_ALLOCATION,
         _choice(
             "thrust_limited (min sum |F|^2 with |F_i| <= available max thrust) or min_norm (pinv)",
-            ALLOCATION_MODES,
+            ALLOCATION_METHODS,
             True,
         ),
     ),
@@ -244,8 +240,8 @@ def check_parameters(values: dict[str, object]) -> str | None:
             f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, "
             f"got {values['trajectory']!r}"
         )
-    if values["allocation"] not in ALLOCATION_MODES:
-        choices = ", ".join(ALLOCATION_MODES)
+    if values["allocation"] not in ALLOCATION_METHODS:
+        choices = ", ".join(ALLOCATION_METHODS)
         return f"allocation must be one of {choices}, got {values['allocation']!r}"
     for name in ("world_frame", "structure_frame"):
         if not str(values[name]).strip():
@@ -359,7 +355,7 @@ class ControllerNode(GuardedNode):
             return  # latched re-delivery
         try:
             structure = structure_from_msg(msg)
-            StructureBody.from_structure(structure)  # finite M and J_S, as the simulator demands
+            check_mass_properties(structure.total_mass, structure.inertia)  # as the dynamics need
             params = ControlParams.from_structure(structure)
         except UnderActuatedError as error:
             self.get_logger().error(f"cannot fly structure {msg.structure_id!r}: {error}")

@@ -1,8 +1,8 @@
 """Conversions between ROS messages and the controller core (the only place that does them).
 
 * /odom (nav_msgs/Odometry): pose in the world frame, twist in the structure frame (child
-  frame, as :func:`modquad_sim.conversions.odometry_msg` publishes it) -> body state (13,) of
-  :mod:`modquad_sim.dynamics` (velocity rotated into the world frame, quaternion (w, x, y, z)).
+  frame, as the simulator publishes it) -> body state (13,) of :mod:`modquad_common.body_state`
+  (velocity rotated into the world frame, quaternion (w, x, y, z)).
 * /reference (trajectory_msgs/MultiDOFJointTrajectory, one point, joint ``structure``): the
   transform is the pose in the world frame; velocities[0].linear and accelerations[0].linear are
   world-frame m/s and m/s^2; velocities[0].angular and accelerations[0].angular are the

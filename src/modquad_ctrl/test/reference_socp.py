@@ -1,5 +1,5 @@
-"""Reference solution of the max-fraction problem of :mod:`modquad_ctrl.limited`, by a general
-SOCP solver (a test helper, shared with ``benchmarks/bench_allocation.py``).
+"""Reference solution of the max-fraction problem of :mod:`modquad_ctrl.thrust_limited`, by a
+general SOCP solver (a test helper, shared with ``benchmarks/bench_allocation.py``).
 
 The prioritised allocation of :mod:`.limited` keeps the largest fraction s of a priority group:
 

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from modquad_common.geometry import GRAVITY, module_forces
+from modquad_common.inventory import load_inventory
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
 from modquad_ctrl.allocation import (
     AllocationError,
-    Allocator,
     inverse_kinematics,
+    MinNormAllocator,
     UnderActuatedError,
 )
-from modquad_opt.inventory import load_inventory
-from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 LINE = np.array([[0, 0], [1, 0], [2, 0], [3, 0], [4, 0]])
@@ -29,9 +29,9 @@ def test_w_pinv_w_is_identity_for_full_rank(n, seed):
     structure = FlightStructure(modules, cells, 0.4)
     if not structure.over_actuated:
         with pytest.raises(UnderActuatedError):
-            Allocator.from_structure(structure)
+            MinNormAllocator.from_structure(structure)
         return
-    allocator = Allocator.from_structure(structure)
+    allocator = MinNormAllocator.from_structure(structure)
     np.testing.assert_allclose(allocator.matrix @ allocator.pseudo_inverse, np.eye(6), atol=1e-9)
     wrench = rng.normal(size=6)
     forces = allocator.forces(wrench)
@@ -46,7 +46,7 @@ def test_hover_allocation_sums_to_weight():
     modules = load_inventory("five_equal")
     structure = FlightStructure(modules, PLUS, 0.4)
     weight = structure.total_mass * GRAVITY
-    forces = Allocator.from_structure(structure).forces([0, 0, weight, 0, 0, 0])
+    forces = MinNormAllocator.from_structure(structure).forces([0, 0, weight, 0, 0, 0])
     assert forces[:, 2].sum() == pytest.approx(weight)
     np.testing.assert_allclose(forces[:, :2], 0.0, atol=1e-12)
     # equal modules around the mass centre: equal shares (the minimum-norm answer)
@@ -56,11 +56,13 @@ def test_hover_allocation_sums_to_weight():
 def test_collinear_structure_is_under_actuated():
     structure = FlightStructure(load_inventory("five_equal"), LINE, 0.4)
     with pytest.raises(UnderActuatedError, match="rank 5 < 6.*collinear"):
-        Allocator.from_structure(structure)
+        MinNormAllocator.from_structure(structure)
 
 
 def test_bad_wrench_raises():
-    allocator = Allocator.from_structure(FlightStructure(load_inventory("five_equal"), PLUS, 0.4))
+    allocator = MinNormAllocator.from_structure(
+        FlightStructure(load_inventory("five_equal"), PLUS, 0.4)
+    )
     with pytest.raises(AllocationError, match="6 finite"):
         allocator.forces([0, 0, 1, 0, 0, np.nan])
     with pytest.raises(AllocationError, match="6 finite"):

@@ -8,26 +8,21 @@ import pytest
 from reference_socp import max_fraction_socp
 import scipy.sparse as sp
 
+from modquad_common.geometry import GRAVITY, wrap_angle
 from modquad_common.geometry import module_forces as forward_kinematics
-from modquad_ctrl.allocation import Allocator, inverse_kinematics
-from modquad_ctrl.faults import (
-    FaultStatus,
-    FaultTolerantAllocator,
-    ModuleAvailability,
-)
-from modquad_ctrl.limited import (
+from modquad_common.health import Health
+from modquad_common.inventory import load_inventory
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
+from modquad_ctrl.allocation import AllocationStatus, inverse_kinematics, MinNormAllocator
+from modquad_ctrl.fault_tolerant import FaultStatus, FaultTolerantAllocator, ModuleAvailability
+from modquad_ctrl.thrust_limited import (
     allocate_limited,
-    AllocationStatus,
     BISECTION_STEPS,
     FRACTION_TOLERANCE,
     solve_dual,
+    ThrustLimitedAllocator,
 )
-from modquad_opt.fitness import GRAVITY
-from modquad_opt.inventory import load_inventory
-from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
-from modquad_sim.actuators import wrap_angle
-from modquad_sim.faults import Health
 
 T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])  # a T: module 4 off the line of 1-3
 
@@ -39,7 +34,9 @@ def over_actuated(n: int, rng: np.random.Generator) -> FlightStructure:
             return structure
 
 
-def reachable_by_clarabel(allocator: Allocator, limits: np.ndarray, wrench: np.ndarray) -> bool:
+def reachable_by_clarabel(
+    allocator: MinNormAllocator, limits: np.ndarray, wrench: np.ndarray
+) -> bool:
     """Independent feasibility check: W F = wrench with |F_i| <= T_i (SOCP, clarabel)."""
     return solve_with_clarabel(
         allocator, limits, wrench, sp.csc_matrix((3 * allocator.n,) * 2)
@@ -47,7 +44,7 @@ def reachable_by_clarabel(allocator: Allocator, limits: np.ndarray, wrench: np.n
 
 
 def solve_with_clarabel(
-    allocator: Allocator, limits: np.ndarray, wrench: np.ndarray, quadratic: sp.csc_matrix
+    allocator: MinNormAllocator, limits: np.ndarray, wrench: np.ndarray, quadratic: sp.csc_matrix
 ):
     """Min 1/2 F^T quadratic F s.t. W F = wrench, |F_i| <= T_i (one SOCP per module, clarabel)."""
     n = allocator.n
@@ -82,11 +79,11 @@ def demand(structure: FlightStructure, rng: np.random.Generator, scale: float) -
 def test_equals_pinv_when_no_limit_binds(n, seed):
     rng = np.random.default_rng(seed)
     structure = over_actuated(n, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, 1.0)
     min_norm = allocator.forces(wrench)
     limits = np.linalg.norm(min_norm, axis=1) * 1.5 + 1e-3
-    np.testing.assert_array_equal(allocator.limited(wrench, limits).forces, min_norm)  # fast path
+    np.testing.assert_array_equal(allocator.allocate(wrench, limits).forces, min_norm)  # fast path
     # the dual solver itself (no fast path) reaches the same point
     solve = solve_dual(allocator.matrix, limits, wrench, start=np.ones(6))
     assert solve.reachable
@@ -98,11 +95,11 @@ def test_equals_pinv_when_no_limit_binds(n, seed):
 def test_binding_limits_keep_the_wrench_and_every_limit(n, seed, tightness):
     rng = np.random.default_rng(seed)
     structure = over_actuated(n, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, 1.0)
     peak = np.linalg.norm(allocator.forces(wrench), axis=1)
     limits = np.minimum(peak, tightness * peak.max()) + rng.random(n) * 0.05 * peak.max()
-    result = allocator.limited(wrench, limits)
+    result = allocator.allocate(wrench, limits)
     norms = np.linalg.norm(result.forces, axis=1)
     assert np.all(np.isfinite(result.forces))
     assert np.all(norms <= limits)
@@ -126,13 +123,13 @@ def test_binding_limits_keep_the_wrench_and_every_limit(n, seed, tightness):
 def test_limited_optimum_matches_the_socp_solver():
     rng = np.random.default_rng(3)
     structure = over_actuated(12, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, 1.0)
     peak = np.linalg.norm(allocator.forces(wrench), axis=1)
     # the most loaded modules capped at 90 % of the peak, the others with headroom
     limits = np.where(peak > 0.9 * peak.max(), 0.9 * peak.max(), 2.0 * peak.max())
     assert reachable_by_clarabel(allocator, limits, wrench)
-    result = allocator.limited(wrench, limits)
+    result = allocator.allocate(wrench, limits)
     assert result.status is AllocationStatus.EXACT and result.iterations > 0
     solution = solve_with_clarabel(
         allocator, limits, wrench, sp.identity(3 * allocator.n, format="csc")
@@ -145,10 +142,10 @@ def test_limited_optimum_matches_the_socp_solver():
 def test_unreachable_wrench_keeps_the_priority(n, seed, overload):
     rng = np.random.default_rng(seed)
     structure = over_actuated(n, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, overload)
     limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
-    result = allocator.limited(wrench, limits)
+    result = allocator.allocate(wrench, limits)
     assert np.all(np.isfinite(result.forces)) and np.all(
         np.linalg.norm(result.forces, axis=1) <= limits
     )
@@ -183,10 +180,10 @@ def test_kept_fraction_matches_the_socp_maximum(n, seed, overload):
     # (1e-6: clarabel's own accuracy)
     rng = np.random.default_rng(seed)
     structure = over_actuated(n, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, overload)
     limits = structure.max_thrusts * rng.uniform(0.2, 0.5) * overload**-1
-    result = allocator.limited(wrench, limits)
+    result = allocator.allocate(wrench, limits)
     if result.status is AllocationStatus.EXACT:
         return
     lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
@@ -206,7 +203,7 @@ def test_kept_fraction_matches_the_socp_maximum(n, seed, overload):
 def test_bracket_and_bisection_keep_the_same_fraction():
     rng = np.random.default_rng(11)
     structure = over_actuated(30, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, 2.0)
     limits = structure.max_thrusts * 0.2
     args = (allocator.matrix, allocator.pseudo_inverse, limits, wrench)
@@ -221,14 +218,14 @@ def test_bracket_and_bisection_keep_the_same_fraction():
 def test_warm_start_gives_the_same_answer():
     rng = np.random.default_rng(7)
     structure = over_actuated(30, rng)
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator.from_structure(structure)
     wrench = demand(structure, rng, 1.0)
     peak = np.linalg.norm(allocator.forces(wrench), axis=1)
     limits = np.where(peak > 0.9 * peak.max(), 0.9 * peak.max(), 2.0 * peak.max())
-    cold = allocator.limited(wrench, limits)
+    cold = allocator.allocate(wrench, limits)
     assert cold.status is AllocationStatus.EXACT and cold.iterations > 0
-    warm = allocator.limited(wrench * 1.001, limits, cold.multiplier)
-    again = allocator.limited(wrench * 1.001, limits)
+    warm = allocator.allocate(wrench * 1.001, limits, cold.multiplier)
+    again = allocator.allocate(wrench * 1.001, limits)
     np.testing.assert_allclose(warm.forces, again.forces, atol=1e-9)
     assert warm.iterations <= again.iterations
 
@@ -289,7 +286,7 @@ def test_stuck_module_force_is_compensated_exactly():
     assert out.status is FaultStatus.OK
     np.testing.assert_array_equal(out.forces[4], forward_kinematics(actuators[4]))
     np.testing.assert_allclose(
-        Allocator(structure.positions).matrix @ out.forces.ravel(), wrench, atol=1e-9
+        MinNormAllocator(structure.positions).matrix @ out.forces.ravel(), wrench, atol=1e-9
     )
     assert not out.usable[4]
 
@@ -329,7 +326,7 @@ def test_weight_not_carried_keeps_attitude_and_cuts_vertical():
     assert 0.5 * weight < out.wrench[2] < 0.8 * weight
     more = out.wrench.copy()
     more[2] += 1e-3 * weight
-    assert not reachable_by_clarabel(Allocator(structure.positions), available, more)
+    assert not reachable_by_clarabel(MinNormAllocator(structure.positions), available, more)
     assert np.all(np.linalg.norm(out.forces, axis=1) <= available)
 
 
@@ -350,10 +347,10 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
 
 
 def test_non_finite_state_gets_the_hover_wrench_of_the_last_good_attitude():
+    from modquad_common.body_state import make_state
     from modquad_common.geometry import quaternion_to_rotation
     from modquad_ctrl.controller import Controller, ControlParams
     from modquad_ctrl.trajectories import euler_quaternion, Hover
-    from modquad_sim.dynamics import make_state
 
     structure = _case1()
     controller = Controller(ControlParams.from_structure(structure))

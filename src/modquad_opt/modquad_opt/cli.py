@@ -28,15 +28,17 @@ import numpy as np
 
 from modquad_common.cli_types import finite_float
 from modquad_common.errors import ModquadError
+from modquad_common.inventory import load_inventory, Module, shipped_inventory_names
+from modquad_common.limits import MAX_TIME_LIMIT, quote
+from modquad_common.module_model import DEFAULT_MODULE_SIZE
+from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3
+from modquad_opt.search.optimizer import Progress, StopReason
+from modquad_opt.search.registry import METHODS
 
-from .fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3, DEFAULT_MODULE_SIZE
-from .inventory import load_inventory, Module, shipped_inventory_names
-from .limits import MAX_TIME_LIMIT, quote
-from .optimizer import Progress, StopReason
-from .planner import METHODS, plan, PlannerSettings, PlanResult
+from .planner import plan, PlannerSettings, PlanResult
 
 if TYPE_CHECKING:
-    from .reconfigure import Reconfiguration
+    from modquad_opt.reconfigure.replan import Reconfiguration
 
 PROG = "modquad-plan"
 
@@ -199,8 +201,9 @@ def _replan(
     args: argparse.Namespace, modules: Sequence[Module], settings: PlannerSettings
 ) -> tuple[Reconfiguration, PlanResult]:
     """Re-plan in-process from the structure file ``args.from_plan`` (``--from``)."""
-    from .reconfigure import reconfigure, ReconfigureSettings
-    from .reconfigure_report import plan_result
+    from modquad_opt.reconfigure.replan import reconfigure, ReconfigureSettings
+    from modquad_opt.reconfigure.report import plan_result
+
     from .structure_file import load_structure_file
 
     if args.service:
@@ -271,7 +274,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.from_plan:
             replan, result = _replan(args, modules, settings)
         elif args.service:
-            from .plan_client import plan_via_service
+            from modquad_opt.ros.plan_client import plan_via_service
 
             result = plan_via_service(modules, settings, args.service_name, args.timeout)
         else:
@@ -279,7 +282,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(summary(result))
         extra = None
         if replan is not None:
-            from .reconfigure_report import reconfiguration_document, reconfiguration_summary
+            from modquad_opt.reconfigure.report import (
+                reconfiguration_document,
+                reconfiguration_summary,
+            )
 
             print(reconfiguration_summary(replan))
             extra = {"reconfiguration": reconfiguration_document(replan)}

@@ -1,4 +1,5 @@
-"""Named exceptions of the planning core.
+"""Named exceptions of the planning core (the inventory and structure errors of the shared model
+are in :mod:`modquad_common.errors`).
 
 Every domain error derives from :class:`modquad_common.errors.ModquadError` (a ``ValueError``),
 so the ROS nodes and the CLI can turn any of them into ``success=false`` / a one-line message
@@ -9,46 +10,6 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
-
-
-class InventoryError(ModquadError):
-    """The module inventory (file, request or list) is unusable."""
-
-
-class InventoryFileError(InventoryError):
-    """The inventory file is missing, unreadable or not valid YAML of the documented schema."""
-
-
-class TooFewModulesError(InventoryError):
-    """Fewer than three modules: a planar structure of n < 3 modules is always collinear."""
-
-
-class TooManyModulesError(InventoryError):
-    """More modules than the planner supports (see ``inventory.MAX_MODULES``)."""
-
-
-class DuplicateModuleIdError(InventoryError):
-    """Two modules share one id."""
-
-
-class InvalidModuleError(InventoryError):
-    """A module has a non-finite or non-positive mass, inertia or max thrust."""
-
-
-class StructureError(ModquadError):
-    """An AIM, cell layout or structure file does not describe a valid flight structure."""
-
-
-class AsymmetricLinkError(StructureError):
-    """A link of the AIM is not mirrored on the opposite face of the other module."""
-
-
-class DisconnectedStructureError(StructureError):
-    """The AIM is not one connected tree (a module is unreachable, or a link closes a cycle)."""
-
-
-class OverlapError(StructureError):
-    """Two modules occupy one grid cell."""
 
 
 class UnknownMethodError(ModquadError):

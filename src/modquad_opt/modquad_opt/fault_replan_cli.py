@@ -23,11 +23,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from modquad_common.errors import ModquadError
+
 from .cli import run_reporting_errors
-from .errors import ModquadError
 
 if TYPE_CHECKING:
-    from .structure import FlightStructure
+    from modquad_common.structure import FlightStructure
 
 PROG = "modquad-replan-fault"
 
@@ -68,11 +69,10 @@ def wait_for_dead_module(
     from rclpy.signals import SignalHandlerOptions
 
     from modquad_common.ros.qos import LATCHED_QOS
+    from modquad_common.ros.structure_msgs import structure_from_msg
     from modquad_msgs.msg import FlightStructure as FlightStructureMsg
     from modquad_msgs.msg import ModuleStateArray
-
-    from .conversions import structure_from_msg
-    from .fault_replan import dead_module_ids
+    from modquad_opt.reconfigure.fault_replan import dead_module_ids
 
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
@@ -115,14 +115,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
 
     def body() -> int:
-        from .fault_replan import passive_inventories
-        from .planner import PlannerSettings
-        from .reconfigure import reconfigure, ReconfigureSettings
-        from .reconfigure_report import (
+        from modquad_opt.reconfigure.fault_replan import passive_inventories
+        from modquad_opt.reconfigure.replan import reconfigure, ReconfigureSettings
+        from modquad_opt.reconfigure.report import (
             plan_result,
             reconfiguration_document,
             reconfiguration_summary,
         )
+
+        from .planner import PlannerSettings
 
         flying, dead = wait_for_dead_module(args.structure_topic, args.states_topic, args.timeout)
         print(

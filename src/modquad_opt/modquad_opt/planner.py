@@ -1,10 +1,10 @@
 """The planning front door: modules + settings -> the best flight structure and its statistics.
 
-Dispatches to the optimizers (:class:`~.optimizer.Optimizer`: ``default`` = the iterated local
-search, the paper's GA presets ``ga1``/``ga2``, the ``exhaustive`` baseline), then re-evaluates
-the winner with the plain per-structure forms (SVD of D_bar, pinv hover allocation) so every
-reported figure comes from the reference computation, not the optimizer's vectorised shortcut.
-Used by the CLI and the planner node.
+Dispatches to the optimizer of the method (:mod:`.search.registry`: ``default`` = the iterated
+local search, the paper's GA presets ``ga1``/``ga2``, the ``exhaustive`` baseline), then
+re-evaluates the winner with the plain per-structure forms (SVD of D_bar, pinv hover allocation)
+so every reported figure comes from the reference computation, not the optimizer's vectorised
+shortcut. Used by the CLI and the planner node.
 """
 
 from __future__ import annotations
@@ -19,33 +19,26 @@ import numpy as np
 import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
-from .errors import NoOverActuatedLayoutError, SettingsError, UnknownMethodError
-from .fitness import (
+from modquad_common.inventory import Module, validate_modules
+from modquad_common.limits import check_lambda, check_module_size, check_time_limit, quote
+from modquad_common.module_model import DEFAULT_MODULE_SIZE
+from modquad_common.structure import FlightStructure
+from modquad_opt.model.fitness import (
     DEFAULT_LAMBDA1,
     DEFAULT_LAMBDA2,
     DEFAULT_LAMBDA3,
-    DEFAULT_MODULE_SIZE,
     FitnessModel,
     structure_fitness,
     StructureFitness,
 )
-from .inventory import Module, validate_modules
-from .limits import check_lambda, check_module_size, check_time_limit, quote
-from .optimizer import Budget, Optimizer, OptimizerResult, ProgressCallback, StopReason
-from .structure import FlightStructure
+from modquad_opt.search.optimizer import Budget, OptimizerResult, ProgressCallback, StopReason
+from modquad_opt.search.registry import check_method, optimizer_for
 
-METHODS = ("default", "ga1", "ga2", "exhaustive")
+from .errors import NoOverActuatedLayoutError, SettingsError
+
 #: Seeds are drawn below this bound when none is given, so the used seed fits an int64 message
 #: field; the planner node's ``seed`` parameter has the same upper bound.
 SEED_BOUND = 2**62
-
-
-def check_method(method: str) -> None:
-    """Raise UnknownMethodError unless ``method`` is one of :data:`METHODS`."""
-    if method not in METHODS:
-        raise UnknownMethodError(
-            f"unknown method {quote(method)}; choose one of {', '.join(METHODS)}"
-        )
 
 
 #: What to do when an optimizer stopped (by this reason) without an over-actuated layout.
@@ -62,7 +55,7 @@ class PlannerSettings:
     Attributes
     ----------
     method : str
-        One of :data:`METHODS`.
+        One of :data:`~.search.registry.METHODS`.
     seed : int or None
         RNG seed; None draws a fresh one (reported in the result, so the run can be repeated).
     module_size : float
@@ -145,23 +138,7 @@ def _run_optimizer(
     budget: Budget,
     progress: ProgressCallback | None,
 ) -> OptimizerResult:
-    # Imported here so a broken optional optimizer cannot stop the others from loading.
-    optimizer: Optimizer
-    optimizer_settings: object
-    if settings.method in ("ga1", "ga2"):
-        from .ga import PRESETS, run_ga
-
-        optimizer, optimizer_settings = run_ga, PRESETS[settings.method]
-    elif settings.method == "exhaustive":
-        from .exhaustive import ExhaustiveSettings, run_exhaustive
-
-        optimizer = run_exhaustive
-        optimizer_settings = ExhaustiveSettings(hover_constraint=settings.hover_constraint)
-    else:
-        from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
-
-        optimizer = run_iterated_local_search
-        optimizer_settings = LocalSearchSettings(hover_constraint=settings.hover_constraint)
+    optimizer, optimizer_settings = optimizer_for(settings)
     return optimizer(model, optimizer_settings, rng, budget, progress)
 
 

@@ -7,12 +7,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import ModquadError
-from .files import display_path
+from modquad_common.bounded_reader import display_path
+from modquad_common.errors import ModquadError
+
 from .planner import PlanResult
 
 if TYPE_CHECKING:
-    from .reconfigure import Reconfiguration
+    from modquad_opt.reconfigure.replan import Reconfiguration
 
 
 class PlotFileError(ModquadError):
@@ -99,9 +100,10 @@ STRIP_MAX_PANELS = 16
 def plot_sequence(result: Reconfiguration, path: str | Path) -> Path:
     """Draw a re-plan's docking sequence as a strip of small layouts into ``path``.
 
-    ``result`` is a :class:`~modquad_opt.reconfigure.Reconfiguration`. Panel 0 is the current
-    layout, panel k the structure after step k (the module of the step outlined in red, passive
-    modules grey, the rest coloured by mass), titled with the step and its hover margin (N).
+    ``result`` is a :class:`~modquad_opt.reconfigure.replan.Reconfiguration`. Panel 0 is the
+    current layout, panel k the structure after step k (the module of the step outlined in red,
+    passive modules grey, the rest coloured by mass), titled with the step and its hover margin
+    (N).
     """
     import matplotlib
 

@@ -24,14 +24,19 @@ from typing import Any
 import numpy as np
 import yaml
 
-from modquad_common.errors import ModquadError
+from modquad_common.bounded_reader import (
+    display_path,
+    load_json,
+    load_yaml,
+    MAX_STRUCTURE_FILE_BYTES,
+    read_text,
+)
+from modquad_common.errors import ModquadError, StructureError
+from modquad_common.inventory import module_to_dict, modules_from_dicts
+from modquad_common.limits import check_lambda, check_module_size
+from modquad_common.structure import FlightStructure
 
-from .errors import StructureError
-from .files import display_path, load_json, load_yaml, MAX_STRUCTURE_FILE_BYTES, read_text
-from .inventory import module_to_dict, modules_from_dicts
-from .limits import check_lambda, check_module_size
 from .planner import PlanResult
-from .structure import FlightStructure
 
 
 class StructureFileError(StructureError):

@@ -12,7 +12,7 @@ def fixed_polyominoes(n: int) -> np.ndarray:
     """Every edge-connected set of n grid cells up to translation, (S, n, 2) int64.
 
     Grown cell by cell from one cell, each shape translated to min x = min y = 0 and its cells
-    sorted, so it is independent of ``modquad_opt.polyomino`` (Redelmeier's algorithm).
+    sorted, so it is independent of ``modquad_opt.model.polyomino`` (Redelmeier's algorithm).
     """
     shapes = {((0, 0),)}
     for _ in range(n - 1):

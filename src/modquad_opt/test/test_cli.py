@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import yaml
 
+from modquad_common.inventory import load_inventory, MAX_MODULES
 from modquad_opt.cli import main
-from modquad_opt.fitness import evaluate_cells, FitnessModel
-from modquad_opt.inventory import load_inventory, MAX_MODULES
+from modquad_opt.model.fitness import evaluate_cells, FitnessModel
 from modquad_opt.structure_file import load_structure_file, StructureFileError
 
 

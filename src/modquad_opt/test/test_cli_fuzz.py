@@ -22,10 +22,10 @@ from hypothesis import strategies as st
 import pytest
 import yaml
 
-from modquad_opt import limits
+from modquad_common import limits
+from modquad_common.bounded_reader import MAX_INVENTORY_FILE_BYTES, MAX_NESTING_DEPTH
+from modquad_common.inventory import MAX_MODULES
 from modquad_opt.cli import main
-from modquad_opt.files import MAX_INVENTORY_FILE_BYTES, MAX_NESTING_DEPTH
-from modquad_opt.inventory import MAX_MODULES
 
 #: Generated CLI runs per test run (the service fuzz in tests/ adds its own).
 FUZZ_RUNS = 100

@@ -11,8 +11,14 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from modquad_opt.docking import _Scorer
-from modquad_opt.fitness import (
+from modquad_common.inventory import load_inventory
+from modquad_common.structure import (
+    allocation_matrix,
+    FlightStructure,
+    is_collinear,
+    positions_from_cells,
+)
+from modquad_opt.model.fitness import (
     evaluate_cells,
     evaluate_positions,
     fitness_from_raw_sums,
@@ -20,13 +26,7 @@ from modquad_opt.fitness import (
     hover_margins_cells,
     raw_sums_cells,
 )
-from modquad_opt.inventory import load_inventory
-from modquad_opt.structure import (
-    allocation_matrix,
-    FlightStructure,
-    is_collinear,
-    positions_from_cells,
-)
+from modquad_opt.reconfigure.docking import _Scorer
 
 L = 0.3
 DIAGONAL = np.array([[0, 0], [1, 0], [1, 1], [2, 1], [2, 2]])

@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from modquad_opt.compact_layouts import grow_edge_connected, random_compact_layout
+from modquad_common.inventory import load_inventory
+from modquad_common.module_model import random_inventory
 from modquad_opt.errors import InfeasibleHoverError
-from modquad_opt.inventory import load_inventory
-from modquad_opt.layout_graph import as_cells, is_connected
-from modquad_opt.module_model import random_inventory
+from modquad_opt.model.compact_layouts import grow_edge_connected, random_compact_layout
+from modquad_opt.model.layout_graph import as_cells, is_connected
 from modquad_opt.planner import plan, PlannerSettings
 
 #: Seeds per n here (a few hundred); the benchmark sweep runs 1,000.

@@ -9,9 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from modquad_opt import polyomino
+from modquad_common.inventory import load_inventory, Module
+from modquad_common.module_model import module_inertia, random_inventory
 from modquad_opt.errors import ExhaustiveTooLargeError, SettingsError
-from modquad_opt.exhaustive import (
+from modquad_opt.model import polyomino
+from modquad_opt.model.fitness import evaluate_cells, FitnessModel, hover_margins_cells
+from modquad_opt.search.exhaustive import (
     count_layouts,
     distinct_assignments,
     estimate_evaluations,
@@ -23,10 +26,7 @@ from modquad_opt.exhaustive import (
     shape_hover_margins,
     xy_isotropic,
 )
-from modquad_opt.fitness import evaluate_cells, FitnessModel, hover_margins_cells
-from modquad_opt.inventory import load_inventory, Module
-from modquad_opt.module_model import module_inertia, random_inventory
-from modquad_opt.optimizer import Budget
+from modquad_opt.search.optimizer import Budget
 
 A001168 = [1, 2, 6, 19, 63, 216, 760, 2725]  # fixed polyominoes, n = 1..8
 A000105 = [1, 1, 2, 5, 12, 35, 108, 369]  # free polyominoes, n = 1..8

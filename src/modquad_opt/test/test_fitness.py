@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from modquad_common.geometry import GRAVITY, skew
-from modquad_opt.fitness import (
+from modquad_common.inventory import load_inventory, Module
+from modquad_common.structure import (
+    FlightStructure,
+    is_collinear,
+    positions_from_cells,
+    random_layout,
+)
+from modquad_opt.model.fitness import (
     evaluate_cells,
     evaluate_positions,
     FitnessModel,
@@ -12,13 +19,6 @@ from modquad_opt.fitness import (
     hover_thrusts_cells,
     hover_thrusts_pinv,
     structure_fitness,
-)
-from modquad_opt.inventory import load_inventory, Module
-from modquad_opt.structure import (
-    FlightStructure,
-    is_collinear,
-    positions_from_cells,
-    random_layout,
 )
 
 

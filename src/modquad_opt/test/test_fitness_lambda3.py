@@ -7,25 +7,25 @@ import numpy as np
 import pytest
 
 from modquad_common.geometry import GRAVITY
-from modquad_opt.cli import build_parser
-from modquad_opt.errors import SettingsError
-from modquad_opt.exhaustive import shape_fitness
-from modquad_opt.fitness import (
-    evaluate_cells,
-    evaluate_positions,
-    FitnessModel,
-    hover_energy_from_moments,
-    structure_fitness,
-)
-from modquad_opt.inventory import Module
-from modquad_opt.planner import plan, PlannerSettings
-from modquad_opt.structure import (
+from modquad_common.inventory import Module
+from modquad_common.structure import (
     allocation_matrix,
     FlightStructure,
     is_collinear,
     positions_from_cells,
     random_layout,
 )
+from modquad_opt.cli import build_parser
+from modquad_opt.errors import SettingsError
+from modquad_opt.model.fitness import (
+    evaluate_cells,
+    evaluate_positions,
+    FitnessModel,
+    hover_energy_from_moments,
+    structure_fitness,
+)
+from modquad_opt.planner import plan, PlannerSettings
+from modquad_opt.search.exhaustive import shape_fitness
 
 
 def heterogeneous(n, rng):

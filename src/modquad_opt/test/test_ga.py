@@ -10,13 +10,13 @@ import math
 import numpy as np
 import pytest
 
+from modquad_common.inventory import load_inventory
+from modquad_common.module_model import random_inventory
 from modquad_opt.errors import SettingsError
-from modquad_opt.fitness import evaluate_cells, FitnessModel
-from modquad_opt.ga import GA1, GA2, GASettings, PRESETS, run_ga, tournament
-from modquad_opt.inventory import load_inventory
-from modquad_opt.module_model import random_inventory
-from modquad_opt.optimizer import Budget
-from modquad_opt.tree_ops import chain_population, crossover_batch
+from modquad_opt.model.fitness import evaluate_cells, FitnessModel
+from modquad_opt.search.ga import GA1, GA2, GASettings, PRESETS, run_ga, tournament
+from modquad_opt.search.optimizer import Budget
+from modquad_opt.search.tree_ops import chain_population, crossover_batch
 
 SMALL = GASettings(
     pop_size=60,

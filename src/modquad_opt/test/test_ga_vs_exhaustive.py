@@ -12,11 +12,11 @@ every n here. These tests pin those facts with margins.
 import numpy as np
 import pytest
 
-from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
-from modquad_opt.fitness import FitnessModel
-from modquad_opt.ga import PRESETS, run_ga
-from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
-from modquad_opt.module_model import random_inventory
+from modquad_common.module_model import random_inventory
+from modquad_opt.model.fitness import FitnessModel
+from modquad_opt.search.exhaustive import ExhaustiveSettings, run_exhaustive
+from modquad_opt.search.ga import PRESETS, run_ga
+from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 
 SEEDS = 20
 

@@ -17,17 +17,9 @@ import numpy as np
 import pytest
 import yaml
 
-from modquad_opt import files, limits
-from modquad_opt.cli import main
-from modquad_opt.errors import (
-    InvalidModuleError,
-    InventoryFileError,
-    NoOverActuatedLayoutError,
-    SettingsError,
-    StructureError,
-    TooManyModulesError,
-)
-from modquad_opt.files import (
+from modquad_common import bounded_reader as files
+from modquad_common import limits
+from modquad_common.bounded_reader import (
     allowed_directories,
     confine_path,
     json_nesting_depth,
@@ -37,14 +29,22 @@ from modquad_opt.files import (
     MAX_STRUCTURE_FILE_BYTES,
     MAX_YAML_ALIASES,
 )
-from modquad_opt.inventory import (
+from modquad_common.errors import (
+    InvalidModuleError,
+    InventoryFileError,
+    StructureError,
+    TooManyModulesError,
+)
+from modquad_common.inventory import (
     load_inventory,
     make_module,
     MAX_MODULES,
     Module,
     modules_from_dicts,
 )
-from modquad_opt.limits import quote
+from modquad_common.limits import quote
+from modquad_opt.cli import main
+from modquad_opt.errors import NoOverActuatedLayoutError, SettingsError
 from modquad_opt.planner import plan, PlannerSettings
 from modquad_opt.structure_file import load_structure_file, save_result, StructureFileError
 

@@ -4,21 +4,21 @@ import math
 
 import pytest
 
-from modquad_opt.errors import (
+from modquad_common.errors import (
     DuplicateModuleIdError,
     InvalidModuleError,
     InventoryFileError,
     TooFewModulesError,
     TooManyModulesError,
 )
-from modquad_opt.inventory import (
+from modquad_common.inventory import (
     load_inventory,
     MAX_MODULES,
     Module,
     modules_from_dicts,
     shipped_inventory_names,
 )
-from modquad_opt.module_model import FRAME_MASS, module_inertia
+from modquad_common.module_model import FRAME_MASS, module_inertia
 
 
 def entry(k, mass=2.0, inertia=(0.05, 0.05, 0.03), max_thrust=60.0):

@@ -9,21 +9,21 @@ from polyomino_reference import fixed_polyominoes
 import pytest
 
 from modquad_common.errors import ModquadError
-from modquad_opt.compact_layouts import compact_layout
+from modquad_common.inventory import load_inventory
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import canonical_aim, check_no_overlap
 from modquad_opt.errors import InfeasibleHoverError, SettingsError
-from modquad_opt.fitness import (
+from modquad_opt.model.compact_layouts import compact_layout
+from modquad_opt.model.fitness import (
     evaluate_cells,
     FitnessModel,
     hover_margins_cells,
     hover_thrusts_cells,
 )
-from modquad_opt.inventory import load_inventory
-from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
-from modquad_opt.layout_neighbourhoods import LayoutState
-from modquad_opt.module_model import random_inventory
-from modquad_opt.moment_sums import fitness_from_sums, margins_from_sums
-from modquad_opt.optimizer import Budget
-from modquad_opt.structure import canonical_aim, check_no_overlap
+from modquad_opt.model.moment_sums import fitness_from_sums, margins_from_sums
+from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
+from modquad_opt.search.layout_neighbourhoods import LayoutState
+from modquad_opt.search.optimizer import Budget
 
 OFF = LocalSearchSettings(hover_constraint=False)
 
@@ -112,7 +112,7 @@ def test_matches_exhaustive_baseline(n, hover):
     this setting the default settings miss the constrained optimum now and then (figures:
     ``benchmarks/bench_default.py --small-n``), so the constrained check uses n = 6.
     """
-    from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
+    from modquad_opt.search.exhaustive import ExhaustiveSettings, run_exhaustive
 
     for seed in range(3):
         base = small_model(n, 700 + seed)

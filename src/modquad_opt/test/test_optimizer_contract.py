@@ -6,18 +6,24 @@ every elapsed time exactly 0 when the budget is started at the call.
 
 from __future__ import annotations
 
+import importlib
 import inspect
+import pkgutil
 import time
 
 import numpy as np
 import pytest
 
-from modquad_opt.exhaustive import ExhaustiveSettings, run_exhaustive
-from modquad_opt.fitness import FitnessModel
-from modquad_opt.ga import GASettings, run_ga
-from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
-from modquad_opt.module_model import random_inventory
-from modquad_opt.optimizer import Budget, StopReason, UNLIMITED
+from modquad_common.module_model import random_inventory
+from modquad_opt import search
+from modquad_opt.errors import UnknownMethodError
+from modquad_opt.model.fitness import FitnessModel
+from modquad_opt.planner import PlannerSettings
+from modquad_opt.search import registry
+from modquad_opt.search.exhaustive import ExhaustiveSettings, run_exhaustive
+from modquad_opt.search.ga import GASettings, run_ga
+from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
+from modquad_opt.search.optimizer import Budget, StopReason, UNLIMITED
 
 GA_SMALL = GASettings(
     pop_size=40,
@@ -132,3 +138,39 @@ def test_budget_started_twice_gives_independent_timers():
     assert second.exhausted() is None and second.elapsed() == 0.0
     cancelled = Budget(should_stop=lambda: True, clock=clock).start()
     assert cancelled.exhausted() == StopReason.CANCELLED
+
+
+# ---------------------------------------------------------------- the registry of methods
+
+SIGNATURE = ["model", "settings", "rng", "budget", "progress"]
+
+
+def declared_optimizers() -> set:
+    """Every public function of a modquad_opt.search module with the Optimizer signature."""
+    found = set()
+    for info in pkgutil.iter_modules(search.__path__, search.__name__ + "."):
+        module = importlib.import_module(info.name)
+        for name, value in inspect.getmembers(module, inspect.isfunction):
+            if value.__module__ == module.__name__ and not name.startswith("_"):
+                if list(inspect.signature(value).parameters) == SIGNATURE:
+                    found.add(value)
+    return found
+
+
+def test_every_optimizer_is_registered():
+    loaded = {registry.OPTIMIZERS[m](PlannerSettings(method=m))[0] for m in registry.METHODS}
+    assert loaded == declared_optimizers()
+    assert registry.METHODS == tuple(registry.OPTIMIZERS) and "default" in registry.METHODS
+    with pytest.raises(UnknownMethodError, match="choose one of default"):
+        registry.check_method("annealing")
+
+
+@pytest.mark.parametrize("method", registry.METHODS)
+def test_every_registered_method_runs_as_the_contract_says(method, model):
+    optimizer, settings = registry.optimizer_for(PlannerSettings(method=method))
+    polls = iter(range(3))
+    cancel = Budget(should_stop=lambda: next(polls, None) is None)  # at the 4th poll
+    result = optimizer(model, settings, np.random.default_rng(0), cancel)
+    assert result.cells.shape == (5, 2) and isinstance(result.stopped_by, StopReason)
+    assert len(result.best_fitness_history) == len(result.best_cells_history)
+    assert result.fitness == max(result.best_fitness_history)

@@ -12,19 +12,23 @@ from polyomino_reference import fixed_polyominoes
 import pytest
 
 from modquad_common.geometry import GRAVITY
-from modquad_opt.docking import docking_sequence
-from modquad_opt.fitness import (
+from modquad_common.inventory import Module
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
+from modquad_opt.model.fitness import (
     evaluate_cells,
     FitnessModel,
     hover_margins_cells,
     hover_thrusts_cells,
     structure_fitness,
 )
-from modquad_opt.inventory import Module
-from modquad_opt.layout_graph import articulation_points, is_connected
-from modquad_opt.module_model import random_inventory
-from modquad_opt.reconfigure import ReconfigurationError, reconfigure, ReconfigureSettings
-from modquad_opt.structure import FlightStructure, random_layout
+from modquad_opt.model.layout_graph import articulation_points, is_connected
+from modquad_opt.reconfigure.docking import docking_sequence
+from modquad_opt.reconfigure.replan import (
+    ReconfigurationError,
+    reconfigure,
+    ReconfigureSettings,
+)
 
 L = 0.4
 
@@ -317,7 +321,11 @@ def test_articulation_points_match_a_removal_check():
 
 
 def test_fault_report_makes_dead_modules_passive_or_drops_them():
-    from modquad_opt.fault_replan import dead_module_ids, FaultReplanError, passive_inventories
+    from modquad_opt.reconfigure.fault_replan import (
+        dead_module_ids,
+        FaultReplanError,
+        passive_inventories,
+    )
 
     current, _ = make_case(51, 10)
     dead = dead_module_ids(current, [0, 0, 3, 0, 1, 0, 0, 0, 0, 0], dead_code=3)
@@ -342,8 +350,8 @@ def test_cli_replans_from_a_plan_file(tmp_path, capsys):
 
     import yaml
 
+    from modquad_common.inventory import module_to_dict
     from modquad_opt.cli import main
-    from modquad_opt.inventory import module_to_dict
 
     current, modules = make_case(61, 12, removed=1, added=1)
     plan_file = tmp_path / "current.json"

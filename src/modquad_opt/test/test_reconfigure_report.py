@@ -11,11 +11,15 @@ import inspect
 import numpy as np
 import pytest
 
-from modquad_opt.module_model import random_inventory
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
 from modquad_opt.planner import PlannerSettings
-from modquad_opt.reconfigure import ReconfigurationError, reconfigure, ReconfigureSettings
-from modquad_opt.reconfigure_report import plan_result
-from modquad_opt.structure import FlightStructure, random_layout
+from modquad_opt.reconfigure.replan import (
+    ReconfigurationError,
+    reconfigure,
+    ReconfigureSettings,
+)
+from modquad_opt.reconfigure.report import plan_result
 
 L = 0.4
 

@@ -5,14 +5,14 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from modquad_opt.errors import (
+from modquad_common.errors import (
     AsymmetricLinkError,
     DisconnectedStructureError,
     OverlapError,
     StructureError,
 )
-from modquad_opt.inventory import Module
-from modquad_opt.structure import (
+from modquad_common.inventory import Module
+from modquad_common.structure import (
     aim_to_cells,
     aim_to_tree,
     allocation_matrix,
@@ -166,7 +166,7 @@ def test_flight_structure_from_aim_and_validation():
 
 
 def test_batched_aim_decoding_matches_single():
-    from modquad_opt.structure import aims_to_cells
+    from modquad_common.structure import aims_to_cells
 
     rng = np.random.default_rng(11)
     layouts = [random_layout(n, rng)[rng.permutation(n)] for n in [17] * 40]

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from modquad_opt.errors import StructureError
-from modquad_opt.structure import aim_to_tree, canonical_tree, is_collinear, tree_to_aim
-from modquad_opt.tree_ops import (
+from modquad_common.errors import StructureError
+from modquad_common.structure import aim_to_tree, canonical_tree, is_collinear, tree_to_aim
+from modquad_opt.search.tree_ops import (
     chain_population,
     crossover_batch,
     crossover_children,

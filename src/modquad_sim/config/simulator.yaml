@@ -1,7 +1,7 @@
 # Parameters of modquad_sim's simulator_node (declared with descriptors and ranges in
 # simulator_node.py). The control rate comes from control.yaml, shared with the controller:
 #   ros2 run modquad_sim simulator_node --ros-args \
-#     --params-file share/modquad_sim/config/control.yaml \
+#     --params-file share/modquad_bringup/config/control.yaml \
 #     --params-file share/modquad_sim/config/simulator.yaml
 simulator_node:
   ros__parameters:

@@ -28,6 +28,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from modquad_common.geometry import wrap_angle
+
 from .errors import SimSettingsError
 
 FloatArray = npt.NDArray[np.float64]
@@ -43,11 +45,6 @@ DEFAULT_THRUST_TIME_CONSTANT = 0.04
 #: twist by rotating itself with its own attitude loop, whose closed-loop bandwidth is about
 #: 10 rad/s for this class of quadcopter, so 0.1 s (slower than the thrust, as on a real module).
 DEFAULT_ANGLE_TIME_CONSTANT = 0.1
-
-
-def wrap_angle(angle: npt.ArrayLike) -> FloatArray:
-    """Wrap angles (rad) to [-pi, pi)."""
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,7 @@ def module_states_msg(
     frame: str,
 ) -> ModuleStateArray:
     """/module_states message at sim time ns: actuator states (n, 3) (tilt rad, twist rad,
-    thrust N), available max thrusts (n,) N and health codes (n,) (modquad_sim.faults.Health).
+    thrust N), available max thrusts (n,) N and health codes (n,) (modquad_common.health.Health).
     """
     msg = ModuleStateArray(structure_id=structure_id)
     msg.header.stamp = time_msg(ns)

@@ -1,7 +1,7 @@
 """Rigid-body dynamics of a flight structure (paper eqs. simple_tran, simple_rota).
 
 The whole docked structure is one rigid body of mass M and constant inertia J_S about its mass
-centre (from :class:`modquad_opt.structure.FlightStructure`). Module i at d_i (structure frame)
+centre (from :class:`modquad_common.structure.FlightStructure`). Module i at d_i (structure frame)
 with actuator state (alpha_i, beta_i, T_i) produces, in the structure frame (DESIGN.md),
 
     F_i = [sin b, -sin a cos b, cos a cos b] T_i
@@ -15,21 +15,11 @@ and the body obeys, with R the rotation structure -> world and omega the body ra
 where f_ext (world, N) and tau_ext (structure, N m) are the external disturbance of
 :mod:`.disturbances` (zero unless set), held in :class:`RigidBodyConstants`.
 
-Body state: a float array (13,) with the layout
-
-    ====== ======== ===========================================================
-    index  name     meaning
-    ====== ======== ===========================================================
-    0:3    p        position of the mass centre, m, world frame
-    3:6    v        velocity of the mass centre, m/s, world frame
-    6:10   q        attitude quaternion structure -> world, order (w, x, y, z)
-    10:13  w        body rates, rad/s, structure frame
-    ====== ======== ===========================================================
-
-(ROS messages use the geometry_msgs order (x, y, z, w); the conversion happens only at the ROS
-boundary.) The derivative and the RK4 stages are written on Python floats: for a 13-element state
-the per-call overhead of numpy would dominate; everything per module is vectorised numpy in
-:func:`module_forces` / :func:`body_wrench` / :func:`extended_wrenches`.
+Body state: the (13,) array of :mod:`modquad_common.body_state` (position, velocity, quaternion
+(w, x, y, z) structure -> world, body rates). The derivative and the RK4 stages are written on
+Python floats: for a 13-element state the per-call overhead of numpy would dominate; everything
+per module is vectorised numpy in :func:`module_forces` / :func:`body_wrench` /
+:func:`extended_wrenches`.
 """
 
 from __future__ import annotations
@@ -42,45 +32,11 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY, module_forces
-from modquad_opt.structure import allocation_matrix, FlightStructure
+from modquad_common.structure import allocation_matrix, check_mass_properties, FlightStructure
 
 from .errors import SimSettingsError
 
 FloatArray = npt.NDArray[np.float64]
-
-STATE_SIZE = 13
-POSITION = slice(0, 3)
-VELOCITY = slice(3, 6)
-QUATERNION = slice(6, 10)
-RATES = slice(10, 13)
-
-
-def make_state(
-    position: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
-    velocity: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
-    quaternion: Sequence[float] | FloatArray = (1.0, 0.0, 0.0, 0.0),
-    rates: Sequence[float] | FloatArray = (0.0, 0.0, 0.0),
-) -> FloatArray:
-    """A body state (13,): position m (world), velocity m/s (world), quaternion (w, x, y, z)
-    structure -> world (normalised here), body rates rad/s (structure frame).
-    """
-    q = np.asarray(quaternion, dtype=np.float64)
-    norm = float(np.linalg.norm(q))
-    if q.shape != (4,) or not (math.isfinite(norm) and norm > 0.0):
-        raise SimSettingsError(
-            f"quaternion must be 4 finite numbers, not all zero, got {quaternion}"
-        )
-    state = np.concatenate(
-        [
-            np.asarray(position, float),
-            np.asarray(velocity, float),
-            q / norm,
-            np.asarray(rates, float),
-        ]
-    )
-    if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
-        raise SimSettingsError("position, velocity and rates must be 3 finite numbers each")
-    return state
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +56,7 @@ class StructureBody:
     inertia_inv : float array (3, 3)
         J_S^-1 (derived).
     wrench_map : float array (3 n, 6)
-        W^T of :func:`modquad_opt.structure.allocation_matrix` (derived): stacked module forces
+        W^T of :func:`modquad_common.structure.allocation_matrix` (derived): stacked module forces
         (n * 3,) @ wrench_map = [force N; torque N m] in the structure frame.
     signed_wrench_map : float array (3 n, 6)
         ``wrench_map`` reordered component-major (all x, all y, all z rows) with the y rows
@@ -119,16 +75,7 @@ class StructureBody:
         inertia = np.array(self.inertia, dtype=np.float64)
         positions = np.array(self.positions, dtype=np.float64)
         max_thrusts = np.array(self.max_thrusts, dtype=np.float64)
-        if not (math.isfinite(self.mass) and self.mass > 0):
-            raise SimSettingsError(f"mass must be finite and > 0 kg, got {self.mass}")
-        if (
-            inertia.shape != (3, 3)
-            or not np.all(np.isfinite(inertia))
-            or not np.allclose(inertia, inertia.T)
-        ):
-            raise SimSettingsError("inertia must be a finite symmetric 3 x 3 matrix")
-        if np.linalg.eigvalsh(inertia).min() <= 0:
-            raise SimSettingsError("inertia must be positive definite")
+        check_mass_properties(self.mass, inertia, SimSettingsError)
         if (
             positions.ndim != 2
             or positions.shape[1] != 3

@@ -1,4 +1,6 @@
-"""Named exceptions of the simulator core (all derive from modquad_opt's ModquadError)."""
+"""Named exceptions of the simulator core (all derive from
+:class:`modquad_common.errors.ModquadError`).
+"""
 
 from modquad_common.errors import ModquadError
 

@@ -14,18 +14,20 @@ A later fault of the same module replaces the earlier one (e.g. weak, then dead)
 dead module stays dead. The simulator applies a fault at the first physics step that starts at
 or after its time (:class:`modquad_sim.simulation.Simulator`).
 
-Health codes (:class:`Health`) equal the constants of ``modquad_msgs/msg/ModuleStateArray``.
+Health codes are :class:`modquad_common.health.Health` (the constants of
+``modquad_msgs/msg/ModuleStateArray``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import IntEnum
 import math
 
 import numpy as np
 import numpy.typing as npt
+
+from modquad_common.health import Health
 
 from .errors import SimulationError
 
@@ -41,15 +43,6 @@ MAX_FAULT_TIME = 1e6
 
 class FaultError(SimulationError):
     """A fault is unusable: unknown kind or module, factor out of range, bad time or syntax."""
-
-
-class Health(IntEnum):
-    """Health code of a module (the ``health`` constants of ModuleStateArray)."""
-
-    HEALTHY = 0
-    WEAK = 1
-    STUCK = 2
-    DEAD = 3
 
 
 #: Health code each fault kind leaves a module with.
@@ -170,7 +163,6 @@ def available_max_thrusts(
 __all__ = [
     "FAULT_KINDS",
     "FaultError",
-    "Health",
     "ModuleFault",
     "available_max_thrusts",
     "parse_fault",

@@ -14,9 +14,9 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from modquad_common.body_state import POSITION, QUATERNION, RATES, VELOCITY
 from modquad_common.geometry import quaternion_multiply
 
-from .dynamics import POSITION, QUATERNION, RATES, VELOCITY
 from .errors import SimSettingsError
 
 FloatArray = npt.NDArray[np.float64]

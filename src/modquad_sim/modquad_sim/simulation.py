@@ -34,31 +34,24 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from modquad_common.geometry import GRAVITY, module_forces, yaw_quaternion
-from modquad_opt.structure import FlightStructure
+from modquad_common.body_state import make_state
+from modquad_common.geometry import GRAVITY, module_forces, wrap_angle, yaw_quaternion
+from modquad_common.health import Health
+from modquad_common.structure import FlightStructure
 
-from .actuators import (
-    ActuatorParams,
-    command_error,
-    lag_response,
-    saturate_command,
-    THRUST,
-    wrap_angle,
-)
-from .disturbances import Disturbances, gust_next, gust_start
+from .actuators import ActuatorParams, command_error, lag_response, saturate_command, THRUST
+from .disturbances import DisturbanceProcess, Disturbances
 from .dynamics import (
     extended_wrenches,
     from_extended,
     ground_contact,
-    make_state,
     RigidBodyConstants,
     rk4_body,
-    STATE_SIZE,
     StructureBody,
     to_extended,
 )
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
-from .faults import available_max_thrusts, FaultError, Health, ModuleFault
+from .faults import available_max_thrusts, FaultError, ModuleFault
 from .sensors import measure, NoiseParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -341,17 +334,8 @@ class SimConfig:
         object.__setattr__(self, "faults", faults)
         if not isinstance(self.disturbances, Disturbances):
             raise SimSettingsError("disturbances must be a Disturbances (.disturbances)")
-        gust = self.disturbances.gust
-        if gust.active and round(gust.sample_period * 1e9) % self.step_ns:
-            raise SimSettingsError(
-                f"gust sample_period {gust.sample_period} s must be a multiple of the physics "
-                f"step {self.step_ns} ns"
-            )
-
-    @property
-    def gust_period_ns(self) -> int:
-        """Gust sample period, ns."""
-        return round(self.disturbances.gust.sample_period * 1e9)
+        for disturbance in self.disturbances.items():
+            disturbance.check_step(self.step_ns)
 
 
 class Simulator:
@@ -365,8 +349,9 @@ class Simulator:
     rng : numpy Generator
         Source of the measurement noise.
     gust_rng : numpy Generator or None
-        Source of the gust process; None = a child of ``rng`` (``rng.spawn(1)[0]``: determined
-        by ``rng``'s seed, and drawing from it leaves the noise stream unchanged).
+        Source of the disturbances' random draws (the gust process); None = a child of ``rng``
+        (``rng.spawn(1)[0]``: determined by ``rng``'s seed, and drawing from it leaves the noise
+        stream unchanged).
     """
 
     def __init__(
@@ -408,12 +393,10 @@ class Simulator:
         cfg, n = self.config, self.structure.n
         self.flight_start_ns = self.time_ns
         self.params = self._structure_params
-        disturbances = cfg.disturbances
-        payload, gusty = disturbances.payload, disturbances.gust.active
-        start = self.flight_start_ns
-        self._payload_ns = None if payload is None else start + round(payload.time * 1e9)
-        self._gust = gust_start(disturbances.gust, self.gust_rng) if gusty else np.zeros(6)
-        self._next_gust_ns = start + cfg.gust_period_ns if gusty else None
+        self._disturbances: list[DisturbanceProcess] = [
+            disturbance.start(self.flight_start_ns, self.gust_rng)
+            for disturbance in cfg.disturbances.items()
+        ]
         self._update_constants()
         self._body = make_state(
             cfg.initial_position, quaternion=yaw_quaternion(cfg.initial_yaw)
@@ -440,9 +423,18 @@ class Simulator:
         self.unmatched_faults: tuple[ModuleFault, ...] = tuple(unmatched)
         self._apply_due_events()
 
+    def _external_wrench(self) -> FloatArray:
+        """Sum (6,) of the disturbances' wrenches now, in list order (zeros when none acts)."""
+        total = None
+        for process in self._disturbances:
+            wrench = process.wrench
+            if wrench is not None:
+                total = wrench.copy() if total is None else total + wrench
+        return np.zeros(6) if total is None else total
+
     def _update_constants(self) -> None:
-        """Body constants with the current external wrench (wind + gust) folded in."""
-        wrench = self.config.disturbances.wind + self._gust
+        """Body constants with the current external wrench (the disturbances') folded in."""
+        wrench = self._external_wrench()
         constants = self.params.constants
         if np.any(wrench != 0.0):
             constants = replace(
@@ -453,30 +445,26 @@ class Simulator:
         self._constants = constants
 
     def _apply_due_events(self) -> None:
-        """Apply the payload step, gust samples and faults whose time has come (time <= now)."""
-        if self._payload_ns is not None and self._payload_ns <= self.time_ns:
-            payload = self.config.disturbances.payload
-            assert payload is not None  # _payload_ns is set only for a configured payload
-            body = self.params.body
-            mass, inertia = payload.added_to(body.mass, body.inertia)
-            # same positions and max thrusts: the module wrench map (and the held wrench) stay
-            loaded = StructureBody(mass, inertia, body.positions, body.max_thrusts)
-            self.params = replace(self.params, body=loaded)
-            self._payload_ns = None
-            self._update_constants()
-        if self._next_gust_ns is not None and self._next_gust_ns <= self.time_ns:
-            gust = self.config.disturbances.gust
-            while self._next_gust_ns <= self.time_ns:
-                self._gust = gust_next(self._gust, gust, self.gust_rng)
-                self._next_gust_ns += self.config.gust_period_ns
+        """Apply the disturbance events and faults whose time has come (time <= now)."""
+        changed = False
+        for process in self._disturbances:
+            due = process.next_event_ns
+            if due is not None and due <= self.time_ns:
+                body = process.apply_due(self.time_ns, self.params.body)
+                if body is not self.params.body:
+                    # a disturbance keeps positions and max thrusts (a payload): the module
+                    # wrench map and the held wrench stay
+                    self.params = replace(self.params, body=body)
+                changed = True
+        if changed:
             self._update_constants()
         self._apply_due_faults()
 
     def _next_event_ns(self) -> int | None:
-        """Sim time, ns, of the next scheduled event (fault, gust sample, payload), or None."""
+        """Sim time, ns, of the next scheduled event (fault or disturbance), or None."""
         following = None
         next_fault = self._pending[0][0] if self._pending else None
-        for t in (next_fault, self._next_gust_ns, self._payload_ns):
+        for t in (next_fault, *(process.next_event_ns for process in self._disturbances)):
             if t is not None and (following is None or t < following):
                 following = t
         return following
@@ -549,11 +537,13 @@ class Simulator:
     @property
     def external_wrench(self) -> FloatArray:
         """External disturbance (6,) acting now: force N (world), torque N m (structure)."""
-        return self.config.disturbances.wind + self._gust
+        return self._external_wrench()
 
     @property
     def health(self) -> npt.NDArray[np.uint8]:
-        """Health code (n,) of each module (:class:`~modquad_sim.faults.Health` values) (copy)."""
+        """Health code (n,) of each module (:class:`~modquad_common.health.Health` values, a
+        copy).
+        """
         return self._health.copy()
 
     @property
@@ -695,7 +685,7 @@ class Simulator:
     def place(self, body: npt.ArrayLike, actuators: npt.ArrayLike) -> None:
         """Put the structure at ``body`` (13,) with actuator state ``actuators`` (n, 3) now,
         holding that actuator state as the command (thrust capped to what each module can
-        give), stamped now. For runs that start trimmed on a reference (modquad_ctrl's ROS-free
+        give), stamped now. For runs that start trimmed on a reference (modquad_bringup's ROS-free
         runner); the flight start, faults and disturbances stay as the last load/reset set them.
         """
         state = np.array(body, dtype=np.float64)
@@ -726,7 +716,6 @@ class Simulator:
 
 
 __all__ = [
-    "STATE_SIZE",
     "SimConfig",
     "SimParams",
     "SimState",

@@ -48,6 +48,7 @@ from modquad_common.ros.callback_guard import GuardedNode
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
+from modquad_common.ros.structure_msgs import structure_from_msg
 from modquad_common.ros.throttle import KeyedThrottle, WARN_PERIOD
 from modquad_common.stamps import (
     check_stamp_not_ahead,
@@ -58,7 +59,6 @@ from modquad_common.stamps import (
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 from modquad_msgs.srv import InjectFault
-from modquad_opt.conversions import structure_from_msg
 
 from .actuators import ActuatorParams
 from .conversions import (

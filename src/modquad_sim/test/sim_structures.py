@@ -1,9 +1,9 @@
-"""Structures shared by the simulator core tests (built with modquad_opt's structure model)."""
+"""Structures shared by the simulator core tests (built with the shared structure model)."""
 
 import numpy as np
 
-from modquad_opt.inventory import Module
-from modquad_opt.structure import FlightStructure
+from modquad_common.inventory import Module
+from modquad_common.structure import FlightStructure
 
 MODULE_SIZE = 0.4
 

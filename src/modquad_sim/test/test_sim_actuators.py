@@ -7,8 +7,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from sim_structures import square
 
-from modquad_sim.actuators import ActuatorParams, lag_response, saturate_command, wrap_angle
-from modquad_sim.dynamics import make_state, StructureBody
+from modquad_common.body_state import make_state
+from modquad_common.geometry import wrap_angle
+from modquad_sim.actuators import ActuatorParams, lag_response, saturate_command
+from modquad_sim.dynamics import StructureBody
 from modquad_sim.errors import SimSettingsError
 from modquad_sim.simulation import SimParams, SimState, step
 

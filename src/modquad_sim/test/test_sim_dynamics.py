@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from sim_structures import lopsided, square
 
+from modquad_common.body_state import make_state
 from modquad_common.geometry import GRAVITY, module_forces, quaternion_to_rotation
 from modquad_sim.dynamics import (
     body_wrench,
     derivative,
     extended_wrenches,
     from_extended,
-    make_state,
     RigidBodyConstants,
     StructureBody,
     to_extended,

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from sim_structures import lopsided, square
 
-from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
+from modquad_common.health import Health
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import derivative
 from modquad_sim.faults import (
     available_max_thrusts,
     FaultError,
-    Health,
     MAX_FAULT_TIME,
     ModuleFault,
     parse_fault,

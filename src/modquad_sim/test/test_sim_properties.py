@@ -5,8 +5,8 @@ from hypothesis import strategies as st
 import numpy as np
 
 from modquad_common.geometry import GRAVITY, module_forces
-from modquad_opt.module_model import random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
 from modquad_sim.dynamics import body_wrench, extended_wrenches, StructureBody, to_extended
 from modquad_sim.simulation import hover_command
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from modquad_common.body_state import make_state
 from modquad_common.geometry import quaternion_multiply
-from modquad_sim.dynamics import make_state
 from modquad_sim.errors import SimSettingsError
 from modquad_sim.sensors import measure, NoiseParams
 

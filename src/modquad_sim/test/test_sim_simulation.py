@@ -103,7 +103,8 @@ def test_same_seed_same_run():
 
 
 def test_non_finite_state_is_divergence():
-    from modquad_sim.dynamics import make_state, StructureBody
+    from modquad_common.body_state import make_state
+    from modquad_sim.dynamics import StructureBody
     from modquad_sim.simulation import SimParams, SimState, step
 
     structure = square()

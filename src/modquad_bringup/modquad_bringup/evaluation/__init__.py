@@ -1,0 +1,17 @@
+"""The paper's evaluation reproduced (issue 10): pure study functions and the driver.
+
+Modules:
+
+* :mod:`.flight_metrics` -- per-flight figures of Table I: thrust energy as a per-sample sum and a
+  time integral, its split into the hover part and the rest, RMS errors with and without the
+  take-off transient, saturated samples.
+* :mod:`.rank_statistics` -- Spearman rank correlation, medians with spread, paired differences of
+  neighbouring structures over noise seeds.
+* :mod:`.study` -- the studies (Fig. 3, Fig. 5, Table I / Fig. 6 regimes, Fig. 7) as functions of
+  seeds and sizes, returning plain data.
+* :mod:`.figures`, :mod:`.report` -- the PNG figures and ``docs/results.md``.
+* :mod:`.reproduce` -- ``python -m modquad_bringup.evaluation.reproduce [--quick]``, what
+  ``ros2_ws/reproduce.sh`` runs.
+
+None of them imports rclpy.
+"""

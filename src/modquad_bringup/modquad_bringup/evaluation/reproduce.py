@@ -1,0 +1,233 @@
+"""Run the whole evaluation and write ``docs/results.md`` with its PNG figures.
+
+    python -m modquad_bringup.evaluation.reproduce [--quick] [--output-dir docs]
+
+(what ``bash ros2_ws/reproduce.sh [--quick]`` runs). ``--quick`` is the CI smoke test: fewer
+seeds, shorter flights and smaller n; the document has the same sections and complete tables.
+Every number in the document is computed by this run; the seeds are printed in it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator, Sequence
+import contextlib
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import platform
+import resource
+import sys
+import time
+
+import numpy as np
+
+from modquad_common.inventory import load_inventory
+
+from . import figures, report, study
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Sizes and seeds of one reproduce run (full or quick)."""
+
+    mode: str
+    convergence_seeds: tuple[int, ...]
+    table_ga_seed: int
+    random_layout_seed: int
+    noise_seeds: tuple[int, ...]
+    flight_duration: float
+    optimality_sizes: tuple[int, ...]
+    inventories_per_n: dict[int, int]
+    seeds_per_inventory: dict[int, int]
+    large: tuple[tuple[int, str], ...]
+    large_seeds: tuple[int, ...]
+    layout_generations: tuple[int, ...] = (10, 20, 40)
+    fig6_structures: int = 4
+
+
+FULL = Plan(
+    mode="full",
+    convergence_seeds=(1, 2, 3, 4, 5),
+    table_ga_seed=1,
+    random_layout_seed=7,
+    noise_seeds=(0, 1, 2, 3, 4),
+    flight_duration=30.0,
+    optimality_sizes=(4, 5, 6, 7, 8, 9),
+    inventories_per_n={4: 5, 5: 5, 6: 5, 7: 5, 8: 5, 9: 3},
+    seeds_per_inventory={4: 4, 5: 4, 6: 4, 7: 4, 8: 4, 9: 3},
+    large=((30, "case1"), (37, "case2"), (50, "random:50"), (100, "random:100")),
+    large_seeds=(0, 1, 2),
+)
+
+QUICK = Plan(
+    mode="quick",
+    convergence_seeds=(1, 2),
+    table_ga_seed=1,
+    random_layout_seed=7,
+    noise_seeds=(0, 1),
+    flight_duration=10.0,
+    optimality_sizes=(4, 5, 6, 7),
+    inventories_per_n={4: 2, 5: 2, 6: 2, 7: 2},
+    seeds_per_inventory={4: 2, 5: 2, 6: 2, 7: 2},
+    large=((30, "case1"), (37, "case2")),
+    large_seeds=(0,),
+)
+
+
+@dataclass
+class Results:
+    """Everything the document is written from."""
+
+    plan: Plan
+    five: list = field(default_factory=list)
+    convergence: dict = field(default_factory=dict)
+    structures: list = field(default_factory=list)
+    planned: list = field(default_factory=list)
+    regimes: list = field(default_factory=list)
+    regimes_missing: str | None = None
+    optimality_rows: list = field(default_factory=list)
+    exhaustive_times: dict = field(default_factory=dict)
+    large: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    timings_cpu: float = 0.0
+    environment: dict = field(default_factory=dict)
+
+
+def _log(message: str) -> None:
+    print(f"[reproduce] {message}", file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def _timed(results: Results, name: str) -> Iterator[None]:
+    """Log a section and record its wall time (s) in ``results.timings``."""
+    start = time.perf_counter()
+    _log(f"{name} ...")
+    yield
+    results.timings[name] = time.perf_counter() - start
+    _log(f"{name}: {results.timings[name]:.1f} s")
+
+
+def environment() -> dict:
+    import matplotlib
+    import scipy
+
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "matplotlib": matplotlib.__version__,
+        "machine": f"{platform.machine()}, {os.cpu_count()} logical CPUs, "
+        f"{platform.system()} {platform.release()}",
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "load_start": os.getloadavg()[0],
+    }
+
+
+def run_all(plan: Plan, jobs: int = 1) -> Results:
+    results = Results(plan, environment=environment())
+    results.environment["jobs"] = jobs
+    start = time.perf_counter()
+    with _timed(results, "Fig. 3"):
+        results.five = study.five_module_layouts(load_inventory("five_equal"))
+    with _timed(results, "Fig. 5"):
+        results.convergence = {
+            name: study.convergence(load_inventory(name), plan.convergence_seeds)
+            for name in ("case1", "case2")
+        }
+    with _timed(results, "Table I structures"):
+        results.structures, results.planned = study.sample_structures(
+            load_inventory("case1"), plan.table_ga_seed, plan.random_layout_seed
+        )
+    flown = [s.structure for s in results.structures + results.planned]
+    traced = report.fig6_indices(results.structures, plan.fig6_structures)
+    regimes, missing = study.available_regimes()
+    results.regimes_missing = missing
+    for regime in regimes:
+        with _timed(results, f"Table I regime {regime.key}"):
+            results.regimes.append(
+                study.fly_regime(
+                    regime, flown, plan.noise_seeds, plan.flight_duration, traced, jobs
+                )
+            )
+    with _timed(results, "Fig. 7 (n = 4..9)"):
+        results.optimality_rows, results.exhaustive_times = study.optimality(
+            plan.optimality_sizes,
+            plan.inventories_per_n.__getitem__,
+            plan.seeds_per_inventory.__getitem__,
+            jobs,
+        )
+    with _timed(results, "Fig. 7 (large n)"):
+        results.large = study.large_n(plan.large, plan.large_seeds, jobs)
+    results.timings["total"] = time.perf_counter() - start
+    results.environment["load_end"] = os.getloadavg()[0]
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    results.timings_cpu = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+    return results
+
+
+def write(results: Results, output_dir: Path) -> Path:
+    figure_dir = output_dir / "results"
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "fig3": figures.fig3(results.five, figure_dir / "fig3_five_modules.png"),
+        "fig5": figures.fig5(
+            results.convergence,
+            results.plan.layout_generations,
+            figure_dir / "fig5_convergence.png",
+        ),
+        "structures": figures.structures_overview(
+            results.structures + results.planned, figure_dir / "table1_structures.png"
+        ),
+        "fig7": figures.fig7(
+            results.optimality_rows, results.large, figure_dir / "fig7_time_optimality.png"
+        ),
+    }
+    if results.regimes:
+        paths["scatter"] = figures.fig_fitness_vs_energy(
+            results.regimes,
+            results.structures + results.planned,
+            figure_dir / "table1_fitness_vs_flight.png",
+        )
+        for regime in results.regimes:
+            paths[f"fig6_{regime.regime.key}"] = figures.fig6(
+                regime,
+                results.structures + results.planned,
+                figure_dir / f"fig6_regime_{regime.regime.key}.png",
+            )
+    document = output_dir / "results.md"
+    document.write_text(
+        report.markdown(results, {k: v.relative_to(output_dir) for k, v in paths.items()})
+    )
+    return document
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="CI smoke test: fewer seeds, shorter flights, small n"
+    )
+    parser.add_argument(
+        "--output-dir", default="docs", help="where results.md and results/*.png go (default docs)"
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="processes for the flights (default: min(2, CPUs)); results do not depend on it",
+    )
+    args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error("--jobs must be >= 1")
+    plan = QUICK if args.quick else FULL
+    results = run_all(plan, args.jobs)
+    document = write(results, Path(args.output_dir))
+    _log(f"wrote {document} ({plan.mode} run, {results.timings['total']:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

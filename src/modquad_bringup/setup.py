@@ -1,0 +1,47 @@
+"""Installation of the ament_python package modquad_bringup (colcon / ament_python)."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+
+def data(pattern):
+    """Files matching pattern, sorted; skips the dangling links a colcon --symlink-install
+    build directory keeps for data files deleted since the last build.
+    """
+    return sorted(f for f in glob(pattern) if os.path.isfile(f))
+
+
+PACKAGE_NAME = "modquad_bringup"
+# One version for the whole repository: VERSION at its root (package.xml repeats it for
+# catkin_pkg; test_packaging.py checks that they agree).
+REPO_ROOT = os.path.join(os.path.dirname(os.path.realpath(__file__)), "..", "..")
+with open(os.path.join(REPO_ROOT, "VERSION"), encoding="utf-8") as version_file:
+    VERSION = version_file.read().strip()
+
+setup(
+    name=PACKAGE_NAME,
+    version=VERSION,
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+        ("share/" + PACKAGE_NAME + "/config", data("config/*.yaml")),
+        ("share/" + PACKAGE_NAME + "/launch", data("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
+    zip_safe=True,
+    maintainer="modquad maintainers",
+    maintainer_email="maintainers@modquad.dev",
+    description="Wiring of the modquad planner, simulator and controller: closed loop, "
+    "evaluation, launch file and the shared control configuration.",
+    license="MIT",
+    python_requires=">=3.11",
+    entry_points={
+        "console_scripts": [
+            "modquad-fly = modquad_bringup.runner_cli:main",
+        ],
+    },
+)

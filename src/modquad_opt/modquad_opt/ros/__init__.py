@@ -1,0 +1,1 @@
+"""The planner's ROS boundary: message conversions, planner_node and the service client."""
