@@ -15,7 +15,6 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <!-- the plots of modquad-fly and the evaluation figures -->
   <exec_depend>python3-matplotlib</exec_depend>
 
