@@ -6,13 +6,13 @@
 
 Problem (what ``allocation: thrust_limited`` solves every control period):
 min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i. For n = 5, 30, 100 a random over-actuated layout
-(modquad_opt.structure.random_layout, random inventory, seed 0) flies a smooth sequence of
+(modquad_common.structure.random_layout, random inventory, seed 0) flies a smooth sequence of
 wrenches u_k (hover plus a slow 6-DoF sinusoid, ``--cycles`` of them, 100 Hz); the limits are set
 to the modules' max thrusts scaled to 2 % above the tightest level at which every u_k stays
 reachable, so limits bind in most cycles (the last column says in how many). Solvers:
 
 * ``min_norm``: F = pinv(W) u (today's; the fast path of the others);
-* ``dual_newton``: modquad_ctrl.limited (exact, warm-started from the previous cycle);
+* ``dual_newton``: modquad_ctrl.dual_solver (exact, warm-started from the previous cycle);
 * ``dual_newton_cold``: the same without warm start;
 * ``fast_path``: dual_newton with limits 100 times higher (none binds): pinv(W) u and the limit
   check, what an unconstrained cycle costs with ``thrust_limited``;
@@ -28,15 +28,15 @@ Printed per solver and n: median cycle time (ms; median over the cycles, then me
 |F_i| / T_i, the mean relative excess of sum |F_i|^2 over clarabel's at tight tolerances (the
 optimality; the polyhedral forms pay for their smaller feasible set), and the cycles a solver
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
-radius). Then the cost of a whole unconstrained allocation call of the controller (today's
-``Allocator.forces`` vs the fault-tolerant allocator in both modes), and the lexicographic path
-of demands out of reach (modquad_ctrl.priority: vertical force doubled, lateral force x 8,
+radius). Then the cost of a whole unconstrained allocation call of the controller
+(``MinNormAllocator.forces`` vs the fault-tolerant allocator in both modes), and the lexicographic
+path of demands out of reach (modquad_ctrl.priority: vertical force doubled, lateral force x 8,
 torque x 4, both priority orders, 20 cycles through the controller's allocator so the stages
 are warm-started as in flight) with the worst kept fraction of any level over clarabel's
 per-level maximum (test helper ``level_reference``).
 
 Section ``period`` is the controller's whole allocation call per control period,
-``FaultTolerantAllocator.allocate`` (the one API every version has), on the same 200-cycle
+``FaultTolerantAllocator.allocate`` (the API the trees since issue 14 share), on the same 200-cycle
 sequence in three regimes -- no limit binding (limits x 100: the fast path), limits binding
 (the sequence above), out of reach (vertical force doubled) -- with the median and the 99th
 percentile of the wall time and of the thread CPU time per call. ``--baseline DIR`` (a checkout
@@ -64,27 +64,35 @@ import scipy.sparse as sp
 
 REPO = Path(__file__).resolve().parent.parent
 # src/modquad_ctrl/test: the clarabel reference of the max-fraction problem (reference_socp)
-for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl", "src/modquad_ctrl/test"):
+for extra in (
+    "src/modquad_common",
+    "src/modquad_opt",
+    "src/modquad_sim",
+    "src/modquad_ctrl",
+    "src/modquad_ctrl/test",
+):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-# only what every version of modquad_ctrl has at module level: ``--baseline`` runs this file with
-# an older tree's packages; the sections that need today's modules import them where they run
-from modquad_ctrl.allocation import Allocator  # noqa: E402
-from modquad_ctrl.faults import FaultTolerantAllocator  # noqa: E402
-from modquad_opt.fitness import GRAVITY  # noqa: E402
-from modquad_opt.module_model import random_inventory  # noqa: E402
-from modquad_opt.structure import FlightStructure, random_layout  # noqa: E402
+# only what every tree since issue 14 has at module level: ``--baseline`` runs this file with an
+# older tree's packages; the sections that need today's modules import them where they run
+from modquad_common.geometry import GRAVITY  # noqa: E402
+from modquad_common.module_model import random_inventory  # noqa: E402
+from modquad_common.structure import FlightStructure, random_layout  # noqa: E402
+from modquad_ctrl.fault_tolerant import FaultTolerantAllocator  # noqa: E402
+from modquad_ctrl.thrust_limited import ThrustLimitedAllocator  # noqa: E402
 
 
-def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, np.ndarray]:
+def problem(
+    n: int, cycles: int, seed: int = 0
+) -> tuple[ThrustLimitedAllocator, np.ndarray, np.ndarray]:
     """(allocator, limits (n,), wrenches (cycles, 6)) of one benchmark case."""
     rng = np.random.default_rng(seed)
     while True:
         structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
         if structure.over_actuated:
             break
-    allocator = Allocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator(structure.positions)
     weight = structure.total_mass * GRAVITY
     t = np.arange(cycles) * 0.01
     span = float(np.ptp(structure.positions[:, :2], axis=0).max()) + 0.4
@@ -105,7 +113,7 @@ def problem(n: int, cycles: int, seed: int = 0) -> tuple[Allocator, np.ndarray, 
     limits = top * structure.max_thrusts
     for factor in np.arange(1.0, 0.2, -0.02):
         trial = factor * top * structure.max_thrusts
-        if not all(allocator.limited(u, trial).status.value == "exact" for u in wrenches):
+        if not all(allocator.allocate(u, trial).status.value == "exact" for u in wrenches):
             break
         limits = trial
     return allocator, limits * 1.02, wrenches
@@ -139,11 +147,11 @@ def inner_polytope(limits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack(rows), np.concatenate([offsets * limits[i] for i in range(n)])
 
 
-def make_dual(allocator: Allocator, limits: np.ndarray, warm: bool) -> Solver:
+def make_dual(allocator: ThrustLimitedAllocator, limits: np.ndarray, warm: bool) -> Solver:
     state = {"lambda": None}
 
     def solve(u: np.ndarray) -> np.ndarray:
-        result = allocator.limited(u, limits, state["lambda"] if warm else None)
+        result = allocator.allocate(u, limits, state["lambda"] if warm else None)
         if result.iterations:
             state["lambda"] = result.multiplier
         return result.forces.ravel()
@@ -151,11 +159,13 @@ def make_dual(allocator: Allocator, limits: np.ndarray, warm: bool) -> Solver:
     return solve
 
 
-def make_min_norm(allocator: Allocator, limits: np.ndarray) -> Solver:
+def make_min_norm(allocator: ThrustLimitedAllocator, limits: np.ndarray) -> Solver:
     return lambda u: allocator.pseudo_inverse @ u
 
 
-def make_clarabel(allocator: Allocator, limits: np.ndarray, tight: bool = False) -> Solver:
+def make_clarabel(
+    allocator: ThrustLimitedAllocator, limits: np.ndarray, tight: bool = False
+) -> Solver:
     import clarabel
 
     n = allocator.n
@@ -186,7 +196,7 @@ def make_clarabel(allocator: Allocator, limits: np.ndarray, tight: bool = False)
 
 
 def _qp_constraints(
-    allocator: Allocator, limits: np.ndarray, form: str
+    allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C, lower, upper) of the inequality part of a QP form: "box" or "hull"."""
     cols = 3 * allocator.n
@@ -197,7 +207,7 @@ def _qp_constraints(
     return c, np.full(len(d), -1e30), d
 
 
-def make_osqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_osqp(allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import osqp
 
     n = allocator.n
@@ -230,7 +240,7 @@ def make_osqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> So
     return solve
 
 
-def make_daqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_daqp(allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import daqp
 
     n = allocator.n
@@ -252,7 +262,9 @@ def make_daqp(allocator: Allocator, limits: np.ndarray, form: str = "box") -> So
     return solve
 
 
-def make_proxsuite(allocator: Allocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_proxsuite(
+    allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str = "box"
+) -> Solver:
     import proxsuite
 
     n = allocator.n
@@ -283,7 +295,7 @@ def make_proxsuite(allocator: Allocator, limits: np.ndarray, form: str = "box") 
     return solve
 
 
-MAKERS: dict[str, Callable[[Allocator, np.ndarray], Solver]] = {
+MAKERS: dict[str, Callable[[ThrustLimitedAllocator, np.ndarray], Solver]] = {
     "min_norm": make_min_norm,
     "dual_newton": lambda a, t: make_dual(a, t, True),
     "dual_newton_cold": lambda a, t: make_dual(a, t, False),
@@ -415,7 +427,7 @@ def solver_table(args: argparse.Namespace) -> None:
 def unconstrained_table(args: argparse.Namespace) -> None:
     """The controller's whole allocation call when no limit binds."""
     print("\nunconstrained cycle, the controller's whole allocation call (us, best of 5 x 2000):")
-    print("n     Allocator.forces (today)  FaultTolerant min_norm  FaultTolerant thrust_limited")
+    print("n     MinNormAllocator.forces  FaultTolerant min_norm  FaultTolerant thrust_limited")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
         u, free = wrenches[0], 100.0 * limits  # no limit binds
@@ -442,7 +454,7 @@ def unreachable_table(args: argparse.Namespace) -> None:
     """The lexicographic path on demands out of reach, through the controller's allocator."""
     from level_reference import level_reference  # the test helper (src/modquad_ctrl/test)
 
-    from modquad_ctrl.priority import PRIORITY_MARGIN, PRIORITY_ORDERS
+    from modquad_ctrl.priority import Priority, PRIORITY_MARGIN, PRIORITY_ORDERS
     from modquad_ctrl.reachability import SEARCH_TOLERANCE
 
     print(
@@ -459,14 +471,15 @@ def unreachable_table(args: argparse.Namespace) -> None:
                 walls, cpus, seen = [], [], set()
                 for _ in range(args.runs):
                     calls = FaultTolerantAllocator(
-                        allocator.positions, limits, priority_order=order
+                        allocator.positions, limits, priority=Priority(order)
                     )
                     wall, cpu = _timed(calls, cases)
                     walls += wall
                     cpus += cpu
                 worst = np.inf
                 for u in cases:
-                    result = allocator.limited(u, limits, order=order)
+                    method = ThrustLimitedAllocator(allocator.positions, priority=Priority(order))
+                    result = method.allocate(u, limits)
                     seen.add(result.status.value)
                     if not result.levels:
                         continue
@@ -548,10 +561,11 @@ def period_table(args: argparse.Namespace) -> None:
     trees = {"this tree": REPO}
     if args.baseline is not None:
         trees = {"baseline": args.baseline.resolve(), "this tree": REPO}
+    named = ", ".join(f"{name}: {tree}" for name, tree in trees.items())
     print(
         f"\nper control period, FaultTolerantAllocator.allocate over {args.cycles} cycles, "
-        f"{args.runs} runs per tree alternating ({', '.join(f'{k}: {v}' for k, v in trees.items())}"
-        "); ms per call, median / p99 over all calls of all runs"
+        f"{args.runs} runs per tree alternating ({named}); ms per call, median / p99 over all "
+        "calls of all runs"
     )
     pooled: dict[str, dict[str, dict[str, list[float]]]] = {name: {} for name in trees}
     for _ in range(args.runs):

@@ -42,12 +42,12 @@ for extra in ("src/modquad_ctrl/test",):
 
 from allocation_cases import line_case, random_cases  # noqa: E402
 
-from modquad_ctrl.priority import allocate_limited, PRIORITY_MARGIN  # noqa: E402
-from modquad_ctrl.runner import NO_NOISE, run, RunConfig  # noqa: E402
+from modquad_bringup.runner import NO_NOISE, run, RunConfig  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.module_model import Module  # noqa: E402
+from modquad_common.structure import FlightStructure  # noqa: E402
+from modquad_ctrl.priority import allocate_limited, Priority, PRIORITY_MARGIN  # noqa: E402
 from modquad_ctrl.trajectories import euler_quaternion, Hover, Reference  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.module_model import Module  # noqa: E402
-from modquad_opt.structure import FlightStructure  # noqa: E402
 from modquad_sim.faults import ModuleFault  # noqa: E402
 from modquad_sim.metrics import quaternion_angle  # noqa: E402
 
@@ -149,8 +149,7 @@ def fly(name: str, order: str, margin: float) -> tuple[float, float, float, str]
         duration=duration,
         noise=NO_NOISE,
         faults=faults(structure),
-        priority=order,
-        priority_margin=margin,
+        priority=Priority(order, margin),
     )
     result = run(structure, trajectory, config, np.random.default_rng(0))
     t = result.times

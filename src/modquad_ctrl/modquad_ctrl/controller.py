@@ -25,7 +25,7 @@ the structure's true mass M, since no hover exists without it: M g z is a measur
 model term). With ``nominal`` the weight is M_nom g z, so without integral action a wrong
 nominal mass leaves a steady height error (M - M_nom) g / K_p.
 
-State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_sim.dynamics`.
+State layout and quaternion order (w, x, y, z) are those of :mod:`modquad_common.body_state`.
 """
 
 from __future__ import annotations
@@ -38,11 +38,17 @@ import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
 from modquad_common.geometry import GRAVITY, quaternion_to_rotation, vee
-from modquad_opt.structure import FlightStructure
+from modquad_common.structure import FlightStructure
 
-from .allocation import AllocationError, Allocator, inverse_kinematics
-from .faults import FaultAllocation, FaultStatus, FaultTolerantAllocator, ModuleAvailability
-from .priority import DEFAULT_ORDER, PRIORITY_MARGIN
+from .allocation import AllocationError, inverse_kinematics, MinNormAllocator
+from .allocators import DEFAULT_ALLOCATION
+from .fault_tolerant import (
+    FaultAllocation,
+    FaultStatus,
+    FaultTolerantAllocator,
+    ModuleAvailability,
+)
+from .priority import DEFAULT_PRIORITY, Priority
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -72,7 +78,7 @@ class Gains:
         (e.g. 0.5) against a mass mismatch or a steady disturbance.
     integral_limit : m s, bound of each component of int e_p (anti wind-up, default 0.02).
     attitude_frequency : rad/s, wa (default 6: below the 10 rad/s module angle loop of
-        :mod:`modquad_sim.actuators`, which sets the yaw and lateral forces).
+        the modules' actuators, which sets the yaw and lateral forces).
     attitude_damping : zeta_a (default 1).
     gain_mode : "scaled" (per-structure M, J_S) | "fixed" (nominal_mass, nominal_inertia).
     nominal_mass : kg, M of the fixed gains and of feedforward_model "nominal".
@@ -140,14 +146,15 @@ class ControlParams:
     ----------
     mass : M, kg.
     inertia : (3, 3) J_S, kg m^2, structure frame.
-    allocator : :class:`Allocator` of the module positions (raises for collinear structures).
+    allocator : :class:`MinNormAllocator` of the module positions (raises for collinear
+        structures).
     max_thrusts : (n,) N.
     gravity : m/s^2 along world -z.
     """
 
     mass: float
     inertia: FloatArray
-    allocator: Allocator
+    allocator: MinNormAllocator
     max_thrusts: FloatArray
     gravity: float = GRAVITY
 
@@ -157,7 +164,7 @@ class ControlParams:
         return cls(
             structure.total_mass,
             structure.inertia,
-            Allocator.from_structure(structure),
+            MinNormAllocator.from_structure(structure),
             structure.max_thrusts,
             gravity,
         )
@@ -272,22 +279,22 @@ class Controller:
     angles a zero-thrust module keeps), the module availability and the allocator (with its
     warm start). ``step`` is the per-period entry point.
 
-    ``allocation``: "thrust_limited" (default) or "min_norm" (:mod:`.faults`); ``priority``:
-    the order of :mod:`.priority` for a demand out of reach (weight support along world z --
-    the allocator is given R^T e_z each step -- and torque) and ``priority_margin`` its margin.
-    The integral is not advanced
-    while the allocation could not give the demanded wrench (anti wind-up).
+    ``allocation``: a method of :data:`.allocators.ALLOCATORS`, "thrust_limited" (default) or
+    "min_norm", run by the fault-tolerant wrapper (:mod:`.fault_tolerant`); ``priority``: what a
+    bounded method keeps first of a demand out of reach (:class:`.priority.Priority`: weight
+    support along world z -- the allocator is given R^T e_z each step -- or the torque, and the
+    margin). The integral is not advanced while the allocation could not give the demanded
+    wrench (anti wind-up).
     """
 
     params: ControlParams
     gains: Gains = field(default_factory=Gains)
     integral: FloatArray = field(default_factory=lambda: np.zeros(3))
     last_command: FloatArray | None = None
-    allocation: str = "thrust_limited"
+    allocation: str = DEFAULT_ALLOCATION
     availability: ModuleAvailability | None = None
     last_good_state: FloatArray | None = None
-    priority: str = DEFAULT_ORDER
-    priority_margin: float = PRIORITY_MARGIN
+    priority: Priority = DEFAULT_PRIORITY
     allocator: FaultTolerantAllocator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -296,7 +303,6 @@ class Controller:
             self.params.max_thrusts,
             self.allocation,
             self.priority,
-            self.priority_margin,
         )
 
     def reset(self) -> None:

@@ -2,7 +2,7 @@
 
 Reachable demand: min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i (structure frame, N), exactly --
 pinv(W) u when it respects every limit (the fast path), else the semi-smooth Newton method on
-the 6-D dual of :mod:`.limited`, whose certificate also tells when u is out of reach.
+the 6-D dual of :mod:`.dual_solver`, whose certificate also tells when u is out of reach.
 
 Unreachable demand: the wrench is split into three **levels**, orthogonal subspaces of the
 wrench space (structure frame; e = R^T e_z is the world vertical seen in the structure frame,
@@ -45,7 +45,7 @@ s_lo the low end of the certified bracket of :func:`.reachability.largest_fracti
   f_k = s_k + r (1 - s_k) >= s_k; the forces are the min-sum-|F|^2 forces of
   w + r (u - w) (W F equals it to 1e-12).
 
-Status (:class:`.limited.AllocationStatus`): the first level of the order with f_k < 1 --
+Status (:class:`.allocation.AllocationStatus`): the first level of the order with f_k < 1 --
 ``weight_limited`` (the user-facing ``weight_not_carried``), ``torque_limited``,
 ``lateral_limited`` -- or ``exact``. ``scale`` is that level's f_k.
 
@@ -63,15 +63,15 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from .limited import (
-    _DualProblem,
-    _radii,
-    _Solve,
+from .allocation import (
+    AllocationError,
+    AllocationResult,
     AllocationStatus,
     LevelResult,
-    LimitedResult,
-    MAX_ITERATIONS,
+    NO_MULTIPLIER,
+    ZERO_WRENCH,
 )
+from .dual_solver import _DualProblem, _radii, _Solve, MAX_ITERATIONS
 from .reachability import furthest, SEARCH_TOLERANCE
 
 FloatArray = npt.NDArray[np.float64]
@@ -94,13 +94,9 @@ _STATUS_OF_LEVEL = {
     "torque": AllocationStatus.TORQUE_LIMITED,
     "lateral": AllocationStatus.LATERAL_LIMITED,
 }
-_ZERO_WRENCH = np.zeros(6)
-_ZERO_WRENCH.setflags(write=False)
-_NO_MULTIPLIER = np.full(6, np.nan)  # fast path: no dual solve, no warm start to give
-_NO_MULTIPLIER.setflags(write=False)
 
 
-class PriorityError(ValueError):
+class PriorityError(AllocationError):
     """A priority order, margin or up direction is out of its range."""
 
 
@@ -139,6 +135,27 @@ def check_priority(order: str, margin: float) -> None:
         raise PriorityError(f"priority margin must be in [0, 1), got {margin!r}")
 
 
+@dataclass(frozen=True)
+class Priority:
+    """What a bounded allocation keeps first of a demand out of reach (module docstring).
+
+    Attributes
+    ----------
+    order : one of :data:`PRIORITY_ORDERS` ("weight_first" | "torque_first").
+    margin : in [0, 1): the share of a cut level's largest reachable fraction given to the
+        levels below it.
+    """
+
+    order: str = DEFAULT_ORDER
+    margin: float = PRIORITY_MARGIN
+
+    def __post_init__(self) -> None:
+        check_priority(self.order, self.margin)
+
+
+DEFAULT_PRIORITY = Priority()
+
+
 @dataclass(frozen=True, eq=False)
 class _Stage:
     """One level's stage once solved: ``component`` (m,) the kept level coordinates, ``forces``
@@ -173,8 +190,8 @@ def allocate_limited(
     up: npt.ArrayLike | None = None,
     order: str = DEFAULT_ORDER,
     margin: float = PRIORITY_MARGIN,
-    previous: LimitedResult | None = None,
-) -> LimitedResult:
+    previous: AllocationResult | None = None,
+) -> AllocationResult:
     """Thrust-limited allocation of ``wrench`` (6,) [N; N m] (module docstring).
 
     Parameters
@@ -195,7 +212,7 @@ def allocate_limited(
     fast = (pseudo_inverse @ u).reshape(n, 3)
     if np.all(np.einsum("ij,ij->i", fast, fast) <= limits**2):
         status = AllocationStatus.EXACT
-        return LimitedResult(fast, u.copy(), _ZERO_WRENCH, status, 1.0, 0, _NO_MULTIPLIER)
+        return AllocationResult(fast, u.copy(), ZERO_WRENCH, status, 1.0, 0, NO_MULTIPLIER)
     full = _DualProblem(matrix, _radii(limits))
     solve = full.solve(u, warm_start)
     if solve.reachable:
@@ -226,7 +243,7 @@ def _lexicographic(
     margin: float,
     first: _Solve,
     starts: tuple[_Starts, ...],
-) -> LimitedResult:
+) -> AllocationResult:
     """The stages and the refill of the module docstring (``first``: the failed full solve,
     ``starts`` the max-fraction warm starts of the stages and the refill).
     """
@@ -294,7 +311,7 @@ def _lexicographic(
         status,
         scale,
         iterations,
-        _NO_MULTIPLIER,
+        NO_MULTIPLIER,
         levels,
         refill,
         refill_multiplier,
@@ -399,9 +416,9 @@ def _result(
     levels: tuple[LevelResult, ...] = (),
     refill: float = 1.0,
     refill_multiplier: FloatArray | None = None,
-) -> LimitedResult:
+) -> AllocationResult:
     allocated = matrix @ forces.ravel()
-    return LimitedResult(
+    return AllocationResult(
         forces,
         allocated,
         u - allocated,
@@ -417,6 +434,8 @@ def _result(
 
 __all__ = [
     "DEFAULT_ORDER",
+    "DEFAULT_PRIORITY",
+    "Priority",
     "LEVELS",
     "PRIORITY_MARGIN",
     "PRIORITY_ORDERS",

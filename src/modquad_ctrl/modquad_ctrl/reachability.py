@@ -18,7 +18,7 @@ always within their limits. :func:`max_fraction` minimises U by a damped Newton 
 hyperplane: h is smooth wherever no A_i^T lambda vanishes, which holds at the optimum of a
 generic line, so it converges in a few steps; its gradient there, A F(lambda) - fixed along the
 hyperplane, is the distance of the boundary point A F(lambda) from the line. The upper end is
-certified by U; the lower end by an exact dual solve (:mod:`.limited`) at a point just inside,
+certified by U; the lower end by an exact dual solve (:mod:`.dual_solver`) at a point just inside,
 which :func:`largest_reachable_fraction` does (the reachability certificate a reference governor
 scales a reference with). The bracket search by repeated dual solves that this replaced spent
 most of its time on trials just inside or outside the boundary (where the dual solve needs its
@@ -33,7 +33,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from .limited import _DualProblem, _radii, MAX_ITERATIONS
+from .dual_solver import _DualProblem, _radii, MAX_ITERATIONS
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -2,7 +2,7 @@
 ``benchmarks/check_allocation_levels.py``).
 
 Each case is a random over-actuated structure (n modules, random inventory and polyomino layout
-of :mod:`modquad_opt`), a random attitude (tilt up to 30 deg; the world vertical in the
+of :mod:`modquad_common`), a random attitude (tilt up to 30 deg; the world vertical in the
 structure frame is what the allocator is given), a demand near hover (world-z force 0.8-1.2 M g,
 horizontal force and torque of random size, rotated into the structure frame) and limits
 T = c T_max with the scale c set from the **gauges** of the demand's parts, computed by an
@@ -28,12 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 from reference_socp import max_fraction_socp
 
-from modquad_common.geometry import quaternion_to_rotation
-from modquad_ctrl.allocation import Allocator
+from modquad_common.geometry import GRAVITY, quaternion_to_rotation
+from modquad_common.module_model import Module, random_inventory
+from modquad_common.structure import FlightStructure, random_layout
+from modquad_ctrl.thrust_limited import ThrustLimitedAllocator
 from modquad_ctrl.trajectories import euler_quaternion
-from modquad_opt.fitness import GRAVITY
-from modquad_opt.module_model import Module, random_inventory
-from modquad_opt.structure import FlightStructure, random_layout
 
 REGIMES = ("weight", "torque", "lateral", "binding")
 #: Demands scaled up by this before a gauge is measured (so the capped SOCP finds s* < 1).
@@ -48,7 +47,7 @@ class AllocationCase:
     ----------
     name : e.g. "seed 3 case 7 (lateral, n = 12)".
     regime : one of :data:`REGIMES` (or "line").
-    allocator : the structure's :class:`Allocator` (W, pinv(W)).
+    allocator : the structure's :class:`ThrustLimitedAllocator` (W, pinv(W)).
     limits : (n,) N, T_i.
     wrench : (6,) [N; N m], structure frame.
     up : (3,) the world vertical in the structure frame.
@@ -59,7 +58,7 @@ class AllocationCase:
 
     name: str
     regime: str
-    allocator: Allocator
+    allocator: ThrustLimitedAllocator
     limits: np.ndarray
     wrench: np.ndarray
     up: np.ndarray
@@ -67,7 +66,7 @@ class AllocationCase:
     gauges: dict[str, float]
 
 
-def gauge(allocator: Allocator, limits: np.ndarray, wrench: np.ndarray) -> float:
+def gauge(allocator: ThrustLimitedAllocator, limits: np.ndarray, wrench: np.ndarray) -> float:
     """The smallest c with ``wrench`` reachable under the limits c ``limits`` (clarabel)."""
     top = max_fraction_socp(
         allocator.matrix, limits, np.zeros(6), wrench * _GAUGE_SCALE, tolerance=1e-10
@@ -92,7 +91,7 @@ def random_cases(count: int, seed: int, sizes: tuple[int, int] = (4, 30)) -> lis
         regime = REGIMES[index % len(REGIMES)]
         n = int(rng.integers(sizes[0], sizes[1] + 1))
         structure = _structure(n, rng)
-        allocator = Allocator.from_structure(structure)
+        allocator = ThrustLimitedAllocator(structure.positions)
         tilt = np.radians(30.0) * np.sqrt(rng.random())
         heading = rng.uniform(-np.pi, np.pi)
         rotation = quaternion_to_rotation(
@@ -151,7 +150,7 @@ def line_case() -> AllocationCase:
     return AllocationCase(
         "29 + 1 line",
         "line",
-        Allocator.from_structure(structure),
+        ThrustLimitedAllocator(structure.positions),
         structure.max_thrusts.copy(),
         np.array([5.0, -3.0, weight, 20.0, 0.0, 5.0]),
         np.array([0.0, 0.0, 1.0]),

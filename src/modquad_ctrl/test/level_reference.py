@@ -22,8 +22,8 @@ import numpy as np
 from reference_socp import max_fraction_socp as _max_fraction_socp
 from reference_socp import min_norm_socp
 
-from modquad_ctrl.allocation import AllocationError
-from modquad_ctrl.limited import LimitedResult, RADIUS_MARGIN
+from modquad_ctrl.allocation import AllocationError, AllocationResult
+from modquad_ctrl.dual_solver import RADIUS_MARGIN
 
 
 def max_fraction_socp(*args: object) -> float:
@@ -63,7 +63,7 @@ class Reference:
     limit_excess: float  # max |F_i| - T_i (<= 0)
 
 
-def kept_components(result: LimitedResult) -> list[np.ndarray]:
+def kept_components(result: AllocationResult) -> list[np.ndarray]:
     """The kept level coordinates c_k of each level (d_k when kept whole)."""
     return [
         level.demand.copy()
@@ -77,7 +77,7 @@ def level_reference(
     matrix: np.ndarray,
     limits: np.ndarray,
     wrench: np.ndarray,
-    result: LimitedResult,
+    result: AllocationResult,
     margin: float,
     tolerance: float = 1e-10,
 ) -> Reference:

@@ -10,19 +10,21 @@ import pytest
 from reference_socp import max_fraction_socp, min_norm_socp
 
 from modquad_common.geometry import quaternion_to_rotation
-from modquad_ctrl.allocation import AllocationError, Allocator
-from modquad_ctrl.faults import FaultStatus, FaultTolerantAllocator, ModuleAvailability
-from modquad_ctrl.limited import AllocationStatus, RADIUS_MARGIN
+from modquad_common.health import Health
+from modquad_ctrl.allocation import AllocationError, AllocationStatus
+from modquad_ctrl.dual_solver import RADIUS_MARGIN
+from modquad_ctrl.fault_tolerant import FaultStatus, FaultTolerantAllocator, ModuleAvailability
 from modquad_ctrl.priority import (
     allocate_limited,
     level_bases,
+    Priority,
     PRIORITY_MARGIN,
     PRIORITY_ORDERS,
     PriorityError,
 )
 from modquad_ctrl.reachability import largest_reachable_fraction, SEARCH_TOLERANCE
+from modquad_ctrl.thrust_limited import ThrustLimitedAllocator
 from modquad_ctrl.trajectories import euler_quaternion
-from modquad_sim.faults import Health
 
 #: The seeded cases every level is proven on (n = 4..30, the regimes of allocation_cases).
 CASES = random_cases(120, seed=15)
@@ -151,7 +153,9 @@ def test_weight_support_is_along_world_z_not_structure_z():
     # force along R^T e_z (all of M g) and cuts the horizontal part; along structure z (the old
     # priority) the weight's tilted share counts as lateral and is cut with it
     cells = np.array([[i % 4, i // 4] for i in range(12)], dtype=float)
-    allocator = Allocator(np.column_stack([0.4 * (cells - cells.mean(axis=0)), np.zeros(12)]))
+    allocator = ThrustLimitedAllocator(
+        np.column_stack([0.4 * (cells - cells.mean(axis=0)), np.zeros(12)])
+    )
     rotation = quaternion_to_rotation(euler_quaternion(np.radians(25.0), 0.0, 0.0))
     up = rotation.T @ [0.0, 0.0, 1.0]
     limits = np.full(allocator.n, 40.0)
@@ -167,7 +171,7 @@ def test_weight_support_is_along_world_z_not_structure_z():
 
 def test_collinear_modules_are_rejected_before_any_priority():
     with pytest.raises(AllocationError, match="collinear"):
-        Allocator(line_case().allocator.positions[:29])
+        ThrustLimitedAllocator(line_case().allocator.positions[:29])
 
 
 def test_priority_options_are_checked():
@@ -180,7 +184,7 @@ def test_priority_options_are_checked():
     with pytest.raises(PriorityError, match="up"):
         allocate_limited(a.matrix, a.pseudo_inverse, case.limits, case.wrench, up=np.zeros(3))
     with pytest.raises(AllocationError, match="priority order"):
-        FaultTolerantAllocator(a.positions, case.limits, priority_order="up_first")
+        FaultTolerantAllocator(a.positions, case.limits, priority=Priority("up_first"))
 
 
 def test_warm_started_stages_give_the_same_allocation():
@@ -235,7 +239,7 @@ def test_fault_tolerant_reachable_fraction_counts_the_stuck_module():
     target = fixed + result.fraction * (case.wrench - fixed)
     usable = availability.usable
     pushed = case.allocator.matrix[:, :3] @ stuck[0]
-    sub = Allocator(case.allocator.positions[usable])
+    sub = ThrustLimitedAllocator(case.allocator.positions[usable])
     np.testing.assert_allclose(
         sub.matrix @ result.forces.ravel() + pushed, target, atol=1e-8 * (1 + case.weight)
     )
