@@ -287,6 +287,7 @@ def test_bad_parameters_exit_with_a_reason(start_executable, tmp_path):
     bad_values = (
         ("gain_mode", "adaptive"),
         ("allocation", "pinv"),
+        ("allocation_priority", "level_first"),
         ("feedforward_model", "exact"),
     )
     for name, value in bad_values:

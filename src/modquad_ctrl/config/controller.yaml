@@ -20,9 +20,15 @@ controller_node:
     attitude_frequency: 6.0     # rad/s (below the 10 rad/s module angle loop)
     attitude_damping: 1.0       # damping ratio
     # Allocation (read-only): thrust_limited = min sum |F_i|^2 with W F = u and
-    # |F_i| <= available max thrust (prioritised closest reachable wrench when out of reach:
-    # torque, then vertical force, then lateral force); min_norm = pinv(W) u, the simulator clips.
+    # |F_i| <= available max thrust (the lexicographic reachable wrench when out of reach, in
+    # allocation_priority's order); min_norm = pinv(W) u, the simulator clips.
     allocation: thrust_limited
+    # Priority of a demand out of reach (read-only; thrust_limited): weight_first = weight
+    # support along world z, then the torque, then the horizontal force (torque_first swaps the
+    # first two); each cut level gives allocation_priority_margin of its largest reachable
+    # fraction to the levels below (benchmarks/bench_priority_order.py).
+    allocation_priority: weight_first
+    allocation_priority_margin: 0.05
     # Gain model (dynamic): scaled = gains from the structure's M and J_S (same poles for every
     # structure); fixed = the same Kp, Kd, K_R, K_w for every structure, from nominal_mass and
     # nominal_inertia. feedforward_model: M and J_S of the feed-forward and gyroscopic terms

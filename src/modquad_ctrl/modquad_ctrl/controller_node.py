@@ -83,6 +83,7 @@ from .controller import (
 )
 from .conversions import reference_from_msg, reference_msg, state_from_odometry, wrench_msg
 from .fault_tolerant import FaultStatus, ModuleAvailability, updated_availability
+from .priority import DEFAULT_PRIORITY, Priority, PRIORITY_ORDERS
 from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
@@ -154,6 +155,26 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         _choice(
             "thrust_limited (min sum |F|^2 with |F_i| <= available max thrust) or min_norm (pinv)",
             ALLOCATION_METHODS,
+            True,
+        ),
+    ),
+    "allocation_priority": (
+        DEFAULT_PRIORITY.order,
+        _choice(
+            "what thrust_limited keeps first of a demand out of reach: the weight support along "
+            "world z (weight_first) or the torque (torque_first), then the other, then the "
+            "horizontal force",
+            tuple(PRIORITY_ORDERS),
+            True,
+        ),
+    ),
+    "allocation_priority_margin": (
+        DEFAULT_PRIORITY.margin,
+        float_descriptor(
+            "share of a cut priority level's largest reachable fraction given to the levels "
+            "below it",
+            0.0,
+            0.99,
             True,
         ),
     ),
@@ -233,6 +254,12 @@ def gains_from(values: dict[str, object]) -> Gains:
     )
 
 
+def priority_from(values: dict[str, object]) -> Priority:
+    """The allocation priority of the parameter values (raises PriorityError)."""
+    margin = float(values["allocation_priority_margin"])  # type: ignore[arg-type]
+    return Priority(str(values["allocation_priority"]), margin)
+
+
 def check_parameters(values: dict[str, object]) -> str | None:
     """Why the parameter values are not acceptable together (None when they are)."""
     if values["trajectory"] not in TRAJECTORY_CHOICES:
@@ -243,6 +270,15 @@ def check_parameters(values: dict[str, object]) -> str | None:
     if values["allocation"] not in ALLOCATION_METHODS:
         choices = ", ".join(ALLOCATION_METHODS)
         return f"allocation must be one of {choices}, got {values['allocation']!r}"
+    if values["allocation_priority"] not in PRIORITY_ORDERS:
+        choices = ", ".join(PRIORITY_ORDERS)
+        return (
+            f"allocation_priority must be one of {choices}, got {values['allocation_priority']!r}"
+        )
+    try:
+        priority_from(values)
+    except ModquadError as error:
+        return f"allocation_priority_margin: {error}"
     for name in ("world_frame", "structure_frame"):
         if not str(values[name]).strip():
             return f"{name} must not be empty"
@@ -281,6 +317,7 @@ class ControllerNode(GuardedNode):
             raise ModquadError(reason)
         self.gains = gains_from(values)
         self.allocation = str(values["allocation"])
+        self.priority = priority_from(values)
         self.period = 1.0 / float(values["control_rate"])
         self.mode = str(values["trajectory"])
         self.trajectory = (
@@ -320,7 +357,8 @@ class ControllerNode(GuardedNode):
             self.create_timer(self.period, self._check_odom)
         self.get_logger().info(
             f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz, "
-            f"allocation {self.allocation}, "
+            f"allocation {self.allocation} ({self.priority.order}, margin "
+            f"{self.priority.margin:g}), "
             f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}; "
             "waiting for /flight_structure"
         )
@@ -367,7 +405,7 @@ class ControllerNode(GuardedNode):
             return
         flight = Flight(
             msg.structure_id,
-            Controller(params, self.gains, allocation=self.allocation),
+            Controller(params, self.gains, allocation=self.allocation, priority=self.priority),
             module_ids=tuple(m.id for m in structure.modules),
         )
         summary = (
