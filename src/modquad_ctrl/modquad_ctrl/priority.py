@@ -88,6 +88,9 @@ PRIORITY_MARGIN = 0.05
 #: Structure z: the world vertical of a level structure (when the caller gives none).
 STRUCTURE_UP = np.array([0.0, 0.0, 1.0])
 STRUCTURE_UP.setflags(write=False)
+#: Absolute width in r at which the refill may stop (it returns what the margins left; a gain
+#: below this is not worth the Newton steps of a point on the boundary).
+REFILL_RESOLUTION = 1e-4
 
 _STATUS_OF_LEVEL = {
     "weight": AllocationStatus.WEIGHT_LIMITED,
@@ -278,7 +281,9 @@ def _lexicographic(
     refill, forces, refill_multiplier = 0.0, stages[-1].forces, None
     if stages[-1].kept == 1.0:
         kept_point = rotation @ _stacked(stages)
-        end = furthest(full, kept_point, u - kept_point, 0.0, (starts[-1][0],))
+        end = furthest(
+            full, kept_point, u - kept_point, 0.0, (starts[-1][0],), resolution=REFILL_RESOLUTION
+        )
         iterations += end.iterations
         refill_multiplier = end.multiplier
         if end.forces is not None:

@@ -124,6 +124,7 @@ def max_fraction(
     gap: float = FRACTION_GAP,
     tolerance: float = SEARCH_TOLERANCE,
     max_iterations: int = FRACTION_ITERATIONS,
+    resolution: float = 0.0,
 ) -> MaxFraction:
     """The largest reachable s along fixed + s ``scaled`` (``scaled`` != 0), regularised.
 
@@ -144,7 +145,8 @@ def max_fraction(
     optimum (``reached``, certified by them). The upper end: U(mu) =
     (h(mu) - mu . fixed) / (mu . scaled) >= s* for every mu, evaluated at mu and at mu with the
     free modules snapped (:func:`_snapped`), which is tight at the optimum; while
-    U - reached > ``tolerance`` U, delta is cut 100-fold and the Newton steps go on (at most
+    U - reached > max(``tolerance`` U, ``resolution``), delta is cut 100-fold and the Newton
+    steps go on (at most
     :data:`FRACTION_ROUNDS` rounds). The Newton steps stop early once U <= 0 (no s >= 0 of the
     line is reachable). ``starts``: candidate multipliers (m,) (each scaled onto the hyperplane),
     tried with scaled / |scaled|^2; the one of the lowest objective is the start.
@@ -212,7 +214,7 @@ def max_fraction(
         plain = _upper_bound(problem, mu, fixed, scaled)
         if plain <= certified:
             certified, certificate = plain, mu
-        if certified - reached <= tolerance * max(abs(certified), FRACTION_FLOOR):
+        if certified - reached <= max(tolerance * abs(certified), resolution, FRACTION_FLOOR):
             break
         delta *= 0.01
         evaluated = _regularised(problem, mu, fixed, delta)
@@ -368,6 +370,7 @@ def furthest(
     backoff: float,
     starts: tuple[FloatArray | None, ...] = (),
     exact_start: FloatArray | None = None,
+    resolution: float = 0.0,
 ) -> Furthest:
     """The kept point of a line fixed + s ``scaled``, s in [0, 1]: s = 1 when that end is
     reachable (one exact dual solve first); else s = (1 - ``backoff``) s_delta of
@@ -375,7 +378,8 @@ def furthest(
     ``backoff`` is 0 (within the limits, on the line to 1e-9), else the min-norm forces of an
     exact dual solve, halved towards 0 while that fails (an optimum short of convergence).
     ``starts``: warm starts of :func:`max_fraction`; ``exact_start``: of the exact dual solves
-    (e.g. the last cycle's :attr:`Furthest.exact_multiplier`).
+    (e.g. the last cycle's :attr:`Furthest.exact_multiplier`); ``resolution``: the absolute
+    width of s at which :func:`max_fraction` may stop short of its relative tolerance.
     """
     if float(scaled @ scaled) == 0.0:
         solve = problem.solve(fixed, exact_start, MAX_ITERATIONS)
@@ -385,7 +389,7 @@ def furthest(
     iterations = solve.iterations
     if solve.reachable:
         return Furthest(1.0, 1.0, solve.forces, None, None, solve.multiplier, iterations)
-    top = max_fraction(problem, fixed, scaled, (*starts, solve.multiplier))
+    top = max_fraction(problem, fixed, scaled, (*starts, solve.multiplier), resolution=resolution)
     iterations += top.iterations
     if top.value > 1.0:
         solve = problem.solve(fixed + scaled, solve.multiplier, MAX_ITERATIONS)

@@ -21,6 +21,7 @@ from modquad_ctrl.priority import (
     PRIORITY_MARGIN,
     PRIORITY_ORDERS,
     PriorityError,
+    REFILL_RESOLUTION,
 )
 from modquad_ctrl.reachability import largest_reachable_fraction, SEARCH_TOLERANCE
 from modquad_ctrl.thrust_limited import ThrustLimitedAllocator
@@ -60,7 +61,9 @@ def _assert_levels(case, result, margin):
         assert level.bound >= level.best - SOCP_SLACK, (case.name, level)  # certified
         assert level.anchor_error <= 1e-5 * scale, (case.name, level)
         assert level.zero_rejected, (case.name, level)
-    assert reference.refill >= (1.0 - 2 * SEARCH_TOLERANCE) * reference.refill_best - SOCP_SLACK
+    # the refill: its maximum to the relative tolerance, or to REFILL_RESOLUTION absolute
+    shortfall = reference.refill_best - reference.refill
+    assert shortfall <= max(2 * SEARCH_TOLERANCE * reference.refill_best, REFILL_RESOLUTION)
     assert reference.refill <= reference.refill_best + SOCP_SLACK
     assert reference.wrench_error <= 1e-8 * scale, case.name
     assert reference.limit_excess <= 0.0, case.name
