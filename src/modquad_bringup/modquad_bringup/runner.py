@@ -14,8 +14,13 @@ simulator's. The controller sees a fault from the first sample at or after the p
 struck in (detection latency here: at most 1 control period, 0 for a fault time on the control
 grid).
 
+The controller is the one of the controller node (:class:`modquad_ctrl.controller.Controller`,
+with its flight phases and reference governor); ``RunConfig.land_at`` requests a landing at that
+time, as the node's ``land`` service does.
+
 Metrics are those of :mod:`modquad_sim.metrics` (shared with the bag inspector), computed on the
-true state at the control samples from ``metrics_start`` on.
+true state at the control samples from ``metrics_start`` on; :attr:`RunResult.lift_off_time` and
+:attr:`RunResult.touchdown_speed` come from the whole flight.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from modquad_ctrl.allocation import inverse_kinematics
 from modquad_ctrl.allocators import ALLOCATION_METHODS, DEFAULT_ALLOCATION
 from modquad_ctrl.controller import compute_wrench, Controller, ControlParams, Gains
 from modquad_ctrl.fault_tolerant import FaultTolerantAllocator, ModuleAvailability
+from modquad_ctrl.flight_phases import PhaseSettings
 from modquad_ctrl.priority import DEFAULT_PRIORITY, Priority
 from modquad_ctrl.trajectories import Trajectory
 from modquad_sim.actuators import ActuatorParams
@@ -47,6 +53,12 @@ from modquad_sim.simulation import SimConfig, SimState, Simulator
 
 FloatArray = npt.NDArray[np.float64]
 
+#: N above the available max thrust at which a commanded thrust counts as over the limit.
+OVER_LIMIT_TOLERANCE = 1e-6
+#: m: lift-off is the true z above its start by this (the take-off metric of issue 15).
+LIFT_OFF_HEIGHT = 0.05
+#: m: the simulator's ground is z = 0 (the mass centre); at or below this the structure is down.
+GROUND_CONTACT = 1e-9
 #: No measurement noise (exact state feedback).
 NO_NOISE = NoiseParams(0.0, 0.0, 0.0, 0.0)
 START_MODES = ("reference", "ground")
@@ -80,6 +92,9 @@ class RunConfig:
         (:class:`modquad_ctrl.priority.Priority`: order and margin).
     faults : module faults, times in s after the start (module docstring).
     disturbances : wind, gusts and payload step of the simulator core.
+    phases : flight-phase thresholds and landing speeds of the controller.
+    governor : the controller's reference governor on (bounded allocations only).
+    land_at : s; request a landing at this time (None: never).
     """
 
     duration: float = 10.0
@@ -95,6 +110,9 @@ class RunConfig:
     faults: tuple[ModuleFault, ...] = ()
     disturbances: Disturbances = field(default_factory=Disturbances)
     priority: Priority = DEFAULT_PRIORITY
+    phases: PhaseSettings = field(default_factory=PhaseSettings)
+    governor: bool = True
+    land_at: float | None = None
 
     def __post_init__(self) -> None:
         if self.allocation not in ALLOCATION_METHODS:
@@ -127,6 +145,10 @@ class RunConfig:
                 f"initial_offset must be 3 finite numbers (m), got {self.initial_offset}"
             )
         object.__setattr__(self, "initial_offset", offset)
+        if self.land_at is not None and not (math.isfinite(self.land_at) and self.land_at >= 0):
+            raise RunSettingsError(f"land_at must be a time >= 0 s, got {self.land_at}")
+        if not isinstance(self.phases, PhaseSettings):
+            raise RunSettingsError(f"phases must be PhaseSettings, got {self.phases!r}")
         if not (math.isfinite(self.metrics_start) and 0 <= self.metrics_start < self.duration):
             raise RunSettingsError(
                 f"metrics_start must be in [0, duration) s, got {self.metrics_start}"
@@ -163,7 +185,12 @@ class RunResult:
     wrench_errors : (N, 6) demanded minus allocated wrench.
     health : (N, n) module health codes at t_k.
     over_limit_samples : samples (from ``metrics_start`` on) with a commanded thrust above the
-        module's available max thrust (what the simulator then clips).
+        module's available max thrust + :data:`OVER_LIMIT_TOLERANCE` (what the simulator then
+        clips); ``over_limit`` (N,) says which samples (whole flight).
+    phases : (N,) flight phase values (:class:`~modquad_ctrl.flight_phases.FlightPhase`).
+    reference_scales : (N,) s, the flown share of the reference (phase blend x governor).
+    governor_scales : (N,) the governor's factor g.
+    safe_actions : (N,) the controller's safe action of each sample ("" for none).
     """
 
     stamps: npt.NDArray[np.int64]
@@ -180,11 +207,40 @@ class RunResult:
     wrench_errors: FloatArray
     health: npt.NDArray[np.uint8]
     over_limit_samples: int
+    over_limit: npt.NDArray[np.bool_]
+    phases: tuple[str, ...]
+    reference_scales: FloatArray
+    governor_scales: FloatArray
+    safe_actions: tuple[str, ...]
 
     @property
     def times(self) -> FloatArray:
         """(N,) s."""
         return (self.stamps * 1e-9).astype(np.float64)
+
+    @property
+    def lift_off_time(self) -> float | None:
+        """s: the first sample with the true z above its start + :data:`LIFT_OFF_HEIGHT`
+        (None if never).
+        """
+        z = self.states[:, 2]
+        above = np.flatnonzero(z > z[0] + LIFT_OFF_HEIGHT)
+        return float(self.times[above[0]]) if above.size else None
+
+    @property
+    def touchdown_speed(self) -> float | None:
+        """m/s: the true downward speed at the last sample before the first ground contact
+        (true z <= :data:`GROUND_CONTACT` m) after lift-off (None if there is none).
+        """
+        z = self.states[:, 2]
+        above = np.flatnonzero(z > z[0] + LIFT_OFF_HEIGHT)
+        if not above.size:
+            return None
+        down = np.flatnonzero(z[above[0] :] <= GROUND_CONTACT)
+        if not down.size:
+            return None
+        k = above[0] + down[0]
+        return float(max(-self.states[k - 1, 5], 0.0))
 
 
 def _initial_state(
@@ -225,7 +281,12 @@ def run(
     """
     control = ControlParams.from_structure(structure)
     controller = Controller(
-        control, config.gains, allocation=config.allocation, priority=config.priority
+        control,
+        config.gains,
+        allocation=config.allocation,
+        priority=config.priority,
+        phases=config.phases,
+        governor=config.governor,
     )
     known = {module.id for module in structure.modules}
     unknown = [fault.module_id for fault in config.faults if fault.module_id not in known]
@@ -256,7 +317,17 @@ def run(
         np.zeros(steps, dtype=bool),
     )
     statuses: list[str] = []
+    phases: list[str] = []
+    safe_actions: list[str] = []
+    scales, governor_scales = np.ones(steps), np.ones(steps)
+    land_step = (
+        None
+        if config.land_at is None
+        else int(math.ceil(config.land_at * config.control_rate - 1e-9))
+    )
     for k in range(steps):
+        if k == land_step:
+            controller.request_land()  # refused (ignored) when not airborne, as the service
         reference = trajectory.sample(k * dt)
         truth, available = sim.state, sim.available_max_thrusts
         seen = sim.measure()
@@ -274,8 +345,13 @@ def run(
         assert out.allocation is not None  # Controller.step always reports its allocation
         errors[k], health[k] = out.allocation.error, sim.health
         driven = sim.health != Health.STUCK  # a stuck module ignores its command
-        over[k] = bool(np.any(out.command[driven, 2] > available[driven] * (1.0 + 1e-12)))
+        over[k] = bool(
+            np.any(out.command[driven, 2] > available[driven] + OVER_LIMIT_TOLERANCE)
+        )
         statuses.append(out.status.value)
+        phases.append("" if out.phase is None else out.phase.value)
+        safe_actions.append(out.safe_action or "")
+        scales[k], governor_scales[k] = out.reference_scale, out.governor_scale
         if k + 1 < steps:
             sim.set_command(out.command)
             sim.advance(period_ns)
@@ -305,7 +381,22 @@ def run(
         errors,
         health,
         int(np.count_nonzero(over[window])),
+        over,
+        tuple(phases),
+        scales,
+        governor_scales,
+        tuple(safe_actions),
     )
 
 
-__all__ = ["NO_NOISE", "RunConfig", "RunResult", "RunSettingsError", "START_MODES", "run"]
+__all__ = [
+    "GROUND_CONTACT",
+    "LIFT_OFF_HEIGHT",
+    "NO_NOISE",
+    "OVER_LIMIT_TOLERANCE",
+    "RunConfig",
+    "RunResult",
+    "RunSettingsError",
+    "START_MODES",
+    "run",
+]

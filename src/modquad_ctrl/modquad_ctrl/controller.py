@@ -41,14 +41,18 @@ from modquad_common.geometry import GRAVITY, quaternion_to_rotation, vee
 from modquad_common.structure import FlightStructure
 
 from .allocation import AllocationError, inverse_kinematics, MinNormAllocator
-from .allocators import DEFAULT_ALLOCATION
+from .allocators import allocator_class, DEFAULT_ALLOCATION
 from .fault_tolerant import (
     FaultAllocation,
     FaultStatus,
     FaultTolerantAllocator,
     ModuleAvailability,
+    UnderActuatedFault,
 )
+from .flight_phases import DescentProfile, FlightPhase, PhaseSettings, PhaseTracker, yaw_of
+from .governor import DEFAULT_GOVERNOR_RATE, ReferenceGovernor, scaled_reference
 from .priority import DEFAULT_PRIORITY, Priority
+from .safe_actions import BlindDescent, LevelHoverAllocation
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -250,6 +254,15 @@ def integrate_error(
     return np.clip(np.asarray(integral, dtype=np.float64) + dt * e_p, -limit, limit)
 
 
+def integral_force(params: ControlParams, gains: Gains, integral: npt.ArrayLike) -> FloatArray:
+    """The integral action's force (3,) N, world: M_g Ki' int e_p (the term of
+    :func:`compute_wrench`; a payload's weight or a steady wind once it has converged).
+    """
+    m_gain = params.mass if gains.gain_mode == "scaled" else gains.nominal_mass
+    rate = gains.integral_ratio * gains.position_frequency**3
+    return (m_gain * rate) * np.asarray(integral, dtype=np.float64)
+
+
 @dataclass(frozen=True, eq=False)
 class ControlOutput:
     """One controller answer.
@@ -260,12 +273,26 @@ class ControlOutput:
     forces : (n, 3) module forces N, structure frame (allocated; a stuck module's frozen force).
     command : (n, 3) module commands (tilt rad, twist rad, thrust N).
     allocation : the fault-tolerant allocation (allocated wrench, error, status).
+    phase : the flight phase of this period (:mod:`.flight_phases`; None: a bare hover).
+    reference : the reference flown: the given one scaled by ``reference_scale`` towards the
+        base attitude (:func:`.governor.scaled_reference`), on the landing profile while
+        landing (None for the failsafes).
+    reference_scale : s in [0, 1], the phase blend times the governor factor.
+    governor_scale : the reference governor's factor g in [0, 1] (1: not limiting; always 1
+        without a governor).
+    safe_action : what the controller does instead of tracking (:data:`SAFE_LEVEL_DESCENT`,
+        :data:`SAFE_THRUST_CUT`, :data:`SAFE_LARGEST_LIFT`, :data:`SAFE_BLIND_DESCENT`), or None.
     """
 
     wrench: FloatArray
     forces: FloatArray
     command: FloatArray
     allocation: FaultAllocation | None = None
+    phase: FlightPhase | None = None
+    reference: Reference | None = None
+    reference_scale: float = 1.0
+    governor_scale: float = 1.0
+    safe_action: str | None = None
 
     @property
     def status(self) -> FaultStatus:
@@ -276,15 +303,21 @@ class ControlOutput:
 @dataclass
 class Controller:
     """The controller with its memory: the position-error integral, the last command (whose
-    angles a zero-thrust module keeps), the module availability and the allocator (with its
-    warm start). ``step`` is the per-period entry point.
+    angles a zero-thrust module keeps), the module availability, the allocator (with its warm
+    start), the flight phase (:mod:`.flight_phases`) and the reference governor
+    (:mod:`.governor`). ``step`` is the per-period entry point, the same for the ROS-free runner
+    and the controller node.
 
     ``allocation``: a method of :data:`.allocators.ALLOCATORS`, "thrust_limited" (default) or
     "min_norm", run by the fault-tolerant wrapper (:mod:`.fault_tolerant`); ``priority``: what a
     bounded method keeps first of a demand out of reach (:class:`.priority.Priority`: weight
     support along world z -- the allocator is given R^T e_z each step -- or the torque, and the
-    margin). The integral is not advanced while the allocation could not give the demanded
-    wrench (anti wind-up).
+    margin). ``phases``: the phase thresholds and landing speeds. ``governor``: scale the
+    reference so that the demanded wrench stays reachable (only with a bounded allocation:
+    min_norm ignores the limits by definition, and its simulator clips).
+
+    Integral action (anti wind-up): int e_p advances only while the allocation gave the demanded
+    wrench exactly (status ok), the structure has lifted off and is not in ground contact.
     """
 
     params: ControlParams
@@ -295,7 +328,12 @@ class Controller:
     availability: ModuleAvailability | None = None
     last_good_state: FloatArray | None = None
     priority: Priority = DEFAULT_PRIORITY
+    phases: PhaseSettings = field(default_factory=PhaseSettings)
+    governor: bool = True
+    governor_rate: float = DEFAULT_GOVERNOR_RATE
     allocator: FaultTolerantAllocator = field(init=False, repr=False)
+    tracker: PhaseTracker = field(init=False, repr=False)
+    reference_governor: ReferenceGovernor = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.allocator = FaultTolerantAllocator(
@@ -304,12 +342,45 @@ class Controller:
             self.allocation,
             self.priority,
         )
+        self.tracker = PhaseTracker(self.phases)
+        self.reference_governor = ReferenceGovernor(self.governor_rate)
+        self._governed = self.governor and allocator_class(self.allocation).bounded
+        self._lift = 0.0  # N, world z of the last allocated force
+        self._blind: BlindDescent | None = None
+        self._level_hover_for: ModuleAvailability | None = None
+        self._level_hover: LevelHoverAllocation | None = None
+        self._stuck_wrench = np.zeros(6)
+        self._fast_for: ModuleAvailability | None = None
+        self._fast_limits: FloatArray | None = None  # squared limits when every module is usable
+
+    @property
+    def phase(self) -> FlightPhase | None:
+        """The flight phase of the last step (None before the first state)."""
+        return self.tracker.phase
+
+    @property
+    def airborne(self) -> bool:
+        """Whether the controller holds the structure up (phase takeoff, flight or landing)."""
+        return self.tracker.airborne
+
+    def request_takeoff(self) -> str | None:
+        """Ask for a take-off (the ``takeoff`` service); None when accepted, else why not."""
+        return self.tracker.request_takeoff()
+
+    def request_land(self) -> str | None:
+        """Ask for a landing (the ``land`` service); None when accepted, else why not."""
+        return self.tracker.request_land()
 
     def reset(self) -> None:
-        """Forget the integral, the last command and the last good state."""
+        """Forget the integral, the last command, the last good state, the phase and the
+        governor's memory (a new flight).
+        """
         self.integral = np.zeros(3)
         self.last_command = None
         self.last_good_state = None
+        self.tracker = PhaseTracker(self.phases)
+        self.reference_governor.reset()
+        self._lift, self._blind = 0.0, None
 
     def set_availability(self, availability: ModuleAvailability | None) -> None:
         """Module faults from now on (None: all healthy); re-allocation is from the next step."""
@@ -321,24 +392,191 @@ class Controller:
 
     def step(self, state: npt.ArrayLike, reference: Reference, dt: float) -> ControlOutput:
         """The command for ``state`` (13,) against ``reference``; then integrate e_p over ``dt`` s
-        (the time until the next call). A non-finite state gets :meth:`hover` (failsafe).
+        (the time until the next call). A non-finite state gets :meth:`blind` (failsafe).
         """
-        if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
-            return self.hover()
-        wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
-        up = quaternion_to_rotation(np.asarray(state, dtype=np.float64)[6:10])[2]  # R^T e_z
+        s = np.asarray(state, dtype=np.float64)
+        if not np.all(np.isfinite(s)):
+            return self.blind(dt)
+        self._blind = None  # a good state ends the open-loop descent
+        tracker = self.tracker
+        mass, gravity = self.params.mass, self.params.gravity
+        phase = tracker.update(s, self._lift, mass * gravity, dt, yaw_of(reference.quaternion))
+        self.last_good_state = s.copy()
+        if phase.idle:
+            return self._idle(s, phase)
+        rotation = quaternion_to_rotation(s[6:10])
+        up = rotation[2]  # R^T e_z
+        descent = tracker.descent if phase is FlightPhase.LANDING else None
+        base = tracker.base_quaternion()
+        blend = tracker.blend
+
+        def scaled(fraction: float) -> Reference:
+            flown = scaled_reference(reference, base, fraction)
+            return flown if descent is None else _on_descent(flown, descent, base, fraction)
+
+        target = blend * (self.reference_governor.allowed(dt) if self._governed else 1.0)
+        flown_scale, flown = target, scaled(target)
+        wrench = compute_wrench(s, flown, self.params, self.gains, self.integral)
+        if self._governed and target > 0.0 and not self._fast_reachable(wrench):
+            base_reference = scaled(0.0)
+            base_wrench = compute_wrench(s, base_reference, self.params, self.gains, self.integral)
+            sigma = self._certified_fraction(base_wrench, wrench - base_wrench)
+            if sigma < 1.0:
+                wrench = base_wrench + sigma * (wrench - base_wrench)
+                flown_scale = sigma * target
+                flown = scaled(flown_scale) if sigma > 0.0 else base_reference
+        if self._governed and blend > 0.0:
+            self.reference_governor.record(flown_scale / blend)
         allocation = self.allocator.allocate(wrench, self.availability, up)
+        safe_action = None
+        if allocation.status is FaultStatus.UNDER_ACTUATED:
+            allocation, safe_action = self._under_actuated(wrench, allocation)
+        elif allocation.status is FaultStatus.WEIGHT_NOT_CARRIED:
+            safe_action = SAFE_LARGEST_LIFT
         command = inverse_kinematics(allocation.forces, self.last_command)
-        if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
-            self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
+        if (
+            self.gains.integral_ratio > 0
+            and allocation.status is FaultStatus.OK
+            and tracker.lifted_off
+            and not tracker.in_contact(s)
+        ):
+            self.integral = integrate_error(self.integral, s, flown, dt, self.gains)
         self.last_command = command
-        self.last_good_state = np.array(state, dtype=np.float64)
-        return ControlOutput(wrench, allocation.forces, command, allocation)
+        self._lift = float(rotation[2] @ allocation.wrench[0:3])
+        return ControlOutput(
+            wrench,
+            allocation.forces,
+            command,
+            allocation,
+            phase=phase,
+            reference=flown,
+            reference_scale=flown_scale,
+            governor_scale=self.reference_governor.factor if self._governed else 1.0,
+            safe_action=safe_action,
+        )
+
+    def _fast_reachable(self, wrench: FloatArray) -> bool:
+        """Whether pinv(W) ``wrench`` keeps every limit (every module usable; no solve)."""
+        availability = self.availability
+        if availability is not self._fast_for:
+            self._fast_for = availability
+            self._fast_limits = None
+            if availability is None or availability.all_usable:
+                limits = (
+                    self.params.max_thrusts
+                    if availability is None
+                    else np.minimum(self.params.max_thrusts, availability.available_max_thrust)
+                )
+                self._fast_limits = limits * limits
+        if self._fast_limits is None:
+            return False
+        forces = (self.params.allocator.pseudo_inverse @ wrench).reshape(self.params.n, 3)
+        return bool(np.all(np.einsum("ij,ij->i", forces, forces) <= self._fast_limits))
+
+    def _certified_fraction(self, fixed: FloatArray, scaled: FloatArray) -> float:
+        """sigma in [0, 1]: the certified reachable fraction of the line fixed + sigma scaled
+        (0 when ``fixed`` itself is out of reach or the usable modules are collinear).
+        """
+        try:
+            certificate = self.allocator.reachable_fraction(fixed, scaled, self.availability)
+        except UnderActuatedFault:
+            return 0.0
+        return certificate.fraction if certificate.reachable else 0.0
+
+    def _idle(self, state: FloatArray, phase: FlightPhase) -> ControlOutput:
+        """Zero thrust, the module angles held (on the ground, no take-off requested)."""
+        n = self.params.n
+        forces = np.zeros((n, 3))
+        command = inverse_kinematics(forces, self.last_command)
+        self.last_command, self._lift = command, 0.0
+        usable = np.ones(n, dtype=bool) if self.availability is None else self.availability.usable
+        allocation = FaultAllocation(
+            forces, np.zeros(6), np.zeros(6), FaultStatus.OK, usable, None
+        )
+        level = scaled_reference(
+            _hold(state), self.tracker.base_quaternion(), 0.0
+        )  # what the ground attitude is held at
+        return ControlOutput(
+            np.zeros(6),
+            forces,
+            command,
+            allocation,
+            phase=phase,
+            reference=level,
+            reference_scale=0.0,
+            governor_scale=self.reference_governor.factor if self._governed else 1.0,
+        )
+
+    def _under_actuated(
+        self, wrench: FloatArray, allocation: FaultAllocation
+    ) -> tuple[FaultAllocation, str]:
+        """The safe action of collinear usable modules (:mod:`.safe_actions`): a level-hover
+        allocation and a landing when a level hover exists, else the thrust cut.
+        """
+        availability = self.availability or ModuleAvailability.healthy(self.params.max_thrusts)
+        if availability is not self._level_hover_for:
+            self._level_hover_for = availability
+            stuck = np.zeros((self.params.n, 3))
+            stuck[availability.stuck] = availability.stuck_forces[availability.stuck]
+            self._stuck_wrench = self.params.allocator.matrix @ stuck.ravel()
+            self._level_hover = LevelHoverAllocation.for_modules(
+                self.params.allocator.positions[availability.usable],
+                self._stuck_wrench,
+                self.params.mass * self.params.gravity,
+            )
+        hover = self._level_hover
+        if hover is None:
+            return allocation, SAFE_THRUST_CUT
+        usable = availability.usable
+        limits = np.minimum(self.params.max_thrusts, availability.available_max_thrust)
+        forces = np.zeros((self.params.n, 3))
+        forces[availability.stuck] = availability.stuck_forces[availability.stuck]
+        forces[usable] = hover.allocate(wrench - self._stuck_wrench, limits[usable])
+        allocated = self.params.allocator.matrix @ forces.ravel()
+        if self.tracker.phase in (FlightPhase.TAKEOFF, FlightPhase.FLIGHT):
+            self.tracker.request_land()
+        record = FaultAllocation(
+            forces, allocated, wrench - allocated, FaultStatus.UNDER_ACTUATED, usable, None
+        )
+        return record, SAFE_LEVEL_DESCENT
+
+    def blind(self, dt: float) -> ControlOutput:
+        """Failsafe command without a usable state (/odom stale or non-finite): the open-loop
+        descent of :class:`.safe_actions.BlindDescent` from the last good state, one period of
+        ``dt`` s per call (level hover at rest when no state was good yet). The integral and
+        the phase are left as they are; the next :meth:`step` with a good state ends it.
+        """
+        if self._blind is None:
+            start = self.last_good_state
+            if start is None:
+                start = np.zeros(13)
+                start[2], start[6] = self.phases.ground_height + 1.0, 1.0
+            self._blind = BlindDescent.start(start, self.phases)
+        trim = integral_force(self.params, self.gains, self.integral)
+        if self.tracker.phase is not None and self.tracker.phase.idle:
+            wrench = np.zeros(6)
+        else:
+            wrench = self._blind.wrench(self.params.mass, self.params.gravity, dt, trim)
+        rotation = quaternion_to_rotation(self._blind.quaternion)
+        allocation = self.allocator.allocate(wrench, self.availability, rotation[2])
+        command = inverse_kinematics(allocation.forces, self.last_command)
+        self.last_command = command
+        self._lift = float(rotation[2] @ allocation.wrench[0:3])
+        return ControlOutput(
+            wrench,
+            allocation.forces,
+            command,
+            allocation,
+            phase=self.tracker.phase,
+            reference_scale=0.0,
+            governor_scale=self.reference_governor.factor if self._governed else 1.0,
+            safe_action=SAFE_BLIND_DESCENT,
+        )
 
     def hover(self) -> ControlOutput:
-        """Failsafe command (stale or non-finite state): the hover wrench of the last good
-        attitude, [R^T (0, 0, M g); 0] (level when no state was good yet), allocated as usual.
-        The integral and the last good state are left as they are.
+        """The hover wrench of the last good attitude, [R^T (0, 0, M g); 0] (level when no
+        state was good yet), allocated as usual (the integral, the phase and the last good
+        state are left as they are).
         """
         quaternion = (
             np.array([1.0, 0.0, 0.0, 0.0])
@@ -354,6 +592,36 @@ class Controller:
         return ControlOutput(wrench, allocation.forces, command, allocation)
 
 
+#: Safe-action names (ControlOutput.safe_action, the status text, /diagnostics).
+SAFE_LEVEL_DESCENT = "level descent"
+SAFE_THRUST_CUT = "thrust cut"
+SAFE_LARGEST_LIFT = "largest world-z thrust, attitude held"
+SAFE_BLIND_DESCENT = "open-loop descent"
+
+
+def _hold(state: FloatArray) -> Reference:
+    """A reference at ``state``'s position at rest (what an idle structure holds)."""
+    zero = np.zeros(3)
+    return Reference(state[0:3].copy(), zero, zero, state[6:10].copy(), zero, zero)
+
+
+def _on_descent(
+    flown: Reference, descent: DescentProfile, base: FloatArray, fraction: float
+) -> Reference:
+    """``flown`` (the trajectory scaled by ``fraction``) with the landing profile's position,
+    velocity and acceleration (which no scaling applies to).
+    """
+    profile = descent.reference(base)
+    return Reference(
+        profile.position,
+        profile.velocity,
+        profile.acceleration,
+        flown.quaternion,
+        flown.angular_velocity,
+        flown.angular_acceleration,
+    )
+
+
 __all__ = [
     "ControlOutput",
     "ControlParams",
@@ -364,5 +632,10 @@ __all__ = [
     "GainsError",
     "attitude_errors",
     "compute_wrench",
+    "integral_force",
     "integrate_error",
+    "SAFE_BLIND_DESCENT",
+    "SAFE_LARGEST_LIFT",
+    "SAFE_LEVEL_DESCENT",
+    "SAFE_THRUST_CUT",
 ]

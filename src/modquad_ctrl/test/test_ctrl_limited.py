@@ -270,23 +270,36 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
     np.testing.assert_array_equal(out.forces, 0.0)
 
 
-def test_non_finite_state_gets_the_hover_wrench_of_the_last_good_attitude():
+def test_non_finite_state_gets_the_open_loop_descent_of_the_last_good_attitude():
+    """The failsafe of a non-finite state is the open-loop descent (issue 15; it was the hover
+    wrench, which held a blind structure in the air): the last good attitude with no torque, a
+    world-z force below the weight while the descent speeds up to the touchdown speed, the
+    weight once it descends at that speed.
+    """
     from modquad_common.body_state import make_state
     from modquad_common.geometry import quaternion_to_rotation
     from modquad_ctrl.controller import Controller, ControlParams
+    from modquad_ctrl.flight_phases import PhaseSettings
     from modquad_ctrl.trajectories import euler_quaternion, Hover
 
     structure = _case1()
     controller = Controller(ControlParams.from_structure(structure))
+    settings = PhaseSettings()
     tilted = euler_quaternion(0.1, -0.05, 0.3)
     reference = Hover((0.0, 0.0, 1.0)).sample(0.0)
     controller.step(make_state((0, 0, 1), quaternion=tilted), reference, 0.01)
     bad = make_state((0, 0, 1))
     bad[0] = np.nan
     out = controller.step(bad, reference, 0.01)
-    weight = np.array([0.0, 0.0, structure.total_mass * GRAVITY])
-    expected = quaternion_to_rotation(tilted).T @ weight
-    np.testing.assert_allclose(out.wrench[:3], expected, atol=1e-9)
+    weight = structure.total_mass * GRAVITY
+    first = weight - structure.total_mass * settings.landing_acceleration  # speeding up
+    rotation = quaternion_to_rotation(tilted)
+    np.testing.assert_allclose(out.wrench[:3], rotation.T @ [0.0, 0.0, first], atol=1e-9)
     np.testing.assert_array_equal(out.wrench[3:], 0.0)
     np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-9)
+    assert out.safe_action == "open-loop descent"
+    ramp = round(settings.touchdown_speed / (settings.landing_acceleration * 0.01))
+    for _ in range(ramp + 2):
+        out = controller.step(bad, reference, 0.01)
+    np.testing.assert_allclose(out.wrench[:3], rotation.T @ [0.0, 0.0, weight], atol=1e-9)
     assert np.all(np.isfinite(out.command))

@@ -15,6 +15,10 @@ Definitions (fixed before any result was looked at; ``docs/results.md`` repeats 
 * position RMS: sqrt(mean ||p - p_ref||^2) (m) over all samples ("with take-off") and over the
   samples at t >= t_takeoff ("without"); attitude RMS: the same of the geodesic angle (rad).
 * saturated samples: samples in which some module's applied thrust is at its max thrust.
+* lift-off time: the first sample with the true z above its start + 0.05 m (None: never);
+  over-limit samples: commanded thrusts above the available max thrust + 1e-6 N (whole
+  flight); governor minimum: the smallest factor of the controller's reference governor
+  (1: it never slowed the reference).
 
 Arrays follow :class:`modquad_bringup.runner.RunResult`: quaternions (w, x, y, z) structure ->
 world, thrusts (N, n) in N, times in s.
@@ -163,6 +167,9 @@ class FlightFigures:
     attitude_rms: float
     saturated_samples: int
     takeoff: float
+    lift_off_time: float | None = None
+    over_limit_samples: int = 0
+    governor_min_scale: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,4 +224,7 @@ def flight_figures(result: Any, structure: FlightStructure, takeoff: float) -> F
         attitude_rms=rms(attitude_error, times, takeoff),
         saturated_samples=saturated_samples(thrust, structure.max_thrusts),
         takeoff=float(takeoff),
+        lift_off_time=result.lift_off_time,
+        over_limit_samples=int(np.count_nonzero(result.over_limit)),
+        governor_min_scale=float(np.min(result.governor_scales)),
     )
