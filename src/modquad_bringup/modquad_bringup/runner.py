@@ -57,8 +57,8 @@ FloatArray = npt.NDArray[np.float64]
 OVER_LIMIT_TOLERANCE = 1e-6
 #: m: lift-off is the true z above its start by this (the take-off metric of issue 15).
 LIFT_OFF_HEIGHT = 0.05
-#: m: the simulator's ground is z = 0 (the mass centre); at or below this the structure is down.
-GROUND_CONTACT = 1e-9
+#: m: the simulator's ground is z = 0 (the mass centre); within this of it the structure is down.
+GROUND_CONTACT = 1e-3
 #: No measurement noise (exact state feedback).
 NO_NOISE = NoiseParams(0.0, 0.0, 0.0, 0.0)
 START_MODES = ("reference", "ground")
@@ -229,8 +229,10 @@ class RunResult:
 
     @property
     def touchdown_speed(self) -> float | None:
-        """m/s: the true downward speed at the last sample before the first ground contact
-        (true z <= :data:`GROUND_CONTACT` m) after lift-off (None if there is none).
+        """m/s: the true downward speed at the first ground contact after lift-off -- the
+        larger of the samples at and just before the first one with the true z within
+        :data:`GROUND_CONTACT` of the ground (the impact is between them: at most g dt, 0.1 m/s
+        at 100 Hz, below the impact speed) -- None if there is none.
         """
         z = self.states[:, 2]
         above = np.flatnonzero(z > z[0] + LIFT_OFF_HEIGHT)
@@ -240,7 +242,7 @@ class RunResult:
         if not down.size:
             return None
         k = above[0] + down[0]
-        return float(max(-self.states[k - 1, 5], 0.0))
+        return float(max(-self.states[k - 1, 5], -self.states[k, 5], 0.0))
 
 
 def _initial_state(
@@ -345,9 +347,7 @@ def run(
         assert out.allocation is not None  # Controller.step always reports its allocation
         errors[k], health[k] = out.allocation.error, sim.health
         driven = sim.health != Health.STUCK  # a stuck module ignores its command
-        over[k] = bool(
-            np.any(out.command[driven, 2] > available[driven] + OVER_LIMIT_TOLERANCE)
-        )
+        over[k] = bool(np.any(out.command[driven, 2] > available[driven] + OVER_LIMIT_TOLERANCE))
         statuses.append(out.status.value)
         phases.append("" if out.phase is None else out.phase.value)
         safe_actions.append(out.safe_action or "")

@@ -15,8 +15,8 @@ controller_node:
     # nominal_mass / nominal_inertia with fixed (dynamic: ros2 param set works in flight).
     position_frequency: 2.0     # rad/s
     position_damping: 1.0       # damping ratio
-    integral_ratio: 0.0         # Ki = M_g wp^3 * ratio; 0 = PD (< 2 position_damping)
-    integral_limit: 0.02        # m s, anti wind-up bound of the position-error integral
+    integral_ratio: 0.14814814814814814  # Ki = M_g wp^3 * ratio = 4/27: all poles real; 0 = PD
+    integral_limit: 1.25        # m s, anti wind-up bound: carries 1.5 x a payload of 10 % of M
     attitude_frequency: 6.0     # rad/s (below the 10 rad/s module angle loop)
     attitude_damping: 1.0       # damping ratio
     # Allocation (read-only): thrust_limited = min sum |F_i|^2 with W F = u and

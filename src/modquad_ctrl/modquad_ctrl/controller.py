@@ -59,6 +59,18 @@ FloatArray = npt.NDArray[np.float64]
 
 
 GAIN_MODES = ("scaled", "fixed")
+#: Default integral_ratio, 4/27: with zeta_p = 1 the closed loop s^3 + 2 wp s^2 + wp^2 s +
+#: ratio wp^3 = (s + wp/3)^2 (s + 4 wp/3) -- the largest ratio whose poles are all real (no
+#: oscillating integral mode; 0.5 gives a pair at zeta 0.39 that doubled the tracking error of the
+#: gentle 6-DoF reference); a disturbance step's error decays as exp(-wp t / 3).
+DEFAULT_INTEGRAL_RATIO = 4.0 / 27.0
+#: The default integral_limit carries a payload of this fraction of M ...
+PAYLOAD_FRACTION = 0.1
+#: ... with this margin (a payload off the mass centre, a wind on top of it).
+INTEGRAL_MARGIN = 1.5
+#: m s: M Ki' limit = INTEGRAL_MARGIN PAYLOAD_FRACTION M g at the default gains (wp = 2 rad/s):
+#: 1.5 x 0.1 x 9.81 / (4/27 x 2^3) = 1.24, rounded up.
+DEFAULT_INTEGRAL_LIMIT = 1.25
 FEEDFORWARD_MODELS = ("true", "nominal", "none")
 
 
@@ -76,11 +88,14 @@ class Gains:
         attitude loop).
     position_damping : zeta_p (default 1, critically damped).
     integral_ratio : Ki = M wp^3 * integral_ratio (Routh: < 2 zeta_p for stability of
-        s^3 + 2 zeta wp s^2 + wp^2 s + ratio wp^3). Default 0 (PD): the feed-forward M g is exact
-        for a known structure and a clamped integral only slowed the settling of a 0.8 m step in
-        the runner (5 s error 0.7 mm with PD vs 5 mm with ratio 0.5, limit 0.02); use it
-        (e.g. 0.5) against a mass mismatch or a steady disturbance.
-    integral_limit : m s, bound of each component of int e_p (anti wind-up, default 0.02).
+        s^3 + 2 zeta wp s^2 + wp^2 s + ratio wp^3). Default :data:`DEFAULT_INTEGRAL_RATIO`
+        (4/27, all poles real): a steady wind, a payload or a mass mismatch leaves no steady
+        position error.
+    integral_limit : m s, bound of each component of int e_p (anti wind-up); the default
+        :data:`DEFAULT_INTEGRAL_LIMIT` lets the integral carry a payload of
+        :data:`PAYLOAD_FRACTION` of M with the margin :data:`INTEGRAL_MARGIN` at the default
+        gains. The integral advances only while the allocation is exact and the structure is
+        airborne (:class:`Controller`).
     attitude_frequency : rad/s, wa (default 6: below the 10 rad/s module angle loop of
         the modules' actuators, which sets the yaw and lateral forces).
     attitude_damping : zeta_a (default 1).
@@ -92,8 +107,8 @@ class Gains:
 
     position_frequency: float = 2.0
     position_damping: float = 1.0
-    integral_ratio: float = 0.0
-    integral_limit: float = 0.02
+    integral_ratio: float = DEFAULT_INTEGRAL_RATIO
+    integral_limit: float = DEFAULT_INTEGRAL_LIMIT
     attitude_frequency: float = 6.0
     attitude_damping: float = 1.0
     gain_mode: str = "scaled"
@@ -400,19 +415,24 @@ class Controller:
         self._blind = None  # a good state ends the open-loop descent
         tracker = self.tracker
         mass, gravity = self.params.mass, self.params.gravity
-        phase = tracker.update(s, self._lift, mass * gravity, dt, yaw_of(reference.quaternion))
+        phase = tracker.update(
+            s, self._lift, mass * gravity, dt, reference.position, yaw_of(reference.quaternion)
+        )
         self.last_good_state = s.copy()
         if phase.idle:
             return self._idle(s, phase)
         rotation = quaternion_to_rotation(s[6:10])
         up = rotation[2]  # R^T e_z
         descent = tracker.descent if phase is FlightPhase.LANDING else None
+        climb = tracker.climb.sample() if tracker.climb is not None else None
         base = tracker.base_quaternion()
         blend = tracker.blend
 
         def scaled(fraction: float) -> Reference:
             flown = scaled_reference(reference, base, fraction)
-            return flown if descent is None else _on_descent(flown, descent, base, fraction)
+            if descent is not None:
+                return _on_descent(flown, descent, base)
+            return flown if climb is None else _on_climb(flown, climb)
 
         target = blend * (self.reference_governor.allowed(dt) if self._governed else 1.0)
         flown_scale, flown = target, scaled(target)
@@ -474,7 +494,7 @@ class Controller:
         return bool(np.all(np.einsum("ij,ij->i", forces, forces) <= self._fast_limits))
 
     def _certified_fraction(self, fixed: FloatArray, scaled: FloatArray) -> float:
-        """sigma in [0, 1]: the certified reachable fraction of the line fixed + sigma scaled
+        """The certified reachable fraction sigma in [0, 1] of the line fixed + sigma scaled
         (0 when ``fixed`` itself is out of reach or the usable modules are collinear).
         """
         try:
@@ -605,11 +625,24 @@ def _hold(state: FloatArray) -> Reference:
     return Reference(state[0:3].copy(), zero, zero, state[6:10].copy(), zero, zero)
 
 
-def _on_descent(
-    flown: Reference, descent: DescentProfile, base: FloatArray, fraction: float
-) -> Reference:
-    """``flown`` (the trajectory scaled by ``fraction``) with the landing profile's position,
-    velocity and acceleration (which no scaling applies to).
+def _on_climb(flown: Reference, climb: tuple[FloatArray, FloatArray, FloatArray]) -> Reference:
+    """``flown`` with the take-off climb offset (o, o', o'') added to its position, velocity and
+    acceleration (the climb's own, which no scaling applies to).
+    """
+    offset, rate, curvature = climb
+    return Reference(
+        flown.position + offset,
+        flown.velocity + rate,
+        flown.acceleration + curvature,
+        flown.quaternion,
+        flown.angular_velocity,
+        flown.angular_acceleration,
+    )
+
+
+def _on_descent(flown: Reference, descent: DescentProfile, base: FloatArray) -> Reference:
+    """``flown`` (the scaled trajectory) with the landing profile's position, velocity and
+    acceleration (which no scaling applies to).
     """
     profile = descent.reference(base)
     return Reference(
@@ -626,7 +659,11 @@ __all__ = [
     "ControlOutput",
     "ControlParams",
     "Controller",
+    "DEFAULT_INTEGRAL_LIMIT",
+    "DEFAULT_INTEGRAL_RATIO",
     "FEEDFORWARD_MODELS",
+    "INTEGRAL_MARGIN",
+    "PAYLOAD_FRACTION",
     "GAIN_MODES",
     "Gains",
     "GainsError",

@@ -36,6 +36,15 @@ lift-off and, downwards, after a landing request); the reference governor may sc
 the phases in which the controller holds the structure up and a parameter change could bring it
 down.
 
+*Climb*: at the take-off request the position reference is the trajectory's plus an offset o,
+o(0) = (where the structure is) - (the trajectory's point), that decays to 0 as o(0) (1 -
+smoothstep(t / T)), T = max(blend_time, 1.5 |o(0)| / climb_speed) (1.5: the smoothstep's
+steepest slope), with its velocity and acceleration added to the reference's (the climb's own
+feed-forward, which no blend or governor scales). So the reference starts where the structure
+is and joins the trajectory at no more than climb_speed: no step of a metre for the position
+loop and its integral to wind up on, and the climb's upward acceleration lifts the structure off
+at once.
+
 A structure whose first state is above the contact height (a runner started trimmed on the
 reference, a controller restarted in flight) starts in flight with b = 1.
 
@@ -109,6 +118,7 @@ class PhaseSettings:
     slowdown_height : m above the ground over which the descent slows to touchdown_speed.
     landing_acceleration : m/s^2, largest change rate of the descent speed.
     landing_floor : m below the ground where the descent reference stops.
+    climb_speed : m/s, the largest speed of the take-off climb offset.
     auto_takeoff : request a take-off at the first state (the structure flies on its own, as
         every flight of the study and the demo does); False: wait for :meth:`request_takeoff`.
     """
@@ -123,6 +133,7 @@ class PhaseSettings:
     slowdown_height: float = 0.5
     landing_acceleration: float = 1.0
     landing_floor: float = 0.1
+    climb_speed: float = 0.5
     auto_takeoff: bool = True
 
     def __post_init__(self) -> None:
@@ -138,6 +149,7 @@ class PhaseSettings:
             ("slowdown_height", 100.0),
             ("landing_acceleration", 10.0),
             ("landing_floor", 1.0),
+            ("climb_speed", 5.0),
         )
         for name, largest in positive:
             value = getattr(self, name)
@@ -228,6 +240,48 @@ class DescentProfile:
 
 
 @dataclass
+class ClimbOffset:
+    """The take-off climb (module docstring): o(t) = o(0) (1 - smoothstep(t / T)).
+
+    Attributes
+    ----------
+    start : (3,) m, o(0), world.
+    duration : T, s.
+    elapsed : s since the take-off request.
+    """
+
+    start: FloatArray
+    duration: float
+    elapsed: float = 0.0
+
+    @classmethod
+    def towards(
+        cls, position: npt.ArrayLike, target: npt.ArrayLike, settings: PhaseSettings
+    ) -> ClimbOffset:
+        """From the structure's ``position`` (3,) to the trajectory's ``target`` (3,), m."""
+        start = np.asarray(position, dtype=np.float64) - np.asarray(target, dtype=np.float64)
+        distance = float(np.linalg.norm(start))
+        return cls(start, max(settings.blend_time, 1.5 * distance / settings.climb_speed))
+
+    @property
+    def done(self) -> bool:
+        """Whether the offset has decayed to 0."""
+        return self.elapsed >= self.duration
+
+    def sample(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(o, o', o'') (3,) m, m/s, m/s^2 now."""
+        x = min(self.elapsed / self.duration, 1.0)
+        shape = 1.0 - x * x * (3.0 - 2.0 * x)
+        rate = -6.0 * x * (1.0 - x) / self.duration
+        curvature = -(6.0 - 12.0 * x) / self.duration**2 if x < 1.0 else 0.0
+        return self.start * shape, self.start * rate, self.start * curvature
+
+    def advance(self, dt: float) -> None:
+        """One control period of ``dt`` s."""
+        self.elapsed += dt
+
+
+@dataclass
 class PhaseTracker:
     """The phase machine of the module docstring, advanced once per control period.
 
@@ -239,6 +293,7 @@ class PhaseTracker:
     base_yaw : rad, yaw of the base reference (the ground attitude at take-off, the reference's
         at a landing request).
     descent : the landing profile (landing phase only).
+    climb : the take-off climb offset (takeoff phase only).
     phase_time : s spent in the current phase.
     lifted_off : whether the structure left the ground since the last take-off request.
     """
@@ -248,6 +303,7 @@ class PhaseTracker:
     blend: float = 0.0
     base_yaw: float = 0.0
     descent: DescentProfile | None = None
+    climb: ClimbOffset | None = None
     phase_time: float = 0.0
     lifted_off: bool = False
     _takeoff_requested: bool = False
@@ -290,12 +346,15 @@ class PhaseTracker:
         lift: float,
         weight: float,
         dt: float,
+        reference_position: npt.ArrayLike | None = None,
         reference_yaw: float | None = None,
     ) -> FlightPhase:
         """Advance the machine by one control period from the measured ``state`` (13,) and the
         previous command's world-z ``lift`` (N) against ``weight`` (N); ``dt`` s is the period
-        before the next call; ``reference_yaw`` (rad) the yaw of the reference now flown (the
-        landing's base yaw). Returns the phase for this period.
+        before the next call; ``reference_position`` (3,) m the trajectory's point now (where
+        the take-off climb goes; None: straight up from where the structure is),
+        ``reference_yaw`` (rad) the yaw of the reference now flown (the landing's base yaw).
+        Returns the phase for this period.
         """
         s = np.asarray(state, dtype=np.float64)
         settings = self.settings
@@ -320,20 +379,24 @@ class PhaseTracker:
                 self._takeoff_requested = False
                 self.base_yaw = yaw_of(s[6:10])
                 self.lifted_off, self.blend, self._blend_target = False, 0.0, 0.0
+                target = s[0:3] if reference_position is None else reference_position
+                self.climb = ClimbOffset.towards(s[0:3], target, settings)
                 self._enter(FlightPhase.TAKEOFF)
         elif touchdown:
             self._enter(FlightPhase.LANDED)
             self.blend = self._blend_target = 0.0
-            self.descent, self._land_requested = None, False
+            self.descent, self.climb, self._land_requested = None, None, False
         elif phase is FlightPhase.TAKEOFF and self._land_requested and not self.lifted_off:
             self._land_requested = False  # the take-off is aborted on the ground
             self._enter(FlightPhase.LANDED)
             self.blend = self._blend_target = 0.0
+            self.climb = None
         elif phase in (FlightPhase.TAKEOFF, FlightPhase.FLIGHT) and self._land_requested:
             self._land_requested = False
             if reference_yaw is not None and self.blend > 0.0:
                 self.base_yaw = reference_yaw
             self.descent = DescentProfile(s[0:3].copy(), min(float(s[5]), 0.0))
+            self.climb = None
             self._start_blend(0.0)
             self._enter(FlightPhase.LANDING)
         elif phase is FlightPhase.TAKEOFF and not self.lifted_off:
@@ -341,8 +404,12 @@ class PhaseTracker:
                 self.lifted_off = True
                 self._start_blend(1.0)
         self._advance_blend(dt)
-        if self.phase is FlightPhase.TAKEOFF and self.lifted_off and self.blend >= 1.0:
-            self._enter(FlightPhase.FLIGHT)
+        if self.phase is FlightPhase.TAKEOFF and self.climb is not None:
+            if self.lifted_off and self.blend >= 1.0 and self.climb.done:
+                self._enter(FlightPhase.FLIGHT)
+                self.climb = None
+        if self.phase is FlightPhase.TAKEOFF and self.climb is not None:
+            self.climb.advance(dt)
         if self.phase is FlightPhase.LANDING and self.descent is not None:
             self.descent.advance(dt, settings)
         self.phase_time += dt
@@ -371,6 +438,7 @@ class PhaseTracker:
 
 
 __all__ = [
+    "ClimbOffset",
     "DescentProfile",
     "FlightPhase",
     "FlightPhaseError",

@@ -64,7 +64,7 @@ def _conjugate(q: FloatArray) -> FloatArray:
 
 
 def rotation_log(q: FloatArray) -> FloatArray:
-    """phi (3,) rad with Exp(phi) the rotation of unit quaternion ``q`` (w, x, y, z), |phi| <= pi."""
+    """The rotation vector phi (3,) rad, |phi| <= pi, of unit quaternion ``q`` (w, x, y, z)."""
     w, v = float(q[0]), np.asarray(q[1:4], dtype=np.float64)
     if w < 0.0:
         w, v = -w, -v
@@ -114,9 +114,7 @@ def scaled_reference(reference: Reference, base: npt.ArrayLike, s: float) -> Ref
     q_base = np.asarray(base, dtype=np.float64)
     zero = np.zeros(3)
     if s <= 0.0:
-        return Reference(
-            reference.position, reference.velocity, zero, q_base, zero, zero.copy()
-        )
+        return Reference(reference.position, reference.velocity, zero, q_base, zero, zero.copy())
     phi = rotation_log(quaternion_multiply(_conjugate(q_base), reference.quaternion))
     quaternion = quaternion_multiply(q_base, rotation_exp(s * phi))
     rates = s * right_jacobian(s * phi) @ right_jacobian_inverse(phi)

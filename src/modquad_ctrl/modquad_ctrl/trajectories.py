@@ -287,17 +287,37 @@ class SixDof:
 TRAJECTORY_NAMES = ("hover", "circle", "six_dof")
 
 
-def make_trajectory(name: str, height: float = 1.0) -> Trajectory:
-    """A default trajectory by name (one of :data:`TRAJECTORY_NAMES`) at ``height`` m."""
+def make_trajectory(
+    name: str,
+    height: float = 1.0,
+    attitude_amplitude: tuple[float, float, float] | None = None,
+    attitude_period: tuple[float, float, float] | None = None,
+) -> Trajectory:
+    """A default trajectory by name (one of :data:`TRAJECTORY_NAMES`) at ``height`` m;
+    ``attitude_amplitude`` (roll, pitch, yaw rad) and ``attitude_period`` (s) set the attitude
+    sinusoids of ``six_dof`` (None: its defaults) and are refused for the others.
+    """
+    if name not in TRAJECTORY_NAMES:
+        raise TrajectoryError(
+            f"unknown trajectory {name!r}; choose one of {', '.join(TRAJECTORY_NAMES)}"
+        )
+    if name != "six_dof" and (attitude_amplitude is not None or attitude_period is not None):
+        raise TrajectoryError(
+            f"attitude amplitudes and periods are those of six_dof, not of {name!r}"
+        )
     if name == "hover":
         return Hover((0.0, 0.0, height))
     if name == "circle":
         return Circle(height=height)
-    if name == "six_dof":
-        return SixDof(center=(0.0, 0.0, height))
-    raise TrajectoryError(
-        f"unknown trajectory {name!r}; choose one of {', '.join(TRAJECTORY_NAMES)}"
-    )
+    options: dict[str, float] = {}
+    for axis, value in zip(("roll", "pitch", "yaw"), attitude_amplitude or (), strict=False):
+        options[f"{axis}_amplitude"] = float(value)
+    for axis, value in zip(("roll", "pitch", "yaw"), attitude_period or (), strict=False):
+        options[f"{axis}_period"] = float(value)
+    for given in (attitude_amplitude, attitude_period):
+        if given is not None and len(given) != 3:
+            raise TrajectoryError(f"attitude settings need roll, pitch, yaw: got {given!r}")
+    return SixDof(center=(0.0, 0.0, height), **options)
 
 
 __all__ = [
