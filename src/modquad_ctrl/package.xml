@@ -15,6 +15,7 @@
   <depend>nav_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>std_srvs</depend>
+  <depend>diagnostic_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
 

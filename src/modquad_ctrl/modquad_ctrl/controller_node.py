@@ -1,65 +1,86 @@
 """controller_node: flies the current flight structure along a reference (thin ROS layer).
 
 Subscribes ``/flight_structure`` (reliable + transient local), ``/odom`` (pose world, twist in
-the structure frame) and, with ``trajectory:=external``, ``/reference``. It computes on every
-/odom (not on a timer: DESIGN.md "Time and lockstep") and answers with ``/module_commands``
-stamped with that /odom's stamp and the current structure_id, ``/wrench_cmd`` (the desired body
-wrench, structure frame) and, unless the reference is external, ``/reference`` (the setpoint it
-tracks, with velocity and acceleration). A re-sent /odom (same stamp) gets the same answer again
-without stepping the controller.
+the structure frame), ``/module_states`` and, with ``trajectory:=external``, ``/reference``. It
+computes on every /odom (not on a timer: DESIGN.md "Time and lockstep") and answers with
+``/module_commands`` stamped with that /odom's stamp and the current structure_id, ``/wrench_cmd``
+(the desired body wrench, structure frame) and, unless the reference is external, ``/reference``
+(the setpoint it flies: the trajectory scaled by the phase blend and the reference governor, on
+the take-off climb or the landing profile; with velocity and acceleration). A re-sent /odom
+(same stamp) gets the same answer again without stepping the controller.
+
+Flight phases (:mod:`.flight_phases`, README "Flight phases"): on_ground -> takeoff -> flight ->
+landing -> landed, derived from /odom and the commanded lift; services ``takeoff`` and ``land``
+(std_srvs/Trigger) request them (refused with the reason when the phase cannot take them);
+``auto_takeoff`` (default true) requests the take-off at the first /odom. The phase, whether
+the structure is airborne, the governor scale and the allocation status are on ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray, :mod:`.supervision`).
 
 A new structure is taken at once while the current one has not flown yet (no /odom answered);
-otherwise it is held pending and taken when the simulator flies it (its ``/module_states`` carry
-the new structure_id: the simulator switches only at a ``reset``), so controller and simulator
-never fly different layouts. The reference time is the /odom stamp minus the stamp of the first
-/odom of the structure; taking a structure restarts it and clears the controller's memory. (A
-``reset`` that keeps the same structure is not visible here: the reference time runs on.) With
-``trajectory:=external`` the last /reference received is held; until one arrives the node holds
-the position of the first /odom, level.
+otherwise it is held pending and taken when the simulator flies it: on the first valid
+``/module_states`` with the new structure_id (arrays of its length, finite values, known health
+codes -- a message that would be rejected switches nothing; the simulator switches only at a
+``reset``), so controller and simulator never fly different layouts. The reference time is the
+/odom stamp minus the stamp of the first /odom of the structure; taking a structure restarts it
+and clears the controller's memory. (A ``reset`` that keeps the same structure is not visible
+here: the reference time runs on.) With ``trajectory:=external`` the last /reference received is
+held; until one arrives the node holds the position of the first /odom, level.
 
-Control law, allocation and kinematics are in the core (:mod:`.controller`, :mod:`.allocation`);
+Control law, phases, governor, allocation and kinematics are in the core (:mod:`.controller`);
 message conversion in :mod:`.conversions`.
 
-Faults (README "Faults"): every ``/module_states`` (modquad_msgs/ModuleStateArray) of the flown
-structure sets the controller's module availability (health, available max thrust, applied
-actuator state); the command answering an /odom uses the newest one received before it. The
-simulator publishes /module_states t_k right after /odom t_k, so a fault that strikes in the
-period before t_k is allocated around from the answer to /odom t_k or t_k+1: a detection latency
-of at most 1 control period (the /module_states subscription is created first, so the executor
-takes a waiting /module_states t_k before /odom t_k+1). Each change of the module health is
-logged once.
+Faults (README "Faults"): every valid ``/module_states`` (modquad_msgs/ModuleStateArray) of the
+flown structure gives the module availability of its stamp (health, available max thrust,
+applied actuator state). **The answer to /odom t uses the /module_states stamped t** (paired by
+stamp, not by arrival order: an /odom whose /module_states has not arrived yet waits for it), so
+a fault striking in (t_{k-1}, t_k] is allocated around from the answer to /odom t_k on and a run
+is the same whatever order the two messages arrive in. Until the first /module_states of a
+structure arrives (a source that publishes none) /odom is answered at once; an /odom whose
+/module_states never comes is answered with the newest availability when it is re-sent or a
+newer /odom arrives (logged, throttled). Each change of the module health is logged once.
 
-Status: ``~/status`` (std_msgs/String, latched) is re-published when it changes:
-``"<allocation status>; <modules>[; failsafe: <reason>]"``, e.g.
-``"ok; healthy"``, ``"ok; module m03 dead"``, ``"weight_not_carried; module 1 weak (2 N), ..."``,
-``"under_actuated; module m04 dead; the remaining modules are collinear: thrust cut"``.
+Status: ``~/status`` (std_msgs/String, latched) and ``/diagnostics`` are re-published when the
+state changes (phase, allocation status, module health, governor limiting or not, safe action,
+failsafe), not when a number does; ``/diagnostics`` also every ``diagnostics_period`` s of the
+node's clock. The status line is
+``"<allocation status>; <modules>[; <phase>][; <reason>: <safe action> (safe action)][;
+failsafe: <reason>]"``, e.g. ``"ok; healthy"``, ``"ok; module m03 dead"``, ``"ok; healthy;
+takeoff"``, ``"under_actuated; module m04 dead; ...: thrust cut (safe action)"``. Status log
+lines are throttled per text.
 
-Failsafes: an /odom with NaN/inf entries, or no /odom for ``odom_timeout`` s of the node's clock
-(checked every control period on a timer of that clock; with ``use_sim_time`` it only advances
-with /clock, so a lockstep simulator that waits never trips it), commands the hover wrench of the
-last good attitude (throttled warnings); the next good /odom recovers.
+Failsafes: an /odom with NaN/inf entries in flight, or no /odom for ``odom_timeout`` s of the
+node's clock (checked every control period on a timer of that clock), flies the open-loop
+descent of :class:`.safe_actions.BlindDescent` from the last good state; the next good /odom
+recovers. Every stamp the node writes is on its clock: run it with ``use_sim_time`` (as
+``run_flight.sh`` and the launch file do) so that, in real-time mode, the failsafe's commands
+carry the simulator's time and are accepted; in lockstep the simulator waits for each answer by
+design, /clock stops with it and the timer never trips.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
+import math
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from modquad_common.errors import ModquadError
 from modquad_common.ros.callback_guard import GuardedNode
-from modquad_common.ros.messages import module_command_array
+from modquad_common.ros.messages import module_command_array, time_msg
 from modquad_common.ros.node_main import spin_node
 from modquad_common.ros.parameters import describe, float_descriptor
 from modquad_common.ros.qos import LATCHED_QOS
 from modquad_common.ros.structure_msgs import structure_from_msg
-from modquad_common.ros.throttle import WARN_PERIOD
+from modquad_common.ros.throttle import KeyedThrottle, WARN_PERIOD
 from modquad_common.stamps import (
     check_stamp_not_ahead,
     DEFAULT_FUTURE_STAMP_TOLERANCE,
@@ -75,15 +96,24 @@ from .allocation import UnderActuatedError
 from .allocators import ALLOCATION_METHODS, DEFAULT_ALLOCATION
 from .controller import (
     Controller,
+    ControlOutput,
     ControlParams,
     FEEDFORWARD_MODELS,
     GAIN_MODES,
     Gains,
     GainsError,
 )
-from .conversions import reference_from_msg, reference_msg, state_from_odometry, wrench_msg
-from .fault_tolerant import FaultStatus, ModuleAvailability, updated_availability
+from .conversions import (
+    diagnostics_msg,
+    reference_from_msg,
+    reference_msg,
+    state_from_odometry,
+    wrench_msg,
+)
+from .fault_tolerant import ModuleAvailability, updated_availability
+from .flight_phases import MAX_DESCENT_SPEED, MAX_TOUCHDOWN_SPEED, PhaseSettings
 from .priority import DEFAULT_PRIORITY, Priority, PRIORITY_ORDERS
+from .supervision import ERROR, FlightReport, OK
 from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
@@ -104,6 +134,9 @@ def _choice(description: str, choices: tuple[str, ...], read_only: bool) -> Para
 
 
 _DEFAULT_GAINS = Gains()
+_DEFAULT_PHASES = PhaseSettings()
+#: /module_states kept per flight, by stamp, for pairing with /odom (a few periods of slack).
+STATES_KEPT = 32
 
 #: name -> (default, descriptor). The gains are dynamic; the rest is read-only.
 PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
@@ -212,7 +245,59 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "odom_timeout": (
         0.5,
         float_descriptor(
-            "s of the node's clock without /odom before the hover failsafe (0 = off)", 0.0, 60.0
+            "s of the node's clock without /odom before the open-loop descent failsafe (0 = off)",
+            0.0,
+            60.0,
+        ),
+    ),
+    "attitude_amplitude": (
+        [5.0, 5.0, 10.0],
+        describe(
+            "deg, roll, pitch, yaw amplitudes of the six_dof attitude sinusoids",
+            read_only=True,
+            constraints="3 finite values; |roll|, |pitch| < 90",
+        ),
+    ),
+    "attitude_period": (
+        [4.0, 5.0, 6.0],
+        describe(
+            "s, roll, pitch, yaw periods of the six_dof attitude sinusoids",
+            read_only=True,
+            constraints="3 finite values > 0",
+        ),
+    ),
+    "auto_takeoff": (
+        _DEFAULT_PHASES.auto_takeoff,
+        describe(
+            "request the take-off at the first /odom (false: wait for the takeoff service)",
+            read_only=True,
+        ),
+    ),
+    "ground_height": (
+        _DEFAULT_PHASES.ground_height,
+        float_descriptor("m, world z of the mass centre resting on the ground", -1e4, 1e4),
+    ),
+    "descent_speed": (
+        _DEFAULT_PHASES.descent_speed,
+        float_descriptor("m/s, landing descent speed", 0.01, MAX_DESCENT_SPEED),
+    ),
+    "touchdown_speed": (
+        _DEFAULT_PHASES.touchdown_speed,
+        float_descriptor("m/s, landing reference speed at the ground", 0.01, MAX_TOUCHDOWN_SPEED),
+    ),
+    "reference_governor": (
+        True,
+        describe(
+            "scale the reference so the demanded wrench stays reachable (thrust_limited only)",
+            read_only=True,
+        ),
+    ),
+    "diagnostics_period": (
+        1.0,
+        float_descriptor(
+            "s of the node's clock between /diagnostics heartbeats (0 = on change only)",
+            0.0,
+            3600.0,
         ),
     ),
     "world_frame": (
@@ -260,6 +345,41 @@ def priority_from(values: dict[str, object]) -> Priority:
     return Priority(str(values["allocation_priority"]), margin)
 
 
+def phases_from(values: dict[str, object]) -> PhaseSettings:
+    """The flight-phase settings of the parameter values (raises FlightPhaseError)."""
+    descent = float(values["descent_speed"])  # type: ignore[arg-type]
+    touchdown = float(values["touchdown_speed"])  # type: ignore[arg-type]
+    return PhaseSettings(
+        ground_height=float(values["ground_height"]),  # type: ignore[arg-type]
+        descent_speed=descent,
+        touchdown_speed=touchdown,
+        auto_takeoff=bool(values["auto_takeoff"]),
+    )
+
+
+def attitude_settings(
+    values: dict[str, object],
+) -> tuple[tuple[float, float, float] | None, tuple[float, float, float] | None]:
+    """(amplitudes rad, periods s) of six_dof from the parameters (None for the other
+    trajectories, which have no attitude sinusoids); raises ModquadError on a bad value.
+    """
+    if values["trajectory"] != "six_dof":
+        return None, None
+    triples = []
+    for name in ("attitude_amplitude", "attitude_period"):
+        raw = values[name]
+        try:
+            numbers = tuple(float(v) for v in raw)  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            numbers = ()
+        if len(numbers) != 3 or not all(math.isfinite(v) for v in numbers):
+            raise ModquadError(f"{name} must be 3 finite numbers (roll, pitch, yaw), got {raw!r}")
+        triples.append(numbers)
+    roll, pitch, yaw = (math.radians(v) for v in triples[0])
+    periods = triples[1]
+    return (roll, pitch, yaw), (periods[0], periods[1], periods[2])
+
+
 def check_parameters(values: dict[str, object]) -> str | None:
     """Why the parameter values are not acceptable together (None when they are)."""
     if values["trajectory"] not in TRAJECTORY_CHOICES:
@@ -284,6 +404,10 @@ def check_parameters(values: dict[str, object]) -> str | None:
             return f"{name} must not be empty"
     try:
         gains_from(values)
+        phases_from(values)
+        amplitudes, periods = attitude_settings(values)
+        if amplitudes is not None:
+            make_trajectory("six_dof", 1.0, amplitudes, periods)
     except ModquadError as error:
         return str(error)
     return None
@@ -301,6 +425,11 @@ class Flight:
     last_messages: tuple | None = None
     module_ids: tuple[str, ...] = ()
     health: tuple[int, ...] | None = None  # last health vector seen on /module_states
+    #: availability of each /module_states stamp (ns) not yet answered, oldest first
+    states: OrderedDict[int, ModuleAvailability] = field(default_factory=OrderedDict)
+    newest: ModuleAvailability | None = None  # of the newest /module_states
+    paired: bool = False  # a /module_states of this structure was received: pair by stamp
+    waiting: Odometry | None = None  # an /odom whose /module_states has not arrived yet
 
 
 class ControllerNode(GuardedNode):
@@ -318,12 +447,15 @@ class ControllerNode(GuardedNode):
         self.gains = gains_from(values)
         self.allocation = str(values["allocation"])
         self.priority = priority_from(values)
+        self.phases = phases_from(values)
+        self.governor = bool(values["reference_governor"])
         self.period = 1.0 / float(values["control_rate"])
         self.mode = str(values["trajectory"])
+        amplitudes, periods = attitude_settings(values)
         self.trajectory = (
             None
             if self.mode == "external"
-            else make_trajectory(self.mode, float(values["height"]))
+            else make_trajectory(self.mode, float(values["height"]), amplitudes, periods)
         )
         self.world_frame, self.structure_frame = (
             str(values["world_frame"]),
@@ -335,9 +467,20 @@ class ControllerNode(GuardedNode):
         self.odom_timeout = float(values["odom_timeout"])
         self.last_odom_time = None  # node clock at the last /odom
         self.failsafe: str | None = None
-        self.status_text = ""
+        self.report: FlightReport | None = None
+        self.report_key: tuple[object, ...] | None = None
+        self.governor_min = 1.0  # smallest governor factor since the last publication
+        logger = self.get_logger()
+        # status lines throttled per text: a status flapping between two values every period
+        # is logged once per WARN_PERIOD each, not 100 times a second
+        self.status_logs = {
+            OK: KeyedThrottle(logger.info, WARN_PERIOD),
+            ERROR: KeyedThrottle(logger.error, WARN_PERIOD),
+        }
+        self.warning_log = KeyedThrottle(logger.warning, WARN_PERIOD)
 
         self.status_pub = self.create_publisher(String, "~/status", LATCHED_QOS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.command_pub = self.create_publisher(ModuleCommandArray, "module_commands", 10)
         self.wrench_pub = self.create_publisher(WrenchStamped, "wrench_cmd", 10)
         self.reference_pub = None
@@ -348,18 +491,22 @@ class ControllerNode(GuardedNode):
         self.create_subscription(
             FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS
         )
-        # /module_states before /odom: when both are waiting, the executor takes them in creation
-        # order, so the answer to /odom t_k+1 sees /module_states t_k (the stated latency)
         self.create_subscription(ModuleStateArray, "module_states", self._on_module_states, 10)
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
+        self.create_service(Trigger, "takeoff", self._on_takeoff)
+        self.create_service(Trigger, "land", self._on_land)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         if self.odom_timeout > 0:
             self.create_timer(self.period, self._check_odom)
+        diagnostics_period = float(values["diagnostics_period"])
+        if diagnostics_period > 0:
+            self.create_timer(diagnostics_period, self._heartbeat)
         self.get_logger().info(
             f"controller ready: trajectory {self.mode}, control {1 / self.period:g} Hz, "
             f"allocation {self.allocation} ({self.priority.order}, margin "
-            f"{self.priority.margin:g}), "
-            f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}; "
+            f"{self.priority.margin:g}), governor {'on' if self.governor else 'off'}, "
+            f"gain_mode {self.gains.gain_mode}, feedforward_model {self.gains.feedforward_model}, "
+            f"auto_takeoff {str(self.phases.auto_takeoff).lower()}; "
             "waiting for /flight_structure"
         )
 
@@ -383,6 +530,13 @@ class ControllerNode(GuardedNode):
         if self.flight is not None:
             self.flight.controller.gains = self.gains
 
+    @property
+    def airborne(self) -> bool:
+        """Whether the flown structure is held up by the controller (phase takeoff, flight or
+        landing): what a flight-locked parameter checks.
+        """
+        return self.flight is not None and self.flight.controller.airborne
+
     # ------------------------------------------------------------------ callbacks
     def _warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
@@ -405,7 +559,14 @@ class ControllerNode(GuardedNode):
             return
         flight = Flight(
             msg.structure_id,
-            Controller(params, self.gains, allocation=self.allocation, priority=self.priority),
+            Controller(
+                params,
+                self.gains,
+                allocation=self.allocation,
+                priority=self.priority,
+                phases=self.phases,
+                governor=self.governor,
+            ),
             module_ids=tuple(m.id for m in structure.modules),
         )
         summary = (
@@ -422,38 +583,56 @@ class ControllerNode(GuardedNode):
                 "takes it"
             )
 
-    def _on_module_states(self, msg: ModuleStateArray) -> None:
-        if self.pending is not None and msg.structure_id == self.pending.structure_id:
-            self.flight, self.pending = self.pending, None
-            self.get_logger().info(
-                f"controlling structure {msg.structure_id!r} (the simulator took it)"
-            )
-        flight = self.flight
-        if flight is None or msg.structure_id != flight.structure_id:
-            return
+    def _availability_of(self, flight: Flight, msg: ModuleStateArray) -> ModuleAvailability | None:
+        """The availability ``msg`` gives ``flight``, or None (warned) when the message would be
+        rejected: arrays not of the structure's length, non-finite or negative values, unknown
+        health codes.
+        """
         n = flight.controller.params.n
         arrays = (msg.tilt, msg.twist, msg.thrust, msg.available_max_thrust, msg.health)
         if any(len(a) != n for a in arrays):
-            self._warn(
-                f"rejected /module_states: {n} modules expected, got arrays of "
-                f"{[len(a) for a in arrays]}"
+            self.warning_log(
+                "module_states lengths",
+                f"rejected /module_states of {msg.structure_id[:64]!r}: {n} modules expected, got "
+                f"arrays of {[len(a) for a in arrays]}",
             )
-            return
-        current = flight.controller.availability
+            return None
+        actuators = np.column_stack((msg.tilt, msg.twist, msg.thrust))
         try:
+            if not np.all(np.isfinite(actuators)):
+                raise ModquadError("applied tilt, twist and thrust must be finite")
             # the same object while nothing the allocation uses changed: no re-prepare per cycle
-            availability = updated_availability(
-                current,
+            return updated_availability(
+                flight.newest,
                 np.asarray(msg.available_max_thrust, dtype=np.float64),
                 np.asarray(msg.health, dtype=np.int64),
-                np.column_stack((msg.tilt, msg.twist, msg.thrust)),
+                actuators,
             )
         except ModquadError as error:
-            self._warn(f"rejected /module_states: {error}")
+            self.warning_log("module_states values", f"rejected /module_states: {error}")
+            return None
+
+    def _on_module_states(self, msg: ModuleStateArray) -> None:
+        pending = self.pending
+        if pending is not None and msg.structure_id == pending.structure_id:
+            flight = pending
+        elif self.flight is not None and msg.structure_id == self.flight.structure_id:
+            flight = self.flight
+        else:
             return
-        if availability is current:
-            return
-        flight.controller.set_availability(availability)
+        availability = self._availability_of(flight, msg)
+        if availability is None:
+            return  # a message we reject switches nothing (issue 16 item 8)
+        if flight is pending:
+            self.flight, self.pending = pending, None
+            self.get_logger().info(
+                f"controlling structure {msg.structure_id!r} (the simulator took it)"
+            )
+        stamp = stamp_ns(msg.header.stamp)
+        flight.paired, flight.newest = True, availability
+        flight.states[stamp] = availability
+        while len(flight.states) > STATES_KEPT:
+            flight.states.popitem(last=False)
         health = tuple(availability.health.tolist())
         if health != flight.health:
             if flight.health is not None or any(health):
@@ -462,31 +641,35 @@ class ControllerNode(GuardedNode):
                     f"{availability.describe(flight.module_ids)}"
                 )
             flight.health = health
+        waiting = flight.waiting
+        if waiting is not None and stamp_ns(waiting.header.stamp) == stamp:
+            self._answer(flight, waiting)
 
-    def _set_status(self, flight: Flight, status: FaultStatus) -> None:
-        controller = flight.controller
-        availability = controller.availability or ModuleAvailability.healthy(
-            controller.params.max_thrusts
+    def _on_takeoff(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        return self._request(response, "take-off", lambda c: c.request_takeoff())
+
+    def _on_land(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        return self._request(response, "landing", lambda c: c.request_land())
+
+    def _request(self, response: Trigger.Response, what: str, ask) -> Trigger.Response:
+        flight = self.flight
+        if flight is None:
+            response.success, response.message = False, "no flyable /flight_structure yet"
+            return response
+        reason = ask(flight.controller)
+        response.success = reason is None
+        phase = flight.controller.phase
+        response.message = reason or (
+            f"{what} requested for {flight.structure_id[:64]!r} "
+            f"(phase {'none yet' if phase is None else phase.value})"
         )
-        text = f"{status.value}; {availability.describe(flight.module_ids)}"
-        if status is FaultStatus.UNDER_ACTUATED:
-            text += f"; {controller.allocator.under_actuated_reason}: thrust cut (safe action)"
-        if self.failsafe:
-            text += f"; failsafe: {self.failsafe}"
-        if text == self.status_text:
-            return
-        self.status_text = text
-        self.status_pub.publish(String(data=text))
-        # one call site per severity (rclpy's rule)
-        if status is FaultStatus.UNDER_ACTUATED:
-            self.get_logger().error(f"status: {text}")
-        elif status is not FaultStatus.OK or self.failsafe:
-            self.get_logger().warning(f"status: {text}")
-        else:
-            self.get_logger().info(f"status: {text}")
+        self.get_logger().info(f"{what} request: {response.message}")
+        return response
 
     def _check_odom(self) -> None:
-        """Timer on the node's clock: the hover failsafe when /odom is stale."""
+        """Timer on the node's clock: the open-loop descent when /odom is stale."""
         flight = self.flight
         if flight is None or flight.start_ns is None or self.last_odom_time is None:
             return
@@ -494,18 +677,17 @@ class ControllerNode(GuardedNode):
         silent = (now - self.last_odom_time).nanoseconds * 1e-9
         if silent <= self.odom_timeout:
             return
-        self.failsafe = f"no /odom for {silent:.2f} s"
-        self._warn(
-            f"stale odometry ({self.failsafe}): commanding the hover wrench of the last good "
-            "attitude"
-        )
-        output = flight.controller.hover()
+        if not self.failsafe:
+            # the reason names the timeout, not the silence: it does not change every period
+            self.failsafe = f"no /odom for more than {self.odom_timeout:g} s"
+        self._warn(f"stale odometry ({self.failsafe}): flying the open-loop descent")
+        output = flight.controller.blind(self.period)
         stamp = now.to_msg()
         self.command_pub.publish(
             module_command_array(output.command, flight.structure_id, stamp, self.structure_frame)
         )
         self.wrench_pub.publish(wrench_msg(output.wrench, stamp, self.structure_frame))
-        self._set_status(flight, output.status)
+        self._report(flight, output)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
@@ -522,6 +704,18 @@ class ControllerNode(GuardedNode):
         if stamp == flight.last_stamp and flight.last_messages is not None:
             self._publish(flight.last_messages)  # a re-sent /odom: the same answer
             return
+        waiting = flight.waiting
+        if waiting is not None:
+            # its /module_states did not come before this re-send or a newer /odom: answer it
+            # with the newest availability rather than never
+            self.warning_log(
+                "unpaired",
+                f"no /module_states stamped {stamp_ns(waiting.header.stamp)} ns arrived: "
+                "answered with the newest",
+            )
+            self._answer(flight, waiting)
+            if stamp == flight.last_stamp:
+                return
         tolerance_ns = round(float(self.get_parameter("future_stamp_tolerance").value) * 1e9)
         try:  # its own throttled line: a stamp attack is not hidden behind other warnings
             now_ns = self.get_clock().now().nanoseconds
@@ -532,26 +726,41 @@ class ControllerNode(GuardedNode):
             )
             return
         self.last_odom_time = self.get_clock().now()
+        if flight.paired and stamp not in flight.states:
+            flight.waiting = msg  # answered when /module_states of this stamp arrives
+            return
+        self._answer(flight, msg)
+
+    # ------------------------------------------------------------------ actions
+    def _answer(self, flight: Flight, msg: Odometry) -> None:
+        """Step the controller on ``msg`` with the availability of the same stamp (the newest
+        when it never came) and publish the answer.
+        """
+        flight.waiting = None
+        stamp = stamp_ns(msg.header.stamp)
+        availability = flight.states.pop(stamp, None)
+        for old in [s for s in flight.states if s < stamp]:
+            del flight.states[old]
+        controller = flight.controller
+        controller.set_availability(availability or flight.newest)
         try:
             state = state_from_odometry(msg)
         except ModquadError as error:
             if flight.start_ns is None:
                 self._warn(f"rejected /odom: {error}")
                 return
-            # in flight: hover at the last good attitude, answered with this /odom's stamp so a
-            # lockstep simulator goes on
+            # in flight: the open-loop descent, answered with this /odom's stamp so a lockstep
+            # simulator goes on
             self.failsafe = f"bad /odom ({error})"
-            self._warn(f"{self.failsafe}: commanding the hover wrench of the last good attitude")
-            output = flight.controller.hover()
-            reference = None
+            self._warn(f"{self.failsafe}: flying the open-loop descent")
+            output = controller.blind(self.period)
         else:
             try:
                 if flight.start_ns is None:
                     flight.start_ns = stamp
                     flight.hold = Hover(tuple(state[0:3].tolist()))
                 t = (stamp - flight.start_ns) * 1e-9
-                reference = self._reference(flight, t)
-                output = flight.controller.step(state, reference, self.period)
+                output = controller.step(state, self._reference(flight, t), self.period)
             except ModquadError as error:
                 self._warn(f"rejected /odom: {error}")
                 return
@@ -560,7 +769,8 @@ class ControllerNode(GuardedNode):
                     f"good /odom again after the failsafe ({self.failsafe}): tracking resumes"
                 )
                 self.failsafe = None
-        self._set_status(flight, output.status)
+        self._report(flight, output)
+        reference = output.reference
         messages = (
             module_command_array(
                 output.command, flight.structure_id, msg.header.stamp, self.structure_frame
@@ -573,7 +783,6 @@ class ControllerNode(GuardedNode):
         flight.last_stamp, flight.last_messages = stamp, messages
         self._publish(messages)
 
-    # ------------------------------------------------------------------ actions
     def _reference(self, flight: Flight, t: float) -> Reference:
         if self.trajectory is not None:
             return self.trajectory.sample(t)
@@ -581,6 +790,49 @@ class ControllerNode(GuardedNode):
             self._warn("no /reference received yet: holding the first /odom position")
             return flight.hold.sample(t)
         return self.external
+
+    def _report(self, flight: Flight, output: ControlOutput) -> None:
+        """Status and /diagnostics of this period, published when the state changed."""
+        controller = flight.controller
+        availability = controller.availability or ModuleAvailability.healthy(
+            controller.params.max_thrusts
+        )
+        self.governor_min = min(self.governor_min, output.governor_scale)
+        report = FlightReport(
+            flight.structure_id,
+            output.phase,
+            output.status,
+            availability.describe(flight.module_ids),
+            output.reference_scale,
+            output.governor_scale,
+            self.governor_min,
+            output.safe_action,
+            controller.allocator.under_actuated_reason,
+            self.failsafe,
+        )
+        self.report = report
+        key = report.key()
+        if key == self.report_key:
+            return
+        self.report_key = key
+        text = report.status_text
+        self.status_pub.publish(String(data=text))
+        self._publish_diagnostics()
+        level = report.level
+        log = self.status_logs.get(level, self.warning_log)
+        log(text, f"status: {text}")
+
+    def _publish_diagnostics(self) -> None:
+        if self.report is None:
+            return
+        self.report = replace(self.report, governor_min_scale=self.governor_min)
+        stamp = time_msg(self.get_clock().now().nanoseconds)
+        self.diagnostics_pub.publish(diagnostics_msg(self.report, stamp))
+        self.governor_min = 1.0
+
+    def _heartbeat(self) -> None:
+        """Timer on the node's clock: /diagnostics again (the diagnostics convention)."""
+        self._publish_diagnostics()
 
     def _publish(self, messages: tuple) -> None:
         command, wrench, reference = messages

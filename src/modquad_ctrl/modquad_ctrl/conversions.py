@@ -10,6 +10,7 @@
   frame (what :class:`modquad_ctrl.trajectories.Reference` holds). A point without velocities or
   accelerations means zeros.
 * /module_commands, /wrench_cmd from the core's arrays.
+* /diagnostics (diagnostic_msgs/DiagnosticArray) from a :class:`.supervision.FlightReport`.
 
 Quaternions: (w, x, y, z) in the core, (x, y, z, w) in geometry_msgs.
 """
@@ -17,6 +18,7 @@ Quaternions: (w, x, y, z) in the core, (x, y, z, w) in geometry_msgs.
 from __future__ import annotations
 
 from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -26,6 +28,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 from modquad_common.errors import ModquadError
 from modquad_common.geometry import quaternion_to_rotation
 
+from .supervision import DIAGNOSTIC_NAME, FlightReport
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -139,8 +142,25 @@ def wrench_msg(wrench: FloatArray, stamp: Time, frame: str) -> WrenchStamped:
     return msg
 
 
+def diagnostics_msg(report: FlightReport, stamp: Time) -> DiagnosticArray:
+    """/diagnostics: one DiagnosticStatus :data:`.supervision.DIAGNOSTIC_NAME` (hardware_id the
+    structure_id, message the status line, the report's key-values).
+    """
+    status = DiagnosticStatus(
+        level=bytes([report.level]),
+        name=DIAGNOSTIC_NAME,
+        message=report.status_text,
+        hardware_id=report.structure_id,
+        values=[KeyValue(key=key, value=value) for key, value in report.values()],
+    )
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg
+
+
 __all__ = [
     "MessageError",
+    "diagnostics_msg",
     "REFERENCE_JOINT",
     "reference_from_msg",
     "reference_msg",

@@ -52,8 +52,8 @@ The descent profile is advanced once per control period (deterministic for a giv
 sequence): the vertical reference speed follows v*(h) = -clip(touchdown_speed + k h,
 touchdown_speed, descent_speed) (h the reference height above the ground, k = (descent_speed -
 touchdown_speed) / slowdown_height) with its change limited to landing_acceleration, down to
-landing_floor below the ground (there the reference stops, so on contact the position loop asks
-for less than the weight and the touchdown is detected).
+landing_floor below the ground, where it stops at that acceleration (so on contact the position
+loop asks for less than the weight and the touchdown is detected).
 """
 
 from __future__ import annotations
@@ -204,24 +204,27 @@ class DescentProfile:
     speed: float
     acceleration: float = 0.0
 
-    def target_speed(self, settings: PhaseSettings) -> float:
-        """v*(h) of the module docstring, m/s (<= 0)."""
-        height = float(self.position[2]) - settings.ground_height
-        if height <= -settings.landing_floor:
-            return 0.0
+    def target_speed(self, settings: PhaseSettings, dt: float = 0.0) -> float:
+        """v*(h) of the module docstring, m/s (<= 0), at the height the current speed reaches
+        in ``dt`` s: also no faster than the speed that stops at the floor with the landing
+        acceleration.
+        """
+        height = float(self.position[2]) + self.speed * dt - settings.ground_height
         slope = (settings.descent_speed - settings.touchdown_speed) / settings.slowdown_height
         speed = settings.touchdown_speed + slope * max(height, 0.0)
-        return -min(max(speed, settings.touchdown_speed), settings.descent_speed)
+        speed = min(max(speed, settings.touchdown_speed), settings.descent_speed)
+        above_floor = max(height + settings.landing_floor, 0.0)
+        return -min(speed, math.sqrt(2.0 * settings.landing_acceleration * above_floor))
 
     def advance(self, dt: float, settings: PhaseSettings) -> None:
         """One control period of ``dt`` s."""
         step = settings.landing_acceleration * dt
-        target = self.target_speed(settings)
+        target = self.target_speed(settings, dt)
         new_speed = self.speed + min(max(target - self.speed, -step), step)
         floor = settings.ground_height - settings.landing_floor
         z = float(self.position[2]) + 0.5 * (self.speed + new_speed) * dt
-        if z <= floor:
-            z, new_speed = floor, 0.0
+        if z <= floor:  # the last step's rounding: stop there
+            z, new_speed = floor, max(new_speed, 0.0)
         self.acceleration = (new_speed - self.speed) / dt if dt > 0 else 0.0
         self.speed = new_speed
         self.position = np.array([self.position[0], self.position[1], z])

@@ -1,0 +1,150 @@
+"""Reference scaling and the reference governor (modquad_ctrl.governor, Controller.step)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from modquad_common.body_state import make_state
+from modquad_common.geometry import quaternion_multiply, quaternion_to_rotation
+from modquad_common.inventory import load_inventory
+from modquad_common.structure import FlightStructure
+from modquad_ctrl.controller import Controller, ControlParams
+from modquad_ctrl.fault_tolerant import FaultStatus
+from modquad_ctrl.governor import (
+    GovernorError,
+    ReferenceGovernor,
+    right_jacobian,
+    right_jacobian_inverse,
+    rotation_exp,
+    rotation_log,
+    scaled_reference,
+)
+from modquad_ctrl.trajectories import euler_quaternion, Hover, SixDof
+
+AGGRESSIVE = SixDof(
+    roll_amplitude=math.radians(20.0),
+    pitch_amplitude=math.radians(20.0),
+    yaw_amplitude=math.radians(40.0),
+    roll_period=2.0,
+    pitch_period=2.5,
+    yaw_period=3.0,
+)
+
+
+def test_exp_log_and_jacobians_are_inverses():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        phi = rng.normal(size=3) * 0.8
+        np.testing.assert_allclose(rotation_log(rotation_exp(phi)), phi, atol=1e-12)
+        np.testing.assert_allclose(
+            right_jacobian(phi) @ right_jacobian_inverse(phi), np.eye(3), atol=1e-12
+        )
+    np.testing.assert_allclose(rotation_log(np.array([1.0, 0, 0, 0])), 0.0)
+
+
+def test_right_jacobian_maps_the_rotation_vector_rate_to_body_rates():
+    rng = np.random.default_rng(1)
+    phi, rate = rng.normal(size=3) * 0.6, rng.normal(size=3)
+    h = 1e-6
+    r0, r1 = (quaternion_to_rotation(rotation_exp(phi + t * rate)) for t in (0.0, h))
+    numeric = (r0.T @ (r1 - r0)) / h  # [w]x
+    body = np.array([numeric[2, 1], numeric[0, 2], numeric[1, 0]])
+    np.testing.assert_allclose(body, right_jacobian(phi) @ rate, atol=1e-5)
+
+
+def test_scaled_reference_ends_and_its_rates():
+    """s = 1 is the reference, s = 0 the base (level, no feed-forward), and in between the body
+    rates are those of the curve R_b Exp(s phi(t)) (numeric derivative).
+    """
+    base = euler_quaternion(0.0, 0.0, 0.2)
+    t = 0.7
+    reference = AGGRESSIVE.sample(t)
+    assert scaled_reference(reference, base, 1.0) is reference
+    zero = scaled_reference(reference, base, 0.0)
+    np.testing.assert_allclose(zero.quaternion, base)
+    for vector in (zero.acceleration, zero.angular_velocity, zero.angular_acceleration):
+        np.testing.assert_array_equal(vector, 0.0)
+    np.testing.assert_array_equal(zero.position, reference.position)
+    np.testing.assert_array_equal(zero.velocity, reference.velocity)
+    s, h = 0.4, 1e-6
+    a = scaled_reference(AGGRESSIVE.sample(t), base, s)
+    b = scaled_reference(AGGRESSIVE.sample(t + h), base, s)
+    r0, r1 = quaternion_to_rotation(a.quaternion), quaternion_to_rotation(b.quaternion)
+    numeric = (r0.T @ (r1 - r0)) / h
+    body = np.array([numeric[2, 1], numeric[0, 2], numeric[1, 0]])
+    np.testing.assert_allclose(body, a.angular_velocity, atol=1e-4)
+    np.testing.assert_allclose(a.acceleration, s * reference.acceleration)
+    # the attitude is on the geodesic: the angle from the base is s times the reference's
+    relative = quaternion_multiply(base * [1, -1, -1, -1], reference.quaternion)
+    scaled_relative = quaternion_multiply(base * [1, -1, -1, -1], a.quaternion)
+    angle = np.linalg.norm(rotation_log(relative))
+    assert np.linalg.norm(rotation_log(scaled_relative)) == pytest.approx(s * angle)
+
+
+def test_governor_memory():
+    with pytest.raises(GovernorError):
+        ReferenceGovernor(rate=0.0)
+    governor = ReferenceGovernor(rate=1.0)
+    governor.record(0.2)
+    assert governor.allowed(0.01) == pytest.approx(0.21)
+    governor.record(3.0)
+    assert governor.factor == 1.0 and governor.allowed(0.01) == 1.0
+
+
+def _weak_case1(scale: float) -> FlightStructure:
+    modules = load_inventory("case1")
+    from dataclasses import replace
+
+    weak = tuple(replace(m, max_thrust=m.max_thrust * scale) for m in modules)
+    cells = np.array([(k % 6, k // 6) for k in range(30)])
+    return FlightStructure(weak, cells, 0.4)
+
+
+def test_governor_keeps_the_demand_reachable_where_the_full_reference_is_not():
+    """Hovering trimmed in the air with the aggressive reference's attitude and angular
+    acceleration at a point where the full demand is out of reach (max thrusts x 0.6): the
+    governed controller flies a scaled reference (scale < 1), its allocation is exact (status
+    ok, wrench produced exactly, every limit kept); without the governor the same demand is cut
+    by the lexicographic allocation.
+    """
+    structure = _weak_case1(0.6)
+    params = ControlParams.from_structure(structure)
+    t = 0.55  # roll and pitch near their peak angular acceleration
+    reference = AGGRESSIVE.sample(t)
+    state = make_state(reference.position, reference.velocity, euler_quaternion(0.0, 0.0, 0.0))
+    governed = Controller(params)
+    bare = Controller(params, governor=False)
+    out_bare = bare.step(state, reference, 0.01)
+    out = governed.step(state, reference, 0.01)
+    assert out_bare.status is not FaultStatus.OK  # the full demand is out of reach
+    assert out.status is FaultStatus.OK
+    assert 0.0 < out.reference_scale < 1.0 and out.governor_scale == out.reference_scale
+    np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-6)
+    norms = np.linalg.norm(out.forces, axis=1)
+    assert np.all(norms <= structure.max_thrusts * (1 + 1e-9))
+    # the scale is the certified one: a little more is out of reach
+    fraction = governed.allocator.reachable_fraction(
+        out.wrench, out_bare.wrench - out.wrench
+    ).fraction
+    assert fraction < 0.05
+
+
+def test_governor_rises_at_most_its_rate():
+    structure = _weak_case1(0.6)
+    params = ControlParams.from_structure(structure)
+    controller = Controller(params, governor_rate=1.0)
+    reference = AGGRESSIVE.sample(0.55)
+    state = make_state(reference.position, reference.velocity)
+    low = controller.step(state, reference, 0.01).governor_scale
+    easy = Hover(tuple(reference.position)).sample(0.0)  # level hover there: reachable
+    scales = [controller.step(state, easy, 0.01).governor_scale for _ in range(5)]
+    np.testing.assert_allclose(np.diff([low, *scales]), 0.01, atol=1e-9)
+
+
+def test_min_norm_is_not_governed():
+    structure = _weak_case1(0.6)
+    controller = Controller(ControlParams.from_structure(structure), allocation="min_norm")
+    reference = AGGRESSIVE.sample(0.55)
+    out = controller.step(make_state(reference.position, reference.velocity), reference, 0.01)
+    assert out.reference_scale == 1.0 and out.governor_scale == 1.0
