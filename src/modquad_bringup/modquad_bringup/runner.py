@@ -229,19 +229,24 @@ class RunResult:
 
     @property
     def touchdown_speed(self) -> float | None:
-        """m/s: the true downward speed at the first ground contact after lift-off -- the
-        larger of the samples at and just before the first one with the true z within
-        :data:`GROUND_CONTACT` of the ground (the impact is between them: at most g dt, 0.1 m/s
-        at 100 Hz, below the impact speed) -- None if there is none.
+        """m/s: the true downward speed at the first ground contact of the flight -- after
+        lift-off, or from the start for a flight that starts in the air: the larger of the
+        samples at and just before the first one with the true z within
+        :data:`GROUND_CONTACT` of the ground z = 0 (the impact is between them: at most g dt,
+        0.1 m/s at 100 Hz, below the impact speed) -- None if there is none.
         """
         z = self.states[:, 2]
-        above = np.flatnonzero(z > z[0] + LIFT_OFF_HEIGHT)
-        if not above.size:
-            return None
-        down = np.flatnonzero(z[above[0] :] <= GROUND_CONTACT)
+        if z[0] > GROUND_CONTACT:
+            first = 0
+        else:
+            above = np.flatnonzero(z > z[0] + LIFT_OFF_HEIGHT)
+            if not above.size:
+                return None
+            first = int(above[0])
+        down = np.flatnonzero(z[first:] <= GROUND_CONTACT)
         if not down.size:
             return None
-        k = above[0] + down[0]
+        k = first + int(down[0])
         return float(max(-self.states[k - 1, 5], -self.states[k, 5], 0.0))
 
 

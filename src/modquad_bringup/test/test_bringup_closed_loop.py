@@ -73,7 +73,9 @@ def test_hover_with_noise_is_deterministic_and_bounded(plus):
 
 
 def test_position_step_converges(plus):
-    config = RunConfig(duration=6.0, noise=NO_NOISE, initial_offset=(0.5, -0.5, 0.3))
+    # PD (integral_ratio 0): the step settles with the position loop's poles
+    pd = Gains(integral_ratio=0.0)
+    config = RunConfig(duration=6.0, noise=NO_NOISE, initial_offset=(0.5, -0.5, 0.3), gains=pd)
     result = run(plus, Hover((0.0, 0.0, 1.0)), config, np.random.default_rng(0))
     error = np.linalg.norm(result.states[:, 0:3] - [0.0, 0.0, 1.0], axis=1)
     assert error[0] == pytest.approx(math.sqrt(0.59))
@@ -81,6 +83,19 @@ def test_position_step_converges(plus):
     assert error[400:].max() < 0.01  # settled after 4 s
     # over-actuated: the lateral step needs no tilt of the structure
     assert result.tracking.attitude_max < 0.01
+
+
+def test_position_step_converges_with_the_default_integral_action(plus):
+    """The default PID (integral_ratio 4/27: poles -wp/3 (double) and -4 wp/3): the integral of
+    the step's error makes it overshoot once and settle with the slow pair, exp(-wp t / 3) --
+    the price of rejecting steady disturbances (a step of the reference in flight is a transient
+    the integral also sees; the take-off climb avoids one at the start).
+    """
+    config = RunConfig(duration=15.0, noise=NO_NOISE, initial_offset=(0.5, -0.5, 0.3))
+    result = run(plus, Hover((0.0, 0.0, 1.0)), config, np.random.default_rng(0))
+    error = np.linalg.norm(result.states[:, 0:3] - [0.0, 0.0, 1.0], axis=1)
+    assert error[-1] < 2e-3
+    assert error.max() <= error[0] + 1e-9  # no overshoot beyond the initial offset
 
 
 def test_takeoff_from_the_ground(plus):

@@ -78,7 +78,13 @@ def test_a_wrong_nominal_mass_sags_by_the_weight_error_over_kp(plus, mass_ratio)
     """
     params = ControlParams.from_structure(plus)
     nominal_mass = mass_ratio * params.mass
-    gains = Gains(gain_mode="fixed", nominal_mass=nominal_mass, feedforward_model="nominal")
+    # PD (the default integral action, issue 15, would trim the sag away)
+    gains = Gains(
+        gain_mode="fixed",
+        nominal_mass=nominal_mass,
+        feedforward_model="nominal",
+        integral_ratio=0.0,
+    )
     assert gains.integral_ratio == 0.0
     sag = (
         (params.mass - nominal_mass)

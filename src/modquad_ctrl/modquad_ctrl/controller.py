@@ -292,9 +292,12 @@ class ControlOutput:
     reference : the reference flown: the given one scaled by ``reference_scale`` towards the
         base attitude (:func:`.governor.scaled_reference`), on the landing profile while
         landing (None for the failsafes).
-    reference_scale : s in [0, 1], the phase blend times the governor factor.
-    governor_scale : the reference governor's factor g in [0, 1] (1: not limiting; always 1
-        without a governor).
+    reference_scale : the flown share of the reference's attitude excursion (and its rates), the
+        phase blend b times the governor's attitude factor g (:mod:`.governor`).
+    governor_scale : min(g, sigma) in [0, 1]: how much the governor slowed the reference this
+        period (1: not limiting; always 1 without a governor).
+    feedforward_scale : sigma in [0, 1], the certified share of the acceleration feed-forward
+        flown this period.
     safe_action : what the controller does instead of tracking (:data:`SAFE_LEVEL_DESCENT`,
         :data:`SAFE_THRUST_CUT`, :data:`SAFE_LARGEST_LIFT`, :data:`SAFE_BLIND_DESCENT`), or None.
     """
@@ -307,6 +310,7 @@ class ControlOutput:
     reference: Reference | None = None
     reference_scale: float = 1.0
     governor_scale: float = 1.0
+    feedforward_scale: float = 1.0
     safe_action: str | None = None
 
     @property
@@ -434,19 +438,22 @@ class Controller:
                 return _on_descent(flown, descent, base)
             return flown if climb is None else _on_climb(flown, climb)
 
-        target = blend * (self.reference_governor.allowed(dt) if self._governed else 1.0)
-        flown_scale, flown = target, scaled(target)
+        governor = self.reference_governor
+        share = blend * (governor.factor if self._governed else 1.0)
+        flown = scaled(share)
         wrench = compute_wrench(s, flown, self.params, self.gains, self.integral)
-        if self._governed and target > 0.0 and not self._fast_reachable(wrench):
-            base_reference = scaled(0.0)
-            base_wrench = compute_wrench(s, base_reference, self.params, self.gains, self.integral)
-            sigma = self._certified_fraction(base_wrench, wrench - base_wrench)
+        sigma = 1.0
+        if self._governed and share > 0.0 and not self._fast_reachable(wrench):
+            # feedback (and weight) fixed, the acceleration feed-forward scaled: the wrench is
+            # affine in sigma, so the certificate is exact
+            unforced = _without_acceleration(flown)
+            feedback = compute_wrench(s, unforced, self.params, self.gains, self.integral)
+            sigma = self._certified_fraction(feedback, wrench - feedback)
             if sigma < 1.0:
-                wrench = base_wrench + sigma * (wrench - base_wrench)
-                flown_scale = sigma * target
-                flown = scaled(flown_scale) if sigma > 0.0 else base_reference
+                wrench = feedback + sigma * (wrench - feedback)
+                flown = _with_acceleration_scaled(flown, sigma)
         if self._governed and blend > 0.0:
-            self.reference_governor.record(flown_scale / blend)
+            governor.advance(sigma, dt)
         allocation = self.allocator.allocate(wrench, self.availability, up)
         safe_action = None
         if allocation.status is FaultStatus.UNDER_ACTUATED:
@@ -470,8 +477,9 @@ class Controller:
             allocation,
             phase=phase,
             reference=flown,
-            reference_scale=flown_scale,
-            governor_scale=self.reference_governor.factor if self._governed else 1.0,
+            reference_scale=share,
+            governor_scale=min(governor.factor, sigma) if self._governed else 1.0,
+            feedforward_scale=sigma,
             safe_action=safe_action,
         )
 
@@ -623,6 +631,33 @@ def _hold(state: FloatArray) -> Reference:
     """A reference at ``state``'s position at rest (what an idle structure holds)."""
     zero = np.zeros(3)
     return Reference(state[0:3].copy(), zero, zero, state[6:10].copy(), zero, zero)
+
+
+def _without_acceleration(flown: Reference) -> Reference:
+    """``flown`` without its linear and angular acceleration (the feed-forward the governor
+    scales).
+    """
+    zero = np.zeros(3)
+    return Reference(
+        flown.position,
+        flown.velocity,
+        zero,
+        flown.quaternion,
+        flown.angular_velocity,
+        zero.copy(),
+    )
+
+
+def _with_acceleration_scaled(flown: Reference, sigma: float) -> Reference:
+    """``flown`` with its linear and angular acceleration times ``sigma``."""
+    return Reference(
+        flown.position,
+        flown.velocity,
+        sigma * flown.acceleration,
+        flown.quaternion,
+        flown.angular_velocity,
+        sigma * flown.angular_acceleration,
+    )
 
 
 def _on_climb(flown: Reference, climb: tuple[FloatArray, FloatArray, FloatArray]) -> Reference:

@@ -15,24 +15,33 @@ neglects the rate of change of the Jacobians, which vanishes at s = 0 and s = 1)
 reference itself, s = 0 the base reference: level, no attitude, angular or linear acceleration
 feed-forward.
 
-**The governor** (issue 15): the wrench the controller demands for a reference scaled by s,
-u(s), is feed-forward + feedback; with the thrust limits binding, u(1) may lie outside the
-reachable set R = {W F : |F_i| <= T_i}. Rather than let the allocation saturate, the governor
-flies the largest s it can certify: with u_0 = u(0) (position feedback, weight, the attitude
-feedback to the base) and u_t = u(t) for the target t (the phase blend times the governor's
-previous factor raised by at most ``rate`` per second), the reachability certificate of the
-allocator (:meth:`~.fault_tolerant.FaultTolerantAllocator.reachable_fraction`) gives the largest
-sigma in [0, 1] with u_0 + sigma (u_t - u_0) in R -- solved at its lower end, bounded from above
-by a support-function certificate. The controller then flies that wrench (exactly reachable, so
-the allocation keeps every priority level whole) and reports s = sigma t as the flown scale (the
-reference it publishes is the one scaled by s; the wrench u_0 + sigma (u_t - u_0) equals u(s) to
-first order in the attitude excursion, exactly at sigma = 1). When u_0 itself is out of reach
-(the weight cannot be carried, a take-off thrust above the limits) sigma = 0 and the lexicographic
-allocation decides what is kept. The governor's own factor g = s / blend falls at once and rises
-at most ``rate`` per second, so a reference that was slowed comes back smoothly.
+**The governor** (issue 15): with the thrust limits binding, the wrench the controller demands,
+feed-forward + feedback, may lie outside the reachable set R = {W F : |F_i| <= T_i}. Rather than
+let the allocation saturate, the governor slows the reference, in two parts:
 
-Cost: nothing beyond the allocation while pinv(W) u_t keeps every limit (the fast path); one
-certificate (a few dual Newton solves on 6 variables) otherwise.
+* each period, the **acceleration feed-forward** (the reference's linear and angular
+  acceleration, the terms M a and J_S R^T R_d w_d' of the control law) is flown at the largest
+  share sigma in [0, 1] that keeps u_fb + sigma u_ff in R: u_fb the wrench without those terms
+  (position and attitude feedback, the weight, the gyroscopic term), u_ff the rest. The wrench is
+  affine in sigma, so the allocator's reachability certificate
+  (:meth:`~.fault_tolerant.FaultTolerantAllocator.reachable_fraction`: the lower end solved
+  exactly, the upper end bounded by a support-function certificate) gives sigma exactly, and the
+  controller flies u_fb + sigma u_ff -- exactly reachable, so the allocation keeps every priority
+  level whole. The pose reference is not moved (a reference that jumps back would add feedback
+  torque, the opposite of what is wanted); when u_fb itself is out of reach sigma = 0 and the
+  lexicographic allocation decides what is kept.
+* over time, the **attitude excursion** is scaled by a factor g (the reference scaled towards
+  the base as above): g falls at ``rate`` per second while even the feedback alone is out of
+  reach (sigma = 0), is held while the feed-forward is cut in part, and rises back at the same
+  rate while sigma = 1. So a reference the structure cannot follow is flown smaller (its
+  angular accelerations scale with g) and recovers smoothly when it can; a feed-forward cut
+  alone does not shrink the attitude reference (on the 6 x 5 case1 block at 0.65 of its max
+  thrusts on the aggressive reference, that keeps every allocation exact with the attitude
+  tracking of the ungoverned flight, where a g falling with any cut flew it 40 % smaller).
+
+The governor scale reported is min(g, sigma). Cost: nothing beyond the allocation while pinv(W) u
+keeps every limit (the fast path); one more control-law evaluation and one certificate (a few
+dual Newton solves on 6 variables) otherwise.
 """
 
 from __future__ import annotations
@@ -50,7 +59,7 @@ from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
 
-#: 1/s: default largest rise rate of the governor factor (0 -> 1 in 1 s, the phase blend time).
+#: 1/s: default rate of the governor's attitude factor (1 -> 0 in 1 s, the phase blend time).
 DEFAULT_GOVERNOR_RATE = 1.0
 _SMALL_ANGLE = 1e-6  # rad, below which the Jacobians use their series
 
@@ -130,12 +139,12 @@ def scaled_reference(reference: Reference, base: npt.ArrayLike, s: float) -> Ref
 
 @dataclass
 class ReferenceGovernor:
-    """The governor's memory: its factor g in [0, 1] (module docstring).
+    """The governor's memory: the attitude factor g in [0, 1] (module docstring).
 
     Attributes
     ----------
-    rate : 1/s, largest rise of g per second (> 0).
-    factor : g, the share of the phase blend flown in the last period (1: not limiting).
+    rate : 1/s, how fast g falls while the feed-forward is cut and rises back (> 0).
+    factor : g, the share of the (blended) attitude excursion flown.
     """
 
     rate: float = DEFAULT_GOVERNOR_RATE
@@ -145,13 +154,16 @@ class ReferenceGovernor:
         if not (math.isfinite(self.rate) and self.rate > 0.0):
             raise GovernorError(f"governor rate must be finite and > 0 1/s, got {self.rate}")
 
-    def allowed(self, dt: float) -> float:
-        """The most g may be this period: the last factor raised by ``rate`` dt, at most 1."""
-        return min(1.0, self.factor + self.rate * dt)
-
-    def record(self, factor: float) -> None:
-        """Keep the factor flown this period (clipped to [0, 1])."""
-        self.factor = min(max(float(factor), 0.0), 1.0)
+    def advance(self, sigma: float, dt: float) -> None:
+        """After a period of ``dt`` s in which the feed-forward was flown at ``sigma``: g falls
+        by ``rate`` dt when sigma = 0, rises by it when sigma = 1, else stays (clipped to
+        [0, 1]).
+        """
+        step = self.rate * dt
+        if sigma >= 1.0:
+            self.factor = min(self.factor + step, 1.0)
+        elif sigma <= 0.0:
+            self.factor = max(self.factor - step, 0.0)
 
     def reset(self) -> None:
         """Forget the memory (a new flight): g = 1."""

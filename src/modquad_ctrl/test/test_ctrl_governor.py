@@ -54,7 +54,7 @@ def test_right_jacobian_maps_the_rotation_vector_rate_to_body_rates():
 
 
 def test_scaled_reference_ends_and_its_rates():
-    """s = 1 is the reference, s = 0 the base (level, no feed-forward), and in between the body
+    """A scale of 1 is the reference, 0 the base (level, no feed-forward), and in between the body
     rates are those of the curve R_b Exp(s phi(t)) (numeric derivative).
     """
     base = euler_quaternion(0.0, 0.0, 0.2)
@@ -86,10 +86,12 @@ def test_governor_memory():
     with pytest.raises(GovernorError):
         ReferenceGovernor(rate=0.0)
     governor = ReferenceGovernor(rate=1.0)
-    governor.record(0.2)
-    assert governor.allowed(0.01) == pytest.approx(0.21)
-    governor.record(3.0)
-    assert governor.factor == 1.0 and governor.allowed(0.01) == 1.0
+    governor.advance(0.0, 0.1)  # even the feedback was out of reach: the attitude shrinks
+    assert governor.factor == pytest.approx(0.9)
+    governor.advance(0.5, 0.1)  # the feed-forward cut in part: held
+    assert governor.factor == pytest.approx(0.9)
+    governor.advance(1.0, 0.5)  # reachable: back up, at most 1
+    assert governor.factor == 1.0
 
 
 def _weak_case1(scale: float) -> FlightStructure:
@@ -101,50 +103,63 @@ def _weak_case1(scale: float) -> FlightStructure:
     return FlightStructure(weak, cells, 0.4)
 
 
-def test_governor_keeps_the_demand_reachable_where_the_full_reference_is_not():
-    """Hovering trimmed in the air with the aggressive reference's attitude and angular
-    acceleration at a point where the full demand is out of reach (max thrusts x 0.6): the
-    governed controller flies a scaled reference (scale < 1), its allocation is exact (status
-    ok, wrench produced exactly, every limit kept); without the governor the same demand is cut
-    by the lexicographic allocation.
+def _on_reference(reference):
+    """The state exactly on ``reference`` (pose, velocity, body rates): no feedback."""
+    return make_state(
+        reference.position, reference.velocity, reference.quaternion, reference.angular_velocity
+    )
+
+
+def test_governor_scales_the_feed_forward_to_keep_the_demand_reachable():
+    """On the aggressive reference's pose at a peak of its angular acceleration, with max thrusts
+    x 0.6: the full demand (feedback 0 + feed-forward) is out of reach. The governed controller
+    flies the certified share sigma of the acceleration feed-forward: its allocation is exact
+    (status ok, the wrench produced, every limit kept), a little more would be out of reach;
+    without the governor the same demand is cut by the lexicographic allocation.
     """
     structure = _weak_case1(0.6)
     params = ControlParams.from_structure(structure)
-    t = 0.55  # roll and pitch near their peak angular acceleration
-    reference = AGGRESSIVE.sample(t)
-    state = make_state(reference.position, reference.velocity, euler_quaternion(0.0, 0.0, 0.0))
+    reference = AGGRESSIVE.sample(0.55)
+    state = _on_reference(reference)
+    out_bare = Controller(params, governor=False).step(state, reference, 0.01)
     governed = Controller(params)
-    bare = Controller(params, governor=False)
-    out_bare = bare.step(state, reference, 0.01)
     out = governed.step(state, reference, 0.01)
     assert out_bare.status is not FaultStatus.OK  # the full demand is out of reach
     assert out.status is FaultStatus.OK
-    assert 0.0 < out.reference_scale < 1.0 and out.governor_scale == out.reference_scale
+    assert 0.0 < out.feedforward_scale < 1.0
+    assert out.governor_scale == out.feedforward_scale and out.reference_scale == 1.0
     np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-6)
     norms = np.linalg.norm(out.forces, axis=1)
     assert np.all(norms <= structure.max_thrusts * (1 + 1e-9))
-    # the scale is the certified one: a little more is out of reach
-    fraction = governed.allocator.reachable_fraction(
-        out.wrench, out_bare.wrench - out.wrench
-    ).fraction
-    assert fraction < 0.05
+    # the flown reference carries the scaled accelerations, the pose unchanged
+    np.testing.assert_allclose(
+        out.reference.angular_acceleration,
+        out.feedforward_scale * reference.angular_acceleration,
+    )
+    np.testing.assert_array_equal(out.reference.quaternion, reference.quaternion)
+    # sigma is the certified one: a little more is out of reach
+    rest = governed.allocator.reachable_fraction(out.wrench, out_bare.wrench - out.wrench)
+    assert rest.fraction < 0.05
 
 
-def test_governor_rises_at_most_its_rate():
+def test_governor_shrinks_the_attitude_only_when_the_feedback_is_out_of_reach():
     structure = _weak_case1(0.6)
-    params = ControlParams.from_structure(structure)
-    controller = Controller(params, governor_rate=1.0)
+    controller = Controller(ControlParams.from_structure(structure), governor_rate=1.0)
     reference = AGGRESSIVE.sample(0.55)
-    state = make_state(reference.position, reference.velocity)
-    low = controller.step(state, reference, 0.01).governor_scale
-    easy = Hover(tuple(reference.position)).sample(0.0)  # level hover there: reachable
-    scales = [controller.step(state, easy, 0.01).governor_scale for _ in range(5)]
-    np.testing.assert_allclose(np.diff([low, *scales]), 0.01, atol=1e-9)
+    tilted = make_state(reference.position, reference.velocity)  # level, 30 deg off it
+    factors = [controller.step(tilted, reference, 0.01) for _ in range(3)]
+    assert [out.feedforward_scale for out in factors] == [0.0, 0.0, 0.0]
+    np.testing.assert_allclose([out.reference_scale for out in factors], [1.0, 0.99, 0.98])
+    on = _on_reference(Hover(tuple(reference.position)).sample(0.0))
+    easy = Hover(tuple(reference.position)).sample(0.0)
+    out = controller.step(on, easy, 0.01)
+    assert out.feedforward_scale == 1.0
+    assert controller.reference_governor.factor == pytest.approx(0.98)
 
 
 def test_min_norm_is_not_governed():
     structure = _weak_case1(0.6)
     controller = Controller(ControlParams.from_structure(structure), allocation="min_norm")
     reference = AGGRESSIVE.sample(0.55)
-    out = controller.step(make_state(reference.position, reference.velocity), reference, 0.01)
+    out = controller.step(_on_reference(reference), reference, 0.01)
     assert out.reference_scale == 1.0 and out.governor_scale == 1.0
