@@ -148,10 +148,14 @@ def inner_polytope(limits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_dual(allocator: ThrustLimitedAllocator, limits: np.ndarray, warm: bool) -> Solver:
+    from modquad_ctrl.priority import allocate_limited  # the solver without the input checks
+
     state = {"lambda": None}
+    matrix, pseudo_inverse = allocator.matrix, allocator.pseudo_inverse
 
     def solve(u: np.ndarray) -> np.ndarray:
-        result = allocator.allocate(u, limits, state["lambda"] if warm else None)
+        lam = state["lambda"] if warm else None
+        result = allocate_limited(matrix, pseudo_inverse, limits, u, lam)
         if result.iterations:
             state["lambda"] = result.multiplier
         return result.forces.ravel()
