@@ -57,6 +57,7 @@ lexicographic to its tolerances; the tests check each stage against an independe
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 import math
 
@@ -161,23 +162,19 @@ DEFAULT_PRIORITY = Priority()
 
 @dataclass(frozen=True, eq=False)
 class _Stage:
-    """One level's stage once solved: ``component`` (m,) the kept level coordinates, ``forces``
-    (n, 3) exact forces of this stage's problem at the kept point, ``multiplier`` the
-    max-fraction multiplier and ``exact_multiplier`` that of the exact solve (the next cycle's
-    warm starts; None if none was solved).
+    """One level's stage once solved: ``level`` its record (``fraction`` = ``kept`` until the
+    refill), ``component`` (m,) the kept level coordinates, ``forces`` (n, 3) exact forces of
+    this stage's problem at the kept point.
     """
 
-    name: str
-    basis: FloatArray
-    demand: FloatArray
-    anchor: FloatArray
-    anchor_zero: bool
-    kept: float
-    bound: float
+    level: LevelResult
     component: FloatArray
     forces: FloatArray
-    multiplier: FloatArray | None
-    exact_multiplier: FloatArray | None
+
+    @property
+    def kept(self) -> float:
+        """s_k of the stage."""
+        return self.level.kept
 
 
 #: Warm starts of one stage: (max-fraction mu, exact-solve lambda).
@@ -292,21 +289,10 @@ def _lexicographic(
     status, scale = AllocationStatus.EXACT, 1.0
     for stage, fraction in zip(stages, fractions, strict=True):
         if fraction < 1.0:
-            status, scale = _STATUS_OF_LEVEL[stage.name], fraction
+            status, scale = _STATUS_OF_LEVEL[stage.level.name], fraction
             break
     levels = tuple(
-        LevelResult(
-            stage.name,
-            stage.basis,
-            stage.demand,
-            stage.anchor,
-            stage.anchor_zero,
-            stage.kept,
-            stage.bound,
-            fraction,
-            stage.multiplier,
-            stage.exact_multiplier,
-        )
+        dataclasses.replace(stage.level, fraction=fraction)
         for stage, fraction in zip(stages, fractions, strict=True)
     )
     return _result(
@@ -369,20 +355,10 @@ def _solve_stage(
                 forces = solve.forces if solve.reachable else None
                 exact = solve.multiplier
             if forces is not None:
-                stage = _Stage(
-                    name,
-                    basis,
-                    demand,
-                    anchor,
-                    anchor_zero,
-                    1.0,
-                    1.0,
-                    demand,
-                    forces,
-                    None,
-                    exact,
+                level = LevelResult(
+                    name, basis, demand, anchor, anchor_zero, 1.0, 1.0, 1.0, None, exact
                 )
-                return stage, iterations
+                return _Stage(level, demand, forces), iterations
             continue
         end = furthest(
             problem, fixed, target(shortfall, above_too=False), backoff, (start[0],), start[1]
@@ -393,7 +369,7 @@ def _solve_stage(
             kept, forces = 0.0, previous  # nothing beyond the anchor: keep it
         if forces is not None:
             component = demand if kept == 1.0 else anchor + kept * shortfall
-            stage = _Stage(
+            level = LevelResult(
                 name,
                 basis,
                 demand,
@@ -401,12 +377,11 @@ def _solve_stage(
                 anchor_zero,
                 kept,
                 end.bound,
-                component,
-                forces,
+                kept,
                 end.multiplier,
                 end.exact_multiplier,
             )
-            return stage, iterations
+            return _Stage(level, component, forces), iterations
     raise AssertionError("the fallback anchor is always reachable")  # pragma: no cover
 
 
