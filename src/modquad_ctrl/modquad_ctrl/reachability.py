@@ -42,7 +42,7 @@ SEARCH_TOLERANCE = 1e-4
 #: Bound on s* - s_delta of the first round of :func:`max_fraction` (delta sum r_i^2 / 2).
 FRACTION_GAP = 0.01
 #: Newton steps of :func:`max_fraction` (all rounds).
-FRACTION_ITERATIONS = 40
+FRACTION_ITERATIONS = 60
 #: Rounds of :func:`max_fraction` (delta cut 100-fold between them).
 FRACTION_ROUNDS = 2
 #: Below this a fraction counts as 0.
@@ -373,7 +373,8 @@ def furthest(
     resolution: float = 0.0,
 ) -> Furthest:
     """The kept point of a line fixed + s ``scaled``, s in [0, 1]: s = 1 when that end is
-    reachable (one exact dual solve first); else s = (1 - ``backoff``) s_delta of
+    reachable (one exact dual solve first); none when the line is reachable only beyond s = 1;
+    else s = (1 - ``backoff``) s_delta of
     :func:`max_fraction` with the exact forces there -- the regularised optimum's own when
     ``backoff`` is 0 (within the limits, on the line to 1e-9), else the min-norm forces of an
     exact dual solve, halved towards 0 while that fails (an optimum short of convergence).
@@ -398,6 +399,10 @@ def furthest(
             return Furthest(
                 1.0, 1.0, solve.forces, top.multiplier, None, solve.multiplier, iterations
             )
+        if top.reached >= 1.0:
+            # the forces reach the line only beyond its end and its end is not reachable: the
+            # reachable part of the line lies past s = 1 (its start is out of reach too)
+            return Furthest(0.0, 1.0, None, top.multiplier, None, None, iterations)
     bound = min(top.value, 1.0)
     certificate = top.certificate if top.value <= 1.0 else None
     fraction = (1.0 - backoff) * min(top.reached, bound)

@@ -248,3 +248,15 @@ def test_fault_tolerant_reachable_fraction_counts_the_stuck_module():
     )
     out = allocator.allocate(target, availability, case.up)
     assert out.status is FaultStatus.OK  # the certified fraction is reachable
+
+
+def test_a_lateral_line_reachable_only_beyond_its_end_falls_back_to_its_anchor():
+    # seed 7 case 57: with the weight support and torque kept whole, the lateral line from 0
+    # enters the reachable set only at s ~ 2.6 (the allocator took the forces there for s = 1,
+    # status "exact" with a 70 N wrench error); now the anchor-0 line is rejected and the level
+    # starts from the torque stage's forces
+    case = random_cases(58, seed=7)[57]
+    result = _allocate(case, "weight_first")
+    assert result.status is AllocationStatus.LATERAL_LIMITED
+    assert not result.levels[2].anchor_zero
+    _assert_levels(case, result, PRIORITY_MARGIN)
