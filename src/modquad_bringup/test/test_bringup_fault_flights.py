@@ -100,7 +100,7 @@ def test_rim_module_fault_keeps_tracking(case1, baseline, fault):
 def test_weight_not_carried_descends_level(case1, priority):
     # all weak at 50 %: 900 N of the 990 N weight (case1 hovers at 55 % of its max thrust).
     # torque_first keeps the attitude exactly; weight_first keeps the most weight support and
-    # spends its margin (5 %) on the torque: level to 2 deg (1.9 measured,
+    # spends its margin (5 %) on the torque: level to 2 deg (1.2 measured,
     # benchmarks/bench_priority_order.py, flight F1) and a descent no faster
     faults = tuple(ModuleFault(m.id, 1.0, "weak", 0.5) for m in case1.modules)
     result = run(

@@ -205,6 +205,19 @@ def compute_wrench(
     params, gains : the structure and the gains.
     integral : (3,) int e_p dt, m s, world frame (None = zeros); see :func:`integrate_error`.
     """
+    return wrench_and_rotation(state, reference, params, gains, integral)[0]
+
+
+def wrench_and_rotation(
+    state: npt.ArrayLike,
+    reference: Reference,
+    params: ControlParams,
+    gains: Gains,
+    integral: npt.ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """(:func:`compute_wrench`, R (3, 3) structure -> world of ``state``): the rotation the
+    wrench was computed with, whose last row R^T e_z the allocation ranks weight support along.
+    """
     s = np.asarray(state, dtype=np.float64)
     rotation = quaternion_to_rotation(s[6:10])
     rates = s[10:13]
@@ -236,7 +249,7 @@ def compute_wrench(
         relative = rotation.T @ reference.rotation
         feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
         torque = torque + np.cross(rates, j_ff @ rates) - j_ff @ feed
-    return np.concatenate([rotation.T @ force_world, torque])
+    return np.concatenate([rotation.T @ force_world, torque]), rotation
 
 
 def integrate_error(
@@ -325,9 +338,10 @@ class Controller:
         """
         if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
             return self.hover()
-        wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
-        up = quaternion_to_rotation(np.asarray(state, dtype=np.float64)[6:10])[2]  # R^T e_z
-        allocation = self.allocator.allocate(wrench, self.availability, up)
+        wrench, rotation = wrench_and_rotation(
+            state, reference, self.params, self.gains, self.integral
+        )
+        allocation = self.allocator.allocate(wrench, self.availability, rotation[2])  # R^T e_z
         command = inverse_kinematics(allocation.forces, self.last_command)
         if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
@@ -364,5 +378,6 @@ __all__ = [
     "GainsError",
     "attitude_errors",
     "compute_wrench",
+    "wrench_and_rotation",
     "integrate_error",
 ]
