@@ -224,6 +224,19 @@ def compute_wrench(
     params, gains : the structure and the gains.
     integral : (3,) int e_p dt, m s, world frame (None = zeros); see :func:`integrate_error`.
     """
+    return wrench_and_rotation(state, reference, params, gains, integral)[0]
+
+
+def wrench_and_rotation(
+    state: npt.ArrayLike,
+    reference: Reference,
+    params: ControlParams,
+    gains: Gains,
+    integral: npt.ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """(:func:`compute_wrench`, R (3, 3) structure -> world of ``state``): the rotation the
+    wrench was computed with, whose last row R^T e_z the allocation ranks weight support along.
+    """
     s = np.asarray(state, dtype=np.float64)
     rotation = quaternion_to_rotation(s[6:10])
     rates = s[10:13]
@@ -255,7 +268,7 @@ def compute_wrench(
         relative = rotation.T @ reference.rotation
         feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
         torque = torque + np.cross(rates, j_ff @ rates) - j_ff @ feed
-    return np.concatenate([rotation.T @ force_world, torque])
+    return np.concatenate([rotation.T @ force_world, torque]), rotation
 
 
 def integrate_error(
@@ -425,8 +438,6 @@ class Controller:
         self.last_good_state = s.copy()
         if phase.idle:
             return self._idle(s, phase)
-        rotation = quaternion_to_rotation(s[6:10])
-        up = rotation[2]  # R^T e_z
         descent = tracker.descent if phase is FlightPhase.LANDING else None
         climb = tracker.climb.sample() if tracker.climb is not None else None
         base = tracker.base_quaternion()
@@ -441,7 +452,8 @@ class Controller:
         governor = self.reference_governor
         share = blend * (governor.factor if self._governed else 1.0)
         flown = scaled(share)
-        wrench = compute_wrench(s, flown, self.params, self.gains, self.integral)
+        wrench, rotation = wrench_and_rotation(s, flown, self.params, self.gains, self.integral)
+        up = rotation[2]  # R^T e_z
         sigma = 1.0
         if self._governed and share > 0.0 and not self._fast_reachable(wrench):
             # feedback (and weight) fixed, the acceleration feed-forward scaled: the wrench is
@@ -705,6 +717,7 @@ __all__ = [
     "attitude_errors",
     "compute_wrench",
     "integral_force",
+    "wrench_and_rotation",
     "integrate_error",
     "SAFE_BLIND_DESCENT",
     "SAFE_LARGEST_LIFT",
