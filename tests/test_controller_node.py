@@ -407,13 +407,15 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
         listener.close()
 
 
-def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
+def test_stale_odometry_gets_the_open_loop_descent_and_recovers(
     ros, start_executable, tmp_path, plus
 ):
     """controller_node alone (no simulator): the test is its /odom source. While /odom flows the
     controller answers each one; when it stops for odom_timeout of the node's (wall) clock, the
-    controller commands the hover wrench on its own timer and says so on ~/status; the next
-    /odom ends the failsafe.
+    controller flies the open-loop descent on its own timer (issue 15: it used to command the
+    hover wrench, which held a blind structure up; the assertion on the hover thrust is replaced
+    by the descent's) and says so on ~/status with one text while it lasts; the next /odom ends
+    the failsafe.
     """
     from std_msgs.msg import String
 
@@ -450,12 +452,16 @@ def test_stale_odometry_gets_the_hover_failsafe_and_recovers(
             assert ros.spin_until(lambda k=k: len(listener.commands) >= k, timeout=10.0)
         answered = {ns(c.header.stamp) for c in listener.commands}
         assert answered == {k * 10_000_000 for k in range(1, 6)}
-        # silence: failsafe commands stamped with the node's clock, hovering thrust
+        # silence: failsafe commands stamped with the node's clock, a descent: less than the
+        # weight while the descent speeds up (by the landing acceleration, 1 m/s^2)
         assert ros.spin_until(lambda: any("failsafe: no /odom" in s for s in statuses), 10.0)
         assert ros.spin_until(lambda: len(listener.commands) >= 8, timeout=10.0)
         failsafe = listener.commands[-1]
         assert ns(failsafe.header.stamp) not in answered
-        assert sum(failsafe.thrust) == pytest.approx(plus.total_mass * 9.81, rel=1e-6)
+        weight = plus.total_mass * 9.81
+        assert weight - plus.total_mass * 1.0 - 1e-6 <= sum(failsafe.thrust) < weight
+        # one status text for the whole failsafe: no counter in it
+        assert len({s for s in statuses if "failsafe" in s}) == 1, statuses
         send_odom(6)
         assert ros.spin_until(lambda: statuses and "failsafe" not in statuses[-1], timeout=10.0)
         assert ctrl.wait_for_output("good /odom again after the failsafe", 5.0)

@@ -10,6 +10,22 @@ controller_node:
     # (subscribe /reference, trajectory_msgs/MultiDOFJointTrajectory). Read-only.
     trajectory: hover
     height: 1.0                 # m, world z of the built-in trajectories
+    # six_dof's attitude sinusoids (read-only): roll, pitch, yaw amplitudes (deg) and periods (s)
+    # (the study's aggressive reference: [20.0, 20.0, 40.0] and [2.0, 2.5, 3.0])
+    attitude_amplitude: [5.0, 5.0, 10.0]
+    attitude_period: [4.0, 5.0, 6.0]
+    # Flight phases (read-only; README "Flight phases"): on_ground -> takeoff -> flight ->
+    # landing -> landed. auto_takeoff: take off at the first /odom (external trajectory: at the
+    # first /reference); false: wait for the takeoff service. Landing (the land service)
+    # descends at descent_speed (<= 0.5 m/s) and reaches the ground at touchdown_speed (<= 0.3).
+    auto_takeoff: true
+    ground_height: 0.0          # m, world z of the mass centre resting on the ground
+    descent_speed: 0.4          # m/s
+    touchdown_speed: 0.2        # m/s
+    # Reference governor (read-only, thrust_limited only): the acceleration feed-forward scaled
+    # so the demanded wrench stays reachable, the attitude shrunk while even the feedback is not.
+    reference_governor: true
+    diagnostics_period: 1.0     # s of the node clock between /diagnostics heartbeats (0 = off)
     # Gains as closed-loop frequencies times the gain model's mass M_g and inertia J_g (below):
     # the structure's M and J_S with gain_mode scaled (every structure gets the same poles),
     # nominal_mass / nominal_inertia with fixed (dynamic: ros2 param set works in flight).
@@ -38,7 +54,7 @@ controller_node:
     nominal_mass: 1.0           # kg (0.01 .. 10000)
     nominal_inertia: [0.05, 0.05, 0.1]  # kg m^2, principal moments x, y, z (1e-6 .. 1e5)
     feedforward_model: "true"   # true | nominal | none (quoted: YAML would read a boolean)
-    odom_timeout: 0.5           # s of the node clock without /odom -> hover failsafe (0 = off)
+    odom_timeout: 0.2           # s of the node clock without /odom -> open-loop descent (0 = off)
     future_stamp_tolerance: 0.05  # s (0 .. 10); an /odom stamped later than clock + this: rejected
     world_frame: world
     structure_frame: structure

@@ -12,9 +12,10 @@ the take-off climb or the landing profile; with velocity and acceleration). A re
 Flight phases (:mod:`.flight_phases`, README "Flight phases"): on_ground -> takeoff -> flight ->
 landing -> landed, derived from /odom and the commanded lift; services ``takeoff`` and ``land``
 (std_srvs/Trigger) request them (refused with the reason when the phase cannot take them);
-``auto_takeoff`` (default true) requests the take-off at the first /odom. The phase, whether
-the structure is airborne, the governor scale and the allocation status are on ``/diagnostics``
-(diagnostic_msgs/DiagnosticArray, :mod:`.supervision`).
+``auto_takeoff`` (default true) requests the take-off at the first /odom (with
+``trajectory:=external``, at the first /reference: until then there is nowhere to go). The
+phase, whether the structure is airborne, the governor scale and the allocation status are on
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, :mod:`.supervision`).
 
 A new structure is taken at once while the current one has not flown yet (no /odom answered);
 otherwise it is held pending and taken when the simulator flies it: on the first valid
@@ -113,7 +114,7 @@ from .conversions import (
 from .fault_tolerant import ModuleAvailability, updated_availability
 from .flight_phases import MAX_DESCENT_SPEED, MAX_TOUCHDOWN_SPEED, PhaseSettings
 from .priority import DEFAULT_PRIORITY, Priority, PRIORITY_ORDERS
-from .supervision import ERROR, FlightReport, OK
+from .supervision import ERROR, FlightReport, WARN
 from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
 
 TRAJECTORY_CHOICES = TRAJECTORY_NAMES + ("external",)
@@ -135,6 +136,8 @@ def _choice(description: str, choices: tuple[str, ...], read_only: bool) -> Para
 
 _DEFAULT_GAINS = Gains()
 _DEFAULT_PHASES = PhaseSettings()
+#: s of the node's clock without /odom before the failsafe (20 control periods at 100 Hz).
+ODOM_TIMEOUT = 0.2
 #: /module_states kept per flight, by stamp, for pairing with /odom (a few periods of slack).
 STATES_KEPT = 32
 
@@ -242,8 +245,10 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
             False,
         ),
     ),
+    # below the simulator's command_timeout (0.5 s): the descent starts before a link-loss
+    # thrust decay would
     "odom_timeout": (
-        0.5,
+        ODOM_TIMEOUT,
         float_descriptor(
             "s of the node's clock without /odom before the open-loop descent failsafe (0 = off)",
             0.0,
@@ -448,6 +453,10 @@ class ControllerNode(GuardedNode):
         self.allocation = str(values["allocation"])
         self.priority = priority_from(values)
         self.phases = phases_from(values)
+        # an external reference: the take-off waits for the first /reference (somewhere to go)
+        self.takeoff_on_reference = values["trajectory"] == "external" and self.phases.auto_takeoff
+        if self.takeoff_on_reference:
+            self.phases = replace(self.phases, auto_takeoff=False)
         self.governor = bool(values["reference_governor"])
         self.period = 1.0 / float(values["control_rate"])
         self.mode = str(values["trajectory"])
@@ -470,14 +479,11 @@ class ControllerNode(GuardedNode):
         self.report: FlightReport | None = None
         self.report_key: tuple[object, ...] | None = None
         self.governor_min = 1.0  # smallest governor factor since the last publication
-        logger = self.get_logger()
-        # status lines throttled per text: a status flapping between two values every period
-        # is logged once per WARN_PERIOD each, not 100 times a second
-        self.status_logs = {
-            OK: KeyedThrottle(logger.info, WARN_PERIOD),
-            ERROR: KeyedThrottle(logger.error, WARN_PERIOD),
-        }
-        self.warning_log = KeyedThrottle(logger.warning, WARN_PERIOD)
+        # Lines throttled per key (a status flapping between two values every period is logged
+        # once per WARN_PERIOD each, not 100 times a second). The throttle only gates: each
+        # severity is logged from a call site of its own (rclpy's rule).
+        self.gated: list[str] = []
+        self.gate = KeyedThrottle(self.gated.append, WARN_PERIOD)
 
         self.status_pub = self.create_publisher(String, "~/status", LATCHED_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -541,6 +547,11 @@ class ControllerNode(GuardedNode):
     def _warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
 
+    def _warn_keyed(self, key: str, text: str) -> None:
+        """A warning throttled per ``key`` (several kinds of bad input share this call site)."""
+        if self.gate(key, text):
+            self.get_logger().warning(self.gated.pop())
+
     def _on_structure(self, msg: FlightStructureMsg) -> None:
         known = [f.structure_id for f in (self.flight, self.pending) if f is not None]
         if msg.structure_id in known:
@@ -569,6 +580,8 @@ class ControllerNode(GuardedNode):
             ),
             module_ids=tuple(m.id for m in structure.modules),
         )
+        if self.takeoff_on_reference and self.external is not None:
+            flight.controller.request_takeoff()
         summary = (
             f"structure {msg.structure_id!r} "
             f"({structure.n} modules, {structure.total_mass:.2f} kg)"
@@ -591,7 +604,7 @@ class ControllerNode(GuardedNode):
         n = flight.controller.params.n
         arrays = (msg.tilt, msg.twist, msg.thrust, msg.available_max_thrust, msg.health)
         if any(len(a) != n for a in arrays):
-            self.warning_log(
+            self._warn_keyed(
                 "module_states lengths",
                 f"rejected /module_states of {msg.structure_id[:64]!r}: {n} modules expected, got "
                 f"arrays of {[len(a) for a in arrays]}",
@@ -609,7 +622,7 @@ class ControllerNode(GuardedNode):
                 actuators,
             )
         except ModquadError as error:
-            self.warning_log("module_states values", f"rejected /module_states: {error}")
+            self._warn_keyed("module_states values", f"rejected /module_states: {error}")
             return None
 
     def _on_module_states(self, msg: ModuleStateArray) -> None:
@@ -691,9 +704,16 @@ class ControllerNode(GuardedNode):
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
-            self.external = reference_from_msg(msg)
+            reference = reference_from_msg(msg)
         except ModquadError as error:
             self._warn(f"rejected /reference: {error}")
+            return
+        first = self.external is None
+        self.external = reference
+        if first and self.takeoff_on_reference:
+            for flight in (self.flight, self.pending):
+                if flight is not None:
+                    flight.controller.request_takeoff()
 
     def _on_odom(self, msg: Odometry) -> None:
         flight = self.flight
@@ -708,7 +728,7 @@ class ControllerNode(GuardedNode):
         if waiting is not None:
             # its /module_states did not come before this re-send or a newer /odom: answer it
             # with the newest availability rather than never
-            self.warning_log(
+            self._warn_keyed(
                 "unpaired",
                 f"no /module_states stamped {stamp_ns(waiting.header.stamp)} ns arrived: "
                 "answered with the newest",
@@ -818,9 +838,14 @@ class ControllerNode(GuardedNode):
         text = report.status_text
         self.status_pub.publish(String(data=text))
         self._publish_diagnostics()
-        level = report.level
-        log = self.status_logs.get(level, self.warning_log)
-        log(text, f"status: {text}")
+        if self.gate(f"status {text}", f"status: {text}"):
+            line = self.gated.pop()
+            if report.level == ERROR:
+                self.get_logger().error(line)
+            elif report.level == WARN:
+                self.get_logger().warning(line)
+            else:
+                self.get_logger().info(line)
 
     def _publish_diagnostics(self) -> None:
         if self.report is None:
