@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # The whole pipeline on DDS: plan a structure, fly it in the simulator, record a bag, inspect it.
 #
-#   bash ros2_ws/bootstrap.sh && bash ros2_ws/run_flight.sh [INVENTORY] [TRAJECTORY] [SECONDS]
+#   bash ros2_ws/bootstrap.sh && bash ros2_ws/run_flight.sh [INVENTORY] [TRAJECTORY] [SECONDS] \
+#       [TIME_MODE]
 #
-# Starts the installed planner_node, simulator_node (lockstep on sim time: deterministic),
-# controller_node (TRAJECTORY: hover | circle | six_dof, default six_dof) and recorder, as
-# `ros2 run` would; plans INVENTORY (default five_equal) with `modquad-plan --service`, which
-# publishes /flight_structure to the simulator and the controller; lets the structure fly for
-# SECONDS of wall time (default 10); stops every node with SIGINT (the bag is closed cleanly) and
-# runs `modquad-inspect` on the bag in ros2_ws/flight/. DDS stays on this machine.
+# Starts the installed planner_node, simulator_node (TIME_MODE lockstep, the default:
+# deterministic, as fast as the controller answers; or realtime: paced by the wall clock),
+# controller_node (TRAJECTORY: hover | circle | six_dof, default six_dof; on the simulator's
+# /clock, use_sim_time, in both modes, so every stamp it writes -- the failsafe's too -- is in
+# the simulator's time) and recorder, as `ros2 run` would; plans INVENTORY (default five_equal)
+# with `modquad-plan --service`, which publishes /flight_structure to the simulator and the
+# controller; lets the structure fly for SECONDS of wall time (default 10); stops every node with
+# SIGINT (the bag is closed cleanly) and runs `modquad-inspect` on the bag in ros2_ws/flight/.
+# DDS stays on this machine.
 set -eo pipefail
 
 WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -19,7 +23,9 @@ modquad_session run_flight.sh "${MODQUAD_DEMO_DOMAIN_ID:-}"
 INVENTORY="${1:-five_equal}"
 TRAJECTORY="${2:-six_dof}"
 SECONDS_TO_FLY="${3:-10}"
+TIME_MODE="${4:-lockstep}"
 case "$TRAJECTORY" in hover|circle|six_dof) ;; *) echo "run_flight.sh: trajectory must be hover, circle or six_dof" >&2; exit 2;; esac
+case "$TIME_MODE" in lockstep|realtime) ;; *) echo "run_flight.sh: time mode must be lockstep or realtime" >&2; exit 2;; esac
 OUT="$WS/flight"
 mkdir -p "$OUT"
 BAG="$OUT/bag_$(date +%Y%m%d_%H%M%S)"
@@ -30,10 +36,11 @@ exe() { echo "$WS/install/$1/lib/$1/$2"; }
 cat > "$OUT/overrides.yaml" <<YAML
 simulator_node:
   ros__parameters:
-    time_mode: lockstep
+    time_mode: $TIME_MODE
 controller_node:
   ros__parameters:
     trajectory: $TRAJECTORY
+    use_sim_time: true
 YAML
 
 pids=()
@@ -62,7 +69,7 @@ start controller_node "$(exe modquad_ctrl controller_node)" --ros-args \
     --params-file "$OUT/overrides.yaml"
 
 modquad-plan --service "$INVENTORY" --quiet --output "$OUT/plan.json"
-echo "run_flight.sh: flying '$TRAJECTORY' for $SECONDS_TO_FLY s (wall) in lockstep ..."
+echo "run_flight.sh: flying '$TRAJECTORY' for $SECONDS_TO_FLY s (wall) in $TIME_MODE ..."
 sleep "$SECONDS_TO_FLY"
 stop_all
 trap - EXIT

@@ -18,6 +18,8 @@
   <depend>std_srvs</depend>
   <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
+  <!-- the recorder subscribes /diagnostics by its type (no import) -->
+  <exec_depend>diagnostic_msgs</exec_depend>
   <!-- optional: world -> structure TF is published only when tf2_msgs is importable -->
   <exec_depend>tf2_msgs</exec_depend>
 

@@ -4,7 +4,8 @@
         [record:=false] [bag:=modquad_flight]
 
 Starts planner_node (planner.yaml), simulator_node (control.yaml + simulator.yaml) and
-controller_node (control.yaml + controller.yaml), and the recorder when ``record:=true``. Then
+controller_node (control.yaml + controller.yaml, ``use_sim_time``: it runs on the simulator's
+/clock in both time modes), and the recorder when ``record:=true``. Then
 plan a structure, e.g. ``modquad-plan --service five_equal``: the planner latches it on
 /flight_structure, the simulator and the controller take it and fly it. ``time_mode`` and
 ``trajectory`` are given to the nodes as a params file loaded last (launch_ros writes the dicts
@@ -76,7 +77,9 @@ def generate_launch_description() -> LaunchDescription:
                 parameters=[
                     config("modquad_bringup", "control.yaml"),
                     config("modquad_ctrl", "controller.yaml"),
-                    {"trajectory": trajectory},
+                    # on the simulator's /clock in both time modes: every stamp it writes (the
+                    # /odom-loss failsafe's too) is in the simulator's time
+                    {"trajectory": trajectory, "use_sim_time": True},
                 ],
                 output="screen",
             ),

@@ -266,9 +266,16 @@ def wrench_and_rotation(
     torque = j_gain @ (-wa * wa * e_r - 2.0 * za * wa * e_w)
     if feedforward:
         relative = rotation.T @ reference.rotation
-        feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
-        torque = torque + np.cross(rates, j_ff @ rates) - j_ff @ feed
+        feed = _cross(rates, w_d) - relative @ reference.angular_acceleration
+        torque = torque + _cross(rates, j_ff @ rates) - j_ff @ feed
     return np.concatenate([rotation.T @ force_world, torque]), rotation
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b of two 3-vectors (np.cross costs ~10 times more on a pair of 3-vectors)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def integrate_error(
@@ -382,7 +389,7 @@ class Controller:
         self._level_hover_for: ModuleAvailability | None = None
         self._level_hover: LevelHoverAllocation | None = None
         self._stuck_wrench = np.zeros(6)
-        self._fast_for: ModuleAvailability | None = None
+        self._fast_for: object = _NOT_PREPARED
         self._fast_limits: FloatArray | None = None  # squared limits when every module is usable
 
     @property
@@ -455,18 +462,23 @@ class Controller:
         wrench, rotation = wrench_and_rotation(s, flown, self.params, self.gains, self.integral)
         up = rotation[2]  # R^T e_z
         sigma = 1.0
+        allocation = None
         if self._governed and share > 0.0 and not self._fast_reachable(wrench):
-            # feedback (and weight) fixed, the acceleration feed-forward scaled: the wrench is
-            # affine in sigma, so the certificate is exact
-            unforced = _without_acceleration(flown)
-            feedback = compute_wrench(s, unforced, self.params, self.gains, self.integral)
-            sigma = self._certified_fraction(feedback, wrench - feedback)
-            if sigma < 1.0:
-                wrench = feedback + sigma * (wrench - feedback)
-                flown = _with_acceleration_scaled(flown, sigma)
+            allocation = self.allocator.allocate(wrench, self.availability, up)
+            if allocation.status is not FaultStatus.OK:  # out of reach: govern
+                # feedback (and weight) fixed, the acceleration feed-forward scaled: the wrench
+                # is affine in sigma, so the certificate is exact
+                unforced = _without_acceleration(flown)
+                feedback = compute_wrench(s, unforced, self.params, self.gains, self.integral)
+                sigma = self._certified_fraction(feedback, wrench - feedback)
+                if sigma < 1.0:
+                    wrench = feedback + sigma * (wrench - feedback)
+                    flown = _with_acceleration_scaled(flown, sigma)
+                    allocation = None
         if self._governed and blend > 0.0:
             governor.advance(sigma, dt)
-        allocation = self.allocator.allocate(wrench, self.availability, up)
+        if allocation is None:
+            allocation = self.allocator.allocate(wrench, self.availability, up)
         safe_action = None
         if allocation.status is FaultStatus.UNDER_ACTUATED:
             allocation, safe_action = self._under_actuated(wrench, allocation)
@@ -631,6 +643,8 @@ class Controller:
         self.last_command = command
         return ControlOutput(wrench, allocation.forces, command, allocation)
 
+
+_NOT_PREPARED = object()  # the fast-path check's availability before the first step
 
 #: Safe-action names (ControlOutput.safe_action, the status text, /diagnostics).
 SAFE_LEVEL_DESCENT = "level descent"

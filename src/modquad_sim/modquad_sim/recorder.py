@@ -13,7 +13,8 @@ Parameters:
   type is the DESIGN.md one for the default topic names, else resolved from the ROS graph once
   a publisher appears.
 * ``latched_topics`` (string[]): topics subscribed reliable + transient local (default
-  /flight_structure), so a message published before the recorder started is still recorded.
+  /flight_structure, /structure_markers, /controller_node/status), so a message published
+  before the recorder started is still recorded.
 * ``output`` (string): bag directory; "" = ``modquad_<date>-<time>`` in the working directory.
   An existing path is never overwritten: the node exits with a message instead.
 * ``queue_depth`` (int): subscription history depth.
@@ -68,6 +69,8 @@ KNOWN_TYPES: dict[str, str] = {
     "/wrench_cmd": "geometry_msgs/msg/WrenchStamped",
     "/structure_markers": "visualization_msgs/msg/MarkerArray",
     "/clock": "rosgraph_msgs/msg/Clock",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/controller_node/status": "std_msgs/msg/String",
 }
 DEFAULT_TOPICS = list(KNOWN_TYPES)
 RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknown type
@@ -162,7 +165,7 @@ class RecorderNode(GuardedNode):
         )
         self.declare_parameter(
             "latched_topics",
-            ["/flight_structure", "/structure_markers"],
+            ["/flight_structure", "/structure_markers", "/controller_node/status"],
             _string_array("topics subscribed reliable + transient local"),
         )
         self.declare_parameter(
