@@ -201,9 +201,14 @@ def fly(node, executor, structure, faults, duration, priority, publisher) -> tup
     return flight, wall
 
 
-def report(label: str, flight: Flight, baseline: Flight | None, fault_time, wall) -> str:
+def report(
+    label: str, flight: Flight, baseline: Flight | None, fault_time, wall, duration: float
+) -> str:
+    end = round(duration * NS)
     over = paired = 0
     for stamp, command in flight.commands.items():
+        if stamp > end:
+            continue
         state = flight.states.get(stamp)
         if state is None:
             continue
@@ -211,7 +216,7 @@ def report(label: str, flight: Flight, baseline: Flight | None, fault_time, wall
         driven = np.array(state.health) != ModuleStateArray.STUCK
         limit = np.array(state.available_max_thrust)[driven] + 1e-6
         over += int(np.any(np.array(command.thrust)[driven] > limit))
-    stamps = np.array(sorted(flight.truth))
+    stamps = np.array(sorted(s for s in flight.truth if s <= end))
     t = stamps / NS
     rows = [flight.truth[s] for s in stamps]
     pose = [m.pose.pose for m in rows]
@@ -246,7 +251,8 @@ def report(label: str, flight: Flight, baseline: Flight | None, fault_time, wall
             recovery = f"{common[off[-1] + 1] / NS - fault_time:.2f} s"
         else:
             recovery = "never"
-    statuses = sorted({s.split(";")[0] for s in flight.statuses})
+    # allocation status and module health of each status line (the phase part left out)
+    statuses = sorted({"; ".join(s.split("; ")[:2]) for s in flight.statuses})
     return (
         f"    {label:24s} over-limit {over} of {paired} paired commands; lift-off "
         f"{'never' if lift is None else f'{lift:.2f} s'}; pos RMS "
@@ -282,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
             baseline, seconds = fly(
                 node, executor, structure, [], args.duration, args.priority, publisher
             )
-            print(report("none", baseline, None, None, seconds))
+            print(report("none", baseline, None, None, seconds, args.duration))
             for when, at in FAULT_TIMES.items():
                 for kind in ("dead", "weak", "stuck"):
                     spec = f"m01:{at}:{kind}" + (":0.5" if kind == "weak" else "")
@@ -290,7 +296,9 @@ def main(argv: list[str] | None = None) -> int:
                         node, executor, structure, [spec], args.duration, args.priority,
                         publisher,
                     )  # fmt: skip
-                    print(report(f"{kind} at {when}", flight, baseline, at, seconds))
+                    print(
+                        report(f"{kind} at {when}", flight, baseline, at, seconds, args.duration)
+                    )
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
