@@ -115,3 +115,79 @@ def test_faults_and_control_settings_on_the_command_line(structure_file, capsys)
 def test_bad_settings_are_a_one_line_error(structure_file, capsys, args, reason):
     assert main([str(structure_file), "--duration", "0.1", *args]) == 1
     assert reason in capsys.readouterr().err
+
+
+def test_json_metrics_of_a_landing_flight(structure_file, tmp_path, capsys):
+    """--json writes the metrics of issue 15 with their exact key names; --land-at lands."""
+    path = tmp_path / "metrics.json"
+    args = [str(structure_file), "--start", "ground", "--duration", "14", "--land-at", "5"]
+    assert main([*args, "--json", str(path)]) == 0
+    metrics = json.loads(path.read_text())
+    assert list(metrics) == [
+        "lift_off_time_s",
+        "position_rms_m",
+        "attitude_rms_rad",
+        "max_attitude_error_rad",
+        "over_limit_samples",
+        "statuses",
+        "phases",
+        "governor_min_scale",
+        "touchdown_speed_mps",
+    ]
+    assert 0.0 < metrics["lift_off_time_s"] < 1.0
+    assert metrics["over_limit_samples"] == 0
+    assert set(metrics["phases"]) == {"takeoff", "flight", "landing", "landed"}
+    assert sum(metrics["phases"].values()) == sum(metrics["statuses"].values()) == 1401
+    assert 0.0 < metrics["touchdown_speed_mps"] <= 0.3
+    assert metrics["governor_min_scale"] == 1.0
+    assert "touchdown" in capsys.readouterr().out
+
+
+def test_json_nulls_when_there_is_no_lift_off_or_touchdown(structure_file, tmp_path):
+    path = tmp_path / "metrics.json"
+    assert main([str(structure_file), "--duration", "0.5", "--json", str(path)]) == 0
+    metrics = json.loads(path.read_text())  # started in the air: no lift-off, no touchdown
+    assert metrics["lift_off_time_s"] is None and metrics["touchdown_speed_mps"] is None
+
+
+def test_regime_sets_the_study_flight_and_refuses_what_it_sets(structure_file, capsys):
+    assert main([str(structure_file), "--regime", "d2", "--duration", "6"]) == 0
+    out = capsys.readouterr().out
+    assert "regime d2 (six_dof)" in out and "lift-off" in out
+    assert main([str(structure_file), "--regime", "d2", "--allocation", "min_norm"]) == 1
+    assert "--regime d2 sets --allocation itself" in capsys.readouterr().err
+
+
+def test_attitude_sinusoids_wind_and_payload_options(structure_file, tmp_path, capsys):
+    args = [
+        str(structure_file),
+        "--trajectory",
+        "six_dof",
+        "--attitude-amplitude",
+        "20",
+        "20",
+        "40",
+        "--attitude-period",
+        "2",
+        "2.5",
+        "3",
+        "--duration",
+        "3",
+        "--no-noise",
+        "--wind-force",
+        "2",
+        "0",
+        "0",
+        "--payload-mass",
+        "1",
+        "--payload-time",
+        "1",
+        "--integral-limit",
+        "0.5",
+    ]
+    assert main(args) == 0
+    attitude = _figure(capsys.readouterr().out, "attitude RMS")
+    assert main(args[:3] + ["--duration", "3", "--no-noise"]) == 0
+    assert attitude > 3 * _figure(capsys.readouterr().out, "attitude RMS")  # 20 deg vs 5 deg
+    assert main([str(structure_file), "--attitude-amplitude", "1", "1", "1"]) == 1
+    assert "six_dof" in capsys.readouterr().err

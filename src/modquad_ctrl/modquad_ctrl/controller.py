@@ -272,7 +272,7 @@ def wrench_and_rotation(
 
 
 def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """a x b of two 3-vectors (np.cross costs ~10 times more on a pair of 3-vectors)."""
+    """The cross product a x b of two 3-vectors (np.cross costs ~10 times more here)."""
     return np.array(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )

@@ -31,7 +31,7 @@ touchdown speed all the way (the profile's slow-down height is the whole height)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
@@ -40,7 +40,7 @@ import numpy.typing as npt
 from modquad_common.geometry import quaternion_to_rotation
 from modquad_common.structure import allocation_matrix
 
-from .flight_phases import DescentProfile, PhaseSettings
+from .flight_phases import PhaseSettings
 from .reachability import largest_reachable_fraction
 
 FloatArray = npt.NDArray[np.float64]
@@ -122,12 +122,16 @@ class BlindDescent:
     Attributes
     ----------
     quaternion : (4,) the last good attitude (w, x, y, z), held.
-    profile : the vertical profile, in world z.
-    ramp : s spent ramping the thrust down once the profile is down (0 before).
+    height : m, the estimated height of the mass centre (world z), integrated open-loop.
+    speed : m/s, the estimated vertical speed (negative: down).
+    settings : the phase settings (ground height, touchdown speed, landing acceleration and
+        floor).
+    ramp : s spent ramping the thrust down once the estimate is down (0 before).
     """
 
     quaternion: FloatArray
-    profile: DescentProfile
+    height: float
+    speed: float
     settings: PhaseSettings
     ramp: float = 0.0
 
@@ -137,9 +141,7 @@ class BlindDescent:
         climb is not continued) and attitude.
         """
         s = np.asarray(state, dtype=np.float64)
-        blind = replace(settings, descent_speed=settings.touchdown_speed)
-        profile = DescentProfile(s[0:3].copy(), min(float(s[5]), 0.0))
-        return cls(s[6:10].copy(), profile, blind)
+        return cls(s[6:10].copy(), float(s[2]), min(float(s[5]), 0.0), settings)
 
     @property
     def down(self) -> bool:
@@ -150,23 +152,25 @@ class BlindDescent:
         self, mass: float, gravity: float, dt: float, trim: npt.ArrayLike = (0.0, 0.0, 0.0)
     ) -> FloatArray:
         """The wrench (6,) [N; N m] of the next period of ``dt`` s, structure frame (the held
-        attitude): R^T ((0, 0, M (g + a)) + trim) r, zero torque, r the ramp-down factor in
-        [0, 1]; ``trim`` (3,) N, world, the integral action's force learned in flight (a
-        payload, a steady wind).
+        attitude): R^T ((0, 0, M (g + a)) + trim) r, zero torque; a brings the estimated speed
+        to the touchdown speed at the landing acceleration (never upwards: no stop that could
+        lift a structure already down), r the ramp-down factor in [0, 1] once the estimate is
+        ``landing_floor`` below the ground; ``trim`` (3,) N, world, the integral action's force
+        learned in flight (a payload, a steady wind).
         """
-        floor = self.settings.ground_height - self.settings.landing_floor
-        if float(self.profile.position[2]) > floor:
-            self.profile.advance(dt, self.settings)
-            factor = 1.0
+        settings = self.settings
+        acceleration, factor = 0.0, 1.0
+        if self.height > settings.ground_height - settings.landing_floor:
+            target = -settings.touchdown_speed
+            step = settings.landing_acceleration * dt
+            new_speed = self.speed + min(max(target - self.speed, -step), step)
+            acceleration = (new_speed - self.speed) / dt if dt > 0 else 0.0
+            self.height += 0.5 * (self.speed + new_speed) * dt
+            self.speed = new_speed
         else:
-            self.profile.acceleration = 0.0
             self.ramp = min(self.ramp + dt, BLIND_RAMP_DOWN)
             factor = 1.0 - self.ramp / BLIND_RAMP_DOWN
-        force = np.asarray(trim, dtype=np.float64) + [
-            0.0,
-            0.0,
-            mass * (gravity + self.profile.acceleration),
-        ]
+        force = np.asarray(trim, dtype=np.float64) + [0.0, 0.0, mass * (gravity + acceleration)]
         rotation = quaternion_to_rotation(self.quaternion)
         return np.concatenate([rotation.T @ (factor * force), np.zeros(3)])
 

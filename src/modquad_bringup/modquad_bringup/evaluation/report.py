@@ -13,7 +13,7 @@ import numpy as np
 from modquad_common.inventory import load_inventory
 from modquad_opt.model.fitness import structure_fitness
 
-from . import study
+from . import criteria, study
 from .rank_statistics import paired_neighbour_differences, spearman, spread
 
 #: The paper's Table I (Case 1): fitness, sum ||T||^2 (1e7), position RMS (m), attitude RMS (rad).
@@ -34,6 +34,13 @@ METRICS: tuple[tuple[str, str, Callable], ...] = (
     ("pos RMS", "m", lambda f: f.position_rms),
     ("att RMS", "mrad", lambda f: 1e3 * f.attitude_rms),
     ("saturated samples", "", lambda f: float(f.saturated_samples)),
+    (
+        "lift-off",
+        "s",
+        lambda f: math.nan if f.lift_off_time is None else f.lift_off_time,
+    ),
+    ("over-limit commands", "", lambda f: float(f.over_limit_samples)),
+    ("governor min", "", lambda f: f.governor_min_scale),
 )
 #: Metrics the objectives are compared on (item 6) and the paired differences are given for.
 KEY_METRICS = ("E, time integral", "rest", "pos RMS", "att RMS")
@@ -153,7 +160,13 @@ def _definitions(results: Any) -> str:
             f"{results.plan.flight_duration:g} s. The take-off window is the first "
             f"{study.TAKEOFF:g} s. "
             f"Each structure is flown with the same noise seeds {list(results.plan.noise_seeds)} "
-            "(paired).",
+            "(paired). The controller flies the take-off with its flight phases (issue 15, "
+            "`modquad_ctrl.flight_phases`): on the ground the attitude reference is level and "
+            "its feed-forward off, the position reference climbs from where the structure is to "
+            "the trajectory at no more than 0.5 m/s, and the trajectory's attitude and "
+            "feed-forward are blended in over 1 s after lift-off; with thrust_limited the "
+            "reference governor scales the acceleration feed-forward whenever the demand is out "
+            "of reach; the integral action is on (integral_ratio 4/27).",
             "",
             "**Regimes.**",
             "",
@@ -185,6 +198,12 @@ def _definitions(results: Any) -> str:
             "(mrad).",
             "- *saturated samples*: control samples (whole flight) in which some module's applied "
             "thrust is at its max thrust.",
+            "- *lift-off*: the first time the true height is 0.05 m above its start (s). "
+            "*over-limit commands*: control samples (whole flight) with a commanded thrust above "
+            "the module's available max thrust + 1e-6 N (min_norm relies on the simulator's "
+            "clipping, so its count is what was clipped). *governor min*: the smallest factor of "
+            "the reference governor in the flight (1: it never slowed the reference; always 1 "
+            "with min_norm, which has no governor).",
             "- *Spearman*: rank correlation of fitness with the median of each metric over the "
             "structures (-1: a higher fitness always flies with less of it). *Paired "
             "differences*: for "
@@ -426,6 +445,54 @@ def _regime_section(results: Any, result: study.RegimeResult, paths: dict[str, A
     )
 
 
+def _takeoff_criteria(results: Any) -> str:
+    """Issue 15's d2 criteria, flight by flight against d1 (:mod:`.criteria`)."""
+    by_key = {r.regime.key: r for r in results.regimes}
+    if "d1" not in by_key or "d2" not in by_key:
+        return "## Take-off criteria of issue 15 (regime d2 against d1)\n\nNot run: no d1/d2."
+    labels = [s.label for s in results.structures + results.planned]
+    d1, d2 = by_key["d1"], by_key["d2"]
+    rows = criteria.takeoff_criteria(labels, d2.seeds, d2.figures, d1.figures)
+    table = []
+    for label in labels:
+        mine = [r for r in rows if r.label == label]
+        latest = max((math.inf if r.lift_off_time is None else r.lift_off_time) for r in mine)
+        table.append(
+            [
+                label,
+                "never" if math.isinf(latest) else f"{latest:.2f}",
+                str(max(r.over_limit_samples for r in mine)),
+                f"{max(r.ratio for r in mine):.3f}",
+                f"{sum(r.passed for r in mine)}/{len(mine)}",
+            ]
+        )
+    return "\n".join(
+        [
+            "## Take-off criteria of issue 15 (regime d2 against d1)",
+            "",
+            f"Fixed with the issue, before these flights: in d2 every structure x noise seed "
+            f"lifts off within {criteria.LIFT_OFF_LIMIT:g} s, commands no thrust above a "
+            "module's available max thrust over the whole flight, and has a position RMS (after "
+            f"the take-off window) at most {criteria.RMS_RATIO_LIMIT:g} x that of the d1 flight "
+            "of the same structure and seed (`modquad_bringup.evaluation.criteria`; "
+            "`python benchmarks/check_takeoff_criteria.py` checks the same before a full run).",
+            "",
+            f"**{criteria.summary(rows)}.**",
+            "",
+            _table(
+                [
+                    "structure",
+                    "latest lift-off (s)",
+                    "most over-limit commands",
+                    "largest pos RMS d2 / d1",
+                    "flights meeting all three",
+                ],
+                table,
+            ),
+        ]
+    )
+
+
 def _objectives(results: Any) -> str:
     every = results.structures + results.planned
     objectives = {
@@ -607,5 +674,6 @@ def markdown(results: Any, paths: dict[str, Any]) -> str:
         (f"![fitness vs flight]({paths['scatter']})" if "scatter" in paths else ""),
     ]
     parts += [_regime_section(results, result, paths) for result in results.regimes]
+    parts += [_takeoff_criteria(results)]
     parts += [_objectives(results), _fig7(results, paths), _honest(results)]
     return "\n\n".join(parts) + "\n"
