@@ -435,6 +435,7 @@ class Flight:
     newest: ModuleAvailability | None = None  # of the newest /module_states
     paired: bool = False  # a /module_states of this structure was received: pair by stamp
     waiting: Odometry | None = None  # an /odom whose /module_states has not arrived yet
+    waiting_for: int | None = None  # stamp (ns) of the /odom being answered
 
 
 class ControllerNode(GuardedNode):
@@ -758,6 +759,7 @@ class ControllerNode(GuardedNode):
         """
         flight.waiting = None
         stamp = stamp_ns(msg.header.stamp)
+        flight.waiting_for = stamp
         availability = flight.states.pop(stamp, None)
         for old in [s for s in flight.states if s < stamp]:
             del flight.states[old]
@@ -780,7 +782,7 @@ class ControllerNode(GuardedNode):
                     flight.start_ns = stamp
                     flight.hold = Hover(tuple(state[0:3].tolist()))
                 t = (stamp - flight.start_ns) * 1e-9
-                output = controller.step(state, self._reference(flight, t), self.period)
+                output = controller.step(state, self._reference(flight, t), self._step(flight))
             except ModquadError as error:
                 self._warn(f"rejected /odom: {error}")
                 return
@@ -802,6 +804,16 @@ class ControllerNode(GuardedNode):
         )
         flight.last_stamp, flight.last_messages = stamp, messages
         self._publish(messages)
+
+    def _step(self, flight: Flight) -> float:
+        """The step (s) the controller integrates over: the stamp interval since the last
+        answered /odom (in lockstep exactly the control period; in real time longer when an
+        /odom was lost), at least one period and at most 10.
+        """
+        if flight.last_stamp is None or flight.waiting_for is None:
+            return self.period
+        interval = (flight.waiting_for - flight.last_stamp) * 1e-9
+        return min(max(interval, self.period), 10.0 * self.period)
 
     def _reference(self, flight: Flight, t: float) -> Reference:
         if self.trajectory is not None:
