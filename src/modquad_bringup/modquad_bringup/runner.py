@@ -221,9 +221,11 @@ class RunResult:
     @property
     def lift_off_time(self) -> float | None:
         """s: the first sample with the true z above its start + :data:`LIFT_OFF_HEIGHT`
-        (None if never).
+        (None if never, and for a flight that starts in the air: no lift-off to time).
         """
         z = self.states[:, 2]
+        if z[0] > GROUND_CONTACT:
+            return None
         above = np.flatnonzero(z > z[0] + LIFT_OFF_HEIGHT)
         return float(self.times[above[0]]) if above.size else None
 

@@ -57,7 +57,7 @@ from modquad_opt.structure_file import is_structure_file, load_structure_file
 from modquad_sim.disturbances import Disturbances, Payload
 from modquad_sim.faults import parse_faults
 
-from .runner import NO_NOISE, run, RunConfig, RunResult, START_MODES
+from .runner import GROUND_CONTACT, NO_NOISE, run, RunConfig, RunResult, START_MODES
 
 PROG = "modquad-fly"
 #: What ``--regime`` sets, and the defaults it changes (the study's flights).
@@ -353,7 +353,8 @@ def _regime_values(key: str) -> dict[str, Any]:
 def metrics(result: RunResult) -> dict[str, Any]:
     """The flight's metrics (``--json``), keys in the order of issue 15.
 
-    * ``lift_off_time_s``: first time the true z is above its start + 0.05 m (null: never);
+    * ``lift_off_time_s``: first time the true z is above its start + 0.05 m (null: never, or
+      the flight started in the air);
     * ``position_rms_m``, ``attitude_rms_rad``: from ``--metrics-start`` on, against the
       requested reference (the trajectory, not the governed one);
     * ``max_attitude_error_rad``: the largest geodesic attitude error, same window;
@@ -389,6 +390,9 @@ def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
     """Printable figures of a run."""
     t, e = result.tracking, result.thrust
     lift = result.lift_off_time
+    lifted = "never" if lift is None else f"{lift:.2f} s"
+    if result.states[0, 2] > GROUND_CONTACT:
+        lifted = "- (started in the air)"
     touchdown = result.touchdown_speed
     return "\n".join(
         [
@@ -405,7 +409,7 @@ def summary(result: RunResult, module_ids: Sequence[str] = ()) -> str:
             "the module's limit",
             f"allocation       {statuses(result)}",
             f"phases           {statuses(result, result.phases)}",
-            f"lift-off         {'never' if lift is None else f'{lift:.2f} s'}; governor min "
+            f"lift-off         {lifted}; governor min "
             f"scale {float(np.min(result.governor_scales)):.3f}; touchdown "
             f"{'none' if touchdown is None else f'{touchdown:.3f} m/s'}",
             f"faults           {faults_seen(result, module_ids)}",
