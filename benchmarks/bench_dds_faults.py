@@ -18,7 +18,8 @@ time (ground truth z above 0.05 m); the statuses seen on ~/status; the position 
 requested reference from 5 s (take-off faults) or 1 s after the fault to the end; the largest
 attitude error in that window (against the requested reference); the *recovery*: the first time
 after the fault from which the ground-truth position stays within 10 mm of the fault-free
-flight's (lockstep is deterministic, so that flight is the reference); and the wall time.
+flight's (lockstep is deterministic, so that flight is the reference) and the largest distance
+from it after the fault; and the wall time.
 """
 
 from __future__ import annotations
@@ -230,7 +231,7 @@ def report(
     lift = t[np.argmax(p[:, 2] > 0.05)] if np.any(p[:, 2] > 0.05) else None
     start = 5.0 if fault_time is None or fault_time < 5.0 else fault_time + 1.0
     window = t >= start - 1e-9
-    recovery = "-"
+    recovery, peak = "-", ""
     if baseline is not None and fault_time is not None:
         common = [s for s in stamps if s in baseline.truth and s >= round(fault_time * NS)]
         gaps = [
@@ -244,6 +245,7 @@ def report(
             )
             for s in common
         ]
+        peak = f"; peak off the fault-free flight {max(gaps, default=0.0) * 1e3:.1f} mm"
         off = [k for k, gap in enumerate(gaps) if gap > RECOVERY_BAND]
         if not off:
             recovery = "0.00 s"
@@ -257,8 +259,8 @@ def report(
         f"    {label:24s} over-limit {over} of {paired} paired commands; lift-off "
         f"{'never' if lift is None else f'{lift:.2f} s'}; pos RMS "
         f"{math.sqrt(np.mean(e[window] ** 2)) * 1e3:.1f} mm; max att "
-        f"{math.degrees(a[window].max()):.2f} deg; recovery {recovery}; statuses {statuses}; "
-        f"wall {wall:.0f} s"
+        f"{math.degrees(a[window].max()):.2f} deg; recovery {recovery}{peak}; "
+        f"statuses {statuses}; wall {wall:.0f} s"
     )
 
 

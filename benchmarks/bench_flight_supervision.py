@@ -15,7 +15,8 @@ Flights and metrics, fixed before the first run:
   statuses seen, the largest attitude error and the position RMS from 1 s after the fault to
   the end (take-off faults: from 5 s) against the same flight without a fault, and the
   *recovery*: the first time after the fault from which the position error stays within
-  10 mm of the fault-free flight's (None: never).
+  10 mm of the fault-free flight's (None: never), and the largest difference of the two errors
+  after the fault.
 * **landing** -- case1 hovering at 1 m and 3 m from the ground, ``land_at`` 5 s after its climb
   (3 s per metre), noise on:
   the largest descent speed while landing and the touchdown speed (limits 0.5 and 0.3 m/s).
@@ -111,9 +112,12 @@ def faults(priority: Priority, jobs: int) -> None:
             start = 5.0 if fault is None or fault.time < 5.0 else fault.time + 1.0
             window = t >= start - 1e-9
             statuses = sorted(set(result.statuses))
-            recovery = "-"
+            recovery, peak = "-", ""
             if fault is not None:
                 after = t >= fault.time - 1e-9
+                peak = (
+                    f"; peak off the fault-free flight {np.abs(p - p0)[after].max() * 1e3:.1f} mm"
+                )
                 off = np.flatnonzero(after & (np.abs(p - p0) > RECOVERY_BAND))
                 recovery = (
                     "0.00 s"
@@ -128,7 +132,7 @@ def faults(priority: Priority, jobs: int) -> None:
                 f"over-limit {int(np.count_nonzero(result.over_limit))}; "
                 f"pos RMS {np.sqrt(np.mean(p[window] ** 2)) * 1e3:.1f} mm "
                 f"(no fault {np.sqrt(np.mean(p0[window] ** 2)) * 1e3:.1f}); "
-                f"max att {math.degrees(a[window].max()):.2f} deg; recovery {recovery}; "
+                f"max att {math.degrees(a[window].max()):.2f} deg; recovery {recovery}{peak}; "
                 f"governor min {result.governor_scales.min():.3f}; statuses {statuses}"
             )
 
