@@ -11,26 +11,19 @@ import math
 import numpy as np
 import pytest
 
+from modquad_bringup.evaluation.study import AGGRESSIVE
 from modquad_bringup.runner import NO_NOISE, run, RunConfig
 from modquad_common.geometry import GRAVITY
 from modquad_common.inventory import load_inventory
 from modquad_common.structure import FlightStructure
 from modquad_ctrl.flight_phases import MAX_DESCENT_SPEED, MAX_TOUCHDOWN_SPEED
-from modquad_ctrl.trajectories import Hover, SixDof
+from modquad_ctrl.trajectories import Hover
 from modquad_sim.disturbances import Disturbances, Payload
 from modquad_sim.faults import ModuleFault
 from modquad_sim.metrics import quaternion_angle
 
 PLUS = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
 T_CELLS = np.array([[0, 0], [1, 0], [2, 0], [1, 1]])
-AGGRESSIVE = SixDof(
-    roll_amplitude=math.radians(20.0),
-    pitch_amplitude=math.radians(20.0),
-    yaw_amplitude=math.radians(40.0),
-    roll_period=2.0,
-    pitch_period=2.5,
-    yaw_period=3.0,
-)
 
 
 @pytest.fixture(scope="module")

@@ -383,7 +383,8 @@ class Controller:
         )
         self.tracker = PhaseTracker(self.phases)
         self.reference_governor = ReferenceGovernor(self.governor_rate)
-        self._governed = self.governor and allocator_class(self.allocation).bounded
+        bounded = bool(getattr(allocator_class(self.allocation), "bounded", False))
+        self._governed = self.governor and bounded
         self._lift = 0.0  # N, world z of the last allocated force
         self._blind: BlindDescent | None = None
         self._level_hover_for: ModuleAvailability | None = None

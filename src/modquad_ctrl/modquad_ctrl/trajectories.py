@@ -309,15 +309,29 @@ def make_trajectory(
         return Hover((0.0, 0.0, height))
     if name == "circle":
         return Circle(height=height)
-    options: dict[str, float] = {}
-    for axis, value in zip(("roll", "pitch", "yaw"), attitude_amplitude or (), strict=False):
-        options[f"{axis}_amplitude"] = float(value)
-    for axis, value in zip(("roll", "pitch", "yaw"), attitude_period or (), strict=False):
-        options[f"{axis}_period"] = float(value)
     for given in (attitude_amplitude, attitude_period):
         if given is not None and len(given) != 3:
             raise TrajectoryError(f"attitude settings need roll, pitch, yaw: got {given!r}")
-    return SixDof(center=(0.0, 0.0, height), **options)
+    default = SixDof(center=(0.0, 0.0, height))
+    roll, pitch, yaw = (
+        (default.roll_amplitude, default.pitch_amplitude, default.yaw_amplitude)
+        if attitude_amplitude is None
+        else (float(v) for v in attitude_amplitude)
+    )
+    roll_period, pitch_period, yaw_period = (
+        (default.roll_period, default.pitch_period, default.yaw_period)
+        if attitude_period is None
+        else (float(v) for v in attitude_period)
+    )
+    return SixDof(
+        center=(0.0, 0.0, height),
+        roll_amplitude=roll,
+        pitch_amplitude=pitch,
+        yaw_amplitude=yaw,
+        roll_period=roll_period,
+        pitch_period=pitch_period,
+        yaw_period=yaw_period,
+    )
 
 
 __all__ = [

@@ -20,15 +20,11 @@ from modquad_ctrl.governor import (
     rotation_log,
     scaled_reference,
 )
-from modquad_ctrl.trajectories import euler_quaternion, Hover, SixDof
+from modquad_ctrl.trajectories import euler_quaternion, Hover, make_trajectory
 
-AGGRESSIVE = SixDof(
-    roll_amplitude=math.radians(20.0),
-    pitch_amplitude=math.radians(20.0),
-    yaw_amplitude=math.radians(40.0),
-    roll_period=2.0,
-    pitch_period=2.5,
-    yaw_period=3.0,
+#: The study's aggressive 6-DoF reference (regimes b-d): 20/20/40 deg at 2/2.5/3 s.
+AGGRESSIVE = make_trajectory(
+    "six_dof", 1.0, tuple(math.radians(a) for a in (20.0, 20.0, 40.0)), (2.0, 2.5, 3.0)
 )
 
 
