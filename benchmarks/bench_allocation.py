@@ -1,7 +1,8 @@
 """Allocation benchmark: thrust-limited solvers side by side on the controller's own problem.
 
     source ros2_ws/env.sh && python benchmarks/bench_allocation.py [--cycles 200] [--runs 5]
-        [--sections solvers unconstrained unreachable]
+        [--sections solvers unconstrained unreachable period] [--sizes 5 30 100]
+        [--baseline DIR]
 
 Problem (what ``allocation: thrust_limited`` solves every control period):
 min sum |F_i|^2 s.t. W F = u, |F_i| <= T_i. For n = 5, 30, 100 a random over-actuated layout
@@ -11,7 +12,7 @@ to the modules' max thrusts scaled to 2 % above the tightest level at which ever
 reachable, so limits bind in most cycles (the last column says in how many). Solvers:
 
 * ``min_norm``: F = pinv(W) u (today's; the fast path of the others);
-* ``dual_newton``: modquad_ctrl.thrust_limited (exact, warm-started from the previous cycle);
+* ``dual_newton``: modquad_ctrl.dual_solver (exact, warm-started from the previous cycle);
 * ``dual_newton_cold``: the same without warm start;
 * ``fast_path``: dual_newton with limits 100 times higher (none binds): pinv(W) u and the limit
   check, what an unconstrained cycle costs with ``thrust_limited``;
@@ -27,13 +28,21 @@ Printed per solver and n: median cycle time (ms; median over the cycles, then me
 |F_i| / T_i, the mean relative excess of sum |F_i|^2 over clarabel's at tight tolerances (the
 optimality; the polyhedral forms pay for their smaller feasible set), and the cycles a solver
 could not solve (infeasible: the box cuts the vertical thrust to 58 %, the hull to its inner
-radius). Then the cost of a whole unconstrained allocation call of the controller (today's
-``MinNormAllocator.forces`` vs the fault-tolerant allocator in both modes), and the cycle time of
-demands
-out of reach (vertical force doubled, lateral force x 8: the prioritised closest reachable
-wrench) for each search of the largest kept fraction -- ``bracket`` (kept), ``bisection`` (the
-one before) and clarabel's max-fraction SOCP followed by a dual solve just inside it -- with the
-median kept fraction minus clarabel's (tight) maximum. The machine is shared: compare ratios
+radius). Then the cost of a whole unconstrained allocation call of the controller
+(``MinNormAllocator.forces`` vs the fault-tolerant allocator in both modes), and the lexicographic
+path of demands out of reach (modquad_ctrl.priority: vertical force doubled, lateral force x 8,
+torque x 4, both priority orders, 20 cycles through the controller's allocator so the stages
+are warm-started as in flight) with the worst kept fraction of any level over clarabel's
+per-level maximum (test helper ``level_reference``).
+
+Section ``period`` is the controller's whole allocation call per control period,
+``FaultTolerantAllocator.allocate`` (the API the trees since issue 14 share), on the same 200-cycle
+sequence in three regimes -- no limit binding (limits x 100: the fast path), limits binding
+(the sequence above), out of reach (vertical force doubled) -- with the median and the 99th
+percentile of the wall time and of the thread CPU time per call. ``--baseline DIR`` (a checkout
+of another commit, e.g. ``git worktree add /tmp/before main``) runs that section with DIR's
+modquad packages too, alternating the two trees run by run in child processes, so before and
+after are measured in one run under the same load. The machine is shared: compare ratios
 within one run.
 """
 
@@ -41,8 +50,11 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+import json
+import os
 from pathlib import Path
 import statistics
+import subprocess
 import sys
 import time
 import timeit
@@ -52,29 +64,35 @@ import scipy.sparse as sp
 
 REPO = Path(__file__).resolve().parent.parent
 # src/modquad_ctrl/test: the clarabel reference of the max-fraction problem (reference_socp)
-for extra in ("src/modquad_opt", "src/modquad_sim", "src/modquad_ctrl", "src/modquad_ctrl/test"):
+for extra in (
+    "src/modquad_common",
+    "src/modquad_opt",
+    "src/modquad_sim",
+    "src/modquad_ctrl",
+    "src/modquad_ctrl/test",
+):
     if str(REPO / extra) not in sys.path:
         sys.path.append(str(REPO / extra))
 
-from reference_socp import max_fraction_socp  # noqa: E402
-
+# only what every tree since issue 14 has at module level: ``--baseline`` runs this file with an
+# older tree's packages; the sections that need today's modules import them where they run
 from modquad_common.geometry import GRAVITY  # noqa: E402
 from modquad_common.module_model import random_inventory  # noqa: E402
 from modquad_common.structure import FlightStructure, random_layout  # noqa: E402
-from modquad_ctrl import thrust_limited  # noqa: E402
-from modquad_ctrl.allocation import MinNormAllocator  # noqa: E402
 from modquad_ctrl.fault_tolerant import FaultTolerantAllocator  # noqa: E402
-from modquad_ctrl.thrust_limited import allocate_limited  # noqa: E402
+from modquad_ctrl.thrust_limited import ThrustLimitedAllocator  # noqa: E402
 
 
-def problem(n: int, cycles: int, seed: int = 0) -> tuple[MinNormAllocator, np.ndarray, np.ndarray]:
+def problem(
+    n: int, cycles: int, seed: int = 0
+) -> tuple[ThrustLimitedAllocator, np.ndarray, np.ndarray]:
     """(allocator, limits (n,), wrenches (cycles, 6)) of one benchmark case."""
     rng = np.random.default_rng(seed)
     while True:
         structure = FlightStructure(random_inventory(n, rng, 0.4), random_layout(n, rng), 0.4)
         if structure.over_actuated:
             break
-    allocator = MinNormAllocator.from_structure(structure)
+    allocator = ThrustLimitedAllocator(structure.positions)
     weight = structure.total_mass * GRAVITY
     t = np.arange(cycles) * 0.01
     span = float(np.ptp(structure.positions[:, :2], axis=0).max()) + 0.4
@@ -95,11 +113,7 @@ def problem(n: int, cycles: int, seed: int = 0) -> tuple[MinNormAllocator, np.nd
     limits = top * structure.max_thrusts
     for factor in np.arange(1.0, 0.2, -0.02):
         trial = factor * top * structure.max_thrusts
-        if not all(
-            allocate_limited(allocator.matrix, allocator.pseudo_inverse, trial, u).status.value
-            == "exact"
-            for u in wrenches
-        ):
+        if not all(allocator.allocate(u, trial).status.value == "exact" for u in wrenches):
             break
         limits = trial
     return allocator, limits * 1.02, wrenches
@@ -133,17 +147,15 @@ def inner_polytope(limits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack(rows), np.concatenate([offsets * limits[i] for i in range(n)])
 
 
-def make_dual(allocator: MinNormAllocator, limits: np.ndarray, warm: bool) -> Solver:
+def make_dual(allocator: ThrustLimitedAllocator, limits: np.ndarray, warm: bool) -> Solver:
+    from modquad_ctrl.priority import allocate_limited  # the solver without the input checks
+
     state = {"lambda": None}
+    matrix, pseudo_inverse = allocator.matrix, allocator.pseudo_inverse
 
     def solve(u: np.ndarray) -> np.ndarray:
-        result = allocate_limited(
-            allocator.matrix,
-            allocator.pseudo_inverse,
-            limits,
-            u,
-            state["lambda"] if warm else None,
-        )
+        lam = state["lambda"] if warm else None
+        result = allocate_limited(matrix, pseudo_inverse, limits, u, lam)
         if result.iterations:
             state["lambda"] = result.multiplier
         return result.forces.ravel()
@@ -151,11 +163,13 @@ def make_dual(allocator: MinNormAllocator, limits: np.ndarray, warm: bool) -> So
     return solve
 
 
-def make_min_norm(allocator: MinNormAllocator, limits: np.ndarray) -> Solver:
+def make_min_norm(allocator: ThrustLimitedAllocator, limits: np.ndarray) -> Solver:
     return lambda u: allocator.pseudo_inverse @ u
 
 
-def make_clarabel(allocator: MinNormAllocator, limits: np.ndarray, tight: bool = False) -> Solver:
+def make_clarabel(
+    allocator: ThrustLimitedAllocator, limits: np.ndarray, tight: bool = False
+) -> Solver:
     import clarabel
 
     n = allocator.n
@@ -186,7 +200,7 @@ def make_clarabel(allocator: MinNormAllocator, limits: np.ndarray, tight: bool =
 
 
 def _qp_constraints(
-    allocator: MinNormAllocator, limits: np.ndarray, form: str
+    allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C, lower, upper) of the inequality part of a QP form: "box" or "hull"."""
     cols = 3 * allocator.n
@@ -197,7 +211,7 @@ def _qp_constraints(
     return c, np.full(len(d), -1e30), d
 
 
-def make_osqp(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_osqp(allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import osqp
 
     n = allocator.n
@@ -230,7 +244,7 @@ def make_osqp(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box"
     return solve
 
 
-def make_daqp(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_daqp(allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str = "box") -> Solver:
     import daqp
 
     n = allocator.n
@@ -252,7 +266,9 @@ def make_daqp(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box"
     return solve
 
 
-def make_proxsuite(allocator: MinNormAllocator, limits: np.ndarray, form: str = "box") -> Solver:
+def make_proxsuite(
+    allocator: ThrustLimitedAllocator, limits: np.ndarray, form: str = "box"
+) -> Solver:
     import proxsuite
 
     n = allocator.n
@@ -283,7 +299,7 @@ def make_proxsuite(allocator: MinNormAllocator, limits: np.ndarray, form: str = 
     return solve
 
 
-MAKERS: dict[str, Callable[[MinNormAllocator, np.ndarray], Solver]] = {
+MAKERS: dict[str, Callable[[ThrustLimitedAllocator, np.ndarray], Solver]] = {
     "min_norm": make_min_norm,
     "dual_newton": lambda a, t: make_dual(a, t, True),
     "dual_newton_cold": lambda a, t: make_dual(a, t, False),
@@ -318,61 +334,6 @@ def time_solver(maker, allocator, limits, wrenches, runs: int) -> tuple[float, n
     return statistics.median(medians), np.array(out)
 
 
-def _groups(u: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(fixed, scaled) of each priority status (modquad_ctrl.thrust_limited's docstring)."""
-    lateral, vertical, torque = np.zeros(6), np.zeros(6), np.zeros(6)
-    lateral[0:2], vertical[2], torque[3:6] = u[0:2], u[2], u[3:6]
-    return {
-        "lateral_limited": (vertical + torque, lateral),
-        "vertical_limited": (torque, vertical),
-        "torque_limited": (np.zeros(6), torque),
-    }
-
-
-def max_fraction(allocator: MinNormAllocator, limits: np.ndarray, u: np.ndarray, result) -> float:
-    """The largest fraction (clarabel) of the group ``result.status`` cut (1 when exact)."""
-    if result.status.value == "exact":
-        return 1.0
-    fixed, scaled = _groups(u)[result.status.value]
-    return max_fraction_socp(allocator.matrix, thrust_limited._radii(limits), fixed, scaled)
-
-
-def _clarabel_search(problem, fixed, scaled, base):
-    """The candidate "clarabel s* then the min-norm forces just inside it": the SOCP gives s*,
-    a warm dual solve the forces at s* - tolerance/2 (backing off if that one is not reached).
-    """
-    top = max_fraction_socp(problem.matrix, problem.radii, fixed, scaled)
-    iterations = 0
-    for back in (0.5, 2.0, 8.0):
-        fraction = max(0.0, top - back * thrust_limited.FRACTION_TOLERANCE)
-        trial = problem.solve(fixed + fraction * scaled, base.multiplier)
-        iterations += trial.iterations
-        if trial.reachable:
-            return trial, fraction, iterations
-    return None
-
-
-def _with_clarabel(allocator: MinNormAllocator, limits: np.ndarray, u: np.ndarray):
-    kept = thrust_limited._largest_fraction
-    thrust_limited._largest_fraction = _clarabel_search  # the candidate in place of the bracket
-    try:
-        return allocate_limited(allocator.matrix, allocator.pseudo_inverse, limits, u)
-    finally:
-        thrust_limited._largest_fraction = kept
-
-
-#: The largest-fraction searches compared on the unreachable demands.
-FRACTION_SOLVERS = {
-    "dual_newton_bracket": lambda a, t, u: allocate_limited(
-        a.matrix, a.pseudo_inverse, t, u, fraction_method="bracket"
-    ),
-    "dual_newton_bisection": lambda a, t, u: allocate_limited(
-        a.matrix, a.pseudo_inverse, t, u, fraction_method="bisection"
-    ),
-    "clarabel_max_fraction": _with_clarabel,
-}
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cycles", type=int, default=200)
@@ -385,17 +346,29 @@ def main(argv: list[str] | None = None) -> int:
         default=list(SECTIONS),
         help="which tables to print (default all)",
     )
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="a checkout of another commit: the period section runs its packages too",
+    )
+    parser.add_argument("--period-json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.period_json:  # one run of the period section, for the parent (--baseline)
+        print(json.dumps(period_times(args.sizes, args.cycles)))
+        return 0
     if "solvers" in args.sections:
         solver_table(args)
     if "unconstrained" in args.sections:
         unconstrained_table(args)
     if "unreachable" in args.sections:
         unreachable_table(args)
+    if "period" in args.sections:
+        period_table(args)
     return 0
 
 
-SECTIONS = ("solvers", "unconstrained", "unreachable")
+SECTIONS = ("solvers", "unconstrained", "unreachable", "period")
 
 
 def solver_table(args: argparse.Namespace) -> None:
@@ -473,35 +446,144 @@ def unconstrained_table(args: argparse.Namespace) -> None:
         print(f"{n:<5d} {costs[0]:24.1f}  {costs[1]:22.1f}  {costs[2]:28.1f}")
 
 
+#: Demands out of reach of the unreachable table: factors on (f_x, f_y, f_z, tau_x, tau_y, tau_z).
+OUT_OF_REACH = {
+    "vertical x 2": np.array([1, 1, 2, 1, 1, 1]),
+    "lateral x 8": np.array([8, 8, 1, 1, 1, 1]),
+    "torque x 4": np.array([1, 1, 1, 4, 4, 4]),
+}
+
+
 def unreachable_table(args: argparse.Namespace) -> None:
-    """The priority path of each largest-fraction search on demands out of reach."""
+    """The lexicographic path on demands out of reach, through the controller's allocator."""
+    from level_reference import level_reference  # the test helper (src/modquad_ctrl/test)
+
+    from modquad_ctrl.priority import Priority, PRIORITY_MARGIN, PRIORITY_ORDERS
+    from modquad_ctrl.reachability import SEARCH_TOLERANCE
+
     print(
-        "\nunreachable demand (the priority path), 20 cycles; fraction: median kept fraction "
-        "minus clarabel's max"
+        "\nunreachable demand (lexicographic path, modquad_ctrl.priority), 20 cycles through the "
+        "controller's allocator (warm-started stages); ms per call: wall median / p99, thread CPU "
+        "median / p99; kept/s*: the least kept fraction of any level over clarabel's maximum"
     )
-    print("solver                 case            n  cycle ms  fraction-s*  statuses")
+    print("order          case            n  wall med   p99  cpu med   p99  kept/s*  statuses")
     for n in args.sizes:
         allocator, limits, wrenches = problem(n, args.cycles)
-        for label, factor in (
-            ("vertical x 2", np.array([1, 1, 2, 1, 1, 1])),
-            ("lateral x 8", np.array([8, 8, 1, 1, 1, 1])),
-        ):
+        for label, factor in OUT_OF_REACH.items():
             cases = wrenches[:20] * factor
-            for name, run in FRACTION_SOLVERS.items():
-                times, seen, offsets = [], set(), []
+            for order in PRIORITY_ORDERS:
+                walls, cpus, seen = [], [], set()
                 for _ in range(args.runs):
-                    for u in cases:
-                        start = time.perf_counter()
-                        result = run(allocator, limits, u)
-                        times.append(time.perf_counter() - start)
-                        seen.add(result.status.value)
+                    calls = FaultTolerantAllocator(
+                        allocator.positions, limits, priority=Priority(order)
+                    )
+                    wall, cpu = _timed(calls, cases)
+                    walls += wall
+                    cpus += cpu
+                worst = np.inf
                 for u in cases:
-                    result = run(allocator, limits, u)
-                    offsets.append(result.scale - max_fraction(allocator, limits, u, result))
+                    method = ThrustLimitedAllocator(allocator.positions, priority=Priority(order))
+                    result = method.allocate(u, limits)
+                    seen.add(result.status.value)
+                    if not result.levels:
+                        continue
+                    reference = level_reference(
+                        allocator.matrix,
+                        limits,
+                        u,
+                        result,
+                        max(PRIORITY_MARGIN, SEARCH_TOLERANCE),
+                    )
+                    for level in reference.levels:
+                        if level.best > 1e-9:
+                            worst = min(worst, level.kept / level.best)
                 print(
-                    f"{name:22s} {label:13s} {n:4d}  {statistics.median(times) * 1e3:8.3f}  "
-                    f"{statistics.median(offsets):11.2e}  {', '.join(sorted(seen))}"
+                    f"{order:13s}  {label:13s} {n:4d}  {_ms(walls)}  {_ms(cpus)}  "
+                    f"{worst:7.4f}  {', '.join(sorted(seen))}"
                 )
+
+
+def _ms(times: list[float]) -> str:
+    """'median  p99' in ms."""
+    return f"{np.median(times) * 1e3:7.3f} {np.percentile(times, 99) * 1e3:5.2f}"
+
+
+def _timed(allocator: FaultTolerantAllocator, wrenches: np.ndarray) -> tuple[list, list]:
+    """(wall s, thread CPU s) of ``allocator.allocate`` per wrench, in sequence (warm starts)."""
+    walls, cpus = [], []
+    for u in wrenches:
+        cpu0, wall0 = time.thread_time_ns(), time.perf_counter_ns()
+        allocator.allocate(u)
+        walls.append((time.perf_counter_ns() - wall0) * 1e-9)
+        cpus.append((time.thread_time_ns() - cpu0) * 1e-9)
+    return walls, cpus
+
+
+#: The period regimes: limit factor on the benchmark limits, demand factor.
+PERIOD_REGIMES = {
+    "no limit binding": (100.0, np.ones(6)),
+    "limits binding": (1.0, np.ones(6)),
+    "out of reach": (1.0, OUT_OF_REACH["vertical x 2"]),
+}
+
+
+def period_times(sizes: list[int], cycles: int) -> dict[str, dict[str, list[float]]]:
+    """One run of the period section: {"n regime": {"wall": [...], "cpu": [...]}} (s per call)."""
+    out = {}
+    for n in sizes:
+        allocator, limits, wrenches = problem(n, cycles)
+        for regime, (scale, factor) in PERIOD_REGIMES.items():
+            calls = FaultTolerantAllocator(allocator.positions, scale * limits)
+            wall, cpu = _timed(calls, wrenches * factor)
+            out[f"{n} {regime}"] = {"wall": wall, "cpu": cpu}
+    return out
+
+
+def _child(tree: Path, args: argparse.Namespace) -> dict[str, dict[str, list[float]]]:
+    """:func:`period_times` in a child process with ``tree``'s modquad packages first."""
+    paths = [
+        str(tree / "src" / name)
+        for name in ("modquad_common", "modquad_opt", "modquad_sim", "modquad_ctrl")
+    ]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(paths + [env.get("PYTHONPATH", "")])
+    command = [
+        sys.executable,
+        __file__,
+        "--period-json",
+        "--cycles",
+        str(args.cycles),
+        "--sizes",
+        *map(str, args.sizes),
+    ]
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def period_table(args: argparse.Namespace) -> None:
+    """The controller's allocation call per period, this tree (and ``--baseline``) alternating."""
+    trees = {"this tree": REPO}
+    if args.baseline is not None:
+        trees = {"baseline": args.baseline.resolve(), "this tree": REPO}
+    named = ", ".join(f"{name}: {tree}" for name, tree in trees.items())
+    print(
+        f"\nper control period, FaultTolerantAllocator.allocate over {args.cycles} cycles, "
+        f"{args.runs} runs per tree alternating ({named}); ms per call, median / p99 over all "
+        "calls of all runs"
+    )
+    pooled: dict[str, dict[str, dict[str, list[float]]]] = {name: {} for name in trees}
+    for _ in range(args.runs):
+        for name, tree in trees.items():
+            for key, times in _child(tree, args).items():
+                slot = pooled[name].setdefault(key, {"wall": [], "cpu": []})
+                slot["wall"] += times["wall"]
+                slot["cpu"] += times["cpu"]
+    print("tree        n  regime              wall med   p99  cpu med   p99")
+    for key in pooled["this tree"]:
+        n, regime = key.split(" ", 1)
+        for name in trees:
+            times = pooled[name][key]
+            print(f"{name:10s} {n:>3s}  {regime:18s} {_ms(times['wall'])}  {_ms(times['cpu'])}")
 
 
 if __name__ == "__main__":
