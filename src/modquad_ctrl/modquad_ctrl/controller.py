@@ -626,24 +626,6 @@ class Controller:
             safe_action=SAFE_BLIND_DESCENT,
         )
 
-    def hover(self) -> ControlOutput:
-        """The hover wrench of the last good attitude, [R^T (0, 0, M g); 0] (level when no
-        state was good yet), allocated as usual (the integral, the phase and the last good
-        state are left as they are).
-        """
-        quaternion = (
-            np.array([1.0, 0.0, 0.0, 0.0])
-            if self.last_good_state is None
-            else self.last_good_state[6:10]
-        )
-        rotation = quaternion_to_rotation(quaternion)
-        weight = np.array([0.0, 0.0, self.params.mass * self.params.gravity])
-        wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])
-        allocation = self.allocator.allocate(wrench, self.availability, rotation[2])
-        command = inverse_kinematics(allocation.forces, self.last_command)
-        self.last_command = command
-        return ControlOutput(wrench, allocation.forces, command, allocation)
-
 
 _NOT_PREPARED = object()  # the fast-path check's availability before the first step
 
