@@ -562,7 +562,8 @@ def _pytest_arguments(tests: Sequence[str], timeout: float) -> list[str]:
         "no:cacheprovider",
         "-p",
         "mutation_score",
-        f"--timeout={max(1, int(timeout))}",
+        # pytest-timeout only as a backstop: this script's own timeout comes first
+        f"--timeout={int(2 * timeout) + 10}",
         *tests,
     ]
 
@@ -609,11 +610,11 @@ def run_pytest(
         else:
             status = {0: "passed", 5: "no_tests"}.get(code, "failed")
         output.seek(0)
-        tail = output.read().decode("utf-8", "replace")[-3000:]
+        text = output.read().decode("utf-8", "replace")
     seconds = time.monotonic() - started
-    if status == "failed" and "+ Timeout +" in tail:
+    if status == "failed" and "+ Timeout +" in text:
         status = "timeout"  # pytest-timeout stopped a hung test first
-    return status, seconds, tail
+    return status, seconds, text[-3000:]
 
 
 def _fork_pytest(arguments: list[str], root: Path, env: dict[str, str], output: int) -> int:

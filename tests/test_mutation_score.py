@@ -122,7 +122,7 @@ def test_a_mutated_file_comes_back_byte_for_byte_with_its_mtime(tmp_path):
     assert path.read_text(encoding="utf-8") == "A = 1\n"
 
 
-TINY_MODULE = '''\
+TINY_MODULE = """\
 def clamp(x, low, high):
     if x < low:
         return low
@@ -141,7 +141,7 @@ def spin(limit):
 
 def unused(x):
     return x + 1
-'''
+"""
 
 TINY_TEST = """\
 from tiny import clamp, spin
@@ -161,9 +161,12 @@ def test_spin():
 @pytest.mark.slow
 @pytest.mark.parametrize("fork", [True, False], ids=["fork", "new_interpreter"])
 def test_score_of_a_tiny_module_is_the_one_worked_out_by_hand(tmp_path, fork):
-    """12 mutants: clamp 6 (4 killed; `x <= low` and `x >= high` are equivalent: survive),
-    spin 3 (`if False:` never returns: timeout; `>` and `<` killed), unused 3 (no test runs
-    it: not covered). Score (4 + 2 + 1) / 12."""
+    """12 mutants, their outcomes worked out by hand.
+
+    clamp 6 (4 killed; `x <= low` and `x >= high` are equivalent: survive), spin 3 (`if False:`
+    never returns: timeout; `>` and `<` killed), unused 3 (no test runs it: not covered).
+    Score (4 + 2 + 1) / 12.
+    """
     (tmp_path / "tiny.py").write_text(TINY_MODULE, encoding="utf-8")
     (tmp_path / "test_tiny.py").write_text(TINY_TEST, encoding="utf-8")
     result = mutation_score.mutation_run(
@@ -177,10 +180,12 @@ def test_score_of_a_tiny_module_is_the_one_worked_out_by_hand(tmp_path, fork):
         progress=False,
     )
     assert result.total_mutants == len(result.outcomes) == 12
-    by_status = {
-        status: sorted((o.mutant.line, o.mutant.operator) for o in result.outcomes if o.status == status)
-        for status in ("killed", "timeout", "survived", "not_covered")
-    }
+    by_status: dict[str, list[tuple[int, str]]] = {}
+    for outcome in result.outcomes:
+        by_status.setdefault(outcome.status, []).append(
+            (outcome.mutant.line, outcome.mutant.operator)
+        )
+    by_status = {status: sorted(sites) for status, sites in by_status.items()}
     assert by_status == {
         "killed": [
             (2, "negate"),
