@@ -66,6 +66,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_ctrl/test/test_ctrl_limited.py",
             "src/modquad_ctrl/test/test_ctrl_allocators.py",
+            "src/modquad_ctrl/test/test_ctrl_priority.py",
         ),
     ),
     "fault_tolerant": (
@@ -73,8 +74,27 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_ctrl/test/test_ctrl_limited.py",
             "src/modquad_ctrl/test/test_ctrl_allocators.py",
+            "src/modquad_ctrl/test/test_ctrl_priority.py",
             "src/modquad_bringup/test/test_bringup_fault_flights.py",
         ),
+    ),
+    "priority": (
+        "src/modquad_ctrl/modquad_ctrl/priority.py",
+        (
+            "src/modquad_ctrl/test/test_ctrl_priority.py",
+            "src/modquad_ctrl/test/test_ctrl_limited.py",
+        ),
+    ),
+    "dual_solver": (
+        "src/modquad_ctrl/modquad_ctrl/dual_solver.py",
+        (
+            "src/modquad_ctrl/test/test_ctrl_priority.py",
+            "src/modquad_ctrl/test/test_ctrl_limited.py",
+        ),
+    ),
+    "reachability": (
+        "src/modquad_ctrl/modquad_ctrl/reachability.py",
+        ("src/modquad_ctrl/test/test_ctrl_priority.py",),
     ),
     "replan": (
         "src/modquad_opt/modquad_opt/reconfigure/replan.py",
@@ -96,7 +116,10 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     ),
     "limits": (
         "src/modquad_common/modquad_common/limits.py",
-        ("src/modquad_opt/test/test_input_limits.py", "src/modquad_opt/test/test_inventory.py"),
+        (
+            "src/modquad_opt/test/test_input_limits.py",
+            "src/modquad_opt/test/test_inventory.py",
+        ),
     ),
     "rank_statistics": (
         "src/modquad_bringup/modquad_bringup/evaluation/rank_statistics.py",
