@@ -114,11 +114,18 @@ if [ "${MODQUAD_FORCE_PIP:-0}" != 1 ] && [ -f "$STAMP" ] && [ "$(cat "$STAMP")" 
 else
     log "installing pinned packages from $LOCK (Python $PYVER) ..."
     t=$SECONDS
+    # The lock is the complete dependency closure (tests/test_bootstrap.py checks it), so pip
+    # installs it as listed (--no-deps: no resolver pass over 180 distributions' metadata) and
+    # `pip check` then proves every declared dependency is met. --no-compile: Python writes the
+    # bytecode of the modules actually imported at first use instead of all of them now.
     # The machine's pip config may list local find-links that do not hold these packages;
     # pip then prints one harmless 'Location ... is ignored' warning per package: drop those.
-    "$VENV/bin/python" -m pip install --no-input --disable-pip-version-check -q -r "$LOCK" 2>&1 \
+    "$VENV/bin/python" -m pip install --no-input --disable-pip-version-check -q \
+        --no-deps --no-compile -r "$LOCK" 2>&1 \
         | { grep -v "^WARNING: Location 'file:" || true; } \
         || die "pip install of $LOCK failed (PyPI reachable? see the pip messages above)"
+    "$VENV/bin/python" -m pip check --disable-pip-version-check >/dev/null \
+        || die "the lock $LOCK is not consistent: $("$VENV/bin/python" -m pip check 2>&1 | head -5)"
     printf '%s\n' "$want_stamp" > "$STAMP"
     log "pip done in $((SECONDS - t)) s"
 fi
@@ -181,20 +188,25 @@ src_hash="$(
         sha256sum "$WS/bootstrap.sh" "$STAMP"
     } | sha256sum | cut -d' ' -f1
 )"
+JOBS="$(nproc 2>/dev/null || echo 2)"
 run_colcon_build() {
     local t=$SECONDS
     rm -f "$BUILD_STAMP"
     # Links to source files deleted since the last --symlink-install build would otherwise
     # be installed again (or fail the data-file copy): drop dangling links first.
     find "$WS/build" "$WS/install" -xtype l -delete 2>/dev/null || true
-    log "colcon build of $REPO/src ..."
+    log "colcon build of $REPO/src ($JOBS workers) ..."
     (
         cd "$WS"
+        # colcon's default make flags are -jN -lN: on a machine whose load average is above N
+        # (a shared CI runner) make then runs one compiler at a time; -jN alone does not.
+        export MAKEFLAGS="${MAKEFLAGS:--j$JOBS}"
         colcon --log-base "$WS/log" build \
             --base-paths "$REPO/src" \
             --build-base "$WS/build" \
             --install-base "$WS/install" \
             --symlink-install \
+            --executor parallel --parallel-workers "$JOBS" \
             --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
                 -DCMAKE_C_COMPILER="$CC_BIN" -DCMAKE_CXX_COMPILER="$CXX_BIN"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"

@@ -10,6 +10,14 @@
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <!-- CMakeLists.txt runs only these (the C and Python generators; no C++) -->
+  <buildtool_depend>rosidl_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_generator_type_description</buildtool_depend>
+  <buildtool_depend>rosidl_generator_c</buildtool_depend>
+  <buildtool_depend>rosidl_typesupport_fastrtps_c</buildtool_depend>
+  <buildtool_depend>rosidl_typesupport_introspection_c</buildtool_depend>
+  <buildtool_depend>rosidl_typesupport_c</buildtool_depend>
+  <buildtool_depend>rosidl_generator_py</buildtool_depend>
 
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
