@@ -219,7 +219,265 @@ def node() -> None:
         )
 
 
+# ------------------------------------------------------------------ the ROS loop
+#: Node processes of the loop benchmarks: (package, executable, params files in share/).
+LOOP_NODES = {
+    "simulator_node": (
+        "modquad_sim",
+        "simulator_node",
+        [("modquad_bringup", "config/control.yaml"), ("modquad_sim", "config/simulator.yaml")],
+    ),
+    "controller_node": (
+        "modquad_ctrl",
+        "controller_node",
+        [("modquad_bringup", "config/control.yaml"), ("modquad_ctrl", "config/controller.yaml")],
+    ),
+    "planner_node": ("modquad_opt", "planner_node", [("modquad_opt", "config/planner.yaml")]),
+    "recorder": ("modquad_sim", "recorder", []),
+}
+#: Topics published once per control period in lockstep (the recorder must keep each of them).
+PER_PERIOD_TOPICS = (
+    "/odom",
+    "/ground_truth/odom",
+    "/module_states",
+    "/module_commands",
+    "/wrench_cmd",
+    "/reference",
+)
+LOOP_RUNS = 3
+LOOP_SECONDS = 5.0  # s (wall) of each measured window
+LOOP_WARMUP = 1.0  # s of sim time flown before the window opens
+
+
+def prefix_path(relative: str) -> Path:
+    """``<prefix>/relative`` for the first AMENT_PREFIX_PATH prefix that has it: the sourced
+    workspace, so the same script measures any checkout's installed nodes.
+    """
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and (Path(prefix) / relative).exists():
+            return Path(prefix) / relative
+    raise FileNotFoundError(f"{relative} not found on AMENT_PREFIX_PATH (source env.sh)")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (/proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class LoopProcess:
+    """One installed node of LOOP_NODES as a process, output in a log file."""
+
+    def __init__(self, name: str, tmp: Path, overrides: dict, env: dict) -> None:
+        import subprocess
+
+        import yaml
+
+        package, executable, configs = LOOP_NODES[name]
+        args = []
+        for config_package, relative in configs:
+            args += ["--params-file", str(prefix_path(f"share/{config_package}/{relative}"))]
+        if overrides:
+            override_file = tmp / f"{name}_overrides.yaml"
+            override_file.write_text(yaml.safe_dump({name: {"ros__parameters": overrides}}))
+            args += ["--params-file", str(override_file)]
+        self.name, self.log_path = name, tmp / f"{name}.log"
+        self._log = open(self.log_path, "w")
+        command = [str(prefix_path(f"lib/{package}/{executable}")), "--ros-args", *args]
+        profile_dir = os.environ.get("MODQUAD_BENCH_PROFILE")
+        if profile_dir:  # cProfile each node: the profile summary of the loop
+            command = [sys.executable, "-m", "cProfile", "-o", f"{profile_dir}/{name}.prof"]
+            command += [str(prefix_path(f"lib/{package}/{executable}")), "--ros-args", *args]
+        self.process = subprocess.Popen(
+            command,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+    def cpu(self) -> float:
+        return cpu_seconds(self.process.pid)
+
+    def stop(self) -> int:
+        import signal
+        import subprocess
+
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(15.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(5.0)
+        self._log.close()
+        return self.process.returncode
+
+
+def loop_run(tmp: Path, nodes: tuple[str, ...], executor: str | None, structure) -> dict:
+    """Fly the structure with ``nodes`` in lockstep for LOOP_SECONDS of wall time after
+    LOOP_WARMUP of sim time; a probe follows /clock. Returns the real-time factor, each node's
+    CPU (cores used in the window) and, with the recorder, its bag.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sim_helpers import spin_until, structure_msg
+
+    from modquad_common.ros.qos import LATCHED_QOS
+    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    if executor is not None:
+        env["MODQUAD_EXECUTOR"] = executor
+    bag = tmp / "bag"
+    overrides = {
+        "simulator_node": {"time_mode": "lockstep"},
+        "controller_node": {"trajectory": "hover"},
+        "recorder": {"output": str(bag)},
+    }
+    if "planner_node" not in nodes:  # the pair: a pure hover at the start point, 1 m up
+        overrides["simulator_node"]["initial_position"] = [0.0, 0.0, 1.0]
+    procs = [LoopProcess(name, tmp, overrides.get(name, {}), env) for name in nodes]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = rclpy.create_node("bench_loop_probe", context=context)
+    spin = SingleThreadedExecutor(context=context)
+    spin.add_node(probe)
+    sim_ns = [0]
+    probe.create_subscription(
+        Clock,
+        "clock",
+        lambda msg: sim_ns.__setitem__(0, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec),
+        100,
+    )
+    result: dict = {}
+    try:
+        if "planner_node" in nodes:  # as run_flight.sh: the planner publishes /flight_structure
+            import subprocess
+
+            plan = subprocess.run(
+                [str(prefix_path("lib/modquad_opt/modquad-plan")), "--service", "case1"]
+                + ["--quiet", "--output", str(tmp / "plan.json")],
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            if plan.returncode != 0:
+                raise RuntimeError(f"modquad-plan failed: {plan.stderr}")
+        else:
+            publisher = probe.create_publisher(FlightStructureMsg, "flight_structure", LATCHED_QOS)
+            publisher.publish(structure_msg(structure, "bench"))
+        warm = round(LOOP_WARMUP * 1e9)
+        if not spin_until(spin, lambda: sim_ns[0] >= warm, 60.0):
+            logs = "\n".join(p.log_path.read_text()[-2000:] for p in procs)
+            raise RuntimeError(f"the loop did not fly {LOOP_WARMUP} s of sim time:\n{logs}")
+        sim0, wall0, cpu0 = sim_ns[0], time.monotonic(), [p.cpu() for p in procs]
+        spin_until(spin, lambda: False, LOOP_SECONDS)
+        sim1, wall1, cpu1 = sim_ns[0], time.monotonic(), [p.cpu() for p in procs]
+        wall = wall1 - wall0
+        result = {
+            "rtf": (sim1 - sim0) * 1e-9 / wall,
+            "cpu": {p.name: (b - a) / wall for p, a, b in zip(procs, cpu0, cpu1, strict=True)},
+        }
+    finally:
+        spin.shutdown()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+        codes = {p.name: p.stop() for p in reversed(procs)}
+    if any(codes.values()):
+        raise RuntimeError(f"a node exited non-zero: {codes}")
+    if "recorder" in nodes:
+        result["gaps"] = bag_gaps(bag)
+    return result
+
+
+def bag_gaps(bag: Path) -> dict[str, tuple[int, int]]:
+    """``{topic: (messages with distinct stamps, control periods missing between the first
+    and the last)}`` for the per-period topics of a lockstep bag.
+    """
+    from modquad_sim.bag_io import cdr_stamp_ns, open_bag
+
+    period = 10_000_000  # ns, the shipped control.yaml rate (100 Hz)
+    gaps = {}
+    with open_bag(bag) as reader:
+        for topic in PER_PERIOD_TOPICS:
+            connections = [c for c in reader.connections if c.topic == topic]
+            stamps = sorted(
+                {cdr_stamp_ns(raw) for _, _, raw in reader.messages(connections=connections)}
+            )
+            expected = (stamps[-1] - stamps[0]) // period + 1 if stamps else 0
+            gaps[topic] = (len(stamps), expected - len(stamps))
+    return gaps
+
+
+def loop(executors: list[str | None]) -> None:
+    """The simulator + controller pair and the 4-node flight over DDS, per executor."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as error:
+        print(f"loop: skipped ({error}); source ros2_ws/env.sh first")
+        return
+    structure = block(load_inventory("case1"), 6)
+    setups = {
+        "pair (simulator + controller)": ("simulator_node", "controller_node"),
+        "4-node flight (+ planner, recorder)": (
+            "planner_node",
+            "simulator_node",
+            "controller_node",
+            "recorder",
+        ),
+    }
+    print(
+        f"loop: installed nodes of {prefix_path('share/modquad_sim')}, lockstep 100 Hz, "
+        f"case1 (n = 30), hover; median of {LOOP_RUNS} windows of {LOOP_SECONDS:g} s wall"
+    )
+    for label, nodes in setups.items():
+        for executor in executors:
+            runs = []
+            load = os.getloadavg()[0]
+            for k in range(LOOP_RUNS):
+                with tempfile.TemporaryDirectory() as tmp:
+                    runs.append(loop_run(Path(tmp), nodes, executor, structure))
+            load = max(load, os.getloadavg()[0])
+            rtfs = sorted(r["rtf"] for r in runs)
+            cpu = {n: statistics.median(r["cpu"][n] for r in runs) for n in nodes}
+            cpu_text = ", ".join(f"{n} {c:.2f}" for n, c in cpu.items())
+            print(
+                f"  {label}, executor {executor or 'default'}: "
+                f"{statistics.median(rtfs):5.2f}x real time (runs {rtfs[0]:.2f}-{rtfs[-1]:.2f}); "
+                f"CPU cores {sum(cpu.values()):.2f} ({cpu_text}); "
+                f"CPU s per sim s {sum(cpu.values()) / statistics.median(rtfs):.3f}; "
+                f"1-min load <= {load:.2f}"
+            )
+            if "gaps" in runs[0]:
+                worst = {
+                    t: (min(r["gaps"][t][0] for r in runs), max(r["gaps"][t][1] for r in runs))
+                    for t in PER_PERIOD_TOPICS
+                }
+                missing = sum(m for _, m in worst.values())
+                print(
+                    f"    bag: {missing} control periods missing over "
+                    + ", ".join(f"{t} {c}" for t, (c, _) in worst.items())
+                    + " (fewest stamps per run)"
+                )
+
+
+def executors_argument() -> list[str | None]:
+    """``--executors a,b``: values of MODQUAD_EXECUTOR to compare (default: the nodes' own)."""
+    for i, arg in enumerate(sys.argv):
+        if arg == "--executors" and i + 1 < len(sys.argv):
+            return [e or None for e in sys.argv[i + 1].split(",")]
+    return [None]
+
+
 if __name__ == "__main__":
-    core()
-    if "--core-only" not in sys.argv:
+    if "--loop-only" not in sys.argv:
+        core()
+    if "--core-only" not in sys.argv and "--loop-only" not in sys.argv:
         node()
+    if "--core-only" not in sys.argv:
+        loop(executors_argument())

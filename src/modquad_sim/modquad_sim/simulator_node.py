@@ -68,6 +68,7 @@ from .conversions import (
     CommandMismatchError,
     module_states_msg,
     odometry_msg,
+    PeriodMessages,
     thrust_markers_msg,
     transform_msg,
 )
@@ -427,6 +428,7 @@ class SimulatorNode(GuardedNode):
         self.commanded = False  # a command was applied since the last load/reset
         self.diverged = False
         self.last_odom: Odometry | None = None
+        self.messages = PeriodMessages()  # refilled every period: no per-period allocation
         self.waiting_since = time.monotonic()
         # one line per rejected structure_id per WARN_PERIOD: two different bad structures are
         # both reported, a flood of one is not
@@ -674,22 +676,14 @@ class SimulatorNode(GuardedNode):
         self._publish()
 
     def _publish(self) -> None:
-        sim, s = self.sim, self.settings
+        """Publish the state at sim time t_k: /clock, then what the controller's answer needs --
+        /module_states t_k before /odom t_k, so a controller that pairs them by stamp has both as
+        soon as /odom arrives -- then the ground truth, TF and markers.
+        """
+        sim, s, out = self.sim, self.settings, self.messages
         ns = sim.time_ns
         truth = sim.state
-        self.clock_pub.publish(clock_msg(ns))
-        self.last_odom = odometry_msg(
-            sim.measure(), ns, s.world_frame, s.structure_frame, s.config.noise
-        )
-        self.odom_pub.publish(self.last_odom)
-        self.waiting_since = time.monotonic()
-        self.truth_pub.publish(odometry_msg(truth.body, ns, s.world_frame, s.structure_frame))
-        if self.tf_pub is not None:
-            self.tf_pub.publish(
-                TFMessage(
-                    transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]
-                )
-            )
+        self.clock_pub.publish(clock_msg(ns, out=out.clock))
         self._log_faults()
         self.states_pub.publish(
             module_states_msg(
@@ -699,21 +693,36 @@ class SimulatorNode(GuardedNode):
                 ns,
                 self.structure_id,
                 s.structure_frame,
+                out=out.states,
             )
         )
-        if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
-            body = sim.params.body
-            self.marker_pub.publish(
-                thrust_markers_msg(
-                    truth.body,
-                    body.positions,
-                    sim.module_forces(),
-                    body.max_thrusts,
-                    ns,
-                    s.world_frame,
-                    s.marker_scale,
+        self.last_odom = odometry_msg(
+            sim.measure(), ns, s.world_frame, s.structure_frame, s.config.noise, out=out.odom
+        )
+        self.odom_pub.publish(self.last_odom)
+        self.waiting_since = time.monotonic()
+        self.truth_pub.publish(
+            odometry_msg(truth.body, ns, s.world_frame, s.structure_frame, out=out.truth)
+        )
+        if self.tf_pub is not None:
+            self.tf_pub.publish(
+                TFMessage(
+                    transforms=[transform_msg(truth.body, ns, s.world_frame, s.structure_frame)]
                 )
             )
+        if s.marker_every and (ns // s.period_ns) % s.marker_every == 0:
+            body = sim.params.body
+            out.markers = thrust_markers_msg(
+                truth.body,
+                body.positions,
+                sim.module_forces(),
+                body.max_thrusts,
+                ns,
+                s.world_frame,
+                s.marker_scale,
+                out=out.markers,
+            )
+            self.marker_pub.publish(out.markers)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,11 +21,7 @@ import threading
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import (
-    ExternalShutdownException,
-    MultiThreadedExecutor,
-    SingleThreadedExecutor,
-)
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from threadpoolctl import threadpool_limits
@@ -33,6 +29,7 @@ from threadpoolctl import threadpool_limits
 from modquad_common.errors import ModquadError
 
 from .callback_guard import short_reason
+from .executors import make_executor
 from .throttle import KeyedThrottle
 
 SPIN_PERIOD = 0.1  # s, the longest a stop signal waits to be noticed
@@ -58,7 +55,8 @@ def spin_node(
         ``startup_errors`` raised here is printed as ``<name>: error: ...`` and gives exit
         status 2.
     threads : int
-        1: a single-threaded executor; more: a multi-threaded one with that many threads.
+        1: a single-threaded executor (rclpy's EventsExecutor, or the one MODQUAD_EXECUTOR
+        names: :mod:`.executors`); more: a multi-threaded one with that many threads.
     on_stop : callable or None
         Called with the node after the spin ends, before it is destroyed; may return a non-zero
         exit status (e.g. a bag that could not be closed).
@@ -72,13 +70,12 @@ def spin_node(
     previous = {
         s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)
     }
-    executor = (
-        SingleThreadedExecutor() if threads <= 1 else MultiThreadedExecutor(num_threads=threads)
-    )
+    executor = None
     node = None
     code = 0
     try:
         try:
+            executor = make_executor(threads)
             node = make_node()
         except (ModquadError, ParameterException, *startup_errors) as error:
             print(f"{name}: error: {error}", file=sys.stderr, flush=True)
@@ -101,6 +98,8 @@ def spin_node(
                 code = on_stop(node) or 0
             executor.shutdown(timeout_sec=5.0)
             node.destroy_node()
+        elif executor is not None:
+            executor.shutdown(timeout_sec=5.0)
         rclpy.try_shutdown()
         for s, handler in previous.items():
             signal.signal(s, handler)
