@@ -439,7 +439,7 @@ def loop(executors: list[str | None]) -> None:
         for executor in executors:
             runs = []
             load = os.getloadavg()[0]
-            for k in range(LOOP_RUNS):
+            for _ in range(LOOP_RUNS):
                 with tempfile.TemporaryDirectory() as tmp:
                     runs.append(loop_run(Path(tmp), nodes, executor, structure))
             load = max(load, os.getloadavg()[0])

@@ -8,7 +8,8 @@
 # `ros2 run` would; plans INVENTORY (default five_equal) with `modquad-plan --service`, which
 # publishes /flight_structure to the simulator and the controller; lets the structure fly for
 # SECONDS of wall time (default 10); stops every node with SIGINT (the bag is closed cleanly) and
-# runs `modquad-inspect` on the bag in ros2_ws/flight/. DDS stays on this machine.
+# runs `modquad-inspect` on the bag in ros2_ws/flight/ (MODQUAD_FLIGHT_DIR: another directory).
+# DDS stays on this machine. Open the bag in Foxglove with docs/foxglove/modquad.json (README).
 set -eo pipefail
 
 WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -20,7 +21,7 @@ INVENTORY="${1:-five_equal}"
 TRAJECTORY="${2:-six_dof}"
 SECONDS_TO_FLY="${3:-10}"
 case "$TRAJECTORY" in hover|circle|six_dof) ;; *) echo "run_flight.sh: trajectory must be hover, circle or six_dof" >&2; exit 2;; esac
-OUT="$WS/flight"
+OUT="${MODQUAD_FLIGHT_DIR:-$WS/flight}"
 mkdir -p "$OUT"
 BAG="$OUT/bag_$(date +%Y%m%d_%H%M%S)"
 share() { echo "$WS/install/$1/share/$1/config/$2"; }

@@ -142,7 +142,6 @@ def test_rclpy_bytes_decode_with_rosbags_and_the_bag_hash_is_the_built_one():
     from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
     from modquad_msgs.msg import ModuleStateArray
-
     from modquad_sim.bag_io import MessageTypes
 
     msgs_prefix()
