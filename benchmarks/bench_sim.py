@@ -1,7 +1,9 @@
-"""Simulator benchmarks: core real-time factor, and the node's achieved rates.
+"""Simulator benchmarks: core real-time factor, the node's achieved rates, the ROS loop.
 
     PYTHONPATH=src/modquad_opt:src/modquad_sim python benchmarks/bench_sim.py          # core only
-    source ros2_ws/env.sh && python benchmarks/bench_sim.py [--core-only]            # + node
+    source ros2_ws/env.sh && python benchmarks/bench_sim.py [--core-only]            # + nodes
+    source ros2_ws/env.sh && python benchmarks/bench_sim.py --loop-only \
+        --configs /path/to/old/ros2_ws,:single_threaded,:events   # before/after in one run
 
 1. Core: real-time factor (sim seconds per wall second) of :class:`Simulator` for n = 30 (the
    shipped case1 inventory, a 5 x 6 block) at 1 kHz physics with a new command every 10 ms (as
@@ -10,6 +12,17 @@
 2. Node (needs rclpy and the installed workspace): achieved /odom rate vs the requested
    control_rate in realtime mode (a probe answers each /odom with a hover command), and the
    lockstep throughput as a real-time factor.
+3. Loop (``--loop-only`` runs only this): the installed simulator_node + controller_node in
+   lockstep (case1, n = 30, a 5 x 6 block, hovering at its start point 1 m up: limits not
+   binding), and the 4-node flight of run_flight.sh (planner_node plans case1 over
+   /plan_structure, simulator from the ground, controller hovering at 1 m, recorder keeping
+   every topic). A probe follows /clock; each window is LOOP_SECONDS of wall time after
+   LOOP_WARMUP of sim time. Printed per configuration: real-time factor, each node's CPU (cores
+   used in the window), CPU seconds per sim second, the 1-min load range, and for the flight
+   whether the bag kept every control period of each per-period topic. ``--configs`` compares
+   workspaces (another checkout's bootstrapped ros2_ws: before/after) and MODQUAD_EXECUTOR
+   values in one run, interleaved round by round. ``MODQUAD_BENCH_PROFILE=DIR`` runs every
+   node under cProfile (DIR/<node>.prof).
 
 The machine is shared and noisy: each core figure is printed with the time of a fixed small numpy
 operation measured in the same run, so runs on a loaded machine can be compared as ratios.
@@ -249,14 +262,36 @@ LOOP_SECONDS = 5.0  # s (wall) of each measured window
 LOOP_WARMUP = 1.0  # s of sim time flown before the window opens
 
 
-def prefix_path(relative: str) -> Path:
-    """``<prefix>/relative`` for the first AMENT_PREFIX_PATH prefix that has it: the sourced
-    workspace, so the same script measures any checkout's installed nodes.
+def prefix_path(relative: str, env: dict | None = None) -> Path:
+    """``<prefix>/relative`` for the first AMENT_PREFIX_PATH prefix that has it (of ``env``,
+    default this process's environment): the sourced workspace's install.
     """
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+    prefixes = (os.environ if env is None else env).get("AMENT_PREFIX_PATH", "")
+    for prefix in prefixes.split(os.pathsep):
         if prefix and (Path(prefix) / relative).exists():
             return Path(prefix) / relative
     raise FileNotFoundError(f"{relative} not found on AMENT_PREFIX_PATH (source env.sh)")
+
+
+def workspace_env(workspace: str | None) -> dict:
+    """The environment of a bootstrapped workspace (its ``env.sh`` sourced in bash), or this
+    process's own for None: the nodes of one run all come from one workspace.
+    """
+    import subprocess
+
+    if workspace is None:
+        return dict(os.environ)
+    env_sh = Path(workspace).resolve() / "env.sh"
+    dump = subprocess.run(
+        ["bash", "-c", f'source "{env_sh}" >/dev/null && env -0'],
+        capture_output=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    pairs = (item.partition("=") for item in dump.decode().split("\0") if "=" in item)
+    env = {key: value for key, _, value in pairs}
+    env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
+    return env
 
 
 def cpu_seconds(pid: int) -> float:
@@ -269,6 +304,7 @@ class LoopProcess:
     """One installed node of LOOP_NODES as a process, output in a log file."""
 
     def __init__(self, name: str, tmp: Path, overrides: dict, env: dict) -> None:
+        """Start node ``name`` of LOOP_NODES with ``env`` (its workspace's environment)."""
         import subprocess
 
         import yaml
@@ -276,18 +312,21 @@ class LoopProcess:
         package, executable, configs = LOOP_NODES[name]
         args = []
         for config_package, relative in configs:
-            args += ["--params-file", str(prefix_path(f"share/{config_package}/{relative}"))]
+            args += [
+                "--params-file",
+                str(prefix_path(f"share/{config_package}/{relative}", env)),
+            ]
         if overrides:
             override_file = tmp / f"{name}_overrides.yaml"
             override_file.write_text(yaml.safe_dump({name: {"ros__parameters": overrides}}))
             args += ["--params-file", str(override_file)]
         self.name, self.log_path = name, tmp / f"{name}.log"
         self._log = open(self.log_path, "w")
-        command = [str(prefix_path(f"lib/{package}/{executable}")), "--ros-args", *args]
+        command = [str(prefix_path(f"lib/{package}/{executable}", env)), "--ros-args", *args]
         profile_dir = os.environ.get("MODQUAD_BENCH_PROFILE")
         if profile_dir:  # cProfile each node: the profile summary of the loop
             command = [sys.executable, "-m", "cProfile", "-o", f"{profile_dir}/{name}.prof"]
-            command += [str(prefix_path(f"lib/{package}/{executable}")), "--ros-args", *args]
+            command += [str(prefix_path(f"lib/{package}/{executable}", env)), "--ros-args", *args]
         self.process = subprocess.Popen(
             command,
             env=env,
@@ -314,7 +353,9 @@ class LoopProcess:
         return self.process.returncode
 
 
-def loop_run(tmp: Path, nodes: tuple[str, ...], executor: str | None, structure) -> dict:
+def loop_run(
+    tmp: Path, nodes: tuple[str, ...], workspace: dict, executor: str | None, structure
+) -> dict:
     """Fly the structure with ``nodes`` in lockstep for LOOP_SECONDS of wall time after
     LOOP_WARMUP of sim time; a probe follows /clock. Returns the real-time factor, each node's
     CPU (cores used in the window) and, with the recorder, its bag.
@@ -327,7 +368,7 @@ def loop_run(tmp: Path, nodes: tuple[str, ...], executor: str | None, structure)
     from modquad_common.ros.qos import LATCHED_QOS
     from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env = dict(workspace, PYTHONUNBUFFERED="1")
     if executor is not None:
         env["MODQUAD_EXECUTOR"] = executor
     bag = tmp / "bag"
@@ -357,7 +398,7 @@ def loop_run(tmp: Path, nodes: tuple[str, ...], executor: str | None, structure)
             import subprocess
 
             plan = subprocess.run(
-                [str(prefix_path("lib/modquad_opt/modquad-plan")), "--service", "case1"]
+                [str(prefix_path("lib/modquad_opt/modquad-plan", env)), "--service", "case1"]
                 + ["--quiet", "--output", str(tmp / "plan.json")],
                 env=env,
                 capture_output=True,
@@ -412,8 +453,11 @@ def bag_gaps(bag: Path) -> dict[str, tuple[int, int]]:
     return gaps
 
 
-def loop(executors: list[str | None]) -> None:
-    """The simulator + controller pair and the 4-node flight over DDS, per executor."""
+def loop(configs: list[tuple[str | None, str | None]]) -> None:
+    """The simulator + controller pair and the 4-node flight over DDS for each (workspace,
+    MODQUAD_EXECUTOR) configuration (None: the sourced workspace / the nodes' default); the
+    configurations take turns within each round, so a changing machine load hits them alike.
+    """
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     try:
@@ -431,47 +475,52 @@ def loop(executors: list[str | None]) -> None:
             "recorder",
         ),
     }
+    workspaces = list(dict.fromkeys(w for w, _ in configs))
+    envs = {w: workspace_env(w) for w in workspaces}
     print(
-        f"loop: installed nodes of {prefix_path('share/modquad_sim')}, lockstep 100 Hz, "
-        f"case1 (n = 30), hover; median of {LOOP_RUNS} windows of {LOOP_SECONDS:g} s wall"
+        f"loop: lockstep 100 Hz, case1 (n = {structure.n}), hover; {LOOP_RUNS} rounds, "
+        f"one window of {LOOP_SECONDS:g} s wall per configuration and round (medians)"
     )
+    for w in workspaces:
+        print(f"  workspace {w or '(sourced)'}: {prefix_path('share/modquad_sim', envs[w])}")
     for label, nodes in setups.items():
-        for executor in executors:
-            runs = []
-            load = os.getloadavg()[0]
-            for _ in range(LOOP_RUNS):
+        runs: dict = {c: [] for c in configs}
+        loads = []
+        for _ in range(LOOP_RUNS):
+            for w, e in configs:
+                loads.append(os.getloadavg()[0])
                 with tempfile.TemporaryDirectory() as tmp:
-                    runs.append(loop_run(Path(tmp), nodes, executor, structure))
-            load = max(load, os.getloadavg()[0])
-            rtfs = sorted(r["rtf"] for r in runs)
-            cpu = {n: statistics.median(r["cpu"][n] for r in runs) for n in nodes}
+                    runs[(w, e)].append(loop_run(Path(tmp), nodes, envs[w], e, structure))
+        loads.append(os.getloadavg()[0])
+        print(f"  {label}: 1-min load {min(loads):.2f}-{max(loads):.2f}")
+        for (w, e), results in runs.items():
+            rtfs = sorted(r["rtf"] for r in results)
+            rtf = statistics.median(rtfs)
+            cpu = {n: statistics.median(r["cpu"][n] for r in results) for n in nodes}
             cpu_text = ", ".join(f"{n} {c:.2f}" for n, c in cpu.items())
             print(
-                f"  {label}, executor {executor or 'default'}: "
-                f"{statistics.median(rtfs):5.2f}x real time (runs {rtfs[0]:.2f}-{rtfs[-1]:.2f}); "
-                f"CPU cores {sum(cpu.values()):.2f} ({cpu_text}); "
-                f"CPU s per sim s {sum(cpu.values()) / statistics.median(rtfs):.3f}; "
-                f"1-min load <= {load:.2f}"
+                f"    {w or '(sourced)'} executor {e or 'default'}: {rtf:5.2f}x real time "
+                f"(runs {rtfs[0]:.2f}-{rtfs[-1]:.2f}); CPU cores {sum(cpu.values()):.2f} "
+                f"({cpu_text}); CPU s per sim s {sum(cpu.values()) / rtf:.3f}"
             )
-            if "gaps" in runs[0]:
-                worst = {
-                    t: (min(r["gaps"][t][0] for r in runs), max(r["gaps"][t][1] for r in runs))
-                    for t in PER_PERIOD_TOPICS
-                }
-                missing = sum(m for _, m in worst.values())
+            if "gaps" in results[0]:
+                fewest = {t: min(r["gaps"][t][0] for r in results) for t in PER_PERIOD_TOPICS}
+                missing = max(sum(m for _, m in r["gaps"].values()) for r in results)
                 print(
-                    f"    bag: {missing} control periods missing over "
-                    + ", ".join(f"{t} {c}" for t, (c, _) in worst.items())
-                    + " (fewest stamps per run)"
+                    f"      bag: {missing} control periods missing (worst run); stamps per "
+                    "topic (fewest): " + ", ".join(f"{t} {c}" for t, c in fewest.items())
                 )
 
 
-def executors_argument() -> list[str | None]:
-    """``--executors a,b``: values of MODQUAD_EXECUTOR to compare (default: the nodes' own)."""
+def configs_argument() -> list[tuple[str | None, str | None]]:
+    """``--configs WS[:EXECUTOR],...``: the workspaces (directories with env.sh; "" = the sourced
+    one) and MODQUAD_EXECUTOR values to compare; default: the sourced workspace as it is.
+    """
     for i, arg in enumerate(sys.argv):
-        if arg == "--executors" and i + 1 < len(sys.argv):
-            return [e or None for e in sys.argv[i + 1].split(",")]
-    return [None]
+        if arg == "--configs" and i + 1 < len(sys.argv):
+            pairs = (item.partition(":") for item in sys.argv[i + 1].split(","))
+            return [(w or None, e or None) for w, _, e in pairs]
+    return [(None, None)]
 
 
 if __name__ == "__main__":
@@ -480,4 +529,4 @@ if __name__ == "__main__":
     if "--core-only" not in sys.argv and "--loop-only" not in sys.argv:
         node()
     if "--core-only" not in sys.argv:
-        loop(executors_argument())
+        loop(configs_argument())

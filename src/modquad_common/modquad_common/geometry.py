@@ -52,7 +52,11 @@ def quaternion_to_rotation(q: npt.ArrayLike) -> FloatArray:
     """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first):
     structure -> world.
     """
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    # Python floats after one vector division: the same IEEE products as numpy scalars (the
+    # matrix is bit-identical), without numpy's per-scalar overhead (it runs several times per
+    # control period); a.dot(a) is what np.linalg.norm computes.
+    a = np.asarray(q, dtype=np.float64)
+    w, x, y, z = (a / math.sqrt(a.dot(a))).tolist()
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

@@ -52,18 +52,43 @@ def _quaternion(q, what: str) -> FloatArray:
     return array / norm
 
 
+#: The /odom groups of :func:`state_from_odometry`'s 13 values, in the order they are checked.
+_ODOM_GROUPS = (
+    ("odometry position", slice(0, 3)),
+    ("odometry orientation", slice(3, 7)),
+    ("odometry linear velocity", slice(7, 10)),
+    ("odometry angular velocity", slice(10, 13)),
+)
+
+
 def state_from_odometry(msg: Odometry) -> FloatArray:
-    """Body state (13,) of an /odom message (pose world, twist structure frame)."""
+    """Body state (13,) of an /odom message (pose world, twist structure frame).
+
+    Raises :class:`MessageError` naming the first group (position, orientation, linear
+    velocity, angular velocity) with NaN/inf entries, or a zero orientation quaternion.
+    """
     pose, twist = msg.pose.pose, msg.twist.twist
-    position = _finite([pose.position.x, pose.position.y, pose.position.z], "odometry position")
-    quaternion = _quaternion(pose.orientation, "odometry orientation")
-    v_body = _finite([twist.linear.x, twist.linear.y, twist.linear.z], "odometry linear velocity")
-    rates = _finite(
-        [twist.angular.x, twist.angular.y, twist.angular.z], "odometry angular velocity"
+    p, q, v, w = pose.position, pose.orientation, twist.linear, twist.angular
+    # one array of the message's numbers (w first), checked at once
+    values = np.array(
+        [p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z, w.x, w.y, w.z], dtype=np.float64
     )
-    return np.concatenate(
-        [position, quaternion_to_rotation(quaternion) @ v_body, quaternion, rates]
-    )
+    finite = np.isfinite(values)
+    bad = [name for name, part in _ODOM_GROUPS if not finite[part].all()]
+    if bad and bad[0] in ("odometry position", "odometry orientation"):
+        raise MessageError(f"{bad[0]} has NaN/inf entries")
+    norm = float(np.linalg.norm(values[3:7]))
+    if norm < 1e-6:
+        raise MessageError("odometry orientation is a zero quaternion")
+    if bad:
+        raise MessageError(f"{bad[0]} has NaN/inf entries")
+    quaternion = values[3:7] / norm
+    state = np.empty(13)
+    state[0:3] = values[0:3]
+    state[3:6] = quaternion_to_rotation(quaternion) @ values[7:10]
+    state[6:10] = quaternion
+    state[10:13] = values[10:13]
+    return state
 
 
 def _xyz(v) -> list[float]:
@@ -95,8 +120,10 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
 
 def _twist(linear: FloatArray, angular: FloatArray) -> Twist:
     twist = Twist()
-    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in linear)
-    twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in angular)
+    twist.linear.x, twist.linear.y, twist.linear.z = np.asarray(linear, dtype=np.float64).tolist()
+    twist.angular.x, twist.angular.y, twist.angular.z = np.asarray(
+        angular, dtype=np.float64
+    ).tolist()
     return twist
 
 
@@ -109,10 +136,10 @@ def reference_msg(reference: Reference, stamp: Time, frame: str) -> MultiDOFJoin
     msg.header.stamp = stamp
     msg.header.frame_id = frame
     transform = Transform()
-    transform.translation.x, transform.translation.y, transform.translation.z = (
-        float(v) for v in reference.position
-    )
-    w, x, y, z = (float(v) for v in reference.quaternion)
+    transform.translation.x, transform.translation.y, transform.translation.z = np.asarray(
+        reference.position, dtype=np.float64
+    ).tolist()
+    w, x, y, z = np.asarray(reference.quaternion, dtype=np.float64).tolist()
     transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w = (
         x,
         y,
@@ -135,7 +162,7 @@ def wrench_msg(wrench: FloatArray, stamp: Time, frame: str) -> WrenchStamped:
     msg.header.stamp = stamp
     msg.header.frame_id = frame
     f, tau = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z, tau.x, tau.y, tau.z = (float(v) for v in wrench)
+    f.x, f.y, f.z, tau.x, tau.y, tau.z = np.asarray(wrench, dtype=np.float64).tolist()
     return msg
 
 
