@@ -23,11 +23,10 @@ message conversion in :mod:`.conversions`.
 Faults (README "Faults"): every ``/module_states`` (modquad_msgs/ModuleStateArray) of the flown
 structure sets the controller's module availability (health, available max thrust, applied
 actuator state); the command answering an /odom uses the newest one received before it. The
-simulator publishes /module_states t_k right after /odom t_k, so a fault that strikes in the
-period before t_k is allocated around from the answer to /odom t_k or t_k+1: a detection latency
-of at most 1 control period (the /module_states subscription is created first, so the executor
-takes a waiting /module_states t_k before /odom t_k+1). Each change of the module health is
-logged once.
+simulator publishes /module_states t_k before /odom t_k, so a fault that strikes in the period
+before t_k is allocated around from the answer to /odom t_k (when /module_states t_k arrived
+first, the usual case) or t_k+1: a detection latency of at most 1 control period. Each change of
+the module health is logged once.
 
 Status: ``~/status`` (std_msgs/String, latched) is re-published when it changes:
 ``"<allocation status>; <modules>[; failsafe: <reason>]"``, e.g.
@@ -311,8 +310,8 @@ class ControllerNode(GuardedNode):
         self.create_subscription(
             FlightStructureMsg, "flight_structure", self._on_structure, LATCHED_QOS
         )
-        # /module_states before /odom: when both are waiting, the executor takes them in creation
-        # order, so the answer to /odom t_k+1 sees /module_states t_k (the stated latency)
+        # the simulator publishes /module_states t_k before /odom t_k: the answer to /odom t_k
+        # sees /module_states t_k, or t_k-1 if it arrives later (the stated latency)
         self.create_subscription(ModuleStateArray, "module_states", self._on_module_states, 10)
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.add_post_set_parameters_callback(self._after_set_parameters)
