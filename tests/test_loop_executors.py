@@ -51,36 +51,33 @@ def params_file(tmp_path, name: str, node: str, values: dict) -> str:
     return str(path)
 
 
+#: node -> (package, its params file in share/); every node also loads the shared control.yaml
+NODES = {
+    "simulator_node": ("modquad_sim", "config/simulator.yaml"),
+    "controller_node": ("modquad_ctrl", "config/controller.yaml"),
+}
+SIM_VALUES = {"time_mode": "lockstep", "seed": 7, "marker_rate": 0.0}
+CTRL_VALUES = {"trajectory": "six_dof"}
+
+
+def start_node(start_executable, tmp_path, node: str, executor: str, values: dict):
+    """The installed ``node`` with the shipped params files, ``values`` and ``executor``."""
+    package, config = NODES[node]
+    files = [
+        share_file("modquad_bringup", "config/control.yaml"),
+        share_file(package, config),
+        params_file(tmp_path, executor, node, values),
+    ]
+    args = [arg for path in files for arg in ("--params-file", str(path))]
+    return start_executable(package, node, "--ros-args", *args, extra_env={EXECUTOR_ENV: executor})
+
+
 def fly(ros, start_executable, tmp_path, executor: str) -> tuple[np.ndarray, np.ndarray]:
     """(true states (PERIODS, 13) as published, commands (PERIODS, 3 n)) by stamp, of one
     lockstep flight with both nodes on ``executor``.
     """
-    control = str(share_file("modquad_bringup", "config/control.yaml"))
-    sim_values = {"time_mode": "lockstep", "seed": 7, "marker_rate": 0.0}
-    sim = start_executable(
-        "modquad_sim",
-        "simulator_node",
-        "--ros-args",
-        "--params-file",
-        control,
-        "--params-file",
-        str(share_file("modquad_sim", "config/simulator.yaml")),
-        "--params-file",
-        params_file(tmp_path, executor, "simulator_node", sim_values),
-        extra_env={EXECUTOR_ENV: executor},
-    )
-    ctrl = start_executable(
-        "modquad_ctrl",
-        "controller_node",
-        "--ros-args",
-        "--params-file",
-        control,
-        "--params-file",
-        str(share_file("modquad_ctrl", "config/controller.yaml")),
-        "--params-file",
-        params_file(tmp_path, executor, "controller_node", {"trajectory": "six_dof"}),
-        extra_env={EXECUTOR_ENV: executor},
-    )
+    sim = start_node(start_executable, tmp_path, "simulator_node", executor, SIM_VALUES)
+    ctrl = start_node(start_executable, tmp_path, "controller_node", executor, CTRL_VALUES)
     for process, text in ((sim, "simulator ready"), (ctrl, "controller ready")):
         assert process.wait_for_output(text, START_TIMEOUT), process.output()
     truth: dict[int, list[float]] = {}
