@@ -23,6 +23,9 @@
    workspaces (another checkout's bootstrapped ros2_ws: before/after) and MODQUAD_EXECUTOR
    values in one run, interleaved round by round. ``MODQUAD_BENCH_PROFILE=DIR`` runs every
    node under cProfile (DIR/<node>.prof).
+4. Profile (``--profile`` runs only this): the per-stage cost of one control period in each node
+   of the pair, measured in-process (cores, message builders and parsers, serialisation,
+   publish); the executor, rcl and DDS are what the loop costs beyond their sum.
 
 The machine is shared and noisy: each core figure is printed with the time of a fixed small numpy
 operation measured in the same run, so runs on a loaded machine can be compared as ratios.
@@ -230,6 +233,173 @@ def node() -> None:
             f"{statistics.median(r[0] for r in results):6.1f} steps/s = "
             f"{statistics.median(r[1] for r in results):.2f}x real time (median of 3 runs of 4 s)"
         )
+
+
+# ------------------------------------------------------------------ per-message profile
+def stage_us(function, number: int = 500) -> float:
+    """Best of 3 mean times of ``function()``, us."""
+    return min(timeit.repeat(function, number=number, repeat=3)) / number * 1e6
+
+
+def with_out(function, *args, out=None):
+    """``function(*args, out=out)`` where the builder takes ``out`` (refill in place), else
+    ``function(*args)``: the same profile measures a checkout before and after that change.
+    """
+    import inspect
+
+    if out is not None and "out" in inspect.signature(function).parameters:
+        return function(*args, out=out)
+    return function(*args)
+
+
+def loop_profile() -> None:
+    """What one control period costs per stage in each node of the lockstep pair (case1,
+    n = 30, hover), measured in this process as the nodes call it: the cores, the message
+    builders and parsers, rclpy's serialisation (Python <-> C conversion + CDR) and a publish
+    with no subscriber. What these stages do not account for is the executor, rcl and DDS.
+    """
+    try:
+        import rclpy
+        from rclpy.serialization import deserialize_message, serialize_message
+    except ImportError as error:
+        print(f"profile: skipped ({error}); source ros2_ws/env.sh first")
+        return
+    from nav_msgs.msg import Odometry
+
+    from modquad_common.ros.messages import module_command_array, time_msg
+    from modquad_ctrl import conversions as cc
+    from modquad_ctrl.controller import Controller, ControlParams, Gains
+    from modquad_ctrl.fault_tolerant import updated_availability
+    from modquad_ctrl.trajectories import make_trajectory
+    from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+    from modquad_sim import conversions as sc
+
+    structure = block(load_inventory("case1"), 6)
+    sim = Simulator(
+        structure, SimConfig(initial_position=(0.0, 0.0, 1.0)), np.random.default_rng(0)
+    )
+    command = hover_command(structure)
+    sim.set_command(command, sim.time_ns)
+    controller = Controller(ControlParams.from_structure(structure), Gains())
+    reference = make_trajectory("hover", 1.0).sample(0.0)
+    body = sim.params.body
+    ns = sim.time_ns
+
+    def advance():
+        sim.set_command(command, sim.time_ns)
+        sim.advance(10_000_000)
+
+    odom = sc.odometry_msg(sim.measure(), ns, "world", "structure", sim.config.noise)
+    truth = sc.odometry_msg(sim.state.body, ns, "world", "structure")
+    states = sc.module_states_msg(
+        sim.state.actuators, sim.available_max_thrusts, sim.health, ns, "s", "structure"
+    )
+    markers = sc.thrust_markers_msg(
+        sim.state.body, body.positions, sim.module_forces(), body.max_thrusts, ns, "world", 0.01
+    )
+    cmd = module_command_array(command, "s", time_msg(ns), "structure")
+    state = cc.state_from_odometry(odom)
+    output = controller.step(state, reference, 0.01)
+    wrench = cc.wrench_msg(output.wrench, odom.header.stamp, "structure")
+    ref = cc.reference_msg(reference, odom.header.stamp, "world")
+    availability = [None]
+
+    def availability_update():
+        availability[0] = updated_availability(
+            availability[0],
+            np.asarray(states.available_max_thrust, dtype=np.float64),
+            np.asarray(states.health, dtype=np.int64),
+            np.column_stack((states.tilt, states.twist, states.thrust)),
+        )
+
+    rclpy.init()
+    node = rclpy.create_node("bench_profile")
+    publishers = {
+        t: node.create_publisher(t, f"bench_profile_{t.__name__.lower()}", 10)
+        for t in (Odometry, ModuleStateArray, ModuleCommandArray)
+    }
+    simulator = {
+        "sim.advance (10 RK4 steps, core)": advance,
+        "take /module_commands (deserialise)": lambda: deserialize_message(
+            serialize_message(cmd), ModuleCommandArray
+        ),
+        "command_from_msg": lambda: sc.command_from_msg(cmd, "s", structure.n),
+        "/odom: measure + odometry_msg": lambda: with_out(
+            sc.odometry_msg, sim.measure(), ns, "world", "structure", sim.config.noise, out=odom
+        ),
+        "/ground_truth/odom: odometry_msg": lambda: with_out(
+            sc.odometry_msg, sim.state.body, ns, "world", "structure", out=truth
+        ),
+        "/module_states: module_states_msg": lambda: with_out(
+            sc.module_states_msg,
+            sim.state.actuators,
+            sim.available_max_thrusts,
+            sim.health,
+            ns,
+            "s",
+            "structure",
+            out=states,
+        ),
+        "publish /odom, /ground_truth/odom (no subscriber)": lambda: (
+            publishers[Odometry].publish(odom),
+            publishers[Odometry].publish(truth),
+        ),
+        "publish /module_states (no subscriber)": lambda: publishers[ModuleStateArray].publish(
+            states
+        ),
+        "/structure_markers build / 10 (10 Hz of 100 Hz)": lambda: with_out(
+            sc.thrust_markers_msg,
+            sim.state.body,
+            body.positions,
+            sim.module_forces(),
+            body.max_thrusts,
+            ns,
+            "world",
+            0.01,
+            out=markers,
+        ),
+        "/structure_markers serialise / 10": lambda: serialize_message(markers),
+    }
+    control = {
+        "take /odom (deserialise)": lambda: deserialize_message(serialize_message(odom), Odometry),
+        "take /module_states (deserialise)": lambda: deserialize_message(
+            serialize_message(states), ModuleStateArray
+        ),
+        "updated_availability (unchanged)": availability_update,
+        "state_from_odometry": lambda: cc.state_from_odometry(odom),
+        "controller.step (core: control + allocation)": lambda: controller.step(
+            state, reference, 0.01
+        ),
+        "module_command_array + wrench_msg + reference_msg": lambda: (
+            module_command_array(output.command, "s", odom.header.stamp, "structure"),
+            cc.wrench_msg(output.wrench, odom.header.stamp, "structure"),
+            cc.reference_msg(reference, odom.header.stamp, "world"),
+        ),
+        "publish /module_commands (no subscriber)": lambda: publishers[ModuleCommandArray].publish(
+            cmd
+        ),
+        "serialise /wrench_cmd + /reference": lambda: (
+            serialize_message(wrench),
+            serialize_message(ref),
+        ),
+    }
+    print(
+        "profile: one control period per stage, us "
+        f"(this process; 1-min load {os.getloadavg()[0]:.2f})"
+    )
+    for label, stages in (("simulator_node", simulator), ("controller_node", control)):
+        total = 0.0
+        for name, function in stages.items():
+            us = stage_us(function, 50 if "markers" in name else 500)
+            us = us / 10 if "/ 10" in name else us
+            total += us
+            print(f"  {label:15s} {name:52s} {us:8.1f}")
+        print(f"  {label:15s} {'sum':52s} {total:8.1f}")
+    node.destroy_node()
+    rclpy.shutdown()
+    print(
+        "  deserialise rows include the serialisation of the sample (rclpy has no take-only call)"
+    )
 
 
 # ------------------------------------------------------------------ the ROS loop
@@ -524,6 +694,9 @@ def configs_argument() -> list[tuple[str | None, str | None]]:
 
 
 if __name__ == "__main__":
+    if "--profile" in sys.argv:
+        loop_profile()
+        sys.exit(0)
     if "--loop-only" not in sys.argv:
         core()
     if "--core-only" not in sys.argv and "--loop-only" not in sys.argv:
