@@ -38,7 +38,10 @@ DIAGNOSTICS = "/diagnostics"
 #: named in the script's source so the two cannot drift apart).
 SCRIPT_READS = {
     "modquad_thrust_use": ["/module_states.thrust", "/module_states.available_max_thrust"],
-    "modquad_flight": ['/diagnostics.status[:].values[:]{key=="governor_scale"}.value'],
+    "modquad_flight": [
+        '/diagnostics.status[:].values[:]{key=="governor_scale"}.value',
+        '/diagnostics.status[:].values[:]{key=="governor_min_scale"}.value',
+    ],
 }
 #: Panels whose paths must end in numbers, and those that also take strings.
 NUMERIC_PANELS = ("Plot",)
@@ -322,7 +325,8 @@ def test_the_diagnostics_paths_resolve_on_an_array_with_the_keys_of_issue_15():
         for key, value in (
             ("phase", "flight"),
             ("allocation_status", "ok"),
-            ("governor_scale", "0.75"),
+            ("governor_scale", "0.750"),
+            ("governor_min_scale", "0.600"),
         )
     ]
     status = types["DiagnosticStatus"](

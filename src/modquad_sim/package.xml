@@ -20,6 +20,8 @@
   <depend>rcl_interfaces</depend>
   <!-- optional: world -> structure TF is published only when tf2_msgs is importable -->
   <exec_depend>tf2_msgs</exec_depend>
+  <!-- the recorder records /diagnostics (diagnostic_msgs/DiagnosticArray) by default -->
+  <exec_depend>diagnostic_msgs</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -68,6 +68,8 @@ KNOWN_TYPES: dict[str, str] = {
     "/wrench_cmd": "geometry_msgs/msg/WrenchStamped",
     "/structure_markers": "visualization_msgs/msg/MarkerArray",
     "/clock": "rosgraph_msgs/msg/Clock",
+    # the controller's flight phase, governor and allocation status (DESIGN amendment L)
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 DEFAULT_TOPICS = list(KNOWN_TYPES)
 RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknown type
