@@ -28,6 +28,7 @@ import numpy.typing as npt
 
 from modquad_common.body_state import make_state
 from modquad_common.errors import ModquadError
+from modquad_common.geometry import quaternion_to_rotation
 from modquad_common.health import Health
 from modquad_common.rates import physics_substeps
 from modquad_common.structure import FlightStructure
@@ -35,6 +36,7 @@ from modquad_ctrl.allocation import inverse_kinematics
 from modquad_ctrl.allocators import ALLOCATION_METHODS, DEFAULT_ALLOCATION
 from modquad_ctrl.controller import compute_wrench, Controller, ControlParams, Gains
 from modquad_ctrl.fault_tolerant import FaultTolerantAllocator, ModuleAvailability
+from modquad_ctrl.priority import DEFAULT_PRIORITY, Priority
 from modquad_ctrl.trajectories import Trajectory
 from modquad_sim.actuators import ActuatorParams
 from modquad_sim.disturbances import Disturbances
@@ -74,6 +76,8 @@ class RunConfig:
         transient).
     allocation : a method of :data:`modquad_ctrl.allocators.ALLOCATORS`: "thrust_limited"
         (default) | "min_norm" (then the simulator clips the thrust).
+    priority : what the thrust-limited method keeps first of a demand out of reach
+        (:class:`modquad_ctrl.priority.Priority`: order and margin).
     faults : module faults, times in s after the start (module docstring).
     disturbances : wind, gusts and payload step of the simulator core.
     """
@@ -90,11 +94,14 @@ class RunConfig:
     allocation: str = DEFAULT_ALLOCATION
     faults: tuple[ModuleFault, ...] = ()
     disturbances: Disturbances = field(default_factory=Disturbances)
+    priority: Priority = DEFAULT_PRIORITY
 
     def __post_init__(self) -> None:
         if self.allocation not in ALLOCATION_METHODS:
             choices = ", ".join(ALLOCATION_METHODS)
             raise RunSettingsError(f"allocation must be one of {choices}, got {self.allocation!r}")
+        if not isinstance(self.priority, Priority):
+            raise RunSettingsError(f"priority must be a Priority, got {self.priority!r}")
         faults = tuple(self.faults)
         if not all(isinstance(fault, ModuleFault) for fault in faults):
             raise RunSettingsError(
@@ -195,9 +202,13 @@ def _initial_state(
     )
     wrench = compute_wrench(body, ref, controller.params, config.gains)
     trim = FaultTolerantAllocator(
-        controller.params.allocator.positions, structure.max_thrusts, config.allocation
+        controller.params.allocator.positions,
+        structure.max_thrusts,
+        config.allocation,
+        config.priority,
     )
-    actuators = inverse_kinematics(trim.allocate(wrench).forces)
+    up = quaternion_to_rotation(ref.quaternion)[2]  # R^T e_z
+    actuators = inverse_kinematics(trim.allocate(wrench, None, up).forces)
     actuators[:, 2] = np.clip(actuators[:, 2], 0.0, structure.max_thrusts)
     return SimState(body, actuators)
 
@@ -213,7 +224,9 @@ def run(
     :class:`RunSettingsError` for a fault naming a module the structure lacks.
     """
     control = ControlParams.from_structure(structure)
-    controller = Controller(control, config.gains, allocation=config.allocation)
+    controller = Controller(
+        control, config.gains, allocation=config.allocation, priority=config.priority
+    )
     known = {module.id for module in structure.modules}
     unknown = [fault.module_id for fault in config.faults if fault.module_id not in known]
     if unknown:
