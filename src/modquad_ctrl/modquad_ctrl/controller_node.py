@@ -38,7 +38,9 @@ a fault striking in (t_{k-1}, t_k] is allocated around from the answer to /odom 
 is the same whatever order the two messages arrive in. Until the first /module_states of a
 structure arrives (a source that publishes none) /odom is answered at once; an /odom whose
 /module_states never comes is answered with the newest availability when it is re-sent or a
-newer /odom arrives (logged, throttled). Each change of the module health is logged once.
+newer /odom arrives (logged, throttled). (The simulator publishes /module_states t_k just before
+/odom t_k, so it usually arrives first and nothing waits.) Each change of the module health is
+logged once.
 
 Status: ``~/status`` (std_msgs/String, latched) and ``/diagnostics`` are re-published when the
 state changes (phase, allocation status, module health, governor limiting or not, safe action,

@@ -69,6 +69,7 @@ KNOWN_TYPES: dict[str, str] = {
     "/wrench_cmd": "geometry_msgs/msg/WrenchStamped",
     "/structure_markers": "visualization_msgs/msg/MarkerArray",
     "/clock": "rosgraph_msgs/msg/Clock",
+    # the controller's flight phase, governor and allocation status (DESIGN amendment L-flight)
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/controller_node/status": "std_msgs/msg/String",
 }
