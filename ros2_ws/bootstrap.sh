@@ -177,6 +177,7 @@ unset COLCON_PREFIX_PATH
 # so only added/removed files matter for them), the manifests and interface definitions,
 # this script and the package stamp. MODQUAD_FORCE_BUILD=1 builds anyway.
 BUILD_STAMP="$WS/build/.modquad-build.stamp"
+MSGS_DEF_STAMP="$WS/build/.modquad-msgs-definition.stamp"
 src_hash="$(
     cd "$REPO/src"
     {
@@ -200,6 +201,14 @@ run_colcon_build() {
     # console script again, so drop the old ones first.
     find "$WS/install" -mindepth 4 -maxdepth 4 -path '*/lib/*' -type f -name 'modquad-*' -delete \
         2>/dev/null || true
+    # A change of the interface package's build definition (e.g. which type supports it builds)
+    # leaves the libraries of the old one installed: build that package from scratch then.
+    local msgs_def
+    msgs_def="$(cat "$REPO/src/modquad_msgs/CMakeLists.txt" "$REPO/src/modquad_msgs/package.xml" \
+        | sha256sum | cut -d' ' -f1)"
+    if [ "$(cat "$MSGS_DEF_STAMP" 2>/dev/null)" != "$msgs_def" ]; then
+        rm -rf "$WS/build/modquad_msgs" "$WS/install/modquad_msgs"
+    fi
     log "colcon build of $REPO/src ($JOBS workers) ..."
     (
         cd "$WS"
@@ -215,6 +224,7 @@ run_colcon_build() {
             --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
                 -DCMAKE_C_COMPILER="$CC_BIN" -DCMAKE_CXX_COMPILER="$CXX_BIN"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"
+    printf '%s\n' "$msgs_def" > "$MSGS_DEF_STAMP"
     printf '%s\n' "$src_hash" > "$BUILD_STAMP"
     log "colcon build done in $((SECONDS - t)) s"
 }
