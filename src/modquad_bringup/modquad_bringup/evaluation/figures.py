@@ -6,14 +6,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from modquad_common.structure import FlightStructure
+from modquad_opt.plot import draw_layout, mass_scale, pyplot
 
 from .study import (
-    ConvergenceRun,
+    ConvergenceCase,
     LargeRow,
     OptimalityRow,
     padded_histories,
@@ -23,45 +23,8 @@ from .study import (
 )
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def draw_cells(
-    ax: Any, cells: Any, masses: Any = None, norm: Any = None, cmap: Any = None, size: float = 1.0
-) -> None:
-    """Draw a layout (cells (n, 2)) as squares, coloured by mass when ``masses`` are given."""
-    from matplotlib.patches import Rectangle
-
-    cells = np.asarray(cells, dtype=float) * size
-    for k, (x, y) in enumerate(cells):
-        colour = cmap(norm(masses[k])) if masses is not None else "#8fb3d9"
-        ax.add_patch(
-            Rectangle(
-                (x - size / 2, y - size / 2),
-                size,
-                size,
-                facecolor=colour,
-                edgecolor="black",
-                linewidth=0.5,
-            )
-        )
-    low, high = cells.min(axis=0) - size, cells.max(axis=0) + size
-    centre, half = 0.5 * (low + high), 0.5 * float(np.max(high - low))
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-
-
 def fig3(layouts: Sequence[RankedLayout], path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     columns = 4
     rows = int(np.ceil(len(layouts) / columns))
     fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 2.3 * rows))
@@ -69,7 +32,7 @@ def fig3(layouts: Sequence[RankedLayout], path: Path) -> Path:
         ax.axis("off")
     for rank, (ax, layout) in enumerate(zip(axes.ravel(), layouts, strict=False), start=1):
         ax.axis("on")
-        draw_cells(ax, layout.cells)
+        draw_layout(ax, layout.cells)
         value = "-inf (collinear)" if not np.isfinite(layout.fitness) else f"{layout.fitness:.3f}"
         ax.set_title(f"#{rank}: {value}", fontsize=9)
     fig.suptitle("Fig. 3: every layout of five equal 2 kg modules, ranked by fitness", fontsize=11)
@@ -79,28 +42,22 @@ def fig3(layouts: Sequence[RankedLayout], path: Path) -> Path:
     return path
 
 
-def fig5(
-    cases: dict[str, dict[str, list[ConvergenceRun]]],
-    layout_generations: Sequence[int],
-    path: Path,
-) -> Path:
+def fig5(cases: Sequence[ConvergenceCase], layout_generations: Sequence[int], path: Path) -> Path:
     """Per case: GA1 / GA2 median and range per generation; the default optimizer's best
     fitness against wall time (with the GA finals at their wall times); GA1 (first seed)
     layouts at ``layout_generations`` and the last.
     """
-    plt = _pyplot()
     from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import Normalize
 
-    names = list(cases)
+    plt = pyplot()
+
     panels = len(layout_generations) + 1
-    fig = plt.figure(figsize=(3.2 * panels, 7.0 * len(names)))
+    fig = plt.figure(figsize=(3.2 * panels, 7.0 * len(cases)))
     grid = fig.add_gridspec(
-        2 * len(names), 2 * panels, height_ratios=[1.3, 1.0] * len(names), hspace=0.45, wspace=0.6
+        2 * len(cases), 2 * panels, height_ratios=[1.3, 1.0] * len(cases), hspace=0.45, wspace=0.6
     )
-    cmap = plt.get_cmap("viridis")
-    for c, name in enumerate(names):
-        runs = cases[name]
+    for c, case in enumerate(cases):
+        runs = case.runs
         ga_values = {m: padded_histories(runs[m]) for m in ("ga1", "ga2")}
         best_default = float(np.median([r.result.fitness for r in runs["default"]]))
         ax = fig.add_subplot(grid[2 * c, :panels])
@@ -131,7 +88,7 @@ def fig5(
         ax.set_xlabel("generation")
         ax.set_ylabel("best fitness")
         ax.set_title(
-            f"{name} (n = {runs['ga1'][0].result.structure.n}): best fitness per generation",
+            f"{case.inventory} (n = {case.n}): best fitness per generation",
             fontsize=10,
         )
         ax.set_ylim(2.5 * best_default, best_default + 0.05 * abs(best_default))
@@ -171,13 +128,13 @@ def fig5(
         ax_time.legend(fontsize=7, loc="lower right")
         first = runs["ga1"][0].result
         masses = first.structure.masses
-        norm = Normalize(vmin=float(masses.min()), vmax=float(masses.max()))
+        norm, cmap = mass_scale(masses)
         last = len(first.best_cells_history) - 1
         shown = [g for g in layout_generations if g < last] + [last]
         layout_axes = []
         for p, g in enumerate(shown):
             ax_layout = fig.add_subplot(grid[2 * c + 1, 2 * p : 2 * p + 2])
-            draw_cells(ax_layout, first.best_cells_history[g], masses, norm, cmap)
+            draw_layout(ax_layout, first.best_cells_history[g], cmap(norm(masses)))
             ax_layout.set_title(
                 f"GA1 seed {runs['ga1'][0].seed}, G({g}): {first.best_fitness_history[g]:.2f}",
                 fontsize=8,
@@ -200,7 +157,7 @@ def fig6(result: RegimeResult, structures: Sequence[SampledStructure], path: Pat
     """Position error, attitude error and cumulative energy above hover against time for the
     traced structures of one regime (first seed).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8.5), sharex=True)
     for s, traces in sorted(result.traces.items()):
         label = f"{structures[s].label} ({structures[s].fitness:.1f})"
@@ -233,7 +190,7 @@ def fig_fitness_vs_energy(
     """Per regime: median rest-of-energy and attitude RMS against fitness (one point per
     structure).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, len(results), figsize=(3.6 * len(results), 6.4), squeeze=False)
     fitness = np.array([s.fitness for s in structures])
     for r, result in enumerate(results):
@@ -268,7 +225,7 @@ def fig_fitness_vs_energy(
 
 
 def fig7(rows: Sequence[OptimalityRow], large: Sequence[LargeRow], path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
     sizes = sorted({r.n for r in rows})
     styles = {
@@ -333,12 +290,8 @@ def fig7(rows: Sequence[OptimalityRow], large: Sequence[LargeRow], path: Path) -
 
 def structures_overview(structures: Sequence[SampledStructure], path: Path) -> Path:
     """The Table I layouts drawn side by side, coloured by module mass."""
-    plt = _pyplot()
-    from matplotlib.colors import Normalize
-
-    masses = structures[0].structure.masses
-    norm = Normalize(vmin=float(masses.min()), vmax=float(masses.max()))
-    cmap = plt.get_cmap("viridis")
+    plt = pyplot()
+    norm, cmap = mass_scale(structures[0].structure.masses)
     columns = min(len(structures), 5)
     rows = int(np.ceil(len(structures) / columns))
     fig, axes = plt.subplots(rows, columns, figsize=(2.6 * columns, 2.8 * rows), squeeze=False)
@@ -347,7 +300,7 @@ def structures_overview(structures: Sequence[SampledStructure], path: Path) -> P
     for ax, sampled in zip(axes.ravel(), structures, strict=False):
         ax.axis("on")
         s: FlightStructure = sampled.structure
-        draw_cells(ax, s.cells, s.masses, norm, cmap)
+        draw_layout(ax, s.cells, cmap(norm(s.masses)))
         ax.set_title(f"{sampled.label}\n{sampled.fitness:.2f}", fontsize=8)
     fig.suptitle("Table I structures (case1), coloured by module mass", fontsize=10)
     fig.tight_layout()

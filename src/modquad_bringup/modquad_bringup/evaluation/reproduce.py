@@ -12,39 +12,17 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator, Sequence
 import contextlib
-from dataclasses import dataclass, field
+from dataclasses import replace
 import os
 from pathlib import Path
-import platform
 import resource
 import sys
 import time
 
-import numpy as np
-
 from modquad_common.inventory import load_inventory
 
 from . import figures, report, study
-
-
-@dataclass(frozen=True)
-class Plan:
-    """Sizes and seeds of one reproduce run (full or quick)."""
-
-    mode: str
-    convergence_seeds: tuple[int, ...]
-    table_ga_seed: int
-    random_layout_seed: int
-    noise_seeds: tuple[int, ...]
-    flight_duration: float
-    optimality_sizes: tuple[int, ...]
-    inventories_per_n: dict[int, int]
-    seeds_per_inventory: dict[int, int]
-    large: tuple[tuple[int, str], ...]
-    large_seeds: tuple[int, ...]
-    layout_generations: tuple[int, ...] = (10, 20, 40)
-    fig6_structures: int = 4
-
+from .handoff import Plan, RunEnvironment, StudyResults
 
 FULL = Plan(
     mode="full",
@@ -75,99 +53,78 @@ QUICK = Plan(
 )
 
 
-@dataclass
-class Results:
-    """Everything the document is written from."""
-
-    plan: Plan
-    five: list = field(default_factory=list)
-    convergence: dict = field(default_factory=dict)
-    structures: list = field(default_factory=list)
-    planned: list = field(default_factory=list)
-    regimes: list = field(default_factory=list)
-    regimes_missing: str | None = None
-    optimality_rows: list = field(default_factory=list)
-    exhaustive_times: dict = field(default_factory=dict)
-    large: list = field(default_factory=list)
-    timings: dict = field(default_factory=dict)
-    timings_cpu: float = 0.0
-    environment: dict = field(default_factory=dict)
-
-
 def _log(message: str) -> None:
     print(f"[reproduce] {message}", file=sys.stderr, flush=True)
 
 
 @contextlib.contextmanager
-def _timed(results: Results, name: str) -> Iterator[None]:
-    """Log a section and record its wall time (s) in ``results.timings``."""
+def _timed(timings: dict[str, float], name: str) -> Iterator[None]:
+    """Log a section and record its wall time (s) in ``timings``."""
     start = time.perf_counter()
     _log(f"{name} ...")
     yield
-    results.timings[name] = time.perf_counter() - start
-    _log(f"{name}: {results.timings[name]:.1f} s")
+    timings[name] = time.perf_counter() - start
+    _log(f"{name}: {timings[name]:.1f} s")
 
 
-def environment() -> dict:
-    import matplotlib
-    import scipy
-
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "matplotlib": matplotlib.__version__,
-        "machine": f"{platform.machine()}, {os.cpu_count()} logical CPUs, "
-        f"{platform.system()} {platform.release()}",
-        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-        "load_start": os.getloadavg()[0],
-    }
-
-
-def run_all(plan: Plan, jobs: int = 1) -> Results:
-    results = Results(plan, environment=environment())
-    results.environment["jobs"] = jobs
+def run_all(plan: Plan, jobs: int = 1) -> StudyResults:
+    """Every study of ``plan`` (flights and Fig. 7 in ``jobs`` processes)."""
+    environment = RunEnvironment.here(jobs)
+    timings: dict[str, float] = {}
     start = time.perf_counter()
-    with _timed(results, "Fig. 3"):
-        results.five = study.five_module_layouts(load_inventory("five_equal"))
-    with _timed(results, "Fig. 5"):
-        results.convergence = {
-            name: study.convergence(load_inventory(name), plan.convergence_seeds)
+    with _timed(timings, "Fig. 3"):
+        five = study.five_module_layouts(load_inventory("five_equal"))
+    with _timed(timings, "Fig. 5"):
+        convergence = tuple(
+            study.convergence(name, load_inventory(name), plan.convergence_seeds)
             for name in ("case1", "case2")
-        }
-    with _timed(results, "Table I structures"):
-        results.structures, results.planned = study.sample_structures(
+        )
+    with _timed(timings, "Table I structures"):
+        structures, planned = study.sample_structures(
             load_inventory("case1"), plan.table_ga_seed, plan.random_layout_seed
         )
-    flown = [s.structure for s in results.structures + results.planned]
-    traced = report.fig6_indices(results.structures, plan.fig6_structures)
+    flown = [s.structure for s in structures + planned]
+    traced = report.fig6_indices(structures, plan.fig6_structures)
     regimes, missing = study.available_regimes()
-    results.regimes_missing = missing
+    flights = []
     for regime in regimes:
-        with _timed(results, f"Table I regime {regime.key}"):
-            results.regimes.append(
+        with _timed(timings, f"Table I regime {regime.key}"):
+            flights.append(
                 study.fly_regime(
                     regime, flown, plan.noise_seeds, plan.flight_duration, traced, jobs
                 )
             )
-    with _timed(results, "Fig. 7 (n = 4..9)"):
-        results.optimality_rows, results.exhaustive_times = study.optimality(
+    with _timed(timings, "Fig. 7 (n = 4..9)"):
+        optimality_rows, exhaustive_times = study.optimality(
             plan.optimality_sizes,
             plan.inventories_per_n.__getitem__,
             plan.seeds_per_inventory.__getitem__,
             jobs,
         )
-    with _timed(results, "Fig. 7 (large n)"):
-        results.large = study.large_n(plan.large, plan.large_seeds, jobs)
-    results.timings["total"] = time.perf_counter() - start
-    results.environment["load_end"] = os.getloadavg()[0]
+    with _timed(timings, "Fig. 7 (large n)"):
+        large = study.large_n(plan.large, plan.large_seeds, jobs)
+    timings["total"] = time.perf_counter() - start
     own = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    results.timings_cpu = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-    return results
+    return StudyResults(
+        plan=plan,
+        environment=replace(environment, load_end=os.getloadavg()[0]),
+        five=tuple(five),
+        convergence=convergence,
+        structures=tuple(structures),
+        planned=tuple(planned),
+        regimes=tuple(flights),
+        regimes_missing=missing,
+        optimality_rows=tuple(optimality_rows),
+        exhaustive_times=exhaustive_times,
+        large=tuple(large),
+        timings=timings,
+        timings_cpu=own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime,
+    )
 
 
-def write(results: Results, output_dir: Path) -> Path:
+def write(results: StudyResults, output_dir: Path) -> Path:
+    """``results.md`` and ``results/*.png`` of ``results`` into ``output_dir``."""
     figure_dir = output_dir / "results"
     figure_dir.mkdir(parents=True, exist_ok=True)
     paths = {
@@ -178,7 +135,7 @@ def write(results: Results, output_dir: Path) -> Path:
             figure_dir / "fig5_convergence.png",
         ),
         "structures": figures.structures_overview(
-            results.structures + results.planned, figure_dir / "table1_structures.png"
+            results.flown, figure_dir / "table1_structures.png"
         ),
         "fig7": figures.fig7(
             results.optimality_rows, results.large, figure_dir / "fig7_time_optimality.png"
@@ -187,13 +144,13 @@ def write(results: Results, output_dir: Path) -> Path:
     if results.regimes:
         paths["scatter"] = figures.fig_fitness_vs_energy(
             results.regimes,
-            results.structures + results.planned,
+            results.flown,
             figure_dir / "table1_fitness_vs_flight.png",
         )
         for regime in results.regimes:
             paths[f"fig6_{regime.regime.key}"] = figures.fig6(
                 regime,
-                results.structures + results.planned,
+                results.flown,
                 figure_dir / f"fig6_regime_{regime.regime.key}.png",
             )
     document = output_dir / "results.md"

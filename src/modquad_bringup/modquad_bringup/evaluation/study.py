@@ -1,4 +1,5 @@
-"""The studies of the paper's evaluation as functions of seeds and sizes, returning plain data.
+"""The studies of the paper's evaluation as functions of seeds and sizes, returning frozen
+dataclasses (what :mod:`.report` and :mod:`.figures` read; :mod:`.handoff` bundles them).
 
 * :func:`five_module_layouts` -- Fig. 3: every layout of five equal modules ranked by fitness.
 * :func:`convergence` -- Fig. 5: GA1 / GA2 best fitness per generation over seeds, the default
@@ -18,11 +19,11 @@ structure sampling are fixed here, before any result is generated, and printed v
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 import math
 import time
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -36,10 +37,13 @@ from modquad_ctrl.trajectories import SixDof
 from modquad_opt.model.fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from modquad_opt.model.polyomino import orbit_representatives
 from modquad_opt.planner import plan, PlannerSettings, PlanResult
+from modquad_opt.search.optimizer import Progress
 
 from .flight_metrics import flight_figures, flight_traces, FlightFigures, FlightTraces
 
 IntArray = npt.NDArray[np.int64]
+Task = TypeVar("Task")
+Outcome = TypeVar("Outcome")
 
 #: The paper's fitness spread in Table I: G(10) -1332.9 over G(80) -987.8.
 PAPER_FITNESS_RATIO = 1332.9 / 987.8
@@ -113,18 +117,38 @@ class ConvergenceRun:
     timeline: tuple[tuple[float, float], ...] = ()
 
 
-def convergence(
-    modules: Sequence[Module], seeds: Sequence[int]
-) -> dict[str, list[ConvergenceRun]]:
-    """GA1, GA2 and the default optimizer on ``modules``, one run per seed. The default runs
-    with the hover constraint off (GA1 / GA2 have none), so the three optimise one objective.
+#: The methods Fig. 5 compares, in the order of its table.
+CONVERGENCE_METHODS = ("ga1", "ga2", "default")
+
+
+@dataclass(frozen=True, eq=False)
+class ConvergenceCase:
+    """Fig. 5 on one inventory: ``runs[method]`` for each of :data:`CONVERGENCE_METHODS`, one
+    run per seed in seed order.
     """
-    runs: dict[str, list[ConvergenceRun]] = {"ga1": [], "ga2": [], "default": []}
-    for method in runs:
+
+    inventory: str
+    runs: Mapping[str, tuple[ConvergenceRun, ...]]
+
+    @property
+    def n(self) -> int:
+        """Modules in the inventory."""
+        return self.runs["ga1"][0].result.structure.n
+
+
+def convergence(
+    inventory: str, modules: Sequence[Module], seeds: Sequence[int]
+) -> ConvergenceCase:
+    """GA1, GA2 and the default optimizer on ``modules`` (the inventory named ``inventory``),
+    one run per seed. The default runs with the hover constraint off (GA1 / GA2 have none), so
+    the three optimise one objective.
+    """
+    runs: dict[str, list[ConvergenceRun]] = {method: [] for method in CONVERGENCE_METHODS}
+    for method in CONVERGENCE_METHODS:
         for seed in seeds:
             timeline: list[tuple[float, float]] = []
 
-            def record(progress: Any, timeline: list[tuple[float, float]] = timeline) -> None:
+            def record(progress: Progress, timeline: list[tuple[float, float]] = timeline) -> None:
                 timeline.append((float(progress.elapsed), float(progress.best_fitness)))
 
             settings = PlannerSettings(method=method, seed=int(seed), hover_constraint=False)
@@ -140,7 +164,7 @@ def convergence(
                     tuple(timeline) + ((result.wall_time, result.fitness),),
                 )
             )
-    return runs
+    return ConvergenceCase(inventory, {method: tuple(group) for method, group in runs.items()})
 
 
 def padded_histories(runs: Sequence[ConvergenceRun]) -> npt.NDArray[np.float64]:
@@ -437,12 +461,24 @@ class RegimeResult:
     wall_time: float
 
 
-def _fly_one(task: tuple[Any, ...]) -> tuple[FlightFigures, FlightTraces | None]:
+@dataclass(frozen=True, eq=False)
+class FlightTask:
+    """One flight of a regime: ``structure`` flown along ``trajectory`` with noise seed
+    ``seed``; ``keep_traces`` keeps its Fig. 6 time series.
+    """
+
+    structure: FlightStructure
+    trajectory: SixDof
+    config: RunConfig
+    seed: int
+    keep_traces: bool
+
+
+def _fly_one(task: FlightTask) -> tuple[FlightFigures, FlightTraces | None]:
     """One flight (a top-level function so a process pool can run it)."""
-    structure, trajectory, config, seed, keep_traces = task
-    result = run(structure, trajectory, config, np.random.default_rng(int(seed)))
-    traces = flight_traces(result, structure, TAKEOFF) if keep_traces else None
-    return flight_figures(result, structure, TAKEOFF), traces
+    result = run(task.structure, task.trajectory, task.config, np.random.default_rng(task.seed))
+    traces = flight_traces(result, task.structure, TAKEOFF) if task.keep_traces else None
+    return flight_figures(result, task.structure, TAKEOFF), traces
 
 
 def fly_regime(
@@ -464,23 +500,17 @@ def fly_regime(
     config = RunConfig(duration=duration, start="ground", gains=gains, **run_options)
     start = time.perf_counter()
     tasks = [
-        (
+        FlightTask(
             with_max_thrust_factor(structure, regime.max_thrust_factor),
             regime.trajectory,
             config,
-            seed,
+            int(seed),
             k == 0 and s in trace_indices,
         )
         for s, structure in enumerate(structures)
         for k, seed in enumerate(seeds)
     ]
-    if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            flown = list(pool.map(_fly_one, tasks, chunksize=max(1, len(tasks) // (4 * jobs))))
-    else:
-        flown = [_fly_one(task) for task in tasks]
+    flown = parallel_map(_fly_one, tasks, jobs, chunksize=max(1, len(tasks) // (4 * jobs)))
     figures: list[list[FlightFigures]] = []
     traces: dict[int, FlightTraces] = {}
     for s in range(len(structures)):
@@ -522,14 +552,18 @@ class LargeRow:
 HEURISTICS = ("ga1", "ga2", "default")
 
 
-def parallel_map(function: Callable, tasks: Sequence, jobs: int) -> list:
-    """``[function(t) for t in tasks]``, in ``jobs`` processes when jobs > 1 (order kept)."""
+def parallel_map(
+    function: Callable[[Task], Outcome], tasks: Sequence[Task], jobs: int, chunksize: int = 1
+) -> list[Outcome]:
+    """``[function(t) for t in tasks]``, in ``jobs`` processes when jobs > 1 (order kept;
+    ``chunksize`` tasks are sent to a process at a time).
+    """
     if jobs <= 1 or len(tasks) <= 1:
         return [function(task) for task in tasks]
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(function, tasks))
+        return list(pool.map(function, tasks, chunksize=chunksize))
 
 
 def _optimality_inventory(task: tuple[int, int, int]) -> tuple[float, list[OptimalityRow]]:
@@ -579,7 +613,7 @@ def optimality(
     return rows, exhaustive_times
 
 
-def _large_run(task: tuple[Any, str, int]) -> tuple[float, float]:
+def _large_run(task: tuple[Sequence[Module], str, int]) -> tuple[float, float]:
     modules, method, seed = task
     result = plan(modules, PlannerSettings(method=method, seed=int(seed), hover_constraint=False))
     return result.wall_time, result.fitness
