@@ -15,7 +15,6 @@ in which its sibling packages and modquad_bringup cannot be imported at all.
 
 from __future__ import annotations
 
-import ast
 import json
 from pathlib import Path
 import re
@@ -23,6 +22,7 @@ import subprocess
 import sys
 
 import pytest
+from source_imports import imported_names
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("modquad_common", "modquad_opt", "modquad_sim", "modquad_ctrl", "modquad_bringup")
@@ -143,13 +143,7 @@ def test_the_blocker_refuses_rclpy_and_message_packages():
 
 def imported_modquad_packages(path: Path) -> set[str]:
     """Top-level modquad Python packages named by any import statement of a file (any depth)."""
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            names.update(alias.name.partition(".")[0] for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.partition(".")[0])
-    return {name for name in names if name in PACKAGES}
+    return imported_names(path) & set(PACKAGES)
 
 
 def package_files(package: str) -> list[Path]:
@@ -167,6 +161,16 @@ def test_no_file_of_a_package_imports_a_package_it_must_not(package):
         if extra:
             wrong[str(path.relative_to(REPO))] = sorted(extra)
     assert not wrong, f"{package} may import only {sorted(ALLOWED[package])}: {wrong}"
+
+
+def test_the_shared_model_draws_nothing():
+    """modquad_common's modules import no plotting library: figures live with their data (the
+    layout drawing in modquad_opt.plot), so a vehicle's controller never installs matplotlib.
+    """
+    modules = sorted((REPO / "src" / "modquad_common" / "modquad_common").rglob("*.py"))
+    assert modules
+    drawing = [str(p.relative_to(REPO)) for p in modules if "matplotlib" in imported_names(p)]
+    assert not drawing, f"modquad_common modules that import matplotlib: {drawing}"
 
 
 def test_the_graph_check_can_fail(tmp_path):

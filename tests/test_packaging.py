@@ -18,6 +18,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
+from source_imports import imported_names
 import yaml
 
 REPO = Path(__file__).resolve().parent.parent
@@ -51,14 +52,11 @@ def declared(package_xml: Path, *kinds: str) -> set[str]:
 
 def imported_top_levels(package_dir: Path) -> set[str]:
     """Top-level names imported (absolutely) anywhere in a package's modules."""
-    names = set()
-    for path in (package_dir / package_dir.name).rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                names.update(alias.name.partition(".")[0] for alias in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                names.add(node.module.partition(".")[0])
-    return names
+    return {
+        name
+        for path in (package_dir / package_dir.name).rglob("*.py")
+        for name in imported_names(path)
+    }
 
 
 def install_prefix(package: str) -> Path:
@@ -127,6 +125,20 @@ def test_every_runtime_import_is_declared_in_package_xml(package):
         if key not in run_time:
             missing.append(f"{name} (rosdep key {key})")
     assert not missing, f"{package.name}/package.xml does not declare: {', '.join(missing)}"
+
+
+@pytest.mark.parametrize("package", PYTHON_PACKAGES, ids=lambda p: p.name)
+def test_every_declared_python_dependency_is_imported(package):
+    """The other direction: a python3-* run-time key that no module (nor launch file) imports
+    would make every install pull a library the package does not use.
+    """
+    run_time = declared(package / "package.xml", "depend", "exec_depend")
+    imports = imported_top_levels(package) | {
+        name for path in (package / "launch").glob("*.py") for name in imported_names(path)
+    }
+    used = {ROSDEP_KEYS[name] for name in imports if name in ROSDEP_KEYS}
+    unused = sorted(key for key in run_time if key.startswith("python3-") and key not in used)
+    assert not unused, f"{package.name}/package.xml declares unused run-time keys: {unused}"
 
 
 def test_pip_only_dependencies_are_documented_with_their_pin():

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>modquad_sim</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Simulation of modular quadrotor structures: structure dynamics, module actuator model, tracking metrics, the simulator node, the bag recorder and the modquad-inspect bag inspection CLI.</description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>
@@ -22,7 +22,6 @@
   <exec_depend>tf2_msgs</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- rosbags (pure-Python rosbag2 reader/writer, PyPI) has no rosdep key:
@@ -31,6 +30,8 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- the actuator tests check the lag model against scipy's solve_ivp -->
+  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
 

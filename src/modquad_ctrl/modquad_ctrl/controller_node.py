@@ -72,7 +72,7 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 
 from .allocation import UnderActuatedError
-from .allocators import ALLOCATION_METHODS, DEFAULT_ALLOCATION
+from .allocators import ALLOCATION_METHODS, ALLOCATORS, DEFAULT_ALLOCATION
 from .controller import (
     Controller,
     ControlParams,
@@ -100,6 +100,13 @@ MODEL_NAMES = ("gain_mode", "nominal_mass", "nominal_inertia", "feedforward_mode
 
 def _choice(description: str, choices: tuple[str, ...], read_only: bool) -> ParameterDescriptor:
     return describe(description, constraints="one of: " + ", ".join(choices), read_only=read_only)
+
+
+def _allocation_description() -> str:
+    """The ``allocation`` parameter's description, from the allocator table."""
+    kinds = {True: "|F_i| <= available max thrust", False: "W F = u, clipped at the actuators"}
+    methods = ", ".join(f"{name} ({kinds[cls.bounded]})" for name, cls in ALLOCATORS.items())
+    return f"allocation method (modquad_ctrl.allocators.ALLOCATORS): {methods}"
 
 
 _DEFAULT_GAINS = Gains()
@@ -152,7 +159,7 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "allocation": (
         DEFAULT_ALLOCATION,
         _choice(
-            "thrust_limited (min sum |F|^2 with |F_i| <= available max thrust) or min_norm (pinv)",
+            _allocation_description(),
             ALLOCATION_METHODS,
             True,
         ),
