@@ -4,11 +4,16 @@
 #   bash ros2_ws/bootstrap.sh && bash ros2_ws/run_tests.sh [extra pytest args]
 #
 # Runs `python -m pytest -q` over the package test dirs and tests/ (those that exist), with
-# LOCALHOST-only DDS discovery and a ROS_DOMAIN_ID of its own (1..100, from the PID; override
-# with MODQUAD_TEST_DOMAIN_ID). MODQUAD_TEST_PATHS="a b" replaces the default test paths.
-# The full run (no arguments, no MODQUAD_TEST_PATHS) then runs the lint gate ros2_ws/lint.sh;
-# MODQUAD_LINT=on runs it with a targeted run too, MODQUAD_LINT=off skips it and deselects the
-# lint tests (pytest -m "not linter").
+# LOCALHOST-only DDS discovery, on MODQUAD_TEST_WORKERS pytest-xdist workers (default: the CPU
+# count; 1 = one process, no xdist). Each worker has a ROS_DOMAIN_ID of its own: the run takes a
+# block of as many domains as workers, base..base+N-1 (base from the PID, an aligned block in
+# 1..100; override with MODQUAD_TEST_DOMAIN_ID=base), and worker K runs on base + K (conftest.py
+# at the repository root), so the node tests of two workers never see each other.
+# Work is handed out a test module at a time (--dist loadscope: a module's node fixtures start
+# once) in collection order, where conftest.py puts the modules with a slow test first. MODQUAD_TEST_PATHS="a b" replaces the default test paths.
+# The full run (no arguments, no MODQUAD_TEST_PATHS) also runs the lint gate ros2_ws/lint.sh, at
+# nice 10 beside the tests (its output is printed after theirs); MODQUAD_LINT=on runs it with a
+# targeted run too, MODQUAD_LINT=off skips it and deselects the lint tests (pytest -m "not linter").
 # Exits non-zero on any failure (a test or the lint gate), and also when pytest collected no
 # test (pytest exit code 5).
 set -eo pipefail
@@ -16,9 +21,18 @@ set -eo pipefail
 WS="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(dirname "$WS")"
 
+workers="${MODQUAD_TEST_WORKERS:-$(nproc 2>/dev/null || echo 1)}"
+if ! [[ "$workers" =~ ^[1-9][0-9]*$ ]] || [ "$workers" -gt 50 ]; then
+    echo "run_tests.sh: MODQUAD_TEST_WORKERS must be 1..50, got '$workers'" >&2
+    exit 2
+fi
+# An aligned block of $workers domains in 1..100: two runs share all their domains or none.
+base="${MODQUAD_TEST_DOMAIN_ID:-$(( 1 + ($$ % (100 / workers)) * workers ))}"
+
 # shellcheck disable=SC1091
 source "$WS/session.sh"
-modquad_session run_tests.sh "${MODQUAD_TEST_DOMAIN_ID:-}"
+modquad_session run_tests.sh "$base"
+export MODQUAD_TEST_DOMAIN_BASE="$ROS_DOMAIN_ID"
 
 cd "$REPO"
 paths=()
@@ -42,11 +56,26 @@ if [ "${MODQUAD_LINT:-auto}" = off ]; then
     marker=(-m "not linter")
     echo "run_tests.sh: MODQUAD_LINT=off: lint gate and lint tests SKIPPED" >&2
 fi
+parallel=()
+domains="$ROS_DOMAIN_ID"
+if [ "$workers" -gt 1 ]; then
+    parallel=(-n "$workers" --dist loadscope --no-loadscope-reorder)
+    domains="$ROS_DOMAIN_ID..$(( ROS_DOMAIN_ID + workers - 1 )) (one per worker)"
+fi
 
-echo "run_tests.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE python=$(python -c 'import sys; print(sys.version.split()[0])')"
-echo "run_tests.sh: python -m pytest -q ${paths[*]} ${marker[*]} $*"
+lint_log=""
+lint_pid=""
+if [ "$lint" = on ]; then
+    lint_log="$(mktemp "${TMPDIR:-/tmp}/modquad-lint.XXXXXX")"
+    trap 'rm -f "$lint_log"; [ -z "$lint_pid" ] || kill "$lint_pid" 2>/dev/null || true' EXIT
+    nice -n 10 bash "$WS/lint.sh" > "$lint_log" 2>&1 &
+    lint_pid=$!
+fi
+
+echo "run_tests.sh: ROS_DOMAIN_ID=$domains ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE python=$(python -c 'import sys; print(sys.version.split()[0])') workers=$workers"
+echo "run_tests.sh: python -m pytest -q ${paths[*]} ${parallel[*]} ${marker[*]} $*"
 set +e
-python -m pytest -q "${paths[@]}" "${marker[@]}" "$@"
+python -m pytest -q "${paths[@]}" "${parallel[@]}" "${marker[@]}" "$@"
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then
@@ -54,7 +83,13 @@ if [ "$rc" -eq 5 ]; then
     exit 5
 fi
 if [ "$lint" = on ]; then
-    if ! bash "$WS/lint.sh"; then
+    set +e
+    wait "$lint_pid"
+    lint_rc=$?
+    set -e
+    lint_pid=""
+    cat "$lint_log"
+    if [ "$lint_rc" -ne 0 ]; then
         echo "run_tests.sh: FAILED: the lint gate (ros2_ws/lint.sh) found problems" >&2
         [ "$rc" -ne 0 ] || rc=1
     fi

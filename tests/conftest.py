@@ -1,8 +1,9 @@
 """Shared fixtures of the cross-package tests: installed executables as processes, and rclpy.
 
 Every process started here and the rclpy context of the test process use LOCALHOST-only DDS
-discovery and one ROS_DOMAIN_ID: the one the test runner set (ros2_ws/run_tests.sh picks one per
-run), else one derived from the pid. rclpy is imported only inside the fixtures, so test files
+discovery and one ROS_DOMAIN_ID: the one the test runner set (ros2_ws/run_tests.sh picks a block
+per run; under pytest-xdist the root conftest.py gives each worker its own), else one derived
+from the pid. rclpy is imported only inside the fixtures, so test files
 that need no ROS still run where rclpy is missing.
 """
 

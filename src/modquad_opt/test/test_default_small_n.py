@@ -19,6 +19,7 @@ from modquad_opt.planner import plan, PlannerSettings
 SEEDS = 200
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [3, 4, 5])
 def test_default_optimizer_plans_every_seed_of_small_inventories(n):
     failures = []

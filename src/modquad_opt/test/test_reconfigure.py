@@ -104,6 +104,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, n_current, removed, added, passive", CASES)
 def test_replan_equals_brute_force_for_every_budget(seed, n_current, removed, added, passive):
     current, modules = make_case(seed, n_current, removed, added, passive)
