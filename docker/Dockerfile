@@ -3,6 +3,12 @@
 #   docker build -f docker/Dockerfile -t modquad .
 #   docker run --rm -it --network host -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST modquad \
 #     bash -c "ros2 run modquad_opt planner_node & sleep 2; modquad-plan --service case1"
+#   docker run --rm -it --network host modquad \
+#     ros2 launch modquad_bringup flight.launch.py trajectory:=circle   # planner+sim+controller
+#
+# The six packages: modquad_msgs <- modquad_common <- {modquad_opt, modquad_sim, modquad_ctrl}
+# <- modquad_bringup (the closed loop modquad-fly, the evaluation, flight.launch.py and the
+# shared config/control.yaml).
 #
 # Not built on the development machines (they have no Docker engine); it uses only the official
 # image, Ubuntu's packages and PyPI.
@@ -27,6 +33,12 @@ WORKDIR /modquad_ws
 COPY VERSION pyproject.toml ament_flake8.ini ./
 COPY src/ src/
 RUN . /opt/ros/jazzy/setup.sh && colcon build
+# The build is usable: modquad_bringup is indexed, its launch file loads under the launch system
+# (the PyPI workspace has none) and the ROS-free closed loop flies a structure for 1 s.
+RUN . /opt/ros/jazzy/setup.sh && . install/setup.sh \
+    && ros2 pkg prefix modquad_bringup \
+    && ros2 launch modquad_bringup flight.launch.py --show-args \
+    && install/modquad_bringup/lib/modquad_bringup/modquad-fly five_equal --duration 1 > /dev/null
 # Source ROS and the workspace in every shell; put the user-facing commands on PATH. The single
 # quotes are meant: $PATH is expanded when a shell starts, not when the image is built.
 # hadolint ignore=SC2016

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>modquad_bringup</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>The one modquad package that knows planner, simulator and controller together: the ROS-free closed loop (modquad-fly), the paper's evaluation (ros2_ws/reproduce.sh), launch/flight.launch.py and the control.yaml shared by simulator and controller.</description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>modquad_common</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>
     The root of the modquad dependency chain msgs &lt;- common &lt;- {opt, sim, ctrl} &lt;- bringup:
     the shared vehicle model (modules and their mass model, the shipped inventories, flight

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>modquad_ctrl</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Control of modular quadrotor structures: reference trajectories, hierarchical controller, force-decomposition allocation (the Allocator contract: min-norm, thrust-limited, fault-tolerant), inverse kinematics and the controller node.</description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>

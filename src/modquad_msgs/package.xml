@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>modquad_msgs</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Messages, services and actions of modquad: flight modules, planned flight
     structures, per-module actuator commands and the structure planning service.</description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>

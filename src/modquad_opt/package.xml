@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>modquad_opt</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Flight-structure planning for modular quadrotors: structure model (assembly incidence matrix to module positions, mass properties), fitness, genetic and exhaustive optimizers, the planner node and the modquad-plan CLI.</description>
   <maintainer email="maintainers@modquad.dev">modquad maintainers</maintainer>
   <license>MIT</license>

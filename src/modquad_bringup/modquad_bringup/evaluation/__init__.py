@@ -8,8 +8,11 @@ Modules:
 * :mod:`.rank_statistics` -- Spearman rank correlation, medians with spread, paired differences of
   neighbouring structures over noise seeds.
 * :mod:`.study` -- the studies (Fig. 3, Fig. 5, Table I / Fig. 6 regimes, Fig. 7) as functions of
-  seeds and sizes, returning plain data.
-* :mod:`.figures`, :mod:`.report` -- the PNG figures and ``docs/results.md``.
+  seeds and sizes, returning frozen dataclasses.
+* :mod:`.handoff` -- what one run hands the report and the figures: ``StudyResults`` (with the
+  run's ``Plan`` and ``RunEnvironment``).
+* :mod:`.figures`, :mod:`.report` -- the PNG figures (layouts drawn by
+  ``modquad_opt.plot.draw_layout``) and ``docs/results.md``.
 * :mod:`.reproduce` -- ``python -m modquad_bringup.evaluation.reproduce [--quick]``, what
   ``ros2_ws/reproduce.sh`` runs.
 

@@ -150,9 +150,8 @@ def _definitions(results: StudyResults) -> str:
             "## Design of the flight study (fixed before any result was generated)",
             "",
             "The regimes, metrics, structures and seeds below are defined in code "
-            "(`modquad_ctrl/evaluation/study.py`, `flight_metrics.py`) and were committed before "
-            "the "
-            "first run; they were not changed after looking at the results.",
+            "(`modquad_bringup/evaluation/study.py`, `flight_metrics.py`) and were committed "
+            "before the first run; they were not changed after looking at the results.",
             "",
             "**Flights.** ROS-free closed loop (`modquad_bringup.runner`: the simulator core, RK4 "
             "at 1 kHz with module actuator lags and thrust saturation, and the hierarchical "
