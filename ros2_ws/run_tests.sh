@@ -10,10 +10,11 @@
 # 1..100; override with MODQUAD_TEST_DOMAIN_ID=base), and worker K runs on base + K (conftest.py
 # at the repository root), so the node tests of two workers never see each other.
 # Work is handed out a test module at a time (--dist loadscope: a module's node fixtures start
-# once) in collection order, where conftest.py puts the modules with a slow test first. MODQUAD_TEST_PATHS="a b" replaces the default test paths.
-# The full run (no arguments, no MODQUAD_TEST_PATHS) also runs the lint gate ros2_ws/lint.sh, at
-# nice 10 beside the tests (its output is printed after theirs); MODQUAD_LINT=on runs it with a
-# targeted run too, MODQUAD_LINT=off skips it and deselects the lint tests (pytest -m "not linter").
+# once) in collection order, where conftest.py puts the modules with a slow test first.
+# MODQUAD_TEST_PATHS="a b" replaces the default test paths.
+# The full run (no arguments, no MODQUAD_TEST_PATHS) then runs the lint gate ros2_ws/lint.sh;
+# MODQUAD_LINT=on runs it with a targeted run too, MODQUAD_LINT=off skips it and deselects the
+# lint tests (pytest -m "not linter").
 # Exits non-zero on any failure (a test or the lint gate), and also when pytest collected no
 # test (pytest exit code 5).
 set -eo pipefail
@@ -63,15 +64,6 @@ if [ "$workers" -gt 1 ]; then
     domains="$ROS_DOMAIN_ID..$(( ROS_DOMAIN_ID + workers - 1 )) (one per worker)"
 fi
 
-lint_log=""
-lint_pid=""
-if [ "$lint" = on ]; then
-    lint_log="$(mktemp "${TMPDIR:-/tmp}/modquad-lint.XXXXXX")"
-    trap 'rm -f "$lint_log"; [ -z "$lint_pid" ] || kill "$lint_pid" 2>/dev/null || true' EXIT
-    nice -n 10 bash "$WS/lint.sh" > "$lint_log" 2>&1 &
-    lint_pid=$!
-fi
-
 echo "run_tests.sh: ROS_DOMAIN_ID=$domains ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE python=$(python -c 'import sys; print(sys.version.split()[0])') workers=$workers"
 echo "run_tests.sh: python -m pytest -q ${paths[*]} ${parallel[*]} ${marker[*]} $*"
 set +e
@@ -83,13 +75,7 @@ if [ "$rc" -eq 5 ]; then
     exit 5
 fi
 if [ "$lint" = on ]; then
-    set +e
-    wait "$lint_pid"
-    lint_rc=$?
-    set -e
-    lint_pid=""
-    cat "$lint_log"
-    if [ "$lint_rc" -ne 0 ]; then
+    if ! bash "$WS/lint.sh"; then
         echo "run_tests.sh: FAILED: the lint gate (ros2_ws/lint.sh) found problems" >&2
         [ "$rc" -ne 0 ] || rc=1
     fi

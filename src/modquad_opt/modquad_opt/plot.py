@@ -1,6 +1,6 @@
 """Figures of a plan: the layout (paper Fig. 5 insets) and the convergence curve (Fig. 5), a
-re-plan's docking sequence, and the one layout drawing (:func:`draw_layout`) every figure of
-modquad uses (modquad_bringup's evaluation figures included).
+re-plan's docking sequence, and the one layout drawing (:func:`draw_layout`) that every layout
+in a modquad figure is drawn with (modquad_bringup's evaluation figures included).
 """
 
 from __future__ import annotations
