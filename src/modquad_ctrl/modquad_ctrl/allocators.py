@@ -17,8 +17,9 @@ from .thrust_limited import ThrustLimitedAllocator
 
 FloatArray = npt.NDArray[np.float64]
 
-#: A method's class: built from the module positions (n, 3) m.
-AllocatorFactory = Callable[[FloatArray], Allocator]
+#: A method's class: built from the module positions (n, 3) m -- a bounded one (``bounded``)
+#: also from a keyword ``priority`` (:class:`~.priority.Priority`).
+AllocatorFactory = Callable[..., Allocator]
 
 #: Every allocation method: name -> its class (the first is not the default: see
 #: :data:`DEFAULT_ALLOCATION`).
