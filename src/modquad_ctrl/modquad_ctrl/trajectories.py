@@ -287,16 +287,50 @@ class SixDof:
 TRAJECTORY_NAMES = ("hover", "circle", "six_dof")
 
 
-def make_trajectory(name: str, height: float = 1.0) -> Trajectory:
-    """A default trajectory by name (one of :data:`TRAJECTORY_NAMES`) at ``height`` m."""
+def make_trajectory(
+    name: str,
+    height: float = 1.0,
+    attitude_amplitude: tuple[float, float, float] | None = None,
+    attitude_period: tuple[float, float, float] | None = None,
+) -> Trajectory:
+    """A default trajectory by name (one of :data:`TRAJECTORY_NAMES`) at ``height`` m;
+    ``attitude_amplitude`` (roll, pitch, yaw rad) and ``attitude_period`` (s) set the attitude
+    sinusoids of ``six_dof`` (None: its defaults) and are refused for the others.
+    """
+    if name not in TRAJECTORY_NAMES:
+        raise TrajectoryError(
+            f"unknown trajectory {name!r}; choose one of {', '.join(TRAJECTORY_NAMES)}"
+        )
+    if name != "six_dof" and (attitude_amplitude is not None or attitude_period is not None):
+        raise TrajectoryError(
+            f"attitude amplitudes and periods are those of six_dof, not of {name!r}"
+        )
     if name == "hover":
         return Hover((0.0, 0.0, height))
     if name == "circle":
         return Circle(height=height)
-    if name == "six_dof":
-        return SixDof(center=(0.0, 0.0, height))
-    raise TrajectoryError(
-        f"unknown trajectory {name!r}; choose one of {', '.join(TRAJECTORY_NAMES)}"
+    for given in (attitude_amplitude, attitude_period):
+        if given is not None and len(given) != 3:
+            raise TrajectoryError(f"attitude settings need roll, pitch, yaw: got {given!r}")
+    default = SixDof(center=(0.0, 0.0, height))
+    roll, pitch, yaw = (
+        (default.roll_amplitude, default.pitch_amplitude, default.yaw_amplitude)
+        if attitude_amplitude is None
+        else (float(v) for v in attitude_amplitude)
+    )
+    roll_period, pitch_period, yaw_period = (
+        (default.roll_period, default.pitch_period, default.yaw_period)
+        if attitude_period is None
+        else (float(v) for v in attitude_period)
+    )
+    return SixDof(
+        center=(0.0, 0.0, height),
+        roll_amplitude=roll,
+        pitch_amplitude=pitch,
+        yaw_amplitude=yaw,
+        roll_period=roll_period,
+        pitch_period=pitch_period,
+        yaw_period=yaw_period,
     )
 
 
