@@ -67,6 +67,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
             "src/modquad_ctrl/test/test_ctrl_limited.py",
             "src/modquad_ctrl/test/test_ctrl_allocators.py",
             "src/modquad_ctrl/test/test_ctrl_priority.py",
+            "src/modquad_ctrl/test/test_ctrl_fault_edges.py",
         ),
     ),
     "fault_tolerant": (
@@ -75,6 +76,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
             "src/modquad_ctrl/test/test_ctrl_limited.py",
             "src/modquad_ctrl/test/test_ctrl_allocators.py",
             "src/modquad_ctrl/test/test_ctrl_priority.py",
+            "src/modquad_ctrl/test/test_ctrl_fault_edges.py",
             "src/modquad_bringup/test/test_bringup_fault_flights.py",
         ),
     ),
@@ -117,6 +119,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "limits": (
         "src/modquad_common/modquad_common/limits.py",
         (
+            "src/modquad_common/test/test_common_limits.py",
             "src/modquad_opt/test/test_input_limits.py",
             "src/modquad_opt/test/test_inventory.py",
         ),
