@@ -130,7 +130,10 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     ),
     "flight_metrics": (
         "src/modquad_bringup/modquad_bringup/evaluation/flight_metrics.py",
-        ("src/modquad_bringup/test/test_evaluation_functions.py",),
+        (
+            "src/modquad_bringup/test/test_evaluation_functions.py",
+            "src/modquad_bringup/test/test_evaluation_flight_figures.py",
+        ),
     ),
 }
 
