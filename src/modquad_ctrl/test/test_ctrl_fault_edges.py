@@ -116,6 +116,9 @@ def test_a_weak_module_at_0_newton_is_unusable_like_a_dead_one(plus):
     available = plus.max_thrusts.copy()
     available[1] = 2 * DEAD_THRUST
     assert ModuleAvailability(available, health, np.zeros((n, 3))).usable.all()
+    # the smallest max thrust a module may have (limits.MIN_MAX_THRUST, 1 mN) is still usable
+    available[1] = 1e-3
+    assert ModuleAvailability(available, health, np.zeros((n, 3))).usable.all()
 
 
 def test_availability_codes_and_shapes_are_checked():
@@ -146,6 +149,9 @@ def test_availability_codes_and_shapes_are_checked():
     ):
         with pytest.raises(AllocationError, match="availability needs"):
             ModuleAvailability(**{**ok, name: value})
+    with pytest.raises(AllocationError, match="availability needs"):  # (1, 1) is not (n,)
+        ModuleAvailability([[5.0]], [0], np.zeros((1, 3)))
+    assert ModuleAvailability.healthy([5.0]).n == 1  # one module is an availability
     # the arrays it keeps are its own and read-only
     source = np.array([5.0, 5.0])
     kept = ModuleAvailability(source, [0, 0], np.zeros((2, 3)))
@@ -154,6 +160,21 @@ def test_availability_codes_and_shapes_are_checked():
     for array in (kept.available_max_thrust, kept.health, kept.stuck_forces, kept.usable):
         assert not array.flags.writeable
     assert not kept.stuck.flags.writeable and kept.stuck.dtype == bool
+
+
+def test_an_availability_is_a_frozen_value_with_a_short_repr():
+    """Catches ``frozen``/``eq=False`` dropped from ModuleAvailability (the controller keys
+    its per-availability preparation on the object, so two equal samples are distinct,
+    hashable objects that cannot change) and the derived arrays shown in its repr.
+    """
+    first = ModuleAvailability.healthy([5.0, 6.0])
+    second = ModuleAvailability.healthy([5.0, 6.0])
+    assert first != second and len({first, second}) == 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        first.all_usable = False  # type: ignore[misc]
+    text = repr(first)
+    assert "available_max_thrust" in text
+    assert "_usable" not in text and "_stuck" not in text and "all_usable" not in text
 
 
 def test_nothing_stuck_sample_matches_whatever_the_actuators_are():
