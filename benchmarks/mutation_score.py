@@ -103,6 +103,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_opt/test/test_reconfigure.py",
             "src/modquad_opt/test/test_reconfigure_report.py",
+            "src/modquad_opt/test/test_reconfigure_oracle.py",
         ),
     ),
     "docking": (
@@ -110,6 +111,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_opt/test/test_reconfigure.py",
             "src/modquad_opt/test/test_collinear_passive.py",
+            "src/modquad_opt/test/test_reconfigure_oracle.py",
         ),
     ),
     "bag_recovery": (
