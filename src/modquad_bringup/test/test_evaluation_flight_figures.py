@@ -35,6 +35,7 @@ from modquad_common.geometry import GRAVITY
 from modquad_common.inventory import load_inventory
 from modquad_common.structure import FlightStructure
 from modquad_ctrl.allocation import MinNormAllocator
+from modquad_sim.metrics import SATURATION_FRACTION
 
 RATE = 100.0
 SAMPLES = 1000
@@ -158,11 +159,18 @@ def test_a_flight_that_ends_before_the_take_off_window_is_refused(square):
     sample itself is a one-sample window; a take-off time one rounding above a stamp keeps it.
     """
     flight = synthetic_flight(square)
+    exact = flight_figures(flight, square, flight.times[TAKEOFF_SAMPLE])
     rounded = flight.times[TAKEOFF_SAMPLE] + 1e-13
-    assert flight_figures(flight, square, rounded).energy == (
-        flight_figures(flight, square, flight.times[TAKEOFF_SAMPLE]).energy
-    )
+    assert flight_figures(flight, square, rounded).energy == exact.energy
     energy = flight_traces(flight, square, rounded).energy_above_hover
+    assert energy[TAKEOFF_SAMPLE] > 0.0 and energy[TAKEOFF_SAMPLE - 1] == 0.0
+    # the tolerance's own end: a stamp exactly 1e-12 s before the take-off is in the window
+    takeoff = 2.5
+    flight.times[TAKEOFF_SAMPLE] = takeoff - 1e-12
+    flight.times[TAKEOFF_SAMPLE + 1 :] += takeoff - flight.times[TAKEOFF_SAMPLE + 1]
+    at_edge = flight_figures(flight, square, takeoff)
+    assert at_edge.energy == exact.energy and at_edge.attitude_rms == exact.attitude_rms
+    energy = flight_traces(flight, square, takeoff).energy_above_hover
     assert energy[TAKEOFF_SAMPLE] > 0.0 and energy[TAKEOFF_SAMPLE - 1] == 0.0
     with pytest.raises(FlightMetricsError, match="the flight ends before the take-off window"):
         flight_figures(flight, square, flight.times[-1] + 0.01)
@@ -230,6 +238,9 @@ def test_rms_window_and_checks():
     assert rms(errors, times, start=0.2) == pytest.approx(math.sqrt(2.5))
     assert rms(errors, times, start=0.3) == pytest.approx(1.0)  # the sample at the start
     assert rms(errors, times, start=0.1 + 0.2) == pytest.approx(1.0)  # 0.30000000000000004
+    edge = times.copy()
+    edge[3] = 0.4 - 1e-12  # exactly the tolerance before the start: still in the window
+    assert rms(errors, edge, start=0.4) == pytest.approx(1.0)
     with pytest.raises(FlightMetricsError, match="no sample at or after t = 0.5 s"):
         rms(errors, times, start=0.5)
     for bad_errors, bad_times in (
@@ -250,6 +261,8 @@ def test_saturation_counts_thrusts_at_the_max_not_just_below():
         [[50.0, 0.0], [0.0, 60.0 * (1 - 5e-10)], [50.0 * (1 - 1e-6), 59.99994], [0.0, 0.0]]
     )
     assert saturated_samples(thrusts, max_thrusts) == 2
+    at_tolerance = SATURATION_FRACTION * max_thrusts  # the tolerance's own end counts
+    assert saturated_samples(np.array([[at_tolerance[0], 0.0], [0.0, 0.0]]), max_thrusts) == 1
 
 
 def test_figures_are_frozen_values():
@@ -262,3 +275,22 @@ def test_figures_are_frozen_values():
     figures = FlightFigures(split, 0.1, 0.1, 0.01, 0, 2.0)
     with pytest.raises(AttributeError):
         figures.attitude_rms = 0.0  # type: ignore[misc]
+    # a row without the supervision figures: no lift-off known, nothing over the limit, the
+    # governor never slowed the reference
+    assert (figures.lift_off_time, figures.over_limit_samples, figures.governor_min_scale) == (
+        None,
+        0,
+        1.0,
+    )
+
+
+def test_traces_are_frozen_and_compared_by_identity(square):
+    """Catches ``frozen`` or ``eq=False`` dropped from FlightTraces (array fields: a generated
+    ``==`` would compare arrays and raise on their truth value).
+    """
+    flight = synthetic_flight(square)
+    first = flight_traces(flight, square, 2.0)
+    second = flight_traces(flight, square, 2.0)
+    assert first != second and first == first
+    with pytest.raises(AttributeError):
+        first.times = np.zeros(1)  # type: ignore[misc]
