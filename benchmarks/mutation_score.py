@@ -116,7 +116,10 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     ),
     "bag_recovery": (
         "src/modquad_sim/modquad_sim/bag_recovery.py",
-        ("src/modquad_sim/test/test_sim_bag_recovery.py",),
+        (
+            "src/modquad_sim/test/test_sim_bag_recovery.py",
+            "src/modquad_sim/test/test_sim_bag_recovery_edges.py",
+        ),
     ),
     "limits": (
         "src/modquad_common/modquad_common/limits.py",
