@@ -95,6 +95,12 @@ def test_each_level_matches_its_socp(order, margin):
 
 @pytest.mark.parametrize("order", list(PRIORITY_ORDERS))
 def test_lateral_limited_stage_keeps_weight_and_torque_exactly(order):
+    """Catches the lateral-limited stage broken or never reached (issue 20: random limits gave
+    0 lateral cases in 60; e.g. its status mapped to another, or one lateral direction lost
+    from ``level_bases``): on cases whose limits lie between the (world-z force + torque) peak
+    and the full demand, the status is lateral_limited, weight support and torque are exact
+    and the lateral fraction is clarabel's maximum.
+    """
     # limits between the (world-z force + torque) peak and the full demand, on purpose (the
     # cases where the lateral demand does not itself make the demand easier)
     lateral = [
