@@ -446,3 +446,17 @@ def test_structure_file_positions_and_aim_shapes_are_checked(tmp_path):
         with pytest.raises(StructureError):
             load_structure_file(path)
     assert np.isfinite(result.fitness)
+
+
+@pytest.mark.parametrize("field", ["module_size", "lambda1", "lambda2", "lambda3", "time_limit"])
+@pytest.mark.parametrize("flag", [False, True])
+def test_planner_settings_refuse_booleans_for_every_number(field, flag):
+    """Catches a planner setting that takes a bool for a number (issue 20: ``time_limit=False``
+    read as "no limit", ``lambda1=True`` as 1, ``module_size=True`` as 1 m): each numeric
+    field is refused with its name; ``seed`` too, and ``hover_constraint`` is the one bool.
+    """
+    with pytest.raises(SettingsError, match=f"{field} must be a number, got {flag}"):
+        PlannerSettings(**{field: flag}).validated()
+    with pytest.raises(SettingsError, match="seed must be an integer"):
+        PlannerSettings(seed=flag).validated()
+    assert PlannerSettings(hover_constraint=flag).validated().hover_constraint is flag
