@@ -38,7 +38,7 @@ from __future__ import annotations
 import argparse
 import ast
 import bisect
-from collections.abc import Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 import contextlib
 from dataclasses import dataclass, field
 import datetime
@@ -542,8 +542,17 @@ def generate_mutants(source: str) -> list[Mutant]:
     return kept
 
 
-def select_mutants(mutants: Sequence[Mutant], sample: int | None, seed: int) -> list[Mutant]:
-    """All ``mutants``, or a seeded random ``sample`` of them kept in source order."""
+def select_mutants(
+    mutants: Sequence[Mutant],
+    sample: int | None,
+    seed: int,
+    lines: Collection[int] | None = None,
+) -> list[Mutant]:
+    """All ``mutants``, or a seeded random ``sample`` of them kept in source order; with
+    ``lines``, only those on these 1-based source lines (before sampling).
+    """
+    if lines is not None:
+        mutants = [m for m in mutants if m.line in lines]
     if sample is None or sample >= len(mutants):
         return list(mutants)
     chosen = sorted(random.Random(seed).sample(range(len(mutants)), sample))
@@ -759,6 +768,7 @@ def mutation_run(
     timeout_min: float = 20.0,
     fork: bool = True,
     progress: bool = True,
+    lines: Collection[int] | None = None,
 ) -> ModuleResult:
     """Run every selected mutant of one module under its covering tests.
 
@@ -779,7 +789,7 @@ def mutation_run(
             raise MutationError(f"{name}: no test path {root / test}")
     source = path.read_text(encoding="utf-8")
     mutants = generate_mutants(source)
-    selected = select_mutants(mutants, sample, seed)
+    selected = select_mutants(mutants, sample, seed, lines)
     with tempfile.TemporaryDirectory(prefix="mutation_") as scratch:
         coverage_file = Path(scratch) / "coverage.json"
         env = {
@@ -905,6 +915,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true", help="print the module table and exit")
     parser.add_argument("--sample", type=int, help="keep a seeded random N of the mutants")
     parser.add_argument("--seed", type=int, default=0, help="seed of --sample (default 0)")
+    parser.add_argument(
+        "--lines",
+        type=lambda text: frozenset(int(line) for line in text.split(",")),
+        help="only the mutants on these source lines, e.g. 58,110 (re-check a record's "
+        "survivors after new tests; one module)",
+    )
     parser.add_argument("--timeout-factor", type=float, default=3.0)
     parser.add_argument("--timeout-min", type=float, default=20.0, help="seconds")
     parser.add_argument("--output", type=Path, help="also write the markdown report here")
@@ -921,6 +937,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"name modules of the table (--list), or 'all'; unknown: {unknown}")
     if args.sample is not None and args.sample < 1:
         parser.error("--sample must be at least 1")
+    if args.lines is not None and len(names) != 1:
+        parser.error("--lines names lines of one module")
     command = " ".join(["python", "benchmarks/mutation_score.py", *(argv or sys.argv[1:])])
     header = [
         "# Mutation scores",
@@ -949,6 +967,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 timeout_factor=args.timeout_factor,
                 timeout_min=args.timeout_min,
                 fork=not args.no_fork,
+                lines=args.lines,
             )
             results.append(result)
             if result.interrupted:

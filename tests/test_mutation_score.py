@@ -89,6 +89,17 @@ def test_a_sample_is_seeded_and_keeps_source_order():
     assert mutation_score.select_mutants(mutants, len(mutants) + 5, seed=3) == mutants
 
 
+def test_lines_keep_only_the_mutants_of_those_lines():
+    """Catches ``--lines`` ignored or applied after the sample (a re-check of a record's
+    survivors must run every mutant of their lines).
+    """
+    source = "\n".join(f"x{i} = {i} + {i + 1} < {i + 2}" for i in range(20)) + "\n"
+    mutants = mutation_score.generate_mutants(source)
+    kept = mutation_score.select_mutants(mutants, None, 0, lines={3, 7})
+    assert kept == [m for m in mutants if m.line in (3, 7)] and {m.line for m in kept} == {3, 7}
+    assert mutation_score.select_mutants(mutants, len(kept), 5, lines={3, 7}) == kept
+
+
 def test_tests_for_selects_by_the_coverage_of_the_changed_statement():
     covered = mutation_score.Mutant(5, 0, 1, "x", "number", (5, 6), True)
     uncovered = mutation_score.Mutant(9, 0, 1, "x", "number", (9, 9), True)
