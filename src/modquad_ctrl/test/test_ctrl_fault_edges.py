@@ -6,6 +6,7 @@ Each test's docstring names the bug it was written to catch (checked by planting
 """
 
 import dataclasses
+import inspect
 
 import numpy as np
 import pytest
@@ -360,3 +361,29 @@ def test_a_stuck_module_is_compensated_by_the_bounded_method_too(plus):
     np.testing.assert_allclose(out.wrench, matrix @ out.forces.ravel(), atol=1e-12)
     np.testing.assert_allclose(out.error, wrench - out.wrench, atol=1e-12)
     assert np.all(np.linalg.norm(out.forces, axis=1)[out.usable] <= plus.max_thrusts[out.usable])
+
+
+def test_the_allocators_constructor_and_results_keep_their_contract(plus):
+    """Catches the allocator's private state made constructor arguments or shown in its repr
+    (``field(init=False, repr=False)`` flipped), and ``frozen``/``eq=False`` dropped from
+    FaultAllocation (a result is a frozen record compared by identity: its fields are arrays).
+    """
+    parameters = list(inspect.signature(FaultTolerantAllocator).parameters)
+    assert parameters == ["positions", "max_thrusts", "method", "priority"]
+    allocator = FaultTolerantAllocator(plus.positions, plus.max_thrusts, method="thrust_limited")
+    text = repr(allocator)
+    assert text.startswith("FaultTolerantAllocator(positions=") and "priority=" in text
+    for private in ("_usable_key", "_sub", "_under_actuated", "_warm", "_previous"):
+        assert private not in text
+    for method in ("min_norm", "thrust_limited"):
+        allocator = FaultTolerantAllocator(plus.positions, plus.max_thrusts, method=method)
+        first, second = allocator.allocate(hover(plus)), allocator.allocate(hover(plus))
+        assert first != second and first == first
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            first.status = FaultStatus.UNDER_ACTUATED  # type: ignore[misc]
+    n = plus.n
+    faulty = ModuleAvailability(plus.max_thrusts, [Health.DEAD] + [0] * (n - 1), np.zeros((n, 3)))
+    slow = allocator.allocate(hover(plus), faulty)  # built by the dataclass __init__
+    assert slow != allocator.allocate(hover(plus), faulty)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        slow.forces = np.zeros((n, 3))  # type: ignore[misc]
