@@ -387,3 +387,88 @@ def test_the_allocators_constructor_and_results_keep_their_contract(plus):
     assert slow != allocator.allocate(hover(plus), faulty)
     with pytest.raises(dataclasses.FrozenInstanceError):
         slow.forces = np.zeros((n, 3))  # type: ignore[misc]
+
+
+def test_warm_starts_are_kept_across_cycles_and_availabilities_of_one_usable_set(plus):
+    """Catches the warm starts lost (the last exact multiplier or lexicographic result not
+    kept, or the sub-allocator rebuilt -- its warm starts reset -- when a new availability has
+    the same usable modules): the next solve of a nearby problem takes fewer iterations than a
+    fresh allocator's, and gives the same forces.
+    """
+    n = plus.n
+    wrench = hover(plus) + np.array([1.0, -0.5, 0.0, 0.3, 0.2, 0.1])
+    peak = np.linalg.norm(min_norm_forces(plus, wrench), axis=1)
+    k = int(np.argmax(peak))
+    limits = np.full(n, 2 * peak.max())
+    limits[k] = 0.97 * peak[k]  # one module binds: an exact solve with iterations
+    allocator = FaultTolerantAllocator(plus.positions, limits, method="thrust_limited")
+    assert allocator.allocate(wrench).result.iterations > 0
+    warm = allocator.allocate(wrench * 1.001).result
+    cold = FaultTolerantAllocator(plus.positions, limits, method="thrust_limited")
+    fresh = cold.allocate(wrench * 1.001).result
+    assert warm.iterations < fresh.iterations
+    np.testing.assert_allclose(warm.forces, fresh.forces, atol=1e-9)
+    # a weak module whose available thrust changes: same usable set, the warm start is kept
+    health = np.zeros(n, dtype=np.int64)
+    health[k] = Health.WEAK
+    allocator = FaultTolerantAllocator(plus.positions, plus.max_thrusts, method="thrust_limited")
+    allocator.allocate(wrench, ModuleAvailability(limits, health, np.zeros((n, 3))))
+    weaker = ModuleAvailability(0.999 * limits, health, np.zeros((n, 3)))
+    warm = allocator.allocate(wrench, weaker).result
+    fresh = FaultTolerantAllocator(
+        plus.positions, plus.max_thrusts, method="thrust_limited"
+    ).allocate(wrench, weaker)
+    assert warm.iterations < fresh.result.iterations
+    np.testing.assert_allclose(warm.forces, fresh.forces, atol=1e-9)
+    # out of reach (every module weak at 80 % of its hover share): the lexicographic stages
+    weak = ModuleAvailability(
+        np.full(n, 0.8 * plus.total_mass * GRAVITY / n), np.full(n, Health.WEAK), np.zeros((n, 3))
+    )
+    allocator = FaultTolerantAllocator(plus.positions, plus.max_thrusts, method="thrust_limited")
+    first = allocator.allocate(wrench, weak).result
+    assert first.levels
+    warm = allocator.allocate(wrench * 1.001, weak).result
+    fresh = FaultTolerantAllocator(
+        plus.positions, plus.max_thrusts, method="thrust_limited"
+    ).allocate(wrench * 1.001, weak)
+    assert warm.iterations < fresh.result.iterations
+    np.testing.assert_allclose(warm.forces, fresh.forces, atol=1e-9)
+
+
+def test_the_unbounded_method_takes_pinv_whatever_the_limits(plus):
+    """Catches the unbounded method (min_norm) sent through the limit check and the bounded
+    solve: its healthy path is pinv(W) u with no solve even where a force exceeds its max
+    thrust (the simulator saturates it).
+    """
+    wrench = 4.0 * hover(plus)  # four times the weight: past every max thrust
+    allocator = FaultTolerantAllocator(plus.positions, plus.max_thrusts, method="min_norm")
+    out = allocator.allocate(wrench)
+    assert out.result is None and out.status is FaultStatus.OK
+    assert np.any(np.linalg.norm(out.forces, axis=1) > plus.max_thrusts)
+    np.testing.assert_allclose(out.forces, min_norm_forces(plus, wrench), atol=1e-9)
+
+
+def test_under_actuated_refuses_a_non_finite_wrench_and_names_the_line(plus):
+    """Catches the wrench check skipped on the under-actuated path (a nan demand then gives nan
+    errors instead of an AllocationError) and the collinearity reason lost from
+    ``reachable_fraction`` (``or`` made ``and``); a call without an availability is the
+    healthy one.
+    """
+    n = plus.n
+    allocator = FaultTolerantAllocator(plus.positions, plus.max_thrusts, method="thrust_limited")
+    health = np.zeros(n, dtype=np.int64)
+    health[[2, 4]] = Health.DEAD  # left: (-1, 0), (0, 0), (1, 0) -- a line
+    line = ModuleAvailability(plus.max_thrusts, health, np.zeros((n, 3)))
+    out = allocator.allocate(hover(plus), line)
+    assert out.status is FaultStatus.UNDER_ACTUATED
+    bad = hover(plus)
+    bad[0] = np.nan
+    with pytest.raises(AllocationError, match="a wrench must be 6 finite numbers"):
+        allocator.allocate(bad, line)
+    with pytest.raises(UnderActuatedFault, match="after the faults, .*collinear"):
+        allocator.reachable_fraction(np.zeros(6), hover(plus), line)
+    default = allocator.reachable_fraction(np.zeros(6), hover(plus))
+    explicit = allocator.reachable_fraction(
+        np.zeros(6), hover(plus), ModuleAvailability.healthy(plus.max_thrusts)
+    )
+    assert default.fraction == explicit.fraction == 1.0 and default.reachable
