@@ -380,12 +380,20 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
         assert future.result().success, future.result().message
         now = listener.sim_time()
         assert ros.spin_until(lambda: listener.sim_time() >= now + 2.0, timeout=25.0)
-        seen = [
-            ns(m.header.stamp)
-            for m in states
-            if m.structure_id == "plus-fault" and m.health[dead] == ModuleStateArray.DEAD
-        ]
-        assert seen, "no /module_states showed the fault"
+
+        def dead_stamps() -> list[int]:
+            return [
+                ns(m.header.stamp)
+                for m in states
+                if m.structure_id == "plus-fault" and m.health[dead] == ModuleStateArray.DEAD
+            ]
+
+        # /module_states and /odom reach this node through different subscriptions: on a loaded
+        # machine the states may still be queued when /odom says 2 s have passed
+        assert ros.spin_until(lambda: bool(dead_stamps()), timeout=25.0), (
+            "no /module_states showed the fault"
+        )
+        seen = dead_stamps()
         first_dead = min(seen)
         commands = sorted(
             ((ns(c.header.stamp), c.thrust[dead]) for c in listener.commands), key=lambda x: x[0]
