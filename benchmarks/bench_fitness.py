@@ -6,6 +6,12 @@ Prints the median over --repeats runs of:
   * with AIM decoding included (structure.aims_to_cells + evaluate_cells),
   * a plain numpy reference: batched SVD of D_bar (P, 3, 3n) -- the obvious vectorisation.
 Target: >= 2e6 evaluations/s from positions. Run: python benchmarks/bench_fitness.py
+
+``--baseline COMMIT`` also times the fitness module of another commit (e.g. 9c823c4) on the same
+layouts in the same process, the two interleaved run by run, and prints both rates and their
+ratio (wall and process CPU time): a comparison that holds on a shared machine. The old module is
+extracted with ``git archive`` into a temporary package and must import on its own (as at
+9c823c4, whose fitness needs only numpy and its own package).
 """
 
 import os
@@ -14,8 +20,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the issue asks
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
+import io  # noqa: E402
 from pathlib import Path  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tarfile  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -52,12 +63,69 @@ def rate(function, count, repeats):
     return count / float(np.median(times)), float(np.median(times))
 
 
+def load_baseline(commit, root):
+    """The fitness module of ``commit``, imported as package ``modquad_opt_baseline``."""
+    repo = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(
+        ["git", "-C", str(repo), "archive", commit, "src/modquad_opt/modquad_opt"],
+        check=True,
+        capture_output=True,
+    ).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(root, filter="data")
+    package = Path(root) / "modquad_opt_baseline"
+    (Path(root) / "src" / "modquad_opt" / "modquad_opt").rename(package)
+    sys.path.insert(0, str(root))
+    return importlib.import_module("modquad_opt_baseline.fitness")
+
+
+def compare(baseline, modules, positions, cells, repeats):
+    """Rates of this tree's and the baseline's evaluate_positions / evaluate_cells, interleaved."""
+    current = sys.modules["modquad_opt.fitness"]
+    models = {
+        "this tree": current.FitnessModel.from_modules(modules),
+        "baseline": baseline.FitnessModel.from_modules(modules),
+    }
+    modules_by_name = {"this tree": current, "baseline": baseline}
+    rows = {"from positions": positions, "from cells": cells}
+    times = {(name, row): ([], []) for name in models for row in rows}
+    for run in range(repeats):
+        for row, data in rows.items():
+            # alternate which goes first, so neither always runs on a warmed cache
+            for name, model in list(models.items())[:: 1 if run % 2 else -1]:
+                module = modules_by_name[name]
+                function = (
+                    module.evaluate_positions if row == "from positions" else module.evaluate_cells
+                )
+                wall, cpu = time.perf_counter(), time.process_time()
+                function(data, model)
+                times[name, row][0].append(time.perf_counter() - wall)
+                times[name, row][1].append(time.process_time() - cpu)
+    count = len(positions)
+    for row in rows:
+        rates = {}
+        for name in models:
+            wall, cpu = (float(np.median(t)) for t in times[name, row])
+            rates[name] = (count / wall, count / cpu)
+            print(
+                f"  {row:15s} {name:10s} {count / wall:12.3e} evaluations/s wall  "
+                f"{count / cpu:12.3e} per CPU s"
+            )
+        print(
+            f"  {row:15s} this tree / baseline: {rates['this tree'][0] / rates['baseline'][0]:.2f}x"
+            f" (wall), {rates['this tree'][1] / rates['baseline'][1]:.2f}x (CPU)"
+        )
+
+
 def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--population", type=int, default=200_000)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--baseline", metavar="COMMIT", help="also time this commit's fitness module (same run)"
+    )
     args = parser.parse_args()
     modules = load_inventory("case1")
     model = FitnessModel.from_modules(modules)
@@ -108,6 +176,14 @@ def main():
         "  speed-up over batched SVD: "
         f"{results['closed form from positions'] / results['plain numpy batched SVD']:.1f}x"
     )
+    if args.baseline:
+        with tempfile.TemporaryDirectory() as root:
+            baseline = load_baseline(args.baseline, root)
+            print(
+                f"against {args.baseline} in the same process, interleaved, median of "
+                f"{args.repeats} runs each (load average {os.getloadavg()[0]:.2f}):"
+            )
+            compare(baseline, modules, positions, cells, args.repeats)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ import numpy.typing as npt
 from modquad_common.geometry import GRAVITY, skew
 
 from .inventory import Module
+from .moment_sums import centred_moments, collinear_from_scatter, N_SUMS
 from .structure import allocation_matrix, FlightStructure, is_collinear, total_inertia
 
 #: A batch of moment sums (P,): m^2 (unit weights) or kg m^2 (mass weights).
@@ -77,6 +78,9 @@ class FitnessModel:
     lambda1, lambda2 : float, weights of cond(D_bar) and sigma_max(pinv(D_bar))^2
     lambda3 : float, 1/N^2, weight of the minimum-norm hover thrust energy (0 = the paper's
         fitness)
+    unit_weights : float array (n,), derived: 1 for actuated modules, 0 for passive ones (the
+        weights of the unit-weight moment sums: D_hat holds the actuated columns only)
+    own_inertia : float array (3,), derived: sum of the modules' own principal moments, kg m^2
     """
 
     masses: npt.NDArray[np.float64]
@@ -86,18 +90,21 @@ class FitnessModel:
     lambda1: float = DEFAULT_LAMBDA1
     lambda2: float = DEFAULT_LAMBDA2
     lambda3: float = DEFAULT_LAMBDA3
-    _weights: npt.NDArray[np.float64] = field(init=False, repr=False)
+    unit_weights: npt.NDArray[np.float64] = field(init=False, repr=False)
+    own_inertia: npt.NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("masses", "inertias", "max_thrusts"):
             value = np.array(getattr(self, name), dtype=np.float64)
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        # Columns: unit weights (moments of D_hat) and masses (moments of J_S).
-        # Unit weights count only actuated modules: D_hat holds the actuated columns only.
-        weights = np.stack([(self.max_thrusts > 0.0).astype(np.float64), self.masses], axis=1)
-        weights.setflags(write=False)
-        object.__setattr__(self, "_weights", weights)
+        # Unit weights (moments of D_hat) count only actuated modules; masses weigh J_S.
+        unit = (self.max_thrusts > 0.0).astype(np.float64)
+        unit.setflags(write=False)
+        object.__setattr__(self, "unit_weights", unit)
+        own = self.inertias.sum(axis=0)  # summed own moments: all J_S needs of the inertias
+        own.setflags(write=False)
+        object.__setattr__(self, "own_inertia", own)
 
     @classmethod
     def from_modules(
@@ -190,34 +197,37 @@ def terms_from_moments(
     sx, sy (m), the unit-weight first moments about the mass centre, are needed only when
     ``model.lambda3`` is not 0 (the hover-energy term, :func:`hover_energy_from_moments`).
     """
-    own = model.inertias.sum(axis=0)
-    # J_S xy block [[a, b], [b, c]] and zz entry; P = D_hat D_hat^T xy block [[p, q], [q, r]].
-    a = own[0] + wyy
-    c = own[1] + wxx
-    b = -wxy
-    jzz = own[2] + wxx + wyy
-    p, q, r = syy, -sxy, sxx
-    det_j = a * c - b * b
-    # A = J^-1 = [[c, -b], [-b, a]] / det_j ; M = A P A (symmetric 2x2).
-    inv11, inv12, inv22 = c / det_j, -b / det_j, a / det_j
-    t11 = inv11 * p + inv12 * q
-    t12 = inv11 * q + inv12 * r
-    t21 = inv12 * p + inv22 * q
-    t22 = inv12 * q + inv22 * r
-    m11 = t11 * inv11 + t12 * inv12
-    m12 = t11 * inv12 + t12 * inv22
-    m22 = t21 * inv12 + t22 * inv22
-    half_trace = 0.5 * (m11 + m22)
-    # Discriminant as a sum of squares: no cancellation near equal eigenvalues.
-    spread = np.sqrt((0.5 * (m11 - m22)) ** 2 + m12 * m12)
-    lam_max_xy = half_trace + spread
+    own = model.own_inertia
+    # J_S xy block [[a, -w], [-w, c]] and zz entry; P = D_hat D_hat^T xy block
+    # [[syy, -sxy], [-sxy, sxx]]. M = J^-1 P J^-1 = N / det(J)^2 with N = adj(J) P adj(J).
+    a = wyy + own[0]
+    c = wxx + own[1]
+    w = wxy
+    jzz = wxx + wyy
+    jzz += own[2]
+    ww = w * w
+    det_j = a * c - ww
+    two_ws = w * sxy
+    two_ws += two_ws
+    c_syy = c * syy
+    a_sxx = a * sxx
+    n11 = c * (c_syy - two_ws) + ww * sxx
+    n22 = a * (a_sxx - two_ws) + ww * syy
+    n12 = w * (c_syy + a_sxx) - (det_j + ww + ww) * sxy  # a c + w^2 = det_j + 2 w^2
+    # Twice the largest eigenvalue of N; the discriminant as a sum of squares (no cancellation
+    # near equal eigenvalues).
+    largest = np.hypot(n11 - n22, n12 + n12)
+    largest += n11
+    largest += n22
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam_min_xy = (p * r - q * q) / (det_j * det_j) / lam_max_xy  # det(M) / lambda_max
+        lam_max_xy = 0.5 * largest / (det_j * det_j)
+        lam_min_xy = 2.0 * (sxx * syy - sxy * sxy) / largest  # det(M) / lambda_max
         lam_z = (sxx + syy) / (jzz * jzz)
         lam_max = np.maximum(lam_max_xy, lam_z)
         lam_min = np.minimum(lam_min_xy, lam_z)
         condition = np.sqrt(lam_max / lam_min)
-        fitness = -model.lambda1 * condition - model.lambda2 / lam_min
+        fitness = -model.lambda2 / lam_min
+        fitness -= model.lambda1 * condition
     if model.lambda3 != 0.0:
         if sx is None or sy is None:
             raise ValueError("lambda3 != 0 needs the first moments sx, sy of the layouts")
@@ -226,32 +236,11 @@ def terms_from_moments(
         )
         fitness = fitness - model.lambda3 * energy
     sigma_min = np.sqrt(np.maximum(lam_min, 0.0))
-    fitness = np.where(collinear, -np.inf, fitness)
-    condition = np.where(collinear, np.inf, condition)
-    sigma_min = np.where(collinear, 0.0, sigma_min)
+    if np.any(collinear):
+        fitness = np.where(collinear, -np.inf, fitness)
+        condition = np.where(collinear, np.inf, condition)
+        sigma_min = np.where(collinear, 0.0, sigma_min)
     return FitnessBatch(fitness=fitness, condition=condition, sigma_min=sigma_min)
-
-
-def collinear_from_integer_moments(
-    count: Moment, sx: Moment, sy: Moment, sxx: Moment, syy: Moment, sxy: Moment
-) -> npt.NDArray[np.bool_]:
-    """Exact collinearity test from raw unit-weight moment sums of integer cells (arrays (P,)).
-
-    With a = n Sxx - Sx^2, c = n Syy - Sy^2, b = n Sxy - Sx Sy (n^2 times the centred second
-    moments, integers), the cells lie on one line iff that matrix is singular: a c == b^2
-    (a c >= b^2 always). The sums are exact in float64 for grid cells; a, b, c are rounded to
-    int64 and the determinant taken there (|a c| <= (n^2 spread^2)^2, far below 2^63 for
-    n <= 200 modules spanning <= 200 cells).
-    """
-
-    def exact(value: Moment) -> npt.NDArray[np.int64]:
-        return np.rint(np.asarray(value, dtype=np.float64)).astype(np.int64)
-
-    n, x, y = exact(count), exact(sx), exact(sy)
-    a = n * exact(sxx) - x * x
-    c = n * exact(syy) - y * y
-    b = n * exact(sxy) - x * y
-    return np.asarray(a * c - b * b == 0) | (n < 3)
 
 
 def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -269,26 +258,41 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         d = d[None]
     total, n = d.shape[0], d.shape[1]
     out = [np.empty(total) for _ in range(3)]
-    features = np.empty((3, min(_CHUNK, total), n))
+    # Unit-weight first moments are needed by the lambda3 term and, with passive modules, by
+    # the collinearity test; otherwise the test needs only the second moments.
+    first_moments = model.lambda3 != 0.0 or model.n_actuated < n
+    features = np.empty((5 if first_moments else 3, min(_CHUNK, total), n))
     for start in range(0, total, _CHUNK):
         chunk = d[start : start + _CHUNK]
         rows = chunk.shape[0]
-        x = chunk[..., 0]
-        y = chunk[..., 1]
         buffer = features[:, :rows]
+        if first_moments:
+            x, y = buffer[3], buffer[4]
+            x[...] = chunk[..., 0]
+            y[...] = chunk[..., 1]
+        else:
+            x, y = chunk[..., 0], chunk[..., 1]
         np.multiply(x, x, out=buffer[0])
         np.multiply(y, y, out=buffer[1])
         np.multiply(x, y, out=buffer[2])
-        sums = (buffer.reshape(3 * rows, n) @ model._weights).reshape(3, rows, 2)
-        sxx, syy, sxy = sums[0, :, 0], sums[1, :, 0], sums[2, :, 0]
-        # Positions are grid-spaced: offsets from module 1 in cells are exact integers.
-        offsets = np.rint((chunk[..., :2] - chunk[:, :1, :2]) / model.module_size)
-        collinear = np.atleast_1d(is_collinear(offsets[:, model.actuated].astype(np.int64)))
-        # unit-weight first moments (actuated modules only), for the lambda3 term
-        unit = model._weights[:, 0]
-        first = (x @ unit, y @ unit) if model.lambda3 != 0.0 else (None, None)
+        # Two matrix-vector products: faster than one (k rows, n) @ (n, 2) product.
+        flat = buffer.reshape(-1, n)
+        unit = (flat @ model.unit_weights).reshape(-1, rows)
+        # (the mass-weighted first moments about the mass centre are 0: not needed)
+        mass = (flat[: 3 * rows] @ model.masses).reshape(3, rows)
+        sxx, syy, sxy = unit[:3]
+        if first_moments:
+            sx, sy = unit[3], unit[4]
+            pitch = model.module_size
+            # Grid-spaced positions: the scatter of the actuated modules in cells is an integer.
+            collinear = collinear_from_scatter(
+                model.n_actuated, sx / pitch, sy / pitch, *(unit[:3] / (pitch * pitch))
+            )
+        else:
+            sx = sy = None
+            collinear = _collinear_all_actuated(chunk, sxx, syy, sxy, model.module_size)
         batch = terms_from_moments(
-            sxx, syy, sxy, sums[0, :, 1], sums[1, :, 1], sums[2, :, 1], model, collinear, *first
+            sxx, syy, sxy, mass[0], mass[1], mass[2], model, collinear, sx, sy
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
@@ -299,80 +303,64 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
     return FitnessBatch(*out)
 
 
-def _centred_moments(cells: np.ndarray, model: FitnessModel) -> tuple[Moment, ...]:
-    """Centred moment sums of integer cells (P, n, 2) about the mass centre.
+def _collinear_all_actuated(
+    positions: npt.NDArray[np.float64],
+    sxx: Moment,
+    syy: Moment,
+    sxy: Moment,
+    module_size: float,
+) -> npt.NDArray[np.bool_]:
+    """Exact collinearity of grid layouts (P, n, 2) of actuated modules only, in m about their
+    mass centres, from their unit-weight second moments about it (m^2, arrays (P,)).
 
-    Returns sxx, syy, sxy (m^2, unit weights) and wxx, wyy, wxy (kg m^2, mass weights), each (P,),
-    then sx, sy (m, unit-weight first moments about the mass centre).
-    Cells are small integers, so the raw sums are exact and centring loses at most a few bits.
+    The mass centre is a weighted mean of the modules, so it lies on their line when they are
+    collinear, and then det = sxx syy - sxy^2 = 0 exactly. Otherwise det >= det of the centred
+    scatter = l^4 (a c - b^2) / n^4 >= l^4 / n^4, (a c - b^2) being a positive integer
+    (:func:`moment_sums.collinear_from_scatter`). The float det is within 64 n eps trace^2 of the
+    exact one (rounding of the sums and of the positions, with a wide margin), so rows above that
+    are not collinear and the few below are decided by the exact integer test.
     """
-    rows, n = cells.shape[0], cells.shape[1]
-    cx = cells[..., 0].astype(np.float64)
-    cy = cells[..., 1].astype(np.float64)
-    features = np.empty((5, rows, n))
-    features[0] = cx
-    features[1] = cy
-    np.multiply(cx, cx, out=features[2])
-    np.multiply(cy, cy, out=features[3])
-    np.multiply(cx, cy, out=features[4])
-    sums = (features.reshape(5 * rows, n) @ model._weights).reshape(5, rows, 2)
-    count = float(model.n_actuated)
-    mass = model.total_mass
-    mx = sums[0, :, 1] / mass  # mass centre, in cells
-    my = sums[1, :, 1] / mass
-    l2 = model.module_size**2
-    # sum w (x - mx)^2 = sum w x^2 - 2 mx sum w x + mx^2 sum w, per weight column.
-    sxx = (sums[2, :, 0] - (2 * sums[0, :, 0] - count * mx) * mx) * l2
-    syy = (sums[3, :, 0] - (2 * sums[1, :, 0] - count * my) * my) * l2
-    sxy = (sums[4, :, 0] - mx * sums[1, :, 0] - my * sums[0, :, 0] + count * mx * my) * l2
-    wxx = (sums[2, :, 1] - mass * mx * mx) * l2
-    wyy = (sums[3, :, 1] - mass * my * my) * l2
-    wxy = (sums[4, :, 1] - mass * mx * my) * l2
-    sx = (sums[0, :, 0] - count * mx) * model.module_size
-    sy = (sums[1, :, 0] - count * my) * model.module_size
-    return sxx, syy, sxy, wxx, wyy, wxy, sx, sy
+    n = positions.shape[1]
+    det = sxx * syy - sxy * sxy
+    trace = float(np.max(sxx + syy)) if det.size else 0.0
+    near = np.flatnonzero(det <= 64.0 * n * np.finfo(np.float64).eps * trace * trace)
+    collinear = np.zeros(det.shape, dtype=bool)
+    if near.size:
+        first = positions[near].sum(axis=1) / module_size  # (k, 2): sum x, sum y in cells
+        l2 = module_size * module_size
+        collinear[near] = collinear_from_scatter(
+            n, first[:, 0], first[:, 1], sxx[near] / l2, syy[near] / l2, sxy[near] / l2
+        )
+    return collinear
 
 
-def raw_sums_cells(cells: npt.ArrayLike, model: FitnessModel) -> npt.NDArray[np.float64]:
-    """The ten raw moment sums of layouts (P, n, 2) or (n, 2) -> (P, 10) or (10,), in cells.
+def fitness_from_raw_sums(
+    sums: npt.ArrayLike,
+    model: FitnessModel,
+    collinear: npt.ArrayLike | None = None,
+) -> FitnessBatch:
+    """Fitness terms of layouts given their raw sums (P, 10) (:func:`moment_sums.raw_sums`).
 
-    Columns: unit-weight (actuated modules only) sum x, y, x^2, y^2, xy, then the mass-weighted
-    (kg cells, kg cells^2) sums of the same. A layout change adds or subtracts a few terms, so a
-    search can score a neighbourhood by :func:`fitness_from_raw_sums` without building layouts.
-    """
-    cells = np.asarray(cells)
-    x = cells[..., 0].astype(np.float64)
-    y = cells[..., 1].astype(np.float64)
-    features = np.stack([x, y, x * x, y * y, x * y], axis=-2)  # (..., 5, n)
-    unit, mass = features @ model._weights[:, 0], features @ model._weights[:, 1]
-    return np.concatenate([unit, mass], axis=-1)
-
-
-def fitness_from_raw_sums(sums: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
-    """Fitness terms of layouts given their raw sums (P, 10) (see :func:`raw_sums_cells`).
-
-    Collinearity of the actuated modules is decided exactly from the integer unit-weight moments
-    (the centred second-moment matrix is singular), as :func:`evaluate_cells` does on cells.
+    Collinearity of the actuated modules is decided exactly from the integer unit-weight sums;
+    ``collinear`` (P,) bool optionally flags further candidates to score -inf (e.g. known to be
+    collinear by construction). A fitness that is not finite (a degenerate candidate) is -inf.
     """
     sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
-    count = float(model.n_actuated)
-    mass = model.total_mass
-    l2 = model.module_size**2
-    mx = sums[:, 5] / mass
-    my = sums[:, 6] / mass
-    sxx = (sums[:, 2] - 2 * mx * sums[:, 0] + count * mx * mx) * l2
-    syy = (sums[:, 3] - 2 * my * sums[:, 1] + count * my * my) * l2
-    sxy = (sums[:, 4] - mx * sums[:, 1] - my * sums[:, 0] + count * mx * my) * l2
-    wxx = (sums[:, 7] - mass * mx * mx) * l2
-    wyy = (sums[:, 8] - mass * my * my) * l2
-    wxy = (sums[:, 9] - mass * mx * my) * l2
-    # The raw unit-weight (actuated) sums are integers: collinearity is decided exactly.
-    collinear = collinear_from_integer_moments(
-        np.full(sums.shape[0], count), sums[:, 0], sums[:, 1], sums[:, 2], sums[:, 3], sums[:, 4]
+    *moments, sx, sy, exact = centred_moments(
+        sums.T,
+        float(model.n_actuated),
+        model.total_mass,
+        model.module_size,
+        all_actuated=model.n_actuated == model.n,
+        first_moments=model.lambda3 != 0.0,
     )
-    sx = (sums[:, 0] - count * mx) * model.module_size  # first moments: the lambda3 term
-    sy = (sums[:, 1] - count * my) * model.module_size
-    return terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)
+    if collinear is not None:
+        exact = exact | np.asarray(collinear, dtype=bool)
+    batch = terms_from_moments(*moments, model, exact, sx, sy)
+    if not np.any(np.isnan(batch.fitness)):
+        return batch
+    fitness = np.where(np.isnan(batch.fitness), -np.inf, batch.fitness)
+    return FitnessBatch(fitness, batch.condition, batch.sigma_min)
 
 
 def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
@@ -383,14 +371,29 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
     cells = np.asarray(cells)
     if cells.ndim == 2:
         cells = cells[None]
-    total = cells.shape[0]
+    total, n = cells.shape[0], cells.shape[1]
     out = [np.empty(total) for _ in range(3)]
+    rows = min(_CHUNK, total)
+    features = np.empty((5, rows, n))
+    columns = np.empty((N_SUMS, rows))
+    count = float(model.n_actuated)
+    all_actuated = model.n_actuated == n
     for start in range(0, total, _CHUNK):
         chunk = cells[start : start + _CHUNK]
-        sxx, syy, sxy, wxx, wyy, wxy, sx, sy = _centred_moments(chunk, model)
-        collinear = np.atleast_1d(is_collinear(chunk[:, model.actuated]))
-        batch = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)
-        stop = start + chunk.shape[0]
+        rows = chunk.shape[0]
+        buffer = features[:, :rows]
+        buffer[:2] = chunk.transpose(2, 0, 1)
+        np.multiply(buffer[:2], buffer[:2], out=buffer[2:4])
+        np.multiply(buffer[0], buffer[1], out=buffer[4])
+        flat = buffer.reshape(5 * rows, n)
+        sums = columns[:, :rows]
+        sums[:5] = (flat @ model.unit_weights).reshape(5, rows)
+        sums[5:] = (flat @ model.masses).reshape(5, rows)
+        *moments, sx, sy, collinear = centred_moments(
+            sums, count, model.total_mass, model.module_size, all_actuated, model.lambda3 != 0.0
+        )
+        batch = terms_from_moments(*moments, model, collinear, sx, sy)
+        stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness,
             batch.condition,

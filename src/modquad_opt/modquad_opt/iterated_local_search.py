@@ -54,9 +54,9 @@ import numpy.typing as npt
 
 from .compact_layouts import compact_layout, random_compact_layout
 from .errors import InfeasibleHoverError, SettingsError
-from .fitness import evaluate_cells, FitnessModel, hover_margins_cells
+from .fitness import evaluate_cells, fitness_from_raw_sums, FitnessModel, hover_margins_cells
 from .layout_neighbourhoods import LayoutState
-from .moment_sums import fitness_from_sums, margins_from_sums
+from .moment_sums import margins_from_sums
 from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback, StopReason, UNLIMITED
 
 IntArray = npt.NDArray[np.int64]
@@ -203,7 +203,7 @@ class _Search:
         probes[2 * rows, _MASS_COLUMNS] += steps
         probes[2 * rows + 1, _MASS_COLUMNS] -= steps
         collinear = np.zeros(probes.shape[0], dtype=bool)
-        values = fitness_from_sums(probes, self.model, collinear)
+        values = fitness_from_raw_sums(probes, self.model, collinear).fitness
         self.evaluations += probes.shape[0]
         if not np.all(np.isfinite(values)):
             return None
@@ -240,7 +240,7 @@ class _Search:
         n_swap = swap_sums.shape[0]
         sums = np.concatenate([swap_sums, move_sums])
         collinear = np.concatenate([np.full(n_swap, collinear_now), move_collinear])
-        cand_fit = fitness_from_sums(sums, self.model, collinear)
+        cand_fit = fitness_from_raw_sums(sums, self.model, collinear).fitness
         self.evaluations += sums.shape[0]
         feasible_now = margin >= 0.0 or not self.constrained
         threshold = fit + _REL_EPS * max(1.0, abs(fit)) if np.isfinite(fit) else -np.inf

@@ -48,10 +48,10 @@ from .fitness import (
     fitness_from_raw_sums,
     FitnessModel,
     hover_margins_cells,
-    raw_sums_cells,
 )
 from .inventory import Module, validate_modules
 from .layout_graph import articulation_points, as_cells, Cell, components, free_border, neighbours
+from .moment_sums import raw_sums
 from .replan_exact import exact_front, EXACT_MAX_MODULES
 from .structure import FlightStructure
 
@@ -384,7 +384,7 @@ class _Neighbourhood:
     def fitness(self) -> np.ndarray:
         """Fitness of every candidate (relocations first, then swaps)."""
         model = self.problem.model
-        base = raw_sums_cells(self.cells, model)
+        base = raw_sums(self.cells, model.masses, model.actuated)
         unit = model.actuated.astype(np.float64)
         mass = model.masses
 
@@ -665,12 +665,10 @@ def reconfigure(
             f"no connected{' hover-feasible' if problem.hover_constraint else ' over-actuated'} "
             "layout found: add thrust, drop heavy modules or lift the hover constraint"
         )
-    front: list[FrontPoint] = []
-    for point in sorted(points, key=lambda p: (p.moves, -p.fitness)):
-        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(
-            1.0, abs(front[-1].fitness)
-        ):
-            front.append(point)
+    front = _pareto_front(points)
+    if scratch is None:
+        # The reachable reference: the best layout of any number of moves, with the fewest.
+        scratch = front[-1]
     limit = settings.max_moves
     within = [p for p in front if limit is None or p.moves <= limit]
     if not within:
@@ -708,7 +706,7 @@ def reconfigure(
     )
 
 
-def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]:
+def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint | None, str]:
     """Every layout enumerated (``replan_exact``); the scratch optimum is the best of them."""
     best = exact_front(
         problem.model,
@@ -725,9 +723,8 @@ def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]
         kind = "hover-feasible" if problem.hover_constraint else "over-actuated"
         raise ReconfigurationError(f"no connected {kind} layout of these modules exists")
     # From scratch with passive modules in place (they cannot move by themselves): the best
-    # layout of any number of moves, reached with the fewest.
-    scratch = _best_point(points)
-    return points, scratch, "complete"
+    # layout of any number of moves, reached with the fewest (the front's last point).
+    return points, None, "complete"
 
 
 def _searched_points(problem, modules, current, settings, rng, start_time):
@@ -782,11 +779,19 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
     if np.any(problem.fixed) and points:
         # The free scratch layout moves passive modules, which cannot move by themselves: the
         # reachable reference is the best layout found with passive modules in place.
-        scratch = _best_point(points)
+        return points, None, stopped_by
     return points, scratch, stopped_by
 
 
-def _best_point(points: Sequence[FrontPoint]) -> FrontPoint:
-    """The highest-fitness point, the fewest moves among equal fitness."""
-    best = max(p.fitness for p in points)
-    return min((p for p in points if p.fitness >= best), key=lambda p: p.moves)
+def _pareto_front(points: Sequence[FrontPoint]) -> list[FrontPoint]:
+    """Fewest moves first, each point better than the last by more than the relative tolerance
+    (the same layout scored in another frame or summation order differs in the last bits), so
+    the last point is the best layout reached with the fewest moves.
+    """
+    front: list[FrontPoint] = []
+    for point in sorted(points, key=lambda p: (p.moves, -p.fitness)):
+        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(
+            1.0, abs(front[-1].fitness)
+        ):
+            front.append(point)
+    return front

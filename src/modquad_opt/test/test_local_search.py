@@ -13,6 +13,7 @@ from modquad_opt.compact_layouts import compact_layout
 from modquad_opt.errors import InfeasibleHoverError, SettingsError
 from modquad_opt.fitness import (
     evaluate_cells,
+    fitness_from_raw_sums,
     FitnessModel,
     hover_margins_cells,
     hover_thrusts_cells,
@@ -21,7 +22,7 @@ from modquad_opt.inventory import load_inventory
 from modquad_opt.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.layout_neighbourhoods import LayoutState
 from modquad_opt.module_model import random_inventory
-from modquad_opt.moment_sums import fitness_from_sums, margins_from_sums
+from modquad_opt.moment_sums import margins_from_sums
 from modquad_opt.optimizer import Budget
 from modquad_opt.structure import canonical_aim, check_no_overlap
 
@@ -243,7 +244,7 @@ def test_move_neighbourhood_and_hover_margins_match_reference():
         for c in cells[::7]:
             canonical_aim(c)  # moves keep the layout connected and overlap-free
         np.testing.assert_allclose(
-            fitness_from_sums(sums, model, collinear),
+            fitness_from_raw_sums(sums, model, collinear).fitness,
             evaluate_cells(cells, model).fitness,
             rtol=1e-9,
         )
