@@ -111,9 +111,10 @@ def compare(baseline, modules, positions, cells, repeats):
                 f"  {row:15s} {name:10s} {count / wall:12.3e} evaluations/s wall  "
                 f"{count / cpu:12.3e} per CPU s"
             )
+        (wall, cpu), (old_wall, old_cpu) = rates["this tree"], rates["baseline"]
         print(
-            f"  {row:15s} this tree / baseline: {rates['this tree'][0] / rates['baseline'][0]:.2f}x"
-            f" (wall), {rates['this tree'][1] / rates['baseline'][1]:.2f}x (CPU)"
+            f"  {row:15s} this tree / baseline: {wall / old_wall:.2f}x (wall), "
+            f"{cpu / old_cpu:.2f}x (CPU)"
         )
 
 
