@@ -49,6 +49,8 @@ class Progress:
     best_fitness: float
     evaluations: int
     elapsed: float  # s since the optimizer started (BudgetTimer.elapsed)
+    #: Certified upper bound of the optimum (exact methods only; None for the heuristics).
+    upper_bound: float | None = None
 
 
 ProgressCallback = Callable[[Progress], None]

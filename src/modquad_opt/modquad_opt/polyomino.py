@@ -123,7 +123,7 @@ def _fixed(n: int) -> IntArray:
     # (y == 0, x >= 0), so that the origin is the lowest-then-leftmost cell of every polyomino.
     # ``untried`` is the list of cells that may still be added in this branch; a cell once put
     # there is never offered again in the branch (``seen``), which makes every polyomino unique.
-    found: list[tuple[tuple[int, int], ...]] = []
+    found: list[int] = []
     cells: list[tuple[int, int]] = []
     seen = {(0, 0)}
 
@@ -133,7 +133,9 @@ def _fixed(n: int) -> IntArray:
             cell = untried.pop()
             cells.append(cell)
             if len(cells) == n:
-                found.append(tuple(cells))
+                for cx, cy in cells:  # flat ints: far faster to turn into an array than tuples
+                    found.append(cx)
+                    found.append(cy)
             else:
                 x, y = cell
                 new = [
@@ -147,7 +149,7 @@ def _fixed(n: int) -> IntArray:
             cells.pop()
 
     grow([(0, 0)])
-    shapes = np.array(found, dtype=np.int64).reshape(len(found), n, 2)
+    shapes = np.array(found, dtype=np.int64).reshape(-1, n, 2)
     result = _normalise(shapes)
     result.setflags(write=False)
     return result
@@ -176,6 +178,14 @@ def _codes(shapes: IntArray) -> IntArray:
     return np.sort(shapes[..., 0] * n + shapes[..., 1], axis=1)
 
 
+def _transformed_codes(shapes: IntArray, g: npt.ArrayLike) -> IntArray:
+    """:func:`_codes` of ``transform(shapes, g)``, without reordering the cells first."""
+    moved = shapes @ np.asarray(g)
+    moved = moved - moved.min(axis=1, keepdims=True)
+    n = shapes.shape[1]
+    return np.sort(moved[..., 0] * n + moved[..., 1], axis=1)
+
+
 def _lex_min(keys: list[IntArray]) -> IntArray:
     """Row-wise lexicographic minimum of equally shaped (P, n) integer key arrays."""
     best = keys[0]
@@ -201,7 +211,7 @@ def transform(shapes: npt.ArrayLike, g: npt.ArrayLike) -> IntArray:
 @cache
 def _orbits(n: int, group_order: int) -> tuple[IntArray, npt.NDArray[np.int64]]:
     shapes = fixed_polyominoes(n)
-    canonical = _lex_min([_codes(transform(shapes, g)) for g in GROUPS[group_order]])
+    canonical = _lex_min([_transformed_codes(shapes, g) for g in GROUPS[group_order]])
     keys, sizes = np.unique(canonical, axis=0, return_counts=True)
     reps = np.stack([keys // n, keys % n], axis=-1).astype(np.int64)
     reps.setflags(write=False)
