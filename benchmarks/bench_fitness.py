@@ -34,14 +34,18 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "modquad_opt"))
 
 from modquad_common.geometry import skew  # noqa: E402
-from modquad_opt.fitness import evaluate_cells, evaluate_positions, FitnessModel  # noqa: E402
-from modquad_opt.inventory import load_inventory  # noqa: E402
-from modquad_opt.structure import (  # noqa: E402
+from modquad_common.inventory import load_inventory  # noqa: E402
+from modquad_common.structure import (  # noqa: E402
     aims_to_cells,
     canonical_aim,
     positions_from_cells,
     random_layout,
     total_inertia,
+)
+from modquad_opt.model.fitness import (  # noqa: E402
+    evaluate_cells,
+    evaluate_positions,
+    FitnessModel,
 )
 
 
@@ -81,7 +85,7 @@ def load_baseline(commit, root):
 
 def compare(baseline, modules, positions, cells, repeats):
     """Rates of this tree's and the baseline's evaluate_positions / evaluate_cells, interleaved."""
-    current = sys.modules["modquad_opt.fitness"]
+    current = sys.modules["modquad_opt.model.fitness"]
     models = {
         "this tree": current.FitnessModel.from_modules(modules),
         "baseline": baseline.FitnessModel.from_modules(modules),
