@@ -1,6 +1,6 @@
 """``modquad-plan``: plan a flight structure from an inventory on the command line.
 
-    modquad-plan INVENTORY [--method default|ga1|ga2|exhaustive] [--seed N]
+    modquad-plan INVENTORY [--method default|ga1|ga2|exhaustive|exact] [--seed N]
                  [--lambda1 X --lambda2 Y --lambda3 Z --module-size L] [--time-limit S]
                  [--no-hover-constraint] [--output FILE.json|.yaml] [--plot FILE.png] [--quiet]
                  [--service [--service-name /plan_structure] [--timeout S]]
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
+import math
 import os
 import sys
 import time
@@ -35,7 +36,7 @@ from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_
 from modquad_opt.search.optimizer import Progress, StopReason
 from modquad_opt.search.registry import METHODS
 
-from .planner import plan, PlannerSettings, PlanResult
+from .planner import certified_gap, plan, PlannerSettings, PlanResult
 
 if TYPE_CHECKING:
     from modquad_opt.reconfigure.replan import Reconfiguration
@@ -103,8 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--no-hover-constraint",
         action="store_true",
-        help="default/exhaustive methods: allow layouts that cannot hover within every module's "
-        "max_thrust",
+        help="default/exhaustive/exact methods: allow layouts that cannot hover within every "
+        "module's max_thrust",
     )
     parser.add_argument("--output", help="write the result to FILE.json or FILE.yaml")
     parser.add_argument("--plot", help="draw the layout and convergence curve to FILE.png")
@@ -149,9 +150,13 @@ class _ProgressPrinter:
         if self.quiet or now - self.last < 0.2:
             return
         self.last = now
+        bound = ""
+        if progress.upper_bound is not None:
+            gap = certified_gap(progress.best_fitness, progress.upper_bound, "")
+            bound = f"  bound {progress.upper_bound:.6g}  gap {100.0 * gap:.3g} %"
         print(
             f"[{PROG}] generation {progress.generation:4d}  best fitness "
-            f"{progress.best_fitness:.6g}  "
+            f"{progress.best_fitness:.6g}{bound}  "
             f"evaluations {progress.evaluations}  {progress.elapsed:.2f} s",
             file=sys.stderr,
             flush=True,
@@ -178,7 +183,8 @@ def summary(result: PlanResult) -> str:
         f"{result.sigma_min:.6g}",
         f"hover thrust margin {result.hover_margin:.3f} N (max hover thrust "
         f"{result.hover_thrusts.max():.2f} N)",
-        f"{result.evaluations} evaluations, {result.generations} generations, "
+        f"{result.evaluations} evaluations, {result.generations} "
+        f"{'nodes' if result.settings.method == 'exact' else 'generations'}, "
         f"{result.wall_time:.3f} s, "
         f"stopped by {result.stopped_by}",
         "layout (module numbers, y up):",
@@ -188,6 +194,20 @@ def summary(result: PlanResult) -> str:
         lines.insert(
             4, "not every layout was evaluated: this is the best found, not the proven optimum"
         )
+    if result.settings.method == "exact":
+        if result.stopped_by == StopReason.COMPLETE:
+            certificate = "certified optimum (branch-and-bound complete: gap 0)"
+        elif not math.isfinite(result.upper_bound):
+            certificate = (
+                f"no certified gap yet: stopped by {result.stopped_by} before every shape was "
+                "bounded"
+            )
+        else:
+            certificate = (
+                f"certified gap {100.0 * result.gap:.4g} %: no layout is fitter than "
+                f"{result.upper_bound:.6g} (stopped by {result.stopped_by})"
+            )
+        lines.insert(4, certificate)
     return "\n".join(lines)
 
 

@@ -113,6 +113,8 @@ class PlanResult:
     structure; ``hover_thrusts`` (N, per module) and ``hover_margin`` (N, min of max_thrust -
     hover thrust) from pinv(W). ``best_fitness_history[k]`` / ``best_cells_history[k]`` are the
     best after generation k (0 = initial population). ``wall_time`` is the optimizer's time in s.
+    ``upper_bound`` is the certified bound of the optimum (method ``exact``; NaN for the others):
+    no layout is fitter, and :attr:`gap` says how far ``fitness`` can be from the optimum.
     """
 
     structure: FlightStructure
@@ -129,6 +131,25 @@ class PlanResult:
     stopped_by: StopReason
     best_fitness_history: tuple[float, ...]
     best_cells_history: tuple[npt.NDArray[np.int64], ...]
+    upper_bound: float = math.nan
+
+    @property
+    def gap(self) -> float:
+        """Certified relative gap (upper_bound - fitness) / |fitness| >= 0: 0 = the proven optimum;
+        NaN without a bound (heuristic methods).
+        """
+        return certified_gap(self.fitness, self.upper_bound, self.stopped_by)
+
+
+def certified_gap(fitness: float, upper_bound: float, stopped_by: StopReason | str) -> float:
+    """(upper_bound - fitness) / |fitness|, >= 0; exactly 0 for a search that completed; NaN when
+    there is no bound or no finite fitness.
+    """
+    if not (math.isfinite(upper_bound) and math.isfinite(fitness)):
+        return math.nan
+    if stopped_by == StopReason.COMPLETE:
+        return 0.0
+    return max(0.0, (upper_bound - fitness) / max(abs(fitness), 1e-300))
 
 
 def _run_optimizer(
@@ -195,6 +216,7 @@ def plan(
         best_fitness_history=tuple(float(f) for f in result.best_fitness_history),
         best_cells_history=tuple(result.best_cells_history),
         reference=reference,
+        upper_bound=math.nan if result.upper_bound is None else float(result.upper_bound),
     )
 
 
@@ -210,6 +232,7 @@ def plan_result_for(
     best_fitness_history: tuple[float, ...],
     best_cells_history: tuple[npt.NDArray[np.int64], ...],
     reference: StructureFitness | None = None,
+    upper_bound: float = math.nan,
 ) -> PlanResult:
     """A PlanResult for ``structure`` with every figure from the reference forms (SVD of D_bar
     with ``settings``' lambdas, pinv(W) hover; ``reference`` if already computed); the run's own
@@ -234,4 +257,7 @@ def plan_result_for(
         stopped_by=StopReason(stopped_by),
         best_fitness_history=best_fitness_history,
         best_cells_history=best_cells_history,
+        upper_bound=max(upper_bound, reference.fitness)
+        if math.isfinite(upper_bound)
+        else upper_bound,
     )

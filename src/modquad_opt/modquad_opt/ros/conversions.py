@@ -93,6 +93,8 @@ def fill_plan_reply(reply, result: PlanResult, stamp: Time, structure_id: str):
     reply.planning_time = float(result.wall_time)
     reply.stopped_by = str(result.stopped_by)
     reply.generations = int(result.generations)
+    reply.upper_bound = float(result.upper_bound)
+    reply.gap = float(result.gap)
     return reply
 
 
@@ -134,6 +136,7 @@ def plan_result_from_reply(reply, settings: PlannerSettings) -> PlanResult:
         stopped_by=StopReason(reply.stopped_by),
         best_fitness_history=history,
         best_cells_history=(structure.cells,),
+        upper_bound=float(reply.upper_bound),
     )
 
 

@@ -12,7 +12,8 @@ Interfaces (default names, all remappable):
   by the ``structure_file`` parameter.
 
 Parameters (``config/planner.yaml``): method, seed, module_size, lambda1, lambda2, lambda3,
-time_limit, exhaustive_time_limit (the limit of an exhaustive plan that asks for none),
+time_limit, exhaustive_time_limit (the limit of an exhaustive or exact plan that asks for
+none),
 hover_constraint, structure_file (confined to structure_dirs, read-only), marker_frame
 (read-only). Changes are validated against the named ranges of :mod:`.limits`; a rejected change
 leaves the old value and returns the reason.
@@ -36,6 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+import math
 from pathlib import Path
 import sys
 import threading
@@ -70,7 +72,7 @@ from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.srv import PlanStructure
 from modquad_opt.errors import NoOverActuatedLayoutError, SettingsError
 from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3
-from modquad_opt.planner import plan, PlannerSettings, SEED_BOUND
+from modquad_opt.planner import certified_gap, plan, PlannerSettings, SEED_BOUND
 from modquad_opt.reconfigure.replan import reconfigure, ReconfigureSettings
 from modquad_opt.reconfigure.report import plan_result
 from modquad_opt.search.optimizer import Progress, StopReason
@@ -83,8 +85,9 @@ NODE_NAME = "planner_node"
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
-#: Default wall-time limit of an exhaustive plan that asks for none, s (parameter
-#: exhaustive_time_limit): n = 10 distinct modules would hold the only plan slot for about an hour.
+#: Default wall-time limit of an exhaustive or exact plan that asks for none, s (parameter
+#: exhaustive_time_limit): an exhaustive plan of n = 10 distinct modules would hold the only
+#: plan slot for about an hour, an exact one of n = 12 for about a minute.
 EXHAUSTIVE_TIME_LIMIT = 60.0
 #: Where structure_file may point (parameter structure_dirs): the package's share and the cwd.
 DEFAULT_STRUCTURE_DIRS = [f"{PACKAGE_PREFIX}modquad_opt", "."]
@@ -148,9 +151,8 @@ PARAMETERS = {
     "exhaustive_time_limit": (
         EXHAUSTIVE_TIME_LIMIT,
         describe(
-            "Wall-time limit of an exhaustive plan whose time limit (request or time_limit "
-            "parameter) "
-            "is 0 = none, s; 0 = exhaustive plans may run unbounded",
+            "Wall-time limit of an exhaustive or exact plan whose time limit (request or "
+            "time_limit parameter) is 0 = none, s; 0 = such plans may run unbounded",
             float_range=(0.0, MAX_TIME_LIMIT),
         ),
     ),
@@ -323,7 +325,8 @@ class PlannerNode(GuardedNode):
             settings = replace(settings, lambda3=float(request.lambda3))
         settings = settings.validated()
         exhaustive_limit = float(self.get_parameter("exhaustive_time_limit").value)
-        if settings.method == "exhaustive" and settings.time_limit == 0 and exhaustive_limit > 0:
+        enumerating = settings.method in ("exhaustive", "exact")
+        if enumerating and settings.time_limit == 0 and exhaustive_limit > 0:
             settings = replace(settings, time_limit=exhaustive_limit)
         return settings
 
@@ -506,10 +509,13 @@ class PlannerNode(GuardedNode):
             if now - last[0] < FEEDBACK_PERIOD:
                 return
             last[0] = now
+            bound = math.nan if p.upper_bound is None else float(p.upper_bound)
             feedback = PlanStructureAction.Feedback(
                 generation=int(p.generation),
                 best_fitness=float(p.best_fitness),
                 evaluations=int(p.evaluations),
+                upper_bound=bound,
+                gap=certified_gap(float(p.best_fitness), bound, ""),
             )
             goal_handle.publish_feedback(feedback)
 

@@ -49,14 +49,14 @@ below the incumbent by more than a relative 1e-12, far above the rounding of eit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
 
 from modquad_common.geometry import GRAVITY
 from modquad_common.structure import is_collinear, normalize_cells
-from modquad_opt.errors import SettingsError
+from modquad_opt.errors import InfeasibleHoverError, SettingsError
 from modquad_opt.model import polyomino
 from modquad_opt.model.fitness import (
     evaluate_cells,
@@ -67,7 +67,15 @@ from modquad_opt.model.fitness import (
 from modquad_opt.model.moment_sums import margins_from_sums, N_SUMS
 
 from .exhaustive import xy_isotropic
-from .optimizer import Budget, OptimizerResult, Progress, ProgressCallback, StopReason, UNLIMITED
+from .optimizer import (
+    Budget,
+    BudgetTimer,
+    OptimizerResult,
+    Progress,
+    ProgressCallback,
+    StopReason,
+    UNLIMITED,
+)
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -87,6 +95,8 @@ _DIRECTIONS = 4
 _STAGES = ((2, 3), (4, 12))
 #: Cells left when a node's completions are enumerated and scored exactly instead of bounded.
 _LEAF_CELLS = 3
+#: Batches between two progress reports.
+_PROGRESS_EVERY = 16
 #: Nodes per batch (the vectorised unit of work; bounds temporaries ~ batch x 40 x n floats).
 _BATCH = 2048
 
@@ -240,7 +250,10 @@ class _Problem:
 
     # -- nodes ----------------------------------------------------------------------------
 
-    def roots(self, cut: float) -> _Batch:
+    def roots(self, cut: float, timer: BudgetTimer | None = None) -> _Batch:
+        """Every shape, bounded in chunks (stopping early, with bound +inf left, if ``timer``
+        runs out).
+        """
         count = self.shapes.cells.shape[0]
         batch = _Batch(
             0,
@@ -251,7 +264,11 @@ class _Problem:
             np.zeros((count, 6)),
             np.full(count, np.inf),
         )
-        batch.bound = self.bound(batch, cut)
+        for start in range(0, count, _BATCH):
+            if timer is not None and start > 0 and timer.exhausted() is not None:
+                break
+            rows = np.arange(start, min(start + _BATCH, count))
+            batch.bound[rows] = self.bound(batch.take(rows), cut)
         return batch
 
     def children(self, batch: _Batch) -> _Batch:
@@ -358,9 +375,13 @@ class _Problem:
         lam_z_hi = np.max(nz * self.l2 / (self.own[2] + self.l2 * wz) ** 2, axis=(1, 2))  # (F,)
         upper = np.minimum(lam_z_hi, rho_hi.min(axis=1))
         lower = self._largest_eigenvalue_floor(batch, mass_left, proj, t_lo, t_hi, b1, b2)
-        condition = np.sqrt(np.maximum(1.0, lower / upper))
         model = self.model
-        return -model.lambda1 * condition - model.lambda2 / upper - self.energy_floor
+        # upper <= 0: lambda_min = 0 in every completion, i.e. all of them are under-actuated
+        positive = upper > 0.0
+        safe = np.where(positive, upper, 1.0)
+        condition = np.sqrt(np.maximum(1.0, lower / safe))
+        bound = -model.lambda1 * condition - model.lambda2 / safe - self.energy_floor
+        return np.where(positive, bound, -np.inf)
 
     def _box_minimum(
         self, mass_left: FloatArray, batch: _Batch, lo: FloatArray, hi: FloatArray
@@ -569,61 +590,106 @@ def _split(batch: _Batch) -> list[_Batch]:
     return [batch.take(order[k : k + _BATCH]) for k in range(0, len(batch), _BATCH)]
 
 
-@dataclass(frozen=True)
-class ExactResult:
-    """What :func:`branch_and_bound` found: the optimizer result, the certified upper bound of
-    the optimum (== fitness when complete) and the number of nodes bounded.
-    """
-
-    result: OptimizerResult
-    upper_bound: float
-    nodes: int
-
-
-def branch_and_bound(
+def run_exact(
     model: FitnessModel,
-    settings: ExactSettings | None = None,
+    settings: ExactSettings,
+    rng: np.random.Generator,
     budget: Budget = UNLIMITED,
     progress: ProgressCallback | None = None,
-    incumbent_cells: npt.ArrayLike | None = None,
-) -> ExactResult:
-    """The certified optimum of the fitness over all planar layouts (module docstring).
+) -> OptimizerResult:
+    """The certified global optimum of the fitness over all planar layouts (module docstring).
 
-    ``incumbent_cells`` (n, 2), optional: a layout to start from (e.g. the default optimizer's);
-    it only speeds the search up, the optimum does not depend on it (up to equal fitness).
+    Parameters
+    ----------
+    model : FitnessModel
+        Passive modules and lambda3 are supported.
+    settings : ExactSettings
+    rng : numpy Generator
+        Seeds the default optimizer whose layout is the first incumbent (it only speeds the
+        search up: the optimum found does not depend on it, up to layouts of equal fitness).
+    budget : Budget
+        Started at the call (the incumbent's search included); checked between batches of nodes.
+    progress : callable or None
+        Called with a :class:`Progress` every few batches and at the end: ``generation`` =
+        nodes bounded so far, ``best_fitness`` = the incumbent, ``upper_bound`` = the largest
+        bound still open (no layout is fitter).
+
+    Returns
+    -------
+    OptimizerResult
+        ``cells`` (n, 2), module 1 at (0, 0), and ``fitness`` of the best layout;
+        ``evaluations`` = layouts scored exactly (the incumbent's search included);
+        ``generations`` = nodes bounded; ``upper_bound`` = the certified bound: equal to
+        ``fitness`` when ``stopped_by`` is "complete" (the global optimum), above it after
+        "time_limit" / "cancelled" (the certified gap). Fitness -inf when no layout qualifies
+        (n < 3 or fewer than 3 actuated modules, or none can hover under the constraint).
+
+    Raises
+    ------
+    SettingsError
+        More than ``settings.max_modules`` modules.
     """
+    from .iterated_local_search import LocalSearchSettings, run_iterated_local_search
+
     timer = budget.start()
-    settings = ExactSettings() if settings is None else settings
-    n = model.n
-    if n > settings.max_modules:
+    if model.n > settings.max_modules:
         raise SettingsError(
-            f"the exact method takes at most max_modules = {settings.max_modules} modules, got {n}"
+            f"the exact method takes at most max_modules = {settings.max_modules} modules, "
+            f"got {model.n}"
         )
+    start: IntArray | None = None
+    evaluations = 0
+    if model.n >= 3 and model.n_actuated >= 3:
+        remaining = 0.0
+        if budget.time_limit > 0:
+            remaining = max(budget.time_limit - timer.elapsed(), 1e-9)
+        try:
+            warm = run_iterated_local_search(
+                model,
+                LocalSearchSettings(hover_constraint=bool(settings.hover_constraint)),
+                rng,
+                Budget(remaining, budget.should_stop, budget.clock),
+            )
+            start, evaluations = warm.cells, warm.evaluations
+        except InfeasibleHoverError:
+            pass  # no feasible incumbent: the search starts from none
+    result = _search(model, settings, timer, progress, start)
+    return replace(result, evaluations=result.evaluations + evaluations)
+
+
+def _search(
+    model: FitnessModel,
+    settings: ExactSettings,
+    timer: BudgetTimer,
+    progress: ProgressCallback | None,
+    incumbent_cells: IntArray | None,
+) -> OptimizerResult:
+    """The branch-and-bound from an optional incumbent layout (see :func:`run_exact`)."""
+    n = model.n
     order = 8 if xy_isotropic(model) else 4
     shapes, _ = polyomino.orbit_representatives(n, order)
     shapes = shapes[~np.atleast_1d(is_collinear(shapes))]
+    chain = np.stack([np.arange(n), np.zeros(n, dtype=np.int64)], axis=1)
+    if shapes.shape[0] == 0 or model.n_actuated < 3:  # every layout is collinear
+        return OptimizerResult(
+            chain, -np.inf, 0, 0, (-np.inf,), (chain,), StopReason.COMPLETE, -np.inf
+        )
     incumbent = _Incumbent(-np.inf, None)
     if incumbent_cells is not None:
-        start = np.asarray(incumbent_cells, dtype=np.int64)
-        value = float(evaluate_cells(start, model).fitness[0])
-        feasible = True
-        if settings.hover_constraint:
-            feasible = bool(hover_margins_cells(start, model)[0] >= 0.0)
+        value = float(evaluate_cells(incumbent_cells, model).fitness[0])
+        feasible = not settings.hover_constraint or bool(
+            hover_margins_cells(incumbent_cells, model)[0] >= 0.0
+        )
         if feasible and np.isfinite(value):
-            incumbent = _Incumbent(value, start.copy())
-    if shapes.shape[0] == 0 or model.n_actuated < 3:
-        chain = np.stack([np.arange(n), np.zeros(n, dtype=np.int64)], axis=1)
-        result = OptimizerResult(chain, -np.inf, 0, 0, (-np.inf,), (chain,), StopReason.COMPLETE)
-        return ExactResult(result, -np.inf, 0)
+            incumbent = _Incumbent(value, np.array(incumbent_cells, dtype=np.int64))
     problem = _Problem(model, settings, shapes)
-    roots = problem.roots(incumbent.cut())
+    roots = problem.roots(incumbent.cut(), timer)
     nodes = len(roots)
     stack = _split(roots.take(np.flatnonzero(roots.bound >= incumbent.cut())))
     evaluations = 0
-    history: list[float] = []
-    cells_history: list[IntArray] = []
     stopped_by = StopReason.COMPLETE
     steps = 0
+    history = [incumbent.fitness]
     while stack:
         reason = timer.exhausted()
         if reason is not None:
@@ -643,41 +709,33 @@ def branch_and_bound(
             if keep.size:
                 stack.extend(_split(child.take(keep)))
         steps += 1
-        if progress is not None and steps % 64 == 0:
-            progress(
-                Progress(
-                    nodes,
-                    incumbent.fitness,
-                    evaluations,
-                    timer.elapsed(),
-                    upper_bound=_open_bound(stack, incumbent),
-                )
-            )
-    upper = _open_bound(stack, incumbent) if stack else incumbent.fitness
-    cells = incumbent.cells
-    if cells is None:
-        cells = np.stack([np.arange(n), np.zeros(n, dtype=np.int64)], axis=1)
-    cells = normalize_cells(cells)
+        if progress is not None and steps % _PROGRESS_EVERY == 0:
+            history.append(incumbent.fitness)
+            bound = _open_bound(stack, incumbent)
+            progress(Progress(nodes, incumbent.fitness, evaluations, timer.elapsed(), bound))
+    upper = _open_bound(stack, incumbent)
+    cells = chain if incumbent.cells is None else normalize_cells(incumbent.cells)
     fitness = incumbent.fitness
     if np.isfinite(fitness):
+        # Report the fitness by the shared evaluator (agrees with the raw-sum form to ~1e-15).
         fitness = float(evaluate_cells(cells, model).fitness[0])
+        upper = max(upper, fitness) if stack else fitness
     history.append(fitness)
-    cells_history.append(cells)
-    result = OptimizerResult(
+    if progress is not None:
+        progress(Progress(nodes, fitness, evaluations, timer.elapsed(), upper))
+    return OptimizerResult(
         cells=cells,
         fitness=fitness,
         evaluations=evaluations,
         generations=nodes,
         best_fitness_history=tuple(history),
-        best_cells_history=tuple(cells_history),
+        best_cells_history=(cells,) * len(history),
         stopped_by=stopped_by,
+        upper_bound=upper,
     )
-    if progress is not None:
-        progress(Progress(nodes, fitness, evaluations, timer.elapsed(), upper_bound=upper))
-    return ExactResult(result, upper, nodes)
 
 
 def _open_bound(stack: list[_Batch], incumbent: _Incumbent) -> float:
-    """The largest bound still open: no layout is better than this (or the incumbent)."""
+    """The largest bound still open: no layout is fitter than this (or than the incumbent)."""
     bounds = [float(b.bound.max()) for b in stack if len(b)]
     return max([incumbent.fitness, *bounds])

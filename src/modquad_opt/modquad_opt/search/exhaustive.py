@@ -330,10 +330,18 @@ def plan_exhaustive(
     model: FitnessModel, settings: ExhaustiveSettings | None = None
 ) -> ExhaustivePlan:
     """Enumerate the shapes and assignments of a run; raises ExhaustiveTooLargeError if n is
-    above ``settings.max_modules`` (None: the default ExhaustiveSettings).
+    above ``settings.max_modules`` (None: the default ExhaustiveSettings) and SettingsError for
+    passive modules.
     """
     settings = ExhaustiveSettings() if settings is None else settings
     n = model.n
+    if model.n_actuated < n:
+        # Its shape-level moments give every cell a D_hat column and its classes ignore thrust.
+        raise SettingsError(
+            f"the exhaustive baseline models actuated modules only, and {n - model.n_actuated} "
+            "of these are passive (max_thrust 0); use method exact (branch-and-bound), which "
+            "supports them"
+        )
     if n > settings.max_modules:
         layouts = estimate_evaluations(model, settings)
         raise ExhaustiveTooLargeError(

@@ -130,6 +130,8 @@ class OptimizerResult:
         Best layout after each generation (same indexing), for the paper's Fig. 5 / Table I.
     stopped_by : StopReason
         Why it stopped (see :class:`StopReason`).
+    upper_bound : float or None
+        No layout is fitter than this (exact method; None for the others).
     """
 
     cells: npt.NDArray[np.int64]
@@ -139,6 +141,9 @@ class OptimizerResult:
     best_fitness_history: tuple[float, ...]
     best_cells_history: tuple[npt.NDArray[np.int64], ...]
     stopped_by: StopReason
+    #: Certified upper bound of the global optimum: the exact method only (== fitness when it
+    #: stopped complete; above it after a time limit); None for the heuristics.
+    upper_bound: float | None = None
 
 
 SettingsT = TypeVar("SettingsT", contravariant=True)

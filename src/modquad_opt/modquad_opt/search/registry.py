@@ -48,13 +48,21 @@ def _exhaustive(settings: PlannerSettings) -> tuple[Optimizer[Any], object]:
     return run_exhaustive, ExhaustiveSettings(hover_constraint=settings.hover_constraint)
 
 
+def _exact(settings: PlannerSettings) -> tuple[Optimizer[Any], object]:
+    from .branch_and_bound import ExactSettings, run_exact
+
+    return run_exact, ExactSettings(hover_constraint=settings.hover_constraint)
+
+
 #: Every planning method: name -> loader. ``default`` is the iterated local search, ``ga1`` /
-#: ``ga2`` the paper's GA presets, ``exhaustive`` the exact baseline.
+#: ``ga2`` the paper's GA presets, ``exhaustive`` the exact enumeration baseline, ``exact`` the
+#: certified optimum by branch-and-bound.
 OPTIMIZERS: dict[str, OptimizerLoader] = {
     "default": _default,
     "ga1": _ga_preset("ga1"),
     "ga2": _ga_preset("ga2"),
     "exhaustive": _exhaustive,
+    "exact": _exact,
 }
 #: The names, in table order (parameter choices, CLI help).
 METHODS = tuple(OPTIMIZERS)
