@@ -20,6 +20,7 @@ from modquad_opt.errors import UnknownMethodError
 from modquad_opt.model.fitness import FitnessModel
 from modquad_opt.planner import PlannerSettings
 from modquad_opt.search import registry
+from modquad_opt.search.branch_and_bound import ExactSettings, run_exact
 from modquad_opt.search.exhaustive import ExhaustiveSettings, run_exhaustive
 from modquad_opt.search.ga import GASettings, run_ga
 from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
@@ -39,6 +40,7 @@ OPTIMIZERS = {
     "ga": (run_ga, GA_SMALL),
     "exhaustive": (run_exhaustive, EXHAUSTIVE),
     "default": (run_iterated_local_search, SEARCH),
+    "exact": (run_exact, ExactSettings()),
 }
 
 

@@ -720,7 +720,8 @@ def _search(
         # Report the fitness by the shared evaluator (agrees with the raw-sum form to ~1e-15).
         fitness = float(evaluate_cells(cells, model).fitness[0])
         upper = max(upper, fitness) if stack else fitness
-    history.append(fitness)
+    # the incumbents' raw-sum values may differ from the final evaluation in the last bits
+    history = [min(value, fitness) for value in history] + [fitness]
     if progress is not None:
         progress(Progress(nodes, fitness, evaluations, timer.elapsed(), upper))
     return OptimizerResult(
