@@ -6,7 +6,8 @@ shared one of :mod:`modquad_common`. Core (numpy/scipy, no rclpy):
 
 * :mod:`.model`: the planner's model of a layout -- :mod:`.model.fitness` (vectorised closed
   form and the per-structure reference), :mod:`.model.moment_sums`, :mod:`.model.polyomino`,
-  :mod:`.model.compact_layouts`, :mod:`.model.layout_graph`, :mod:`.model.removability`;
+  :mod:`.model.compact_layouts`, :mod:`.model.layout_graph` (connectivity, which modules may
+  move);
 * :mod:`.search`: the optimizers -- :mod:`.search.optimizer` (the contract every optimizer
   follows), :mod:`.search.registry` (the one table of methods), :mod:`.search.ga` +
   :mod:`.search.tree_ops` (the paper's GA), :mod:`.search.exhaustive` (exact baseline),

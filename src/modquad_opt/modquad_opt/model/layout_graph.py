@@ -3,6 +3,11 @@
 Cells are integer (x, y) pairs in units of the module size (see ``structure``); two modules are
 docked neighbours when their cells differ by one step along x or y. Plain Python over sets: the
 layouts here have at most a few hundred cells and these tests run once per search step.
+
+Which modules can move without disconnecting the layout (:func:`removable_modules`, the local
+searches' question every round) has one answer: not an articulation point
+(:func:`articulation_points`, Tarjan). A vectorised local test on each module's 8-neighbourhood
+ring settles most modules first; Tarjan runs only when some module is not settled by it.
 """
 
 from __future__ import annotations
@@ -100,6 +105,50 @@ def articulation_points(occupied: Iterable[Cell]) -> set[Cell]:
     if root_children > 1:
         cut.add(root)
     return cut
+
+
+# 8-neighbourhood ring, counter-clockwise from +x: E, NE, N, NW, W, SW, S, SE.
+_RING = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+
+def _locally_removable_table() -> npt.NDArray[np.bool_]:
+    """For each 8-bit ring occupancy code: are the occupied edge neighbours (even bits) one
+    group when joined through occupied corners (odd bits)? Then removing the centre cannot
+    disconnect the layout. Codes with no edge neighbour cannot occur in a connected layout.
+    """
+    table = np.zeros(256, dtype=bool)
+    for code in range(256):
+        bits = [(code >> k) & 1 for k in range(8)]
+        edges = [k for k in (0, 2, 4, 6) if bits[k]]
+        links = sum(1 for k in (0, 2, 4, 6) if bits[k] and bits[(k + 1) % 8] and bits[(k + 2) % 8])
+        groups = len(edges) - links if links < 4 else 1
+        table[code] = len(edges) >= 1 and groups <= 1
+    return table
+
+
+_LOCALLY_REMOVABLE = _locally_removable_table()
+
+
+def removable_modules(
+    grid: npt.NDArray[np.bool_], local: npt.NDArray[np.int64]
+) -> npt.NDArray[np.int64]:
+    """Modules whose removal keeps the layout edge-connected (0-based indices, sorted): the
+    modules that are not articulation points.
+
+    Parameters
+    ----------
+    grid : bool array (X, Y)
+        Occupancy of the layout with at least a one-cell free margin (not modified).
+    local : int array (n, 2)
+        Grid index of each module's cell.
+    """
+    ring = np.stack([grid[local[:, 0] + dx, local[:, 1] + dy] for dx, dy in _RING], axis=1)
+    removable = _LOCALLY_REMOVABLE[ring.astype(np.int64) @ (1 << np.arange(8))]
+    if not np.all(removable):
+        cells = as_cells(local)
+        cut = articulation_points(cells)
+        removable = np.array([cell not in cut for cell in cells], dtype=bool)
+    return np.flatnonzero(removable)
 
 
 def free_border(occupied: Iterable[Cell]) -> dict[Cell, int]:

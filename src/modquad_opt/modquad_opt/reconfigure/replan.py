@@ -52,14 +52,13 @@ from modquad_opt.model.fitness import (
     hover_margins_cells,
 )
 from modquad_opt.model.layout_graph import (
-    articulation_points,
     as_cells,
     Cell,
     components,
     free_border,
-    neighbours,
 )
-from modquad_opt.model.moment_sums import raw_sums
+from modquad_opt.model.moment_sums import N_SUMS
+from modquad_opt.search.layout_neighbourhoods import LayoutState
 
 from .docking import docking_sequence, DockingSequence
 from .replan_exact import exact_front, EXACT_MAX_MODULES
@@ -331,61 +330,41 @@ def _better(problem: _Problem, a: _Scored, b: _Scored) -> bool:
 
 
 class _Neighbourhood:
-    """Relocations and swaps of one layout within a move budget, scored from raw sums."""
+    """Relocations and swaps of one layout within a move budget: the local search's
+    neighbourhoods (:class:`~modquad_opt.search.layout_neighbourhoods.LayoutState`, scored from
+    raw moment sums) without the fixed (passive common) modules, each with its move count.
+    """
 
     def __init__(self, problem: _Problem, cells: IntArray, budget: int) -> None:
         self.problem = problem
         self.cells = cells
         n = problem.n
-        occupied = as_cells(cells)
-        cut = articulation_points(occupied)
-        border = free_border(occupied)
-        free = np.array(list(border), dtype=np.int64).reshape(-1, 2)
-        touching = np.array(list(border.values()), dtype=np.int64)
-        movable = np.array(
-            [i for i, c in enumerate(occupied) if c not in cut and not problem.fixed[i]],
-            dtype=np.int64,
-        )
-        # Relocation i -> f is valid when f still touches a module once i has left.
-        adjacent = np.zeros((movable.size, free.shape[0]), dtype=bool)
-        index = {c: k for k, c in enumerate(map(tuple, free.tolist()))}
-        for row, i in enumerate(movable):
-            for other in neighbours(occupied[i]):
-                k = index.get(other)
-                if k is not None:
-                    adjacent[row, k] = True
-        valid = touching[None, :] - adjacent.astype(np.int64) >= 1
-        rows, cols = np.nonzero(valid)
-        self.rel_module = movable[rows]
-        self.rel_target = free[cols]
+        state = LayoutState(cells, problem.model)
+        module, target, rel_sums, _ = state.moves()
         free_mask = ~problem.fixed
+        movable = free_mask[module]
+        module, target, rel_sums = module[movable], target[movable], rel_sums[movable]
         pair_i, pair_j = np.triu_indices(n, k=1)
         keep = free_mask[pair_i] & free_mask[pair_j]
-        self.pair_i, self.pair_j = pair_i[keep], pair_j[keep]
+        pair_i, pair_j = pair_i[keep], pair_j[keep]
         # Moves after each candidate, from the per-module "away from anchor" flags.
         away = (np.any(cells != problem.anchor, axis=1) & problem.common).astype(np.int64)
         total = int(away.sum())
         anchor, common = problem.anchor, problem.common
-        rel_away = (
-            np.any(self.rel_target != anchor[self.rel_module], axis=1) & common[self.rel_module]
-        )
-        self.rel_moves = total - away[self.rel_module] + rel_away
-        si, sj = self.pair_i, self.pair_j
-        i_away = np.any(cells[sj] != anchor[si], axis=1) & common[si]
-        j_away = np.any(cells[si] != anchor[sj], axis=1) & common[sj]
-        self.swap_moves = total - away[si] - away[sj] + i_away + j_away
-        ok_rel = self.rel_moves <= budget
-        ok_swap = self.swap_moves <= budget
-        self.rel_module, self.rel_target, self.rel_moves = (
-            self.rel_module[ok_rel],
-            self.rel_target[ok_rel],
-            self.rel_moves[ok_rel],
-        )
-        self.pair_i, self.pair_j, self.swap_moves = (
-            self.pair_i[ok_swap],
-            self.pair_j[ok_swap],
-            self.swap_moves[ok_swap],
-        )
+        rel_away = np.any(target != anchor[module], axis=1) & common[module]
+        rel_moves = total - away[module] + rel_away
+        i_away = np.any(cells[pair_j] != anchor[pair_i], axis=1) & common[pair_i]
+        j_away = np.any(cells[pair_i] != anchor[pair_j], axis=1) & common[pair_j]
+        swap_moves = total - away[pair_i] - away[pair_j] + i_away + j_away
+        ok_rel = rel_moves <= budget
+        ok_swap = swap_moves <= budget
+        self.rel_module, self.rel_target = module[ok_rel], target[ok_rel]
+        self.rel_moves = rel_moves[ok_rel]
+        self.pair_i, self.pair_j = pair_i[ok_swap], pair_j[ok_swap]
+        self.swap_moves = swap_moves[ok_swap]
+        self.sums = np.concatenate(
+            [rel_sums[ok_rel], state.swaps(self.pair_i, self.pair_j)]
+        ).reshape(-1, N_SUMS)
 
     @property
     def size(self) -> int:
@@ -393,27 +372,10 @@ class _Neighbourhood:
 
     def fitness(self) -> np.ndarray:
         """Fitness of every candidate (relocations first, then swaps)."""
-        model = self.problem.model
-        base = raw_sums(self.cells, model.masses, model.actuated)
-        unit = model.actuated.astype(np.float64)
-        mass = model.masses
-
-        def features(c: np.ndarray) -> np.ndarray:
-            x = c[..., 0].astype(np.float64)
-            y = c[..., 1].astype(np.float64)
-            return np.stack([x, y, x * x, y * y, x * y], axis=-1)
-
-        i = self.rel_module
-        moved = features(self.rel_target) - features(self.cells[i])
-        rel = base + np.concatenate([moved * unit[i, None], moved * mass[i, None]], axis=1)
-        a, b = self.pair_i, self.pair_j
-        swapped = features(self.cells[b]) - features(self.cells[a])  # a goes to b's cell
-        du = (unit[a] - unit[b])[:, None]
-        dm = (mass[a] - mass[b])[:, None]
-        swap = base + np.concatenate([swapped * du, swapped * dm], axis=1)
-        sums = np.concatenate([rel, swap])
-        self.problem.evaluations.add(sums.shape[0])
-        return fitness_from_raw_sums(sums, model).fitness if sums.size else np.empty(0)
+        self.problem.evaluations.add(self.sums.shape[0])
+        if not self.sums.size:
+            return np.empty(0)
+        return fitness_from_raw_sums(self.sums, self.problem.model).fitness
 
     def moves(self) -> np.ndarray:
         return np.concatenate([self.rel_moves, self.swap_moves]).astype(np.int64)

@@ -1,7 +1,7 @@
 """The default structure optimizer (method ``default``): an iterated local search over grid
 layouts with O(1) move deltas. Pieces: :mod:`.compact_layouts` (starts and restarts),
 :mod:`.moment_sums` (scoring from sums), :mod:`.layout_neighbourhoods` (swaps and moves),
-:mod:`.removability` (which modules may move).
+:mod:`modquad_opt.model.layout_graph` (which modules may move).
 
 The fitness (``fitness.py``) of a layout depends only on ten raw moment sums of the cells,
 

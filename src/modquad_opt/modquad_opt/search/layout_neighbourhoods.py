@@ -3,7 +3,8 @@
 * **swap** two modules of different mass between their cells (the cell set, hence every unit
   sum, is unchanged; O(n^2) pairs);
 * **move** one module to a free cell on the perimeter, keeping the layout edge-connected: the
-  module must be removable (:mod:`.removability`) and the new cell must touch another module.
+  module must be removable (``layout_graph.removable_modules``) and the new cell must touch
+  another module.
 """
 
 from __future__ import annotations
@@ -12,8 +13,8 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_opt.model.fitness import FitnessModel
+from modquad_opt.model.layout_graph import removable_modules
 from modquad_opt.model.moment_sums import MX, MXX, MXY, MY, MYY, raw_sums, SX, SXX, SXY, SY, SYY
-from modquad_opt.model.removability import removable_modules
 
 IntArray = npt.NDArray[np.int64]
 
