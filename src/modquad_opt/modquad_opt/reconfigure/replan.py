@@ -33,7 +33,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -59,8 +58,9 @@ from modquad_opt.model.layout_graph import (
 )
 from modquad_opt.model.moment_sums import N_SUMS
 from modquad_opt.search.layout_neighbourhoods import LayoutState
+from modquad_opt.search.optimizer import Budget, BudgetTimer, Clock
 
-from .docking import docking_sequence, DockingSequence
+from .docking import Deadline, docking_sequence, DockingSequence
 from .replan_exact import exact_front, EXACT_MAX_MODULES
 
 if TYPE_CHECKING:
@@ -442,8 +442,16 @@ def _step(problem: _Problem, state: _Scored, budget: int) -> _Scored | None:
     return _Scored(layouts[k], float(fit[k]), float(margins[k]), int(moves[k]))
 
 
-def _descend(problem: _Problem, state: _Scored, budget: int, max_rounds: int = 10_000) -> _Scored:
+def _descend(
+    problem: _Problem,
+    state: _Scored,
+    budget: int,
+    deadline: Deadline = None,
+    max_rounds: int = 10_000,
+) -> _Scored:
     for _ in range(max_rounds):
+        if deadline is not None and deadline():
+            break
         nxt = _step(problem, state, budget)
         if nxt is None:
             break
@@ -471,17 +479,21 @@ def _search(
     budget: int,
     settings: ReconfigureSettings,
     rng: np.random.Generator,
+    deadline: Deadline = None,
 ) -> _Scored:
-    """Iterated steepest ascent within ``budget`` moves from the best of ``seeds``."""
+    """Iterated steepest ascent within ``budget`` moves from the best of ``seeds`` (the best so
+    far once ``deadline()`` is True).
+    """
     best: _Scored | None = None
     for seed in seeds:
-        result = _descend(problem, seed, budget)
+        result = _descend(problem, seed, budget, deadline)
         if best is None or _better(problem, result, best):
             best = result
     assert best is not None
     stall = 0
-    while stall < settings.stall_kicks:
-        trial = _descend(problem, _kick(problem, best, budget, settings.kick_size, rng), budget)
+    while stall < settings.stall_kicks and not (deadline is not None and deadline()):
+        kicked = _kick(problem, best, budget, settings.kick_size, rng)
+        trial = _descend(problem, kicked, budget, deadline)
         if _better(problem, trial, best):
             best, stall = trial, 0
         else:
@@ -570,16 +582,17 @@ def _scratch_layout(
     current: FlightStructure,
     settings: ReconfigureSettings,
     rng: np.random.Generator,
+    budget: Budget,
 ) -> tuple[IntArray, int]:
     """The default optimizer's layout for the new inventory (no knowledge of the current one)
-    and the fitness evaluations it made (as of its last progress report if it failed).
+    within ``budget`` and the fitness evaluations it made (as of its last progress report if it
+    failed).
     """
     from modquad_opt.errors import InfeasibleHoverError
     from modquad_opt.search.iterated_local_search import (
         LocalSearchSettings,
         run_iterated_local_search,
     )
-    from modquad_opt.search.optimizer import Budget
 
     model = FitnessModel.from_modules(
         modules, current.module_size, settings.lambda1, settings.lambda2
@@ -591,10 +604,41 @@ def _scratch_layout(
         reported[0] = int(progress.evaluations)
 
     try:
-        result = run_iterated_local_search(model, search, rng, Budget(), track)
+        result = run_iterated_local_search(model, search, rng, budget, track)
     except InfeasibleHoverError as error:
         return error.best_cells, reported[0]
     return result.cells, int(result.evaluations)
+
+
+class _Stages:
+    """The time limit shared out between the stages of a re-plan (all of it with none):
+    the from-scratch optimizer until ``SCRATCH`` of the limit, its refinement until ``REFINE``,
+    the K scan until ``SCAN``; the docking sequence's exact order and A* stop at the limit (its
+    greedy order, which always completes, runs after).
+    """
+
+    SCRATCH, REFINE, SCAN = 0.3, 0.4, 0.85
+
+    def __init__(self, timer: BudgetTimer) -> None:
+        self.timer = timer
+        self.limit = timer.budget.time_limit
+
+    def until(self, share: float) -> Deadline:
+        """A deadline at ``share`` of the limit (None without a limit)."""
+        if self.limit <= 0:
+            return None
+        moment = share * self.limit
+        return lambda: self.timer.elapsed() >= moment
+
+    def budget(self, share: float) -> Budget:
+        """A budget for an optimizer that must end at ``share`` of the limit."""
+        if self.limit <= 0:
+            return Budget()
+        left = max(share * self.limit - self.timer.elapsed(), 1e-6)
+        return Budget(left, clock=self.timer.clock)
+
+    def expired(self) -> bool:
+        return self.timer.exhausted() is not None
 
 
 def reconfigure(
@@ -602,6 +646,7 @@ def reconfigure(
     modules: Sequence[Module],
     settings: ReconfigureSettings | None = None,
     rng: np.random.Generator | None = None,
+    clock: Clock | None = None,
 ) -> Reconfiguration:
     """Re-plan ``modules`` (the new inventory) from the ``current`` structure.
 
@@ -615,6 +660,9 @@ def reconfigure(
         Default ``ReconfigureSettings()``.
     rng : numpy Generator
         Drives the from-scratch optimizer and the kicks (default: seeded with 0).
+    clock : callable or None
+        The clock of ``settings.time_limit`` (s; None = ``time.perf_counter``): every stage
+        keeps to its share of the limit (:class:`_Stages`).
 
     Raises
     ------
@@ -622,8 +670,9 @@ def reconfigure(
         A new module is passive, a passive module is cut off, or no layout within the budget can
         hover (with the hover constraint).
     """
-    start_time = time.perf_counter()
     settings = settings if settings is not None else ReconfigureSettings()
+    timer = Budget(settings.time_limit, clock=clock).start()
+    stages = _Stages(timer)
     rng = rng if rng is not None else np.random.default_rng(0)
     modules = validate_modules(modules)
     problem, common_ids, new_ids, removed_ids, passive_ids = _build_problem(
@@ -633,7 +682,7 @@ def reconfigure(
         points, scratch, stopped_by = _exact_points(problem)
     else:
         points, scratch, stopped_by = _searched_points(
-            problem, modules, current, settings, rng, start_time
+            problem, modules, current, settings, rng, stages
         )
     if not points:
         raise ReconfigurationError(
@@ -662,7 +711,10 @@ def reconfigure(
         current.module_size,
         settings.lambda1,
         settings.lambda2,
+        deadline=stages.until(1.0),
     )
+    if stages.expired():
+        stopped_by = "time_limit"
     return Reconfiguration(
         modules=modules,
         current=current,
@@ -675,7 +727,7 @@ def reconfigure(
         passive_ids=passive_ids,
         sequence=sequence,
         settings=settings,
-        wall_time=time.perf_counter() - start_time,
+        wall_time=timer.elapsed(),
         stopped_by=stopped_by,
         evaluations=problem.evaluations.count,
     )
@@ -702,9 +754,14 @@ def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint | Non
     return points, None, "complete"
 
 
-def _searched_points(problem, modules, current, settings, rng, start_time):
-    """The K scan of the local search (module docstring)."""
-    scratch_cells, scratch_evaluations = _scratch_layout(modules, current, settings, rng)
+def _searched_points(problem, modules, current, settings, rng, stages: _Stages):
+    """The K scan of the local search (module docstring), each stage within its share of the
+    time limit; with the limit reached the front holds the K searched so far and the aligned
+    from-scratch layout (when it keeps every passive module in place).
+    """
+    scratch_cells, scratch_evaluations = _scratch_layout(
+        modules, current, settings, rng, stages.budget(_Stages.SCRATCH)
+    )
     problem.evaluations.add(scratch_evaluations)
     free_problem = _Problem(
         problem.model,
@@ -714,7 +771,12 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
         problem.hover_constraint,
         problem.evaluations,
     )
-    scratch_state = _descend(free_problem, _score(free_problem, scratch_cells), problem.n * 4)
+    scratch_state = _descend(
+        free_problem,
+        _score(free_problem, scratch_cells),
+        problem.n * 4,
+        stages.until(_Stages.REFINE),
+    )
     scratch_moves, scratch_aligned = free_problem.best_alignment(scratch_state.cells, mirrors=True)
     scratch = FrontPoint(
         scratch_moves, scratch_moves, scratch_state.fitness, scratch_state.margin, scratch_aligned
@@ -731,21 +793,27 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
     best_per_k: list[tuple[int, _Scored]] = []
     state = start
     stopped_by = "complete"
+    scan = stages.until(_Stages.SCAN)
     for budget in range(k0, last + 1):
         seeds = [state]
         if scratch_valid and scratch_seed.moves <= budget:
             seeds.append(scratch_seed)
-        state = _search(problem, seeds, budget, settings, rng)
+        state = _search(problem, seeds, budget, settings, rng, scan)
         best_per_k.append((budget, state))
-        if settings.time_limit > 0 and time.perf_counter() - start_time >= settings.time_limit:
+        if scan is not None and scan():
             stopped_by = "time_limit"
             break
     # Beyond the scratch moves: one more search with the whole budget.
     final_budget = problem.n if limit is None else limit
     if stopped_by == "complete" and final_budget > last:
         seeds = [state] + ([scratch_seed] if scratch_valid else [])
-        state = _search(problem, seeds, final_budget, settings, rng)
+        state = _search(problem, seeds, final_budget, settings, rng, scan)
         best_per_k.append((final_budget, state))
+    elif stopped_by == "time_limit" and scratch_valid and scratch_seed.moves > best_per_k[-1][0]:
+        # the far end of the front, which the scan did not reach: the from-scratch layout
+        within = limit is None or scratch_seed.moves <= limit
+        if within:
+            best_per_k.append((scratch_seed.moves, scratch_seed))
     points = []
     for k, s in best_per_k:
         if s.margin >= 0.0 or not problem.hover_constraint:
