@@ -47,8 +47,37 @@ def _number(value: float) -> Any:
     return float(value) if math.isfinite(value) else ("-inf" if value < 0 else "inf")
 
 
+#: Most layouts of the best-so-far history a file keeps (the fitness history is kept whole): at
+#: n = 150 a full history of 1150 rounds was 4.4 MB, over what ``--from`` reads.
+MAX_CELLS_HISTORY = 64
+
+
+def _thinned_history(history: tuple[np.ndarray, ...]) -> tuple[list[int], list[Any]]:
+    """The generations where the best layout changed (0 and the last always), at most
+    :data:`MAX_CELLS_HISTORY` of them evenly spread, and those layouts.
+    """
+    if not history:
+        return [], []
+    changes = [0] + [
+        k for k in range(1, len(history)) if not np.array_equal(history[k], history[k - 1])
+    ]
+    if changes[-1] != len(history) - 1:
+        changes.append(len(history) - 1)
+    if len(changes) > MAX_CELLS_HISTORY:
+        picks = np.unique(np.linspace(0, len(changes) - 1, MAX_CELLS_HISTORY).round().astype(int))
+        changes = [changes[k] for k in picks]
+    return changes, [np.asarray(history[k]).tolist() for k in changes]
+
+
 def result_document(result: PlanResult) -> dict[str, Any]:
-    """The file form of a plan result (plain lists, floats and strings)."""
+    """The file form of a plan result (plain lists, floats and strings).
+
+    The fitness after every generation is kept; the layouts only at the generations where the
+    best changed, thinned to :data:`MAX_CELLS_HISTORY` (``best_cells_generations`` says which
+    generation each of ``best_cells_per_generation`` belongs to), so a file stays far below the
+    size ``load_structure_file`` accepts.
+    """
+    generations, layouts = _thinned_history(result.best_cells_history)
     s = result.structure
     return {
         "modules": [module_to_dict(m) for m in s.modules],
@@ -75,7 +104,10 @@ def result_document(result: PlanResult) -> dict[str, Any]:
         "wall_time": result.wall_time,
         "stopped_by": str(result.stopped_by),
         "best_fitness_per_generation": [_number(f) for f in result.best_fitness_history],
-        "best_cells_per_generation": [np.asarray(c).tolist() for c in result.best_cells_history],
+        "best_cells_generations": generations,
+        "best_cells_per_generation": layouts,
+        # the exact method's certified bound (null for the heuristics)
+        "upper_bound": None if math.isnan(result.upper_bound) else _number(result.upper_bound),
     }
 
 
@@ -116,6 +148,12 @@ def save_result(result: PlanResult, path: str | Path, extra: dict[str, Any] | No
             float(v) if isinstance(v, str) else v for v in document["best_fitness_per_generation"]
         ]
         text = yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=120)
+    if len(text.encode("utf-8")) > MAX_STRUCTURE_FILE_BYTES:
+        raise StructureFileError(
+            f"{display_path(path)}: the plan would take {len(text.encode('utf-8'))} bytes, more "
+            f"than the {MAX_STRUCTURE_FILE_BYTES} a structure file may have (--from could not "
+            "read it); not written"
+        )
     try:
         path.write_text(text, encoding="utf-8")
     except OSError as error:

@@ -7,10 +7,19 @@ import numpy as np
 import pytest
 import yaml
 
+from modquad_common.bounded_reader import MAX_STRUCTURE_FILE_BYTES
 from modquad_common.inventory import load_inventory, MAX_MODULES
+from modquad_common.module_model import random_inventory
+from modquad_common.structure import FlightStructure, random_layout
 from modquad_opt.cli import main
 from modquad_opt.model.fitness import evaluate_cells, FitnessModel
-from modquad_opt.structure_file import load_structure_file, StructureFileError
+from modquad_opt.planner import plan_result_for, PlannerSettings
+from modquad_opt.structure_file import (
+    load_structure_file,
+    MAX_CELLS_HISTORY,
+    save_result,
+    StructureFileError,
+)
 
 
 def write_inventory(path, masses, **overrides):
@@ -198,3 +207,41 @@ def test_exhaustive_cut_short_says_it_is_not_the_optimum(tmp_path, capsys):
     )
     out = capsys.readouterr().out
     assert "stopped by time_limit" in out and "not the proven optimum" in out
+
+
+def test_a_long_history_at_n_150_still_loads_with_from(tmp_path):
+    """Issue 17, item 4: cells of every generation made a plan at n = 150 4.4 MB, over the 4 MiB
+    a structure file may have; the file keeps the layouts where the best changed, thinned.
+    """
+    modules = random_inventory(150, np.random.default_rng(2), 0.4)
+    rng = np.random.default_rng(3)
+    history = tuple(random_layout(150, rng) for _ in range(1150))  # the best changes every time
+    structure = FlightStructure(modules, history[-1], 0.4)
+    result = plan_result_for(
+        structure,
+        PlannerSettings(seed=1),
+        1,
+        evaluations=1,
+        generations=len(history),
+        wall_time=1.0,
+        stopped_by="converged",
+        best_fitness_history=tuple(float(k) for k in range(len(history))),
+        best_cells_history=history,
+    )
+    path = save_result(result, tmp_path / "big.json")
+    assert path.stat().st_size < MAX_STRUCTURE_FILE_BYTES / 4
+    document = json.loads(path.read_text())
+    assert len(document["best_fitness_per_generation"]) == len(history)
+    kept = document["best_cells_generations"]
+    assert kept[0] == 0 and kept[-1] == len(history) - 1 and len(kept) <= MAX_CELLS_HISTORY
+    assert document["best_cells_per_generation"][-1] == history[-1].tolist()
+    # what --from reads
+    loaded, _ = load_structure_file(path)
+    np.testing.assert_array_equal(loaded.aim, structure.aim)
+
+
+def test_exact_method_prints_its_certificate(capsys):
+    assert main(["five_equal", "--method", "exact", "--seed", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "certified optimum (branch-and-bound complete: gap 0)" in out
+    assert " nodes, " in out

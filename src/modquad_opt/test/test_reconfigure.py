@@ -101,6 +101,12 @@ CASES = [
     (5, 6, 1, 0, 1),
     (6, 7, 2, 1, 0),
     (7, 8, 1, 0, 0),
+    # issue 17: two passive modules and a new one (a layout moving a passive module used to
+    # enter the front: "c + 1 moves" fitted below n)
+    (8, 6, 1, 1, 2),
+    (11, 5, 0, 1, 2),
+    (14, 5, 0, 1, 2),
+    (10, 6, 0, 1, 2),
 ]
 
 
@@ -108,6 +114,7 @@ CASES = [
 def test_replan_equals_brute_force_for_every_budget(seed, n_current, removed, added, passive):
     current, modules = make_case(seed, n_current, removed, added, passive)
     exact = brute_force_front(current, modules)
+    assert np.isfinite(exact[len(modules)]), "a case with a front"
     result = reconfigure(current, modules, ReconfigureSettings(max_moves=len(modules)))
     feasible = [k for k in exact if np.isfinite(exact[k])]
     for point in result.front:
@@ -120,6 +127,15 @@ def test_replan_equals_brute_force_for_every_budget(seed, n_current, removed, ad
         ).chosen
         assert chosen.moves <= k
         assert chosen.fitness == pytest.approx(exact[k], rel=1e-9, abs=1e-9), k
+
+
+def test_no_layout_keeping_the_passive_modules_in_place_is_an_error():
+    # Two passive modules and a new one: no connected hover-feasible layout keeps both passive
+    # modules on their cells (brute force), so the re-plan refuses instead of moving them.
+    current, modules = make_case(9, 5, 0, 1, 2)
+    assert not any(np.isfinite(v) for v in brute_force_front(current, modules).values())
+    with pytest.raises(ReconfigurationError, match="no connected hover-feasible layout"):
+        reconfigure(current, modules)
 
 
 def test_removed_only_k0_keeps_the_current_layout_and_unlimited_reaches_scratch():
@@ -390,3 +406,133 @@ def test_cli_replans_from_a_plan_file(tmp_path, capsys):
     assert len(document["modules"]) == len(modules) and document["method"] == "reconfigure"
     with pytest.raises(SystemExit):
         main([str(inventory), "--max-moves", "3"])
+
+
+# ---------------------------------------------------------------- issue 17: docking order
+
+STEPS4 = ((1, 0), (0, 1), (-1, 0), (0, -1))
+
+
+def _valid_step(placed: dict, kind: str, module_id: str, cell) -> bool:
+    """The step rules of ``docking``, written again: the rest stays connected and non-empty, a
+    move or dock lands on a free cell touching a module that stays.
+    """
+    rest = {c for i, c in placed.items() if i != module_id}
+    if kind in ("drop", "move") and (not rest or not is_connected(rest)):
+        return False
+    if kind == "drop":
+        return True
+    return cell not in rest and any((cell[0] + dx, cell[1] + dy) in rest for dx, dy in STEPS4)
+
+
+def _docking_case(seed: int):
+    """A small current layout and a target of the new inventory (one removed module, maybe one
+    new), overlapping in the current frame; both connected.
+    """
+    rng = np.random.default_rng(seed)
+    n0 = int(rng.integers(4, 7))
+    modules = list(random_inventory(n0 + 1, rng, L))
+    current_modules = tuple(modules[:n0])
+    current_cells = random_layout(n0, rng)
+    removed = int(rng.integers(n0))
+    target_modules = [m for k, m in enumerate(current_modules) if k != removed]
+    if rng.random() < 0.5:
+        target_modules.append(modules[n0])
+    target_cells = random_layout(len(target_modules), rng)
+    target_cells = target_cells - target_cells.mean(axis=0).round().astype(int)
+    target_cells = target_cells + current_cells.mean(axis=0).round().astype(int)
+    return current_modules, current_cells, tuple(target_modules), target_cells
+
+
+def _reachable_within(current_modules, current_cells, target_modules, target_cells, steps):
+    """Can the target be reached in at most ``steps`` steps (the step rules: drop a removed
+    module, move a module of the target to any free cell, dock a new one at its target cell)?
+    A depth-first search pruned by the admissible count of modules not yet right, written
+    independently of the A* it checks.
+    """
+    start = {m.id: tuple(c) for m, c in zip(current_modules, current_cells.tolist(), strict=True)}
+    goal = {m.id: tuple(c) for m, c in zip(target_modules, target_cells.tolist(), strict=True)}
+
+    def wrong(placed):
+        off = sum(1 for i, c in placed.items() if goal.get(i) != c)
+        return off + sum(1 for i in goal if i not in placed)
+
+    failed: set = set()
+
+    def search(placed, left):
+        if placed == goal:
+            return True
+        key = (frozenset(placed.items()), left)
+        if key in failed or wrong(placed) > left:
+            return False
+        occupied = set(placed.values())
+        moves = []
+        for i, cell in placed.items():
+            if i not in goal:
+                moves.append(("drop", i, None))
+                continue
+            rest = occupied - {cell}
+            border = {(x + dx, y + dy) for x, y in rest for dx, dy in STEPS4} - rest
+            moves += [("move", i, c) for c in sorted(border) if c != cell]
+        moves += [("dock", i, c) for i, c in goal.items() if i not in placed]
+        for kind, i, cell in moves:
+            if _valid_step(placed, kind, i, cell):
+                after = dict(placed)
+                if kind == "drop":
+                    del after[i]
+                else:
+                    after[i] = cell
+                if search(after, left - 1):
+                    return True
+        failed.add(key)
+        return False
+
+    return search(start, steps)
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_docking_order_over_drops_moves_and_docks_is_exact_and_minimal(seed):
+    """Drops are ordered with the moves (a drop may wait); a direct order has the best worst
+    margin of all direct orders; otherwise A* from the current layout has the fewest steps.
+    """
+    current_modules, current_cells, target_modules, target_cells = _docking_case(seed)
+    sequence = docking_sequence(current_modules, current_cells, target_modules, target_cells, L)
+    start = {m.id: tuple(c) for m, c in zip(current_modules, current_cells.tolist(), strict=True)}
+    specs = {m.id: m for m in (*current_modules, *target_modules)}
+    placed = dict(start)
+    for step in sequence.steps:
+        assert _valid_step(placed, step.kind, step.module_id, step.to_cell), step
+        if step.kind == "drop":
+            del placed[step.module_id]
+        else:
+            placed[step.module_id] = step.to_cell
+    goal = {m.id: tuple(c) for m, c in zip(target_modules, target_cells.tolist(), strict=True)}
+    assert placed == goal
+    case = (current_modules, current_cells, target_modules, target_cells)
+    if sequence.minimal:  # nothing shorter exists
+        assert not _reachable_within(*case, len(sequence.steps) - 1)
+    if _reachable_within(*case, sequence.lower_bound):
+        assert sequence.exact  # a direct order exists: the programme must have found it
+    if not sequence.exact:
+        assert sequence.minimal  # <= 10 steps: A* must prove its length
+        return
+    # Every direct order (drops anywhere) that keeps the structure connected is no better.
+    best = -np.inf
+    for order in itertools.permutations(sequence.steps):
+        placed = dict(start)
+        worst = np.inf
+        for step in order:
+            if not _valid_step(placed, step.kind, step.module_id, step.to_cell):
+                worst = None
+                break
+            if step.kind == "drop":
+                del placed[step.module_id]
+            else:
+                placed[step.module_id] = step.to_cell
+            ids = sorted(placed)
+            model = FitnessModel.from_modules([specs[i] for i in ids], L)
+            cells = np.array([placed[i] for i in ids])
+            worst = min(worst, float(hover_margins_cells(cells[None], model)[0]))
+        if worst is not None:
+            best = max(best, worst)
+    assert sequence.worst_margin == pytest.approx(best, rel=1e-12)

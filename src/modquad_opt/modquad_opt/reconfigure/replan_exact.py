@@ -32,7 +32,8 @@ def _fewest_moves(
 
     A translation t leaves module j in place iff t = anchor_j - cell_j = d_j, so the best one is
     the most frequent d_j, and with passive modules it must be their (common) d; moves = c minus
-    the modules it leaves in place (> c when no translation keeps every passive module).
+    the modules it leaves in place, -1 when no translation keeps every passive module (such a
+    layout would move a passive module, which cannot move: it is no candidate).
     """
     count = cells.shape[1]
     d = anchor[None] - cells  # (P, c, 2)
@@ -47,7 +48,7 @@ def _fewest_moves(
     choice = np.argmax(stays, axis=1)
     rows = np.arange(cells.shape[0])
     best = stays[rows, choice]
-    moves = np.where(best >= 0, count - best, count + 1)
+    moves = np.where(best >= 0, count - best, -1)
     return moves, d[rows, choice]
 
 
@@ -95,8 +96,8 @@ def exact_front(
             moves = np.zeros(fit.shape[0], dtype=np.int64)
             shift = np.zeros((fit.shape[0], 2), dtype=np.int64)
         for k in np.unique(moves):
-            if k > n:
-                continue
+            if k < 0:
+                continue  # moves a passive module
             incumbent = best.get(int(k), (-np.inf,))[0]
             rows = np.flatnonzero((moves == k) & (fit > incumbent))
             if rows.size == 0:
