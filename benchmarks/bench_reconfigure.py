@@ -10,12 +10,19 @@ Regimes, fixed before measuring:
   docking sequence of the unlimited choice and of ``--max-moves`` (default 5), and their
   worst-step hover margins.
 * **Scale** (``--scale``): inventories of n = 100 and 200 modules, masses U(1, 5.5) kg (seed 0,
-  ``module_model.random_inventory``). The reference is the best fitness of one 30 s run of the
-  default optimizer that never stops on stalls (seed 0). The default optimizer with its default
-  settings then runs for 1 s (n = 100) or 5 s (n = 200) of budget (seeds 1..3): its gap to the
-  reference, median and worst; budgets count this process's CPU time (the search is
-  single-threaded: on an idle machine that is its wall time; here it is what it got). Memory at
-  n = 200 is the increase of the process's max RSS over the run (``resource.getrusage``).
+  ``module_model.random_inventory``). The reference is the committed constant
+  :data:`REFERENCE` (issue 17): the best of 5 seeds x 60 s of CPU of the default optimizer that
+  never stops on stalls, printed by ``--reference``. The default optimizer with its default
+  settings then runs for 1 s (n = 100) or 5 s (n = 200) of budget (seeds 1..5): its gap to the
+  reference, every seed, median and worst (targets 0.1 % and 0.2 %); budgets count this
+  process's CPU time (the search is single-threaded: on an idle machine that is its wall time;
+  here it is what it got). Memory at n = 200 is the increase of the process's max RSS over one
+  60 s run (``resource.getrusage``).
+* **Re-plan time limit over the service** (``--service-limit``): the installed planner_node
+  plans the 200 modules of ``--scale`` (2 s limit), then re-plans them from that structure with
+  2 removed and 1 new module (SOURCE_GIVEN, unlimited moves, the whole front) under limits of
+  2 and 5 s: the node's CPU time for each re-plan (``/proc/<pid>/stat``) against the limit
+  (target <= 1.5x), the client's wall time, the front and the sequence length.
 * **case2 spread** (``--case2``): the default optimizer with default settings on case2, seeds
   0..4: the spread (max - min) / |mean| of the final fitness.
 
@@ -25,15 +32,21 @@ Usage::
 
     source ros2_ws/env.sh
     python benchmarks/bench_reconfigure.py --scenarios [--repeats 3]
-    python benchmarks/bench_reconfigure.py --scale [--reference-time 30]
+    python benchmarks/bench_reconfigure.py --scale
+    nice -n 10 python benchmarks/bench_reconfigure.py --reference   # ~10 min: REFERENCE
+    python benchmarks/bench_reconfigure.py --service-limit
     python benchmarks/bench_reconfigure.py --case2
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 import resource
 import statistics
+import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -48,6 +61,12 @@ from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_it
 from modquad_opt.search.optimizer import Budget
 
 L = 0.4
+#: Issue 17: the best fitness of 5 seeds x 60 s CPU of the default optimizer without stall stop
+#: on random_inventory(n, default_rng(0), 0.4), printed by
+#: ``nice -n 10 python benchmarks/bench_reconfigure.py --reference`` (see README for the run).
+REFERENCE = {100: None, 200: None}
+#: Budget (s CPU) and target gap (%) per n of --scale.
+SCALE = {100: (1.0, 0.1), 200: (5.0, 0.2)}
 
 
 def scenarios(repeats: int, max_moves: int) -> None:
@@ -110,30 +129,132 @@ def _cpu_run(model, settings, seed, time_limit):
         return result, time.process_time() - start
 
 
-def scale(reference_time: float, seeds: int) -> None:
-    for n, budget, target in ((100, 1.0, 0.1), (200, 5.0, 0.5)):
-        modules = random_inventory(n, np.random.default_rng(0), L)
-        model = FitnessModel.from_modules(modules, L)
+def reference(reference_time: float, seeds: int) -> None:
+    """The best of ``seeds`` runs of ``reference_time`` s CPU each, per n (REFERENCE)."""
+    never_stop = LocalSearchSettings(max_stall_descents=10**9)
+    for n in SCALE:
+        model = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(0), L), L)
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        never_stop = LocalSearchSettings(max_stall_descents=10**9)
-        ref, _ = _cpu_run(model, never_stop, 0, reference_time)
+        finals = []
+        for seed in range(seeds):
+            result, used = _cpu_run(model, never_stop, 100 + seed, reference_time)
+            finals.append(result.fitness)
+            print(
+                f"n = {n}, seed {100 + seed}: {result.fitness:.6f} ({used:.1f} s CPU)", flush=True
+            )
         rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        gaps = []
-        for seed in range(1, seeds + 1):
-            short, _ = _cpu_run(model, LocalSearchSettings(), seed, budget)
-            gaps.append(100.0 * (ref.fitness - short.fitness) / abs(ref.fitness))
         print(
-            f"n = {n}: reference ({reference_time:.0f} s CPU run) {ref.fitness:.4f}; "
-            f"within {budget:.0f} s CPU budget: gap median {statistics.median(gaps):.3f} %, "
-            f"worst {max(gaps):.3f} % (target {target} %), seeds 1..{seeds}",
+            f"REFERENCE[{n}] = {max(finals):.6f}  # best of {seeds} x {reference_time:g} s CPU; "
+            f"spread {100 * (max(finals) - min(finals)) / abs(max(finals)):.3f} %; max RSS grew "
+            f"by {(rss1 - rss0) / 1024:.1f} MB (process {rss1 / 1024:.1f} MB)",
             flush=True,
         )
-        if n == 200:
+
+
+def scale(seeds: int) -> None:
+    for n, (budget, target) in SCALE.items():
+        ref = REFERENCE[n]
+        if ref is None:
+            raise SystemExit(f"REFERENCE[{n}] is not set: run --reference first")
+        model = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(0), L), L)
+        gaps, used = [], []
+        for seed in range(1, seeds + 1):
+            short, cpu = _cpu_run(model, LocalSearchSettings(), seed, budget)
+            gaps.append(100.0 * (ref - short.fitness) / abs(ref))
+            used.append(cpu)
+        print(
+            f"n = {n}: reference {ref:.4f}; within {budget:.0f} s CPU: gaps "
+            f"{', '.join(f'{g:.3f}' for g in gaps)} % (seeds 1..{seeds}); median "
+            f"{statistics.median(gaps):.3f} %, worst {max(gaps):.3f} % (target {target} % in "
+            f"every seed: {'met' if max(gaps) <= target else 'NOT met'}); CPU used median "
+            f"{statistics.median(used):.2f} s",
+            flush=True,
+        )
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far, s (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def service_limit(limits: list[float]) -> None:
+    from bench_robustness_planner import planner_executable
+    import rclpy
+    from rclpy.node import Node
+
+    from modquad_common.ros.qos import PLAN_SERVICE_QOS
+    from modquad_common.ros.structure_msgs import modules_to_msgs
+    from modquad_msgs.srv import PlanStructure
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = os.environ.setdefault("ROS_DOMAIN_ID", "23")
+    log = tempfile.NamedTemporaryFile("w+", suffix=".log")
+    service = "/plan_limit_bench"
+    node = subprocess.Popen(
+        [
+            str(planner_executable()),
+            "--ros-args",
+            "-r",
+            "__node:=planner_limit_bench",
+            "-r",
+            f"/plan_structure:={service}",
+            "-r",
+            "/flight_structure:=/flight_limit_bench",
+            "-r",
+            "/structure_markers:=/markers_limit_bench",
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    rclpy.init()
+    client_node = Node("bench_reconfigure_limit")
+    client = client_node.create_client(PlanStructure, service, qos_profile=PLAN_SERVICE_QOS)
+    try:
+        if not client.wait_for_service(timeout_sec=60.0):
+            raise SystemExit(f"{service} did not appear:\n{Path(log.name).read_text()}")
+
+        def call(request):
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(client_node, future, timeout_sec=600.0)
+            return future.result()
+
+        modules = random_inventory(200, np.random.default_rng(0), L)
+        first = call(
+            PlanStructure.Request(modules=modules_to_msgs(modules), seed=1, time_limit=2.0)
+        )
+        assert first.success, first.message
+        fewer = [m for k, m in enumerate(modules) if k not in (7, 99)]
+        fewer += list(random_inventory(1, np.random.default_rng(9), L, prefix="new"))
+        print(
+            f"re-plan of 200 modules over the service (2 removed, 1 new, unlimited moves, whole "
+            f"front), ROS_DOMAIN_ID={domain}; 1-min load {os.getloadavg()[0]:.2f}"
+        )
+        for limit in limits:
+            request = PlanStructure.Request(
+                modules=modules_to_msgs(fewer), seed=1, time_limit=limit, max_moves=-1
+            )
+            request.source = PlanStructure.Request.SOURCE_GIVEN
+            request.current_structure = first.structure
+            request.pareto = True
+            cpu0, wall0 = _cpu_seconds(node.pid), time.perf_counter()
+            reply = call(request)
+            cpu, wall = _cpu_seconds(node.pid) - cpu0, time.perf_counter() - wall0
+            assert reply.success, reply.message
             print(
-                f"n = 200: max RSS grew by {(rss1 - rss0) / 1024:.1f} MB during the reference run "
-                f"(process max RSS {rss1 / 1024:.1f} MB)",
+                f"  limit {limit:g} s: node CPU {cpu:.2f} s = {cpu / limit:.2f}x the limit "
+                f"(target <= 1.5x), client wall {wall:.2f} s, stopped by {reply.stopped_by}, "
+                f"front {len(reply.pareto_front)} points (moves {reply.pareto_front[0].moves}.."
+                f"{reply.pareto_front[-1].moves}), {len(reply.docking_sequence)} steps; "
+                f"1-min load {os.getloadavg()[0]:.2f}",
                 flush=True,
             )
+    finally:
+        client_node.destroy_node()
+        rclpy.shutdown()
+        node.terminate()
+        node.wait(timeout=20)
+        log.close()
 
 
 def case2_spread(seeds: int) -> None:
@@ -158,15 +279,22 @@ def main() -> None:
     parser.add_argument("--case2", action="store_true")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--max-moves", type=int, default=5)
-    parser.add_argument("--reference-time", type=float, default=30.0)
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--reference", action="store_true", help="compute REFERENCE")
+    parser.add_argument("--reference-time", type=float, default=60.0)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--service-limit", action="store_true")
+    parser.add_argument("--limits", default="2,5", help="s, for --service-limit")
     args = parser.parse_args()
-    if not (args.scenarios or args.scale or args.case2):
+    if not (args.scenarios or args.scale or args.case2 or args.reference or args.service_limit):
         args.scenarios = args.scale = args.case2 = True
+    if args.reference:
+        reference(args.reference_time, args.seeds)
     if args.scenarios:
         scenarios(args.repeats, args.max_moves)
     if args.scale:
-        scale(args.reference_time, args.seeds)
+        scale(args.seeds)
+    if args.service_limit:
+        service_limit([float(v) for v in args.limits.split(",")])
     if args.case2:
         case2_spread(5)
 

@@ -545,6 +545,61 @@ def test_action_gives_feedback_and_the_result(ros, planner):
     assert result.best_fitness_per_generation[generations[-1]] == pytest.approx(best[-1], rel=1e-9)
 
 
+def test_exact_method_feedback_carries_the_bound_and_the_answer_the_gap(ros, planner):
+    """Issue 17: the exact method's action feedback has upper_bound and gap; its answer reports
+    the certified gap (0 once complete); a heuristic's answer has NaN there.
+    """
+    assert ros.action_client.wait_for_server(timeout_sec=TIMEOUT)
+    feedback = []
+    nine = random_inventory(9, np.random.default_rng(12), 0.4)
+    goal = PlanStructureAction.Goal(modules=modules_to_msgs(nine), method="exact", seed=2)
+    handle = ros.result(
+        ros.action_client.send_goal_async(
+            goal, feedback_callback=lambda f: feedback.append(f.feedback)
+        ),
+        TIMEOUT,
+    )
+    assert handle.accepted
+    answer = ros.result(handle.get_result_async(), 60.0)
+    result = answer.result
+    assert result.success, result.message
+    assert result.stopped_by == "complete" and result.gap == 0.0
+    assert result.upper_bound == pytest.approx(result.structure.fitness, rel=1e-12)
+    core = plan(nine, PlannerSettings(method="exact", seed=2))
+    assert result.structure.fitness == pytest.approx(core.fitness, rel=1e-12)
+    assert feedback, "the exact method reports its progress"
+    for f in feedback:
+        assert f.upper_bound >= f.best_fitness - 1e-9 * abs(f.best_fitness)
+        assert f.gap >= 0.0 or math.isinf(f.gap)
+    heuristic = call_plan(ros, plan_request(seed=3))
+    assert heuristic.success and math.isnan(heuristic.upper_bound) and math.isnan(heuristic.gap)
+
+
+def test_a_200_module_replan_keeps_its_time_limit_over_the_service(ros, planner):
+    """Issue 17, item 2: a re-plan of 200 modules with a 2 s limit used to take 31-137 s (the
+    from-scratch optimizer ran unbounded) and returned only K = 0, refusing every other plan
+    meanwhile. Now it answers as cut short by its limit, with a front of several points and
+    its docking sequence, and the node takes the next plan at once. (The CPU time against the
+    limit is measured by ``benchmarks/bench_reconfigure.py --service-limit``, not here.)
+    """
+    first = call_plan(ros, plan_request(modules=LARGE, seed=3, time_limit=2.0), timeout=60.0)
+    assert first.success, first.message
+    fewer = [m for k, m in enumerate(LARGE) if k not in (7, 99)]
+    fewer += list(random_inventory(1, np.random.default_rng(9), 0.4, prefix="new"))
+    request = plan_request(modules=fewer, seed=3, time_limit=2.0)
+    request.source = PlanStructure.Request.SOURCE_GIVEN
+    request.current_structure = first.structure
+    request.max_moves = -1
+    request.pareto = True
+    replan = call_plan(ros, request, timeout=60.0)
+    assert replan.success, replan.message
+    assert replan.stopped_by == "time_limit"
+    assert len(replan.pareto_front) >= 2 and replan.docking_sequence
+    assert [s.module_id for s in replan.docking_sequence if s.kind == "dock"] == [fewer[-1].id]
+    after = call_plan(ros, plan_request(seed=4))
+    assert after.success, after.message
+
+
 def test_action_cancel_returns_the_best_so_far(ros, planner):
     assert ros.action_client.wait_for_server(timeout_sec=TIMEOUT)
     feedback = []

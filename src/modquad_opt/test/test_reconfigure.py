@@ -536,3 +536,36 @@ def test_docking_order_over_drops_moves_and_docks_is_exact_and_minimal(seed):
         if worst is not None:
             best = max(best, worst)
     assert sequence.worst_margin == pytest.approx(best, rel=1e-12)
+
+
+class ReadingClock:
+    """A clock that advances ``step`` s at every reading: elapsed time counts polls, so a
+    time-limit test is deterministic and independent of the machine.
+    """
+
+    def __init__(self, step: float) -> None:
+        self.now, self.step, self.readings = 0.0, step, 0
+
+    def __call__(self) -> float:
+        self.now += self.step
+        self.readings += 1
+        return self.now
+
+
+def test_every_stage_of_a_replan_keeps_to_the_time_limit():
+    """Issue 17, item 2: the from-scratch optimizer gets its share of the limit (it used to run
+    unbounded), the K scan and the docking order stop at theirs; the front then ends at the
+    from-scratch layout, so it is more than K0.
+    """
+    current, modules = make_case(41, 40, removed=2, added=1)
+    clock = ReadingClock(0.002)
+    limit = 0.4
+    result = reconfigure(
+        current, modules, ReconfigureSettings(time_limit=limit), np.random.default_rng(0), clock
+    )
+    assert result.stopped_by == "time_limit"
+    # past the limit only the greedy docking order runs, which never reads the clock
+    assert result.wall_time <= limit + 40 * clock.step
+    assert len(result.front) >= 2
+    assert result.front[-1].moves >= result.front[0].moves
+    _check_sequence(current, modules, result)
