@@ -8,7 +8,8 @@ lambda1 = lambda2 = 1, lambda3 = 0), one thread.
   2024 + n); the exhaustive optimum and the exact one, whether they are identical (relative
   1e-12), and both times.
 * ``--scale`` (n = 10, 11, 12 by default): ``--inventories`` inventories per n (seeds
-  100 n + k); per run wall and CPU time, nodes bounded, layouts scored, the certified gap when it
+  100 n + k); per run (the shape enumeration included: its cache is cleared) wall and CPU time,
+  nodes bounded, layouts scored, the certified gap when it
   stopped (0 = the proven optimum; a run stops at ``--time-limit`` s, default 600), and the gap
   of the default optimizer (default settings, seed 0) to the certified optimum. Prints the
   medians over the inventories.
@@ -33,6 +34,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from modquad_common.module_model import random_inventory  # noqa: E402
+from modquad_opt.model import polyomino  # noqa: E402
 from modquad_opt.model.fitness import FitnessModel  # noqa: E402
 from modquad_opt.planner import certified_gap  # noqa: E402
 from modquad_opt.search.branch_and_bound import ExactSettings, run_exact  # noqa: E402
@@ -96,6 +98,7 @@ def scale(sizes: list[int], inventories: int, time_limit: float) -> None:
             model = FitnessModel.from_modules(
                 random_inventory(n, np.random.default_rng(seed), MODULE_SIZE)
             )
+            polyomino.clear_caches()  # every run pays the shape enumeration, as a plan does
             result, wall, cpu = timed(
                 lambda model=model: run_exact(
                     model,
@@ -110,6 +113,7 @@ def scale(sizes: list[int], inventories: int, time_limit: float) -> None:
             )
             # against the certified optimum (or, after a time limit, its bound: a gap bound)
             default_gap = (result.upper_bound - default.fitness) / abs(result.upper_bound)
+            default_gap = max(default_gap, 0.0)  # equal layouts differ in the last bits only
             rows.append((wall, cpu, result.generations, gap, default_gap))
             print(
                 f"{n:>2} {seed:>5} {result.fitness:14.6f} {result.stopped_by!s:>10} "

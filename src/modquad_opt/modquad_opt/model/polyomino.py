@@ -164,6 +164,12 @@ def _normalise(shapes: IntArray) -> IntArray:
     return np.take_along_axis(shapes, order[..., None], axis=1)
 
 
+def clear_caches() -> None:
+    """Forget the enumerated shapes and orbits (a benchmark timing a cold start calls this)."""
+    _fixed.cache_clear()
+    _orbits.cache_clear()
+
+
 def fixed_polyominoes(n: int) -> IntArray:
     """All fixed polyominoes with n cells (1 <= n <= ``MAX_CELLS``), int array (A001168(n), n, 2),
     each normalised (min x = min y = 0, cells sorted by (x, y)). Read-only, cached.
