@@ -349,7 +349,7 @@ def fitness_from_raw_sums(
     collinear by construction). A fitness that is not finite (a degenerate candidate) is -inf.
     """
     sums = np.atleast_2d(np.asarray(sums, dtype=np.float64))
-    *moments, sx, sy, exact = centred_moments(
+    sxx, syy, sxy, wxx, wyy, wxy, sx, sy, exact = centred_moments(
         sums.T,
         float(model.n_actuated),
         model.total_mass,
@@ -359,7 +359,7 @@ def fitness_from_raw_sums(
     )
     if collinear is not None:
         exact = exact | np.asarray(collinear, dtype=bool)
-    batch = terms_from_moments(*moments, model, exact, sx, sy)
+    batch = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, exact, sx, sy)
     if not np.any(np.isnan(batch.fitness)):
         return batch
     fitness = np.where(np.isnan(batch.fitness), -np.inf, batch.fitness)
@@ -392,10 +392,10 @@ def evaluate_cells(cells: npt.ArrayLike, model: FitnessModel) -> FitnessBatch:
         sums = columns[:, :rows]
         sums[:5] = (flat @ model.unit_weights).reshape(5, rows)
         sums[5:] = (flat @ model.masses).reshape(5, rows)
-        *moments, sx, sy, collinear = centred_moments(
+        sxx, syy, sxy, wxx, wyy, wxy, sx, sy, collinear = centred_moments(
             sums, count, model.total_mass, model.module_size, all_actuated, model.lambda3 != 0.0
         )
-        batch = terms_from_moments(*moments, model, collinear, sx, sy)
+        batch = terms_from_moments(sxx, syy, sxy, wxx, wyy, wxy, model, collinear, sx, sy)
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
             batch.fitness,

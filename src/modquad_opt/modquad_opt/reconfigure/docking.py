@@ -383,7 +383,9 @@ def _best_margin(options: list[_Task], placed: dict[str, Cell], scorer: _Scorer)
     from moment-sum deltas in one batch, drops and docks (other module sets) one by one.
     """
     moves = [t for t in options if t.kind == "move"]
-    fit, margin = scorer.after_moves(placed, [(t.module_id, t.target) for t in moves])
+    fit, margin = scorer.after_moves(
+        placed, [(t.module_id, t.target) for t in moves if t.target is not None]
+    )
     keys = {id(t): (m, f) for t, f, m in zip(moves, fit, margin, strict=True)}
     for t in options:
         if t.kind != "move":

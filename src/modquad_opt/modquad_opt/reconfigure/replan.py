@@ -754,7 +754,14 @@ def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint | Non
     return points, None, "complete"
 
 
-def _searched_points(problem, modules, current, settings, rng, stages: _Stages):
+def _searched_points(
+    problem: _Problem,
+    modules: tuple[Module, ...],
+    current: FlightStructure,
+    settings: ReconfigureSettings,
+    rng: np.random.Generator,
+    stages: _Stages,
+) -> tuple[list[FrontPoint], FrontPoint | None, str]:
     """The K scan of the local search (module docstring), each stage within its share of the
     time limit; with the limit reached the front holds the K searched so far and the aligned
     from-scratch layout (when it keeps every passive module in place).
