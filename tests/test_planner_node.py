@@ -579,9 +579,10 @@ def test_a_200_module_replan_keeps_its_time_limit_over_the_service(ros, planner)
     """Issue 17, item 2: a 200-module re-plan keeps a 2 s limit over the service.
 
     It used to take 31-137 s (the from-scratch optimizer ran unbounded) and returned only K = 0,
-    refusing every other plan meanwhile. Now it answers as cut short by its limit, with a front of several points and
-    its docking sequence, and the node takes the next plan at once. (The CPU time against the
-    limit is measured by ``benchmarks/bench_reconfigure.py --service-limit``, not here.)
+    refusing every other plan meanwhile. Now it answers as cut short by its limit, with a front
+    of several points and its docking sequence, and the node takes the next plan at once. (The
+    CPU time against the limit is measured by ``benchmarks/bench_reconfigure.py
+    --service-limit``, not here.)
     """
     first = call_plan(ros, plan_request(modules=LARGE, seed=3, time_limit=2.0), timeout=60.0)
     assert first.success, first.message
