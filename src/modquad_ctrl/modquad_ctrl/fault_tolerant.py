@@ -15,9 +15,9 @@ the usable set changes.
 Failure ends (:class:`FaultStatus`):
 
 * the usable modules are over-actuated but cannot produce the wrench (e.g. the weight) within their
-  limits: the prioritised closest reachable wrench of :mod:`.thrust_limited` -- torque, then
-  vertical force, then lateral force -- so the attitude is kept and the structure descends level
-  (``weight_not_carried`` when the vertical force had to be cut);
+  limits: the lexicographic reachable wrench of :mod:`.priority` -- weight support along world
+  z, the torque and the horizontal force in the order of ``priority`` -- with the status of the
+  first level that was cut (``weight_not_carried``, ``torque_limited``, ``lateral_limited``);
 * the usable modules are collinear (rank W < 6, :class:`UnderActuatedFault`): no torque about
   their line exists, and with the mass centre off that line any thrust rolls the structure (no
   level hover exists). The safe action is a thrust cut on the usable modules (angles held): the
@@ -47,6 +47,8 @@ from .allocation import (
     ZERO_WRENCH,
 )
 from .allocators import allocator_class, DEFAULT_ALLOCATION
+from .priority import DEFAULT_PRIORITY, Priority
+from .reachability import largest_reachable_fraction, ReachableFraction
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -61,7 +63,11 @@ class UnderActuatedFault(UnderActuatedError):
 
 
 class FaultStatus(enum.Enum):
-    """What the user reads on the controller's status."""
+    """What the user reads on the controller's status: ``ok`` (the wrench exactly), the first
+    level of the priority order (:mod:`.priority`) that had to be cut -- ``weight_not_carried``
+    (the force along world z), ``torque_limited`` (the torque), ``lateral_limited`` (the
+    horizontal force; weight support and torque exact) -- or ``under_actuated``.
+    """
 
     OK = "ok"
     LATERAL_LIMITED = "lateral_limited"
@@ -73,7 +79,7 @@ class FaultStatus(enum.Enum):
 _STATUS_OF = {
     AllocationStatus.EXACT: FaultStatus.OK,
     AllocationStatus.LATERAL_LIMITED: FaultStatus.LATERAL_LIMITED,
-    AllocationStatus.VERTICAL_LIMITED: FaultStatus.WEIGHT_NOT_CARRIED,
+    AllocationStatus.WEIGHT_LIMITED: FaultStatus.WEIGHT_NOT_CARRIED,
     AllocationStatus.TORQUE_LIMITED: FaultStatus.TORQUE_LIMITED,
 }
 
@@ -270,22 +276,27 @@ class FaultTolerantAllocator:
     method's instance on the current usable set and its warm start.
 
     ``positions`` (n, 3) m, structure frame; ``max_thrusts`` (n,) N; ``method`` a name of
-    :data:`~.allocators.ALLOCATORS`.
+    :data:`~.allocators.ALLOCATORS`; ``priority`` what a bounded method keeps first of a demand
+    out of reach (:class:`~.priority.Priority`).
     """
 
     positions: FloatArray
     max_thrusts: FloatArray
     method: str = DEFAULT_ALLOCATION
+    priority: Priority = DEFAULT_PRIORITY
     _usable_key: bytes | None = field(default=None, init=False, repr=False)
     _sub: Allocator | None = field(default=None, init=False, repr=False)
     _under_actuated: str | None = field(default=None, init=False, repr=False)
     _warm: FloatArray | None = field(default=None, init=False, repr=False)
+    _previous: AllocationResult | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._method = allocator_class(self.method)
+        if not isinstance(self.priority, Priority):
+            raise AllocationError(f"priority must be a Priority, got {self.priority!r}")
         self.positions = np.asarray(self.positions, dtype=np.float64)
         self.max_thrusts = np.asarray(self.max_thrusts, dtype=np.float64)
-        full = self._method(self.positions)  # raises for a collinear structure
+        full = self._build(self.positions)  # raises for a collinear structure
         self._matrix_full = full.matrix
         self._bounded = full.bounded
         if self.max_thrusts.shape != (self.n,) or not (
@@ -306,6 +317,12 @@ class FaultTolerantAllocator:
         """Number of modules."""
         return self.positions.shape[0]
 
+    def _build(self, positions: FloatArray) -> Allocator:
+        """The method's instance on ``positions`` (a bounded method with the priority)."""
+        if self._method.bounded:  # type: ignore[attr-defined]
+            return self._method(positions, priority=self.priority)
+        return self._method(positions)
+
     @property
     def under_actuated_reason(self) -> str | None:
         """The under-actuation error of the current usable set (None when over-actuated)."""
@@ -316,10 +333,11 @@ class FaultTolerantAllocator:
         if key == self._usable_key:
             return
         self._usable_key, self._warm, self._sub, self._under_actuated = key, None, None, None
+        self._previous = None
         try:
             if not np.any(usable):
                 raise UnderActuatedFault("no usable module is left")
-            self._sub = self._method(self.positions[usable])
+            self._sub = self._build(self.positions[usable])
         except UnderActuatedError as error:
             self._under_actuated = str(UnderActuatedFault(f"after the faults, {error}"))
 
@@ -340,9 +358,15 @@ class FaultTolerantAllocator:
         self._prepared_for = availability
 
     def allocate(
-        self, wrench: npt.ArrayLike, availability: ModuleAvailability | None = None
+        self,
+        wrench: npt.ArrayLike,
+        availability: ModuleAvailability | None = None,
+        up: npt.ArrayLike | None = None,
     ) -> FaultAllocation:
-        """Forces of every module for ``wrench`` (6,) [N; N m], structure frame."""
+        """Forces of every module for ``wrench`` (6,) [N; N m], structure frame; ``up`` (3,)
+        the world vertical in the structure frame, R^T e_z, which the priority of a demand out
+        of reach ranks the weight support along (None: structure z).
+        """
         u = np.asarray(wrench, dtype=np.float64)
         if u.shape != (6,):
             raise AllocationError(f"a wrench must be 6 finite numbers, got shape {u.shape}")
@@ -365,7 +389,7 @@ class FaultTolerantAllocator:
                 return FaultAllocation._of(forces, u, ZERO_WRENCH, FaultStatus.OK, self._usable)
         _check_finite(u)
         if pseudo_inverse is not None:
-            return self._allocate_all(u, availability)
+            return self._allocate_all(u, availability, up)
         usable, stuck = availability.usable, availability.stuck
         forces = np.zeros((self.n, 3))
         forces[stuck] = availability.stuck_forces[stuck]
@@ -375,7 +399,7 @@ class FaultTolerantAllocator:
         if self._sub is None:
             status = FaultStatus.UNDER_ACTUATED  # safe action: thrust cut on the usable modules
         else:
-            result = self._solve(target, self._limits[usable])
+            result = self._solve(target, self._limits[usable], up)
             forces[usable] = result.forces
             status = _STATUS_OF[result.status]
         allocated = self._matrix_full @ forces.ravel()
@@ -386,17 +410,52 @@ class FaultTolerantAllocator:
         assert self._prepared_for is not None
         return self._prepared_for.usable
 
-    def _solve(self, target: FloatArray, limits: FloatArray) -> AllocationResult:
-        """The method on the usable modules, warm-started from its last solve."""
+    def _solve(
+        self, target: FloatArray, limits: FloatArray, up: npt.ArrayLike | None
+    ) -> AllocationResult:
+        """The method on the usable modules, warm-started from its last solves: the last exact
+        dual multiplier, and the last lexicographic result (its stages' multipliers).
+        """
         assert self._sub is not None
-        result = self._sub.allocate(target, limits, self._warm)
-        if result.iterations:
+        result = self._sub.allocate(target, limits, self._warm, up, self._previous)
+        if result.levels:
+            self._previous = result
+        elif result.iterations:
             self._warm = result.multiplier
         return result
 
-    def _allocate_all(self, u: FloatArray, availability: ModuleAvailability) -> FaultAllocation:
+    def reachable_fraction(
+        self,
+        fixed: npt.ArrayLike,
+        scaled: npt.ArrayLike,
+        availability: ModuleAvailability | None = None,
+    ) -> ReachableFraction:
+        """The reachability certificate of the line fixed + s scaled (s in [0, 1]; wrenches
+        (6,) [N; N m], structure frame) for the current availability: the largest reachable s,
+        bracketed (lower end solved exactly, upper end certified by the support function;
+        :func:`.reachability.largest_reachable_fraction`). A stuck module's frozen push counts
+        as given. Raises :class:`UnderActuatedFault` when the usable modules are collinear.
+        """
+        if availability is None:
+            availability = self._healthy
+        if availability is not self._prepared_for:
+            self._prepare(availability)
+        if self._sub is None:
+            raise UnderActuatedFault(self._under_actuated or "no usable module is left")
+        base = np.asarray(fixed, dtype=np.float64)
+        if availability.stuck.any():
+            forces = np.zeros((self.n, 3))
+            forces[availability.stuck] = availability.stuck_forces[availability.stuck]
+            base = base - self._matrix_full @ forces.ravel()
+        return largest_reachable_fraction(
+            self._sub.matrix, self._limits[availability.usable], base, scaled
+        )
+
+    def _allocate_all(
+        self, u: FloatArray, availability: ModuleAvailability, up: npt.ArrayLike | None
+    ) -> FaultAllocation:
         """Every module usable and some limit binding: the bounded method's solve."""
-        result = self._solve(u, self._limits)
+        result = self._solve(u, self._limits, up)
         status = _STATUS_OF[result.status]
         return FaultAllocation(
             result.forces, result.wrench, result.error, status, availability.usable, result
