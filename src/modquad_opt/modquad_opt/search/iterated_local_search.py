@@ -31,11 +31,15 @@ n grid cells nearest to a centre, heaviest modules innermost: the fitness reward
 mass-weighted spread relative to the unit-weighted one). Every further descent starts, with
 probability ``restart_probability``, from a randomised compact layout (random centre, aspect
 ratio, orientation and noise), else from the best layout after a kick of ``kick_size`` random
-swaps/moves; the best layout is kept (iterated local search with restarts). Kicks alone mostly
-fall back into the same basin; restarts reach other near-disc shapes, which is where the
-remaining gains are. The run stops after ``max_stall_descents`` descents without improvement.
-Removable modules (for moves) are found by a vectorised 8-neighbourhood test with an exact
-``scipy.ndimage.label`` check where the local test cannot decide.
+swaps/moves; the best layout is kept (iterated local search with restarts). Below n = 50 kicks
+alone mostly fall back into the same basin and restarts (probability 0.8) reach other near-disc
+shapes, which is where the remaining gains are; from n = 50 on a restart costs a long descent and
+lands in a basin no better than the best one's neighbours, so the search intensifies: restarts
+with probability 0.2, and the kick grows with the descents since the last improvement (1, 2, 3,
+4 times ``kick_size``, then again; issue 17: at n = 100 and 200 this halves the worst gap of 5
+seeds in a fixed budget, measured on inventories other than the benchmark's). The run stops
+after ``max_stall_descents`` descents without improvement. Removable modules (for moves) are
+those that are not articulation points (``layout_graph.removable_modules``).
 
 Hover constraint. The minimum-norm hover allocation ``f_i = a + b x_i + c y_i`` (see
 ``fitness.hover_thrusts_cells``) solves a 3x3 system whose matrix holds the unit sums and whose
@@ -77,11 +81,12 @@ class LocalSearchSettings:
     max_stall_descents : int
         Stop after this many descents in a row (each from a restart or a kick) that did not
         improve the best layout (default 20; >= 0; 0 = one steepest ascent from the compact start).
-    restart_probability : float
+    restart_probability : float or None
         Probability that a descent starts from a fresh randomised compact layout rather than from
-        a kick of the best layout (default 0.8; in [0, 1]).
+        a kick of the best layout (in [0, 1]; default None: 0.8 below n = 50, 0.2 from it).
     kick_size : int
-        Random swaps/moves applied per kick (default 3; >= 1).
+        Random swaps/moves applied per kick (default 3; >= 1); from n = 50 on it is scaled by
+        1, 2, 3, 4, 1, ... with the descents since the last improvement.
     max_rounds : int
         Hard cap on improvement rounds (one neighbourhood scan each; default 100000; >= 1).
     hover_constraint : bool
@@ -93,7 +98,7 @@ class LocalSearchSettings:
     """
 
     max_stall_descents: int = 20
-    restart_probability: float = 0.8
+    restart_probability: float | None = None
     kick_size: int = 3
     max_rounds: int = 100_000
     hover_constraint: bool = True
@@ -101,7 +106,7 @@ class LocalSearchSettings:
 
     def __post_init__(self) -> None:
         p = self.restart_probability
-        if (
+        if p is not None and (
             isinstance(p, bool)
             or not isinstance(p, (int, float, np.floating, np.integer))
             or not 0.0 <= p <= 1.0
@@ -137,6 +142,11 @@ _REL_EPS = 1e-12
 # Centres (cells) of the compact start layouts tried; the best is kept.
 _START_CENTRES = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.5), (0.25, 0.5))
 _KICK_SWAP_P = 0.5
+# From this n on the search intensifies (module docstring): restart probability and kicks.
+_INTENSIFY_MIN_N = 50
+_INTENSE_RESTART_P = 0.2
+_GENTLE_RESTART_P = 0.8
+_KICK_ESCALATION = 4
 # Batched swaps (``_Search._batched``) from this many modules on.
 _BATCH_MIN_N = 50
 # At most n / _BATCH_DIVISOR swaps per batch.
@@ -413,6 +423,10 @@ def run_iterated_local_search(
         )
     timer = budget.start()
     search = _Search(model, settings, rng)
+    intensify = model.n >= _INTENSIFY_MIN_N
+    restart_probability = settings.restart_probability
+    if restart_probability is None:
+        restart_probability = _INTENSE_RESTART_P if intensify else _GENTLE_RESTART_P
     starts = [compact_layout(model.masses, c) for c in _START_CENTRES]
     scored = [search.score(c) for c in starts]
     best_k = 0
@@ -467,11 +481,12 @@ def run_iterated_local_search(
                 cells_history.append(best_cells)
                 break
             stall += 1
-            if rng.random() < settings.restart_probability:
+            if rng.random() < restart_probability:
                 layout.set(random_compact_layout(model.masses, rng))
             else:
                 layout.set(best_cells)
-                search.kick(layout, settings.kick_size)
+                scale = 1 + (stall - 1) % _KICK_ESCALATION if intensify else 1
+                search.kick(layout, settings.kick_size * scale)
             cur_fit, cur_margin = search.score(layout.cells)
         history.append(reported(best_fit, best_margin))
         cells_history.append(best_cells)
