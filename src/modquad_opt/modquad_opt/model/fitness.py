@@ -193,12 +193,14 @@ def terms_from_moments(
     collinear: npt.NDArray[np.bool_],
     sx: Moment | None = None,
     sy: Moment | None = None,
+    det_p: Moment | None = None,
 ) -> FitnessBatch:
     """Closed-form singular values of D_bar from centred moment sums (arrays (P,)).
 
     s.. are unit-weight sums of x^2, y^2, xy (m^2); w.. the mass-weighted ones (kg m^2).
     sx, sy (m), the unit-weight first moments about the mass centre, are needed only when
-    ``model.lambda3`` is not 0 (the hover-energy term, :func:`hover_energy_from_moments`).
+    ``model.lambda3`` is not 0 (the hover-energy term, :func:`hover_energy_from_moments`);
+    ``det_p`` = sxx syy - sxy^2 (m^4) if the caller has it already.
     """
     own = model.own_inertia
     # J_S xy block [[a, -w], [-w, c]] and zz entry; P = D_hat D_hat^T xy block
@@ -224,7 +226,9 @@ def terms_from_moments(
     largest += n22
     with np.errstate(divide="ignore", invalid="ignore"):
         lam_max_xy = 0.5 * largest / (det_j * det_j)
-        lam_min_xy = 2.0 * (sxx * syy - sxy * sxy) / largest  # det(M) / lambda_max
+        if det_p is None:
+            det_p = sxx * syy - sxy * sxy
+        lam_min_xy = 2.0 * det_p / largest  # det(M) / lambda_max
         lam_z = (sxx + syy) / (jzz * jzz)
         lam_max = np.maximum(lam_max_xy, lam_z)
         lam_min = np.minimum(lam_min_xy, lam_z)
@@ -284,6 +288,7 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
         # (the mass-weighted first moments about the mass centre are 0: not needed)
         mass = (flat[: 3 * rows] @ model.masses).reshape(3, rows)
         sxx, syy, sxy = unit[:3]
+        det_p = None
         if first_moments:
             sx, sy = unit[3], unit[4]
             pitch = model.module_size
@@ -293,9 +298,10 @@ def evaluate_positions(positions: npt.ArrayLike, model: FitnessModel) -> Fitness
             )
         else:
             sx = sy = None
-            collinear = _collinear_all_actuated(chunk, sxx, syy, sxy, model.module_size)
+            det_p = sxx * syy - sxy * sxy  # shared with the closed form
+            collinear = _collinear_all_actuated(chunk, sxx, syy, sxy, det_p, model.module_size)
         batch = terms_from_moments(
-            sxx, syy, sxy, mass[0], mass[1], mass[2], model, collinear, sx, sy
+            sxx, syy, sxy, mass[0], mass[1], mass[2], model, collinear, sx, sy, det_p
         )
         stop = start + rows
         out[0][start:stop], out[1][start:stop], out[2][start:stop] = (
@@ -311,10 +317,12 @@ def _collinear_all_actuated(
     sxx: Moment,
     syy: Moment,
     sxy: Moment,
+    det: Moment,
     module_size: float,
 ) -> npt.NDArray[np.bool_]:
     """Exact collinearity of grid layouts (P, n, 2) of actuated modules only, in m about their
-    mass centres, from their unit-weight second moments about it (m^2, arrays (P,)).
+    mass centres, from their unit-weight second moments about it (m^2, arrays (P,)) and
+    ``det`` = sxx syy - sxy^2 (m^4).
 
     The mass centre is a weighted mean of the modules, so it lies on their line when they are
     collinear, and then det = sxx syy - sxy^2 = 0 exactly. Otherwise det >= det of the centred
@@ -324,8 +332,7 @@ def _collinear_all_actuated(
     are not collinear and the few below are decided by the exact integer test.
     """
     n = positions.shape[1]
-    det = sxx * syy - sxy * sxy
-    trace = float(np.max(sxx + syy)) if det.size else 0.0
+    trace = float(np.max(sxx) + np.max(syy)) if det.size else 0.0  # >= every row's trace
     near = np.flatnonzero(det <= 64.0 * n * np.finfo(np.float64).eps * trace * trace)
     collinear = np.zeros(det.shape, dtype=bool)
     if near.size:
