@@ -35,9 +35,11 @@ for a unit u (Cauchy-Schwarz); and lambda_min <= lambda_z = sum e |q|^2 / (J0z +
   lambda_z the same on the G x G sub-boxes of the mass-centre box.
 
 With U the smallest of these bounds (lambda_z and K directions), L a lower bound of lambda_max
-(lambda_z and the xy block from the largest W and the smallest N of a completion), and the hover
-energy at least (M g)^2 / n_actuated (its minimum, module centroid at the mass centre), every
-completion has fitness <= -lambda1 sqrt(max(1, L / U)) - lambda2 / U - lambda3 (M g)^2 / n_a.
+(lambda_z from the smallest N and the largest W of a completion: all about the shape centroid,
+which bounds sum m |q|^2 from above; 0 with passive modules) and the hover energy at least
+(M g)^2 / n_actuated (its minimum, module centroid at the mass centre), every completion has
+fitness <= -lambda1 sqrt(max(1, L / U)) - lambda2 / U - lambda3 (M g)^2 / n_a (and -inf when
+U <= 0: every completion under-actuated).
 Cells whose assignment is left are enumerated once few remain (``_LEAF_CELLS``) and scored
 exactly from their raw moment sums (:func:`fitness.fitness_from_raw_sums`), hover margins
 (:func:`moment_sums.margins_from_sums`) only for layouts that would beat the incumbent.
