@@ -114,11 +114,18 @@ if [ "${MODQUAD_FORCE_PIP:-0}" != 1 ] && [ -f "$STAMP" ] && [ "$(cat "$STAMP")" 
 else
     log "installing pinned packages from $LOCK (Python $PYVER) ..."
     t=$SECONDS
+    # The lock is the complete dependency closure (tests/test_bootstrap.py checks it), so pip
+    # installs it as listed (--no-deps: no resolver pass over 180 distributions' metadata) and
+    # `pip check` then proves every declared dependency is met. --no-compile: Python writes the
+    # bytecode of the modules actually imported at first use instead of all of them now.
     # The machine's pip config may list local find-links that do not hold these packages;
     # pip then prints one harmless 'Location ... is ignored' warning per package: drop those.
-    "$VENV/bin/python" -m pip install --no-input --disable-pip-version-check -q -r "$LOCK" 2>&1 \
+    "$VENV/bin/python" -m pip install --no-input --disable-pip-version-check -q \
+        --no-deps --no-compile -r "$LOCK" 2>&1 \
         | { grep -v "^WARNING: Location 'file:" || true; } \
         || die "pip install of $LOCK failed (PyPI reachable? see the pip messages above)"
+    "$VENV/bin/python" -m pip check --disable-pip-version-check >/dev/null \
+        || die "the lock $LOCK is not consistent: $("$VENV/bin/python" -m pip check 2>&1 | head -5)"
     printf '%s\n' "$want_stamp" > "$STAMP"
     log "pip done in $((SECONDS - t)) s"
 fi
@@ -170,6 +177,7 @@ unset COLCON_PREFIX_PATH
 # so only added/removed files matter for them), the manifests and interface definitions,
 # this script and the package stamp. MODQUAD_FORCE_BUILD=1 builds anyway.
 BUILD_STAMP="$WS/build/.modquad-build.stamp"
+MSGS_DEF_STAMP="$WS/build/.modquad-msgs-definition.stamp"
 src_hash="$(
     cd "$REPO/src"
     {
@@ -181,6 +189,7 @@ src_hash="$(
         sha256sum "$WS/bootstrap.sh" "$STAMP"
     } | sha256sum | cut -d' ' -f1
 )"
+JOBS="$(nproc 2>/dev/null || echo 2)"
 run_colcon_build() {
     local t=$SECONDS
     rm -f "$BUILD_STAMP"
@@ -192,17 +201,30 @@ run_colcon_build() {
     # console script again, so drop the old ones first.
     find "$WS/install" -mindepth 4 -maxdepth 4 -path '*/lib/*' -type f -name 'modquad-*' -delete \
         2>/dev/null || true
-    log "colcon build of $REPO/src ..."
+    # A change of the interface package's build definition (e.g. which type supports it builds)
+    # leaves the libraries of the old one installed: build that package from scratch then.
+    local msgs_def
+    msgs_def="$(cat "$REPO/src/modquad_msgs/CMakeLists.txt" "$REPO/src/modquad_msgs/package.xml" \
+        | sha256sum | cut -d' ' -f1)"
+    if [ "$(cat "$MSGS_DEF_STAMP" 2>/dev/null)" != "$msgs_def" ]; then
+        rm -rf "$WS/build/modquad_msgs" "$WS/install/modquad_msgs"
+    fi
+    log "colcon build of $REPO/src ($JOBS workers) ..."
     (
         cd "$WS"
+        # colcon's default make flags are -jN -lN: on a machine whose load average is above N
+        # (a shared CI runner) make then runs one compiler at a time; -jN alone does not.
+        export MAKEFLAGS="${MAKEFLAGS:--j$JOBS}"
         colcon --log-base "$WS/log" build \
             --base-paths "$REPO/src" \
             --build-base "$WS/build" \
             --install-base "$WS/install" \
             --symlink-install \
+            --executor parallel --parallel-workers "$JOBS" \
             --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
                 -DCMAKE_C_COMPILER="$CC_BIN" -DCMAKE_CXX_COMPILER="$CXX_BIN"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"
+    printf '%s\n' "$msgs_def" > "$MSGS_DEF_STAMP"
     printf '%s\n' "$src_hash" > "$BUILD_STAMP"
     log "colcon build done in $((SECONDS - t)) s"
 }
