@@ -9,10 +9,12 @@ lambda1 = lambda2 = 1, lambda3 = 0), one thread.
   1e-12), and both times.
 * ``--scale`` (n = 10, 11, 12 by default): ``--inventories`` inventories per n (seeds
   100 n + k); per run (the shape enumeration included: its cache is cleared) wall and CPU time,
-  nodes bounded, layouts scored, the certified gap when it
-  stopped (0 = the proven optimum; a run stops at ``--time-limit`` s, default 600), and the gap
-  of the default optimizer (default settings, seed 0) to the certified optimum. Prints the
-  medians over the inventories.
+  nodes bounded, layouts scored, the certified gap when it stopped (0 = the proven optimum; a
+  run stops after ``--time-limit`` s of the process's CPU time, default 600, so a shared
+  machine does not shorten the search; 0 = no limit), the CPU times at which the certified gap
+  first fell to 1 % and 0.1 % (from the progress reports; "-" = never), and the gap of the
+  default optimizer (default settings, seed 0) to the certified optimum. Prints the medians
+  over the inventories.
 
 The load average is printed at the start and the end of every section: the machine is shared.
 
@@ -43,7 +45,7 @@ from modquad_opt.search.iterated_local_search import (  # noqa: E402
     LocalSearchSettings,
     run_iterated_local_search,
 )
-from modquad_opt.search.optimizer import Budget  # noqa: E402
+from modquad_opt.search.optimizer import Budget, Progress  # noqa: E402
 
 MODULE_SIZE = 0.4
 
@@ -82,6 +84,20 @@ def compare(min_n: int, max_n: int) -> None:
     print(f"# end; {load()}")
 
 
+#: Certified gaps whose first CPU time (s) ``--scale`` prints.
+GAP_LEVELS = (0.01, 0.001)
+
+
+def record_gap(report: Progress, reached: dict[float, float]) -> None:
+    """Note the CPU time (``report.elapsed``, s) of the first report at or below each level."""
+    if report.upper_bound is None:
+        return
+    gap = certified_gap(report.best_fitness, report.upper_bound, "time_limit")
+    for level in GAP_LEVELS:
+        if gap <= level:
+            reached.setdefault(level, report.elapsed)
+
+
 def scale(sizes: list[int], inventories: int, time_limit: float) -> None:
     print(
         f"# exact method at scale, hover constraint on, time limit {time_limit:g} s, "
@@ -89,7 +105,8 @@ def scale(sizes: list[int], inventories: int, time_limit: float) -> None:
     )
     print(
         f"{'n':>2} {'seed':>5} {'optimum/best':>14} {'stopped':>10} {'gap':>9} {'wall_s':>8} "
-        f"{'cpu_s':>8} {'nodes':>9} {'scored':>9} {'default':>14} {'default_gap':>11}"
+        f"{'cpu_s':>8} {'nodes':>9} {'scored':>9} {'default':>14} {'default_gap':>11} "
+        f"{'cpu@1%':>8} {'cpu@0.1%':>8}"
     )
     for n in sizes:
         rows = []
@@ -99,15 +116,20 @@ def scale(sizes: list[int], inventories: int, time_limit: float) -> None:
                 random_inventory(n, np.random.default_rng(seed), MODULE_SIZE)
             )
             polyomino.clear_caches()  # every run pays the shape enumeration, as a plan does
+            reached: dict[float, float] = {}
             result, wall, cpu = timed(
-                lambda model=model: run_exact(
+                lambda model=model, reached=reached: run_exact(
                     model,
                     ExactSettings(hover_constraint=True),
                     np.random.default_rng(0),
-                    Budget(time_limit=time_limit),
+                    Budget(time_limit=time_limit, clock=time.process_time),
+                    lambda report, reached=reached: record_gap(report, reached),
                 )
             )
             gap = certified_gap(result.fitness, result.upper_bound, result.stopped_by)
+            for level in GAP_LEVELS:
+                if gap <= level:
+                    reached.setdefault(level, cpu)
             default = run_iterated_local_search(
                 model, LocalSearchSettings(hover_constraint=True), np.random.default_rng(0)
             )
@@ -115,10 +137,15 @@ def scale(sizes: list[int], inventories: int, time_limit: float) -> None:
             default_gap = (result.upper_bound - default.fitness) / abs(result.upper_bound)
             default_gap = max(default_gap, 0.0)  # equal layouts differ in the last bits only
             rows.append((wall, cpu, result.generations, gap, default_gap))
+            at_levels = " ".join(
+                f"{reached[level]:8.1f}" if level in reached else f"{'-':>8}"
+                for level in GAP_LEVELS
+            )
             print(
                 f"{n:>2} {seed:>5} {result.fitness:14.6f} {result.stopped_by!s:>10} "
                 f"{100 * gap:8.4f}% {wall:8.2f} {cpu:8.2f} {result.generations:>9} "
-                f"{result.evaluations:>9} {default.fitness:14.6f} {100 * default_gap:10.4f}%",
+                f"{result.evaluations:>9} {default.fitness:14.6f} {100 * default_gap:10.4f}% "
+                f"{at_levels}",
                 flush=True,
             )
         walls, cpus, nodes, gaps, default_gaps = zip(*rows, strict=True)
@@ -140,7 +167,7 @@ def main() -> None:
     parser.add_argument("--scale", action="store_true", help="n beyond the exhaustive reach")
     parser.add_argument("--sizes", default="10,11,12")
     parser.add_argument("--inventories", type=int, default=5)
-    parser.add_argument("--time-limit", type=float, default=600.0)
+    parser.add_argument("--time-limit", type=float, default=600.0, help="CPU s per run (0 = none)")
     args = parser.parse_args()
     if not (args.compare or args.scale):
         parser.error("choose --compare and/or --scale")
