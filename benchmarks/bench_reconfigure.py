@@ -33,7 +33,8 @@ Usage::
     source ros2_ws/env.sh
     python benchmarks/bench_reconfigure.py --scenarios [--repeats 3]
     python benchmarks/bench_reconfigure.py --scale
-    nice -n 10 python benchmarks/bench_reconfigure.py --reference   # ~10 min: REFERENCE
+    nice -n 10 python benchmarks/bench_reconfigure.py --reference   # ~10 min CPU: REFERENCE
+    # (or one process per n, --sizes 100 and --sizes 200: ~5 min CPU each)
     python benchmarks/bench_reconfigure.py --service-limit
     python benchmarks/bench_reconfigure.py --case2
 """
@@ -129,10 +130,10 @@ def _cpu_run(model, settings, seed, time_limit):
         return result, time.process_time() - start
 
 
-def reference(reference_time: float, seeds: int) -> None:
+def reference(reference_time: float, seeds: int, sizes: list[int]) -> None:
     """The best of ``seeds`` runs of ``reference_time`` s CPU each, per n (REFERENCE)."""
     never_stop = LocalSearchSettings(max_stall_descents=10**9)
-    for n in SCALE:
+    for n in sizes:
         model = FitnessModel.from_modules(random_inventory(n, np.random.default_rng(0), L), L)
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         finals = []
@@ -151,8 +152,9 @@ def reference(reference_time: float, seeds: int) -> None:
         )
 
 
-def scale(seeds: int) -> None:
-    for n, (budget, target) in SCALE.items():
+def scale(seeds: int, sizes: list[int]) -> None:
+    for n in sizes:
+        budget, target = SCALE[n]
         ref = REFERENCE[n]
         if ref is None:
             raise SystemExit(f"REFERENCE[{n}] is not set: run --reference first")
@@ -284,15 +286,21 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--service-limit", action="store_true")
     parser.add_argument("--limits", default="2,5", help="s, for --service-limit")
+    parser.add_argument(
+        "--sizes", default="100,200", help="n of --reference and --scale (one process each)"
+    )
     args = parser.parse_args()
     if not (args.scenarios or args.scale or args.case2 or args.reference or args.service_limit):
         args.scenarios = args.scale = args.case2 = True
+    sizes = [int(v) for v in args.sizes.split(",")]
+    if any(n not in SCALE for n in sizes):
+        parser.error(f"--sizes: each of {sorted(SCALE)}")
     if args.reference:
-        reference(args.reference_time, args.seeds)
+        reference(args.reference_time, args.seeds, sizes)
     if args.scenarios:
         scenarios(args.repeats, args.max_moves)
     if args.scale:
-        scale(args.seeds)
+        scale(args.seeds, sizes)
     if args.service_limit:
         service_limit([float(v) for v in args.limits.split(",")])
     if args.case2:
