@@ -64,8 +64,10 @@ from modquad_opt.search.optimizer import Budget
 L = 0.4
 #: Issue 17: the best fitness of 5 seeds x 60 s CPU of the default optimizer without stall stop
 #: on random_inventory(n, default_rng(0), 0.4), printed by
-#: ``nice -n 10 python benchmarks/bench_reconfigure.py --reference`` (see README for the run).
-REFERENCE = {100: None, 200: None}
+#: ``nice -n 10 python benchmarks/bench_reconfigure.py --reference --sizes 100`` (and
+#: ``--sizes 200``). n = 100: 2026-12-24, seeds 100..104 all -1798.740072 (spread 0.000 %).
+#: n = 200: not yet set (its run was still going when this was committed).
+REFERENCE = {100: -1798.740072, 200: None}
 #: Budget (s CPU) and target gap (%) per n of --scale.
 SCALE = {100: (1.0, 0.1), 200: (5.0, 0.2)}
 
