@@ -18,7 +18,6 @@
   <depend>rcl_interfaces</depend>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- plots of modquad-plan (imported only when plotting) -->
   <exec_depend>python3-matplotlib</exec_depend>
@@ -30,6 +29,8 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <!-- scipy.stats in the operator tests (the core no longer uses scipy) -->
+  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -2,7 +2,7 @@
 modquad_common and modquad_msgs only).
 
 The structure model itself (modules, inventories, AIM <-> cells <-> positions, J_S, W) is the
-shared one of :mod:`modquad_common`. Core (numpy/scipy, no rclpy):
+shared one of :mod:`modquad_common`. Core (numpy, no rclpy):
 
 * :mod:`.model`: the planner's model of a layout -- :mod:`.model.fitness` (vectorised closed
   form and the per-structure reference), :mod:`.model.moment_sums`, :mod:`.model.polyomino`,
