@@ -66,8 +66,9 @@ L = 0.4
 #: on random_inventory(n, default_rng(0), 0.4), printed by
 #: ``nice -n 10 python benchmarks/bench_reconfigure.py --reference --sizes 100`` (and
 #: ``--sizes 200``). n = 100: 2026-12-24, seeds 100..104 all -1798.740072 (spread 0.000 %).
-#: n = 200: not yet set (its run was still going when this was committed).
-REFERENCE = {100: -1798.740072, 200: None}
+#: n = 200: 2026-12-24, seeds 100..104: -6954.966418, -6954.962254, -6953.736985, -6953.711255,
+#: -6953.736985 (spread 0.018 %).
+REFERENCE = {100: -1798.740072, 200: -6953.711255}
 #: Budget (s CPU) and target gap (%) per n of --scale.
 SCALE = {100: (1.0, 0.1), 200: (5.0, 0.2)}
 
