@@ -16,11 +16,12 @@ from modquad_opt.errors import InfeasibleHoverError, SettingsError
 from modquad_opt.model.compact_layouts import compact_layout
 from modquad_opt.model.fitness import (
     evaluate_cells,
+    fitness_from_raw_sums,
     FitnessModel,
     hover_margins_cells,
     hover_thrusts_cells,
 )
-from modquad_opt.model.moment_sums import fitness_from_sums, margins_from_sums
+from modquad_opt.model.moment_sums import margins_from_sums
 from modquad_opt.search.iterated_local_search import LocalSearchSettings, run_iterated_local_search
 from modquad_opt.search.layout_neighbourhoods import LayoutState
 from modquad_opt.search.optimizer import Budget
@@ -243,7 +244,7 @@ def test_move_neighbourhood_and_hover_margins_match_reference():
         for c in cells[::7]:
             canonical_aim(c)  # moves keep the layout connected and overlap-free
         np.testing.assert_allclose(
-            fitness_from_sums(sums, model, collinear),
+            fitness_from_raw_sums(sums, model, collinear).fitness,
             evaluate_cells(cells, model).fitness,
             rtol=1e-9,
         )
