@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from test_reconfigure import brute_force_front, CASES, L, make_case
 
+from modquad_opt.errors import SettingsError
 from modquad_opt.model.fitness import evaluate_cells, FitnessModel, hover_margins_cells
 from modquad_opt.model.layout_graph import is_connected
 from modquad_opt.reconfigure.docking import docking_sequence
@@ -168,3 +169,34 @@ def test_the_local_search_never_beats_the_brute_force_and_finds_its_best(
     assert result.chosen.fitness == pytest.approx(fittest, rel=1e-9)
     true_k0 = min(k for k, v in exact.items() if np.isfinite(v))
     assert result.front[0].moves >= true_k0
+
+
+def test_reconfigure_settings_refuse_bad_numbers_and_booleans():
+    """Catches the settings' checks skipped (``max_moves`` and the integer settings) and the
+    numbers left unchecked (issue 20, booleans refused for every numeric field: ``time_limit=
+    True`` was taken as 1 s, ``lambda1=nan`` or ``lambda2=True`` reached the fitness): each
+    bad value is refused by name; the ends of each range pass.
+    """
+    ReconfigureSettings(max_moves=0, stall_kicks=0, kick_size=1, exact_max_modules=0)
+    ReconfigureSettings(max_moves=None, lambda1=0.0, lambda2=1e6, time_limit=86400.0)
+    bad = [
+        ("max_moves", -1, "max_moves must be >= 0"),
+        ("max_moves", True, "max_moves must be >= 0"),
+        ("stall_kicks", -1, "stall_kicks must be an integer >= 0"),
+        ("stall_kicks", False, "stall_kicks must be an integer >= 0"),
+        ("kick_size", 0, "kick_size must be an integer >= 1"),
+        ("kick_size", 1.5, "kick_size must be an integer >= 1"),
+        ("exact_max_modules", -1, "exact_max_modules must be an integer >= 0"),
+        ("exact_max_modules", True, "exact_max_modules must be an integer >= 0"),
+    ]
+    for field in ("lambda1", "lambda2", "time_limit"):
+        bad += [
+            (field, True, f"{field} must be a number"),
+            (field, False, f"{field} must be a number"),
+            (field, float("nan"), f"{field} must be finite"),
+            (field, -1.0, f"{field} must be in"),
+            (field, 1e300, f"{field} must be in"),
+        ]
+    for field, value, message in bad:
+        with pytest.raises(SettingsError, match=message):
+            ReconfigureSettings(**{field: value})

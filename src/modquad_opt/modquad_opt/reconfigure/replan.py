@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
 from modquad_common.inventory import Module, validate_modules
+from modquad_common.limits import check_lambda, check_time_limit
 from modquad_common.structure import FlightStructure
 from modquad_opt.errors import SettingsError
 from modquad_opt.model.fitness import (
@@ -132,8 +133,10 @@ class ReconfigureSettings:
                 raise SettingsError(
                     f"ReconfigureSettings.{name} must be an integer >= {low}, got {value!r}"
                 )
-        if not (np.isfinite(self.time_limit) and self.time_limit >= 0):
-            raise SettingsError(f"time_limit must be >= 0 s (0 = none), got {self.time_limit!r}")
+        # the shared ranges (modquad_common.limits): a bool, nan or out-of-range number refused
+        check_lambda(self.lambda1, "lambda1", SettingsError)
+        check_lambda(self.lambda2, "lambda2", SettingsError)
+        check_time_limit(self.time_limit, "time_limit", SettingsError)
 
 
 @dataclass(frozen=True, eq=False)
