@@ -152,6 +152,8 @@ def test_availability_codes_and_shapes_are_checked():
             ModuleAvailability(**{**ok, name: value})
     with pytest.raises(AllocationError, match="availability needs"):  # (1, 1) is not (n,)
         ModuleAvailability([[5.0]], [0], np.zeros((1, 3)))
+    with pytest.raises(AllocationError, match="availability needs"):  # no module at all
+        ModuleAvailability(np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
     assert ModuleAvailability.healthy([5.0]).n == 1  # one module is an availability
     # the arrays it keeps are its own and read-only
     source = np.array([5.0, 5.0])
