@@ -10,7 +10,15 @@ from this process with rclpy:
   kill time minus the receive time of the last message recovered (s);
 * **loss at 1, 3 and 10 kHz** (``--rates``): ``--burst-seconds`` s of messages paced at each rate,
   the recorder stopped cleanly (SIGINT) after the stream drained; prints recorded / published
-  and the publish rate achieved (a Python publisher may not reach the asked one).
+  and the publish rate achieved (a Python publisher may not reach the asked one);
+* **recorder designs side by side** (``--compare``, or ``--compare-only`` for this alone): each
+  design of :data:`DESIGNS` (executor, subscription depth, the middleware's reader cap, a
+  writer thread, a take-all loop: ``recorder_candidates.py``) records a sustained stream
+  (``--sustained-rate`` Hz for ``--sustained-seconds`` s; the issue's 4,000 msg/s for 60 s)
+  and, in a fresh process, a burst (``--burst-messages`` published back to back), both from
+  a publisher of the flight nodes' depth (10, reliable); the designs take turns within each
+  round. Printed per design: recorded / published (median and every run), the recorder's CPU
+  per message (publishing, draining and closing included), its peak RSS, and the 1-min load.
 
 Each figure is the median over ``--runs`` runs. The machine is shared and noisy: read the figures
 as orders of magnitude, compare within one run. DDS stays on this machine
@@ -20,11 +28,13 @@ Usage::
 
     source ros2_ws/env.sh
     python benchmarks/bench_recorder.py [--runs 3] [--kill-after 1,5,30] [--rates 1000,3000,10000]
+    nice -n 10 python benchmarks/bench_recorder.py --compare-only [--designs before,shipped]
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 import os
 from pathlib import Path
 import signal
@@ -43,11 +53,76 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 from modquad_sim.bag_recovery import recover_bag  # noqa: E402
-from modquad_sim.recorder import DEFAULT_SYNC_PERIOD  # noqa: E402
+from modquad_sim.recorder import DEFAULT_QUEUE_DEPTH, DEFAULT_SYNC_PERIOD  # noqa: E402
 
 TOPIC = "/bench_recorder"  # prefix of the per-run topics
-QUEUE_DEPTH = 100  # the recorder's default subscription depth; the publisher uses the same
+QUEUE_DEPTH = 100  # the survival and loss runs' publisher depth (the recorder's before 16)
+FLIGHT_PUBLISHER_DEPTH = 10  # the flight nodes' publishers (simulator_node, controller_node)
 READY_TIMEOUT = 30.0  # s
+ACK_TIMEOUT = 60.0  # s for the recorder's readers to acknowledge what was published
+CANDIDATES_SCRIPT = Path(__file__).resolve().with_name("recorder_candidates.py")
+
+
+@dataclass(frozen=True)
+class Design:
+    """One recorder design: the shipped node or a candidate of recorder_candidates.py, its
+    subscription depth, executor (MODQUAD_EXECUTOR; None = the node's default, events) and
+    whether the middleware's reader cap (Fast DDS: 5,000 messages) is kept.
+    """
+
+    description: str
+    queue_depth: int
+    candidate: str | None = None
+    executor: str | None = None
+    keep_reader_cap: bool = False
+    env: dict = field(default_factory=dict)
+
+    def command(self) -> list[str]:
+        if self.candidate is None:
+            return [recorder_executable()]
+        return [sys.executable, str(CANDIDATES_SCRIPT), self.candidate]
+
+    def environment(self) -> dict:
+        env = dict(os.environ)
+        env.pop("MODQUAD_EXECUTOR", None)
+        if self.executor is not None:
+            env["MODQUAD_EXECUTOR"] = self.executor
+        if self.keep_reader_cap:  # Fast DDS's built-in XML defaults: reader_limits stands back
+            env["SKIP_DEFAULT_XML"] = "1"
+        return env
+
+
+#: The designs ``--compare`` measures (``--designs`` picks some).
+DESIGNS = {
+    "single_threaded_100": Design(
+        "SingleThreadedExecutor, depth 100 (the recorder before issue 19)",
+        100,
+        executor="single_threaded",
+        keep_reader_cap=True,
+    ),
+    "before": Design("events executor, depth 100 (main before this)", 100, keep_reader_cap=True),
+    "depth_5000": Design("events, depth 5,000 (= Fast DDS's cap)", 5000, keep_reader_cap=True),
+    "depth_capped": Design(
+        f"events, depth {DEFAULT_QUEUE_DEPTH:,}, Fast DDS cap kept (holds 5,000)",
+        DEFAULT_QUEUE_DEPTH,
+        keep_reader_cap=True,
+    ),
+    "shipped": Design(
+        f"events, depth {DEFAULT_QUEUE_DEPTH:,}, reader cap lifted (the shipped recorder)",
+        DEFAULT_QUEUE_DEPTH,
+    ),
+    "writer_thread": Design(
+        "shipped + writer thread (callbacks only queue)",
+        DEFAULT_QUEUE_DEPTH,
+        candidate="writer_thread",
+    ),
+    "take_all_single": Design(
+        "SingleThreadedExecutor + take-all per wake-up, shipped depth and cap",
+        DEFAULT_QUEUE_DEPTH,
+        candidate="take_all",
+        executor="single_threaded",
+    ),
+}
 
 
 RECORDER: list[str] = []  # --recorder: another build's executable, for a comparison
@@ -72,14 +147,23 @@ def recorder_executable() -> str:
 class Recording:
     """A recorder process writing ``TOPIC`` to a new bag, and a publisher feeding it."""
 
-    def __init__(self, node, work: Path, name: str) -> None:
+    def __init__(
+        self,
+        node,
+        work: Path,
+        name: str,
+        design: Design | None = None,
+        publisher_depth: int = QUEUE_DEPTH,
+    ) -> None:
         self.bag = work / name
         # a topic of its own: a killed recorder's ghost reader lingers in discovery
-        topic = f"{TOPIC}_{name.replace('.', '_')}"
+        topic = f"{TOPIC}_{name.replace('.', '_').replace('+', '_')}"
         self.log = open(work / f"{name}.log", "w")
+        command = design.command() if design else [recorder_executable()]
+        depth = ["-p", f"queue_depth:={design.queue_depth}"] if design else []
         self.process = subprocess.Popen(
             [
-                recorder_executable(),
+                *command,
                 "--ros-args",
                 "-p",
                 f"output:={self.bag}",
@@ -87,14 +171,15 @@ class Recording:
                 f"topics:=[{topic}]",
                 "-p",
                 f"types:=[{topic}=nav_msgs/msg/Odometry]",
+                *depth,
                 *RECORDER_ARGS,
             ],
             stdout=self.log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            env={**(design.environment() if design else os.environ), "PYTHONUNBUFFERED": "1"},
         )
-        qos = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=publisher_depth, reliability=ReliabilityPolicy.RELIABLE)
         self.node = node
         self.publisher = node.create_publisher(Odometry, topic, qos)
         deadline = time.monotonic() + READY_TIMEOUT
@@ -124,6 +209,15 @@ class Recording:
             )
             self.publisher.publish(self.message)
             self.sent_ns.append(time.time_ns())
+
+    def stop_measured(self) -> tuple[float, float]:
+        """SIGINT the recorder (it drains, closes the bag) and reap it: (CPU s of its whole
+        life, peak RSS MiB).
+        """
+        self.process.send_signal(signal.SIGINT)
+        _, status, usage = os.wait4(self.process.pid, 0)
+        self.process.returncode = os.waitstatus_to_exitcode(status)
+        return usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
 
     def close(self) -> None:
         if self.process.poll() is None:
@@ -167,6 +261,91 @@ def loss(node, work: Path, rate: float, seconds: float, run: int) -> tuple[float
         recorded = reader.message_count
     published = len(recording.sent_ns)
     return 1.0 - recorded / published, achieved, recorded, published
+
+
+def recorded_count(bag: Path) -> int:
+    with AnyReader([bag]) as reader:
+        return reader.message_count
+
+
+def design_run(node, work: Path, name: str, design: Design, mode: str | int, args) -> dict:
+    """One recording of ``design``: the sustained stream, or a burst of ``mode`` messages
+    published back to back. Returns recorded,
+    published, publish rate (Hz), recorder CPU us per message from the first message on
+    (draining and closing included), peak RSS (MiB) and the recorder's exit code.
+    """
+    from rclpy.duration import Duration
+
+    recording = Recording(
+        node, work, f"{mode}_{name}", design, publisher_depth=args.publisher_depth
+    )
+    try:
+        cpu_before = cpu_seconds(recording.process.pid)
+        start = time.perf_counter()
+        if mode == "sustained":
+            recording.publish_for(args.sustained_seconds, args.sustained_rate)
+        else:  # back to back: every message due at once
+            recording.publish_for(int(mode) / 1e9, 1e9)
+        rate = len(recording.sent_ns) / (time.perf_counter() - start)
+        # the readers hold (or have lost) every message once acknowledged; SIGINT drains them
+        recording.publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+        cpu_total, rss = recording.stop_measured()
+    finally:
+        recording.close()
+    published = len(recording.sent_ns)
+    return {
+        "recorded": recorded_count(recording.bag),
+        "published": published,
+        "rate": rate,
+        "cpu_us": (cpu_total - cpu_before) / published * 1e6,
+        "rss": rss,
+        "code": recording.process.returncode,
+    }
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (/proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def compare(node, work: Path, names: list[str], args) -> None:
+    """Every design of ``names`` on the sustained stream and the burst, taking turns."""
+    print(
+        f"recorder designs: sustained {args.sustained_rate:g} Hz for {args.sustained_seconds:g} s "
+        f"and bursts of {args.burst_messages} messages back to back, nav_msgs/Odometry, "
+        f"publisher reliable depth {args.publisher_depth}, {args.runs} rounds (medians)"
+    )
+    modes: list[str | int] = ["sustained", *(int(b) for b in args.burst_messages.split(","))]
+    results: dict = {(n, m): [] for n in names for m in modes}
+    loads = [os.getloadavg()[0]]
+    wall = time.perf_counter()
+    for run in range(args.runs):
+        order = names[run % len(names) :] + names[: run % len(names)]  # rotate: load alike
+        for mode in modes:
+            for name in order:
+                results[(name, mode)].append(
+                    design_run(node, work, f"{name}_{run}", DESIGNS[name], mode, args)
+                )
+                loads.append(os.getloadavg()[0])
+    print(
+        f"  wall {time.perf_counter() - wall:.0f} s, 1-min load {min(loads):.2f}-{max(loads):.2f}"
+    )
+    for name in names:
+        print(f"  {name}: {DESIGNS[name].description}")
+        for mode in modes:
+            runs = results[(name, mode)]
+            label = mode if mode == "sustained" else f"burst {mode}"
+            kept = statistics.median(r["recorded"] / r["published"] for r in runs)
+            detail = ", ".join(f"{r['recorded']}/{r['published']}" for r in runs)
+            failed = [r["code"] for r in runs if r["code"]]
+            print(
+                f"    {label:11s}: kept {100 * kept:6.2f} % [{detail}]; publish "
+                f"{statistics.median(r['rate'] for r in runs):6.0f} Hz; recorder CPU "
+                f"{statistics.median(r['cpu_us'] for r in runs):5.1f} us/msg, peak RSS "
+                f"{statistics.median(r['rss'] for r in runs):4.0f} MiB"
+                + (f"; exit codes {failed}" if failed else "")
+            )
 
 
 def writer_cost(work: Path, messages: int = 50_000) -> dict[str, float]:
@@ -218,7 +397,24 @@ def main() -> None:
     parser.add_argument("--skip-survival", action="store_true", help="only the loss runs")
     parser.add_argument("--sync-period", type=float, help="s, the recorder's sync_period")
     parser.add_argument("--chunk-bytes", type=int, help="the recorder's chunk_bytes")
+    parser.add_argument("--compare", action="store_true", help="also the designs side by side")
+    parser.add_argument("--compare-only", action="store_true", help="only the designs")
+    parser.add_argument(
+        "--designs", default=",".join(DESIGNS), help=f"designs to compare, of {list(DESIGNS)}"
+    )
+    parser.add_argument("--sustained-rate", type=float, default=4000.0, help="Hz")
+    parser.add_argument("--sustained-seconds", type=float, default=60.0, help="s")
+    parser.add_argument(
+        "--burst-messages", default="5000,20000", help="sizes of the bursts, messages"
+    )
+    parser.add_argument(
+        "--publisher-depth", type=int, default=FLIGHT_PUBLISHER_DEPTH, help="of the designs' runs"
+    )
     args = parser.parse_args()
+    names = [n.strip() for n in args.designs.split(",") if n.strip()]
+    unknown = [n for n in names if n not in DESIGNS]
+    if unknown:
+        parser.error(f"unknown designs {unknown}; choose from {list(DESIGNS)}")
     if args.recorder:
         RECORDER.append(args.recorder)
     if args.sync_period is not None:
@@ -231,6 +427,9 @@ def main() -> None:
         with tempfile.TemporaryDirectory(prefix="bench_recorder_") as tmp:
             work = Path(tmp)
             print(f"recorder: {recorder_executable()} {' '.join(RECORDER_ARGS)}")
+            if args.compare_only:
+                compare(node, work, names, args)
+                return
             costs = [writer_cost(work) for _ in range(args.runs)]
             print(
                 "bag writer cost per message (no DDS), median of runs: "
@@ -272,6 +471,8 @@ def main() -> None:
                     f"  {rate:7g} Hz (achieved {achieved:7.0f} Hz): lost {100 * lost:5.1f} %  "
                     f"[recorded/published: {detail}]"
                 )
+            if args.compare:
+                compare(node, work, names, args)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

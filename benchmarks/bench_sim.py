@@ -23,7 +23,13 @@
    workspaces (another checkout's bootstrapped ros2_ws: before/after) and MODQUAD_EXECUTOR
    values in one run, interleaved round by round. ``MODQUAD_BENCH_PROFILE=DIR`` runs every
    node under cProfile (DIR/<node>.prof).
-4. Profile (``--profile`` runs only this): the per-stage cost of one control period in each node
+4. Period (``--period`` runs only this): the simulator core's CPU per 100 Hz control period at
+   n = 30 -- what simulator_node and modquad-fly call once per period: set_command, advance by
+   10 ms (RK4 at 1 kHz with the actuator lags), state, module availability, measure -- calm and
+   in wind, gusts and a payload step; medians of ``--period-runs`` runs of 200 periods, CPU
+   time of a child process with one BLAS thread. ``--baseline DIR`` (another checkout) runs
+   its core the same way, in turns with this one's, and prints the ratio.
+5. Profile (``--profile`` runs only this): the per-stage cost of one control period in each node
    of the pair, measured in-process (cores, message builders and parsers, serialisation,
    publish); the executor, rcl and DDS are what the loop costs beyond their sum.
 
@@ -233,6 +239,107 @@ def node() -> None:
             f"{statistics.median(r[0] for r in results):6.1f} steps/s = "
             f"{statistics.median(r[1] for r in results):.2f}x real time (median of 3 runs of 4 s)"
         )
+
+
+# ------------------------------------------------------------------ core cost per period
+PERIOD_PERIODS = 200  # control periods per measured run
+
+
+def period_scenarios() -> dict:
+    """The per-period runs' SimConfig by scenario name (n = 30)."""
+    from modquad_sim.disturbances import Disturbances, GustParams, Payload
+
+    windy = Disturbances(
+        wind_force=(1.5, -0.5, 0.0),
+        gust=GustParams(force_std=(1.0, 1.0, 0.3), torque_std=(0.05, 0.05, 0.02)),
+        payload=Payload(1.5, (0.01, 0.01, 0.02), time=0.5),
+    )
+    return {
+        "calm": SimConfig(initial_position=(0.0, 0.0, 50.0)),
+        "wind+gusts+payload": SimConfig(initial_position=(0.0, 0.0, 50.0), disturbances=windy),
+    }
+
+
+def period_child(runs: int) -> None:
+    """Print JSON {scenario: [CPU us per control period of each run]} for this process's
+    modquad_sim (the tree on PYTHONPATH).
+    """
+    import json
+
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")  # as the nodes run (node_main)
+    structure = block(load_inventory("case1"), 6)
+    rng = np.random.default_rng(7)
+    hover = hover_command(structure)
+    commands = [hover + 0.01 * rng.standard_normal(hover.shape) for _ in range(PERIOD_PERIODS)]
+    out = {}
+    for name, config in period_scenarios().items():
+        samples = []
+        for run in range(runs + 1):  # the first run warms up (imports, caches)
+            sim = Simulator(structure, config, np.random.default_rng(run))
+            cpu = time.process_time()
+            for command in commands:
+                sim.set_command(command, sim.time_ns)
+                sim.advance(10_000_000)
+                sim.state, sim.available_max_thrusts, sim.health, sim.measure()
+            if run:
+                samples.append((time.process_time() - cpu) / PERIOD_PERIODS * 1e6)
+        out[name] = samples
+    print(json.dumps(out))
+
+
+def period(baseline: str | None, runs: int, rounds: int = 3) -> None:
+    """CPU per control period of this tree's simulator core (and of ``baseline``'s), in turns."""
+    import json
+    import subprocess
+
+    trees = {"this tree": REPO}
+    if baseline:
+        trees["baseline"] = Path(baseline).resolve()
+    samples: dict = {t: {} for t in trees}
+    loads = [os.getloadavg()[0]]
+    for _ in range(rounds):
+        for label, tree in trees.items():
+            paths = [str(tree / "src" / p) for p in ("modquad_sim", "modquad_common")]
+            env = dict(
+                os.environ, PYTHONPATH=os.pathsep.join([*paths, os.environ.get("PYTHONPATH", "")])
+            )
+            child = subprocess.run(
+                [sys.executable, str(Path(__file__).resolve()), "--period-child", str(runs)],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+                timeout=600,
+                cwd=tree,
+            )
+            for name, values in json.loads(child.stdout.splitlines()[-1]).items():
+                samples[label].setdefault(name, []).extend(values)
+            loads.append(os.getloadavg()[0])
+    print(
+        f"period: simulator core per 100 Hz control period, n = 30 (set_command, advance 10 ms "
+        f"at 1 kHz, state, availability, measure); CPU us, median of {rounds} x {runs} runs of "
+        f"{PERIOD_PERIODS} periods; 1-min load {min(loads):.2f}-{max(loads):.2f}"
+    )
+    for label, tree in trees.items():
+        print(f"  {label} ({tree}):")
+        for name, values in samples[label].items():
+            text = (
+                f"    {name:19s} {statistics.median(values):6.1f} us "
+                f"(runs {min(values):.1f}-{max(values):.1f})"
+            )
+            if label != "this tree":
+                ratio = statistics.median(samples["this tree"][name]) / statistics.median(values)
+                text += f"; this tree / baseline = {ratio:.3f}"
+            print(text)
+
+
+def option(name: str, default: str | None = None) -> str | None:
+    """The value after ``name`` on the command line, or ``default``."""
+    if name in sys.argv[:-1]:
+        return sys.argv[sys.argv.index(name) + 1]
+    return default
 
 
 # ------------------------------------------------------------------ per-message profile
@@ -694,6 +801,12 @@ def configs_argument() -> list[tuple[str | None, str | None]]:
 
 
 if __name__ == "__main__":
+    if "--period-child" in sys.argv:
+        period_child(int(option("--period-child", "5") or 5))
+        sys.exit(0)
+    if "--period" in sys.argv:
+        period(option("--baseline"), int(option("--period-runs", "5") or 5))
+        sys.exit(0)
     if "--profile" in sys.argv:
         loop_profile()
         sys.exit(0)

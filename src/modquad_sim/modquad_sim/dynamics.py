@@ -118,18 +118,34 @@ class StructureBody:
 #: One sine call on rows 0..3 gives sin a, sin b, cos a, cos b; the lag is linear, so the shifted
 #: rows evolve exactly like the angles when their command is shifted the same way.
 EXTENDED_OFFSETS = np.array([0.0, 0.0, 0.5 * np.pi, 0.5 * np.pi, 0.0])
+EXTENDED_OFFSETS.setflags(write=False)
+# index arrays and the offset column built once: these conversions run every control period
+_EXTENDED_ROWS = np.array([0, 1, 0, 1, 2])
+_ACTUATOR_ROWS = np.array([0, 1, 4])
+_OFFSET_COLUMN = EXTENDED_OFFSETS[:, None]
 
 
 def to_extended(actuators: npt.ArrayLike) -> FloatArray:
     """Actuator states (..., n, 3) (tilt, twist, thrust) -> extended layout (..., 5, n)."""
     u = np.asarray(actuators, dtype=np.float64)
-    rows = np.swapaxes(u, -1, -2)[..., [0, 1, 0, 1, 2], :]
-    return rows + EXTENDED_OFFSETS[:, None]
+    return transposed_to_extended(np.swapaxes(u, -1, -2))
+
+
+def transposed_to_extended(rows: FloatArray) -> FloatArray:
+    """Actuator states in rows (..., 3, n) (tilt, twist, thrust) -> extended layout (..., 5, n)."""
+    return rows[..., _EXTENDED_ROWS, :] + _OFFSET_COLUMN
 
 
 def from_extended(extended: FloatArray) -> FloatArray:
     """Extended layout (..., 5, n) -> actuator states (..., n, 3) (angles not wrapped)."""
-    return np.swapaxes(extended[..., [0, 1, 4], :], -1, -2).copy()
+    return np.swapaxes(extended[..., _ACTUATOR_ROWS, :], -1, -2).copy()
+
+
+def extended_actuator_rows(extended: FloatArray) -> FloatArray:
+    """Extended layout (..., 5, n) -> actuator states in rows (..., 3, n) (tilt, twist, thrust;
+    a new array, angles not wrapped).
+    """
+    return extended[..., _ACTUATOR_ROWS, :]
 
 
 def extended_wrenches(stages: FloatArray, body: StructureBody) -> list[list[float]]:
@@ -139,13 +155,12 @@ def extended_wrenches(stages: FloatArray, body: StructureBody) -> list[list[floa
     (the per-step hot path).
     """
     k, _, n = stages.shape
-    sines = np.sin(stages[:, :4])
-    thrust = stages[:, 4]
+    sines = np.sin(stages[:, :4])  # rows sin a, sin b, cos a, cos b
     forces = np.empty((k, 3, n))
-    np.multiply(sines[:, 1], thrust, out=forces[:, 0])  # sin b T
-    cos_b_thrust = np.multiply(sines[:, 3], thrust, out=forces[:, 2])
-    np.multiply(sines[:, 0], cos_b_thrust, out=forces[:, 1])  # sin a cos b T = -F_y
-    np.multiply(sines[:, 2], cos_b_thrust, out=forces[:, 2])  # cos a cos b T
+    # rows 0 and 2: (sin b, cos b) T; then rows 1 and 2: (sin a, cos a) cos b T (numpy
+    # buffers the overlap of row 2), i.e. -F_y = sin a cos b T and F_z = cos a cos b T
+    np.multiply(sines[:, 1::2], stages[:, 4:5], out=forces[:, 0::2])
+    np.multiply(sines[:, 0::2], forces[:, 2:3], out=forces[:, 1:3])
     return (forces.reshape(k, 3 * n) @ body.signed_wrench_map).tolist()
 
 

@@ -16,7 +16,11 @@ Parameters:
   /flight_structure), so a message published before the recorder started is still recorded.
 * ``output`` (string): bag directory; "" = ``modquad_<date>-<time>`` in the working directory.
   An existing path is never overwritten: the node exits with a message instead.
-* ``queue_depth`` (int): subscription history depth.
+* ``queue_depth`` (int): subscription history depth, messages per topic (default
+  :data:`DEFAULT_QUEUE_DEPTH`): what the recorder can fall behind by before a reliable stream
+  loses a message, e.g. while the machine is busy or a burst arrives. With Fast DDS the
+  recorder lifts the middleware's own cap of 5,000 (:mod:`.reader_limits`), so the depth is
+  the bound; memory grows only with what is actually queued.
 * ``sync_period`` (s, wall): how often the bag is made durable (pending chunk written, file
   fsync'ed, metadata.yaml rewritten; :mod:`.bag_durability`). A SIGKILL or power loss costs
   at most the messages of the last period; ``modquad-inspect`` then recovers the rest.
@@ -56,6 +60,7 @@ from modquad_common.ros.throttle import WARN_PERIOD
 
 from .bag_durability import CHUNK_BYTES_RANGE, DEFAULT_CHUNK_BYTES, DurableWriter
 from .bag_io import BagError, MessageTypes
+from .reader_limits import lift_reader_history_cap
 
 #: The modquad graph (DESIGN.md): default topics and their types.
 KNOWN_TYPES: dict[str, str] = {
@@ -76,6 +81,11 @@ RESOLVE_PERIOD = 0.5  # s (wall) between looks at the graph for topics of unknow
 #: Default s (wall) between syncs of the bag: the data a SIGKILL can cost.
 DEFAULT_SYNC_PERIOD = 0.5
 SYNC_PERIOD_RANGE = (0.05, 10.0)  # s
+#: Default subscription depth, messages per topic: 5 s of a 4 kHz stream on one topic (a
+#: lockstep flight at 5x real time records ~3,500 msg/s over ~8 topics), a 5,000-message burst
+#: and more (benchmarks/bench_recorder.py --compare).
+DEFAULT_QUEUE_DEPTH = 20_000
+QUEUE_DEPTH_RANGE = (1, 100_000)  # messages
 
 
 class RecorderSettingsError(ModquadError):
@@ -172,11 +182,16 @@ class RecorderNode(GuardedNode):
         )
         self.declare_parameter(
             "queue_depth",
-            100,
+            DEFAULT_QUEUE_DEPTH,
             ParameterDescriptor(
-                description="subscription history depth",
+                description="subscription history depth, messages per topic: how far the "
+                "recorder may fall behind before a message is lost",
                 read_only=True,
-                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)],
+                integer_range=[
+                    IntegerRange(
+                        from_value=QUEUE_DEPTH_RANGE[0], to_value=QUEUE_DEPTH_RANGE[1], step=1
+                    )
+                ],
             ),
         )
         self.declare_parameter(
@@ -278,8 +293,9 @@ class RecorderNode(GuardedNode):
             durability=durability,
         )
 
-    def _subscribe(self, topic: str, typename: str) -> None:
-        self.create_subscription(
+    def _subscribe(self, topic: str, typename: str):
+        """Subscribe raw (serialised bytes, no deserialisation) to ``topic``; the subscription."""
+        subscription = self.create_subscription(
             message_class(typename),
             topic,
             lambda data, topic=topic: self._on_message(topic, data),
@@ -287,6 +303,7 @@ class RecorderNode(GuardedNode):
             raw=True,
         )
         self.subscribed[topic] = typename
+        return subscription
 
     def _resolve(self) -> None:
         """Subscribe to the topics whose type has appeared in the graph; warn once about topics
@@ -336,7 +353,10 @@ class RecorderNode(GuardedNode):
         )
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        stamp = self.get_clock().now().nanoseconds
+        self._record(topic, self.get_clock().now().nanoseconds, data)
+
+    def _record(self, topic: str, stamp: int, data: bytes) -> None:
+        """Write one serialised message received at ``stamp`` (ns, node clock)."""
         try:
             connection = self.connections.get(topic)
             if connection is None:
@@ -393,11 +413,29 @@ def _close_bag(node: RecorderNode) -> int:
     return 0
 
 
+def run_recorder(make_node=RecorderNode, args: list[str] | None = None) -> int:
+    """Spin a recorder node made by ``make_node`` until a stop signal, then close its bag.
+
+    The DDS readers' history cap is lifted first (:mod:`.reader_limits`): it must be in the
+    environment when the node's participant is created.
+    """
+    profile = lift_reader_history_cap(QUEUE_DEPTH_RANGE[1])
+
+    def make():
+        try:
+            return make_node()
+        finally:  # the middleware read it when the node's participant was created
+            if profile is not None:
+                profile.unlink(missing_ok=True)
+
+    return spin_node(
+        make, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag
+    )
+
+
 def main(args: list[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM / shutdown, then close the bag; exit 0 (2 on bad settings)."""
-    return spin_node(
-        RecorderNode, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag
-    )
+    return run_recorder(RecorderNode, args)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,6 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from modquad_common.body_state import POSITION, QUATERNION, RATES, VELOCITY
-from modquad_common.geometry import quaternion_multiply
-
 from .errors import SimSettingsError
 
 FloatArray = npt.NDArray[np.float64]
@@ -62,16 +59,41 @@ def measure(state: npt.ArrayLike, noise: NoiseParams, rng: np.random.Generator) 
     random small rotation ``q_meas = q (x) exp(delta / 2)`` with delta ~ N(0, attitude_std^2 I) in
     the structure frame, so the measured quaternion stays unit. Exactly 12 normal draws per call.
     """
-    truth = np.asarray(state, dtype=np.float64)
+    # Python floats: the same IEEE operations as numpy's per element, without its per-call
+    # overhead on 3-vectors (this runs once per control period)
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = np.asarray(
+        state, dtype=np.float64
+    ).tolist()
     draws = rng.standard_normal(12)
-    out = truth.copy()
-    out[POSITION] += noise.position_std * draws[0:3]
-    out[VELOCITY] += noise.velocity_std * draws[3:6]
-    out[RATES] += noise.rate_std * draws[9:12]
+    d = draws.tolist()
+    ps, vs, rs = noise.position_std, noise.velocity_std, noise.rate_std
     delta = noise.attitude_std * draws[6:9]
-    angle = float(np.linalg.norm(delta))
+    angle = math.sqrt(delta.dot(delta))  # what np.linalg.norm computes, bit for bit
     if angle > 0.0:
-        axis = delta / angle
-        dq = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
-        out[QUATERNION] = quaternion_multiply(truth[QUATERNION], dq)
-    return out
+        # q (x) dq with dq = (cos(angle / 2), sin(angle / 2) delta / angle)
+        half_sin = math.sin(0.5 * angle)
+        bw = math.cos(0.5 * angle)
+        bx, by, bz = (half_sin * (v / angle) for v in delta.tolist())
+        qw, qx, qy, qz = (
+            qw * bw - qx * bx - qy * by - qz * bz,
+            qw * bx + qx * bw + qy * bz - qz * by,
+            qw * by - qx * bz + qy * bw + qz * bx,
+            qw * bz + qx * by - qy * bx + qz * bw,
+        )
+    return np.array(
+        [
+            px + ps * d[0],
+            py + ps * d[1],
+            pz + ps * d[2],
+            vx + vs * d[3],
+            vy + vs * d[4],
+            vz + vs * d[5],
+            qw,
+            qx,
+            qy,
+            qz,
+            wx + rs * d[9],
+            wy + rs * d[10],
+            wz + rs * d[11],
+        ]
+    )

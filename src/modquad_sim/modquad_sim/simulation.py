@@ -42,6 +42,7 @@ from modquad_common.structure import FlightStructure
 from .actuators import ActuatorParams, command_error, lag_response, saturate_command, THRUST
 from .disturbances import DisturbanceProcess, Disturbances
 from .dynamics import (
+    extended_actuator_rows,
     extended_wrenches,
     from_extended,
     ground_contact,
@@ -49,6 +50,7 @@ from .dynamics import (
     rk4_body,
     StructureBody,
     to_extended,
+    transposed_to_extended,
 )
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .faults import available_max_thrusts, FaultError, ModuleFault
@@ -93,6 +95,7 @@ class SimParams:
     constants: RigidBodyConstants = field(init=False, repr=False)
     extended_time_constants: FloatArray = field(init=False, repr=False)
     limits_squared: tuple[float, float, float] = field(init=False, repr=False)
+    _stage_cache: dict = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0.0):
@@ -112,6 +115,24 @@ class SimParams:
         tau = self.actuators.time_constants[[0, 1, 0, 1, 2]][:, None]
         tau.setflags(write=False)
         object.__setattr__(self, "extended_time_constants", tau)
+        object.__setattr__(self, "_stage_cache", {})
+
+    def stage_times(self, steps: int) -> tuple[FloatArray, FloatArray | None]:
+        """The RK4 stage times of ``steps`` consecutive steps, s after the first step's start
+        (2 steps,) (dt/2 and dt of each step), and the lag's decay factors at them
+        (2 steps, 5, 1) per extended row (None with rate limits: no closed form factor).
+        Computed once per batch size (the same few sizes recur every control period).
+        """
+        cached = self._stage_cache.get(steps)
+        if cached is None:
+            times = self.dt * (np.arange(steps)[:, None] + np.array([0.5, 1.0])).ravel()
+            decay = None
+            if self.actuators.rate_limits is None:
+                decay = np.exp(-times[:, None, None] / self.extended_time_constants)
+                decay.setflags(write=False)
+            times.setflags(write=False)
+            cached = self._stage_cache[steps] = (times, decay)
+        return cached
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,12 +177,13 @@ def _advance(
     done, and the divergence error that stopped the batch early (None when all were done).
     """
     constants = params.constants if constants is None else constants
+    dt = params.dt
+    max_speed2, max_rate2, max_dist2 = params.limits_squared
     done = 0
     while done < steps:
         batch = min(steps - done, _BATCH)
-        times = params.dt * (np.arange(batch)[:, None] + np.array([0.5, 1.0])).ravel()
-        if params.actuators.rate_limits is None:
-            decay = np.exp(-times[:, None, None] / params.extended_time_constants)
+        times, decay = params.stage_times(batch)
+        if decay is not None:
             stages = command_extended - (command_extended - extended) * decay
         else:
             state = from_extended(extended)
@@ -169,13 +191,23 @@ def _advance(
         wrenches = extended_wrenches(stages, params.body)
         for k in range(batch):
             end = wrenches[2 * k + 1]
-            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, params.dt, constants)
-            new_body = ground_contact(new_body, end, constants)
-            try:
-                _check_divergence(new_body, params)
-            except SimulationDivergedError as error:
-                extended = stages[2 * k - 1] if k else extended
-                return body, extended, wrench_start, done + k, error
+            new_body = rk4_body(body, wrench_start, wrenches[2 * k], end, dt, constants)
+            if not new_body[2] > 0.0:  # on or below the ground (or NaN: checked below)
+                new_body = ground_contact(new_body, end, constants)
+            # _check_divergence's test inline (this loop runs once per physics step); every
+            # comparison with NaN is False, so NaN anywhere falls through to the full check
+            px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = new_body
+            if not (
+                vx * vx + vy * vy + vz * vz <= max_speed2
+                and wx * wx + wy * wy + wz * wz <= max_rate2
+                and px * px + py * py + pz * pz <= max_dist2
+                and qw + qx + qy + qz == qw + qx + qy + qz
+            ):
+                try:
+                    _check_divergence(new_body, params)
+                except SimulationDivergedError as error:
+                    extended = stages[2 * k - 1] if k else extended
+                    return body, extended, wrench_start, done + k, error
             body, wrench_start = new_body, end
         extended = stages[-1]
         done += batch
@@ -188,6 +220,16 @@ def align_angles(actuators: FloatArray, command: FloatArray) -> FloatArray:
     keeps |error| non-increasing, so one alignment per command suffices.
     """
     return command - command_error(actuators, command)
+
+
+def _aligned_extended(extended: FloatArray, command: FloatArray) -> FloatArray:
+    """``to_extended(align_angles(from_extended(extended), command))`` without the transposes:
+    the same element-wise operations on the actuator rows (3, n) of the extended layout.
+    """
+    command_rows = command.T
+    error = np.subtract(command_rows, extended_actuator_rows(extended))  # command - state
+    error[:THRUST] = wrap_angle(error[:THRUST])
+    return transposed_to_extended(np.subtract(command_rows, error, out=error))
 
 
 def wrapped(actuators: FloatArray) -> FloatArray:
@@ -253,7 +295,7 @@ def validate_command(command: npt.ArrayLike, n: int) -> FloatArray:
         raise CommandError(
             f"a command for {n} modules must have shape ({n}, 3), got {array.shape}"
         )
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         bad = sorted({int(i) + 1 for i in np.flatnonzero(~np.all(np.isfinite(array), axis=1))})
         raise CommandError(f"command has NaN/inf entries for module(s) {bad[:8]}")
     return array
@@ -436,11 +478,18 @@ class Simulator:
         """Body constants with the current external wrench (the disturbances') folded in."""
         wrench = self._external_wrench()
         constants = self.params.constants
-        if np.any(wrench != 0.0):
-            constants = replace(
-                constants,
-                external_acceleration=tuple((wrench[:3] / self.params.body.mass).tolist()),
-                external_torque=tuple(wrench[3:].tolist()),
+        if wrench.any():  # any component non-zero (or NaN)
+            fx, fy, fz, tx, ty, tz = wrench.tolist()
+            mass = self.params.body.mass
+            # built directly (dataclasses.replace walks the fields): this runs at every gust
+            # sample, once per control period by default
+            constants = RigidBodyConstants(
+                constants.mass_inv,
+                constants.gravity,
+                constants.inertia,
+                constants.inertia_inv,
+                (fx / mass, fy / mass, fz / mass),
+                (tx, ty, tz),
             )
         self._constants = constants
 
@@ -481,16 +530,25 @@ class Simulator:
         self._stuck = stuck if stuck.size else None
 
     def _hold(self) -> None:
-        """Derive the held command and its idle (timed-out) form from the last valid command and
-        the module health: thrust saturated to what each module can give, stuck modules frozen.
+        """Derive the held command from the last valid command and the module health: thrust
+        saturated to what each module can give, stuck modules frozen. Its idle (timed-out) form
+        is derived when a time-out first needs it (:meth:`_idle_command`).
         """
         command = saturate_command(self._raw_command, self._available)
-        idle = command.copy()
-        idle[:, THRUST] = 0.0
         if self._stuck is not None:
-            command[self._stuck] = idle[self._stuck] = self._frozen[self._stuck]
+            command[self._stuck] = self._frozen[self._stuck]
         self._command, self._command_extended = command, to_extended(command)
-        self._idle, self._idle_extended = idle, to_extended(idle)
+        self._idle: tuple[FloatArray, FloatArray] | None = None
+
+    def _idle_command(self) -> tuple[FloatArray, FloatArray]:
+        """The held command with thrust 0 (stuck modules still frozen) and its extended form."""
+        if self._idle is None:
+            idle = self._command.copy()
+            idle[:, THRUST] = 0.0
+            if self._stuck is not None:
+                idle[self._stuck] = self._frozen[self._stuck]
+            self._idle = (idle, to_extended(idle))
+        return self._idle
 
     @property
     def n(self) -> int:
@@ -510,7 +568,9 @@ class Simulator:
     @property
     def actuators(self) -> FloatArray:
         """Actuator state (n, 3) (tilt rad, twist rad, thrust N), angles wrapped to [-pi, pi)."""
-        return wrapped(from_extended(self._extended))
+        out = from_extended(self._extended)  # a new array: wrapped in place
+        out[:, :THRUST] = wrap_angle(out[:, :THRUST])
+        return out
 
     @property
     def state(self) -> SimState:
@@ -618,8 +678,7 @@ class Simulator:
         if changed:
             self._update_limits()
             self._hold()
-            aligned = align_angles(from_extended(self._extended), self._command)
-            self._extended = to_extended(aligned)
+            self._extended = _aligned_extended(self._extended, self._command)
             self._wrench = extended_wrenches(self._extended[None], self.params.body)[0]
 
     def set_command(self, command: npt.ArrayLike, stamp_ns: int | None = None) -> None:
@@ -631,7 +690,7 @@ class Simulator:
         self._hold()
         self.command_stamp_ns = self.time_ns if stamp_ns is None else int(stamp_ns)
         # shifting angles by 2 pi leaves the wrench unchanged
-        self._extended = to_extended(align_angles(from_extended(self._extended), self._command))
+        self._extended = _aligned_extended(self._extended, self._command)
 
     def command_timed_out(self) -> bool:
         """True when the held command is older than the timeout (or none was received)."""
@@ -655,7 +714,7 @@ class Simulator:
         while steps > 0:
             self._apply_due_events()
             if self.command_timed_out():
-                command, extended_command, batch = self._idle, self._idle_extended, steps
+                (command, extended_command), batch = self._idle_command(), steps
             else:
                 command, extended_command, batch = self._command, self._command_extended, steps
                 if self.config.command_timeout is not None and self.command_stamp_ns is not None:

@@ -112,9 +112,18 @@ def gust_start(gust: GustParams, rng: np.random.Generator) -> FloatArray:
 def gust_next(sample: npt.ArrayLike, gust: GustParams, rng: np.random.Generator) -> FloatArray:
     """The gust sample (6,) one sample period after ``sample`` (6,) (exact discretisation)."""
     phi = gust.correlation
-    return phi * np.asarray(sample, dtype=np.float64) + gust.stds * math.sqrt(
-        1.0 - phi * phi
-    ) * rng.standard_normal(6)
+    return _gust_step(sample, phi, _innovation_scale(gust, phi), rng)
+
+
+def _innovation_scale(gust: GustParams, phi: float) -> FloatArray:
+    """The scale sigma sqrt(1 - phi^2) (6,) of the fresh draw of each sample."""
+    return gust.stds * math.sqrt(1.0 - phi * phi)
+
+
+def _gust_step(
+    sample: npt.ArrayLike, phi: float, innovation: FloatArray, rng: np.random.Generator
+) -> FloatArray:
+    return phi * np.asarray(sample, dtype=np.float64) + innovation * rng.standard_normal(6)
 
 
 def gust_series(gust: GustParams, count: int, rng: np.random.Generator) -> FloatArray:
@@ -137,13 +146,17 @@ class _GustProcess:
         self.gust, self.rng = gust, rng
         self.wrench: FloatArray | None = gust_start(gust, rng)
         self.next_event_ns: int | None = start_ns + gust.period_ns
+        # gust_next's constants, computed once (a sample is drawn every control period)
+        self._phi = gust.correlation
+        self._innovation = _innovation_scale(gust, self._phi)
+        self._period_ns = gust.period_ns
 
     def apply_due(self, now_ns: int, body: StructureBody) -> StructureBody:
         """Draw every sample whose time has come (the last one is held); the body stays."""
         assert self.next_event_ns is not None and self.wrench is not None
         while self.next_event_ns <= now_ns:
-            self.wrench = gust_next(self.wrench, self.gust, self.rng)
-            self.next_event_ns += self.gust.period_ns
+            self.wrench = _gust_step(self.wrench, self._phi, self._innovation, self.rng)
+            self.next_event_ns += self._period_ns
         return body
 
 
