@@ -24,12 +24,16 @@ from modquad_sim.recorder import DEFAULT_QUEUE_DEPTH, QUEUE_DEPTH_RANGE  # noqa:
 
 DEPTH = FASTDDS_DEFAULT_MAX_SAMPLES + 3000  # messages: beyond the middleware's own cap
 TIMEOUT = 120.0  # s for the child process (start-up on a loaded machine, 8,000 messages)
+ACK_WAIT = 60.0  # s at most for the lifted reader to acknowledge every message (an event)
+#: s the capped run waits for acknowledgements that cannot come (the bound is never reached
+#: when the cap is lifted, so it decides nothing)
+CAPPED_ACK_WAIT = 5.0
 
 CHILD = r"""
 import json, sys, time
 from modquad_sim.reader_limits import lift_reader_history_cap
 from modquad_sim.recorder import QUEUE_DEPTH_RANGE
-depth, lift = int(sys.argv[1]), sys.argv[2] == "lift"
+depth, lift, ack_wait = int(sys.argv[1]), sys.argv[2] == "lift", float(sys.argv[3])
 profile = lift_reader_history_cap(QUEUE_DEPTH_RANGE[1]) if lift else None
 import rclpy
 from rclpy.duration import Duration
@@ -48,7 +52,7 @@ message = Odometry()
 for k in range(depth):
     message.header.stamp.nanosec = k
     publisher.publish(message)
-acked = publisher.wait_for_all_acked(Duration(seconds=60.0))
+acked = publisher.wait_for_all_acked(Duration(seconds=ack_wait))
 held = 0
 with subscription.handle:
     while subscription.handle.take_message(Odometry, True) is not None:
@@ -61,11 +65,11 @@ if profile is not None:
 """
 
 
-def held_messages(ros_env, lift: bool) -> dict:
+def held_messages(ros_env, lift: bool, ack_wait: float) -> dict:
     env = {k: v for k, v in ros_env.items() if not k.startswith(("FASTRTPS_", "FASTDDS_"))}
     env.pop("SKIP_DEFAULT_XML", None)
     done = subprocess.run(
-        [sys.executable, "-c", CHILD, str(DEPTH), "lift" if lift else "keep"],
+        [sys.executable, "-c", CHILD, str(DEPTH), "lift" if lift else "keep", str(ack_wait)],
         env=env,
         capture_output=True,
         text=True,
@@ -77,12 +81,14 @@ def held_messages(ros_env, lift: bool) -> dict:
 
 
 def test_the_lifted_cap_makes_the_depth_the_bound(ros_env):
-    lifted = held_messages(ros_env, lift=True)
+    lifted = held_messages(ros_env, lift=True, ack_wait=ACK_WAIT)
     assert lifted["lifted"] and lifted["acked"]
     assert lifted["held"] == DEPTH
-    # without it the middleware's cap drops the oldest: what the recorder had before
-    capped = held_messages(ros_env, lift=False)
-    assert capped["acked"] and capped["held"] < DEPTH
+    # without it the reader refuses what is beyond the middleware's cap (what the recorder had
+    # before): the publisher never gets those acknowledged, whatever the wait
+    capped = held_messages(ros_env, lift=False, ack_wait=CAPPED_ACK_WAIT)
+    assert not capped["acked"]
+    assert capped["held"] <= FASTDDS_DEFAULT_MAX_SAMPLES < DEPTH
 
 
 def test_the_default_depth_is_within_the_lifted_cap():

@@ -2,9 +2,11 @@
 
 Fast DDS bounds every DataReader's history by its resource limits as well as by its KEEP_LAST
 depth, and rmw_fastrtps passes only the depth: with the built-in limits (``max_samples`` 5000)
-a subscription of depth 10,000 holds 5,000 messages, the rest of a burst is overwritten before
-the recorder takes it (measured: 5,000 of 20,000 messages published while the reader was not
-taken from, at depth 10,000 and 100,000 alike). Fast DDS takes its default reader QoS from the
+a subscription of depth 10,000 holds 5,000 messages and refuses the rest of a burst until the
+recorder takes from it; a reliable publisher keeps the refused ones only as far as its own depth
+reaches (10 on the flight nodes), so they are lost (measured: 5,000 of 20,000 messages
+published while the reader was not taken from, at depth 10,000 and 100,000 alike;
+``tests/test_recorder_queue.py``). Fast DDS takes its default reader QoS from the
 XML profiles file named by ``FASTRTPS_DEFAULT_PROFILES_FILE`` (Fast DDS 2.x, Jazzy's; 3.x
 reads ``FASTDDS_DEFAULT_PROFILES_FILE``) when the process creates its first participant, so
 :func:`lift_reader_history_cap` writes a profile whose default data reader allows
