@@ -47,6 +47,7 @@ import time
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", "33")
 
+from bench_sim import cpu_seconds  # noqa: E402  (benchmarks/ is this script's directory)
 from nav_msgs.msg import Odometry  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -301,12 +302,6 @@ def design_run(node, work: Path, name: str, design: Design, mode: str | int, arg
         "rss": rss,
         "code": recording.process.returncode,
     }
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far, s (/proc/<pid>/stat)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def compare(node, work: Path, names: list[str], args) -> None:

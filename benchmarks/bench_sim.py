@@ -21,7 +21,8 @@
    used in the window), CPU seconds per sim second, the 1-min load range, and for the flight
    whether the bag kept every control period of each per-period topic. ``--configs`` compares
    workspaces (another checkout's bootstrapped ros2_ws: before/after) and MODQUAD_EXECUTOR
-   values in one run, interleaved round by round. ``MODQUAD_BENCH_PROFILE=DIR`` runs every
+   values in one run, interleaved round by round (``--rounds N``, default 3: more rounds for a
+   loaded machine). ``MODQUAD_BENCH_PROFILE=DIR`` runs every
    node under cProfile (DIR/<node>.prof).
 4. Period (``--period`` runs only this): the simulator core's CPU per 100 Hz control period at
    n = 30 -- what simulator_node and modquad-fly call once per period: set_command, advance by
@@ -730,10 +731,11 @@ def bag_gaps(bag: Path) -> dict[str, tuple[int, int]]:
     return gaps
 
 
-def loop(configs: list[tuple[str | None, str | None]]) -> None:
+def loop(configs: list[tuple[str | None, str | None]], rounds: int = LOOP_RUNS) -> None:
     """The simulator + controller pair and the 4-node flight over DDS for each (workspace,
-    MODQUAD_EXECUTOR) configuration (None: the sourced workspace / the nodes' default); the
-    configurations take turns within each round, so a changing machine load hits them alike.
+    MODQUAD_EXECUTOR) configuration (None: the sourced workspace / the nodes' default), in
+    ``rounds`` rounds; the configurations take turns within each round, so a changing machine
+    load hits them alike.
     """
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -755,7 +757,7 @@ def loop(configs: list[tuple[str | None, str | None]]) -> None:
     workspaces = list(dict.fromkeys(w for w, _ in configs))
     envs = {w: workspace_env(w) for w in workspaces}
     print(
-        f"loop: lockstep 100 Hz, case1 (n = {structure.n}), hover; {LOOP_RUNS} rounds, "
+        f"loop: lockstep 100 Hz, case1 (n = {structure.n}), hover; {rounds} rounds, "
         f"one window of {LOOP_SECONDS:g} s wall per configuration and round (medians)"
     )
     for w in workspaces:
@@ -763,7 +765,7 @@ def loop(configs: list[tuple[str | None, str | None]]) -> None:
     for label, nodes in setups.items():
         runs: dict = {c: [] for c in configs}
         loads = []
-        for _ in range(LOOP_RUNS):
+        for _ in range(rounds):
             for w, e in configs:
                 loads.append(os.getloadavg()[0])
                 with tempfile.TemporaryDirectory() as tmp:
@@ -815,4 +817,4 @@ if __name__ == "__main__":
     if "--core-only" not in sys.argv and "--loop-only" not in sys.argv:
         node()
     if "--core-only" not in sys.argv:
-        loop(configs_argument())
+        loop(configs_argument(), int(option("--rounds", str(LOOP_RUNS)) or LOOP_RUNS))
