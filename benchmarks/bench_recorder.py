@@ -34,7 +34,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import os
 from pathlib import Path
 import signal
@@ -76,7 +76,6 @@ class Design:
     candidate: str | None = None
     executor: str | None = None
     keep_reader_cap: bool = False
-    env: dict = field(default_factory=dict)
 
     def command(self) -> list[str]:
         if self.candidate is None:
