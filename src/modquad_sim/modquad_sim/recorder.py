@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import importlib
+import os
 from pathlib import Path
 import sys
 import time
@@ -61,7 +62,7 @@ from modquad_common.ros.throttle import WARN_PERIOD
 
 from .bag_durability import CHUNK_BYTES_RANGE, DEFAULT_CHUNK_BYTES, DurableWriter
 from .bag_io import BagError, MessageTypes
-from .reader_limits import lift_reader_history_cap
+from .reader_limits import lift_reader_history_cap, PROFILES_VARIABLE
 
 #: The modquad graph (DESIGN.md): default topics and their types.
 KNOWN_TYPES: dict[str, str] = {
@@ -423,16 +424,23 @@ def run_recorder(make_node=RecorderNode, args: list[str] | None = None) -> int:
     """
     profile = lift_reader_history_cap(QUEUE_DEPTH_RANGE[1])
 
+    def forget_profile() -> None:
+        if profile is not None:
+            profile.unlink(missing_ok=True)
+            os.environ.pop(PROFILES_VARIABLE, None)
+
     def make():
         try:
             return make_node()
         finally:  # the middleware read it when the node's participant was created
-            if profile is not None:
-                profile.unlink(missing_ok=True)
+            forget_profile()
 
-    return spin_node(
-        make, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag
-    )
+    try:
+        return spin_node(
+            make, "recorder", args, startup_errors=(WriterError, OSError), on_stop=_close_bag
+        )
+    finally:  # also when the node was never made (bad arguments, rclpy.init failing)
+        forget_profile()
 
 
 def main(args: list[str] | None = None) -> int:
