@@ -22,8 +22,8 @@
    whether the bag kept every control period of each per-period topic. ``--configs`` compares
    workspaces (another checkout's bootstrapped ros2_ws: before/after) and MODQUAD_EXECUTOR
    values in one run, interleaved round by round (``--rounds N``, default 3: more rounds for a
-   loaded machine). ``MODQUAD_BENCH_PROFILE=DIR`` runs every
-   node under cProfile (DIR/<node>.prof).
+   loaded machine; ``--setup pair|flight`` runs one of the two). ``MODQUAD_BENCH_PROFILE=DIR``
+   runs every node under cProfile (DIR/<node>.prof).
 4. Period (``--period`` runs only this): the simulator core's CPU per 100 Hz control period at
    n = 30 -- what simulator_node and modquad-fly call once per period: set_command, advance by
    10 ms (RK4 at 1 kHz with the actuator lags), state, module availability, measure -- calm and
@@ -754,6 +754,10 @@ def loop(configs: list[tuple[str | None, str | None]], rounds: int = LOOP_RUNS) 
             "recorder",
         ),
     }
+    only = option("--setup")  # one of the two setups, by the start of its label
+    if only is not None:
+        prefix = {"pair": "pair", "flight": "4-node"}[only]
+        setups = {label: nodes for label, nodes in setups.items() if label.startswith(prefix)}
     workspaces = list(dict.fromkeys(w for w, _ in configs))
     envs = {w: workspace_env(w) for w in workspaces}
     print(
