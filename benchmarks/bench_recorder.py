@@ -453,7 +453,8 @@ def main() -> None:
                 )
             print(
                 f"recorder loss at publish rates: {args.burst_seconds:g} s bursts, "
-                f"queue depth {QUEUE_DEPTH}, "
+                f"publisher depth {QUEUE_DEPTH}, the recorder's default queue_depth "
+                f"(this tree's: {DEFAULT_QUEUE_DEPTH}), "
                 f"clean stop, median of {args.runs} runs"
             )
             for rate in (float(x) for x in args.rates.split(",")):
