@@ -728,7 +728,7 @@ def replan_cli_cases(rng: np.random.Generator, count: int) -> list[CommandCase]:
             command = [prog, *extra]
 
         def timed_out_cleanly(result: Process, outcome: Outcome) -> None:
-            if result.returncode == 1 and "reported within" not in result.stderr:
+            if result.returncode == 1 and " within " not in result.stderr:
                 outcome.fail(f"not the timeout refusal: {result.stderr.strip()[:160]!r}")
 
         cases.append(

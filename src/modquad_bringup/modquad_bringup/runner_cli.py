@@ -26,12 +26,13 @@ import argparse
 from collections.abc import Sequence
 import dataclasses
 import math
+import os
 from pathlib import Path
 import sys
 
 import numpy as np
 
-from modquad_common.cli_types import finite_float
+from modquad_common.cli_types import BoundedArgumentParser, finite_float, seed_int
 from modquad_common.errors import ModquadError
 from modquad_common.inventory import load_inventory
 from modquad_common.structure import FlightStructure
@@ -39,7 +40,7 @@ from modquad_ctrl.allocators import ALLOCATION_METHODS, DEFAULT_ALLOCATION
 from modquad_ctrl.controller import FEEDFORWARD_MODELS, GAIN_MODES, Gains
 from modquad_ctrl.trajectories import make_trajectory, TRAJECTORY_NAMES
 from modquad_opt.planner import plan, PlannerSettings
-from modquad_opt.structure_file import is_structure_file, load_structure_file
+from modquad_opt.structure_file import load_structure_or_inventory
 from modquad_sim.faults import parse_faults
 
 from .runner import NO_NOISE, run, RunConfig, RunResult, START_MODES
@@ -47,19 +48,8 @@ from .runner import NO_NOISE, run, RunConfig, RunResult, START_MODES
 PROG = "modquad-fly"
 
 
-def seed_value(text: str) -> int:
-    """Argparse type: a seed, an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = BoundedArgumentParser(
         prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop."
     )
     parser.add_argument(
@@ -76,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--seed",
-        type=seed_value,
+        type=seed_int,
         default=0,
         help="seed of the noise (and of the planner for an inventory)",
     )
@@ -167,9 +157,13 @@ def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
     Returned with a label.
     """
     path = Path(name)
-    if is_structure_file(path):
-        return load_structure_file(path)[0], f"structure file {path}"
-    modules = load_inventory(name)
+    if path.suffix.lower() in (".json", ".yaml", ".yml") and os.path.lexists(path):
+        # read and parsed once, within the bounded reader's limits, whatever the file is
+        structure, modules, _ = load_structure_or_inventory(path)
+        if structure is not None:
+            return structure, f"structure file {path}"
+    else:
+        modules = load_inventory(name)
     result = plan(modules, PlannerSettings(seed=seed))
     return (
         result.structure,
@@ -286,17 +280,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     except ModquadError as error:
-        print(f"{PROG}: {error}", file=sys.stderr)
+        print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
     print(summary(result, [m.id for m in structure.modules]))
     if args.plot is not None:
         try:
             plot(result, args.plot, f"{args.trajectory}: {label}")
         except ImportError:
-            print(f"{PROG}: --plot needs matplotlib", file=sys.stderr)
+            print(f"{PROG}: error: --plot needs matplotlib", file=sys.stderr)
             return 1
         except OSError as error:
-            print(f"{PROG}: cannot write {args.plot}: {error.strerror or error}", file=sys.stderr)
+            reason = error.strerror or error
+            print(f"{PROG}: error: cannot write {args.plot}: {reason}", file=sys.stderr)
             return 1
         print(f"plot             {args.plot}")
     return 0

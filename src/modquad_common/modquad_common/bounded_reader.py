@@ -3,9 +3,10 @@
 Input size is bounded before anything is parsed, so no file can hold the planner for long or
 grow its memory: the file must be a regular file of at most ``max_bytes`` (read with one bounded
 ``read``, so a 60 MB file or /dev/zero costs nothing); YAML is composed by a loader that refuses
-nesting deeper than :data:`MAX_NESTING_DEPTH`, more than :data:`MAX_YAML_ALIASES` aliases and
-documents whose alias-expanded size exceeds :data:`MAX_DOCUMENT_NODES` nodes (a "billion laughs"
-file of 1 kB is refused, never expanded); JSON nesting is measured before ``json.loads``.
+nesting deeper than :data:`MAX_NESTING_DEPTH`, more than :data:`MAX_YAML_ALIASES` aliases,
+integers of more than :data:`MAX_INTEGER_DIGITS` digits and documents whose alias-expanded size
+exceeds :data:`MAX_DOCUMENT_NODES` nodes (a "billion laughs" file of 1 kB is refused, never
+expanded); JSON nesting is measured before ``json.loads``, whose integers are bounded alike.
 Measured on the shared 2-core machine: PyYAML's pure-Python loader needs ~30 s per MB, hence
 libyaml's event parser under a Python composer (~5 s per MB), and the small byte limits below.
 """
@@ -56,6 +57,10 @@ MAX_NESTING_DEPTH = 16
 MAX_YAML_ALIASES = 1000
 #: Most nodes (scalars, lists, mappings) of a YAML document with every alias expanded.
 MAX_DOCUMENT_NODES = 2_000_000
+#: Most digits of an integer in a YAML or JSON file (any int64 has 19; Python refuses to parse
+#: more than 4300 and would name ``sys.set_int_max_str_digits`` in its error).
+MAX_INTEGER_DIGITS = 40
+_INT_TAG = "tag:yaml.org,2002:int"
 
 
 def allowed_directories(entries: list[str], share_dir: Path) -> list[Path]:
@@ -144,9 +149,29 @@ class _BoundedComposer(Composer):
         _check_expanded_size(node)
         return node
 
+    def compose_scalar_node(self, anchor: Any) -> Node:
+        node = super().compose_scalar_node(anchor)
+        if node.tag == _INT_TAG and _digit_count(node.value) > MAX_INTEGER_DIGITS:
+            raise _LimitExceeded(_too_many_digits(node.value))
+        return node
+
 
 class _LimitExceeded(Exception):
-    """A bound of the YAML loader was hit (turned into the caller's named error)."""
+    """A bound of the YAML or JSON loader was hit (turned into the caller's named error)."""
+
+
+def _digit_count(text: str) -> int:
+    return sum(character.isdigit() for character in text)
+
+
+def _too_many_digits(text: str) -> str:
+    return f"an integer of {_digit_count(text)} digits (at most {MAX_INTEGER_DIGITS})"
+
+
+def _json_int(text: str) -> int:
+    if len(text) > MAX_INTEGER_DIGITS + 1:  # a sign and MAX_INTEGER_DIGITS digits
+        raise _LimitExceeded(_too_many_digits(text))
+    return int(text)
 
 
 def _children(node: Node | None) -> list[Node]:
@@ -260,7 +285,9 @@ def load_json(text: str, what: str, error: type[ModquadError]) -> Any:
     if json_nesting_depth(text) > MAX_NESTING_DEPTH:
         raise error(f"{what} is refused: nested deeper than {MAX_NESTING_DEPTH} levels")
     try:
-        return json.loads(text)
+        return json.loads(text, parse_int=_json_int)
+    except _LimitExceeded as reason:
+        raise error(f"{what} is refused: {reason}") from None
     except json.JSONDecodeError as failure:
         raise error(f"{what} is not valid JSON: {str(failure)[:200]}") from None
     except (ValueError, OverflowError, RecursionError) as failure:  # e.g. a 10^5-digit integer

@@ -162,7 +162,11 @@ def modules_from_dicts(entries: Iterable[object]) -> tuple[Module, ...]:
             raise InventoryFileError(f"modules[{index}] lacks {', '.join(missing)}")
         module_id = entry["id"]
         if isinstance(module_id, int) and not isinstance(module_id, bool):
-            module_id = str(module_id)
+            # never turned into a string silently: YAML reads id 007 as 7 and 0x10 as 16
+            raise InvalidModuleError(
+                f"modules[{index}]: module id must be a string (quote it, e.g. id: \"m1\"), "
+                f"got the integer {quote(module_id)}"
+            )
         modules.append(
             make_module(module_id, entry["mass"], entry["inertia"], entry["max_thrust"])
         )
@@ -218,7 +222,11 @@ def load_inventory(name_or_path: str | os.PathLike) -> tuple[Module, ...]:
     path = resolve_inventory_path(name_or_path)
     text = read_text(path, InventoryFileError, MAX_INVENTORY_FILE_BYTES)
     shown = display_path(path)
-    document = load_yaml(text, shown, InventoryFileError)
+    return inventory_from_document(load_yaml(text, shown, InventoryFileError), shown)
+
+
+def inventory_from_document(document: object, shown: str) -> tuple[Module, ...]:
+    """The validated modules of a parsed inventory document (``shown`` names it in errors)."""
     if not isinstance(document, dict) or "modules" not in document:
         raise InventoryFileError(f"{shown}: expected a mapping with a 'modules' list")
     entries = document["modules"]

@@ -26,7 +26,13 @@ from typing import cast, TYPE_CHECKING
 
 import numpy as np
 
-from modquad_common.cli_types import finite_float
+from modquad_common.cli_types import (
+    BoundedArgumentParser,
+    finite_float,
+    float_in,
+    int_in,
+    seed_int,
+)
 from modquad_common.errors import ModquadError
 from modquad_common.inventory import load_inventory, Module, shipped_inventory_names
 from modquad_common.limits import MAX_TIME_LIMIT, quote
@@ -36,6 +42,13 @@ from modquad_opt.search.optimizer import Progress, StopReason
 from modquad_opt.search.registry import METHODS
 
 from .planner import plan, PlannerSettings, PlanResult
+from .replan_settings import (
+    check_replan_lambda3,
+    check_replan_method,
+    REPLAN_METHOD,
+    replan_note,
+    ReplanSettingsError,
+)
 
 if TYPE_CHECKING:
     from modquad_opt.reconfigure.replan import Reconfiguration
@@ -43,29 +56,14 @@ if TYPE_CHECKING:
 PROG = "modquad-plan"
 
 
-def seed_int(text: str) -> int:
-    """Argparse type: a seed, an integer in [0, 2^63) (the message quotes a bounded part)."""
-    try:
-        value = int(text) if len(text) <= 20 else -1
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {quote(text)}") from None
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2^63), got {quote(text)}")
-    return value
-
-
-def timeout_seconds(text: str) -> float:
-    """Argparse type: a service timeout in (0, MAX_TIME_LIMIT] s."""
-    value = finite_float(text)
-    if not 0 < value <= MAX_TIME_LIMIT:
-        raise argparse.ArgumentTypeError(
-            f"must be in (0, {MAX_TIME_LIMIT:g}] s, got {quote(text)}"
-        )
-    return value
+#: ``--timeout``: s to wait for the service answer, in (0, MAX_TIME_LIMIT].
+timeout_seconds = float_in(0.0, MAX_TIME_LIMIT, low_open=True, unit="s")
+#: ``--max-moves``: an int32 like the service's field (negative = unlimited).
+max_moves_int = int_in(-(2**31), 2**31 - 1)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = BoundedArgumentParser(
         prog=PROG,
         description="Plan the docking layout of heterogeneous modular quadcopters (modquad).",
         epilog=f"shipped inventories: {', '.join(shipped_inventory_names()) or 'none found'}",
@@ -74,7 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
         "inventory", help="shipped inventory name or path to an inventory YAML file"
     )
     parser.add_argument(
-        "--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)"
+        "--method",
+        default=None,
+        help=f"optimizer: {' | '.join(METHODS)} (default: default); with --from only "
+        f"{REPLAN_METHOD} (the re-planner's)",
     )
     parser.add_argument(
         "--seed", type=seed_int, default=None, help="RNG seed (default: fresh, reported)"
@@ -91,8 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--lambda3",
         type=finite_float,
-        default=DEFAULT_LAMBDA3,
-        help="weight (1/N^2) of the minimum-norm hover thrust energy; 0 = the paper's fitness",
+        default=None,
+        help=f"weight (1/N^2) of the minimum-norm hover thrust energy (default "
+        f"{DEFAULT_LAMBDA3:g}); 0 = the paper's fitness; with --from only 0 (the re-planner has "
+        "no hover-energy term)",
     )
     parser.add_argument(
         "--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m"
@@ -126,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--max-moves",
-        type=int,
+        type=max_moves_int,
         default=None,
         metavar="K",
         help="with --from: move at most K modules (default: unlimited; negative = unlimited)",
@@ -257,14 +260,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def body() -> int:
+        if args.from_plan:  # refused, never dropped: the re-planner has one method, no lambda3
+            check_replan_method(args.method or "", "--method")
+            check_replan_lambda3(args.lambda3 or 0.0, "--lambda3")
+        elif args.method == REPLAN_METHOD:
+            raise ReplanSettingsError(f"--method {REPLAN_METHOD} re-plans: it needs --from")
         modules = load_inventory(args.inventory)
         settings = PlannerSettings(
-            method=args.method,
+            method="default" if args.from_plan or args.method is None else args.method,
             seed=args.seed,
             module_size=args.module_size,
             lambda1=args.lambda1,
             lambda2=args.lambda2,
-            lambda3=args.lambda3,
+            lambda3=DEFAULT_LAMBDA3 if args.lambda3 is None else args.lambda3,
             time_limit=args.time_limit,
             hover_constraint=not args.no_hover_constraint,
         ).validated()
@@ -288,6 +296,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
 
             print(reconfiguration_summary(replan))
+            print(replan_note(result.settings.lambda1, result.settings.lambda2))
             extra = {"reconfiguration": reconfiguration_document(replan)}
         if args.output:
             from .structure_file import save_result

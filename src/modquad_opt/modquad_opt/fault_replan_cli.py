@@ -23,7 +23,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from modquad_common.cli_types import BoundedArgumentParser, float_in, int_in, seed_int
 from modquad_common.errors import ModquadError
+from modquad_common.limits import MAX_TIME_LIMIT, quote
 
 from .cli import run_reporting_errors
 
@@ -33,28 +35,58 @@ if TYPE_CHECKING:
 PROG = "modquad-replan-fault"
 
 
+#: ``--timeout``: s to wait for the structure and a dead module, in (0, MAX_TIME_LIMIT].
+timeout_seconds = float_in(0.0, MAX_TIME_LIMIT, low_open=True, unit="s")
+#: ``--max-moves``: an int32 like the service's field; negative = unlimited.
+max_moves_int = int_in(-(2**31), 2**31 - 1)
+#: Longest topic name accepted, characters (DDS and rmw limit names to a few hundred).
+MAX_TOPIC_CHARS = 200
+
+
+def topic_name(text: str) -> str:
+    """Argparse type: a valid ROS 2 topic name (absolute, or relative to the node's namespace)."""
+    from rclpy.expand_topic_name import expand_topic_name
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    shown = quote(text)
+    if not text or len(text) > MAX_TOPIC_CHARS:
+        raise argparse.ArgumentTypeError(
+            f"must be a topic name of 1 to {MAX_TOPIC_CHARS} characters, got {shown}"
+        )
+    try:
+        validate_full_topic_name(expand_topic_name(text, "modquad_replan_fault", "/"))
+    except Exception:  # rclpy's InvalidTopicNameException and friends: the name is invalid
+        raise argparse.ArgumentTypeError(f"not a valid ROS 2 topic name: {shown}") from None
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser = BoundedArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--drop", action="store_true", help="drop the dead modules instead of carrying them"
     )
     parser.add_argument(
         "--max-moves",
-        type=int,
+        type=max_moves_int,
         default=-1,
         metavar="K",
         help="move at most K modules (-1 = unlimited)",
     )
     parser.add_argument(
-        "--timeout", type=float, default=60.0, help="s to wait for the structure and a dead module"
+        "--timeout",
+        type=timeout_seconds,
+        default=60.0,
+        help=f"s to wait for the structure and a dead module, in (0, {MAX_TIME_LIMIT:g}]",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the re-planner")
+    parser.add_argument(
+        "--seed", type=seed_int, default=0, help="seed of the re-planner, in [0, 2^63)"
+    )
     parser.add_argument(
         "--output", help="write the plan (structure file with its reconfiguration section)"
     )
     parser.add_argument("--plot", help="draw the layout and the docking-sequence strip")
-    parser.add_argument("--structure-topic", default="/flight_structure")
-    parser.add_argument("--states-topic", default="/module_states")
+    parser.add_argument("--structure-topic", type=topic_name, default="/flight_structure")
+    parser.add_argument("--states-topic", type=topic_name, default="/module_states")
     return parser
 
 
@@ -98,10 +130,11 @@ def wait_for_dead_module(
         while "health" not in seen:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                what = "a flight structure" if "structure" not in seen else "a dead module"
-                raise ModquadError(
-                    f"no {what} reported within {timeout} s on {structure_topic} / {states_topic}"
-                )
+                if "structure" not in seen:
+                    missing = f"no flight structure on {structure_topic}"
+                else:
+                    missing = f"no dead module on {states_topic}"
+                raise ModquadError(f"{missing} within {timeout:g} s")
             executor.spin_once(timeout_sec=min(remaining, 0.1))
         structure = structure_from_msg(seen["structure"][1])
         return structure, dead_module_ids(structure, seen["health"], ModuleStateArray.DEAD)

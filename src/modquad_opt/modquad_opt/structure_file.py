@@ -28,11 +28,17 @@ from modquad_common.bounded_reader import (
     display_path,
     load_json,
     load_yaml,
+    MAX_INVENTORY_FILE_BYTES,
     MAX_STRUCTURE_FILE_BYTES,
     read_text,
 )
-from modquad_common.errors import ModquadError, StructureError
-from modquad_common.inventory import module_to_dict, modules_from_dicts
+from modquad_common.errors import InventoryFileError, ModquadError, StructureError
+from modquad_common.inventory import (
+    inventory_from_document,
+    Module,
+    module_to_dict,
+    modules_from_dicts,
+)
 from modquad_common.limits import check_lambda, check_module_size
 from modquad_common.structure import FlightStructure
 
@@ -79,17 +85,44 @@ def result_document(result: PlanResult) -> dict[str, Any]:
     }
 
 
-def is_structure_file(path: Path) -> bool:
-    """True when ``path`` is a readable JSON/YAML mapping with an ``aim`` (a structure file, not
-    an inventory); anything else (missing, unreadable, not YAML) is False, never an error.
+def _read_document(path: Path, max_bytes: int) -> Any:
+    """The parsed JSON (``.json``) or YAML document of ``path``, read within the bounds of
+    :mod:`modquad_common.bounded_reader` (regular file, ``max_bytes``, nesting, aliases, digits).
     """
-    if not path.is_file():
-        return False
-    try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))  # JSON is YAML too
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return False
-    return isinstance(document, dict) and "aim" in document
+    shown = display_path(path)
+    text = read_text(path, StructureFileError, max_bytes)
+    if _format(path) == "json":
+        return load_json(text, shown, StructureFileError)
+    return load_yaml(text, shown, StructureFileError)
+
+
+def load_structure_or_inventory(
+    path: str | Path,
+) -> tuple[FlightStructure | None, tuple[Module, ...] | None, dict[str, Any]]:
+    """A flyable file: a structure file (a mapping with ``aim``) or an inventory, read once.
+
+    Returns ``(structure, None, document)`` for a structure file and ``(None, modules,
+    document)`` for an inventory. The file is read and parsed once, within the structure-file
+    bounds (:data:`MAX_STRUCTURE_FILE_BYTES`); a document without ``aim`` must also fit the
+    inventory bound (:data:`~modquad_common.bounded_reader.MAX_INVENTORY_FILE_BYTES`). Raises
+    :class:`StructureFileError` or an inventory error with the reason.
+    """
+    path = Path(path)
+    shown = display_path(path)
+    if path.suffix.lower() not in (".json", ".yaml", ".yml"):
+        raise StructureFileError(
+            f"{shown}: a structure file or inventory ends in .json, .yaml or .yml"
+        )
+    document = _read_document(path, MAX_STRUCTURE_FILE_BYTES)
+    if isinstance(document, dict) and "aim" in document:
+        return structure_from_document(document, shown), None, document
+    if path.stat().st_size > MAX_INVENTORY_FILE_BYTES:
+        raise InventoryFileError(
+            f"{shown} is no structure file (no 'aim') and larger than the inventory limit of "
+            f"{MAX_INVENTORY_FILE_BYTES} bytes"
+        )
+    modules = inventory_from_document(document, shown)
+    return None, modules, document if isinstance(document, dict) else {}
 
 
 def _format(path: Path) -> str:
@@ -140,8 +173,10 @@ def _aim_array(aim: Any, n: int) -> np.ndarray:
         raise StructureFileError(
             f"aim must be an n x 4 list of module numbers for the {n} modules"
         )
-    if not all(isinstance(j, int) and not isinstance(j, bool) for row in aim for j in row):
-        raise StructureFileError("aim entries must be integers (0 = free face, else 1..n)")
+    if not all(
+        isinstance(j, int) and not isinstance(j, bool) and 0 <= j <= n for row in aim for j in row
+    ):  # checked before numpy: an entry of 10**30 is refused here, not by an OverflowError
+        raise StructureFileError(f"aim entries must be integers 0 (free face) .. {n} (module)")
     return np.asarray(aim, dtype=np.int64)
 
 
@@ -149,18 +184,19 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
     """Read a structure file written by :func:`save_result` (or by hand: ``modules``, ``aim`` and
     ``module_size`` are required; ``lambda1``/``lambda2``, when present, must be finite and >= 0).
     The AIM is decoded and, when the file has ``positions``, they must agree with it to
-    :data:`POSITION_TOLERANCE` m. The file is read within the bounds of :mod:`.files`
-    (:data:`~.files.MAX_STRUCTURE_FILE_BYTES`, nesting, aliases). Returns the structure and the
-    whole document.
+    :data:`POSITION_TOLERANCE` m. The file is read within the bounds of
+    :mod:`modquad_common.bounded_reader` (:data:`MAX_STRUCTURE_FILE_BYTES`, regular file,
+    nesting, aliases, integer digits). Returns the structure and the whole document.
     """
     path = Path(path)
-    kind = _format(path)
-    shown = display_path(path)
-    text = read_text(path, StructureFileError, MAX_STRUCTURE_FILE_BYTES)
-    if kind == "json":
-        document = load_json(text, shown, StructureFileError)
-    else:
-        document = load_yaml(text, shown, StructureFileError)
+    document = _read_document(path, MAX_STRUCTURE_FILE_BYTES)
+    return structure_from_document(document, display_path(path)), document
+
+
+def structure_from_document(document: Any, shown: str) -> FlightStructure:
+    """The structure of a parsed structure-file document (see :func:`load_structure_file`);
+    ``shown`` names the file in errors.
+    """
     if not isinstance(document, dict):
         raise StructureFileError(f"{shown}: expected a mapping")
     missing = [key for key in ("modules", "aim", "module_size") if key not in document]
@@ -177,14 +213,19 @@ def load_structure_file(path: str | Path) -> tuple[FlightStructure, dict[str, An
         default = 0.0 if key == "lambda3" else 1.0
         check_lambda(document.get(key, default), f"{shown}: {key}", StructureFileError)
     if "positions" in document:
-        try:
-            positions = np.asarray(document["positions"], dtype=np.float64)
-        except (TypeError, ValueError, OverflowError):
-            raise StructureFileError(
-                f"{shown}: positions must be an n x 3 list of numbers"
-            ) from None
+        rows = document["positions"]
+        if not (
+            isinstance(rows, list)
+            and len(rows) == structure.n
+            and all(isinstance(row, list) and len(row) == 3 for row in rows)
+            and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for row in rows for v in row
+            )
+        ):
+            raise StructureFileError(f"{shown}: positions must be an n x 3 list of numbers")
+        positions = np.asarray(rows, dtype=np.float64)
         if positions.shape != structure.positions.shape or not np.allclose(
             positions, structure.positions, atol=POSITION_TOLERANCE
         ):
             raise StructureFileError(f"{shown}: positions do not match the AIM")
-    return structure, document
+    return structure

@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_common.health import Health
+from modquad_common.limits import quote
 
 from .errors import SimulationError
 
@@ -73,21 +74,21 @@ class ModuleFault:
 
     def __post_init__(self) -> None:
         if not isinstance(self.module_id, str) or not self.module_id.strip():
-            raise FaultError(f"a fault needs a module id (Module.id), got {self.module_id!r}")
+            raise FaultError(f"a fault needs a module id (Module.id), got {quote(self.module_id)}")
         if self.kind not in FAULT_KINDS:
             raise FaultError(
-                f"fault kind must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}"
+                f"fault kind must be one of {', '.join(FAULT_KINDS)}, got {quote(self.kind)}"
             )
         time, factor = float(self.time), float(self.factor)
         if not (math.isfinite(time) and 0.0 <= time <= MAX_FAULT_TIME):
             raise FaultError(
                 f"fault time must be a finite sim time >= 0 s and <= MAX_FAULT_TIME = "
-                f"{MAX_FAULT_TIME:g} s after the flight start, got {self.time!r}"
+                f"{MAX_FAULT_TIME:g} s after the flight start, got {quote(self.time)}"
             )
         if self.kind == "weak" and not (math.isfinite(factor) and 0.0 <= factor < 1.0):
-            raise FaultError(f"a weak fault needs a factor in [0, 1), got {self.factor!r}")
+            raise FaultError(f"a weak fault needs a factor in [0, 1), got {quote(self.factor)}")
         if self.kind != "weak" and factor != 0.0:
-            raise FaultError(f"a {self.kind} fault takes no factor, got {self.factor!r}")
+            raise FaultError(f"a {self.kind} fault takes no factor, got {quote(self.factor)}")
         object.__setattr__(self, "time", time)
         object.__setattr__(self, "factor", factor)
 
@@ -110,24 +111,24 @@ def parse_fault(text: str) -> ModuleFault:
     parts = [part.strip() for part in str(text).split(":")]
     if len(parts) not in (3, 4):
         raise FaultError(
-            f"fault {text!r} must read id:time:kind[:factor], "
+            f"fault {quote(text)} must read id:time:kind[:factor], "
             "e.g. m03:5.0:dead or m07:2.5:weak:0.4"
         )
     module_id, time_text, kind = parts[:3]
     if kind == "weak" and len(parts) != 4:
         raise FaultError(
-            f"fault {text!r}: a weak fault needs a factor in [0, 1), "
+            f"fault {quote(text)}: a weak fault needs a factor in [0, 1), "
             f"e.g. {module_id}:{time_text}:weak:0.5"
         )
     try:
         time = float(time_text)
         factor = float(parts[3]) if len(parts) == 4 else 0.0
     except ValueError:
-        raise FaultError(f"fault {text!r}: time and factor must be numbers") from None
+        raise FaultError(f"fault {quote(text)}: time and factor must be numbers") from None
     try:
         return ModuleFault(module_id, time, kind, factor)
     except FaultError as error:
-        raise FaultError(f"fault {text!r}: {error}") from None
+        raise FaultError(f"fault {quote(text)}: {error}") from None
 
 
 def parse_faults(texts: Sequence[str]) -> tuple[ModuleFault, ...]:

@@ -37,6 +37,7 @@ import numpy.typing as npt
 from modquad_common.body_state import make_state
 from modquad_common.geometry import GRAVITY, module_forces, wrap_angle, yaw_quaternion
 from modquad_common.health import Health
+from modquad_common.limits import quote
 from modquad_common.structure import FlightStructure
 
 from .actuators import ActuatorParams, command_error, lag_response, saturate_command, THRUST
@@ -574,7 +575,7 @@ class Simulator:
         if index is None:
             known = ", ".join(list(self.module_index)[:12])
             raise FaultError(
-                f"no module {fault.module_id!r} in the flown structure (modules: {known})"
+                f"no module {quote(fault.module_id)} in the flown structure (modules: {known})"
             )
         if self._fault_ns(fault) < self.time_ns - self.config.step_ns // 2:
             raise FaultError(
@@ -582,7 +583,7 @@ class Simulator:
                 f"(now {self.flight_time:.6g} s)"
             )
         if self._health[index] == Health.DEAD:
-            raise FaultError(f"module {fault.module_id!r} is dead already")
+            raise FaultError(f"module {quote(fault.module_id)} is dead already")
         self._schedule(fault)
         self._apply_due_faults()
 

@@ -43,6 +43,8 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from modquad_common.errors import ModquadError
+from modquad_common.inventory import check_module_id
+from modquad_common.limits import quote
 from modquad_common.rates import physics_substeps
 from modquad_common.ros.callback_guard import GuardedNode
 from modquad_common.ros.node_main import spin_node
@@ -52,6 +54,7 @@ from modquad_common.ros.structure_msgs import structure_from_msg
 from modquad_common.ros.throttle import KeyedThrottle, WARN_PERIOD
 from modquad_common.stamps import (
     check_stamp_not_ahead,
+    NS_PER_S,
     DEFAULT_FUTURE_STAMP_TOLERANCE,
     FUTURE_STAMP_TOLERANCE_RANGE,
     FutureStampError,
@@ -501,20 +504,20 @@ class SimulatorNode(GuardedNode):
             StructureBody.from_structure(structure)
         except ModquadError as error:
             self.structure_warnings(
-                msg.structure_id, f"rejected /flight_structure {msg.structure_id!r}: {error}"
+                msg.structure_id, f"rejected /flight_structure {quote(msg.structure_id)}: {error}"
             )
             return
         if self.sim is not None and self.commanded:
             self.pending = (msg.structure_id, structure)
             self.get_logger().info(
-                f"structure {msg.structure_id!r} ({structure.n} modules) takes effect on reset"
+                f"structure {quote(msg.structure_id)} ({structure.n} modules) takes effect on reset"
             )
             return
         try:
             self._load(msg.structure_id, structure)
         except ModquadError as error:
             self.structure_warnings(
-                msg.structure_id, f"cannot fly /flight_structure {msg.structure_id!r}: {error}"
+                msg.structure_id, f"cannot fly /flight_structure {quote(msg.structure_id)}: {error}"
             )
 
     def _on_command(self, msg: ModuleCommandArray) -> None:
@@ -578,11 +581,11 @@ class SimulatorNode(GuardedNode):
         except ModquadError as error:  # checked at receipt already; a reset must answer anyway
             self.pending = None
             response.success = False
-            response.message = f"cannot fly structure {structure_id!r}: {error}"
+            response.message = f"cannot fly structure {quote(structure_id)}: {error}"
             return response
         response.success = True
         response.message = (
-            f"reset to the initial pose with structure {structure_id!r} "
+            f"reset to the initial pose with structure {quote(structure_id)} "
             f"at t = {self.sim.time:.3f} s"
         )
         return response
@@ -593,26 +596,34 @@ class SimulatorNode(GuardedNode):
         response.success, response.message = False, ""
         sim = self.sim
         try:
+            # Every field is checked (and only quoted, bounded) before the simulator is touched.
             if sim is None:
                 raise FaultError("no structure received yet on /flight_structure")
+            try:
+                check_module_id(request.module_id)
+            except ModquadError as error:
+                raise FaultError(str(error)) from None
             if request.kind not in FAULT_KINDS:
                 kinds = ", ".join(FAULT_KINDS)
-                raise FaultError(f"kind must be one of {kinds}, got {request.kind!r}")
+                raise FaultError(f"kind must be one of {kinds}, got {quote(request.kind)}")
             if not (math.isfinite(request.at_time) and request.at_time <= MAX_FAULT_TIME):
                 raise FaultError(
-                    f"at_time must be a finite sim time <= {MAX_FAULT_TIME:g} s "
+                    f"at_time must be a finite sim time <= MAX_FAULT_TIME = {MAX_FAULT_TIME:g} s "
                     f"(negative = now), got {request.at_time}"
                 )
             if request.at_time < 0.0:
                 flight_time = sim.flight_time
             else:
-                flight_time = (round(request.at_time * 1e9) - sim.flight_start_ns) * 1e-9
-                if flight_time < 0.0 or round(request.at_time * 1e9) < sim.time_ns:
+                at_ns = round(request.at_time * 1e9)
+                if at_ns < sim.time_ns:
                     raise FaultError(
                         f"at_time {request.at_time:.6g} s is in the past "
                         f"(sim time {sim.time:.6g} s); "
                         "a negative at_time means now"
                     )
+                # integer ns, then one correctly rounded division: at_time = MAX_FAULT_TIME
+                # (the documented maximum) stays <= MAX_FAULT_TIME after the flight start
+                flight_time = (at_ns - sim.flight_start_ns) / NS_PER_S
             factor = float(request.factor) if request.kind == "weak" else 0.0
             fault = ModuleFault(request.module_id, flight_time, request.kind, factor)
             sim.inject_fault(fault)
@@ -625,7 +636,7 @@ class SimulatorNode(GuardedNode):
         when = "struck" if request.at_time < 0.0 else "scheduled"
         # exact ns in the text: a client can match it with the /module_states stamps
         response.message = (
-            f"{fault.kind} fault of module {fault.module_id!r} {when} "
+            f"{fault.kind} fault of module {quote(fault.module_id)} {when} "
             f"at sim time {strike_ns * 1e-9:.9f} s"
         )
         self._log_faults()
@@ -649,14 +660,14 @@ class SimulatorNode(GuardedNode):
         for fault in self.sim.unmatched_faults:
             self.get_logger().warning(
                 f"scripted fault {fault.describe()} skipped: "
-                f"no module {fault.module_id!r} in {structure_id!r}"
+                f"no module {quote(fault.module_id)} in {quote(structure_id)}"
             )
         self._log_faults()
         self.structure_id, self.pending = structure_id, None
         self.commanded = self.diverged = False
         self.marker_pub.publish(clear_markers_msg(self.settings.world_frame))
         self.get_logger().info(
-            f"flying structure {structure_id!r} "
+            f"flying structure {quote(structure_id)} "
             f"({structure.n} modules, {structure.total_mass:.2f} kg)"
         )
         self._publish()

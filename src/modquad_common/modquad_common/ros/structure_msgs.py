@@ -12,7 +12,6 @@ and hands them to :func:`flight_structure_msg`.
 from __future__ import annotations
 
 from collections.abc import Sequence
-import math
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
@@ -20,6 +19,7 @@ import numpy as np
 
 from modquad_common.errors import InvalidModuleError, StructureError
 from modquad_common.inventory import check_module_count, make_module, Module, validate_modules
+from modquad_common.limits import check_module_size
 from modquad_common.structure import FlightStructure
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import Module as ModuleMsg
@@ -121,9 +121,14 @@ def structure_from_msg(msg: FlightStructureMsg) -> FlightStructure:
     """Rebuild the core structure of a FlightStructure message from its modules, AIM and size.
 
     The positions of the message must agree with those decoded from the AIM to
-    :data:`POSITION_TOLERANCE` m. Raises a ModquadError subclass: invalid modules, an AIM of the
-    wrong length or not a valid tree (:class:`StructureMessageError`, AsymmetricLinkError, ...).
+    :data:`POSITION_TOLERANCE` m, and ``module_size`` must lie in the named range of
+    :func:`~modquad_common.limits.check_module_size` (checked first). Raises a ModquadError
+    subclass: a module size out of range, invalid modules, an AIM of the wrong length or not a
+    valid tree (:class:`StructureMessageError`, AsymmetricLinkError, ...).
     """
+    # The size first: a structure of 100 m or 1e-300 m modules is refused by its range, not by
+    # what the fitness or the position check makes of it later.
+    module_size = check_module_size(msg.module_size, "module_size", StructureMessageError)
     modules = modules_from_msgs(msg.modules)
     n = len(modules)
     aim = np.asarray(msg.aim, dtype=np.int64)
@@ -131,11 +136,7 @@ def structure_from_msg(msg: FlightStructureMsg) -> FlightStructure:
         raise StructureMessageError(
             f"the AIM has {aim.size} entries; {n} modules need 4 n = {4 * n}"
         )
-    if not (math.isfinite(msg.module_size) and msg.module_size > 0):
-        raise StructureMessageError(
-            f"module_size must be a finite length > 0 m, got {msg.module_size}"
-        )
-    structure = FlightStructure.from_aim(modules, aim.reshape(n, 4), float(msg.module_size))
+    structure = FlightStructure.from_aim(modules, aim.reshape(n, 4), module_size)
     if len(msg.positions) != n:
         raise StructureMessageError(f"{len(msg.positions)} positions for {n} modules")
     positions = np.array([(p.x, p.y, p.z) for p in msg.positions], dtype=np.float64)

@@ -15,6 +15,7 @@ import numpy as np
 
 from modquad_common.structure import FlightStructure
 from modquad_opt.planner import plan_result_for, PlannerSettings, PlanResult
+from modquad_opt.replan_settings import REPLAN_METHOD
 
 from .replan import FrontPoint, Reconfiguration
 
@@ -31,7 +32,7 @@ def plan_result(result: Reconfiguration, settings: PlannerSettings, seed: int) -
     structure = FlightStructure(result.modules, result.chosen.cells, current.module_size)
     used = dataclasses.replace(
         settings,
-        method="reconfigure",
+        method=REPLAN_METHOD,
         module_size=current.module_size,
         lambda1=result.settings.lambda1,
         lambda2=result.settings.lambda2,

@@ -55,7 +55,7 @@ from modquad_common.bounded_reader import (
     display_path,
     PACKAGE_PREFIX,
 )
-from modquad_common.errors import ModquadError
+from modquad_common.errors import ModquadError, StructureError
 from modquad_common.limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE
 from modquad_common.module_model import DEFAULT_MODULE_SIZE
 from modquad_common.ros.callback_guard import GuardedNode, short_reason
@@ -73,6 +73,7 @@ from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_
 from modquad_opt.planner import plan, PlannerSettings, SEED_BOUND
 from modquad_opt.reconfigure.replan import reconfigure, ReconfigureSettings
 from modquad_opt.reconfigure.report import plan_result
+from modquad_opt.replan_settings import check_replan_lambda3, check_replan_method, replan_note
 from modquad_opt.search.optimizer import Progress, StopReason
 from modquad_opt.search.registry import check_method, METHODS
 from modquad_opt.structure_file import load_structure_file, StructureFileError
@@ -88,6 +89,12 @@ BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has
 EXHAUSTIVE_TIME_LIMIT = 60.0
 #: Where structure_file may point (parameter structure_dirs): the package's share and the cwd.
 DEFAULT_STRUCTURE_DIRS = [f"{PACKAGE_PREFIX}modquad_opt", "."]
+#: The request sources of srv/PlanStructure (scratch, given, last published).
+SOURCES = (
+    PlanStructure.Request.SOURCE_SCRATCH,
+    PlanStructure.Request.SOURCE_GIVEN,
+    PlanStructure.Request.SOURCE_LAST_PUBLISHED,
+)
 #: Least time between two identical "busy" warnings in the log, s.
 BUSY_LOG_PERIOD = 1.0
 
@@ -309,17 +316,28 @@ class PlannerNode(GuardedNode):
             hover_constraint=bool(values["hover_constraint"]),
         )
 
-    def _request_settings(self, request) -> PlannerSettings:
-        """Node settings with the request's overrides (sentinels of srv/PlanStructure)."""
+    def _request_settings(self, request, replan: bool = False) -> PlannerSettings:
+        """Node settings with the request's overrides (sentinels of srv/PlanStructure). For a
+        re-plan (``replan``) the method must be "" or "reconfigure" and lambda3 (the request's,
+        else the node's parameter) 0: the re-planner has neither another method nor a
+        hover-energy term, so asking for them is refused, never ignored.
+        """
         settings = self._settings()
-        if request.method:
+        if replan:
+            check_replan_method(request.method, "method")
+            if request.lambda3 < 0:  # the node's lambda3 parameter, which may not be 0
+                check_replan_lambda3(settings.lambda3, "the node's lambda3 parameter")
+            else:
+                check_replan_lambda3(request.lambda3, "lambda3")
+            settings = replace(settings, lambda3=0.0)
+        elif request.method:
             check_method(request.method)
             settings = replace(settings, method=request.method)
         if request.seed >= 0:
             settings = replace(settings, seed=int(request.seed))
         if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
             settings = replace(settings, time_limit=float(request.time_limit))
-        if not (request.lambda3 < 0):  # negative = the node's lambda3; NaN/inf rejected below
+        if not replan and not (request.lambda3 < 0):  # negative = the node's; NaN/inf below
             settings = replace(settings, lambda3=float(request.lambda3))
         settings = settings.validated()
         exhaustive_limit = float(self.get_parameter("exhaustive_time_limit").value)
@@ -401,15 +419,20 @@ class PlannerNode(GuardedNode):
             return reply, None
         try:
             try:
+                if request.source not in SOURCES:
+                    raise SettingsError(
+                        f"unknown source {request.source}: 0 scratch, 1 given, 2 last published"
+                    )
+                replanning = request.source != PlanStructure.Request.SOURCE_SCRATCH
                 modules = modules_from_msgs(request.modules)
-                settings = self._request_settings(request)
+                settings = self._request_settings(request, replan=replanning)
                 self.get_logger().info(
                     f"planning {len(modules)} modules with {settings.method} (seed "
                     f"{settings.seed}, "
                     f"time limit {settings.time_limit} s)"
                 )
                 replan = None
-                if request.source == PlanStructure.Request.SOURCE_SCRATCH:
+                if not replanning:
                     result = plan(
                         modules,
                         settings,
@@ -440,6 +463,7 @@ class PlannerNode(GuardedNode):
         )
         if replan is not None:
             conversions.fill_replan_reply(reply, replan)
+            reply.message = replan_note(result.settings.lambda1, result.settings.lambda2)
         else:
             reply.moves = -1
         if self._shutting_down.is_set():
@@ -465,18 +489,17 @@ class PlannerNode(GuardedNode):
     def _replan(self, request, modules, settings: PlannerSettings):
         """Re-plan from the given or the last published structure (request.source)."""
         if request.source == PlanStructure.Request.SOURCE_GIVEN:
-            current = structure_from_msg(request.current_structure)
-        elif request.source == PlanStructure.Request.SOURCE_LAST_PUBLISHED:
+            try:  # every field, module_size in its named range included, before any planning
+                current = structure_from_msg(request.current_structure)
+            except ModquadError as error:
+                raise StructureError(f"current_structure: {error}") from None
+        else:
             with self._publish_lock:
                 current = self._last_published
             if current is None:
                 raise ModquadError(
                     "source is the last published structure, but none was published yet"
                 )
-        else:
-            raise SettingsError(
-                f"unknown source {request.source}: 0 scratch, 1 given, 2 last published"
-            )
         seed = settings.seed
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % SEED_BOUND)
