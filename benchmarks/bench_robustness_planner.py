@@ -3,6 +3,7 @@ of concurrent /plan_structure clients.
 
     python benchmarks/bench_robustness_planner.py sweep [--seeds 1000] [--sizes 3 4 5]
     python benchmarks/bench_robustness_planner.py burst [--clients 50] [--runs 3]
+        [--queues both|deep|default] [--protocols plain primed]
 
 ``sweep``: for every n and seed, modules drawn by ``module_model.random_inventory(n,
 default_rng(seed), 0.4)`` (masses U(1, 5.5) kg) are planned with the default method and that
@@ -15,9 +16,12 @@ the exhaustive optimum, and the median plan time.
 ROS_DOMAIN_ID from the environment, LOCALHOST discovery), then ``--clients`` client processes
 that each discover the service, wait at a common start signal and send one request at the same
 instant. Each request is answered (planned), refused as busy, or lost (no answer within
-``--timeout`` s). Run once with the clients on PLAN_SERVICE_QOS (depth 256, what modquad-plan
---service uses) and once on rclpy's default service QoS (depth 10), ``--runs`` times each;
-prints per-run counts and medians.
+``--timeout`` s). Run with the clients on PLAN_SERVICE_QOS (depth 256, what modquad-plan
+--service uses) and on rclpy's default service QoS (depth 10) (``--queues``), each client calling
+once right after ``wait_for_service`` (``plain``) or first waiting for the answer to a probe
+(``primed``: :func:`modquad_common.ros.service_client.wait_for_response_path`), ``--runs`` times
+each; prints per-run counts, the answers the node's rmw dropped (counted in its log: rclpy's
+"failed to send response" warning, shown for every drop), and the totals.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -86,8 +91,12 @@ _WORKER = "worker"
 DISCOVERY_TIMEOUT = 300.0
 
 
-def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: int) -> None:
-    """One client process: discover, say ready, wait for the go file, call once, report."""
+def worker(
+    service: str, go_file: str, deep_queue: bool, timeout: float, index: int, primed: bool
+) -> None:
+    """One client process: discover, (``primed``: get one answer to a probe first), say ready,
+    wait for the go file, call once, report.
+    """
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import qos_profile_services_default
@@ -97,8 +106,14 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
     from modquad_common.ros.structure_msgs import modules_to_msgs
     from modquad_msgs.srv import PlanStructure
 
+    started = time.monotonic()
+
+    def phase(name: str) -> None:  # on stderr (a file per client with --log-dir)
+        print(f"{time.monotonic() - started:8.2f} s {name}", file=sys.stderr, flush=True)
+
     rclpy.init()
     node = Node(f"burst_client_{os.getpid()}")
+    phase("node created")
     qos = PLAN_SERVICE_QOS if deep_queue else qos_profile_services_default
     client = node.create_client(PlanStructure, service, qos_profile=qos)
     request = PlanStructure.Request(
@@ -109,13 +124,30 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
     )
     if not client.wait_for_service(timeout_sec=DISCOVERY_TIMEOUT):
         print(json.dumps({"outcome": "no service"}), flush=True)
-        return
+        os._exit(0)  # rclpy teardown with 50 peers can deadlock in Fast DDS: skip it
+    phase("service found")
+    probes = 0
+    if primed:
+        from rclpy.executors import SingleThreadedExecutor
+
+        from modquad_common.ros.service_client import wait_for_response_path
+
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        probes = wait_for_response_path(
+            client, PlanStructure.Request(), executor, time.monotonic() + DISCOVERY_TIMEOUT
+        )
+        if not probes:
+            print(json.dumps({"outcome": "no probe answer"}), flush=True)
+            os._exit(0)
+        phase(f"probe answered after {probes} probe(s)")
     print("ready", flush=True)
     give_up = time.monotonic() + DISCOVERY_TIMEOUT
     while not os.path.exists(go_file):
         if time.monotonic() > give_up:  # the parent is gone
-            return
+            os._exit(0)
         time.sleep(0.001)
+    phase("go")
     future = client.call_async(request)
     deadline = time.monotonic() + timeout
     while not future.done() and time.monotonic() < deadline:
@@ -128,11 +160,22 @@ def worker(service: str, go_file: str, deep_queue: bool, timeout: float, index: 
         outcome = "busy"
     else:
         outcome = "refused: " + future.result().message[:60]
-    print(json.dumps({"outcome": outcome}), flush=True)
+    phase(outcome)
+    print(json.dumps({"outcome": outcome, "probes": probes}), flush=True)
     os._exit(0)  # the report is out; skip rclpy teardown (it can stall with 50 peers)
 
 
-def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> Counter[str]:
+def burst_run(
+    service: str,
+    clients: int,
+    deep_queue: bool,
+    timeout: float,
+    primed: bool,
+    log_dir: Path | None = None,
+) -> tuple[Counter[str], int]:
+    """(outcomes, probes sent beyond one per client) of one burst (each client's phases with
+    their times in ``log_dir``/client_K.log when given).
+    """
     with tempfile.TemporaryDirectory() as scratch:
         go_file = os.path.join(scratch, "go")
         processes = [
@@ -146,37 +189,58 @@ def burst_run(service: str, clients: int, deep_queue: bool, timeout: float) -> C
                     str(int(deep_queue)),
                     str(timeout),
                     str(k),
+                    str(int(primed)),
                 ],
                 stdout=subprocess.PIPE,
-                stderr=subprocess.DEVNULL,
+                stderr=open(log_dir / f"client_{k}.log", "w")  # noqa: SIM115 (child owns it)
+                if log_dir
+                else subprocess.DEVNULL,
                 text=True,
             )
             for k in range(clients)
         ]
+        lines: list[list[str]] = [[] for _ in processes]
+        ready = [threading.Event() for _ in processes]
+
+        def read(k: int) -> None:  # every line of client k; "ready" sets its event
+            for raw in processes[k].stdout:
+                line = raw.strip()
+                lines[k].append(line)
+                if line == "ready":
+                    ready[k].set()
+
+        readers = [threading.Thread(target=read, args=(k,), daemon=True) for k in range(clients)]
+        for reader in readers:
+            reader.start()
         try:
-            for process in processes:  # every client has discovered the service
-                # Fast DDS may log (e.g. a shared-memory port in use) on stdout: skip such lines.
-                line = process.stdout.readline().strip()
-                while line and line != "ready" and not line.startswith("{"):
-                    line = process.stdout.readline().strip()
-                if line != "ready":
-                    raise RuntimeError(f"a client did not start: {line[:200]!r}")
-            Path(go_file).touch()
+            # Fast DDS may log on stdout (e.g. a shared-memory port in use): only "ready" counts.
+            deadline = time.monotonic() + DISCOVERY_TIMEOUT
+            for event in ready:
+                event.wait(max(0.0, deadline - time.monotonic()))
             outcomes: Counter[str] = Counter()
-            for process in processes:
+            for k, process in enumerate(processes):
+                if not ready[k].is_set():  # never discovered the service: sent nothing
+                    process.kill()
+                    outcomes["did not start"] += 1
+            Path(go_file).touch()
+            extra_probes = 0
+            for k, process in enumerate(processes):
+                if not ready[k].is_set():
+                    continue
                 try:
-                    out, _ = process.communicate(timeout=timeout + 60)
+                    process.wait(timeout=timeout + 60)
                 except subprocess.TimeoutExpired:  # hung after its answer (or without one)
                     process.kill()
-                    out, _ = process.communicate()
-                reports = [x for x in out.splitlines() if x.startswith("{")]
-                outcomes[json.loads(reports[-1])["outcome"] if reports else "lost"] += 1
+                readers[k].join(timeout=10)
+                reports = [json.loads(x) for x in lines[k] if x.startswith("{")]
+                outcomes[reports[-1]["outcome"] if reports else "lost"] += 1
+                extra_probes += max(0, reports[-1].get("probes", 0) - 1) if reports else 0
         finally:
             for process in processes:  # rclpy handles SIGTERM: kill what is left
                 if process.poll() is None:
                     process.kill()
                     process.wait()
-    return outcomes
+    return outcomes, extra_probes
 
 
 def planner_executable() -> Path:
@@ -190,11 +254,25 @@ def planner_executable() -> Path:
     )
 
 
-def burst(clients: int, runs: int, timeout: float) -> None:
+#: What the planner node's log says when rmw_fastrtps drops an answer (rclpy's RuntimeWarning
+#: "failed to send response (timeout): client will not receive response"; printed for every
+#: drop with PYTHONWARNINGS=always::RuntimeWarning).
+DROPPED_ANSWER = "failed to send response"
+
+
+def burst(
+    clients: int,
+    runs: int,
+    timeout: float,
+    queues: str,
+    protocols: list[str],
+    log_dir: Path | None = None,
+) -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     domain = os.environ.setdefault("ROS_DOMAIN_ID", "22")
     service = "/plan_burst_bench"
     log = tempfile.NamedTemporaryFile("w+", suffix=".log")
+    node_env = dict(os.environ, PYTHONWARNINGS="always::RuntimeWarning", PYTHONUNBUFFERED="1")
     node = subprocess.Popen(
         [
             str(planner_executable()),
@@ -210,37 +288,57 @@ def burst(clients: int, runs: int, timeout: float) -> None:
         ],
         stdout=log,
         stderr=subprocess.STDOUT,
+        env=node_env,
     )
     try:
         deadline = time.monotonic() + 60.0
         while "ready" not in Path(log.name).read_text() and time.monotonic() < deadline:
             time.sleep(0.1)
+        start = time.monotonic()
         print(
             f"burst of {clients} client processes at one instant (ROS_DOMAIN_ID={domain}, case1 "
-            f"requests, answer timeout {timeout:g} s; machine shared with other jobs)"
+            f"requests, answer timeout {timeout:g} s; machine shared with other jobs; 1-min load "
+            f"{os.getloadavg()[0]:.1f})"
         )
-        for deep_queue in (True, False):
-            label = (
-                "clients on PLAN_SERVICE_QOS (depth 256)"
-                if deep_queue
-                else "clients on rclpy default (depth 10)"
-            )
-            per_run = [burst_run(service, clients, deep_queue, timeout) for _ in range(runs)]
-            for k, outcomes in enumerate(per_run):
-                print(f"  {label}, run {k + 1}: {dict(sorted(outcomes.items()))}")
-            keys = ("planned", "busy", "lost")
-            medians = {key: statistics.median(o.get(key, 0) for o in per_run) for key in keys}
-            answered = medians["planned"] + medians["busy"]
-            print(
-                f"  {label}: median answered {answered:g} (planned {medians['planned']:g}, busy "
-                f"{medians['busy']:g}), refused otherwise / lost {medians['lost']:g} of {clients}"
-            )
+        depths = {"both": (True, False), "deep": (True,), "default": (False,)}[queues]
+        for primed in (p == "primed" for p in protocols):
+            for deep_queue in depths:
+                label = (
+                    "PLAN_SERVICE_QOS (depth 256)" if deep_queue else "rclpy default (depth 10)"
+                ) + (", primed (a probe answered first)" if primed else ", plain call")
+                per_run = []
+                for k in range(runs):
+                    before = Path(log.name).read_text().count(DROPPED_ANSWER)
+                    run_logs = None
+                    if log_dir is not None:
+                        run_logs = log_dir / f"{'primed' if primed else 'plain'}_run{k + 1}"
+                        run_logs.mkdir(parents=True, exist_ok=True)
+                    outcomes, extra = burst_run(
+                        service, clients, deep_queue, timeout, primed, run_logs
+                    )
+                    dropped = Path(log.name).read_text().count(DROPPED_ANSWER) - before
+                    per_run.append(outcomes)
+                    print(
+                        f"  {label}, run {k + 1}: {dict(sorted(outcomes.items()))}; answers the "
+                        f"node's rmw dropped: {dropped}; probes resent: {extra}",
+                        flush=True,
+                    )
+                keys = ("planned", "busy", "lost")
+                totals = {key: sum(o.get(key, 0) for o in per_run) for key in keys}
+                print(
+                    f"  {label}: {runs} runs x {clients} clients: lost {totals['lost']} in all "
+                    f"(runs with a loss: {sum(1 for o in per_run if o.get('lost', 0))}), "
+                    f"planned {totals['planned']}, busy {totals['busy']}",
+                    flush=True,
+                )
         if node.poll() is not None:
             print("  planner_node DIED during the burst")
-        # rmw_fastrtps drops an answer to a client whose response reader the node has not yet
-        # discovered (after waiting 100 ms); rclpy warns once per call site.
-        dropped = Path(log.name).read_text().count("failed to send response")
-        print(f"  planner_node log: 'failed to send response' warnings: {dropped} (shown once)")
+        usage = os.times()
+        print(
+            f"  wall {time.monotonic() - start:.0f} s, CPU of the clients "
+            f"{usage.children_user + usage.children_system:.0f} s, 1-min load "
+            f"{os.getloadavg()[0]:.1f}"
+        )
     finally:
         node.terminate()
         node.wait(timeout=20)
@@ -249,8 +347,8 @@ def burst(clients: int, runs: int, timeout: float) -> None:
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == _WORKER:
-        service, go_file, deep, timeout, index = sys.argv[2:7]
-        worker(service, go_file, deep == "1", float(timeout), int(index))
+        service, go_file, deep, timeout, index, primed = sys.argv[2:8]
+        worker(service, go_file, deep == "1", float(timeout), int(index), primed == "1")
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -261,11 +359,22 @@ def main() -> None:
     burst_parser.add_argument("--clients", type=int, default=50)
     burst_parser.add_argument("--runs", type=int, default=3)
     burst_parser.add_argument("--timeout", type=float, default=30.0)
+    burst_parser.add_argument(
+        "--queues", choices=("both", "deep", "default"), default="both", help="client QoS depth"
+    )
+    burst_parser.add_argument(
+        "--protocols",
+        nargs="+",
+        choices=("plain", "primed"),
+        default=["plain", "primed"],
+        help="plain: call once after wait_for_service; primed: first get an answer to a probe",
+    )
+    burst_parser.add_argument("--log-dir", type=Path, help="each client's phases, per run")
     args = parser.parse_args()
     if args.command == "sweep":
         sweep(args.sizes, args.seeds)
     else:
-        burst(args.clients, args.runs, args.timeout)
+        burst(args.clients, args.runs, args.timeout, args.queues, args.protocols, args.log_dir)
 
 
 if __name__ == "__main__":

@@ -617,8 +617,8 @@ def fuzz_inject(rng: np.random.Generator, count: int, work: Path) -> list[Outcom
             at_time = offset if mode in ("literal", "now-1") else now + offset
             if mode == "past" and now + offset < 0:
                 at_time = -1.0  # no past before the first reset: then "now"
-            time_ok = math.isnan(at_time) is False and (
-                at_time < 0 or (math.isfinite(at_time) and now <= at_time <= MAX_FAULT_TIME)
+            time_ok = math.isfinite(at_time) and (  # NaN and +-inf are refused
+                at_time < 0 or now <= at_time <= MAX_FAULT_TIME
             )
             if mode == "past" and at_time >= 0:
                 time_ok = False
@@ -1036,6 +1036,18 @@ def chunk_offsets(mcap: Path) -> list[tuple[int, int]]:
     return found
 
 
+def edited_metadata(text: str, path: Sequence[object], value: object) -> str:
+    """metadata.yaml ``text`` with the entry at ``path`` (below rosbag2_bagfile_information)
+    replaced by ``value``.
+    """
+    document = yaml.safe_load(text)
+    target = document["rosbag2_bagfile_information"]
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return yaml.safe_dump(document)
+
+
 def bag_cases(rng: np.random.Generator, work: Path) -> list[CommandCase]:
     folder = work / "bags"
     folder.mkdir()
@@ -1101,26 +1113,25 @@ def bag_cases(rng: np.random.Generator, work: Path) -> list[CommandCase]:
         ("nesting-5000", "[" * 5000 + "]" * 5000),
         ("empty", ""),
         ("binary", bytes(rng.integers(0, 256, 4096, dtype=np.uint8))),
-        ("version-99", metadata.replace("version: 9", "version: 99")),
-        ("outside-path", metadata.replace(f"- {mcap_name}", "- ../../../../etc/passwd")),
-        ("count-string", metadata.replace("message_count: 3000", "message_count: many", 1)),
+        ("version-99", edited_metadata(metadata, ["version"], 99)),
+        ("version-string", edited_metadata(metadata, ["version"], "9")),
+        ("outside-path", edited_metadata(metadata, ["relative_file_paths"], ["../../../etc/x"])),
+        ("count-string", edited_metadata(metadata, ["message_count"], "many")),
+        ("files-count-string", edited_metadata(metadata, ["files", 0, "message_count"], "x")),
+        ("topics-number", edited_metadata(metadata, ["topics_with_message_count"], 7)),
         (
-            "topics-number",
-            re.sub(
-                r"topics_with_message_count:(.|\n)*?compression_format",
-                "topics_with_message_count: 7\n  compression_format",
-                metadata,
+            "topic-name-list",
+            edited_metadata(
+                metadata, ["topics_with_message_count", 0, "topic_metadata", "name"], ["/a"]
             ),
         ),
+        ("duration-text", edited_metadata(metadata, ["duration"], "long")),
         (
             "5MB",
             "rosbag2_bagfile_information:\n  custom_data:\n"
             + "".join(f"    k{k}: {'v' * 40}\n" for k in range(110_000)),
         ),
-        (
-            "storage-unknown",
-            metadata.replace("storage_identifier: mcap", "storage_identifier: bogus"),
-        ),
+        ("storage-unknown", edited_metadata(metadata, ["storage_identifier"], "bogus")),
     ]
     for name, content in bad_metadata:
         for recover in (False, True):

@@ -164,7 +164,7 @@ def modules_from_dicts(entries: Iterable[object]) -> tuple[Module, ...]:
         if isinstance(module_id, int) and not isinstance(module_id, bool):
             # never turned into a string silently: YAML reads id 007 as 7 and 0x10 as 16
             raise InvalidModuleError(
-                f"modules[{index}]: module id must be a string (quote it, e.g. id: \"m1\"), "
+                f'modules[{index}]: module id must be a string (quote it, e.g. id: "m1"), '
                 f"got the integer {quote(module_id)}"
             )
         modules.append(

@@ -219,7 +219,9 @@ def structure_from_document(document: Any, shown: str) -> FlightStructure:
             and len(rows) == structure.n
             and all(isinstance(row, list) and len(row) == 3 for row in rows)
             and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for row in rows for v in row
+                isinstance(v, (int, float)) and not isinstance(v, bool)
+                for row in rows
+                for v in row
             )
         ):
             raise StructureFileError(f"{shown}: positions must be an n x 3 list of numbers")

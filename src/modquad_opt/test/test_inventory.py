@@ -124,6 +124,7 @@ def test_file_errors(tmp_path):
 def test_valid_module_values():
     (m,) = [Module("a", 2.0, (0.1, 0.1, 0.2), 50.0)]
     ok = modules_from_dicts(
-        [{"id": "7", "mass": 2, "inertia": [0.1, 0.1, 0.2], "max_thrust": 50}] + [entry(1), entry(2)]
+        [{"id": "7", "mass": 2, "inertia": [0.1, 0.1, 0.2], "max_thrust": 50}]
+        + [entry(1), entry(2)]
     )
     assert ok[0].id == "7" and ok[0].mass == 2.0 and m.inertia == (0.1, 0.1, 0.2)

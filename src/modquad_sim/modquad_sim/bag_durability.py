@@ -6,7 +6,8 @@ without footer, and loses the whole pending chunk (all of a recording shorter th
 :class:`DurableWriter` keeps rosbags' record layout and adds, for crash tolerance:
 
 * **bounded chunks**: a chunk is written out once it holds ``chunk_bytes`` (default
-  :data:`DEFAULT_CHUNK_BYTES`);
+  :data:`DEFAULT_CHUNK_BYTES`), with the CRC-32 of its records (rosbags writes none), so a
+  damaged chunk is detected by readers and dropped alone by :mod:`.bag_recovery`;
 * **sync**: :meth:`DurableWriter.sync` writes the pending chunk even if small and flushes the
   file to the kernel (what a SIGKILL cannot take back), then fsyncs it and rewrites
   ``metadata.yaml`` atomically (temporary file, fsync, rename, fsync of the directory: what a
@@ -25,8 +26,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import struct
 import threading
 from typing import cast, Literal
+import zlib
 
 from rosbags.interfaces import Connection, ConnectionExtRosbag2
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
@@ -44,10 +47,29 @@ METADATA_NAME = "metadata.yaml"
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: 5x faster
 
 
+#: Offset of the CRC field in a chunk record: opcode + length, then start, end, size (uint64).
+_CHUNK_CRC_OFFSET = 1 + 8 + 3 * 8
+_CRC = struct.Struct("<I")
+
+
 class BoundedChunkMcapWriter(McapWriter):
-    """rosbags' MCAP storage writer with a chunk bound of ``chunk_bytes`` and :meth:`sync`."""
+    """rosbags' MCAP storage writer with a chunk bound of ``chunk_bytes``, :meth:`sync`, and
+    chunk CRCs: rosbags writes CRC 0 ("none"), so corruption inside a chunk would be invisible
+    to readers and to recovery; here every chunk carries the CRC-32 of its records.
+    """
 
     chunk_bytes: int = DEFAULT_CHUNK_BYTES
+
+    def close_chunk(self) -> None:
+        """Rosbags' close_chunk, then the chunk's CRC-32 written into its header."""
+        with self.chunk.bio.getbuffer() as records:
+            crc = zlib.crc32(records)
+        start = self.bio.tell()
+        super().close_chunk()
+        end = self.bio.tell()
+        self.bio.seek(start + _CHUNK_CRC_OFFSET)
+        self.bio.write(_CRC.pack(crc))
+        self.bio.seek(end)
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         """Append one message to the pending chunk; write the chunk out once it is full."""

@@ -19,7 +19,8 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 import os
-from pathlib import Path
+from pathlib import Path, PurePath
+import stat
 from typing import Any, Literal
 
 import numpy as np
@@ -28,7 +29,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.base import Nodetype
 
+from modquad_common.bounded_reader import display_path, load_yaml, read_text
 from modquad_common.errors import ModquadError
+from modquad_common.limits import quote
 from modquad_common.stamps import duration_ns, NS_PER_S, stamp_ns
 
 FloatArray = npt.NDArray[np.float64]
@@ -161,18 +164,179 @@ class BagSummary:
         return next((t for t in self.topics if t.name == name), None)
 
 
+# ---------------------------------------------------------------------------------- files
+#: Largest metadata.yaml read, bytes (a bag of 100 topics has ~60 kB; rosbags parses it again
+#: with a pure-Python YAML loader, ~2 s per 100 kB on the shared machine).
+MAX_BAG_METADATA_BYTES = 256 * 1024
+#: Newest rosbag2 metadata version understood (Jazzy writes 9).
+MAX_BAG_VERSION = 9
+#: Storage plugins of the bags read here.
+BAG_STORAGES = ("mcap", "sqlite3")
+METADATA_FILE = "metadata.yaml"
+#: What every refusal of a damaged metadata.yaml adds.
+RECOVER_HINT = "modquad-inspect --recover rebuilds it from the MCAP"
+
+
+def open_regular_file(path: Path) -> int:
+    """A read-only descriptor of the regular file ``path``, opened without blocking (a FIFO or a
+    device cannot stall the caller) and checked with fstat; raises :class:`BagError`. The caller
+    closes it.
+    """
+    shown = display_path(path)
+    try:
+        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as failure:
+        raise BagError(f"{shown}: cannot open: {failure.strerror or failure}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+            raise BagError(f"{shown}: not a regular file (a FIFO, device or directory)")
+    except BaseException:
+        os.close(descriptor)
+        raise
+    return descriptor
+
+
+def check_regular_file(path: Path) -> int:
+    """The size in bytes of the regular file ``path`` (refused as in :func:`open_regular_file`)."""
+    descriptor = open_regular_file(path)
+    try:
+        return os.fstat(descriptor).st_size
+    finally:
+        os.close(descriptor)
+
+
+def _is_count(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def check_bag_metadata(document: object, bag: Path) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` of a parsed metadata.yaml, checked for everything a
+    reader uses (version 1..MAX_BAG_VERSION, a known storage, plain file names inside the bag,
+    the topic list, counts, times); raises :class:`BagError` naming the first problem.
+    """
+    shown = display_path(bag / METADATA_FILE)
+
+    def refuse(reason: str) -> BagError:
+        return BagError(f"{shown}: {reason}; {RECOVER_HINT}")
+
+    if not isinstance(document, dict) or not isinstance(
+        document.get("rosbag2_bagfile_information"), dict
+    ):
+        raise refuse("not a rosbag2 metadata document (no rosbag2_bagfile_information mapping)")
+    info = document["rosbag2_bagfile_information"]
+    version = info.get("version")
+    if not _is_count(version) or not 1 <= version <= MAX_BAG_VERSION:
+        raise refuse(f"version must be an integer 1..{MAX_BAG_VERSION}, got {quote(version)}")
+    if info.get("storage_identifier") not in BAG_STORAGES:
+        raise refuse(
+            f"storage_identifier must be one of {', '.join(BAG_STORAGES)}, got "
+            f"{quote(info.get('storage_identifier'))}"
+        )
+    files = info.get("relative_file_paths")
+    if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
+        raise refuse("relative_file_paths must be a non-empty list of file names")
+    for name in files:
+        relative = PurePath(name)
+        if relative.is_absolute() or ".." in relative.parts or not relative.name:
+            raise refuse(f"relative_file_paths names a file outside the bag: {quote(name)}")
+    if "message_count" in info and not _is_count(info["message_count"]):
+        raise refuse(f"message_count must be a count, got {quote(info['message_count'])}")
+    for key, inner in (("duration", "nanoseconds"), ("starting_time", "nanoseconds_since_epoch")):
+        value = info.get(key, {inner: 0})
+        if not isinstance(value, dict) or not isinstance(value.get(inner), int):
+            raise refuse(f"{key} must be a mapping with an integer {inner}")
+    topics = info.get("topics_with_message_count")
+    if not isinstance(topics, list):
+        raise refuse("topics_with_message_count must be a list")
+    for index, entry in enumerate(topics):
+        meta = entry.get("topic_metadata") if isinstance(entry, dict) else None
+        if not (
+            isinstance(meta, dict)
+            and all(isinstance(meta.get(k), str) for k in ("name", "type", "serialization_format"))
+            and _is_count(entry.get("message_count"))
+            and isinstance(meta.get("offered_qos_profiles", ""), (str, list))
+            and isinstance(meta.get("type_description_hash", ""), str)
+        ):
+            raise refuse(
+                f"topics_with_message_count[{index}] must hold topic_metadata (name, type, "
+                "serialization_format: strings) and a message_count"
+            )
+    entries = info.get("files", [])
+    if not isinstance(entries, list) or not all(
+        isinstance(e, dict)
+        and isinstance(e.get("path"), str)
+        and _is_count(e.get("message_count", 0))
+        and all(
+            isinstance(e.get(key, {inner: 0}), dict)
+            and isinstance(e.get(key, {inner: 0}).get(inner), int)
+            for key, inner in (
+                ("duration", "nanoseconds"),
+                ("starting_time", "nanoseconds_since_epoch"),
+            )
+        )
+        for e in entries
+    ):
+        raise refuse("files must be a list of mappings (path, message_count, times)")
+    for key in ("compression_format", "compression_mode"):
+        if not isinstance(info.get(key, ""), (str, type(None))):
+            raise refuse(f"{key} must be a string")
+    return info
+
+
+def read_bag_metadata(bag: Path) -> dict[str, Any]:
+    """The checked metadata of the bag directory ``bag``: metadata.yaml read as a regular file of
+    at most :data:`MAX_BAG_METADATA_BYTES` (non-blocking open, bounded YAML:
+    :mod:`modquad_common.bounded_reader`), then :func:`check_bag_metadata`. Raises
+    :class:`BagError` in one line for a missing, non-regular, oversized, non-YAML or damaged one.
+    """
+    path = bag / METADATA_FILE
+    if not os.path.lexists(path):
+        raise BagError(f"{display_path(bag)}: not a rosbag2 bag (no {METADATA_FILE})")
+    shown = display_path(path)
+    text = read_text(path, _MetadataError, MAX_BAG_METADATA_BYTES)
+    document = load_yaml(text, shown, _MetadataError)
+    return check_bag_metadata(document, bag)
+
+
+class _MetadataError(BagError):
+    """metadata.yaml cannot be read or parsed (a :class:`BagError`)."""
+
+    def __init__(self, message: str) -> None:
+        suffix = "" if RECOVER_HINT in message else f"; {RECOVER_HINT}"
+        super().__init__(message + suffix)
+
+
+def bag_files(bag: Path) -> list[Path]:
+    """The storage files of a bag: the path itself for one .mcap / .db3 file, else the files its
+    metadata.yaml lists (checked: :func:`read_bag_metadata`); each one a regular file.
+    """
+    if bag.is_dir():
+        info = read_bag_metadata(bag)
+        files = [bag / PurePath(name).name for name in info["relative_file_paths"]]
+    elif bag.suffix in (".mcap", ".db3"):
+        files = [bag]
+    else:
+        raise BagError(
+            f"{display_path(bag)}: not a rosbag2 bag (expected a bag directory, .mcap or .db3)"
+        )
+    for file in files:
+        if not os.path.lexists(file):
+            raise BagError(f"{display_path(file)}: listed in the bag but missing; {RECOVER_HINT}")
+        check_regular_file(file)
+    return files
+
+
 @contextmanager
 def open_bag(path: str | os.PathLike) -> Iterator[AnyReader]:
     """An open rosbags AnyReader of the rosbag2 bag at ``path`` (a bag directory or one .mcap /
-    .db3 file); raises :class:`BagError` when it is missing or not a readable bag.
+    .db3 file); raises :class:`BagError` in one line when it is missing or not a readable bag.
+    Nothing is handed to rosbags before :func:`bag_files` has checked the metadata (bounded,
+    non-blocking) and that every storage file is a regular file.
     """
     bag = Path(path)
-    if not bag.exists():
-        raise BagError(f"{bag}: no such file or directory")
-    if bag.is_dir() and not (bag / "metadata.yaml").is_file():
-        raise BagError(f"{bag}: not a rosbag2 bag (no metadata.yaml)")
-    if bag.is_file() and bag.suffix not in (".mcap", ".db3"):
-        raise BagError(f"{bag}: not a rosbag2 bag (expected a bag directory, .mcap or .db3)")
+    if not os.path.lexists(bag):
+        raise BagError(f"{display_path(bag)}: no such file or directory")
+    bag_files(bag)
     try:
         reader = AnyReader([bag])
         reader.open()

@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from modquad_common.health import Health
 from modquad_common.limits import quote
+from modquad_common.stamps import NS_PER_S
 
 from .errors import SimulationError
 
@@ -103,6 +104,30 @@ class ModuleFault:
         return f"{self.module_id} {self.kind}{detail} at t = {self.time:.3f} s"
 
 
+def flight_time_of(at_time: float, flight_start_ns: int, now_ns: int) -> float:
+    """The time after the flight start, s, of a fault requested at sim time ``at_time`` s
+    (``~/inject_fault``: negative = now), given the flight start and the sim time now (int ns).
+
+    Raises :class:`FaultError` for a NaN/inf ``at_time``, one above :data:`MAX_FAULT_TIME` or
+    one in the past. The sim time is rounded to integer ns first and divided once (correctly
+    rounded), so ``at_time = MAX_FAULT_TIME`` -- the documented maximum -- is accepted.
+    """
+    if not (math.isfinite(at_time) and at_time <= MAX_FAULT_TIME):
+        raise FaultError(
+            f"at_time must be a finite sim time <= MAX_FAULT_TIME = {MAX_FAULT_TIME:g} s "
+            f"(negative = now), got {at_time}"
+        )
+    if at_time < 0.0:
+        return (now_ns - flight_start_ns) / NS_PER_S
+    at_ns = round(at_time * NS_PER_S)
+    if at_ns < now_ns:
+        raise FaultError(
+            f"at_time {at_time:.6g} s is in the past (sim time {now_ns / NS_PER_S:.6g} s); "
+            "a negative at_time means now"
+        )
+    return (at_ns - flight_start_ns) / NS_PER_S
+
+
 def parse_fault(text: str) -> ModuleFault:
     """A fault of the parameter syntax ``"id:time:kind[:factor]"`` (time s after the flight
     start), e.g. ``"m03:5.0:dead"`` or ``"m07:2.5:weak:0.4"``. Raises :class:`FaultError` with
@@ -166,6 +191,7 @@ __all__ = [
     "FaultError",
     "ModuleFault",
     "available_max_thrusts",
+    "flight_time_of",
     "parse_fault",
     "parse_faults",
 ]

@@ -14,8 +14,11 @@ rosbags only (no rclpy). A missing, non-bag or corrupt path: one line on stderr,
 
 A bag whose recorder was killed (MCAP without footer, metadata.yaml stale or missing) is read
 through :mod:`.bag_recovery`: into a temporary copy by default (the bag is left as it is), or
-repaired in place with ``--recover`` (like ``ros2 bag reindex``); the report says how many
-messages were recovered and how many bytes of torn tail were dropped.
+repaired in place with ``--recover`` (like ``ros2 bag reindex``, which also rebuilds the
+metadata.yaml of a closed bag whatever it holds, and rewrites a damaged MCAP from its intact
+records); the report says how many messages were recovered, how many bytes of torn tail and how
+many corrupt chunks were dropped. A damaged metadata.yaml is refused in one line (it is read
+bounded and without blocking, as every bag file is: a FIFO or a device is refused).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import tempfile
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from modquad_common.cli_types import finite_float
+from modquad_common.cli_types import BoundedArgumentParser, finite_float
 from modquad_common.errors import ModquadError
 
 from .bag_io import (
@@ -54,7 +57,7 @@ PROG = "modquad-inspect"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = BoundedArgumentParser(
         prog=PROG,
         description="Inspect a rosbag2 bag of a modquad flight (topics, structure, tracking).",
     )
@@ -91,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--recover",
         action="store_true",
-        help="repair a killed recorder's bag in place (close its MCAP, rebuild metadata.yaml)",
+        help="repair the bag in place: close or rewrite its MCAP with every intact record, "
+        "rebuild metadata.yaml from it",
     )
     parser.add_argument(
         "--max-age",
@@ -426,6 +430,13 @@ def recovery_dict(recovery: Recovery, in_place: bool) -> dict:
         "first_ns": recovery.first_ns,
         "last_ns": recovery.last_ns,
         "dropped_bytes": recovery.dropped_bytes,
+        "corrupt_chunks": recovery.corrupt_chunks,
+        "corrupt_chunk_messages": recovery.corrupt_chunk_messages,
+        "bad_messages": recovery.bad_messages,
+        "skipped_bytes": recovery.skipped_bytes,
+        "rewritten": recovery.rewritten,
+        "kept_original": str(recovery.kept_original) if recovery.kept_original else None,
+        "metadata_rebuilt": recovery.metadata_rebuilt,
         "listed_before": recovery.listed_before,
         "topic_counts": recovery.topic_counts,
     }
@@ -465,13 +476,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--max-age must be >= 0 s, got {args.max_age}")
     try:
         bag = Path(args.bag)
-        if args.recover:
-            if not bag.exists():
-                raise BagError(f"{bag}: no such file or directory")
-            recovery = recover_bag(bag) if needs_recovery(bag) else None
-            report = recovery_dict(recovery, in_place=True) if recovery is not None else None
-            return _report(args.bag, args, report)
-        if bag.exists() and needs_recovery(bag):
+        if args.recover:  # like ros2 bag reindex: metadata.yaml rebuilt whatever it holds
+            recovery = recover_bag(bag)
+            return _report(args.bag, args, recovery_dict(recovery, in_place=True))
+        if os.path.lexists(bag) and needs_recovery(bag):
             with tempfile.TemporaryDirectory(prefix="modquad-inspect-") as work:
                 recovery = recover_bag(bag, Path(work) / (bag.stem if bag.is_file() else bag.name))
                 return _report(str(recovery.bag), args, recovery_dict(recovery, in_place=False))

@@ -54,7 +54,6 @@ from modquad_common.ros.structure_msgs import structure_from_msg
 from modquad_common.ros.throttle import KeyedThrottle, WARN_PERIOD
 from modquad_common.stamps import (
     check_stamp_not_ahead,
-    NS_PER_S,
     DEFAULT_FUTURE_STAMP_TOLERANCE,
     FUTURE_STAMP_TOLERANCE_RANGE,
     FutureStampError,
@@ -83,7 +82,7 @@ from .disturbances import (
 )
 from .dynamics import StructureBody
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
-from .faults import FAULT_KINDS, FaultError, MAX_FAULT_TIME, ModuleFault, parse_faults
+from .faults import FAULT_KINDS, FaultError, flight_time_of, ModuleFault, parse_faults
 from .sensors import NoiseParams
 from .simulation import SimConfig, Simulator
 
@@ -510,14 +509,16 @@ class SimulatorNode(GuardedNode):
         if self.sim is not None and self.commanded:
             self.pending = (msg.structure_id, structure)
             self.get_logger().info(
-                f"structure {quote(msg.structure_id)} ({structure.n} modules) takes effect on reset"
+                f"structure {quote(msg.structure_id)} ({structure.n} modules) takes effect on "
+                "reset"
             )
             return
         try:
             self._load(msg.structure_id, structure)
         except ModquadError as error:
             self.structure_warnings(
-                msg.structure_id, f"cannot fly /flight_structure {quote(msg.structure_id)}: {error}"
+                msg.structure_id,
+                f"cannot fly /flight_structure {quote(msg.structure_id)}: {error}",
             )
 
     def _on_command(self, msg: ModuleCommandArray) -> None:
@@ -606,24 +607,7 @@ class SimulatorNode(GuardedNode):
             if request.kind not in FAULT_KINDS:
                 kinds = ", ".join(FAULT_KINDS)
                 raise FaultError(f"kind must be one of {kinds}, got {quote(request.kind)}")
-            if not (math.isfinite(request.at_time) and request.at_time <= MAX_FAULT_TIME):
-                raise FaultError(
-                    f"at_time must be a finite sim time <= MAX_FAULT_TIME = {MAX_FAULT_TIME:g} s "
-                    f"(negative = now), got {request.at_time}"
-                )
-            if request.at_time < 0.0:
-                flight_time = sim.flight_time
-            else:
-                at_ns = round(request.at_time * 1e9)
-                if at_ns < sim.time_ns:
-                    raise FaultError(
-                        f"at_time {request.at_time:.6g} s is in the past "
-                        f"(sim time {sim.time:.6g} s); "
-                        "a negative at_time means now"
-                    )
-                # integer ns, then one correctly rounded division: at_time = MAX_FAULT_TIME
-                # (the documented maximum) stays <= MAX_FAULT_TIME after the flight start
-                flight_time = (at_ns - sim.flight_start_ns) / NS_PER_S
+            flight_time = flight_time_of(request.at_time, sim.flight_start_ns, sim.time_ns)
             factor = float(request.factor) if request.kind == "weak" else 0.0
             fault = ModuleFault(request.module_id, flight_time, request.kind, factor)
             sim.inject_fault(fault)

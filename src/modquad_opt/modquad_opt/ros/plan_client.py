@@ -5,7 +5,10 @@ The request carries the modules and the method, seed and time limit of the setti
 -> -1 = the node's seed parameter; time_limit 0 = no limit). The node plans with its own
 module_size, lambda1, lambda2 and hover_constraint parameters; the answer is checked against the
 requested module size and fitness weights, so a mismatch is an error instead of a silently
-different result (hover_constraint cannot be checked from the answer).
+different result (hover_constraint cannot be checked from the answer). Before the request, the
+client waits for the answer to an empty probe request (re-sent every second): with rmw_fastrtps
+an answer to a client the node has not fully discovered yet is dropped
+(:mod:`modquad_common.ros.service_client`).
 """
 
 from __future__ import annotations
@@ -61,6 +64,7 @@ def plan_via_service(
         from rclpy.signals import SignalHandlerOptions
 
         from modquad_common.ros.qos import PLAN_SERVICE_QOS
+        from modquad_common.ros.service_client import wait_for_response_path
         from modquad_common.ros.structure_msgs import modules_to_msgs
         from modquad_msgs.srv import PlanStructure
 
@@ -96,6 +100,12 @@ def plan_via_service(
                 f"(same ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
                 "ROS_AUTOMATIC_DISCOVERY_RANGE="
                 f"{os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'unset')})?"
+            )
+        # The node may not have matched this client's response reader yet (rmw_fastrtps then
+        # drops the answer): get one answer to an empty request first (service_client).
+        if not wait_for_response_path(client, PlanStructure.Request(), executor, deadline):
+            raise PlanServiceError(
+                f"{service_name} answered no probe request within {timeout:g} s"
             )
         request = PlanStructure.Request(
             modules=modules_to_msgs(modules),

@@ -60,7 +60,7 @@ from modquad_common.limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, M
 from modquad_common.module_model import DEFAULT_MODULE_SIZE
 from modquad_common.ros.callback_guard import GuardedNode, short_reason
 from modquad_common.ros.node_main import spin_node
-from modquad_common.ros.parameters import describe
+from modquad_common.ros.parameters import describe, range_violation
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
 from modquad_common.ros.structure_msgs import modules_from_msgs, structure_from_msg
 from modquad_common.share import package_share_dir
@@ -84,6 +84,9 @@ NODE_NAME = "planner_node"
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
+#: The answer to a request without modules, which clients send as a probe (it is answered at
+#: once, also during a plan, so a client knows the answers reach it: service_client).
+PROBE_MESSAGE = "no modules: nothing to plan (an empty request is a probe, answered at once)"
 #: Default wall-time limit of an exhaustive plan that asks for none, s (parameter
 #: exhaustive_time_limit): n = 10 distinct modules would hold the only plan slot for about an hour.
 EXHAUSTIVE_TIME_LIMIT = 60.0
@@ -265,6 +268,10 @@ class PlannerNode(GuardedNode):
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
         loads a non-empty structure_file (into ``structure_file_loaded``).
         """
+        for name, value in values.items():  # every descriptor range, element-wise for arrays
+            reason = range_violation(name, value, PARAMETERS[name][1])
+            if reason is not None:
+                raise SettingsError(reason)
         check_method(values["method"])
         self._settings_of(values).validated()  # the named ranges of .limits, NaN included
         checked = dict(values)
@@ -411,6 +418,10 @@ class PlannerNode(GuardedNode):
         cancelled: Callable[[], bool] = lambda: False,
     ):
         """Plan for a service request or action goal and fill ``reply`` (same fields)."""
+        if not request.modules:  # a client's probe (service_client): answered at once, quietly
+            reply.success, reply.message = False, PROBE_MESSAGE
+            self.get_logger().debug("empty request (a probe) answered")
+            return reply, None
         if not self._plan_lock.acquire(blocking=False):
             self.get_logger().warning(
                 f"plan request refused: {BUSY_MESSAGE}", throttle_duration_sec=BUSY_LOG_PERIOD
