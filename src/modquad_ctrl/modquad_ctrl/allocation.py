@@ -15,11 +15,13 @@ Each module then realises its force with tilt alpha, twist beta and thrust T >= 
 F_i = [sin b, -sin a cos b, cos a cos b] T, inverted by :func:`inverse_kinematics`.
 
 The allocation methods share one contract, :class:`Allocator`: built from the module positions
-of a full-rank set of modules, ``allocate(wrench, limits, warm_start)`` returns an
-:class:`AllocationResult`. :class:`MinNormAllocator` (``allocation: min_norm``) applies no
+of a full-rank set of modules (a bounded method also takes a ``priority``,
+:class:`~.priority.Priority`), ``allocate(wrench, limits, warm_start, up, previous)`` returns
+an :class:`AllocationResult`. :class:`MinNormAllocator` (``allocation: min_norm``) applies no
 thrust bound (the simulator then saturates T at the module);
 :class:`~.thrust_limited.ThrustLimitedAllocator` (``allocation: thrust_limited``) solves the
-thrust-limited problem (one second-order cone |F_i| <= T_max,i per module). The methods are
+thrust-limited problem (one second-order cone |F_i| <= T_max,i per module), with the
+lexicographic priority of :mod:`.priority` when the wrench is out of reach. The methods are
 chosen by name from the one table of :mod:`.allocators`; the fault-tolerant wrapper
 (:mod:`.fault_tolerant`) runs the chosen one over the modules that are still usable.
 """
@@ -55,9 +57,44 @@ class AllocationStatus(enum.Enum):
     """How the allocated wrench relates to the demanded one."""
 
     EXACT = "exact"  # W F = u (limits respected)
-    LATERAL_LIMITED = "lateral_limited"  # torque and vertical exact, lateral force scaled down
-    VERTICAL_LIMITED = "vertical_limited"  # torque exact, weight not carried, no lateral force
-    TORQUE_LIMITED = "torque_limited"  # even the torque alone is out of reach (scaled down)
+    # the first level of the priority order (:mod:`.priority`) that was cut:
+    WEIGHT_LIMITED = "weight_limited"  # the force along world z (weight support)
+    TORQUE_LIMITED = "torque_limited"  # the torque
+    LATERAL_LIMITED = "lateral_limited"  # the horizontal force (weight and torque exact)
+
+
+@dataclass(frozen=True, eq=False)
+class LevelResult:
+    """What one priority level of :mod:`.priority` kept of an unreachable demand.
+
+    Attributes
+    ----------
+    name : "weight" | "torque" | "lateral".
+    basis : (6, m) orthonormal basis Q_k of the level in the wrench space (structure frame).
+    demand : (m,) d_k = Q_k^T u [N or N m].
+    anchor : (m,) a_k, where the level's segment starts (0 unless ``anchor_zero`` is False).
+    anchor_zero : whether the levels above allowed this level's component 0 (then ``kept`` is
+        the fraction of the demand kept, in its direction).
+    kept : s_k, the fraction of the segment a_k -> d_k kept at the level's own stage.
+    bound : certified upper bound of s_k*, the largest reachable fraction given the levels above
+        (1 when the level was reachable in full).
+    fraction : f_k = s_k + r (1 - s_k), the fraction after the refill r.
+    multiplier : the stage's max-fraction multiplier (warm start of the next cycle's stage;
+        None when the stage solved none).
+    exact_multiplier : the dual multiplier of the stage's exact solve at its kept point (warm
+        start of the next cycle's; None when it had none).
+    """
+
+    name: str
+    basis: FloatArray
+    demand: FloatArray
+    anchor: FloatArray
+    anchor_zero: bool
+    kept: float
+    bound: float
+    fraction: float
+    multiplier: FloatArray | None = None
+    exact_multiplier: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,10 +107,15 @@ class AllocationResult:
     wrench : (6,) W F, the allocated wrench [N; N m].
     error : (6,) demanded minus allocated wrench.
     status : :class:`AllocationStatus`.
-    scale : the fraction of the limited group that was kept (1 when exact).
+    scale : the final fraction of the level ``status`` names (1 when exact).
     iterations : solver iterations spent (0: closed form / fast path).
-    multiplier : (6,) dual lambda of the last solve (warm start of the next cycle; NaN when no
-        solve ran).
+    multiplier : (6,) dual lambda of the last exact solve (warm start of the next cycle; NaN
+        when none ran).
+    levels : the priority levels in order (:mod:`.priority`; empty when the demand was
+        reachable or the method has no priority).
+    refill : r, the fraction of the way from the levels' kept point to u given back at the end
+        (1 when exact).
+    refill_multiplier : the refill's max-fraction multiplier (warm start), or None.
     """
 
     forces: FloatArray
@@ -83,14 +125,19 @@ class AllocationResult:
     scale: float
     iterations: int
     multiplier: FloatArray
+    levels: tuple[LevelResult, ...] = ()
+    refill: float = 1.0
+    refill_multiplier: FloatArray | None = None
 
 
 class Allocator(Protocol):
     """The contract of an allocation method over a full-rank set of modules.
 
     An implementation is a class built from the module positions (n, 3) m (structure frame,
-    mass-centre origin), raising :class:`UnderActuatedError` when W has rank < 6; it is
-    registered by name in :data:`modquad_ctrl.allocators.ALLOCATORS`.
+    mass-centre origin) -- a bounded one also from a keyword ``priority``
+    (:class:`~.priority.Priority`, what to keep first of a demand out of reach) --, raising
+    :class:`UnderActuatedError` when W has rank < 6; it is registered by name in
+    :data:`modquad_ctrl.allocators.ALLOCATORS`.
 
     Attributes
     ----------
@@ -124,11 +171,18 @@ class Allocator(Protocol):
         ...
 
     def allocate(
-        self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
+        self,
+        wrench: npt.ArrayLike,
+        limits: npt.ArrayLike,
+        warm_start: FloatArray | None = None,
+        up: npt.ArrayLike | None = None,
+        previous: AllocationResult | None = None,
     ) -> AllocationResult:
         """Module forces for ``wrench`` (6,) [force N; torque N m] (structure frame, about the
         mass centre) with the per-module limits (n,) N; ``warm_start`` is the ``multiplier`` of
-        the previous result (or None).
+        the previous exact result (or None); ``up`` (3,) the world vertical in the structure
+        frame, R^T e_z (None: structure z), which a priority ranks the weight support along;
+        ``previous`` the method's previous result (its other warm starts), or None.
         """
         ...
 
@@ -207,9 +261,16 @@ class MinNormAllocator:
         return (self.pseudo_inverse @ check_wrench(wrench)).reshape(self.n, 3)
 
     def allocate(
-        self, wrench: npt.ArrayLike, limits: npt.ArrayLike, warm_start: FloatArray | None = None
+        self,
+        wrench: npt.ArrayLike,
+        limits: npt.ArrayLike,
+        warm_start: FloatArray | None = None,
+        up: npt.ArrayLike | None = None,
+        previous: AllocationResult | None = None,
     ) -> AllocationResult:
-        """The minimum-norm forces of :meth:`forces` whatever the ``limits`` (exact: W F = u)."""
+        """The minimum-norm forces of :meth:`forces` whatever the ``limits`` (exact: W F = u;
+        the warm starts and ``up`` do not matter to it).
+        """
         u = check_wrench(wrench)
         forces = (self.pseudo_inverse @ u).reshape(self.n, 3)
         return AllocationResult(
@@ -306,6 +367,7 @@ __all__ = [
     "AllocationError",
     "AllocationResult",
     "AllocationStatus",
+    "LevelResult",
     "Allocator",
     "MinNormAllocator",
     "RANK_TOLERANCE",

@@ -48,6 +48,7 @@ from .fault_tolerant import (
     FaultTolerantAllocator,
     ModuleAvailability,
 )
+from .priority import DEFAULT_PRIORITY, Priority
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -204,6 +205,19 @@ def compute_wrench(
     params, gains : the structure and the gains.
     integral : (3,) int e_p dt, m s, world frame (None = zeros); see :func:`integrate_error`.
     """
+    return wrench_and_rotation(state, reference, params, gains, integral)[0]
+
+
+def wrench_and_rotation(
+    state: npt.ArrayLike,
+    reference: Reference,
+    params: ControlParams,
+    gains: Gains,
+    integral: npt.ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """(:func:`compute_wrench`, R (3, 3) structure -> world of ``state``): the rotation the
+    wrench was computed with, whose last row R^T e_z the allocation ranks weight support along.
+    """
     s = np.asarray(state, dtype=np.float64)
     rotation = quaternion_to_rotation(s[6:10])
     rates = s[10:13]
@@ -235,7 +249,7 @@ def compute_wrench(
         relative = rotation.T @ reference.rotation
         feed = np.cross(rates, w_d) - relative @ reference.angular_acceleration
         torque = torque + np.cross(rates, j_ff @ rates) - j_ff @ feed
-    return np.concatenate([rotation.T @ force_world, torque])
+    return np.concatenate([rotation.T @ force_world, torque]), rotation
 
 
 def integrate_error(
@@ -279,8 +293,11 @@ class Controller:
     warm start). ``step`` is the per-period entry point.
 
     ``allocation``: a method of :data:`.allocators.ALLOCATORS`, "thrust_limited" (default) or
-    "min_norm", run by the fault-tolerant wrapper (:mod:`.fault_tolerant`). The integral is
-    not advanced while the allocation could not give the demanded wrench (anti wind-up).
+    "min_norm", run by the fault-tolerant wrapper (:mod:`.fault_tolerant`); ``priority``: what a
+    bounded method keeps first of a demand out of reach (:class:`.priority.Priority`: weight
+    support along world z -- the allocator is given R^T e_z each step -- or the torque, and the
+    margin). The integral is not advanced while the allocation could not give the demanded
+    wrench (anti wind-up).
     """
 
     params: ControlParams
@@ -290,11 +307,15 @@ class Controller:
     allocation: str = DEFAULT_ALLOCATION
     availability: ModuleAvailability | None = None
     last_good_state: FloatArray | None = None
+    priority: Priority = DEFAULT_PRIORITY
     allocator: FaultTolerantAllocator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.allocator = FaultTolerantAllocator(
-            self.params.allocator.positions, self.params.max_thrusts, self.allocation
+            self.params.allocator.positions,
+            self.params.max_thrusts,
+            self.allocation,
+            self.priority,
         )
 
     def reset(self) -> None:
@@ -317,8 +338,10 @@ class Controller:
         """
         if not np.all(np.isfinite(np.asarray(state, dtype=np.float64))):
             return self.hover()
-        wrench = compute_wrench(state, reference, self.params, self.gains, self.integral)
-        allocation = self.allocator.allocate(wrench, self.availability)
+        wrench, rotation = wrench_and_rotation(
+            state, reference, self.params, self.gains, self.integral
+        )
+        allocation = self.allocator.allocate(wrench, self.availability, rotation[2])  # R^T e_z
         command = inverse_kinematics(allocation.forces, self.last_command)
         if self.gains.integral_ratio > 0 and allocation.status is FaultStatus.OK:
             self.integral = integrate_error(self.integral, state, reference, dt, self.gains)
@@ -339,7 +362,7 @@ class Controller:
         rotation = quaternion_to_rotation(quaternion)
         weight = np.array([0.0, 0.0, self.params.mass * self.params.gravity])
         wrench = np.concatenate([rotation.T @ weight, np.zeros(3)])
-        allocation = self.allocator.allocate(wrench, self.availability)
+        allocation = self.allocator.allocate(wrench, self.availability, rotation[2])
         command = inverse_kinematics(allocation.forces, self.last_command)
         self.last_command = command
         return ControlOutput(wrench, allocation.forces, command, allocation)
@@ -355,5 +378,6 @@ __all__ = [
     "GainsError",
     "attitude_errors",
     "compute_wrench",
+    "wrench_and_rotation",
     "integrate_error",
 ]
