@@ -31,6 +31,7 @@ from collections import Counter
 import json
 import os
 from pathlib import Path
+import signal
 import statistics
 import subprocess
 import sys
@@ -89,6 +90,8 @@ def sweep(sizes: list[int], seeds: int) -> None:
 _WORKER = "worker"
 #: s a client process may take to discover the service (50 processes start on 2 shared cores).
 DISCOVERY_TIMEOUT = 300.0
+#: s a reliable (primed) client waits for an answer before it re-sends its request.
+ANSWER_RETRY = 10.0
 
 
 def worker(
@@ -124,7 +127,7 @@ def worker(
     )
     if not client.wait_for_service(timeout_sec=DISCOVERY_TIMEOUT):
         print(json.dumps({"outcome": "no service"}), flush=True)
-        os._exit(0)  # rclpy teardown with 50 peers can deadlock in Fast DDS: skip it
+        leave(node)
     phase("service found")
     probes = 0
     if primed:
@@ -139,30 +142,58 @@ def worker(
         )
         if not probes:
             print(json.dumps({"outcome": "no probe answer"}), flush=True)
-            os._exit(0)
+            leave(node)
         phase(f"probe answered after {probes} probe(s)")
     print("ready", flush=True)
     give_up = time.monotonic() + DISCOVERY_TIMEOUT
     while not os.path.exists(go_file):
         if time.monotonic() > give_up:  # the parent is gone
-            os._exit(0)
+            leave(node)
         time.sleep(0.001)
     phase("go")
-    future = client.call_async(request)
-    deadline = time.monotonic() + timeout
-    while not future.done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if not future.done():
+    attempts = 1
+    if primed:  # re-sent (after a probe) while no answer comes within ANSWER_RETRY s
+        from modquad_common.ros.service_client import call_reliably
+
+        answer, attempts = call_reliably(
+            client,
+            request,
+            PlanStructure.Request(),
+            executor,
+            time.monotonic() + timeout,
+            ANSWER_RETRY,
+        )
+    else:
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        answer = future.result() if future.done() else None
+    if answer is None:
         outcome = "lost"
-    elif future.result().success:
+    elif answer.success:
         outcome = "planned"
-    elif "already running" in future.result().message:
+    elif "already running" in answer.message:
         outcome = "busy"
     else:
-        outcome = "refused: " + future.result().message[:60]
-    phase(outcome)
-    print(json.dumps({"outcome": outcome, "probes": probes}), flush=True)
-    os._exit(0)  # the report is out; skip rclpy teardown (it can stall with 50 peers)
+        outcome = "refused: " + answer.message[:60]
+    phase(f"{outcome} ({attempts} attempt(s))")
+    print(json.dumps({"outcome": outcome, "probes": probes, "attempts": attempts}), flush=True)
+    leave(node)
+
+
+def leave(node) -> None:
+    """Exit after destroying the node and shutting rclpy down: a process that ends without it
+    (os._exit, SIGKILL) can leave a Fast DDS shared-memory port locked, and later participants
+    that get its port block in SharedMemManager::Port::regenerate_port (seen in gdb). If the
+    teardown itself hangs, the parent kills the process after its answer timeout.
+    """
+    import rclpy
+
+    node.destroy_node()
+    rclpy.try_shutdown()
+    sys.stdout.flush()
+    os._exit(0)
 
 
 def burst_run(
@@ -172,6 +203,7 @@ def burst_run(
     timeout: float,
     primed: bool,
     log_dir: Path | None = None,
+    env: dict[str, str] | None = None,
 ) -> tuple[Counter[str], int]:
     """(outcomes, probes sent beyond one per client) of one burst (each client's phases with
     their times in ``log_dir``/client_K.log when given).
@@ -196,18 +228,22 @@ def burst_run(
                 if log_dir
                 else subprocess.DEVNULL,
                 text=True,
+                env=env,
             )
             for k in range(clients)
         ]
         lines: list[list[str]] = [[] for _ in processes]
         ready = [threading.Event() for _ in processes]
+        reported = [threading.Event() for _ in processes]
 
-        def read(k: int) -> None:  # every line of client k; "ready" sets its event
+        def read(k: int) -> None:  # every line of client k; "ready" and its report set events
             for raw in processes[k].stdout:
                 line = raw.strip()
                 lines[k].append(line)
                 if line == "ready":
                     ready[k].set()
+                elif line.startswith("{"):
+                    reported[k].set()
 
         readers = [threading.Thread(target=read, args=(k,), daemon=True) for k in range(clients)]
         for reader in readers:
@@ -220,26 +256,31 @@ def burst_run(
             outcomes: Counter[str] = Counter()
             for k, process in enumerate(processes):
                 if not ready[k].is_set():  # never discovered the service: sent nothing
-                    process.kill()
+                    process.send_signal(signal.SIGINT)  # rclpy shuts down; killed if it hangs
                     outcomes["did not start"] += 1
             Path(go_file).touch()
-            extra_probes = 0
-            for k, process in enumerate(processes):
+            extra_probes = resent = 0
+            deadline = time.monotonic() + timeout + 60  # the clients give up after timeout
+            for k in range(clients):
                 if not ready[k].is_set():
                     continue
-                try:
-                    process.wait(timeout=timeout + 60)
-                except subprocess.TimeoutExpired:  # hung after its answer (or without one)
-                    process.kill()
-                readers[k].join(timeout=10)
+                reported[k].wait(max(0.0, deadline - time.monotonic()))
                 reports = [json.loads(x) for x in lines[k] if x.startswith("{")]
                 outcomes[reports[-1]["outcome"] if reports else "lost"] += 1
                 extra_probes += max(0, reports[-1].get("probes", 0) - 1) if reports else 0
+                resent += max(0, reports[-1].get("attempts", 1) - 1) if reports else 0
         finally:
-            for process in processes:  # rclpy handles SIGTERM: kill what is left
+            for process in processes:  # SIGINT first (a clean rclpy shutdown), then SIGKILL
                 if process.poll() is None:
+                    process.send_signal(signal.SIGINT)
+            give_up = time.monotonic() + 20.0
+            for process in processes:
+                try:
+                    process.wait(timeout=max(0.1, give_up - time.monotonic()))
+                except subprocess.TimeoutExpired:
                     process.kill()
                     process.wait()
+    outcomes["resent requests"] = resent
     return outcomes, extra_probes
 
 
@@ -267,12 +308,17 @@ def burst(
     queues: str,
     protocols: list[str],
     log_dir: Path | None = None,
+    transport: str = "default",
 ) -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     domain = os.environ.setdefault("ROS_DOMAIN_ID", "22")
     service = "/plan_burst_bench"
     log = tempfile.NamedTemporaryFile("w+", suffix=".log")
-    node_env = dict(os.environ, PYTHONWARNINGS="always::RuntimeWarning", PYTHONUNBUFFERED="1")
+    # udp: Fast DDS without its shared-memory transport (no interprocess port locks)
+    client_env = dict(os.environ)
+    if transport == "udp":
+        client_env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    node_env = dict(client_env, PYTHONWARNINGS="always::RuntimeWarning", PYTHONUNBUFFERED="1")
     node = subprocess.Popen(
         [
             str(planner_executable()),
@@ -297,8 +343,9 @@ def burst(
         start = time.monotonic()
         print(
             f"burst of {clients} client processes at one instant (ROS_DOMAIN_ID={domain}, case1 "
-            f"requests, answer timeout {timeout:g} s; machine shared with other jobs; 1-min load "
-            f"{os.getloadavg()[0]:.1f})"
+            f"requests, answer timeout {timeout:g} s, Fast DDS transports: "
+            f"{'UDPv4 only' if transport == 'udp' else 'default (shared memory + UDPv4)'}; "
+            f"machine shared with other jobs; 1-min load {os.getloadavg()[0]:.1f})"
         )
         depths = {"both": (True, False), "deep": (True,), "default": (False,)}[queues]
         for primed in (p == "primed" for p in protocols):
@@ -314,7 +361,7 @@ def burst(
                         run_logs = log_dir / f"{'primed' if primed else 'plain'}_run{k + 1}"
                         run_logs.mkdir(parents=True, exist_ok=True)
                     outcomes, extra = burst_run(
-                        service, clients, deep_queue, timeout, primed, run_logs
+                        service, clients, deep_queue, timeout, primed, run_logs, client_env
                     )
                     dropped = Path(log.name).read_text().count(DROPPED_ANSWER) - before
                     per_run.append(outcomes)
@@ -370,11 +417,26 @@ def main() -> None:
         help="plain: call once after wait_for_service; primed: first get an answer to a probe",
     )
     burst_parser.add_argument("--log-dir", type=Path, help="each client's phases, per run")
+    burst_parser.add_argument(
+        "--transport",
+        choices=("default", "udp"),
+        default="default",
+        help="Fast DDS transports of the node and the clients (udp: FASTDDS_BUILTIN_TRANSPORTS="
+        "UDPv4, no shared memory)",
+    )
     args = parser.parse_args()
     if args.command == "sweep":
         sweep(args.sizes, args.seeds)
     else:
-        burst(args.clients, args.runs, args.timeout, args.queues, args.protocols, args.log_dir)
+        burst(
+            args.clients,
+            args.runs,
+            args.timeout,
+            args.queues,
+            args.protocols,
+            args.log_dir,
+            args.transport,
+        )
 
 
 if __name__ == "__main__":

@@ -159,9 +159,10 @@ def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
     path = Path(name)
     if path.suffix.lower() in (".json", ".yaml", ".yml") and os.path.lexists(path):
         # read and parsed once, within the bounded reader's limits, whatever the file is
-        structure, modules, _ = load_structure_or_inventory(path)
-        if structure is not None:
-            return structure, f"structure file {path}"
+        loaded = load_structure_or_inventory(path)
+        if isinstance(loaded, FlightStructure):
+            return loaded, f"structure file {path}"
+        modules = loaded
     else:
         modules = load_inventory(name)
     result = plan(modules, PlannerSettings(seed=seed))

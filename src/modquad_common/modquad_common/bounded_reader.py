@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 from yaml.composer import Composer
 from yaml.constructor import SafeConstructor
-from yaml.nodes import CollectionNode, MappingNode, Node, SequenceNode
+from yaml.nodes import CollectionNode, MappingNode, Node, ScalarNode, SequenceNode
 from yaml.resolver import Resolver
 
 from .errors import ModquadError
@@ -149,7 +149,7 @@ class _BoundedComposer(Composer):
         _check_expanded_size(node)
         return node
 
-    def compose_scalar_node(self, anchor: Any) -> Node:
+    def compose_scalar_node(self, anchor: Any) -> ScalarNode:
         node = super().compose_scalar_node(anchor)
         if node.tag == _INT_TAG and _digit_count(node.value) > MAX_INTEGER_DIGITS:
             raise _LimitExceeded(_too_many_digits(node.value))

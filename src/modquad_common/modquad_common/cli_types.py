@@ -83,7 +83,7 @@ def seed_int(text: str) -> int:
     return value
 
 
-_LONG_QUOTED = re.compile(r"'([^']{%d})[^']+'" % QUOTED_ARGUMENT_CHARS)
+_LONG_QUOTED = re.compile(rf"'([^']{{{QUOTED_ARGUMENT_CHARS}}})[^']+'")
 
 
 class BoundedArgumentParser(argparse.ArgumentParser):

@@ -10,7 +10,11 @@ import pytest
 
 pytest.importorskip("rcl_interfaces")
 
-from modquad_common.limits import MAX_MODULE_INERTIA, MAX_QUOTED_CHARS, MIN_MODULE_INERTIA  # noqa: E402
+from modquad_common.limits import (  # noqa: E402
+    MAX_MODULE_INERTIA,
+    MAX_QUOTED_CHARS,
+    MIN_MODULE_INERTIA,
+)
 from modquad_common.ros.parameters import (  # noqa: E402
     describe,
     float_array_descriptor,

@@ -11,8 +11,10 @@ fitness) goes to stderr, the summary to stdout. ``--service`` sends the request 
 planner_node over ROS 2 instead of planning in-process. ``--from`` re-plans from the structure
 file of the flying layout (``reconfigure``): the Pareto front of (moves, fitness), the layout of at
 most ``--max-moves`` moved modules and its docking sequence, all saved by ``--output`` and drawn
-(a strip of the sequence beside the layout) by ``--plot``. Exit status: 0 on success, 1 when the
-input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 on Ctrl-C.
+(a strip of the sequence beside the layout) by ``--plot``; the re-planner has one method and no
+hover-energy term, so ``--from`` with ``--method`` other than ``reconfigure`` or ``--lambda3``
+other than 0 is refused. Exit status: 0 on success, 1 when the input or the plan is rejected
+(with a one-line reason), 2 on a usage error, 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from modquad_common.cli_types import (
 )
 from modquad_common.errors import ModquadError
 from modquad_common.inventory import load_inventory, Module, shipped_inventory_names
-from modquad_common.limits import MAX_TIME_LIMIT, quote
+from modquad_common.limits import MAX_TIME_LIMIT
 from modquad_common.module_model import DEFAULT_MODULE_SIZE
 from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3
 from modquad_opt.search.optimizer import Progress, StopReason

@@ -96,15 +96,13 @@ def _read_document(path: Path, max_bytes: int) -> Any:
     return load_yaml(text, shown, StructureFileError)
 
 
-def load_structure_or_inventory(
-    path: str | Path,
-) -> tuple[FlightStructure | None, tuple[Module, ...] | None, dict[str, Any]]:
+def load_structure_or_inventory(path: str | Path) -> FlightStructure | tuple[Module, ...]:
     """A flyable file: a structure file (a mapping with ``aim``) or an inventory, read once.
 
-    Returns ``(structure, None, document)`` for a structure file and ``(None, modules,
-    document)`` for an inventory. The file is read and parsed once, within the structure-file
-    bounds (:data:`MAX_STRUCTURE_FILE_BYTES`); a document without ``aim`` must also fit the
-    inventory bound (:data:`~modquad_common.bounded_reader.MAX_INVENTORY_FILE_BYTES`). Raises
+    Returns the structure of a structure file, or the modules of an inventory. The file is read
+    and parsed once, within the structure-file bounds (:data:`MAX_STRUCTURE_FILE_BYTES`); a
+    document without ``aim`` must also fit the inventory bound
+    (:data:`~modquad_common.bounded_reader.MAX_INVENTORY_FILE_BYTES`). Raises
     :class:`StructureFileError` or an inventory error with the reason.
     """
     path = Path(path)
@@ -115,14 +113,13 @@ def load_structure_or_inventory(
         )
     document = _read_document(path, MAX_STRUCTURE_FILE_BYTES)
     if isinstance(document, dict) and "aim" in document:
-        return structure_from_document(document, shown), None, document
+        return structure_from_document(document, shown)
     if path.stat().st_size > MAX_INVENTORY_FILE_BYTES:
         raise InventoryFileError(
             f"{shown} is no structure file (no 'aim') and larger than the inventory limit of "
             f"{MAX_INVENTORY_FILE_BYTES} bytes"
         )
-    modules = inventory_from_document(document, shown)
-    return None, modules, document if isinstance(document, dict) else {}
+    return inventory_from_document(document, shown)
 
 
 def _format(path: Path) -> str:

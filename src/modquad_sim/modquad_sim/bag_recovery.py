@@ -425,17 +425,16 @@ def _scan(data: mmap.mmap, path: Path, size: int) -> McapScan:
 def _intact_messages(data: mmap.mmap, scan: McapScan) -> Iterator[tuple[int, int, bytes]]:
     """(channel id, log time ns, payload) of every intact message, in file order."""
     for offset, length in scan.intact:
+        time_range: tuple[int, int] | None = None  # checked in chunks without CRC
         if data[offset] == OP_CHUNK:
             chunk = _chunk(data, offset, length, check_crc=True)
-            content: bytes = chunk.content
-            records = _parse_records(content, set(scan.channels))
-            check_range = not chunk.crc
+            content = chunk.content
+            if not chunk.crc:
+                time_range = (chunk.start_ns, chunk.end_ns)
         else:
             content = bytes(data[offset : offset + RECORD_PREFIX + length])
-            records = _parse_records(content, set(scan.channels))
-            check_range, chunk = False, None
-        for channel_id, log_ns, start, end in records.messages:
-            if check_range and chunk is not None and not chunk.start_ns <= log_ns <= chunk.end_ns:
+        for channel_id, log_ns, start, end in _parse_records(content, set(scan.channels)).messages:
+            if time_range is not None and not time_range[0] <= log_ns <= time_range[1]:
                 continue
             yield channel_id, log_ns, content[start:end]
 

@@ -28,8 +28,13 @@ their own callback group, so parameter, Trigger and other service calls are answ
 plan. The node only converts messages and parameters and calls
 :func:`modquad_opt.planner.plan`, or :func:`modquad_opt.reconfigure.replan.reconfigure` when a
 request's ``source`` asks to re-plan from the given structure or the one it last published (the
-answer then also holds the Pareto front and the docking sequence; a re-plan honours the time limit
-but not a cancel).
+answer then also holds the Pareto front and the docking sequence, and its message what the
+re-plan used; a re-plan honours the time limit but not a cancel). A re-plan has one method
+(``reconfigure``) and no hover-energy term: a request for another method or a lambda3 other than
+0 is refused by name (:mod:`modquad_opt.replan_settings`), never silently dropped. A request
+without modules is a probe, answered at once (also during a plan) and logged at debug level only:
+clients send one before a plan request to be sure answers reach them
+(:mod:`modquad_common.ros.service_client`).
 """
 
 from __future__ import annotations
