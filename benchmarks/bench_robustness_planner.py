@@ -169,7 +169,9 @@ def worker(
         while not future.done() and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
         answer = future.result() if future.done() else None
-    if answer is None:
+    if answer is None and attempts == 0:
+        outcome = "no path"  # no probe answered again after the go: the request was not sent
+    elif answer is None:
         outcome = "lost"
     elif answer.success:
         outcome = "planned"
@@ -352,7 +354,11 @@ def burst(
             for deep_queue in depths:
                 label = (
                     "PLAN_SERVICE_QOS (depth 256)" if deep_queue else "rclpy default (depth 10)"
-                ) + (", primed (a probe answered first)" if primed else ", plain call")
+                ) + (
+                    ", reliable (probe answered first, re-sent without answer)"
+                    if primed
+                    else ", plain call"
+                )
                 per_run = []
                 for k in range(runs):
                     before = Path(log.name).read_text().count(DROPPED_ANSWER)

@@ -307,7 +307,7 @@ def test_replan_from_the_given_and_the_last_published_structure(ros, planner):
     assert first.success, first.message
     assert first.moves == -1 and not first.pareto_front
     fewer = [m for m in twelve if m.id != twelve[5].id]
-    request = plan_request(modules=fewer, seed=3)
+    request = plan_request(modules=fewer, seed=3, method="")  # a re-plan's method: reconfigure
     request.source = PlanStructure.Request.SOURCE_LAST_PUBLISHED
     request.max_moves = 2
     request.pareto = True
@@ -421,7 +421,8 @@ def test_invalid_request_is_refused_and_the_next_one_succeeds(ros, planner, case
     assert reason in response.message
     valid = call_plan(ros, plan_request(seed=1))
     assert valid.success, valid.message
-    assert "plan request rejected: " + response.message in planner.output()
+    if case != "empty":  # an empty request is a probe (service_client): answered quietly
+        assert "plan request rejected: " + response.message in planner.output()
 
 
 @pytest.mark.parametrize(

@@ -167,9 +167,12 @@ def test_sigkilled_recorder_keeps_all_but_the_last_second(crashed):
         )
     assert all(len(m) <= len(published) for m in received.values())
 
-    # a second --recover finds nothing to do and changes nothing
+    # a second --recover finds the MCAP intact and leaves it as it is (it only rebuilds the
+    # metadata, as ros2 bag reindex does)
     repaired = mcap.read_bytes()
     again = run_inspect(str(bag), "--recover", "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["recovery"] is None
+    second = json.loads(again.stdout)["recovery"]
+    assert second["repaired_files"] == [] and second["metadata_rebuilt"]
+    assert second["messages"] == recovery["messages"]
     assert mcap.read_bytes() == repaired

@@ -94,10 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--lambda3",
         type=finite_float,
-        default=None,
-        help=f"weight (1/N^2) of the minimum-norm hover thrust energy (default "
-        f"{DEFAULT_LAMBDA3:g}); 0 = the paper's fitness; with --from only 0 (the re-planner has "
-        "no hover-energy term)",
+        default=DEFAULT_LAMBDA3,
+        help="weight (1/N^2) of the minimum-norm hover thrust energy; 0 = the paper's fitness; "
+        "with --from only 0 (the re-planner has no hover-energy term)",
     )
     parser.add_argument(
         "--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m"
@@ -264,7 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     def body() -> int:
         if args.from_plan:  # refused, never dropped: the re-planner has one method, no lambda3
             check_replan_method(args.method or "", "--method")
-            check_replan_lambda3(args.lambda3 or 0.0, "--lambda3")
+            check_replan_lambda3(args.lambda3, "--lambda3")
         elif args.method == REPLAN_METHOD:
             raise ReplanSettingsError(f"--method {REPLAN_METHOD} re-plans: it needs --from")
         modules = load_inventory(args.inventory)
@@ -274,7 +273,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             module_size=args.module_size,
             lambda1=args.lambda1,
             lambda2=args.lambda2,
-            lambda3=DEFAULT_LAMBDA3 if args.lambda3 is None else args.lambda3,
+            lambda3=args.lambda3,
             time_limit=args.time_limit,
             hover_constraint=not args.no_hover_constraint,
         ).validated()

@@ -114,8 +114,8 @@ def flight_time_of(at_time: float, flight_start_ns: int, now_ns: int) -> float:
     """
     if not (math.isfinite(at_time) and at_time <= MAX_FAULT_TIME):
         raise FaultError(
-            f"at_time must be a finite sim time <= MAX_FAULT_TIME = {MAX_FAULT_TIME:g} s "
-            f"(negative = now), got {at_time}"
+            f"at_time must be a finite sim time <= {MAX_FAULT_TIME:g} s (MAX_FAULT_TIME; "
+            f"negative = now), got {at_time}"
         )
     if at_time < 0.0:
         return (now_ns - flight_start_ns) / NS_PER_S
