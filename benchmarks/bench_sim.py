@@ -1,7 +1,9 @@
-"""Simulator benchmarks: core real-time factor, and the node's achieved rates.
+"""Simulator benchmarks: core real-time factor, the node's achieved rates, the ROS loop.
 
     PYTHONPATH=src/modquad_opt:src/modquad_sim python benchmarks/bench_sim.py          # core only
-    source ros2_ws/env.sh && python benchmarks/bench_sim.py [--core-only]            # + node
+    source ros2_ws/env.sh && python benchmarks/bench_sim.py [--core-only]            # + nodes
+    source ros2_ws/env.sh && python benchmarks/bench_sim.py --loop-only \
+        --configs /path/to/old/ros2_ws,:single_threaded,:events   # before/after in one run
 
 1. Core: real-time factor (sim seconds per wall second) of :class:`Simulator` for n = 30 (the
    shipped case1 inventory, a 5 x 6 block) at 1 kHz physics with a new command every 10 ms (as
@@ -10,6 +12,20 @@
 2. Node (needs rclpy and the installed workspace): achieved /odom rate vs the requested
    control_rate in realtime mode (a probe answers each /odom with a hover command), and the
    lockstep throughput as a real-time factor.
+3. Loop (``--loop-only`` runs only this): the installed simulator_node + controller_node in
+   lockstep (case1, n = 30, a 5 x 6 block, hovering at its start point 1 m up: limits not
+   binding), and the 4-node flight of run_flight.sh (planner_node plans case1 over
+   /plan_structure, simulator from the ground, controller hovering at 1 m, recorder keeping
+   every topic). A probe follows /clock; each window is LOOP_SECONDS of wall time after
+   LOOP_WARMUP of sim time. Printed per configuration: real-time factor, each node's CPU (cores
+   used in the window), CPU seconds per sim second, the 1-min load range, and for the flight
+   whether the bag kept every control period of each per-period topic. ``--configs`` compares
+   workspaces (another checkout's bootstrapped ros2_ws: before/after) and MODQUAD_EXECUTOR
+   values in one run, interleaved round by round. ``MODQUAD_BENCH_PROFILE=DIR`` runs every
+   node under cProfile (DIR/<node>.prof).
+4. Profile (``--profile`` runs only this): the per-stage cost of one control period in each node
+   of the pair, measured in-process (cores, message builders and parsers, serialisation,
+   publish); the executor, rcl and DDS are what the loop costs beyond their sum.
 
 The machine is shared and noisy: each core figure is printed with the time of a fixed small numpy
 operation measured in the same run, so runs on a loaded machine can be compared as ratios.
@@ -219,7 +235,471 @@ def node() -> None:
         )
 
 
+# ------------------------------------------------------------------ per-message profile
+def stage_us(function, number: int = 500) -> float:
+    """Best of 3 mean times of ``function()``, us."""
+    return min(timeit.repeat(function, number=number, repeat=3)) / number * 1e6
+
+
+def with_out(function, *args, out=None):
+    """``function(*args, out=out)`` where the builder takes ``out`` (refill in place), else
+    ``function(*args)``: the same profile measures a checkout before and after that change.
+    """
+    import inspect
+
+    if out is not None and "out" in inspect.signature(function).parameters:
+        return function(*args, out=out)
+    return function(*args)
+
+
+def loop_profile() -> None:
+    """What one control period costs per stage in each node of the lockstep pair (case1,
+    n = 30, hover), measured in this process as the nodes call it: the cores, the message
+    builders and parsers, rclpy's serialisation (Python <-> C conversion + CDR) and a publish
+    with no subscriber. What these stages do not account for is the executor, rcl and DDS.
+    """
+    try:
+        import rclpy
+        from rclpy.serialization import deserialize_message, serialize_message
+    except ImportError as error:
+        print(f"profile: skipped ({error}); source ros2_ws/env.sh first")
+        return
+    from nav_msgs.msg import Odometry
+
+    from modquad_common.ros.messages import module_command_array, time_msg
+    from modquad_ctrl import conversions as cc
+    from modquad_ctrl.controller import Controller, ControlParams, Gains
+    from modquad_ctrl.fault_tolerant import updated_availability
+    from modquad_ctrl.trajectories import make_trajectory
+    from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
+    from modquad_sim import conversions as sc
+
+    structure = block(load_inventory("case1"), 6)
+    sim = Simulator(
+        structure, SimConfig(initial_position=(0.0, 0.0, 1.0)), np.random.default_rng(0)
+    )
+    command = hover_command(structure)
+    sim.set_command(command, sim.time_ns)
+    controller = Controller(ControlParams.from_structure(structure), Gains())
+    reference = make_trajectory("hover", 1.0).sample(0.0)
+    body = sim.params.body
+    ns = sim.time_ns
+
+    def advance():
+        sim.set_command(command, sim.time_ns)
+        sim.advance(10_000_000)
+
+    odom = sc.odometry_msg(sim.measure(), ns, "world", "structure", sim.config.noise)
+    truth = sc.odometry_msg(sim.state.body, ns, "world", "structure")
+    states = sc.module_states_msg(
+        sim.state.actuators, sim.available_max_thrusts, sim.health, ns, "s", "structure"
+    )
+    markers = sc.thrust_markers_msg(
+        sim.state.body, body.positions, sim.module_forces(), body.max_thrusts, ns, "world", 0.01
+    )
+    cmd = module_command_array(command, "s", time_msg(ns), "structure")
+    state = cc.state_from_odometry(odom)
+    output = controller.step(state, reference, 0.01)
+    wrench = cc.wrench_msg(output.wrench, odom.header.stamp, "structure")
+    ref = cc.reference_msg(reference, odom.header.stamp, "world")
+    availability = [None]
+
+    def availability_update():
+        availability[0] = updated_availability(
+            availability[0],
+            np.asarray(states.available_max_thrust, dtype=np.float64),
+            np.asarray(states.health, dtype=np.int64),
+            np.column_stack((states.tilt, states.twist, states.thrust)),
+        )
+
+    rclpy.init()
+    node = rclpy.create_node("bench_profile")
+    publishers = {
+        t: node.create_publisher(t, f"bench_profile_{t.__name__.lower()}", 10)
+        for t in (Odometry, ModuleStateArray, ModuleCommandArray)
+    }
+    simulator = {
+        "sim.advance (10 RK4 steps, core)": advance,
+        "take /module_commands (deserialise)": lambda: deserialize_message(
+            serialize_message(cmd), ModuleCommandArray
+        ),
+        "command_from_msg": lambda: sc.command_from_msg(cmd, "s", structure.n),
+        "/odom: measure + odometry_msg": lambda: with_out(
+            sc.odometry_msg, sim.measure(), ns, "world", "structure", sim.config.noise, out=odom
+        ),
+        "/ground_truth/odom: odometry_msg": lambda: with_out(
+            sc.odometry_msg, sim.state.body, ns, "world", "structure", out=truth
+        ),
+        "/module_states: module_states_msg": lambda: with_out(
+            sc.module_states_msg,
+            sim.state.actuators,
+            sim.available_max_thrusts,
+            sim.health,
+            ns,
+            "s",
+            "structure",
+            out=states,
+        ),
+        "publish /odom, /ground_truth/odom (no subscriber)": lambda: (
+            publishers[Odometry].publish(odom),
+            publishers[Odometry].publish(truth),
+        ),
+        "publish /module_states (no subscriber)": lambda: publishers[ModuleStateArray].publish(
+            states
+        ),
+        "/structure_markers build / 10 (10 Hz of 100 Hz)": lambda: with_out(
+            sc.thrust_markers_msg,
+            sim.state.body,
+            body.positions,
+            sim.module_forces(),
+            body.max_thrusts,
+            ns,
+            "world",
+            0.01,
+            out=markers,
+        ),
+        "/structure_markers serialise / 10": lambda: serialize_message(markers),
+    }
+    control = {
+        "take /odom (deserialise)": lambda: deserialize_message(serialize_message(odom), Odometry),
+        "take /module_states (deserialise)": lambda: deserialize_message(
+            serialize_message(states), ModuleStateArray
+        ),
+        "updated_availability (unchanged)": availability_update,
+        "state_from_odometry": lambda: cc.state_from_odometry(odom),
+        "controller.step (core: control + allocation)": lambda: controller.step(
+            state, reference, 0.01
+        ),
+        "module_command_array + wrench_msg + reference_msg": lambda: (
+            module_command_array(output.command, "s", odom.header.stamp, "structure"),
+            cc.wrench_msg(output.wrench, odom.header.stamp, "structure"),
+            cc.reference_msg(reference, odom.header.stamp, "world"),
+        ),
+        "publish /module_commands (no subscriber)": lambda: publishers[ModuleCommandArray].publish(
+            cmd
+        ),
+        "serialise /wrench_cmd + /reference": lambda: (
+            serialize_message(wrench),
+            serialize_message(ref),
+        ),
+    }
+    print(
+        "profile: one control period per stage, us "
+        f"(this process; 1-min load {os.getloadavg()[0]:.2f})"
+    )
+    for label, stages in (("simulator_node", simulator), ("controller_node", control)):
+        total = 0.0
+        for name, function in stages.items():
+            us = stage_us(function, 50 if "markers" in name else 500)
+            us = us / 10 if "/ 10" in name else us
+            total += us
+            print(f"  {label:15s} {name:52s} {us:8.1f}")
+        print(f"  {label:15s} {'sum':52s} {total:8.1f}")
+    node.destroy_node()
+    rclpy.shutdown()
+    print(
+        "  deserialise rows include the serialisation of the sample (rclpy has no take-only call)"
+    )
+
+
+# ------------------------------------------------------------------ the ROS loop
+#: Node processes of the loop benchmarks: (package, executable, params files in share/).
+LOOP_NODES = {
+    "simulator_node": (
+        "modquad_sim",
+        "simulator_node",
+        [("modquad_bringup", "config/control.yaml"), ("modquad_sim", "config/simulator.yaml")],
+    ),
+    "controller_node": (
+        "modquad_ctrl",
+        "controller_node",
+        [("modquad_bringup", "config/control.yaml"), ("modquad_ctrl", "config/controller.yaml")],
+    ),
+    "planner_node": ("modquad_opt", "planner_node", [("modquad_opt", "config/planner.yaml")]),
+    "recorder": ("modquad_sim", "recorder", []),
+}
+#: Topics published once per control period in lockstep (the recorder must keep each of them).
+PER_PERIOD_TOPICS = (
+    "/odom",
+    "/ground_truth/odom",
+    "/module_states",
+    "/module_commands",
+    "/wrench_cmd",
+    "/reference",
+)
+LOOP_RUNS = 3
+LOOP_SECONDS = 5.0  # s (wall) of each measured window
+LOOP_WARMUP = 1.0  # s of sim time flown before the window opens
+
+
+def prefix_path(relative: str, env: dict | None = None) -> Path:
+    """``<prefix>/relative`` for the first AMENT_PREFIX_PATH prefix that has it (of ``env``,
+    default this process's environment): the sourced workspace's install.
+    """
+    prefixes = (os.environ if env is None else env).get("AMENT_PREFIX_PATH", "")
+    for prefix in prefixes.split(os.pathsep):
+        if prefix and (Path(prefix) / relative).exists():
+            return Path(prefix) / relative
+    raise FileNotFoundError(f"{relative} not found on AMENT_PREFIX_PATH (source env.sh)")
+
+
+def workspace_env(workspace: str | None) -> dict:
+    """The environment of a bootstrapped workspace (its ``env.sh`` sourced in bash), or this
+    process's own for None: the nodes of one run all come from one workspace.
+    """
+    import subprocess
+
+    if workspace is None:
+        return dict(os.environ)
+    env_sh = Path(workspace).resolve() / "env.sh"
+    dump = subprocess.run(
+        ["bash", "-c", f'source "{env_sh}" >/dev/null && env -0'],
+        capture_output=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    pairs = (item.partition("=") for item in dump.decode().split("\0") if "=" in item)
+    env = {key: value for key, _, value in pairs}
+    env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
+    return env
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (/proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class LoopProcess:
+    """One installed node of LOOP_NODES as a process, output in a log file."""
+
+    def __init__(self, name: str, tmp: Path, overrides: dict, env: dict) -> None:
+        """Start node ``name`` of LOOP_NODES with ``env`` (its workspace's environment)."""
+        import subprocess
+
+        import yaml
+
+        package, executable, configs = LOOP_NODES[name]
+        args = []
+        for config_package, relative in configs:
+            args += [
+                "--params-file",
+                str(prefix_path(f"share/{config_package}/{relative}", env)),
+            ]
+        if overrides:
+            override_file = tmp / f"{name}_overrides.yaml"
+            override_file.write_text(yaml.safe_dump({name: {"ros__parameters": overrides}}))
+            args += ["--params-file", str(override_file)]
+        self.name, self.log_path = name, tmp / f"{name}.log"
+        self._log = open(self.log_path, "w")
+        command = [str(prefix_path(f"lib/{package}/{executable}", env)), "--ros-args", *args]
+        profile_dir = os.environ.get("MODQUAD_BENCH_PROFILE")
+        if profile_dir:  # cProfile each node: the profile summary of the loop
+            command = [sys.executable, "-m", "cProfile", "-o", f"{profile_dir}/{name}.prof"]
+            command += [str(prefix_path(f"lib/{package}/{executable}", env)), "--ros-args", *args]
+        self.process = subprocess.Popen(
+            command,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+    def cpu(self) -> float:
+        return cpu_seconds(self.process.pid)
+
+    def stop(self) -> int:
+        import signal
+        import subprocess
+
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(15.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(5.0)
+        self._log.close()
+        return self.process.returncode
+
+
+def loop_run(
+    tmp: Path, nodes: tuple[str, ...], workspace: dict, executor: str | None, structure
+) -> dict:
+    """Fly the structure with ``nodes`` in lockstep for LOOP_SECONDS of wall time after
+    LOOP_WARMUP of sim time; a probe follows /clock. Returns the real-time factor, each node's
+    CPU (cores used in the window) and, with the recorder, its bag.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sim_helpers import spin_until, structure_msg
+
+    from modquad_common.ros.qos import LATCHED_QOS
+    from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+
+    env = dict(workspace, PYTHONUNBUFFERED="1")
+    if executor is not None:
+        env["MODQUAD_EXECUTOR"] = executor
+    bag = tmp / "bag"
+    overrides = {
+        "simulator_node": {"time_mode": "lockstep"},
+        "controller_node": {"trajectory": "hover"},
+        "recorder": {"output": str(bag)},
+    }
+    if "planner_node" not in nodes:  # the pair: a pure hover at the start point, 1 m up
+        overrides["simulator_node"]["initial_position"] = [0.0, 0.0, 1.0]
+    procs = [LoopProcess(name, tmp, overrides.get(name, {}), env) for name in nodes]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = rclpy.create_node("bench_loop_probe", context=context)
+    spin = SingleThreadedExecutor(context=context)
+    spin.add_node(probe)
+    sim_ns = [0]
+    probe.create_subscription(
+        Clock,
+        "clock",
+        lambda msg: sim_ns.__setitem__(0, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec),
+        100,
+    )
+    result: dict = {}
+    try:
+        if "planner_node" in nodes:  # as run_flight.sh: the planner publishes /flight_structure
+            import subprocess
+
+            plan = subprocess.run(
+                [str(prefix_path("lib/modquad_opt/modquad-plan", env)), "--service", "case1"]
+                + ["--quiet", "--output", str(tmp / "plan.json")],
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            if plan.returncode != 0:
+                raise RuntimeError(f"modquad-plan failed: {plan.stderr}")
+        else:
+            publisher = probe.create_publisher(FlightStructureMsg, "flight_structure", LATCHED_QOS)
+            publisher.publish(structure_msg(structure, "bench"))
+        warm = round(LOOP_WARMUP * 1e9)
+        if not spin_until(spin, lambda: sim_ns[0] >= warm, 60.0):
+            logs = "\n".join(p.log_path.read_text()[-2000:] for p in procs)
+            raise RuntimeError(f"the loop did not fly {LOOP_WARMUP} s of sim time:\n{logs}")
+        sim0, wall0, cpu0 = sim_ns[0], time.monotonic(), [p.cpu() for p in procs]
+        spin_until(spin, lambda: False, LOOP_SECONDS)
+        sim1, wall1, cpu1 = sim_ns[0], time.monotonic(), [p.cpu() for p in procs]
+        wall = wall1 - wall0
+        result = {
+            "rtf": (sim1 - sim0) * 1e-9 / wall,
+            "cpu": {p.name: (b - a) / wall for p, a, b in zip(procs, cpu0, cpu1, strict=True)},
+        }
+    finally:
+        spin.shutdown()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+        codes = {p.name: p.stop() for p in reversed(procs)}
+    if any(codes.values()):
+        raise RuntimeError(f"a node exited non-zero: {codes}")
+    if "recorder" in nodes:
+        result["gaps"] = bag_gaps(bag)
+    return result
+
+
+def bag_gaps(bag: Path) -> dict[str, tuple[int, int]]:
+    """``{topic: (messages with distinct stamps, control periods missing between the first
+    and the last)}`` for the per-period topics of a lockstep bag.
+    """
+    from modquad_sim.bag_io import cdr_stamp_ns, open_bag
+
+    period = 10_000_000  # ns, the shipped control.yaml rate (100 Hz)
+    gaps = {}
+    with open_bag(bag) as reader:
+        for topic in PER_PERIOD_TOPICS:
+            connections = [c for c in reader.connections if c.topic == topic]
+            stamps = sorted(
+                {cdr_stamp_ns(raw) for _, _, raw in reader.messages(connections=connections)}
+            )
+            expected = (stamps[-1] - stamps[0]) // period + 1 if stamps else 0
+            gaps[topic] = (len(stamps), expected - len(stamps))
+    return gaps
+
+
+def loop(configs: list[tuple[str | None, str | None]]) -> None:
+    """The simulator + controller pair and the 4-node flight over DDS for each (workspace,
+    MODQUAD_EXECUTOR) configuration (None: the sourced workspace / the nodes' default); the
+    configurations take turns within each round, so a changing machine load hits them alike.
+    """
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as error:
+        print(f"loop: skipped ({error}); source ros2_ws/env.sh first")
+        return
+    structure = block(load_inventory("case1"), 6)
+    setups = {
+        "pair (simulator + controller)": ("simulator_node", "controller_node"),
+        "4-node flight (+ planner, recorder)": (
+            "planner_node",
+            "simulator_node",
+            "controller_node",
+            "recorder",
+        ),
+    }
+    workspaces = list(dict.fromkeys(w for w, _ in configs))
+    envs = {w: workspace_env(w) for w in workspaces}
+    print(
+        f"loop: lockstep 100 Hz, case1 (n = {structure.n}), hover; {LOOP_RUNS} rounds, "
+        f"one window of {LOOP_SECONDS:g} s wall per configuration and round (medians)"
+    )
+    for w in workspaces:
+        print(f"  workspace {w or '(sourced)'}: {prefix_path('share/modquad_sim', envs[w])}")
+    for label, nodes in setups.items():
+        runs: dict = {c: [] for c in configs}
+        loads = []
+        for _ in range(LOOP_RUNS):
+            for w, e in configs:
+                loads.append(os.getloadavg()[0])
+                with tempfile.TemporaryDirectory() as tmp:
+                    runs[(w, e)].append(loop_run(Path(tmp), nodes, envs[w], e, structure))
+        loads.append(os.getloadavg()[0])
+        print(f"  {label}: 1-min load {min(loads):.2f}-{max(loads):.2f}")
+        for (w, e), results in runs.items():
+            rtfs = sorted(r["rtf"] for r in results)
+            rtf = statistics.median(rtfs)
+            cpu = {n: statistics.median(r["cpu"][n] for r in results) for n in nodes}
+            cpu_text = ", ".join(f"{n} {c:.2f}" for n, c in cpu.items())
+            print(
+                f"    {w or '(sourced)'} executor {e or 'default'}: {rtf:5.2f}x real time "
+                f"(runs {rtfs[0]:.2f}-{rtfs[-1]:.2f}); CPU cores {sum(cpu.values()):.2f} "
+                f"({cpu_text}); CPU s per sim s {sum(cpu.values()) / rtf:.3f}"
+            )
+            if "gaps" in results[0]:
+                fewest = {t: min(r["gaps"][t][0] for r in results) for t in PER_PERIOD_TOPICS}
+                missing = max(sum(m for _, m in r["gaps"].values()) for r in results)
+                print(
+                    f"      bag: {missing} control periods missing (worst run); stamps per "
+                    "topic (fewest): " + ", ".join(f"{t} {c}" for t, c in fewest.items())
+                )
+
+
+def configs_argument() -> list[tuple[str | None, str | None]]:
+    """``--configs WS[:EXECUTOR],...``: the workspaces (directories with env.sh; "" = the sourced
+    one) and MODQUAD_EXECUTOR values to compare; default: the sourced workspace as it is.
+    """
+    for i, arg in enumerate(sys.argv):
+        if arg == "--configs" and i + 1 < len(sys.argv):
+            pairs = (item.partition(":") for item in sys.argv[i + 1].split(","))
+            return [(w or None, e or None) for w, _, e in pairs]
+    return [(None, None)]
+
+
 if __name__ == "__main__":
-    core()
-    if "--core-only" not in sys.argv:
+    if "--profile" in sys.argv:
+        loop_profile()
+        sys.exit(0)
+    if "--loop-only" not in sys.argv:
+        core()
+    if "--core-only" not in sys.argv and "--loop-only" not in sys.argv:
         node()
+    if "--core-only" not in sys.argv:
+        loop(configs_argument())
