@@ -47,6 +47,7 @@ import math
 import os
 from pathlib import Path
 import re
+import resource
 import shutil
 import signal
 import subprocess
@@ -60,6 +61,10 @@ import yaml
 CASE_TIMEOUT = 60.0
 #: Peak resident memory a command line case may use, MB (python + rclpy + numpy ~ 150 MB).
 MEMORY_LIMIT_MB = 400
+#: Address space each command line case runs under (RLIMIT_AS), bytes: a case that would read
+#: /dev/zero into memory fails with a MemoryError here instead of taking the shared machine's RAM
+#: (old code once reached 22 GB and was OOM-killed); rclpy + Fast DDS + numpy map ~1 GiB.
+CHILD_ADDRESS_SPACE = 2 * 1024**3
 #: Characters of output (stdout + stderr) a refused command line case may print, and characters
 #: of a service reply message.
 ECHO_LIMIT = 2000
@@ -95,8 +100,15 @@ class Process:
     timed_out: bool
 
 
+def _limit_address_space() -> None:
+    """In the child before exec: at most :data:`CHILD_ADDRESS_SPACE` bytes of address space."""
+    resource.setrlimit(resource.RLIMIT_AS, (CHILD_ADDRESS_SPACE, CHILD_ADDRESS_SPACE))
+
+
 def run_command(command: Sequence[str], env: dict[str, str], timeout: float = CASE_TIMEOUT):
-    """Run ``command``; kill it (and its group) after ``timeout`` s. Peak RSS from wait4."""
+    """Run ``command`` under :data:`CHILD_ADDRESS_SPACE`; kill it (and its group) after
+    ``timeout`` s. Peak RSS from wait4.
+    """
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         start = time.monotonic()
         process = subprocess.Popen(
@@ -106,6 +118,7 @@ def run_command(command: Sequence[str], env: dict[str, str], timeout: float = CA
             stderr=err,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=_limit_address_space,
         )
         timed_out = False
         status, usage = 0, None
