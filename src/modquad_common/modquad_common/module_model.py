@@ -25,6 +25,11 @@ FRAME_MASS = 1.0
 #: module alone hovers at 54 N (90 %); in a structure the load is shared (about M g / n per
 #: module).
 MAX_THRUST = 60.0
+#: rad/s, closed-loop bandwidth of a module's own attitude loop, with which it turns its thrust
+#: direction (tilt and twist on the passive gimbal): about 10 rad/s for this class of quadcopter.
+#: The simulator's default angle lag is its inverse; the controller keeps its loops below it
+#: (modquad_ctrl.flight_safety).
+MODULE_ANGLE_BANDWIDTH = 10.0
 #: Paper Sec. V-B: module masses drawn from U(1, 5.5) kg.
 MASS_RANGE = (1.0, 5.5)
 #: Default module size l, m: the side of the cubic docking frame. 0.4 m fits a quadcopter with

@@ -77,10 +77,16 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from modquad_common.errors import ModquadError
+from modquad_common.module_model import MODULE_ANGLE_BANDWIDTH
 from modquad_common.ros.callback_guard import GuardedNode
 from modquad_common.ros.messages import module_command_array, time_msg
 from modquad_common.ros.node_main import spin_node
-from modquad_common.ros.parameters import describe, float_descriptor
+from modquad_common.ros.parameters import (
+    describe,
+    float_array_descriptor,
+    float_descriptor,
+    range_violation,
+)
 from modquad_common.ros.qos import LATCHED_QOS
 from modquad_common.ros.structure_msgs import structure_from_msg
 from modquad_common.ros.throttle import KeyedThrottle, WARN_PERIOD
@@ -115,6 +121,7 @@ from .conversions import (
 )
 from .fault_tolerant import ModuleAvailability, updated_availability
 from .flight_phases import MAX_DESCENT_SPEED, MAX_TOUCHDOWN_SPEED, PhaseSettings
+from .flight_safety import locked_change, safety_violation
 from .priority import DEFAULT_PRIORITY, Priority, PRIORITY_ORDERS
 from .supervision import ERROR, FlightReport, WARN
 from .trajectories import Hover, make_trajectory, Reference, TRAJECTORY_NAMES
@@ -239,11 +246,12 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     ),
     "nominal_inertia": (
         list(_DEFAULT_GAINS.nominal_inertia),
-        float_descriptor(
+        float_array_descriptor(
             "kg m^2, 3 principal moments (x, y, z) of the fixed gains / nominal feed-forward",
             1e-6,
             1e5,
-            False,
+            length=3,
+            read_only=False,
         ),
     ),
     "feedforward_model": (
@@ -266,18 +274,28 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     ),
     "attitude_amplitude": (
         [5.0, 5.0, 10.0],
-        describe(
-            "deg, roll, pitch, yaw amplitudes of the six_dof attitude sinusoids",
-            read_only=True,
-            constraints="3 finite values; |roll|, |pitch| < 90",
+        float_array_descriptor(
+            "deg, roll, pitch, yaw amplitudes of the six_dof attitude sinusoids "
+            "(|roll|, |pitch| < 90)",
+            -180.0,
+            180.0,
+            length=3,
         ),
     ),
     "attitude_period": (
         [4.0, 5.0, 6.0],
-        describe(
-            "s, roll, pitch, yaw periods of the six_dof attitude sinusoids",
-            read_only=True,
-            constraints="3 finite values > 0",
+        float_array_descriptor(
+            "s, roll, pitch, yaw periods of the six_dof attitude sinusoids", 0.01, 3600.0, length=3
+        ),
+    ),
+    # the actuator model the flight-locked gains are checked against (modquad_ctrl.flight_safety)
+    "module_angle_bandwidth": (
+        MODULE_ANGLE_BANDWIDTH,
+        float_descriptor(
+            "rad/s, closed-loop bandwidth of the modules' own attitude loop (how fast they turn "
+            "their thrust); both control loops stay below it / 1.5",
+            0.1,
+            1000.0,
         ),
     ),
     "auto_takeoff": (
@@ -394,8 +412,20 @@ def attitude_settings(
     return (roll, pitch, yaw), (periods[0], periods[1], periods[2])
 
 
+#: Array parameters and their lengths (checked element-wise by ``range_violation``).
+ARRAY_LENGTHS = {"nominal_inertia": 3, "attitude_amplitude": 3, "attitude_period": 3}
+
+
 def check_parameters(values: dict[str, object]) -> str | None:
-    """Why the parameter values are not acceptable together (None when they are)."""
+    """Why the parameter values are not acceptable together (None when they are): every value
+    in its descriptor's range (arrays element-wise), the choices, the gains, and the gains'
+    loop frequencies below the module angle bandwidth (:mod:`.flight_safety`, no structure).
+    """
+    for name, value in values.items():
+        if name in PARAMETERS:
+            reason = range_violation(name, value, PARAMETERS[name][1], ARRAY_LENGTHS.get(name))
+            if reason:
+                return reason
     if values["trajectory"] not in TRAJECTORY_CHOICES:
         return (
             f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, "
@@ -417,14 +447,25 @@ def check_parameters(values: dict[str, object]) -> str | None:
         if not str(values[name]).strip():
             return f"{name} must not be empty"
     try:
-        gains_from(values)
+        gains = gains_from(values)
         phases_from(values)
         amplitudes, periods = attitude_settings(values)
         if amplitudes is not None:
             make_trajectory("six_dof", 1.0, amplitudes, periods)
     except ModquadError as error:
         return str(error)
-    return None
+    return safety_violation(gains, None, float(values["module_angle_bandwidth"]))  # type: ignore[arg-type]
+
+
+def _same(a: object, b: object) -> bool:
+    """Whether two parameter values are equal (arrays element-wise, list or array.array)."""
+    return _comparable(a) == _comparable(b)
+
+
+def _comparable(value: object) -> object:
+    if isinstance(value, str) or not hasattr(value, "__iter__"):
+        return value
+    return tuple(value)  # type: ignore[call-overload]
 
 
 @dataclass
@@ -445,6 +486,10 @@ class Flight:
     paired: bool = False  # a /module_states of this structure was received: pair by stamp
     waiting: Odometry | None = None  # an /odom whose /module_states has not arrived yet
     waiting_for: int | None = None  # stamp (ns) of the /odom being answered
+
+
+class UnsafeGainsError(ModquadError):
+    """The node's gains would not fly a received structure safely (:mod:`.flight_safety`)."""
 
 
 class ControllerNode(GuardedNode):
@@ -468,6 +513,7 @@ class ControllerNode(GuardedNode):
         if self.takeoff_on_reference:
             self.phases = replace(self.phases, auto_takeoff=False)
         self.governor = bool(values["reference_governor"])
+        self.angle_bandwidth = float(values["module_angle_bandwidth"])
         self.period = 1.0 / float(values["control_rate"])
         self.mode = str(values["trajectory"])
         amplitudes, periods = attitude_settings(values)
@@ -534,17 +580,40 @@ class ControllerNode(GuardedNode):
         values = {
             name: self.get_parameter(name).value for name in PARAMETERS if self.has_parameter(name)
         }
+        current = dict(values)
         values.update({p.name: p.value for p in parameters})
         if all(name in values for name in PARAMETERS):
-            reason = check_parameters(values)
+            reason = check_parameters(values) or self._flight_safety(values, current)
             if reason:
+                self.get_logger().warning(
+                    f"parameter change refused: {reason}", throttle_duration_sec=WARN_PERIOD
+                )
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
+    def _flight_safety(self, values: dict[str, object], current: dict[str, object]) -> str | None:
+        """Why the checked ``values`` must not be flown (:mod:`.flight_safety`): a flight-locked
+        parameter changed while airborne, or gains unsafe on a structure the node flies or holds
+        pending. None when they may.
+        """
+        changed = [name for name in values if not _same(values[name], current[name])]
+        flight = self.flight
+        reason = locked_change(changed, None if flight is None else flight.controller.phase)
+        if reason:
+            return reason
+        gains = gains_from(values)
+        for known in (self.flight, self.pending):
+            if known is not None:
+                reason = safety_violation(gains, known.controller.params, self.angle_bandwidth)
+                if reason:
+                    return f"{reason} ({known.structure_id[:64]!r})"
+        return None
+
     def _after_set_parameters(self, parameters: list[Parameter]) -> None:
         self.gains = gains_from(self._values())
-        if self.flight is not None:
-            self.flight.controller.gains = self.gains
+        for flight in (self.flight, self.pending):
+            if flight is not None:
+                flight.controller.gains = self.gains
 
     @property
     def airborne(self) -> bool:
@@ -570,7 +639,10 @@ class ControllerNode(GuardedNode):
             structure = structure_from_msg(msg)
             check_mass_properties(structure.total_mass, structure.inertia)  # as the dynamics need
             params = ControlParams.from_structure(structure)
-        except UnderActuatedError as error:
+            unsafe = safety_violation(self.gains, params, self.angle_bandwidth)
+            if unsafe:
+                raise UnsafeGainsError(f"unsafe with the controller's gains: {unsafe}")
+        except (UnderActuatedError, UnsafeGainsError) as error:
             self.get_logger().error(f"cannot fly structure {msg.structure_id!r}: {error}")
             if self.flight is None or self.flight.start_ns is None:
                 self.flight = None  # the simulator takes it at once: stop commanding

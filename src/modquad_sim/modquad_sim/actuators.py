@@ -29,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from modquad_common.geometry import wrap_angle
+from modquad_common.module_model import MODULE_ANGLE_BANDWIDTH
 
 from .errors import SimSettingsError
 
@@ -43,8 +44,9 @@ TILT, TWIST, THRUST = 0, 1, 2
 DEFAULT_THRUST_TIME_CONSTANT = 0.04
 #: Default gimbal-angle time constant, s. The gimbal is passive: a module reaches its tilt and
 #: twist by rotating itself with its own attitude loop, whose closed-loop bandwidth is about
-#: 10 rad/s for this class of quadcopter, so 0.1 s (slower than the thrust, as on a real module).
-DEFAULT_ANGLE_TIME_CONSTANT = 0.1
+#: 10 rad/s for this class of quadcopter (modquad_common.module_model.MODULE_ANGLE_BANDWIDTH),
+#: so 0.1 s (slower than the thrust, as on a real module).
+DEFAULT_ANGLE_TIME_CONSTANT = 1.0 / MODULE_ANGLE_BANDWIDTH
 
 
 @dataclass(frozen=True)

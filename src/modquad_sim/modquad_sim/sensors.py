@@ -29,11 +29,28 @@ DEFAULT_VELOCITY_STD = 0.02
 DEFAULT_ATTITUDE_STD = 0.005
 #: Body-rate std, rad/s: MEMS gyro white noise plus rotor vibration after the autopilot's filter.
 DEFAULT_RATE_STD = 0.01
+# Largest plausible stds (the simulator models a world that can be flown in, issue 16): beyond
+# these the noise models no sensor a structure is flown with.
+#: m: an uncorrected GNSS fix (no RTK); motion capture is 200 times better.
+MAX_POSITION_STD = 1.0
+#: m/s: a poor velocity estimate (GNSS Doppler ~0.1 m/s).
+MAX_VELOCITY_STD = 0.5
+#: rad (5.7 deg per axis): far worse than any flight attitude estimator (~0.01 rad).
+MAX_ATTITUDE_STD = 0.1
+#: rad/s: a gyro with unfiltered rotor vibration.
+MAX_RATE_STD = 0.5
+#: NoiseParams field -> its largest plausible std.
+MAX_STDS = {
+    "position_std": MAX_POSITION_STD,
+    "velocity_std": MAX_VELOCITY_STD,
+    "attitude_std": MAX_ATTITUDE_STD,
+    "rate_std": MAX_RATE_STD,
+}
 
 
 @dataclass(frozen=True)
 class NoiseParams:
-    """Standard deviations of the measurement noise (0 = exact).
+    """Standard deviations of the measurement noise (0 = exact; at most :data:`MAX_STDS`).
 
     Attributes
     ----------
@@ -49,10 +66,12 @@ class NoiseParams:
     rate_std: float = DEFAULT_RATE_STD
 
     def __post_init__(self) -> None:
-        for name in ("position_std", "velocity_std", "attitude_std", "rate_std"):
+        for name, largest in MAX_STDS.items():
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise SimSettingsError(f"{name} must be finite and >= 0, got {value}")
+            if not (math.isfinite(value) and 0.0 <= value <= largest):
+                raise SimSettingsError(
+                    f"{name} must be finite and in [0, {largest:g}], got {value}"
+                )
 
 
 def measure(state: npt.ArrayLike, noise: NoiseParams, rng: np.random.Generator) -> FloatArray:

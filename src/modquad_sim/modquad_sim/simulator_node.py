@@ -84,7 +84,17 @@ from .disturbances import (
 from .dynamics import StructureBody
 from .errors import CommandError, SimSettingsError, SimulationDivergedError
 from .faults import FAULT_KINDS, FaultError, flight_time_of, ModuleFault, parse_faults
-from .sensors import NoiseParams
+from .sensors import (
+    DEFAULT_ATTITUDE_STD,
+    DEFAULT_POSITION_STD,
+    DEFAULT_RATE_STD,
+    DEFAULT_VELOCITY_STD,
+    MAX_ATTITUDE_STD,
+    MAX_POSITION_STD,
+    MAX_RATE_STD,
+    MAX_VELOCITY_STD,
+    NoiseParams,
+)
 from .simulation import SimConfig, Simulator
 
 #: TF (world -> structure) is published when tf2 messages are importable (not in the PyPI
@@ -148,21 +158,34 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         0.0,
         float_descriptor("rad/s, largest tilt/twist rate; 0 = no limit", 0.0, 1e4),
     ),
+    # plausible ranges (modquad_sim.sensors.MAX_*): not flight-locked, the world may be noisy
     "position_noise_std": (
-        0.005,
-        float_descriptor("m, std of /odom position noise per axis", 0.0, 10.0, False),
+        DEFAULT_POSITION_STD,
+        float_descriptor(
+            "m, std of /odom position noise per axis (at most an uncorrected GNSS fix)",
+            0.0,
+            MAX_POSITION_STD,
+            False,
+        ),
     ),
     "velocity_noise_std": (
-        0.02,
-        float_descriptor("m/s, std of /odom velocity noise per axis", 0.0, 10.0, False),
+        DEFAULT_VELOCITY_STD,
+        float_descriptor(
+            "m/s, std of /odom velocity noise per axis", 0.0, MAX_VELOCITY_STD, False
+        ),
     ),
     "attitude_noise_std": (
-        0.005,
-        float_descriptor("rad, std of /odom attitude noise per axis", 0.0, 1.0, False),
+        DEFAULT_ATTITUDE_STD,
+        float_descriptor(
+            "rad, std of /odom attitude noise per axis (at most 5.7 deg)",
+            0.0,
+            MAX_ATTITUDE_STD,
+            False,
+        ),
     ),
     "rate_noise_std": (
-        0.01,
-        float_descriptor("rad/s, std of /odom body-rate noise per axis", 0.0, 10.0, False),
+        DEFAULT_RATE_STD,
+        float_descriptor("rad/s, std of /odom body-rate noise per axis", 0.0, MAX_RATE_STD, False),
     ),
     "command_timeout": (
         0.5,
