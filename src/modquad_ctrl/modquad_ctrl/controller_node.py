@@ -416,16 +416,24 @@ def attitude_settings(
 ARRAY_LENGTHS = {"nominal_inertia": 3, "attitude_amplitude": 3, "attitude_period": 3}
 
 
-def check_parameters(values: dict[str, object]) -> str | None:
-    """Why the parameter values are not acceptable together (None when they are): every value
-    in its descriptor's range (arrays element-wise), the choices, the gains, and the gains'
-    loop frequencies below the module angle bandwidth (:mod:`.flight_safety`, no structure).
-    """
+def value_violation(values: dict[str, object]) -> str | None:
+    """Why a value breaks its descriptor's range (arrays element-wise and by length), or None."""
     for name, value in values.items():
         if name in PARAMETERS:
             reason = range_violation(name, value, PARAMETERS[name][1], ARRAY_LENGTHS.get(name))
             if reason:
                 return reason
+    return None
+
+
+def check_parameters(values: dict[str, object]) -> str | None:
+    """Why the parameter values are not acceptable together (None when they are): every value
+    in its descriptor's range (arrays element-wise), the choices, the gains, and the gains'
+    loop frequencies below the module angle bandwidth (:mod:`.flight_safety`, no structure).
+    """
+    reason = value_violation(values)
+    if reason:
+        return reason
     if values["trajectory"] not in TRAJECTORY_CHOICES:
         return (
             f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, "
@@ -497,6 +505,8 @@ class ControllerNode(GuardedNode):
 
     def __init__(self) -> None:
         super().__init__("controller_node")
+        self.flight: Flight | None = None
+        self.pending: Flight | None = None  # a newer structure the simulator has not taken yet
         self.add_on_set_parameters_callback(self._on_set_parameters)
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
@@ -526,8 +536,6 @@ class ControllerNode(GuardedNode):
             str(values["world_frame"]),
             str(values["structure_frame"]),
         )
-        self.flight: Flight | None = None
-        self.pending: Flight | None = None  # a newer structure the simulator has not taken yet
         self.external: Reference | None = None
         self.odom_timeout = float(values["odom_timeout"])
         self.last_odom_time = None  # node clock at the last /odom
@@ -583,7 +591,13 @@ class ControllerNode(GuardedNode):
         current = dict(values)
         values.update({p.name: p.value for p in parameters})
         if all(name in values for name in PARAMETERS):
-            reason = check_parameters(values) or self._flight_safety(values, current)
+            # a bad value first, then "not now", then what the values do together
+            reason = (
+                value_violation(values)
+                or self._locked(values, current)
+                or check_parameters(values)
+                or self._flight_safety(values)
+            )
             if reason:
                 self.get_logger().warning(
                     f"parameter change refused: {reason}", throttle_duration_sec=WARN_PERIOD
@@ -591,20 +605,26 @@ class ControllerNode(GuardedNode):
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
-    def _flight_safety(self, values: dict[str, object], current: dict[str, object]) -> str | None:
-        """Why the checked ``values`` must not be flown (:mod:`.flight_safety`): a flight-locked
-        parameter changed while airborne, or gains unsafe on a structure the node flies or holds
-        pending. None when they may.
+    def _locked(self, values: dict[str, object], current: dict[str, object]) -> str | None:
+        """Why changing ``current`` to ``values`` is refused now: a flight-locked parameter
+        while airborne (:func:`.flight_safety.locked_change`), or None.
         """
-        changed = [name for name in values if not _same(values[name], current[name])]
+        changed = [n for n in values if n in current and not _same(values[n], current[n])]
         flight = self.flight
-        reason = locked_change(changed, None if flight is None else flight.controller.phase)
-        if reason:
-            return reason
+        return locked_change(changed, None if flight is None else flight.controller.phase)
+
+    def _flight_safety(self, values: dict[str, object]) -> str | None:
+        """Why the checked ``values`` must not be flown: gains unsafe on a structure the node
+        flies or holds pending (:func:`.flight_safety.safety_violation`), or None.
+        """
         gains = gains_from(values)
         for known in (self.flight, self.pending):
             if known is not None:
-                reason = safety_violation(gains, known.controller.params, self.angle_bandwidth)
+                reason = safety_violation(
+                    gains,
+                    known.controller.params,
+                    float(values["module_angle_bandwidth"]),  # type: ignore[arg-type]
+                )
                 if reason:
                     return f"{reason} ({known.structure_id[:64]!r})"
         return None
