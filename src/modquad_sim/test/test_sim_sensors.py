@@ -6,7 +6,7 @@ import pytest
 from modquad_common.body_state import make_state
 from modquad_common.geometry import quaternion_multiply
 from modquad_sim.errors import SimSettingsError
-from modquad_sim.sensors import measure, NoiseParams
+from modquad_sim.sensors import MAX_STDS, measure, NoiseParams
 
 
 def test_noise_has_the_configured_standard_deviations_and_keeps_the_quaternion_unit():
@@ -39,3 +39,24 @@ def test_zero_noise_is_exact_and_seeds_reproduce():
 def test_negative_std_is_rejected():
     with pytest.raises(SimSettingsError, match="rate_std"):
         NoiseParams(rate_std=-1.0)
+
+
+def test_stds_are_bounded_by_their_plausible_maxima():
+    # issue 16 item 7: attitude noise 1.0 rad brought a hover to the ground; at most 0.1 rad
+    assert MAX_STDS["attitude_std"] == 0.1
+    for name, largest in MAX_STDS.items():
+        NoiseParams(**{name: largest})
+        with pytest.raises(SimSettingsError, match=f"{name} must be finite and in \\[0, "):
+            NoiseParams(**{name: largest * 1.001})
+
+
+def test_the_node_parameters_have_the_core_ranges():
+    pytest.importorskip("rclpy")
+    from modquad_sim.simulator_node import PARAMETERS
+
+    for name, largest in MAX_STDS.items():
+        default, descriptor = PARAMETERS[name.replace("_std", "_noise_std")]
+        (bounds,) = descriptor.floating_point_range
+        assert (bounds.from_value, bounds.to_value) == (0.0, largest)
+        assert not descriptor.read_only  # the world's noise may change in flight
+        assert 0.0 <= default <= largest
