@@ -28,7 +28,9 @@ controller_node:
     diagnostics_period: 1.0     # s of the node clock between /diagnostics heartbeats (0 = off)
     # Gains as closed-loop frequencies times the gain model's mass M_g and inertia J_g (below):
     # the structure's M and J_S with gain_mode scaled (every structure gets the same poles),
-    # nominal_mass / nominal_inertia with fixed (dynamic: ros2 param set works in flight).
+    # nominal_mass / nominal_inertia with fixed. Dynamic but flight-locked: ros2 param set is
+    # refused while airborne, and on the ground unless each loop, as realised on the flown
+    # structure, stays below module_angle_bandwidth / 1.5 (README "Security model").
     position_frequency: 2.0     # rad/s
     position_damping: 1.0       # damping ratio
     integral_ratio: 0.14814814814814814  # Ki = M_g wp^3 * ratio = 4/27: all poles real; 0 = PD
@@ -50,10 +52,13 @@ controller_node:
     # nominal_inertia. feedforward_model: M and J_S of the feed-forward and gyroscopic terms
     # (true = the structure's, nominal = the nominal ones, none = no a_ref / gyroscopic /
     # angular feed-forward; the weight is still compensated, with the structure's true mass).
+    # Used (fixed / nominal), the nominal model must be within a factor 2 of the flown
+    # structure's mass and moments, the mass within 10 % with feedforward_model nominal.
     gain_mode: scaled
     nominal_mass: 1.0           # kg (0.01 .. 10000)
     nominal_inertia: [0.05, 0.05, 0.1]  # kg m^2, principal moments x, y, z (1e-6 .. 1e5)
     feedforward_model: "true"   # true | nominal | none (quoted: YAML would read a boolean)
+    module_angle_bandwidth: 10.0  # rad/s, the modules' own attitude loop (read-only)
     odom_timeout: 0.2           # s of the node clock without /odom -> open-loop descent (0 = off)
     future_stamp_tolerance: 0.05  # s (0 .. 10); an /odom stamped later than clock + this: rejected
     world_frame: world
