@@ -72,7 +72,7 @@ ECHO_LIMIT = 2000
 LOG_LINE_LIMIT = 2000
 #: Seconds to wait for a service answer.
 ANSWER_TIMEOUT = 60.0
-GROUPS = ("replan", "inject", "replan-cli", "from", "fly", "bag")
+GROUPS = ("replan", "inject", "params", "replan-cli", "from", "fly", "bag")
 HUGE_TEXT = "x" * 1_000_000
 
 
@@ -683,6 +683,345 @@ def fuzz_inject(rng: np.random.Generator, count: int, work: Path) -> list[Outcom
         except subprocess.TimeoutExpired:
             simulator.kill()
             simulator.wait()
+    return outcomes
+
+
+# ------------------------------------------------------------------ params (parameter services)
+
+#: The hover the params group flies, m, and how far from it the true z may go after a case.
+PARAMS_HEIGHT = 1.0
+PARAMS_HEIGHT_TOLERANCE = 0.15
+#: s of sim time flown after each case (the item-7 changes took z to 0 within 6 s; a frozen
+#: lockstep flight shows at once).
+PARAMS_WINDOW = 2.0
+#: Controller parameters the flight depends on (issue 16 items 6-7): changed while airborne they
+#: must be refused, whatever the value.
+PARAMS_LOCKED = (
+    "position_frequency",
+    "position_damping",
+    "integral_ratio",
+    "integral_limit",
+    "attitude_frequency",
+    "attitude_damping",
+    "gain_mode",
+    "nominal_mass",
+    "nominal_inertia",
+    "feedforward_model",
+)
+#: Simulator noise stds and their documented plausible maxima (README "Security model").
+PARAMS_NOISE = {
+    "position_noise_std": (0.005, 1.0),
+    "velocity_noise_std": (0.02, 0.5),
+    "attitude_noise_std": (0.005, 0.1),
+    "rate_noise_std": (0.01, 0.5),
+}
+
+
+def params_cases(rng: np.random.Generator, count: int) -> list[tuple[str, str, list, str]]:
+    """(name, node, [(parameter, value), ...] set atomically, expected accept | reject)."""
+    controller_defaults = {
+        "position_frequency": 2.0,
+        "position_damping": 1.0,
+        "integral_ratio": 4.0 / 27.0,
+        "integral_limit": 1.25,
+        "attitude_frequency": 6.0,
+        "attitude_damping": 1.0,
+        "gain_mode": "scaled",
+        "nominal_mass": 1.0,
+        "nominal_inertia": [0.05, 0.05, 0.1],
+        "feedforward_model": "true",
+    }
+    hostile_numbers = [math.nan, math.inf, -math.inf, -1.0, 0.0, 1e308, 1e-300]
+    cases: list[tuple[str, str, list, str]] = [
+        # issue 16 item 7, verbatim
+        (
+            "item 7: gain_mode fixed + feedforward_model nominal + nominal_mass 0.01",
+            "controller",
+            [("gain_mode", "fixed"), ("feedforward_model", "nominal"), ("nominal_mass", 0.01)],
+            "reject",
+        ),
+        (
+            "item 7: attitude_frequency 100",
+            "controller",
+            [("attitude_frequency", 100.0)],
+            "reject",
+        ),
+        ("item 7: position_frequency 50", "controller", [("position_frequency", 50.0)], "reject"),
+        (
+            "item 6: nominal_inertia [1e308]*3",
+            "controller",
+            [("nominal_inertia", [1e308] * 3)],
+            "reject",
+        ),
+        ("item 7: attitude_noise_std 1.0", "simulator", [("attitude_noise_std", 1.0)], "reject"),
+    ]
+    for k in range(count - len(cases)):
+        draw = int(rng.integers(6))
+        if (
+            draw <= 2
+        ):  # a flight-locked parameter, a plausible or a hostile value: refused in flight
+            name = PARAMS_LOCKED[int(rng.integers(len(PARAMS_LOCKED)))]
+            default = controller_defaults[name]
+            if isinstance(default, str):
+                value: object = ["fixed", "scaled", "nominal", "none", "true", "x" * 10_000][
+                    int(rng.integers(6))
+                ]
+            elif isinstance(default, list):
+                options = [
+                    [v * float(rng.uniform(0.5, 2.0)) for v in default],
+                    [float(hostile_numbers[int(rng.integers(len(hostile_numbers)))])] * 3,
+                    default[:2],
+                    [1e308, 0.05, 0.1],
+                ]
+                value = options[int(rng.integers(len(options)))]
+            elif rng.random() < 0.6:
+                value = float(default) * float(rng.uniform(0.3, 3.0))
+            else:
+                value = float(hostile_numbers[int(rng.integers(len(hostile_numbers)))])
+            if value == default:
+                continue
+            cases.append(
+                (
+                    f"params {k:3d} {name}={str(value)[:40]}",
+                    "controller",
+                    [(name, value)],
+                    "reject",
+                )
+            )
+        elif draw == 3:  # not flight-locked: in range accepted, else refused
+            value = [0.01, 0.05, 1.0, math.nan, -1.0, 1e9][int(rng.integers(6))]
+            expect = "accept" if math.isfinite(value) and 0.0 <= value <= 10.0 else "reject"
+            cases.append(
+                (
+                    f"params {k:3d} future_stamp_tolerance={value:g}",
+                    "controller",
+                    [("future_stamp_tolerance", value)],
+                    expect,
+                )
+            )
+        elif draw == 4:  # read-only: refused
+            name, value = [
+                ("control_rate", 50.0),
+                ("allocation", "min_norm"),
+                ("trajectory", "circle"),
+                ("odom_timeout", 0.0),
+                ("module_angle_bandwidth", 1000.0),
+            ][int(rng.integers(5))]
+            cases.append(
+                (
+                    f"params {k:3d} read-only {name}={value}",
+                    "controller",
+                    [(name, value)],
+                    "reject",
+                )
+            )
+        else:  # simulator noise: within the plausible maximum accepted, beyond it refused
+            name = list(PARAMS_NOISE)[int(rng.integers(len(PARAMS_NOISE)))]
+            default, largest = PARAMS_NOISE[name]
+            value = [largest, largest * 0.5, largest * 1.5, largest * 10, math.nan, -0.01][
+                int(rng.integers(6))
+            ]
+            expect = "accept" if math.isfinite(value) and 0.0 <= value <= largest else "reject"
+            cases.append(
+                (f"params {k:3d} simulator {name}={value:g}", "simulator", [(name, value)], expect)
+            )
+    return cases
+
+
+class _ParamsGraph:
+    """simulator_node (lockstep) + controller_node (hover at PARAMS_HEIGHT) in a namespace of
+    their own, and a client node that publishes the structure, follows the ground truth and
+    sets parameters.
+    """
+
+    NAMESPACE = "/fuzz_params"
+
+    def __init__(self, work: Path, result, attempt: int) -> None:
+        from nav_msgs.msg import Odometry
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter_client import AsyncParameterClient
+
+        from modquad_common.ros.qos import LATCHED_QOS
+        from modquad_msgs.msg import FlightStructure as FlightStructureMsg
+        from modquad_opt.ros.conversions import structure_to_msg
+
+        self.logs = []
+        self.processes = []
+        control = str(installed("modquad_bringup", "share/modquad_bringup/config/control.yaml"))
+        for package, executable, config, values in (
+            (
+                "modquad_sim",
+                "simulator_node",
+                "simulator.yaml",
+                {"time_mode": "lockstep", "marker_rate": 0.0, "seed": 3},
+            ),
+            (
+                "modquad_ctrl",
+                "controller_node",
+                "controller.yaml",
+                {"trajectory": "hover", "height": PARAMS_HEIGHT},
+            ),
+        ):
+            overrides = work / f"{executable}_{attempt}.yaml"
+            overrides.write_text(yaml.safe_dump({executable: {"ros__parameters": values}}))
+            log_path = work / f"{executable}_{attempt}.log"
+            self.logs.append(log_path)
+            with open(log_path, "w") as log:
+                self.processes.append(
+                    subprocess.Popen(
+                        [
+                            str(installed(package, f"lib/{package}/{executable}")),
+                            "--ros-args",
+                            "-r",
+                            f"__ns:={self.NAMESPACE}",
+                            "--params-file",
+                            control,
+                            "--params-file",
+                            str(installed(package, f"share/{package}/config/{config}")),
+                            "--params-file",
+                            str(overrides),
+                        ],
+                        env=ros_environment(),
+                        stdout=log,
+                        stderr=subprocess.STDOUT,
+                        start_new_session=True,
+                    )
+                )
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node("fuzz_params_client", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.truth: list[tuple[float, float]] = []  # (sim time s, true z m)
+        self.node.create_subscription(
+            Odometry,
+            f"{self.NAMESPACE}/ground_truth/odom",
+            lambda m: self.truth.append(
+                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.pose.pose.position.z)
+            ),
+            1000,
+        )
+        self.clients = {
+            "controller": AsyncParameterClient(self.node, f"{self.NAMESPACE}/controller_node"),
+            "simulator": AsyncParameterClient(self.node, f"{self.NAMESPACE}/simulator_node"),
+        }
+        for client in self.clients.values():
+            if not client.wait_for_services(timeout_sec=60.0):
+                raise SystemExit("params graph did not come up: " + self.log_tail())
+        publisher = self.node.create_publisher(
+            FlightStructureMsg, f"{self.NAMESPACE}/flight_structure", LATCHED_QOS
+        )
+        publisher.publish(
+            structure_to_msg(result, self.node.get_clock().now().to_msg(), "fuzz-p1")
+        )
+
+    def log_tail(self) -> str:
+        return " | ".join(p.read_text(errors="replace")[-300:] for p in self.logs if p.exists())
+
+    def sim_time(self) -> float:
+        return self.truth[-1][0] if self.truth else 0.0
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def hovering(self) -> bool:
+        """Whether the structure has held PARAMS_HEIGHT for the last second of sim time."""
+        if not self.truth or self.sim_time() < 3.0:
+            return False
+        recent = [z for t, z in self.truth if t >= self.sim_time() - 1.0]
+        return max(abs(z - PARAMS_HEIGHT) for z in recent) < 0.05
+
+    def set(self, node: str, values: list) -> tuple[bool, str] | None:
+        from rclpy.parameter import Parameter
+
+        future = self.clients[node].set_parameters_atomically(
+            [Parameter(name, value=value) for name, value in values]
+        )
+        if not self.spin_until(future.done, ANSWER_TIMEOUT):
+            return None
+        result = future.result().result
+        return result.successful, result.reason
+
+    def fly(self, seconds: float) -> list[float]:
+        """The true z over the next ``seconds`` of sim time ([] when the flight froze)."""
+        start = self.sim_time()
+        if not self.spin_until(lambda: self.sim_time() >= start + seconds, 30.0):
+            return []
+        return [z for t, z in self.truth if t >= start]
+
+    def close(self) -> list[int | None]:
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        codes = []
+        for process in self.processes:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+            try:
+                codes.append(process.wait(15))
+            except subprocess.TimeoutExpired:
+                process.kill()
+                codes.append(process.wait())
+        return codes
+
+
+def fuzz_params(rng: np.random.Generator, count: int, work: Path) -> list[Outcome]:
+    """Parameter sets of the hovering pair, judged by the documented ranges and flight locks;
+    after each case the structure must keep PARAMS_HEIGHT for PARAMS_WINDOW s of sim time (a
+    case that brings it down or freezes it restarts the graph for the next one).
+    """
+    _, result = small_plan()
+    outcomes: list[Outcome] = []
+    attempt = 0
+    graph = None
+    try:
+        for name, node, values, expected in params_cases(rng, count):
+            if graph is None:
+                graph = _ParamsGraph(work, result, attempt)
+                attempt += 1
+                if not graph.spin_until(graph.hovering, 120.0):
+                    raise SystemExit("params graph never hovered: " + graph.log_tail())
+            outcome = Outcome(f"{name} ({expected})")
+            answer = graph.set(node, values)
+            if answer is None:
+                outcome.fail("no answer from the parameter service")
+            else:
+                accepted, reason = answer
+                if len(reason) > ECHO_LIMIT:
+                    outcome.fail(f"refusal reason of {len(reason)} characters")
+                if accepted != (expected == "accept"):
+                    outcome.fail(f"{'accepted' if accepted else 'refused'}: {reason[:160]!r}")
+                outcome.detail = f"accepted={accepted} {reason[:100]!r}"
+                if accepted and node == "simulator":
+                    graph.set(node, [(n, PARAMS_NOISE[n][0]) for n, _ in values])
+            heights = graph.fly(PARAMS_WINDOW)
+            if not heights:
+                outcome.fail(f"the lockstep flight froze (sim time {graph.sim_time():.2f} s)")
+            elif max(abs(z - PARAMS_HEIGHT) for z in heights) > PARAMS_HEIGHT_TOLERANCE:
+                outcome.fail(
+                    f"left the hover: z in [{min(heights):.2f}, {max(heights):.2f}] m within "
+                    f"{PARAMS_WINDOW:g} s"
+                )
+            crashed = [p.returncode for p in graph.processes if p.poll() is not None]
+            if crashed:
+                outcome.fail(f"a node exited ({crashed})")
+            outcomes.append(outcome)
+            if not heights or crashed or any("left the hover" in f for f in outcome.failures):
+                graph.close()  # the next case starts from a fresh hover
+                graph = None
+    finally:
+        if graph is not None:
+            codes = graph.close()
+            check = Outcome("params nodes exit cleanly on SIGINT")
+            if any(code not in (0, -2, 130) for code in codes):
+                check.fail(f"exit codes {codes}")
+            outcomes.append(check)
     return outcomes
 
 
@@ -1305,6 +1644,8 @@ def run_groups(
                 yield group, fuzz_replan(group_rng, 120, folder)
             elif group == "inject":
                 yield group, fuzz_inject(group_rng, 120, folder)
+            elif group == "params":
+                yield group, fuzz_params(group_rng, 60, folder)
             elif group == "replan-cli":
                 yield group, run_command_cases(replan_cli_cases(group_rng, 30), workers)
             elif group == "from":

@@ -38,6 +38,7 @@ import numpy.typing as npt
 
 from modquad_common.errors import ModquadError
 from modquad_common.geometry import GRAVITY, quaternion_to_rotation, vee
+from modquad_common.limits import quote
 from modquad_common.structure import FlightStructure
 
 from .allocation import AllocationError, inverse_kinematics, MinNormAllocator
@@ -119,12 +120,12 @@ class Gains:
     def __post_init__(self) -> None:
         if self.gain_mode not in GAIN_MODES:
             raise GainsError(
-                f"gain_mode must be one of {', '.join(GAIN_MODES)}, got {self.gain_mode!r}"
+                f"gain_mode must be one of {', '.join(GAIN_MODES)}, got {quote(self.gain_mode)}"
             )
         if self.feedforward_model not in FEEDFORWARD_MODELS:
             raise GainsError(
                 f"feedforward_model must be one of {', '.join(FEEDFORWARD_MODELS)}, got "
-                f"{self.feedforward_model!r}"
+                f"{quote(self.feedforward_model)}"
             )
         if not (math.isfinite(self.nominal_mass) and self.nominal_mass > 0):
             raise GainsError(f"nominal_mass must be finite and > 0 kg, got {self.nominal_mass}")

@@ -77,6 +77,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from modquad_common.errors import ModquadError
+from modquad_common.limits import quote
 from modquad_common.module_model import MODULE_ANGLE_BANDWIDTH
 from modquad_common.ros.callback_guard import GuardedNode
 from modquad_common.ros.messages import module_command_array, time_msg
@@ -405,7 +406,9 @@ def attitude_settings(
         except (TypeError, ValueError):
             numbers = ()
         if len(numbers) != 3 or not all(math.isfinite(v) for v in numbers):
-            raise ModquadError(f"{name} must be 3 finite numbers (roll, pitch, yaw), got {raw!r}")
+            raise ModquadError(
+                f"{name} must be 3 finite numbers (roll, pitch, yaw), got {quote(raw)}"
+            )
         triples.append(numbers)
     roll, pitch, yaw = (math.radians(v) for v in triples[0])
     periods = triples[1]
@@ -437,16 +440,15 @@ def check_parameters(values: dict[str, object]) -> str | None:
     if values["trajectory"] not in TRAJECTORY_CHOICES:
         return (
             f"trajectory must be one of {', '.join(TRAJECTORY_CHOICES)}, "
-            f"got {values['trajectory']!r}"
+            f"got {quote(values['trajectory'])}"
         )
     if values["allocation"] not in ALLOCATION_METHODS:
         choices = ", ".join(ALLOCATION_METHODS)
-        return f"allocation must be one of {choices}, got {values['allocation']!r}"
+        return f"allocation must be one of {choices}, got {quote(values['allocation'])}"
     if values["allocation_priority"] not in PRIORITY_ORDERS:
         choices = ", ".join(PRIORITY_ORDERS)
-        return (
-            f"allocation_priority must be one of {choices}, got {values['allocation_priority']!r}"
-        )
+        got = quote(values["allocation_priority"])
+        return f"allocation_priority must be one of {choices}, got {got}"
     try:
         priority_from(values)
     except ModquadError as error:
