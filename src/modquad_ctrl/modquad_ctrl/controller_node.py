@@ -464,7 +464,8 @@ def check_parameters(values: dict[str, object]) -> str | None:
             make_trajectory("six_dof", 1.0, amplitudes, periods)
     except ModquadError as error:
         return str(error)
-    return safety_violation(gains, None, float(values["module_angle_bandwidth"]))  # type: ignore[arg-type]
+    bandwidth = float(values["module_angle_bandwidth"])  # type: ignore[arg-type]
+    return safety_violation(gains, None, bandwidth)
 
 
 def _same(a: object, b: object) -> bool:

@@ -1,4 +1,7 @@
-"""controller_node's ``allocation`` parameter is described from the allocator table."""
+"""controller_node's parameters: ``allocation`` described from the allocator table; every value
+checked against its range (arrays element-wise, issue 16 item 6); loop frequencies below the module
+angle bandwidth (item 7); every dynamic parameter flight-locked or harmless.
+"""
 
 import pytest
 
@@ -10,7 +13,12 @@ from modquad_ctrl.allocators import (  # noqa: E402
     ALLOCATORS,
     DEFAULT_ALLOCATION,
 )
-from modquad_ctrl.controller_node import PARAMETERS  # noqa: E402
+from modquad_ctrl.controller_node import (  # noqa: E402
+    ARRAY_LENGTHS,
+    check_parameters,
+    PARAMETERS,
+)
+from modquad_ctrl.flight_safety import FLIGHT_LOCKED, frequency_limit  # noqa: E402
 
 
 def test_allocation_parameter_offers_and_describes_every_method_of_the_table():
@@ -22,9 +30,6 @@ def test_allocation_parameter_offers_and_describes_every_method_of_the_table():
         bound = "|F_i| <= available max thrust" if cls.bounded else "W F = u"
         assert f"{name} ({bound}" in descriptor.description
 
-
-from modquad_ctrl.controller_node import ARRAY_LENGTHS, check_parameters  # noqa: E402
-from modquad_ctrl.flight_safety import FLIGHT_LOCKED, frequency_limit  # noqa: E402
 
 DEFAULTS = {name: default for name, (default, _) in PARAMETERS.items()}
 
