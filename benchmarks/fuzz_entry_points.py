@@ -694,20 +694,21 @@ PARAMS_HEIGHT_TOLERANCE = 0.15
 #: s of sim time flown after each case (the item-7 changes took z to 0 within 6 s; a frozen
 #: lockstep flight shows at once).
 PARAMS_WINDOW = 2.0
-#: Controller parameters the flight depends on (issue 16 items 6-7): changed while airborne they
-#: must be refused, whatever the value.
-PARAMS_LOCKED = (
-    "position_frequency",
-    "position_damping",
-    "integral_ratio",
-    "integral_limit",
-    "attitude_frequency",
-    "attitude_damping",
-    "gain_mode",
-    "nominal_mass",
-    "nominal_inertia",
-    "feedforward_model",
-)
+#: The flight-locked controller parameters (README "Security model": changed while airborne they
+#: must be refused, whatever the value) and their controller.yaml defaults.
+PARAMS_LOCKED_DEFAULTS: dict[str, object] = {
+    "position_frequency": 2.0,
+    "position_damping": 1.0,
+    "integral_ratio": 4.0 / 27.0,
+    "integral_limit": 1.25,
+    "attitude_frequency": 6.0,
+    "attitude_damping": 1.0,
+    "gain_mode": "scaled",
+    "nominal_mass": 1.0,
+    "nominal_inertia": [0.05, 0.05, 0.1],
+    "feedforward_model": "true",
+}
+PARAMS_LOCKED = tuple(PARAMS_LOCKED_DEFAULTS)
 #: Simulator noise stds and their documented plausible maxima (README "Security model").
 PARAMS_NOISE = {
     "position_noise_std": (0.005, 1.0),
@@ -719,18 +720,7 @@ PARAMS_NOISE = {
 
 def params_cases(rng: np.random.Generator, count: int) -> list[tuple[str, str, list, str]]:
     """(name, node, [(parameter, value), ...] set atomically, expected accept | reject)."""
-    controller_defaults = {
-        "position_frequency": 2.0,
-        "position_damping": 1.0,
-        "integral_ratio": 4.0 / 27.0,
-        "integral_limit": 1.25,
-        "attitude_frequency": 6.0,
-        "attitude_damping": 1.0,
-        "gain_mode": "scaled",
-        "nominal_mass": 1.0,
-        "nominal_inertia": [0.05, 0.05, 0.1],
-        "feedforward_model": "true",
-    }
+    controller_defaults = PARAMS_LOCKED_DEFAULTS
     hostile_numbers = [math.nan, math.inf, -math.inf, -1.0, 0.0, 1e308, 1e-300]
     cases: list[tuple[str, str, list, str]] = [
         # issue 16 item 7, verbatim

@@ -38,6 +38,7 @@ controller node calls them before it applies a parameter change and before it ta
 from __future__ import annotations
 
 from collections.abc import Iterable
+import dataclasses
 import math
 
 import numpy as np
@@ -54,19 +55,9 @@ BANDWIDTH_SEPARATION = 1.5
 NOMINAL_MODEL_FACTOR = 2.0
 #: With feedforward_model nominal: |nominal_mass - M| at most this fraction of M.
 FEEDFORWARD_MASS_FRACTION = PAYLOAD_FRACTION
-#: The controller parameters that change the flight (dynamic; refused while airborne).
-FLIGHT_LOCKED = (
-    "position_frequency",
-    "position_damping",
-    "integral_ratio",
-    "integral_limit",
-    "attitude_frequency",
-    "attitude_damping",
-    "gain_mode",
-    "nominal_mass",
-    "nominal_inertia",
-    "feedforward_model",
-)
+#: The controller parameters that change the flight (dynamic; refused while airborne): every
+#: field of :class:`.controller.Gains` (the gains and the gain and feed-forward models).
+FLIGHT_LOCKED = tuple(f.name for f in dataclasses.fields(Gains))
 
 
 def frequency_limit(angle_bandwidth: float = MODULE_ANGLE_BANDWIDTH) -> float:
