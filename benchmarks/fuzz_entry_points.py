@@ -2,7 +2,7 @@
 
     source ros2_ws/env.sh
     python benchmarks/fuzz_entry_points.py [--seed 16] [--groups replan inject replan-cli from
-        fly bag] [--verbose]
+        fly bag params] [--verbose]
 
 Every case is drawn from ``numpy.random.default_rng(seed)`` and judged by the documented contract
 of its entry point (never by what the code happens to do):
@@ -28,12 +28,22 @@ of its entry point (never by what the code happens to do):
   A damaged metadata.yaml is refused in one line; ``--recover`` rebuilds it from an intact MCAP
   (every message back) and keeps every intact record of a damaged one.
 
-A command line case fails on a traceback, a hang (``CASE_TIMEOUT`` s), more than
-``MEMORY_LIMIT_MB`` of peak memory, an exit status or outcome the contract does not allow, not
-exactly one ``error:`` line for refused input, or more than ``ECHO_LIMIT`` characters of output
-for it. Prints each group's "N cases, F failures", every failure with its reason (``--verbose``:
-every case), then the summary line "N cases, F failures". Nodes run on ROS_DOMAIN_ID from the
-environment (LOCALHOST discovery), their topics remapped to names of their own.
+* ``params``: parameter sets (the standard parameter services, what ``ros2 param set`` calls)
+  of a simulator_node + controller_node pair hovering at 1 m in lockstep: the values of issue 16
+  items 6-7 verbatim, then random flight-locked controller parameters (plausible and hostile
+  values: refused while airborne), unlocked ones (``future_stamp_tolerance``: in range accepted),
+  read-only ones (refused) and the simulator's noise stds (accepted up to their documented
+  plausible maxima). After each case the structure must keep its height within
+  ``PARAMS_HEIGHT_TOLERANCE`` for ``PARAMS_WINDOW`` s of sim time and the lockstep flight must go
+  on (a case that breaks the hover restarts the pair for the next one).
+
+A command line case runs under a ``CHILD_ADDRESS_SPACE`` address-space limit and fails on a
+traceback, a hang (``CASE_TIMEOUT`` s), more than ``MEMORY_LIMIT_MB`` of peak memory, an exit
+status or outcome the contract does not allow, not exactly one ``error:`` line for refused input,
+or more than ``ECHO_LIMIT`` characters of output for it. Prints each group's "N cases, F
+failures", every failure with its reason (``--verbose``: every case), then the summary line "N
+cases, F failures". Nodes run on ROS_DOMAIN_ID from the environment (LOCALHOST discovery), their
+topics remapped to names (or a namespace) of their own.
 """
 
 from __future__ import annotations
@@ -72,7 +82,9 @@ ECHO_LIMIT = 2000
 LOG_LINE_LIMIT = 2000
 #: Seconds to wait for a service answer.
 ANSWER_TIMEOUT = 60.0
-GROUPS = ("replan", "inject", "params", "replan-cli", "from", "fly", "bag")
+#: The groups; each draws from its own child of the seed, in this order (a new group goes last, so
+#: the cases of the others stay those of the earlier runs).
+GROUPS = ("replan", "inject", "replan-cli", "from", "fly", "bag", "params")
 HUGE_TEXT = "x" * 1_000_000
 
 
