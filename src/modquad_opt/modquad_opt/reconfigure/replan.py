@@ -33,7 +33,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -50,18 +49,18 @@ from modquad_opt.model.fitness import (
     fitness_from_raw_sums,
     FitnessModel,
     hover_margins_cells,
-    raw_sums_cells,
 )
 from modquad_opt.model.layout_graph import (
-    articulation_points,
     as_cells,
     Cell,
     components,
     free_border,
-    neighbours,
 )
+from modquad_opt.model.moment_sums import N_SUMS
+from modquad_opt.search.layout_neighbourhoods import LayoutState
+from modquad_opt.search.optimizer import Budget, BudgetTimer, Clock
 
-from .docking import docking_sequence, DockingSequence
+from .docking import Deadline, docking_sequence, DockingSequence
 from .replan_exact import exact_front, EXACT_MAX_MODULES
 
 if TYPE_CHECKING:
@@ -331,61 +330,41 @@ def _better(problem: _Problem, a: _Scored, b: _Scored) -> bool:
 
 
 class _Neighbourhood:
-    """Relocations and swaps of one layout within a move budget, scored from raw sums."""
+    """Relocations and swaps of one layout within a move budget: the local search's
+    neighbourhoods (:class:`~modquad_opt.search.layout_neighbourhoods.LayoutState`, scored from
+    raw moment sums) without the fixed (passive common) modules, each with its move count.
+    """
 
     def __init__(self, problem: _Problem, cells: IntArray, budget: int) -> None:
         self.problem = problem
         self.cells = cells
         n = problem.n
-        occupied = as_cells(cells)
-        cut = articulation_points(occupied)
-        border = free_border(occupied)
-        free = np.array(list(border), dtype=np.int64).reshape(-1, 2)
-        touching = np.array(list(border.values()), dtype=np.int64)
-        movable = np.array(
-            [i for i, c in enumerate(occupied) if c not in cut and not problem.fixed[i]],
-            dtype=np.int64,
-        )
-        # Relocation i -> f is valid when f still touches a module once i has left.
-        adjacent = np.zeros((movable.size, free.shape[0]), dtype=bool)
-        index = {c: k for k, c in enumerate(map(tuple, free.tolist()))}
-        for row, i in enumerate(movable):
-            for other in neighbours(occupied[i]):
-                k = index.get(other)
-                if k is not None:
-                    adjacent[row, k] = True
-        valid = touching[None, :] - adjacent.astype(np.int64) >= 1
-        rows, cols = np.nonzero(valid)
-        self.rel_module = movable[rows]
-        self.rel_target = free[cols]
+        state = LayoutState(cells, problem.model)
+        module, target, rel_sums, _ = state.moves()
         free_mask = ~problem.fixed
+        movable = free_mask[module]
+        module, target, rel_sums = module[movable], target[movable], rel_sums[movable]
         pair_i, pair_j = np.triu_indices(n, k=1)
         keep = free_mask[pair_i] & free_mask[pair_j]
-        self.pair_i, self.pair_j = pair_i[keep], pair_j[keep]
+        pair_i, pair_j = pair_i[keep], pair_j[keep]
         # Moves after each candidate, from the per-module "away from anchor" flags.
         away = (np.any(cells != problem.anchor, axis=1) & problem.common).astype(np.int64)
         total = int(away.sum())
         anchor, common = problem.anchor, problem.common
-        rel_away = (
-            np.any(self.rel_target != anchor[self.rel_module], axis=1) & common[self.rel_module]
-        )
-        self.rel_moves = total - away[self.rel_module] + rel_away
-        si, sj = self.pair_i, self.pair_j
-        i_away = np.any(cells[sj] != anchor[si], axis=1) & common[si]
-        j_away = np.any(cells[si] != anchor[sj], axis=1) & common[sj]
-        self.swap_moves = total - away[si] - away[sj] + i_away + j_away
-        ok_rel = self.rel_moves <= budget
-        ok_swap = self.swap_moves <= budget
-        self.rel_module, self.rel_target, self.rel_moves = (
-            self.rel_module[ok_rel],
-            self.rel_target[ok_rel],
-            self.rel_moves[ok_rel],
-        )
-        self.pair_i, self.pair_j, self.swap_moves = (
-            self.pair_i[ok_swap],
-            self.pair_j[ok_swap],
-            self.swap_moves[ok_swap],
-        )
+        rel_away = np.any(target != anchor[module], axis=1) & common[module]
+        rel_moves = total - away[module] + rel_away
+        i_away = np.any(cells[pair_j] != anchor[pair_i], axis=1) & common[pair_i]
+        j_away = np.any(cells[pair_i] != anchor[pair_j], axis=1) & common[pair_j]
+        swap_moves = total - away[pair_i] - away[pair_j] + i_away + j_away
+        ok_rel = rel_moves <= budget
+        ok_swap = swap_moves <= budget
+        self.rel_module, self.rel_target = module[ok_rel], target[ok_rel]
+        self.rel_moves = rel_moves[ok_rel]
+        self.pair_i, self.pair_j = pair_i[ok_swap], pair_j[ok_swap]
+        self.swap_moves = swap_moves[ok_swap]
+        self.sums = np.concatenate(
+            [rel_sums[ok_rel], state.swaps(self.pair_i, self.pair_j)]
+        ).reshape(-1, N_SUMS)
 
     @property
     def size(self) -> int:
@@ -393,27 +372,10 @@ class _Neighbourhood:
 
     def fitness(self) -> np.ndarray:
         """Fitness of every candidate (relocations first, then swaps)."""
-        model = self.problem.model
-        base = raw_sums_cells(self.cells, model)
-        unit = model.actuated.astype(np.float64)
-        mass = model.masses
-
-        def features(c: np.ndarray) -> np.ndarray:
-            x = c[..., 0].astype(np.float64)
-            y = c[..., 1].astype(np.float64)
-            return np.stack([x, y, x * x, y * y, x * y], axis=-1)
-
-        i = self.rel_module
-        moved = features(self.rel_target) - features(self.cells[i])
-        rel = base + np.concatenate([moved * unit[i, None], moved * mass[i, None]], axis=1)
-        a, b = self.pair_i, self.pair_j
-        swapped = features(self.cells[b]) - features(self.cells[a])  # a goes to b's cell
-        du = (unit[a] - unit[b])[:, None]
-        dm = (mass[a] - mass[b])[:, None]
-        swap = base + np.concatenate([swapped * du, swapped * dm], axis=1)
-        sums = np.concatenate([rel, swap])
-        self.problem.evaluations.add(sums.shape[0])
-        return fitness_from_raw_sums(sums, model).fitness if sums.size else np.empty(0)
+        self.problem.evaluations.add(self.sums.shape[0])
+        if not self.sums.size:
+            return np.empty(0)
+        return fitness_from_raw_sums(self.sums, self.problem.model).fitness
 
     def moves(self) -> np.ndarray:
         return np.concatenate([self.rel_moves, self.swap_moves]).astype(np.int64)
@@ -480,8 +442,16 @@ def _step(problem: _Problem, state: _Scored, budget: int) -> _Scored | None:
     return _Scored(layouts[k], float(fit[k]), float(margins[k]), int(moves[k]))
 
 
-def _descend(problem: _Problem, state: _Scored, budget: int, max_rounds: int = 10_000) -> _Scored:
+def _descend(
+    problem: _Problem,
+    state: _Scored,
+    budget: int,
+    deadline: Deadline = None,
+    max_rounds: int = 10_000,
+) -> _Scored:
     for _ in range(max_rounds):
+        if deadline is not None and deadline():
+            break
         nxt = _step(problem, state, budget)
         if nxt is None:
             break
@@ -509,17 +479,21 @@ def _search(
     budget: int,
     settings: ReconfigureSettings,
     rng: np.random.Generator,
+    deadline: Deadline = None,
 ) -> _Scored:
-    """Iterated steepest ascent within ``budget`` moves from the best of ``seeds``."""
+    """Iterated steepest ascent within ``budget`` moves from the best of ``seeds`` (the best so
+    far once ``deadline()`` is True).
+    """
     best: _Scored | None = None
     for seed in seeds:
-        result = _descend(problem, seed, budget)
+        result = _descend(problem, seed, budget, deadline)
         if best is None or _better(problem, result, best):
             best = result
     assert best is not None
     stall = 0
-    while stall < settings.stall_kicks:
-        trial = _descend(problem, _kick(problem, best, budget, settings.kick_size, rng), budget)
+    while stall < settings.stall_kicks and not (deadline is not None and deadline()):
+        kicked = _kick(problem, best, budget, settings.kick_size, rng)
+        trial = _descend(problem, kicked, budget, deadline)
         if _better(problem, trial, best):
             best, stall = trial, 0
         else:
@@ -608,16 +582,17 @@ def _scratch_layout(
     current: FlightStructure,
     settings: ReconfigureSettings,
     rng: np.random.Generator,
+    budget: Budget,
 ) -> tuple[IntArray, int]:
     """The default optimizer's layout for the new inventory (no knowledge of the current one)
-    and the fitness evaluations it made (as of its last progress report if it failed).
+    within ``budget`` and the fitness evaluations it made (as of its last progress report if it
+    failed).
     """
     from modquad_opt.errors import InfeasibleHoverError
     from modquad_opt.search.iterated_local_search import (
         LocalSearchSettings,
         run_iterated_local_search,
     )
-    from modquad_opt.search.optimizer import Budget
 
     model = FitnessModel.from_modules(
         modules, current.module_size, settings.lambda1, settings.lambda2
@@ -629,10 +604,41 @@ def _scratch_layout(
         reported[0] = int(progress.evaluations)
 
     try:
-        result = run_iterated_local_search(model, search, rng, Budget(), track)
+        result = run_iterated_local_search(model, search, rng, budget, track)
     except InfeasibleHoverError as error:
         return error.best_cells, reported[0]
     return result.cells, int(result.evaluations)
+
+
+class _Stages:
+    """The time limit shared out between the stages of a re-plan (all of it with none):
+    the from-scratch optimizer until ``SCRATCH`` of the limit, its refinement until ``REFINE``,
+    the K scan until ``SCAN``; the docking sequence's exact order and A* stop at the limit (its
+    greedy order, which always completes, runs after).
+    """
+
+    SCRATCH, REFINE, SCAN = 0.3, 0.4, 0.85
+
+    def __init__(self, timer: BudgetTimer) -> None:
+        self.timer = timer
+        self.limit = timer.budget.time_limit
+
+    def until(self, share: float) -> Deadline:
+        """A deadline at ``share`` of the limit (None without a limit)."""
+        if self.limit <= 0:
+            return None
+        moment = share * self.limit
+        return lambda: self.timer.elapsed() >= moment
+
+    def budget(self, share: float) -> Budget:
+        """A budget for an optimizer that must end at ``share`` of the limit."""
+        if self.limit <= 0:
+            return Budget()
+        left = max(share * self.limit - self.timer.elapsed(), 1e-6)
+        return Budget(left, clock=self.timer.clock)
+
+    def expired(self) -> bool:
+        return self.timer.exhausted() is not None
 
 
 def reconfigure(
@@ -640,6 +646,7 @@ def reconfigure(
     modules: Sequence[Module],
     settings: ReconfigureSettings | None = None,
     rng: np.random.Generator | None = None,
+    clock: Clock | None = None,
 ) -> Reconfiguration:
     """Re-plan ``modules`` (the new inventory) from the ``current`` structure.
 
@@ -653,6 +660,9 @@ def reconfigure(
         Default ``ReconfigureSettings()``.
     rng : numpy Generator
         Drives the from-scratch optimizer and the kicks (default: seeded with 0).
+    clock : callable or None
+        The clock of ``settings.time_limit`` (s; None = ``time.perf_counter``): every stage
+        keeps to its share of the limit (:class:`_Stages`).
 
     Raises
     ------
@@ -660,8 +670,9 @@ def reconfigure(
         A new module is passive, a passive module is cut off, or no layout within the budget can
         hover (with the hover constraint).
     """
-    start_time = time.perf_counter()
     settings = settings if settings is not None else ReconfigureSettings()
+    timer = Budget(settings.time_limit, clock=clock).start()
+    stages = _Stages(timer)
     rng = rng if rng is not None else np.random.default_rng(0)
     modules = validate_modules(modules)
     problem, common_ids, new_ids, removed_ids, passive_ids = _build_problem(
@@ -671,19 +682,17 @@ def reconfigure(
         points, scratch, stopped_by = _exact_points(problem)
     else:
         points, scratch, stopped_by = _searched_points(
-            problem, modules, current, settings, rng, start_time
+            problem, modules, current, settings, rng, stages
         )
     if not points:
         raise ReconfigurationError(
             f"no connected{' hover-feasible' if problem.hover_constraint else ' over-actuated'} "
             "layout found: add thrust, drop heavy modules or lift the hover constraint"
         )
-    front: list[FrontPoint] = []
-    for point in sorted(points, key=lambda p: (p.moves, -p.fitness)):
-        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(
-            1.0, abs(front[-1].fitness)
-        ):
-            front.append(point)
+    front = _pareto_front(points)
+    if scratch is None:
+        # The reachable reference: the best layout of any number of moves, with the fewest.
+        scratch = front[-1]
     limit = settings.max_moves
     within = [p for p in front if limit is None or p.moves <= limit]
     if not within:
@@ -702,7 +711,10 @@ def reconfigure(
         current.module_size,
         settings.lambda1,
         settings.lambda2,
+        deadline=stages.until(1.0),
     )
+    if stages.expired():
+        stopped_by = "time_limit"
     return Reconfiguration(
         modules=modules,
         current=current,
@@ -715,13 +727,13 @@ def reconfigure(
         passive_ids=passive_ids,
         sequence=sequence,
         settings=settings,
-        wall_time=time.perf_counter() - start_time,
+        wall_time=timer.elapsed(),
         stopped_by=stopped_by,
         evaluations=problem.evaluations.count,
     )
 
 
-def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]:
+def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint | None, str]:
     """Every layout enumerated (``replan_exact``); the scratch optimum is the best of them."""
     best = exact_front(
         problem.model,
@@ -738,14 +750,25 @@ def _exact_points(problem: _Problem) -> tuple[list[FrontPoint], FrontPoint, str]
         kind = "hover-feasible" if problem.hover_constraint else "over-actuated"
         raise ReconfigurationError(f"no connected {kind} layout of these modules exists")
     # From scratch with passive modules in place (they cannot move by themselves): the best
-    # layout of any number of moves, reached with the fewest.
-    scratch = _best_point(points)
-    return points, scratch, "complete"
+    # layout of any number of moves, reached with the fewest (the front's last point).
+    return points, None, "complete"
 
 
-def _searched_points(problem, modules, current, settings, rng, start_time):
-    """The K scan of the local search (module docstring)."""
-    scratch_cells, scratch_evaluations = _scratch_layout(modules, current, settings, rng)
+def _searched_points(
+    problem: _Problem,
+    modules: tuple[Module, ...],
+    current: FlightStructure,
+    settings: ReconfigureSettings,
+    rng: np.random.Generator,
+    stages: _Stages,
+) -> tuple[list[FrontPoint], FrontPoint | None, str]:
+    """The K scan of the local search (module docstring), each stage within its share of the
+    time limit; with the limit reached the front holds the K searched so far and the aligned
+    from-scratch layout (when it keeps every passive module in place).
+    """
+    scratch_cells, scratch_evaluations = _scratch_layout(
+        modules, current, settings, rng, stages.budget(_Stages.SCRATCH)
+    )
     problem.evaluations.add(scratch_evaluations)
     free_problem = _Problem(
         problem.model,
@@ -755,7 +778,12 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
         problem.hover_constraint,
         problem.evaluations,
     )
-    scratch_state = _descend(free_problem, _score(free_problem, scratch_cells), problem.n * 4)
+    scratch_state = _descend(
+        free_problem,
+        _score(free_problem, scratch_cells),
+        problem.n * 4,
+        stages.until(_Stages.REFINE),
+    )
     scratch_moves, scratch_aligned = free_problem.best_alignment(scratch_state.cells, mirrors=True)
     scratch = FrontPoint(
         scratch_moves, scratch_moves, scratch_state.fitness, scratch_state.margin, scratch_aligned
@@ -772,21 +800,27 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
     best_per_k: list[tuple[int, _Scored]] = []
     state = start
     stopped_by = "complete"
+    scan = stages.until(_Stages.SCAN)
     for budget in range(k0, last + 1):
         seeds = [state]
         if scratch_valid and scratch_seed.moves <= budget:
             seeds.append(scratch_seed)
-        state = _search(problem, seeds, budget, settings, rng)
+        state = _search(problem, seeds, budget, settings, rng, scan)
         best_per_k.append((budget, state))
-        if settings.time_limit > 0 and time.perf_counter() - start_time >= settings.time_limit:
+        if scan is not None and scan():
             stopped_by = "time_limit"
             break
     # Beyond the scratch moves: one more search with the whole budget.
     final_budget = problem.n if limit is None else limit
     if stopped_by == "complete" and final_budget > last:
         seeds = [state] + ([scratch_seed] if scratch_valid else [])
-        state = _search(problem, seeds, final_budget, settings, rng)
+        state = _search(problem, seeds, final_budget, settings, rng, scan)
         best_per_k.append((final_budget, state))
+    elif stopped_by == "time_limit" and scratch_valid and scratch_seed.moves > best_per_k[-1][0]:
+        # the far end of the front, which the scan did not reach: the from-scratch layout
+        within = limit is None or scratch_seed.moves <= limit
+        if within:
+            best_per_k.append((scratch_seed.moves, scratch_seed))
     points = []
     for k, s in best_per_k:
         if s.margin >= 0.0 or not problem.hover_constraint:
@@ -795,11 +829,19 @@ def _searched_points(problem, modules, current, settings, rng, start_time):
     if np.any(problem.fixed) and points:
         # The free scratch layout moves passive modules, which cannot move by themselves: the
         # reachable reference is the best layout found with passive modules in place.
-        scratch = _best_point(points)
+        return points, None, stopped_by
     return points, scratch, stopped_by
 
 
-def _best_point(points: Sequence[FrontPoint]) -> FrontPoint:
-    """The highest-fitness point, the fewest moves among equal fitness."""
-    best = max(p.fitness for p in points)
-    return min((p for p in points if p.fitness >= best), key=lambda p: p.moves)
+def _pareto_front(points: Sequence[FrontPoint]) -> list[FrontPoint]:
+    """Fewest moves first, each point better than the last by more than the relative tolerance
+    (the same layout scored in another frame or summation order differs in the last bits), so
+    the last point is the best layout reached with the fewest moves.
+    """
+    front: list[FrontPoint] = []
+    for point in sorted(points, key=lambda p: (p.moves, -p.fitness)):
+        if not front or point.fitness > front[-1].fitness + _REL_EPS * max(
+            1.0, abs(front[-1].fitness)
+        ):
+            front.append(point)
+    return front
