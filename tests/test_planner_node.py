@@ -589,7 +589,8 @@ def test_a_200_module_replan_keeps_its_time_limit_over_the_service(ros, planner)
     assert first.success, first.message
     fewer = [m for k, m in enumerate(LARGE) if k not in (7, 99)]
     fewer += list(random_inventory(1, np.random.default_rng(9), 0.4, prefix="new"))
-    request = plan_request(modules=fewer, seed=3, time_limit=2.0)
+    # a re-plan's one method is reconfigure (issue 16 item 2: "" or "reconfigure")
+    request = plan_request(modules=fewer, method="", seed=3, time_limit=2.0)
     request.source = PlanStructure.Request.SOURCE_GIVEN
     request.current_structure = first.structure
     request.max_moves = -1
