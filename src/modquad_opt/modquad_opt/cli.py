@@ -11,8 +11,10 @@ fitness) goes to stderr, the summary to stdout. ``--service`` sends the request 
 planner_node over ROS 2 instead of planning in-process. ``--from`` re-plans from the structure
 file of the flying layout (``reconfigure``): the Pareto front of (moves, fitness), the layout of at
 most ``--max-moves`` moved modules and its docking sequence, all saved by ``--output`` and drawn
-(a strip of the sequence beside the layout) by ``--plot``. Exit status: 0 on success, 1 when the
-input or the plan is rejected (with a one-line reason), 2 on a usage error, 130 on Ctrl-C.
+(a strip of the sequence beside the layout) by ``--plot``; the re-planner has one method and no
+hover-energy term, so ``--from`` with ``--method`` other than ``reconfigure`` or ``--lambda3``
+other than 0 is refused. Exit status: 0 on success, 1 when the input or the plan is rejected
+(with a one-line reason), 2 on a usage error, 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -27,16 +29,29 @@ from typing import cast, TYPE_CHECKING
 
 import numpy as np
 
-from modquad_common.cli_types import finite_float
+from modquad_common.cli_types import (
+    BoundedArgumentParser,
+    finite_float,
+    float_in,
+    int_in,
+    seed_int,
+)
 from modquad_common.errors import ModquadError
 from modquad_common.inventory import load_inventory, Module, shipped_inventory_names
-from modquad_common.limits import MAX_TIME_LIMIT, quote
+from modquad_common.limits import MAX_TIME_LIMIT
 from modquad_common.module_model import DEFAULT_MODULE_SIZE
 from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_LAMBDA3
 from modquad_opt.search.optimizer import Progress, StopReason
 from modquad_opt.search.registry import METHODS
 
 from .planner import certified_gap, plan, PlannerSettings, PlanResult
+from .replan_settings import (
+    check_replan_lambda3,
+    check_replan_method,
+    REPLAN_METHOD,
+    replan_note,
+    ReplanSettingsError,
+)
 
 if TYPE_CHECKING:
     from modquad_opt.reconfigure.replan import Reconfiguration
@@ -44,29 +59,14 @@ if TYPE_CHECKING:
 PROG = "modquad-plan"
 
 
-def seed_int(text: str) -> int:
-    """Argparse type: a seed, an integer in [0, 2^63) (the message quotes a bounded part)."""
-    try:
-        value = int(text) if len(text) <= 20 else -1
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {quote(text)}") from None
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2^63), got {quote(text)}")
-    return value
-
-
-def timeout_seconds(text: str) -> float:
-    """Argparse type: a service timeout in (0, MAX_TIME_LIMIT] s."""
-    value = finite_float(text)
-    if not 0 < value <= MAX_TIME_LIMIT:
-        raise argparse.ArgumentTypeError(
-            f"must be in (0, {MAX_TIME_LIMIT:g}] s, got {quote(text)}"
-        )
-    return value
+#: ``--timeout``: s to wait for the service answer, in (0, MAX_TIME_LIMIT].
+timeout_seconds = float_in(0.0, MAX_TIME_LIMIT, low_open=True, unit="s")
+#: ``--max-moves``: an int32 like the service's field (negative = unlimited).
+max_moves_int = int_in(-(2**31), 2**31 - 1)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = BoundedArgumentParser(
         prog=PROG,
         description="Plan the docking layout of heterogeneous modular quadcopters (modquad).",
         epilog=f"shipped inventories: {', '.join(shipped_inventory_names()) or 'none found'}",
@@ -75,7 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
         "inventory", help="shipped inventory name or path to an inventory YAML file"
     )
     parser.add_argument(
-        "--method", default="default", help=f"optimizer: {' | '.join(METHODS)} (default: default)"
+        "--method",
+        default=None,
+        help=f"optimizer: {' | '.join(METHODS)} (default: default); with --from only "
+        f"{REPLAN_METHOD} (the re-planner's)",
     )
     parser.add_argument(
         "--seed", type=seed_int, default=None, help="RNG seed (default: fresh, reported)"
@@ -93,7 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--lambda3",
         type=finite_float,
         default=DEFAULT_LAMBDA3,
-        help="weight (1/N^2) of the minimum-norm hover thrust energy; 0 = the paper's fitness",
+        help="weight (1/N^2) of the minimum-norm hover thrust energy; 0 = the paper's fitness; "
+        "with --from only 0 (the re-planner has no hover-energy term)",
     )
     parser.add_argument(
         "--module-size", type=finite_float, default=DEFAULT_MODULE_SIZE, help="module size l in m"
@@ -127,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--max-moves",
-        type=int,
+        type=max_moves_int,
         default=None,
         metavar="K",
         help="with --from: move at most K modules (default: unlimited; negative = unlimited)",
@@ -277,9 +281,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def body() -> int:
+        if args.from_plan:  # refused, never dropped: the re-planner has one method, no lambda3
+            check_replan_method(args.method or "", "--method")
+            check_replan_lambda3(args.lambda3, "--lambda3")
+        elif args.method == REPLAN_METHOD:
+            raise ReplanSettingsError(f"--method {REPLAN_METHOD} re-plans: it needs --from")
         modules = load_inventory(args.inventory)
         settings = PlannerSettings(
-            method=args.method,
+            method="default" if args.from_plan or args.method is None else args.method,
             seed=args.seed,
             module_size=args.module_size,
             lambda1=args.lambda1,
@@ -308,6 +317,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
 
             print(reconfiguration_summary(replan))
+            print(replan_note(result.settings.lambda1, result.settings.lambda2))
             extra = {"reconfiguration": reconfiguration_document(replan)}
         if args.output:
             from .structure_file import save_result

@@ -29,8 +29,13 @@ their own callback group, so parameter, Trigger and other service calls are answ
 plan. The node only converts messages and parameters and calls
 :func:`modquad_opt.planner.plan`, or :func:`modquad_opt.reconfigure.replan.reconfigure` when a
 request's ``source`` asks to re-plan from the given structure or the one it last published (the
-answer then also holds the Pareto front and the docking sequence; a re-plan honours the time limit
-but not a cancel).
+answer then also holds the Pareto front and the docking sequence, and its message what the
+re-plan used; a re-plan honours the time limit but not a cancel). A re-plan has one method
+(``reconfigure``) and no hover-energy term: a request for another method or a lambda3 other than
+0 is refused by name (:mod:`modquad_opt.replan_settings`), never silently dropped. A request
+without modules is a probe, answered at once (also during a plan) and logged at debug level only:
+clients send one before a plan request to be sure answers reach them
+(:mod:`modquad_common.ros.service_client`).
 """
 
 from __future__ import annotations
@@ -57,12 +62,12 @@ from modquad_common.bounded_reader import (
     display_path,
     PACKAGE_PREFIX,
 )
-from modquad_common.errors import ModquadError
+from modquad_common.errors import ModquadError, StructureError
 from modquad_common.limits import MAX_LAMBDA, MAX_MODULE_SIZE, MAX_TIME_LIMIT, MIN_MODULE_SIZE
 from modquad_common.module_model import DEFAULT_MODULE_SIZE
 from modquad_common.ros.callback_guard import GuardedNode, short_reason
 from modquad_common.ros.node_main import spin_node
-from modquad_common.ros.parameters import describe
+from modquad_common.ros.parameters import describe, range_violation
 from modquad_common.ros.qos import LATCHED_QOS, PLAN_SERVICE_QOS
 from modquad_common.ros.structure_msgs import modules_from_msgs, structure_from_msg
 from modquad_common.share import package_share_dir
@@ -75,6 +80,7 @@ from modquad_opt.model.fitness import DEFAULT_LAMBDA1, DEFAULT_LAMBDA2, DEFAULT_
 from modquad_opt.planner import certified_gap, plan, PlannerSettings, SEED_BOUND
 from modquad_opt.reconfigure.replan import reconfigure, ReconfigureSettings
 from modquad_opt.reconfigure.report import plan_result
+from modquad_opt.replan_settings import check_replan_lambda3, check_replan_method, replan_note
 from modquad_opt.search.optimizer import Progress, StopReason
 from modquad_opt.search.registry import check_method, METHODS
 from modquad_opt.structure_file import load_structure_file, StructureFileError
@@ -85,12 +91,21 @@ NODE_NAME = "planner_node"
 #: Least time between two action feedback messages, s (GA generations can take ~1 ms).
 FEEDBACK_PERIOD = 0.1
 BUSY_MESSAGE = "a plan is already running; one plan at a time: retry when it has finished"
+#: The answer to a request without modules, which clients send as a probe (it is answered at
+#: once, also during a plan, so a client knows the answers reach it: service_client).
+PROBE_MESSAGE = "no modules: nothing to plan (an empty request is a probe, answered at once)"
 #: Default wall-time limit of an exhaustive or exact plan that asks for none, s (parameter
 #: exhaustive_time_limit): an exhaustive plan of n = 10 distinct modules would hold the only
 #: plan slot for about an hour, an exact one of n = 12 for about a minute.
 EXHAUSTIVE_TIME_LIMIT = 60.0
 #: Where structure_file may point (parameter structure_dirs): the package's share and the cwd.
 DEFAULT_STRUCTURE_DIRS = [f"{PACKAGE_PREFIX}modquad_opt", "."]
+#: The request sources of srv/PlanStructure (scratch, given, last published).
+SOURCES = (
+    PlanStructure.Request.SOURCE_SCRATCH,
+    PlanStructure.Request.SOURCE_GIVEN,
+    PlanStructure.Request.SOURCE_LAST_PUBLISHED,
+)
 #: Least time between two identical "busy" warnings in the log, s.
 BUSY_LOG_PERIOD = 1.0
 
@@ -260,6 +275,10 @@ class PlannerNode(GuardedNode):
         """Check a full set of parameter values (raises ModquadError); with ``load_file`` also
         loads a non-empty structure_file (into ``structure_file_loaded``).
         """
+        for name, value in values.items():  # every descriptor range, element-wise for arrays
+            reason = range_violation(name, value, PARAMETERS[name][1])
+            if reason is not None:
+                raise SettingsError(reason)
         check_method(values["method"])
         self._settings_of(values).validated()  # the named ranges of .limits, NaN included
         checked = dict(values)
@@ -311,17 +330,28 @@ class PlannerNode(GuardedNode):
             hover_constraint=bool(values["hover_constraint"]),
         )
 
-    def _request_settings(self, request) -> PlannerSettings:
-        """Node settings with the request's overrides (sentinels of srv/PlanStructure)."""
+    def _request_settings(self, request, replan: bool = False) -> PlannerSettings:
+        """Node settings with the request's overrides (sentinels of srv/PlanStructure). For a
+        re-plan (``replan``) the method must be "" or "reconfigure" and lambda3 (the request's,
+        else the node's parameter) 0: the re-planner has neither another method nor a
+        hover-energy term, so asking for them is refused, never ignored.
+        """
         settings = self._settings()
-        if request.method:
+        if replan:
+            check_replan_method(request.method, "method")
+            if request.lambda3 < 0:  # the node's lambda3 parameter, which may not be 0
+                check_replan_lambda3(settings.lambda3, "the node's lambda3 parameter")
+            else:
+                check_replan_lambda3(request.lambda3, "lambda3")
+            settings = replace(settings, lambda3=0.0)
+        elif request.method:
             check_method(request.method)
             settings = replace(settings, method=request.method)
         if request.seed >= 0:
             settings = replace(settings, seed=int(request.seed))
         if not (request.time_limit < 0):  # 0 = none, > 0 = limit, NaN/inf rejected by validated()
             settings = replace(settings, time_limit=float(request.time_limit))
-        if not (request.lambda3 < 0):  # negative = the node's lambda3; NaN/inf rejected below
+        if not replan and not (request.lambda3 < 0):  # negative = the node's; NaN/inf below
             settings = replace(settings, lambda3=float(request.lambda3))
         settings = settings.validated()
         exhaustive_limit = float(self.get_parameter("exhaustive_time_limit").value)
@@ -396,6 +426,10 @@ class PlannerNode(GuardedNode):
         cancelled: Callable[[], bool] = lambda: False,
     ):
         """Plan for a service request or action goal and fill ``reply`` (same fields)."""
+        if not request.modules:  # a client's probe (service_client): answered at once, quietly
+            reply.success, reply.message = False, PROBE_MESSAGE
+            self.get_logger().debug("empty request (a probe) answered")
+            return reply, None
         if not self._plan_lock.acquire(blocking=False):
             self.get_logger().warning(
                 f"plan request refused: {BUSY_MESSAGE}", throttle_duration_sec=BUSY_LOG_PERIOD
@@ -404,15 +438,20 @@ class PlannerNode(GuardedNode):
             return reply, None
         try:
             try:
+                if request.source not in SOURCES:
+                    raise SettingsError(
+                        f"unknown source {request.source}: 0 scratch, 1 given, 2 last published"
+                    )
+                replanning = request.source != PlanStructure.Request.SOURCE_SCRATCH
                 modules = modules_from_msgs(request.modules)
-                settings = self._request_settings(request)
+                settings = self._request_settings(request, replan=replanning)
                 self.get_logger().info(
                     f"planning {len(modules)} modules with {settings.method} (seed "
                     f"{settings.seed}, "
                     f"time limit {settings.time_limit} s)"
                 )
                 replan = None
-                if request.source == PlanStructure.Request.SOURCE_SCRATCH:
+                if not replanning:
                     result = plan(
                         modules,
                         settings,
@@ -443,6 +482,7 @@ class PlannerNode(GuardedNode):
         )
         if replan is not None:
             conversions.fill_replan_reply(reply, replan)
+            reply.message = replan_note(result.settings.lambda1, result.settings.lambda2)
         else:
             reply.moves = -1
         if self._shutting_down.is_set():
@@ -468,18 +508,17 @@ class PlannerNode(GuardedNode):
     def _replan(self, request, modules, settings: PlannerSettings):
         """Re-plan from the given or the last published structure (request.source)."""
         if request.source == PlanStructure.Request.SOURCE_GIVEN:
-            current = structure_from_msg(request.current_structure)
-        elif request.source == PlanStructure.Request.SOURCE_LAST_PUBLISHED:
+            try:  # every field, module_size in its named range included, before any planning
+                current = structure_from_msg(request.current_structure)
+            except ModquadError as error:
+                raise StructureError(f"current_structure: {error}") from None
+        else:
             with self._publish_lock:
                 current = self._last_published
             if current is None:
                 raise ModquadError(
                     "source is the last published structure, but none was published yet"
                 )
-        else:
-            raise SettingsError(
-                f"unknown source {request.source}: 0 scratch, 1 given, 2 last published"
-            )
         seed = settings.seed
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % SEED_BOUND)
