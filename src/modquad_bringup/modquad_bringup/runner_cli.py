@@ -38,13 +38,14 @@ from collections.abc import Sequence
 import dataclasses
 import json
 import math
+import os
 from pathlib import Path
 import sys
 from typing import Any
 
 import numpy as np
 
-from modquad_common.cli_types import finite_float
+from modquad_common.cli_types import BoundedArgumentParser, finite_float, seed_int
 from modquad_common.errors import ModquadError
 from modquad_common.inventory import load_inventory
 from modquad_common.structure import FlightStructure
@@ -53,7 +54,7 @@ from modquad_ctrl.controller import FEEDFORWARD_MODELS, GAIN_MODES, Gains
 from modquad_ctrl.priority import DEFAULT_PRIORITY, Priority, PRIORITY_ORDERS
 from modquad_ctrl.trajectories import make_trajectory, Trajectory, TRAJECTORY_NAMES
 from modquad_opt.planner import plan, PlannerSettings
-from modquad_opt.structure_file import is_structure_file, load_structure_file
+from modquad_opt.structure_file import load_structure_or_inventory
 from modquad_sim.disturbances import Disturbances, Payload
 from modquad_sim.faults import parse_faults
 
@@ -75,20 +76,9 @@ REGIME_OPTIONS = (
 )
 
 
-def seed_value(text: str) -> int:
-    """Argparse type: a seed, an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The options of the module docstring; the ones ``--regime`` sets default to None."""
-    parser = argparse.ArgumentParser(
+    parser = BoundedArgumentParser(
         prog=PROG, description="Fly a modquad flight structure in the ROS-free closed loop."
     )
     parser.add_argument(
@@ -124,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--seed",
-        type=seed_value,
+        type=seed_int,
         default=0,
         help="seed of the noise (and of the planner for an inventory)",
     )
@@ -247,9 +237,14 @@ def load_structure(name: str, seed: int) -> tuple[FlightStructure, str]:
     Returned with a label.
     """
     path = Path(name)
-    if is_structure_file(path):
-        return load_structure_file(path)[0], f"structure file {path}"
-    modules = load_inventory(name)
+    if path.suffix.lower() in (".json", ".yaml", ".yml") and os.path.lexists(path):
+        # read and parsed once, within the bounded reader's limits, whatever the file is
+        loaded = load_structure_or_inventory(path)
+        if isinstance(loaded, FlightStructure):
+            return loaded, f"structure file {path}"
+        modules = loaded
+    else:
+        modules = load_inventory(name)
     result = plan(modules, PlannerSettings(seed=seed))
     return (
         result.structure,
@@ -491,7 +486,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     except ModquadError as error:
-        print(f"{PROG}: {error}", file=sys.stderr)
+        print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
     print(summary(result, [m.id for m in structure.modules]))
     if args.json is not None:
@@ -505,10 +500,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             plot(result, args.plot, f"{settings.trajectory_name}: {label}")
         except ImportError:
-            print(f"{PROG}: --plot needs matplotlib", file=sys.stderr)
+            print(f"{PROG}: error: --plot needs matplotlib", file=sys.stderr)
             return 1
         except OSError as error:
-            print(f"{PROG}: cannot write {args.plot}: {error.strerror or error}", file=sys.stderr)
+            reason = error.strerror or error
+            print(f"{PROG}: error: cannot write {args.plot}: {reason}", file=sys.stderr)
             return 1
         print(f"plot             {args.plot}")
     return 0
