@@ -119,6 +119,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_sim/test/test_sim_bag_recovery.py",
             "src/modquad_sim/test/test_sim_bag_recovery_edges.py",
+            "src/modquad_sim/test/test_sim_bag_damage.py",
         ),
     ),
     "limits": (
