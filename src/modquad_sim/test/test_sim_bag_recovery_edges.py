@@ -12,7 +12,9 @@ pytest.importorskip("rosbags")
 from test_sim_bag_recovery import DT, numbers, open_writer, T0, write  # noqa: E402
 import yaml  # noqa: E402
 
+from modquad_sim.bag_io import BagError  # noqa: E402
 from modquad_sim.bag_recovery import (  # noqa: E402
+    DAMAGED_SUFFIX,
     MAGIC,
     mcap_is_closed,
     needs_recovery,
@@ -23,7 +25,9 @@ from modquad_sim.bag_recovery import (  # noqa: E402
 
 @pytest.fixture
 def synced_then_closed(tmp_path):
-    """(bytes on disk after 50 synced messages, after 80, the closed file's bytes)."""
+    """(bytes on disk after 50 synced messages, after 80, the closed file's bytes); the bag
+    directory ``tmp_path / "source"`` keeps its metadata.yaml (80 messages listed).
+    """
     bag = tmp_path / "source"
     writer, connection = open_writer(bag)
     write(writer, connection, 0, 50)
@@ -119,3 +123,49 @@ def test_a_closed_bag_without_its_metadata_gets_it_back_and_keeps_its_mcap(
     assert info["duration"]["nanoseconds"] == 79 * DT
     assert numbers(bag) == list(range(80))
     assert not needs_recovery(bag)
+
+
+def test_lost_framing_between_chunks_is_skipped_and_reported(tmp_path, synced_then_closed):
+    """Catches the report of a damaged bag losing its parts (the skipped bytes, the rewrite
+    and the kept original, what the old metadata.yaml listed: a skipped ``if`` in
+    ``Recovery.describe``) and the resynchronisation after lost framing: 300 bytes of noise
+    between two chunks cost no message and are counted.
+    """
+    synced, full, _ = synced_then_closed
+    noise = b"\xff" + bytes(range(256)) + b"\x00" * 43  # an unknown opcode first: framing lost
+    bag = tmp_path / "crashed"
+    bag.mkdir()
+    (bag / "crashed.mcap").write_bytes(synced + noise + full[len(synced) :])
+    metadata = (tmp_path / "source" / "metadata.yaml").read_text()
+    (bag / "metadata.yaml").write_text(metadata.replace("source.mcap", "crashed.mcap"))
+    recovery = recover_bag(bag)
+    assert recovery.messages == 80 and recovery.skipped_bytes == len(noise)
+    assert recovery.rewritten and recovery.listed_before == 80
+    assert recovery.kept_original == bag / f"crashed.mcap{DAMAGED_SUFFIX}"
+    text = recovery.describe()
+    assert text.startswith("bag was damaged: recovered 80 messages")
+    for part in (
+        f"skipped {len(noise)} unreadable bytes",
+        f"rewrote the MCAP from its intact records, indexed (the original kept as "
+        f"crashed.mcap{DAMAGED_SUFFIX})",
+        "its metadata.yaml listed 80",
+        "metadata.yaml rebuilt from the MCAP",
+    ):
+        assert part in text, (part, text)
+    assert numbers(bag) == list(range(80))
+
+
+def test_what_is_no_bag_or_too_short_is_told_apart(tmp_path, synced_then_closed):
+    """Catches the short-file and no-MCAP guards skipped: a directory without an MCAP needs no
+    recovery, a file shorter than magic + footer is not closed (not read before its start), and
+    a header record longer than the file is refused as a torn header.
+    """
+    (tmp_path / "empty").mkdir()
+    assert not needs_recovery(tmp_path / "empty")
+    short = tmp_path / "short.mcap"
+    short.write_bytes(MAGIC + b"\x01")
+    assert not mcap_is_closed(short)
+    torn = tmp_path / "torn.mcap"
+    torn.write_bytes(MAGIC + b"\x01" + (10**6).to_bytes(8, "little") + b"\x00" * 8)
+    with pytest.raises(BagError, match="torn header record"):
+        scan_mcap(torn)
