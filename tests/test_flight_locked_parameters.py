@@ -153,7 +153,11 @@ def test_item_7_changes_are_refused_and_the_hover_keeps_its_height(
         _wait_sim(ros, recorder, changed + FALL_TIME + 1.0, processes)
         t, data = recorder.truth_arrays()
         after = data[t >= changed]
-        assert after.shape[0] > 100 * FALL_TIME  # every period of the window flown
+        # lockstep: sim time reached the window's end only if every period was answered; this
+        # node may miss ground-truth samples on a loaded machine (the publisher keeps 10), so
+        # the window is judged by the samples it has, spread over the whole window
+        assert after.shape[0] > 10 * FALL_TIME
+        assert t[-1] >= changed + FALL_TIME and np.diff(t[t >= changed]).max() < 1.0
         # keeps its height (the changes brought z to 0 within 6 s)
         assert np.abs(after[:, 2] - HEIGHT).max() < 0.1, after[:, 2].min()
         assert recorder.phases()[-1] == "flight"
