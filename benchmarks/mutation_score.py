@@ -38,7 +38,7 @@ from __future__ import annotations
 import argparse
 import ast
 import bisect
-from collections.abc import Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 import contextlib
 from dataclasses import dataclass, field
 import datetime
@@ -67,6 +67,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
             "src/modquad_ctrl/test/test_ctrl_limited.py",
             "src/modquad_ctrl/test/test_ctrl_allocators.py",
             "src/modquad_ctrl/test/test_ctrl_priority.py",
+            "src/modquad_ctrl/test/test_ctrl_fault_edges.py",
         ),
     ),
     "fault_tolerant": (
@@ -75,6 +76,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
             "src/modquad_ctrl/test/test_ctrl_limited.py",
             "src/modquad_ctrl/test/test_ctrl_allocators.py",
             "src/modquad_ctrl/test/test_ctrl_priority.py",
+            "src/modquad_ctrl/test/test_ctrl_fault_edges.py",
             "src/modquad_bringup/test/test_bringup_fault_flights.py",
         ),
     ),
@@ -101,6 +103,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_opt/test/test_reconfigure.py",
             "src/modquad_opt/test/test_reconfigure_report.py",
+            "src/modquad_opt/test/test_reconfigure_oracle.py",
         ),
     ),
     "docking": (
@@ -108,15 +111,21 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
         (
             "src/modquad_opt/test/test_reconfigure.py",
             "src/modquad_opt/test/test_collinear_passive.py",
+            "src/modquad_opt/test/test_reconfigure_oracle.py",
         ),
     ),
     "bag_recovery": (
         "src/modquad_sim/modquad_sim/bag_recovery.py",
-        ("src/modquad_sim/test/test_sim_bag_recovery.py",),
+        (
+            "src/modquad_sim/test/test_sim_bag_recovery.py",
+            "src/modquad_sim/test/test_sim_bag_recovery_edges.py",
+            "src/modquad_sim/test/test_sim_bag_damage.py",
+        ),
     ),
     "limits": (
         "src/modquad_common/modquad_common/limits.py",
         (
+            "src/modquad_common/test/test_common_limits.py",
             "src/modquad_opt/test/test_input_limits.py",
             "src/modquad_opt/test/test_inventory.py",
         ),
@@ -127,7 +136,10 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     ),
     "flight_metrics": (
         "src/modquad_bringup/modquad_bringup/evaluation/flight_metrics.py",
-        ("src/modquad_bringup/test/test_evaluation_functions.py",),
+        (
+            "src/modquad_bringup/test/test_evaluation_functions.py",
+            "src/modquad_bringup/test/test_evaluation_flight_figures.py",
+        ),
     ),
 }
 
@@ -531,8 +543,17 @@ def generate_mutants(source: str) -> list[Mutant]:
     return kept
 
 
-def select_mutants(mutants: Sequence[Mutant], sample: int | None, seed: int) -> list[Mutant]:
-    """All ``mutants``, or a seeded random ``sample`` of them kept in source order."""
+def select_mutants(
+    mutants: Sequence[Mutant],
+    sample: int | None,
+    seed: int,
+    lines: Collection[int] | None = None,
+) -> list[Mutant]:
+    """All ``mutants``, or a seeded random ``sample`` of them kept in source order; with
+    ``lines``, only those on these 1-based source lines (before sampling).
+    """
+    if lines is not None:
+        mutants = [m for m in mutants if m.line in lines]
     if sample is None or sample >= len(mutants):
         return list(mutants)
     chosen = sorted(random.Random(seed).sample(range(len(mutants)), sample))
@@ -748,6 +769,7 @@ def mutation_run(
     timeout_min: float = 20.0,
     fork: bool = True,
     progress: bool = True,
+    lines: Collection[int] | None = None,
 ) -> ModuleResult:
     """Run every selected mutant of one module under its covering tests.
 
@@ -768,7 +790,7 @@ def mutation_run(
             raise MutationError(f"{name}: no test path {root / test}")
     source = path.read_text(encoding="utf-8")
     mutants = generate_mutants(source)
-    selected = select_mutants(mutants, sample, seed)
+    selected = select_mutants(mutants, sample, seed, lines)
     with tempfile.TemporaryDirectory(prefix="mutation_") as scratch:
         coverage_file = Path(scratch) / "coverage.json"
         env = {
@@ -894,6 +916,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true", help="print the module table and exit")
     parser.add_argument("--sample", type=int, help="keep a seeded random N of the mutants")
     parser.add_argument("--seed", type=int, default=0, help="seed of --sample (default 0)")
+    parser.add_argument(
+        "--lines",
+        type=lambda text: frozenset(int(line) for line in text.split(",")),
+        help="only the mutants on these source lines, e.g. 58,110 (re-check a record's "
+        "survivors after new tests; one module)",
+    )
     parser.add_argument("--timeout-factor", type=float, default=3.0)
     parser.add_argument("--timeout-min", type=float, default=20.0, help="seconds")
     parser.add_argument("--output", type=Path, help="also write the markdown report here")
@@ -910,6 +938,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"name modules of the table (--list), or 'all'; unknown: {unknown}")
     if args.sample is not None and args.sample < 1:
         parser.error("--sample must be at least 1")
+    if args.lines is not None and len(names) != 1:
+        parser.error("--lines names lines of one module")
     command = " ".join(["python", "benchmarks/mutation_score.py", *(argv or sys.argv[1:])])
     header = [
         "# Mutation scores",
@@ -938,6 +968,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 timeout_factor=args.timeout_factor,
                 timeout_min=args.timeout_min,
                 fork=not args.no_fork,
+                lines=args.lines,
             )
             results.append(result)
             if result.interrupted:
