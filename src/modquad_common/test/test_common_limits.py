@@ -199,14 +199,15 @@ def test_quote_never_exceeds_four_times_the_quoted_length():
     assert quote(longer) == repr(longer)[:240] + "..."
 
 
+def _length_fails(self: object) -> int:
+    raise RuntimeError("no length")
+
+
 def test_quote_of_a_failing_repr_names_the_type():
     """Catches the failing-repr guard removed: a refusal must not become a traceback; reprlib
     itself guards ``__repr__``, what reaches the guard is a container reprlib takes apart by
     its type name, here one whose length fails.
     """
-
-    class dict:  # noqa: N801 - reprlib dispatches on the type's name
-        def __len__(self):
-            raise RuntimeError("no length")
-
-    assert quote(dict()) == "<a dict>"
+    # reprlib dispatches on the type's name: a type named dict whose length fails
+    failing_dict = type("dict", (), {"__len__": _length_fails})
+    assert quote(failing_dict()) == "<a dict>"

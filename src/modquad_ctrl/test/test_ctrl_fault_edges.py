@@ -127,7 +127,7 @@ def test_availability_codes_and_shapes_are_checked():
     negative or non-finite thrust, a non-finite stuck force and mismatched shapes are refused;
     the ends 0 and 3 pass.
     """
-    ok = dict(available_max_thrust=[5.0, 5.0], health=[0, 3], stuck_forces=np.zeros((2, 3)))
+    ok = {"available_max_thrust": [5.0, 5.0], "health": [0, 3], "stuck_forces": np.zeros((2, 3))}
     availability = ModuleAvailability(**ok)
     assert availability.usable.tolist() == [True, False] and availability.n == 2
     for name, value in (("health", [0, 4]), ("health", [-1, 0])):
