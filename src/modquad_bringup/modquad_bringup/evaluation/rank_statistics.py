@@ -1,6 +1,16 @@
 """Statistics of the study: ranks, Spearman's rho, medians with spread, paired differences.
 
-Pure numpy; every function takes plain arrays.
+Pure numpy / scipy; every function takes plain arrays. The edge cases are part of the contract
+(issue 18 / 20), each pinned by a test:
+
+* ranks: 1-based, ties get the mean of the ranks they span (scipy's ``rankdata`` "average");
+  +inf is the largest value (a failed flight ranked worst ties with the other failed ones);
+  nan is refused (:class:`RankStatisticsError`): a missing value has no rank.
+* spearman: Pearson correlation of the tie-averaged ranks (= scipy's ``spearmanr``). Undefined,
+  returned as nan, when there are fewer than :data:`MIN_CORRELATION_SIZE` = 3 values (two points
+  are ranked +-1 whatever they are: no information) or when either sample is constant.
+* paired_neighbour_differences: one structure has no neighbour, so the answer is an empty list;
+  no structure at all, or not an (S, K) array, is refused.
 """
 
 from __future__ import annotations
@@ -9,36 +19,77 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.stats import rankdata
+
+from modquad_common.errors import ModquadError
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Fewest values a rank correlation is defined for.
+MIN_CORRELATION_SIZE = 3
 
 
-def ranks(values: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """1-based ranks of values (N,), ties given the mean of the ranks they span."""
+class RankStatisticsError(ModquadError):
+    """Samples a rank statistic cannot take (nan, mismatched shapes, no structure)."""
+
+
+def _finite_or_inf(values: npt.ArrayLike, name: str) -> FloatArray:
     v = np.asarray(values, dtype=np.float64)
-    order = np.argsort(v, kind="stable")
-    sorted_values = v[order]
-    out = np.empty(v.size)
-    start = 0
-    while start < v.size:
-        stop = start + 1
-        while stop < v.size and sorted_values[stop] == sorted_values[start]:
-            stop += 1
-        out[order[start:stop]] = 0.5 * (start + stop - 1) + 1.0
-        start = stop
+    if np.any(np.isnan(v)):
+        raise RankStatisticsError(f"{name} holds nan: a missing value has no rank")
+    return v
+
+
+def ranks(values: npt.ArrayLike) -> FloatArray:
+    """1-based ranks of values (N,), ties given the mean of the ranks they span."""
+    v = _finite_or_inf(values, "values")
+    if v.ndim != 1:
+        raise RankStatisticsError(f"ranks needs one sample (N,), got shape {v.shape}")
+    return np.asarray(rankdata(v, method="average"), dtype=np.float64)
+
+
+def spearman_rows(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
+    """Spearman's rho of each row pair of a, b (R, N) -> (R,); nan where a row is constant or
+    N < :data:`MIN_CORRELATION_SIZE` (the vectorised form of :func:`spearman`, for the
+    bootstrap and permutation tests).
+    """
+    x = _finite_or_inf(a, "a")
+    y = _finite_or_inf(b, "b")
+    if x.shape != y.shape or x.ndim != 2:
+        raise RankStatisticsError(f"spearman_rows needs two (R, N) arrays, got {x.shape}, {y.shape}")
+    if x.shape[1] < MIN_CORRELATION_SIZE:
+        return np.full(x.shape[0], np.nan)
+    rx = rankdata(x, method="average", axis=1)
+    ry = rankdata(y, method="average", axis=1)
+    return pearson_rows(rx, ry)
+
+
+def pearson_rows(rx: FloatArray, ry: FloatArray) -> FloatArray:
+    """Pearson correlation of each row pair of rx, ry (R, N) -> (R,) (of ranks, for Spearman);
+    nan where a row is constant.
+    """
+    rx = rx - rx.mean(axis=1, keepdims=True)
+    ry = ry - ry.mean(axis=1, keepdims=True)
+    numerator = np.einsum("ij,ij->i", rx, ry)
+    denominator = np.sqrt(np.einsum("ij,ij->i", rx, rx) * np.einsum("ij,ij->i", ry, ry))
+    out = np.full(rx.shape[0], np.nan)
+    # Centred ranks of a constant row are exactly 0 (its ranks are all equal).
+    usable = denominator > 0
+    out[usable] = np.clip(numerator[usable] / denominator[usable], -1.0, 1.0)
     return out
 
 
 def spearman(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
-    """Spearman rank correlation of two samples (N,) (Pearson of the tie-averaged ranks), in
-    [-1, 1]; nan when fewer than 3 values or one sample is constant.
+    """Spearman rank correlation of two samples (N,), in [-1, 1]; nan when N < 3 or one sample
+    is constant (module docstring).
     """
-    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    x = _finite_or_inf(a, "a")
+    y = _finite_or_inf(b, "b")
     if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(f"spearman needs two samples of one length, got {x.shape} and {y.shape}")
-    if x.size < 3:
-        return float("nan")
-    rx, ry = ranks(x) - 0.5 * (x.size + 1), ranks(y) - 0.5 * (y.size + 1)
-    denominator = np.sqrt((rx @ rx) * (ry @ ry))
-    return float(rx @ ry / denominator) if denominator > 0 else float("nan")
+        raise RankStatisticsError(
+            f"spearman needs two samples of one length, got {x.shape} and {y.shape}"
+        )
+    return float(spearman_rows(x[None], y[None])[0])
 
 
 @dataclass(frozen=True)
@@ -51,8 +102,10 @@ class Spread:
 
 
 def spread(values: npt.ArrayLike) -> Spread:
-    """Median, min and max of values (K,)."""
+    """Median, min and max of values (K,), K >= 1."""
     v = np.asarray(values, dtype=np.float64)
+    if v.size == 0:
+        raise RankStatisticsError("spread of an empty sample")
     return Spread(float(np.median(v)), float(np.min(v)), float(np.max(v)))
 
 
@@ -60,9 +113,10 @@ def paired_neighbour_differences(metric: npt.ArrayLike) -> list[Spread]:
     """Differences of neighbouring structures paired by seed.
 
     ``metric`` (S, K): structure s (in the order to compare, e.g. by fitness) flown with seed k.
-    Returns S - 1 spreads over the K seeds of metric[s + 1, k] - metric[s, k].
+    Returns S - 1 spreads over the K seeds of metric[s + 1, k] - metric[s, k] (an empty list for
+    one structure).
     """
     m = np.asarray(metric, dtype=np.float64)
-    if m.ndim != 2 or m.shape[0] < 2:
-        raise ValueError(f"metric must be (S >= 2, K), got {m.shape}")
+    if m.ndim != 2 or m.shape[0] < 1 or m.shape[1] < 1:
+        raise RankStatisticsError(f"metric must be (S >= 1, K >= 1), got {m.shape}")
     return [spread(d) for d in np.diff(m, axis=0)]
