@@ -18,7 +18,8 @@ docstring of :data:`DEFAULT_METHOD` gives the figures.
 A resample whose statistic is undefined (rho of a resample that drew one structure only, or
 only tied values) is left out and counted (:attr:`Interval.undefined`): the interval is then
 conditional on a defined resample. BCa is undefined (nan, ``method`` says why) where the
-estimate lies at or beyond every resample (z0 = +-inf): Spearman's rho at exactly +-1 does.
+estimate lies strictly beyond every resample (z0 = +-inf) or a jackknife statistic is
+undefined; at rho = +-1 every resample ties the estimate (z0 = 0) and the interval is [rho, rho].
 """
 
 from __future__ import annotations
@@ -44,11 +45,13 @@ RESAMPLES = 9999
 LEVEL = 0.95
 #: The method the study prints.
 #:
-#: Percentile, chosen by ``benchmarks/bench_bootstrap_coverage.py`` (see the README section
-#: "Uncertainty of the study"): on bivariate normal structures with population Spearman rho
-#: 0.5-0.97 the percentile interval's coverage of the true rho was at least as close to 95 % as
-#: BCa's at n = 8 and n = 24, and BCa is undefined for a sample rho of exactly +-1 (z0 infinite),
-#: which the study's small n produce often.
+#: Percentile, chosen by ``benchmarks/bench_bootstrap_coverage.py --replications 300
+#: --resamples 999`` (2026-12-24, before the regenerated flights): on bivariate normal
+#: structures the two methods' coverage of the population rho was within each other's
+#: binomial error (+-1.1 to 1.8 %) everywhere -- n = 8: 96.3/95.7 % (rho 0), 95.7/95.7 %
+#: (0.48), 96.0/96.0 % (0.89), 89.0/89.0 % (0.97), percentile/BCa; n = 24: 94.0/95.3,
+#: 96.3/95.7, 97.7/96.7, 96.3/96.0 % -- so the simpler interval, which needs no jackknife and
+#: is never undefined, is printed. Both under-cover at n = 8 near |rho| = 1.
 DEFAULT_METHOD = "percentile"
 
 
@@ -147,7 +150,7 @@ def paired_bootstrap(
 
 
 def _jackknife_acceleration(a: FloatArray, b: FloatArray, statistic: RowStatistic) -> float:
-    """a = sum U^3 / (6 (sum U^2)^1.5), U_i = (n - 1)(mean - theta_(i)), leave-one-out theta."""
+    """A = sum U^3 / (6 (sum U^2)^1.5), U_i = (n - 1)(mean - theta_(i)), leave-one-out theta."""
     n = a.size
     keep = ~np.eye(n, dtype=bool)
     leave_one_out = statistic(

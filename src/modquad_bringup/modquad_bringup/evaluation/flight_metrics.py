@@ -19,6 +19,7 @@ Definitions (fixed before any result was looked at; ``docs/results.md`` repeats 
   over-limit samples: commanded thrusts above the available max thrust + 1e-6 N (whole
   flight); governor minimum: the smallest factor of the controller's reference governor
   (1: it never slowed the reference).
+* outcome: "ok" or how the flight failed (:mod:`.flight_outcome`).
 
 Arrays follow :class:`modquad_bringup.runner.RunResult`: quaternions (w, x, y, z) structure ->
 world, thrusts (N, n) in N, times in s.
@@ -37,6 +38,8 @@ from modquad_common.geometry import GRAVITY
 from modquad_common.structure import FlightStructure
 from modquad_ctrl.allocation import MinNormAllocator
 from modquad_sim.metrics import quaternion_angle, SATURATION_FRACTION
+
+from .flight_outcome import classify_flight, OK
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -170,6 +173,7 @@ class FlightFigures:
     lift_off_time: float | None = None
     over_limit_samples: int = 0
     governor_min_scale: float = 1.0
+    outcome: str = OK
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,4 +231,11 @@ def flight_figures(result: Any, structure: FlightStructure, takeoff: float) -> F
         lift_off_time=result.lift_off_time,
         over_limit_samples=int(np.count_nonzero(result.over_limit)),
         governor_min_scale=float(np.min(result.governor_scales)),
+        outcome=classify_flight(
+            times,
+            result.states[:, 2],
+            np.linalg.norm(position_error, axis=1),
+            attitude_error,
+            takeoff,
+        ),
     )

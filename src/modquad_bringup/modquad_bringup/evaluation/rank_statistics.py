@@ -56,7 +56,9 @@ def spearman_rows(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     x = _finite_or_inf(a, "a")
     y = _finite_or_inf(b, "b")
     if x.shape != y.shape or x.ndim != 2:
-        raise RankStatisticsError(f"spearman_rows needs two (R, N) arrays, got {x.shape}, {y.shape}")
+        raise RankStatisticsError(
+            f"spearman_rows needs two (R, N) arrays, got {x.shape}, {y.shape}"
+        )
     if x.shape[1] < MIN_CORRELATION_SIZE:
         return np.full(x.shape[0], np.nan)
     rx = rankdata(x, method="average", axis=1)
@@ -120,3 +122,38 @@ def paired_neighbour_differences(metric: npt.ArrayLike) -> list[Spread]:
     if m.ndim != 2 or m.shape[0] < 1 or m.shape[1] < 1:
         raise RankStatisticsError(f"metric must be (S >= 1, K >= 1), got {m.shape}")
     return [spread(d) for d in np.diff(m, axis=0)]
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """Whether a metric separates the structures at all (issue 18's "not resolved" rule).
+
+    Attributes
+    ----------
+    structure_spread : max - min over the structures of the per-structure median over seeds.
+    noise : the largest seed-to-seed range (max - min over seeds) of any one structure.
+    resolved : structure_spread > noise. With one seed per structure there is no measured
+        noise (0) and every non-constant metric counts as resolved.
+    """
+
+    structure_spread: float
+    noise: float
+    resolved: bool
+
+
+def resolution(metric: npt.ArrayLike) -> Resolution:
+    """The "not resolved" rule on ``metric`` (S, K), structure s flown with seed k: a metric
+    whose spread across structures is not above its seed-to-seed spread gives no rank
+    correlation worth printing. +inf (failed flights) counts as neither spread nor noise.
+    """
+    m = _finite_or_inf(metric, "metric")
+    if m.ndim != 2 or m.shape[0] < 1 or m.shape[1] < 1:
+        raise RankStatisticsError(f"metric must be (S >= 1, K >= 1), got {m.shape}")
+    finite_rows = np.all(np.isfinite(m), axis=1)
+    if not np.any(finite_rows):
+        return Resolution(0.0, 0.0, False)
+    usable = m[finite_rows]
+    medians = np.median(usable, axis=1)
+    structure_spread = float(medians.max() - medians.min())
+    noise = float(np.max(usable.max(axis=1) - usable.min(axis=1)))
+    return Resolution(structure_spread, noise, structure_spread > noise)
