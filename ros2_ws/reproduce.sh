@@ -18,7 +18,8 @@ fi
 # shellcheck disable=SC1091
 source "$WS/env.sh"
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 MPLBACKEND=Agg
-cd "$REPO"
 start=$(date +%s)
-python -m modquad_bringup.evaluation.reproduce "$@"
+# No cd: a relative --output-dir is the caller's (the default is the repo's docs/, and a later
+# --output-dir in "$@" wins).
+python -m modquad_bringup.evaluation.reproduce --output-dir "$REPO/docs" "$@"
 echo "reproduce.sh: done in $(( $(date +%s) - start )) s"

@@ -249,3 +249,50 @@ def test_failed_flight_classifier_on_synthetic_traces():
         failed("crashed")
     with pytest.raises(FlightOutcomeError):
         classify_flight(np.arange(3.0), np.zeros(2), np.zeros(3), np.zeros(3), takeoff=1.0)
+
+
+def _plus(max_thrust):
+    from modquad_common.inventory import Module
+    from modquad_common.structure import FlightStructure
+
+    modules = tuple(Module(f"m{k}", 1.0, (0.01, 0.01, 0.02), max_thrust) for k in range(5))
+    cells = np.array([[1, 1], [0, 1], [2, 1], [1, 0], [1, 2]])  # centre first
+    return FlightStructure(modules, cells, 0.4)
+
+
+def test_single_loss_hover_margins_of_a_plus_by_hand():
+    from modquad_bringup.evaluation.fault_tolerance import (
+        flown_modules,
+        single_loss_tolerance,
+    )
+    from modquad_common.geometry import GRAVITY
+
+    tolerance = single_loss_tolerance(_plus(60.0))
+    g = GRAVITY
+    # intact: five equal 1 kg modules share the weight equally, margin 60 - g
+    assert tolerance.intact_margin == pytest.approx(60.0 - g, abs=1e-7)
+    # centre dead: the four arms carry 5 g / 4 each
+    assert tolerance.margins[0] == pytest.approx(60.0 - 5 * g / 4, abs=1e-7)
+    # an arm dead: the opposite arm must carry nothing (its torque has no counterpart), the
+    # centre and the two side arms carry 5 g / 3 each
+    assert tolerance.margins[1:] == pytest.approx(np.full(4, 60.0 - 5 * g / 3), abs=1e-7)
+    assert tolerance.feasible_fraction == 1.0
+    assert tolerance.worst_margin == pytest.approx(60.0 - 5 * g / 3, abs=1e-7)
+    # max thrusts 15 N: 5 g / 4 = 12.3 N fits, 5 g / 3 = 16.4 N does not
+    weak = single_loss_tolerance(_plus(15.0))
+    assert weak.feasible_fraction == pytest.approx(1 / 5)
+    assert weak.margins[0] == pytest.approx(15.0 - 5 * g / 4, abs=1e-7)
+    assert weak.worst_margin < 0
+    sample = flown_modules(weak, np.random.default_rng(0), 3)
+    assert sample[0] == weak.worst_module and len(set(sample)) == 3
+
+
+def test_single_loss_of_a_chain_end_is_infeasible():
+    from modquad_bringup.evaluation.fault_tolerance import remaining_hover_margin
+    from modquad_common.inventory import Module
+    from modquad_common.structure import FlightStructure
+
+    # an L of four: losing the corner's neighbour on the short side leaves a collinear rest
+    modules = tuple(Module(f"m{k}", 1.0, (0.01, 0.01, 0.02), 60.0) for k in range(4))
+    cells = np.array([[0, 0], [1, 0], [2, 0], [0, 1]])
+    assert remaining_hover_margin(FlightStructure(modules, cells, 0.4), 3) == -math.inf

@@ -11,8 +11,10 @@ import time
 
 import numpy as np
 
+from .fault_tolerance import SingleLossTolerance
 from .study import (
     ConvergenceCase,
+    DeadModuleFlight,
     LargeRow,
     OptimalityRow,
     RankedLayout,
@@ -27,7 +29,7 @@ class Plan:
 
     mode: str
     convergence_seeds: tuple[int, ...]
-    table_ga_seed: int
+    table_ga_seeds: tuple[int, ...]
     random_layout_seed: int
     noise_seeds: tuple[int, ...]
     flight_duration: float
@@ -90,6 +92,9 @@ class StudyResults:
     large : Fig. 7's large-n rows.
     timings : wall time (s) of each section in run order, and "total".
     timings_cpu : CPU time (s) of the run and its worker processes.
+    tolerance : single-module-loss hover margins of every flown structure (order of
+        :attr:`flown`).
+    dead_module_flights : the flown single losses (structure indices into :attr:`flown`).
     """
 
     plan: Plan
@@ -105,6 +110,8 @@ class StudyResults:
     large: tuple[LargeRow, ...]
     timings: dict[str, float]
     timings_cpu: float
+    tolerance: tuple[SingleLossTolerance, ...] = ()
+    dead_module_flights: tuple[DeadModuleFlight, ...] = ()
 
     @property
     def flown(self) -> tuple[SampledStructure, ...]:

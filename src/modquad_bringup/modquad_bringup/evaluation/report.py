@@ -5,8 +5,10 @@ run's results; the fixed parts (regimes, metric definitions, the paper's own fig
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 import math
 from pathlib import PurePath
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -16,8 +18,20 @@ from modquad_opt.model.fitness import structure_fitness
 
 from . import criteria, study
 from .flight_metrics import FlightFigures
+from .flight_outcome import failed
 from .handoff import StudyResults
+from .permutation_test import spearman_permutation_test
 from .rank_statistics import paired_neighbour_differences, spearman, spread
+from .uncertainty import (
+    correlate,
+    Correlation,
+    correlation_text,
+    regime_matrix,
+    without_failed_text,
+)
+
+#: Raw rows of one run (:mod:`.raw_data`): (flights, structures).
+RawRows = tuple[Sequence[Mapping[str, Any]], Sequence[Mapping[str, Any]]]
 
 #: A figure of a flight (one number from its FlightFigures).
 Metric = Callable[[FlightFigures], float]
@@ -89,6 +103,21 @@ def _matrix(
     return np.array([[getter(f) for f in row] for row in rows])
 
 
+def _failed_text(flights: Sequence[FlightFigures]) -> str:
+    """Text "0" or e.g. "2/5 (never lifted)": the failed flights of one structure in one regime."""
+    bad = [f.outcome for f in flights if failed(f.outcome)]
+    if not bad:
+        return "0"
+    kinds = ", ".join(sorted(set(bad)))
+    return f"**{len(bad)}/{len(flights)} ({kinds})**"
+
+
+def _failed_mask(result: study.RegimeResult, count: int | None = None) -> npt.NDArray[np.bool_]:
+    """(S,) structures of which some flight failed in ``result``."""
+    rows = result.figures if count is None else result.figures[:count]
+    return np.array([any(failed(f.outcome) for f in row) for row in rows], dtype=bool)
+
+
 def _metric(name: str) -> Metric:
     return next(getter for title, _, getter in METRICS if title == name)
 
@@ -104,9 +133,9 @@ def _percent_spread(values: npt.ArrayLike) -> float:
 def _header(results: StudyResults) -> str:
     plan, env, t = results.plan, results.environment, results.timings
     seeds = (
-        f"GA convergence seeds {list(plan.convergence_seeds)}; Table I: GA1 seed "
-        f"{plan.table_ga_seed}, "
-        f"default optimizer seed {plan.table_ga_seed}, random-layout seed "
+        f"GA convergence seeds {list(plan.convergence_seeds)}; Table I: GA1 seeds "
+        f"{list(plan.table_ga_seeds)}, "
+        f"default optimizer seeds {list(plan.table_ga_seeds)}, random-layout seed "
         f"{plan.random_layout_seed}, "
         f"noise seeds {list(plan.noise_seeds)} (numpy default_rng, the same for every structure); "
         f"Fig. 7: inventory seeds 1000 n + i, optimizer seeds 0.. per inventory; large n: seeds "
@@ -366,11 +395,13 @@ def _structures_section(results: StudyResults, paths: FigurePaths) -> str:
         [
             "## Table I: the structures",
             "",
-            f"{len(results.structures)} structures of case1 sampled along one GA1 run (seed "
-            f"{results.plan.table_ga_seed}) at generations {list(study.TABLE_GENERATIONS)} and "
-            "its last, "
-            "plus the default optimizer's layout (random valid layouts are added only when these "
-            "do "
+            f"{len(results.structures)} structures of case1 sampled along "
+            f"{len(results.plan.table_ga_seeds)} GA1 runs (seeds "
+            f"{list(results.plan.table_ga_seeds)}, labels s<seed>) at generations "
+            f"{list(study.TABLE_GENERATIONS)} and "
+            "their last, "
+            "plus the default optimizer's layout of each seed (random valid layouts are added, "
+            "from the first seed's sample only, when it does "
             f"not span the paper's worst/best fitness ratio {study.PAPER_FITNESS_RATIO:.3f}). "
             "Their "
             f"worst/best fitness ratio is **{ratio:.3f}** (paper: 1332.9/987.8 = 1.349). The last "
@@ -401,13 +432,13 @@ def _regime_section(results: StudyResults, result: study.RegimeResult, paths: Fi
     count = len(results.structures)
     labels = [s.label for s in results.flown]
     fitness = [s.fitness for s in results.flown]
-    header = ["structure", "fitness"] + [
+    header = ["structure", "fitness", "failed flights"] + [
         f"{title} ({unit})" if unit else title for title, unit, _ in METRICS
     ]
     rows = []
     for s, label in enumerate(labels):
         rows.append(
-            [label, _g(fitness[s], 6)]
+            [label, _g(fitness[s], 6), _failed_text(result.figures[s])]
             + [
                 _spread(
                     [getter(f) for f in result.figures[s]],
@@ -416,9 +447,15 @@ def _regime_section(results: StudyResults, result: study.RegimeResult, paths: Fi
                 for title, _, getter in METRICS
             ]
         )
-    correlation = ["**Spearman vs fitness**", f"({count} structures)"]
+    bad = _failed_mask(result, count)
+    correlation = [
+        "**Spearman vs fitness**",
+        f"({count} structures)",
+        f"{int(bad.sum())} failed, ranked worst",
+    ]
     for _, _, getter in METRICS:
         medians = np.median(_matrix(result, getter, count), axis=1)
+        medians[bad] = math.inf
         rho = spearman(fitness[:count], medians)
         correlation.append("n/a (all equal)" if math.isnan(rho) else _g(rho, 3))
     rows.append(correlation)
@@ -521,8 +558,10 @@ def _objectives(results: StudyResults) -> str:
     ]
     rows = []
     for result in results.regimes:
+        bad = _failed_mask(result)
         for name in KEY_METRICS:
             medians = np.median(_matrix(result, _metric(name)), axis=1)
+            medians[bad] = math.inf  # failed flights rank worst
             rows.append(
                 [result.regime.key, name]
                 + [_g(spearman(values, medians), 3) for values in objectives.values()]
@@ -604,7 +643,6 @@ def _fig7(results: StudyResults, paths: FigurePaths) -> str:
 def _honest(results: StudyResults) -> str:
     """How the results differ from the paper, with the measured decomposition."""
     count = len(results.structures)
-    labels = [s.label for s in results.structures]
     fitness = np.array([s.fitness for s in results.structures])
     paper_energy = [row[2] for row in PAPER_TABLE1]
     paper_attitude = [row[4] for row in PAPER_TABLE1]
@@ -618,11 +656,7 @@ def _honest(results: StudyResults) -> str:
         f"{max(paper_attitude) / min(paper_attitude):.2f}, all four ordered by fitness.",
         "",
     ]
-    ga_rows = [
-        k
-        for k, label in enumerate(labels)
-        if label.startswith("G(") and int(label[2:].split(")")[0]) >= 10
-    ]
+    ga_rows = [k for k, s in enumerate(results.structures) if s.in_paper_span]
     for result in results.regimes:
         energy = np.median(_matrix(result, _metric("E, time integral"), count), axis=1)
         hover = np.median(_matrix(result, _metric("hover part"), count), axis=1)
@@ -634,8 +668,8 @@ def _honest(results: StudyResults) -> str:
             f"- **Regime {result.regime.key}** ({result.regime.title}): energy spread over the "
             f"{count} structures {_percent_spread(energy):.3f} % "
             + (
-                f"({_percent_spread(energy[ga_rows]):.3f} % over GA1 G(10)..last, the paper's "
-                "span), "
+                f"({_percent_spread(energy[ga_rows]):.3f} % over G(10)..last + default of each GA "
+                "seed, the paper's span), "
                 if len(ga_rows) >= 2
                 else ""
             )
@@ -672,10 +706,13 @@ def _honest(results: StudyResults) -> str:
     return "\n".join(lines)
 
 
-def markdown(results: StudyResults, paths: FigurePaths) -> str:
-    """The whole of ``docs/results.md`` (``paths``: each figure relative to the document)."""
+def markdown(results: StudyResults, paths: FigurePaths, rows: RawRows) -> str:
+    """The whole of ``docs/results.md`` (``paths``: each figure relative to the document;
+    ``rows``: the raw data read back, :func:`.raw_data.read_flights`).
+    """
     parts = [
         _header(results),
+        _summary(results, rows),
         _definitions(results),
         _fig3(results, paths),
         _fig5(results, paths),
@@ -686,5 +723,328 @@ def markdown(results: StudyResults, paths: FigurePaths) -> str:
     ]
     parts += [_regime_section(results, result, paths) for result in results.regimes]
     parts += [_takeoff_criteria(results)]
+    parts += [_replication(results, rows), _fault_tolerance(results)]
     parts += [_objectives(results), _fig7(results, paths), _honest(results)]
     return "\n\n".join(parts) + "\n"
+
+
+# ----------------------------------------------------------------- summary and uncertainty
+
+#: (raw-data column, name in the tables) of the metrics the summary and replication give.
+SUMMARY_METRICS = (
+    ("energy_integral", "E"),
+    ("attitude_rms", "att RMS"),
+    ("position_rms", "pos RMS"),
+)
+
+
+@dataclass(frozen=True)
+class StructureSet:
+    """A set of sampled structures the correlations are computed over."""
+
+    name: str
+    labels: tuple[str, ...]
+    fitness: tuple[float, ...]
+
+
+def structure_sets(structure_rows: Sequence[Mapping[str, Any]]) -> list[StructureSet]:
+    """Pooled (every sample), pooled in the paper's span, then per GA seed (all / span)."""
+    sampled = [r for r in structure_rows if r["sampled"]]
+    seeds = sorted({r["ga_seed"] for r in sampled if r["ga_seed"] is not None})
+
+    def make(name: str, rows: Sequence[Mapping[str, Any]]) -> StructureSet:
+        return StructureSet(
+            name, tuple(r["structure"] for r in rows), tuple(float(r["fitness"]) for r in rows)
+        )
+
+    sets = [
+        make(f"pooled, {len(seeds)} GA seeds", sampled),
+        make("pooled, paper span", [r for r in sampled if r["in_paper_span"]]),
+    ]
+    if len(seeds) > 1:
+        for seed in seeds:
+            # a seed's own sample: its GA1 generations and its default (random layouts of the
+            # first seed stay in the pooled sets only)
+            mine = [r for r in sampled if r["ga_seed"] == seed]
+            sets.append(make(f"GA seed {seed}", mine))
+            sets.append(
+                make(f"GA seed {seed}, paper span", [r for r in mine if r["in_paper_span"]])
+            )
+    return sets
+
+
+def _correlations(
+    rows: RawRows, regimes: Sequence[str]
+) -> dict[tuple[str, str, str], tuple[Correlation, npt.NDArray[np.float64]]]:
+    """(regime, set name, column) -> (correlation, per-structure medians of the structures
+    that did not fail) from the raw rows.
+    """
+    flights, structure_rows = rows
+    out = {}
+    for regime in regimes:
+        for group in structure_sets(structure_rows):
+            for column, _ in SUMMARY_METRICS:
+                metric, bad = regime_matrix(flights, regime, group.labels, column)
+                key = f"{regime} {group.name} {column}"
+                out[(regime, group.name, column)] = (
+                    correlate(group.fitness, metric, bad, key),
+                    np.median(metric[~bad], axis=1),
+                )
+    return out
+
+
+def _paper_summary_row() -> list[str]:
+    energy = [row[2] for row in PAPER_TABLE1]
+    attitude = [row[4] for row in PAPER_TABLE1]
+    fitness = [row[1] for row in PAPER_TABLE1]
+    rng = np.random.default_rng(0)  # unused: n = 4 is exact
+    e_test = spearman_permutation_test(fitness, energy, rng)
+    a_test = spearman_permutation_test(fitness, attitude, rng)
+    return [
+        "**paper** (Case 1, Table I)",
+        "G(10)..G(80)",
+        f"{len(PAPER_TABLE1)} (none stated)",
+        f"{_percent_spread(energy):.2f} %",
+        f"{_g(e_test.statistic, 3)}, p = {e_test.p_value:.2g} (exact; no interval at n = 4)",
+        "—",
+        f"{max(attitude) / min(attitude):.2f}",
+        f"{_g(a_test.statistic, 3)}, p = {a_test.p_value:.2g} (exact)",
+        "—",
+        "not stated",
+    ]
+
+
+def _verdict(c: Correlation) -> str:
+    """Text like "negative" (interval below 0), "positive", "not significant" or "not resolved"."""
+    if not c.resolution.resolved:
+        return "not resolved"
+    if c.interval.high < 0:
+        return "negative"
+    if c.interval.low > 0:
+        return "positive"
+    return "not significant"
+
+
+def _summary(results: StudyResults, rows: RawRows) -> str:
+    flights, _ = rows
+    keys = [r.regime.key for r in results.regimes]
+    correlations = _correlations(rows, keys)
+    sets = structure_sets(rows[1])
+    pooled, span = sets[0], sets[1]
+    table = [_paper_summary_row()]
+    for regime in keys:
+        mine = [f for f in flights if f["regime"] == regime]
+        failed_count = sum(f["outcome"] != "ok" for f in mine)
+        for group in (pooled, span):
+            energy, e_med = correlations[(regime, group.name, "energy_integral")]
+            attitude, a_med = correlations[(regime, group.name, "attitude_rms")]
+            table.append(
+                [
+                    regime,
+                    group.name,
+                    f"{energy.structures} ({energy.failed} failed)",
+                    f"{_percent_spread(e_med):.3f} %" if e_med.size else "—",
+                    correlation_text(energy),
+                    without_failed_text(energy),
+                    f"{a_med.max() / a_med.min():.3f}" if a_med.size else "—",
+                    correlation_text(attitude),
+                    without_failed_text(attitude),
+                    f"{failed_count}/{len(mine)}",
+                ]
+            )
+    verdicts = {
+        (column, group): [
+            (regime, _verdict(correlations[(regime, group, column)][0])) for regime in keys
+        ]
+        for column in ("energy_integral", "attitude_rms")
+        for group in (pooled.name, span.name)
+    }
+
+    def sentence(column: str, group: str, what: str) -> str:
+        found = verdicts[(column, group)]
+        parts = []
+        for verdict in ("negative", "positive", "not significant", "not resolved"):
+            regimes = [r for r, v in found if v == verdict]
+            if regimes:
+                parts.append(f"{verdict} in {len(regimes)} ({', '.join(regimes)})")
+        return f"{what}: " + "; ".join(parts)
+
+    total_failed = sum(f["outcome"] != "ok" for f in flights)
+    by_regime = ", ".join(
+        f"{k} {sum(f['outcome'] != 'ok' for f in flights if f['regime'] == k)}" for k in keys
+    )
+    energy_all = sentence(
+        "energy_integral",
+        pooled.name,
+        f"Over all {len(pooled.labels)} sampled structures ({pooled.name}), rho(fitness, E) is",
+    )
+    attitude_all = sentence("attitude_rms", pooled.name, "For attitude RMS, rho(fitness, att) is")
+    energy_span = sentence(
+        "energy_integral",
+        span.name,
+        f"Inside the paper span ({len(span.labels)} structures: G(10)..last + default of each "
+        "seed) rho(E) is",
+    )
+    attitude_span = sentence("attitude_rms", span.name, "rho(att) is")
+    conclusions = [
+        f"1. {energy_all} of the {len(keys)} regimes (negative: a higher fitness flies with less "
+        "energy; only a 95 % bootstrap interval that excludes 0 counts as a sign).",
+        f"2. {attitude_all}.",
+        f"3. {energy_span}; {attitude_span}; {total_failed} of {len(flights)} flights failed (by "
+        f"regime: {by_regime}) and are ranked worst.",
+    ]
+    return "\n".join(
+        [
+            "## Summary",
+            "",
+            "Generated from the raw data (`results/flights.csv`, `results/structures.csv`, "
+            "schemas beside them) of this run. Per regime, over every sampled structure and "
+            "over those in the paper's span (GA1 G(10)..last + default of each GA seed): the "
+            "spread of the median energy E (time integral, failed structures left out), "
+            "Spearman rho(fitness, E) with its 95 % bootstrap interval over the structures "
+            "(percentile, 9999 resamples) and its two-sided permutation p-value (exact for "
+            "n <= 10, otherwise 1e5 seeded permutations with the Monte Carlo standard error), "
+            "the same for attitude RMS, and the failed flights (never lifted, touched down, "
+            "diverged: `modquad_bringup.evaluation.flight_outcome`). Failed structures are "
+            "ranked worst (tied); the correlation without them is beside. A metric whose spread "
+            "over the structures is not above its largest seed-to-seed range is printed *not "
+            "resolved* instead of a correlation.",
+            "",
+            _table(
+                [
+                    "regime",
+                    "structures",
+                    "n",
+                    "E spread",
+                    "rho(E) [95 %], p",
+                    "rho(E) without failed",
+                    "att RMS worst/best",
+                    "rho(att) [95 %], p",
+                    "rho(att) without failed",
+                    "flights failed",
+                ],
+                table,
+            ),
+            "",
+            "**Conclusions** (generated from the table's verdicts):",
+            "",
+            *conclusions,
+        ]
+    )
+
+
+def _replication(results: StudyResults, rows: RawRows) -> str:
+    keys = [r.regime.key for r in results.regimes]
+    correlations = _correlations(rows, keys)
+    sets = structure_sets(rows[1])
+    table = []
+    for regime in keys:
+        for group in sets:
+            cells: list[object] = [regime, group.name]
+            first = correlations[(regime, group.name, SUMMARY_METRICS[0][0])][0]
+            cells.append(f"{first.structures} ({first.failed} failed)")
+            for column, _ in SUMMARY_METRICS:
+                c = correlations[(regime, group.name, column)][0]
+                cells.append(correlation_text(c))
+                cells.append(without_failed_text(c))
+            table.append(cells)
+    header = ["regime", "structures", "n"]
+    for _, name in SUMMARY_METRICS:
+        header += [f"rho({name}) [95 %], p", f"rho({name}) without failed"]
+    return "\n".join(
+        [
+            "## Replication across GA runs, with intervals",
+            "",
+            f"Table I is sampled from GA1 seeds {list(results.plan.table_ga_seeds)} (each "
+            "G(1..last) at the generations above + the default optimizer's layout of that "
+            "seed). Spearman's rho of fitness with the median metric over the noise seeds, per "
+            "GA seed, pooled, and restricted to the paper's span (G(10)..last + default), with "
+            "the 95 % bootstrap interval over the structures and the permutation p-value "
+            "(rules as in the summary). Generated from `results/flights.csv`.",
+            "",
+            _table(header, table),
+        ]
+    )
+
+
+def _fault_tolerance(results: StudyResults) -> str:
+    """Single-module losses: LP hover margins of every structure, and the flown sample."""
+    if not results.tolerance:
+        return "## Beyond the paper: fault tolerance of the planned layouts\n\nNot run."
+    flown = results.flown
+    by_regime: dict[str, dict[int, list[study.DeadModuleFlight]]] = {}
+    for flight in results.dead_module_flights:
+        by_regime.setdefault(flight.regime, {}).setdefault(flight.structure, []).append(flight)
+    regimes = sorted(by_regime)
+    intact = {r.regime.key: r for r in results.regimes}
+    rows = []
+    for k, (sampled, tolerance) in enumerate(zip(flown, results.tolerance, strict=True)):
+        worst = sampled.structure.modules[tolerance.worst_module].id
+        row: list[object] = [
+            sampled.label,
+            _g(sampled.fitness, 6),
+            _g(tolerance.intact_margin, 4),
+            f"{100 * tolerance.feasible_fraction:.0f} %",
+            f"{_g(tolerance.worst_margin, 4)} ({worst})",
+        ]
+        for regime in regimes:
+            mine = by_regime[regime].get(k, [])
+            if not mine:
+                row += ["—", "—"]
+                continue
+            outcomes = [f.figures.outcome for f in mine]
+            ok = sum(not failed(o) for o in outcomes)
+            killed = ", ".join(sampled.structure.modules[f.module].id for f in mine)
+            baseline = intact[regime].figures[k][0].position_rms if regime in intact else math.nan
+            worst_rms = max(f.figures.position_rms for f in mine)
+            bad = sorted({o for o in outcomes if failed(o)})
+            row += [
+                f"{ok}/{len(mine)} ok"
+                + (f" (**{', '.join(bad)}**)" if bad else "")
+                + f"; killed {killed}",
+                f"{_g(worst_rms, 3)} / {_g(baseline, 3)}",
+            ]
+        rows.append(row)
+    header = [
+        "structure",
+        "fitness",
+        "intact hover margin (N)",
+        "single losses with a level hover",
+        "worst remaining margin (N) (module)",
+    ]
+    for regime in regimes:
+        header += [
+            f"regime {regime}: dead-module flights",
+            f"regime {regime}: worst pos RMS with a dead module / intact (m)",
+        ]
+    sampled_count = len(results.structures)
+    fitness = [s.fitness for s in results.structures]
+    worst_margins = [t.worst_margin for t in results.tolerance[:sampled_count]]
+    test = spearman_permutation_test(fitness, worst_margins, np.random.default_rng(18))
+    return "\n".join(
+        [
+            "## Beyond the paper: fault tolerance of the planned layouts",
+            "",
+            "A dead module keeps its mass and cell and gives no thrust. For every flown "
+            "structure and every single-module loss, the largest hover margin t of a level "
+            "hover is the linear program max t s.t. the remaining thrusts f_j in [0, T_max,j - "
+            "t] carry the weight with no torque about the mass centre (exact: a level hover of "
+            "coplanar modules needs only vertical thrust; -inf where none exists or the rest is "
+            "collinear; `modquad_bringup.evaluation.fault_tolerance`, HiGHS). *Intact hover "
+            "margin*: the same LP with every module alive (it is above the minimum-norm margin "
+            "of the Table I structures list, which ignores the limits). Flown: the structures "
+            f"of GA seed {results.plan.table_ga_seeds[0]} (and the random layouts), each with "
+            f"{study.FLOWN_FAULTS_PER_STRUCTURE} modules killed in turn at t = "
+            f"{study.FAULT_TIME:g} s -- the worst-case module of the LP and "
+            f"{study.FLOWN_FAULTS_PER_STRUCTURE - 1} drawn with seed 18 -- in regimes "
+            f"{', '.join(regimes) or 'none'} (noise seed {results.plan.noise_seeds[0]}); "
+            "outcome by the failed-flight classifier, position RMS after the take-off window "
+            "against the same flight without the fault.",
+            "",
+            f"Spearman(fitness, worst remaining margin) over the {sampled_count} sampled "
+            f"structures: {_g(test.statistic, 3)} ({'exact ' if test.exact else ''}p = "
+            f"{test.p_value:.2g}).",
+            "",
+            _table(header, rows),
+        ]
+    )

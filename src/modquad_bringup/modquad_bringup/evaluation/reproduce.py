@@ -15,19 +15,22 @@ import contextlib
 from dataclasses import replace
 import os
 from pathlib import Path
+import pickle
 import resource
 import sys
 import time
 
+import numpy as np
+
 from modquad_common.inventory import load_inventory
 
-from . import figures, report, study
+from . import fault_tolerance, figures, raw_data, report, study
 from .handoff import Plan, RunEnvironment, StudyResults
 
 FULL = Plan(
     mode="full",
     convergence_seeds=(1, 2, 3, 4, 5),
-    table_ga_seed=1,
+    table_ga_seeds=(1, 2, 3),
     random_layout_seed=7,
     noise_seeds=(0, 1, 2, 3, 4),
     flight_duration=30.0,
@@ -41,7 +44,7 @@ FULL = Plan(
 QUICK = Plan(
     mode="quick",
     convergence_seeds=(1, 2),
-    table_ga_seed=1,
+    table_ga_seeds=(1, 2),
     random_layout_seed=7,
     noise_seeds=(0, 1),
     flight_duration=10.0,
@@ -51,6 +54,10 @@ QUICK = Plan(
     large=((30, "case1"), (37, "case2")),
     large_seeds=(0,),
 )
+
+
+#: Seed of the fixed sample of modules killed in flight (with the structure index).
+FAULT_SAMPLE_SEED = 18
 
 
 def _log(message: str) -> None:
@@ -80,8 +87,8 @@ def run_all(plan: Plan, jobs: int = 1) -> StudyResults:
             for name in ("case1", "case2")
         )
     with _timed(timings, "Table I structures"):
-        structures, planned = study.sample_structures(
-            load_inventory("case1"), plan.table_ga_seed, plan.random_layout_seed
+        structures, planned = study.replicated_structures(
+            load_inventory("case1"), plan.table_ga_seeds, plan.random_layout_seed
         )
     flown = [s.structure for s in structures + planned]
     traced = report.fig6_indices(structures, plan.fig6_structures)
@@ -94,7 +101,35 @@ def run_all(plan: Plan, jobs: int = 1) -> StudyResults:
                     regime, flown, plan.noise_seeds, plan.flight_duration, traced, jobs
                 )
             )
-    with _timed(timings, "Fig. 7 (n = 4..9)"):
+    with _timed(timings, "fault tolerance"):
+        tolerance = tuple(fault_tolerance.single_loss_tolerance(s) for s in flown)
+        first_seed = plan.table_ga_seeds[0]
+        chosen = [
+            k for k, s in enumerate(structures) if s.ga_seed is None or s.ga_seed == first_seed
+        ]
+        dead = []
+        for regime in regimes:
+            if regime.key not in study.FAULT_REGIMES:
+                continue
+            picks = [
+                fault_tolerance.flown_modules(
+                    tolerance[k],
+                    np.random.default_rng([FAULT_SAMPLE_SEED, k]),
+                    study.FLOWN_FAULTS_PER_STRUCTURE,
+                )
+                for k in chosen
+            ]
+            flights_here = study.fly_dead_modules(
+                regime,
+                [flown[k] for k in chosen],
+                picks,
+                plan.noise_seeds[0],
+                plan.flight_duration,
+                jobs,
+            )
+            dead += [replace(f, structure=chosen[f.structure]) for f in flights_here]
+    sizes = plan.optimality_sizes
+    with _timed(timings, f"Fig. 7 (n = {min(sizes)}..{max(sizes)})"):
         optimality_rows, exhaustive_times = study.optimality(
             plan.optimality_sizes,
             plan.inventories_per_n.__getitem__,
@@ -120,6 +155,8 @@ def run_all(plan: Plan, jobs: int = 1) -> StudyResults:
         large=tuple(large),
         timings=timings,
         timings_cpu=own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime,
+        tolerance=tolerance,
+        dead_module_flights=tuple(dead),
     )
 
 
@@ -153,9 +190,18 @@ def write(results: StudyResults, output_dir: Path) -> Path:
                 results.flown,
                 figure_dir / f"fig6_regime_{regime.regime.key}.png",
             )
+    raw_data.write_raw_data(
+        figure_dir,
+        results.flown,
+        len(results.structures),
+        results.regimes,
+        results.plan.flight_duration,
+        study.TAKEOFF,
+    )
+    rows = raw_data.read_flights(figure_dir)
     document = output_dir / "results.md"
     document.write_text(
-        report.markdown(results, {k: v.relative_to(output_dir) for k, v in paths.items()})
+        report.markdown(results, {k: v.relative_to(output_dir) for k, v in paths.items()}, rows)
     )
     return document
 
@@ -176,12 +222,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=min(2, os.cpu_count() or 1),
         help="processes for the flights (default: min(2, CPUs)); results do not depend on it",
     )
+    parser.add_argument(
+        "--render",
+        metavar="PICKLE",
+        help="write the document from the study results a previous run saved "
+        "(results/study.pickle) instead of running the study",
+    )
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
-    plan = QUICK if args.quick else FULL
-    results = run_all(plan, args.jobs)
-    document = write(results, Path(args.output_dir))
+    output_dir = Path(args.output_dir)
+    if args.render:
+        with open(args.render, "rb") as stream:
+            results = pickle.load(stream)  # noqa: S301 -- a file this program wrote
+        plan = results.plan
+    else:
+        plan = QUICK if args.quick else FULL
+        results = run_all(plan, args.jobs)
+        # Saved before the document, so a report change can be re-rendered with --render.
+        (output_dir / "results").mkdir(parents=True, exist_ok=True)
+        with open(output_dir / "results" / "study.pickle", "wb") as stream:
+            pickle.dump(results, stream)
+    document = write(results, output_dir)
     _log(f"wrote {document} ({plan.mode} run, {results.timings['total']:.1f} s)")
     return 0
 

@@ -50,8 +50,9 @@ PAPER_FITNESS_RATIO = 1332.9 / 987.8
 #: Generations of GA1 sampled for Table I (plus the last one), the paper's G(10..80) extended
 #: to earlier generations because modquad's GA1 converges by about generation 20.
 TABLE_GENERATIONS = (1, 3, 5, 10, 20, 40)
-#: lambda3 values (1/N^2) of the extra planned layouts (item 6). On case1 the hover energy is
-#: about 2.8e4 N^2 and varies by a few tens of N^2 between good layouts, the paper's terms by a
+#: lambda3 values (1/N^2) of the extra planned layouts (item 6). On case1 the hover energy
+#: E_hover is about 3.27e4 N^2 (32 660-33 143 N^2 over the Table I structures of GA seed 1 in the
+#: run of 2026-12-24) and varies by tens of N^2 between good layouts, the paper's terms by a
 #: few units to tens: 0.1 lets the term matter, 1.0 lets it dominate.
 LAMBDA3_VALUES = (0.1, 1.0)
 #: Random valid layouts are added at these multiples of the best sampled fitness when the GA
@@ -59,6 +60,8 @@ LAMBDA3_VALUES = (0.1, 1.0)
 #: margin (N) so that regimes a-c compare tracking, not saturation.
 RANDOM_TARGET_RATIOS = (1.6, 2.2)
 RANDOM_MIN_MARGIN = 5.0
+#: The paper's Table I starts at G(10): the span the correlations are also given for.
+PAPER_SPAN_FIRST_GENERATION = 10
 #: Take-off transient: flights start level at rest on the ground 1 m below the reference's
 #: first point; samples before this time (s) are left out of the windowed figures.
 TAKEOFF = 5.0
@@ -184,12 +187,25 @@ def padded_histories(runs: Sequence[ConvergenceRun]) -> npt.NDArray[np.float64]:
 
 @dataclass(frozen=True, eq=False)
 class SampledStructure:
-    """A structure of Table I with where it came from."""
+    """A structure of Table I with where it came from: ``ga_seed`` the GA1 / default seed of its
+    sample (None: a random layout), ``generation`` its GA1 generation (None: not from GA1).
+    """
 
     label: str
     source: str
     structure: FlightStructure
     fitness: float
+    ga_seed: int | None = None
+    generation: int | None = None
+
+    @property
+    def in_paper_span(self) -> bool:
+        """From the paper's span of Table I: GA1 at generation >= 10 (up to its last), or the
+        default optimizer's layout of the same seed (planned with lambda3 = 0).
+        """
+        if self.generation is not None:
+            return self.generation >= PAPER_SPAN_FIRST_GENERATION
+        return self.source == f"default seed {self.ga_seed}"
 
 
 def _fitness_of(structure: FlightStructure) -> float:
@@ -203,12 +219,15 @@ def sample_structures(
     layout_seed: int,
     generations: Sequence[int] = TABLE_GENERATIONS,
     lambda3_values: Sequence[float] = LAMBDA3_VALUES,
+    add_random: bool = True,
+    label_prefix: str = "",
 ) -> tuple[list[SampledStructure], list[SampledStructure]]:
     """Table I structures: GA1 (seed ``ga_seed``) at ``generations`` and its last, the default
-    optimizer's layout (hover constraint on, as shipped) and, if these do not span
-    :data:`PAPER_FITNESS_RATIO`, random valid layouts (``layout_seed``) at
+    optimizer's layout (hover constraint on, as shipped) and, if ``add_random`` and these do
+    not span :data:`PAPER_FITNESS_RATIO`, random valid layouts (``layout_seed``) at
     :data:`RANDOM_TARGET_RATIOS` times the best. Returns (paper-fitness structures, layouts
-    planned with each lambda3 > 0 by the default optimizer).
+    planned with each lambda3 in ``lambda3_values`` by the default optimizer); every label
+    starts with ``label_prefix``.
     """
     ga = plan(modules, PlannerSettings(method="ga1", seed=int(ga_seed)))
     last = len(ga.best_cells_history) - 1
@@ -226,21 +245,27 @@ def sample_structures(
         structure = FlightStructure(tuple(modules), cells, ga.structure.module_size)
         out.append(
             SampledStructure(
-                f"G({g})" + (" last" if g == last else ""),
+                f"{label_prefix}G({g})" + (" last" if g == last else ""),
                 f"GA1 seed {ga_seed}",
                 structure,
                 _fitness_of(structure),
+                int(ga_seed),
+                int(g),
             )
         )
     default = plan(modules, PlannerSettings(method="default", seed=int(ga_seed)))
     out.append(
         SampledStructure(
-            "default", f"default seed {ga_seed}", default.structure, _fitness_of(default.structure)
+            f"{label_prefix}default",
+            f"default seed {ga_seed}",
+            default.structure,
+            _fitness_of(default.structure),
+            int(ga_seed),
         )
     )
     best = max(s.fitness for s in out)
     worst = min(s.fitness for s in out)
-    if worst / best < PAPER_FITNESS_RATIO:
+    if add_random and worst / best < PAPER_FITNESS_RATIO:
         rng = np.random.default_rng(layout_seed)
         model = FitnessModel.from_modules(modules)
         n = len(modules)
@@ -256,7 +281,7 @@ def sample_structures(
             structure = FlightStructure(tuple(modules), pool[k], model.module_size)
             out.append(
                 SampledStructure(
-                    f"random {ratio:g}x",
+                    f"{label_prefix}random {ratio:g}x",
                     f"random layout seed {layout_seed}",
                     structure,
                     _fitness_of(structure),
@@ -270,13 +295,42 @@ def sample_structures(
         )
         planned.append(
             SampledStructure(
-                f"default l3={lambda3:g}",
+                f"{label_prefix}default l3={lambda3:g}",
                 f"default seed {ga_seed}, lambda3 {lambda3:g}",
                 result.structure,
                 _fitness_of(result.structure),
+                int(ga_seed),
             )
         )
     return out, planned
+
+
+def replicated_structures(
+    modules: Sequence[Module], ga_seeds: Sequence[int], layout_seed: int
+) -> tuple[list[SampledStructure], list[SampledStructure]]:
+    """Table I sampled from several GA runs (issue 18): :func:`sample_structures` for each seed
+    of ``ga_seeds`` (labels "s<seed> ..." when there are several); the random layouts (if the
+    first run needs them) and the lambda3 layouts come from the first seed only. Returns (all
+    sampled structures in fitness order, worst first; the lambda3 layouts).
+    """
+    if not ga_seeds:
+        raise ValueError("at least one GA seed is needed")
+    several = len(ga_seeds) > 1
+    structures: list[SampledStructure] = []
+    planned: list[SampledStructure] = []
+    for k, seed in enumerate(ga_seeds):
+        sampled, lambda3_layouts = sample_structures(
+            modules,
+            int(seed),
+            layout_seed,
+            lambda3_values=LAMBDA3_VALUES if k == 0 else (),
+            add_random=k == 0,
+            label_prefix=f"s{seed} " if several else "",
+        )
+        structures += sampled
+        planned += lambda3_layouts
+    structures.sort(key=lambda s: s.fitness)
+    return structures, planned
 
 
 @dataclass(frozen=True)
@@ -410,8 +464,10 @@ def control_regimes(modules: Sequence[Module]) -> tuple[Regime, ...]:
         Regime(
             "c2",
             "fixed gains from a nominal inertia, no feed-forward",
-            "As c1 without the model feed-forward (gyroscopic and reference angular acceleration "
-            "terms off): the structure's own inertia then acts on the tracking error directly.",
+            "As c1 without the model feed-forward (feedforward_model none: the translational "
+            "reference-acceleration, the gyroscopic and the reference angular-acceleration terms "
+            "are all off; the weight is still compensated with the true mass): the structure's "
+            "own mass and inertia then act on the tracking error directly.",
             AGGRESSIVE,
             gain_options=fixed + (("feedforward_model", "none"),),
             run_options=min_norm,
@@ -646,3 +702,64 @@ def large_n(
                 fitness[method].append(value)
         out.append(LargeRow(n, name, times, fitness))
     return out
+
+
+# ------------------------------------------------------------------------ fault tolerance
+
+#: s: when the module dies in the flown single-loss cases (2 s after the take-off window, so
+#: that the quick run's 10 s flights fly 3 s on the remaining modules).
+FAULT_TIME = 7.0
+#: Modules killed per structure in flight: the worst case and seeded others.
+FLOWN_FAULTS_PER_STRUCTURE = 3
+#: Regimes the single losses are flown in (the gentle and the aggressive reference).
+FAULT_REGIMES = ("a", "b")
+
+
+@dataclass(frozen=True, eq=False)
+class DeadModuleFlight:
+    """One flight of ``structure`` (an index of the flown list) with module ``module`` (index)
+    dead from :data:`FAULT_TIME` on, in regime ``regime`` with noise seed ``seed``.
+    """
+
+    regime: str
+    structure: int
+    module: int
+    seed: int
+    figures: FlightFigures
+
+
+def fly_dead_modules(
+    regime: Regime,
+    structures: Sequence[FlightStructure],
+    modules: Sequence[Sequence[int]],
+    seed: int,
+    duration: float,
+    jobs: int = 1,
+) -> list[DeadModuleFlight]:
+    """Fly structure s with module modules[s][j] dead at :data:`FAULT_TIME` (each a flight) in
+    ``regime`` (its gains, allocation and max-thrust factor), noise seed ``seed``.
+    """
+    from modquad_sim.faults import ModuleFault
+
+    if duration <= FAULT_TIME:
+        raise ValueError(f"flights of {duration} s end before the fault at {FAULT_TIME} s")
+    gain_options: dict[str, Any] = dict(regime.gain_options)
+    run_options: dict[str, Any] = dict(regime.run_options)
+    gains = Gains(**gain_options)
+    pairs = [(s, int(m)) for s in range(len(structures)) for m in modules[s]]
+    tasks = []
+    for s, m in pairs:
+        structure = with_max_thrust_factor(structures[s], regime.max_thrust_factor)
+        config = RunConfig(
+            duration=duration,
+            start="ground",
+            gains=gains,
+            faults=(ModuleFault(structure.modules[m].id, FAULT_TIME, "dead"),),
+            **run_options,
+        )
+        tasks.append(FlightTask(structure, regime.trajectory, config, int(seed), False))
+    flown = parallel_map(_fly_one, tasks, jobs)
+    return [
+        DeadModuleFlight(regime.key, s, m, int(seed), figures)
+        for (s, m), (figures, _) in zip(pairs, flown, strict=True)
+    ]
