@@ -44,7 +44,9 @@ class Plan:
 
 @dataclass(frozen=True)
 class RunEnvironment:
-    """Where and when a run ran: versions, machine, date, worker processes, 1-min load."""
+    """Where and when a run ran: versions, machine, date, worker processes (and what ran
+    them: local processes or a Dask cluster), 1-min load.
+    """
 
     python: str
     numpy: str
@@ -55,6 +57,7 @@ class RunEnvironment:
     jobs: int
     load_start: float
     load_end: float = float("nan")
+    scheduler: str = "local processes"
 
     @classmethod
     def here(cls, jobs: int) -> RunEnvironment:

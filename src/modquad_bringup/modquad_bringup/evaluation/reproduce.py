@@ -26,6 +26,13 @@ from modquad_common.inventory import load_inventory
 
 from . import fault_tolerance, figures, raw_data, report, study
 from .handoff import Plan, RunEnvironment, StudyResults
+from .scheduling import (
+    dask_scheduler,
+    DaskScheduler,
+    parse_scheduler,
+    SchedulerError,
+    Workers,
+)
 
 FULL = Plan(
     mode="full",
@@ -74,9 +81,14 @@ def _timed(timings: dict[str, float], name: str) -> Iterator[None]:
     _log(f"{name}: {timings[name]:.1f} s")
 
 
-def run_all(plan: Plan, jobs: int = 1) -> StudyResults:
-    """Every study of ``plan`` (flights and Fig. 7 in ``jobs`` processes)."""
-    environment = RunEnvironment.here(jobs)
+def run_all(plan: Plan, jobs: Workers = 1) -> StudyResults:
+    """Every study of ``plan`` (flights and Fig. 7 in ``jobs`` processes or on a Dask
+    cluster, :mod:`.scheduling`).
+    """
+    if isinstance(jobs, DaskScheduler):
+        environment = replace(RunEnvironment.here(jobs.workers), scheduler=jobs.description)
+    else:
+        environment = RunEnvironment.here(jobs)
     timings: dict[str, float] = {}
     start = time.perf_counter()
     with _timed(timings, "Fig. 3"):
@@ -228,9 +240,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="write the document from the study results a previous run saved "
         "(results/study.pickle) instead of running the study",
     )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the flights and Fig. 7 on Dask distributed: local:N (a LocalCluster of N "
+        "worker processes) or a scheduler address (tcp://host:8786); needs the optional "
+        "extra ros2_ws/requirements-cluster.txt. Default: --jobs local processes",
+    )
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
+    if args.scheduler:
+        try:
+            parse_scheduler(args.scheduler)
+        except SchedulerError as error:
+            parser.error(str(error))
     output_dir = Path(args.output_dir)
     if args.render:
         with open(args.render, "rb") as stream:
@@ -238,7 +262,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         plan = results.plan
     else:
         plan = QUICK if args.quick else FULL
-        results = run_all(plan, args.jobs)
+        if args.scheduler:
+            with dask_scheduler(args.scheduler) as scheduler:
+                results = run_all(plan, scheduler)
+        else:
+            results = run_all(plan, args.jobs)
         # Saved before the document, so a report change can be re-rendered with --render.
         (output_dir / "results").mkdir(parents=True, exist_ok=True)
         with open(output_dir / "results" / "study.pickle", "wb") as stream:

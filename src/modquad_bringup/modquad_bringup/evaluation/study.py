@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 import math
 import time
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -40,10 +40,9 @@ from modquad_opt.planner import plan, PlannerSettings, PlanResult
 from modquad_opt.search.optimizer import Progress
 
 from .flight_metrics import flight_figures, flight_traces, FlightFigures, FlightTraces
+from .scheduling import chunk_for, parallel_map, Workers
 
 IntArray = npt.NDArray[np.int64]
-Task = TypeVar("Task")
-Outcome = TypeVar("Outcome")
 
 #: The paper's fitness spread in Table I: G(10) -1332.9 over G(80) -987.8.
 PAPER_FITNESS_RATIO = 1332.9 / 987.8
@@ -543,7 +542,7 @@ def fly_regime(
     seeds: Sequence[int],
     duration: float,
     trace_indices: Sequence[int] = (),
-    jobs: int = 1,
+    jobs: Workers = 1,
 ) -> RegimeResult:
     """Fly every structure with every noise seed (paired: seed k is the same for all) in the
     ROS-free closed loop, from the ground, for ``duration`` s; keep the Fig. 6 traces of the
@@ -566,7 +565,7 @@ def fly_regime(
         for s, structure in enumerate(structures)
         for k, seed in enumerate(seeds)
     ]
-    flown = parallel_map(_fly_one, tasks, jobs, chunksize=max(1, len(tasks) // (4 * jobs)))
+    flown = parallel_map(_fly_one, tasks, jobs, chunksize=chunk_for(len(tasks), jobs))
     figures: list[list[FlightFigures]] = []
     traces: dict[int, FlightTraces] = {}
     for s in range(len(structures)):
@@ -608,20 +607,6 @@ class LargeRow:
 HEURISTICS = ("ga1", "ga2", "default")
 
 
-def parallel_map(
-    function: Callable[[Task], Outcome], tasks: Sequence[Task], jobs: int, chunksize: int = 1
-) -> list[Outcome]:
-    """``[function(t) for t in tasks]``, in ``jobs`` processes when jobs > 1 (order kept;
-    ``chunksize`` tasks are sent to a process at a time).
-    """
-    if jobs <= 1 or len(tasks) <= 1:
-        return [function(task) for task in tasks]
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(function, tasks, chunksize=chunksize))
-
-
 def _optimality_inventory(task: tuple[int, int, int]) -> tuple[float, list[OptimalityRow]]:
     """One inventory of Fig. 7: its exhaustive optimum and every (method, seed) run on it."""
     n, inventory_seed, seeds = task
@@ -645,7 +630,7 @@ def optimality(
     sizes: Sequence[int],
     inventories: Callable[[int], int],
     seeds_per_inventory: Callable[[int], int],
-    jobs: int = 1,
+    jobs: Workers = 1,
 ) -> tuple[list[OptimalityRow], dict[int, list[float]]]:
     """Per n: ``inventories(n)`` heterogeneous inventories (masses U(1, 5.5) kg, inventory seed
     1000 n + i), one exhaustive run each (hover constraint off, like the GA), and GA1, GA2 and
@@ -676,7 +661,7 @@ def _large_run(task: tuple[Sequence[Module], str, int]) -> tuple[float, float]:
 
 
 def large_n(
-    entries: Sequence[tuple[int, str]], seeds: Sequence[int], jobs: int = 1
+    entries: Sequence[tuple[int, str]], seeds: Sequence[int], jobs: Workers = 1
 ) -> list[LargeRow]:
     """GA1, GA2 and the default optimizer (hover constraint off) at large n: ``entries`` are
     (n, inventory) with inventory a shipped name or "random:SEED" (masses U(1, 5.5) kg).
@@ -734,7 +719,7 @@ def fly_dead_modules(
     modules: Sequence[Sequence[int]],
     seed: int,
     duration: float,
-    jobs: int = 1,
+    jobs: Workers = 1,
 ) -> list[DeadModuleFlight]:
     """Fly structure s with module modules[s][j] dead at :data:`FAULT_TIME` (each a flight) in
     ``regime`` (its gains, allocation and max-thrust factor), noise seed ``seed``.
