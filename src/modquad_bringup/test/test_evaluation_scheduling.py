@@ -43,7 +43,7 @@ def test_local_cluster_is_bit_identical_to_local_processes():
         remote_rows, _ = study.optimality((4,), lambda n: 1, lambda n: 1, jobs=scheduler)
     # frozen dataclasses of floats: == is bit equality (no nan among these figures)
     assert remote.figures == local.figures
-    for mine, theirs in zip(remote.traces[0].__dict__.values(), local.traces[0].__dict__.values()):
-        assert np.array_equal(mine, theirs)
+    for name in ("times", "position_error", "attitude_error", "energy_above_hover"):
+        assert np.array_equal(getattr(remote.traces[0], name), getattr(local.traces[0], name))
     # planning times differ run to run; the plans' gaps must not
     assert [r.gaps for r in remote_rows] == [r.gaps for r in local_rows]
