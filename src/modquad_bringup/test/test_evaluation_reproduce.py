@@ -2,6 +2,7 @@
 with every section and complete tables, and its PNG figures.
 """
 
+import json
 import os
 import re
 import subprocess
@@ -15,13 +16,17 @@ from modquad_bringup.evaluation import study
 QUICK_TIMEOUT = 1800
 
 SECTIONS = (
+    "## Summary",
+    "**Conclusions**",
     "## Design of the flight study",
     "## Fig. 3",
     "## Fig. 5",
     "## Table I: the structures",
     "### Regime a",
     "### Regime b",
-    "## Beyond the paper",
+    "## Replication across GA runs",
+    "## Beyond the paper: fault tolerance",
+    "## Beyond the paper: does an objective",
     "## Fig. 7",
     "## How this differs from the paper",
 )
@@ -78,6 +83,16 @@ def test_quick_reproduce_writes_a_complete_document(tmp_path):
     for link in links:
         data = (tmp_path / link).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n", link
+    # the summary comes first, and its numbers come from the raw data written beside it
+    assert text.index("## Summary") < text.index("## Design of the flight study")
+    flights = (tmp_path / "results" / "flights.csv").read_text().splitlines()
+    header = flights[0].split(",")
+    schema = json.loads((tmp_path / "results" / "flights.schema.json").read_text())
+    assert header == schema["required"]
+    regimes, _ = study.available_regimes()
+    structures = (tmp_path / "results" / "structures.csv").read_text().splitlines()
+    assert len(flights) - 1 == len(regimes) * (len(structures) - 1) * 2  # 2 noise seeds
+    assert "Fig. 7 (n = 4..7)" in done.stderr and "n = 4..9" not in done.stderr
     # seeds and the run's own wall time are printed
     assert "noise seeds [0, 1]" in text and "Wall time of the run" in text
     # Table I spans the paper's fitness range

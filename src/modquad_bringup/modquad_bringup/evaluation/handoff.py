@@ -58,6 +58,7 @@ class RunEnvironment:
     load_start: float
     load_end: float = float("nan")
     scheduler: str = "local processes"
+    cpu_features: str = ""
 
     @classmethod
     def here(cls, jobs: int) -> RunEnvironment:
@@ -75,7 +76,23 @@ class RunEnvironment:
             date=time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             jobs=jobs,
             load_start=os.getloadavg()[0],
+            cpu_features=_simd_features(),
         )
+
+
+def _simd_features() -> str:
+    """The widest SIMD targets numpy dispatches to on this CPU (they decide which kernels the
+    fitness sums run, and so the last bits of a seeded GA's decisions).
+    """
+    try:
+        from numpy._core._multiarray_umath import (  # type: ignore[import-not-found]
+            __cpu_dispatch__,
+            __cpu_features__,
+        )
+    except ImportError:  # numpy's private module moved: say so rather than guess
+        return "unknown"
+    enabled = [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
+    return ", ".join(enabled) or "baseline only"
 
 
 @dataclass(frozen=True, eq=False)

@@ -167,6 +167,13 @@ def _header(results: StudyResults) -> str:
             f"{env.load_start:.1f} at the start and {env.load_end:.1f} at "
             "the end: above the CPU count the machine was shared with other jobs, and every wall "
             "time here (planning times included) is longer than on an idle machine.",
+            f"- CPU: numpy dispatches to {env.cpu_features or 'unknown'}. Seeded GA1 runs are "
+            "**not bit-identical across CPU feature sets** in this build: the fitness sums of "
+            "numpy / BLAS change their last bits with the SIMD width (AVX2 vs AVX-512), which "
+            "flips close selection decisions, so on another CPU Fig. 5's case1 seeds and the "
+            "Table I samples of a GA seed can differ (issue 18; a fixed-order fitness path for "
+            "the selection decisions is not done yet). Every statistic here is over the "
+            "structures this run sampled.",
             '- Specification: Su et al., "Flight Structure Optimization of Modular Reconfigurable '
             'UAVs" (`../shared/paper/`); figure numbers follow its source.',
         ]

@@ -34,12 +34,15 @@ from .scheduling import (
     Workers,
 )
 
+#: The full run. Three noise seeds per flight (five before issue 18): Table I now comes from
+#: three GA seeds (about 2.7 times the structures), and the run must fit a shared 2-core machine;
+#: fixed before the run, not from its results.
 FULL = Plan(
     mode="full",
     convergence_seeds=(1, 2, 3, 4, 5),
     table_ga_seeds=(1, 2, 3),
     random_layout_seed=7,
-    noise_seeds=(0, 1, 2, 3, 4),
+    noise_seeds=(0, 1, 2),
     flight_duration=30.0,
     optimality_sizes=(4, 5, 6, 7, 8, 9),
     inventories_per_n={4: 5, 5: 5, 6: 5, 7: 5, 8: 5, 9: 3},
