@@ -172,8 +172,9 @@ def _header(results: StudyResults) -> str:
             "numpy / BLAS change their last bits with the SIMD width (AVX2 vs AVX-512), which "
             "flips close selection decisions, so on another CPU Fig. 5's case1 seeds and the "
             "Table I samples of a GA seed can differ (issue 18; a fixed-order fitness path for "
-            "the selection decisions is not done yet). Every statistic here is over the "
-            "structures this run sampled.",
+            "the selection decisions is not done yet; `python "
+            "benchmarks/check_cpu_determinism.py` shows it on a machine). Every statistic here "
+            "is over the structures this run sampled.",
             '- Specification: Su et al., "Flight Structure Optimization of Modular Reconfigurable '
             'UAVs" (`../shared/paper/`); figure numbers follow its source.',
         ]
