@@ -1,4 +1,4 @@
-"""Are seeded GA1 plans the same across CPU feature sets? (issue 18; a measurement, not a fix)
+"""Seeded GA1 plans across CPU feature sets: the same or not (issue 18; a measurement, no fix).
 
 Runs GA1 on case1 (seeds given) in a subprocess with numpy's SIMD dispatch as this CPU offers it,
 and again with the AVX2 / AVX-512 targets disabled (``NPY_DISABLE_CPU_FEATURES``) and OpenBLAS
