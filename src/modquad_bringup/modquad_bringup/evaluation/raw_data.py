@@ -237,3 +237,52 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
 def read_flights(directory: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """(flight rows, structure rows) of the raw data in ``directory``."""
     return read_rows(directory / FLIGHTS_CSV), read_rows(directory / STRUCTURES_CSV)
+
+
+STUDY_INPUTS_JSON = "study_inputs.json"
+
+
+def write_study_inputs(
+    directory: Path, plan: Any, regimes: Sequence[RegimeResult], takeoff: float
+) -> Path:
+    """``study_inputs.json``: the run's plan (seeds, sizes, durations) and every flown regime's
+    definition (reference, gain and run options, max-thrust factor) -- with structures.csv,
+    what a re-analysis needs to fly the study again.
+    """
+    from dataclasses import asdict, fields
+
+    def plain(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {str(k): plain(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        return value
+
+    regime_rows = []
+    for result in regimes:
+        r = result.regime
+        trajectory = {
+            f.name: plain(getattr(r.trajectory, f.name))
+            for f in fields(r.trajectory)
+            if not f.name.startswith("_")
+        }
+        regime_rows.append(
+            {
+                "key": r.key,
+                "title": r.title,
+                "trajectory": {"type": type(r.trajectory).__name__, **trajectory},
+                "gain_options": {k: plain(v) for k, v in r.gain_options},
+                "run_options": {k: plain(v) for k, v in r.run_options},
+                "max_thrust_factor": r.max_thrust_factor,
+                "noise_seeds": list(result.seeds),
+            }
+        )
+    path = directory / STUDY_INPUTS_JSON
+    path.write_text(
+        json.dumps(
+            {"plan": plain(asdict(plan)), "takeoff_window": takeoff, "regimes": regime_rows},
+            indent=2,
+        )
+        + "\n"
+    )
+    return path

@@ -715,12 +715,22 @@ def _honest(results: StudyResults) -> str:
     return "\n".join(lines)
 
 
-def markdown(results: StudyResults, paths: FigurePaths, rows: RawRows) -> str:
+def markdown(
+    results: StudyResults, paths: FigurePaths, rows: RawRows, rendered_again: bool = False
+) -> str:
     """The whole of ``docs/results.md`` (``paths``: each figure relative to the document;
-    ``rows``: the raw data read back, :func:`.raw_data.read_flights`).
+    ``rows``: the raw data read back, :func:`.raw_data.read_flights`; ``rendered_again``: the
+    document and figures were written again from the run's saved results).
     """
+    header = _header(results)
+    if rendered_again:
+        header += (
+            "\n- The document, its figures and the raw-data files were written again from this "
+            "run's saved results (`results/study.pickle`, `reproduce --render`) by the report "
+            "code of a later commit; no flight or plan was re-run."
+        )
     parts = [
-        _header(results),
+        header,
         _summary(results, rows),
         _definitions(results),
         _fig3(results, paths),

@@ -175,8 +175,10 @@ def run_all(plan: Plan, jobs: Workers = 1) -> StudyResults:
     )
 
 
-def write(results: StudyResults, output_dir: Path) -> Path:
-    """``results.md`` and ``results/*.png`` of ``results`` into ``output_dir``."""
+def write(results: StudyResults, output_dir: Path, rendered_again: bool = False) -> Path:
+    """``results.md`` and ``results/*.png`` of ``results`` into ``output_dir``
+    (``rendered_again``: from a saved run, by ``--render``; the document says so).
+    """
     figure_dir = output_dir / "results"
     figure_dir.mkdir(parents=True, exist_ok=True)
     paths = {
@@ -213,10 +215,16 @@ def write(results: StudyResults, output_dir: Path) -> Path:
         results.plan.flight_duration,
         study.TAKEOFF,
     )
+    raw_data.write_study_inputs(figure_dir, results.plan, results.regimes, study.TAKEOFF)
     rows = raw_data.read_flights(figure_dir)
     document = output_dir / "results.md"
     document.write_text(
-        report.markdown(results, {k: v.relative_to(output_dir) for k, v in paths.items()}, rows)
+        report.markdown(
+            results,
+            {k: v.relative_to(output_dir) for k, v in paths.items()},
+            rows,
+            rendered_again,
+        )
     )
     return document
 
@@ -274,7 +282,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         (output_dir / "results").mkdir(parents=True, exist_ok=True)
         with open(output_dir / "results" / "study.pickle", "wb") as stream:
             pickle.dump(results, stream)
-    document = write(results, output_dir)
+    document = write(results, output_dir, rendered_again=bool(args.render))
     _log(f"wrote {document} ({plan.mode} run, {results.timings['total']:.1f} s)")
     return 0
 
