@@ -11,7 +11,7 @@ import pytest
 
 from modquad_bringup.evaluation import study
 from modquad_bringup.evaluation.flight_metrics import EnergySplit, FlightFigures
-from modquad_bringup.evaluation.raw_data import read_flights, write_raw_data
+from modquad_bringup.evaluation.raw_data import read_flights, write_raw_data, write_study_inputs
 from modquad_bringup.evaluation.uncertainty import (
     correlate,
     correlation_text,
@@ -103,3 +103,18 @@ def test_raw_data_round_trip_and_statistics(tmp_path):
     failed_best = np.array([False, False, True, False, False])
     assert correlate(fitness, metric, failed_best, "best failed").rho > -1.0 + 1e-9
     assert math.isnan(correlate(fitness[:2], metric[:2], [False, False], "two").rho)
+
+
+def test_study_inputs_name_the_plan_and_the_regimes(tmp_path):
+    from modquad_bringup.evaluation.reproduce import QUICK
+
+    regime = study.REGIMES[1]
+    result = study.RegimeResult(regime, (0, 1), [[_figures(1.0, 0.1)] * 2], {}, 1.0)
+    path = write_study_inputs(tmp_path, QUICK, [result], 5.0)
+    inputs = json.loads(path.read_text())
+    assert inputs["plan"]["noise_seeds"] == list(QUICK.noise_seeds)
+    assert inputs["plan"]["table_ga_seeds"] == list(QUICK.table_ga_seeds)
+    (entry,) = inputs["regimes"]
+    assert entry["key"] == "b" and entry["trajectory"]["type"] == "SixDof"
+    assert entry["trajectory"]["roll_amplitude"] == pytest.approx(math.radians(20.0))
+    assert entry["noise_seeds"] == [0, 1] and inputs["takeoff_window"] == 5.0

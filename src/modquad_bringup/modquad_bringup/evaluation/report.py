@@ -979,7 +979,10 @@ def _replication(results: StudyResults, rows: RawRows) -> str:
             "seed). Spearman's rho of fitness with the median metric over the noise seeds, per "
             "GA seed, pooled, and restricted to the paper's span (G(10)..last + default), with "
             "the 95 % bootstrap interval over the structures and the permutation p-value "
-            "(rules as in the summary). Generated from `results/flights.csv`.",
+            "(rules as in the summary). A GA seed's own sets hold its GA1 samples and its "
+            "default layout; random layouts (added from the first seed's sample when it does "
+            "not span the paper's fitness ratio) are in the pooled sets only. Generated from "
+            "`results/flights.csv`.",
             "",
             _table(header, table),
         ]
