@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+import json
 import math
 from pathlib import PurePath
 from typing import Any
@@ -766,10 +767,28 @@ class StructureSet:
     fitness: tuple[float, ...]
 
 
+def _normalised_cells(cells_json: str) -> list[list[int]]:
+    """Cells of a structures.csv row shifted to start at (0, 0) (rows in module order)."""
+    cells = np.asarray(json.loads(cells_json), dtype=np.int64)
+    return (cells - cells.min(axis=0)).tolist()
+
+
 def structure_sets(structure_rows: Sequence[Mapping[str, Any]]) -> list[StructureSet]:
-    """Pooled (every sample), pooled in the paper's span, then per GA seed (all / span)."""
+    """Pooled (every distinct sampled layout), pooled in the paper's span, then per GA seed
+    (all / span).
+    """
     sampled = [r for r in structure_rows if r["sampled"]]
     seeds = sorted({r["ga_seed"] for r in sampled if r["ga_seed"] is not None})
+    # The pooled sets hold an exactly repeated layout once: two GA seeds that sample the same
+    # cells and module order fly identical flights, and counting both would be
+    # pseudo-replication (mirror images fly differently and stay).
+    seen: set[tuple[str, str]] = set()
+    distinct = []
+    for r in sampled:
+        key = (r["module_ids"], json.dumps(_normalised_cells(r["cells"])))
+        if key not in seen:
+            seen.add(key)
+            distinct.append(r)
 
     def make(name: str, rows: Sequence[Mapping[str, Any]]) -> StructureSet:
         return StructureSet(
@@ -777,8 +796,8 @@ def structure_sets(structure_rows: Sequence[Mapping[str, Any]]) -> list[Structur
         )
 
     sets = [
-        make(f"pooled, {len(seeds)} GA seeds", sampled),
-        make("pooled, paper span", [r for r in sampled if r["in_paper_span"]]),
+        make(f"pooled, {len(seeds)} GA seeds", distinct),
+        make("pooled, paper span", [r for r in distinct if r["in_paper_span"]]),
     ]
     if len(seeds) > 1:
         for seed in seeds:
@@ -979,7 +998,11 @@ def _replication(results: StudyResults, rows: RawRows) -> str:
             "seed). Spearman's rho of fitness with the median metric over the noise seeds, per "
             "GA seed, pooled, and restricted to the paper's span (G(10)..last + default), with "
             "the 95 % bootstrap interval over the structures and the permutation p-value "
-            "(rules as in the summary). A GA seed's own sets hold its GA1 samples and its "
+            "(rules as in the summary). The pooled sets count an exactly repeated layout (same "
+            "cells, same module order) once; mirror images of one layout (the default "
+            "optimizer's layouts of the GA seeds share their fitness but are reflections of "
+            "each other) fly differently and are kept. A GA seed's own sets hold its GA1 "
+            "samples and its "
             "default layout; random layouts (added from the first seed's sample when it does "
             "not span the paper's fitness ratio) are in the pooled sets only. Generated from "
             "`results/flights.csv`.",
