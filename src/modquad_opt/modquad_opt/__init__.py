@@ -2,11 +2,12 @@
 modquad_common and modquad_msgs only).
 
 The structure model itself (modules, inventories, AIM <-> cells <-> positions, J_S, W) is the
-shared one of :mod:`modquad_common`. Core (numpy/scipy, no rclpy):
+shared one of :mod:`modquad_common`. Core (numpy, no rclpy):
 
 * :mod:`.model`: the planner's model of a layout -- :mod:`.model.fitness` (vectorised closed
   form and the per-structure reference), :mod:`.model.moment_sums`, :mod:`.model.polyomino`,
-  :mod:`.model.compact_layouts`, :mod:`.model.layout_graph`, :mod:`.model.removability`;
+  :mod:`.model.compact_layouts`, :mod:`.model.layout_graph` (connectivity, which modules may
+  move);
 * :mod:`.search`: the optimizers -- :mod:`.search.optimizer` (the contract every optimizer
   follows), :mod:`.search.registry` (the one table of methods), :mod:`.search.ga` +
   :mod:`.search.tree_ops` (the paper's GA), :mod:`.search.exhaustive` (exact baseline),
