@@ -11,8 +11,10 @@ import time
 
 import numpy as np
 
+from .fault_tolerance import SingleLossTolerance
 from .study import (
     ConvergenceCase,
+    DeadModuleFlight,
     LargeRow,
     OptimalityRow,
     RankedLayout,
@@ -27,7 +29,7 @@ class Plan:
 
     mode: str
     convergence_seeds: tuple[int, ...]
-    table_ga_seed: int
+    table_ga_seeds: tuple[int, ...]
     random_layout_seed: int
     noise_seeds: tuple[int, ...]
     flight_duration: float
@@ -42,7 +44,9 @@ class Plan:
 
 @dataclass(frozen=True)
 class RunEnvironment:
-    """Where and when a run ran: versions, machine, date, worker processes, 1-min load."""
+    """Where and when a run ran: versions, machine, date, worker processes (and what ran
+    them: local processes or a Dask cluster), 1-min load.
+    """
 
     python: str
     numpy: str
@@ -53,6 +57,8 @@ class RunEnvironment:
     jobs: int
     load_start: float
     load_end: float = float("nan")
+    scheduler: str = "local processes"
+    cpu_features: str = ""
 
     @classmethod
     def here(cls, jobs: int) -> RunEnvironment:
@@ -70,7 +76,23 @@ class RunEnvironment:
             date=time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             jobs=jobs,
             load_start=os.getloadavg()[0],
+            cpu_features=_simd_features(),
         )
+
+
+def _simd_features() -> str:
+    """The widest SIMD targets numpy dispatches to on this CPU (they decide which kernels the
+    fitness sums run, and so the last bits of a seeded GA's decisions).
+    """
+    try:
+        from numpy._core._multiarray_umath import (  # type: ignore[import-not-found]
+            __cpu_dispatch__,
+            __cpu_features__,
+        )
+    except ImportError:  # numpy's private module moved: say so rather than guess
+        return "unknown"
+    enabled = [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
+    return ", ".join(enabled) or "baseline only"
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +112,9 @@ class StudyResults:
     large : Fig. 7's large-n rows.
     timings : wall time (s) of each section in run order, and "total".
     timings_cpu : CPU time (s) of the run and its worker processes.
+    tolerance : single-module-loss hover margins of every flown structure (order of
+        :attr:`flown`).
+    dead_module_flights : the flown single losses (structure indices into :attr:`flown`).
     """
 
     plan: Plan
@@ -105,6 +130,8 @@ class StudyResults:
     large: tuple[LargeRow, ...]
     timings: dict[str, float]
     timings_cpu: float
+    tolerance: tuple[SingleLossTolerance, ...] = ()
+    dead_module_flights: tuple[DeadModuleFlight, ...] = ()
 
     @property
     def flown(self) -> tuple[SampledStructure, ...]:
