@@ -132,7 +132,11 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     ),
     "rank_statistics": (
         "src/modquad_bringup/modquad_bringup/evaluation/rank_statistics.py",
-        ("src/modquad_bringup/test/test_evaluation_functions.py",),
+        (
+            "src/modquad_bringup/test/test_evaluation_functions.py",
+            "src/modquad_bringup/test/test_evaluation_statistics.py",
+            "src/modquad_bringup/test/test_evaluation_rank_contract.py",
+        ),
     ),
     "flight_metrics": (
         "src/modquad_bringup/modquad_bringup/evaluation/flight_metrics.py",

@@ -90,9 +90,9 @@ def test_bootstrap_known_answers_and_edges():
     two = paired_bootstrap(a, b, np.random.default_rng(3))
     assert one == two and one.low <= one.estimate <= one.high
     for bad in (
-        dict(method="basic"),
-        dict(level=1.0),
-        dict(resamples=0),
+        {"method": "basic"},
+        {"level": 1.0},
+        {"resamples": 0},
     ):
         with pytest.raises(BootstrapError):
             paired_bootstrap(a, b, np.random.default_rng(0), **bad)
