@@ -386,6 +386,7 @@ class Controller:
         bounded = bool(getattr(allocator_class(self.allocation), "bounded", False))
         self._governed = self.governor and bounded
         self._lift = 0.0  # N, world z of the last allocated force
+        self._torque = np.zeros(3)  # N m, structure frame, of the last allocated wrench
         self._blind: BlindDescent | None = None
         self._level_hover_for: ModuleAvailability | None = None
         self._level_hover: LevelHoverAllocation | None = None
@@ -421,6 +422,7 @@ class Controller:
         self.tracker = PhaseTracker(self.phases)
         self.reference_governor.reset()
         self._lift, self._blind = 0.0, None
+        self._torque = np.zeros(3)
 
     def set_availability(self, availability: ModuleAvailability | None) -> None:
         """Module faults from now on (None: all healthy); re-allocation is from the next step."""
@@ -495,6 +497,7 @@ class Controller:
             self.integral = integrate_error(self.integral, s, flown, dt, self.gains)
         self.last_command = command
         self._lift = float(rotation[2] @ allocation.wrench[0:3])
+        self._torque = np.array(allocation.wrench[3:6], dtype=np.float64)
         return ControlOutput(
             wrench,
             allocation.forces,
@@ -542,6 +545,7 @@ class Controller:
         forces = np.zeros((n, 3))
         command = inverse_kinematics(forces, self.last_command)
         self.last_command, self._lift = command, 0.0
+        self._torque = np.zeros(3)
         usable = np.ones(n, dtype=bool) if self.availability is None else self.availability.usable
         allocation = FaultAllocation(
             forces, np.zeros(6), np.zeros(6), FaultStatus.OK, usable, None
@@ -593,28 +597,39 @@ class Controller:
         )
         return record, SAFE_LEVEL_DESCENT
 
-    def blind(self, dt: float) -> ControlOutput:
+    def blind(self, elapsed: float) -> ControlOutput:
         """Failsafe command without a usable state (/odom stale or non-finite): the open-loop
-        descent of :class:`.safe_actions.BlindDescent` from the last good state, one period of
-        ``dt`` s per call (level hover at rest when no state was good yet). The integral and
-        the phase are left as they are; the next :meth:`step` with a good state ends it.
+        descent of :class:`.safe_actions.BlindDescent` from the last good state (level hover at
+        rest when no state was good yet). ``elapsed``: s of the clock since the command in
+        force was sent -- the previous failsafe command, or for the first the last tracking
+        one (the time since its state): the estimate advances over it, however late this call
+        is. The integral and the phase are left as they are; the next :meth:`step` with a good
+        state ends it.
         """
+        mass, gravity = self.params.mass, self.params.gravity
+        trim = integral_force(self.params, self.gains, self.integral)
         if self._blind is None:
             start = self.last_good_state
             if start is None:
                 start = np.zeros(13)
                 start[2], start[6] = self.phases.ground_height + 1.0, 1.0
-            self._blind = BlindDescent.start(start, self.phases)
-        trim = integral_force(self.params, self.gains, self.integral)
+                self._blind = BlindDescent.start(start, self.phases)
+            else:  # the last tracking command, in force through the silence
+                in_force = (self._lift - float(trim[2])) / mass - gravity
+                self._blind = BlindDescent.start(start, self.phases, in_force, self._torque)
         if self.tracker.phase is not None and self.tracker.phase.idle:
             wrench = np.zeros(6)
         else:
-            wrench = self._blind.wrench(self.params.mass, self.params.gravity, dt, trim)
+            wrench = self._blind.wrench(mass, gravity, self.params.inertia, elapsed, trim)
         rotation = quaternion_to_rotation(self._blind.quaternion)
         allocation = self.allocator.allocate(wrench, self.availability, rotation[2])
         command = inverse_kinematics(allocation.forces, self.last_command)
         self.last_command = command
         self._lift = float(rotation[2] @ allocation.wrench[0:3])
+        self._torque = np.array(allocation.wrench[3:6], dtype=np.float64)
+        # the estimate advances under what was allocated (sent), not what was asked
+        self._blind.acceleration = (self._lift - float(trim[2])) / mass - gravity
+        self._blind.torque = self._torque.copy()
         return ControlOutput(
             wrench,
             allocation.forces,

@@ -445,6 +445,8 @@ class Flight:
     paired: bool = False  # a /module_states of this structure was received: pair by stamp
     waiting: Odometry | None = None  # an /odom whose /module_states has not arrived yet
     waiting_for: int | None = None  # stamp (ns) of the /odom being answered
+    #: node-clock time (ns) of the last failsafe command (None: tracking)
+    blind_ns: int | None = None
 
 
 class ControllerNode(GuardedNode):
@@ -704,7 +706,7 @@ class ControllerNode(GuardedNode):
             # the reason names the timeout, not the silence: it does not change every period
             self.failsafe = f"no /odom for more than {self.odom_timeout:g} s"
         self._warn(f"stale odometry ({self.failsafe}): flying the open-loop descent")
-        output = flight.controller.blind(self.period)
+        output = flight.controller.blind(self._blind_elapsed(flight, now.nanoseconds))
         stamp = now.to_msg()
         self.command_pub.publish(
             module_command_array(output.command, flight.structure_id, stamp, self.structure_frame)
@@ -784,7 +786,7 @@ class ControllerNode(GuardedNode):
             # simulator goes on
             self.failsafe = f"bad /odom ({error})"
             self._warn(f"{self.failsafe}: flying the open-loop descent")
-            output = controller.blind(self.period)
+            output = controller.blind(self._blind_elapsed(flight, stamp))
         else:
             try:
                 if flight.start_ns is None:
@@ -795,6 +797,7 @@ class ControllerNode(GuardedNode):
             except ModquadError as error:
                 self._warn(f"rejected /odom: {error}")
                 return
+            flight.blind_ns = None
             if self.failsafe:
                 self.get_logger().info(
                     f"good /odom again after the failsafe ({self.failsafe}): tracking resumes"
@@ -813,6 +816,18 @@ class ControllerNode(GuardedNode):
         )
         flight.last_stamp, flight.last_messages = stamp, messages
         self._publish(messages)
+
+    def _blind_elapsed(self, flight: Flight, now_ns: int) -> float:
+        """s of the node's clock, at ``now_ns``, since the command in force was sent: the last
+        failsafe command, else the last tracking one (its /odom's stamp); the failsafe's
+        estimate advances over it however late the timer or the /odom is (one period when
+        nothing was sent yet). Marks ``now_ns`` as the newest failsafe command.
+        """
+        since = flight.blind_ns if flight.blind_ns is not None else flight.last_stamp
+        flight.blind_ns = now_ns
+        if since is None:
+            return self.period
+        return max(now_ns - since, 0) * 1e-9
 
     def _step(self, flight: Flight) -> float:
         """The step (s) the controller integrates over: the stamp interval since the last

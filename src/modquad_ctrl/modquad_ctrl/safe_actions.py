@@ -20,13 +20,24 @@ lexicographic allocation keeps the largest world-z thrust first and the attitude
 remains (:mod:`.thrust_limited`), so the structure sinks level; the touchdown speed is reported.
 
 **/odom loss** (no /odom for ``odom_timeout`` of the node's clock, or a non-finite one in
-flight): :class:`BlindDescent` flies an open-loop descent from the last good state -- the last
-good attitude held with no torque, a world-z force M (g + a) with a the acceleration of the
-landing profile of :mod:`.flight_phases` started from the last good height and vertical speed;
-when that profile has gone ``landing_floor`` below the ground the thrust is ramped to zero over
+flight): :class:`BlindDescent` flies an open-loop descent from the last good state -- a world-z
+force M (g + a) with a the acceleration of a descent at the touchdown speed, started from the
+last good height and vertical speed, and the attitude held at the last good one; when the
+estimated height is ``landing_floor`` below the ground the thrust is ramped to zero over
 :data:`BLIND_RAMP_DOWN` s. Without a measurement nothing corrects drift, so the descent is at the
-touchdown speed all the way (the profile's slow-down height is the whole height). The next good
-/odom ends it.
+touchdown speed all the way. The next good /odom ends it.
+
+The estimate is dead reckoning on the **time each command is in force** (the node's clock, not
+counted periods): every call first advances height, vertical speed, body rates and the small
+rotation from the held attitude under the command in force since the previous call (at the
+start: the last tracking command, which the vehicle holds through the silence), over the
+elapsed time however late the call is, then chooses the next command from the advanced
+estimate -- the vertical acceleration that brings the speed to the touchdown speed (at most the
+landing acceleration) and the torque J (-k_p theta - k_d omega) of a slow attitude loop on the
+estimated rotation and rates (:data:`BLIND_ATTITUDE_FREQUENCY`). So a late call does not stretch
+an acceleration meant for one period into a faster descent, and the torque the last tracking
+command keeps applying through the silence (feedback on a state that is gone) is taken back
+instead of leaving the structure spinning.
 """
 
 from __future__ import annotations
@@ -37,7 +48,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from modquad_common.geometry import quaternion_to_rotation
+from modquad_common.geometry import quaternion_to_rotation, skew
 from modquad_common.structure import allocation_matrix
 
 from .flight_phases import PhaseSettings
@@ -49,6 +60,14 @@ FloatArray = npt.NDArray[np.float64]
 HOVER_RANGE_TOLERANCE = 1e-9
 #: s over which the open-loop descent ramps the thrust to zero once its profile is down.
 BLIND_RAMP_DOWN = 1.0
+#: s: time constant of the open-loop descent's vertical speed towards the touchdown speed (the
+#: acceleration is also bounded by the landing acceleration).
+BLIND_SPEED_RESPONSE = 0.1
+#: rad/s, natural frequency of the open-loop descent's attitude loop on its estimate (damping
+#: 1). Slow against the control rate, so that a command held several periods (a late call)
+#: cannot make the loop on the estimate unstable: the zero-order-hold loop stays stable for
+#: holds up to ~0.5 s.
+BLIND_ATTITUDE_FREQUENCY = 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,15 +136,20 @@ def line_distance(positions: npt.ArrayLike) -> float:
 
 @dataclass
 class BlindDescent:
-    """The open-loop descent of the /odom-loss failsafe (module docstring).
+    """The open-loop descent of the /odom-loss failsafe (module docstring): dead reckoning of
+    the state under the commands in force, and the next command from that estimate.
 
     Attributes
     ----------
     quaternion : (4,) the last good attitude (w, x, y, z), held.
-    height : m, the estimated height of the mass centre (world z), integrated open-loop.
-    speed : m/s, the estimated vertical speed (negative: down).
+    height : m, the estimated height of the mass centre (world z).
+    speed : m/s, the estimated vertical speed (world; negative: down).
     settings : the phase settings (ground height, touchdown speed, landing acceleration and
         floor).
+    rates : (3,) rad/s, the estimated body rates (structure frame).
+    rotation : (3,) rad, the estimated small rotation from the held attitude (structure frame).
+    acceleration : m/s^2, the world-z acceleration of the command in force.
+    torque : (3,) N m, the torque (structure frame) of the command in force.
     ramp : s spent ramping the thrust down once the estimate is down (0 before).
     """
 
@@ -133,50 +157,110 @@ class BlindDescent:
     height: float
     speed: float
     settings: PhaseSettings
+    rates: FloatArray = field(default_factory=lambda: np.zeros(3))
+    rotation: FloatArray = field(default_factory=lambda: np.zeros(3))
+    acceleration: float = 0.0
+    torque: FloatArray = field(default_factory=lambda: np.zeros(3))
     ramp: float = 0.0
 
     @classmethod
-    def start(cls, state: npt.ArrayLike, settings: PhaseSettings) -> BlindDescent:
-        """From the last good state (13,): its height, vertical speed (capped at 0: an open-loop
-        climb is not continued) and attitude.
+    def start(
+        cls,
+        state: npt.ArrayLike,
+        settings: PhaseSettings,
+        acceleration: float = 0.0,
+        torque: npt.ArrayLike = (0.0, 0.0, 0.0),
+    ) -> BlindDescent:
+        """From the last good state (13,) -- its height, vertical speed, attitude and rates --
+        and the command in force since: its world-z ``acceleration`` m/s^2 and ``torque`` (3,)
+        N m, structure frame (the last tracking command, held until the first failsafe one).
+        A climb is not continued: the first command already decelerates it.
         """
         s = np.asarray(state, dtype=np.float64)
-        return cls(s[6:10].copy(), float(s[2]), min(float(s[5]), 0.0), settings)
+        return cls(
+            s[6:10].copy(),
+            float(s[2]),
+            float(s[5]),
+            settings,
+            rates=s[10:13].copy(),
+            acceleration=float(acceleration),
+            torque=np.asarray(torque, dtype=np.float64).copy(),
+        )
 
     @property
     def down(self) -> bool:
         """Whether the thrust has been ramped to zero."""
         return self.ramp >= BLIND_RAMP_DOWN
 
-    def wrench(
-        self, mass: float, gravity: float, dt: float, trim: npt.ArrayLike = (0.0, 0.0, 0.0)
-    ) -> FloatArray:
-        """The wrench (6,) [N; N m] of the next period of ``dt`` s, structure frame (the held
-        attitude): R^T ((0, 0, M (g + a)) + trim) r, zero torque; a brings the estimated speed
-        to the touchdown speed at the landing acceleration (never upwards: no stop that could
-        lift a structure already down), r the ramp-down factor in [0, 1] once the estimate is
-        ``landing_floor`` below the ground; ``trim`` (3,) N, world, the integral action's force
-        learned in flight (a payload, a steady wind).
+    def advance(self, inertia: npt.ArrayLike, elapsed: float) -> None:
+        """Dead reckoning over ``elapsed`` s of the command in force (exact for a constant
+        acceleration and torque; the gyroscopic term, second order in the small estimated
+        rates, is left out); ``inertia`` (3, 3) kg m^2, structure frame.
         """
+        h = max(float(elapsed), 0.0)
+        if h == 0.0:
+            return
+        self.height += self.speed * h + 0.5 * self.acceleration * h * h
+        self.speed += self.acceleration * h
+        angular = np.linalg.solve(np.asarray(inertia, dtype=np.float64), self.torque)
+        self.rotation = self.rotation + self.rates * h + 0.5 * angular * h * h
+        self.rates = self.rates + angular * h
+
+    def wrench(
+        self,
+        mass: float,
+        gravity: float,
+        inertia: npt.ArrayLike,
+        elapsed: float,
+        trim: npt.ArrayLike = (0.0, 0.0, 0.0),
+    ) -> FloatArray:
+        """The next command's wrench (6,) [N; N m], structure frame, after :meth:`advance` over
+        ``elapsed`` s (the node's clock since the command in force was sent, or since the last
+        good state for the first): force (R exp(theta))^T ((0, 0, M (g + a)) + trim) r with a
+        bringing the estimated speed to the touchdown speed (bounded by the landing
+        acceleration) and r the ramp-down factor in [0, 1] once the estimate is
+        ``landing_floor`` below the ground; torque J (-k_p theta - k_d omega) on the estimate.
+        ``trim`` (3,) N, world: the integral action's force learned in flight (a payload, a
+        steady wind). ``inertia`` (3, 3) kg m^2, structure frame.
+        """
+        j = np.asarray(inertia, dtype=np.float64)
+        self.advance(j, elapsed)
         settings = self.settings
         acceleration, factor = 0.0, 1.0
         if self.height > settings.ground_height - settings.landing_floor:
-            target = -settings.touchdown_speed
-            step = settings.landing_acceleration * dt
-            new_speed = self.speed + min(max(target - self.speed, -step), step)
-            acceleration = (new_speed - self.speed) / dt if dt > 0 else 0.0
-            self.height += 0.5 * (self.speed + new_speed) * dt
-            self.speed = new_speed
+            error = -settings.touchdown_speed - self.speed
+            limit = settings.landing_acceleration
+            acceleration = min(max(error / BLIND_SPEED_RESPONSE, -limit), limit)
         else:
-            self.ramp = min(self.ramp + dt, BLIND_RAMP_DOWN)
+            self.ramp = min(self.ramp + max(float(elapsed), 0.0), BLIND_RAMP_DOWN)
             factor = 1.0 - self.ramp / BLIND_RAMP_DOWN
+        # what the vehicle does under it (a ramped-down thrust: it falls)
+        self.acceleration = factor * (gravity + acceleration) - gravity
+        w = BLIND_ATTITUDE_FREQUENCY
+        torque = factor * (j @ (-w * w * self.rotation - 2.0 * w * self.rates))
+        self.torque = torque
         force = np.asarray(trim, dtype=np.float64) + [0.0, 0.0, mass * (gravity + acceleration)]
-        rotation = quaternion_to_rotation(self.quaternion)
-        return np.concatenate([rotation.T @ (factor * force), np.zeros(3)])
+        held = quaternion_to_rotation(self.quaternion) @ _small_rotation(self.rotation)
+        return np.concatenate([held.T @ (factor * force), torque])
+
+
+def _small_rotation(vector: FloatArray) -> FloatArray:
+    """exp([vector]x) (3, 3) (Rodrigues) of a rotation vector (3,) rad."""
+    angle = float(np.linalg.norm(vector))
+    k = skew(vector)
+    if angle < 1e-12:
+        return np.eye(3) + k
+    return (
+        np.eye(3)
+        + (math.sin(angle) / angle) * k
+        + ((1.0 - math.cos(angle)) / (angle * angle)) * (k @ k)
+    )
 
 
 __all__ = [
+    "BLIND_ATTITUDE_FREQUENCY",
     "BLIND_RAMP_DOWN",
+    "BLIND_SPEED_RESPONSE",
     "BlindDescent",
     "HOVER_RANGE_TOLERANCE",
     "LevelHoverAllocation",

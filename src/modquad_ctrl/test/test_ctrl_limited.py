@@ -272,14 +272,16 @@ def test_collinear_after_a_fault_is_a_named_under_actuation():
 
 def test_non_finite_state_gets_the_open_loop_descent_of_the_last_good_attitude():
     """The failsafe of a non-finite state is the open-loop descent (issue 15; it was the hover
-    wrench, which held a blind structure in the air): the last good attitude with no torque, a
-    world-z force below the weight while the descent speeds up to the touchdown speed, the
-    weight once it descends at that speed.
+    wrench, which held a blind structure in the air): the last good attitude, a world-z force
+    below the weight while the descent speeds up to the touchdown speed, the weight once it
+    descends at that speed; its torque takes back, on the dead-reckoned rates, what the last
+    tracking command applied since the last good state.
     """
     from modquad_common.body_state import make_state
     from modquad_common.geometry import quaternion_to_rotation
     from modquad_ctrl.controller import Controller, ControlParams
     from modquad_ctrl.flight_phases import PhaseSettings
+    from modquad_ctrl.safe_actions import BLIND_ATTITUDE_FREQUENCY
     from modquad_ctrl.trajectories import euler_quaternion, Hover
 
     structure = _case1()
@@ -287,19 +289,28 @@ def test_non_finite_state_gets_the_open_loop_descent_of_the_last_good_attitude()
     settings = PhaseSettings()
     tilted = euler_quaternion(0.1, -0.05, 0.3)
     reference = Hover((0.0, 0.0, 1.0)).sample(0.0)
-    controller.step(make_state((0, 0, 1), quaternion=tilted), reference, 0.01)
+    tracking = controller.step(make_state((0, 0, 1), quaternion=tilted), reference, 0.01)
     bad = make_state((0, 0, 1))
     bad[0] = np.nan
     out = controller.step(bad, reference, 0.01)
     weight = structure.total_mass * GRAVITY
     first = weight - structure.total_mass * settings.landing_acceleration  # speeding up
+    # the rates and rotation the held tracking torque gave in 0.01 s, and the loop on them
+    inertia = structure.inertia
+    angular = np.linalg.solve(inertia, tracking.allocation.wrench[3:6])
+    rates, turned = angular * 0.01, 0.5 * angular * 0.01**2
+    w = BLIND_ATTITUDE_FREQUENCY
+    np.testing.assert_allclose(
+        out.wrench[3:], inertia @ (-w * w * turned - 2 * w * rates), rtol=1e-9, atol=1e-12
+    )
     rotation = quaternion_to_rotation(tilted)
-    np.testing.assert_allclose(out.wrench[:3], rotation.T @ [0.0, 0.0, first], atol=1e-9)
-    np.testing.assert_array_equal(out.wrench[3:], 0.0)
-    np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-9)
+    world = rotation @ out.wrench[:3]
+    np.testing.assert_allclose(np.linalg.norm(world), first, rtol=1e-9)
+    assert np.linalg.norm(world[:2]) < 1e-3 * first  # along world z up to the tiny rotation
+    np.testing.assert_allclose(out.allocation.wrench, out.wrench, atol=1e-6)
     assert out.safe_action == "open-loop descent"
-    ramp = round(settings.touchdown_speed / (settings.landing_acceleration * 0.01))
-    for _ in range(ramp + 2):
+    for _ in range(300):  # 3 s: at the touchdown speed, the rates taken back
         out = controller.step(bad, reference, 0.01)
-    np.testing.assert_allclose(out.wrench[:3], rotation.T @ [0.0, 0.0, weight], atol=1e-9)
+    np.testing.assert_allclose(out.wrench[:3], rotation.T @ [0.0, 0.0, weight], rtol=1e-4)
+    assert np.linalg.norm(out.wrench[3:]) < 1e-3 * np.linalg.norm(tracking.wrench[3:])
     assert np.all(np.isfinite(out.command))
