@@ -17,6 +17,7 @@ from sim_helpers import share_file, structure_msg
 from std_msgs.msg import String
 import yaml
 
+from modquad_ctrl.conversions import state_from_odometry
 from modquad_msgs.msg import FlightStructure as FlightStructureMsg
 from modquad_msgs.msg import ModuleCommandArray, ModuleStateArray
 
@@ -129,22 +130,13 @@ class Recorder:
         return max((stamp_of(m) for m in self.truth), default=0) / NS
 
     def truth_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t (N,) s, state rows (N, 6): position m and velocity m/s, world) by stamp."""
+        """(t (N,) s, state rows (N, 6): position m and velocity m/s, world) by stamp (the
+        twist of /ground_truth/odom is in the structure frame: rotated to the world here, so
+        that a tilted structure's lateral speed does not read as a vertical one).
+        """
         rows = sorted(self.truth, key=stamp_of)
         t = np.array([stamp_of(m) / NS for m in rows])
-        data = np.array(
-            [
-                [
-                    m.pose.pose.position.x,
-                    m.pose.pose.position.y,
-                    m.pose.pose.position.z,
-                    m.twist.twist.linear.x,
-                    m.twist.twist.linear.y,
-                    m.twist.twist.linear.z,
-                ]
-                for m in rows
-            ]
-        ).reshape(-1, 6)
+        data = np.array([state_from_odometry(m)[0:6] for m in rows]).reshape(-1, 6)
         return t, data
 
     def phases(self) -> list[str]:

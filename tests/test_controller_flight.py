@@ -334,7 +334,9 @@ def test_odom_cut_in_realtime_flies_the_open_loop_descent(ros, start_executable,
         t, data = recorder.truth_arrays()
         after = data[t > cut]
         contact = int(np.argmax(after[:, 2] <= 1e-3))
-        assert max(-after[contact - 1, 5], -after[contact, 5]) < 0.5  # a soft touchdown
+        # a soft touchdown: the world vertical speed (the lateral drift of an open-loop
+        # descent is not judged: nothing measures it)
+        assert max(-after[contact - 1, 5], -after[contact, 5]) < 0.5
         assert (t[t > cut][contact] - cut) > 2.0  # a descent, not a drop (free fall: 0.45 s)
         stamps = [stamp_of(c) for c in recorder.commands if stamp_of(c) > cut * NS]
         assert stamps, "no failsafe command after the cut"

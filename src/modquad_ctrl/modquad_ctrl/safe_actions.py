@@ -23,9 +23,10 @@ remains (:mod:`.thrust_limited`), so the structure sinks level; the touchdown sp
 flight): :class:`BlindDescent` flies an open-loop descent from the last good state -- a world-z
 force M (g + a) with a the acceleration of a descent at the touchdown speed, started from the
 last good height and vertical speed, and the attitude held at the last good one; when the
-estimated height is ``landing_floor`` below the ground the thrust is ramped to zero over
-:data:`BLIND_RAMP_DOWN` s. Without a measurement nothing corrects drift, so the descent is at the
-touchdown speed all the way. The next good /odom ends it.
+estimated height is ``landing_floor`` plus :data:`BLIND_HEIGHT_MARGIN` of the start height below
+the ground the thrust is ramped to zero over :data:`BLIND_RAMP_DOWN` s. Without a measurement
+nothing corrects drift, so the descent is at the touchdown speed all the way. The next good
+/odom ends it.
 
 The estimate is dead reckoning on the **time each command is in force** (the node's clock, not
 counted periods): every call first advances height, vertical speed, body rates and the small
@@ -60,6 +61,12 @@ FloatArray = npt.NDArray[np.float64]
 HOVER_RANGE_TOLERANCE = 1e-9
 #: s over which the open-loop descent ramps the thrust to zero once its profile is down.
 BLIND_RAMP_DOWN = 1.0
+#: Fraction of the start height (above the ground) the open-loop descent goes on below the
+#: ground before the ramp-down, beyond ``landing_floor``: its start is one noisy /odom sample
+#: (a vertical-speed error of a few cm/s over a descent at 0.2 m/s is ~20 % of the height:
+#: 0.16 m/s flown for 0.2 m/s estimated in the DDS test), and a thrust ramped down in the air
+#: drops the structure, while one still at hover thrust on the ground only sits there.
+BLIND_HEIGHT_MARGIN = 0.3
 #: s: time constant of the open-loop descent's vertical speed towards the touchdown speed (the
 #: acceleration is also bounded by the landing acceleration).
 BLIND_SPEED_RESPONSE = 0.1
@@ -151,6 +158,8 @@ class BlindDescent:
     acceleration : m/s^2, the world-z acceleration of the command in force.
     torque : (3,) N m, the torque (structure frame) of the command in force.
     ramp : s spent ramping the thrust down once the estimate is down (0 before).
+    floor : m below the ground where the ramp-down starts (``landing_floor`` plus the margin
+        of the start height, :data:`BLIND_HEIGHT_MARGIN`).
     """
 
     quaternion: FloatArray
@@ -162,6 +171,7 @@ class BlindDescent:
     acceleration: float = 0.0
     torque: FloatArray = field(default_factory=lambda: np.zeros(3))
     ramp: float = 0.0
+    floor: float = 0.0
 
     @classmethod
     def start(
@@ -185,6 +195,8 @@ class BlindDescent:
             rates=s[10:13].copy(),
             acceleration=float(acceleration),
             torque=np.asarray(torque, dtype=np.float64).copy(),
+            floor=settings.landing_floor
+            + BLIND_HEIGHT_MARGIN * max(float(s[2]) - settings.ground_height, 0.0),
         )
 
     @property
@@ -219,7 +231,7 @@ class BlindDescent:
         good state for the first): force (R exp(theta))^T ((0, 0, M (g + a)) + trim) r with a
         bringing the estimated speed to the touchdown speed (bounded by the landing
         acceleration) and r the ramp-down factor in [0, 1] once the estimate is
-        ``landing_floor`` below the ground; torque J (-k_p theta - k_d omega) on the estimate.
+        :attr:`floor` below the ground; torque J (-k_p theta - k_d omega) on the estimate.
         ``trim`` (3,) N, world: the integral action's force learned in flight (a payload, a
         steady wind). ``inertia`` (3, 3) kg m^2, structure frame.
         """
@@ -227,7 +239,7 @@ class BlindDescent:
         self.advance(j, elapsed)
         settings = self.settings
         acceleration, factor = 0.0, 1.0
-        if self.height > settings.ground_height - settings.landing_floor:
+        if self.height > settings.ground_height - self.floor:
             error = -settings.touchdown_speed - self.speed
             limit = settings.landing_acceleration
             acceleration = min(max(error / BLIND_SPEED_RESPONSE, -limit), limit)
@@ -259,6 +271,7 @@ def _small_rotation(vector: FloatArray) -> FloatArray:
 
 __all__ = [
     "BLIND_ATTITUDE_FREQUENCY",
+    "BLIND_HEIGHT_MARGIN",
     "BLIND_RAMP_DOWN",
     "BLIND_SPEED_RESPONSE",
     "BlindDescent",

@@ -11,6 +11,7 @@ from modquad_common.structure import allocation_matrix
 from modquad_ctrl.fault_tolerant import FaultStatus
 from modquad_ctrl.flight_phases import FlightPhase, PhaseSettings
 from modquad_ctrl.safe_actions import (
+    BLIND_HEIGHT_MARGIN,
     BLIND_RAMP_DOWN,
     BlindDescent,
     LevelHoverAllocation,
@@ -79,9 +80,10 @@ def test_blind_descent_profile_and_ramp_down():
     assert steady[2] == pytest.approx(weight + 5.0)  # at the touchdown speed
     assert np.all(lifts[:, 2] <= weight + 5.0 + 1e-9)
     np.testing.assert_allclose(lifts[-1], 0.0, atol=1e-9)  # ramped down
-    # 1 m at 0.2 m/s, 0.1 m below the ground, then the ramp
+    # 1 m at 0.2 m/s, 0.1 m + the margin of 1 m below the ground, then the ramp
     duration = len(lifts) * dt
-    assert duration == pytest.approx(1.1 / 0.2 + BLIND_RAMP_DOWN, abs=0.5)
+    below = 1.0 + settings.landing_floor + BLIND_HEIGHT_MARGIN * 1.0
+    assert duration == pytest.approx(below / 0.2 + BLIND_RAMP_DOWN, abs=0.5)
 
 
 def _fly_blind(controller, state, tracking, calls):
