@@ -316,7 +316,17 @@ def test_odom_cut_in_realtime_flies_the_open_loop_descent(ros, start_executable,
         )
         sim = processes[0]
         recorder.publish_structure(plus, "plus-cut")
-        _wait_sim(ros, recorder, 5.0, processes)
+        _wait_sim(ros, recorder, 3.0, processes)
+
+        def hovering() -> bool:  # cut in the flight phase, at rest at 1 m (not mid-climb)
+            _, rows = recorder.truth_arrays()
+            return (
+                recorder.phases()[-1:] == ["flight"]
+                and abs(rows[-1, 2] - 1.0) < 0.03
+                and abs(rows[-1, 5]) < 0.05
+            )
+
+        assert ros.spin_until(hovering, timeout=60.0), recorder.truth_arrays()[1][-1]
         relay["on"] = False
         cut = recorder.sim_time()
         assert ros.spin_until(

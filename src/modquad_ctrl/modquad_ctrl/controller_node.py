@@ -818,10 +818,10 @@ class ControllerNode(GuardedNode):
         self._publish(messages)
 
     def _blind_elapsed(self, flight: Flight, now_ns: int) -> float:
-        """s of the node's clock, at ``now_ns``, since the command in force was sent: the last
-        failsafe command, else the last tracking one (its /odom's stamp); the failsafe's
-        estimate advances over it however late the timer or the /odom is (one period when
-        nothing was sent yet). Marks ``now_ns`` as the newest failsafe command.
+        """Time (s) on the node's clock, at ``now_ns``, since the command in force was sent:
+        the last failsafe command, else the last tracking one (its /odom's stamp); the
+        failsafe's estimate advances over it however late the timer or the /odom is (one
+        period when nothing was sent yet). Marks ``now_ns`` as the newest failsafe command.
         """
         since = flight.blind_ns if flight.blind_ns is not None else flight.last_stamp
         flight.blind_ns = now_ns

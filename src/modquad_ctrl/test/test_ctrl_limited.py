@@ -311,8 +311,6 @@ def test_non_finite_state_gets_the_open_loop_descent_of_the_last_good_attitude()
     assert out.safe_action == "open-loop descent"
     for _ in range(300):  # 3 s: at the touchdown speed, the rates taken back
         out = controller.step(bad, reference, 0.01)
-    np.testing.assert_allclose(
-        out.wrench[:3], rotation.T @ [0.0, 0.0, weight], atol=1e-3 * weight
-    )
+    np.testing.assert_allclose(out.wrench[:3], rotation.T @ [0.0, 0.0, weight], atol=1e-3 * weight)
     assert np.linalg.norm(out.wrench[3:]) < 1e-3 * np.linalg.norm(tracking.wrench[3:])
     assert np.all(np.isfinite(out.command))
