@@ -34,8 +34,10 @@ rotation from the held attitude under the command in force since the previous ca
 start: the last tracking command, which the vehicle holds through the silence), over the
 elapsed time however late the call is, then chooses the next command from the advanced
 estimate -- the vertical acceleration that brings the speed to the touchdown speed (at most the
-landing acceleration) and the torque J (-k_p theta - k_d omega) of a slow attitude loop on the
-estimated rotation and rates (:data:`BLIND_ATTITUDE_FREQUENCY`). So a late call does not stretch
+landing acceleration) and the torque -J omega / T that damps the estimated rates. Both time
+constants are at least twice the last hold (the elapsed time), so a loop on the estimate stays
+stable when the calls come late (a PD on the estimated rotation diverged under load: the
+commands reach the vehicle later than their stamps). So a late call does not stretch
 an acceleration meant for one period into a faster descent, and the torque the last tracking
 command keeps applying through the silence (feedback on a state that is gone) is taken back
 instead of leaving the structure spinning.
@@ -70,11 +72,8 @@ BLIND_HEIGHT_MARGIN = 0.3
 #: s: time constant of the open-loop descent's vertical speed towards the touchdown speed (the
 #: acceleration is also bounded by the landing acceleration).
 BLIND_SPEED_RESPONSE = 0.1
-#: rad/s, natural frequency of the open-loop descent's attitude loop on its estimate (damping
-#: 1). Slow against the control rate, so that a command held several periods (a late call)
-#: cannot make the loop on the estimate unstable: the zero-order-hold loop stays stable for
-#: holds up to ~0.5 s.
-BLIND_ATTITUDE_FREQUENCY = 2.0
+#: s: time constant of the open-loop descent's rate damping on its estimated rates.
+BLIND_RATE_RESPONSE = 0.25
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,7 +230,7 @@ class BlindDescent:
         good state for the first): force (R exp(theta))^T ((0, 0, M (g + a)) + trim) r with a
         bringing the estimated speed to the touchdown speed (bounded by the landing
         acceleration) and r the ramp-down factor in [0, 1] once the estimate is
-        :attr:`floor` below the ground; torque J (-k_p theta - k_d omega) on the estimate.
+        :attr:`floor` below the ground; torque -J omega / T on the estimated rates.
         ``trim`` (3,) N, world: the integral action's force learned in flight (a payload, a
         steady wind). ``inertia`` (3, 3) kg m^2, structure frame.
         """
@@ -242,14 +241,15 @@ class BlindDescent:
         if self.height > settings.ground_height - self.floor:
             error = -settings.touchdown_speed - self.speed
             limit = settings.landing_acceleration
-            acceleration = min(max(error / BLIND_SPEED_RESPONSE, -limit), limit)
+            response = max(BLIND_SPEED_RESPONSE, 2.0 * max(float(elapsed), 0.0))
+            acceleration = min(max(error / response, -limit), limit)
         else:
             self.ramp = min(self.ramp + max(float(elapsed), 0.0), BLIND_RAMP_DOWN)
             factor = 1.0 - self.ramp / BLIND_RAMP_DOWN
         # what the vehicle does under it (a ramped-down thrust: it falls)
         self.acceleration = factor * (gravity + acceleration) - gravity
-        w = BLIND_ATTITUDE_FREQUENCY
-        torque = factor * (j @ (-w * w * self.rotation - 2.0 * w * self.rates))
+        hold = 2.0 * max(float(elapsed), 0.0)  # the next call is likely as late as this one
+        torque = factor * (j @ (-self.rates / max(BLIND_RATE_RESPONSE, hold)))
         self.torque = torque
         force = np.asarray(trim, dtype=np.float64) + [0.0, 0.0, mass * (gravity + acceleration)]
         held = quaternion_to_rotation(self.quaternion) @ _small_rotation(self.rotation)
@@ -270,9 +270,9 @@ def _small_rotation(vector: FloatArray) -> FloatArray:
 
 
 __all__ = [
-    "BLIND_ATTITUDE_FREQUENCY",
     "BLIND_HEIGHT_MARGIN",
     "BLIND_RAMP_DOWN",
+    "BLIND_RATE_RESPONSE",
     "BLIND_SPEED_RESPONSE",
     "BlindDescent",
     "HOVER_RANGE_TOLERANCE",
