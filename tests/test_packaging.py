@@ -37,6 +37,9 @@ ROSDEP_KEYS = {
 }
 #: Run-time modules without a rosdep key: installed with pip, as the README says.
 PIP_ONLY = {"rosbags"}
+#: Modules of an optional extra, imported only when a user asks for it (``reproduce
+#: --scheduler``): pinned in their own lock, not dependencies of the package.
+OPTIONAL_EXTRAS = {"distributed": REPO / "ros2_ws" / "requirements-cluster.txt"}
 #: Python's own modules (no dependency to declare).
 STDLIB = set(sys.stdlib_module_names)
 
@@ -119,7 +122,7 @@ def test_every_runtime_import_is_declared_in_package_xml(package):
     imports = imported_top_levels(package) - STDLIB - {package.name, "__future__"}
     missing = []
     for name in sorted(imports):
-        if name in PIP_ONLY:
+        if name in PIP_ONLY or name in OPTIONAL_EXTRAS:
             continue
         key = ROSDEP_KEYS.get(name, name)  # a ROS package's import name is its package name
         if key not in run_time:
@@ -148,6 +151,13 @@ def test_pip_only_dependencies_are_documented_with_their_pin():
         pin = re.search(rf"^{name}==(\S+)", lock, re.MULTILINE)
         assert pin, f"{name} is not pinned in the lock"
         assert f"pip install --break-system-packages {name}=={pin.group(1)}" in readme
+
+
+def test_optional_extras_are_pinned_in_their_lock():
+    for name, lock in OPTIONAL_EXTRAS.items():
+        assert re.search(rf"^{name}==\S+", lock.read_text(), re.MULTILINE), (
+            f"{name} is not pinned in {lock.name}"
+        )
 
 
 # ---------------------------------------------------------------- launch file

@@ -570,3 +570,38 @@ def test_every_stage_of_a_replan_keeps_to_the_time_limit():
     assert len(result.front) >= 2
     assert result.front[-1].moves >= result.front[0].moves
     _check_sequence(current, modules, result)
+
+
+def test_a_layout_without_a_docking_order_falls_back_to_the_next_point_of_the_front(monkeypatch):
+    """Issue 17: a 200-module re-plan under a 2 s limit answered "no connected order found"
+    although the front held layouts of fewer moves whose order exists. The best layout within
+    the move limit that has a docking order is chosen; none at all is a ReconfigurationError
+    naming the front. Fails on the old code, which raised on the best layout's order alone.
+    """
+    from modquad_opt.reconfigure import replan
+    from modquad_opt.reconfigure.docking import DockingSequenceError
+
+    current, modules = make_case(12, 20, removed=3, added=2)
+    reference = reconfigure(current, modules, ReconfigureSettings())
+    assert len(reference.front) >= 2
+    best = reference.front[-1].cells
+    real = replan.docking_sequence
+
+    def no_order_for_the_best(*args, **kwargs):
+        if np.array_equal(args[3], best):
+            raise DockingSequenceError("no connected order found within 9 steps")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(replan, "docking_sequence", no_order_for_the_best)
+    result = reconfigure(current, modules, ReconfigureSettings())
+    assert result.chosen.moves == reference.front[-2].moves
+    np.testing.assert_array_equal(result.chosen.cells, reference.front[-2].cells)
+    assert len(result.front) == len(reference.front)  # the front itself is unchanged
+    _check_sequence(current, modules, result)
+
+    def never(*args, **kwargs):
+        raise DockingSequenceError("no connected order found within 9 steps")
+
+    monkeypatch.setattr(replan, "docking_sequence", never)
+    with pytest.raises(ReconfigurationError, match="no docking order found for any of the"):
+        reconfigure(current, modules, ReconfigureSettings())

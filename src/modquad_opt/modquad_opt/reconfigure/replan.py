@@ -61,7 +61,7 @@ from modquad_opt.model.moment_sums import N_SUMS
 from modquad_opt.search.layout_neighbourhoods import LayoutState
 from modquad_opt.search.optimizer import Budget, BudgetTimer, Clock
 
-from .docking import Deadline, docking_sequence, DockingSequence
+from .docking import Deadline, docking_sequence, DockingSequence, DockingSequenceError
 from .replan_exact import exact_front, EXACT_MAX_MODULES
 
 if TYPE_CHECKING:
@@ -670,8 +670,9 @@ def reconfigure(
     Raises
     ------
     ReconfigurationError
-        A new module is passive, a passive module is cut off, or no layout within the budget can
-        hover (with the hover constraint).
+        A new module is passive, a passive module is cut off, no layout within the budget can
+        hover (with the hover constraint), or no layout of the front within the move limit has
+        a docking order found (the best one that has is the one chosen).
     """
     settings = settings if settings is not None else ReconfigureSettings()
     timer = Budget(settings.time_limit, clock=clock).start()
@@ -703,19 +704,33 @@ def reconfigure(
             f"no connected{' hover-feasible' if problem.hover_constraint else ' over-actuated'} "
             f"layout moves at most {limit} modules; the fewest found is {front[0].moves}"
         )
-    chosen = within[-1]
     if not settings.pareto:
         front = within
-    sequence = docking_sequence(
-        current.modules,
-        current.cells,
-        modules,
-        chosen.cells,
-        current.module_size,
-        settings.lambda1,
-        settings.lambda2,
-        deadline=stages.until(1.0),
-    )
+    # The best layout within the move limit whose docking order is found: the greedy order a
+    # passed deadline falls back to can run out of steps on one layout of a large front and
+    # still order a point of fewer moves (seen at n = 200 with a 2 s limit).
+    failures: list[str] = []
+    for chosen in reversed(within):
+        try:
+            sequence = docking_sequence(
+                current.modules,
+                current.cells,
+                modules,
+                chosen.cells,
+                current.module_size,
+                settings.lambda1,
+                settings.lambda2,
+                deadline=stages.until(1.0),
+            )
+            break
+        except DockingSequenceError as error:
+            failures.append(f"{chosen.moves} moves: {error}")
+    else:
+        raise ReconfigurationError(
+            f"no docking order found for any of the {len(within)} layouts of the front ("
+            + "; ".join(failures[:3])
+            + ")"
+        )
     if stages.expired():
         stopped_by = "time_limit"
     return Reconfiguration(
