@@ -88,12 +88,10 @@ def display_path(path: os.PathLike | str) -> str:
     return text if len(text) <= 200 else text[:100] + "..." + text[-60:]
 
 
-def read_text(path: Path, error: type[ModquadError], max_bytes: int) -> str:
-    """The UTF-8 text of the regular file ``path`` of at most ``max_bytes`` bytes.
-
-    Raises ``error`` with the reason for an unreadable, non-regular (FIFO, device, directory),
-    too large or non-UTF-8 file. Opens without blocking (a FIFO cannot stall the caller) and
-    reads at most ``max_bytes + 1`` bytes.
+def open_regular_file(path: Path, error: type[ModquadError]) -> int:
+    """A read-only descriptor of the regular file ``path``, opened without blocking (a FIFO or
+    a device cannot stall the caller) and checked with fstat; raises ``error`` with the reason.
+    The caller closes it.
     """
     shown = display_path(path)
     try:
@@ -102,7 +100,23 @@ def read_text(path: Path, error: type[ModquadError], max_bytes: int) -> str:
         raise error(f"cannot read {shown}: {failure.strerror or failure}") from None
     try:
         if not stat.S_ISREG(os.fstat(descriptor).st_mode):
-            raise error(f"{shown} is not a regular file")
+            raise error(f"{shown} is not a regular file (a FIFO, device or directory)")
+    except BaseException:
+        os.close(descriptor)
+        raise
+    return descriptor
+
+
+def read_text(path: Path, error: type[ModquadError], max_bytes: int) -> str:
+    """The UTF-8 text of the regular file ``path`` of at most ``max_bytes`` bytes.
+
+    Raises ``error`` with the reason for an unreadable, non-regular (FIFO, device, directory),
+    too large or non-UTF-8 file. Opens without blocking (:func:`open_regular_file`) and reads
+    at most ``max_bytes + 1`` bytes.
+    """
+    shown = display_path(path)
+    descriptor = open_regular_file(path, error)
+    try:
         with os.fdopen(descriptor, "rb", closefd=False) as stream:
             data = stream.read(max_bytes + 1)
     except OSError as failure:

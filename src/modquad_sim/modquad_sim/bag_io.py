@@ -20,7 +20,6 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 import os
 from pathlib import Path, PurePath
-import stat
 from typing import Any, Literal
 
 import numpy as np
@@ -29,6 +28,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.base import Nodetype
 
+from modquad_common import bounded_reader
 from modquad_common.bounded_reader import display_path, load_yaml, read_text
 from modquad_common.errors import ModquadError
 from modquad_common.limits import quote
@@ -178,22 +178,11 @@ RECOVER_HINT = "modquad-inspect --recover rebuilds it from the MCAP"
 
 
 def open_regular_file(path: Path) -> int:
-    """A read-only descriptor of the regular file ``path``, opened without blocking (a FIFO or a
-    device cannot stall the caller) and checked with fstat; raises :class:`BagError`. The caller
-    closes it.
+    """A read-only descriptor of the regular file ``path``, opened without blocking and checked
+    with fstat (:func:`modquad_common.bounded_reader.open_regular_file`); raises
+    :class:`BagError`. The caller closes it.
     """
-    shown = display_path(path)
-    try:
-        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as failure:
-        raise BagError(f"{shown}: cannot open: {failure.strerror or failure}") from None
-    try:
-        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
-            raise BagError(f"{shown}: not a regular file (a FIFO, device or directory)")
-    except BaseException:
-        os.close(descriptor)
-        raise
-    return descriptor
+    return bounded_reader.open_regular_file(path, BagError)
 
 
 def check_regular_file(path: Path) -> int:
