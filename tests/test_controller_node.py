@@ -393,8 +393,12 @@ def test_a_fault_injected_in_flight_is_allocated_around_within_one_period(
         assert ros.spin_until(lambda: bool(dead_stamps()), timeout=25.0), (
             "no /module_states showed the fault"
         )
-        seen = dead_stamps()
-        first_dead = min(seen)
+        first_dead = min(dead_stamps())
+        # likewise the commands answering the states after it
+        assert ros.spin_until(
+            lambda: any(ns(c.header.stamp) >= first_dead + period for c in listener.commands),
+            timeout=25.0,
+        ), "no command answered a /module_states after the fault"
         commands = sorted(
             ((ns(c.header.stamp), c.thrust[dead]) for c in listener.commands), key=lambda x: x[0]
         )
