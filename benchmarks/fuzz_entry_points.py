@@ -420,6 +420,37 @@ def judge_replan(outcome: Outcome, name: str, value: object, expected: str, answ
     outcome.detail = f"success={answer.success} {shown!r}"
 
 
+def node_survived(label: str, node_log: Path, process: subprocess.Popen, name: str) -> Outcome:
+    """The check after a service group: every line of the node's log within LOG_LINE_LIMIT
+    characters, and the node still running.
+    """
+    long_lines = [
+        line
+        for line in node_log.read_text(errors="replace").splitlines()
+        if len(line) > LOG_LINE_LIMIT
+    ]
+    check = Outcome(f"{label} node log lines bounded")
+    if long_lines:
+        check.fail(
+            f"{len(long_lines)} log lines over {LOG_LINE_LIMIT} characters "
+            f"(longest {max(map(len, long_lines))})"
+        )
+    if process.poll() is not None:
+        check.fail(f"{name} exited ({process.returncode})")
+    return check
+
+
+def stop_node(process: subprocess.Popen) -> int:
+    """SIGINT a node process (if still running) and wait for it; SIGKILL after 15 s."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        return process.wait(15)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.wait()
+
+
 def fuzz_replan(rng: np.random.Generator, count: int, work: Path) -> list[Outcome]:
     import rclpy
     from rclpy.node import Node
@@ -479,29 +510,11 @@ def fuzz_replan(rng: np.random.Generator, count: int, work: Path) -> list[Outcom
             request = replan_request(name, value, modules, result, node.get_clock().now().to_msg())
             judge_replan(outcome, name, value, expected, call(request))
             outcomes.append(outcome)
-        long_lines = [
-            line
-            for line in node_log.read_text(errors="replace").splitlines()
-            if len(line) > LOG_LINE_LIMIT
-        ]
-        check = Outcome("replan node log lines bounded")
-        if long_lines:
-            check.fail(
-                f"{len(long_lines)} log lines over {LOG_LINE_LIMIT} characters "
-                f"(longest {max(map(len, long_lines))})"
-            )
-        if planner.poll() is not None:
-            check.fail(f"planner_node exited ({planner.returncode})")
-        outcomes.append(check)
+        outcomes.append(node_survived("replan", node_log, planner, "planner_node"))
     finally:
         node.destroy_node()
         context.try_shutdown()
-        planner.send_signal(signal.SIGINT)
-        try:
-            planner.wait(15)
-        except subprocess.TimeoutExpired:
-            planner.kill()
-            planner.wait()
+        stop_node(planner)
     return outcomes
 
 
@@ -672,29 +685,11 @@ def fuzz_inject(rng: np.random.Generator, count: int, work: Path) -> list[Outcom
                 if answer.success:
                     now = sim_time_after_reset() or now
             outcomes.append(outcome)
-        long_lines = [
-            line
-            for line in node_log.read_text(errors="replace").splitlines()
-            if len(line) > LOG_LINE_LIMIT
-        ]
-        check = Outcome("inject node log lines bounded")
-        if long_lines:
-            check.fail(
-                f"{len(long_lines)} log lines over {LOG_LINE_LIMIT} characters "
-                f"(longest {max(map(len, long_lines))})"
-            )
-        if simulator.poll() is not None:
-            check.fail(f"simulator_node exited ({simulator.returncode})")
-        outcomes.append(check)
+        outcomes.append(node_survived("inject", node_log, simulator, "simulator_node"))
     finally:
         node.destroy_node()
         context.try_shutdown()
-        simulator.send_signal(signal.SIGINT)
-        try:
-            simulator.wait(15)
-        except subprocess.TimeoutExpired:
-            simulator.kill()
-            simulator.wait()
+        stop_node(simulator)
     return outcomes
 
 
@@ -958,19 +953,10 @@ class _ParamsGraph:
             return []
         return [z for t, z in self.truth if t >= start]
 
-    def close(self) -> list[int | None]:
+    def close(self) -> list[int]:
         self.node.destroy_node()
         self.context.try_shutdown()
-        codes = []
-        for process in self.processes:
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-            try:
-                codes.append(process.wait(15))
-            except subprocess.TimeoutExpired:
-                process.kill()
-                codes.append(process.wait())
-        return codes
+        return [stop_node(process) for process in self.processes]
 
 
 def fuzz_params(rng: np.random.Generator, count: int, work: Path) -> list[Outcome]:
